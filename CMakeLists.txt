@@ -1,0 +1,99 @@
+cmake_minimum_required(VERSION 3.22)
+project(deeplidarflow VERSION 0.1.0 LANGUAGES CXX)
+
+option(DLF_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(DLF_BUILD_APPS "Build the dlf-* command-line tools" ON)
+option(DLF_BUILD_EXAMPLES "Build the examples ladder" ON)
+option(DLF_BUILD_BENCHMARKS "Build the benchmark programs" ON)
+option(DLF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(DLF_NATIVE_ARCH "Compile for the host CPU (-march=native)" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(DlfHelpers)
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc ximgproc optflow video)
+find_package(Ceres 2 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(gflags REQUIRED)
+find_package(glog REQUIRED)
+find_package(dnnl CONFIG QUIET)
+
+set(DLF_WARNINGS -Wall -Wextra)
+if(DLF_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(DLF_NATIVE_ARCH)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native DLF_HAS_MARCH_NATIVE)
+  if(DLF_HAS_MARCH_NATIVE)
+    add_compile_options(-march=native)
+  endif()
+endif()
+
+# Modules, lowest layer first (ARCHITECTURE.md section 3).
+add_subdirectory(core)
+add_subdirectory(calib)
+add_subdirectory(network)
+add_subdirectory(densify)
+add_subdirectory(refinement)
+add_subdirectory(synth)
+
+add_library(dlf INTERFACE)
+add_library(dlf::dlf ALIAS dlf)
+target_link_libraries(dlf INTERFACE dlf_core dlf_calib dlf_network dlf_densify dlf_refinement dlf_synth)
+target_include_directories(dlf INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                         $<INSTALL_INTERFACE:include>)
+set_target_properties(dlf PROPERTIES EXPORT_NAME dlf)
+
+if(DLF_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
+if(DLF_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(DLF_BUILD_EXAMPLES AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/examples/CMakeLists.txt)
+  add_subdirectory(examples)
+endif()
+if(DLF_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/benchmarks/CMakeLists.txt)
+  add_subdirectory(benchmarks)
+endif()
+
+# Installation with a package config: find_package(deeplidarflow) -> dlf::dlf.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS dlf dlf_core dlf_calib dlf_network dlf_densify dlf_refinement dlf_synth
+        EXPORT deeplidarflowTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+foreach(m core calib network densify refinement synth)
+  install(DIRECTORY ${m}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endforeach()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endif()
+install(EXPORT deeplidarflowTargets NAMESPACE dlf:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/deeplidarflow)
+configure_package_config_file(cmake/deeplidarflowConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/deeplidarflowConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/deeplidarflow)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/deeplidarflowConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/deeplidarflowConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/deeplidarflowConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/deeplidarflow)

@@ -1,0 +1,5 @@
+file(GLOB app_common_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cc)
+add_library(dlf_app_common STATIC ${app_common_srcs})
+target_include_directories(dlf_app_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dlf_app_common PUBLIC dlf::dlf gflags glog::glog nlohmann_json::nlohmann_json)
+dlf_add_apps()

@@ -1,0 +1,12 @@
+# One program per benchmarks/*.cc (the file name is the program name, e.g. dlf-bench-network).
+find_package(benchmark QUIET)
+file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+foreach(b ${bench_srcs})
+  get_filename_component(n ${b} NAME_WE)
+  add_executable(${n} ${b})
+  target_link_libraries(${n} PRIVATE dlf::dlf gflags nlohmann_json::nlohmann_json)
+  if(benchmark_FOUND)
+    target_link_libraries(${n} PRIVATE benchmark::benchmark)
+  endif()
+  target_compile_options(${n} PRIVATE ${DLF_WARNINGS})
+endforeach()

@@ -1,0 +1,1 @@
+dlf_add_module(calib DEPS dlf::core)

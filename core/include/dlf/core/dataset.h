@@ -1,0 +1,60 @@
+// A dataset root in the KITTI 2015 layout (ARCHITECTURE.md section 4, "Dataset layout").
+//
+//   image_2/NNNNNN_10.png, image_2/NNNNNN_11.png        (required)
+//   lidar_0/NNNNNN_10.png, lidar_1/NNNNNN_10.png        sparse disparity, KITTI disparity PNG
+//   velodyne/NNNNNN_10.bin, velodyne/NNNNNN_11.bin      scans, with
+//   calib_cam_to_cam/NNNNNN.txt, calib_velo_to_cam/NNNNNN.txt
+//   disp_occ_0, disp_occ_1, flow_occ, disp_noc_0, disp_noc_1, flow_noc, obj_map  (GT, optional)
+#pragma once
+
+#include <dlf/core/status.h>
+#include <dlf/core/types.h>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace dlf {
+
+/// Ground truth of one frame on frame t's grid (KITTI convention), NaN = invalid.
+struct GroundTruth {
+  SceneFlow occ;                 ///< from disp_occ_0, disp_occ_1, flow_occ (planes may be empty if the file is absent)
+  std::optional<SceneFlow> noc;  ///< from the *_noc folders when present
+  cv::Mat obj_map;               ///< CV_8UC1, 0 = background; empty when absent
+};
+
+/// Everything a frame tool may need for one frame.
+struct Frame {
+  std::string id;          ///< "000046"
+  cv::Mat image0, image1;  ///< CV_8UC3, R, G, B
+  cv::Mat lidar0, lidar1;  ///< CV_32FC1 sparse disparity (NaN or 0 = missing); empty when absent
+  std::string velodyne0_path, velodyne1_path;          ///< empty when absent
+  std::string calib_cam_to_cam_path, calib_velo_to_cam_path;  ///< empty when absent
+  std::optional<GroundTruth> gt;                        ///< when any GT file exists
+};
+
+/// Read-only view of a dataset root.
+class Dataset {
+ public:
+  /// Opens `root`; fails when it is not a folder or has no image_2/.
+  static Result<Dataset> Open(const std::string& root);
+
+  const std::string& root() const { return root_; }
+  /// Frame ids that have both image_2/<id>_10.png and _11.png, sorted.
+  const std::vector<std::string>& frame_ids() const { return ids_; }
+  /// Validates a user selection (e.g. from --frames); empty selection = all frames.
+  Result<std::vector<std::string>> Select(const std::vector<std::string>& requested) const;
+
+  /// Loads one frame. Checks that every file of the frame has the size of image_2/<id>_10.png
+  /// (lidar_1 against _11.png), and names the file and both sizes when not.
+  Result<Frame> Load(const std::string& id, bool load_ground_truth = true) const;
+
+  /// Path of a file in the root: Path("disp_occ_0", id) -> root/disp_occ_0/<id>_10.png.
+  std::string Path(const std::string& folder, const std::string& id, const std::string& suffix = "_10.png") const;
+
+ private:
+  std::string root_;
+  std::vector<std::string> ids_;
+};
+
+}  // namespace dlf

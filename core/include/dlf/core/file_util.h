@@ -1,0 +1,35 @@
+// File helpers shared by every writer: atomic writes and whole-file reads.
+#pragma once
+
+#include <dlf/core/status.h>
+
+#include <opencv2/core.hpp>
+
+#include <string>
+#include <vector>
+
+namespace dlf {
+
+/// Reads a whole file into `bytes`. Errors name the path.
+Status ReadFileBytes(const std::string& path, std::vector<unsigned char>* bytes);
+
+/// Writes `bytes` to `path` atomically: the data goes to a temporary file in the same
+/// folder, is flushed, then renamed over `path`. On any failure `path` is untouched and
+/// the temporary file is removed.
+Status WriteFileAtomically(const std::string& path, const void* data, size_t size);
+inline Status WriteFileAtomically(const std::string& path, const std::vector<unsigned char>& b) {
+  return WriteFileAtomically(path, b.data(), b.size());
+}
+inline Status WriteFileAtomically(const std::string& path, const std::string& s) {
+  return WriteFileAtomically(path, s.data(), s.size());
+}
+
+/// Encodes `image` with OpenCV (format from the extension of `path`, e.g. ".png") and
+/// writes it atomically. `image` is passed to cv::imencode as is (BGR order for colour).
+Status WriteImageAtomically(const std::string& path, const cv::Mat& image,
+                            const std::vector<int>& params = {});
+
+/// Creates a folder and its parents; ok if it exists already.
+Status MakeDirectories(const std::string& path);
+
+}  // namespace dlf

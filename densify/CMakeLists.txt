@@ -1,0 +1,1 @@
+dlf_add_module(densify DEPS dlf::core dlf::calib)

@@ -1,0 +1,5 @@
+dlf_add_module(network DEPS dlf::core PRIVATE_DEPS nlohmann_json::nlohmann_json)
+if(dnnl_FOUND)
+  target_link_libraries(dlf_network PRIVATE DNNL::dnnl)
+  target_compile_definitions(dlf_network PRIVATE DLF_HAVE_DNNL=1)
+endif()

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Installs every dependency of DeepLiDARFlow-native by Debian 12 package name.
+# Idempotent: when everything is present it only runs dpkg-query and exits.
+set -euo pipefail
+PKGS=(
+  build-essential cmake pkg-config git
+  libceres-dev libsuitesparse-dev libeigen3-dev
+  libopencv-dev libopencv-contrib-dev
+  libgflags-dev libgoogle-glog-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  nlohmann-json3-dev libsnappy-dev libdnnl-dev
+  python3-torch python3-numpy
+)
+missing=()
+for p in "${PKGS[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#PKGS[@]} packages present"
+  exit 0
+fi
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

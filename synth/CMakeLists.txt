@@ -1,0 +1,1 @@
+dlf_add_module(synth DEPS dlf::core dlf::calib)

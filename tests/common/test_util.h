@@ -1,0 +1,30 @@
+// Helpers shared by the GoogleTest suites.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include <string>
+
+namespace dlf::testing {
+
+/// Folder of the real third-party files (../shared/data next to the project root), or the
+/// value of DLF_SHARED_DATA when set. Empty when it cannot be found.
+std::string SharedDataDir();
+
+/// A fresh, empty temporary folder for one test (removed at process exit is not guaranteed).
+std::string MakeTempDir(const std::string& tag);
+
+/// The project's source folder (for fixtures committed under tests/).
+std::string SourceDir();
+
+}  // namespace dlf::testing
+
+/// Skips the current test, visibly, when the shared data folder (or `sub` inside it) is absent.
+/// Defines `const std::string shared_dir` for the test body.
+#define DLF_REQUIRE_SHARED_DATA(sub)                                                          \
+  const std::string shared_dir = ::dlf::testing::SharedDataDir();                            \
+  if (shared_dir.empty() || !std::filesystem::exists(shared_dir + "/" + (sub)))              \
+  GTEST_SKIP() << "SKIPPED: shared data folder '" << (sub)                                   \
+               << "' not found (set DLF_SHARED_DATA to ../shared/data)"
