@@ -1,10 +1,24 @@
 // KITTI calibration files.
 //
 // calib_cam_to_cam.txt (raw / scene-flow style): lines "KEY: v1 v2 ...", with P_rect_02 and
-// P_rect_03 (3x4), R_rect_00 (3x3). calib_velo_to_cam.txt: "R: 9 values", "T: 3 values".
-// Odometry / object style: "P2: 12 values", "P3: ...", "R0_rect: 9", "Tr_velo_to_cam: 12" (or "Tr:").
-// Derived: fx, fy, cx, cy from P_rect_02; B = (P_rect_02(0,3) - P_rect_03(0,3)) / fx;
-// camera_from_velodyne = [P2 translation correction] * R_rect_00 * [R|T].
+// P_rect_03 (3x4, row-major), R_rect_00 (3x3, row-major); other keys (calib_time, S_xx, K_xx,
+// D_xx, ...) are ignored. calib_velo_to_cam.txt: "R: 9 values" (row-major), "T: 3 values"
+// (metres), mapping velodyne points into the unrectified camera-0 frame.
+// Odometry / object style (one file): "P2: 12 values", "P3: ...", optional "R0_rect: 9"
+// (identity when absent, as in the odometry files), "Tr_velo_to_cam: 12" or "Tr: 12"
+// (3x4 [R|T], row-major).
+//
+// Derived:
+//  - fx, fy, cx, cy from the left 3x3 block K of P_rect_02;
+//  - B = (P_rect_02(0,3) - P_rect_03(0,3)) / fx (KITTI: 0.5327 m);
+//  - rectified_from_velodyne = R_rect_00 * [R|T] (rectified camera-0 frame);
+//  - camera_from_velodyne = [I | t2] * rectified_from_velodyne with t2 = K^-1 * P_rect_02(:,3),
+//    so that K * (camera_from_velodyne * p) equals P_rect_02 * R_rect_00 * [R|T] * p exactly
+//    (for KITTI t2 is about (0.0598, -0.0004, 0.0027) m: image_2 is 6 cm left of camera 0).
+//
+// Errors (a Status whose message starts with the file path): missing/unreadable file, missing
+// key, wrong number of values, a value that is not a finite number, a key given twice,
+// a non-positive focal length or baseline, a rotation block that is not a rotation.
 #pragma once
 
 #include <dlf/calib/camera.h>
@@ -20,6 +34,10 @@ struct KittiCalibration {
   CameraIntrinsics camera;                 ///< of the left colour camera (image_2), rectified
   Eigen::Matrix4d rectified_from_velodyne = Eigen::Matrix4d::Identity();  ///< rectified cam-0 frame
   Eigen::Matrix4d camera_from_velodyne = Eigen::Matrix4d::Identity();     ///< image_2 camera frame
+  /// The raw matrices as read (P_rect_02 / P2, P_rect_03 / P3, R_rect_00 / R0_rect).
+  Eigen::Matrix<double, 3, 4> p_rect_02 = Eigen::Matrix<double, 3, 4>::Zero();
+  Eigen::Matrix<double, 3, 4> p_rect_03 = Eigen::Matrix<double, 3, 4>::Zero();
+  Eigen::Matrix3d r_rect_00 = Eigen::Matrix3d::Identity();
 };
 
 /// Parses calib_cam_to_cam + calib_velo_to_cam (scene-flow layout).
@@ -30,7 +48,11 @@ Result<KittiCalibration> ReadKittiCalibrationSingleFile(const std::string& path)
 
 /// Writes both scene-flow-layout files atomically for a rectified rig whose camera 2 has
 /// `camera` intrinsics, camera 3 is `camera.baseline` to its right, R_rect_00 = identity,
-/// and velodyne -> camera-2 transform `camera_from_velodyne`.
+/// and velodyne -> camera-2 transform `camera_from_velodyne` (rotation block must be a rotation).
+/// The files carry every key of a real raw-KITTI file (calib_time, corner_dist, S/K/D/R/T/
+/// S_rect/R_rect/P_rect for cameras 00..03; R, T, delta_f, delta_c), with cameras 00 = 02 and
+/// 01 = 03. Numbers are printed with %.16e, so reading them back gives the same doubles
+/// (baseline within 1e-15 relative, since it is recovered as (fx * B) / fx).
 Status WriteKittiCalibration(const std::string& cam_to_cam_path, const std::string& velo_to_cam_path,
                              const CameraIntrinsics& camera, const Eigen::Matrix4d& camera_from_velodyne);
 
