@@ -1,10 +1,18 @@
 // KITTI 2015 16-bit PNG encodings, bit-exact with the KITTI devkit (io_disp.h, io_flow.h).
 //
-// Disparity PNG: uint16 grey, value = round(d * 256) clamped to [1, 65535] for valid pixels
-// (a valid disparity of 0 is stored as 1), 0 = invalid.
-// Flow PNG: uint16 3-channel, file channel order R, G, B = (u, v, valid);
-// u = (R - 32768) / 64, v = (G - 32768) / 64, valid = B > 0. Written values are
-// round(u * 64 + 32768) clamped to [0, 65535].
+// Disparity PNG: uint16 grey. Reading: value 0 = invalid (NaN), else d = value / 256.
+// Writing: a pixel is valid when d is finite and d >= 0 (NaN, +-Inf and negative values are
+// written as 0 = invalid); valid pixels are stored as (uint16) min(max(d * 256, 1), 65535)
+// computed in double with a truncating cast, exactly as the devkit does (so a valid
+// disparity of 0 is stored as 1, and 1.00390625 as 257); the clamp at 65535 (d >= 256) is
+// ours, the devkit's cast is undefined there.
+// Flow PNG: uint16 3-channel, file channel order R, G, B = (u, v, valid).
+// Reading: valid when B > 0; then u = (R - 32768) / 64, v = (G - 32768) / 64, else both NaN.
+// Writing: a pixel is valid when u and v are both finite; then R, G =
+// (uint16) max(min(f * 64 + 32768, 65535), 0) in float arithmetic, truncating (so
+// u = -0.5 -> 32736), and B = 1; invalid pixels are written as (0, 0, 0).
+// All readers check the PNG signature, bit depth and channel count and name the file in
+// every error; all writers write to a temporary file and rename it into place.
 #pragma once
 
 #include <dlf/core/status.h>
@@ -19,7 +27,8 @@ namespace dlf {
 /// Errors: missing/corrupt file, not 16-bit, not single-channel.
 Result<cv::Mat> ReadKittiDisparity(const std::string& path);
 
-/// Writes CV_32FC1 disparity (NaN, Inf or negative = invalid) atomically.
+/// Writes CV_32FC1 disparity in pixels (NaN, Inf or negative = invalid) atomically;
+/// `path` must end in ".png".
 Status WriteKittiDisparity(const std::string& path, const cv::Mat& disparity);
 
 /// Optical flow with per-pixel validity: u, v CV_32FC1 (NaN where invalid).
@@ -30,16 +39,20 @@ struct FlowField {
 /// Reads a KITTI flow PNG. Errors: missing/corrupt file, not 16-bit, not 3-channel.
 Result<FlowField> ReadKittiFlow(const std::string& path);
 
-/// Writes a flow field atomically; a pixel is valid when both u and v are finite.
+/// Writes a flow field (u, v CV_32FC1 of one size, pixels) atomically; a pixel is valid when
+/// both u and v are finite. `path` must end in ".png".
 Status WriteKittiFlow(const std::string& path, const cv::Mat& u, const cv::Mat& v);
 
-/// Reads an 8-bit colour image (PNG/JPEG, grey, RGB or RGBA) -> CV_8UC3 in R, G, B order.
+/// Reads an 8-bit colour image (PNG/JPEG, grey, RGB or RGBA) -> CV_8UC3 in R, G, B order
+/// (grey is replicated, alpha is dropped). Errors: missing/corrupt file, not 8-bit.
 Result<cv::Mat> ReadRgbImage(const std::string& path);
 
-/// Writes a CV_8UC3 R, G, B image (or CV_8UC1) atomically as PNG.
+/// Writes a CV_8UC3 R, G, B image (or CV_8UC1 grey) atomically; the format comes from the
+/// extension of `path` (".png" for lossless output).
 Status WriteRgbImage(const std::string& path, const cv::Mat& rgb);
 
-/// Reads a KITTI object map (uint8 PNG, 0 = background) -> CV_8UC1.
+/// Reads a KITTI object map (uint8 grey PNG, 0 = background) -> CV_8UC1.
+/// Errors: missing/corrupt file, not 8-bit single-channel.
 Result<cv::Mat> ReadObjectMap(const std::string& path);
 
 }  // namespace dlf
