@@ -1,0 +1,2 @@
+"""PyTorch reference implementation of DeepLiDARFlow (see network/FORMAT.md and
+shared/design/reference-network.md)."""
