@@ -358,7 +358,7 @@ class DeepLiDARFlow(nn.Module):
         deconv kernels, Glorot uniform for nconv raw kernels; biases zero, or uniform in
         [-bias_range, bias_range] when bias_range > 0 (used for test fixtures)."""
         with torch.no_grad():
-            for n, (kind, mod, a) in self._tf.items():
+            for kind, mod, a in self._tf.values():
                 param = getattr(mod, a)
                 if kind in (CONV_KERNEL, NCONV_KERNEL):
                     cout, cin, kh, kw = param.shape

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from . import ops
-from .model import FLOW_SCALE, KITTI_PREPROCESSING
+from .model import KITTI_PREPROCESSING
 
 
 def normalize_frame(image, disp, prep=None):
