@@ -34,9 +34,10 @@ find_package(dnnl CONFIG QUIET)
 
 set(DLF_WARNINGS -Wall -Wextra)
 # GCC 12 reports false "maybe-uninitialized" warnings inside its own AVX-512 intrinsic headers
-# when Eigen is compiled with -march=native (GCC bug 105593); they are not in project code.
+# and "array-bounds" ones on Eigen's packet loads when Eigen is compiled with -march=native
+# (GCC bugs 105593, 106247); they are not in project code.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  list(APPEND DLF_WARNINGS -Wno-maybe-uninitialized)
+  list(APPEND DLF_WARNINGS -Wno-maybe-uninitialized -Wno-array-bounds)
 endif()
 if(DLF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
