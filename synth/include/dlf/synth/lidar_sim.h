@@ -1,0 +1,61 @@
+// Simulated LiDAR of one synthetic frame: sparse points sampled from its dense disparity.
+//
+// A thin layer over calib/sampling.h (SampleUniform, SampleScanLines, ApplyNoise) that adds the
+// 3D coordinates of every point and a point-count target for the scan pattern.
+//
+// Input: a dense CV_32FC1 disparity map (pixels; NaN, Inf or <= 0 = no surface) of one frame
+// and that frame's intrinsics. Output: a SparseDepth on the same grid. Every point sits at a
+// pixel centre (x = column, y = row), carries the measured disparity d (pixels) and the
+// measured 3D point X, Y, Z (metres, that frame's camera: x right, y down, z forward) with
+// d = fx * B / Z and (x, y) its projection. At most one point per pixel, sorted row-major.
+//
+// Patterns:
+//  - kUniform: exactly num_points distinct pixels (fewer when fewer have a surface) drawn
+//    uniformly (calib::SampleUniform).
+//  - kScanLines: a rotating multi-beam LiDAR 8 cm above and 27 cm behind the camera
+//    (calib::SampleScanLines, HDL-64E-like beams). The azimuth step is chosen so that about
+//    num_points land in the image: the pattern is sampled once at 0.08 deg and, when that
+//    gives more than num_points, again with the step scaled up by the ratio.
+// Noise (calib::ApplyNoise): Gaussian range noise of range_noise_sigma metres, then a fraction
+// outlier_fraction of the points get a disparity uniform in
+// [outlier_min_disparity, outlier_max_disparity).
+// Determinism: uniform sampling without noise is bit-identical on every machine; the scan
+// pattern (atan2) and the noise (Box-Muller: log, cos) are identical for the same C library.
+#pragma once
+
+#include <dlf/calib/camera.h>
+#include <dlf/core/status.h>
+#include <dlf/core/types.h>
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <string>
+
+namespace dlf::synth {
+
+struct LidarOptions {
+  enum class Pattern { kUniform, kScanLines };
+  Pattern pattern = Pattern::kUniform;  ///< default uniform sampling
+  /// Number of points (uniform: exactly, when that many pixels have a surface; scan lines: an
+  /// upper target). Range [100, 20000]. Default 5000.
+  int num_points = 5000;
+  int scan_lines = 64;                   ///< beams of the scan pattern (>= 1). Default 64 (HDL-64E).
+  double scan_elevation_min_deg = -24.8; ///< lowest beam, degrees (up positive). Default HDL-64E.
+  double scan_elevation_max_deg = 2.0;   ///< highest beam, degrees (> min).
+  double range_noise_sigma = 0.0;  ///< metres, >= 0. Default 0 (exact depths).
+  double outlier_fraction = 0.0;   ///< [0, 1]. Default 0.
+  double outlier_min_disparity = 1.0, outlier_max_disparity = 128.0;  ///< pixels, 0 < min < max.
+
+  Status Validate() const;
+};
+
+/// Parses "uniform" or "scan" (also "scanlines"); the error names the value.
+Result<LidarOptions::Pattern> ParseLidarPattern(const std::string& name);
+
+/// Samples one frame's LiDAR. Errors: invalid options or intrinsics, disparity not CV_32FC1
+/// or empty.
+Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraIntrinsics& camera,
+                                  const LidarOptions& options, uint64_t seed);
+
+}  // namespace dlf::synth
