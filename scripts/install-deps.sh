@@ -9,7 +9,7 @@ PKGS=(
   libgflags-dev libgoogle-glog-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libsnappy-dev libdnnl-dev
-  python3-torch python3-numpy
+  python3-torch python3-numpy python3-opencv python3-tqdm
 )
 missing=()
 for p in "${PKGS[@]}"; do

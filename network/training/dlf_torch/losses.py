@@ -1,0 +1,63 @@
+"""Training losses of reference-network.md section 5.
+
+Both take the network's multiscale outputs [w6, w5, w4, w3, refined2] (NHWC [B, h, w, 4], in
+units of pixels / 20) and the ground truth gt NHWC [B, H, W, 4] in pixels, with an optional
+validity mask [B, H, W] (bool).
+"""
+
+import torch
+
+from . import ops
+
+MULTISCALE_WEIGHTS = (0.32, 0.08, 0.02, 0.01, 0.005)
+ROBUST_WEIGHTS = (1.0, 1.0, 1.0, 2.0, 4.0)
+FLOW_SCALE = 20.0
+
+
+def _nchw(t):
+    return t.permute(0, 3, 1, 2)
+
+
+def multiscale_loss(outputs, gt, valid=None, weights=MULTISCALE_WEIGHTS):
+    """Section 5.1: sum_l weight_l * mean_b sum_pixels ||o_l - resize(gt / 20)||_2.
+
+    The GT is brought to each output size with the legacy bilinear resize (point subsampling at
+    the integer scales used). No epsilon in the norm (torch's norm has a zero subgradient at 0).
+    valid: pixels outside it contribute nothing (FT3D: every pixel valid, as in the spec; the
+    synthetic data masks the few pixels without ground truth).
+    """
+    gt_rel = _nchw(gt) / FLOW_SCALE
+    mask = None if valid is None else valid[:, None].to(gt.dtype)
+    total = gt.new_zeros(())
+    for w, o in zip(weights, outputs):
+        size = (o.shape[1], o.shape[2])
+        g = ops.legacy_bilinear_resize(gt_rel, size)
+        e = torch.linalg.vector_norm(_nchw(o) - g, dim=1)  # [B, h, w]
+        if mask is not None:
+            e = e * ops.legacy_nearest_resize(mask, size)[:, 0]
+        total = total + w * e.sum(dim=(1, 2)).mean()
+    return total
+
+
+def robust_loss(outputs, gt, valid=None, weights=ROBUST_WEIGHTS):
+    """Section 5.2: sum_l weight_l * mean over the valid pixels of the whole batch of
+    (sum_c |up(o_l) - gt / 20| + 0.01)^0.4, up = legacy bilinear resize to the GT size.
+    valid defaults to gt d0 > 0. Returns 0 when no pixel is valid."""
+    if valid is None:
+        valid = gt[..., 2] > 0
+    gt_rel = _nchw(gt) / FLOW_SCALE
+    size = (gt.shape[1], gt.shape[2])
+    m = valid.to(gt.dtype)
+    n = m.sum()
+    total = gt.new_zeros(())
+    if n == 0:
+        return total
+    for w, o in zip(weights, outputs):
+        up = ops.legacy_bilinear_resize(_nchw(o), size)
+        l1 = (up - gt_rel).abs().sum(dim=1)
+        rho = torch.pow(l1 + 0.01, 0.4)
+        total = total + w * (rho * m).sum() / n
+    return total
+
+
+LOSSES = {"multiscale": multiscale_loss, "robust": robust_loss}

@@ -1,0 +1,123 @@
+#!/usr/bin/python3
+"""Train DeepLiDARFlow (PyTorch; CPU by default, CUDA when present with --device auto).
+
+Examples (run from the repository root with Debian's /usr/bin/python3):
+  network/training/prepare_data.sh            # synthetic train/validation sets in /work/cache
+  /usr/bin/python3 network/training/train.py --run_dir /work/cache/dlf-train/light \\
+      --widths light --crop 256x512 --max_minutes 60 --threads 1
+Running the same command again resumes from RUN_DIR/latest.pt (the stored training options
+are used; pass --override_config to replace them with the command line's).
+
+Data (--data):
+  kitti-layout  every frame of a KITTI-2015-layout folder (the synthetic generator's output);
+                --train_root / --val_root (defaults: /work/cache/dlf-synth/train, .../validation)
+  kitti2015     the KITTI 2015 'training' folder with the authors' split: 180 training frames,
+                the 20 test frames for validation (both roots point at the same folder); the
+                frame-t+1 input needs the authors' disp_occ_1_transformedOnSecFrame/ folder
+  ft3d          FlyingThings3D original layout (dlf_torch/data.py, Ft3dDataset), TRAIN minus
+                the last 50 scenes per letter for training, those 50 for validation
+Outputs in RUN_DIR: latest.pt (every --ckpt_minutes and at exit, atomic), best.pt (lowest
+validation SF at 5000 points), log.csv (one row per epoch of --epoch_steps steps).
+"""
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import torch  # noqa: E402
+
+from dlf_torch import data, trainer  # noqa: E402
+
+CACHE = os.environ.get("DLF_CACHE", "/work/cache")
+
+
+def build_parser():
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", default="kitti-layout", choices=["kitti-layout", "kitti2015", "ft3d"])
+    p.add_argument("--train_root", default=os.path.join(CACHE, "dlf-synth", "train"))
+    p.add_argument("--val_root", default=os.path.join(CACHE, "dlf-synth", "validation"))
+    p.add_argument("--run_dir", default=os.path.join(CACHE, "dlf-train", "default"))
+    p.add_argument("--widths", default="light",
+                   help="preset (authors, light, tiny) or a dlf.widths JSON object")
+    p.add_argument("--crop", default="256x512", help="training crop HxW, multiples of 64")
+    p.add_argument("--batch", type=int, default=2)
+    p.add_argument("--loss", default=None, choices=["multiscale", "robust"],
+                   help="default: multiscale (5.1) for kitti-layout/ft3d, robust (5.2) for"
+                        " kitti2015")
+    p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--weight_decay", type=float, default=1e-4, help="kernels only (coupled)")
+    p.add_argument("--aug", default="image", choices=["image", "faithful", "none"],
+                   help="photometric augmentation before mean subtraction (image), after it"
+                        " as the authors (faithful), or off")
+    p.add_argument("--scan_probability", type=float, default=0.5)
+    p.add_argument("--noise_sigma_max", type=float, default=0.005,
+                   help="relative depth noise sigma drawn in [0, this]")
+    p.add_argument("--outlier_max", type=float, default=0.005)
+    p.add_argument("--density_min", type=float, default=0.002)
+    p.add_argument("--density_max", type=float, default=0.2)
+    p.add_argument("--epoch_steps", type=int, default=200, help="steps per epoch (CSV row)")
+    p.add_argument("--val_count", type=int, default=20, help="validation frames (first N)")
+    p.add_argument("--val_seed", type=int, default=7)
+    p.add_argument("--ckpt_minutes", type=float, default=10.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max_minutes", type=float, default=None, help="stop this run after")
+    p.add_argument("--max_steps", type=int, default=None, help="stop at this total step")
+    p.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:k]")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    p.add_argument("--init", default=None, help="start from a weights .safetensors")
+    p.add_argument("--override_config", action="store_true",
+                   help="on resume, use the command line's options instead of the stored ones")
+    return p
+
+
+CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", "aug",
+               "scan_probability", "noise_sigma_max", "outlier_max", "density_min",
+               "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes")
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = trainer.pick_device(args.device)
+    loss = args.loss or ("robust" if args.data == "kitti2015" else "multiscale")
+    try:
+        opts = {k: getattr(args, k) for k in CONFIG_KEYS if k != "loss"}
+        opts["crop"] = trainer.parse_crop(args.crop)
+        trainer.parse_widths(args.widths)
+        cfg = trainer.Config(loss=loss, **opts)
+        latest = os.path.join(args.run_dir, "latest.pt")
+        if os.path.exists(latest) and not args.override_config:
+            stored = trainer.load_checkpoint(latest)["config"]
+            stored["crop"] = tuple(stored["crop"])
+            stored["val_points"] = tuple(stored["val_points"])
+            cfg = trainer.Config(**stored)
+        if args.data == "kitti-layout":
+            train_set = data.KittiLayoutDataset(args.train_root)
+            val_set = data.KittiLayoutDataset(args.val_root) if cfg.val_count else None
+        elif args.data == "kitti2015":
+            train_set = data.open_dataset("kitti2015", args.train_root, "train")
+            val_set = data.open_dataset("kitti2015", args.val_root, "test")
+        else:
+            train_set = data.open_dataset("ft3d", args.train_root, "train")
+            val_set = data.open_dataset("ft3d", args.val_root, "val")
+    except (ValueError, OSError) as e:
+        print(f"train.py: {e}", file=sys.stderr)
+        return 2
+    print(f"train.py: {len(train_set)} training frames ({args.train_root}),"
+          f" {0 if val_set is None else min(len(val_set), cfg.val_count)} validation frames,"
+          f" device {device}, {torch.get_num_threads()} thread(s), widths {cfg.widths},"
+          f" crop {cfg.crop[0]}x{cfg.crop[1]}, batch {cfg.batch}, loss {cfg.loss},"
+          f" aug {cfg.aug}", flush=True)
+    state = trainer.run(cfg, train_set, val_set, args.run_dir, device,
+                        max_minutes=args.max_minutes, max_steps=args.max_steps,
+                        init_weights=args.init, log=lambda m: print(m, flush=True))
+    print(trainer.describe(state, cfg, device), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
