@@ -1,0 +1,115 @@
+"""Losses of reference-network.md section 5 on hand-computed cases."""
+
+import os
+import sys
+import unittest
+
+import torch
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from dlf_torch import losses  # noqa: E402
+
+SIZES = [(1, 1), (2, 2), (4, 4), (8, 8), (16, 16)]  # levels 6..2 of a 64x64 input
+
+
+def outputs_const(values, batch=2):
+    """One constant NHWC output per level; values[l] is a 4-vector (pixels / 20)."""
+    return [torch.tensor(v, dtype=torch.float32).view(1, 1, 1, 4).expand(batch, h, w, 4).clone()
+            .requires_grad_(True) for v, (h, w) in zip(values, SIZES)]
+
+
+class MultiscaleLossTest(unittest.TestCase):
+    def test_sum_per_image_then_batch_mean(self):
+        gt = torch.zeros(2, 64, 64, 4)
+        gt[0, ..., 0] = 20.0   # image 0: u = 20 px -> 1 in /20 units, error 1 per pixel
+        gt[1, ..., 2] = 40.0   # image 1: d0 = 40 px -> 2, error 2 per pixel
+        loss = losses.multiscale_loss(outputs_const([[0, 0, 0, 0]] * 5), gt)
+        # sum_l w_l * mean(1 * n_l, 2 * n_l) with n_l = 1, 4, 16, 64, 256 pixels.
+        expected = 1.5 * (0.32 * 1 + 0.08 * 4 + 0.02 * 16 + 0.01 * 64 + 0.005 * 256)
+        self.assertAlmostEqual(loss.item(), expected, places=4)  # 4.32
+
+    def test_euclidean_norm_over_four_channels(self):
+        gt = torch.zeros(1, 64, 64, 4)
+        outs = outputs_const([[0.3, 0.4, 0, 0]] * 4 + [[0, 0, 1.2, 0.5]], batch=1)
+        loss = losses.multiscale_loss(outs, gt)
+        # 3-4-5: 0.5 per pixel at levels 6..3; 5-12-13: 1.3 per pixel at level 2 (256 px).
+        expected = 0.5 * (0.32 + 0.08 * 4 + 0.02 * 16 + 0.01 * 64) + 1.3 * 0.005 * 256
+        self.assertAlmostEqual(loss.item(), expected, places=4)
+
+    def test_gt_is_point_subsampled(self):
+        # Only GT pixels at (s*y, s*x) are seen at level scale s: a GT that is 20 px there and
+        # 0 elsewhere gives the same loss as a constant 20 px GT.
+        gt = torch.zeros(1, 64, 64, 4)
+        for s, (h, w) in zip((64, 32, 16, 8, 4), SIZES):
+            gt[0, ::s, ::s, 0] = 20.0
+        loss_sparse = losses.multiscale_loss(outputs_const([[0] * 4] * 5, 1), gt)
+        loss_const = losses.multiscale_loss(outputs_const([[0] * 4] * 5, 1),
+                                            torch.full((1, 64, 64, 4), 0.0).index_fill(
+                                                3, torch.tensor([0]), 20.0))
+        self.assertAlmostEqual(loss_sparse.item(), loss_const.item(), places=5)
+
+    def test_zero_error_has_zero_finite_gradient(self):
+        gt = torch.zeros(1, 64, 64, 4)
+        outs = outputs_const([[0, 0, 0, 0]] * 5, batch=1)
+        loss = losses.multiscale_loss(outs, gt)
+        loss.backward()
+        self.assertEqual(loss.item(), 0.0)
+        for o in outs:
+            self.assertTrue(torch.isfinite(o.grad).all())
+            self.assertEqual(o.grad.abs().sum().item(), 0.0)
+
+    def test_mask_removes_pixels(self):
+        gt = torch.zeros(1, 64, 64, 4)
+        gt[..., 0] = 20.0
+        valid = torch.zeros(1, 64, 64, dtype=torch.bool)
+        valid[:, :32] = True  # top half
+        loss = losses.multiscale_loss(outputs_const([[0] * 4] * 5, 1), gt, valid)
+        # Level 6 (1x1, samples row 0): 1 pixel; the others: half of their pixels.
+        expected = 0.32 * 1 + 0.08 * 2 + 0.02 * 8 + 0.01 * 32 + 0.005 * 128
+        self.assertAlmostEqual(loss.item(), expected, places=4)
+
+
+class RobustLossTest(unittest.TestCase):
+    def test_pooled_mean_and_weights(self):
+        gt = torch.zeros(2, 8, 8, 4)
+        gt[0, ..., 2] = 19.8                  # L1 = 0.99 -> (1.0)^0.4 = 1, all 64 valid
+        gt[1, :4, :, 2] = 20.0 * 31.99        # L1 = 31.99 -> 32^0.4 = 4, 32 valid pixels
+        outs = [torch.zeros(2, 1, 1, 4) for _ in range(5)]
+        loss = losses.robust_loss(outs, gt)
+        # Pooled over the batch: (64 * 1 + 32 * 4) / 96 = 2 (a per-image mean would be 2.5);
+        # weights 1 + 1 + 1 + 2 + 4 = 9.
+        self.assertAlmostEqual(loss.item(), 18.0, places=4)
+
+    def test_level_weights(self):
+        gt = torch.zeros(1, 8, 8, 4)
+        gt[..., 2] = 0.2  # d0 > 0 everywhere; GT_rel = (0, 0, 0.01, 0)
+        base = [0.0, 0.0, 0.01, 0.0]
+        # Exact outputs give (0 + 0.01)^0.4 per level; level k off by 0.99 in u gives 1.
+        for k, w in enumerate(losses.ROBUST_WEIGHTS):
+            outs = [torch.tensor(base).view(1, 1, 1, 4).clone() for _ in range(5)]
+            outs[k][..., 0] = 0.99
+            loss = losses.robust_loss(outs, gt)
+            expected = 9 * 0.01 ** 0.4 + w * (1.0 - 0.01 ** 0.4)
+            self.assertAlmostEqual(loss.item(), expected, places=4)
+
+    def test_prediction_is_upsampled_bilinearly(self):
+        # A 1x2 output (0 | 1 in u) upsampled to 1x4 by the legacy rule: x_in = x * 0.5,
+        # so columns get 0, 0.5, 1, 1 -> L1 against 0: those values.
+        gt = torch.zeros(1, 1, 4, 4)
+        gt[..., 2] = 1e-6 * 20  # valid, GT_rel d0 = 1e-6 (negligible)
+        o = torch.zeros(1, 1, 2, 4)
+        o[0, 0, 1, 0] = 1.0
+        outs = [torch.zeros(1, 1, 1, 4)] * 4 + [o]
+        loss = losses.robust_loss(outs, gt)
+        per = [(v + 1e-6 + 0.01) ** 0.4 for v in (0.0, 0.5, 1.0, 1.0)]
+        expected = 5 * (1e-6 + 0.01) ** 0.4 + 4 * sum(per) / 4
+        self.assertAlmostEqual(loss.item(), expected, places=4)
+
+    def test_no_valid_pixel_gives_zero(self):
+        loss = losses.robust_loss([torch.ones(1, 1, 1, 4)] * 5, torch.zeros(1, 4, 4, 4))
+        self.assertEqual(loss.item(), 0.0)
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -1,0 +1,148 @@
+"""Trainer: checkpoint-resume equivalence, CSV log, batches, checkpoint errors."""
+
+import csv
+import os
+import sys
+import tempfile
+import unittest
+
+import numpy as np
+import torch
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, ".."))
+sys.path.insert(0, HERE)
+
+import fake_kitti  # noqa: E402
+from dlf_torch import data, losses, trainer  # noqa: E402
+from dlf_torch.model import DeepLiDARFlow  # noqa: E402
+
+
+def quiet(_msg):
+    pass
+
+
+class TrainerTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        torch.set_num_threads(1)
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.root = fake_kitti.make_dataset(os.path.join(cls.tmp.name, "data"), 3, 96, 160)
+        cls.ds = data.KittiLayoutDataset(cls.root)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def cfg(self, **kw):
+        base = dict(widths="tiny", crop=(64, 128), batch=2, epoch_steps=100, val_count=0,
+                    seed=3)
+        base.update(kw)
+        return trainer.Config(**base)
+
+    def run_dir(self, name):
+        return os.path.join(self.tmp.name, name)
+
+    def params(self, run_dir):
+        return trainer.load_checkpoint(os.path.join(run_dir, "latest.pt"))["model"]
+
+    def test_resume_equals_uninterrupted(self):
+        cfg = self.cfg()
+        straight, split = self.run_dir("straight"), self.run_dir("split")
+        s3 = trainer.run(cfg, self.ds, None, straight, torch.device("cpu"), max_steps=3,
+                         log=quiet)
+        trainer.run(cfg, self.ds, None, split, torch.device("cpu"), max_steps=2, log=quiet)
+        two = self.params(split)
+        s = trainer.run(cfg, self.ds, None, split, torch.device("cpu"), max_steps=3, log=quiet)
+        self.assertEqual(s3["step"], 3)
+        self.assertEqual(s["step"], 3)
+        self.assertEqual(s["runs"], 2)
+        a, b = self.params(straight), self.params(split)
+        for k in a:
+            self.assertTrue(torch.equal(a[k], b[k]), k)
+        # The third step changed the weights, so the comparison above is not vacuous.
+        self.assertTrue(any(not torch.equal(a[k], two[k]) for k in a))
+        ca = trainer.load_checkpoint(os.path.join(straight, "latest.pt"))
+        cb = trainer.load_checkpoint(os.path.join(split, "latest.pt"))
+        self.assertEqual(ca["state"]["epoch_loss_sum"], cb["state"]["epoch_loss_sum"])
+        for ga, gb in zip(ca["optimizer"]["state"].values(), cb["optimizer"]["state"].values()):
+            self.assertTrue(torch.equal(ga["exp_avg_sq"], gb["exp_avg_sq"]))
+
+    def test_csv_log_rows(self):
+        cfg = self.cfg(epoch_steps=1, val_count=1, seed=5)
+        rd = self.run_dir("csv")
+        trainer.run(cfg, self.ds, self.ds, rd, torch.device("cpu"), max_steps=2, log=quiet)
+        with open(os.path.join(rd, "log.csv"), newline="") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            self.assertEqual(reader.fieldnames, trainer.CSV_FIELDS)
+        self.assertEqual([int(r["step"]) for r in rows], [1, 2])
+        self.assertLess(float(rows[0]["wall_time_s"]), float(rows[1]["wall_time_s"]))
+        for r in rows:
+            for n in (1000, 5000):
+                for k in ("D1", "D2", "Fl", "SF"):
+                    self.assertTrue(0.0 <= float(r[f"val_{k}_{n}"]) <= 100.0)
+                self.assertGreater(float(r[f"val_SF-EPE_{n}"]), 0.0)
+        # Row 1's train loss is the loss of step 0 computed independently from the initial
+        # weights (seeded initialisation) and the batch of step 0.
+        model = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(5))
+        x, gt, valid, _ = trainer.make_batch(self.ds, cfg, 0)
+        with torch.no_grad():
+            loss0 = losses.multiscale_loss(model(x).multiscale, gt, valid).item()
+        self.assertAlmostEqual(float(rows[0]["train_loss"]) / loss0, 1.0, places=5)
+        self.assertTrue(os.path.exists(os.path.join(rd, "best.pt")))
+
+    def test_csv_drops_rows_beyond_checkpoint(self):
+        path = os.path.join(self.tmp.name, "drop.csv")
+        for s in (10, 20, 30):
+            trainer.append_csv_row(path, {"step": s, "train_loss": "1"})
+        trainer.append_csv_row(path, {"step": 25, "train_loss": "2"}, max_step=25)
+        self.assertEqual([int(r["step"]) for r in trainer.read_csv_rows(path)], [10, 20, 25])
+
+    def test_batch_shapes_and_determinism(self):
+        cfg = self.cfg()
+        x, gt, valid, infos = trainer.make_batch(self.ds, cfg, 7)
+        self.assertEqual(tuple(x.shape), (2, 2, 64, 128, 4))
+        self.assertEqual(tuple(gt.shape), (2, 64, 128, 4))
+        self.assertEqual(tuple(valid.shape), (2, 64, 128))
+        x2, _, _, _ = trainer.make_batch(self.ds, cfg, 7)
+        self.assertTrue(torch.equal(x, x2))
+        x3, _, _, _ = trainer.make_batch(self.ds, cfg, 8)
+        self.assertFalse(torch.equal(x, x3))
+        # Disparity channel: 0 where no LiDAR, normalised values elsewhere; GT from the files.
+        d = x[..., 3]
+        self.assertGreater(int((d != 0).sum()), 0)
+        np.testing.assert_allclose(gt[..., 0].numpy()[valid.numpy()], 1.5)
+        for info in infos:
+            self.assertTrue(0.002 <= info["density"] <= 0.2)
+
+    def test_each_pass_visits_every_frame(self):
+        cfg = self.cfg(batch=1)
+        seen = [trainer.frame_index(cfg, 3, s, 0) for s in range(3)]
+        self.assertEqual(sorted(seen), [0, 1, 2])
+
+    def test_crop_larger_than_frame_is_an_error(self):
+        with self.assertRaisesRegex(ValueError, "smaller than the crop"):
+            trainer.make_batch(self.ds, self.cfg(crop=(128, 128)), 0)
+
+    def test_corrupt_checkpoint_names_the_file(self):
+        path = os.path.join(self.tmp.name, "bad.pt")
+        with open(path, "wb") as f:
+            f.write(b"not a checkpoint")
+        with self.assertRaisesRegex(ValueError, "bad.pt"):
+            trainer.load_checkpoint(path)
+
+    def test_option_validation(self):
+        with self.assertRaises(ValueError):
+            trainer.parse_crop("100x128")
+        with self.assertRaises(ValueError):
+            trainer.parse_widths("enormous")
+        with self.assertRaises(ValueError):
+            trainer.Config(loss="l2")
+        with self.assertRaises(ValueError):
+            trainer.Config(bogus=1)
+
+
+if __name__ == "__main__":
+    unittest.main()
