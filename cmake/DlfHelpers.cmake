@@ -20,7 +20,14 @@ function(dlf_add_tests dir)
   foreach(t ${tests})
     get_filename_component(n ${t} NAME_WE)
     add_executable(${n} ${t})
-    target_link_libraries(${n} PRIVATE dlf::dlf dlf_test_common GTest::gtest_main GTest::gmock)
+    # A test links only its own module (and what that module depends on), so that work in
+    # progress in one module does not break the tests of another; tests/apps link everything.
+    if(TARGET dlf_${dir})
+      target_link_libraries(${n} PRIVATE dlf::${dir})
+    else()
+      target_link_libraries(${n} PRIVATE dlf::dlf)
+    endif()
+    target_link_libraries(${n} PRIVATE dlf_test_common GTest::gtest_main GTest::gmock)
     target_compile_options(${n} PRIVATE ${DLF_WARNINGS})
     gtest_discover_tests(${n} DISCOVERY_TIMEOUT 60
       PROPERTIES ENVIRONMENT "DLF_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
