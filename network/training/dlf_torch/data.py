@@ -136,6 +136,11 @@ class KittiLayoutDataset:
             raise DataError(f"{self.root}: no image_2/ folder (not a KITTI-layout dataset)")
         if ids is None:
             ids = sorted(f[:-7] for f in os.listdir(img_dir) if f.endswith("_10.png"))
+            meta = os.path.join(self.root, "synth_meta")
+            if os.path.isdir(meta):
+                # The generator writes synth_meta/NNNNNN.json last: only complete frames.
+                done = {f[:-5] for f in os.listdir(meta) if f.endswith(".json")}
+                ids = [i for i in ids if i in done]
         self.ids = list(ids)
         if not self.ids:
             raise DataError(f"{img_dir}: no *_10.png frames")

@@ -330,7 +330,7 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
     csv_path = os.path.join(run_dir, "log.csv")
     widths = parse_widths(cfg.widths) if isinstance(cfg.widths, str) else cfg.widths
     state = {"step": 0, "elapsed_s": 0.0, "epoch_loss_sum": 0.0, "epoch_loss_n": 0,
-             "best_sf5000": None, "runs": 0}
+             "best_sf5000": None, "runs": 0, "hardware": []}
     if os.path.exists(latest):
         ck = load_checkpoint(latest, device)
         model = DeepLiDARFlow(Widths.from_json(ck["widths"])).to(device)
@@ -352,6 +352,8 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
         opt = make_optimizer(model, cfg)
         torch.manual_seed(cfg.seed)
     state["runs"] += 1
+    hw = hardware_string(device)
+    state["hardware"] = [h for h in state.get("hardware", []) if h != hw] + [hw]
 
     stop = {"flag": False}
 

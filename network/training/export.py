@@ -1,0 +1,196 @@
+#!/usr/bin/python3
+"""Export a training checkpoint to a float16 safetensors weights file (network/FORMAT.md) and
+write the model card with the metrics measured on the exported (fp16-rounded) weights.
+
+  /usr/bin/python3 network/training/export.py \\
+      --checkpoint /work/cache/dlf-train/default/latest.pt \\
+      --out models/deeplidarflow-default.safetensors --card models/MODEL_CARD.md
+
+Metrics: per-frame averages (reference-network.md section 7) on the first --eval_count frames
+of the synthetic validation split and (when --test_root exists) the test split, at 1000 and 5000
+uniformly sampled LiDAR points per frame (fixed seed, no noise), full resolution through the
+resize64 rule; on the test split also baseline (a): zero flow with d0 = d1 = the
+nearest-neighbour-filled LiDAR at t.
+"""
+
+import argparse
+import collections
+import datetime
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from dlf_torch import data, metrics, model as model_lib, safetensors_io, trainer  # noqa: E402
+from dlf_torch.model import DeepLiDARFlow, Widths  # noqa: E402
+
+CACHE = os.environ.get("DLF_CACHE", "/work/cache")
+
+
+def export_fp16(ck, out_path, provenance):
+    """Write the checkpoint's weights as F16 in the FORMAT.md layout. Returns the model."""
+    net = DeepLiDARFlow(Widths.from_json(ck["widths"]))
+    net.load_state_dict(ck["model"])
+    state = collections.OrderedDict()
+    for name, t in net.tf_state().items():
+        a = t.numpy()
+        if np.abs(a).max(initial=0.0) > 65504.0:
+            raise ValueError(f"tensor {name} exceeds the float16 range")
+        state[name] = a.astype(np.float16)
+    metadata = {
+        "dlf.format": model_lib.FORMAT_NAME,
+        "dlf.format_version": model_lib.FORMAT_VERSION,
+        "dlf.widths": net.widths.to_json(),
+        "dlf.preprocessing": json.dumps(model_lib.KITTI_PREPROCESSING, separators=(",", ":")),
+        "dlf.provenance": json.dumps(provenance, separators=(",", ":")),
+    }
+    safetensors_io.save(out_path, state, metadata)
+    return net
+
+
+def evaluate(net, dataset, count, points, seed, baseline=False):
+    count = min(count, len(dataset))
+    rows = {n: [] for n in points}
+    base = {n: [] for n in points}
+    for i in range(count):
+        s = dataset[i]
+        for n in points:
+            l0, l1 = metrics.validation_lidar(s, n, seed, i)
+            pred = trainer.preprocess.predict(net, s["image0"], s["image1"], l0, l1)
+            rows[n].append(metrics.frame_metrics(pred, s["gt"], s["valid"]))
+            if baseline:
+                base[n].append(metrics.frame_metrics(metrics.zero_flow_baseline(l0), s["gt"],
+                                                     s["valid"]))
+    res = {n: metrics.mean_metrics(r) for n, r in rows.items()}
+    bres = {n: metrics.mean_metrics(r) for n, r in base.items()} if baseline else None
+    return count, res, bres
+
+
+def table(title_rows):
+    lines = ["| set | LiDAR points | D1 % | D2 % | Fl % | SF % | SF-EPE px |",
+             "|---|---|---|---|---|---|---|"]
+    for label, n, m in title_rows:
+        lines.append(f"| {label} | {n} | " + " | ".join(
+            f"{m[k]:.2f}" if k != "SF-EPE" else f"{m[k]:.3f}" for k in metrics.NAMES) + " |")
+    return "\n".join(lines)
+
+
+def read_generator_info(path):
+    info = {}
+    if path and os.path.exists(path):
+        with open(path) as f:
+            for line in f:
+                if "=" in line:
+                    k, v = line.rstrip("\n").split("=", 1)
+                    info[k] = v
+    return info
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--checkpoint", default=os.path.join(CACHE, "dlf-train", "default",
+                                                        "latest.pt"))
+    p.add_argument("--out", default="models/deeplidarflow-default.safetensors")
+    p.add_argument("--card", default="models/MODEL_CARD.md")
+    p.add_argument("--val_root", default=os.path.join(CACHE, "dlf-synth", "validation"))
+    p.add_argument("--test_root", default=os.path.join(CACHE, "dlf-synth", "test"))
+    p.add_argument("--generator_info", default=os.path.join(CACHE, "dlf-synth",
+                                                            "GENERATOR.txt"))
+    p.add_argument("--eval_count", type=int, default=20)
+    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--notes", default="", help="extra text for the model card")
+    args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    try:
+        ck = trainer.load_checkpoint(args.checkpoint)
+    except (ValueError, OSError) as e:
+        print(f"export.py: {e}", file=sys.stderr)
+        return 2
+    st, cfg = ck["state"], ck["config"]
+    gen = read_generator_info(args.generator_info)
+    provenance = {
+        "trainer": "network/training/train.py (PyTorch, from scratch)",
+        "data": "synthetic KITTI-layout frames from dlf-synth (synth/), train split seeds"
+                " 1000000+i, validation 2000000+i",
+        "generator_commit": gen.get("generator_commit", "unknown"),
+        "train_frames": gen.get("train", "unknown"),
+        "iterations": st["step"], "batch": cfg["batch"], "crop": cfg["crop"],
+        "loss": cfg["loss"], "wall_time_s": round(st["elapsed_s"], 1),
+        "hardware": st.get("hardware", []), "seed": cfg["seed"],
+        "exported": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    export_fp16(ck, args.out, provenance)
+    net, _ = DeepLiDARFlow.from_safetensors(args.out)  # evaluate what ships (fp16-rounded)
+    net.eval()
+    print(f"export.py: wrote {args.out} ({os.path.getsize(args.out) / 1e6:.2f} MB,"
+          f" {model_lib.count_parameters(net)} parameters)", flush=True)
+
+    t0 = time.time()
+    rows, base_rows, counts = [], [], {}
+    pts = (1000, 5000)
+    if os.path.isdir(args.val_root):
+        n, res, _ = evaluate(net, data.KittiLayoutDataset(args.val_root), args.eval_count, pts,
+                             cfg.get("val_seed", 7))
+        counts["validation"] = n
+        rows += [(f"validation ({n} frames)", k, res[k]) for k in pts]
+    if os.path.isdir(args.test_root):
+        n, res, bres = evaluate(net, data.KittiLayoutDataset(args.test_root), args.eval_count,
+                                pts, 11, baseline=True)
+        counts["test"] = n
+        rows += [(f"test ({n} frames)", k, res[k]) for k in pts]
+        base_rows += [(f"test ({n} frames), baseline (a)", k, bres[k]) for k in pts]
+    print(f"export.py: evaluation took {time.time() - t0:.0f} s", flush=True)
+    print(table(rows + base_rows), flush=True)
+
+    widths = Widths.from_json(ck["widths"])
+    preset = next((k for k, v in trainer.WIDTH_PRESETS.items() if v == widths), "custom")
+    hours = st["elapsed_s"] / 3600.0
+    card = f"""# Model card: {os.path.basename(args.out)}
+
+DeepLiDARFlow (reference-network.md) trained from scratch with `network/training/train.py` on
+synthetic data only. Exported by `network/training/export.py` on {provenance['exported']} as
+float16 safetensors (network/FORMAT.md; readers convert to float32), KITTI preprocessing
+constants, input rule resize64.
+
+## Training state
+- Widths: `{preset}` = `{widths.to_json()}` ({model_lib.count_parameters(net)} parameters).
+- Iterations: {st['step']} (batch {cfg['batch']}, random crops {cfg['crop'][0]}x{cfg['crop'][1]}),
+  loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {cfg['lr']}, coupled weight decay
+  {cfg['weight_decay']} on kernels, seed {cfg['seed']}.
+- Wall time: {st['elapsed_s']:.0f} s ({hours:.2f} h) of training over {st.get('runs', 1)} run(s).
+- Hardware: {'; '.join(st.get('hardware', [])) or 'unknown'}.
+- LiDAR during training: density log-uniform in [{cfg['density_min'] * 100:.1f} %,
+  {cfg['density_max'] * 100:.0f} %] of the pixels, uniform or scan-line pattern (p =
+  {cfg['scan_probability']}), relative depth noise up to {cfg['noise_sigma_max']}, outliers up to
+  {cfg['outlier_max']}; photometric augmentation mode `{cfg['aug']}`.
+
+## Data
+- Generator: `dlf-synth` (synth/), commit {gen.get('generator_commit', 'unknown')}, default
+  options (1242x375, KITTI intrinsics). Splits by seed: train 1000000 + i
+  ({gen.get('train', 'unknown')}), validation 2000000 + i, test 3000000 + i.
+- Frame-t+1 LiDAR input sampled from disp_dense_1 (dense t+1 disparity in its own view).
+
+## Metrics (exported fp16 weights)
+Per-frame averages of section 7 over the first frames of each split, full resolution, LiDAR =
+exactly N uniform points per frame (fixed seeds, no noise). Baseline (a): u = v = 0, d0 = d1 =
+the nearest-neighbour-filled LiDAR at t. The conventional baseline (b) is not measured here.
+
+{table(rows + base_rows)}
+
+{args.notes}
+"""
+    trainer.write_atomic_text(args.card, card)
+    print(f"export.py: wrote {args.card}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# Writes the synthetic training data into a cache outside the repository (the repository never
+# holds a data set): builds dlf-synth when it is missing, then generates the fixed-seed splits.
+#
+#   network/training/prepare_data.sh [--train N] [--validation N] [--test N]
+#                                    [--out DIR] [--build DIR] [--threads T]
+# Defaults: 400 train, 20 validation, 20 test frames (1242x375, the generator's defaults),
+# out /work/cache/dlf-synth (or $DLF_CACHE/dlf-synth), build dir <repo>/build-trainer, 1 thread.
+# Frames already complete (synth_meta/NNNNNN.json is written last) are kept, so the script can
+# be re-run to grow a split. Seeds: split s, index i -> fixed seed (synth/dataset_writer.h:
+# train 1000000 + i, validation 2000000 + i, test 3000000 + i).
+set -euo pipefail
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+OUT="${DLF_CACHE:-/work/cache}/dlf-synth"
+BUILD="$REPO/build-trainer"
+N_TRAIN=400 N_VAL=20 N_TEST=20 THREADS=1
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --train) N_TRAIN="$2"; shift 2 ;;
+    --validation) N_VAL="$2"; shift 2 ;;
+    --test) N_TEST="$2"; shift 2 ;;
+    --out) OUT="$2"; shift 2 ;;
+    --build) BUILD="$2"; shift 2 ;;
+    --threads) THREADS="$2"; shift 2 ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    *) echo "prepare_data.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+case "$OUT" in
+  "$REPO"|"$REPO"/*) echo "prepare_data.sh: --out $OUT is inside the repository; use a cache" \
+                          "folder outside it" >&2; exit 2 ;;
+esac
+SYNTH="$BUILD/bin/dlf-synth"
+if [ ! -x "$SYNTH" ]; then
+  echo "prepare_data.sh: building dlf-synth in $BUILD"
+  cmake -S "$REPO" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DDLF_BUILD_BENCHMARKS=OFF >/dev/null
+  cmake --build "$BUILD" --target dlf-synth -j2
+fi
+for spec in "train:$N_TRAIN" "validation:$N_VAL" "test:$N_TEST"; do
+  split="${spec%%:*}" want="${spec##*:}"
+  dir="$OUT/$split"
+  mkdir -p "$dir"
+  # First index without a complete frame (frames are written in index order).
+  have=0
+  while [ -f "$dir/synth_meta/$(printf %06d "$have").json" ]; do have=$((have + 1)); done
+  if [ "$have" -ge "$want" ]; then
+    echo "prepare_data.sh: $dir has $have frames (>= $want)"
+    continue
+  fi
+  echo "prepare_data.sh: $split frames $have .. $((want - 1)) -> $dir"
+  "$SYNTH" --out "$dir" --split "$split" --first "$have" --count "$((want - have))" \
+    --threads "$THREADS" --quiet
+done
+# Provenance for the model card: generator commit (last change under synth/) and the splits.
+{
+  echo "generator_commit=$(git -C "$REPO" log -1 --format=%H -- synth apps/dlf-synth.cc 2>/dev/null || echo unknown)"
+  echo "generator_dirty=$(git -C "$REPO" status --porcelain -- synth apps/dlf-synth.cc 2>/dev/null | wc -l)"
+  echo "options=defaults (1242x375), --threads $THREADS"
+  for split in train validation test; do
+    n=$(ls "$OUT/$split/synth_meta" 2>/dev/null | wc -l)
+    echo "$split=$n frames"
+  done
+} > "$OUT/GENERATOR.txt"
+echo "prepare_data.sh: done ($OUT)"
