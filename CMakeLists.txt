@@ -33,22 +33,16 @@ find_package(glog REQUIRED)
 find_package(dnnl CONFIG QUIET)
 
 set(DLF_WARNINGS -Wall -Wextra)
-# GCC 12 reports false "maybe-uninitialized" warnings inside its own AVX-512 intrinsic headers
-# and "array-bounds" ones on Eigen's packet loads when Eigen is compiled with -march=native
-# (GCC bugs 105593, 106247); they are not in project code.
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-  list(APPEND DLF_WARNINGS -Wno-maybe-uninitialized -Wno-array-bounds)
-endif()
 if(DLF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# -march=native is applied to the network module only (network/CMakeLists.txt). Elsewhere the
+# default ISA is kept on purpose: Debian's Ceres is built for generic x86-64, and Eigen types in
+# its headers change layout (alignment) under AVX-512, which corrupts memory across the boundary.
 if(DLF_NATIVE_ARCH)
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag(-march=native DLF_HAS_MARCH_NATIVE)
-  if(DLF_HAS_MARCH_NATIVE)
-    add_compile_options(-march=native)
-  endif()
 endif()
 
 # Modules, lowest layer first (ARCHITECTURE.md section 3).
