@@ -1,0 +1,483 @@
+// Optimised operators (see ops.h): OpenMP-parallel loops written for auto-vectorisation, and
+// convolutions through oneDNN (DLF_HAVE_DNNL) or a blocked direct kernel.
+#include <dlf/core/status.h>
+#include <dlf/network/ops.h>
+
+#include <omp.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+
+#if DLF_HAVE_DNNL
+#include <oneapi/dnnl/dnnl.hpp>
+#endif
+
+namespace dlf::network::fast {
+namespace {
+
+inline float Act(float v, float slope) { return v > 0 ? v : v * slope; }
+
+// acc[p][co] += sum_ci in_p[ci] * w[ci][co] for P pixels (in_p = in + p * in_stride).
+template <int P>
+inline void MicroKernel(float* __restrict acc, const float* __restrict in, size_t in_stride,
+                        const float* __restrict w, int cin, int cout) {
+  for (int ci = 0; ci < cin; ++ci) {
+    const float* __restrict wr = w + static_cast<size_t>(ci) * cout;
+    for (int p = 0; p < P; ++p) {
+      const float a = in[p * in_stride + ci];
+      float* __restrict ap = acc + p * cout;
+#pragma omp simd
+      for (int co = 0; co < cout; ++co) ap[co] += a * wr[co];
+    }
+  }
+}
+
+#if DLF_HAVE_DNNL
+dnnl::engine& Engine() {
+  static dnnl::engine e(dnnl::engine::kind::cpu, 0);
+  return e;
+}
+#endif
+
+}  // namespace
+
+namespace {
+std::atomic<bool> g_use_onednn{true};
+}  // namespace
+
+bool HaveOneDnn() { return DLF_HAVE_DNNL + 0 != 0; }
+void SetUseOneDnn(bool enable) { g_use_onednn = enable; }
+bool UsingOneDnn() { return HaveOneDnn() && g_use_onednn; }
+
+struct ConvOp::Impl {
+  int kh = 3, kw = 3, cin = 0, cout = 0, stride = 1, dilation = 1;
+  bool deconv = false;
+  std::vector<float> w;     // [kh][kw][cin][cout] for both kinds
+  std::vector<float> bias;  // [cout], zeros when absent
+  std::vector<float> nconv_bias, nconv_sums;  // nconv only: b and sum of S per output channel
+#if DLF_HAVE_DNNL
+  struct Plan {
+    int n, h, w;
+    float slope;
+    dnnl::primitive prim;
+    dnnl::memory weights, bias;
+    dnnl::memory::desc src_md, dst_md;
+  };
+  std::vector<Plan> plans;
+
+  Plan& GetPlan(int n, int h, int wd, int oh, int ow, float slope) {
+    for (Plan& p : plans)
+      if (p.n == n && p.h == h && p.w == wd && p.slope == slope) return p;
+    using tag = dnnl::memory::format_tag;
+    using dt = dnnl::memory::data_type;
+    dnnl::memory::desc src_md({n, cin, h, wd}, dt::f32, tag::nhwc);
+    dnnl::memory::desc dst_md({n, cout, oh, ow}, dt::f32, tag::nhwc);
+    dnnl::memory::desc w_any({cout, cin, kh, kw}, dt::f32, tag::any);
+    dnnl::memory::desc b_md({cout}, dt::f32, tag::x);
+    dnnl::primitive_attr attr;
+    if (slope != kLinear) {
+      dnnl::post_ops po;
+      po.append_eltwise(1.0f, dnnl::algorithm::eltwise_relu, slope, 0.0f);
+      attr.set_post_ops(po);
+    }
+    Plan plan{n, h, wd, slope, {}, {}, {}, src_md, dst_md};
+    dnnl::memory::desc weights_md;
+    if (!deconv) {
+      const SamePadding py = ComputeSamePadding(h, kh, stride, dilation);
+      const SamePadding px = ComputeSamePadding(wd, kw, stride, dilation);
+      dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, dnnl::algorithm::convolution_direct,
+                                        src_md, w_any, b_md, dst_md, {stride, stride},
+                                        {dilation - 1, dilation - 1}, {py.before, px.before}, {py.after, px.after});
+      dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
+      weights_md = pd.weights_desc();
+      plan.prim = dnnl::convolution_forward(pd);
+    } else {
+      dnnl::deconvolution_forward::desc d(dnnl::prop_kind::forward_inference,
+                                          dnnl::algorithm::deconvolution_direct, src_md, w_any, b_md, dst_md,
+                                          {2, 2}, {1, 1}, {1, 1});
+      dnnl::deconvolution_forward::primitive_desc pd(d, attr, Engine());
+      weights_md = pd.weights_desc();
+      plan.prim = dnnl::deconvolution_forward(pd);
+    }
+    // Reorder the [kh][kw][cin][cout] (= hwio) weights once into the primitive's layout.
+    dnnl::memory user_w({{cout, cin, kh, kw}, dt::f32, tag::hwio}, Engine(), w.data());
+    plan.weights = dnnl::memory(weights_md, Engine());
+    dnnl::stream s(Engine());
+    dnnl::reorder(user_w, plan.weights).execute(s, user_w, plan.weights);
+    s.wait();
+    plan.bias = dnnl::memory(b_md, Engine(), bias.data());
+    plans.push_back(std::move(plan));
+    return plans.back();
+  }
+#endif
+
+  void RunDirect(const Tensor& in, float slope, Tensor* out, int num_threads) const;
+};
+
+ConvOp::ConvOp() : impl_(std::make_unique<Impl>()) {}
+ConvOp::~ConvOp() = default;
+ConvOp::ConvOp(ConvOp&&) noexcept = default;
+ConvOp& ConvOp::operator=(ConvOp&&) noexcept = default;
+int ConvOp::cin() const { return impl_->cin; }
+int ConvOp::cout() const { return impl_->cout; }
+
+void ConvOp::InitConv(const ConvKernel& k, int stride, int dilation) {
+  Impl& m = *impl_;
+  m = Impl();
+  m.kh = k.kh;
+  m.kw = k.kw;
+  m.cin = k.cin;
+  m.cout = k.cout;
+  m.stride = stride;
+  m.dilation = dilation;
+  m.w.assign(k.kernel, k.kernel + static_cast<size_t>(k.kh) * k.kw * k.cin * k.cout);
+  m.bias.assign(k.cout, 0.0f);
+  if (k.bias) m.bias.assign(k.bias, k.bias + k.cout);
+}
+
+void ConvOp::InitDeconv(const ConvKernel& k) {
+  DLF_CHECK(k.kh == 4 && k.kw == 4);
+  InitConv(k, 2, 1);
+  Impl& m = *impl_;
+  m.deconv = true;
+  // [ky][kx][co][ci] -> [ky][kx][ci][co]
+  for (int t = 0; t < 16; ++t)
+    for (int co = 0; co < k.cout; ++co)
+      for (int ci = 0; ci < k.cin; ++ci)
+        m.w[(static_cast<size_t>(t) * k.cin + ci) * k.cout + co] =
+            k.kernel[(static_cast<size_t>(t) * k.cout + co) * k.cin + ci];
+}
+
+void ConvOp::InitNConv(const NConvKernel& k) {
+  InitConv({k.softplus_kernel, nullptr, 3, 3, k.cin, k.cout}, 1, 1);
+  Impl& m = *impl_;
+  m.nconv_bias.assign(k.bias, k.bias + k.cout);
+  std::vector<double> sums(k.cout, 0.0);
+  for (int t = 0; t < 9 * k.cin; ++t)
+    for (int co = 0; co < k.cout; ++co) sums[co] += m.w[static_cast<size_t>(t) * k.cout + co];
+  m.nconv_sums.assign(sums.begin(), sums.end());
+}
+
+void ConvOp::Impl::RunDirect(const Tensor& in, float slope, Tensor* out, int num_threads) const {
+  const int H = in.h(), W = in.w();
+  int oh, ow, pad_t = 0, pad_l = 0;
+  if (deconv) {
+    oh = 2 * H;
+    ow = 2 * W;
+  } else {
+    const SamePadding py = ComputeSamePadding(H, kh, stride, dilation);
+    const SamePadding px = ComputeSamePadding(W, kw, stride, dilation);
+    oh = py.out;
+    ow = px.out;
+    pad_t = py.before;
+    pad_l = px.before;
+  }
+  out->Reshape(in.n(), oh, ow, cout);
+  const size_t tap = static_cast<size_t>(cin) * cout;
+  const int rows = in.n() * oh;
+#pragma omp parallel num_threads(num_threads)
+  {
+    std::vector<float> accv(static_cast<size_t>(4) * cout);
+    float* acc = accv.data();
+#pragma omp for schedule(static)
+    for (int r = 0; r < rows; ++r) {
+      const int n = r / oh, oy = r % oh;
+      for (int ox0 = 0; ox0 < ow; ox0 += 4) {
+        const int np = std::min(4, ow - ox0);
+        for (int p = 0; p < np; ++p) std::memcpy(acc + p * cout, bias.data(), sizeof(float) * cout);
+        if (!deconv) {
+          for (int ky = 0; ky < kh; ++ky) {
+            const int iy = oy * stride - pad_t + ky * dilation;
+            if (iy < 0 || iy >= H) continue;
+            for (int kx = 0; kx < kw; ++kx) {
+              const float* wk = w.data() + (static_cast<size_t>(ky) * kw + kx) * tap;
+              const int ix0 = ox0 * stride - pad_l + kx * dilation;
+              const int ixl = (ox0 + np - 1) * stride - pad_l + kx * dilation;
+              if (np == 4 && ix0 >= 0 && ixl < W) {
+                MicroKernel<4>(acc, in.pixel(n, iy, ix0), static_cast<size_t>(stride) * cin, wk, cin, cout);
+              } else {
+                for (int p = 0; p < np; ++p) {
+                  const int ix = ix0 + p * stride;
+                  if (ix < 0 || ix >= W) continue;
+                  MicroKernel<1>(acc + p * cout, in.pixel(n, iy, ix), 0, wk, cin, cout);
+                }
+              }
+            }
+          }
+        } else {
+          // Gather form: output (oy, ox) receives input (i, j) through tap (ky, kx) with
+          // oy = 2i + ky - 1, ox = 2j + kx - 1.
+          for (int p = 0; p < np; ++p) {
+            const int ox = ox0 + p;
+            for (int ky = (oy + 1) & 1; ky < 4; ky += 2) {
+              const int i = (oy + 1 - ky) / 2;
+              if (i < 0 || i >= H) continue;
+              for (int kx = (ox + 1) & 1; kx < 4; kx += 2) {
+                const int j = (ox + 1 - kx) / 2;
+                if (j < 0 || j >= W) continue;
+                MicroKernel<1>(acc + p * cout, in.pixel(n, i, j), 0,
+                               w.data() + (static_cast<size_t>(ky) * 4 + kx) * tap, cin, cout);
+              }
+            }
+          }
+        }
+        for (int p = 0; p < np; ++p) {
+          float* dst = out->pixel(n, oy, ox0 + p);
+          for (int co = 0; co < cout; ++co) dst[co] = Act(acc[p * cout + co], slope);
+        }
+      }
+    }
+  }
+}
+
+void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
+  Impl& m = *impl_;
+  DLF_CHECK(in.c() == m.cin && in.data() != out->data());
+#if DLF_HAVE_DNNL
+  if (!g_use_onednn) {
+    m.RunDirect(in, slope, out, num_threads);
+    return;
+  }
+  int oh, ow;
+  if (m.deconv) {
+    oh = 2 * in.h();
+    ow = 2 * in.w();
+  } else {
+    oh = ComputeSamePadding(in.h(), m.kh, m.stride, m.dilation).out;
+    ow = ComputeSamePadding(in.w(), m.kw, m.stride, m.dilation).out;
+  }
+  out->Reshape(in.n(), oh, ow, m.cout);
+  Impl::Plan& plan = m.GetPlan(in.n(), in.h(), in.w(), oh, ow, slope);
+  dnnl::memory src(plan.src_md, Engine(), const_cast<float*>(in.data()));
+  dnnl::memory dst(plan.dst_md, Engine(), out->data());
+  omp_set_num_threads(num_threads);
+  dnnl::stream s(Engine());
+  plan.prim.execute(s, {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, plan.weights}, {DNNL_ARG_BIAS, plan.bias},
+                        {DNNL_ARG_DST, dst}});
+  s.wait();
+#else
+  m.RunDirect(in, slope, out, num_threads);
+#endif
+}
+
+void ConvOp::RunNConv(const Tensor& data, const Tensor& conf, Tensor* out_data, Tensor* out_conf,
+                      Tensor* scratch_in, Tensor* scratch_out, int num_threads) {
+  Impl& m = *impl_;
+  DLF_CHECK(data.SameShape(conf) && data.c() == m.cin && !m.nconv_bias.empty());
+  // One convolution over a batch of 2n images: [conf ; data * conf] (same kernel S).
+  const int n = data.n();
+  const size_t half = data.size();
+  scratch_in->Reshape(2 * n, data.h(), data.w(), data.c());
+  float* si = scratch_in->data();
+  std::memcpy(si, conf.data(), half * sizeof(float));
+  const float* d = data.data();
+  const float* c = conf.data();
+#pragma omp parallel for simd num_threads(num_threads) schedule(static)
+  for (size_t i = 0; i < half; ++i) si[half + i] = d[i] * c[i];
+  Run(*scratch_in, kLinear, scratch_out, num_threads);
+  const int H = scratch_out->h(), W = scratch_out->w(), C = m.cout;
+  out_data->Reshape(n, H, W, C);
+  out_conf->Reshape(n, H, W, C);
+  const size_t pixels = static_cast<size_t>(n) * H * W;
+  const float* den = scratch_out->data();
+  const float* num = den + pixels * C;
+  const float* b = m.nconv_bias.data();
+  const float* sums = m.nconv_sums.data();
+  float* od = out_data->data();
+  float* oc = out_conf->data();
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (size_t p = 0; p < pixels; ++p) {
+    const size_t o = p * C;
+#pragma omp simd
+    for (int co = 0; co < C; ++co) {
+      const float dd = den[o + co];
+      od[o + co] = Act(num[o + co] / (dd + 1e-5f) + b[co], 0.2f);
+      oc[o + co] = dd / sums[co];
+    }
+  }
+}
+
+void ConfMaxPool(const Tensor& data, const Tensor& conf, Tensor* out_data, Tensor* out_conf, int num_threads) {
+  DLF_CHECK(data.SameShape(conf));
+  const int oh = data.h() / 2, ow = data.w() / 2, C = data.c();
+  out_data->Reshape(data.n(), oh, ow, C);
+  out_conf->Reshape(data.n(), oh, ow, C);
+  const int rows = data.n() * oh;
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const int n = r / oh, y = r % oh;
+    for (int x = 0; x < ow; ++x) {
+      const float* c00 = conf.pixel(n, 2 * y, 2 * x);
+      const float* c01 = c00 + C;
+      const float* c10 = conf.pixel(n, 2 * y + 1, 2 * x);
+      const float* c11 = c10 + C;
+      const float* d00 = data.pixel(n, 2 * y, 2 * x);
+      const float* d01 = d00 + C;
+      const float* d10 = data.pixel(n, 2 * y + 1, 2 * x);
+      const float* d11 = d10 + C;
+      float* oc = out_conf->pixel(n, y, x);
+      float* od = out_data->pixel(n, y, x);
+#pragma omp simd
+      for (int c = 0; c < C; ++c) {
+        float best = c00[c], val = d00[c];
+        if (c01[c] > best) { best = c01[c]; val = d01[c]; }
+        if (c10[c] > best) { best = c10[c]; val = d10[c]; }
+        if (c11[c] > best) { best = c11[c]; val = d11[c]; }
+        oc[c] = best;
+        od[c] = val;
+      }
+    }
+  }
+}
+
+void UpsampleNearest2x(const Tensor& in, Tensor* out, int num_threads) {
+  out->Reshape(in.n(), 2 * in.h(), 2 * in.w(), in.c());
+  const int rows = out->n() * out->h();
+  const size_t bytes = sizeof(float) * in.c();
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const int n = r / out->h(), y = r % out->h();
+    for (int x = 0; x < out->w(); ++x) std::memcpy(out->pixel(n, y, x), in.pixel(n, y / 2, x / 2), bytes);
+  }
+}
+
+void Warp(const Tensor& f2, const Tensor& flow, float scale, Tensor* out, int num_threads) {
+  DLF_CHECK(flow.n() == f2.n() && flow.h() == f2.h() && flow.w() == f2.w() && flow.c() >= 2);
+  const int H = f2.h(), W = f2.w(), C = f2.c();
+  out->Reshape(f2.n(), H, W, C);
+  const int rows = f2.n() * H;
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const int n = r / H, y = r % H;
+    for (int x = 0; x < W; ++x) {
+      const float u = flow.at(n, y, x, 0) * scale, v = flow.at(n, y, x, 1) * scale;
+      const float fu = std::floor(u), fv = std::floor(v);
+      const float ax = u - fu, ay = v - fv;
+      // Clamp in float first so that huge displacements cannot overflow the int conversion.
+      const float x0f = std::clamp(static_cast<float>(x) + fu, -1.0f, static_cast<float>(W));
+      const float y0f = std::clamp(static_cast<float>(y) + fv, -1.0f, static_cast<float>(H));
+      const int x0 = static_cast<int>(x0f), y0 = static_cast<int>(y0f);
+      const int cx0 = std::clamp(x0, 0, W - 1), cx1 = std::clamp(x0 + 1, 0, W - 1);
+      const int cy0 = std::clamp(y0, 0, H - 1), cy1 = std::clamp(y0 + 1, 0, H - 1);
+      const float w00 = (1 - ay) * (1 - ax), w01 = (1 - ay) * ax, w10 = ay * (1 - ax), w11 = ay * ax;
+      const float* p00 = f2.pixel(n, cy0, cx0);
+      const float* p01 = f2.pixel(n, cy0, cx1);
+      const float* p10 = f2.pixel(n, cy1, cx0);
+      const float* p11 = f2.pixel(n, cy1, cx1);
+      float* o = out->pixel(n, y, x);
+#pragma omp simd
+      for (int c = 0; c < C; ++c) o[c] = w00 * p00[c] + w01 * p01[c] + w10 * p10[c] + w11 * p11[c];
+    }
+  }
+}
+
+void CostVolume(const Tensor& f1, const Tensor& f2, float slope, Tensor* out, int num_threads) {
+  DLF_CHECK(f1.SameShape(f2));
+  const int H = f1.h(), W = f1.w(), C = f1.c();
+  out->Reshape(f1.n(), H, W, 81);
+  const float norm = 1.0f / static_cast<float>(C);
+  const int rows = f1.n() * H;
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const int n = r / H, y = r % H;
+    for (int x = 0; x < W; ++x) {
+      const float* a = f1.pixel(n, y, x);
+      float* o = out->pixel(n, y, x);
+      for (int dy = -4; dy <= 4; ++dy) {
+        const int yy = y + dy;
+        for (int dx = -4; dx <= 4; ++dx) {
+          const int xx = x + dx;
+          float s = 0.0f;
+          if (yy >= 0 && yy < H && xx >= 0 && xx < W) {
+            const float* b = f2.pixel(n, yy, xx);
+#pragma omp simd reduction(+ : s)
+            for (int c = 0; c < C; ++c) s += a[c] * b[c];
+          }
+          o[9 * (dy + 4) + (dx + 4)] = Act((s * norm) / 81.0f, slope);
+        }
+      }
+    }
+  }
+}
+
+void Add(const Tensor& a, const Tensor& b, Tensor* out, int num_threads) {
+  DLF_CHECK(a.SameShape(b));
+  out->Reshape(a.n(), a.h(), a.w(), a.c());
+  const float* pa = a.data();
+  const float* pb = b.data();
+  float* po = out->data();
+  const size_t n = a.size();
+#pragma omp parallel for simd num_threads(num_threads) schedule(static)
+  for (size_t i = 0; i < n; ++i) po[i] = pa[i] + pb[i];
+}
+
+void Concat(const std::vector<const Tensor*>& parts, Tensor* out, int num_threads) {
+  DLF_CHECK(!parts.empty());
+  int C = 0;
+  for (const Tensor* p : parts) {
+    DLF_CHECK(p->n() == parts[0]->n() && p->h() == parts[0]->h() && p->w() == parts[0]->w());
+    C += p->c();
+  }
+  out->Reshape(parts[0]->n(), parts[0]->h(), parts[0]->w(), C);
+  const long pixels = static_cast<long>(out->n()) * out->h() * out->w();
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (long p = 0; p < pixels; ++p) {
+    float* o = out->data() + p * C;
+    for (const Tensor* t : parts) {
+      std::memcpy(o, t->data() + p * t->c(), sizeof(float) * t->c());
+      o += t->c();
+    }
+  }
+}
+
+void ResizeBilinearLegacy(const Tensor& in, int out_h, int out_w, Tensor* out, int num_threads) {
+  out->Reshape(in.n(), out_h, out_w, in.c());
+  const float sy = static_cast<float>(in.h()) / static_cast<float>(out_h);
+  const float sx = static_cast<float>(in.w()) / static_cast<float>(out_w);
+  const int C = in.c(), rows = in.n() * out_h;
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const int n = r / out_h, y = r % out_h;
+    const float fy = static_cast<float>(y) * sy;
+    const int y0 = static_cast<int>(std::floor(fy));
+    const int y1 = std::min(static_cast<int>(std::ceil(fy)), in.h() - 1);
+    const float ay = fy - static_cast<float>(y0);
+    for (int x = 0; x < out_w; ++x) {
+      const float fx = static_cast<float>(x) * sx;
+      const int x0 = static_cast<int>(std::floor(fx));
+      const int x1 = std::min(static_cast<int>(std::ceil(fx)), in.w() - 1);
+      const float ax = fx - static_cast<float>(x0);
+      const float* tl = in.pixel(n, y0, x0);
+      const float* tr = in.pixel(n, y0, x1);
+      const float* bl = in.pixel(n, y1, x0);
+      const float* br = in.pixel(n, y1, x1);
+      float* o = out->pixel(n, y, x);
+      for (int c = 0; c < C; ++c) {
+        const float top = tl[c] + (tr[c] - tl[c]) * ax, bottom = bl[c] + (br[c] - bl[c]) * ax;
+        o[c] = top + (bottom - top) * ay;
+      }
+    }
+  }
+}
+
+void ResizeNearestLegacy(const Tensor& in, int out_h, int out_w, Tensor* out, int num_threads) {
+  out->Reshape(in.n(), out_h, out_w, in.c());
+  const float sy = static_cast<float>(in.h()) / static_cast<float>(out_h);
+  const float sx = static_cast<float>(in.w()) / static_cast<float>(out_w);
+  const int rows = in.n() * out_h;
+  const size_t bytes = sizeof(float) * in.c();
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const int n = r / out_h, y = r % out_h;
+    const int iy = std::min(static_cast<int>(std::floor(static_cast<float>(y) * sy)), in.h() - 1);
+    for (int x = 0; x < out_w; ++x) {
+      const int ix = std::min(static_cast<int>(std::floor(static_cast<float>(x) * sx)), in.w() - 1);
+      std::memcpy(out->pixel(n, y, x), in.pixel(n, iy, ix), bytes);
+    }
+  }
+}
+
+}  // namespace dlf::network::fast

@@ -1,0 +1,158 @@
+// The optimised operators must compute the same function as the reference ones (random inputs,
+// odd sizes, 1 and 2 threads); the reference operators are checked by hand in ops_reference_test.
+#include <dlf/network/ops.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+namespace dlf::network {
+namespace {
+
+Tensor Random(int n, int h, int w, int c, std::mt19937* rng, float lo = -1, float hi = 1) {
+  Tensor t(n, h, w, c);
+  std::uniform_real_distribution<float> u(lo, hi);
+  for (size_t i = 0; i < t.size(); ++i) t.data()[i] = u(*rng);
+  return t;
+}
+
+std::vector<float> RandomVec(size_t n, std::mt19937* rng, float scale = 1) {
+  std::vector<float> v(n);
+  std::uniform_real_distribution<float> u(-scale, scale);
+  for (auto& x : v) x = u(*rng);
+  return v;
+}
+
+// max |a - b| / max(max |b|, tiny)
+double RelErr(const Tensor& a, const Tensor& b) {
+  EXPECT_TRUE(a.SameShape(b));
+  double num = 0, den = 1e-30;
+  for (size_t i = 0; i < a.size(); ++i) {
+    num = std::max(num, double(std::fabs(a.data()[i] - b.data()[i])));
+    den = std::max(den, double(std::fabs(b.data()[i])));
+  }
+  return num / den;
+}
+
+// Runs the test body with oneDNN (when built with it) and with the built-in direct kernel.
+class OpsFastConvTest : public ::testing::TestWithParam<bool> {
+ protected:
+  void SetUp() override {
+    if (GetParam() && !fast::HaveOneDnn()) GTEST_SKIP() << "SKIPPED: built without oneDNN";
+    fast::SetUseOneDnn(GetParam());
+  }
+  void TearDown() override { fast::SetUseOneDnn(true); }
+};
+
+struct ConvCase {
+  int h, w, cin, cout, k, stride, dilation;
+};
+
+TEST_P(OpsFastConvTest, ConvMatchesReference) {
+  std::mt19937 rng(1);
+  const std::vector<ConvCase> cases = {
+      {12, 16, 3, 16, 3, 2, 1}, {9, 7, 5, 4, 3, 2, 1},   {10, 12, 17, 33, 3, 1, 1},
+      {20, 20, 8, 12, 3, 1, 4}, {24, 18, 6, 10, 3, 1, 16}, {6, 8, 40, 20, 1, 1, 1},
+      {5, 3, 1, 16, 3, 1, 1},
+  };
+  for (const ConvCase& c : cases) {
+    for (int threads : {1, 2}) {
+      Tensor in = Random(1, c.h, c.w, c.cin, &rng);
+      std::vector<float> k = RandomVec(size_t(c.k) * c.k * c.cin * c.cout, &rng, 0.3f);
+      std::vector<float> b = RandomVec(c.cout, &rng);
+      ConvKernel ck{k.data(), b.data(), c.k, c.k, c.cin, c.cout};
+      Tensor ref_out, fast_out;
+      ref::Conv2D(in, ck, c.stride, c.dilation, 0.1f, &ref_out);
+      fast::ConvOp op;
+      op.InitConv(ck, c.stride, c.dilation);
+      op.Run(in, 0.1f, &fast_out, threads);
+      EXPECT_LT(RelErr(fast_out, ref_out), 1e-5) << c.h << "x" << c.w << " cin " << c.cin << " s" << c.stride;
+      op.Run(in, kLinear, &fast_out, threads);  // second plan (no activation) on the same op
+      ref::Conv2D(in, ck, c.stride, c.dilation, kLinear, &ref_out);
+      EXPECT_LT(RelErr(fast_out, ref_out), 1e-5);
+    }
+  }
+}
+
+TEST_P(OpsFastConvTest, DeconvMatchesReference) {
+  std::mt19937 rng(2);
+  for (auto [h, w, cin, cout] : std::vector<std::array<int, 4>>{{3, 5, 4, 4}, {6, 7, 32, 4}, {4, 4, 19, 13}}) {
+    Tensor in = Random(1, h, w, cin, &rng);
+    std::vector<float> k = RandomVec(16 * cin * cout, &rng, 0.3f);
+    std::vector<float> b = RandomVec(cout, &rng);
+    ConvKernel ck{k.data(), b.data(), 4, 4, cin, cout};
+    Tensor ref_out, fast_out;
+    ref::ConvTranspose4x4s2(in, ck, 0.1f, &ref_out);
+    fast::ConvOp op;
+    op.InitDeconv(ck);
+    op.Run(in, 0.1f, &fast_out, 2);
+    EXPECT_LT(RelErr(fast_out, ref_out), 1e-5) << cin << "->" << cout;
+  }
+}
+
+TEST_P(OpsFastConvTest, NConvMatchesReference) {
+  std::mt19937 rng(3);
+  for (auto [h, w, cin, cout] : std::vector<std::array<int, 4>>{{8, 10, 1, 16}, {7, 9, 24, 20}}) {
+    Tensor data = Random(1, h, w, cin, &rng);
+    Tensor conf = Random(1, h, w, cin, &rng, 0, 2);
+    for (size_t i = 0; i < conf.size(); i += 3) conf.data()[i] = 0;  // sparse confidence
+    std::vector<float> raw = RandomVec(9 * cin * cout, &rng, 2);
+    std::vector<float> s(raw.size());
+    for (size_t i = 0; i < raw.size(); ++i) s[i] = Softplus(raw[i]);
+    std::vector<float> b = RandomVec(cout, &rng);
+    NConvKernel nk{s.data(), b.data(), cin, cout};
+    Tensor rd, rc, fd, fc, s1, s2;
+    ref::NConv(data, conf, nk, &rd, &rc);
+    fast::ConvOp op;
+    op.InitNConv(nk);
+    op.RunNConv(data, conf, &fd, &fc, &s1, &s2, 2);
+    EXPECT_LT(RelErr(fd, rd), 1e-5);
+    EXPECT_LT(RelErr(fc, rc), 1e-5);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, OpsFastConvTest, ::testing::Values(true, false),
+                         [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "OneDnn" : "Direct"; });
+
+TEST(OpsFastTest, ElementwiseOpsMatchReference) {
+  std::mt19937 rng(4);
+  for (int threads : {1, 2}) {
+    Tensor a = Random(1, 10, 14, 7, &rng), b = Random(1, 10, 14, 7, &rng);
+    Tensor r, f, r2, f2;
+    // Max-pool with many ties (quantised confidence).
+    Tensor conf = Random(1, 10, 14, 7, &rng, 0, 3);
+    for (size_t i = 0; i < conf.size(); ++i) conf.data()[i] = std::floor(conf.data()[i]);
+    ref::ConfMaxPool(a, conf, &r, &r2);
+    fast::ConfMaxPool(a, conf, &f, &f2, threads);
+    EXPECT_EQ(RelErr(f, r), 0.0);
+    EXPECT_EQ(RelErr(f2, r2), 0.0);
+    ref::UpsampleNearest2x(a, &r);
+    fast::UpsampleNearest2x(a, &f, threads);
+    EXPECT_EQ(RelErr(f, r), 0.0);
+    ref::Add(a, b, &r);
+    fast::Add(a, b, &f, threads);
+    EXPECT_EQ(RelErr(f, r), 0.0);
+    ref::Concat({&a, &b, &conf}, &r);
+    fast::Concat({&a, &b, &conf}, &f, threads);
+    EXPECT_EQ(RelErr(f, r), 0.0);
+    Tensor flow = Random(1, 10, 14, 4, &rng, -6, 6);
+    ref::Warp(a, flow, 1.25f, &r);
+    fast::Warp(a, flow, 1.25f, &f, threads);
+    EXPECT_LT(RelErr(f, r), 1e-6);
+    Tensor f1 = Random(1, 11, 13, 64, &rng), g = Random(1, 11, 13, 64, &rng);
+    ref::CostVolume(f1, g, 0.1f, &r);
+    fast::CostVolume(f1, g, 0.1f, &f, threads);
+    EXPECT_LT(RelErr(f, r), 1e-5);
+    ref::ResizeBilinearLegacy(a, 37, 21, &r);
+    fast::ResizeBilinearLegacy(a, 37, 21, &f, threads);
+    EXPECT_EQ(RelErr(f, r), 0.0);
+    ref::ResizeNearestLegacy(a, 7, 29, &r);
+    fast::ResizeNearestLegacy(a, 7, 29, &f, threads);
+    EXPECT_EQ(RelErr(f, r), 0.0);
+  }
+}
+
+}  // namespace
+}  // namespace dlf::network
