@@ -113,6 +113,58 @@ class ReaderTest(unittest.TestCase):
         self.assertNotIn("000032", train)
 
 
+def write_pfm(path, arr):
+    arr = np.asarray(arr, np.float32)
+    h, w = arr.shape[:2]
+    kind = b"PF" if arr.ndim == 3 else b"Pf"
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "wb") as f:
+        f.write(kind + b"\n%d %d\n-1.0\n" % (w, h) + arr[::-1].astype("<f4").tobytes())
+
+
+class Ft3dTest(unittest.TestCase):
+    def test_split_lists_and_one_pair(self):
+        with tempfile.TemporaryDirectory() as root:
+            for letter in "ABC":
+                for i in range(760):
+                    os.makedirs(os.path.join(root, "frames_finalpass", "TRAIN", letter,
+                                             f"{i:04d}"))
+            train = data.Ft3dDataset(root, "train")
+            val = data.Ft3dDataset(root, "val")
+            # Section 6: 726 / 737 / 738 usable scenes, the last 50 per letter for validation.
+            self.assertEqual(len(train), 9 * (726 + 737 + 738 - 150))
+            self.assertEqual(len(val), 9 * 150)
+            # A: indices 0..745 minus 20 blacklisted = 726 kept; the last 50 of them start at
+            # index 695 (no blacklisted index above 728 ... 745 except 728 itself).
+            self.assertEqual(val.pairs[0][:4], ("TRAIN", "A", "0695", 6))
+            self.assertNotIn("0728", {p[2] for p in val.pairs if p[1] == "A"})
+            self.assertNotIn("0746", {p[2] for p in val.pairs + train.pairs})
+            # Write one pair and read it.
+            j = os.path.join
+            s = j("TRAIN", "A", "0000")
+            img = np.zeros((4, 6, 4), np.uint8)
+            img[..., 2] = 200  # R in OpenCV's BGRA order
+            os.makedirs(j(root, "frames_finalpass", s, "left"))
+            for f in ("0006", "0007"):
+                cv2.imwrite(j(root, "frames_finalpass", s, "left", f + ".png"), img)
+            write_pfm(j(root, "disparity", s, "left", "0006.pfm"), np.full((4, 6), 30.0))
+            write_pfm(j(root, "disparity", s, "left", "0007.pfm"), np.full((4, 6), 31.0))
+            write_pfm(j(root, "disparity_change", s, "into_future", "left", "0006.pfm"),
+                      np.full((4, 6), -2.0))
+            flow = np.zeros((4, 6, 3), np.float32)
+            flow[..., 0], flow[..., 1] = 3.0, -1.0
+            write_pfm(j(root, "optical_flow", s, "into_future", "left",
+                        "OpticalFlowIntoFuture_0006_L.pfm"), flow)
+            smp = train[0]
+            np.testing.assert_array_equal(smp["gt"][0, 0], [3.0, -1.0, 30.0, 28.0])
+            np.testing.assert_array_equal(smp["image0"][0, 0], [200, 0, 0])
+            self.assertTrue(smp["valid"].all())
+            np.testing.assert_array_equal(smp["lidar_src1"], 31.0)
+            with self.assertRaisesRegex(data.DataError, "0007.pfm: file not found"):
+                os.remove(j(root, "disparity", s, "left", "0007.pfm"))
+                train[0]
+
+
 class MetricsTest(unittest.TestCase):
     def test_hand_case(self):
         gt = np.zeros((1, 4, 4), np.float64)
