@@ -5,6 +5,10 @@
 //   velodyne/NNNNNN_10.bin, velodyne/NNNNNN_11.bin      scans, with
 //   calib_cam_to_cam/NNNNNN.txt, calib_velo_to_cam/NNNNNN.txt
 //   disp_occ_0, disp_occ_1, flow_occ, disp_noc_0, disp_noc_1, flow_noc, obj_map  (GT, optional)
+//
+// Every optional file is <folder>/<id>_10.png; absent files leave their field empty. A file
+// that exists but cannot be read (corrupt, wrong bit depth or channel count) or whose size
+// differs from image_2/<id>_10.png is an error naming the file (and both sizes).
 #pragma once
 
 #include <dlf/core/status.h>
@@ -18,8 +22,8 @@ namespace dlf {
 
 /// Ground truth of one frame on frame t's grid (KITTI convention), NaN = invalid.
 struct GroundTruth {
-  SceneFlow occ;                 ///< from disp_occ_0, disp_occ_1, flow_occ (planes may be empty if the file is absent)
-  std::optional<SceneFlow> noc;  ///< from the *_noc folders when present
+  SceneFlow occ;                 ///< d0 <- disp_occ_0, d1 <- disp_occ_1, u, v <- flow_occ (a plane is empty when its file is absent)
+  std::optional<SceneFlow> noc;  ///< from disp_noc_0, disp_noc_1, flow_noc when at least one exists (same rule)
   cv::Mat obj_map;               ///< CV_8UC1, 0 = background; empty when absent
 };
 
@@ -27,26 +31,30 @@ struct GroundTruth {
 struct Frame {
   std::string id;          ///< "000046"
   cv::Mat image0, image1;  ///< CV_8UC3, R, G, B
-  cv::Mat lidar0, lidar1;  ///< CV_32FC1 sparse disparity (NaN or 0 = missing); empty when absent
+  cv::Mat lidar0, lidar1;  ///< CV_32FC1 sparse disparity in pixels, NaN = no point (as ReadKittiDisparity gives);
+                           ///< lidar0 on image0's grid, lidar1 on image1's; empty when the file is absent
   std::string velodyne0_path, velodyne1_path;          ///< empty when absent
   std::string calib_cam_to_cam_path, calib_velo_to_cam_path;  ///< empty when absent
-  std::optional<GroundTruth> gt;                        ///< when any GT file exists
+  std::optional<GroundTruth> gt;                        ///< when any GT file exists and GT was requested
 };
 
 /// Read-only view of a dataset root.
 class Dataset {
  public:
-  /// Opens `root`; fails when it is not a folder or has no image_2/.
+  /// Opens `root` and lists its frames; fails when it is not a folder or has no image_2/.
+  /// A frame id is any file-name prefix X with image_2/X_10.png and image_2/X_11.png.
   static Result<Dataset> Open(const std::string& root);
 
   const std::string& root() const { return root_; }
   /// Frame ids that have both image_2/<id>_10.png and _11.png, sorted.
   const std::vector<std::string>& frame_ids() const { return ids_; }
-  /// Validates a user selection (e.g. from --frames); empty selection = all frames.
+  /// Validates a user selection (e.g. from --frames); empty selection = all frames. Returns the
+  /// ids in the order given; an unknown, empty or repeated id is an error.
   Result<std::vector<std::string>> Select(const std::vector<std::string>& requested) const;
 
   /// Loads one frame. Checks that every file of the frame has the size of image_2/<id>_10.png
-  /// (lidar_1 against _11.png), and names the file and both sizes when not.
+  /// (lidar_1 against _11.png, which itself must match _10.png), and names the file and both
+  /// sizes when not. With load_ground_truth = false no GT file is read and `gt` stays empty.
   Result<Frame> Load(const std::string& id, bool load_ground_truth = true) const;
 
   /// Path of a file in the root: Path("disp_occ_0", id) -> root/disp_occ_0/<id>_10.png.
