@@ -146,3 +146,33 @@ class TrainerTest(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class ExportTest(unittest.TestCase):
+    def test_fp16_export_roundtrip(self):
+        sys.path.insert(0, os.path.join(HERE, ".."))
+        import export
+        from dlf_torch import safetensors_io
+        net = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(1), bias_range=0.1)
+        cfg = trainer.Config(widths="tiny")
+        opt = trainer.make_optimizer(net, cfg)
+        with tempfile.TemporaryDirectory() as d:
+            ck_path = os.path.join(d, "latest.pt")
+            trainer.save_checkpoint(ck_path, net, opt, cfg, {"step": 5, "elapsed_s": 1.0})
+            out = os.path.join(d, "m.safetensors")
+            export.export_fp16(trainer.load_checkpoint(ck_path), out, {"iterations": 5})
+            tensors, meta = safetensors_io.load(out)
+            self.assertEqual(meta["dlf.format"], "deeplidarflow-weights")
+            self.assertEqual(meta["dlf.widths"], net.widths.to_json())
+            self.assertIn('"iterations":5', meta["dlf.provenance"])
+            self.assertEqual(len(tensors), len(net.tf_parameters()))
+            with open(out, "rb") as f:
+                n = int.from_bytes(f.read(8), "little")
+                header = f.read(n).decode()
+            self.assertNotIn('"F32"', header)
+            loaded, _ = DeepLiDARFlow.from_safetensors(out)
+            for name, t in net.tf_state().items():
+                want = t.numpy().astype(np.float16).astype(np.float32)
+                got = loaded.tf_state()[name].numpy()
+                np.testing.assert_array_equal(got, want, name)
