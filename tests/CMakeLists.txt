@@ -8,3 +8,21 @@ target_compile_definitions(dlf_test_common PRIVATE DLF_SOURCE_DIR="${PROJECT_SOU
 foreach(d core calib network densify refinement synth apps)
   dlf_add_tests(${d})
 endforeach()
+
+# Network parity (owned by the network module): the PyTorch reference writes the fixtures
+# (network/FORMAT.md) into <build>/fixtures/parity, then the ParityTest.* cases compare against
+# them. Without python3-torch the setup step prints SKIPPED and the parity tests skip visibly.
+if(TARGET parity_test)
+  set(DLF_PARITY_DIR ${CMAKE_BINARY_DIR}/fixtures/parity)
+  target_compile_definitions(parity_test PRIVATE DLF_BUILD_DIR="${CMAKE_BINARY_DIR}")
+  add_test(NAME network_parity_fixtures
+    COMMAND sh -c "if ! /usr/bin/python3 -c 'import torch' 2>/dev/null; then echo 'SKIPPED: /usr/bin/python3 has no torch; parity fixtures not generated'; exit 0; fi; exec /usr/bin/python3 '${PROJECT_SOURCE_DIR}/network/training/make_parity_fixtures.py' --out '${DLF_PARITY_DIR}' --quiet")
+  set_tests_properties(network_parity_fixtures PROPERTIES FIXTURES_SETUP dlf_parity_fixtures TIMEOUT 900)
+  set(_parity_props ${CMAKE_CURRENT_BINARY_DIR}/parity_test_properties.cmake)
+  file(WRITE ${_parity_props} "")
+  foreach(t Graph128x256Optimised Graph192x320Optimised Graph128x256Reference RawPreprocessingResize64)
+    file(APPEND ${_parity_props}
+      "set_tests_properties(ParityTest.${t} PROPERTIES FIXTURES_REQUIRED dlf_parity_fixtures TIMEOUT 900 ENVIRONMENT \"DLF_SOURCE_DIR=${PROJECT_SOURCE_DIR};DLF_PARITY_FIXTURES=${DLF_PARITY_DIR}\")\n")
+  endforeach()
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${_parity_props})
+endif()

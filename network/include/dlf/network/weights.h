@@ -1,0 +1,76 @@
+// DeepLiDARFlow weights: the safetensors file of network/FORMAT.md, checked against the
+// tensor list of reference-network.md section 10 (generated from the channel widths).
+#pragma once
+
+#include <dlf/core/status.h>
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace dlf::network {
+
+/// Channel widths of the graph (metadata key `dlf.widths`); defaults are the authors'.
+struct Widths {
+  std::vector<int> pyramid{16, 32, 64, 96, 128, 196};  ///< 6 entries: encoder/decoder level k+1
+  int fusion_depth = 16;                              ///< convdepth_refine_* width
+  int fusion_out = 64;                                ///< convconcat_refine_* width (feature F)
+  std::vector<int> estimator{128, 128, 96, 64, 32};   ///< conv1..conv4, conv_f of each estimator
+  std::vector<int> context{128, 128, 128, 96, 64, 32};  ///< context conv1..conv6
+
+  /// Sizes (6, 5, 6 entries) and positivity.
+  Status Validate() const;
+  /// Parses the JSON object of FORMAT.md; missing keys keep their defaults.
+  static Result<Widths> FromJson(const std::string& json);
+  std::string ToJson() const;
+};
+
+/// How a frame of arbitrary size becomes a network input (FORMAT.md "Input-size rules").
+enum class InputRule {
+  kResize64,  ///< nearest-resize to 64*round(H/64) x 64*round(W/64) (KITTI); ties round up
+  kCrop64,    ///< centre-crop to 64*floor(H/64) x 64*floor(W/64) (FT3D)
+};
+
+/// Preprocessing constants (metadata key `dlf.preprocessing`); defaults are KITTI's.
+struct Preprocessing {
+  std::array<double, 3> rgb_mean{0.3791041, 0.39846687, 0.38367166};  ///< subtracted from RGB/255
+  double disp_mean = 28.1591;  ///< disparity normalisation (d - mean) / std, pixels
+  double disp_std = 19.9899;
+  InputRule input_rule = InputRule::kResize64;
+
+  Status Validate() const;  ///< finite values, std > 0
+  static Result<Preprocessing> FromJson(const std::string& json);
+  std::string ToJson() const;
+};
+
+/// One expected tensor: checkpoint name and TF-layout shape.
+struct TensorSpec {
+  std::string name;
+  std::vector<int64_t> shape;
+};
+
+/// Every tensor the graph needs for `w`, in section 10 order (257 for the authors' widths).
+std::vector<TensorSpec> ExpectedTensors(const Widths& w);
+
+/// A loaded and checked weights file. All tensors are float32 (F16 files are converted).
+struct Weights {
+  Widths widths;
+  Preprocessing preprocessing;
+  std::string provenance;                              ///< `dlf.provenance`, may be empty
+  std::map<std::string, std::string> metadata;         ///< all metadata as stored
+  std::map<std::string, std::vector<float>> tensors;   ///< name -> row-major values
+
+  /// The values of an expected tensor (aborts when absent: LoadWeights checked them).
+  const std::vector<float>& Get(const std::string& name) const;
+};
+
+/// Reads and checks a weights file. Metadata: `dlf.format` must be `deeplidarflow-weights`
+/// and `dlf.format_version` `1`; `dlf.widths` / `dlf.preprocessing` are optional (defaults).
+/// Then every expected tensor must exist with the expected shape and dtype F32 or F16; the
+/// first problem is reported by tensor name. Tensors not in the list are an error unless
+/// `allow_extra_tensors`. Errors name the file.
+Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors = false);
+
+}  // namespace dlf::network
