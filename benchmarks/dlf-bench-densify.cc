@@ -39,6 +39,7 @@ DEFINE_string(synth_frames, "", "frames of --synth_root (default: all)");
 DEFINE_string(synth_counts, "5000,100", "LiDAR point counts for the synthetic table");
 DEFINE_string(synth_methods, "epic,geonn,fbs", "densifiers for the synthetic table");
 DEFINE_string(synth_flows, "dis_medium,rlof,deepflow", "flow methods for the synthetic table");
+DEFINE_int32(epic_k, 128, "EPIC neighbours K");
 DEFINE_bool(see_through, true, "run the see-through detector in the densifiers");
 
 namespace {
@@ -98,6 +99,7 @@ double Median(std::vector<double> v) {
 dlf::densify::DensifyOptions DensifyOptionsFor(const std::string& name) {
   dlf::densify::DensifyOptions o;
   o.see_through.enabled = FLAGS_see_through;
+  o.epic_k = FLAGS_epic_k;
   if (name == "epic_fgs") {
     o.method = dlf::densify::DensifyMethod::kEpic;
     o.epic_post_processing = true;

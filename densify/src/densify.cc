@@ -73,12 +73,19 @@ cv::Mat ToBgr(const cv::Mat& rgb) {
 }
 
 cv::Mat DensifyEpic(const cv::Mat& rgb, const std::vector<PixelPoint>& pts, const DensifyOptions& o) {
+  // The interpolator returns an all-zero field when any match target lies outside the image,
+  // so the disparity is encoded as the horizontal displacement scale * d with the largest
+  // scale <= 1 that keeps every target inside (x + scale * d < W); the affine fits commute
+  // with this linear encoding, and the result is divided by the scale.
+  const int w = rgb.cols;
+  double scale = 1.0;
+  for (const auto& p : pts) scale = std::min(scale, 0.98 * (w - 0.5 - p.x) / p.d);
   std::vector<cv::Point2f> from, to;
   from.reserve(pts.size());
   to.reserve(pts.size());
   for (const auto& p : pts) {
     from.emplace_back(float(p.x), float(p.y));
-    to.emplace_back(float(p.x) + p.d, float(p.y));
+    to.emplace_back(float(p.x + scale * p.d), float(p.y));
   }
   auto epic = cv::ximgproc::createEdgeAwareInterpolator();
   epic->setK(std::min<int>(o.epic_k, static_cast<int>(pts.size())));
@@ -92,12 +99,16 @@ cv::Mat DensifyEpic(const cv::Mat& rgb, const std::vector<PixelPoint>& pts, cons
   epic->interpolate(bgr, from, bgr, to, dense);
   std::vector<cv::Mat> ch;
   cv::split(dense, ch);
-  return ch[0];
+  return ch[0] * (1.0 / scale);
 }
 
-cv::Mat DensifyBilateralSolver(const cv::Mat& rgb, const std::vector<PixelPoint>& pts,
-                               const DensifyOptions& o) {
-  cv::Mat src(rgb.size(), CV_32FC1, cv::Scalar(0)), conf(rgb.size(), CV_32FC1, cv::Scalar(0));
+// The solver on a sparse target converges slowly (values decay towards 0 far from the
+// points within the iteration budget), so it starts from the geodesic fill: that fill is the
+// target everywhere, with confidence `fbs_fill_confidence` * geodesic confidence off the points.
+cv::Mat DensifyBilateralSolver(const cv::Mat& rgb, const std::vector<PixelPoint>& pts, const DensifyOptions& o,
+                               const cv::Mat& geodesic_fill, const cv::Mat& geodesic_confidence) {
+  cv::Mat src = geodesic_fill.clone();
+  cv::Mat conf = geodesic_confidence * o.fbs_fill_confidence;
   for (const auto& p : pts) {
     src.at<float>(p.y, p.x) = p.d;
     conf.at<float>(p.y, p.x) = p.weight;
@@ -224,6 +235,11 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
       geo_fill.at<float>(r, c) = seed_value.at<float>(n / w, n % w);
     }
 
+  res.confidence = cv::Mat(h, w, CV_32FC1);
+  const float inv_scale = 1.0f / options.confidence_scale;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) res.confidence.at<float>(r, c) = std::exp(-geo.at<float>(r, c) * inv_scale);
+
   DensifyMethod method = options.method;
   if (used.size() < 3 && method != DensifyMethod::kNearestJointBilateral &&
       method != DensifyMethod::kGeodesicNearest) {
@@ -233,7 +249,8 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
   }
   switch (method) {
     case DensifyMethod::kEpic: res.disparity = DensifyEpic(rgb, used, options); break;
-    case DensifyMethod::kBilateralSolver: res.disparity = DensifyBilateralSolver(rgb, used, options); break;
+    case DensifyMethod::kBilateralSolver: res.disparity = DensifyBilateralSolver(rgb, used, options, geo_fill, res.confidence);
+      break;
     case DensifyMethod::kDomainTransformNc:
       res.disparity = DensifyDomainTransformNc(rgb, used, options, geo_fill);
       break;
@@ -246,10 +263,6 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
       float& d = res.disparity.at<float>(r, c);
       if (!std::isfinite(d)) d = geo_fill.at<float>(r, c);
     }
-  res.confidence = cv::Mat(h, w, CV_32FC1);
-  const float inv_scale = 1.0f / options.confidence_scale;
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) res.confidence.at<float>(r, c) = std::exp(-geo.at<float>(r, c) * inv_scale);
   diag.time_ms = MsSince(t0);
   return res;
 }
@@ -298,6 +311,7 @@ Status DensifyOptions::Validate() const {
     return bad("fbs sigmas must be > 0");
   if (!(fbs_lambda > 0)) return bad("fbs_lambda must be > 0");
   if (fbs_iterations < 1) return bad("fbs_iterations must be >= 1");
+  if (!(fbs_fill_confidence >= 0 && fbs_fill_confidence <= 1)) return bad("fbs_fill_confidence must be in [0, 1]");
   if (!(dt_sigma_spatial > 0) || !(dt_sigma_color > 0)) return bad("dt sigmas must be > 0");
   if (dt_iterations < 1) return bad("dt_iterations must be >= 1");
   if (jbf_diameter < 1 || jbf_diameter % 2 == 0) return bad("jbf_diameter must be odd and >= 1");

@@ -35,7 +35,9 @@ enum class DensifyMethod {
   /// Edge-aware geodesic interpolation with locally-weighted affine fits (EpicFlow manner),
   /// OpenCV ximgproc::EdgeAwareInterpolator fed with disparity as horizontal displacements.
   kEpic,
-  /// Fast bilateral solver (ximgproc::fastBilateralSolverFilter) with per-point confidence.
+  /// Fast bilateral solver (ximgproc::fastBilateralSolverFilter) with per-point confidence,
+  /// started from the kGeodesicNearest fill (see fbs_fill_confidence). Prints OpenCV's
+  /// "#iterations" lines to stdout.
   kBilateralSolver,
   /// Normalised convolution with the domain-transform filter (ximgproc DTFilter, DTF_NC)
   /// applied to (disparity * weight) and weight; pixels with no support get the geodesic
@@ -98,6 +100,11 @@ struct DensifyOptions {
   double fbs_sigma_chroma = 8.0;    ///< chroma levels (default 8)
   double fbs_lambda = 128.0;        ///< smoothness weight (default 128)
   int fbs_iterations = 25;          ///< PCG iterations (default 25)
+  /// The solver starts from the geodesic-nearest fill, trusted with this factor times the
+  /// geodesic confidence off the points (points: 1, or the see-through down-weight). In
+  /// [0, 1], default 0.05. (OpenCV's solver on the bare sparse target does not converge in
+  /// its iteration budget: D1 97 % on KITTI 000046.)
+  float fbs_fill_confidence = 0.05f;
 
   // --- kDomainTransformNc ---
   double dt_sigma_spatial = 40.0;  ///< pixels (default 40)
