@@ -1,4 +1,8 @@
 // The DeepLiDARFlow graph (reference-network.md section 3) on top of the operators of ops.h.
+// GCC 12 reports a false -Wrestrict inside std::string concatenation (GCC bug 105329).
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
+#pragma GCC diagnostic ignored "-Wrestrict"
+#endif
 #include <dlf/network/deeplidarflow.h>
 
 #include <dlf/network/ops.h>

@@ -1,5 +1,9 @@
 #include <dlf/network/weights.h>
 
+// GCC 12 reports a false -Wrestrict inside std::string concatenation (GCC bug 105329).
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
+#pragma GCC diagnostic ignored "-Wrestrict"
+#endif
 #include <dlf/network/safetensors.h>
 
 #include <nlohmann/json.hpp>
