@@ -261,8 +261,8 @@ TEST(SampleScanLinesTest, InvalidPixelsGiveNoReturns) {
 
 TEST(SampleScanLinesTest, RealKittiDisparity) {
   DLF_REQUIRE_SHARED_DATA("kitti-2015-disparity");
-  auto disp = ReadKittiDisparity(shared_dir + "/kitti-2015-disparity/disp_occ_0.png");
-  if (!disp.ok()) GTEST_SKIP() << "SKIPPED: cannot read the KITTI disparity: " << disp.message();
+  auto disp = ReadKittiDisparity(shared_dir + "/kitti-2015-disparity/disp_occ_0_000046_10.png");
+  ASSERT_TRUE(disp.ok()) << disp.message();
   auto s = SampleScanLines(*disp, CameraIntrinsics{}, {});
   ASSERT_TRUE(s.ok());
   // 55068 valid pixels; a 64-beam scan of them keeps a few thousand, all on valid pixels.

@@ -85,18 +85,23 @@ TEST(SceneFlow3DTest, RoundTripToFloatPrecision) {
   ASSERT_TRUE(s3.ok());
   auto back = SceneFlowFrom3D(s3->points_t, s3->motion, cam);
   ASSERT_TRUE(back.ok());
-  double max_uv = 0, max_rel_d = 0;
+  // The 3D planes are float32 (relative precision 6e-8): P1 = P0 + M carries an absolute error
+  // of about 6e-8 * (|P0| + |M|) metres, i.e. 6e-8 * fx * (|P0| + |M|) / Z1 pixels. Allow 16x.
+  const double eps = 16 * 6e-8;
+  int checked = 0;
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
-      max_uv = std::max({max_uv, std::abs(back->u.at<float>(r, c) - f.u.at<float>(r, c)) * 1.0,
-                         std::abs(back->v.at<float>(r, c) - f.v.at<float>(r, c)) * 1.0});
-      max_rel_d = std::max({max_rel_d,
-                            std::abs(back->d0.at<float>(r, c) / f.d0.at<float>(r, c) - 1.0),
-                            std::abs(back->d1.at<float>(r, c) / f.d1.at<float>(r, c) - 1.0)});
+      const cv::Vec3f p0 = s3->points_t.at<cv::Vec3f>(r, c), m = s3->motion.at<cv::Vec3f>(r, c);
+      const double z1 = p0[2] + m[2];
+      const double tol_px = eps * cam.fx * (cv::norm(p0) + cv::norm(m)) / z1 + 1e-5;
+      const double tol_rel = eps * (cv::norm(p0) + cv::norm(m)) / z1 + 1e-6;
+      EXPECT_NEAR(back->u.at<float>(r, c), f.u.at<float>(r, c), tol_px);
+      EXPECT_NEAR(back->v.at<float>(r, c), f.v.at<float>(r, c), tol_px);
+      EXPECT_NEAR(back->d0.at<float>(r, c) / f.d0.at<float>(r, c), 1.0, 1e-6);
+      EXPECT_NEAR(back->d1.at<float>(r, c) / f.d1.at<float>(r, c), 1.0, tol_rel);
+      ++checked;
     }
-  // The 3D planes are float32: points ~ 3 .. 400 m, so pixel errors of ~1e-3 px are float noise.
-  EXPECT_LT(max_uv, 2e-3);
-  EXPECT_LT(max_rel_d, 1e-5);
+  EXPECT_EQ(checked, h * w);
 
   // And the other way: 3D -> scene flow -> 3D.
   auto again = SceneFlowTo3D(*back, cam);
