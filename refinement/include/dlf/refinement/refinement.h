@@ -1,0 +1,126 @@
+// Ceres variational refinement of a dense scene-flow estimate, anchored to the LiDAR.
+//
+// Unknowns: per pixel of frame t, the 4-vector x = (u, v, d0, d1) (SceneFlow convention:
+// flow t -> t+1 in pixels, disparities in pixels, d1 on frame t's grid). Energy:
+//
+//   E(x) = sum_p  w_occ(p) * rho_photo( [ (I1(p+w) - I0(p)) / sqrt(|grad I0(p)|^2 + zeta^2),
+//                                        gamma * (grad I1(p+w) - grad I0(p)) ] )   photometric
+//        + sum_i  lambda_d0 * rho_anchor0( d0(p_i) - D0_i )                LiDAR at t (points)
+//        + sum_p  lambda_d0_dense * c0(p) * rho_anchor0( d0(p) - D0dense(p) ) LiDAR at t (densified)
+//        + sum_p  lambda_d1 * c1(p+w_init) * rho_anchor1( d1(p) - D1dense(p+w) )  LiDAR at t+1
+//        + sum_pq lambda_s * g_pq * rho_smooth_flow( w(p) - w(q) )
+//        + sum_pq lambda_s * g_pq * rho_smooth_disp( d0(p)-d0(q), s_d * ((d1-d0)(p)-(d1-d0)(q)) )
+//        + sum_p  lambda_prior * c_init(p) * |x(p) - x_init(p)|^2                  weak prior
+//        + [ego-motion pull, optional: sum over static pixels of
+//           lambda_ego * |(u, v, d1)(p) - (u, v, d1)_rigid(p)|^2 through a robust loss]
+//
+// where w = (u, v), I0/I1 are grey images in [0, 1] (bicubic interpolation of I1, its
+// gradients and of D1dense/c1 with ceres::BiCubicInterpolator), g_pq = exp(-alpha*|I0(p)-I0(q)|^beta)
+// is the edge-aware weight of the 4-neighbour pair (p, q) (max over R, G, B of the absolute
+// difference, in [0, 1]), D1dense is the t+1 LiDAR densified on I1 (on frame t+1's grid) with
+// confidence c1 in [0, 1], and w_occ is 0 for pixels whose target falls outside I1 or that are
+// occluded according to a forward z-buffer of the current estimate (a pixel whose target is
+// also reached by a pixel with a larger d1, i.e. nearer, by more than `occlusion_disparity_margin`).
+// Every robust term is lambda * rho_a(e) with rho_a the Cauchy loss of scale a (in the units of
+// the unweighted residual e: pixels of flow or disparity, or normalised grey levels), implemented
+// as a ceres::ScaledLoss; the edge-aware and confidence weights multiply lambda per block.
+//
+// Solver: coarse-to-fine over `levels` pyramid levels (factor 2). At each level the unknowns
+// start from init_l + upsample(x_{l-1} - init_{l-1}) (the coarse correction added to the
+// full-detail initial estimate), the problem is solved with Levenberg-Marquardt and the linear
+// solver of `linear_solver`, and the occlusion weights are re-estimated between levels.
+#pragma once
+
+#include <dlf/calib/camera.h>
+#include <dlf/core/status.h>
+#include <dlf/core/types.h>
+
+#include <opencv2/core.hpp>
+
+#include <string>
+#include <vector>
+
+namespace dlf::refinement {
+
+enum class LinearSolver {
+  kCgnrJacobi,           ///< ceres CGNR with Jacobi preconditioner (iterative, low memory)
+  kSparseNormalCholesky  ///< ceres SPARSE_NORMAL_CHOLESKY (SuiteSparse), exact steps, more memory
+};
+
+struct RefinementOptions {
+  // --- Energy weights (dimensionless multipliers of squared residuals) -------------------
+  double photometric_weight = 1.0;   ///< brightness term weight; <= 0 disables the photometric term
+  double gradient_weight = 1.0;      ///< gamma: gradient-constancy residual scale (relative to brightness)
+  double photometric_zeta = 0.01;    ///< zeta in the normalisation sqrt(|grad I0|^2 + zeta^2), grey units [0,1]/px
+  double photometric_loss_scale = 1.0;  ///< Cauchy scale of the normalised photometric residual
+  double anchor_d0_weight = 4.0;     ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
+  double anchor_d0_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity), points and dense map
+  double anchor_d0_dense_weight = 1.0;  ///< lambda_d0_dense of the densified frame-t LiDAR (times its confidence); <= 0 disables
+  double anchor_d1_weight = 1.0;     ///< lambda_d1 of the densified t+1 LiDAR anchor; <= 0 disables
+  double anchor_d1_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity)
+  double smooth_weight = 2.0;        ///< lambda_s of the 4-neighbour smoothness; <= 0 disables
+  double smooth_alpha = 5.0;         ///< alpha of g = exp(-alpha * |dI|^beta), |dI| in [0, 1]
+  double smooth_beta = 1.0;          ///< beta of the edge weight
+  double smooth_flow_loss_scale = 1.0;  ///< Cauchy scale of a flow difference (pixels)
+  double smooth_disp_loss_scale = 2.0;  ///< Cauchy scale of a disparity difference (pixels)
+  double smooth_scene_flow_scale = 1.0; ///< s_d: weight of the (d1 - d0) difference relative to d0
+  double prior_weight = 0.02;        ///< lambda_prior, pull towards the initial estimate (per channel)
+  double occlusion_disparity_margin = 0.5;  ///< pixels of d1 by which a nearer pixel occludes
+  // --- Ego-motion term -----------------------------------------------------------------------
+  bool use_ego_motion = false;       ///< estimate the camera motion and pull static pixels to it
+  double ego_motion_weight = 0.5;    ///< lambda_ego
+  double ego_motion_inlier_px = 1.5; ///< a pixel is "static" when its init flow is within this of the rigid flow
+  // --- Solver ----------------------------------------------------------------------------------
+  int levels = 3;                    ///< pyramid levels (1 = full resolution only), each halves H and W
+  std::vector<int> iterations = {10, 5, 3};  ///< LM iterations per level, coarse to fine (last value repeats)
+  LinearSolver linear_solver = LinearSolver::kCgnrJacobi;
+  int max_linear_iterations = 50;    ///< CG iterations per LM step (CGNR only)
+  double function_tolerance = 1e-7;  ///< stop a level when |cost change| / cost falls below this
+  int num_threads = 2;               ///< threads for evaluation and the linear solver
+  double time_budget_seconds = 0;    ///< wall-clock budget for all levels together; 0 = none
+  bool verbose = false;              ///< print Ceres progress to stderr
+
+  /// Checks every field; the message names the first bad field and its value.
+  Status Validate() const;
+};
+
+/// Inputs. Sizes: I0, I1, init and (when given) init_confidence, D1 dense/confidence share H x W.
+struct RefinementInput {
+  cv::Mat image0, image1;        ///< CV_8UC3 R, G, B, frame t and t+1
+  SparseDepth lidar0;            ///< frame-t LiDAR points on frame t's grid (may be empty)
+  cv::Mat lidar0_dense;          ///< CV_32FC1 frame-t LiDAR densified on I0, NaN = none; may be empty
+  cv::Mat lidar0_confidence;     ///< CV_32FC1 in [0, 1], same size; empty = 1 where lidar0_dense is finite
+  cv::Mat lidar1_dense;          ///< CV_32FC1 t+1 LiDAR densified on I1 (frame t+1 grid), NaN = none; may be empty
+  cv::Mat lidar1_confidence;     ///< CV_32FC1 in [0, 1], same size; empty = 1 where lidar1_dense is finite
+  SceneFlow init;                ///< initial estimate; NaN pixels are filled (nearest valid) and get no prior
+  cv::Mat init_confidence;       ///< optional CV_32FC1 in [0, 1] scaling the prior per pixel
+  calib::CameraIntrinsics camera;  ///< for the ego-motion term
+};
+
+struct LevelSummary {
+  int level = 0;                 ///< 0 = full resolution
+  int width = 0, height = 0;
+  int parameter_blocks = 0;
+  int residual_blocks = 0;
+  int iterations = 0;
+  double initial_cost = 0, final_cost = 0;
+  double seconds = 0;
+  std::string termination;       ///< Ceres termination type and message
+};
+
+struct Summary {
+  std::vector<LevelSummary> levels;  ///< coarse to fine
+  double total_seconds = 0;
+  int filled_invalid_init_pixels = 0;  ///< NaN pixels of the initial estimate that were filled
+  bool ego_motion_used = false;
+  int ego_motion_inliers = 0;
+  std::string BriefReport() const;
+};
+
+/// Refines `input.init`. Returns the refined estimate (same size; NaN nowhere) and fills
+/// `summary` when given. Errors: invalid options, empty or differently sized images/maps,
+/// an init that is entirely NaN.
+Result<SceneFlow> Refine(const RefinementInput& input, const RefinementOptions& options,
+                         Summary* summary = nullptr);
+
+}  // namespace dlf::refinement

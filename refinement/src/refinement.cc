@@ -1,0 +1,539 @@
+#include <dlf/refinement/refinement.h>
+
+#include <dlf/refinement/ego_motion.h>
+
+#include "cost_functions.h"
+
+#include <ceres/loss_function.h>
+#include <ceres/problem.h>
+#include <ceres/solver.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <deque>
+#include <sstream>
+
+namespace dlf::refinement {
+namespace {
+
+using internal::FloatGrid;
+using internal::Interpolator;
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// Replaces NaN/Inf pixels of `m` (CV_32FC1) by the value of the nearest finite pixel
+// (Euclidean distance transform with labels). Returns the number of filled pixels; -1 when
+// no pixel is finite.
+int FillNearest(cv::Mat& m) {
+  cv::Mat finite(m.size(), CV_8UC1);
+  int bad = 0;
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c) {
+      const bool ok = std::isfinite(m.at<float>(r, c));
+      finite.at<uchar>(r, c) = ok ? 0 : 255;  // distance to the nearest zero = nearest finite
+      bad += !ok;
+    }
+  if (bad == 0) return 0;
+  if (bad == m.rows * m.cols) return -1;
+  cv::Mat dist, labels;
+  cv::distanceTransform(finite, dist, labels, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
+  // Map label -> value of that zero pixel.
+  double maxl;
+  cv::minMaxLoc(labels, nullptr, &maxl);
+  std::vector<float> value(static_cast<size_t>(maxl) + 1, 0.0f);
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c)
+      if (finite.at<uchar>(r, c) == 0) value[labels.at<int>(r, c)] = m.at<float>(r, c);
+  for (int r = 0; r < m.rows; ++r)
+    for (int c = 0; c < m.cols; ++c)
+      if (finite.at<uchar>(r, c)) m.at<float>(r, c) = value[labels.at<int>(r, c)];
+  return bad;
+}
+
+cv::Mat ToGrey01(const cv::Mat& rgb) {
+  cv::Mat g, f;
+  cv::cvtColor(rgb, g, cv::COLOR_RGB2GRAY);
+  g.convertTo(f, CV_32F, 1.0 / 255.0);
+  return f;
+}
+
+// Data of one pyramid level.
+struct Level {
+  int w = 0, h = 0;
+  double sx = 1, sy = 1;  // level pixels per full-resolution pixel
+  cv::Mat rgb0;           // CV_32FC3 in [0, 1], for edge weights
+  cv::Mat grey0, grey1, gx0, gy0, gx1, gy1;
+  SceneFlow init;         // full-detail initial estimate at this level (no NaN)
+  cv::Mat prior_conf;     // CV_32FC1 in [0, 1]
+  cv::Mat d1dense, d1conf;  // NaN-free (nearest-filled); conf 0 where there was none
+  bool has_d1 = false;
+  cv::Mat d0dense, d0conf;  // NaN allowed in d0dense where d0conf is 0
+  bool has_d0 = false;
+  std::vector<LidarPoint> lidar0;  // at level coordinates
+};
+
+cv::Mat ResizeTo(const cv::Mat& m, int w, int h, int interp = cv::INTER_AREA) {
+  if (m.cols == w && m.rows == h) return m.clone();
+  cv::Mat o;
+  cv::resize(m, o, cv::Size(w, h), 0, 0, interp);
+  return o;
+}
+
+SceneFlow ResizeFlow(const SceneFlow& s, int w, int h, int interp) {
+  const double fx = double(w) / s.width(), fy = double(h) / s.height();
+  SceneFlow o;
+  o.u = ResizeTo(s.u, w, h, interp) * fx;
+  o.v = ResizeTo(s.v, w, h, interp) * fy;
+  o.d0 = ResizeTo(s.d0, w, h, interp) * fx;
+  o.d1 = ResizeTo(s.d1, w, h, interp) * fx;
+  return o;
+}
+
+void Gradients(const cv::Mat& g, cv::Mat* gx, cv::Mat* gy) {
+  cv::Sobel(g, *gx, CV_32F, 1, 0, 1, 0.5, 0, cv::BORDER_REPLICATE);
+  cv::Sobel(g, *gy, CV_32F, 0, 1, 1, 0.5, 0, cv::BORDER_REPLICATE);
+}
+
+// Per-pixel photometric weight in {0, 1}: 0 when the target leaves the image or another pixel
+// with a larger d1 (nearer at t+1) lands on the same target pixel.
+cv::Mat OcclusionWeights(const std::vector<double>& x, int w, int h, double margin) {
+  cv::Mat zbuf(h, w, CV_32FC1, cv::Scalar(-1e30f));
+  std::vector<int> target(static_cast<size_t>(w) * h, -1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const size_t i = static_cast<size_t>(r) * w + c;
+      const double tc = c + x[4 * i], tr = r + x[4 * i + 1];
+      const int ic = static_cast<int>(std::lround(tc)), ir = static_cast<int>(std::lround(tr));
+      if (tc < 0 || tr < 0 || tc > w - 1 || tr > h - 1) continue;
+      target[i] = ir * w + ic;
+      float& z = zbuf.at<float>(ir, ic);
+      z = std::max(z, static_cast<float>(x[4 * i + 3]));
+    }
+  cv::Mat wgt(h, w, CV_32FC1, cv::Scalar(0.0f));
+  for (size_t i = 0; i < target.size(); ++i) {
+    if (target[i] < 0) continue;
+    const float z = reinterpret_cast<const float*>(zbuf.data)[target[i]];
+    reinterpret_cast<float*>(wgt.data)[i] = x[4 * i + 3] < z - margin ? 0.0f : 1.0f;
+  }
+  return wgt;
+}
+
+LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
+                        const cv::Mat* static_mask, int iterations, double time_limit,
+                        std::vector<double>& x) {
+  const int w = L.w, h = L.h;
+  LevelSummary ls;
+  ls.width = w;
+  ls.height = h;
+  const auto t0 = Clock::now();
+
+  const cv::Mat occ = OcclusionWeights(x, w, h, o.occlusion_disparity_margin * L.sx);
+
+  FloatGrid g1(reinterpret_cast<const float*>(L.grey1.data), 0, h, 0, w);
+  FloatGrid g1x(reinterpret_cast<const float*>(L.gx1.data), 0, h, 0, w);
+  FloatGrid g1y(reinterpret_cast<const float*>(L.gy1.data), 0, h, 0, w);
+  Interpolator i1(g1), i1x(g1x), i1y(g1y);
+  FloatGrid gd1(L.has_d1 ? reinterpret_cast<const float*>(L.d1dense.data) : nullptr, 0, h, 0, w);
+  Interpolator id1(gd1);
+
+  ceres::Problem::Options popts;
+  popts.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  popts.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  popts.enable_fast_removal = false;
+  popts.disable_all_safety_checks = true;
+  ceres::Problem problem(popts);
+
+  ceres::CauchyLoss photo_loss(o.photometric_loss_scale);
+  ceres::CauchyLoss a0_loss(o.anchor_d0_loss_scale * L.sx);
+  ceres::CauchyLoss a1_loss(o.anchor_d1_loss_scale * L.sx);
+  ceres::CauchyLoss sf_loss(o.smooth_flow_loss_scale * L.sx);
+  ceres::CauchyLoss sd_loss(o.smooth_disp_loss_scale * L.sx);
+  ceres::CauchyLoss ego_loss(o.ego_motion_inlier_px * L.sx);
+
+  std::deque<internal::PhotometricCost> photo;
+  std::deque<internal::AnchorD0Cost> a0;
+  std::deque<internal::AnchorD1Cost> a1;
+  std::deque<internal::SmoothFlowCost> sflow;
+  std::deque<internal::SmoothDispCost> sdisp;
+  std::deque<internal::PriorCost> prior;
+  // Each weighted robust term is lambda * rho_a(e): the residual e is unweighted and the weight
+  // enters through a ScaledLoss around the shared Cauchy loss of that term (a in error units).
+  std::deque<ceres::ScaledLoss> scaled;
+  auto weighted = [&scaled](ceres::LossFunction* rho, double weight) -> ceres::LossFunction* {
+    scaled.emplace_back(rho, weight, ceres::DO_NOT_TAKE_OWNERSHIP);
+    return &scaled.back();
+  };
+
+  for (int i = 0; i < w * h; ++i) problem.AddParameterBlock(&x[4 * static_cast<size_t>(i)], 4);
+
+  auto blk = [&](int r, int c) { return &x[4 * (static_cast<size_t>(r) * w + c)]; };
+  const double zeta2 = o.photometric_zeta * o.photometric_zeta;
+  for (int r = 0; r < h; ++r) {
+    const cv::Vec3f* rgb = L.rgb0.ptr<cv::Vec3f>(r);
+    const cv::Vec3f* rgb_down = r + 1 < h ? L.rgb0.ptr<cv::Vec3f>(r + 1) : nullptr;
+    for (int c = 0; c < w; ++c) {
+      double* xp = blk(r, c);
+      // Photometric.
+      if (o.photometric_weight > 0 && occ.at<float>(r, c) > 0) {
+        const double gx = L.gx0.at<float>(r, c), gy = L.gy0.at<float>(r, c);
+        const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2);
+        photo.emplace_back(&i1, &i1x, &i1y, c, r, L.grey0.at<float>(r, c), gx, gy, n, o.gradient_weight, 1.0);
+        problem.AddResidualBlock(&photo.back(), weighted(&photo_loss, o.photometric_weight), xp);
+      }
+      // Densified frame-t LiDAR.
+      if (L.has_d0 && o.anchor_d0_dense_weight > 0) {
+        const float conf = L.d0conf.at<float>(r, c);
+        if (conf > 0.01f) {
+          a0.emplace_back(L.d0dense.at<float>(r, c), 1.0);
+          problem.AddResidualBlock(&a0.back(), weighted(&a0_loss, o.anchor_d0_dense_weight * conf), xp);
+        }
+      }
+      // d1 anchor through the flow, weighted by the densification confidence at the target.
+      if (L.has_d1 && o.anchor_d1_weight > 0) {
+        const double tc = c + xp[0], tr = r + xp[1];
+        if (tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1) {
+          const float conf = L.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
+          if (conf > 0.01f) {
+            a1.emplace_back(&id1, c, r, 1.0);
+            problem.AddResidualBlock(&a1.back(), weighted(&a1_loss, o.anchor_d1_weight * conf), xp);
+          }
+        }
+      }
+      // Edge-aware smoothness with the right and lower neighbours.
+      if (o.smooth_weight > 0) {
+        for (int k = 0; k < 2; ++k) {
+          const int rr = r + k, cc = c + 1 - k;
+          if (rr >= h || cc >= w) continue;
+          const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
+          const float diff = std::max({std::abs(rgb[c][0] - q[0]), std::abs(rgb[c][1] - q[1]), std::abs(rgb[c][2] - q[2])});
+          const double g = std::exp(-o.smooth_alpha * std::pow(static_cast<double>(diff), o.smooth_beta));
+          sflow.emplace_back(1.0);
+          problem.AddResidualBlock(&sflow.back(), weighted(&sf_loss, o.smooth_weight * g), xp, blk(rr, cc));
+          sdisp.emplace_back(1.0, o.smooth_scene_flow_scale);
+          problem.AddResidualBlock(&sdisp.back(), weighted(&sd_loss, o.smooth_weight * g), xp, blk(rr, cc));
+        }
+      }
+      // Weak prior towards the initial estimate.
+      if (o.prior_weight > 0) {
+        const double pc = L.prior_conf.at<float>(r, c);
+        if (pc > 0) {
+          const double t[4] = {L.init.u.at<float>(r, c), L.init.v.at<float>(r, c), L.init.d0.at<float>(r, c),
+                               L.init.d1.at<float>(r, c)};
+          const double s = std::sqrt(o.prior_weight * pc);
+          const double sc[4] = {s, s, s, s};
+          prior.emplace_back(t, sc);
+          problem.AddResidualBlock(&prior.back(), nullptr, xp);
+        }
+      }
+      // Ego-motion pull of static pixels towards the rigid flow and d1.
+      if (rigid && static_mask->at<uchar>(r, c)) {
+        const double t[4] = {rigid->u.at<float>(r, c), rigid->v.at<float>(r, c), 0.0, rigid->d1.at<float>(r, c)};
+        const double sc[4] = {1.0, 1.0, 0.0, 1.0};
+        prior.emplace_back(t, sc);
+        problem.AddResidualBlock(&prior.back(), weighted(&ego_loss, o.ego_motion_weight), xp);
+      }
+    }
+  }
+  if (o.anchor_d0_weight > 0) {
+    for (const auto& p : L.lidar0) {
+      const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
+      if (r < 0 || c < 0 || r >= h || c >= w || !(p.d > 0)) continue;
+      a0.emplace_back(p.d, 1.0);
+      problem.AddResidualBlock(&a0.back(), weighted(&a0_loss, o.anchor_d0_weight), blk(r, c));
+    }
+  }
+
+  ceres::Solver::Options so;
+  so.minimizer_type = ceres::TRUST_REGION;
+  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  if (o.linear_solver == LinearSolver::kCgnrJacobi) {
+    so.linear_solver_type = ceres::CGNR;
+    so.preconditioner_type = ceres::JACOBI;
+    so.max_linear_solver_iterations = o.max_linear_iterations;
+    so.min_linear_solver_iterations = 1;
+  } else {
+    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  }
+  so.max_num_iterations = iterations;
+  so.num_threads = o.num_threads;
+  so.function_tolerance = o.function_tolerance;
+  so.gradient_tolerance = 1e-10;
+  so.parameter_tolerance = 1e-6;
+  if (time_limit > 0) so.max_solver_time_in_seconds = time_limit;
+  so.minimizer_progress_to_stdout = o.verbose;
+  so.logging_type = o.verbose ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
+  const bool full_report = std::getenv("DLF_CERES_REPORT") != nullptr;
+
+  ceres::Solver::Summary sum;
+  ceres::Solve(so, &problem, &sum);
+  if (full_report) std::fprintf(stderr, "%s\n", sum.FullReport().c_str());
+  ls.parameter_blocks = problem.NumParameterBlocks();
+  ls.residual_blocks = problem.NumResidualBlocks();
+  ls.iterations = static_cast<int>(sum.iterations.size()) - 1;
+  ls.initial_cost = sum.initial_cost;
+  ls.final_cost = sum.final_cost;
+  ls.termination = std::string(ceres::TerminationTypeToString(sum.termination_type)) + ": " + sum.message;
+  ls.seconds = Seconds(t0);
+  return ls;
+}
+
+void FlowToVector(const SceneFlow& s, std::vector<double>* x) {
+  const int n = s.width() * s.height();
+  x->resize(4 * static_cast<size_t>(n));
+  const float* p[4] = {s.u.ptr<float>(), s.v.ptr<float>(), s.d0.ptr<float>(), s.d1.ptr<float>()};
+  for (int i = 0; i < n; ++i)
+    for (int k = 0; k < 4; ++k) (*x)[4 * static_cast<size_t>(i) + k] = p[k][i];
+}
+
+SceneFlow VectorToFlow(const std::vector<double>& x, int w, int h) {
+  SceneFlow s = SceneFlow::Create(h, w, 0.0f);
+  float* p[4] = {s.u.ptr<float>(), s.v.ptr<float>(), s.d0.ptr<float>(), s.d1.ptr<float>()};
+  for (int i = 0; i < w * h; ++i)
+    for (int k = 0; k < 4; ++k) p[k][i] = static_cast<float>(x[4 * static_cast<size_t>(i) + k]);
+  return s;
+}
+
+Status CheckMap(const cv::Mat& m, int type, const cv::Size& size, const std::string& name) {
+  if (m.empty()) return Status::Error("Refine: " + name + " is empty");
+  if (m.type() != type) return Status::Error("Refine: " + name + " has the wrong pixel type");
+  if (m.size() != size)
+    return Status::Error("Refine: " + name + " is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                         " but image0 is " + std::to_string(size.width) + "x" + std::to_string(size.height));
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status RefinementOptions::Validate() const {
+  auto nonneg = [](double v, const char* n) -> Status {
+    if (!(v >= 0) || !std::isfinite(v)) return Status::Error(std::string("RefinementOptions.") + n + " must be a finite value >= 0, got " + Num(v));
+    return Status::Ok();
+  };
+  auto pos = [](double v, const char* n) -> Status {
+    if (!(v > 0) || !std::isfinite(v)) return Status::Error(std::string("RefinementOptions.") + n + " must be > 0, got " + Num(v));
+    return Status::Ok();
+  };
+  DLF_RETURN_IF_ERROR(nonneg(photometric_weight, "photometric_weight"));
+  DLF_RETURN_IF_ERROR(nonneg(gradient_weight, "gradient_weight"));
+  DLF_RETURN_IF_ERROR(pos(photometric_zeta, "photometric_zeta"));
+  DLF_RETURN_IF_ERROR(pos(photometric_loss_scale, "photometric_loss_scale"));
+  DLF_RETURN_IF_ERROR(nonneg(anchor_d0_weight, "anchor_d0_weight"));
+  DLF_RETURN_IF_ERROR(pos(anchor_d0_loss_scale, "anchor_d0_loss_scale"));
+  DLF_RETURN_IF_ERROR(nonneg(anchor_d1_weight, "anchor_d1_weight"));
+  DLF_RETURN_IF_ERROR(pos(anchor_d1_loss_scale, "anchor_d1_loss_scale"));
+  DLF_RETURN_IF_ERROR(nonneg(smooth_weight, "smooth_weight"));
+  DLF_RETURN_IF_ERROR(nonneg(smooth_alpha, "smooth_alpha"));
+  DLF_RETURN_IF_ERROR(pos(smooth_beta, "smooth_beta"));
+  DLF_RETURN_IF_ERROR(pos(smooth_flow_loss_scale, "smooth_flow_loss_scale"));
+  DLF_RETURN_IF_ERROR(pos(smooth_disp_loss_scale, "smooth_disp_loss_scale"));
+  DLF_RETURN_IF_ERROR(nonneg(smooth_scene_flow_scale, "smooth_scene_flow_scale"));
+  DLF_RETURN_IF_ERROR(nonneg(prior_weight, "prior_weight"));
+  DLF_RETURN_IF_ERROR(nonneg(occlusion_disparity_margin, "occlusion_disparity_margin"));
+  DLF_RETURN_IF_ERROR(nonneg(ego_motion_weight, "ego_motion_weight"));
+  DLF_RETURN_IF_ERROR(pos(ego_motion_inlier_px, "ego_motion_inlier_px"));
+  DLF_RETURN_IF_ERROR(nonneg(time_budget_seconds, "time_budget_seconds"));
+  DLF_RETURN_IF_ERROR(pos(function_tolerance, "function_tolerance"));
+  if (levels < 1 || levels > 8) return Status::Error("RefinementOptions.levels must be in [1, 8], got " + std::to_string(levels));
+  if (iterations.empty()) return Status::Error("RefinementOptions.iterations must not be empty");
+  for (int it : iterations)
+    if (it < 0) return Status::Error("RefinementOptions.iterations must be >= 0, got " + std::to_string(it));
+  if (max_linear_iterations < 1) return Status::Error("RefinementOptions.max_linear_iterations must be >= 1, got " + std::to_string(max_linear_iterations));
+  if (num_threads < 1) return Status::Error("RefinementOptions.num_threads must be >= 1, got " + std::to_string(num_threads));
+  return Status::Ok();
+}
+
+std::string Summary::BriefReport() const {
+  std::ostringstream s;
+  s << "refinement: " << levels.size() << " level(s), " << total_seconds << " s";
+  if (filled_invalid_init_pixels) s << ", " << filled_invalid_init_pixels << " invalid initial pixels filled";
+  if (ego_motion_used) s << ", ego-motion inliers " << ego_motion_inliers;
+  s << "\n";
+  for (const auto& l : levels)
+    s << "  level " << l.level << " " << l.width << "x" << l.height << ": " << l.residual_blocks << " residual blocks, "
+      << l.iterations << " iterations, cost " << l.initial_cost << " -> " << l.final_cost << ", " << l.seconds
+      << " s (" << l.termination << ")\n";
+  return s.str();
+}
+
+Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, Summary* summary) {
+  const auto t_start = Clock::now();
+  DLF_RETURN_IF_ERROR(o.Validate());
+  if (in.image0.empty() || in.image1.empty()) return Status::Error("Refine: image0 or image1 is empty");
+  const cv::Size size = in.image0.size();
+  DLF_RETURN_IF_ERROR(CheckMap(in.image0, CV_8UC3, size, "image0"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.image1, CV_8UC3, size, "image1"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.init.u, CV_32FC1, size, "init.u"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.init.v, CV_32FC1, size, "init.v"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.init.d0, CV_32FC1, size, "init.d0"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.init.d1, CV_32FC1, size, "init.d1"));
+  if (!in.init_confidence.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.init_confidence, CV_32FC1, size, "init_confidence"));
+  if (!in.lidar1_dense.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_dense, CV_32FC1, size, "lidar1_dense"));
+  if (!in.lidar0_dense.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_dense, CV_32FC1, size, "lidar0_dense"));
+  if (!in.lidar0_confidence.empty()) {
+    if (in.lidar0_dense.empty()) return Status::Error("Refine: lidar0_confidence given without lidar0_dense");
+    DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_confidence, CV_32FC1, size, "lidar0_confidence"));
+  }
+  if (!in.lidar1_confidence.empty()) {
+    if (in.lidar1_dense.empty()) return Status::Error("Refine: lidar1_confidence given without lidar1_dense");
+    DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_confidence, CV_32FC1, size, "lidar1_confidence"));
+  }
+  const int W = size.width, H = size.height;
+
+  // Full-resolution initial estimate without NaN; the prior is off where it was invalid.
+  SceneFlow init = in.init.Clone();
+  cv::Mat prior_conf = in.init_confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f)) : in.init_confidence.clone();
+  cv::Mat invalid(size, CV_8UC1, cv::Scalar(0));
+  cv::Mat* planes[4] = {&init.u, &init.v, &init.d0, &init.d1};
+  for (cv::Mat* p : planes)
+    for (int r = 0; r < H; ++r)
+      for (int c = 0; c < W; ++c)
+        if (!std::isfinite(p->at<float>(r, c))) invalid.at<uchar>(r, c) = 1;
+  const int filled = cv::countNonZero(invalid);
+  prior_conf.setTo(0.0f, invalid);
+  for (cv::Mat* p : planes)
+    if (FillNearest(*p) < 0)
+      return Status::Error("Refine: the initial estimate has no finite value in one of u, v, d0, d1");
+  cv::patchNaNs(prior_conf, 0.0);
+
+  // Densified LiDAR maps: NaN-free values (nearest-filled) + confidence in [0, 1] (0 where
+  // there was no value).
+  auto prepare_dense = [&](const cv::Mat& dense, const cv::Mat& confidence, cv::Mat* d, cv::Mat* cf) {
+    if (dense.empty()) return false;
+    *d = dense.clone();
+    *cf = confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f)) : confidence.clone();
+    for (int r = 0; r < H; ++r)
+      for (int c = 0; c < W; ++c) {
+        float& v = d->at<float>(r, c);
+        float& k = cf->at<float>(r, c);
+        if (!std::isfinite(k)) k = 0.0f;
+        k = std::clamp(k, 0.0f, 1.0f);
+        if (!std::isfinite(v) || v <= 0) { v = kInvalid; k = 0.0f; }
+      }
+    return FillNearest(*d) >= 0;
+  };
+  cv::Mat d0dense, d0conf, d1dense, d1conf;
+  const bool has_d0 = prepare_dense(in.lidar0_dense, in.lidar0_confidence, &d0dense, &d0conf);
+  const bool has_d1 = prepare_dense(in.lidar1_dense, in.lidar1_confidence, &d1dense, &d1conf);
+
+  // Ego-motion from the initial estimate at the frame-t LiDAR points.
+  Summary sum;
+  sum.filled_invalid_init_pixels = filled;
+  SceneFlow rigid_full;
+  cv::Mat static_full;
+  if (o.use_ego_motion) {
+    std::vector<Eigen::Vector3d> a, b;
+    CorrespondencesFromSceneFlow(in.lidar0, in.init, in.camera, &a, &b);
+    auto m = EstimateEgoMotion(a, b);
+    if (m.ok() && m->inliers >= 10) {
+      rigid_full = RigidSceneFlow(init.d0, *m, in.camera);
+      static_full = cv::Mat(size, CV_8UC1, cv::Scalar(0));
+      for (int r = 0; r < H; ++r)
+        for (int c = 0; c < W; ++c) {
+          const float ru = rigid_full.u.at<float>(r, c), rv = rigid_full.v.at<float>(r, c);
+          if (!std::isfinite(ru) || !std::isfinite(rigid_full.d1.at<float>(r, c))) continue;
+          const float du = init.u.at<float>(r, c) - ru, dv = init.v.at<float>(r, c) - rv;
+          if (std::sqrt(du * du + dv * dv) < o.ego_motion_inlier_px) static_full.at<uchar>(r, c) = 1;
+        }
+      cv::Mat* rp[4] = {&rigid_full.u, &rigid_full.v, &rigid_full.d0, &rigid_full.d1};
+      for (cv::Mat* p : rp) cv::patchNaNs(*p, 0.0);
+      sum.ego_motion_used = true;
+      sum.ego_motion_inliers = m->inliers;
+    }
+  }
+
+  // Pyramid, finest first in construction.
+  const int nlev = std::max(1, std::min(o.levels, 1 + static_cast<int>(std::floor(std::log2(std::min(W, H) / 16.0)))));
+  std::vector<Level> lv(nlev);
+  cv::Mat rgb0f, rgb1f;
+  in.image0.convertTo(rgb0f, CV_32FC3, 1.0 / 255.0);
+  for (int l = 0; l < nlev; ++l) {
+    Level& L = lv[l];
+    L.w = std::max(1, static_cast<int>(std::lround(W / std::pow(2.0, l))));
+    L.h = std::max(1, static_cast<int>(std::lround(H / std::pow(2.0, l))));
+    L.sx = double(L.w) / W;
+    L.sy = double(L.h) / H;
+    L.rgb0 = ResizeTo(rgb0f, L.w, L.h);
+    L.grey0 = ResizeTo(ToGrey01(in.image0), L.w, L.h);
+    L.grey1 = ResizeTo(ToGrey01(in.image1), L.w, L.h);
+    Gradients(L.grey0, &L.gx0, &L.gy0);
+    Gradients(L.grey1, &L.gx1, &L.gy1);
+    L.init = ResizeFlow(init, L.w, L.h, cv::INTER_AREA);
+    L.prior_conf = ResizeTo(prior_conf, L.w, L.h);
+    if (has_d0) {
+      L.has_d0 = true;
+      L.d0dense = ResizeTo(d0dense, L.w, L.h) * L.sx;
+      L.d0conf = ResizeTo(d0conf, L.w, L.h);
+    }
+    if (has_d1) {
+      L.has_d1 = true;
+      L.d1dense = ResizeTo(d1dense, L.w, L.h) * L.sx;
+      L.d1conf = ResizeTo(d1conf, L.w, L.h);
+    }
+    for (const auto& p : in.lidar0.points) {
+      LidarPoint q = p;
+      q.x = static_cast<float>((p.x + 0.5) * L.sx - 0.5);
+      q.y = static_cast<float>((p.y + 0.5) * L.sy - 0.5);
+      q.d = static_cast<float>(p.d * L.sx);
+      L.lidar0.push_back(q);
+    }
+  }
+
+  std::vector<double> x;
+  SceneFlow correction;
+  for (int l = nlev - 1; l >= 0; --l) {
+    const Level& L = lv[l];
+    SceneFlow start = L.init.Clone();
+    if (!correction.empty()) {
+      const SceneFlow up = ResizeFlow(correction, L.w, L.h, cv::INTER_LINEAR);
+      start.u += up.u; start.v += up.v; start.d0 += up.d0; start.d1 += up.d1;
+    }
+    FlowToVector(start, &x);
+    SceneFlow rigid_l;
+    cv::Mat static_l;
+    if (sum.ego_motion_used) {
+      rigid_l = ResizeFlow(rigid_full, L.w, L.h, cv::INTER_NEAREST);
+      static_l = ResizeTo(static_full, L.w, L.h, cv::INTER_NEAREST);
+    }
+    const int idx = nlev - 1 - l;
+    const int iters = o.iterations[std::min<size_t>(idx, o.iterations.size() - 1)];
+    double limit = 0;
+    if (o.time_budget_seconds > 0) {
+      limit = o.time_budget_seconds - Seconds(t_start);
+      if (limit <= 0.01) limit = 0.01;
+    }
+    LevelSummary ls;
+    if (iters > 0) {
+      ls = SolveLevel(L, o, sum.ego_motion_used ? &rigid_l : nullptr, sum.ego_motion_used ? &static_l : nullptr,
+                      iters, limit, x);
+    } else {
+      ls.width = L.w;
+      ls.height = L.h;
+      ls.termination = "skipped (0 iterations)";
+    }
+    ls.level = l;
+    sum.levels.push_back(ls);
+    const SceneFlow solved = VectorToFlow(x, L.w, L.h);
+    correction = SceneFlow{solved.u - L.init.u, solved.v - L.init.v, solved.d0 - L.init.d0, solved.d1 - L.init.d1};
+    if (l == 0) {
+      sum.total_seconds = Seconds(t_start);
+      if (summary) *summary = sum;
+      return solved;
+    }
+  }
+  return Status::Error("Refine: internal error (no level solved)");
+}
+
+}  // namespace dlf::refinement

@@ -1,0 +1,179 @@
+#include <dlf/refinement/refinement.h>
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <random>
+
+namespace dlf::refinement {
+namespace {
+
+// Procedural texture (several sinusoid scales), grey levels in about [20, 235].
+double Texture(double x, double y) {
+  return 128 + 40 * std::sin(0.37 * x + 0.11 * y) + 30 * std::sin(0.13 * x - 0.41 * y + 1.0) +
+         20 * std::sin(0.91 * x + 0.77 * y + 2.0) + 15 * std::cos(0.05 * x + 0.07 * y);
+}
+
+struct Scene {
+  RefinementInput input;
+  SceneFlow gt;
+};
+
+// A fronto-parallel-ish plane translating by (du, dv) px with disparity d0 = 20 + 0.02 x,
+// d1 = d0 + 0.6. I1 is I0 moved by the flow, so I1(p + w) = I0(p) exactly (up to 8-bit rounding).
+Scene MakeScene(int h, int w, double du, double dv) {
+  Scene s;
+  s.input.image0 = cv::Mat(h, w, CV_8UC3);
+  s.input.image1 = cv::Mat(h, w, CV_8UC3);
+  s.gt = SceneFlow::Create(h, w);
+  s.input.lidar1_dense = cv::Mat(h, w, CV_32FC1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const auto g0 = cv::saturate_cast<uchar>(Texture(c, r));
+      const auto g1 = cv::saturate_cast<uchar>(Texture(c - du, r - dv));
+      s.input.image0.at<cv::Vec3b>(r, c) = {g0, g0, g0};
+      s.input.image1.at<cv::Vec3b>(r, c) = {g1, g1, g1};
+      s.gt.u.at<float>(r, c) = static_cast<float>(du);
+      s.gt.v.at<float>(r, c) = static_cast<float>(dv);
+      s.gt.d0.at<float>(r, c) = static_cast<float>(20 + 0.02 * c);
+      s.gt.d1.at<float>(r, c) = static_cast<float>(20.6 + 0.02 * c);
+      // Frame t+1 grid: the point seen at q came from p = q - w.
+      s.input.lidar1_dense.at<float>(r, c) = static_cast<float>(20.6 + 0.02 * (c - du));
+    }
+  std::mt19937 rng(7);
+  s.input.lidar0.width = w;
+  s.input.lidar0.height = h;
+  for (int i = 0; i < h * w / 20; ++i) {
+    const int r = static_cast<int>(rng() % h), c = static_cast<int>(rng() % w);
+    s.input.lidar0.points.push_back({float(c), float(r), static_cast<float>(20 + 0.02 * c)});
+  }
+  return s;
+}
+
+double MeanAbsDiff(const cv::Mat& a, const cv::Mat& b) {
+  return cv::mean(cv::abs(a - b))[0];
+}
+
+TEST(Refinement, PerturbedGroundTruthConvergesBack) {
+  Scene s = MakeScene(64, 128, 2.3, -1.2);
+  s.input.init = s.gt.Clone();
+  cv::Mat noise(64, 128, CV_32FC1);
+  cv::randn(noise, 0, 0.3);
+  s.input.init.u += 0.8f;
+  s.input.init.u += noise;
+  s.input.init.v -= 0.6f;
+  s.input.init.d0 += 1.5f;
+  s.input.init.d1 -= 1.2f;
+  RefinementOptions o;
+  o.levels = 2;
+  o.iterations = {20, 20};
+  o.num_threads = 2;
+  Summary sum;
+  auto out = Refine(s.input, o, &sum);
+  ASSERT_TRUE(out.ok()) << out.message();
+  const double eu0 = MeanAbsDiff(s.input.init.u, s.gt.u), eu = MeanAbsDiff(out->u, s.gt.u);
+  const double ev = MeanAbsDiff(out->v, s.gt.v);
+  const double ed0 = MeanAbsDiff(out->d0, s.gt.d0), ed1 = MeanAbsDiff(out->d1, s.gt.d1);
+  EXPECT_LT(eu, 0.15) << sum.BriefReport();
+  EXPECT_LT(eu, eu0 / 4);
+  EXPECT_LT(ev, 0.15);
+  // Sparse points alone (5 % of the pixels) cannot fully remove a global 1.5 px bias against the
+  // prior: the membrane sags between anchors. See DenseLidarAnchorsRemoveTheBias.
+  EXPECT_LT(ed0, 0.5) << sum.BriefReport();
+  EXPECT_LT(ed1, 0.25);
+  ASSERT_EQ(sum.levels.size(), 2u);
+  for (const auto& l : sum.levels) EXPECT_LE(l.final_cost, l.initial_cost);
+}
+
+TEST(Refinement, DenseLidarAnchorsRemoveTheBias) {
+  Scene s = MakeScene(64, 128, 2.3, -1.2);
+  s.input.init = s.gt.Clone();
+  s.input.init.d0 += 1.5f;
+  s.input.init.d1 -= 1.2f;
+  s.input.lidar0_dense = s.gt.d0.clone();
+  s.input.lidar0_confidence = cv::Mat(64, 128, CV_32FC1, cv::Scalar(0.5f));
+  RefinementOptions o;
+  o.levels = 2;
+  o.iterations = {20, 20};
+  Summary sum;
+  auto out = Refine(s.input, o, &sum);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_LT(MeanAbsDiff(out->d0, s.gt.d0), 0.1) << sum.BriefReport();
+  EXPECT_LT(MeanAbsDiff(out->d1, s.gt.d1), 0.1);
+  EXPECT_LT(MeanAbsDiff(out->u, s.gt.u), 0.1);
+}
+
+TEST(Refinement, InvalidInitialPixelsAreFilledNotPropagated) {
+  Scene s = MakeScene(48, 96, 1.0, 0.5);
+  s.input.init = s.gt.Clone();
+  s.input.init.u(cv::Rect(10, 10, 8, 8)).setTo(kInvalid);
+  s.input.init.d1(cv::Rect(40, 20, 5, 5)).setTo(kInvalid);
+  RefinementOptions o;
+  o.levels = 1;
+  o.iterations = {10};
+  Summary sum;
+  auto out = Refine(s.input, o, &sum);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_EQ(sum.filled_invalid_init_pixels, 64 + 25);
+  EXPECT_EQ(cv::countNonZero(out->u != out->u), 0);  // no NaN anywhere
+  EXPECT_LT(MeanAbsDiff(out->u, s.gt.u), 0.1);
+}
+
+TEST(Refinement, WorksWithoutLidar) {
+  Scene s = MakeScene(48, 96, 1.5, 0.0);
+  s.input.init = s.gt.Clone();
+  s.input.init.u += 0.5f;
+  s.input.lidar0.points.clear();
+  s.input.lidar1_dense.release();
+  RefinementOptions o;
+  o.levels = 1;
+  o.iterations = {15};
+  auto out = Refine(s.input, o);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_LT(MeanAbsDiff(out->u, s.gt.u), 0.2);
+}
+
+TEST(Refinement, RejectsBadInput) {
+  Scene s = MakeScene(32, 64, 1, 1);
+  s.input.init = s.gt.Clone();
+  RefinementOptions o;
+  {
+    RefinementInput in = s.input;
+    cv::resize(s.input.image1, in.image1, cv::Size(60, 32));
+    auto r = Refine(in, o);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.message().find("image1"), std::string::npos) << r.message();
+  }
+  {
+    RefinementInput in = s.input;
+    in.init = SceneFlow::Create(32, 64);  // all NaN
+    auto r = Refine(in, o);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.message().find("no finite value"), std::string::npos) << r.message();
+  }
+  {
+    RefinementInput in = s.input;
+    in.lidar1_dense = cv::Mat(10, 10, CV_32FC1, cv::Scalar(1));
+    auto r = Refine(in, o);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.message().find("lidar1_dense"), std::string::npos);
+  }
+  {
+    RefinementOptions bad;
+    bad.smooth_beta = 0;
+    auto r = Refine(s.input, bad);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.message().find("smooth_beta"), std::string::npos);
+    bad = RefinementOptions();
+    bad.levels = 0;
+    EXPECT_FALSE(bad.Validate().ok());
+    bad = RefinementOptions();
+    bad.photometric_weight = std::nan("");
+    EXPECT_FALSE(bad.Validate().ok());
+  }
+}
+
+}  // namespace
+}  // namespace dlf::refinement
