@@ -120,7 +120,7 @@ def main(argv=None):
         "data": "synthetic KITTI-layout frames from dlf-synth (synth/), train split seeds"
                 " 1000000+i, validation 2000000+i",
         "generator_commit": gen.get("generator_commit", "unknown"),
-        "train_frames": gen.get("train", "unknown"),
+        "train_frames": st.get("train_frames", "unknown"),
         "iterations": st["step"], "batch": cfg["batch"], "crop": cfg["crop"],
         "loss": cfg["loss"], "wall_time_s": round(st["elapsed_s"], 1),
         "hardware": st.get("hardware", []), "seed": cfg["seed"],
@@ -175,7 +175,8 @@ constants, input rule resize64.
 ## Data
 - Generator: `dlf-synth` (synth/), commit {gen.get('generator_commit', 'unknown')}, default
   options (1242x375, KITTI intrinsics). Splits by seed: train 1000000 + i
-  ({gen.get('train', 'unknown')}), validation 2000000 + i, test 3000000 + i.
+  (i < {st.get('train_frames', 'unknown')} used so far), validation 2000000 + i, test
+  3000000 + i.
 - Frame-t+1 LiDAR input sampled from disp_dense_1 (dense t+1 disparity in its own view).
 
 ## Metrics (exported fp16 weights)

@@ -352,6 +352,9 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
         opt = make_optimizer(model, cfg)
         torch.manual_seed(cfg.seed)
     state["runs"] += 1
+    # Data provenance for the model card (the training set may grow between runs).
+    state["train_frames"] = max(state.get("train_frames", 0), len(train_set))
+    state["train_root"] = str(getattr(train_set, "root", ""))
     hw = hardware_string(device)
     state["hardware"] = [h for h in state.get("hardware", []) if h != hw] + [hw]
 
