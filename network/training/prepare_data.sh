@@ -42,7 +42,8 @@ for spec in "train:$N_TRAIN" "validation:$N_VAL" "test:$N_TEST"; do
   mkdir -p "$dir"
   # First index without a complete frame (frames are written in index order).
   have=0
-  while [ -f "$dir/synth_meta/$(printf %06d "$have").json" ]; do have=$((have + 1)); done
+  printf -v id %06d "$have"
+  while [ -f "$dir/synth_meta/$id.json" ]; do have=$((have + 1)); printf -v id %06d "$have"; done
   if [ "$have" -ge "$want" ]; then
     echo "prepare_data.sh: $dir has $have frames (>= $want)"
     continue
