@@ -1,0 +1,90 @@
+// dlf-infer: runs the native DeepLiDARFlow network on the frames of a dataset root.
+//
+//   dlf-infer --weights FILE --root DIR [--frames ID,...] --out OUT [--threads 2]
+//
+// Reads image_2/<id>_10.png, _11.png and the sparse disparity rasters lidar_0/<id>_10.png
+// (frame t) and lidar_1/<id>_10.png (frame t+1, on its own grid); make them from scans with
+// dlf-project. A missing lidar file is treated as "no LiDAR" for that frame (with a warning).
+// Writes the KITTI submission layout, atomically: OUT/flow/<id>_10.png, OUT/disp_0/<id>_10.png,
+// OUT/disp_1/<id>_10.png, and OUT/timing.json (seconds per frame: total and forward pass).
+#include <dlf/core/dataset.h>
+#include <dlf/core/file_util.h>
+#include <dlf/core/kitti_png.h>
+#include <dlf/network/deeplidarflow.h>
+
+#include <gflags/gflags.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+#include "common/app_util.h"
+
+DEFINE_string(weights, "", "DeepLiDARFlow weights (.safetensors, network/FORMAT.md)");
+DEFINE_string(root, "", "dataset root in the KITTI 2015 layout (image_2, lidar_0, lidar_1)");
+DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
+DEFINE_string(out, "", "output folder");
+DEFINE_int32(threads, 2, "worker threads of the forward pass");
+
+namespace {
+constexpr const char* kTool = "dlf-infer";
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  gflags::SetUsageMessage("dlf-infer --weights FILE --root DIR [--frames ID,...] --out OUT");
+  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  using dlf::apps::Fail;
+  if (FLAGS_weights.empty()) Fail(kTool, "--weights is required");
+  if (FLAGS_root.empty()) Fail(kTool, "--root is required");
+  if (FLAGS_out.empty()) Fail(kTool, "--out is required");
+  auto ds = dlf::Dataset::Open(FLAGS_root);
+  if (!ds.ok()) Fail(kTool, ds.message());
+  auto ids = ds->Select(dlf::apps::SplitCommaList(FLAGS_frames));
+  if (!ids.ok()) Fail(kTool, ids.message());
+  dlf::network::NetworkOptions opt;
+  opt.num_threads = FLAGS_threads;
+  auto net = dlf::network::DeepLiDARFlow::Load(FLAGS_weights, opt);
+  if (!net.ok()) Fail(kTool, net.message());
+  for (const char* sub : {"flow", "disp_0", "disp_1"}) {
+    dlf::Status s = dlf::MakeDirectories(FLAGS_out + "/" + sub);
+    if (!s.ok()) Fail(kTool, s.message());
+  }
+  nlohmann::json timing = nlohmann::json::object();
+  double total = 0;
+  for (const std::string& id : *ids) {
+    const double t0 = Now();
+    auto frame = ds->Load(id, /*load_ground_truth=*/false);
+    if (!frame.ok()) Fail(kTool, frame.message());
+    cv::Mat* lidar[2] = {&frame->lidar0, &frame->lidar1};
+    for (int f = 0; f < 2; ++f) {
+      if (lidar[f]->empty()) {
+        std::fprintf(stderr, "%s: warning: frame %s has no lidar_%d/%s_10.png; running without LiDAR for it\n",
+                     kTool, id.c_str(), f, id.c_str());
+        *lidar[f] = cv::Mat::zeros(frame->image0.size(), CV_32FC1);
+      }
+    }
+    const double t1 = Now();
+    auto sf = (*net)->Estimate(frame->image0, frame->image1, frame->lidar0, frame->lidar1);
+    if (!sf.ok()) Fail(kTool, "frame " + id + ": " + sf.message());
+    const double t2 = Now();
+    const std::string name = "/" + id + "_10.png";
+    dlf::Status s = dlf::WriteKittiFlow(FLAGS_out + "/flow" + name, sf->u, sf->v);
+    if (s.ok()) s = dlf::WriteKittiDisparity(FLAGS_out + "/disp_0" + name, sf->d0);
+    if (s.ok()) s = dlf::WriteKittiDisparity(FLAGS_out + "/disp_1" + name, sf->d1);
+    if (!s.ok()) Fail(kTool, s.message());
+    const double t3 = Now();
+    timing[id] = {{"total_s", t3 - t0}, {"forward_s", t2 - t1}};
+    total += t3 - t0;
+    std::printf("%s: %dx%d  forward %.3f s  total %.3f s\n", id.c_str(), frame->image0.cols, frame->image0.rows,
+                t2 - t1, t3 - t0);
+  }
+  nlohmann::json out = {{"frames", timing}, {"threads", FLAGS_threads}, {"weights", FLAGS_weights},
+                        {"mean_total_s", ids->empty() ? 0.0 : total / static_cast<double>(ids->size())}};
+  dlf::Status s = dlf::WriteFileAtomically(FLAGS_out + "/timing.json", out.dump(1) + "\n");
+  if (!s.ok()) Fail(kTool, s.message());
+  return 0;
+}
