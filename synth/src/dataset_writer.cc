@@ -5,6 +5,7 @@
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/velodyne.h>
 
+#include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
 #include <chrono>

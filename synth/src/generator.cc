@@ -112,7 +112,7 @@ void EvalTexture(const Material& m, V3 p, double fp, float rgb[3]) {
   float cell_rgb[3];
   switch (m.kind) {
     case TexKind::kNoise:
-      t = Fbm(p, m.freq, 4, fp, m.seed);
+      t = Fbm(p, m.freq, 6, fp, m.seed);
       t = Clamp01((t - 0.5f) * 1.8f + 0.5f);
       break;
     case TexKind::kStripes: {
@@ -153,9 +153,9 @@ void EvalTexture(const Material& m, V3 p, double fp, float rgb[3]) {
   }
   float detail = 0;
   if (m.detail > 0) {
-    const double f = m.freq * 5.0 + 3.0;
-    const float vis = Visibility(f, fp);
-    if (vis > 0) detail = m.detail * vis * (ValueNoise(f * p, m.seed ^ 0xa511e9b3U) - 0.5f) * 2.0f;
+    // Fine fractal detail from 4x the pattern frequency, as far as the pixel footprint resolves.
+    const double f = m.freq * 4.0 + 1.0;
+    if (Visibility(f, fp) > 0) detail = m.detail * (Fbm(p, f, 4, fp, m.seed ^ 0xa511e9b3U) - 0.5f) * 2.5f;
   }
   for (int c = 0; c < 3; ++c) rgb[c] = Lerp(c0[c], c1[c], t) * (1.0f + detail);
 }

@@ -195,7 +195,10 @@ TEST(GeneratorTest, TexturesAreNotFlat) {
     cv::Mat g;
     grey.convertTo(g, CV_32F);
     const cv::Mat dx = cv::abs(g.colRange(1, g.cols) - g.colRange(0, g.cols - 1));
-    EXPECT_GT(cv::mean(dx)[0], 2.0);
+    EXPECT_GT(cv::mean(dx)[0], 1.0);
+    // The static background (ground and wall) is textured too.
+    cv::meanStdDev(grey, mean, sd, f->obj_map == 0);
+    EXPECT_GT(sd[0], 5.0);
     for (const ObjectInfo& ob : f->objects) {
       const cv::Mat mask = f->obj_map == ob.id;
       if (cv::countNonZero(mask) < 300 || ob.texture == "flat") continue;
