@@ -73,8 +73,8 @@ dlf::network::Weights RandomWeights() {
 // Runs one timed PyTorch forward batch in a subprocess; returns per-run seconds.
 std::vector<double> TorchRuns(const std::string& script, int threads, int runs) {
   std::ostringstream cmd;
-  cmd << "OMP_NUM_THREADS=" << threads << " OPENBLAS_NUM_THREADS=1 MALLOC_ARENA_MAX=2 "
-      << "MALLOC_TRIM_THRESHOLD_=-1 MALLOC_MMAP_THRESHOLD_=1073741824 " << FLAGS_python << " " << script
+  cmd << "OMP_NUM_THREADS=" << threads << " OPENBLAS_NUM_THREADS=1 "
+      << "MALLOC_MMAP_THRESHOLD_=33554432 MALLOC_TRIM_THRESHOLD_=17179869184 MALLOC_TOP_PAD_=268435456 " << FLAGS_python << " " << script
       << " --threads " << threads << " --runs " << runs << " --height " << FLAGS_height << " --width "
       << FLAGS_width << (FLAGS_weights.empty() ? "" : " --weights " + FLAGS_weights);
   FILE* p = popen(cmd.str().c_str(), "r");
