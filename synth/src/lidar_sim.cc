@@ -50,9 +50,10 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
     so.elevation_max_deg = options.scan_elevation_max_deg;
     auto s = calib::SampleScanLines(disparity, camera, so);
     if (!s.ok()) return s.status();
-    const size_t n0 = s->points.size();
-    if (n0 > static_cast<size_t>(options.num_points)) {
-      so.azimuth_step_deg *= static_cast<double>(n0) / options.num_points;
+    // Coarsen the azimuth step until about num_points remain (the count falls like 1 / step
+    // once a step spans more than a pixel; below that pixels, not firings, limit it).
+    for (int iter = 0; iter < 8 && s->points.size() > static_cast<size_t>(options.num_points) * 103 / 100; ++iter) {
+      so.azimuth_step_deg *= static_cast<double>(s->points.size()) / options.num_points;
       s = calib::SampleScanLines(disparity, camera, so);
       if (!s.ok()) return s.status();
     }

@@ -14,8 +14,8 @@
 //    uniformly (calib::SampleUniform).
 //  - kScanLines: a rotating multi-beam LiDAR 8 cm above and 27 cm behind the camera
 //    (calib::SampleScanLines, HDL-64E-like beams). The azimuth step is chosen so that about
-//    num_points land in the image: the pattern is sampled once at 0.08 deg and, when that
-//    gives more than num_points, again with the step scaled up by the ratio.
+//    num_points land in the image: the pattern is sampled at 0.08 deg and, while that gives
+//    more than 1.03 * num_points, again with the step scaled up by the ratio (at most 8 times).
 // Noise (calib::ApplyNoise): Gaussian range noise of range_noise_sigma metres, then a fraction
 // outlier_fraction of the points get a disparity uniform in
 // [outlier_min_disparity, outlier_max_disparity).
