@@ -60,7 +60,7 @@ float KnownValue(size_t i, size_t k) { return static_cast<float>(i + 1) + static
 struct BundleSpec {
   TfT1BiasNaming naming = TfT1BiasNaming::kScopeSuffix;
   bool snappy = false;
-  bool with_optimizer = true;     // Adam slots + train/ bookkeeping
+  bool with_optimizer = false;    // Adam slots + train/ bookkeeping
   std::set<std::string> drop;     // canonical names to leave out
   std::vector<FakeTensor> extra;  // added as is
 };
@@ -71,13 +71,13 @@ std::string WriteFullBundle(const std::string& tag, const BundleSpec& spec) {
   std::vector<FakeTensor> ts;
   const auto& vars = DeepLiDARFlowTfVariables();
   for (size_t i = 0; i < vars.size(); ++i) {
-    if (spec.drop.count(vars[i].name)) continue;
+    const bool dropped = spec.drop.count(vars[i].name) > 0;  // its slots stay, if any
     int64_t n = 1;
     for (int64_t d : vars[i].shape) n *= d;
     std::vector<float> v(static_cast<size_t>(n));
     for (size_t k = 0; k < v.size(); ++k) v[k] = KnownValue(i, k);
     const std::string key = vars[i].frame_t1_bias ? TfT1BiasCheckpointName(vars[i].name, spec.naming) : vars[i].name;
-    ts.push_back(FloatTensor(key, vars[i].shape, v));
+    if (!dropped) ts.push_back(FloatTensor(key, vars[i].shape, v));
     if (spec.with_optimizer) {
       for (float& x : v) x = -x;  // slots hold other values: picking one by mistake shows
       ts.push_back(FloatTensor(key + "/Adam_optimizer", vars[i].shape, v));
@@ -172,7 +172,8 @@ TEST(TfConvert, EveryVariableArrivesByteExactUnderEachNaming) {
   for (TfT1BiasNaming naming : kAllTfT1BiasNamings) {
     BundleSpec spec;
     spec.naming = naming;
-    spec.snappy = (round++ % 2) == 1;
+    spec.snappy = (round % 2) == 1;
+    spec.with_optimizer = round++ < 2;  // slots in two rounds (they triple the bundle size)
     const std::string prefix = WriteFullBundle("tfconv", spec);
     const std::string out = fs::path(prefix).parent_path().string() + "/kitti.safetensors";
     TfConvertReport report;
@@ -180,7 +181,7 @@ TEST(TfConvert, EveryVariableArrivesByteExactUnderEachNaming) {
     ASSERT_TRUE(st.ok()) << st.message();
     EXPECT_EQ(report.num_converted, 257);
     EXPECT_EQ(report.t1_bias_naming, naming) << TfT1BiasNamingName(naming);
-    EXPECT_EQ(report.ignored.size(), 2u * 257 + 3);
+    EXPECT_EQ(report.ignored.size(), spec.with_optimizer ? 2u * 257 + 3 : 0u);
     EXPECT_TRUE(report.unexpected.empty());
 
     auto file = ReadSafeTensors(out);
@@ -247,6 +248,7 @@ void ExpectRejected(const std::string& prefix, const std::vector<std::string>& s
 
 TEST(TfConvertReject, MissingVariable) {
   BundleSpec spec;
+  spec.with_optimizer = true;  // the slots of the missing variable must not stand in for it
   spec.drop = {"model/context_network/conv7/bias"};
   ExpectRejected(WriteFullBundle("tfmiss", spec), {"1 model variable(s) missing", "model/context_network/conv7/bias",
                                                    "DeepLiDARFlow-KITTI.index"});

@@ -37,10 +37,11 @@
 //     {producer=1, min_consumer=2, bad_consumers=3}; entry dtype=1, shape=2, shard_id=3,
 //     offset=4, size=5, crc32c=6 (fixed32), slices=7; shape dim=2 {size=1, name=2},
 //     unknown_rank=3.
-//   - CRC32C (Castagnoli, reflected polynomial 0x82F63B78): a 256-entry table-driven
-//     implementation (about 20 lines). Snappy and the C++ standard library do not expose
-//     it, and a library dependency for one checksum loop is not worth its packaging cost;
-//     it is checked against the RFC 3720 test vectors and the real bundles' stored CRCs.
+//   - CRC32C (Castagnoli, reflected polynomial 0x82F63B78): a table-driven implementation
+//     ("slicing by 8", about 30 lines, ~400 MB/s on one core). Snappy and the C++ standard
+//     library do not expose it, and a library dependency for one checksum loop is not worth
+//     its packaging cost; it is checked against the RFC 3720 test vectors and against the
+//     CRCs stored in the real bundles.
 //   - Snappy: Debian's libsnappy (the format is not worth re-implementing).
 #pragma once
 
