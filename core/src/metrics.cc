@@ -421,20 +421,25 @@ std::string FormatKittiTable(const EvaluationReport& rep) {
   os << "KITTI 2015 evaluation: " << rep.frames.size() << " frame(s), background interpolation "
      << (rep.interpolate_background ? "on" : "off") << "\n";
   os << "outliers in % (> 3 px and > 5 %); density = valid estimate pixels / valid GT pixels (occ, all)\n";
-  os << "         |      noc:bg      fg     all |      occ:bg      fg     all | density\n";
+  char head[160];
+  std::snprintf(head, sizeof(head), "%-8s |%9s%8s%8s |%9s%8s%8s |%9s\n", "", "noc bg", "fg", "all", "occ bg", "fg",
+                "all", "density");
+  os << head;
   for (Metric m : kMetrics) {
     const MetricCounts& mo = rep.occ[m];
+    char label[16];
+    std::snprintf(label, sizeof(label), "  %-6s |", MetricName(m));
+    os << label;
     if (!mo.evaluated) {
-      os << "  " << MetricName(m) << "     |   (not evaluated)\n";
+      os << "   (not evaluated)\n";
       continue;
     }
-    os << "  " << MetricName(m) << "     | ";
     const MetricCounts* sets[2] = {rep.noc ? &(*rep.noc)[m] : nullptr, &mo};
     for (const MetricCounts* mc : sets) {
       for (Region r : kRegions) {
         double x = kNaN;
         if (mc && mc->evaluated && (r == Region::kAll || mc->has_regions())) x = (*mc)[r].OutlierPercent();
-        os << Cell(x, 11 - (r == Region::kBackground ? 0 : 3), 2);
+        os << Cell(x, r == Region::kBackground ? 9 : 8, 2);
       }
       os << " |";
     }
