@@ -340,6 +340,30 @@ TEST(TfBundleWritten, ManyTensorsAcrossBlocksRoundTrip) {
   }
 }
 
+TEST(TfBundleWritten, ThreeShards) {
+  const std::string dir = dlf::testing::MakeTempDir("tfshards");
+  std::vector<dlf::testing::FakeTensor> ts;
+  for (int i = 0; i < 7; ++i) ts.push_back(dlf::testing::FloatTensor("t" + std::to_string(i), {2}, {float(i), -float(i)}));
+  dlf::testing::BundleWriterOptions opt;
+  opt.num_shards = 3;
+  ASSERT_TRUE(dlf::testing::WriteTestBundle(dir + "/ckpt", ts, opt));
+  ASSERT_TRUE(fs::exists(dir + "/ckpt.data-00002-of-00003"));
+  auto b = TfBundle::Open(dir + "/ckpt");
+  ASSERT_TRUE(b.ok()) << b.message();
+  EXPECT_EQ(b->num_shards(), 3);
+  for (int i = 0; i < 7; ++i) {
+    const std::string name = "t" + std::to_string(i);
+    EXPECT_EQ(b->Find(name)->shard_id, i % 3) << name;
+    auto v = b->ReadFloat(name);
+    ASSERT_TRUE(v.ok()) << v.message();
+    EXPECT_THAT(*v, ElementsAre(float(i), -float(i)));
+  }
+  fs::remove(dir + "/ckpt.data-00001-of-00003");
+  auto missing = TfBundle::Open(dir + "/ckpt");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_THAT(missing.message(), HasSubstr("ckpt.data-00001-of-00003"));
+}
+
 TEST(TfBundleTable, RejectsUnknownCompressionTypeAndBadRestarts) {
   // Hand-built one-block table: entries "" -> "x", then footer. Type byte 2 with a valid CRC.
   using namespace dlf::testing::bundle_writer_detail;

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <string>
@@ -35,6 +36,7 @@ struct BundleWriterOptions {
   bool snappy = false;          // compress every block with Snappy
   int entries_per_block = 16;   // data-block size in entries
   int restart_interval = 4;     // prefix-compression restart interval
+  int num_shards = 1;           // tensor i (in name order) goes to shard i % num_shards
 };
 
 namespace bundle_writer_detail {
@@ -56,7 +58,7 @@ inline void PutBytesField(std::string* s, int field, const std::string& b) {
   s->append(b);
 }
 
-inline std::string EntryProto(const FakeTensor& t, int64_t offset) {
+inline std::string EntryProto(const FakeTensor& t, int shard, int64_t offset) {
   std::string shape;
   for (int64_t d : t.shape) {
     std::string dim;
@@ -68,6 +70,10 @@ inline std::string EntryProto(const FakeTensor& t, int64_t offset) {
   PutTag(&e, 1, 0);
   PutVarint(&e, static_cast<uint64_t>(t.dtype));
   PutBytesField(&e, 2, shape);
+  if (shard != 0) {
+    PutTag(&e, 3, 0);
+    PutVarint(&e, static_cast<uint64_t>(shard));
+  }
   if (offset != 0) {
     PutTag(&e, 4, 0);
     PutVarint(&e, static_cast<uint64_t>(offset));
@@ -121,24 +127,26 @@ inline std::string AppendBlock(std::string* file, const std::string& contents, b
 
 }  // namespace bundle_writer_detail
 
-/// Writes prefix.index and prefix.data-00000-of-00001. Returns false on an I/O error.
+/// Writes prefix.index and prefix.data-NNNNN-of-MMMMM. Returns false on an I/O error.
 inline bool WriteTestBundle(const std::string& prefix, std::vector<FakeTensor> tensors,
                             const BundleWriterOptions& opt = {}) {
   using namespace bundle_writer_detail;
   std::sort(tensors.begin(), tensors.end(), [](const FakeTensor& a, const FakeTensor& b) { return a.name < b.name; });
-  std::string data;
+  std::vector<std::string> data(static_cast<size_t>(opt.num_shards));
   std::vector<std::pair<std::string, std::string>> kv;
   std::string header;
   PutTag(&header, 1, 0);
-  PutVarint(&header, 1);  // num_shards
+  PutVarint(&header, static_cast<uint64_t>(opt.num_shards));
   std::string version;
   PutTag(&version, 1, 0);
   PutVarint(&version, 1);  // producer
   PutBytesField(&header, 3, version);
   kv.emplace_back("", header);
-  for (const auto& t : tensors) {
-    kv.emplace_back(t.name, EntryProto(t, static_cast<int64_t>(data.size())));
-    data.append(t.bytes);
+  for (size_t i = 0; i < tensors.size(); ++i) {
+    std::string& shard = data[i % data.size()];
+    kv.emplace_back(tensors[i].name, EntryProto(tensors[i], static_cast<int>(i % data.size()),
+                                                static_cast<int64_t>(shard.size())));
+    shard.append(tensors[i].bytes);
   }
   std::string file;
   std::vector<std::pair<std::string, std::string>> index;
@@ -156,9 +164,15 @@ inline bool WriteTestBundle(const std::string& prefix, std::vector<FakeTensor> t
   file.append(footer);
   std::ofstream idx(prefix + ".index", std::ios::binary);
   idx.write(file.data(), static_cast<std::streamsize>(file.size()));
-  std::ofstream dat(prefix + ".data-00000-of-00001", std::ios::binary);
-  dat.write(data.data(), static_cast<std::streamsize>(data.size()));
-  return static_cast<bool>(idx) && static_cast<bool>(dat);
+  bool ok = static_cast<bool>(idx);
+  for (size_t s = 0; s < data.size(); ++s) {
+    char suffix[64];
+    std::snprintf(suffix, sizeof(suffix), ".data-%05d-of-%05d", static_cast<int>(s), opt.num_shards);
+    std::ofstream dat(prefix + suffix, std::ios::binary);
+    dat.write(data[s].data(), static_cast<std::streamsize>(data[s].size()));
+    ok = ok && static_cast<bool>(dat);
+  }
+  return ok;
 }
 
 }  // namespace dlf::testing

@@ -33,6 +33,26 @@ using ::testing::HasSubstr;
 
 const std::string kP = "model/guidance_network/";
 
+// The bundles here are tens of MB each: every temp folder is removed when the tests end.
+std::vector<std::string>& TempDirs() {
+  static std::vector<std::string> dirs;
+  return dirs;
+}
+std::string TempDir(const std::string& tag) {
+  TempDirs().push_back(dlf::testing::MakeTempDir(tag));
+  return TempDirs().back();
+}
+class RemoveTempDirs : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    for (const auto& d : TempDirs()) {
+      std::error_code ec;
+      fs::remove_all(d, ec);
+    }
+  }
+};
+const auto* const kRemoveTempDirs = ::testing::AddGlobalTestEnvironment(new RemoveTempDirs);
+
 // The spec's list, parsed from the committed copy: "name, [d0, d1, ...]" per line.
 std::vector<std::pair<std::string, std::vector<int64_t>>> SpecList() {
   std::ifstream in(dlf::testing::SourceDir() + "/tests/network/data/reference_network_section10.txt");
@@ -67,7 +87,7 @@ struct BundleSpec {
 
 // Writes a bundle holding every section-10 variable (KnownValue), named per `spec`.
 std::string WriteFullBundle(const std::string& tag, const BundleSpec& spec) {
-  const std::string dir = dlf::testing::MakeTempDir(tag);
+  const std::string dir = TempDir(tag);
   std::vector<FakeTensor> ts;
   const auto& vars = DeepLiDARFlowTfVariables();
   for (size_t i = 0; i < vars.size(); ++i) {
@@ -326,7 +346,7 @@ TEST(TfConvertReject, CorruptTensorBytesAndExistingOutputUntouched) {
 
 TEST(TfConvertReject, NotACheckpointAndBadOptions) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
-  const std::string dir = dlf::testing::MakeTempDir("tfnotckpt");
+  const std::string dir = TempDir("tfnotckpt");
   const std::string out = dir + "/x.safetensors";
   Status st = ConvertTfCheckpoint(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu/variables", out,
                                   TfConvertOptions{}, nullptr);
@@ -355,7 +375,7 @@ std::string ParityFixtures() {
     if (fs::exists(d / "case_128x256.safetensors") && fs::exists(d / "weights.safetensors")) return d.string();
   }
   if (std::system("/usr/bin/python3 -c 'import torch' >/dev/null 2>&1") != 0) return "";
-  const std::string dir = dlf::testing::MakeTempDir("tfparity");
+  const std::string dir = TempDir("tfparity");
   const std::string cmd = "/usr/bin/python3 '" + dlf::testing::SourceDir() +
                           "/network/training/make_parity_fixtures.py' --out '" + dir + "' --quiet";
   if (std::system(cmd.c_str()) != 0) return "";
@@ -386,7 +406,7 @@ std::string OtherFrame(const std::string& name, const std::string& from, const s
 // Writes the reference weights as a TF training checkpoint (frame-(t+1) biases under `naming`,
 // Adam slots holding other values); `swap_frames` exchanges the frame-t and t+1 nconv biases.
 std::string ReferenceAsBundle(const SafeTensors& ref, TfT1BiasNaming naming, bool swap_frames) {
-  const std::string dir = dlf::testing::MakeTempDir("tfe2e");
+  const std::string dir = TempDir("tfe2e");
   std::vector<FakeTensor> ts;
   for (const auto& v : DeepLiDARFlowTfVariables()) {
     // Source tensor in the reference file; with swap_frames an nconv bias takes the other
