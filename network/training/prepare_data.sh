@@ -35,6 +35,12 @@ if [ ! -x "$SYNTH" ]; then
   echo "prepare_data.sh: building dlf-synth in $BUILD"
   cmake -S "$REPO" -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DDLF_BUILD_BENCHMARKS=OFF >/dev/null
   cmake --build "$BUILD" --target dlf-synth -j2
+  # What the binary was built from (the generator's output depends on its version).
+  {
+    echo "generator_commit=$(git -C "$REPO" log -1 --format=%H -- synth apps/dlf-synth.cc 2>/dev/null || echo unknown)"
+    echo "generator_dirty_files=$(git -C "$REPO" status --porcelain -- synth apps/dlf-synth.cc 2>/dev/null | wc -l)"
+    echo "built=$(date -u +%Y-%m-%dT%H:%M:%SZ)"
+  } > "$SYNTH.provenance"
 fi
 for spec in "train:$N_TRAIN" "validation:$N_VAL" "test:$N_TEST"; do
   split="${spec%%:*}" want="${spec##*:}"
@@ -54,8 +60,7 @@ for spec in "train:$N_TRAIN" "validation:$N_VAL" "test:$N_TEST"; do
 done
 # Provenance for the model card: generator commit (last change under synth/) and the splits.
 {
-  echo "generator_commit=$(git -C "$REPO" log -1 --format=%H -- synth apps/dlf-synth.cc 2>/dev/null || echo unknown)"
-  echo "generator_dirty=$(git -C "$REPO" status --porcelain -- synth apps/dlf-synth.cc 2>/dev/null | wc -l)"
+  if [ -f "$SYNTH.provenance" ]; then cat "$SYNTH.provenance"; else echo "generator_commit=unknown"; fi
   echo "options=defaults (1242x375), --threads $THREADS"
   for split in train validation test; do
     n=$(ls "$OUT/$split/synth_meta" 2>/dev/null | wc -l)
