@@ -52,10 +52,11 @@ add_subdirectory(network)
 add_subdirectory(densify)
 add_subdirectory(refinement)
 add_subdirectory(synth)
+add_subdirectory(pipeline)
 
 add_library(dlf INTERFACE)
 add_library(dlf::dlf ALIAS dlf)
-target_link_libraries(dlf INTERFACE dlf_core dlf_calib dlf_network dlf_densify dlf_refinement dlf_synth)
+target_link_libraries(dlf INTERFACE dlf_core dlf_calib dlf_network dlf_densify dlf_refinement dlf_synth dlf_pipeline)
 target_include_directories(dlf INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                          $<INSTALL_INTERFACE:include>)
 set_target_properties(dlf PROPERTIES EXPORT_NAME dlf)
@@ -77,12 +78,12 @@ endif()
 # Installation with a package config: find_package(deeplidarflow) -> dlf::dlf.
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-install(TARGETS dlf dlf_core dlf_calib dlf_network dlf_densify dlf_refinement dlf_synth
+install(TARGETS dlf dlf_core dlf_calib dlf_network dlf_densify dlf_refinement dlf_synth dlf_pipeline
         EXPORT deeplidarflowTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-foreach(m core calib network densify refinement synth)
+foreach(m core calib network densify refinement synth pipeline)
   install(DIRECTORY ${m}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 endforeach()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/include)

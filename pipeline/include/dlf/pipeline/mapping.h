@@ -1,0 +1,87 @@
+// Library API for mapping pipelines: configure once, call per frame with two images, the two
+// LiDAR scans (3D points in the LiDAR frame) and the rig calibration; get every selected
+// estimate with the 3D motion of each pixel and of each LiDAR point of time t.
+//
+//   dlf::pipeline::SceneFlowEstimator::Config config;         // model path, options
+//   auto est = dlf::pipeline::SceneFlowEstimator::Create(config, rig);
+//   auto r = (*est)->Estimate(rgb0, rgb1, scan0, scan1);      // per frame
+//   r->estimates[0].point_motion[i]                            // motion of scan0[i]
+//
+// Frames: LiDAR points p_in_lidar in metres; rig.camera_from_lidar maps them into the camera
+// frame (x right, y down, z forward) of the rectified left camera at the same time. The scans of
+// t and t+1 are each taken in the rig's own frame at that time. Motions are expressed in the
+// camera frame of time t (and, rotated, in the LiDAR frame of time t), metres per frame pair.
+#pragma once
+
+#include <dlf/calib/camera.h>
+#include <dlf/calib/projection.h>
+#include <dlf/core/status.h>
+#include <dlf/pipeline/pipeline.h>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include <memory>
+#include <vector>
+
+namespace dlf::pipeline {
+
+/// Camera intrinsics and the LiDAR mount of a rig.
+struct RigCalibration {
+  calib::CameraIntrinsics camera;
+  Eigen::Matrix4d camera_from_lidar = Eigen::Matrix4d::Identity();  ///< rigid, metres
+  /// Errors: invalid intrinsics, a last row other than (0 0 0 1), a non-rotation block.
+  Status Validate() const;
+};
+
+/// Motion of one LiDAR point of time t.
+struct PointMotion {
+  /// True when the point projects into the image (in front of the camera, inside the frame)
+  /// and the estimate has a finite 3D motion at its pixel.
+  bool valid = false;
+  int pixel_x = -1, pixel_y = -1;    ///< the pixel (round of the projection); -1 when outside
+  Eigen::Vector3f motion_camera = Eigen::Vector3f::Zero();  ///< camera frame of t, metres
+  Eigen::Vector3f motion_lidar = Eigen::Vector3f::Zero();   ///< LiDAR frame of t, metres
+};
+
+struct MappingEstimate {
+  Method method = Method::kNetwork;
+  SceneFlow flow;             ///< u, v, d0, d1 on frame t's grid, pixels
+  calib::SceneFlow3D pixels;  ///< per-pixel 3D points and motion (camera frame of t)
+  std::vector<PointMotion> point_motion;  ///< one per input point of the time-t scan, same order
+};
+
+struct MappingResult {
+  std::vector<MappingEstimate> estimates;  ///< in Config::options.methods order
+  FrameResult frame;                       ///< the pipeline's timings and summaries
+  calib::ProjectionSummary projection0, projection1;  ///< what happened to the scans' points
+};
+
+class SceneFlowEstimator {
+ public:
+  struct Config {
+    PipelineOptions options;      ///< methods, model path (empty = default model), options
+    calib::ProjectionOptions projection;  ///< depth limits of the LiDAR projection
+  };
+
+  /// Validates the calibration and options and loads the network.
+  static Result<std::unique_ptr<SceneFlowEstimator>> Create(const Config& config, const RigCalibration& rig);
+
+  /// Estimates one frame pair. image0, image1: CV_8UC3 R, G, B of one size. scan0, scan1:
+  /// LiDAR points of t and t+1 in the LiDAR frame (metres); non-finite points are ignored.
+  /// Errors: bad images, a scan with no point inside the image, pipeline errors.
+  Result<MappingResult> Estimate(const cv::Mat& image0, const cv::Mat& image1,
+                                 const std::vector<Eigen::Vector3d>& scan0,
+                                 const std::vector<Eigen::Vector3d>& scan1);
+
+  const RigCalibration& rig() const { return rig_; }
+  Pipeline& pipeline() { return *pipeline_; }
+
+ private:
+  SceneFlowEstimator() = default;
+  Config config_;
+  RigCalibration rig_;
+  std::unique_ptr<Pipeline> pipeline_;
+};
+
+}  // namespace dlf::pipeline

@@ -1,0 +1,99 @@
+// Files the frame tools (dlf-run, dlf-batch) write for one frame, and the evaluation helpers
+// they share.
+//
+// Layout under the output folder OUT, per selected method M (MethodName: network,
+// network_refined, conventional, conventional_refined) and frame id ID:
+//   OUT/M/flow/ID_10.png, OUT/M/disp_0/ID_10.png, OUT/M/disp_1/ID_10.png   KITTI submission PNGs
+//   OUT/M/pfm/ID_flow.pfm   "PF", channels (u, v, 0), pixels, NaN = invalid
+//   OUT/M/pfm/ID_disp_0.pfm, OUT/M/pfm/ID_disp_1.pfm   "Pf", pixels, NaN = invalid
+//   OUT/M/vis/ID_flow.png, ID_disp_0.png, ID_disp_1.png   KITTI colour codings (and
+//   ID_sf_error.png, the KITTI scene-flow error map, when ground truth is present)
+//   OUT/M/ply/ID.ply        binary PLY: 3D points at t (camera frame, metres), motion to t+1,
+//                           colour of I0; pixels without a valid 3D motion are left out
+//   OUT/panel/ID.png        side-by-side panel: I0, LiDAR over I0, ground-truth or I1, then per
+//                           method flow, d0 and d1 (or the scene-flow error map with GT)
+//   OUT/summary/ID.json     written LAST: stage times, refinement summaries, LiDAR counts,
+//                           metrics per method when ground truth is present
+// Every file is written atomically. A frame is complete when its summary and every method's
+// three KITTI PNGs exist (FrameOutputsComplete); when a write fails, the files of that frame
+// written so far are removed, so a failed frame leaves nothing that looks finished.
+#pragma once
+
+#include <dlf/core/dataset.h>
+#include <dlf/core/metrics.h>
+#include <dlf/core/status.h>
+#include <dlf/pipeline/pipeline.h>
+
+#include <string>
+#include <vector>
+
+namespace dlf::pipeline {
+
+struct OutputOptions {
+  bool write_pfm = true;       ///< float32 PFM maps. Default true.
+  bool write_pictures = true;  ///< colour visualisations per method. Default true.
+  bool write_panel = true;     ///< the side-by-side panel. Default true.
+  bool write_ply = true;       ///< 3D scene flow as PLY. Default true.
+  /// Keep every ply_stride-th pixel in x and y for the PLY (>= 1). Default 1 (all pixels).
+  int ply_stride = 1;
+  Status Validate() const;
+};
+
+/// Creates `out` (and parents) and checks that a file can be written in it; the error names
+/// the folder ("output folder cannot be written").
+Status CheckOutputFolder(const std::string& out);
+
+/// Writes every file of one frame (see the layout). `gt` may be null. `summary_extra` (a JSON
+/// object text, may be empty) is merged into the summary. Returns the summary JSON text.
+/// On error, removes the files of this frame it wrote.
+Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id, const FrameInput& input,
+                                      const FrameResult& result, const GroundTruth* gt,
+                                      const OutputOptions& options, const std::string& summary_extra = "");
+
+/// True when OUT/summary/ID.json and the three KITTI PNGs of every method exist.
+bool FrameOutputsComplete(const std::string& out, const std::string& id, const std::vector<Method>& methods);
+
+/// Path of the summary JSON of a frame.
+std::string SummaryPath(const std::string& out, const std::string& id);
+
+/// Evaluation of several methods over frames (dense KITTI metrics against occ/noc ground truth,
+/// and sparse metrics at the frame-t LiDAR points).
+class MethodEvaluator {
+ public:
+  explicit MethodEvaluator(std::vector<Method> methods, EvaluationOptions options = {});
+  /// Adds one frame's estimate of `method`. `lidar0` and `camera` drive the sparse metrics
+  /// (skipped when lidar0 has no points or the ground truth lacks a plane).
+  Status Add(Method method, const std::string& id, const SceneFlow& estimate, const GroundTruth& gt,
+             const SparseDepth& lidar0, const calib::CameraIntrinsics& camera);
+  /// Adds the wall time of one frame of `method` (seconds; for the time column).
+  void AddTime(Method method, double seconds);
+
+  const std::vector<Method>& methods() const { return methods_; }
+  EvaluationReport Report(Method method) const;
+  const SparseCounts& Sparse(Method method) const;
+  /// Mean seconds per frame of AddTime calls (NaN when none).
+  double MeanSeconds(Method method) const;
+
+  /// Markdown table: | method | D1 | D2 | Fl | SF | SF-EPE | time |, outlier % (all pixels,
+  /// occ ground truth, after background interpolation), SF-EPE in px, time in s per frame.
+  std::string DenseTable() const;
+  /// Markdown table of the sparse metrics at the LiDAR points:
+  /// | method | Fl-EPE | Fl | SF-EPE-3D | SF-3D | (px, %, m, %).
+  std::string SparseTable() const;
+  /// JSON object {method: {"dense": ToJson(report), "sparse": SparseToJson, "seconds"}}.
+  std::string ToJsonText() const;
+
+ private:
+  int Index(Method method) const;
+  std::vector<Method> methods_;
+  EvaluationOptions options_;
+  std::vector<SceneFlowEvaluator> dense_;
+  std::vector<SparseCounts> sparse_;
+  std::vector<double> time_sum_;
+  std::vector<int> time_count_;
+};
+
+/// Formats a number for the Markdown tables ("-" for NaN), with `decimals` decimals.
+std::string FormatNumber(double value, int decimals);
+
+}  // namespace dlf::pipeline

@@ -1,0 +1,157 @@
+// The whole DeepLiDARFlow-native pipeline on one frame pair (ARCHITECTURE.md section 2):
+// network, conventional baseline (MonoLiDAR-Flow) and the Ceres refinement of each.
+//
+//   images I0, I1 (CV_8UC3 R, G, B) + sparse LiDAR D0 (frame t grid), D1 (frame t+1 grid)
+//   + camera intrinsics  ->  for each selected Method: SceneFlow (u, v, d0, d1 on frame t's
+//   grid, pixels, NaN = invalid) and its 3D form (points at t, t+1 and motion, camera frame of
+//   time t, metres; calib/scene_flow_3d.h).
+//
+// The default model. When PipelineOptions::model_path is empty the weights are looked for, in
+// this order, at
+//   1. $DLF_MODEL (an environment variable holding a path),
+//   2. <install prefix>/share/deeplidarflow/models/default.safetensors (the prefix chosen when
+//      the library was configured),
+//   3. <folder of the running program>/../share/deeplidarflow/models/default.safetensors (an
+//      installed tree moved elsewhere or installed with cmake --install --prefix),
+//   4. <source tree>/models/default.safetensors (a build tree used in place).
+// An explicit model_path is used as is (and must exist). ResolveModelPath() applies the rule.
+//
+// One Pipeline object holds the loaded network; Process() may be called for any number of
+// frames (calls on one object are serialised by the network's own mutex).
+#pragma once
+
+#include <dlf/calib/camera.h>
+#include <dlf/calib/scene_flow_3d.h>
+#include <dlf/core/dataset.h>
+#include <dlf/core/metrics.h>
+#include <dlf/core/status.h>
+#include <dlf/core/types.h>
+#include <dlf/densify/densify.h>
+#include <dlf/densify/mono_lidar_flow.h>
+#include <dlf/network/deeplidarflow.h>
+#include <dlf/refinement/refinement.h>
+
+#include <opencv2/core.hpp>
+
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace dlf::pipeline {
+
+/// The four estimates the product compares.
+enum class Method {
+  kNetwork,              ///< native DeepLiDARFlow forward pass
+  kNetworkRefined,       ///< the network estimate refined with Ceres
+  kConventional,         ///< MonoLiDAR-Flow (densified LiDAR + classical optical flow)
+  kConventionalRefined,  ///< the conventional estimate refined with Ceres
+};
+
+/// Machine name used for folders and JSON keys: "network", "network_refined",
+/// "conventional", "conventional_refined".
+const char* MethodName(Method method);
+/// Human label for tables: "network", "network + refined", "conventional", "conventional + refined".
+const char* MethodLabel(Method method);
+/// All four methods, in the order above.
+std::vector<Method> AllMethods();
+/// Parses a comma-separated list of method names (or "all"); the error names the bad entry.
+/// Repeated or empty entries are errors.
+Result<std::vector<Method>> ParseMethods(const std::string& comma_list);
+/// True for the two methods that need the network weights.
+bool NeedsNetwork(Method method);
+
+/// The paths ResolveModelPath() tries for an empty explicit path, in order (see above).
+std::vector<std::string> DefaultModelCandidates();
+/// `explicit_path` when non-empty (error when it is not a readable file), else the first
+/// existing default candidate; the error lists every path tried.
+Result<std::string> ResolveModelPath(const std::string& explicit_path = "");
+
+struct PipelineOptions {
+  /// Methods to compute and return, in this order. Default: all four. Must be non-empty and
+  /// without repeats. A refined method computes its initial estimate internally even when that
+  /// method is not listed.
+  std::vector<Method> methods = AllMethods();
+  /// Weights file of the network; empty = the default model (see the file comment). Unused
+  /// when no network method is selected.
+  std::string model_path;
+  network::NetworkOptions network;             ///< forward-pass options (threads, backend)
+  densify::MonoLidarFlowOptions conventional;  ///< the baseline (densifier, optical flow)
+  /// Densifier of the LiDAR anchors of the refinement (D0 on I0, D1 on I1). Default epic.
+  densify::DensifyOptions anchor_densify;
+  refinement::RefinementOptions refinement;    ///< energy weights, levels, iterations, threads
+  /// Compute the per-pixel 3D form of every estimate (MethodEstimate::motion). Default true.
+  bool compute_3d = true;
+
+  /// Checks the method list and every nested options struct (the message names the field).
+  Status Validate() const;
+};
+
+/// One frame pair ready for the pipeline.
+struct FrameInput {
+  cv::Mat image0, image1;        ///< CV_8UC3, R, G, B, same size (frames t and t+1)
+  SparseDepth lidar0;            ///< LiDAR at t on frame t's grid (x, y, d in pixels)
+  SparseDepth lidar1;            ///< LiDAR at t+1 on frame t+1's own grid
+  calib::CameraIntrinsics camera;  ///< rectified left camera and (virtual) baseline
+
+  /// Errors: empty or non-CV_8UC3 images, different image sizes, LiDAR raster sizes that are
+  /// not the image size, a frame without any LiDAR point ("empty LiDAR"), invalid camera.
+  Status Validate() const;
+};
+
+/// One estimate with its 3D form and what it cost.
+struct MethodEstimate {
+  Method method = Method::kNetwork;
+  SceneFlow flow;             ///< u, v, d0, d1 on frame t's grid (CV_32FC1, pixels, NaN = invalid)
+  calib::SceneFlow3D motion;  ///< per pixel, camera frame of time t (empty when !compute_3d)
+  double seconds = 0;         ///< wall time of this method's own stage (excluding its init)
+  std::optional<refinement::Summary> refinement;  ///< for the refined methods
+};
+
+struct FrameResult {
+  std::vector<MethodEstimate> estimates;  ///< in PipelineOptions::methods order
+  /// Wall time per stage in seconds: "network", "conventional", "densify_anchors",
+  /// "network_refined", "conventional_refined", "motion_3d", "total" (stages that ran).
+  std::map<std::string, double> stage_seconds;
+  densify::DensifyDiagnostics anchor0, anchor1;  ///< diagnostics of the refinement anchors
+
+  /// The estimate of `method`, or nullptr when it was not selected.
+  const MethodEstimate* Find(Method method) const;
+  /// Seconds the method costs on its own from the inputs: its stage, plus for a refined method
+  /// its initial estimate's stage and the anchor densification. NaN when it did not run.
+  double MethodTotalSeconds(Method method) const;
+};
+
+class Pipeline {
+ public:
+  /// Validates the options and loads the network when a network method is selected.
+  /// Errors: invalid options, no model found, a weights file that does not load.
+  static Result<std::unique_ptr<Pipeline>> Create(const PipelineOptions& options);
+
+  /// Runs the selected methods on one frame. Errors: an invalid FrameInput, and any stage's
+  /// error prefixed with the stage name ("network: ...", "conventional: ...", "refinement: ...").
+  Result<FrameResult> Process(const FrameInput& input);
+
+  const PipelineOptions& options() const { return options_; }
+  /// The weights file in use (empty when no network method is selected).
+  const std::string& model_path() const { return model_path_; }
+
+ private:
+  Pipeline() = default;
+  PipelineOptions options_;
+  std::string model_path_;
+  std::unique_ptr<network::DeepLiDARFlow> net_;
+};
+
+/// Builds a FrameInput from a dataset frame (core/dataset.h): the LiDAR of each time from
+/// lidar_<time>/<id>_10.png when present, else from velodyne/<id>_1<time>.bin projected with the
+/// frame's calibration; the camera from calib_cam_to_cam/<id>.txt (+ calib_velo_to_cam) when
+/// present, else the KITTI-like defaults of calib::CameraIntrinsics. X, Y, Z of the points are
+/// filled. Errors name the file: no LiDAR source, an unreadable scan or calibration, empty LiDAR.
+Result<FrameInput> MakeFrameInput(const Frame& frame);
+
+/// The same as calib::StereoIntrinsics for core's sparse metrics.
+StereoIntrinsics ToStereoIntrinsics(const calib::CameraIntrinsics& camera);
+
+}  // namespace dlf::pipeline

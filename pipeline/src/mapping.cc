@@ -1,0 +1,95 @@
+#include <dlf/pipeline/mapping.h>
+
+#include <Eigen/Dense>
+
+#include <cmath>
+
+namespace dlf::pipeline {
+
+Status RigCalibration::Validate() const {
+  DLF_RETURN_IF_ERROR(camera.Validate().WithContext("rig calibration"));
+  if (!camera_from_lidar.allFinite()) return Status::Error("rig calibration: camera_from_lidar has non-finite values");
+  if (camera_from_lidar.row(3) != Eigen::RowVector4d(0, 0, 0, 1))
+    return Status::Error("rig calibration: camera_from_lidar's last row must be (0 0 0 1)");
+  const Eigen::Matrix3d r = camera_from_lidar.topLeftCorner<3, 3>();
+  if ((r * r.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 || r.determinant() < 0)
+    return Status::Error("rig calibration: camera_from_lidar's rotation block is not a rotation");
+  return Status::Ok();
+}
+
+Result<std::unique_ptr<SceneFlowEstimator>> SceneFlowEstimator::Create(const Config& config,
+                                                                       const RigCalibration& rig) {
+  DLF_RETURN_IF_ERROR(rig.Validate());
+  DLF_RETURN_IF_ERROR(config.projection.Validate().WithContext("SceneFlowEstimator::Config::projection"));
+  auto p = Pipeline::Create(config.options);
+  if (!p.ok()) return p.status();
+  std::unique_ptr<SceneFlowEstimator> e(new SceneFlowEstimator());
+  e->config_ = config;
+  e->rig_ = rig;
+  e->pipeline_ = std::move(*p);
+  return e;
+}
+
+Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const cv::Mat& image1,
+                                                   const std::vector<Eigen::Vector3d>& scan0,
+                                                   const std::vector<Eigen::Vector3d>& scan1) {
+  if (image0.empty() || image0.type() != CV_8UC3) return Status::Error("image0: expected a non-empty CV_8UC3 image");
+  const int w = image0.cols, h = image0.rows;
+  const Eigen::Matrix3d rot = rig_.camera_from_lidar.topLeftCorner<3, 3>();
+  const Eigen::Vector3d trans = rig_.camera_from_lidar.topRightCorner<3, 1>();
+  auto to_camera = [&](const std::vector<Eigen::Vector3d>& scan) {
+    std::vector<Eigen::Vector3d> c;
+    c.reserve(scan.size());
+    for (const Eigen::Vector3d& p : scan) c.push_back(rot * p + trans);
+    return c;
+  };
+  const std::vector<Eigen::Vector3d> cam0 = to_camera(scan0);
+  MappingResult out;
+  FrameInput in;
+  in.image0 = image0;
+  in.image1 = image1;
+  in.camera = rig_.camera;
+  auto l0 = calib::ProjectCameraPoints(cam0, rig_.camera, w, h, config_.projection, &out.projection0);
+  if (!l0.ok()) return l0.status().WithContext("scan at t");
+  auto l1 = calib::ProjectCameraPoints(to_camera(scan1), rig_.camera, w, h, config_.projection, &out.projection1);
+  if (!l1.ok()) return l1.status().WithContext("scan at t+1");
+  in.lidar0 = std::move(*l0);
+  in.lidar1 = std::move(*l1);
+  if (in.lidar0.points.empty()) return Status::Error("scan at t: no point projects into the image");
+  if (in.lidar1.points.empty()) return Status::Error("scan at t+1: no point projects into the image");
+  auto fr = pipeline_->Process(in);
+  if (!fr.ok()) return fr.status();
+  out.frame = std::move(*fr);
+  const Eigen::Matrix3f lidar_from_camera_rot = rot.transpose().cast<float>();
+  for (const MethodEstimate& e : out.frame.estimates) {
+    MappingEstimate me;
+    me.method = e.method;
+    me.flow = e.flow;
+    me.pixels = e.motion;
+    if (me.pixels.motion.empty()) {
+      auto m3 = calib::SceneFlowTo3D(e.flow, rig_.camera);
+      if (!m3.ok()) return m3.status();
+      me.pixels = std::move(*m3);
+    }
+    me.point_motion.resize(cam0.size());
+    for (size_t i = 0; i < cam0.size(); ++i) {
+      const Eigen::Vector3d& p = cam0[i];
+      PointMotion& pm = me.point_motion[i];
+      if (!p.allFinite() || p.z() <= config_.projection.min_depth || p.z() > config_.projection.max_depth) continue;
+      const Eigen::Vector2d q = rig_.camera.Project(p);
+      const long c = std::lround(q.x()), r = std::lround(q.y());
+      if (c < 0 || r < 0 || c >= w || r >= h) continue;
+      pm.pixel_x = static_cast<int>(c);
+      pm.pixel_y = static_cast<int>(r);
+      const cv::Vec3f m = me.pixels.motion.at<cv::Vec3f>(pm.pixel_y, pm.pixel_x);
+      if (!std::isfinite(m[0]) || !std::isfinite(m[1]) || !std::isfinite(m[2])) continue;
+      pm.valid = true;
+      pm.motion_camera = Eigen::Vector3f(m[0], m[1], m[2]);
+      pm.motion_lidar = lidar_from_camera_rot * pm.motion_camera;
+    }
+    out.estimates.push_back(std::move(me));
+  }
+  return out;
+}
+
+}  // namespace dlf::pipeline

@@ -1,0 +1,345 @@
+#include <dlf/pipeline/output.h>
+
+#include <dlf/core/file_util.h>
+#include <dlf/core/kitti_png.h>
+#include <dlf/core/pfm.h>
+#include <dlf/core/ply.h>
+#include <dlf/core/visualization.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <limits>
+
+namespace dlf::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+bool Exists(const std::string& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p, ec);
+}
+
+json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+// Records every file it writes so that a failed frame can be rolled back.
+class FrameWriter {
+ public:
+  explicit FrameWriter(std::string out) : out_(std::move(out)) {}
+  Status Write(const std::string& rel, const std::function<Status(const std::string&)>& write) {
+    const std::string path = out_ + "/" + rel;
+    DLF_RETURN_IF_ERROR(MakeDirectories(fs::path(path).parent_path().string()));
+    DLF_RETURN_IF_ERROR(write(path));
+    written_.push_back(path);
+    return Status::Ok();
+  }
+  void RollBack() {
+    for (const std::string& p : written_) {
+      std::error_code ec;
+      fs::remove(p, ec);
+    }
+    written_.clear();
+  }
+
+ private:
+  std::string out_;
+  std::vector<std::string> written_;
+};
+
+float MaxFinite(const cv::Mat& a, const cv::Mat& b = cv::Mat()) {
+  float m = 0;
+  for (int r = 0; r < a.rows; ++r)
+    for (int c = 0; c < a.cols; ++c) {
+      float v = a.at<float>(r, c);
+      if (!b.empty()) {
+        const float w = b.at<float>(r, c);
+        v = std::sqrt(v * v + w * w);
+      }
+      if (std::isfinite(v)) m = std::max(m, v);
+    }
+  return m;
+}
+
+bool HasAllPlanes(const SceneFlow& s) { return !s.u.empty() && !s.v.empty() && !s.d0.empty() && !s.d1.empty(); }
+
+std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int stride) {
+  std::vector<PlyPoint> pts;
+  if (e.motion.points_t.empty()) return pts;
+  for (int r = 0; r < rgb.rows; r += stride)
+    for (int c = 0; c < rgb.cols; c += stride) {
+      const cv::Vec3f p = e.motion.points_t.at<cv::Vec3f>(r, c);
+      const cv::Vec3f m = e.motion.motion.at<cv::Vec3f>(r, c);
+      if (!std::isfinite(p[0]) || !std::isfinite(m[0]) || !std::isfinite(p[2]) || !std::isfinite(m[2])) continue;
+      const cv::Vec3b col = rgb.at<cv::Vec3b>(r, c);
+      pts.push_back({p[0], p[1], p[2], m[0], m[1], m[2], col[0], col[1], col[2]});
+    }
+  return pts;
+}
+
+json RefinementJson(const refinement::Summary& s) {
+  json j;
+  j["total_seconds"] = s.total_seconds;
+  j["filled_invalid_init_pixels"] = s.filled_invalid_init_pixels;
+  j["ego_motion_used"] = s.ego_motion_used;
+  j["ego_motion_inliers"] = s.ego_motion_inliers;
+  j["levels"] = json::array();
+  for (const auto& l : s.levels)
+    j["levels"].push_back({{"level", l.level}, {"width", l.width}, {"height", l.height},
+                           {"parameter_blocks", l.parameter_blocks}, {"residual_blocks", l.residual_blocks},
+                           {"iterations", l.iterations}, {"initial_cost", l.initial_cost},
+                           {"final_cost", l.final_cost}, {"seconds", l.seconds}, {"termination", l.termination}});
+  return j;
+}
+
+}  // namespace
+
+Status OutputOptions::Validate() const {
+  if (ply_stride < 1) return Status::Error("OutputOptions::ply_stride must be >= 1 (got " + std::to_string(ply_stride) + ")");
+  return Status::Ok();
+}
+
+Status CheckOutputFolder(const std::string& out) {
+  if (out.empty()) return Status::Error("output folder: empty path");
+  Status s = MakeDirectories(out);
+  if (!s.ok()) return Status::Error(out + ": output folder cannot be created (" + s.message() + ")");
+  const std::string probe = out + "/.dlf-write-check";
+  s = WriteFileAtomically(probe, std::string("ok\n"));
+  if (!s.ok()) return Status::Error(out + ": output folder cannot be written (" + s.message() + ")");
+  std::error_code ec;
+  fs::remove(probe, ec);
+  return Status::Ok();
+}
+
+std::string SummaryPath(const std::string& out, const std::string& id) { return out + "/summary/" + id + ".json"; }
+
+bool FrameOutputsComplete(const std::string& out, const std::string& id, const std::vector<Method>& methods) {
+  if (!Exists(SummaryPath(out, id))) return false;
+  for (Method m : methods)
+    for (const char* f : {"flow", "disp_0", "disp_1"})
+      if (!Exists(out + "/" + MethodName(m) + "/" + f + "/" + id + "_10.png")) return false;
+  return true;
+}
+
+Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id, const FrameInput& input,
+                                      const FrameResult& result, const GroundTruth* gt,
+                                      const OutputOptions& options, const std::string& summary_extra) {
+  DLF_RETURN_IF_ERROR(options.Validate());
+  json summary;
+  if (!summary_extra.empty()) {
+    summary = json::parse(summary_extra, nullptr, false);
+    if (summary.is_discarded() || !summary.is_object())
+      return Status::Error("WriteFrameOutputs: summary_extra is not a JSON object");
+  }
+  summary["frame"] = id;
+  summary["width"] = input.image0.cols;
+  summary["height"] = input.image0.rows;
+  summary["lidar_points"] = {input.lidar0.points.size(), input.lidar1.points.size()};
+  for (const auto& [k, v] : result.stage_seconds) summary["stage_seconds"][k] = v;
+  const bool have_gt = gt != nullptr && HasAllPlanes(gt->occ);
+
+  FrameWriter w(out);
+  auto fail = [&](const Status& s) -> Result<std::string> {
+    w.RollBack();
+    return s;
+  };
+  const float max_disp = std::max(1.0f, have_gt ? MaxFinite(gt->occ.d0) : MaxFinite(input.lidar0.ToRaster()));
+  float max_flow = have_gt ? MaxFinite(gt->occ.u, gt->occ.v) : 0.0f;
+  if (max_flow <= 1 && !result.estimates.empty())
+    max_flow = MaxFinite(result.estimates[0].flow.u, result.estimates[0].flow.v);
+  max_flow = std::max(max_flow, 1.0f);
+
+  std::vector<PanelTile> tiles;
+  tiles.push_back({"I0", input.image0});
+  tiles.push_back({"LiDAR at t (" + std::to_string(input.lidar0.points.size()) + " points)",
+                   DrawLidarPoints(input.image0, input.lidar0, max_disp)});
+  if (have_gt)
+    tiles.push_back({"ground-truth flow", FlowToColorKitti(gt->occ.u, gt->occ.v, max_flow)});
+  else
+    tiles.push_back({"I1", input.image1});
+
+  for (const MethodEstimate& e : result.estimates) {
+    const std::string m = MethodName(e.method);
+    const SceneFlow& f = e.flow;
+    Status s = w.Write(m + "/flow/" + id + "_10.png", [&](const std::string& p) { return WriteKittiFlow(p, f.u, f.v); });
+    if (s.ok()) s = w.Write(m + "/disp_0/" + id + "_10.png", [&](const std::string& p) { return WriteKittiDisparity(p, f.d0); });
+    if (s.ok()) s = w.Write(m + "/disp_1/" + id + "_10.png", [&](const std::string& p) { return WriteKittiDisparity(p, f.d1); });
+    if (s.ok() && options.write_pfm) {
+      cv::Mat flow3;
+      cv::merge(std::vector<cv::Mat>{f.u, f.v, cv::Mat::zeros(f.u.size(), CV_32FC1)}, flow3);
+      s = w.Write(m + "/pfm/" + id + "_flow.pfm", [&](const std::string& p) { return WritePfm(p, flow3); });
+      if (s.ok()) s = w.Write(m + "/pfm/" + id + "_disp_0.pfm", [&](const std::string& p) { return WritePfm(p, f.d0); });
+      if (s.ok()) s = w.Write(m + "/pfm/" + id + "_disp_1.pfm", [&](const std::string& p) { return WritePfm(p, f.d1); });
+    }
+    const cv::Mat flow_vis = FlowToColorKitti(f.u, f.v, max_flow);
+    const cv::Mat d0_vis = DisparityToColorKitti(f.d0, max_disp);
+    const cv::Mat d1_vis = DisparityToColorKitti(f.d1, max_disp);
+    cv::Mat sf_err;
+    if (have_gt) sf_err = SceneFlowErrorImage(f, gt->occ, gt->noc ? *gt->noc : SceneFlow());
+    if (s.ok() && options.write_pictures) {
+      s = w.Write(m + "/vis/" + id + "_flow.png", [&](const std::string& p) { return WriteRgbImage(p, flow_vis); });
+      if (s.ok()) s = w.Write(m + "/vis/" + id + "_disp_0.png", [&](const std::string& p) { return WriteRgbImage(p, d0_vis); });
+      if (s.ok()) s = w.Write(m + "/vis/" + id + "_disp_1.png", [&](const std::string& p) { return WriteRgbImage(p, d1_vis); });
+      if (s.ok() && have_gt)
+        s = w.Write(m + "/vis/" + id + "_sf_error.png", [&](const std::string& p) { return WriteRgbImage(p, sf_err); });
+    }
+    if (s.ok() && options.write_ply) {
+      const std::vector<PlyPoint> pts = PlyPoints(e, input.image0, options.ply_stride);
+      PlyWriteOptions po;
+      po.drop_non_finite = true;
+      po.comment = "DeepLiDARFlow-native " + m + " frame " + id + ": camera frame at t (m), motion t->t+1 (m)";
+      s = w.Write(m + "/ply/" + id + ".ply", [&](const std::string& p) { return WritePly(p, pts, po); });
+    }
+    if (!s.ok()) return fail(s);
+    tiles.push_back({std::string(MethodLabel(e.method)) + ": flow", flow_vis});
+    tiles.push_back({std::string(MethodLabel(e.method)) + ": d0", d0_vis});
+    if (have_gt)
+      tiles.push_back({std::string(MethodLabel(e.method)) + ": scene-flow error", sf_err});
+    else
+      tiles.push_back({std::string(MethodLabel(e.method)) + ": d1", d1_vis});
+
+    json& jm = summary["methods"][m];
+    jm["seconds"] = Num(e.seconds);
+    jm["total_seconds"] = Num(result.MethodTotalSeconds(e.method));
+    if (e.refinement) jm["refinement"] = RefinementJson(*e.refinement);
+    if (have_gt) {
+      SceneFlowEvaluator ev;
+      Status es = ev.AddFrame(id, f, *gt);
+      if (!es.ok()) return fail(es);
+      json dense = json::parse(ToJson(ev.Report()));
+      for (const char* k : {"D1", "D2", "Fl", "SF", "SF_EPE", "Fl_EPE", "D1_EPE", "D2_EPE"})
+        if (dense.contains(k)) jm["metrics"][k] = dense[k];
+      if (!input.lidar0.points.empty()) {
+        auto sc = CountSparseErrors(f, InterpolateBackground(f), gt->occ, input.lidar0, ToStereoIntrinsics(input.camera));
+        if (!sc.ok()) return fail(sc.status());
+        jm["metrics"]["sparse"] = json::parse(SparseToJson(*sc));
+      }
+    }
+  }
+  if (options.write_panel) {
+    PanelOptions po;
+    po.columns = 3;
+    po.tile_width = std::min(input.image0.cols, 640);
+    po.tile_height = std::max(1, po.tile_width * input.image0.rows / input.image0.cols);
+    auto panel = MakePanel(tiles, po);
+    if (!panel.ok()) return fail(panel.status());
+    Status s = w.Write("panel/" + id + ".png", [&](const std::string& p) { return WritePanel(p, *panel); });
+    if (!s.ok()) return fail(s);
+  }
+  const std::string text = summary.dump(2) + "\n";
+  Status s = w.Write("summary/" + id + ".json", [&](const std::string& p) { return WriteFileAtomically(p, text); });
+  if (!s.ok()) return fail(s);
+  return text;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+MethodEvaluator::MethodEvaluator(std::vector<Method> methods, EvaluationOptions options)
+    : methods_(std::move(methods)), options_(options) {
+  for (size_t i = 0; i < methods_.size(); ++i) dense_.emplace_back(options_);
+  sparse_.resize(methods_.size());
+  time_sum_.assign(methods_.size(), 0.0);
+  time_count_.assign(methods_.size(), 0);
+}
+
+int MethodEvaluator::Index(Method method) const {
+  for (size_t i = 0; i < methods_.size(); ++i)
+    if (methods_[i] == method) return static_cast<int>(i);
+  return -1;
+}
+
+Status MethodEvaluator::Add(Method method, const std::string& id, const SceneFlow& estimate, const GroundTruth& gt,
+                            const SparseDepth& lidar0, const calib::CameraIntrinsics& camera) {
+  const int i = Index(method);
+  if (i < 0) return Status::Error(std::string("MethodEvaluator: method '") + MethodName(method) + "' not evaluated");
+  DLF_RETURN_IF_ERROR(dense_[i].AddFrame(id, estimate, gt));
+  if (!lidar0.points.empty() && HasAllPlanes(gt.occ) && HasAllPlanes(estimate)) {
+    const SceneFlow scored = options_.interpolate_background ? InterpolateBackground(estimate) : estimate;
+    auto sc = CountSparseErrors(estimate, scored, gt.occ, lidar0, ToStereoIntrinsics(camera), options_.rule);
+    if (!sc.ok()) return sc.status().WithContext("frame " + id + " (sparse)");
+    sparse_[i] += *sc;
+  }
+  return Status::Ok();
+}
+
+void MethodEvaluator::AddTime(Method method, double seconds) {
+  const int i = Index(method);
+  if (i < 0 || !std::isfinite(seconds)) return;
+  time_sum_[i] += seconds;
+  ++time_count_[i];
+}
+
+EvaluationReport MethodEvaluator::Report(Method method) const {
+  const int i = Index(method);
+  DLF_CHECK(i >= 0);
+  return dense_[i].Report();
+}
+
+const SparseCounts& MethodEvaluator::Sparse(Method method) const {
+  const int i = Index(method);
+  DLF_CHECK(i >= 0);
+  return sparse_[i];
+}
+
+double MethodEvaluator::MeanSeconds(Method method) const {
+  const int i = Index(method);
+  if (i < 0 || time_count_[i] == 0) return kNaN;
+  return time_sum_[i] / time_count_[i];
+}
+
+std::string FormatNumber(double value, int decimals) {
+  if (!std::isfinite(value)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, value);
+  return buf;
+}
+
+std::string MethodEvaluator::DenseTable() const {
+  std::string t = "| method | D1 % | D2 % | Fl % | SF % | SF-EPE px | time s |\n|---|---:|---:|---:|---:|---:|---:|\n";
+  for (Method m : methods_) {
+    const EvaluationReport r = Report(m);
+    auto pct = [&](Metric k) {
+      const MetricCounts& mc = r.occ[k];
+      return mc.evaluated ? FormatNumber(mc[Region::kAll].OutlierPercent(), 2) : std::string("-");
+    };
+    const MetricCounts& sf = r.occ[Metric::kSF];
+    t += std::string("| ") + MethodLabel(m) + " | " + pct(Metric::kD1) + " | " + pct(Metric::kD2) + " | " +
+         pct(Metric::kFl) + " | " + pct(Metric::kSF) + " | " +
+         (sf.evaluated ? FormatNumber(sf[Region::kAll].Epe(), 3) : "-") + " | " + FormatNumber(MeanSeconds(m), 2) +
+         " |\n";
+  }
+  return t;
+}
+
+std::string MethodEvaluator::SparseTable() const {
+  std::string t =
+      "| method | Fl-EPE px | Fl % | SF-EPE-3D m | SF-3D % | points |\n|---|---:|---:|---:|---:|---:|\n";
+  for (Method m : methods_) {
+    const SparseCounts& s = Sparse(m);
+    const ErrorCounts& fl = s[Metric::kFl];
+    t += std::string("| ") + MethodLabel(m) + " | " + FormatNumber(fl.Epe(), 3) + " | " +
+         FormatNumber(fl.OutlierPercent(), 2) + " | " + FormatNumber(s.sf3d.Epe(), 3) + " | " +
+         FormatNumber(s.sf3d.OutlierPercent(), 2) + " | " + std::to_string(s.sf3d.pixels) + " |\n";
+  }
+  return t;
+}
+
+std::string MethodEvaluator::ToJsonText() const {
+  json j = json::object();
+  for (Method m : methods_) {
+    json& jm = j[MethodName(m)];
+    jm["dense"] = json::parse(ToJson(Report(m)));
+    jm["sparse"] = json::parse(SparseToJson(Sparse(m)));
+    jm["seconds"] = Num(MeanSeconds(m));
+  }
+  return j.dump(2) + "\n";
+}
+
+}  // namespace dlf::pipeline

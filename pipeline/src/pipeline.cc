@@ -1,0 +1,333 @@
+#include <dlf/pipeline/pipeline.h>
+
+#include <dlf/calib/kitti_calib.h>
+#include <dlf/calib/projection.h>
+#include <dlf/core/velodyne.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <limits>
+#include <set>
+#include <sstream>
+
+#ifndef DLF_INSTALL_PREFIX
+#define DLF_INSTALL_PREFIX "/usr/local"
+#endif
+#ifndef DLF_SOURCE_MODELS_DIR
+#define DLF_SOURCE_MODELS_DIR ""
+#endif
+
+namespace dlf::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+bool IsFile(const std::string& p) {
+  std::error_code ec;
+  return !p.empty() && fs::is_regular_file(p, ec);
+}
+
+std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
+
+constexpr const char* kModelRelative = "share/deeplidarflow/models/default.safetensors";
+
+}  // namespace
+
+const char* MethodName(Method method) {
+  switch (method) {
+    case Method::kNetwork: return "network";
+    case Method::kNetworkRefined: return "network_refined";
+    case Method::kConventional: return "conventional";
+    case Method::kConventionalRefined: return "conventional_refined";
+  }
+  return "?";
+}
+
+const char* MethodLabel(Method method) {
+  switch (method) {
+    case Method::kNetwork: return "network";
+    case Method::kNetworkRefined: return "network + refined";
+    case Method::kConventional: return "conventional";
+    case Method::kConventionalRefined: return "conventional + refined";
+  }
+  return "?";
+}
+
+std::vector<Method> AllMethods() {
+  return {Method::kNetwork, Method::kNetworkRefined, Method::kConventional, Method::kConventionalRefined};
+}
+
+bool NeedsNetwork(Method method) { return method == Method::kNetwork || method == Method::kNetworkRefined; }
+
+Result<std::vector<Method>> ParseMethods(const std::string& comma_list) {
+  if (comma_list == "all") return AllMethods();
+  std::vector<Method> out;
+  std::stringstream ss(comma_list);
+  std::string item;
+  std::set<std::string> seen;
+  const std::string valid = "network, network_refined, conventional, conventional_refined or all";
+  if (comma_list.empty()) return Status::Error("methods: empty list (expected " + valid + ")");
+  while (std::getline(ss, item, ',')) {
+    if (item.empty()) return Status::Error("methods: empty entry in '" + comma_list + "'");
+    if (!seen.insert(item).second) return Status::Error("methods: '" + item + "' given twice");
+    bool found = false;
+    for (Method m : AllMethods())
+      if (item == MethodName(m)) {
+        out.push_back(m);
+        found = true;
+      }
+    if (!found) return Status::Error("methods: unknown method '" + item + "' (expected " + valid + ")");
+  }
+  if (!comma_list.empty() && comma_list.back() == ',')
+    return Status::Error("methods: empty entry in '" + comma_list + "'");
+  return out;
+}
+
+std::vector<std::string> DefaultModelCandidates() {
+  std::vector<std::string> c;
+  if (const char* env = std::getenv("DLF_MODEL"); env != nullptr && *env != '\0') c.push_back(env);
+  c.push_back(std::string(DLF_INSTALL_PREFIX) + "/" + kModelRelative);
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) c.push_back((exe.parent_path().parent_path() / kModelRelative).lexically_normal().string());
+  if (std::string(DLF_SOURCE_MODELS_DIR).size() > 0)
+    c.push_back(std::string(DLF_SOURCE_MODELS_DIR) + "/default.safetensors");
+  return c;
+}
+
+Result<std::string> ResolveModelPath(const std::string& explicit_path) {
+  if (!explicit_path.empty()) {
+    if (!IsFile(explicit_path)) return Status::Error(explicit_path + ": model file does not exist or is not a file");
+    return explicit_path;
+  }
+  if (const char* env = std::getenv("DLF_MODEL"); env != nullptr && *env != '\0') {
+    if (!IsFile(env)) return Status::Error(std::string("DLF_MODEL=") + env + ": model file does not exist");
+    return std::string(env);
+  }
+  std::string tried;
+  for (const std::string& p : DefaultModelCandidates()) {
+    if (IsFile(p)) return p;
+    tried += (tried.empty() ? "" : ", ") + p;
+  }
+  return Status::Error("no default model found (tried " + tried +
+                       "); name one with --model / PipelineOptions::model_path or $DLF_MODEL");
+}
+
+Status PipelineOptions::Validate() const {
+  if (methods.empty()) return Status::Error("PipelineOptions::methods: empty");
+  std::set<Method> seen;
+  for (Method m : methods)
+    if (!seen.insert(m).second)
+      return Status::Error(std::string("PipelineOptions::methods: '") + MethodName(m) + "' given twice");
+  DLF_RETURN_IF_ERROR(network.Validate().WithContext("PipelineOptions::network"));
+  DLF_RETURN_IF_ERROR(conventional.Validate().WithContext("PipelineOptions::conventional"));
+  DLF_RETURN_IF_ERROR(anchor_densify.Validate().WithContext("PipelineOptions::anchor_densify"));
+  DLF_RETURN_IF_ERROR(refinement.Validate().WithContext("PipelineOptions::refinement"));
+  return Status::Ok();
+}
+
+Status FrameInput::Validate() const {
+  for (const auto& [m, name] : {std::pair<const cv::Mat*, const char*>{&image0, "image0"}, {&image1, "image1"}}) {
+    if (m->empty()) return Status::Error(std::string(name) + ": empty image");
+    if (m->type() != CV_8UC3) return Status::Error(std::string(name) + ": expected an 8-bit 3-channel image");
+  }
+  if (image0.size() != image1.size())
+    return Status::Error("image sizes differ: image0 " + SizeText(image0) + ", image1 " + SizeText(image1));
+  for (const auto& [l, name] : {std::pair<const SparseDepth*, const char*>{&lidar0, "lidar0"}, {&lidar1, "lidar1"}}) {
+    if (l->width != image0.cols || l->height != image0.rows)
+      return Status::Error(std::string(name) + ": LiDAR image size " + std::to_string(l->width) + "x" +
+                           std::to_string(l->height) + " differs from the image size " + SizeText(image0));
+    int inside = 0;
+    for (const LidarPoint& p : l->points)
+      if (std::isfinite(p.d) && p.d > 0 && p.x > -0.5f && p.y > -0.5f && p.x < l->width - 0.5f && p.y < l->height - 0.5f)
+        ++inside;
+    if (inside == 0) return Status::Error(std::string(name) + ": empty LiDAR (no valid point inside the image)");
+  }
+  return camera.Validate();
+}
+
+const MethodEstimate* FrameResult::Find(Method method) const {
+  for (const MethodEstimate& e : estimates)
+    if (e.method == method) return &e;
+  return nullptr;
+}
+
+Result<std::unique_ptr<Pipeline>> Pipeline::Create(const PipelineOptions& options) {
+  DLF_RETURN_IF_ERROR(options.Validate());
+  std::unique_ptr<Pipeline> p(new Pipeline());
+  p->options_ = options;
+  bool need_net = false;
+  for (Method m : options.methods) need_net = need_net || NeedsNetwork(m);
+  if (need_net) {
+    auto path = ResolveModelPath(options.model_path);
+    if (!path.ok()) return path.status();
+    auto net = network::DeepLiDARFlow::Load(*path, options.network);
+    if (!net.ok()) return net.status();
+    p->model_path_ = *path;
+    p->net_ = std::move(*net);
+  }
+  return p;
+}
+
+Result<FrameResult> Pipeline::Process(const FrameInput& input) {
+  DLF_RETURN_IF_ERROR(input.Validate());
+  const double t_start = Now();
+  FrameResult result;
+  bool need_net = false, need_conv = false, need_refine = false;
+  for (Method m : options_.methods) {
+    need_net = need_net || NeedsNetwork(m);
+    need_conv = need_conv || m == Method::kConventional || m == Method::kConventionalRefined;
+    need_refine = need_refine || m == Method::kNetworkRefined || m == Method::kConventionalRefined;
+  }
+  std::map<Method, MethodEstimate> done;
+  if (need_net) {
+    DLF_CHECK(net_ != nullptr);
+    const double t0 = Now();
+    auto sf = net_->Estimate(input.image0, input.image1, input.lidar0.ToRaster(), input.lidar1.ToRaster());
+    if (!sf.ok()) return sf.status().WithContext("network");
+    MethodEstimate& e = done[Method::kNetwork];
+    e.method = Method::kNetwork;
+    e.flow = std::move(*sf);
+    e.seconds = Now() - t0;
+    result.stage_seconds["network"] = e.seconds;
+  }
+  if (need_conv) {
+    const double t0 = Now();
+    auto r = densify::EstimateMonoLidarFlow(input.image0, input.image1, input.lidar0, input.lidar1,
+                                            options_.conventional);
+    if (!r.ok()) return r.status().WithContext("conventional");
+    MethodEstimate& e = done[Method::kConventional];
+    e.method = Method::kConventional;
+    e.flow = std::move(r->scene_flow);
+    e.seconds = Now() - t0;
+    result.stage_seconds["conventional"] = e.seconds;
+  }
+  if (need_refine) {
+    const double t0 = Now();
+    refinement::RefinementInput in;
+    in.image0 = input.image0;
+    in.image1 = input.image1;
+    in.lidar0 = input.lidar0;
+    in.camera = input.camera;
+    auto d0 = densify::Densify(input.image0, input.lidar0, options_.anchor_densify);
+    if (!d0.ok()) return d0.status().WithContext("densify anchors (lidar0)");
+    auto d1 = densify::Densify(input.image1, input.lidar1, options_.anchor_densify);
+    if (!d1.ok()) return d1.status().WithContext("densify anchors (lidar1)");
+    in.lidar0_dense = d0->disparity;
+    in.lidar0_confidence = d0->confidence;
+    in.lidar1_dense = d1->disparity;
+    in.lidar1_confidence = d1->confidence;
+    result.anchor0 = d0->diagnostics;
+    result.anchor1 = d1->diagnostics;
+    result.stage_seconds["densify_anchors"] = Now() - t0;
+    for (auto [refined, base] : {std::pair{Method::kNetworkRefined, Method::kNetwork},
+                                 std::pair{Method::kConventionalRefined, Method::kConventional}}) {
+      bool wanted = false;
+      for (Method m : options_.methods) wanted = wanted || m == refined;
+      if (!wanted) continue;
+      const double t1 = Now();
+      in.init = done.at(base).flow;
+      refinement::Summary summary;
+      auto r = refinement::Refine(in, options_.refinement, &summary);
+      if (!r.ok()) return r.status().WithContext(std::string("refinement of ") + MethodName(base));
+      MethodEstimate& e = done[refined];
+      e.method = refined;
+      e.flow = std::move(*r);
+      e.seconds = Now() - t1;
+      e.refinement = summary;
+      result.stage_seconds[MethodName(refined)] = e.seconds;
+    }
+  }
+  const double t3 = Now();
+  for (Method m : options_.methods) {
+    MethodEstimate e = done.at(m);
+    if (options_.compute_3d) {
+      auto m3 = calib::SceneFlowTo3D(e.flow, input.camera);
+      if (!m3.ok()) return m3.status().WithContext(std::string("3D scene flow of ") + MethodName(m));
+      e.motion = std::move(*m3);
+    }
+    result.estimates.push_back(std::move(e));
+  }
+  if (options_.compute_3d) result.stage_seconds["motion_3d"] = Now() - t3;
+  result.stage_seconds["total"] = Now() - t_start;
+  return result;
+}
+
+Result<FrameInput> MakeFrameInput(const Frame& frame) {
+  FrameInput in;
+  in.image0 = frame.image0;
+  in.image1 = frame.image1;
+  std::optional<calib::KittiCalibration> kc;
+  if (!frame.calib_cam_to_cam_path.empty()) {
+    if (frame.calib_velo_to_cam_path.empty())
+      return Status::Error(frame.calib_cam_to_cam_path + ": calib_velo_to_cam/" + frame.id + ".txt is missing");
+    auto c = calib::ReadKittiCalibration(frame.calib_cam_to_cam_path, frame.calib_velo_to_cam_path);
+    if (!c.ok()) return c.status();
+    kc = *c;
+    in.camera = c->camera;
+  }
+  const int w = frame.image0.cols, h = frame.image0.rows;
+  for (int t = 0; t < 2; ++t) {
+    const cv::Mat& raster = t == 0 ? frame.lidar0 : frame.lidar1;
+    SparseDepth& out = t == 0 ? in.lidar0 : in.lidar1;
+    const std::string raster_name = "lidar_" + std::to_string(t) + "/" + frame.id + "_10.png";
+    std::string source;
+    if (!raster.empty()) {
+      out = SparseDepth::FromRaster(raster);
+      calib::FillCameraPoints(in.camera, &out);
+      source = raster_name;
+    } else {
+      const std::string& scan_path = t == 0 ? frame.velodyne0_path : frame.velodyne1_path;
+      if (scan_path.empty())
+        return Status::Error("frame " + frame.id + ": no LiDAR for time t" + (t == 0 ? "" : "+1") + " (neither " +
+                             raster_name + " nor velodyne/" + frame.id + "_1" + std::to_string(t) + ".bin)");
+      if (!kc)
+        return Status::Error(scan_path + ": a velodyne scan needs calib_cam_to_cam/" + frame.id +
+                             ".txt and calib_velo_to_cam/" + frame.id + ".txt");
+      auto scan = ReadVelodyneBin(scan_path);
+      if (!scan.ok()) return scan.status();
+      auto s = calib::ProjectScan(*scan, *kc, w, h);
+      if (!s.ok()) return s.status().WithContext(scan_path);
+      out = std::move(*s);
+      source = scan_path;
+    }
+    if (out.points.empty()) return Status::Error(source + ": empty LiDAR (no point inside the image)");
+  }
+  return in;
+}
+
+StereoIntrinsics ToStereoIntrinsics(const calib::CameraIntrinsics& c) {
+  StereoIntrinsics s;
+  s.fx = c.fx;
+  s.fy = c.fy;
+  s.cx = c.cx;
+  s.cy = c.cy;
+  s.baseline = c.baseline;
+  return s;
+}
+
+}  // namespace dlf::pipeline
+
+namespace dlf::pipeline {
+
+double FrameResult::MethodTotalSeconds(Method method) const {
+  auto get = [&](const std::string& k) {
+    auto it = stage_seconds.find(k);
+    return it == stage_seconds.end() ? std::numeric_limits<double>::quiet_NaN() : it->second;
+  };
+  switch (method) {
+    case Method::kNetwork: return get("network");
+    case Method::kConventional: return get("conventional");
+    case Method::kNetworkRefined: return get("network") + get("densify_anchors") + get("network_refined");
+    case Method::kConventionalRefined:
+      return get("conventional") + get("densify_anchors") + get("conventional_refined");
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+}  // namespace dlf::pipeline

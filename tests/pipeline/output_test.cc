@@ -1,0 +1,188 @@
+// Frame outputs (layout, contents, completeness, roll-back on failure) and the method tables.
+#include <dlf/pipeline/output.h>
+
+#include <dlf/core/kitti_png.h>
+#include <dlf/core/pfm.h>
+#include <dlf/core/ply.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "common/test_util.h"
+#include "pipeline/scene_fixture.h"
+
+namespace dlf::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A FrameResult with two made-up estimates: "conventional" = the truth, "network" = the truth
+// with d0 + 10 px in the left half of the image.
+FrameResult MakeResult(const FrameInput& in) {
+  const int h = in.image0.rows, w = in.image0.cols;
+  FrameResult r;
+  MethodEstimate a;
+  a.method = Method::kConventional;
+  a.flow = testing::TruthOf(h, w);
+  a.seconds = 0.5;
+  a.motion = *calib::SceneFlowTo3D(a.flow, in.camera);
+  MethodEstimate b = a;
+  b.method = Method::kNetwork;
+  b.flow = a.flow.Clone();
+  b.flow.d0(cv::Rect(0, 0, w / 2, h)) += 10.0f;
+  b.seconds = 0.25;
+  r.estimates = {a, b};
+  r.stage_seconds = {{"conventional", 0.5}, {"network", 0.25}, {"total", 0.8}};
+  return r;
+}
+
+GroundTruth TruthGt(int h, int w) {
+  GroundTruth gt;
+  gt.occ = testing::TruthOf(h, w);
+  return gt;
+}
+
+std::string Read(const std::string& p) {
+  std::ifstream f(p);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+TEST(OutputTest, WritesTheLayoutAndTheSummary) {
+  const int h = 24, w = 40;
+  const FrameInput in = testing::MakeScene(h, w, 60);
+  const FrameResult r = MakeResult(in);
+  const GroundTruth gt = TruthGt(h, w);
+  const std::string out = dlf::testing::MakeTempDir("output_layout") + "/out";
+  ASSERT_TRUE(CheckOutputFolder(out).ok());
+  const std::vector<Method> methods{Method::kConventional, Method::kNetwork};
+  EXPECT_FALSE(FrameOutputsComplete(out, "000003", methods));
+  auto text = WriteFrameOutputs(out, "000003", in, r, &gt, OutputOptions{}, R"({"model": "m.safetensors"})");
+  ASSERT_TRUE(text.ok()) << text.message();
+  EXPECT_TRUE(FrameOutputsComplete(out, "000003", methods));
+  EXPECT_FALSE(FrameOutputsComplete(out, "000003", {Method::kNetworkRefined}));
+  for (const char* m : {"conventional", "network"}) {
+    const std::string d = out + "/" + m;
+    for (const char* f : {"/vis/000003_flow.png", "/vis/000003_disp_0.png", "/vis/000003_disp_1.png",
+                          "/vis/000003_sf_error.png", "/pfm/000003_flow.pfm", "/ply/000003.ply"})
+      EXPECT_TRUE(fs::is_regular_file(d + f)) << d + f;
+  }
+  EXPECT_TRUE(fs::is_regular_file(out + "/panel/000003.png"));
+  // KITTI PNG and PFM contents.
+  auto d0 = ReadKittiDisparity(out + "/network/disp_0/000003_10.png");
+  ASSERT_TRUE(d0.ok());
+  EXPECT_FLOAT_EQ(d0->at<float>(5, 3), 30.0f);
+  EXPECT_FLOAT_EQ(d0->at<float>(5, w - 1), 20.0f);
+  auto flow = ReadKittiFlow(out + "/conventional/flow/000003_10.png");
+  ASSERT_TRUE(flow.ok());
+  EXPECT_FLOAT_EQ(flow->u.at<float>(2, 2), 3.0f);
+  auto pfm = ReadPfm(out + "/conventional/pfm/000003_flow.pfm");
+  ASSERT_TRUE(pfm.ok());
+  ASSERT_EQ(pfm->type(), CV_32FC3);
+  EXPECT_EQ(pfm->at<cv::Vec3f>(1, 1), cv::Vec3f(3, 0, 0));
+  auto pfm1 = ReadPfm(out + "/conventional/pfm/000003_disp_1.pfm");
+  ASSERT_TRUE(pfm1.ok());
+  EXPECT_FLOAT_EQ(pfm1->at<float>(0, 0), 21.0f);
+  // PLY: every pixel, the analytic 3D point and motion, the colour of I0.
+  auto ply = ReadPly(out + "/conventional/ply/000003.ply");
+  ASSERT_TRUE(ply.ok()) << ply.message();
+  ASSERT_EQ(ply->points.size(), size_t(h * w));
+  EXPECT_TRUE(ply->has_motion);
+  const PlyPoint& p = ply->points[0];  // pixel (0, 0)
+  const Eigen::Vector3d p0 = in.camera.BackProject(0, 0, 20), p1 = in.camera.BackProject(3, 0, 21);
+  EXPECT_NEAR(p.x, p0.x(), 1e-4);
+  EXPECT_NEAR(p.z, p0.z(), 1e-4);
+  EXPECT_NEAR(p.mz, (p1 - p0).z(), 1e-4);
+  EXPECT_EQ(p.r, in.image0.at<cv::Vec3b>(0, 0)[0]);
+  // Summary: extra keys, stage times, metrics (truth -> 0 %, half the d0 off by 10 px -> 50 %).
+  const auto j = nlohmann::json::parse(Read(SummaryPath(out, "000003")));
+  EXPECT_EQ(j.dump(2) + "\n", *text);
+  EXPECT_EQ(j["model"], "m.safetensors");
+  EXPECT_EQ(j["frame"], "000003");
+  EXPECT_DOUBLE_EQ(j["stage_seconds"]["network"].get<double>(), 0.25);
+  EXPECT_DOUBLE_EQ(j["methods"]["conventional"]["metrics"]["D1"].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(j["methods"]["network"]["metrics"]["D1"].get<double>(), 50.0);
+  EXPECT_DOUBLE_EQ(j["methods"]["network"]["metrics"]["SF"].get<double>(), 50.0);
+  EXPECT_DOUBLE_EQ(j["methods"]["network"]["metrics"]["Fl"].get<double>(), 0.0);
+  EXPECT_EQ(j["methods"]["network"]["metrics"]["sparse"]["points"].get<int>(), 60);
+}
+
+TEST(OutputTest, OptionsTurnFilesOff) {
+  const FrameInput in = testing::MakeScene(16, 24, 20);
+  const std::string out = dlf::testing::MakeTempDir("output_off");
+  OutputOptions o;
+  o.write_pfm = o.write_pictures = o.write_panel = o.write_ply = false;
+  ASSERT_TRUE(WriteFrameOutputs(out, "000000", in, MakeResult(in), nullptr, o).ok());
+  EXPECT_FALSE(fs::exists(out + "/network/pfm"));
+  EXPECT_FALSE(fs::exists(out + "/network/vis"));
+  EXPECT_FALSE(fs::exists(out + "/panel"));
+  EXPECT_TRUE(fs::is_regular_file(out + "/network/flow/000000_10.png"));
+  const auto j = nlohmann::json::parse(Read(SummaryPath(out, "000000")));
+  EXPECT_FALSE(j["methods"]["network"].contains("metrics"));  // no ground truth
+  o.ply_stride = 0;
+  EXPECT_FALSE(WriteFrameOutputs(out, "000001", in, MakeResult(in), nullptr, o).ok());
+}
+
+TEST(OutputTest, FailedWriteRemovesTheFrame) {
+  const FrameInput in = testing::MakeScene(16, 24, 20);
+  const std::string out = dlf::testing::MakeTempDir("output_rollback");
+  // A folder where the panel file should go: the panel write fails after the estimates.
+  fs::create_directories(out + "/panel/000004.png");
+  auto r = WriteFrameOutputs(out, "000004", in, MakeResult(in), nullptr, OutputOptions{});
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("panel/000004.png"), std::string::npos);
+  for (const auto& e : fs::recursive_directory_iterator(out))
+    EXPECT_FALSE(e.is_regular_file()) << "left behind: " << e.path();
+  EXPECT_FALSE(FrameOutputsComplete(out, "000004", {Method::kNetwork}));
+}
+
+TEST(OutputTest, OutputFolderChecks) {
+  const std::string dir = dlf::testing::MakeTempDir("output_check");
+  std::ofstream(dir + "/file") << "x";
+  auto s = CheckOutputFolder(dir + "/file/sub");
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find(dir + "/file/sub"), std::string::npos);
+  EXPECT_FALSE(CheckOutputFolder("").ok());
+  EXPECT_TRUE(CheckOutputFolder(dir + "/a/b").ok());
+  EXPECT_TRUE(fs::is_empty(dir + "/a/b"));  // the probe file is removed
+}
+
+TEST(MethodEvaluatorTest, TablesMatchHandCounts) {
+  const int h = 24, w = 40;
+  const FrameInput in = testing::MakeScene(h, w, 60);
+  const FrameResult r = MakeResult(in);
+  MethodEvaluator ev({Method::kConventional, Method::kNetwork});
+  const GroundTruth gt = TruthGt(h, w);
+  for (const char* id : {"a", "b"})
+    for (const MethodEstimate& e : r.estimates) {
+      ASSERT_TRUE(ev.Add(e.method, id, e.flow, gt, in.lidar0, in.camera).ok());
+      ev.AddTime(e.method, e.seconds);
+    }
+  EXPECT_FALSE(ev.Add(Method::kNetworkRefined, "a", r.estimates[0].flow, gt, in.lidar0, in.camera).ok());
+  EXPECT_DOUBLE_EQ(ev.Report(Method::kNetwork).occ[Metric::kD1][Region::kAll].OutlierPercent(), 50.0);
+  EXPECT_DOUBLE_EQ(ev.MeanSeconds(Method::kNetwork), 0.25);
+  const std::string t = ev.DenseTable();
+  EXPECT_NE(t.find("| conventional | 0.00 | 0.00 | 0.00 | 0.00 | 0.000 | 0.50 |"), std::string::npos) << t;
+  // network: D1 50 %, SF 50 %, SF-EPE = mean 4D error = 10 px on half the pixels = 5 px.
+  EXPECT_NE(t.find("| network | 50.00 | 0.00 | 0.00 | 50.00 | 5.000 | 0.25 |"), std::string::npos) << t;
+  // Sparse: the 3D motion is exact for conventional; for network the points in the left half
+  // have a wrong d0 (and so a wrong P0).
+  const SparseCounts& sc = ev.Sparse(Method::kConventional);
+  EXPECT_EQ(sc.sf3d.pixels, 120);
+  EXPECT_NEAR(sc.sf3d.Epe(), 0.0, 1e-5);
+  const std::string st = ev.SparseTable();
+  EXPECT_NE(st.find("| conventional | 0.000 | 0.00 | 0.000 | 0.00 | 120 |"), std::string::npos) << st;
+  const auto j = nlohmann::json::parse(ev.ToJsonText());
+  EXPECT_DOUBLE_EQ(j["network"]["dense"]["D1"].get<double>(), 50.0);
+  EXPECT_DOUBLE_EQ(j["network"]["seconds"].get<double>(), 0.25);
+  EXPECT_EQ(FormatNumber(std::nan(""), 2), "-");
+  EXPECT_EQ(FormatNumber(1.005, 1), "1.0");
+}
+
+}  // namespace
+}  // namespace dlf::pipeline

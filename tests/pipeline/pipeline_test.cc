@@ -1,0 +1,291 @@
+// Pipeline: method lists, the default-model rule, input checks, and the four methods on a frame
+// pair whose scene flow is known (a translated texture on a fronto-parallel surface).
+#include <dlf/pipeline/pipeline.h>
+
+#include <dlf/calib/kitti_calib.h>
+#include <dlf/core/velodyne.h>
+#include <dlf/pipeline/demo_weights.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+
+#include "common/test_util.h"
+#include "pipeline/scene_fixture.h"
+
+namespace dlf::pipeline {
+namespace {
+
+using testing::kD0;
+using testing::kD1;
+using testing::kShift;
+
+// Mean |a - b| over finite pixels of `a` and the fraction of finite pixels.
+std::pair<double, double> MeanAbsDiff(const cv::Mat& a, float b) {
+  double sum = 0;
+  int n = 0;
+  for (int r = 0; r < a.rows; ++r)
+    for (int c = 0; c < a.cols; ++c) {
+      const float v = a.at<float>(r, c);
+      if (!std::isfinite(v)) continue;
+      sum += std::abs(v - b);
+      ++n;
+    }
+  return {n ? sum / n : 1e9, double(n) / a.total()};
+}
+
+PipelineOptions FastOptions() {
+  PipelineOptions o;
+  o.refinement.levels = 1;
+  o.refinement.iterations = {3};
+  o.refinement.num_threads = 1;
+  o.network.num_threads = 1;
+  return o;
+}
+
+TEST(MethodsTest, NamesAndParsing) {
+  EXPECT_STREQ(MethodName(Method::kConventionalRefined), "conventional_refined");
+  EXPECT_STREQ(MethodLabel(Method::kNetworkRefined), "network + refined");
+  auto all = ParseMethods("all");
+  ASSERT_TRUE(all.ok());
+  EXPECT_EQ(all->size(), 4u);
+  auto two = ParseMethods("conventional,network");
+  ASSERT_TRUE(two.ok());
+  EXPECT_EQ(*two, (std::vector<Method>{Method::kConventional, Method::kNetwork}));
+  for (const char* bad : {"", "network,", ",network", "netwerk", "network,network"}) {
+    auto r = ParseMethods(bad);
+    EXPECT_FALSE(r.ok()) << bad;
+  }
+  EXPECT_NE(ParseMethods("netwerk").message().find("netwerk"), std::string::npos);
+  EXPECT_NE(ParseMethods("network,network").message().find("twice"), std::string::npos);
+}
+
+TEST(ModelPathTest, ExplicitEnvironmentAndMissing) {
+  const std::string dir = dlf::testing::MakeTempDir("model_path");
+  const std::string model = dir + "/m.safetensors";
+  ASSERT_TRUE(WriteDemoWeights(model).ok());
+  auto r = ResolveModelPath(model);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(*r, model);
+  auto missing = ResolveModelPath(dir + "/nope.safetensors");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.message().find("nope.safetensors"), std::string::npos);
+
+  setenv("DLF_MODEL", model.c_str(), 1);
+  auto env = ResolveModelPath();
+  ASSERT_TRUE(env.ok());
+  EXPECT_EQ(*env, model);
+  EXPECT_EQ(DefaultModelCandidates().front(), model);
+  setenv("DLF_MODEL", (dir + "/gone.safetensors").c_str(), 1);
+  auto env_missing = ResolveModelPath();
+  EXPECT_FALSE(env_missing.ok());
+  EXPECT_NE(env_missing.message().find("DLF_MODEL"), std::string::npos);
+  unsetenv("DLF_MODEL");
+  // Without the variable the install and source locations are tried, in that order.
+  const auto c = DefaultModelCandidates();
+  ASSERT_GE(c.size(), 2u);
+  EXPECT_NE(c.back().find("models/default.safetensors"), std::string::npos);
+  EXPECT_NE(c.front().find("share/deeplidarflow/models/default.safetensors"), std::string::npos);
+}
+
+TEST(PipelineTest, CreateChecksOptionsAndModel) {
+  PipelineOptions o = FastOptions();
+  o.methods = {};
+  EXPECT_FALSE(Pipeline::Create(o).ok());
+  o.methods = {Method::kConventional, Method::kConventional};
+  EXPECT_FALSE(Pipeline::Create(o).ok());
+  o.methods = {Method::kConventional};
+  o.refinement.levels = 0;
+  auto bad_refine = Pipeline::Create(o);
+  ASSERT_FALSE(bad_refine.ok());
+  EXPECT_NE(bad_refine.message().find("refinement"), std::string::npos);
+  // Conventional only: no model is needed even when none can be found.
+  o = FastOptions();
+  o.methods = {Method::kConventional};
+  o.model_path = "/nonexistent/model.safetensors";
+  auto conv = Pipeline::Create(o);
+  ASSERT_TRUE(conv.ok()) << conv.message();
+  EXPECT_TRUE((*conv)->model_path().empty());
+  o.methods = {Method::kNetwork};
+  auto net = Pipeline::Create(o);
+  ASSERT_FALSE(net.ok());
+  EXPECT_NE(net.message().find("/nonexistent/model.safetensors"), std::string::npos);
+}
+
+TEST(FrameInputTest, Validate) {
+  FrameInput in = testing::MakeScene(32, 48, 50);
+  EXPECT_TRUE(in.Validate().ok());
+  FrameInput empty = in;
+  empty.lidar1.points.clear();
+  auto s = empty.Validate();
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("lidar1: empty LiDAR"), std::string::npos);
+  FrameInput outside = in;
+  for (LidarPoint& p : outside.lidar0.points) p.x = 500;  // all outside the image
+  EXPECT_FALSE(outside.Validate().ok());
+  FrameInput sizes = in;
+  cv::resize(in.image1, sizes.image1, cv::Size(40, 32));
+  s = sizes.Validate();
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("48x32"), std::string::npos);
+  EXPECT_NE(s.message().find("40x32"), std::string::npos);
+  FrameInput grid = in;
+  grid.lidar0.width = 47;
+  EXPECT_NE(grid.Validate().message().find("lidar0"), std::string::npos);
+  FrameInput grey = in;
+  cv::cvtColor(in.image0, grey.image0, cv::COLOR_RGB2GRAY);
+  EXPECT_FALSE(grey.Validate().ok());
+}
+
+TEST(PipelineTest, AllMethodsOnKnownSceneFlow) {
+  const int h = 64, w = 96;
+  const FrameInput in = testing::MakeScene(h, w, 400);
+  const std::string dir = dlf::testing::MakeTempDir("pipeline_all");
+  PipelineOptions o = FastOptions();
+  o.model_path = dir + "/demo.safetensors";
+  ASSERT_TRUE(WriteDemoWeights(o.model_path).ok());
+  auto pipe = Pipeline::Create(o);
+  ASSERT_TRUE(pipe.ok()) << pipe.message();
+  auto r = (*pipe)->Process(in);
+  ASSERT_TRUE(r.ok()) << r.message();
+  ASSERT_EQ(r->estimates.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) EXPECT_EQ(r->estimates[i].method, AllMethods()[i]);
+  for (const char* k : {"network", "conventional", "densify_anchors", "network_refined", "conventional_refined",
+                        "motion_3d", "total"})
+    EXPECT_TRUE(r->stage_seconds.count(k)) << k;
+  EXPECT_GE(r->stage_seconds.at("total"), r->stage_seconds.at("conventional"));
+  EXPECT_NEAR(r->MethodTotalSeconds(Method::kConventionalRefined),
+              r->stage_seconds.at("conventional") + r->stage_seconds.at("densify_anchors") +
+                  r->stage_seconds.at("conventional_refined"),
+              1e-12);
+
+  // The conventional baseline recovers the constant flow and both disparities (the LiDAR is exact).
+  const MethodEstimate* conv = r->Find(Method::kConventional);
+  ASSERT_NE(conv, nullptr);
+  auto [du, fu] = MeanAbsDiff(conv->flow.u(cv::Rect(8, 8, w - 16, h - 16)), kShift);
+  auto [dv, fv] = MeanAbsDiff(conv->flow.v(cv::Rect(8, 8, w - 16, h - 16)), 0.0f);
+  auto [d0, f0] = MeanAbsDiff(conv->flow.d0, kD0);
+  auto [d1, f1] = MeanAbsDiff(conv->flow.d1, kD1);
+  EXPECT_LT(du, 0.3);
+  EXPECT_LT(dv, 0.3);
+  EXPECT_LT(d0, 0.05);
+  EXPECT_LT(d1, 0.3);
+  EXPECT_EQ(fu, 1.0);
+  EXPECT_EQ(f0, 1.0);
+  (void)fv;
+  (void)f1;
+  // Its refinement stays at the truth (the energy's minimum is there).
+  const MethodEstimate* cref = r->Find(Method::kConventionalRefined);
+  ASSERT_NE(cref, nullptr);
+  ASSERT_TRUE(cref->refinement.has_value());
+  EXPECT_EQ(cref->refinement->levels.size(), 1u);
+  EXPECT_LT(MeanAbsDiff(cref->flow.d0, kD0).first, 0.3);
+  EXPECT_LT(MeanAbsDiff(cref->flow.u(cv::Rect(8, 8, w - 16, h - 16)), kShift).first, 0.5);
+  // The network (random weights) gives a full-size estimate.
+  const MethodEstimate* net = r->Find(Method::kNetwork);
+  ASSERT_NE(net, nullptr);
+  EXPECT_EQ(net->flow.u.size(), cv::Size(w, h));
+  EXPECT_FALSE(net->refinement.has_value());
+  // 3D motion of the conventional estimate at the centre pixel against the analytic value:
+  // P0 = BackProject(x, y, 20), P1 = BackProject(x + 3, y, 21).
+  const int x = w / 2, y = h / 2;
+  const Eigen::Vector3d p0 = in.camera.BackProject(x, y, kD0), p1 = in.camera.BackProject(x + kShift, y, kD1);
+  const cv::Vec3f m = conv->motion.motion.at<cv::Vec3f>(y, x);
+  EXPECT_NEAR(m[0], (p1 - p0).x(), 0.05);
+  EXPECT_NEAR(m[1], (p1 - p0).y(), 0.05);
+  EXPECT_NEAR(m[2], (p1 - p0).z(), 0.15);  // dZ = fxB (1/21 - 1/20) = -0.238 m
+}
+
+TEST(PipelineTest, SubsetAndRefinedWithoutItsBase) {
+  const FrameInput in = testing::MakeScene(48, 64, 200);
+  PipelineOptions o = FastOptions();
+  o.methods = {Method::kConventionalRefined};
+  o.compute_3d = false;
+  auto pipe = Pipeline::Create(o);
+  ASSERT_TRUE(pipe.ok());
+  auto r = (*pipe)->Process(in);
+  ASSERT_TRUE(r.ok()) << r.message();
+  ASSERT_EQ(r->estimates.size(), 1u);
+  EXPECT_EQ(r->estimates[0].method, Method::kConventionalRefined);
+  EXPECT_TRUE(r->estimates[0].motion.motion.empty());
+  EXPECT_EQ(r->Find(Method::kConventional), nullptr);
+  EXPECT_TRUE(r->stage_seconds.count("conventional"));  // computed as the initial estimate
+  EXPECT_FALSE(r->stage_seconds.count("network"));
+  FrameInput bad = in;
+  bad.lidar0.points.clear();
+  auto e = (*pipe)->Process(bad);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("empty LiDAR"), std::string::npos);
+}
+
+TEST(MakeFrameInputTest, RastersScansAndErrors) {
+  const int w = 64, h = 32;
+  Frame f;
+  f.id = "000007";
+  f.image0 = cv::Mat(h, w, CV_8UC3, cv::Scalar(10, 20, 30));
+  f.image1 = f.image0.clone();
+  f.lidar0 = cv::Mat(h, w, CV_32FC1, cv::Scalar(kInvalid));
+  f.lidar1 = f.lidar0.clone();
+  f.lidar0.at<float>(3, 5) = 12.5f;
+  f.lidar1.at<float>(4, 6) = 13.0f;
+  f.lidar1.at<float>(7, 8) = 14.0f;
+  auto in = MakeFrameInput(f);
+  ASSERT_TRUE(in.ok()) << in.message();
+  ASSERT_EQ(in->lidar0.points.size(), 1u);
+  EXPECT_EQ(in->lidar1.points.size(), 2u);
+  EXPECT_FLOAT_EQ(in->lidar0.points[0].d, 12.5f);
+  // X, Y, Z filled with the default camera: Z = fx B / d.
+  const calib::CameraIntrinsics cam;
+  EXPECT_NEAR(in->lidar0.points[0].Z, cam.fx * cam.baseline / 12.5, 1e-3);
+
+  Frame none = f;
+  none.lidar1 = cv::Mat();
+  auto e = MakeFrameInput(none);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("lidar_1/000007_10.png"), std::string::npos);
+  Frame empty = f;
+  empty.lidar0.setTo(kInvalid);
+  e = MakeFrameInput(empty);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("empty LiDAR"), std::string::npos);
+
+  // Velodyne scans with a calibration: a point 10 m ahead on the optical axis of camera 2.
+  const std::string dir = dlf::testing::MakeTempDir("frame_input");
+  calib::CameraIntrinsics c;
+  c.fx = c.fy = 100;
+  c.cx = 31;
+  c.cy = 15;
+  c.baseline = 0.5;
+  Eigen::Matrix4d cam_from_velo = Eigen::Matrix4d::Zero();
+  cam_from_velo(0, 1) = -1;  // camera x = -velo y
+  cam_from_velo(1, 2) = -1;  // camera y = -velo z
+  cam_from_velo(2, 0) = 1;   // camera z = velo x
+  cam_from_velo(3, 3) = 1;
+  ASSERT_TRUE(calib::WriteKittiCalibration(dir + "/c2c.txt", dir + "/v2c.txt", c, cam_from_velo).ok());
+  ASSERT_TRUE(WriteVelodyneBin(dir + "/s0.bin", {{10, 0, 0, 1}, {-5, 0, 0, 1}}).ok());
+  ASSERT_TRUE(WriteVelodyneBin(dir + "/s1.bin", {{8, 0, 0, 1}}).ok());
+  Frame scans = f;
+  scans.lidar0 = scans.lidar1 = cv::Mat();
+  scans.velodyne0_path = dir + "/s0.bin";
+  scans.velodyne1_path = dir + "/s1.bin";
+  scans.calib_cam_to_cam_path = dir + "/c2c.txt";
+  scans.calib_velo_to_cam_path = dir + "/v2c.txt";
+  in = MakeFrameInput(scans);
+  ASSERT_TRUE(in.ok()) << in.message();
+  ASSERT_EQ(in->lidar0.points.size(), 1u);  // the point behind the camera is dropped
+  EXPECT_NEAR(in->lidar0.points[0].x, 31, 1e-3);
+  EXPECT_NEAR(in->lidar0.points[0].d, 100 * 0.5 / 10, 1e-4);
+  EXPECT_NEAR(in->lidar1.points[0].d, 100 * 0.5 / 8, 1e-4);
+  EXPECT_NEAR(in->camera.fx, 100, 1e-9);
+  // A broken calibration file is named.
+  ASSERT_TRUE(WriteVelodyneBin(dir + "/c2c_bad.txt", {}).ok());
+  scans.calib_cam_to_cam_path = dir + "/c2c_bad.txt";
+  e = MakeFrameInput(scans);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("c2c_bad.txt"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace dlf::pipeline
