@@ -61,18 +61,21 @@ class AnchorD0Cost final : public ceres::SizedCostFunction<1, 4> {
 /// d1 anchor through the flow: r = s * (d1 - D1(p + (u, v))), D1 the densified t+1 LiDAR.
 class AnchorD1Cost final : public ceres::SizedCostFunction<1, 4> {
  public:
-  AnchorD1Cost(const Interpolator* d1, double x, double y, double s) : d1_(d1), x_(x), y_(y), s_(s) {}
+  /// `flow_gradient` false: the sample position still follows (u, v) but the term exerts no
+  /// force on the flow (zero Jacobian in u, v), so a wrong d1 cannot drag the flow.
+  AnchorD1Cost(const Interpolator* d1, double x, double y, double s, bool flow_gradient = true)
+      : d1_(d1), x_(x), y_(y), s_(s), g_(flow_gradient ? 1.0 : 0.0) {}
   bool Evaluate(double const* const* p, double* r, double** J) const override {
     double f, fr, fc;
     d1_->Evaluate(y_ + p[0][1], x_ + p[0][0], &f, &fr, &fc);
     r[0] = s_ * (p[0][3] - f);
-    if (J && J[0]) { J[0][0] = -s_ * fc; J[0][1] = -s_ * fr; J[0][2] = 0; J[0][3] = s_; }
+    if (J && J[0]) { J[0][0] = -g_ * s_ * fc; J[0][1] = -g_ * s_ * fr; J[0][2] = 0; J[0][3] = s_; }
     return true;
   }
 
  private:
   const Interpolator* d1_;
-  double x_, y_, s_;
+  double x_, y_, s_, g_;
 };
 
 /// Flow smoothness between neighbours p and q: r = s * (w(p) - w(q)).

@@ -58,6 +58,10 @@ struct RefinementOptions {
   double anchor_d0_dense_weight = 1.0;  ///< lambda_d0_dense of the densified frame-t LiDAR (times its confidence); <= 0 disables
   double anchor_d1_weight = 1.0;     ///< lambda_d1 of the densified t+1 LiDAR anchor; <= 0 disables
   double anchor_d1_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity)
+  /// Whether the d1 anchor may move the flow (its derivative through D1dense(p + w) in u, v).
+  /// Off by default: measured on synthetic frames it made Fl worse (the flow was pulled to
+  /// wherever the densified t+1 disparity matched a wrong d1).
+  bool anchor_d1_moves_flow = false;
   double smooth_weight = 2.0;        ///< lambda_s of the 4-neighbour smoothness; <= 0 disables
   double smooth_alpha = 5.0;         ///< alpha of g = exp(-alpha * |dI|^beta), |dI| in [0, 1]
   double smooth_beta = 1.0;          ///< beta of the edge weight
@@ -72,6 +76,11 @@ struct RefinementOptions {
   double ego_motion_inlier_px = 1.5; ///< a pixel is "static" when its init flow is within this of the rigid flow
   // --- Solver ----------------------------------------------------------------------------------
   int levels = 3;                    ///< pyramid levels (1 = full resolution only), each halves H and W
+  /// Finest level that is solved (0 = full resolution). Levels finer than this are not solved:
+  /// they get their initial estimate plus the bilinearly upsampled correction of this level,
+  /// so the initial estimate's full-resolution detail is kept while the LiDAR/photometric
+  /// correction is computed on fewer pixels (level 1 has a quarter of the residual blocks).
+  int finest_level = 1;
   std::vector<int> iterations = {10, 5, 3};  ///< LM iterations per level, coarse to fine (last value repeats)
   LinearSolver linear_solver = LinearSolver::kCgnrJacobi;
   int max_linear_iterations = 50;    ///< CG iterations per LM step (CGNR only)

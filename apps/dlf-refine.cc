@@ -1,0 +1,145 @@
+// dlf-refine: Ceres variational refinement of scene-flow estimates anchored to the LiDAR.
+//
+//   dlf-refine --root DIR --init DIR --out DIR [--frames ID,...]
+//
+// Reads, per frame, image_2/<id>_10.png and _11.png, the LiDAR of both times (lidar_0/lidar_1
+// sparse disparity PNGs, or velodyne scans with their calibration), and the initial estimate
+// <init>/flow, <init>/disp_0, <init>/disp_1 (KITTI PNGs). The LiDAR of each time is densified on
+// its own image (densify::Densify) to anchor d0 and, through the flow, d1. Writes the refined
+// estimate to <out>/flow, <out>/disp_0, <out>/disp_1 and the per-level summary to
+// <out>/refine/<id>.json.
+#include "common/app_util.h"
+#include "common/frame_inputs.h"
+
+#include <dlf/core/dataset.h>
+#include <dlf/core/file_util.h>
+#include <dlf/densify/densify.h>
+#include <dlf/refinement/refinement.h>
+
+#include <gflags/gflags.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+
+DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");
+DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
+DEFINE_string(init, "", "folder with the initial estimates (flow/, disp_0/, disp_1/)");
+DEFINE_string(out, "", "output folder");
+DEFINE_int32(threads, 2, "threads for Ceres");
+DEFINE_int32(levels, 3, "coarse-to-fine pyramid levels");
+DEFINE_string(densify, "epic", "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");
+DEFINE_bool(ego_motion, false, "estimate the camera motion and pull static pixels to it");
+DEFINE_double(time_budget, 0, "wall-clock budget per frame in seconds (0 = none)");
+DEFINE_bool(verbose, false, "print Ceres progress");
+DEFINE_int32(finest_level, dlf::refinement::RefinementOptions{}.finest_level,
+             "finest solved level (0 = full resolution); finer levels get the upsampled correction");
+// Energy weights (RefinementOptions); negative = keep the library default.
+DEFINE_double(photometric_weight, -1, "photometric term weight (0 disables)");
+DEFINE_double(smooth_weight, -1, "edge-aware smoothness weight (0 disables)");
+DEFINE_double(prior_weight, -1, "weak prior towards the initial estimate (0 disables)");
+DEFINE_double(anchor_d0_weight, -1, "weight of the frame-t LiDAR points (0 disables)");
+DEFINE_double(anchor_d0_dense_weight, -1, "weight of the densified frame-t LiDAR (0 disables)");
+DEFINE_double(anchor_d1_weight, -1, "weight of the densified t+1 LiDAR reached through the flow (0 disables)");
+
+namespace {
+constexpr const char* kTool = "dlf-refine";
+void Check(const dlf::Status& s) {
+  if (!s.ok()) dlf::apps::Fail(kTool, s.message());
+}
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  gflags::SetUsageMessage("dlf-refine --root DIR --init DIR --out DIR [--frames ID,...]");
+  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  if (FLAGS_root.empty() || FLAGS_init.empty() || FLAGS_out.empty())
+    dlf::apps::Fail(kTool, "--root, --init and --out are required");
+  auto ds = dlf::Dataset::Open(FLAGS_root);
+  if (!ds.ok()) dlf::apps::Fail(kTool, ds.message());
+  auto ids = ds->Select(dlf::apps::SplitCommaList(FLAGS_frames));
+  if (!ids.ok()) dlf::apps::Fail(kTool, ids.message());
+  auto method = dlf::densify::ParseDensifyMethod(FLAGS_densify);
+  if (!method.ok()) dlf::apps::Fail(kTool, method.message());
+
+  dlf::refinement::RefinementOptions ro;
+  ro.num_threads = FLAGS_threads;
+  ro.levels = FLAGS_levels;
+  ro.use_ego_motion = FLAGS_ego_motion;
+  ro.time_budget_seconds = FLAGS_time_budget;
+  ro.verbose = FLAGS_verbose;
+  ro.finest_level = FLAGS_finest_level;
+  auto set = [](double flag, double* field) {
+    if (flag >= 0) *field = flag;
+  };
+  set(FLAGS_photometric_weight, &ro.photometric_weight);
+  set(FLAGS_smooth_weight, &ro.smooth_weight);
+  set(FLAGS_prior_weight, &ro.prior_weight);
+  set(FLAGS_anchor_d0_weight, &ro.anchor_d0_weight);
+  set(FLAGS_anchor_d0_dense_weight, &ro.anchor_d0_dense_weight);
+  set(FLAGS_anchor_d1_weight, &ro.anchor_d1_weight);
+  Check(ro.Validate());
+  dlf::densify::DensifyOptions dopt;
+  dopt.method = *method;
+  Check(dopt.Validate());
+  Check(dlf::MakeDirectories(FLAGS_out + "/refine"));
+
+  for (const std::string& id : *ids) {
+    const double t0 = Now();
+    auto frame = ds->Load(id, /*load_ground_truth=*/false);
+    if (!frame.ok()) dlf::apps::Fail(kTool, frame.message());
+    auto init = dlf::apps::ReadKittiEstimate(FLAGS_init, id, frame->image0.size());
+    if (!init.ok()) dlf::apps::Fail(kTool, init.message());
+    auto l0 = dlf::apps::LoadLidar(*frame, 0);
+    if (!l0.ok()) dlf::apps::Fail(kTool, l0.message());
+    auto l1 = dlf::apps::LoadLidar(*frame, 1);
+    if (!l1.ok()) dlf::apps::Fail(kTool, l1.message());
+    auto cam = dlf::apps::LoadCamera(*frame);
+    if (!cam.ok()) dlf::apps::Fail(kTool, cam.message());
+
+    dlf::refinement::RefinementInput in;
+    in.image0 = frame->image0;
+    in.image1 = frame->image1;
+    in.lidar0 = *l0;
+    in.init = *init;
+    in.camera = *cam;
+    const double t_dens = Now();
+    if (!l0->points.empty()) {
+      auto d0 = dlf::densify::Densify(frame->image0, *l0, dopt);
+      if (!d0.ok()) dlf::apps::Fail(kTool, "frame " + id + ": densifying lidar_0: " + d0.message());
+      in.lidar0_dense = d0->disparity;
+      in.lidar0_confidence = d0->confidence;
+    }
+    if (!l1->points.empty()) {
+      auto d1 = dlf::densify::Densify(frame->image1, *l1, dopt);
+      if (!d1.ok()) dlf::apps::Fail(kTool, "frame " + id + ": densifying lidar_1: " + d1.message());
+      in.lidar1_dense = d1->disparity;
+      in.lidar1_confidence = d1->confidence;
+    }
+    const double densify_s = Now() - t_dens;
+    dlf::refinement::Summary summary;
+    auto refined = dlf::refinement::Refine(in, ro, &summary);
+    if (!refined.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + refined.message());
+    Check(dlf::apps::WriteKittiEstimate(FLAGS_out, id, *refined));
+
+    nlohmann::json j;
+    j["frame"] = id;
+    j["densify_s"] = densify_s;
+    j["refine_s"] = summary.total_seconds;
+    j["filled_invalid_init_pixels"] = summary.filled_invalid_init_pixels;
+    j["ego_motion_used"] = summary.ego_motion_used;
+    j["ego_motion_inliers"] = summary.ego_motion_inliers;
+    for (const auto& l : summary.levels)
+      j["levels"].push_back({{"level", l.level}, {"width", l.width}, {"height", l.height},
+                             {"residual_blocks", l.residual_blocks}, {"iterations", l.iterations},
+                             {"initial_cost", l.initial_cost}, {"final_cost", l.final_cost},
+                             {"seconds", l.seconds}, {"termination", l.termination}});
+    Check(dlf::WriteFileAtomically(FLAGS_out + "/refine/" + id + ".json", j.dump(2) + "\n"));
+    std::printf("%s: %s: densify %.2f s, refine %.2f s, total %.2f s\n", kTool, id.c_str(), densify_s,
+                summary.total_seconds, Now() - t0);
+    if (FLAGS_verbose) std::printf("%s", summary.BriefReport().c_str());
+  }
+  return 0;
+}
