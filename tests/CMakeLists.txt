@@ -26,3 +26,9 @@ if(TARGET parity_test)
   endforeach()
   set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${_parity_props})
 endif()
+
+# The PyTorch reference and trainer (network/training) have their own unittest suite.
+add_test(NAME python_training_unittests
+  COMMAND sh -c "if ! /usr/bin/python3 -c 'import torch, cv2' 2>/dev/null; then echo 'SKIPPED: /usr/bin/python3 lacks torch or cv2'; exit 0; fi; exec /usr/bin/python3 -m unittest discover -s tests"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/network/training)
+set_tests_properties(python_training_unittests PROPERTIES TIMEOUT 900)
