@@ -39,6 +39,7 @@ std::pair<double, double> MeanAbsDiff(const cv::Mat& a, float b) {
 PipelineOptions FastOptions() {
   PipelineOptions o;
   o.refinement.levels = 1;
+  o.refinement.finest_level = 0;
   o.refinement.iterations = {3};
   o.refinement.num_threads = 1;
   o.network.num_threads = 1;

@@ -1,0 +1,124 @@
+#include "common/run_support.h"
+
+#include "common/app_util.h"
+#include "common/frame_inputs.h"
+
+#include <dlf/core/file_util.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <fstream>
+#include <sstream>
+
+namespace dlf::apps {
+
+Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::OutputOptions* out) {
+  auto methods = pipeline::ParseMethods(f.methods);
+  if (!methods.ok()) return methods.status().WithContext("--methods");
+  o->methods = *methods;
+  o->model_path = f.model;
+  o->network.num_threads = f.threads;
+  auto dm = densify::ParseDensifyMethod(f.densify);
+  if (!dm.ok()) return dm.status().WithContext("--densify");
+  o->conventional.densify.method = *dm;
+  o->anchor_densify.method = *dm;
+  auto fm = densify::ParseFlowMethod(f.flow);
+  if (!fm.ok()) return fm.status().WithContext("--flow");
+  o->conventional.flow.method = *fm;
+  o->refinement.num_threads = f.threads;
+  o->refinement.levels = f.levels;
+  // The module's default finest level (1: solve at half resolution) needs two levels.
+  if (f.levels >= 1) o->refinement.finest_level = std::min(o->refinement.finest_level, f.levels - 1);
+  o->refinement.use_ego_motion = f.ego_motion;
+  o->refinement.time_budget_seconds = f.time_budget;
+  if (!f.iterations.empty()) {
+    o->refinement.iterations.clear();
+    for (const std::string& s : SplitCommaList(f.iterations)) {
+      try {
+        size_t used = 0;
+        const int n = std::stoi(s, &used);
+        if (used != s.size()) throw std::invalid_argument(s);
+        o->refinement.iterations.push_back(n);
+      } catch (const std::exception&) {
+        return Status::Error("--iterations: '" + s + "' is not an integer");
+      }
+    }
+  }
+  DLF_RETURN_IF_ERROR(o->Validate());
+  out->write_pfm = f.pfm;
+  out->write_pictures = f.pictures;
+  out->write_panel = f.panel;
+  out->write_ply = f.ply;
+  out->ply_stride = f.ply_stride;
+  return out->Validate().WithContext("--ply_stride");
+}
+
+Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string& out,
+                const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt) {
+  const std::string ctx = "frame " + frame.id;
+  auto input = pipeline::MakeFrameInput(frame);
+  if (!input.ok()) return input.status().WithContext(ctx);
+  auto result = pipe.Process(*input);
+  if (!result.ok()) return result.status().WithContext(ctx);
+  const GroundTruth* gt = frame.gt ? &*frame.gt : nullptr;
+  nlohmann::json extra;
+  extra["model"] = pipe.model_path();
+  auto text = pipeline::WriteFrameOutputs(out, frame.id, *input, *result, gt, output, extra.dump());
+  if (!text.ok()) return text.status().WithContext(ctx);
+  if (has_gt) *has_gt = gt != nullptr;
+  if (evaluator != nullptr && gt != nullptr) {
+    for (const pipeline::MethodEstimate& e : result->estimates) {
+      DLF_RETURN_IF_ERROR(evaluator->Add(e.method, frame.id, e.flow, *gt, input->lidar0, input->camera));
+      evaluator->AddTime(e.method, result->MethodTotalSeconds(e.method));
+    }
+  }
+  return Status::Ok();
+}
+
+Status RunDatasetFrame(pipeline::Pipeline& pipe, const Dataset& dataset, const std::string& id, const std::string& out,
+                       const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt) {
+  auto frame = dataset.Load(id, /*load_ground_truth=*/true);
+  if (!frame.ok()) return frame.status();
+  return RunFrame(pipe, *frame, out, output, evaluator, has_gt);
+}
+
+Status EvaluateWrittenFrame(const Dataset& dataset, const std::string& id, const std::string& out,
+                            pipeline::MethodEvaluator* evaluator, bool* has_gt) {
+  auto frame = dataset.Load(id, /*load_ground_truth=*/true);
+  if (!frame.ok()) return frame.status();
+  *has_gt = frame->gt.has_value();
+  if (!*has_gt) return Status::Ok();
+  auto input = pipeline::MakeFrameInput(*frame);
+  if (!input.ok()) return input.status().WithContext("frame " + id);
+  std::ifstream f(pipeline::SummaryPath(out, id));
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const nlohmann::json summary = nlohmann::json::parse(ss.str(), nullptr, false);
+  if (summary.is_discarded()) return Status::Error(pipeline::SummaryPath(out, id) + ": not valid JSON");
+  for (pipeline::Method m : evaluator->methods()) {
+    const std::string dir = out + "/" + pipeline::MethodName(m);
+    auto est = ReadKittiEstimate(dir, id, frame->image0.size());
+    if (!est.ok()) return est.status();
+    DLF_RETURN_IF_ERROR(evaluator->Add(m, id, *est, *frame->gt, input->lidar0, input->camera));
+    const auto it = summary.find("methods");
+    if (it != summary.end() && it->contains(pipeline::MethodName(m))) {
+      const auto& t = (*it)[pipeline::MethodName(m)]["total_seconds"];
+      if (t.is_number()) evaluator->AddTime(m, t.get<double>());
+    }
+  }
+  return Status::Ok();
+}
+
+Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodEvaluator& evaluator, int frames,
+                                 const std::string& basename) {
+  std::string md = "Dense evaluation over " + std::to_string(frames) +
+                   " frames (KITTI 2015 outliers > 3 px and > 5 %, all pixels with ground truth, occ):\n\n" +
+                   evaluator.DenseTable() + "\nSparse evaluation at the LiDAR points of frame t:\n\n" +
+                   evaluator.SparseTable();
+  DLF_RETURN_IF_ERROR(WriteFileAtomically(out + "/" + basename + ".md", md));
+  DLF_RETURN_IF_ERROR(WriteFileAtomically(out + "/" + basename + ".json", evaluator.ToJsonText()));
+  return md;
+}
+
+}  // namespace dlf::apps

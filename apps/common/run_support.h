@@ -1,0 +1,84 @@
+// What dlf-run and dlf-batch share: pipeline flags -> options, one dataset frame through the
+// pipeline to files, and evaluation of written outputs.
+#pragma once
+
+#include <dlf/core/dataset.h>
+#include <dlf/core/status.h>
+#include <dlf/pipeline/output.h>
+#include <dlf/pipeline/pipeline.h>
+
+#include <gflags/gflags.h>
+
+#include <string>
+#include <vector>
+
+namespace dlf::apps {
+
+/// Values of the pipeline flags (see DLF_DEFINE_PIPELINE_FLAGS).
+struct RunFlags {
+  std::string methods = "all", model, densify = "epic", flow = "dis_medium", iterations;
+  int threads = 2, levels = 3, ply_stride = 1;
+  bool ego_motion = false, pfm = true, pictures = true, panel = true, ply = true;
+  double time_budget = 0;
+};
+
+/// PipelineOptions and OutputOptions from the flag values; errors name the flag.
+Status MakeOptions(const RunFlags& flags, pipeline::PipelineOptions* options, pipeline::OutputOptions* output);
+
+/// Loads frame `id` (with ground truth), runs it, writes its outputs under `out` and, when the
+/// frame has ground truth, adds it to `evaluator` (may be null). `*has_gt` tells which.
+/// Errors are prefixed with "frame <id>".
+Status RunDatasetFrame(pipeline::Pipeline& pipe, const Dataset& dataset, const std::string& id, const std::string& out,
+                       const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt);
+
+/// Runs a loaded Frame (explicit files or a dataset frame): same as above.
+Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string& out,
+                const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt);
+
+/// Re-evaluates frame `id` from the PNGs written under `out` (for frames processed by an earlier
+/// run), and adds the time recorded in its summary. `*has_gt` false when the frame has none.
+Status EvaluateWrittenFrame(const Dataset& dataset, const std::string& id, const std::string& out,
+                            pipeline::MethodEvaluator* evaluator, bool* has_gt);
+
+/// Writes <out>/<basename>.md (dense and sparse tables) and <out>/metrics.json; returns the Markdown.
+/// `basename` "metrics" gives metrics.md / metrics.json.
+Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodEvaluator& evaluator, int frames,
+                                 const std::string& basename = "metrics");
+
+}  // namespace dlf::apps
+
+/// Defines the pipeline flags in a tool's translation unit and CollectRunFlags().
+#define DLF_DEFINE_PIPELINE_FLAGS()                                                                       \
+  DEFINE_string(methods, "all",                                                                           \
+                "comma list of network, network_refined, conventional, conventional_refined (or all)");   \
+  DEFINE_string(model, "", "network weights (.safetensors); default: the embedded default model");        \
+  DEFINE_int32(threads, 2, "threads of the network, the optical flow and Ceres");                         \
+  DEFINE_int32(levels, 3, "refinement pyramid levels");                                                   \
+  DEFINE_string(iterations, "", "refinement LM iterations per level, coarse to fine, e.g. 10,5,3");       \
+  DEFINE_string(densify, "epic", "densifier (baseline and refinement anchors): epic, fbs, dtnc, nnjbf, geonn"); \
+  DEFINE_string(flow, "dis_medium", "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow"); \
+  DEFINE_bool(ego_motion, false, "refinement: estimate the camera motion and pull static pixels to it");   \
+  DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");         \
+  DEFINE_bool(pfm, true, "write float32 PFM maps");                                                       \
+  DEFINE_bool(pictures, true, "write colour visualisations");                                             \
+  DEFINE_bool(panel, true, "write the side-by-side panel");                                               \
+  DEFINE_bool(ply, true, "write the 3D scene flow as PLY");                                               \
+  DEFINE_int32(ply_stride, 1, "keep every n-th pixel in x and y for the PLY");                             \
+  static dlf::apps::RunFlags CollectRunFlags() {                                                          \
+    dlf::apps::RunFlags f;                                                                                \
+    f.methods = FLAGS_methods;                                                                            \
+    f.model = FLAGS_model;                                                                                \
+    f.threads = FLAGS_threads;                                                                            \
+    f.levels = FLAGS_levels;                                                                              \
+    f.iterations = FLAGS_iterations;                                                                      \
+    f.densify = FLAGS_densify;                                                                            \
+    f.flow = FLAGS_flow;                                                                                  \
+    f.ego_motion = FLAGS_ego_motion;                                                                      \
+    f.time_budget = FLAGS_time_budget;                                                                    \
+    f.pfm = FLAGS_pfm;                                                                                    \
+    f.pictures = FLAGS_pictures;                                                                          \
+    f.panel = FLAGS_panel;                                                                                \
+    f.ply = FLAGS_ply;                                                                                    \
+    f.ply_stride = FLAGS_ply_stride;                                                                      \
+    return f;                                                                                             \
+  }

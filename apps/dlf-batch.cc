@@ -1,0 +1,158 @@
+// dlf-batch: the pipeline over a whole KITTI-layout dataset, resumable and shardable.
+//
+//   dlf-batch --root DIR --out OUT [--frames ...] [--shard I --num_shards N] [--methods all]
+//   dlf-batch --root DIR --out OUT --evaluate_only        (the table over every frame, after
+//                                                          all shards have finished)
+//
+// Outputs per frame as dlf-run (dlf/pipeline/output.h). Resumable: a frame whose outputs are
+// complete (OUT/summary/ID.json and every method's KITTI PNGs) is skipped unless --force; every
+// file is written atomically and the summary last, so an interrupted run leaves no frame that
+// looks finished. Shardable: with --shard I --num_shards N (0 <= I < N) this process takes the
+// frames at positions p of the sorted selection with p % N == I, so a cluster job array
+// (e.g. --shard $SLURM_ARRAY_TASK_ID --num_shards $SLURM_ARRAY_TASK_COUNT) splits a dataset across
+// machines with no coordination. Progress (frames done, seconds per frame, ETA) goes to stderr.
+// At the end the frames of this run that have ground truth are evaluated from the written PNGs:
+// OUT/metrics.md and OUT/metrics.json (OUT/metrics_shard<I>of<N>.* for a shard).
+// A bad frame stops the run with "dlf-batch: error: frame ID: ..." (exit 1), unless --keep_going,
+// which skips it, lists the failed frames at the end and still exits 1.
+#include "common/app_util.h"
+#include "common/run_support.h"
+
+#include <dlf/core/dataset.h>
+#include <dlf/pipeline/output.h>
+#include <dlf/pipeline/pipeline.h>
+
+#include <gflags/gflags.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");
+DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
+DEFINE_string(out, "", "output folder");
+DEFINE_int32(shard, 0, "index of this shard, 0 <= shard < num_shards");
+DEFINE_int32(num_shards, 1, "number of shards the frame list is split into");
+DEFINE_bool(force, false, "recompute frames whose outputs are already complete");
+DEFINE_bool(keep_going, false, "skip frames that fail (listed at the end; exit status 1)");
+DEFINE_bool(evaluate_only, false, "only evaluate the written outputs of every selected frame");
+DEFINE_bool(progress, true, "progress bar on stderr");
+DLF_DEFINE_PIPELINE_FLAGS()
+
+namespace {
+constexpr const char* kTool = "dlf-batch";
+void Check(const dlf::Status& s) {
+  if (!s.ok()) dlf::apps::Fail(kTool, s.message());
+}
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+std::string Duration(double s) {
+  if (!(s >= 0)) return "?";
+  const long t = static_cast<long>(s + 0.5);
+  char b[32];
+  if (t >= 3600)
+    std::snprintf(b, sizeof b, "%ldh%02ldm", t / 3600, (t / 60) % 60);
+  else
+    std::snprintf(b, sizeof b, "%ldm%02lds", t / 60, t % 60);
+  return b;
+}
+
+// One progress line: [#####-----] done/total (skipped), s/frame, ETA.
+void Progress(int done, int total, int skipped, int computed, double compute_seconds, const std::string& id) {
+  if (!FLAGS_progress) return;
+  const int width = 30;
+  const int filled = total > 0 ? done * width / total : width;
+  const double per = computed > 0 ? compute_seconds / computed : -1;
+  const int left = total - done;
+  const bool tty = isatty(fileno(stderr));
+  std::fprintf(stderr, "%s[%s%s] %d/%d frames (%d skipped)  %s s/frame  ETA %s  %s%s", tty ? "\r" : "",
+               std::string(filled, '#').c_str(), std::string(width - filled, '-').c_str(), done, total, skipped,
+               per >= 0 ? std::to_string(per).substr(0, 5).c_str() : "?", per >= 0 ? Duration(per * left).c_str() : "?",
+               id.c_str(), tty ? "   " : "\n");
+  if (tty && done == total) std::fprintf(stderr, "\n");
+  std::fflush(stderr);
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  gflags::SetUsageMessage("dlf-batch --root DIR --out OUT [--shard I --num_shards N] [--evaluate_only]");
+  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  using dlf::apps::Fail;
+  if (FLAGS_root.empty() || FLAGS_out.empty()) Fail(kTool, "--root and --out are required");
+  if (FLAGS_num_shards < 1) Fail(kTool, "--num_shards must be >= 1 (got " + std::to_string(FLAGS_num_shards) + ")");
+  if (FLAGS_shard < 0 || FLAGS_shard >= FLAGS_num_shards)
+    Fail(kTool, "--shard must be in [0, " + std::to_string(FLAGS_num_shards) + ") (got " + std::to_string(FLAGS_shard) + ")");
+  if (FLAGS_evaluate_only && FLAGS_num_shards > 1) Fail(kTool, "--evaluate_only covers every frame; drop --shard/--num_shards");
+
+  dlf::pipeline::PipelineOptions options;
+  dlf::pipeline::OutputOptions output;
+  Check(dlf::apps::MakeOptions(CollectRunFlags(), &options, &output));
+  auto ds = dlf::Dataset::Open(FLAGS_root);
+  if (!ds.ok()) Fail(kTool, ds.message());
+  auto sel = ds->Select(dlf::apps::SplitCommaList(FLAGS_frames));
+  if (!sel.ok()) Fail(kTool, sel.message());
+  std::vector<std::string> ids;
+  for (size_t i = 0; i < sel->size(); ++i)
+    if (static_cast<int>(i % FLAGS_num_shards) == FLAGS_shard) ids.push_back((*sel)[i]);
+
+  dlf::pipeline::MethodEvaluator evaluator(options.methods);
+  std::vector<std::string> failed;
+  if (!FLAGS_evaluate_only) {
+    Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));
+    std::unique_ptr<dlf::pipeline::Pipeline> pipe;  // loaded on the first frame that needs work
+    int skipped = 0, computed = 0;
+    double compute_seconds = 0;
+    for (size_t i = 0; i < ids.size(); ++i) {
+      const std::string& id = ids[i];
+      if (!FLAGS_force && dlf::pipeline::FrameOutputsComplete(FLAGS_out, id, options.methods)) {
+        ++skipped;
+        Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed, compute_seconds, id);
+        continue;
+      }
+      if (!pipe) {
+        auto p = dlf::pipeline::Pipeline::Create(options);
+        if (!p.ok()) Fail(kTool, p.message());
+        pipe = std::move(*p);
+      }
+      const double t0 = Now();
+      bool has_gt = false;
+      dlf::Status s = dlf::apps::RunDatasetFrame(*pipe, *ds, id, FLAGS_out, output, nullptr, &has_gt);
+      if (!s.ok()) {
+        if (!FLAGS_keep_going) Fail(kTool, s.message());
+        std::fprintf(stderr, "%s: warning: %s (skipped)\n", kTool, s.message().c_str());
+        failed.push_back(id);
+      }
+      ++computed;
+      compute_seconds += Now() - t0;
+      Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed, compute_seconds, id);
+    }
+  }
+  int gt_frames = 0;
+  for (const std::string& id : ids) {
+    if (std::find(failed.begin(), failed.end(), id) != failed.end()) continue;
+    if (!dlf::pipeline::FrameOutputsComplete(FLAGS_out, id, options.methods))
+      Fail(kTool, "frame " + id + ": outputs in " + FLAGS_out + " are incomplete (run dlf-batch without --evaluate_only first)");
+    bool has_gt = false;
+    Check(dlf::apps::EvaluateWrittenFrame(*ds, id, FLAGS_out, &evaluator, &has_gt));
+    gt_frames += has_gt ? 1 : 0;
+  }
+  if (gt_frames > 0) {
+    const std::string base = FLAGS_num_shards > 1 ? "metrics_shard" + std::to_string(FLAGS_shard) + "of" +
+                                                        std::to_string(FLAGS_num_shards)
+                                                  : "metrics";
+    auto md = dlf::apps::WriteMetrics(FLAGS_out, evaluator, gt_frames, base);
+    if (!md.ok()) Fail(kTool, md.message());
+    std::printf("%s", md->c_str());
+  } else {
+    std::printf("%s: %zu frames, none with ground truth: no evaluation table\n", kTool, ids.size());
+  }
+  if (!failed.empty()) {
+    std::string list;
+    for (const std::string& id : failed) list += (list.empty() ? "" : ",") + id;
+    Fail(kTool, std::to_string(failed.size()) + " frame(s) failed: " + list);
+  }
+  return 0;
+}

@@ -1,0 +1,114 @@
+// dlf-batch: shards split the frames, finished frames are skipped, an interrupted frame is redone,
+// the final table equals an independent evaluation of the written PNGs.
+#include <dlf/core/dataset.h>
+#include <dlf/core/kitti_png.h>
+#include <dlf/core/metrics.h>
+
+#include "apps/tool_fixture.h"
+
+#include <nlohmann/json.hpp>
+
+namespace dlf::tooltest {
+namespace {
+
+bool Complete(const std::string& out, const std::string& id) {
+  return fs::is_regular_file(out + "/summary/" + id + ".json") &&
+         fs::is_regular_file(out + "/conventional/flow/" + id + "_10.png") &&
+         fs::is_regular_file(out + "/network/disp_1/" + id + "_10.png");
+}
+
+TEST(DlfBatchTest, ShardsResumeAndTable) {
+  const std::string dir = MakeDataset("dlf_batch", 3);
+  const std::string data = dir + "/data", out = dir + "/out";
+  const std::string flags = "--root " + data + " --out " + out + " " + FastFlags(dir) +
+                            " --methods conventional,network --pfm=false --ply=false --pictures=false --panel=false";
+  // Shard 0 of 2 takes positions 0 and 2.
+  ToolRun r = RunTool("dlf-batch", flags + " --shard 0 --num-shards 2", dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(Complete(out, "000000"));
+  EXPECT_FALSE(Complete(out, "000001"));
+  EXPECT_TRUE(Complete(out, "000002"));
+  EXPECT_NE(r.err.find("2/2 frames"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("ETA"), std::string::npos) << r.err;
+  EXPECT_TRUE(fs::is_regular_file(out + "/metrics_shard0of2.md"));
+  r = RunTool("dlf-batch", flags + " --shard 1 --num_shards 2", dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(Complete(out, "000001"));
+
+  // Everything done: a full run skips all three and only evaluates.
+  const auto t0 = fs::last_write_time(out + "/summary/000000.json");
+  r = RunTool("dlf-batch", flags, dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("3/3 frames (3 skipped)"), std::string::npos) << r.err;
+  EXPECT_EQ(fs::last_write_time(out + "/summary/000000.json"), t0);
+
+  // The table: sums over the three frames of the written PNGs, evaluated here with core's
+  // evaluator directly.
+  auto ds = Dataset::Open(data);
+  ASSERT_TRUE(ds.ok());
+  SceneFlowEvaluator ev;
+  for (const char* id : {"000000", "000001", "000002"}) {
+    auto f = ds->Load(id);
+    ASSERT_TRUE(f.ok() && f->gt);
+    const std::string n = std::string("/") + id + "_10.png";
+    auto flow = ReadKittiFlow(out + "/conventional/flow" + n);
+    auto d0 = ReadKittiDisparity(out + "/conventional/disp_0" + n);
+    auto d1 = ReadKittiDisparity(out + "/conventional/disp_1" + n);
+    ASSERT_TRUE(flow.ok() && d0.ok() && d1.ok());
+    ASSERT_TRUE(ev.AddFrame(id, SceneFlow{flow->u, flow->v, *d0, *d1}, *f->gt).ok());
+  }
+  const auto expected = ev.Report().occ;
+  const auto mj = nlohmann::json::parse(ReadText(out + "/metrics.json"));
+  EXPECT_DOUBLE_EQ(mj["conventional"]["dense"]["D1"].get<double>(),
+                   expected[Metric::kD1][Region::kAll].OutlierPercent());
+  EXPECT_DOUBLE_EQ(mj["conventional"]["dense"]["SF"].get<double>(),
+                   expected[Metric::kSF][Region::kAll].OutlierPercent());
+  EXPECT_EQ(mj["conventional"]["dense"]["num_frames"].get<int>(), 3);
+  EXPECT_TRUE(mj["network"]["seconds"].is_number());
+  const std::string md = ReadText(out + "/metrics.md");
+  EXPECT_NE(md.find("over 3 frames"), std::string::npos);
+  EXPECT_NE(md.find("| conventional |"), std::string::npos);
+  EXPECT_NE(md.find("SF-EPE-3D"), std::string::npos);
+
+  // An interrupted frame (a missing output) is redone; the others are not touched.
+  fs::remove(out + "/network/flow/000001_10.png");
+  const auto t1 = fs::last_write_time(out + "/summary/000001.json");
+  r = RunTool("dlf-batch", flags, dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("3/3 frames (2 skipped)"), std::string::npos) << r.err;
+  EXPECT_TRUE(Complete(out, "000001"));
+  EXPECT_NE(fs::last_write_time(out + "/summary/000001.json"), t1);
+  EXPECT_EQ(fs::last_write_time(out + "/summary/000000.json"), t0);
+
+  r = RunTool("dlf-batch", flags + " --evaluate_only", dir);
+  EXPECT_EQ(r.rc, 0) << r.err;
+  r = RunTool("dlf-batch", "--root " + data + " --out " + dir + "/fresh --methods conventional --evaluate_only", dir);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("incomplete"), std::string::npos) << r.err;
+  r = RunTool("dlf-batch", flags + " --shard 2 --num_shards 2", dir);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("--shard"), std::string::npos) << r.err;
+}
+
+TEST(DlfBatchTest, KeepGoingSkipsABadFrame) {
+  const std::string dir = MakeDataset("dlf_batch_bad", 3, 500);
+  const std::string data = dir + "/data", out = dir + "/out";
+  ASSERT_TRUE(WriteKittiDisparity(data + "/lidar_0/000001_10.png", cv::Mat(96, 320, CV_32FC1, cv::Scalar(kInvalid))).ok());
+  const std::string flags = "--root " + data + " --out " + out + " " + FastFlags(dir) +
+                            " --methods conventional --pfm=false --ply=false --pictures=false --panel=false";
+  ToolRun r = RunTool("dlf-batch", flags, dir);  // stops at the bad frame
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("dlf-batch: error: frame 000001: lidar_0/000001_10.png: empty LiDAR"), std::string::npos) << r.err;
+  EXPECT_TRUE(Complete(out, "000000") || fs::is_regular_file(out + "/summary/000000.json"));
+  EXPECT_FALSE(fs::exists(out + "/summary/000001.json"));
+  EXPECT_FALSE(fs::exists(out + "/summary/000002.json"));
+  r = RunTool("dlf-batch", flags + " --keep_going", dir);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("1 frame(s) failed: 000001"), std::string::npos) << r.err;
+  EXPECT_TRUE(fs::is_regular_file(out + "/summary/000002.json"));
+  EXPECT_FALSE(fs::exists(out + "/conventional/flow/000001_10.png"));
+  EXPECT_NE(r.out.find("over 2 frames"), std::string::npos) << r.out;
+}
+
+}  // namespace
+}  // namespace dlf::tooltest

@@ -1,0 +1,150 @@
+// dlf-run end to end on a tiny generated dataset: every output of every method, the explicit-
+// files and velodyne modes, and one-line errors with nothing written for bad input.
+#include <dlf/core/kitti_png.h>
+#include <dlf/core/ply.h>
+
+#include "apps/tool_fixture.h"
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace dlf::tooltest {
+namespace {
+
+class DlfRunTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { dir_ = new std::string(MakeDataset("dlf_run", 1)); }
+  static void TearDownTestSuite() { delete dir_; }
+  static const std::string& dir() { return *dir_; }
+  static std::string data() { return *dir_ + "/data"; }
+  // Expects a failed run: exit 1, exactly one line "dlf-run: error: ..." containing `needle`,
+  // and no file under `out`.
+  static void ExpectError(const std::string& args, const std::string& needle, const std::string& out) {
+    const ToolRun r = RunTool("dlf-run", args + " --out " + out, dir());
+    EXPECT_EQ(r.rc, 1) << args;
+    EXPECT_EQ(r.err.rfind("dlf-run: error: ", 0), 0u) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_NE(r.err.find(needle), std::string::npos) << "expected '" << needle << "' in: " << r.err;
+    EXPECT_EQ(CountFiles(out), 0) << out;
+  }
+  static std::string* dir_;
+};
+std::string* DlfRunTest::dir_ = nullptr;
+
+TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
+  const std::string out = dir() + "/out_all";
+  const ToolRun r = RunTool("dlf-run", "--root " + data() + " --out " + out + " " + FastFlags(dir()) + " --ply_stride 2", dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  for (const char* m : {"network", "network_refined", "conventional", "conventional_refined"}) {
+    const std::string d = out + "/" + m;
+    for (const char* f : {"/flow/000000_10.png", "/disp_0/000000_10.png", "/disp_1/000000_10.png",
+                          "/pfm/000000_flow.pfm", "/pfm/000000_disp_0.pfm", "/pfm/000000_disp_1.pfm",
+                          "/vis/000000_flow.png", "/vis/000000_disp_0.png", "/vis/000000_sf_error.png",
+                          "/ply/000000.ply"})
+      EXPECT_TRUE(fs::is_regular_file(d + f)) << d + f;
+    auto d0 = ReadKittiDisparity(d + "/disp_0/000000_10.png");
+    ASSERT_TRUE(d0.ok());
+    EXPECT_EQ(d0->size(), cv::Size(320, 96));
+  }
+  EXPECT_TRUE(fs::is_regular_file(out + "/panel/000000.png"));
+  // PLY at stride 2: at most 160 x 48 points, each with motion and colour.
+  auto ply = ReadPly(out + "/conventional/ply/000000.ply");
+  ASSERT_TRUE(ply.ok()) << ply.message();
+  EXPECT_LE(ply->points.size(), 160u * 48u);
+  EXPECT_GT(ply->points.size(), 160u * 48u * 8 / 10);
+  EXPECT_TRUE(ply->has_motion && ply->has_colour);
+  // Summary: stage times, refinement summaries (one level, as asked), per-method metrics.
+  const auto j = nlohmann::json::parse(ReadText(out + "/summary/000000.json"));
+  for (const char* k : {"network", "conventional", "densify_anchors", "network_refined", "conventional_refined", "total"})
+    EXPECT_TRUE(j["stage_seconds"].contains(k)) << k;
+  EXPECT_EQ(j["methods"]["network_refined"]["refinement"]["levels"].size(), 1u);
+  EXPECT_EQ(j["methods"]["network_refined"]["refinement"]["levels"][0]["iterations"].get<int>() <= 2, true);
+  EXPECT_EQ(j["lidar_points"][0].get<int>(), 1500);
+  EXPECT_EQ(j["model"], dir() + "/demo.safetensors");
+  // The conventional baseline on exact LiDAR: few disparity outliers against the ground truth.
+  EXPECT_LT(j["methods"]["conventional"]["metrics"]["D1"].get<double>(), 20.0);
+  // The table: one row per method, also printed.
+  const std::string md = ReadText(out + "/metrics.md");
+  for (const char* row : {"| network |", "| network + refined |", "| conventional |", "| conventional + refined |"}) {
+    EXPECT_NE(md.find(row), std::string::npos) << row;
+    EXPECT_NE(r.out.find(row), std::string::npos) << row;
+  }
+  const auto mj = nlohmann::json::parse(ReadText(out + "/metrics.json"));
+  EXPECT_DOUBLE_EQ(mj["conventional"]["dense"]["D1"].get<double>(),
+                   j["methods"]["conventional"]["metrics"]["D1"].get<double>());
+}
+
+TEST_F(DlfRunTest, ExplicitFilesGiveTheDatasetResult) {
+  const std::string ds_out = dir() + "/out_ds", ex_out = dir() + "/out_explicit";
+  const std::string fast = FastFlags(dir()) + " --methods conventional --pfm=false --ply=false --pictures=false";
+  ASSERT_EQ(RunTool("dlf-run", "--root " + data() + " --out " + ds_out + " " + fast, dir()).rc, 0);
+  const std::string d = data();
+  const ToolRun r = RunTool("dlf-run", "--image0 " + d + "/image_2/000000_10.png --image1 " + d +
+                                           "/image_2/000000_11.png --lidar0 " + d + "/lidar_0/000000_10.png --lidar1 " +
+                                           d + "/lidar_1/000000_10.png --id 000123 --out " + ex_out + " " + fast,
+                            dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  auto a = ReadKittiDisparity(ds_out + "/conventional/disp_0/000000_10.png");
+  auto b = ReadKittiDisparity(ex_out + "/conventional/disp_0/000123_10.png");
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_LT(cv::norm(*a, *b, cv::NORM_INF), 1e-3);
+  EXPECT_FALSE(fs::exists(ex_out + "/metrics.md"));  // no ground truth in this mode
+}
+
+TEST_F(DlfRunTest, VelodyneScansWithCalibration) {
+  const std::string root = dir() + "/velo";
+  CopyTree(data(), root);
+  fs::remove_all(root + "/lidar_0");
+  fs::remove_all(root + "/lidar_1");
+  const std::string out = dir() + "/out_velo";
+  const ToolRun r = RunTool("dlf-run", "--root " + root + " --out " + out + " " + FastFlags(dir()) +
+                                           " --methods conventional --ply=false",
+                            dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto j = nlohmann::json::parse(ReadText(out + "/summary/000000.json"));
+  // The scans hold the same 1500 points; projected back, (nearly) all land in the image.
+  EXPECT_GT(j["lidar_points"][0].get<int>(), 1400);
+  EXPECT_LE(j["lidar_points"][0].get<int>(), 1500);
+}
+
+TEST_F(DlfRunTest, BadInputIsOneLineAndWritesNothing) {
+  const std::string conv = FastFlags(dir()) + " --methods conventional";
+  ExpectError("--root " + dir() + "/nope " + conv, dir() + "/nope", dir() + "/e_root");
+  ExpectError("--image0 " + data() + "/image_2/000000_10.png --image1 " + dir() + "/missing.png --lidar0 " + data() +
+                  "/lidar_0/000000_10.png --lidar1 " + data() + "/lidar_1/000000_10.png " + conv,
+              "missing.png", dir() + "/e_missing");
+  ExpectError("--root " + data() + " --frames 000009 " + conv, "000009", dir() + "/e_frame");
+  ExpectError("--root " + data() + " --methods netwerk", "netwerk", dir() + "/e_methods");
+  ExpectError("--root " + data() + " " + FastFlags(dir()) + " --methods network --model " + dir() + "/none.safetensors",
+              dir() + "/none.safetensors", dir() + "/e_model");
+
+  // Mismatched sizes: a LiDAR raster of another size.
+  const std::string sizes = dir() + "/sizes";
+  CopyTree(data(), sizes);
+  ASSERT_TRUE(WriteKittiDisparity(sizes + "/lidar_0/000000_10.png", cv::Mat(48, 160, CV_32FC1, cv::Scalar(10))).ok());
+  ExpectError("--root " + sizes + " " + conv, "lidar_0/000000_10.png", dir() + "/e_sizes");
+
+  // Empty LiDAR: a raster without a single point.
+  const std::string empty = dir() + "/empty";
+  CopyTree(data(), empty);
+  ASSERT_TRUE(WriteKittiDisparity(empty + "/lidar_1/000000_10.png", cv::Mat(96, 320, CV_32FC1, cv::Scalar(kInvalid))).ok());
+  ExpectError("--root " + empty + " " + conv, "empty LiDAR", dir() + "/e_empty");
+
+  // Unreadable calibration (velodyne mode needs it).
+  const std::string calib = dir() + "/calib";
+  CopyTree(data(), calib);
+  fs::remove_all(calib + "/lidar_0");
+  fs::remove_all(calib + "/lidar_1");
+  std::ofstream(calib + "/calib_cam_to_cam/000000.txt") << "P_rect_02: 1 2 three\n";
+  ExpectError("--root " + calib + " " + conv, "calib_cam_to_cam/000000.txt", dir() + "/e_calib");
+
+  // An output folder that cannot be created (its parent is a file).
+  std::ofstream(dir() + "/a_file") << "x";
+  const ToolRun r = RunTool("dlf-run", "--root " + data() + " " + conv + " --out " + dir() + "/a_file/out", dir());
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("output folder cannot be"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+}
+
+}  // namespace
+}  // namespace dlf::tooltest
