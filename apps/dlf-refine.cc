@@ -29,14 +29,15 @@ DEFINE_string(out, "", "output folder");
 DEFINE_int32(threads, 2, "threads for Ceres");
 DEFINE_int32(levels, 3, "coarse-to-fine pyramid levels");
 DEFINE_string(densify, "epic", "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");
-DEFINE_bool(ego_motion, false, "estimate the camera motion and pull static pixels to it");
+DEFINE_bool(ego_motion, true, "estimate the camera motion and pull static pixels to it");
 DEFINE_double(time_budget, 0, "wall-clock budget per frame in seconds (0 = none)");
 DEFINE_bool(verbose, false, "print Ceres progress");
 DEFINE_int32(finest_level, dlf::refinement::RefinementOptions{}.finest_level,
              "finest solved level (0 = full resolution); finer levels get the upsampled correction");
 // Energy weights (RefinementOptions); negative = keep the library default.
 DEFINE_double(photometric_weight, -1, "photometric term weight (0 disables)");
-DEFINE_double(smooth_weight, -1, "edge-aware smoothness weight (0 disables)");
+DEFINE_double(smooth_weight, -1, "edge-aware disparity smoothness weight (0 disables)");
+DEFINE_double(smooth_flow_weight, -1, "edge-aware flow smoothness weight (0 disables)");
 DEFINE_double(prior_weight, -1, "weak prior towards the initial estimate (0 disables)");
 DEFINE_double(anchor_d0_weight, -1, "weight of the frame-t LiDAR points (0 disables)");
 DEFINE_double(anchor_d0_dense_weight, -1, "weight of the densified frame-t LiDAR (0 disables)");
@@ -76,6 +77,7 @@ int main(int argc, char** argv) {
   };
   set(FLAGS_photometric_weight, &ro.photometric_weight);
   set(FLAGS_smooth_weight, &ro.smooth_weight);
+  set(FLAGS_smooth_flow_weight, &ro.smooth_flow_weight);
   set(FLAGS_prior_weight, &ro.prior_weight);
   set(FLAGS_anchor_d0_weight, &ro.anchor_d0_weight);
   set(FLAGS_anchor_d0_dense_weight, &ro.anchor_d0_dense_weight);

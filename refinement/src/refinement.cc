@@ -212,17 +212,21 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
         }
       }
       // Edge-aware smoothness with the right and lower neighbours.
-      if (o.smooth_weight > 0) {
+      if (o.smooth_weight > 0 || o.smooth_flow_weight > 0) {
         for (int k = 0; k < 2; ++k) {
           const int rr = r + k, cc = c + 1 - k;
           if (rr >= h || cc >= w) continue;
           const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
           const float diff = std::max({std::abs(rgb[c][0] - q[0]), std::abs(rgb[c][1] - q[1]), std::abs(rgb[c][2] - q[2])});
           const double g = std::exp(-o.smooth_alpha * std::pow(static_cast<double>(diff), o.smooth_beta));
-          sflow.emplace_back(1.0);
-          problem.AddResidualBlock(&sflow.back(), weighted(&sf_loss, o.smooth_weight * g), xp, blk(rr, cc));
-          sdisp.emplace_back(1.0, o.smooth_scene_flow_scale);
-          problem.AddResidualBlock(&sdisp.back(), weighted(&sd_loss, o.smooth_weight * g), xp, blk(rr, cc));
+          if (o.smooth_flow_weight > 0) {
+            sflow.emplace_back(1.0);
+            problem.AddResidualBlock(&sflow.back(), weighted(&sf_loss, o.smooth_flow_weight * g), xp, blk(rr, cc));
+          }
+          if (o.smooth_weight > 0) {
+            sdisp.emplace_back(1.0, o.smooth_scene_flow_scale);
+            problem.AddResidualBlock(&sdisp.back(), weighted(&sd_loss, o.smooth_weight * g), xp, blk(rr, cc));
+          }
         }
       }
       // Weak prior towards the initial estimate.
@@ -335,6 +339,7 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(anchor_d1_weight, "anchor_d1_weight"));
   DLF_RETURN_IF_ERROR(pos(anchor_d1_loss_scale, "anchor_d1_loss_scale"));
   DLF_RETURN_IF_ERROR(nonneg(smooth_weight, "smooth_weight"));
+  DLF_RETURN_IF_ERROR(nonneg(smooth_flow_weight, "smooth_flow_weight"));
   DLF_RETURN_IF_ERROR(nonneg(smooth_alpha, "smooth_alpha"));
   DLF_RETURN_IF_ERROR(pos(smooth_beta, "smooth_beta"));
   DLF_RETURN_IF_ERROR(pos(smooth_flow_loss_scale, "smooth_flow_loss_scale"));

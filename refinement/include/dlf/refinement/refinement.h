@@ -8,7 +8,7 @@
 //        + sum_i  lambda_d0 * rho_anchor0( d0(p_i) - D0_i )                LiDAR at t (points)
 //        + sum_p  lambda_d0_dense * c0(p) * rho_anchor0( d0(p) - D0dense(p) ) LiDAR at t (densified)
 //        + sum_p  lambda_d1 * c1(p+w_init) * rho_anchor1( d1(p) - D1dense(p+w) )  LiDAR at t+1
-//        + sum_pq lambda_s * g_pq * rho_smooth_flow( w(p) - w(q) )
+//        + sum_pq lambda_sf * g_pq * rho_smooth_flow( w(p) - w(q) )
 //        + sum_pq lambda_s * g_pq * rho_smooth_disp( d0(p)-d0(q), s_d * ((d1-d0)(p)-(d1-d0)(q)) )
 //        + sum_p  lambda_prior * c_init(p) * |x(p) - x_init(p)|^2                  weak prior
 //        + [ego-motion pull, optional: sum over static pixels of
@@ -62,7 +62,8 @@ struct RefinementOptions {
   /// Off by default: measured on synthetic frames it made Fl worse (the flow was pulled to
   /// wherever the densified t+1 disparity matched a wrong d1).
   bool anchor_d1_moves_flow = false;
-  double smooth_weight = 2.0;        ///< lambda_s of the 4-neighbour smoothness; <= 0 disables
+  double smooth_weight = 2.0;        ///< lambda_s of the 4-neighbour disparity smoothness; <= 0 disables
+  double smooth_flow_weight = 2.0;   ///< lambda_s of the 4-neighbour flow smoothness; <= 0 disables
   double smooth_alpha = 5.0;         ///< alpha of g = exp(-alpha * |dI|^beta), |dI| in [0, 1]
   double smooth_beta = 1.0;          ///< beta of the edge weight
   double smooth_flow_loss_scale = 1.0;  ///< Cauchy scale of a flow difference (pixels)
@@ -71,7 +72,7 @@ struct RefinementOptions {
   double prior_weight = 0.02;        ///< lambda_prior, pull towards the initial estimate (per channel)
   double occlusion_disparity_margin = 0.5;  ///< pixels of d1 by which a nearer pixel occludes
   // --- Ego-motion term -----------------------------------------------------------------------
-  bool use_ego_motion = false;       ///< estimate the camera motion and pull static pixels to it
+  bool use_ego_motion = true;        ///< estimate the camera motion and pull static pixels to it (measured: small Fl/SF gain)
   double ego_motion_weight = 0.5;    ///< lambda_ego
   double ego_motion_inlier_px = 1.5; ///< a pixel is "static" when its init flow is within this of the rigid flow
   // --- Solver ----------------------------------------------------------------------------------
