@@ -34,7 +34,9 @@ bool IsFile(const std::string& p) {
 
 std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
 
-constexpr const char* kModelRelative = "share/deeplidarflow/models/default.safetensors";
+constexpr const char* kModelDir = "share/deeplidarflow/models";
+// File names of the default model, tried in this order in every location.
+constexpr const char* kModelNames[] = {"default.safetensors", "deeplidarflow-default.safetensors"};
 
 }  // namespace
 
@@ -91,12 +93,13 @@ Result<std::vector<Method>> ParseMethods(const std::string& comma_list) {
 std::vector<std::string> DefaultModelCandidates() {
   std::vector<std::string> c;
   if (const char* env = std::getenv("DLF_MODEL"); env != nullptr && *env != '\0') c.push_back(env);
-  c.push_back(std::string(DLF_INSTALL_PREFIX) + "/" + kModelRelative);
+  std::vector<std::string> dirs{std::string(DLF_INSTALL_PREFIX) + "/" + kModelDir};
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) c.push_back((exe.parent_path().parent_path() / kModelRelative).lexically_normal().string());
-  if (std::string(DLF_SOURCE_MODELS_DIR).size() > 0)
-    c.push_back(std::string(DLF_SOURCE_MODELS_DIR) + "/default.safetensors");
+  if (!ec) dirs.push_back((exe.parent_path().parent_path() / kModelDir).lexically_normal().string());
+  if (std::string(DLF_SOURCE_MODELS_DIR).size() > 0) dirs.push_back(DLF_SOURCE_MODELS_DIR);
+  for (const std::string& d : dirs)
+    for (const char* name : kModelNames) c.push_back(d + "/" + name);
   return c;
 }
 

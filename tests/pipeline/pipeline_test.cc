@@ -87,7 +87,8 @@ TEST(ModelPathTest, ExplicitEnvironmentAndMissing) {
   // Without the variable the install and source locations are tried, in that order.
   const auto c = DefaultModelCandidates();
   ASSERT_GE(c.size(), 2u);
-  EXPECT_NE(c.back().find("models/default.safetensors"), std::string::npos);
+  EXPECT_NE(c.back().find("models/deeplidarflow-default.safetensors"), std::string::npos);
+  EXPECT_NE(c[c.size() - 2].find("models/default.safetensors"), std::string::npos);
   EXPECT_NE(c.front().find("share/deeplidarflow/models/default.safetensors"), std::string::npos);
 }
 

@@ -9,11 +9,13 @@
 // The default model. When PipelineOptions::model_path is empty the weights are looked for, in
 // this order, at
 //   1. $DLF_MODEL (an environment variable holding a path),
-//   2. <install prefix>/share/deeplidarflow/models/default.safetensors (the prefix chosen when
-//      the library was configured),
-//   3. <folder of the running program>/../share/deeplidarflow/models/default.safetensors (an
-//      installed tree moved elsewhere or installed with cmake --install --prefix),
-//   4. <source tree>/models/default.safetensors (a build tree used in place).
+//   2. <install prefix>/share/deeplidarflow/models/ (the prefix chosen when the library was
+//      configured),
+//   3. <folder of the running program>/../share/deeplidarflow/models/ (an installed tree moved
+//      elsewhere or installed with cmake --install --prefix),
+//   4. <source tree>/models/ (a build tree used in place),
+// taking in each folder default.safetensors, else deeplidarflow-default.safetensors (the name
+// the training export gives the project's trained model; models/MODEL_CARD.md).
 // An explicit model_path is used as is (and must exist). ResolveModelPath() applies the rule.
 //
 // One Pipeline object holds the loaded network; Process() may be called for any number of

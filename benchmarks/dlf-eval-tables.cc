@@ -1,0 +1,212 @@
+// dlf-eval-tables: the paper-style evaluation tables on the synthetic test split.
+//
+//   dlf-eval-tables --out DIR [--frames 4] [--width 1242 --height 375] [--model FILE]
+//       [--densities 100,500,1000,5000,10000,20000] [--main_density 5000] [--methods all]
+//
+// For every LiDAR density (uniformly sampled points per frame) the frames 0 .. frames-1 of the
+// fixed synthetic test split (dlf/synth/dataset_writer.h: seeds 3000000 + i; the same scene at
+// every density, only the LiDAR differs) go through the pipeline (every selected method) and
+// are scored against the exact ground truth in memory (KITTI 2015 outlier rule, occ). Writes
+//   DIR/tables.md    methods x (D1, D2, Fl, SF, SF-EPE, time) at --main_density; the density
+//                    sweep (SF and SF-EPE per method); sparse metrics at the LiDAR points
+//                    (Fl-EPE, Fl, SF-EPE-3D, SF-3D) at --main_density
+//   DIR/sweep.png    SF % and SF-EPE against the number of points (log axis), one line per method
+//   DIR/results.json every number (dense and sparse per method and density)
+#include <dlf/core/file_util.h>
+#include <dlf/pipeline/output.h>
+#include <dlf/pipeline/pipeline.h>
+#include <dlf/synth/dataset_writer.h>
+#include <dlf/synth/generator.h>
+
+#include <gflags/gflags.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+DEFINE_string(out, "", "output folder");
+DEFINE_int32(frames, 4, "frames of the synthetic test split");
+DEFINE_int32(width, 1242, "image width");
+DEFINE_int32(height, 375, "image height");
+DEFINE_string(model, "", "network weights (default: the default model)");
+DEFINE_string(densities, "100,500,1000,5000,10000,20000", "LiDAR points per frame of the sweep");
+DEFINE_int32(main_density, 5000, "density of the main and sparse tables (must be in --densities)");
+DEFINE_string(methods, "all", "methods (see dlf-run --methods)");
+DEFINE_int32(threads, 2, "threads");
+DEFINE_int32(levels, 3, "refinement pyramid levels");
+
+namespace {
+using dlf::pipeline::Method;
+using dlf::pipeline::MethodEvaluator;
+
+[[noreturn]] void Fail(const std::string& m) {
+  std::fprintf(stderr, "dlf-eval-tables: error: %s\n", m.c_str());
+  std::exit(1);
+}
+void Check(const dlf::Status& s) {
+  if (!s.ok()) Fail(s.message());
+}
+
+// BGR colours of the methods in the plot.
+const cv::Scalar kColours[] = {{200, 80, 0}, {0, 140, 255}, {40, 160, 40}, {60, 40, 200}};
+
+// One line chart: x = log10(points), y linear from 0; series[m][k] at densities[k].
+void DrawChart(cv::Mat& img, cv::Rect area, const std::string& title, const std::string& ylabel,
+               const std::vector<int>& densities, const std::vector<std::vector<double>>& series,
+               const std::vector<Method>& methods) {
+  const int left = area.x + 70, right = area.x + area.width - 20, top = area.y + 40, bottom = area.y + area.height - 60;
+  double ymax = 0;
+  for (const auto& s : series)
+    for (double v : s)
+      if (std::isfinite(v)) ymax = std::max(ymax, v);
+  ymax = ymax > 0 ? ymax * 1.1 : 1;
+  const double lx0 = std::log10(densities.front()), lx1 = std::log10(densities.back());
+  auto px = [&](double d) { return left + static_cast<int>((std::log10(d) - lx0) / std::max(1e-9, lx1 - lx0) * (right - left)); };
+  auto py = [&](double v) { return bottom - static_cast<int>(v / ymax * (bottom - top)); };
+  const cv::Scalar black(0, 0, 0), grey(210, 210, 210);
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  for (int k = 0; k <= 5; ++k) {  // y ticks and grid
+    const double v = ymax * k / 5;
+    cv::line(img, {left, py(v)}, {right, py(v)}, grey, 1);
+    char b[32];
+    std::snprintf(b, sizeof b, v < 10 ? "%.2f" : "%.1f", v);
+    cv::putText(img, b, {left - 60, py(v) + 5}, font, 0.4, black, 1, cv::LINE_AA);
+  }
+  for (int d : densities) {  // x ticks
+    cv::line(img, {px(d), bottom}, {px(d), bottom + 5}, black, 1);
+    const std::string t = std::to_string(d);
+    cv::putText(img, t, {px(d) - 4 * static_cast<int>(t.size()), bottom + 20}, font, 0.4, black, 1, cv::LINE_AA);
+  }
+  cv::line(img, {left, bottom}, {right, bottom}, black, 1);
+  cv::line(img, {left, top}, {left, bottom}, black, 1);
+  cv::putText(img, title, {(left + right) / 2 - 110, area.y + 22}, font, 0.6, black, 1, cv::LINE_AA);
+  cv::putText(img, "LiDAR points per frame (log scale)", {(left + right) / 2 - 130, bottom + 45}, font, 0.45, black, 1,
+              cv::LINE_AA);
+  cv::putText(img, ylabel, {area.x + 8, top - 12}, font, 0.45, black, 1, cv::LINE_AA);
+  for (size_t m = 0; m < series.size(); ++m) {
+    std::vector<cv::Point> pts;
+    for (size_t k = 0; k < densities.size(); ++k)
+      if (std::isfinite(series[m][k])) pts.push_back({px(densities[k]), py(series[m][k])});
+    const cv::Scalar c = kColours[static_cast<int>(methods[m]) % 4];
+    cv::polylines(img, pts, false, c, 2, cv::LINE_AA);
+    for (const cv::Point& p : pts) cv::circle(img, p, 4, c, cv::FILLED, cv::LINE_AA);
+  }
+}
+
+double Now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  if (FLAGS_out.empty()) Fail("--out is required");
+  std::vector<int> densities;
+  {
+    std::stringstream ss(FLAGS_densities);
+    std::string s;
+    while (std::getline(ss, s, ',')) densities.push_back(std::stoi(s));
+  }
+  std::sort(densities.begin(), densities.end());
+  if (densities.empty() || std::find(densities.begin(), densities.end(), FLAGS_main_density) == densities.end())
+    Fail("--main_density must be one of --densities");
+  dlf::pipeline::PipelineOptions po;
+  auto methods = dlf::pipeline::ParseMethods(FLAGS_methods);
+  if (!methods.ok()) Fail(methods.message());
+  po.methods = *methods;
+  po.model_path = FLAGS_model;
+  po.network.num_threads = FLAGS_threads;
+  po.refinement.num_threads = FLAGS_threads;
+  po.refinement.levels = FLAGS_levels;
+  po.refinement.finest_level = std::min(po.refinement.finest_level, FLAGS_levels - 1);
+  auto pipe = dlf::pipeline::Pipeline::Create(po);
+  if (!pipe.ok()) Fail(pipe.message());
+  Check(dlf::MakeDirectories(FLAGS_out));
+
+  std::vector<MethodEvaluator> evals;
+  for (size_t k = 0; k < densities.size(); ++k) evals.emplace_back(po.methods);
+  for (size_t k = 0; k < densities.size(); ++k) {
+    for (int i = 0; i < FLAGS_frames; ++i) {
+      dlf::synth::GeneratorOptions go;
+      go.scene.width = FLAGS_width;
+      go.scene.height = FLAGS_height;
+      go.lidar.num_points = densities[k];
+      go.num_threads = FLAGS_threads;
+      auto f = dlf::synth::GenerateFrame(dlf::synth::SplitSeed(dlf::synth::Split::kTest, i), go);
+      if (!f.ok()) Fail(f.message());
+      dlf::pipeline::FrameInput in{f->image0, f->image1, f->lidar0, f->lidar1, f->camera};
+      const double t0 = Now();
+      auto r = (*pipe)->Process(in);
+      if (!r.ok()) Fail(r.message());
+      dlf::GroundTruth gt;
+      gt.occ = f->gt;
+      gt.noc = f->Noc();
+      gt.obj_map = f->obj_map;
+      char id[16];
+      std::snprintf(id, sizeof id, "%06d", i);
+      for (const auto& e : r->estimates) {
+        Check(evals[k].Add(e.method, id, e.flow, gt, in.lidar0, in.camera));
+        evals[k].AddTime(e.method, r->MethodTotalSeconds(e.method));
+      }
+      std::fprintf(stderr, "density %d frame %d: %.1f s\n", densities[k], i, Now() - t0);
+    }
+  }
+  const size_t main_k = std::find(densities.begin(), densities.end(), FLAGS_main_density) - densities.begin();
+  std::string md;
+  char head[256];
+  std::snprintf(head, sizeof head, "Synthetic test split, frames 0-%d at %dx%d, model %s.\n\n", FLAGS_frames - 1,
+                FLAGS_width, FLAGS_height, (*pipe)->model_path().empty() ? "(none)" : (*pipe)->model_path().c_str());
+  md += head;
+  md += "### Methods at " + std::to_string(FLAGS_main_density) +
+        " LiDAR points (outliers % over all pixels, occ; SF-EPE px; time s per frame)\n\n" + evals[main_k].DenseTable();
+  std::vector<std::vector<double>> sf(po.methods.size()), epe(po.methods.size());
+  for (const char* what : {"SF %", "SF-EPE px"}) {
+    md += std::string("\n### LiDAR density sweep: ") + what + "\n\n| method |";
+    for (int d : densities) {
+      md += ' ';
+      md += std::to_string(d);
+      md += " |";
+    }
+    md += "\n|---|";
+    for (size_t k = 0; k < densities.size(); ++k) md += "---:|";
+    md += "\n";
+    for (size_t m = 0; m < po.methods.size(); ++m) {
+      md += std::string("| ") + dlf::pipeline::MethodLabel(po.methods[m]) + " |";
+      for (size_t k = 0; k < densities.size(); ++k) {
+        const auto& c = evals[k].Report(po.methods[m]).occ[dlf::Metric::kSF][dlf::Region::kAll];
+        const bool is_sf = what[3] == '%';
+        const double v = is_sf ? c.OutlierPercent() : c.Epe();
+        (is_sf ? sf : epe)[m].push_back(v);
+        md += ' ';
+        md += dlf::pipeline::FormatNumber(v, is_sf ? 2 : 3);
+        md += " |";
+      }
+      md += "\n";
+    }
+  }
+  md += "\n### Sparse evaluation at the LiDAR points of frame t (" + std::to_string(FLAGS_main_density) +
+        " points; Fl-EPE px, Fl %, SF-EPE-3D m, SF-3D %: > 0.3 m and > 10 %)\n\n" + evals[main_k].SparseTable();
+  Check(dlf::WriteFileAtomically(FLAGS_out + "/tables.md", md));
+  nlohmann::json j;
+  for (size_t k = 0; k < densities.size(); ++k)
+    j[std::to_string(densities[k])] = nlohmann::json::parse(evals[k].ToJsonText());
+  Check(dlf::WriteFileAtomically(FLAGS_out + "/results.json", j.dump(1) + "\n"));
+
+  cv::Mat plot(440, 1100, CV_8UC3, cv::Scalar(255, 255, 255));
+  DrawChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", "SF %", densities, sf, po.methods);
+  DrawChart(plot, {550, 0, 550, 380}, "SF-EPE vs LiDAR density", "SF-EPE px", densities, epe, po.methods);
+  for (size_t m = 0; m < po.methods.size(); ++m) {  // legend
+    const int x = 80 + static_cast<int>(m) * 250;
+    const cv::Scalar c = kColours[static_cast<int>(po.methods[m]) % 4];
+    cv::line(plot, {x, 412}, {x + 30, 412}, c, 2, cv::LINE_AA);
+    cv::putText(plot, dlf::pipeline::MethodLabel(po.methods[m]), {x + 38, 417}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  }
+  Check(dlf::WriteImageAtomically(FLAGS_out + "/sweep.png", plot));
+  std::printf("%s", md.c_str());
+  return 0;
+}
