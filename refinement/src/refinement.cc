@@ -352,8 +352,8 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(time_budget_seconds, "time_budget_seconds"));
   DLF_RETURN_IF_ERROR(pos(function_tolerance, "function_tolerance"));
   if (levels < 1 || levels > 8) return Status::Error("RefinementOptions.levels must be in [1, 8], got " + std::to_string(levels));
-  if (finest_level < 0 || finest_level >= levels)
-    return Status::Error("RefinementOptions.finest_level must be in [0, levels - 1], got " + std::to_string(finest_level));
+  if (finest_level < 0 || finest_level > 7)
+    return Status::Error("RefinementOptions.finest_level must be in [0, 7], got " + std::to_string(finest_level));
   if (iterations.empty()) return Status::Error("RefinementOptions.iterations must not be empty");
   for (int it : iterations)
     if (it < 0) return Status::Error("RefinementOptions.iterations must be >= 0, got " + std::to_string(it));
@@ -515,7 +515,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
       static_l = ResizeTo(static_full, L.w, L.h, cv::INTER_NEAREST);
     }
     const int idx = nlev - 1 - l;
-    const int iters = l < o.finest_level ? 0 : o.iterations[std::min<size_t>(idx, o.iterations.size() - 1)];
+    const int iters = l < std::min(o.finest_level, nlev - 1) ? 0 : o.iterations[std::min<size_t>(idx, o.iterations.size() - 1)];
     double limit = 0;
     if (o.time_budget_seconds > 0) {
       limit = o.time_budget_seconds - Seconds(t_start);
@@ -528,7 +528,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     } else {
       ls.width = L.w;
       ls.height = L.h;
-      ls.termination = l < o.finest_level ? "not solved (finer than finest_level): upsampled correction applied"
+      ls.termination = l < std::min(o.finest_level, nlev - 1) ? "not solved (finer than finest_level): upsampled correction applied"
                                           : "skipped (0 iterations)";
     }
     ls.level = l;

@@ -67,6 +67,8 @@ TEST(Refinement, PerturbedGroundTruthConvergesBack) {
   s.input.init.d0 += 1.5f;
   s.input.init.d1 -= 1.2f;
   RefinementOptions o;
+  o.use_ego_motion = false;  // the test scene is an image-plane translation, not a rigid camera motion
+  o.finest_level = 0;        // per-pixel noise is only removed by solving at full resolution
   o.levels = 2;
   o.iterations = {20, 20};
   o.num_threads = 2;
@@ -95,6 +97,7 @@ TEST(Refinement, DenseLidarAnchorsRemoveTheBias) {
   s.input.lidar0_dense = s.gt.d0.clone();
   s.input.lidar0_confidence = cv::Mat(64, 128, CV_32FC1, cv::Scalar(0.5f));
   RefinementOptions o;
+  o.use_ego_motion = false;  // the test scene is an image-plane translation, not a rigid camera motion
   o.levels = 2;
   o.iterations = {20, 20};
   Summary sum;
@@ -111,6 +114,7 @@ TEST(Refinement, InvalidInitialPixelsAreFilledNotPropagated) {
   s.input.init.u(cv::Rect(10, 10, 8, 8)).setTo(kInvalid);
   s.input.init.d1(cv::Rect(40, 20, 5, 5)).setTo(kInvalid);
   RefinementOptions o;
+  o.use_ego_motion = false;  // the test scene is an image-plane translation, not a rigid camera motion
   o.levels = 1;
   o.iterations = {10};
   Summary sum;
@@ -128,6 +132,7 @@ TEST(Refinement, WorksWithoutLidar) {
   s.input.lidar0.points.clear();
   s.input.lidar1_dense.release();
   RefinementOptions o;
+  o.use_ego_motion = false;  // the test scene is an image-plane translation, not a rigid camera motion
   o.levels = 1;
   o.iterations = {15};
   auto out = Refine(s.input, o);
@@ -139,6 +144,7 @@ TEST(Refinement, RejectsBadInput) {
   Scene s = MakeScene(32, 64, 1, 1);
   s.input.init = s.gt.Clone();
   RefinementOptions o;
+  o.use_ego_motion = false;
   {
     RefinementInput in = s.input;
     cv::resize(s.input.image1, in.image1, cv::Size(60, 32));

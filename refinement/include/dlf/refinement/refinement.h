@@ -81,6 +81,7 @@ struct RefinementOptions {
   /// they get their initial estimate plus the bilinearly upsampled correction of this level,
   /// so the initial estimate's full-resolution detail is kept while the LiDAR/photometric
   /// correction is computed on fewer pixels (level 1 has a quarter of the residual blocks).
+  /// Clamped to the coarsest level actually built (so levels = 1 always solves full resolution).
   int finest_level = 1;
   std::vector<int> iterations = {10, 5, 3};  ///< LM iterations per level, coarse to fine (last value repeats)
   LinearSolver linear_solver = LinearSolver::kCgnrJacobi;
