@@ -1,13 +1,19 @@
 #!/usr/bin/env bash
 # The README's main command: installs, builds, generates the embedded default example data
-# (synthetic KITTI-layout frames) and runs the pipeline on it with the default model.
+# (synthetic KITTI-layout frames of the fixed test split, with LiDAR and exact ground truth)
+# and runs the whole pipeline on it with the default model (models/): network, network +
+# refined, conventional (MonoLiDAR-Flow), conventional + refined, with the metrics table.
+#   OUT (default out/default), FRAMES (default 2), BUILD_DIR (default build)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 BUILD_DIR=${BUILD_DIR:-build}
-cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release -DDLF_BUILD_TESTS=OFF > /dev/null
-cmake --build "$BUILD_DIR" -j"${JOBS:-2}"
-OUT=${OUT:-out/default}
-mkdir -p "$OUT"
+cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release > /dev/null
+cmake --build "$BUILD_DIR" -j"${JOBS:-2}" --target dlf-synth dlf-run dlf-eval
 BIN="$BUILD_DIR/bin"
-echo "run-default: tools built in $BIN: $(ls "$BIN" | tr '\n' ' ')"
+OUT=${OUT:-out/default}
+DATA="$OUT/data"
+mkdir -p "$OUT"
+"$BIN/dlf-synth" --out "$DATA" --split test --count "${FRAMES:-2}" --lidar_points 5000
+"$BIN/dlf-run" --root "$DATA" --out "$OUT/results"
+echo "run-default: outputs in $OUT/results (KITTI PNGs, PFM, pictures, panels, PLY, summary JSON)"
