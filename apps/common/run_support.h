@@ -18,7 +18,7 @@ namespace dlf::apps {
 struct RunFlags {
   std::string methods = "all", model, densify = "epic", flow = "dis_medium", iterations;
   int threads = 2, levels = 3, ply_stride = 1;
-  bool ego_motion = false, pfm = true, pictures = true, panel = true, ply = true;
+  bool ego_motion = true, pfm = true, pictures = true, panel = true, ply = true;
   double time_budget = 0;
 };
 
@@ -57,7 +57,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_string(iterations, "", "refinement LM iterations per level, coarse to fine, e.g. 10,5,3");       \
   DEFINE_string(densify, "epic", "densifier (baseline and refinement anchors): epic, fbs, dtnc, nnjbf, geonn"); \
   DEFINE_string(flow, "dis_medium", "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow"); \
-  DEFINE_bool(ego_motion, false, "refinement: estimate the camera motion and pull static pixels to it");   \
+  DEFINE_bool(ego_motion, true,  "refinement: estimate the camera motion and pull static pixels to it");   \
   DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");         \
   DEFINE_bool(pfm, true, "write float32 PFM maps");                                                       \
   DEFINE_bool(pictures, true, "write colour visualisations");                                             \
