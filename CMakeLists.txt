@@ -35,6 +35,11 @@ find_package(dnnl CONFIG QUIET)
 set(DLF_WARNINGS -Wall -Wextra)
 if(DLF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # Under ASan, Eigen stops trusting malloc's 16-byte alignment and frees with its own
+  # "handmade" scheme, which breaks on Eigen objects allocated inside the prebuilt libceres
+  # (e.g. ceres::GradientChecker results). ASan's malloc is 16-byte aligned on x86-64, so keep
+  # Eigen's normal (glibc) behaviour and stay ABI-compatible with Ceres.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 # -march=native is applied to the network module only (network/CMakeLists.txt). Elsewhere the
