@@ -6,6 +6,7 @@
 #include <filesystem>
 
 #include <string>
+#include <vector>
 
 namespace dlf::testing {
 
@@ -18,6 +19,15 @@ std::string MakeTempDir(const std::string& tag);
 
 /// The project's source folder (for fixtures committed under tests/).
 std::string SourceDir();
+
+/// True when `s` contains `sub` (for checking error messages).
+inline bool Contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
+
+/// Whole file as bytes (empty when unreadable).
+std::vector<unsigned char> ReadBytes(const std::string& path);
+
+/// Writes `bytes` to `path` as is (test fixtures: truncated or corrupted copies).
+void WriteBytes(const std::string& path, const std::vector<unsigned char>& bytes);
 
 }  // namespace dlf::testing
 

@@ -22,7 +22,7 @@ namespace fs = std::filesystem;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr int kW = 6, kH = 4;
 
-bool Contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
+using testing::Contains;
 
 cv::Mat TestImage(int seed, int w = kW, int h = kH) {
   cv::Mat m(h, w, CV_8UC3);

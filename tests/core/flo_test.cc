@@ -18,17 +18,11 @@ namespace fs = std::filesystem;
 using Bytes = std::vector<unsigned char>;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-bool Contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
+using testing::Contains;
 
-Bytes ReadBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using testing::ReadBytes;
 
-void WriteBytes(const std::string& path, const Bytes& b) {
-  std::ofstream f(path, std::ios::binary);
-  f.write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
-}
+using testing::WriteBytes;
 
 // Hand-encoded 3x1 file: "PIEH", width 3, height 1, then (1.0, -0.5), (1e10, 0.0), (2.0, 3.0).
 // IEEE-754 little endian: 1.0 = 00 00 80 3F, -0.5 = 00 00 00 BF, 1e10 = F9 02 15 50,

@@ -23,7 +23,7 @@ using Vec3u16 = cv::Vec<uint16_t, 3>;
 // Raw decode by OpenCV, independent of the code under test.
 cv::Mat RawDecode(const std::string& path) { return cv::imread(path, cv::IMREAD_UNCHANGED); }
 
-bool Contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
+using testing::Contains;
 
 int CountFiles(const std::string& dir) {
   int n = 0;

@@ -17,12 +17,9 @@ namespace fs = std::filesystem;
 using Bytes = std::vector<unsigned char>;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
-bool Contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
+using testing::Contains;
 
-Bytes ReadBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using testing::ReadBytes;
 
 std::string ReadText(const std::string& path) {
   const Bytes b = ReadBytes(path);
