@@ -32,7 +32,9 @@ graph fusion, the cost volume as batched matmuls or as 9 broadcast products of 9
 stay below 1e-4 relative; it is about 6e-7); --plain times the plain model (channels_last,
 no_grad) instead. Run it with the environment of BENCHMARKING.md (dlf-bench-network sets it:
 OMP_NUM_THREADS=N, OPENBLAS_NUM_THREADS=1 and the glibc MALLOC_*_ settings that stop per-pass
-page faults).
+page faults). On a loaded machine (load average above the 2 cores) the spinning OpenMP barriers
+make 2-thread passes 5-19 s; OMP_WAIT_POLICY=PASSIVE brought them back to about 1.0 s there, so
+time 2 threads on a quiet machine (or with PASSIVE, and say so).
 """
 import argparse
 import os
