@@ -59,6 +59,16 @@ struct ConvOp::Impl {
   std::vector<float> bias;  // [cout], zeros when absent
   std::vector<float> nconv_bias, nconv_sums;  // nconv only: b and sum of S per output channel
 #if DLF_HAVE_DNNL
+  // Deconvolution through oneDNN runs as a 3x3 stride-1 convolution (pad 1) with 4 * cout
+  // outputs, one group of cout per output phase (py, px) = (oy % 2, ox % 2), followed by a
+  // pixel shuffle. oneDNN's own deconvolution primitive reaches ~20 GMAC/s on these shapes,
+  // its convolution ~175; the phase form does 9/4 of the multiply-adds (zero taps) and is
+  // still about 4x faster. Tap map (oy = 2i + ky - 1): phase 0 takes rows i = a - 1, a through
+  // ky = 3, 1; phase 1 takes rows i = a, a + 1 through ky = 2, 0 (columns alike).
+  std::vector<float> phase_w;     // [3][3][cin][4 * cout]
+  std::vector<float> phase_bias;  // [4 * cout]
+  Tensor phase_out;               // [n, H, W, 4 * cout] scratch
+
   struct Plan {
     int n, h, w;
     float slope;
@@ -73,10 +83,16 @@ struct ConvOp::Impl {
       if (p.n == n && p.h == h && p.w == wd && p.slope == slope) return p;
     using tag = dnnl::memory::format_tag;
     using dt = dnnl::memory::data_type;
+    // A deconvolution runs as its phase convolution (see phase_w): 3x3, 4 * cout outputs.
+    const int pcout = deconv ? 4 * cout : cout, pkh = deconv ? 3 : kh, pkw = deconv ? 3 : kw;
+    if (deconv) {
+      oh = h;
+      ow = wd;
+    }
     dnnl::memory::desc src_md({n, cin, h, wd}, dt::f32, tag::nhwc);
-    dnnl::memory::desc dst_md({n, cout, oh, ow}, dt::f32, tag::nhwc);
-    dnnl::memory::desc w_any({cout, cin, kh, kw}, dt::f32, tag::any);
-    dnnl::memory::desc b_md({cout}, dt::f32, tag::x);
+    dnnl::memory::desc dst_md({n, pcout, oh, ow}, dt::f32, tag::nhwc);
+    dnnl::memory::desc w_any({pcout, cin, pkh, pkw}, dt::f32, tag::any);
+    dnnl::memory::desc b_md({pcout}, dt::f32, tag::x);
     dnnl::primitive_attr attr;
     if (slope != kLinear) {
       dnnl::post_ops po;
@@ -95,20 +111,20 @@ struct ConvOp::Impl {
       weights_md = pd.weights_desc();
       plan.prim = dnnl::convolution_forward(pd);
     } else {
-      dnnl::deconvolution_forward::desc d(dnnl::prop_kind::forward_inference,
-                                          dnnl::algorithm::deconvolution_direct, src_md, w_any, b_md, dst_md,
-                                          {2, 2}, {1, 1}, {1, 1});
-      dnnl::deconvolution_forward::primitive_desc pd(d, attr, Engine());
+      dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, dnnl::algorithm::convolution_direct,
+                                        src_md, w_any, b_md, dst_md, {1, 1}, {0, 0}, {1, 1}, {1, 1});
+      dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
       weights_md = pd.weights_desc();
-      plan.prim = dnnl::deconvolution_forward(pd);
+      plan.prim = dnnl::convolution_forward(pd);
     }
     // Reorder the [kh][kw][cin][cout] (= hwio) weights once into the primitive's layout.
-    dnnl::memory user_w({{cout, cin, kh, kw}, dt::f32, tag::hwio}, Engine(), w.data());
+    float* user = deconv ? phase_w.data() : w.data();
+    dnnl::memory user_w({{pcout, cin, pkh, pkw}, dt::f32, tag::hwio}, Engine(), user);
     plan.weights = dnnl::memory(weights_md, Engine());
     dnnl::stream s(Engine());
     dnnl::reorder(user_w, plan.weights).execute(s, user_w, plan.weights);
     s.wait();
-    plan.bias = dnnl::memory(b_md, Engine(), bias.data());
+    plan.bias = dnnl::memory(b_md, Engine(), deconv ? phase_bias.data() : bias.data());
     plans.push_back(std::move(plan));
     return plans.back();
   }
@@ -149,6 +165,26 @@ void ConvOp::InitDeconv(const ConvKernel& k) {
       for (int ci = 0; ci < k.cin; ++ci)
         m.w[(static_cast<size_t>(t) * k.cin + ci) * k.cout + co] =
             k.kernel[(static_cast<size_t>(t) * k.cout + co) * k.cin + ci];
+#if DLF_HAVE_DNNL
+  // Phase convolution weights: kernel row r = dy + 1 of phase py uses deconv tap ky (or none).
+  const int tap_of[2][3] = {{3, 1, -1}, {-1, 2, 0}};  // [phase][r] -> ky / kx, -1 = zero
+  const int pc = 4 * k.cout;
+  m.phase_w.assign(static_cast<size_t>(9) * k.cin * pc, 0.0f);
+  m.phase_bias.resize(pc);
+  for (int ph = 0; ph < 4; ++ph) {
+    const int py = ph / 2, px = ph % 2;
+    for (int co = 0; co < k.cout; ++co) m.phase_bias[ph * k.cout + co] = m.bias[co];
+    for (int r = 0; r < 3; ++r)
+      for (int q = 0; q < 3; ++q) {
+        const int ky = tap_of[py][r], kx = tap_of[px][q];
+        if (ky < 0 || kx < 0) continue;
+        for (int ci = 0; ci < k.cin; ++ci)
+          for (int co = 0; co < k.cout; ++co)
+            m.phase_w[((static_cast<size_t>(r) * 3 + q) * k.cin + ci) * pc + ph * k.cout + co] =
+                m.w[((static_cast<size_t>(ky) * 4 + kx) * k.cin + ci) * k.cout + co];
+      }
+  }
+#endif
 }
 
 void ConvOp::InitNConv(const NConvKernel& k) {
@@ -252,12 +288,28 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
   out->Reshape(in.n(), oh, ow, m.cout);
   Impl::Plan& plan = m.GetPlan(in.n(), in.h(), in.w(), oh, ow, slope);
   dnnl::memory src(plan.src_md, Engine(), const_cast<float*>(in.data()));
-  dnnl::memory dst(plan.dst_md, Engine(), out->data());
+  if (m.deconv) m.phase_out.Reshape(in.n(), in.h(), in.w(), 4 * m.cout);
+  dnnl::memory dst(plan.dst_md, Engine(), m.deconv ? m.phase_out.data() : out->data());
   omp_set_num_threads(num_threads);
   dnnl::stream s(Engine());
   plan.prim.execute(s, {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, plan.weights}, {DNNL_ARG_BIAS, plan.bias},
                         {DNNL_ARG_DST, dst}});
   s.wait();
+  if (m.deconv) {
+    // Pixel shuffle: out(2a + py, 2b + px, co) = phase_out(a, b, (2 py + px) * cout + co).
+    const int H = in.h(), W = in.w(), C = m.cout;
+    const int rows = in.n() * H;
+    const Tensor& po = m.phase_out;
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+    for (int rr = 0; rr < rows; ++rr) {
+      const int n = rr / H, a = rr % H;
+      for (int b = 0; b < W; ++b) {
+        const float* src_px = po.pixel(n, a, b);
+        for (int ph = 0; ph < 4; ++ph)
+          std::memcpy(out->pixel(n, 2 * a + ph / 2, 2 * b + ph % 2), src_px + ph * C, sizeof(float) * C);
+      }
+    }
+  }
 #else
   m.RunDirect(in, slope, out, num_threads);
 #endif

@@ -78,17 +78,22 @@ TEST_P(OpsFastConvTest, ConvMatchesReference) {
 
 TEST_P(OpsFastConvTest, DeconvMatchesReference) {
   std::mt19937 rng(2);
-  for (auto [h, w, cin, cout] : std::vector<std::array<int, 4>>{{3, 5, 4, 4}, {6, 7, 32, 4}, {4, 4, 19, 13}}) {
-    Tensor in = Random(1, h, w, cin, &rng);
+  // Batch 2 and both activations too: the oneDNN path runs a phase convolution + pixel shuffle.
+  for (auto [n, h, w, cin, cout] :
+       std::vector<std::array<int, 5>>{{1, 3, 5, 4, 4}, {1, 6, 7, 32, 4}, {1, 4, 4, 19, 13}, {2, 5, 9, 16, 24}}) {
+    Tensor in = Random(n, h, w, cin, &rng);
     std::vector<float> k = RandomVec(16 * cin * cout, &rng, 0.3f);
     std::vector<float> b = RandomVec(cout, &rng);
     ConvKernel ck{k.data(), b.data(), 4, 4, cin, cout};
-    Tensor ref_out, fast_out;
-    ref::ConvTranspose4x4s2(in, ck, 0.1f, &ref_out);
     fast::ConvOp op;
     op.InitDeconv(ck);
-    op.Run(in, 0.1f, &fast_out, 2);
-    EXPECT_LT(RelErr(fast_out, ref_out), 1e-5) << cin << "->" << cout;
+    for (float slope : {0.1f, kLinear})
+      for (int threads : {1, 2}) {
+        Tensor ref_out, fast_out;
+        ref::ConvTranspose4x4s2(in, ck, slope, &ref_out);
+        op.Run(in, slope, &fast_out, threads);
+        EXPECT_LT(RelErr(fast_out, ref_out), 1e-5) << n << " x " << cin << "->" << cout << " slope " << slope;
+      }
   }
 }
 
