@@ -25,7 +25,7 @@ include(DlfHelpers)
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc ximgproc optflow video)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgcodecs imgproc calib3d ximgproc optflow video)
 find_package(Ceres 2 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(gflags REQUIRED)

@@ -21,6 +21,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 
 DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");
 DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
@@ -34,6 +35,12 @@ DEFINE_double(time_budget, 0, "wall-clock budget per frame in seconds (0 = none)
 DEFINE_bool(verbose, false, "print Ceres progress");
 DEFINE_int32(finest_level, dlf::refinement::RefinementOptions{}.finest_level,
              "finest solved level (0 = full resolution); finer levels get the upsampled correction");
+DEFINE_bool(flow_selection, dlf::refinement::RefinementOptions{}.flow_selection,
+            "keep the initial flow where its photometric cost is lower than the refined flow's");
+DEFINE_bool(flow_selection_rigid, dlf::refinement::RefinementOptions{}.flow_selection_rigid,
+            "offer the ego-motion flow as a flow-selection candidate");
+DEFINE_string(iterations, "", "LM iterations per solved level, coarse to fine, e.g. 10,5 (default: library)");
+DEFINE_int32(max_linear_iterations, -1, "CG iterations per LM step (default: library)");
 // Energy weights (RefinementOptions); negative = keep the library default.
 DEFINE_double(photometric_weight, -1, "photometric term weight (0 disables)");
 DEFINE_double(smooth_weight, -1, "edge-aware disparity smoothness weight (0 disables)");
@@ -42,6 +49,11 @@ DEFINE_double(prior_weight, -1, "weak prior towards the initial estimate (0 disa
 DEFINE_double(anchor_d0_weight, -1, "weight of the frame-t LiDAR points (0 disables)");
 DEFINE_double(anchor_d0_dense_weight, -1, "weight of the densified frame-t LiDAR (0 disables)");
 DEFINE_double(anchor_d1_weight, -1, "weight of the densified t+1 LiDAR reached through the flow (0 disables)");
+DEFINE_double(gradient_weight, -1, "gradient-constancy weight relative to brightness");
+DEFINE_double(photometric_zeta, -1, "zeta of the photometric normalisation (grey units [0,1] per px)");
+DEFINE_double(photometric_loss_scale, -1, "Cauchy scale of the normalised photometric residual");
+DEFINE_double(ego_motion_weight, -1, "weight of the ego-motion pull of static pixels");
+DEFINE_double(smooth_alpha, -1, "alpha of the edge weight exp(-alpha |dI|^beta)");
 
 namespace {
 constexpr const char* kTool = "dlf-refine";
@@ -72,6 +84,18 @@ int main(int argc, char** argv) {
   ro.time_budget_seconds = FLAGS_time_budget;
   ro.verbose = FLAGS_verbose;
   ro.finest_level = FLAGS_finest_level;
+  ro.flow_selection = FLAGS_flow_selection;
+  ro.flow_selection_rigid = FLAGS_flow_selection_rigid;
+  if (!FLAGS_iterations.empty()) {
+    ro.iterations.clear();
+    for (const std::string& t : dlf::apps::SplitCommaList(FLAGS_iterations)) {
+      char* end = nullptr;
+      const long v = std::strtol(t.c_str(), &end, 10);
+      if (end == t.c_str() || *end != 0) dlf::apps::Fail(kTool, "--iterations: '" + t + "' is not an integer");
+      ro.iterations.push_back(static_cast<int>(v));
+    }
+  }
+  if (FLAGS_max_linear_iterations > 0) ro.max_linear_iterations = FLAGS_max_linear_iterations;
   auto set = [](double flag, double* field) {
     if (flag >= 0) *field = flag;
   };
@@ -82,6 +106,11 @@ int main(int argc, char** argv) {
   set(FLAGS_anchor_d0_weight, &ro.anchor_d0_weight);
   set(FLAGS_anchor_d0_dense_weight, &ro.anchor_d0_dense_weight);
   set(FLAGS_anchor_d1_weight, &ro.anchor_d1_weight);
+  set(FLAGS_gradient_weight, &ro.gradient_weight);
+  set(FLAGS_photometric_zeta, &ro.photometric_zeta);
+  set(FLAGS_photometric_loss_scale, &ro.photometric_loss_scale);
+  set(FLAGS_ego_motion_weight, &ro.ego_motion_weight);
+  set(FLAGS_smooth_alpha, &ro.smooth_alpha);
   Check(ro.Validate());
   dlf::densify::DensifyOptions dopt;
   dopt.method = *method;
@@ -133,6 +162,15 @@ int main(int argc, char** argv) {
     j["filled_invalid_init_pixels"] = summary.filled_invalid_init_pixels;
     j["ego_motion_used"] = summary.ego_motion_used;
     j["ego_motion_inliers"] = summary.ego_motion_inliers;
+    if (summary.ego_motion_used) {
+      const auto& em = summary.ego_motion;
+      j["ego_motion_camera_t1_from_camera_t"] = {
+          {em.rotation(0, 0), em.rotation(0, 1), em.rotation(0, 2), em.translation(0)},
+          {em.rotation(1, 0), em.rotation(1, 1), em.rotation(1, 2), em.translation(1)},
+          {em.rotation(2, 0), em.rotation(2, 1), em.rotation(2, 2), em.translation(2)}};
+    }
+    j["flow_kept_initial_pixels"] = summary.flow_kept_initial_pixels;
+    j["flow_rigid_pixels"] = summary.flow_rigid_pixels;
     for (const auto& l : summary.levels)
       j["levels"].push_back({{"level", l.level}, {"width", l.width}, {"height", l.height},
                              {"residual_blocks", l.residual_blocks}, {"iterations", l.iterations},

@@ -8,6 +8,8 @@
 
 #include <Eigen/Geometry>
 
+#include <opencv2/calib3d.hpp>
+
 #include <cmath>
 #include <string>
 
@@ -34,6 +36,9 @@ Status EgoMotionOptions::Validate() const {
   if (!(inlier_threshold_m > 0)) return Status::Error("EgoMotionOptions.inlier_threshold_m must be > 0, got " + std::to_string(inlier_threshold_m));
   if (max_iterations < 1) return Status::Error("EgoMotionOptions.max_iterations must be >= 1, got " + std::to_string(max_iterations));
   if (!(max_depth_m > 0)) return Status::Error("EgoMotionOptions.max_depth_m must be > 0, got " + std::to_string(max_depth_m));
+  if (ransac_iterations < 1) return Status::Error("EgoMotionOptions.ransac_iterations must be >= 1, got " + std::to_string(ransac_iterations));
+  if (!(inlier_flow_px > 0)) return Status::Error("EgoMotionOptions.inlier_flow_px must be > 0, got " + std::to_string(inlier_flow_px));
+
   return Status::Ok();
 }
 
@@ -113,6 +118,67 @@ Result<EgoMotion> EstimateEgoMotion(const std::vector<Eigen::Vector3d>& points_t
   m.inlier_rms_m = m.inliers ? std::sqrt(ss / m.inliers) : 0.0;
   return m;
 }
+Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& est,
+                                                 const calib::CameraIntrinsics& cam, const EgoMotionOptions& o) {
+  DLF_RETURN_IF_ERROR(o.Validate());
+  DLF_RETURN_IF_ERROR(cam.Validate());
+  // 3D points of frame t from the LiDAR disparity; their images at t+1 from the flow.
+  std::vector<cv::Point3d> object;
+  std::vector<cv::Point2d> image;
+  for (const auto& pt : lidar0.points) {
+    const int c = static_cast<int>(std::lround(pt.x)), r = static_cast<int>(std::lround(pt.y));
+    if (r < 0 || c < 0 || r >= est.height() || c >= est.width() || !(pt.d > 0) || !std::isfinite(pt.d)) continue;
+    const float u = est.u.at<float>(r, c), v = est.v.at<float>(r, c);
+    if (!std::isfinite(u) || !std::isfinite(v)) continue;
+    // No depth limit here: far points have accurate reprojections (their LiDAR disparity is
+    // exact, their flow small) and pin the rotation down.
+    const Eigen::Vector3d a = cam.BackProject(pt.x, pt.y, pt.d);
+    object.emplace_back(a.x(), a.y(), a.z());
+    image.emplace_back(pt.x + u, pt.y + v);
+  }
+  if (object.size() < 6)
+    return Status::Error("EstimateEgoMotionFromSceneFlow: need at least 6 usable LiDAR points, got " +
+                         std::to_string(object.size()));
+  const cv::Matx33d K(cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
+  cv::Mat rvec, tvec;
+  std::vector<int> inliers;
+  const bool ok = cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, o.ransac_iterations,
+                                     static_cast<float>(o.inlier_flow_px), 0.999, inliers, cv::SOLVEPNP_AP3P);
+  if (!ok || inliers.size() < 6)
+    return Status::Error("EstimateEgoMotionFromSceneFlow: no rigid motion agrees with 6 or more points (" +
+                         std::to_string(inliers.size()) + " inliers)");
+  // Least-squares polish (Levenberg-Marquardt on the reprojection error) over the inliers.
+  std::vector<cv::Point3d> oi;
+  std::vector<cv::Point2d> ii;
+  for (int k : inliers) {
+    oi.push_back(object[k]);
+    ii.push_back(image[k]);
+  }
+  cv::solvePnPRefineLM(oi, ii, K, cv::noArray(), rvec, tvec);
+  cv::Matx33d R;
+  cv::Rodrigues(rvec, R);
+  EgoMotion m;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) m.rotation(i, j) = R(i, j);
+    m.translation(i) = tvec.at<double>(i);
+  }
+  // Inliers of the polished motion, and their 3D rms against the flow's t+1 rays at the
+  // predicted depth (the reprojection error in metres).
+  double ss = 0;
+  for (size_t k = 0; k < object.size(); ++k) {
+    const Eigen::Vector3d q = m.rotation * Eigen::Vector3d(object[k].x, object[k].y, object[k].z) + m.translation;
+    if (!(q.z() > 1e-6)) continue;
+    const Eigen::Vector2d p = cam.Project(q);
+    const double e = std::hypot(p.x() - image[k].x, p.y() - image[k].y);
+    if (e < o.inlier_flow_px) {
+      ++m.inliers;
+      ss += (e * q.z() / cam.fx) * (e * q.z() / cam.fx);
+    }
+  }
+  m.inlier_rms_m = m.inliers ? std::sqrt(ss / m.inliers) : 0.0;
+  return m;
+}
+
 void CorrespondencesFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& est,
                                   const calib::CameraIntrinsics& cam,
                                   std::vector<Eigen::Vector3d>* pt, std::vector<Eigen::Vector3d>* pt1) {

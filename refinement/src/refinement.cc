@@ -16,6 +16,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
+#include <limits>
+#include <optional>
 #include <sstream>
 
 namespace dlf::refinement {
@@ -128,6 +130,92 @@ cv::Mat OcclusionWeights(const std::vector<double>& x, int w, int h, double marg
     reinterpret_cast<float*>(wgt.data)[i] = x[4 * i + 3] < z - margin ? 0.0f : 1.0f;
   }
   return wgt;
+}
+
+// Per-pixel photometric cost of the flow (u, v) on level L, the data term of the energy
+// without its Jacobian: sum over (brightness * normaliser, gamma * gradient x, gamma * gradient
+// y) of the Cauchy loss of scale a. Targets outside I1 cost as much as three residuals at the
+// loss scale (a mismatch of about one normalised grey level).
+cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v, const RefinementOptions& o) {
+  const int w = L.w, h = L.h;
+  cv::Mat mx(h, w, CV_32FC1), my(h, w, CV_32FC1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      mx.at<float>(r, c) = c + u.at<float>(r, c);
+      my.at<float>(r, c) = r + v.at<float>(r, c);
+    }
+  cv::Mat i1, gx1, gy1;
+  cv::remap(L.grey1, i1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(L.gx1, gx1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(L.gy1, gy1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  const double a2 = o.photometric_loss_scale * o.photometric_loss_scale;
+  auto rho = [a2](double e) { return a2 * std::log1p(e * e / a2); };
+  const double outside = 3 * rho(o.photometric_loss_scale);
+  const double zeta2 = o.photometric_zeta * o.photometric_zeta;
+  cv::Mat cost(h, w, CV_32FC1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const float tc = mx.at<float>(r, c), tr = my.at<float>(r, c);
+      if (!(tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1)) {
+        cost.at<float>(r, c) = static_cast<float>(outside);
+        continue;
+      }
+      const double gx = L.gx0.at<float>(r, c), gy = L.gy0.at<float>(r, c);
+      const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2);
+      const double e0 = n * (i1.at<float>(r, c) - L.grey0.at<float>(r, c));
+      const double e1 = o.gradient_weight * (gx1.at<float>(r, c) - gx);
+      const double e2 = o.gradient_weight * (gy1.at<float>(r, c) - gy);
+      cost.at<float>(r, c) = static_cast<float>(rho(e0) + rho(e1) + rho(e2));
+    }
+  return cost;
+}
+
+// RefinementOptions::flow_selection: per pixel, the candidate flow with the lowest
+// window-averaged photometric cost wins: the refined flow (ties), the initial flow, and when
+// given the rigid flow of the estimated ego-motion at the refined d0 (its d1 comes with it).
+// Returns the number of pixels that took the initial flow; *rigid_pixels those that took the
+// rigid one.
+int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, const RefinementOptions& o,
+               SceneFlow* refined, int* rigid_pixels) {
+  auto windowed = [&](cv::Mat cost) {
+    if (o.flow_selection_radius > 0) {
+      const cv::Size k(2 * o.flow_selection_radius + 1, 2 * o.flow_selection_radius + 1);
+      cv::boxFilter(cost, cost, -1, k, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+    }
+    return cost;
+  };
+  const cv::Mat ci = windowed(PhotometricCostMap(L, init.u, init.v, o));
+  const cv::Mat cr = windowed(PhotometricCostMap(L, refined->u, refined->v, o));
+  cv::Mat cg;
+  if (rigid) {
+    // Rigid flow is NaN where d0 is invalid or the point passes behind the camera: those
+    // pixels cannot take it (cost +inf before the window, so no window containing them wins).
+    cv::Mat ru = rigid->u.clone(), rv = rigid->v.clone();
+    cv::Mat bad = (ru != ru) | (rv != rv) | (rigid->d1 != rigid->d1);
+    ru.setTo(0.0f, bad);
+    rv.setTo(0.0f, bad);
+    cv::Mat c = PhotometricCostMap(L, ru, rv, o);
+    c.setTo(std::numeric_limits<float>::infinity(), bad);
+    cg = windowed(c);
+  }
+  int kept = 0;
+  *rigid_pixels = 0;
+  for (int r = 0; r < L.h; ++r)
+    for (int c = 0; c < L.w; ++c) {
+      const float e_ref = cr.at<float>(r, c), e_init = ci.at<float>(r, c);
+      const float e_rigid = rigid ? cg.at<float>(r, c) : std::numeric_limits<float>::infinity();
+      if (e_rigid < e_ref && e_rigid < e_init) {
+        refined->u.at<float>(r, c) = rigid->u.at<float>(r, c);
+        refined->v.at<float>(r, c) = rigid->v.at<float>(r, c);
+        refined->d1.at<float>(r, c) = rigid->d1.at<float>(r, c);
+        ++*rigid_pixels;
+      } else if (e_init < e_ref) {
+        refined->u.at<float>(r, c) = init.u.at<float>(r, c);
+        refined->v.at<float>(r, c) = init.v.at<float>(r, c);
+        ++kept;
+      }
+    }
+  return kept;
 }
 
 LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
@@ -357,6 +445,8 @@ Status RefinementOptions::Validate() const {
   if (iterations.empty()) return Status::Error("RefinementOptions.iterations must not be empty");
   for (int it : iterations)
     if (it < 0) return Status::Error("RefinementOptions.iterations must be >= 0, got " + std::to_string(it));
+  if (flow_selection_radius < 0 || flow_selection_radius > 32)
+    return Status::Error("RefinementOptions.flow_selection_radius must be in [0, 32], got " + std::to_string(flow_selection_radius));
   if (max_linear_iterations < 1) return Status::Error("RefinementOptions.max_linear_iterations must be >= 1, got " + std::to_string(max_linear_iterations));
   if (num_threads < 1) return Status::Error("RefinementOptions.num_threads must be >= 1, got " + std::to_string(num_threads));
   return Status::Ok();
@@ -367,6 +457,8 @@ std::string Summary::BriefReport() const {
   s << "refinement: " << levels.size() << " level(s), " << total_seconds << " s";
   if (filled_invalid_init_pixels) s << ", " << filled_invalid_init_pixels << " invalid initial pixels filled";
   if (ego_motion_used) s << ", ego-motion inliers " << ego_motion_inliers;
+  if (flow_kept_initial_pixels) s << ", initial flow kept at " << flow_kept_initial_pixels << " px";
+  if (flow_rigid_pixels) s << ", rigid ego-motion flow taken at " << flow_rigid_pixels << " px";
   s << "\n";
   for (const auto& l : levels)
     s << "  level " << l.level << " " << l.width << "x" << l.height << ": " << l.residual_blocks << " residual blocks, "
@@ -440,11 +532,12 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   sum.filled_invalid_init_pixels = filled;
   SceneFlow rigid_full;
   cv::Mat static_full;
+  std::optional<EgoMotion> ego_motion;
   if (o.use_ego_motion) {
-    std::vector<Eigen::Vector3d> a, b;
-    CorrespondencesFromSceneFlow(in.lidar0, in.init, in.camera, &a, &b);
-    auto m = EstimateEgoMotion(a, b);
+    auto m = EstimateEgoMotionFromSceneFlow(in.lidar0, in.init, in.camera);
     if (m.ok() && m->inliers >= 10) {
+      ego_motion = *m;
+      sum.ego_motion = *m;
       rigid_full = RigidSceneFlow(init.d0, *m, in.camera);
       static_full = cv::Mat(size, CV_8UC1, cv::Scalar(0));
       for (int r = 0; r < H; ++r)
@@ -533,9 +626,15 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     }
     ls.level = l;
     sum.levels.push_back(ls);
-    const SceneFlow solved = VectorToFlow(x, L.w, L.h);
+    SceneFlow solved = VectorToFlow(x, L.w, L.h);
     correction = SceneFlow{solved.u - L.init.u, solved.v - L.init.v, solved.d0 - L.init.d0, solved.d1 - L.init.d1};
     if (l == 0) {
+      if (o.flow_selection) {
+        SceneFlow rigid_final;
+        if (ego_motion && o.flow_selection_rigid) rigid_final = RigidSceneFlow(solved.d0, *ego_motion, in.camera);
+        sum.flow_kept_initial_pixels =
+            SelectFlow(L, L.init, rigid_final.empty() ? nullptr : &rigid_final, o, &solved, &sum.flow_rigid_pixels);
+      }
       sum.total_seconds = Seconds(t_start);
       if (summary) *summary = sum;
       return solved;

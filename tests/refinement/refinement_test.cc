@@ -71,6 +71,9 @@ TEST(Refinement, PerturbedGroundTruthConvergesBack) {
   o.finest_level = 0;        // per-pixel noise is only removed by solving at full resolution
   o.levels = 2;
   o.iterations = {20, 20};
+  // No illumination change in this scene: a small zeta gives the photometric term its full
+  // strength in the low-contrast texture (the default 0.1 guards against brightness changes).
+  o.photometric_zeta = 0.01;
   o.num_threads = 2;
   Summary sum;
   auto out = Refine(s.input, o, &sum);
@@ -140,6 +143,50 @@ TEST(Refinement, WorksWithoutLidar) {
   EXPECT_LT(MeanAbsDiff(out->u, s.gt.u), 0.2);
 }
 
+// Two motions split at x = w/2 (left +2 px, right -2 px, the right half in front), exact
+// initial flow, and a refinement that over-smooths on purpose (no edge awareness, strong flow
+// smoothness): it drags the flow across the motion boundary. Flow selection must give the
+// exact initial flow back where the images disagree with the smeared one.
+TEST(Refinement, FlowSelectionKeepsTheInitialFlowWhereItExplainsTheImagesBetter) {
+  const int h = 48, w = 96;
+  Scene s = MakeScene(h, w, 0, 0);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const float du = c < w / 2 ? 2.0f : -2.0f;
+      s.gt.u.at<float>(r, c) = du;
+      const auto g1 = cv::saturate_cast<uchar>(c >= w / 2 - 2 ? Texture(c + 2, r) : Texture(c - 2, r));
+      s.input.image1.at<cv::Vec3b>(r, c) = {g1, g1, g1};
+    }
+  s.input.init = s.gt.Clone();
+  s.input.lidar1_dense.release();
+  RefinementOptions o;
+  o.use_ego_motion = false;
+  o.photometric_weight = 0.05;
+  o.smooth_flow_weight = 200;
+  o.smooth_alpha = 0;
+  o.prior_weight = 0.001;
+  o.levels = 1;
+  o.iterations = {20};
+  o.flow_selection = false;
+  auto smeared = Refine(s.input, o);
+  ASSERT_TRUE(smeared.ok()) << smeared.message();
+  o.flow_selection = true;
+  Summary sum;
+  auto selected = Refine(s.input, o, &sum);
+  ASSERT_TRUE(selected.ok()) << selected.message();
+  // Away from the occlusion strip (left pixels whose target is hidden: x in [w/2 - 4, w/2)).
+  cv::Mat keep(h, w, CV_8UC1, cv::Scalar(255));
+  keep(cv::Rect(w / 2 - 4, 0, 4, h)).setTo(0);
+  const double e_smeared = cv::mean(cv::abs(smeared->u - s.gt.u), keep)[0];
+  const double e_selected = cv::mean(cv::abs(selected->u - s.gt.u), keep)[0];
+  EXPECT_GT(e_smeared, 0.2) << "the test set-up no longer smears the flow";
+  EXPECT_LT(e_selected, e_smeared / 4) << sum.BriefReport();
+  EXPECT_GT(sum.flow_kept_initial_pixels, 0);
+  // Only the flow is selected: d0 and d1 are the refined values in both runs.
+  EXPECT_LT(MeanAbsDiff(selected->d0, smeared->d0), 1e-6);
+  EXPECT_LT(MeanAbsDiff(selected->d1, smeared->d1), 1e-6);
+}
+
 TEST(Refinement, RejectsBadInput) {
   Scene s = MakeScene(32, 64, 1, 1);
   s.input.init = s.gt.Clone();
@@ -174,6 +221,9 @@ TEST(Refinement, RejectsBadInput) {
     EXPECT_NE(r.message().find("smooth_beta"), std::string::npos);
     bad = RefinementOptions();
     bad.levels = 0;
+    EXPECT_FALSE(bad.Validate().ok());
+    bad = RefinementOptions();
+    bad.flow_selection_radius = -1;
     EXPECT_FALSE(bad.Validate().ok());
     bad = RefinementOptions();
     bad.photometric_weight = std::nan("");

@@ -16,7 +16,10 @@ struct EgoMotionOptions {
   double loss_scale_m = 0.1;       ///< Cauchy scale of the 3D alignment residual, metres
   double inlier_threshold_m = 0.3; ///< a correspondence is an inlier below this 3D error, metres
   int max_iterations = 50;         ///< Ceres iterations
-  double max_depth_m = 60.0;       ///< points farther than this are ignored (depth noise grows as Z^2)
+  double max_depth_m = 60.0;       ///< EstimateEgoMotion: points farther than this are ignored (depth noise grows as Z^2)
+  // --- EstimateEgoMotionFromSceneFlow (image space) ---
+  int ransac_iterations = 2000;    ///< most RANSAC samples (fewer when the inlier ratio allows)
+  double inlier_flow_px = 1.5;     ///< inlier: |predicted - estimated t+1 position| below this (pixels)
   Status Validate() const;
 };
 
@@ -42,6 +45,17 @@ void CorrespondencesFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& es
                                   const calib::CameraIntrinsics& camera,
                                   std::vector<Eigen::Vector3d>* points_t,
                                   std::vector<Eigen::Vector3d>* points_t1);
+
+/// Robust camera motion from a scene-flow estimate as a perspective-n-point problem: the
+/// frame-t LiDAR points (3D from their disparity, which is accurate) and their t+1 image
+/// positions p + (u, v) from the estimate's flow (d1 is not used: it is the noisiest channel).
+/// OpenCV's solvePnPRansac (AP3P minimal solver, reprojection threshold inlier_flow_px, at most
+/// ransac_iterations samples, confidence 0.999, deterministic) then solvePnPRefineLM on the
+/// inliers. EgoMotion::inliers counts the points within inlier_flow_px of the final motion.
+/// Errors: fewer than 6 usable points, or no motion that 6 points agree with.
+Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& estimate,
+                                                 const calib::CameraIntrinsics& camera,
+                                                 const EgoMotionOptions& options = {});
 
 /// The scene flow a static world would have under `motion`, given d0 per pixel:
 /// fills u, v, d1 (d0 copied). Pixels with d0 <= 0 or NaN, or behind the camera at t+1, are NaN.

@@ -34,6 +34,7 @@
 #include <dlf/calib/camera.h>
 #include <dlf/core/status.h>
 #include <dlf/core/types.h>
+#include <dlf/refinement/ego_motion.h>
 
 #include <opencv2/core.hpp>
 
@@ -51,7 +52,10 @@ struct RefinementOptions {
   // --- Energy weights (dimensionless multipliers of squared residuals) -------------------
   double photometric_weight = 1.0;   ///< brightness term weight; <= 0 disables the photometric term
   double gradient_weight = 1.0;      ///< gamma: gradient-constancy residual scale (relative to brightness)
-  double photometric_zeta = 0.01;    ///< zeta in the normalisation sqrt(|grad I0|^2 + zeta^2), grey units [0,1]/px
+  /// zeta in the normalisation sqrt(|grad I0|^2 + zeta^2), grey units [0,1]/px. 0.1 measured on
+  /// 6 synthetic validation frames: Fl 76.2 % (0.01: 81.6 %, 0.05: 76.8 %); a small zeta blows up
+  /// brightness differences in flat regions, where illumination changes then drag the flow.
+  double photometric_zeta = 0.1;
   double photometric_loss_scale = 1.0;  ///< Cauchy scale of the normalised photometric residual
   double anchor_d0_weight = 4.0;     ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
   double anchor_d0_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity), points and dense map
@@ -75,6 +79,19 @@ struct RefinementOptions {
   bool use_ego_motion = true;        ///< estimate the camera motion and pull static pixels to it (measured: small Fl/SF gain)
   double ego_motion_weight = 0.5;    ///< lambda_ego
   double ego_motion_inlier_px = 1.5; ///< a pixel is "static" when its init flow is within this of the rigid flow
+  // --- Flow selection (after the solve) ----------------------------------------------------
+  /// After the solve, each pixel takes the candidate flow that explains the images best: the
+  /// photometric cost of the energy (robust brightness and gradient constancy, the same
+  /// normalisation), averaged over a (2r+1)^2 window at full resolution, is compared for the
+  /// refined flow, the initial flow and (flow_selection_rigid) the ego-motion flow; the lowest
+  /// wins (ties: refined). d0 stays refined; d1 stays refined unless the rigid candidate wins.
+  /// A guard against the smoothness and LiDAR terms dragging a correct flow off its data.
+  bool flow_selection = true;
+  int flow_selection_radius = 2;     ///< r of the comparison window, pixels at full resolution (0 = per pixel)
+  /// Also offer the rigid flow of the estimated ego-motion at the refined d0 (with its d1) as a
+  /// candidate (needs use_ego_motion and a successful estimate): static background whose
+  /// initial flow is a large-displacement failure gets the flow the camera motion implies.
+  bool flow_selection_rigid = true;
   // --- Solver ----------------------------------------------------------------------------------
   int levels = 3;                    ///< pyramid levels (1 = full resolution only), each halves H and W
   /// Finest level that is solved (0 = full resolution). Levels finer than this are not solved:
@@ -83,9 +100,11 @@ struct RefinementOptions {
   /// correction is computed on fewer pixels (level 1 has a quarter of the residual blocks).
   /// Clamped to the coarsest level actually built (so levels = 1 always solves full resolution).
   int finest_level = 1;
-  std::vector<int> iterations = {10, 5, 3};  ///< LM iterations per level, coarse to fine (last value repeats)
+  /// LM iterations per level, coarse to fine (last value repeats). {5, 3} with 10 CG steps
+  /// gives the accuracy of {10, 5} with 50 (measured) in about 60 % of the time.
+  std::vector<int> iterations = {5, 3, 3};
   LinearSolver linear_solver = LinearSolver::kCgnrJacobi;
-  int max_linear_iterations = 50;    ///< CG iterations per LM step (CGNR only)
+  int max_linear_iterations = 10;    ///< CG iterations per LM step (CGNR only; inexact steps suffice)
   double function_tolerance = 1e-7;  ///< stop a level when |cost change| / cost falls below this
   int num_threads = 2;               ///< threads for evaluation and the linear solver
   double time_budget_seconds = 0;    ///< wall-clock budget for all levels together; 0 = none
@@ -125,6 +144,11 @@ struct Summary {
   int filled_invalid_init_pixels = 0;  ///< NaN pixels of the initial estimate that were filled
   bool ego_motion_used = false;
   int ego_motion_inliers = 0;
+  EgoMotion ego_motion;              ///< the estimate (camera_t1_from_camera_t) when ego_motion_used
+  /// Pixels whose refined flow was replaced by the initial flow (RefinementOptions::flow_selection).
+  int flow_kept_initial_pixels = 0;
+  /// Pixels that took the rigid ego-motion flow and d1 (RefinementOptions::flow_selection_rigid).
+  int flow_rigid_pixels = 0;
   std::string BriefReport() const;
 };
 
