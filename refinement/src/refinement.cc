@@ -194,6 +194,25 @@ int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, co
     cv::Mat bad = (ru != ru) | (rv != rv) | (rigid->d1 != rigid->d1);
     ru.setTo(0.0f, bad);
     rv.setTo(0.0f, bad);
+    if (L.has_d1) {
+      // Static check with the t+1 LiDAR: a static point must be where the motion puts it with
+      // the disparity it predicts; a moving object's pixel meets other depths there.
+      cv::Mat mx(L.h, L.w, CV_32FC1), my(L.h, L.w, CV_32FC1), d1s, c1s;
+      for (int r = 0; r < L.h; ++r)
+        for (int c = 0; c < L.w; ++c) {
+          mx.at<float>(r, c) = c + ru.at<float>(r, c);
+          my.at<float>(r, c) = r + rv.at<float>(r, c);
+        }
+      cv::remap(L.d1dense, d1s, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      cv::remap(L.d1conf, c1s, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+      for (int r = 0; r < L.h; ++r)
+        for (int c = 0; c < L.w; ++c) {
+          const float d = rigid->d1.at<float>(r, c);
+          if (c1s.at<float>(r, c) > 0.01f &&
+              !(std::abs(d1s.at<float>(r, c) - d) <= std::max(o.flow_selection_rigid_disparity_px, 0.05f * d)))
+            bad.at<uchar>(r, c) = 255;
+        }
+    }
     cv::Mat c = PhotometricCostMap(L, ru, rv, o);
     c.setTo(std::numeric_limits<float>::infinity(), bad);
     cg = windowed(c);
@@ -438,6 +457,7 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(ego_motion_weight, "ego_motion_weight"));
   DLF_RETURN_IF_ERROR(pos(ego_motion_inlier_px, "ego_motion_inlier_px"));
   DLF_RETURN_IF_ERROR(nonneg(time_budget_seconds, "time_budget_seconds"));
+  DLF_RETURN_IF_ERROR(nonneg(flow_selection_rigid_disparity_px, "flow_selection_rigid_disparity_px"));
   DLF_RETURN_IF_ERROR(pos(function_tolerance, "function_tolerance"));
   if (levels < 1 || levels > 8) return Status::Error("RefinementOptions.levels must be in [1, 8], got " + std::to_string(levels));
   if (finest_level < 0 || finest_level > 7)

@@ -92,6 +92,10 @@ struct RefinementOptions {
   /// candidate (needs use_ego_motion and a successful estimate): static background whose
   /// initial flow is a large-displacement failure gets the flow the camera motion implies.
   bool flow_selection_rigid = true;
+  /// The rigid candidate is offered only where the densified t+1 LiDAR at the rigid target
+  /// agrees with the rigid d1 within max(this, 5 % of d1) pixels (a static point is where the
+  /// motion puts it, at the depth it predicts); everywhere when there is no t+1 LiDAR.
+  float flow_selection_rigid_disparity_px = 1.0f;
   // --- Solver ----------------------------------------------------------------------------------
   int levels = 3;                    ///< pyramid levels (1 = full resolution only), each halves H and W
   /// Finest level that is solved (0 = full resolution). Levels finer than this are not solved:
