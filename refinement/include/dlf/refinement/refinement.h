@@ -104,9 +104,10 @@ struct RefinementOptions {
   /// correction is computed on fewer pixels (level 1 has a quarter of the residual blocks).
   /// Clamped to the coarsest level actually built (so levels = 1 always solves full resolution).
   int finest_level = 1;
-  /// LM iterations per level, coarse to fine (last value repeats). {5, 3} with 10 CG steps
-  /// gives the accuracy of {10, 5} with 50 (measured) in about 60 % of the time.
-  std::vector<int> iterations = {5, 3, 3};
+  /// LM iterations per level, coarse to fine (last value repeats). {5, 2} with 10 CG steps
+  /// gives the accuracy of {10, 5} with 50 (measured on 6 + 6 synthetic frames, D1/D2/Fl/SF
+  /// within 0.2 points) in about half the time.
+  std::vector<int> iterations = {5, 2, 2};
   LinearSolver linear_solver = LinearSolver::kCgnrJacobi;
   int max_linear_iterations = 10;    ///< CG iterations per LM step (CGNR only; inexact steps suffice)
   double function_tolerance = 1e-7;  ///< stop a level when |cost change| / cost falls below this
