@@ -25,6 +25,19 @@ if(TARGET parity_test)
       "set_tests_properties(ParityTest.${t} PROPERTIES FIXTURES_REQUIRED dlf_parity_fixtures TIMEOUT 900 ENVIRONMENT \"DLF_SOURCE_DIR=${PROJECT_SOURCE_DIR};DLF_PARITY_FIXTURES=${DLF_PARITY_DIR}\")\n")
   endforeach()
   set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${_parity_props})
+  # The same comparison with the shipped default model (issue #8: the native engine's output
+  # with the shipped weights matches PyTorch's).
+  set(DLF_SHIPPED_MODEL ${PROJECT_SOURCE_DIR}/models/deeplidarflow-default.safetensors)
+  if(EXISTS ${DLF_SHIPPED_MODEL})
+    set(DLF_PARITY_SHIPPED_DIR ${CMAKE_BINARY_DIR}/fixtures/parity_shipped)
+    add_test(NAME network_parity_fixtures_shipped_model
+      COMMAND sh -c "if ! /usr/bin/python3 -c 'import torch' 2>/dev/null; then echo 'SKIPPED: /usr/bin/python3 has no torch; parity fixtures not generated'; exit 0; fi; exec /usr/bin/python3 '${PROJECT_SOURCE_DIR}/network/training/make_parity_fixtures.py' --out '${DLF_PARITY_SHIPPED_DIR}' --weights '${DLF_SHIPPED_MODEL}' --quiet")
+    set_tests_properties(network_parity_fixtures_shipped_model PROPERTIES FIXTURES_SETUP dlf_parity_shipped TIMEOUT 900)
+    add_test(NAME parity_shipped_model
+      COMMAND parity_test --gtest_filter=ParityTest.Graph128x256Optimised:ParityTest.Graph192x320Optimised:ParityTest.RawPreprocessingResize64)
+    set_tests_properties(parity_shipped_model PROPERTIES FIXTURES_REQUIRED dlf_parity_shipped TIMEOUT 900
+      ENVIRONMENT "DLF_SOURCE_DIR=${PROJECT_SOURCE_DIR};DLF_PARITY_FIXTURES=${DLF_PARITY_SHIPPED_DIR}")
+  endif()
 endif()
 
 # The PyTorch reference and trainer (network/training) have their own unittest suite.

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Write the C++/PyTorch parity fixtures described in network/FORMAT.md ("Parity fixtures").
 
-  make_parity_fixtures.py --out DIR [--seed S]
+  make_parity_fixtures.py --out DIR [--seed S] [--weights FILE]
 
 writes DIR/weights.safetensors (random weights, authors' widths, KITTI preprocessing metadata),
 DIR/case_128x256.safetensors, DIR/case_192x320.safetensors (graph-level cases) and
@@ -18,6 +18,7 @@ from degenerate (the script checks it and fails otherwise).
 import argparse
 import json
 import os
+import shutil
 import sys
 import time
 
@@ -28,6 +29,10 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from dlf_torch import preprocess, safetensors_io  # noqa: E402
 from dlf_torch.model import KITTI_PREPROCESSING, DeepLiDARFlow  # noqa: E402
+
+# With --weights FILE the fixtures use that weights file (e.g. the shipped fp16 model) instead of
+# random weights: DIR/weights.safetensors is a byte copy of it, the cases are computed by the
+# PyTorch model loaded from it (fp16 tensors are widened to fp32 by both readers).
 
 GRAPH_CASES = ((128, 256), (192, 320))
 RAW_CASE = (150, 300)
@@ -73,6 +78,7 @@ def main(argv=None):
     ap.add_argument("--out", required=True, help="output directory (created if missing)")
     ap.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     ap.add_argument("--quiet", action="store_true", help="do not print statistics")
+    ap.add_argument("--weights", default="", help="use this weights file instead of random weights")
     args = ap.parse_args(argv)
 
     t0 = time.time()
@@ -80,11 +86,16 @@ def main(argv=None):
     gen = torch.Generator().manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
 
-    model = DeepLiDARFlow().init_weights_(gen, bias_range=BIAS_RANGE).eval()
-    model.save_safetensors(
-        os.path.join(args.out, "weights.safetensors"), KITTI_PREPROCESSING,
-        provenance=f"make_parity_fixtures.py --seed {args.seed}: spec initialisation (2.1/2.3)"
-                   f" with biases uniform in [-{BIAS_RANGE}, {BIAS_RANGE}]; not trained")
+    if args.weights:
+        model, _ = DeepLiDARFlow.from_safetensors(args.weights)
+        model = model.eval()
+        shutil.copyfile(args.weights, os.path.join(args.out, "weights.safetensors"))
+    else:
+        model = DeepLiDARFlow().init_weights_(gen, bias_range=BIAS_RANGE).eval()
+        model.save_safetensors(
+            os.path.join(args.out, "weights.safetensors"), KITTI_PREPROCESSING,
+            provenance=f"make_parity_fixtures.py --seed {args.seed}: spec initialisation (2.1/2.3)"
+                       f" with biases uniform in [-{BIAS_RANGE}, {BIAS_RANGE}]; not trained")
     case_meta = {"dlf.format": "deeplidarflow-parity-case", "dlf.format_version": "1",
                  "dlf.provenance": f"make_parity_fixtures.py --seed {args.seed}"}
     stats = {}
