@@ -29,7 +29,7 @@ DEFINE_string(init, "", "folder with the initial estimates (flow/, disp_0/, disp
 DEFINE_string(out, "", "output folder");
 DEFINE_int32(threads, 2, "threads for Ceres");
 DEFINE_int32(levels, 3, "coarse-to-fine pyramid levels");
-DEFINE_string(densify, "epic", "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");
+DEFINE_string(densify, "dtnc", "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");
 DEFINE_bool(ego_motion, true, "estimate the camera motion and pull static pixels to it");
 DEFINE_double(time_budget, 0, "wall-clock budget per frame in seconds (0 = none)");
 DEFINE_bool(verbose, false, "print Ceres progress");

@@ -67,8 +67,11 @@ int main(int argc, char** argv) {
     const auto l0 = dlf::SparseDepth::FromRaster(f->lidar0), l1 = dlf::SparseDepth::FromRaster(f->lidar1);
     auto conv = dlf::densify::EstimateMonoLidarFlow(f->image0, f->image1, l0, l1);
     if (!conv.ok()) Fail(conv.message());
-    auto d0 = dlf::densify::Densify(f->image0, l0);
-    auto d1 = dlf::densify::Densify(f->image1, l1);
+    // Anchors densified as the pipeline does by default (PipelineOptions::anchor_densify).
+    dlf::densify::DensifyOptions anchors;
+    anchors.method = dlf::densify::DensifyMethod::kDomainTransformNc;
+    auto d0 = dlf::densify::Densify(f->image0, l0, anchors);
+    auto d1 = dlf::densify::Densify(f->image1, l1, anchors);
     if (!d0.ok() || !d1.ok()) Fail("densification failed");
     dlf::refinement::RefinementInput in;
     in.image0 = f->image0;

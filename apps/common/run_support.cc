@@ -22,7 +22,9 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   auto dm = densify::ParseDensifyMethod(f.densify);
   if (!dm.ok()) return dm.status().WithContext("--densify");
   o->conventional.densify.method = *dm;
-  o->anchor_densify.method = *dm;
+  auto am = densify::ParseDensifyMethod(f.anchor_densify);
+  if (!am.ok()) return am.status().WithContext("--anchor_densify");
+  o->anchor_densify.method = *am;
   auto fm = densify::ParseFlowMethod(f.flow);
   if (!fm.ok()) return fm.status().WithContext("--flow");
   o->conventional.flow.method = *fm;

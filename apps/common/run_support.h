@@ -16,7 +16,7 @@ namespace dlf::apps {
 
 /// Values of the pipeline flags (see DLF_DEFINE_PIPELINE_FLAGS).
 struct RunFlags {
-  std::string methods = "all", model, densify = "epic", flow = "dis_medium", iterations;
+  std::string methods = "all", model, densify = "epic", anchor_densify = "dtnc", flow = "dis_medium", iterations;
   int threads = 2, levels = 3, ply_stride = 1;
   bool ego_motion = true, pfm = true, pictures = true, panel = true, ply = true;
   double time_budget = 0;
@@ -55,7 +55,8 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_int32(threads, 2, "threads of the network, the optical flow and Ceres");                         \
   DEFINE_int32(levels, 3, "refinement pyramid levels");                                                   \
   DEFINE_string(iterations, "", "refinement LM iterations per level, coarse to fine, e.g. 10,5,3");       \
-  DEFINE_string(densify, "epic", "densifier (baseline and refinement anchors): epic, fbs, dtnc, nnjbf, geonn"); \
+  DEFINE_string(densify, "epic", "densifier of the conventional baseline: epic, fbs, dtnc, nnjbf, geonn"); \
+  DEFINE_string(anchor_densify, "dtnc", "densifier of the refinement's LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn"); \
   DEFINE_string(flow, "dis_medium", "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow"); \
   DEFINE_bool(ego_motion, true,  "refinement: estimate the camera motion and pull static pixels to it");   \
   DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");         \
@@ -72,6 +73,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.levels = FLAGS_levels;                                                                              \
     f.iterations = FLAGS_iterations;                                                                      \
     f.densify = FLAGS_densify;                                                                            \
+    f.anchor_densify = FLAGS_anchor_densify;                                                              \
     f.flow = FLAGS_flow;                                                                                  \
     f.ego_motion = FLAGS_ego_motion;                                                                      \
     f.time_budget = FLAGS_time_budget;                                                                    \

@@ -80,8 +80,15 @@ struct PipelineOptions {
   std::string model_path;
   network::NetworkOptions network;             ///< forward-pass options (threads, backend)
   densify::MonoLidarFlowOptions conventional;  ///< the baseline (densifier, optical flow)
-  /// Densifier of the LiDAR anchors of the refinement (D0 on I0, D1 on I1). Default epic.
-  densify::DensifyOptions anchor_densify;
+  /// Densifier of the LiDAR anchors of the refinement (D0 on I0, D1 on I1). Default dtnc
+  /// (normalised convolution): measured on 6 synthetic test frames it lets the refinement
+  /// improve D1 at 1000 points too (7.50 -> 7.00 %, EPIC anchors: 7.51 %) and at 5000 (2.60 %
+  /// vs 2.88 %), with Fl, D2, SF unchanged or better.
+  densify::DensifyOptions anchor_densify = [] {
+    densify::DensifyOptions d;
+    d.method = densify::DensifyMethod::kDomainTransformNc;
+    return d;
+  }();
   refinement::RefinementOptions refinement;    ///< energy weights, levels, iterations, threads
   /// Compute the per-pixel 3D form of every estimate (MethodEstimate::motion). Default true.
   bool compute_3d = true;
