@@ -39,7 +39,7 @@ bool ConvertToFloat(const std::string& dtype, const unsigned char* p, size_t n, 
   out->resize(n);
   float* o = out->data();
   if (dtype == "F32") {
-    std::memcpy(o, p, n * 4);
+    if (n > 0) std::memcpy(o, p, n * 4);  // an empty tensor: o may be null (UB for memcpy)
   } else if (dtype == "F16") {
     for (size_t i = 0; i < n; ++i) o[i] = HalfToFloat(LoadLE<uint16_t>(p + 2 * i));
   } else if (dtype == "BF16") {
@@ -236,7 +236,7 @@ Status WriteSafeTensors(const std::string& path, const SafeTensors& st, bool fp1
         std::memcpy(p, &hv, 2);
         p += 2;
       }
-    } else {
+    } else if (!t.values.empty()) {  // memcpy from an empty vector's null data() is UB (UBSan)
       std::memcpy(p, t.values.data(), t.values.size() * 4);
       p += t.values.size() * 4;
     }
