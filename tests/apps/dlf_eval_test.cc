@@ -19,26 +19,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Binary() { return (fs::read_symlink("/proc/self/exe").parent_path() / "dlf-eval").string(); }
+std::string Binary() { return testing::BinDir() + "/dlf-eval"; }
 
-std::string ReadText(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using testing::ReadText;
+using EvalRun = testing::ToolRun;
 
-struct EvalRun {
-  int rc;
-  std::string out, err;
-};
-
-EvalRun RunEval(const std::string& args, const std::string& dir) {
-  const std::string out = dir + "/stdout.txt", err = dir + "/stderr.txt";
-  const std::string cmd = Binary() + " " + args + " > " + out + " 2> " + err;
-  const int status = std::system(cmd.c_str());
-  return {WEXITSTATUS(status), ReadText(out), ReadText(err)};
-}
+EvalRun RunEval(const std::string& args, const std::string& dir) { return testing::RunTool("dlf-eval", args, dir); }
 
 void Mk(const std::string& d) { fs::create_directories(d); }
 

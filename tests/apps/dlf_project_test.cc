@@ -21,26 +21,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Binary() { return (fs::read_symlink("/proc/self/exe").parent_path() / "dlf-project").string(); }
+std::string Binary() { return testing::BinDir() + "/dlf-project"; }
 
-std::string ReadText(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
+using testing::ReadText;
+using testing::ToolRun;
 
-struct ToolRun {
-  int rc;
-  std::string out, err;
-};
-
-ToolRun RunTool(const std::string& args, const std::string& dir) {
-  const std::string out = dir + "/stdout.txt", err = dir + "/stderr.txt";
-  const std::string cmd = Binary() + " " + args + " > " + out + " 2> " + err;
-  const int status = std::system(cmd.c_str());
-  return {WEXITSTATUS(status), ReadText(out), ReadText(err)};
-}
+ToolRun RunTool(const std::string& args, const std::string& dir) { return testing::RunTool("dlf-project", args, dir); }
 
 class DlfProjectTest : public ::testing::Test {
  protected:

@@ -18,27 +18,10 @@ namespace dlf::tooltest {
 
 namespace fs = std::filesystem;
 
-inline std::string BinDir() { return fs::read_symlink("/proc/self/exe").parent_path().string(); }
-
-inline std::string ReadText(const std::string& path) {
-  std::ifstream f(path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-struct ToolRun {
-  int rc;
-  std::string out, err;
-};
-
-/// Runs BinDir()/tool with `args`, capturing stdout and stderr in `dir`.
-inline ToolRun RunTool(const std::string& tool, const std::string& args, const std::string& dir) {
-  const std::string out = dir + "/stdout.txt", err = dir + "/stderr.txt";
-  const std::string cmd = BinDir() + "/" + tool + " " + args + " > " + out + " 2> " + err;
-  const int status = std::system(cmd.c_str());
-  return {WEXITSTATUS(status), ReadText(out), ReadText(err)};
-}
+using testing::BinDir;
+using testing::ReadText;
+using testing::RunTool;
+using testing::ToolRun;
 
 /// Number of regular files below `dir` (0 when it does not exist).
 inline int CountFiles(const std::string& dir) {

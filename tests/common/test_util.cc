@@ -7,7 +7,26 @@
 #include <iterator>
 #include <unistd.h>
 
+#include <sstream>
+#include <sys/wait.h>
+
 namespace dlf::testing {
+
+std::string ReadText(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string BinDir() { return std::filesystem::read_symlink("/proc/self/exe").parent_path().string(); }
+
+ToolRun RunTool(const std::string& tool, const std::string& args, const std::string& dir) {
+  const std::string out = dir + "/stdout.txt", err = dir + "/stderr.txt";
+  const std::string cmd = BinDir() + "/" + tool + " " + args + " > " + out + " 2> " + err;
+  const int status = std::system(cmd.c_str());
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ReadText(out), ReadText(err)};
+}
 
 std::string SourceDir() {
   if (const char* env = std::getenv("DLF_SOURCE_DIR")) return env;

@@ -29,6 +29,21 @@ std::vector<unsigned char> ReadBytes(const std::string& path);
 /// Writes `bytes` to `path` as is (test fixtures: truncated or corrupted copies).
 void WriteBytes(const std::string& path, const std::vector<unsigned char>& bytes);
 
+/// Whole file as text (empty when unreadable).
+std::string ReadText(const std::string& path);
+
+/// Folder of the running test binary; the built tools (dlf-*) sit beside it.
+std::string BinDir();
+
+/// Exit code and captured output of a tool run.
+struct ToolRun {
+  int rc;
+  std::string out, err;
+};
+
+/// Runs BinDir()/tool with `args` (shell words), stdout and stderr captured in files in `dir`.
+ToolRun RunTool(const std::string& tool, const std::string& args, const std::string& dir);
+
 }  // namespace dlf::testing
 
 /// Skips the current test, visibly, when the shared data folder (or `sub` inside it) is absent.

@@ -19,7 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string BinDir() { return fs::read_symlink("/proc/self/exe").parent_path().string(); }
+using dlf::testing::BinDir;
 
 int RunCommand(const std::string& cmd) {
   const int rc = std::system((cmd + " > /dev/null 2>&1").c_str());
