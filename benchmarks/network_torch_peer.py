@@ -142,15 +142,8 @@ def _bilinear_warp(f2, flow):
 
 
 def _cost_volume(f1, f2w, search_range=ops.COST_VOLUME_RANGE):
-    r = search_range
-    n = (2 * r + 1) ** 2
-    h, w = f1.shape[2], f1.shape[3]
-    padded = F.pad(f2w, (r, r, r, r))
-    planes = []
-    for dy in range(-r, r + 1):
-        for dx in range(-r, r + 1):
-            shifted = padded[:, :, r + dy:r + dy + h, r + dx:r + dx + w]
-            planes.append((f1 * shifted).mean(dim=1) / float(n))
+    # The reference's planes, stacked straight into channels_last.
+    planes = ops.cost_volume_planes(f1, f2w, search_range)
     return _lrelu(torch.stack(planes, dim=3).permute(0, 3, 1, 2), ops.LRELU_SLOPE)
 
 

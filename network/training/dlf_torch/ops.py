@@ -231,12 +231,9 @@ def bilinear_warp(f2, flow):
             + ay * (1 - ax) * corner(y1, x0) + ay * ax * corner(y1, x1))
 
 
-def cost_volume(f1, f2w, search_range=COST_VOLUME_RANGE):
-    """Correlation with double normalisation, followed by lrelu(0.1).
-
-    CV[k] (k = 9*(dy+4) + (dx+4), dy slow) = lrelu_0.1(mean_c(f1 * f2w[y+dy, x+dx]) / 81), with
-    f2w zero outside the image. Returns [B, (2r+1)^2, h, w].
-    """
+def cost_volume_planes(f1, f2w, search_range=COST_VOLUME_RANGE):
+    """The (2r+1)^2 correlation planes [B, h, w] before activation, in channel order
+    k = 9*(dy+4) + (dx+4) (dy slow): mean_c(f1 * f2w[y+dy, x+dx]) / 81, f2w zero outside."""
     r = search_range
     n = (2 * r + 1) ** 2
     h, w = f1.shape[2], f1.shape[3]
@@ -246,7 +243,16 @@ def cost_volume(f1, f2w, search_range=COST_VOLUME_RANGE):
         for dx in range(-r, r + 1):
             shifted = padded[:, :, r + dy:r + dy + h, r + dx:r + dx + w]
             planes.append((f1 * shifted).mean(dim=1) / float(n))
-    return lrelu(torch.stack(planes, dim=1), LRELU_SLOPE)
+    return planes
+
+
+def cost_volume(f1, f2w, search_range=COST_VOLUME_RANGE):
+    """Correlation with double normalisation, followed by lrelu(0.1).
+
+    CV[k] (k = 9*(dy+4) + (dx+4), dy slow) = lrelu_0.1(mean_c(f1 * f2w[y+dy, x+dx]) / 81), with
+    f2w zero outside the image. Returns [B, (2r+1)^2, h, w].
+    """
+    return lrelu(torch.stack(cost_volume_planes(f1, f2w, search_range), dim=1), LRELU_SLOPE)
 
 
 # ---------------------------------------------------------------------------------------------
