@@ -132,18 +132,25 @@ cv::Mat OcclusionWeights(const std::vector<double>& x, int w, int h, double marg
   return wgt;
 }
 
+// Sampling maps of the flow's targets, (c + u, r + v), for cv::remap.
+void TargetMaps(const cv::Mat& u, const cv::Mat& v, cv::Mat* mx, cv::Mat* my) {
+  mx->create(u.size(), CV_32FC1);
+  my->create(u.size(), CV_32FC1);
+  for (int r = 0; r < u.rows; ++r)
+    for (int c = 0; c < u.cols; ++c) {
+      mx->at<float>(r, c) = c + u.at<float>(r, c);
+      my->at<float>(r, c) = r + v.at<float>(r, c);
+    }
+}
+
 // Per-pixel photometric cost of the flow (u, v) on level L, the data term of the energy
 // without its Jacobian: sum over (brightness * normaliser, gamma * gradient x, gamma * gradient
 // y) of the Cauchy loss of scale a. Targets outside I1 cost as much as three residuals at the
 // loss scale (a mismatch of about one normalised grey level).
 cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v, const RefinementOptions& o) {
   const int w = L.w, h = L.h;
-  cv::Mat mx(h, w, CV_32FC1), my(h, w, CV_32FC1);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      mx.at<float>(r, c) = c + u.at<float>(r, c);
-      my.at<float>(r, c) = r + v.at<float>(r, c);
-    }
+  cv::Mat mx, my;
+  TargetMaps(u, v, &mx, &my);
   cv::Mat i1, gx1, gy1;
   cv::remap(L.grey1, i1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   cv::remap(L.gx1, gx1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
@@ -197,12 +204,8 @@ int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, co
     if (L.has_d1) {
       // Static check with the t+1 LiDAR: a static point must be where the motion puts it with
       // the disparity it predicts; a moving object's pixel meets other depths there.
-      cv::Mat mx(L.h, L.w, CV_32FC1), my(L.h, L.w, CV_32FC1), d1s, c1s;
-      for (int r = 0; r < L.h; ++r)
-        for (int c = 0; c < L.w; ++c) {
-          mx.at<float>(r, c) = c + ru.at<float>(r, c);
-          my.at<float>(r, c) = r + rv.at<float>(r, c);
-        }
+      cv::Mat mx, my, d1s, c1s;
+      TargetMaps(ru, rv, &mx, &my);
       cv::remap(L.d1dense, d1s, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
       cv::remap(L.d1conf, c1s, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
       for (int r = 0; r < L.h; ++r)

@@ -29,6 +29,10 @@
 // start from init_l + upsample(x_{l-1} - init_{l-1}) (the coarse correction added to the
 // full-detail initial estimate), the problem is solved with Levenberg-Marquardt and the linear
 // solver of `linear_solver`, and the occlusion weights are re-estimated between levels.
+// The ego-motion is estimated from the initial flow at the frame-t LiDAR points
+// (EstimateEgoMotionFromSceneFlow, PnP RANSAC). After the finest level, flow selection
+// (RefinementOptions::flow_selection) lets each pixel keep the refined, the initial or the
+// ego-motion flow, whichever has the lowest window-averaged photometric cost.
 #pragma once
 
 #include <dlf/calib/camera.h>
