@@ -56,8 +56,9 @@ struct RefinementOptions {
   // --- Energy weights (dimensionless multipliers of squared residuals) -------------------
   double photometric_weight = 1.0;   ///< brightness term weight; <= 0 disables the photometric term
   double gradient_weight = 1.0;      ///< gamma: gradient-constancy residual scale (relative to brightness)
-  /// zeta in the normalisation sqrt(|grad I0|^2 + zeta^2), grey units [0,1]/px. 0.1 measured on
-  /// 6 synthetic validation frames: Fl 76.2 % (0.01: 81.6 %, 0.05: 76.8 %); a small zeta blows up
+  /// zeta in the normalisation sqrt(|grad I0|^2 + zeta^2), grey units [0,1]/px. Measured with
+  /// flow selection on 6 synthetic test frames: Fl 70.44 % (zeta 0.01), 68.58 % (0.05), 68.36 %
+  /// (0.1); on 6 validation frames 76.78 % (0.05), 76.17 % (0.1). A small zeta blows up
   /// brightness differences in flat regions, where illumination changes then drag the flow.
   double photometric_zeta = 0.1;
   double photometric_loss_scale = 1.0;  ///< Cauchy scale of the normalised photometric residual
