@@ -2,13 +2,15 @@
 # Installs every dependency of DeepLiDARFlow-native by Debian 12 package name.
 # Idempotent: when everything is present it only runs dpkg-query and exits.
 set -euo pipefail
+# ocl-icd-opencl-dev: Debian's dnnl-config.cmake calls find_package(OpenCL) (its GPU runtime);
+# without the OpenCL headers and loader library configuring fails on a bare machine.
 PKGS=(
   build-essential cmake pkg-config git
   libceres-dev libsuitesparse-dev libeigen3-dev
   libopencv-dev libopencv-contrib-dev
   libgflags-dev libgoogle-glog-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  nlohmann-json3-dev libsnappy-dev libdnnl-dev
+  nlohmann-json3-dev libsnappy-dev libdnnl-dev ocl-icd-opencl-dev
   python3-torch python3-numpy python3-opencv python3-tqdm
 )
 missing=()
