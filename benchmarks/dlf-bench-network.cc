@@ -36,6 +36,7 @@ DEFINE_bool(torch, false, "also time the PyTorch graph (interleaved)");
 DEFINE_string(python, "/usr/bin/python3", "python with torch, for --torch");
 DEFINE_string(torch_script, "benchmarks/network_torch_peer.py", "the PyTorch peer script (run from the source root)");
 DEFINE_string(json, "", "write the results as JSON to this file");
+DEFINE_bool(winograd, true, "allow oneDNN's Winograd kernel for the eligible 3x3 convolutions");
 
 namespace {
 
@@ -119,7 +120,9 @@ int main(int argc, char** argv) {
       input.data()[i] = (i % 4 == 3) ? (p(rng) < 0.05f ? u(rng) * 2 : 0.0f) : u(rng);
   }
   const std::string script = FLAGS_torch_script;
+  fast::SetUseWinograd(FLAGS_winograd);
   nlohmann::json results = {{"height", FLAGS_height}, {"width", FLAGS_width}, {"onednn", fast::UsingOneDnn()},
+                            {"winograd", fast::UsingWinograd()},
                             {"runs", FLAGS_runs}, {"per_threads", nlohmann::json::array()}};
   for (int threads : thread_counts) {
     NetworkOptions opt;

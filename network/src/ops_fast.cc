@@ -40,13 +40,24 @@ dnnl::engine& Engine() {
   static dnnl::engine e(dnnl::engine::kind::cpu, 0);
   return e;
 }
+
+// The calling thread's oneDNN scratchpad for a primitive, grown to the largest one it has run.
+dnnl::memory ScratchpadFor(const dnnl::memory::desc& md) {
+  thread_local Tensor scratchpad;
+  scratchpad.Reshape(1, 1, 1, static_cast<int>((md.get_size() + sizeof(float) - 1) / sizeof(float)));
+  return dnnl::memory(md, Engine(), scratchpad.data());
+}
 #endif
 
 }  // namespace
 
 namespace {
 std::atomic<bool> g_use_onednn{true};
+std::atomic<bool> g_use_winograd{true};
 }  // namespace
+
+void SetUseWinograd(bool enable) { g_use_winograd = enable; }
+bool UsingWinograd() { return UsingOneDnn() && g_use_winograd; }
 
 bool HaveOneDnn() { return DLF_HAVE_DNNL + 0 != 0; }
 void SetUseOneDnn(bool enable) { g_use_onednn = enable; }
@@ -75,6 +86,14 @@ struct ConvOp::Impl {
     dnnl::primitive prim;
     dnnl::memory weights, bias;
     dnnl::memory::desc src_md, dst_md;
+    dnnl::memory::desc scratchpad_md;
+    // Winograd plans run on oneDNN's blocked layout: `to_blocked` reorders the NHWC input
+    // into a blocked copy; the primitive writes a blocked output (nChw16c, no activation),
+    // which BlockedToNhwc() converts back with the activation applied. The two blocked
+    // buffers are per-thread scratch shared by all ops (WinogradScratch), not per plan.
+    bool winograd = false;
+    dnnl::reorder to_blocked;
+    dnnl::memory::desc blocked_src_md, blocked_dst_md;
   };
   std::vector<Plan> plans;
 
@@ -93,15 +112,44 @@ struct ConvOp::Impl {
     dnnl::memory::desc dst_md({n, pcout, oh, ow}, dt::f32, tag::nhwc);
     dnnl::memory::desc w_any({pcout, cin, pkh, pkw}, dt::f32, tag::any);
     dnnl::memory::desc b_md({pcout}, dt::f32, tag::x);
-    dnnl::primitive_attr attr;
+    // User-managed scratchpads: one per-thread buffer (ScratchpadFor) serves every primitive
+    // instead of one allocation per primitive (Winograd's transform buffers reach ~40 MB).
+    dnnl::primitive_attr attr, wino_attr;
+    attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
+    wino_attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
     if (slope != kLinear) {
       dnnl::post_ops po;
       po.append_eltwise(1.0f, dnnl::algorithm::eltwise_relu, slope, 0.0f);
       attr.set_post_ops(po);
     }
-    Plan plan{n, h, wd, slope, {}, {}, {}, src_md, dst_md};
+    Plan plan{n, h, wd, slope, {}, {}, {}, src_md, dst_md, {}, false, {}, {}, {}};
     dnnl::memory::desc weights_md;
-    if (!deconv) {
+    if (UseWinograd(oh, ow)) {
+      // oneDNN's Winograd F(4x4, 3x3) (jit_wino_4x3) needs its blocked layouts and takes no
+      // leaky-ReLU post-op; the activation is applied in BlockedToNhwc().
+      dnnl::memory::desc any_src({n, cin, h, wd}, dt::f32, tag::any);
+      dnnl::memory::desc any_dst({n, cout, oh, ow}, dt::f32, tag::any);
+      try {
+        dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference,
+                                          dnnl::algorithm::convolution_winograd, any_src, w_any, b_md, any_dst,
+                                          {1, 1}, {1, 1}, {1, 1});
+        dnnl::convolution_forward::primitive_desc pd(d, wino_attr, Engine());
+        const dnnl::memory::desc blocked16({n, cout, oh, ow}, dt::f32, tag::nChw16c);
+        if (pd.dst_desc() == blocked16) {
+          weights_md = pd.weights_desc();
+          plan.prim = dnnl::convolution_forward(pd);
+          plan.scratchpad_md = pd.scratchpad_desc();
+          plan.blocked_src_md = pd.src_desc();
+          plan.blocked_dst_md = pd.dst_desc();
+          plan.to_blocked = dnnl::reorder(dnnl::memory(src_md, Engine(), nullptr),
+                                          dnnl::memory(plan.blocked_src_md, Engine(), nullptr));
+          plan.winograd = true;
+        }
+      } catch (const dnnl::error&) {
+        // Not available on this CPU or for this shape: the direct plan below.
+      }
+    }
+    if (!plan.winograd && !deconv) {
       const SamePadding py = ComputeSamePadding(h, kh, stride, dilation);
       const SamePadding px = ComputeSamePadding(wd, kw, stride, dilation);
       dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, dnnl::algorithm::convolution_direct,
@@ -110,12 +158,14 @@ struct ConvOp::Impl {
       dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
       weights_md = pd.weights_desc();
       plan.prim = dnnl::convolution_forward(pd);
-    } else {
+          plan.scratchpad_md = pd.scratchpad_desc();
+    } else if (!plan.winograd) {
       dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, dnnl::algorithm::convolution_direct,
                                         src_md, w_any, b_md, dst_md, {1, 1}, {0, 0}, {1, 1}, {1, 1});
       dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
       weights_md = pd.weights_desc();
       plan.prim = dnnl::convolution_forward(pd);
+          plan.scratchpad_md = pd.scratchpad_desc();
     }
     // Reorder the [kh][kw][cin][cout] (= hwio) weights once into the primitive's layout.
     float* user = deconv ? phase_w.data() : w.data();
@@ -128,7 +178,37 @@ struct ConvOp::Impl {
     plans.push_back(std::move(plan));
     return plans.back();
   }
+
+  // Winograd rule, from timings of oneDNN 2.6 on the development CPU (2 cores, AVX-512,
+  // benchmarks/README.md): 1.3-1.9x faster than the direct NHWC convolution, reorders
+  // included, for 3x3 stride-1 convolutions with >= 64 outputs and >= 32 inputs on maps of
+  // >= 400 pixels; slower for narrower layers and tiny maps.
+  bool UseWinograd(int oh, int ow) const {
+    return g_use_winograd && !deconv && kh == 3 && kw == 3 && stride == 1 && dilation == 1 &&
+           cin >= 32 && cout >= 64 && oh * ow >= 400;
+  }
 #endif
+
+  // out (NHWC, already shaped [n, oh, ow, cout]) = act(blk), blk in nChw16c layout.
+  void BlockedToNhwc(const float* blk, float slope, Tensor* out, int num_threads) const {
+    const int N = out->n(), H = out->h(), W = out->w(), C = cout, CB = (C + 15) / 16;
+    const int rows = N * H;
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+    for (int r = 0; r < rows; ++r) {
+      const int n = r / H, y = r % H;
+      for (int cb = 0; cb < CB; ++cb) {
+        const int nc = std::min(16, C - 16 * cb);
+        const float* src = blk + ((static_cast<size_t>(n) * CB + cb) * H + y) * W * 16;
+        float* dst = out->pixel(n, y, 0) + 16 * cb;
+        for (int x = 0; x < W; ++x) {
+          const float* sp = src + 16 * x;
+          float* dp = dst + static_cast<size_t>(x) * C;
+#pragma omp simd
+          for (int c = 0; c < nc; ++c) dp[c] = Act(sp[c], slope);
+        }
+      }
+    }
+  }
 
   void RunDirect(const Tensor& in, float slope, Tensor* out, int num_threads) const;
 };
@@ -288,12 +368,28 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
   out->Reshape(in.n(), oh, ow, m.cout);
   Impl::Plan& plan = m.GetPlan(in.n(), in.h(), in.w(), oh, ow, slope);
   dnnl::memory src(plan.src_md, Engine(), const_cast<float*>(in.data()));
+  if (plan.winograd) {
+    // Per-thread scratch for the blocked copies, grown to the largest plan run on the thread.
+    thread_local Tensor scratch_src, scratch_dst;
+    scratch_src.Reshape(1, 1, 1, static_cast<int>(plan.blocked_src_md.get_size() / sizeof(float)));
+    scratch_dst.Reshape(1, 1, 1, static_cast<int>(plan.blocked_dst_md.get_size() / sizeof(float)));
+    dnnl::memory bsrc(plan.blocked_src_md, Engine(), scratch_src.data());
+    dnnl::memory bdst(plan.blocked_dst_md, Engine(), scratch_dst.data());
+    omp_set_num_threads(num_threads);
+    dnnl::stream s(Engine());
+    plan.to_blocked.execute(s, src, bsrc);
+    plan.prim.execute(s, {{DNNL_ARG_SRC, bsrc}, {DNNL_ARG_WEIGHTS, plan.weights}, {DNNL_ARG_BIAS, plan.bias},
+                          {DNNL_ARG_DST, bdst}, {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+    s.wait();
+    m.BlockedToNhwc(scratch_dst.data(), slope, out, num_threads);
+    return;
+  }
   if (m.deconv) m.phase_out.Reshape(in.n(), in.h(), in.w(), 4 * m.cout);
   dnnl::memory dst(plan.dst_md, Engine(), m.deconv ? m.phase_out.data() : out->data());
   omp_set_num_threads(num_threads);
   dnnl::stream s(Engine());
   plan.prim.execute(s, {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, plan.weights}, {DNNL_ARG_BIAS, plan.bias},
-                        {DNNL_ARG_DST, dst}});
+                        {DNNL_ARG_DST, dst}, {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
   s.wait();
   if (m.deconv) {
     // Pixel shuffle: out(2a + py, 2b + px, co) = phase_out(a, b, (2 py + px) * cout + co).

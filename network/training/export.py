@@ -32,6 +32,21 @@ from dlf_torch.model import DeepLiDARFlow, Widths  # noqa: E402
 CACHE = os.environ.get("DLF_CACHE", "/work/cache")
 
 
+def training_stages(provenance):
+    """The training stages, oldest first, from a provenance record whose `earlier_training`
+    holds the provenance of the weights it was initialised from (recursively)."""
+    stages, p = [], provenance
+    while p:
+        stages.append({"iterations": int(p.get("iterations", 0)),
+                       "wall_time_s": float(p.get("wall_time_s", 0.0)),
+                       "loss": p.get("loss"), "batch": p.get("batch"), "crop": p.get("crop", []),
+                       "hardware": p.get("hardware", []),
+                       "generator_commit": p.get("generator_commit", "unknown"),
+                       "train_frames": p.get("train_frames", "?")})
+        p = p.get("earlier_training")
+    return stages[::-1]
+
+
 def export_fp16(ck, out_path, provenance):
     """Write the checkpoint's weights as F16 in the FORMAT.md layout. Returns the model."""
     net = DeepLiDARFlow(Widths.from_json(ck["widths"]))
@@ -115,8 +130,10 @@ def main(argv=None):
         return 2
     st, cfg = ck["state"], ck["config"]
     gen = read_generator_info(args.generator_info)
+    init = st.get("init")
     provenance = {
-        "trainer": "network/training/train.py (PyTorch, from scratch)",
+        "trainer": "network/training/train.py (PyTorch, "
+                   + (f"initialised from {init['path']})" if init else "from scratch)"),
         "data": "synthetic KITTI-layout frames from dlf-synth (synth/), train split seeds"
                 " 1000000+i, validation 2000000+i",
         "generator_commit": gen.get("generator_commit", "unknown"),
@@ -126,6 +143,13 @@ def main(argv=None):
         "hardware": st.get("hardware", []), "seed": cfg["seed"],
         "exported": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
+    if init:
+        provenance["earlier_training"] = init["provenance"]
+    stages = training_stages(provenance)
+    total_iterations = sum(x["iterations"] for x in stages)
+    total_wall_s = sum(x["wall_time_s"] for x in stages)
+    provenance["total_iterations"] = total_iterations
+    provenance["total_wall_time_s"] = round(total_wall_s, 1)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     export_fp16(ck, args.out, provenance)
     net, _ = DeepLiDARFlow.from_safetensors(args.out)  # evaluate what ships (fp16-rounded)
@@ -153,19 +177,30 @@ def main(argv=None):
     widths = Widths.from_json(ck["widths"])
     preset = next((k for k, v in trainer.WIDTH_PRESETS.items() if v == widths), "custom")
     hours = st["elapsed_s"] / 3600.0
+    history = "\n".join(
+        f"  {i + 1}. {x['iterations']} iterations, loss `{x.get('loss', '?')}`, batch"
+        f" {x.get('batch', '?')}, crops {'x'.join(str(c) for c in x.get('crop', []))},"
+        f" {x['wall_time_s']:.0f} s ({x['wall_time_s'] / 3600:.2f} h) wall;"
+        f" {'; '.join(x.get('hardware', [])) or 'hardware unknown'}; data: {x['train_frames']}"
+        f" train frames of dlf-synth {x['generator_commit']}"
+        for i, x in enumerate(stages))
     card = f"""# Model card: {os.path.basename(args.out)}
 
 DeepLiDARFlow (reference-network.md) trained from scratch with `network/training/train.py` on
-synthetic data only. Exported by `network/training/export.py` on {provenance['exported']} as
+synthetic data only, in {len(stages)} stage(s) ({total_iterations} iterations,
+{total_wall_s:.0f} s = {total_wall_s / 3600:.2f} h of training wall time in all):
+{history}
+
+Exported by `network/training/export.py` on {provenance['exported']} as
 float16 safetensors (network/FORMAT.md; readers convert to float32), KITTI preprocessing
 constants, input rule resize64.
 
 ## Training state
 - Widths: `{preset}` = `{widths.to_json()}` ({model_lib.count_parameters(net)} parameters).
-- Iterations: {st['step']} (batch {cfg['batch']}, random crops {cfg['crop'][0]}x{cfg['crop'][1]}),
+- Last stage{' (from ' + init['path'] + ')' if init else ''}: iterations {st['step']} (batch {cfg['batch']}, random crops {cfg['crop'][0]}x{cfg['crop'][1]}),
   loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {cfg['lr']}, coupled weight decay
   {cfg['weight_decay']} on kernels, seed {cfg['seed']}.
-- Wall time: {st['elapsed_s']:.0f} s ({hours:.2f} h) of training over {st.get('runs', 1)} run(s).
+- Wall time of the last stage: {st['elapsed_s']:.0f} s ({hours:.2f} h) over {st.get('runs', 1)} run(s).
 - Hardware: {'; '.join(st.get('hardware', [])) or 'unknown'}.
 - LiDAR during training: density log-uniform in [{cfg['density_min'] * 100:.1f} %,
   {cfg['density_max'] * 100:.0f} %] of the pixels, uniform or scan-line pattern (p =

@@ -76,6 +76,42 @@ TEST_P(OpsFastConvTest, ConvMatchesReference) {
   }
 }
 
+// Shapes where oneDNN's Winograd F(4x4, 3x3) is used (>= 32 inputs, >= 64 outputs, >= 400
+// output pixels): output channels that are not a multiple of 16 exercise the blocked layout's
+// padding, batch 2 the batch stride. With Winograd forbidden the same op runs the direct form.
+TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
+  if (!fast::HaveOneDnn()) GTEST_SKIP() << "SKIPPED: built without oneDNN";
+  std::mt19937 rng(5);
+  struct Case {
+    int n, h, w, cin, cout;
+  };
+  for (const Case& c : std::vector<Case>{{1, 23, 37, 40, 70}, {2, 20, 24, 32, 64}, {1, 33, 45, 81, 96}}) {
+    Tensor in = Random(c.n, c.h, c.w, c.cin, &rng);
+    std::vector<float> k = RandomVec(size_t(9) * c.cin * c.cout, &rng, 0.3f);
+    std::vector<float> b = RandomVec(c.cout, &rng);
+    const ConvKernel ck{k.data(), b.data(), 3, 3, c.cin, c.cout};
+    for (float slope : {0.1f, kLinear}) {
+      Tensor ref_out;
+      ref::Conv2D(in, ck, 1, 1, slope, &ref_out);
+      for (bool winograd : {true, false}) {
+        fast::SetUseWinograd(winograd);
+        for (int threads : {1, 2}) {
+          fast::ConvOp op;
+          op.InitConv(ck, 1, 1);
+          Tensor out;
+          op.Run(in, slope, &out, threads);
+          // Winograd rounds differently: ~3e-6 of the output's magnitude here.
+          EXPECT_LT(RelErr(out, ref_out), winograd ? 2e-5 : 1e-5)
+              << c.n << "x" << c.h << "x" << c.w << " " << c.cin << "->" << c.cout << " slope " << slope
+              << " winograd " << winograd << " threads " << threads;
+        }
+      }
+      fast::SetUseWinograd(true);
+    }
+  }
+  EXPECT_TRUE(fast::UsingWinograd());
+}
+
 TEST_P(OpsFastConvTest, DeconvMatchesReference) {
   std::mt19937 rng(2);
   // Batch 2 and both activations too: the oneDNN path runs a phase convolution + pixel shuffle.

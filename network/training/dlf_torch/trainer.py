@@ -344,8 +344,15 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
         gen = torch.Generator().manual_seed(cfg.seed)
         model = DeepLiDARFlow(widths)
         if init_weights:
-            model, _ = DeepLiDARFlow.from_safetensors(init_weights)
-            log(f"initialised from {init_weights}")
+            model, meta = DeepLiDARFlow.from_safetensors(init_weights)
+            # The earlier training of those weights, for the model card's history.
+            try:
+                prior = json.loads(meta.get("dlf.provenance", "{}"))
+            except ValueError:
+                prior = {}
+            state["init"] = {"path": os.path.basename(str(init_weights)), "provenance": prior}
+            log(f"initialised from {init_weights}"
+                f" ({prior.get('iterations', '?')} earlier iterations)")
         else:
             model.init_weights_(gen)
         model = model.to(device)

@@ -146,6 +146,13 @@ bool HaveOneDnn();
 void SetUseOneDnn(bool enable);
 /// True when convolutions currently run through oneDNN.
 bool UsingOneDnn();
+/// Allows (default) or forbids oneDNN's Winograd F(4x4, 3x3) for the 3x3 stride-1
+/// convolutions where it is faster (>= 32 inputs, >= 64 outputs, >= 400 output pixels),
+/// process-wide. Winograd changes the rounding: about 3e-6 of the output's magnitude per
+/// convolution against the direct form. Only for tests and benchmarks, as SetUseOneDnn.
+void SetUseWinograd(bool enable);
+/// True when eligible convolutions currently run through oneDNN's Winograd kernel.
+bool UsingWinograd();
 
 }  // namespace fast
 }  // namespace dlf::network
