@@ -25,7 +25,9 @@ DEFINE_int32(min_objects, 5, "Fewest objects per scene");
 DEFINE_int32(max_objects, 30, "Most objects per scene (<= 255)");
 DEFINE_double(ego_forward_max, 1.5, "Largest forward camera motion between t and t+1, metres");
 DEFINE_int32(lidar_points, 5000, "LiDAR points per frame, 100 ... 20000");
-DEFINE_string(lidar_pattern, "uniform", "LiDAR pattern: uniform or scan (rotating multi-beam)");
+DEFINE_string(lidar_pattern, "uniform",
+              "LiDAR pattern: uniform, scan (rotating multi-beam on the camera-visible surface) or raycast "
+              "(the multi-beam sensor ray-cast from its own position: see-through points included)");
 DEFINE_double(lidar_range_noise, 0.0, "LiDAR range noise sigma, metres");
 DEFINE_double(lidar_outliers, 0.0, "Fraction of LiDAR points replaced by outliers, [0, 1]");
 DEFINE_double(photometric_probability, 0.3, "Probability of a brightness / gamma change in I1");

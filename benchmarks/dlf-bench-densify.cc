@@ -41,6 +41,8 @@ DEFINE_string(synth_methods, "epic,geonn,fbs", "densifiers for the synthetic tab
 DEFINE_string(synth_flows, "dis_medium,rlof,deepflow", "flow methods for the synthetic table");
 DEFINE_int32(epic_k, 128, "EPIC neighbours K");
 DEFINE_bool(see_through, true, "run the see-through detector in the densifiers");
+DEFINE_int32(see_through_radius, -1, "see-through window half size (default: the densify default)");
+DEFINE_int32(see_through_quadrants, -1, "see-through quadrants needed (default: the densify default)");
 
 namespace {
 
@@ -99,6 +101,8 @@ double Median(std::vector<double> v) {
 dlf::densify::DensifyOptions DensifyOptionsFor(const std::string& name) {
   dlf::densify::DensifyOptions o;
   o.see_through.enabled = FLAGS_see_through;
+  if (FLAGS_see_through_radius > 0) o.see_through.radius = FLAGS_see_through_radius;
+  if (FLAGS_see_through_quadrants > 0) o.see_through.min_quadrants = FLAGS_see_through_quadrants;
   o.epic_k = FLAGS_epic_k;
   if (name == "epic_fgs") {
     o.method = dlf::densify::DensifyMethod::kEpic;
@@ -234,6 +238,39 @@ void Synth(const std::string& root) {
       std::exit(1);
     }
     frames.push_back(std::move(*f));
+  }
+  // See-through detection against the ground truth: a point is see-through when it lies
+  // behind the camera-visible surface, d < d0_gt - max(1 px, 5 % of d0_gt) (only generator
+  // modes that ray-cast from the sensor, dlf-synth --lidar_pattern raycast, produce them).
+  {
+    long points = 0, truth = 0, flagged = 0, hits = 0;
+    for (const auto& f : frames) {
+      const dlf::SparseDepth s0 = SubsampleRaster(f.lidar0, 1 << 30, 0);
+      dlf::densify::DensifyOptions o = DensifyOptionsFor("geonn");
+      o.see_through.enabled = true;
+      auto res = dlf::densify::Densify(f.image0, s0, o);
+      if (!res.ok()) {
+        std::fprintf(stderr, "frame %s: %s\n", f.id.c_str(), res.message().c_str());
+        std::exit(1);
+      }
+      for (const auto& p : s0.points) {
+        const int x = static_cast<int>(std::lround(p.x)), y = static_cast<int>(std::lround(p.y));
+        const float g = f.gt->occ.d0.at<float>(y, x);
+        if (!std::isfinite(g)) continue;
+        const bool behind = p.d < g - std::max(1.0f, 0.05f * g);
+        const bool flag = res->see_through_mask.at<uchar>(y, x) != 0;
+        ++points;
+        truth += behind;
+        flagged += flag;
+        hits += behind && flag;
+      }
+    }
+    std::printf("## See-through detection on %s (%zu frames, all points of lidar_0)\n\n", root.c_str(),
+                frames.size());
+    std::printf("| points | see-through (GT) | flagged | flagged and see-through | precision %% | recall %% |\n"
+                "|---|---|---|---|---|---|\n");
+    std::printf("| %ld | %ld | %ld | %ld | %.1f | %.1f |\n\n", points, truth, flagged, hits,
+                flagged ? 100.0 * hits / flagged : 0.0, truth ? 100.0 * hits / truth : 0.0);
   }
   std::printf("## MonoLiDAR-Flow on %s (%zu frames)\n\n", root.c_str(), frames.size());
   std::printf("| N | densifier | flow | D1 %% | D2 %% | Fl %% | SF %% | SF-EPE px | time s/frame |\n"

@@ -367,6 +367,95 @@ Hit CastRay(const Scene& s, int f, double px, double py) {
   return hit;
 }
 
+// Nearest surface along origin + t * dir (t > 0) in frame f, origin anywhere (not only the
+// camera centre): every object is tested (the tile lists assume rays through the camera centre).
+double CastRayFrom(const Scene& s, int f, V3 origin, V3 dir) {
+  double best = kInf;
+  for (const Plane* pl : {&s.ground[f], &s.wall[f]}) {
+    const double dn = Dot(pl->n, dir);
+    if (dn == 0.0) continue;
+    const double t = (pl->c - Dot(pl->n, origin)) / dn;
+    if (t > 0 && t < best) best = t;
+  }
+  for (const Object& ob : s.objects) {
+    const Rigid& of = ob.object_from_frame[f];
+    const V3 o = of * origin, d = of.R * dir;
+    double t = kInf;
+    switch (ob.kind) {
+      case ShapeKind::kSphere: t = IntersectSphere(o, d, ob.he.x); break;
+      case ShapeKind::kBox:
+      case ShapeKind::kSlab: t = IntersectBox(o, d, ob.he); break;
+      case ShapeKind::kCylinder:
+      case ShapeKind::kPole: t = IntersectCylinder(o, d, ob.he.x, ob.he.y); break;
+    }
+    if (t < best) best = t;
+  }
+  return best;
+}
+
+// LidarOptions::Pattern::kRaycast for frame f: beams fired from the sensor, hits projected
+// into the camera with a z-buffer (nearest per pixel), azimuth step coarsened until about
+// num_points land in the image (as lidar_sim.cc does for the scan pattern).
+Result<SparseDepth> RaycastLidar(const Scene& s, int f, const LidarOptions& o, uint64_t seed) {
+  DLF_RETURN_IF_ERROR(o.Validate());
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  const V3 sensor{o.sensor_in_camera[0], o.sensor_in_camera[1], o.sensor_in_camera[2]};
+  const double fb = s.cam.fx * s.cam.baseline;
+  // Azimuths that can reach the image: its horizontal field of view plus 15 degrees.
+  const double half_fov = std::max(std::atan2(s.cam.cx + 0.5, s.cam.fx), std::atan2(s.w - 0.5 - s.cam.cx, s.cam.fx));
+  const double az_max = half_fov + 15.0 * kDeg;
+  auto fire = [&](double step_deg) {
+    std::vector<float> zbuf(static_cast<size_t>(s.w) * s.h, std::numeric_limits<float>::infinity());
+    std::vector<V3> pts(zbuf.size());
+    const double step = step_deg * kDeg;
+    const long n_az = static_cast<long>(std::floor(az_max / step));
+    for (int ring = 0; ring < o.scan_lines; ++ring) {
+      const double el = (o.scan_lines > 1 ? o.scan_elevation_max_deg -
+                                                ring * (o.scan_elevation_max_deg - o.scan_elevation_min_deg) /
+                                                    (o.scan_lines - 1)
+                                          : o.scan_elevation_max_deg) * kDeg;
+      for (long k = -n_az; k <= n_az; ++k) {
+        const double az = k * step;
+        const V3 dir{std::cos(el) * std::sin(az), -std::sin(el), std::cos(el) * std::cos(az)};
+        const double t = CastRayFrom(s, f, sensor, dir);
+        if (!(t < kInf) || t > o.max_range_m) continue;
+        const V3 p = sensor + t * dir;
+        if (!(p.z > 0.1)) continue;
+        const long x = std::lround(s.cam.fx * p.x / p.z + s.cam.cx), y = std::lround(s.cam.fy * p.y / p.z + s.cam.cy);
+        if (x < 0 || x >= s.w || y < 0 || y >= s.h) continue;
+        const size_t i = static_cast<size_t>(y) * s.w + x;
+        if (p.z < zbuf[i]) {
+          zbuf[i] = static_cast<float>(p.z);
+          pts[i] = p;
+        }
+      }
+    }
+    SparseDepth d;
+    d.width = s.w;
+    d.height = s.h;
+    for (size_t i = 0; i < zbuf.size(); ++i) {
+      if (!std::isfinite(zbuf[i])) continue;
+      LidarPoint lp;
+      lp.x = static_cast<float>(i % s.w);
+      lp.y = static_cast<float>(i / s.w);
+      lp.d = static_cast<float>(fb / pts[i].z);
+      lp.X = static_cast<float>(pts[i].x);
+      lp.Y = static_cast<float>(pts[i].y);
+      lp.Z = static_cast<float>(pts[i].z);
+      d.points.push_back(lp);
+    }
+    return d;
+  };
+  double step = 0.08;
+  SparseDepth depth = fire(step);
+  for (int iter = 0; iter < 8 && depth.points.size() > static_cast<size_t>(o.num_points) * 103 / 100; ++iter) {
+    step *= static_cast<double>(depth.points.size()) / o.num_points;
+    depth = fire(step);
+  }
+  DLF_RETURN_IF_ERROR(ApplyLidarNoise(o, s.cam, seed, &depth));
+  return depth;
+}
+
 // Screen rectangle (in tiles) of an object's bounding sphere in frame f.
 void ComputeRect(const Scene& s, Object& ob, int f) {
   const V3 c = ob.frame_from_object[f].t;
@@ -900,9 +989,12 @@ Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& opti
     }
   });
 
-  auto l0 = SimulateLidar(out.gt.d0, s.cam, options.lidar, internal::Mix64(seed) ^ 0x11ULL);
+  const bool raycast = options.lidar.pattern == LidarOptions::Pattern::kRaycast;
+  auto l0 = raycast ? RaycastLidar(s, 0, options.lidar, internal::Mix64(seed) ^ 0x11ULL)
+                    : SimulateLidar(out.gt.d0, s.cam, options.lidar, internal::Mix64(seed) ^ 0x11ULL);
   if (!l0.ok()) return l0.status();
-  auto l1 = SimulateLidar(out.disparity1, s.cam, options.lidar, internal::Mix64(seed) ^ 0x22ULL);
+  auto l1 = raycast ? RaycastLidar(s, 1, options.lidar, internal::Mix64(seed) ^ 0x22ULL)
+                    : SimulateLidar(out.disparity1, s.cam, options.lidar, internal::Mix64(seed) ^ 0x22ULL);
   if (!l1.ok()) return l1.status();
   out.lidar0 = std::move(l0).value();
   out.lidar1 = std::move(l1).value();

@@ -20,6 +20,8 @@ Status LidarOptions::Validate() const {
     return Status::Error("lidar options: range_noise_sigma must be finite and >= 0");
   if (!(outlier_fraction >= 0 && outlier_fraction <= 1))
     return Status::Error("lidar options: outlier_fraction must be in [0, 1]");
+  if (!(max_range_m > 0)) return Status::Error("lidar options: max_range_m must be > 0");
+  if (!sensor_in_camera.allFinite()) return Status::Error("lidar options: sensor_in_camera must be finite");
   if (!std::isfinite(outlier_min_disparity) || !std::isfinite(outlier_max_disparity) ||
       !(outlier_min_disparity > 0) || !(outlier_min_disparity < outlier_max_disparity))
     return Status::Error("lidar options: need finite 0 < outlier_min_disparity < outlier_max_disparity");
@@ -29,7 +31,8 @@ Status LidarOptions::Validate() const {
 Result<LidarOptions::Pattern> ParseLidarPattern(const std::string& name) {
   if (name == "uniform") return LidarOptions::Pattern::kUniform;
   if (name == "scan" || name == "scanlines") return LidarOptions::Pattern::kScanLines;
-  return Status::Error("unknown LiDAR pattern '" + name + "' (expected uniform or scan)");
+  if (name == "raycast") return LidarOptions::Pattern::kRaycast;
+  return Status::Error("unknown LiDAR pattern '" + name + "' (expected uniform, scan or raycast)");
 }
 
 Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraIntrinsics& camera,
@@ -38,6 +41,9 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
   DLF_RETURN_IF_ERROR(camera.Validate());
   if (disparity.empty() || disparity.type() != CV_32FC1)
     return Status::Error("SimulateLidar: disparity must be a non-empty CV_32FC1 map");
+  if (options.pattern == LidarOptions::Pattern::kRaycast)
+    return Status::Error("SimulateLidar: the raycast pattern needs the scene (synth::GenerateFrame), not a "
+                         "disparity map");
   SparseDepth depth;
   if (options.pattern == LidarOptions::Pattern::kUniform) {
     auto s = calib::SampleUniform(disparity, static_cast<size_t>(options.num_points), seed);
@@ -60,6 +66,12 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
     depth = std::move(s).value();
   }
   calib::FillCameraPoints(camera, &depth);
+  DLF_RETURN_IF_ERROR(ApplyLidarNoise(options, camera, seed, &depth));
+  return depth;
+}
+
+Status ApplyLidarNoise(const LidarOptions& options, const calib::CameraIntrinsics& camera, uint64_t seed,
+                       SparseDepth* depth) {
   if (options.range_noise_sigma > 0 || options.outlier_fraction > 0) {
     calib::NoiseModel noise;
     noise.range_sigma_m = options.range_noise_sigma;
@@ -67,9 +79,9 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
     noise.outlier_min_disparity = options.outlier_min_disparity;
     noise.outlier_max_disparity = options.outlier_max_disparity;
     noise.seed = seed ^ 0x6e6f697365ULL;
-    DLF_RETURN_IF_ERROR(calib::ApplyNoise(noise, camera, &depth));
+    DLF_RETURN_IF_ERROR(calib::ApplyNoise(noise, camera, depth));
   }
-  return depth;
+  return Status::Ok();
 }
 
 }  // namespace dlf::synth

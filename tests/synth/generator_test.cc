@@ -225,6 +225,77 @@ TEST(GeneratorTest, LidarPointsLieOnTheDenseDisparityOfTheirFrame) {
   }
 }
 
+// Raycast LiDAR in an empty scene (ground Y = 1.65 m, wall at constant depth, no ego
+// rotation): every hit lies on one of the two planes, on one of the 64 beams seen from the
+// sensor position, projects to its pixel and carries d = fx B / Z.
+TEST(GeneratorTest, RaycastLidarInEmptySceneHitsThePlanesAlongTheBeams) {
+  GeneratorOptions o = SmallOptions();
+  o.scene.width = 1242;
+  o.scene.height = 375;
+  o.scene.min_objects = o.scene.max_objects = 0;
+  o.scene.ego_yaw_max_deg = o.scene.ego_pitch_roll_max_deg = 0;
+  o.lidar.pattern = LidarOptions::Pattern::kRaycast;
+  o.lidar.num_points = 3000;
+  auto f = GenerateFrame(11, o);
+  ASSERT_TRUE(f.ok()) << f.message();
+  const auto& cam = f->camera;
+  const double z_wall = cam.DepthFromDisparity(f->gt.d0.at<float>(0, 0));
+  const Eigen::Vector3d sensor = o.lidar.sensor_in_camera;
+  const double step = (o.lidar.scan_elevation_max_deg - o.lidar.scan_elevation_min_deg) / (o.lidar.scan_lines - 1);
+  ASSERT_GT(f->lidar0.points.size(), 2000u);
+  EXPECT_LE(f->lidar0.points.size(), 3090u);
+  cv::Mat seen(375, 1242, CV_8UC1, cv::Scalar(0));
+  for (const auto& p : f->lidar0.points) {
+    const Eigen::Vector3d P(p.X, p.Y, p.Z);
+    const bool on_ground = std::abs(P.y() - 1.65) < 1e-4, on_wall = std::abs(P.z() - z_wall) < 1e-4 * z_wall;
+    ASSERT_TRUE(on_ground || on_wall) << P.transpose();
+    const Eigen::Vector3d q = P - sensor;
+    const double elevation = std::atan2(-q.y(), std::hypot(q.x(), q.z())) * 180.0 / M_PI;
+    const double ring = (o.lidar.scan_elevation_max_deg - elevation) / step;
+    ASSERT_NEAR(ring, std::round(ring), 1e-4) << "elevation " << elevation;
+    const Eigen::Vector2d px = cam.Project(P);
+    ASSERT_LE(std::abs(px.x() - p.x), 0.5 + 1e-6);
+    ASSERT_LE(std::abs(px.y() - p.y), 0.5 + 1e-6);
+    ASSERT_NEAR(p.d, cam.fx * cam.baseline / p.Z, 1e-4 * p.d);
+    ASSERT_EQ(seen.at<uchar>(static_cast<int>(p.y), static_cast<int>(p.x)), 0) << "two points on one pixel";
+    seen.at<uchar>(static_cast<int>(p.y), static_cast<int>(p.x)) = 1;
+  }
+}
+
+// With objects, the sensor (8 cm above, 27 cm behind the camera) sees surfaces next to object
+// edges that the camera does not see at that pixel: such see-through points must exist, and all
+// other points lie on the camera-visible surface.
+TEST(GeneratorTest, RaycastLidarHasSeeThroughPointsOnlyBehindForegroundEdges) {
+  GeneratorOptions o = SmallOptions();
+  o.scene.width = 1242;
+  o.scene.height = 375;
+  o.lidar.pattern = LidarOptions::Pattern::kRaycast;
+  long total = 0, behind = 0, off_surface_in_front = 0;
+  for (uint64_t seed : {3u, 4u, 5u}) {
+    auto f = GenerateFrame(seed, o);
+    ASSERT_TRUE(f.ok()) << f.message();
+    for (const auto& p : f->lidar0.points) {
+      const float g = f->gt.d0.at<float>(static_cast<int>(p.y), static_cast<int>(p.x));
+      ++total;
+      if (p.d < g - std::max(1.0f, 0.05f * g)) ++behind;
+      if (p.d > g + std::max(1.0f, 0.05f * g)) ++off_surface_in_front;
+    }
+  }
+  EXPECT_GT(behind, 0) << "no see-through point in " << total;
+  EXPECT_LT(behind, total / 10);
+  // A hit nearer than the camera-visible surface would be a surface the camera's own ray
+  // passes through: impossible except within the half-pixel rounding at depth edges.
+  EXPECT_LT(off_surface_in_front, total / 100);
+  // SimulateLidar has no scene to cast rays in.
+  LidarOptions lo;
+  lo.pattern = LidarOptions::Pattern::kRaycast;
+  const cv::Mat dense(10, 10, CV_32FC1, cv::Scalar(5.0f));
+  auto r = SimulateLidar(dense, calib::CameraIntrinsics(), lo, 1);
+  EXPECT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("raycast"), std::string::npos) << r.message();
+  EXPECT_EQ(*ParseLidarPattern("raycast"), LidarOptions::Pattern::kRaycast);
+}
+
 TEST(GeneratorTest, NocInvalidatesExactlyTheOccludedPixels) {
   auto f = GenerateFrame(5, SmallOptions());
   ASSERT_TRUE(f.ok());

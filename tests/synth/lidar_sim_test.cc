@@ -134,6 +134,16 @@ TEST(LidarSimTest, BadInputIsRejectedWithAMessage) {
   o = LidarOptions{};
   o.outlier_fraction = 1.5;
   EXPECT_FALSE(SimulateLidar(Wall(), Camera(), o, 1).ok());
+  o = LidarOptions{};
+  o.max_range_m = 0;
+  r = SimulateLidar(Wall(), Camera(), o, 1);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("max_range_m"), std::string::npos) << r.message();
+  o = LidarOptions{};
+  o.sensor_in_camera.x() = std::nan("");
+  r = SimulateLidar(Wall(), Camera(), o, 1);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("sensor_in_camera"), std::string::npos) << r.message();
   calib::CameraIntrinsics bad = Camera();
   bad.baseline = 0;
   EXPECT_FALSE(SimulateLidar(Wall(), bad, LidarOptions{}, 1).ok());

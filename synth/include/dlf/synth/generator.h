@@ -33,7 +33,9 @@
 // change with the viewpoint, thin poles and slabs, and objects with large motions.
 //
 // LiDAR (lidar_sim.h): points sampled from the dense disparity of frame t (on frame t's grid)
-// and of frame t+1 (on frame t+1's own grid), with 3D coordinates in that frame's camera.
+// and of frame t+1 (on frame t+1's own grid), with 3D coordinates in that frame's camera; or,
+// with the kRaycast pattern, the sensor's beams ray-cast through the scene of that frame from
+// the sensor's own position (see-through points included).
 //
 // Determinism. GenerateFrame(seed, options) is a pure function: the same seed and options give
 // the same pixels, planes and points, bit for bit, on every run, for any num_threads, and across
@@ -45,7 +47,8 @@
 // multiply-add changes a rounding. PNG files written from these pixels are byte-identical when
 // the same libpng/zlib versions encode them (the pixel data always are). The LiDAR points
 // follow lidar_sim.h: bit-identical everywhere for uniform sampling without noise; the scan
-// pattern and the noise use calib's sampling (atan2, log, cos) and match for the same C library.
+// pattern, the raycast pattern (sin, cos, atan2) and the noise use libm and match for the same
+// C library.
 #pragma once
 
 #include <dlf/calib/camera.h>
