@@ -97,6 +97,39 @@ void DrawChart(cv::Mat& img, cv::Rect area, const std::string& title, const std:
   }
 }
 
+// Baseline (a) of issue #8: zero flow, d0 = d1 = the LiDAR at t filled by nearest neighbour
+// (Euclidean, cv::distanceTransform's pixel labels).
+dlf::SceneFlow ZeroFlowNearestLidar(const dlf::SparseDepth& lidar0) {
+  const int h = lidar0.height, w = lidar0.width;
+  cv::Mat raster = lidar0.ToRaster();
+  cv::Mat not_point = raster <= 0;  // distanceTransform measures the distance to zero pixels
+  cv::Mat dist, labels;
+  cv::distanceTransform(not_point, dist, labels, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
+  std::vector<float> value_of_label(static_cast<size_t>(h) * w + 1, 0.0f);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      if (!not_point.at<uchar>(r, c)) value_of_label[labels.at<int>(r, c)] = raster.at<float>(r, c);
+  dlf::SceneFlow e;
+  e.u = cv::Mat(h, w, CV_32FC1, cv::Scalar(0.0f));
+  e.v = cv::Mat(h, w, CV_32FC1, cv::Scalar(0.0f));
+  e.d0 = cv::Mat(h, w, CV_32FC1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) e.d0.at<float>(r, c) = value_of_label[labels.at<int>(r, c)];
+  e.d1 = e.d0.clone();
+  return e;
+}
+
+// One table row of the baseline in the layout of MethodEvaluator::DenseTable.
+std::string BaselineRow(const dlf::EvaluationReport& r) {
+  std::string row = "| zero flow + NN-filled LiDAR (baseline) |";
+  for (dlf::Metric m : {dlf::Metric::kD1, dlf::Metric::kD2, dlf::Metric::kFl, dlf::Metric::kSF}) {
+    row += ' ';
+    row += dlf::pipeline::FormatNumber(r.occ[m][dlf::Region::kAll].OutlierPercent(), 2);
+    row += " |";
+  }
+  return row + " " + dlf::pipeline::FormatNumber(r.occ[dlf::Metric::kSF][dlf::Region::kAll].Epe(), 3) + " | - |\n";
+}
+
 double Now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
@@ -128,6 +161,7 @@ int main(int argc, char** argv) {
   Check(dlf::MakeDirectories(FLAGS_out));
 
   std::vector<MethodEvaluator> evals;
+  std::vector<dlf::SceneFlowEvaluator> baseline(densities.size());
   for (size_t k = 0; k < densities.size(); ++k) evals.emplace_back(po.methods);
   for (size_t k = 0; k < densities.size(); ++k) {
     for (int i = 0; i < FLAGS_frames; ++i) {
@@ -148,6 +182,7 @@ int main(int argc, char** argv) {
       gt.obj_map = f->obj_map;
       char id[16];
       std::snprintf(id, sizeof id, "%06d", i);
+      Check(baseline[k].AddFrame(id, ZeroFlowNearestLidar(in.lidar0), gt));
       for (const auto& e : r->estimates) {
         Check(evals[k].Add(e.method, id, e.flow, gt, in.lidar0, in.camera));
         evals[k].AddTime(e.method, r->MethodTotalSeconds(e.method));
@@ -162,7 +197,8 @@ int main(int argc, char** argv) {
                 FLAGS_width, FLAGS_height, (*pipe)->model_path().empty() ? "(none)" : (*pipe)->model_path().c_str());
   md += head;
   md += "### Methods at " + std::to_string(FLAGS_main_density) +
-        " LiDAR points (outliers % over all pixels, occ; SF-EPE px; time s per frame)\n\n" + evals[main_k].DenseTable();
+        " LiDAR points (outliers % over all pixels, occ; SF-EPE px; time s per frame)\n\n" + evals[main_k].DenseTable() +
+        BaselineRow(baseline[main_k].Report());
   std::vector<std::vector<double>> sf(po.methods.size()), epe(po.methods.size());
   for (const char* what : {"SF %", "SF-EPE px"}) {
     md += std::string("\n### LiDAR density sweep: ") + what + "\n\n| method |";
@@ -187,13 +223,23 @@ int main(int argc, char** argv) {
       }
       md += "\n";
     }
+    md += "| zero flow + NN-filled LiDAR (baseline) |";
+    for (size_t k = 0; k < densities.size(); ++k) {
+      const auto& c = baseline[k].Report().occ[dlf::Metric::kSF][dlf::Region::kAll];
+      md += ' ';
+      md += what[3] == '%' ? dlf::pipeline::FormatNumber(c.OutlierPercent(), 2) : dlf::pipeline::FormatNumber(c.Epe(), 3);
+      md += " |";
+    }
+    md += "\n";
   }
   md += "\n### Sparse evaluation at the LiDAR points of frame t (" + std::to_string(FLAGS_main_density) +
         " points; Fl-EPE px, Fl %, SF-EPE-3D m, SF-3D %: > 0.3 m and > 10 %)\n\n" + evals[main_k].SparseTable();
   Check(dlf::WriteFileAtomically(FLAGS_out + "/tables.md", md));
   nlohmann::json j;
-  for (size_t k = 0; k < densities.size(); ++k)
+  for (size_t k = 0; k < densities.size(); ++k) {
     j[std::to_string(densities[k])] = nlohmann::json::parse(evals[k].ToJsonText());
+    j[std::to_string(densities[k])]["zero_flow_nn_lidar"]["dense"] = nlohmann::json::parse(dlf::ToJson(baseline[k].Report()));
+  }
   Check(dlf::WriteFileAtomically(FLAGS_out + "/results.json", j.dump(1) + "\n"));
 
   cv::Mat plot(440, 1100, CV_8UC3, cv::Scalar(255, 255, 255));
