@@ -15,6 +15,7 @@ nearest-neighbour-filled LiDAR at t.
 
 import argparse
 import collections
+import csv
 import datetime
 import json
 import os
@@ -95,6 +96,62 @@ def table(title_rows):
     return "\n".join(lines)
 
 
+def read_log(path):
+    """Validation rows of a run's log.csv (trainer.CSV_FIELDS) as a list of dicts of floats."""
+    if not path or not os.path.exists(path):
+        return []
+    with open(path, newline="") as f:
+        return [{k: float(v) for k, v in row.items() if v not in ("", None)}
+                for row in csv.DictReader(f)]
+
+
+def curve_table(rows, t0_h):
+    lines = ["| step | training wall time h (all stages) | SF-EPE px @1000 | SF-EPE px @5000 |"
+             " SF % @5000 | D1 % @5000 |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {int(r['step'])} | {t0_h + r['wall_time_s'] / 3600:.2f} |"
+                     f" {r['val_SF-EPE_1000']:.2f} | {r['val_SF-EPE_5000']:.2f} |"
+                     f" {r['val_SF_5000']:.2f} | {r['val_D1_5000']:.2f} |")
+    return "\n".join(lines)
+
+
+def write_curve(rows, t0_h, path):
+    """Line chart of validation SF-EPE (1000 and 5000 points) over training wall time (PNG)."""
+    import cv2
+    img = np.full((360, 640, 3), 255, np.uint8)
+    left, right, top, bottom = 70, 620, 30, 300
+    xs = [t0_h + r["wall_time_s"] / 3600 for r in rows]
+    series = [("SF-EPE @5000", [r["val_SF-EPE_5000"] for r in rows], (200, 80, 0)),
+              ("SF-EPE @1000", [r["val_SF-EPE_1000"] for r in rows], (0, 140, 255))]
+    ys = [v for _, vals, _ in series for v in vals]
+    x0, x1 = min(xs + [t0_h]), max(xs) + 1e-6
+    y0, y1 = min(ys) * 0.95, max(ys) * 1.05
+    px = lambda x: int(left + (x - x0) / (x1 - x0) * (right - left))
+    py = lambda y: int(bottom - (y - y0) / (y1 - y0) * (bottom - top))
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    for k in range(6):
+        y = y0 + (y1 - y0) * k / 5
+        cv2.line(img, (left, py(y)), (right, py(y)), (220, 220, 220), 1)
+        cv2.putText(img, f"{y:.1f}", (8, py(y) + 4), font, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    for k in range(6):
+        x = x0 + (x1 - x0) * k / 5
+        cv2.putText(img, f"{x:.2f}", (px(x) - 14, bottom + 18), font, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.rectangle(img, (left, top), (right, bottom), (0, 0, 0), 1)
+    cv2.putText(img, "training wall time, hours (all stages)", (left + 140, bottom + 42), font, 0.45,
+                (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, "validation SF-EPE px (20 frames)", (left, 20), font, 0.45, (0, 0, 0), 1,
+                cv2.LINE_AA)
+    for i, (name, vals, colour) in enumerate(series):
+        pts = np.array([[px(x), py(y)] for x, y in zip(xs, vals)], np.int32)
+        cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
+        for p in pts:
+            cv2.circle(img, (int(p[0]), int(p[1])), 3, colour, -1, cv2.LINE_AA)
+        cv2.putText(img, name, (right - 150, top + 20 + 18 * i), font, 0.45, colour, 1, cv2.LINE_AA)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    if not cv2.imwrite(path, img):
+        raise OSError(f"{path}: cannot write the curve")
+
+
 def read_generator_info(path):
     info = {}
     if path and os.path.exists(path):
@@ -120,6 +177,10 @@ def main(argv=None):
     p.add_argument("--eval_count", type=int, default=20)
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--notes", default="", help="extra text for the model card")
+    p.add_argument("--log_csv", default=None,
+                   help="the last stage's log.csv (default: beside the checkpoint)")
+    p.add_argument("--curve", default="benchmarks/results/training-curve.png",
+                   help="PNG of validation SF-EPE over training time ('' = none)")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -174,6 +235,14 @@ def main(argv=None):
     print(f"export.py: evaluation took {time.time() - t0:.0f} s", flush=True)
     print(table(rows + base_rows), flush=True)
 
+    log_rows = read_log(args.log_csv or os.path.join(os.path.dirname(os.path.abspath(args.checkpoint)),
+                                                     "log.csv"))
+    t0_h = (total_wall_s - st["elapsed_s"]) / 3600.0
+    curve_md = curve_table(log_rows, t0_h) if log_rows else "(no log.csv found)"
+    curve_note = ""
+    if log_rows and args.curve:
+        write_curve(log_rows, t0_h, args.curve)
+        curve_note = f" (plot: `{args.curve}`)"
     widths = Widths.from_json(ck["widths"])
     preset = next((k for k, v in trainer.WIDTH_PRESETS.items() if v == widths), "custom")
     hours = st["elapsed_s"] / 3600.0
@@ -220,6 +289,12 @@ exactly N uniform points per frame (fixed seeds, no noise). Baseline (a): u = v 
 the nearest-neighbour-filled LiDAR at t. The conventional baseline (b) is not measured here.
 
 {table(rows + base_rows)}
+
+## Validation curve of the last stage
+Validation during training (trainer: first 20 validation frames, exactly N uniform points,
+seed {cfg.get('val_seed', 7)}); time axis counts the earlier stages' wall time first{curve_note}.
+
+{curve_md}
 
 {args.notes}
 """

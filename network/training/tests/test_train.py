@@ -176,3 +176,52 @@ class ExportTest(unittest.TestCase):
                 want = t.numpy().astype(np.float16).astype(np.float32)
                 got = loaded.tf_state()[name].numpy()
                 np.testing.assert_array_equal(got, want, name)
+
+
+class InitHistoryTest(unittest.TestCase):
+    """A run started from exported weights records their provenance; the exporter turns the
+    chain into stages with the total iterations and wall time."""
+
+    def test_init_provenance_is_recorded_and_staged(self):
+        sys.path.insert(0, os.path.join(HERE, ".."))
+        import export
+        with tempfile.TemporaryDirectory() as d:
+            root = fake_kitti.make_dataset(os.path.join(d, "data"), 2, 96, 160)
+            ds = data.KittiLayoutDataset(root)
+            net = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+                torch.Generator().manual_seed(1))
+            cfg = trainer.Config(widths="tiny", crop=(64, 128), batch=2, epoch_steps=100,
+                                 val_count=0, seed=3)
+            ck = os.path.join(d, "first.pt")
+            trainer.save_checkpoint(ck, net, trainer.make_optimizer(net, cfg), cfg,
+                                    {"step": 7, "elapsed_s": 30.0})
+            first = os.path.join(d, "first.safetensors")
+            export.export_fp16(trainer.load_checkpoint(ck), first,
+                               {"iterations": 7, "wall_time_s": 30.0, "loss": "multiscale"})
+            st = trainer.run(cfg, ds, None, os.path.join(d, "second"), torch.device("cpu"),
+                             max_steps=2, init_weights=first, log=quiet)
+            self.assertEqual(st["init"]["path"], "first.safetensors")
+            self.assertEqual(st["init"]["provenance"]["iterations"], 7)
+            stages = export.training_stages({"iterations": st["step"], "wall_time_s": 4.0,
+                                             "loss": "robust",
+                                             "earlier_training": st["init"]["provenance"]})
+            self.assertEqual([s["iterations"] for s in stages], [7, 2])
+            self.assertEqual([s["loss"] for s in stages], ["multiscale", "robust"])
+            self.assertAlmostEqual(sum(s["wall_time_s"] for s in stages), 34.0)
+
+    def test_curve_png_and_table(self):
+        sys.path.insert(0, os.path.join(HERE, ".."))
+        import cv2
+        import export
+        rows = [{"step": 200.0, "wall_time_s": 600.0, "val_SF-EPE_1000": 92.0,
+                 "val_SF-EPE_5000": 89.0, "val_SF_5000": 98.2, "val_D1_5000": 54.0},
+                {"step": 400.0, "wall_time_s": 1200.0, "val_SF-EPE_1000": 90.0,
+                 "val_SF-EPE_5000": 87.5, "val_SF_5000": 97.9, "val_D1_5000": 40.0}]
+        md = export.curve_table(rows, 3.0)
+        self.assertIn("| 400 | 3.33 | 90.00 | 87.50 | 97.90 | 40.00 |", md)
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "c.png")
+            export.write_curve(rows, 3.0, path)
+            img = cv2.imread(path)
+            self.assertEqual(img.shape, (360, 640, 3))
+            self.assertLess(img.mean(), 255)  # something was drawn
