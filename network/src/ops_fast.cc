@@ -180,7 +180,7 @@ struct ConvOp::Impl {
   }
 
   // Winograd rule, from timings of oneDNN 2.6 on the development CPU (2 cores, AVX-512,
-  // benchmarks/README.md): 1.3-1.9x faster than the direct NHWC convolution, reorders
+  // README.md, "Network speed"): 1.3-1.9x faster than the direct NHWC convolution, reorders
   // included, for 3x3 stride-1 convolutions with >= 64 outputs and >= 32 inputs on maps of
   // >= 400 pixels; slower for narrower layers and tiny maps.
   bool UseWinograd(int oh, int ow) const {

@@ -99,7 +99,9 @@ void ResizeNearestLegacy(const Tensor& in, int out_h, int out_w, Tensor* out);
 namespace fast {
 
 /// A prepared (transposed) convolution: weights re-laid out once, execution plans cached per
-/// input shape. Run() is not thread-safe on one object (it updates the cache).
+/// input shape. With oneDNN, a plan is its direct NHWC convolution, or for the wide 3x3
+/// stride-1 layers its Winograd F(4x4, 3x3) kernel (see SetUseWinograd); scratch buffers are
+/// per calling thread. Run() is not thread-safe on one object (it updates the cache).
 class ConvOp {
  public:
   ConvOp();
