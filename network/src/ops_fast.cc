@@ -90,7 +90,7 @@ struct ConvOp::Impl {
     // Winograd plans run on oneDNN's blocked layout: `to_blocked` reorders the NHWC input
     // into a blocked copy; the primitive writes a blocked output (nChw16c, no activation),
     // which BlockedToNhwc() converts back with the activation applied. The two blocked
-    // buffers are per-thread scratch shared by all ops (WinogradScratch), not per plan.
+    // buffers are per-thread scratch shared by all ops (thread_local in Run()), not per plan.
     bool winograd = false;
     dnnl::reorder to_blocked;
     dnnl::memory::desc blocked_src_md, blocked_dst_md;
@@ -138,7 +138,7 @@ struct ConvOp::Impl {
         if (pd.dst_desc() == blocked16) {
           weights_md = pd.weights_desc();
           plan.prim = dnnl::convolution_forward(pd);
-          plan.scratchpad_md = pd.scratchpad_desc();
+      plan.scratchpad_md = pd.scratchpad_desc();
           plan.blocked_src_md = pd.src_desc();
           plan.blocked_dst_md = pd.dst_desc();
           plan.to_blocked = dnnl::reorder(dnnl::memory(src_md, Engine(), nullptr),
@@ -158,14 +158,14 @@ struct ConvOp::Impl {
       dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
       weights_md = pd.weights_desc();
       plan.prim = dnnl::convolution_forward(pd);
-          plan.scratchpad_md = pd.scratchpad_desc();
+      plan.scratchpad_md = pd.scratchpad_desc();
     } else if (!plan.winograd) {
       dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, dnnl::algorithm::convolution_direct,
                                         src_md, w_any, b_md, dst_md, {1, 1}, {0, 0}, {1, 1}, {1, 1});
       dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
       weights_md = pd.weights_desc();
       plan.prim = dnnl::convolution_forward(pd);
-          plan.scratchpad_md = pd.scratchpad_desc();
+      plan.scratchpad_md = pd.scratchpad_desc();
     }
     // Reorder the [kh][kw][cin][cout] (= hwio) weights once into the primitive's layout.
     float* user = deconv ? phase_w.data() : w.data();
