@@ -138,7 +138,7 @@ struct ConvOp::Impl {
         if (pd.dst_desc() == blocked16) {
           weights_md = pd.weights_desc();
           plan.prim = dnnl::convolution_forward(pd);
-      plan.scratchpad_md = pd.scratchpad_desc();
+          plan.scratchpad_md = pd.scratchpad_desc();
           plan.blocked_src_md = pd.src_desc();
           plan.blocked_dst_md = pd.dst_desc();
           plan.to_blocked = dnnl::reorder(dnnl::memory(src_md, Engine(), nullptr),
