@@ -243,6 +243,8 @@ def main(argv=None):
     if log_rows and args.curve:
         write_curve(log_rows, t0_h, args.curve)
         curve_note = f" (plot: `{args.curve}`)"
+    lr_schedule = ", then ".join(f"{lr:g} from step {step}" for step, lr in st.get("lr_history", [])) \
+        or f"{cfg['lr']:g}"
     widths = Widths.from_json(ck["widths"])
     preset = next((k for k, v in trainer.WIDTH_PRESETS.items() if v == widths), "custom")
     hours = st["elapsed_s"] / 3600.0
@@ -267,7 +269,7 @@ constants, input rule resize64.
 ## Training state
 - Widths: `{preset}` = `{widths.to_json()}` ({model_lib.count_parameters(net)} parameters).
 - Last stage{' (from ' + init['path'] + ')' if init else ''}: iterations {st['step']} (batch {cfg['batch']}, random crops {cfg['crop'][0]}x{cfg['crop'][1]}),
-  loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {cfg['lr']}, coupled weight decay
+  loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {lr_schedule}, coupled weight decay
   {cfg['weight_decay']} on kernels, seed {cfg['seed']}.
 - Wall time of the last stage: {st['elapsed_s']:.0f} s ({hours:.2f} h) over {st.get('runs', 1)} run(s).
 - Hardware: {'; '.join(st.get('hardware', [])) or 'unknown'}.

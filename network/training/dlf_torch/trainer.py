@@ -337,8 +337,14 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
         model.load_state_dict(ck["model"])
         opt = make_optimizer(model, cfg)
         opt.load_state_dict(ck["optimizer"])
+        # The run's configuration wins over the learning rate and decay stored with the
+        # optimiser state (they differ only when train.py --override_config changed them).
+        for group, decay in zip(opt.param_groups, (cfg.weight_decay, 0.0)):
+            group["lr"], group["weight_decay"] = cfg.lr, decay
         torch.set_rng_state(ck["torch_rng"])
         state.update(ck["state"])
+        if "lr_history" not in state:  # checkpoints written before the history was kept
+            state["lr_history"] = [[0, ck.get("config", {}).get("lr", cfg.lr)]]
         log(f"resumed {latest}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min so far")
     else:
         gen = torch.Generator().manual_seed(cfg.seed)
@@ -359,6 +365,10 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
         opt = make_optimizer(model, cfg)
         torch.manual_seed(cfg.seed)
     state["runs"] += 1
+    # Learning rate in force from each run's first step on (the model card's schedule).
+    history = state.setdefault("lr_history", [])
+    if not history or history[-1][1] != cfg.lr:
+        history.append([state["step"], cfg.lr])
     # Data provenance for the model card (the training set may grow between runs).
     state["train_frames"] = max(state.get("train_frames", 0), len(train_set))
     state["train_root"] = str(getattr(train_set, "root", ""))

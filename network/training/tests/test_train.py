@@ -225,3 +225,20 @@ class InitHistoryTest(unittest.TestCase):
             img = cv2.imread(path)
             self.assertEqual(img.shape, (360, 640, 3))
             self.assertLess(img.mean(), 255)  # something was drawn
+
+
+class OverrideLrTest(unittest.TestCase):
+    def test_resume_with_override_uses_the_new_learning_rate_and_logs_it(self):
+        with tempfile.TemporaryDirectory() as d:
+            root = fake_kitti.make_dataset(os.path.join(d, "data"), 2, 96, 160)
+            ds = data.KittiLayoutDataset(root)
+            base = dict(widths="tiny", crop=(64, 128), batch=2, epoch_steps=100, val_count=0,
+                        seed=3)
+            run_dir = os.path.join(d, "run")
+            trainer.run(trainer.Config(lr=1e-4, **base), ds, None, run_dir, torch.device("cpu"),
+                        max_steps=1, log=quiet)
+            st = trainer.run(trainer.Config(lr=1e-5, **base), ds, None, run_dir,
+                             torch.device("cpu"), max_steps=2, log=quiet)
+            self.assertEqual(st["lr_history"], [[0, 1e-4], [1, 1e-5]])
+            ck = trainer.load_checkpoint(os.path.join(run_dir, "latest.pt"))
+            self.assertEqual([g["lr"] for g in ck["optimizer"]["param_groups"]], [1e-5, 1e-5])
