@@ -13,6 +13,7 @@
 //   DIR/sweep.png    SF % and SF-EPE against the number of points (log axis), one line per method
 //   DIR/results.json every number (dense and sparse per method and density)
 #include <dlf/core/file_util.h>
+#include <dlf/densify/densify.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/synth/dataset_writer.h>
@@ -97,25 +98,16 @@ void DrawChart(cv::Mat& img, cv::Rect area, const std::string& title, const std:
   }
 }
 
-// Baseline (a) of issue #8: zero flow, d0 = d1 = the LiDAR at t filled by nearest neighbour
-// (Euclidean, cv::distanceTransform's pixel labels).
+// Baseline (a) of issue #8: zero flow, d0 = d1 = the LiDAR at t filled by its Euclidean
+// nearest point (densify::NearestFill).
 dlf::SceneFlow ZeroFlowNearestLidar(const dlf::SparseDepth& lidar0) {
-  const int h = lidar0.height, w = lidar0.width;
-  cv::Mat raster = lidar0.ToRaster();
-  cv::Mat not_point = raster <= 0;  // distanceTransform measures the distance to zero pixels
-  cv::Mat dist, labels;
-  cv::distanceTransform(not_point, dist, labels, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
-  std::vector<float> value_of_label(static_cast<size_t>(h) * w + 1, 0.0f);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c)
-      if (!not_point.at<uchar>(r, c)) value_of_label[labels.at<int>(r, c)] = raster.at<float>(r, c);
+  auto fill = dlf::densify::NearestFill(lidar0.ToRaster());
+  Check(fill.status());
   dlf::SceneFlow e;
-  e.u = cv::Mat(h, w, CV_32FC1, cv::Scalar(0.0f));
-  e.v = cv::Mat(h, w, CV_32FC1, cv::Scalar(0.0f));
-  e.d0 = cv::Mat(h, w, CV_32FC1);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) e.d0.at<float>(r, c) = value_of_label[labels.at<int>(r, c)];
-  e.d1 = e.d0.clone();
+  e.u = cv::Mat(lidar0.height, lidar0.width, CV_32FC1, cv::Scalar(0.0f));
+  e.v = e.u.clone();
+  e.d0 = *fill;
+  e.d1 = fill->clone();
   return e;
 }
 

@@ -322,6 +322,19 @@ Status DensifyOptions::Validate() const {
   return see_through.Validate().WithContext("densify options");
 }
 
+Result<cv::Mat> NearestFill(const cv::Mat& sparse_raster) {
+  if (sparse_raster.empty() || sparse_raster.type() != CV_32FC1)
+    return Status::Error("NearestFill: the sparse raster must be a non-empty CV_32FC1 map");
+  std::vector<PixelPoint> pts;
+  for (int r = 0; r < sparse_raster.rows; ++r)
+    for (int c = 0; c < sparse_raster.cols; ++c) {
+      const float d = sparse_raster.at<float>(r, c);
+      if (std::isfinite(d) && d > 0) pts.push_back({c, r, d, 1.0f});
+    }
+  if (pts.empty()) return cv::Mat(sparse_raster.size(), CV_32FC1, cv::Scalar(0.0f));
+  return EuclideanNearestFill(pts, sparse_raster.rows, sparse_raster.cols);
+}
+
 std::vector<bool> DetectSeeThrough(const std::vector<LidarPoint>& points, int width, int height,
                                    const SeeThroughOptions& o) {
   std::vector<bool> flags(points.size(), false);

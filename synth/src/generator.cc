@@ -297,10 +297,8 @@ double IntersectCylinder(V3 o, V3 d, double r, double hh) {
   return (tn <= tf && tn > 0) ? tn : kInf;
 }
 
-double IntersectObject(const Object& ob, int f, V3 dir) {
-  const Rigid& of = ob.object_from_frame[f];
-  const V3 o = of.t;         // camera centre in object coordinates
-  const V3 d = of.R * dir;   // ray direction in object coordinates (same parameter t)
+// Entry distance of the ray o + t d (object coordinates) into the object, or +inf.
+double IntersectLocal(const Object& ob, V3 o, V3 d) {
   switch (ob.kind) {
     case ShapeKind::kSphere: return IntersectSphere(o, d, ob.he.x);
     case ShapeKind::kBox:
@@ -309,6 +307,13 @@ double IntersectObject(const Object& ob, int f, V3 dir) {
     case ShapeKind::kPole: return IntersectCylinder(o, d, ob.he.x, ob.he.y);
   }
   return kInf;
+}
+
+// A ray from the camera centre of frame f: the centre in object coordinates is of.t, the
+// direction of.R * dir (same parameter t).
+double IntersectObject(const Object& ob, int f, V3 dir) {
+  const Rigid& of = ob.object_from_frame[f];
+  return IntersectLocal(ob, of.t, of.R * dir);
 }
 
 V3 LocalNormal(const Object& ob, V3 p) {
@@ -379,16 +384,7 @@ double CastRayFrom(const Scene& s, int f, V3 origin, V3 dir) {
   }
   for (const Object& ob : s.objects) {
     const Rigid& of = ob.object_from_frame[f];
-    const V3 o = of * origin, d = of.R * dir;
-    double t = kInf;
-    switch (ob.kind) {
-      case ShapeKind::kSphere: t = IntersectSphere(o, d, ob.he.x); break;
-      case ShapeKind::kBox:
-      case ShapeKind::kSlab: t = IntersectBox(o, d, ob.he); break;
-      case ShapeKind::kCylinder:
-      case ShapeKind::kPole: t = IntersectCylinder(o, d, ob.he.x, ob.he.y); break;
-    }
-    if (t < best) best = t;
+    best = std::min(best, IntersectLocal(ob, of * origin, of.R * dir));
   }
   return best;
 }

@@ -54,6 +54,7 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
     so.rings = options.scan_lines;
     so.elevation_min_deg = options.scan_elevation_min_deg;
     so.elevation_max_deg = options.scan_elevation_max_deg;
+    so.sensor_in_camera = options.sensor_in_camera;
     auto s = calib::SampleScanLines(disparity, camera, so);
     if (!s.ok()) return s.status();
     // Coarsen the azimuth step until about num_points remain (the count falls like 1 / step

@@ -157,6 +157,29 @@ SeeThroughScene MakeSeeThroughScene() {
   return s;
 }
 
+// Two points: every pixel takes the value of the nearer one (Euclidean), hand-checked at
+// pixels well away from the bisector; no point gives zeros; a wrong type is an error.
+TEST(NearestFillTest, EveryPixelTakesItsEuclideanNearestPoint) {
+  cv::Mat raster(20, 30, CV_32FC1, cv::Scalar(0.0f));
+  raster.at<float>(5, 4) = 10.0f;
+  raster.at<float>(15, 25) = 40.0f;
+  raster.at<float>(0, 0) = std::nanf("");  // not a point
+  auto f = NearestFill(raster);
+  ASSERT_TRUE(f.ok()) << f.message();
+  for (int r = 0; r < 20; ++r)
+    for (int c = 0; c < 30; ++c) {
+      const double d1 = std::hypot(r - 5, c - 4), d2 = std::hypot(r - 15, c - 25);
+      if (std::abs(d1 - d2) < 1.5) continue;  // the 5x5 mask approximates L2 near the bisector
+      EXPECT_EQ(f->at<float>(r, c), d1 < d2 ? 10.0f : 40.0f) << r << "," << c;
+    }
+  auto empty = NearestFill(cv::Mat(4, 4, CV_32FC1, cv::Scalar(0.0f)));
+  ASSERT_TRUE(empty.ok());
+  EXPECT_EQ(cv::countNonZero(*empty), 0);
+  auto bad = NearestFill(cv::Mat(4, 4, CV_8UC1, cv::Scalar(1)));
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("CV_32FC1"), std::string::npos) << bad.message();
+}
+
 TEST(SeeThroughTest, FlagsBackgroundPointsInsideForeground) {
   const auto scene = MakeSeeThroughScene();
   SeeThroughOptions opt;

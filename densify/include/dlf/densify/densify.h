@@ -160,6 +160,11 @@ Result<DensifyResult> Densify(const cv::Mat& rgb, const SparseDepth& sparse,
 Result<DensifyResult> Densify(const cv::Mat& rgb, const cv::Mat& sparse_raster,
                               const DensifyOptions& options = {});
 
+/// Euclidean nearest-point fill of a sparse raster (CV_32FC1; points = finite values > 0):
+/// every pixel takes the value of its nearest point (cv::distanceTransform, 5x5 mask).
+/// Without any point the result is all zeros. Errors: empty or not CV_32FC1.
+Result<cv::Mat> NearestFill(const cv::Mat& sparse_raster);
+
 /// Flags see-through points; returns one flag per element of `points` (pixel coordinates
 /// are rounded; all points are assumed to lie in a width x height image).
 std::vector<bool> DetectSeeThrough(const std::vector<LidarPoint>& points, int width, int height,

@@ -12,7 +12,7 @@
 // Patterns:
 //  - kUniform: exactly num_points distinct pixels (fewer when fewer have a surface) drawn
 //    uniformly (calib::SampleUniform).
-//  - kScanLines: a rotating multi-beam LiDAR 8 cm above and 27 cm behind the camera
+//  - kScanLines: a rotating multi-beam LiDAR at sensor_in_camera (default 8 cm above, 27 cm behind)
 //    (calib::SampleScanLines, HDL-64E-like beams). The azimuth step is chosen so that about
 //    num_points land in the image: the pattern is sampled at 0.08 deg and, while that gives
 //    more than 1.03 * num_points, again with the step scaled up by the ratio (at most 8 times).
@@ -32,6 +32,7 @@
 #pragma once
 
 #include <dlf/calib/camera.h>
+#include <dlf/calib/sampling.h>
 #include <dlf/core/status.h>
 #include <dlf/core/types.h>
 
@@ -52,9 +53,9 @@ struct LidarOptions {
   int scan_lines = 64;                   ///< beams of the scan pattern (>= 1). Default 64 (HDL-64E).
   double scan_elevation_min_deg = -24.8; ///< lowest beam, degrees (up positive). Default HDL-64E.
   double scan_elevation_max_deg = 2.0;   ///< highest beam, degrees (> min).
-  /// Sensor position in the camera frame (metres) for kRaycast. Default KITTI-like: 8 cm
-  /// above (y = -0.08) and 27 cm behind (z = -0.27) the camera.
-  Eigen::Vector3d sensor_in_camera = Eigen::Vector3d(0.0, -0.08, -0.27);
+  /// Sensor position in the camera frame (metres) for kScanLines and kRaycast. Default
+  /// calib::ScanLineOptions' (KITTI-like: 8 cm above, 27 cm behind the camera).
+  Eigen::Vector3d sensor_in_camera = calib::ScanLineOptions().sensor_in_camera;
   double max_range_m = 120.0;  ///< kRaycast: hits farther than this are lost (> 0). HDL-64E ~120 m.
   double range_noise_sigma = 0.0;  ///< metres, >= 0. Default 0 (exact depths).
   double outlier_fraction = 0.0;   ///< [0, 1]. Default 0.
