@@ -33,6 +33,10 @@ from dlf_torch.model import DeepLiDARFlow, Widths  # noqa: E402
 CACHE = os.environ.get("DLF_CACHE", "/work/cache")
 
 
+CURVE_KEYS = ("step", "wall_time_s", "val_SF-EPE_1000", "val_SF-EPE_5000", "val_SF_5000",
+              "val_D1_5000")
+
+
 def training_stages(provenance):
     """The training stages, oldest first, from a provenance record whose `earlier_training`
     holds the provenance of the weights it was initialised from (recursively)."""
@@ -43,9 +47,62 @@ def training_stages(provenance):
                        "loss": p.get("loss"), "batch": p.get("batch"), "crop": p.get("crop", []),
                        "hardware": p.get("hardware", []),
                        "generator_commit": p.get("generator_commit", "unknown"),
-                       "train_frames": p.get("train_frames", "?")})
+                       "train_frames": p.get("train_frames", "?"),
+                       "curve": p.get("validation_curve"), "record": p})
         p = p.get("earlier_training")
     return stages[::-1]
+
+
+def compact_curve(rows):
+    """Validation rows (dicts) -> lists in CURVE_KEYS order (None where a value is missing), the
+    form stored in the provenance so that the curve travels with the weights."""
+    return [[r.get(k) for k in CURVE_KEYS] for r in rows]
+
+
+def read_history_csv(path):
+    """Validation curves of earlier stages whose weights do not carry one (exported before the
+    curve was stored): CSV with a `stage` column (1 = the first stage) and the CURVE_KEYS
+    columns, empty where a value was not recorded. Returns {stage: compact curve}."""
+    out = {}
+    if not path:
+        return out
+    with open(path, newline="") as f:
+        for i, row in enumerate(csv.DictReader(f)):
+            try:
+                stage = int(row["stage"])
+                vals = [float(row[k]) if row.get(k) not in ("", None) else None
+                        for k in CURVE_KEYS]
+            except (KeyError, ValueError) as e:
+                raise ValueError(f"{path}: row {i + 2}: {e!r} (needs stage and "
+                                 f"{', '.join(CURVE_KEYS)})") from None
+            if vals[0] is None or vals[3] is None:
+                raise ValueError(f"{path}: row {i + 2}: step and val_SF-EPE_5000 are required")
+            out.setdefault(stage, []).append(vals)
+    return out
+
+
+def combined_curve(stages, history=None):
+    """One validation curve over all stages: points with the stage, the step within it, the
+    iteration count and the training wall time in hours counted from the first stage's start.
+    A stage without a stored curve takes `history[stage]` (and stores it in its provenance
+    record, so that the exported weights carry it). Where a row has no wall time it is
+    estimated from the step at the stage's mean time per iteration (`time_estimated`)."""
+    points, t0, it0 = [], 0.0, 0
+    for k, s in enumerate(stages, start=1):
+        curve = s["curve"]
+        if curve is None and history and k in history:
+            curve = history[k]
+            s["record"]["validation_curve"] = curve
+        for vals in curve or []:
+            r = dict(zip(CURVE_KEYS, vals))
+            estimated = r["wall_time_s"] is None
+            wall = (r["step"] / s["iterations"] * s["wall_time_s"] if estimated and s["iterations"]
+                    else (r["wall_time_s"] or 0.0))
+            points.append({**r, "stage": k, "iteration": it0 + int(r["step"]),
+                           "t_h": (t0 + wall) / 3600.0, "time_estimated": estimated})
+        t0 += s["wall_time_s"]
+        it0 += s["iterations"]
+    return points
 
 
 def export_fp16(ck, out_path, provenance):
@@ -105,26 +162,33 @@ def read_log(path):
                 for row in csv.DictReader(f)]
 
 
-def curve_table(rows, t0_h):
-    lines = ["| step | training wall time h (all stages) | SF-EPE px @1000 | SF-EPE px @5000 |"
-             " SF % @5000 | D1 % @5000 |", "|---|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {int(r['step'])} | {t0_h + r['wall_time_s'] / 3600:.2f} |"
-                     f" {r['val_SF-EPE_1000']:.2f} | {r['val_SF-EPE_5000']:.2f} |"
-                     f" {r['val_SF_5000']:.2f} | {r['val_D1_5000']:.2f} |")
+def _fmt(v, digits=2):
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def curve_table(points):
+    lines = ["| stage | step | iterations (all stages) | training wall time h (all stages) |"
+             " SF-EPE px @1000 | SF-EPE px @5000 | SF % @5000 | D1 % @5000 |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in points:
+        t = _fmt(r["t_h"]) + (" (est.)" if r["time_estimated"] else "")
+        lines.append(f"| {r['stage']} | {int(r['step'])} | {r['iteration']} | {t} |"
+                     f" {_fmt(r['val_SF-EPE_1000'])} | {_fmt(r['val_SF-EPE_5000'])} |"
+                     f" {_fmt(r['val_SF_5000'])} | {_fmt(r['val_D1_5000'])} |")
     return "\n".join(lines)
 
 
-def write_curve(rows, t0_h, path):
-    """Line chart of validation SF-EPE (1000 and 5000 points) over training wall time (PNG)."""
+def write_curve(points, path, stage_starts_h=()):
+    """Line chart of validation SF-EPE (1000 and 5000 points) over training wall time (PNG),
+    with a vertical line where each later stage starts."""
     import cv2
     img = np.full((360, 640, 3), 255, np.uint8)
     left, right, top, bottom = 70, 620, 30, 300
-    xs = [t0_h + r["wall_time_s"] / 3600 for r in rows]
-    series = [("SF-EPE @5000", [r["val_SF-EPE_5000"] for r in rows], (200, 80, 0)),
-              ("SF-EPE @1000", [r["val_SF-EPE_1000"] for r in rows], (0, 140, 255))]
-    ys = [v for _, vals, _ in series for v in vals]
-    x0, x1 = min(xs + [t0_h]), max(xs) + 1e-6
+    series = [("SF-EPE @5000", "val_SF-EPE_5000", (200, 80, 0)),
+              ("SF-EPE @1000", "val_SF-EPE_1000", (0, 140, 255))]
+    xs = [r["t_h"] for r in points]
+    ys = [r[key] for _, key, _ in series for r in points if r[key] is not None]
+    x0, x1 = min(xs + [0.0]), max(xs) + 1e-6
     y0, y1 = min(ys) * 0.95, max(ys) * 1.05
     px = lambda x: int(left + (x - x0) / (x1 - x0) * (right - left))
     py = lambda y: int(bottom - (y - y0) / (y1 - y0) * (bottom - top))
@@ -136,14 +200,18 @@ def write_curve(rows, t0_h, path):
     for k in range(6):
         x = x0 + (x1 - x0) * k / 5
         cv2.putText(img, f"{x:.2f}", (px(x) - 14, bottom + 18), font, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    for x in stage_starts_h:
+        cv2.line(img, (px(x), top), (px(x), bottom), (160, 160, 160), 1)
     cv2.rectangle(img, (left, top), (right, bottom), (0, 0, 0), 1)
     cv2.putText(img, "training wall time, hours (all stages)", (left + 140, bottom + 42), font, 0.45,
                 (0, 0, 0), 1, cv2.LINE_AA)
     cv2.putText(img, "validation SF-EPE px (20 frames)", (left, 20), font, 0.45, (0, 0, 0), 1,
                 cv2.LINE_AA)
-    for i, (name, vals, colour) in enumerate(series):
-        pts = np.array([[px(x), py(y)] for x, y in zip(xs, vals)], np.int32)
-        cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
+    for i, (name, key, colour) in enumerate(series):
+        pts = np.array([[px(r["t_h"]), py(r[key])] for r in points if r[key] is not None],
+                       np.int32)
+        if len(pts):
+            cv2.polylines(img, [pts], False, colour, 2, cv2.LINE_AA)
         for p in pts:
             cv2.circle(img, (int(p[0]), int(p[1])), 3, colour, -1, cv2.LINE_AA)
         cv2.putText(img, name, (right - 150, top + 20 + 18 * i), font, 0.45, colour, 1, cv2.LINE_AA)
@@ -179,6 +247,9 @@ def main(argv=None):
     p.add_argument("--notes", default="", help="extra text for the model card")
     p.add_argument("--log_csv", default=None,
                    help="the last stage's log.csv (default: beside the checkpoint)")
+    p.add_argument("--history_csv", default="benchmarks/results/training-history.csv",
+                   help="validation curves of earlier stages whose weights do not carry one"
+                        " ('' = none; see read_history_csv)")
     p.add_argument("--curve", default="benchmarks/results/training-curve.png",
                    help="PNG of validation SF-EPE over training time ('' = none)")
     args = p.parse_args(argv)
@@ -206,7 +277,18 @@ def main(argv=None):
     }
     if init:
         provenance["earlier_training"] = init["provenance"]
+    # This stage's validation curve up to the exported step (later rows are not part of it).
+    log_rows = [r for r in read_log(args.log_csv or os.path.join(
+        os.path.dirname(os.path.abspath(args.checkpoint)), "log.csv")) if r["step"] <= st["step"]]
+    provenance["validation_curve"] = compact_curve(log_rows)
+    try:
+        history = read_history_csv(args.history_csv) if args.history_csv and \
+            os.path.exists(args.history_csv) else {}
+    except (ValueError, OSError) as e:
+        print(f"export.py: {e}", file=sys.stderr)
+        return 2
     stages = training_stages(provenance)
+    points = combined_curve(stages, history)  # also stores the filled-in curves in provenance
     total_iterations = sum(x["iterations"] for x in stages)
     total_wall_s = sum(x["wall_time_s"] for x in stages)
     provenance["total_iterations"] = total_iterations
@@ -235,14 +317,18 @@ def main(argv=None):
     print(f"export.py: evaluation took {time.time() - t0:.0f} s", flush=True)
     print(table(rows + base_rows), flush=True)
 
-    log_rows = read_log(args.log_csv or os.path.join(os.path.dirname(os.path.abspath(args.checkpoint)),
-                                                     "log.csv"))
-    t0_h = (total_wall_s - st["elapsed_s"]) / 3600.0
-    curve_md = curve_table(log_rows, t0_h) if log_rows else "(no log.csv found)"
+    curve_md = curve_table(points) if points else "(no validation curve recorded)"
     curve_note = ""
-    if log_rows and args.curve:
-        write_curve(log_rows, t0_h, args.curve)
-        curve_note = f" (plot: `{args.curve}`)"
+    if points and args.curve:
+        starts, t = [], 0.0
+        for s in stages[:-1]:
+            t += s["wall_time_s"]
+            starts.append(t / 3600.0)
+        write_curve(points, args.curve, starts)
+        curve_note = f" (plot: `{args.curve}`, grey lines = stage starts)"
+    missing = [str(k) for k, s in enumerate(stages, start=1) if not s["record"].get("validation_curve")]
+    if missing:
+        curve_note += f"; no curve recorded for stage(s) {', '.join(missing)}"
     lr_schedule = ", then ".join(f"{lr:g} from step {step}" for step, lr in st.get("lr_history", [])) \
         or f"{cfg['lr']:g}"
     widths = Widths.from_json(ck["widths"])
@@ -292,9 +378,11 @@ the nearest-neighbour-filled LiDAR at t. The conventional baseline (b) is not me
 
 {table(rows + base_rows)}
 
-## Validation curve of the last stage
+## Validation curve (all stages)
 Validation during training (trainer: first 20 validation frames, exactly N uniform points,
-seed {cfg.get('val_seed', 7)}); time axis counts the earlier stages' wall time first{curve_note}.
+seed {cfg.get('val_seed', 7)}), up to each stage's exported step; wall time counted from the
+first stage's start{curve_note}. "(est.)": the row's wall time was not recorded and is the step
+times the stage's mean time per iteration.
 
 {curve_md}
 

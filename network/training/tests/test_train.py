@@ -209,22 +209,51 @@ class InitHistoryTest(unittest.TestCase):
             self.assertEqual([s["loss"] for s in stages], ["multiscale", "robust"])
             self.assertAlmostEqual(sum(s["wall_time_s"] for s in stages), 34.0)
 
-    def test_curve_png_and_table(self):
+    def test_curve_over_all_stages_png_and_table(self):
         sys.path.insert(0, os.path.join(HERE, ".."))
         import cv2
         import export
-        rows = [{"step": 200.0, "wall_time_s": 600.0, "val_SF-EPE_1000": 92.0,
-                 "val_SF-EPE_5000": 89.0, "val_SF_5000": 98.2, "val_D1_5000": 54.0},
-                {"step": 400.0, "wall_time_s": 1200.0, "val_SF-EPE_1000": 90.0,
-                 "val_SF-EPE_5000": 87.5, "val_SF_5000": 97.9, "val_D1_5000": 40.0}]
-        md = export.curve_table(rows, 3.0)
-        self.assertIn("| 400 | 3.33 | 90.00 | 87.50 | 97.90 | 40.00 |", md)
+        # Stage 1 (1000 iterations, 3600 s) carries no curve: it comes from the history CSV,
+        # one row without a wall time (estimated from the step: 500 / 1000 * 3600 s).
+        # Stage 2 (400 iterations, 1200 s) carries its own curve.
+        stage2_curve = export.compact_curve([
+            {"step": 200.0, "wall_time_s": 600.0, "val_SF-EPE_1000": 92.0,
+             "val_SF-EPE_5000": 89.0, "val_SF_5000": 98.2, "val_D1_5000": 54.0},
+            {"step": 400.0, "wall_time_s": 1200.0, "val_SF-EPE_1000": 90.0,
+             "val_SF-EPE_5000": 87.5, "val_SF_5000": 97.9, "val_D1_5000": 40.0}])
+        prov = {"iterations": 400, "wall_time_s": 1200.0, "validation_curve": stage2_curve,
+                "earlier_training": {"iterations": 1000, "wall_time_s": 3600.0}}
         with tempfile.TemporaryDirectory() as d:
+            hist = os.path.join(d, "h.csv")
+            with open(hist, "w") as f:
+                f.write("stage,step,wall_time_s,val_SF-EPE_1000,val_SF-EPE_5000,val_SF_5000,"
+                        "val_D1_5000,source\n1,500,,,101.5,,,quoted\n1,1000,3600,,95.0,98.5,60,x\n")
+            stages = export.training_stages(prov)
+            points = export.combined_curve(stages, export.read_history_csv(hist))
+            self.assertEqual([(p["stage"], p["iteration"]) for p in points],
+                             [(1, 500), (1, 1000), (2, 1200), (2, 1400)])
+            self.assertEqual([round(p["t_h"], 4) for p in points],
+                             [0.5, 1.0, round(4200 / 3600, 4), round(4800 / 3600, 4)])
+            self.assertEqual([p["time_estimated"] for p in points], [True, False, False, False])
+            # The filled-in stage-1 curve is stored in the provenance chain.
+            self.assertEqual(len(prov["earlier_training"]["validation_curve"]), 2)
+            md = export.curve_table(points)
+            self.assertIn("| 1 | 500 | 500 | 0.50 (est.) | - | 101.50 | - | - |", md)
+            self.assertIn("| 2 | 400 | 1400 | 1.33 | 90.00 | 87.50 | 97.90 | 40.00 |", md)
             path = os.path.join(d, "c.png")
-            export.write_curve(rows, 3.0, path)
+            export.write_curve(points, path, [1.0])
             img = cv2.imread(path)
             self.assertEqual(img.shape, (360, 640, 3))
             self.assertLess(img.mean(), 255)  # something was drawn
+            with open(hist, "w") as f:
+                f.write("stage,step,wall_time_s,val_SF-EPE_1000,val_SF-EPE_5000\n1,abc,,,3\n")
+            with self.assertRaisesRegex(ValueError, "h.csv: row 2"):
+                export.read_history_csv(hist)
+            with open(hist, "w") as f:
+                f.write("stage,step,wall_time_s,val_SF-EPE_1000,val_SF-EPE_5000,val_SF_5000,"
+                        "val_D1_5000\n1,100,,,,,\n")
+            with self.assertRaisesRegex(ValueError, "step and val_SF-EPE_5000 are required"):
+                export.read_history_csv(hist)
 
 
 class OverrideLrTest(unittest.TestCase):
