@@ -374,7 +374,8 @@ constants, input rule resize64.
 ## Metrics (exported fp16 weights)
 Per-frame averages of section 7 over the first frames of each split, full resolution, LiDAR =
 exactly N uniform points per frame (fixed seeds, no noise). Baseline (a): u = v = 0, d0 = d1 =
-the nearest-neighbour-filled LiDAR at t. The conventional baseline (b) is not measured here.
+the nearest-neighbour-filled LiDAR at t. The conventional baseline (b) runs in the C++
+pipeline (`dlf-eval-tables`), not in this script.
 
 {table(rows + base_rows)}
 
