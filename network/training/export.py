@@ -31,6 +31,7 @@ from dlf_torch import data, metrics, model as model_lib, safetensors_io, trainer
 from dlf_torch.model import DeepLiDARFlow, Widths  # noqa: E402
 
 CACHE = os.environ.get("DLF_CACHE", "/work/cache")
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 CURVE_KEYS = ("step", "wall_time_s", "val_SF-EPE_1000", "val_SF-EPE_5000", "val_SF_5000",
@@ -64,8 +65,6 @@ def read_history_csv(path):
     curve was stored): CSV with a `stage` column (1 = the first stage) and the CURVE_KEYS
     columns, empty where a value was not recorded. Returns {stage: compact curve}."""
     out = {}
-    if not path:
-        return out
     with open(path, newline="") as f:
         for i, row in enumerate(csv.DictReader(f)):
             try:
@@ -81,14 +80,23 @@ def read_history_csv(path):
     return out
 
 
+def stage_starts_s(stages):
+    """Training wall time (s) at which each stage starts, counted from the first one's start."""
+    starts, t = [], 0.0
+    for s in stages:
+        starts.append(t)
+        t += s["wall_time_s"]
+    return starts
+
+
 def combined_curve(stages, history=None):
     """One validation curve over all stages: points with the stage, the step within it, the
     iteration count and the training wall time in hours counted from the first stage's start.
     A stage without a stored curve takes `history[stage]` (and stores it in its provenance
     record, so that the exported weights carry it). Where a row has no wall time it is
     estimated from the step at the stage's mean time per iteration (`time_estimated`)."""
-    points, t0, it0 = [], 0.0, 0
-    for k, s in enumerate(stages, start=1):
+    points, it0 = [], 0
+    for k, (s, t0) in enumerate(zip(stages, stage_starts_s(stages)), start=1):
         curve = s["curve"]
         if curve is None and history and k in history:
             curve = history[k]
@@ -100,7 +108,6 @@ def combined_curve(stages, history=None):
                     else (r["wall_time_s"] or 0.0))
             points.append({**r, "stage": k, "iteration": it0 + int(r["step"]),
                            "t_h": (t0 + wall) / 3600.0, "time_estimated": estimated})
-        t0 += s["wall_time_s"]
         it0 += s["iterations"]
     return points
 
@@ -247,7 +254,8 @@ def main(argv=None):
     p.add_argument("--notes", default="", help="extra text for the model card")
     p.add_argument("--log_csv", default=None,
                    help="the last stage's log.csv (default: beside the checkpoint)")
-    p.add_argument("--history_csv", default="benchmarks/results/training-history.csv",
+    p.add_argument("--history_csv",
+                   default=os.path.join(REPO, "benchmarks", "results", "training-history.csv"),
                    help="validation curves of earlier stages whose weights do not carry one"
                         " ('' = none; see read_history_csv)")
     p.add_argument("--curve", default="benchmarks/results/training-curve.png",
@@ -282,8 +290,7 @@ def main(argv=None):
         os.path.dirname(os.path.abspath(args.checkpoint)), "log.csv")) if r["step"] <= st["step"]]
     provenance["validation_curve"] = compact_curve(log_rows)
     try:
-        history = read_history_csv(args.history_csv) if args.history_csv and \
-            os.path.exists(args.history_csv) else {}
+        history = read_history_csv(args.history_csv) if args.history_csv else {}
     except (ValueError, OSError) as e:
         print(f"export.py: {e}", file=sys.stderr)
         return 2
@@ -320,11 +327,7 @@ def main(argv=None):
     curve_md = curve_table(points) if points else "(no validation curve recorded)"
     curve_note = ""
     if points and args.curve:
-        starts, t = [], 0.0
-        for s in stages[:-1]:
-            t += s["wall_time_s"]
-            starts.append(t / 3600.0)
-        write_curve(points, args.curve, starts)
+        write_curve(points, args.curve, [t / 3600.0 for t in stage_starts_s(stages)[1:]])
         curve_note = f" (plot: `{args.curve}`, grey lines = stage starts)"
     missing = [str(k) for k, s in enumerate(stages, start=1) if not s["record"].get("validation_curve")]
     if missing:
