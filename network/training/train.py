@@ -63,6 +63,10 @@ def build_parser():
     p.add_argument("--val_seed", type=int, default=7)
     p.add_argument("--ckpt_minutes", type=float, default=10.0)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--cv_step_gain", type=float, default=1.0,
+                   help="multiply the Adam step of the estimators' cost-volume kernel slices"
+                        " by this (81 = train as if the cost volume had PWC-Net's scale;"
+                        " dlf_torch/trainer.py train_step)")
     p.add_argument("--max_minutes", type=float, default=None, help="stop this run after")
     p.add_argument("--max_steps", type=int, default=None, help="stop at this total step")
     p.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:k]")
@@ -75,7 +79,8 @@ def build_parser():
 
 CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", "aug",
                "scan_probability", "noise_sigma_max", "outlier_max", "density_min",
-               "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes")
+               "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes",
+               "cv_step_gain")
 
 
 def main(argv=None):

@@ -20,7 +20,7 @@ import time
 import numpy as np
 import torch
 
-from . import augment, losses, metrics, preprocess, sampling
+from . import augment, losses, metrics, ops, preprocess, sampling
 from .model import KITTI_PREPROCESSING, DeepLiDARFlow, Widths
 
 WIDTH_PRESETS = {
@@ -86,6 +86,7 @@ class Config:
         self.val_points = (1000, 5000)
         self.val_seed = 7
         self.ckpt_minutes = 10.0
+        self.cv_step_gain = 1.0
         for k, v in kw.items():
             if not hasattr(self, k):
                 raise ValueError(f"unknown training option {k!r}")
@@ -104,6 +105,8 @@ class Config:
             raise ValueError("need 0 < density_min <= density_max <= 1")
         if self.epoch_steps < 1 or self.val_count < 0 or self.ckpt_minutes <= 0:
             raise ValueError("epoch_steps >= 1, val_count >= 0, ckpt_minutes > 0 required")
+        if not (math.isfinite(self.cv_step_gain) and self.cv_step_gain > 0):
+            raise ValueError(f"cv_step_gain must be finite and > 0, got {self.cv_step_gain}")
 
     def to_dict(self):
         d = dict(vars(self))
@@ -180,14 +183,39 @@ def make_optimizer(model, cfg):
         lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
 
 
+def cost_volume_kernels(model):
+    """The cost-volume input slices of every estimator's conv1 kernel: a list of (weight
+    parameter [Cout, Cin, 3, 3], slice of its first 81 input channels, section 3.6)."""
+    n_cv = (2 * ops.COST_VOLUME_RANGE + 1) ** 2
+    return [(est["conv1"].weight, slice(0, n_cv)) for est in model.estimators]
+
+
 def train_step(model, opt, batch, cfg, device):
+    """One Adam step. With cfg.cv_step_gain = g != 1 the step taken by the cost-volume slices
+    of the estimators' conv1 kernels is multiplied by g after Adam's update.
+
+    Why: the authors' cost volume is divided by 81 on top of the channel mean (section 2.7,
+    oddity 3), so its values are ~100x smaller than the 64 feature channels beside it and, at
+    a normal learning rate, the estimators learn to regress flow from the features while the
+    matching signal stays negligible. Adam's step does not depend on the gradient's scale, so
+    scaling the slice's step by g is the same as training the kernel as g * V with V the
+    parameter, i.e. training a network whose cost volume is g times larger (g = 81: the usual
+    PWC-Net normalisation), while the graph and the stored kernel keep the authors' form
+    (weight decay aside, which this leaves at its step size). Inference is unchanged."""
     x, gt, valid, _ = batch
     x, gt, valid = x.to(device), gt.to(device), valid.to(device)
     out = model(x)
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
     opt.zero_grad(set_to_none=True)
     loss.backward()
+    gain = float(getattr(cfg, "cv_step_gain", 1.0))
+    before = []
+    if gain != 1.0:
+        before = [(w, sl, w.detach()[:, sl].clone()) for w, sl in cost_volume_kernels(model)]
     opt.step()
+    with torch.no_grad():
+        for w, sl, old in before:
+            w[:, sl] = old + gain * (w[:, sl] - old)
     return float(loss.detach())
 
 

@@ -133,6 +133,41 @@ class TrainerTest(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "bad.pt"):
             trainer.load_checkpoint(path)
 
+    def test_cost_volume_step_gain_scales_only_the_cost_volume_slices(self):
+        # Adam's first step from a fresh state is -lr * g / (|g| + eps) per element (analytic,
+        # independent of the gradient's scale). With weight decay 0 and cv_step_gain 5 the 81
+        # cost-volume input channels of every estimator conv1 kernel must move 5 times that,
+        # every other parameter exactly that.
+        lr, gain = 1e-3, 5.0
+        cfg = self.cfg(weight_decay=0.0, lr=lr, cv_step_gain=gain)
+        model = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(11))
+        batch = trainer.make_batch(self.ds, cfg, 0)
+        x, gt, valid, _ = batch
+        losses.multiscale_loss(model(x).multiscale, gt, valid).backward()
+        grads = {n: p.grad.clone() for n, p in model.named_parameters()}
+        before = {n: p.detach().clone() for n, p in model.named_parameters()}
+        model.zero_grad(set_to_none=True)
+        opt = trainer.make_optimizer(model, cfg)
+        trainer.train_step(model, opt, batch, cfg, torch.device("cpu"))
+        cv = {id(w) for w, _ in trainer.cost_volume_kernels(model)}
+        self.assertEqual(len(cv), 5)
+        checked_cv = 0
+        for n, p in model.named_parameters():
+            g = grads[n]
+            expect = -lr * g / (g.abs() + 1e-8)
+            if id(p) in cv:
+                self.assertEqual(p.shape[1] - 81 in (2 * 4, 2 * 4 + 8), True)
+                expect[:, :81] *= gain
+                checked_cv += int((g[:, :81] != 0).sum())
+            torch.testing.assert_close(p.detach() - before[n], expect, rtol=1e-4, atol=1e-7,
+                                       msg=lambda m, n=n: f"{n}: {m}")
+        self.assertGreater(checked_cv, 0)
+        with self.assertRaises(ValueError):
+            self.cfg(cv_step_gain=0.0)
+        with self.assertRaises(ValueError):
+            self.cfg(cv_step_gain=float("nan"))
+
     def test_option_validation(self):
         with self.assertRaises(ValueError):
             trainer.parse_crop("100x128")
