@@ -67,6 +67,9 @@ def build_parser():
                    help="multiply the Adam step of the estimators' cost-volume kernel slices"
                         " by this (81 = train as if the cost volume had PWC-Net's scale;"
                         " dlf_torch/trainer.py train_step)")
+    p.add_argument("--cv_init_scale", type=float, default=1.0,
+                   help="multiply the estimators' cost-volume kernel slices by this once, when"
+                        " a run starts (not on resume)")
     p.add_argument("--max_minutes", type=float, default=None, help="stop this run after")
     p.add_argument("--max_steps", type=int, default=None, help="stop at this total step")
     p.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:k]")
@@ -80,7 +83,7 @@ def build_parser():
 CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", "aug",
                "scan_probability", "noise_sigma_max", "outlier_max", "density_min",
                "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes",
-               "cv_step_gain")
+               "cv_step_gain", "cv_init_scale")
 
 
 def main(argv=None):

@@ -87,6 +87,7 @@ class Config:
         self.val_seed = 7
         self.ckpt_minutes = 10.0
         self.cv_step_gain = 1.0
+        self.cv_init_scale = 1.0
         for k, v in kw.items():
             if not hasattr(self, k):
                 raise ValueError(f"unknown training option {k!r}")
@@ -105,8 +106,10 @@ class Config:
             raise ValueError("need 0 < density_min <= density_max <= 1")
         if self.epoch_steps < 1 or self.val_count < 0 or self.ckpt_minutes <= 0:
             raise ValueError("epoch_steps >= 1, val_count >= 0, ckpt_minutes > 0 required")
-        if not (math.isfinite(self.cv_step_gain) and self.cv_step_gain > 0):
-            raise ValueError(f"cv_step_gain must be finite and > 0, got {self.cv_step_gain}")
+        for k in ("cv_step_gain", "cv_init_scale"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{k} must be finite and > 0, got {v}")
 
     def to_dict(self):
         d = dict(vars(self))
@@ -389,6 +392,13 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
                 f" ({prior.get('iterations', '?')} earlier iterations)")
         else:
             model.init_weights_(gen)
+        if cfg.cv_init_scale != 1.0:
+            # Once, at the start of a run: amplify what the estimators take from the cost
+            # volume (see train_step); resumed runs keep the kernels they have.
+            with torch.no_grad():
+                for w, sl in cost_volume_kernels(model):
+                    w[:, sl] *= cfg.cv_init_scale
+            log(f"cost-volume kernel slices scaled by {cfg.cv_init_scale}")
         model = model.to(device)
         opt = make_optimizer(model, cfg)
         torch.manual_seed(cfg.seed)

@@ -168,6 +168,28 @@ class TrainerTest(unittest.TestCase):
         with self.assertRaises(ValueError):
             self.cfg(cv_step_gain=float("nan"))
 
+    def test_cost_volume_init_scale_applies_once(self):
+        # Zero steps: the stored model is the seeded initialisation, with the cost-volume
+        # slices times 3 when cv_init_scale = 3; a resumed run does not scale them again.
+        plain, scaled = self.run_dir("cv_plain"), self.run_dir("cv_scaled")
+        trainer.run(self.cfg(), self.ds, None, plain, torch.device("cpu"), max_steps=0,
+                    log=quiet)
+        cfg = self.cfg(cv_init_scale=3.0)
+        trainer.run(cfg, self.ds, None, scaled, torch.device("cpu"), max_steps=0, log=quiet)
+        a, b = self.params(plain), self.params(scaled)
+        n_scaled = 0
+        for k in a:
+            if k.startswith("estimators.") and k.endswith("conv1.weight"):
+                torch.testing.assert_close(b[k][:, :81], 3.0 * a[k][:, :81])
+                torch.testing.assert_close(b[k][:, 81:], a[k][:, 81:])
+                n_scaled += 1
+            else:
+                self.assertTrue(torch.equal(a[k], b[k]), k)
+        self.assertEqual(n_scaled, 5)
+        trainer.run(cfg, self.ds, None, scaled, torch.device("cpu"), max_steps=0, log=quiet)
+        c = self.params(scaled)
+        self.assertTrue(all(torch.equal(b[k], c[k]) for k in b))
+
     def test_option_validation(self):
         with self.assertRaises(ValueError):
             trainer.parse_crop("100x128")
