@@ -25,16 +25,15 @@ import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
 
 from dlf_torch import data, metrics, ops, preprocess, trainer  # noqa: E402
-from dlf_torch.model import DECODER_LEVELS, DeepLiDARFlow, Widths  # noqa: E402
+from dlf_torch.model import DECODER_LEVELS, DeepLiDARFlow  # noqa: E402
 
 FLOW_BINS = (0, 5, 10, 20, 40, 80, 160, float("inf"))
 
 
 def load_model(path):
+    """A training checkpoint (.pt) or exported weights (.safetensors), fp32, eval mode."""
     if path.endswith(".pt"):
-        ck = trainer.load_checkpoint(path)
-        net = DeepLiDARFlow(Widths.from_json(ck["widths"]))
-        net.load_state_dict(ck["model"])
+        net = trainer.model_from_checkpoint(trainer.load_checkpoint(path))
     else:
         net = DeepLiDARFlow.from_safetensors(path)[0]
     return net.float().eval()
@@ -75,7 +74,7 @@ def flow_by_magnitude(pred, gt, valid, bins=FLOW_BINS):
         sel = (mag >= lo) & (mag < hi)
         if not sel.any():
             continue
-        fl = ((epe > 3.0) & (epe > 0.05 * mag))[sel].mean()
+        fl = metrics.outlier(epe, mag)[sel].mean()
         rows.append((lo, hi, 100.0 * sel.mean(), float(epe[sel].mean()), float(mag[sel].mean()),
                      100.0 * float(fl)))
     return rows
@@ -113,9 +112,9 @@ def main(argv=None):
     print("level  cost-volume share")
     for lv in DECODER_LEVELS:
         print(f"{lv:5d}  {np.mean([r[lv] for r in share]):17.3f}")
-    pred = np.concatenate([q[0][q[2]] for q in preds])[:, None]
-    gt = np.concatenate([q[1][q[2]] for q in preds])[:, None]
-    valid = np.ones(gt.shape[:2], bool)
+    pred = np.concatenate([q[0][q[2]] for q in preds])  # valid pixels of all frames [N, 4]
+    gt = np.concatenate([q[1][q[2]] for q in preds])
+    valid = np.ones(len(gt), bool)
     print("|flow| px   pixels %  EPE net  EPE zero   Fl %")
     for lo, hi, pct, e_net, e_zero, fl in flow_by_magnitude(pred, gt, valid):
         print(f"{lo:4.0f}-{hi:<5.0f}  {pct:8.1f}  {e_net:7.1f}  {e_zero:8.1f}  {fl:5.1f}")

@@ -114,8 +114,7 @@ def combined_curve(stages, history=None):
 
 def export_fp16(ck, out_path, provenance):
     """Write the checkpoint's weights as F16 in the FORMAT.md layout. Returns the model."""
-    net = DeepLiDARFlow(Widths.from_json(ck["widths"]))
-    net.load_state_dict(ck["model"])
+    net = trainer.model_from_checkpoint(ck)
     state = collections.OrderedDict()
     for name, t in net.tf_state().items():
         a = t.numpy()

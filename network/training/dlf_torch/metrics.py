@@ -13,7 +13,8 @@ from . import sampling
 NAMES = ("D1", "D2", "Fl", "SF", "SF-EPE")
 
 
-def _outlier(err, mag):
+def outlier(err, mag):
+    """Section 7 outlier test: error > 3 px and > 5 % of the true magnitude."""
     return (err > 3.0) & (err > 0.05 * mag)
 
 
@@ -34,9 +35,9 @@ def frame_metrics(pred, gt, valid):
     epe = np.hypot(diff[:, 0], diff[:, 1])
     d0 = np.abs(diff[:, 2])
     d1 = np.abs(diff[:, 3])
-    o_d0 = _outlier(d0, np.abs(g[:, 2])) | bad
-    o_d1 = _outlier(d1, np.abs(g[:, 3])) | bad
-    o_fl = _outlier(epe, np.hypot(g[:, 0], g[:, 1])) | bad
+    o_d0 = outlier(d0, np.abs(g[:, 2])) | bad
+    o_d1 = outlier(d1, np.abs(g[:, 3])) | bad
+    o_fl = outlier(epe, np.hypot(g[:, 0], g[:, 1])) | bad
     sf = o_d0 | o_d1 | o_fl
     e4 = np.sqrt((diff ** 2).sum(axis=1))
     e4[bad] = np.inf

@@ -211,7 +211,7 @@ def train_step(model, opt, batch, cfg, device):
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
     opt.zero_grad(set_to_none=True)
     loss.backward()
-    gain = float(getattr(cfg, "cv_step_gain", 1.0))
+    gain = cfg.cv_step_gain
     before = []
     if gain != 1.0:
         before = [(w, sl, w.detach()[:, sl].clone()) for w, sl in cost_volume_kernels(model)]
@@ -239,6 +239,13 @@ def validate(model, dataset, cfg, count=None):
 # ---------------------------------------------------------------------------------------------
 # Checkpoints and logs
 # ---------------------------------------------------------------------------------------------
+
+def model_from_checkpoint(ck, device="cpu"):
+    """The DeepLiDARFlow of a loaded checkpoint (its widths and weights) on `device`."""
+    model = DeepLiDARFlow(Widths.from_json(ck["widths"]))
+    model.load_state_dict(ck["model"])
+    return model.to(device)
+
 
 def save_checkpoint(path, model, opt, cfg, state):
     """Atomically write model, optimiser, torch RNG and the loop state (step, elapsed, ...)."""
@@ -364,8 +371,7 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
              "best_sf5000": None, "runs": 0, "hardware": []}
     if os.path.exists(latest):
         ck = load_checkpoint(latest, device)
-        model = DeepLiDARFlow(Widths.from_json(ck["widths"])).to(device)
-        model.load_state_dict(ck["model"])
+        model = model_from_checkpoint(ck, device)
         opt = make_optimizer(model, cfg)
         opt.load_state_dict(ck["optimizer"])
         # The run's configuration wins over the learning rate and decay stored with the

@@ -19,11 +19,9 @@ def tiny_net(seed=0):
         torch.Generator().manual_seed(seed)).eval()
 
 
-def noise_input(h=128, w=192, same=True, seed=1):
+def noise_input(h=128, w=192, seed=1):
     g = torch.Generator().manual_seed(seed)
-    f0 = torch.rand(h, w, 4, generator=g) - 0.5
-    f1 = f0.clone() if same else torch.rand(h, w, 4, generator=g) - 0.5
-    return torch.stack([f0, f1])[None]
+    return torch.rand(1, 2, h, w, 4, generator=g) - 0.5
 
 
 class DiagnoseTest(unittest.TestCase):
