@@ -6,6 +6,11 @@ For the first N frames of a KITTI-layout folder, at a fixed LiDAR count (the val
                      81 cost-volume channels divided by the RMS of what it receives from all
                      other inputs (F1, F2w, up-sampled flow and features). Near 0: the
                      estimator ignores the matching signal.
+  matching accuracy  per decoder level, the share of pixels whose cost volume peaks at the
+                     true displacement: the residual between the ground-truth flow (on that
+                     level's grid) and the network's own warp, rounded to the nearest of the 81
+                     search offsets, among the pixels where it lies inside the +-4 window
+                     ("in window" %). Chance is 1/81 = 1.2 %; features that match give far more.
   flow by magnitude  end-point error of the network and of zero flow, and the Fl outlier rate,
                      in bins of the true flow magnitude.
 
@@ -64,6 +69,56 @@ def cost_volume_share(net, x):
     return out
 
 
+def matching_accuracy(net, x, gt, valid):
+    """Per decoder level (6..2): (in-window %, accuracy %) of the cost volume's argmax: the
+    share of the valid pixels whose true displacement is inside the search window, and among
+    those the share where the cost volume is largest at it.
+
+    x: network input [1, 2, H', W', 4]; gt [H, W, 4] (pixels of the original H x W image) and
+    valid [H, W] bool. The true displacement at a level is the ground-truth flow brought to that
+    level's grid (legacy bilinear resize, u scaled by W'/W and v by H'/H, divided by 2^level)
+    minus the displacement the network warped frame t+1's features by there (0 at level 6)."""
+    planes, warps = [], []
+    orig_planes, orig_warp = ops.cost_volume_planes, ops.bilinear_warp
+
+    def planes_hook(f1, f2w, search_range=ops.COST_VOLUME_RANGE):
+        out = orig_planes(f1, f2w, search_range)
+        planes.append(torch.stack(out, dim=1)[0].detach())
+        return out
+
+    def warp_hook(f2, flow):
+        warps.append(flow[0].detach())
+        return orig_warp(f2, flow)
+    ops.cost_volume_planes, ops.bilinear_warp = planes_hook, warp_hook
+    try:
+        with torch.no_grad():
+            net(x)
+    finally:
+        ops.cost_volume_planes, ops.bilinear_warp = orig_planes, orig_warp
+    r = ops.COST_VOLUME_RANGE
+    h_in, w_in = x.shape[2], x.shape[3]
+    g = torch.from_numpy(np.ascontiguousarray(gt[..., :2])).permute(2, 0, 1)[None].float()
+    g = g * torch.tensor([w_in / gt.shape[1], h_in / gt.shape[0]]).view(1, 2, 1, 1)
+    m = torch.from_numpy(np.ascontiguousarray(valid))[None, None].float()
+    out = {}
+    for p, lv in enumerate(DECODER_LEVELS):
+        cv = planes[p]
+        h, w = cv.shape[1], cv.shape[2]
+        res = ops.legacy_bilinear_resize(g, (h, w))[0] / 2 ** lv
+        if p > 0:
+            res = res - warps[p - 1]
+        ok = ops.legacy_nearest_resize(m, (h, w))[0, 0] > 0
+        n_valid = int(ok.sum())
+        bins = torch.round(res)
+        ok &= (bins.abs() <= r).all(dim=0)
+        want = (bins[1] + r) * (2 * r + 1) + (bins[0] + r)
+        n_ok = int(ok.sum())
+        hit = (cv.argmax(dim=0) == want.long()) & ok
+        out[lv] = (100.0 * n_ok / n_valid if n_valid else float("nan"),
+                   100.0 * int(hit.sum()) / n_ok if n_ok else float("nan"))
+    return out
+
+
 def flow_by_magnitude(pred, gt, valid, bins=FLOW_BINS):
     """Rows (lo, hi, share of valid pixels %, EPE network, EPE zero flow, Fl %) per bin of the
     true flow magnitude; empty bins are left out."""
@@ -98,20 +153,23 @@ def main(argv=None):
     except (ValueError, OSError) as e:
         print(f"diagnose.py: {e}", file=sys.stderr)
         return 2
-    share, preds = [], []
+    share, match, preds = [], [], []
     for i in range(min(args.frames, len(ds))):
         s = ds[i]
         l0, l1 = metrics.validation_lidar(s, args.points, args.seed, i)
         x = torch.from_numpy(preprocess.prepare_input(s["image0"], s["image1"], l0, l1))
         share.append(cost_volume_share(net, x))
+        match.append(matching_accuracy(net, x, s["gt"], s["valid"]))
         with torch.no_grad():
             pred = preprocess.predict(net, s["image0"], s["image1"], l0, l1)
         preds.append((pred, s["gt"], s["valid"]))
     n = len(preds)
     print(f"{args.weights}: {n} frame(s) of {args.data}, {args.points} LiDAR points")
-    print("level  cost-volume share")
+    print("level  cost-volume share  in window %  argmax = truth %  (chance 1.2 %)")
     for lv in DECODER_LEVELS:
-        print(f"{lv:5d}  {np.mean([r[lv] for r in share]):17.3f}")
+        win = np.nanmean([r[lv][0] for r in match])
+        acc = np.nanmean([r[lv][1] for r in match])
+        print(f"{lv:5d}  {np.mean([r[lv] for r in share]):17.3f}  {win:11.1f}  {acc:15.1f}")
     pred = np.concatenate([q[0][q[2]] for q in preds])  # valid pixels of all frames [N, 4]
     gt = np.concatenate([q[1][q[2]] for q in preds])
     valid = np.ones(len(gt), bool)

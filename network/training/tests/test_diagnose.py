@@ -1,4 +1,4 @@
-"""diagnose.py: cost-volume share and flow-by-magnitude on analytic cases."""
+"""diagnose.py: cost-volume share, matching accuracy and flow-by-magnitude on analytic cases."""
 
 import os
 import sys
@@ -11,7 +11,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 import diagnose  # noqa: E402
 from dlf_torch import trainer  # noqa: E402
-from dlf_torch.model import DECODER_LEVELS, DeepLiDARFlow  # noqa: E402
+from dlf_torch.model import DECODER_LEVELS, DeepLiDARFlow, Widths  # noqa: E402
 
 
 def tiny_net(seed=0):
@@ -62,6 +62,40 @@ class DiagnoseTest(unittest.TestCase):
     def test_bad_weights_path_is_an_error(self):
         self.assertEqual(diagnose.main(["--weights", "/nonexistent.safetensors",
                                         "--data", "/nonexistent"]), 2)
+
+
+    def test_matching_accuracy_with_planted_shifted_features(self):
+        """Frame t+1's features are frame t's shifted by the ground-truth flow on every level's
+        grid, and the zero-initialised estimators never warp: the cost volume peaks at the truth
+        wherever the shifted content is inside the image, and nowhere else."""
+        h, w, u = 128, 256, 16.0   # u = 16 px: 4, 2, 1, 0.5 and 0.25 px at levels 2..6
+        net = DeepLiDARFlow(Widths(pyramid=(4,) * 6, fusion_depth=2, fusion_out=64,
+                                   estimator=(4,) * 5, context=(4,) * 6)).eval()  # all zero
+        g = torch.Generator().manual_seed(3)
+        feats = {0: [], 1: []}
+        shifts = {}
+        for lv in DECODER_LEVELS:
+            f = torch.randn(1, 64, h >> lv, w >> lv, generator=g)
+            s = int(round(u / 2 ** lv))   # torch.round: 0.5 -> 0 (half to even)
+            shifts[lv] = s
+            f2 = torch.zeros_like(f)      # f2[x + s] = f[x]
+            f2[..., s:] = f[..., :f.shape[3] - s] if s else f
+            feats[0].append(f)
+            feats[1].append(f2)
+        net.guidance = lambda _rgb, _disp, frame: feats[frame]
+        gt = np.zeros((h, w, 4), np.float32)
+        gt[..., 0] = u
+        valid = np.ones((h, w), bool)
+        valid[:, :8] = False          # the first 2 level-2 columns (nearest resize) are invalid
+        acc = diagnose.matching_accuracy(net, torch.zeros(1, 2, h, w, 4), gt, valid)
+        self.assertEqual(sorted(acc), sorted(DECODER_LEVELS))
+        for lv in DECODER_LEVELS:
+            wl = w >> lv
+            cols = [x for x in range(wl) if x * (w // wl) >= 8]   # valid columns of that grid
+            inside = [x for x in cols if x + shifts[lv] < wl]
+            in_window, accuracy = acc[lv]
+            self.assertEqual(in_window, 100.0)
+            self.assertAlmostEqual(accuracy, 100.0 * len(inside) / len(cols), places=6)
 
 
 if __name__ == "__main__":
