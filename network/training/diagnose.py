@@ -11,12 +11,18 @@ For the first N frames of a KITTI-layout folder, at a fixed LiDAR count (the val
                      level's grid) and the network's own warp, rounded to the nearest of the 81
                      search offsets, among the pixels where it lies inside the +-4 window
                      ("in window" %). Chance is 1/81 = 1.2 %; features that match give far more.
+  patch descriptor   the same argmax test for a fixed descriptor (3x3 block-averaged RGB,
+                     no learning, no warp): how well the data can be matched at that scale.
+  feature cosine     per decoder level, the mean cosine similarity of frame t's features at
+                     random pairs of pixels. Near 1: every pixel has almost the same feature
+                     vector, so the correlation measures feature energy, not similarity.
   flow by magnitude  end-point error of the network and of zero flow, and the Fl outlier rate,
                      in bins of the true flow magnitude.
 
   /usr/bin/python3 network/training/diagnose.py --weights models/deeplidarflow-default.safetensors \\
       --data /work/cache/dlf-synth/validation --frames 3
---weights also takes a training checkpoint (.pt).
+--weights also takes a training checkpoint (.pt), or init:PRESET (e.g. init:light) for the
+spec initialisation (seed 0) of a width preset, the starting point of a run from scratch.
 """
 
 import argparse
@@ -36,8 +42,16 @@ FLOW_BINS = (0, 5, 10, 20, 40, 80, 160, float("inf"))
 
 
 def load_model(path):
-    """A training checkpoint (.pt) or exported weights (.safetensors), fp32, eval mode."""
-    if path.endswith(".pt"):
+    """A training checkpoint (.pt), exported weights (.safetensors) or init:PRESET, fp32, eval
+    mode."""
+    if path.startswith("init:"):
+        preset = path[len("init:"):]
+        if preset not in trainer.WIDTH_PRESETS:
+            raise ValueError(f"{path}: unknown width preset (known: "
+                             f"{', '.join(sorted(trainer.WIDTH_PRESETS))})")
+        net = DeepLiDARFlow(trainer.WIDTH_PRESETS[preset]).init_weights_(
+            torch.Generator().manual_seed(0))
+    elif path.endswith(".pt"):
         net = trainer.model_from_checkpoint(trainer.load_checkpoint(path))
     else:
         net = DeepLiDARFlow.from_safetensors(path)[0]
@@ -70,20 +84,21 @@ def cost_volume_share(net, x):
 
 
 def matching_accuracy(net, x, gt, valid):
-    """Per decoder level (6..2): (in-window %, accuracy %) of the cost volume's argmax: the
-    share of the valid pixels whose true displacement is inside the search window, and among
-    those the share where the cost volume is largest at it.
+    """Per decoder level (6..2): (in-window %, accuracy %, feature cosine): the share of the
+    valid pixels whose true displacement is inside the search window, among those the share
+    where the cost volume is largest at it, and feature_cosine() of frame t's features.
 
     x: network input [1, 2, H', W', 4]; gt [H, W, 4] (pixels of the original H x W image) and
     valid [H, W] bool. The true displacement at a level is the ground-truth flow brought to that
     level's grid (legacy bilinear resize, u scaled by W'/W and v by H'/H, divided by 2^level)
     minus the displacement the network warped frame t+1's features by there (0 at level 6)."""
-    planes, warps = [], []
+    planes, warps, cosines = [], [], []
     orig_planes, orig_warp = ops.cost_volume_planes, ops.bilinear_warp
 
     def planes_hook(f1, f2w, search_range=ops.COST_VOLUME_RANGE):
         out = orig_planes(f1, f2w, search_range)
         planes.append(torch.stack(out, dim=1)[0].detach())
+        cosines.append(feature_cosine(f1.detach()))
         return out
 
     def warp_hook(f2, flow):
@@ -95,28 +110,67 @@ def matching_accuracy(net, x, gt, valid):
             net(x)
     finally:
         ops.cost_volume_planes, ops.bilinear_warp = orig_planes, orig_warp
-    r = ops.COST_VOLUME_RANGE
     h_in, w_in = x.shape[2], x.shape[3]
     g = torch.from_numpy(np.ascontiguousarray(gt[..., :2])).permute(2, 0, 1)[None].float()
     g = g * torch.tensor([w_in / gt.shape[1], h_in / gt.shape[0]]).view(1, 2, 1, 1)
     m = torch.from_numpy(np.ascontiguousarray(valid))[None, None].float()
     out = {}
     for p, lv in enumerate(DECODER_LEVELS):
-        cv = planes[p]
-        h, w = cv.shape[1], cv.shape[2]
-        res = ops.legacy_bilinear_resize(g, (h, w))[0] / 2 ** lv
-        if p > 0:
-            res = res - warps[p - 1]
-        ok = ops.legacy_nearest_resize(m, (h, w))[0, 0] > 0
-        n_valid = int(ok.sum())
-        bins = torch.round(res)
-        ok &= (bins.abs() <= r).all(dim=0)
-        want = (bins[1] + r) * (2 * r + 1) + (bins[0] + r)
-        n_ok = int(ok.sum())
-        hit = (cv.argmax(dim=0) == want.long()) & ok
-        out[lv] = (100.0 * n_ok / n_valid if n_valid else float("nan"),
-                   100.0 * int(hit.sum()) / n_ok if n_ok else float("nan"))
+        warp = warps[p - 1] if p > 0 else None
+        out[lv] = argmax_accuracy(planes[p], g, m, lv, warp) + (cosines[p],)
     return out
+
+
+def argmax_accuracy(cv, g, m, lv, warp=None):
+    """(in-window %, accuracy %) of cost volume cv [81, h, w] at level lv for ground-truth flow
+    g [1, 2, H, W] (pixels of the network grid), validity m [1, 1, H, W] and the warp [2, h, w]
+    (level pixels) frame t+1 was sampled with (None: no warp)."""
+    r = ops.COST_VOLUME_RANGE
+    h, w = cv.shape[1], cv.shape[2]
+    res = ops.legacy_bilinear_resize(g, (h, w))[0] / 2 ** lv
+    if warp is not None:
+        res = res - warp
+    ok = ops.legacy_nearest_resize(m, (h, w))[0, 0] > 0
+    n_valid = int(ok.sum())
+    bins = torch.round(res)
+    ok &= (bins.abs() <= r).all(dim=0)
+    want = (bins[1] + r) * (2 * r + 1) + (bins[0] + r)
+    n_ok = int(ok.sum())
+    hit = (cv.argmax(dim=0) == want.long()) & ok
+    return (100.0 * n_ok / n_valid if n_valid else float("nan"),
+            100.0 * int(hit.sum()) / n_ok if n_ok else float("nan"))
+
+
+def patch_descriptor_accuracy(image0, image1, gt, valid, levels=DECODER_LEVELS):
+    """The same argmax test for a fixed, unlearned descriptor, to tell whether the data can be
+    matched at a level's scale: per level, the RGB (in [0, 1]) averaged over 2^lv x 2^lv blocks,
+    its 3x3 neighbourhood (27 values, zero outside) minus their mean, L2-normalised, correlated
+    like the network's features, without a warp. Returns {level: (in-window %, accuracy %)}."""
+    def descriptor(img, lv):
+        t = torch.from_numpy(np.ascontiguousarray(img, np.float32) / 255.0).permute(2, 0, 1)[None]
+        t = F.avg_pool2d(t, 2 ** lv)
+        p = F.unfold(t, 3, padding=1).view(1, 27, t.shape[2], t.shape[3])
+        return F.normalize(p - p.mean(dim=1, keepdim=True), dim=1)
+    g = torch.from_numpy(np.ascontiguousarray(gt[..., :2])).permute(2, 0, 1)[None].float()
+    m = torch.from_numpy(np.ascontiguousarray(valid))[None, None].float()
+    out = {}
+    for lv in levels:
+        d0, d1 = descriptor(image0, lv), descriptor(image1, lv)
+        hb, wb = d0.shape[2] * 2 ** lv, d0.shape[3] * 2 ** lv   # the pooled part of the image
+        cv = torch.stack(ops.cost_volume_planes(d0, d1), dim=1)[0]
+        out[lv] = argmax_accuracy(cv, g[..., :hb, :wb], m[..., :hb, :wb], lv)
+    return out
+
+
+def feature_cosine(f, pairs=2000, seed=0):
+    """Mean cosine similarity of the feature vectors f [1, C, h, w] at `pairs` random pixel
+    pairs (fixed seed; pairs of one pixel with itself included, weight 1 / (h w))."""
+    c, n = f.shape[1], f.shape[2] * f.shape[3]
+    v = torch.nn.functional.normalize(f[0].reshape(c, n), dim=0)
+    g = torch.Generator().manual_seed(seed)
+    i = torch.randint(n, (pairs,), generator=g)
+    j = torch.randint(n, (pairs,), generator=g)
+    return float((v[:, i] * v[:, j]).sum(dim=0).mean())
 
 
 def flow_by_magnitude(pred, gt, valid, bins=FLOW_BINS):
@@ -153,23 +207,29 @@ def main(argv=None):
     except (ValueError, OSError) as e:
         print(f"diagnose.py: {e}", file=sys.stderr)
         return 2
-    share, match, preds = [], [], []
+    share, match, patch, preds = [], [], [], []
     for i in range(min(args.frames, len(ds))):
         s = ds[i]
         l0, l1 = metrics.validation_lidar(s, args.points, args.seed, i)
         x = torch.from_numpy(preprocess.prepare_input(s["image0"], s["image1"], l0, l1))
         share.append(cost_volume_share(net, x))
         match.append(matching_accuracy(net, x, s["gt"], s["valid"]))
+        patch.append(patch_descriptor_accuracy(s["image0"], s["image1"], s["gt"], s["valid"]))
         with torch.no_grad():
             pred = preprocess.predict(net, s["image0"], s["image1"], l0, l1)
         preds.append((pred, s["gt"], s["valid"]))
     n = len(preds)
     print(f"{args.weights}: {n} frame(s) of {args.data}, {args.points} LiDAR points")
-    print("level  cost-volume share  in window %  argmax = truth %  (chance 1.2 %)")
+    print("level  cost-volume share  in window %  argmax = truth %  feature cosine"
+          "  | patch descriptor: in window %  argmax = truth %  (chance 1.2 %)")
     for lv in DECODER_LEVELS:
         win = np.nanmean([r[lv][0] for r in match])
         acc = np.nanmean([r[lv][1] for r in match])
-        print(f"{lv:5d}  {np.mean([r[lv] for r in share]):17.3f}  {win:11.1f}  {acc:15.1f}")
+        cos = np.mean([r[lv][2] for r in match])
+        pwin = np.nanmean([r[lv][0] for r in patch])
+        pacc = np.nanmean([r[lv][1] for r in patch])
+        print(f"{lv:5d}  {np.mean([r[lv] for r in share]):17.3f}  {win:11.1f}  {acc:15.1f}"
+              f"  {cos:14.3f}  | {pwin:29.1f}  {pacc:15.1f}")
     pred = np.concatenate([q[0][q[2]] for q in preds])  # valid pixels of all frames [N, 4]
     gt = np.concatenate([q[1][q[2]] for q in preds])
     valid = np.ones(len(gt), bool)

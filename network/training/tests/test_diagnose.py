@@ -93,9 +93,49 @@ class DiagnoseTest(unittest.TestCase):
             wl = w >> lv
             cols = [x for x in range(wl) if x * (w // wl) >= 8]   # valid columns of that grid
             inside = [x for x in cols if x + shifts[lv] < wl]
-            in_window, accuracy = acc[lv]
+            in_window, accuracy, _ = acc[lv]
             self.assertEqual(in_window, 100.0)
             self.assertAlmostEqual(accuracy, 100.0 * len(inside) / len(cols), places=6)
+
+
+    def test_patch_descriptor_matches_shifted_texture_and_not_a_flat_image(self):
+        rng = np.random.default_rng(2)
+        h, w, u = 64, 256, 8                     # 8 px: 2 blocks at level 2, 1 at level 3
+        big = (rng.random((h, w + u, 3)) * 255).astype(np.float32)
+        image0, image1 = big[:, u:], big[:, :w]  # image1[x + u] = image0[x]
+        gt = np.zeros((h, w, 4), np.float32)
+        gt[..., 0] = u
+        valid = np.ones((h, w), bool)
+        acc = diagnose.patch_descriptor_accuracy(image0, image1, gt, valid, levels=(3, 2))
+        for lv in (3, 2):
+            in_window, accuracy = acc[lv]
+            self.assertEqual(in_window, 100.0)
+            # every block whose 3x3 neighbourhood and shifted copy are inside: exact match
+            wl, s = w >> lv, u >> lv
+            self.assertGreaterEqual(accuracy, 100.0 * (wl - s - 2) / wl)
+        flat = np.full((h, w, 3), 128.0, np.float32)
+        for lv, (in_window, accuracy) in diagnose.patch_descriptor_accuracy(
+                flat, flat, gt, valid, levels=(3, 2)).items():
+            self.assertEqual((in_window, accuracy), (100.0, 0.0))
+
+    def test_init_preset_weights(self):
+        net = diagnose.load_model("init:tiny")
+        self.assertEqual(net.widths, trainer.WIDTH_PRESETS["tiny"])
+        self.assertFalse(net.training)
+        with self.assertRaisesRegex(ValueError, "init:huge: unknown width preset"):
+            diagnose.load_model("init:huge")
+
+    def test_feature_cosine_of_independent_and_of_nearly_constant_features(self):
+        g = torch.Generator().manual_seed(4)
+        iid = torch.randn(1, 64, 32, 64, generator=g)
+        self.assertLess(abs(diagnose.feature_cosine(iid)), 0.05)
+        # a common vector of norm 8 plus unit-variance noise in 64 channels: cos = 64 / 128
+        common = torch.randn(64, generator=g)
+        common = 8.0 * common / common.norm()
+        nearly = common.view(1, 64, 1, 1) + torch.randn(1, 64, 32, 64, generator=g)
+        self.assertAlmostEqual(diagnose.feature_cosine(nearly), 0.5, delta=0.03)
+        self.assertAlmostEqual(diagnose.feature_cosine(common.view(1, 64, 1, 1).expand(
+            1, 64, 8, 8).contiguous()), 1.0, places=5)
 
 
 if __name__ == "__main__":
