@@ -70,6 +70,11 @@ def build_parser():
     p.add_argument("--cv_init_scale", type=float, default=1.0,
                    help="multiply the estimators' cost-volume kernel slices by this once, when"
                         " a run starts (not on resume)")
+    p.add_argument("--match_weight", type=float, default=0.0,
+                   help="weight of the auxiliary matching loss on the cost volume's inputs"
+                        " (dlf_torch/losses.py matching_loss; 0 = off, the paper's losses only)")
+    p.add_argument("--match_temperature", type=float, default=1.0,
+                   help="softmax temperature of the matching loss (scales mean_c(F1 * F2w))")
     p.add_argument("--max_minutes", type=float, default=None, help="stop this run after")
     p.add_argument("--max_steps", type=int, default=None, help="stop at this total step")
     p.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:k]")
@@ -83,7 +88,7 @@ def build_parser():
 CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", "aug",
                "scan_probability", "noise_sigma_max", "outlier_max", "density_min",
                "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes",
-               "cv_step_gain", "cv_init_scale")
+               "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature")
 
 
 def main(argv=None):

@@ -60,4 +60,46 @@ def robust_loss(outputs, gt, valid=None, weights=ROBUST_WEIGHTS):
     return total
 
 
+def matching_loss(matching, gt, valid=None, temperature=1.0):
+    """Auxiliary loss on the cost volume's own inputs (not in the paper; trainer option
+    --match_weight): per decoder level, the cross-entropy between softmax over the 81 search
+    offsets of temperature * mean_c(F1 * F2w[y+dy, x+dx]) (the cost volume before its /81 and
+    lrelu) and the true residual displacement, spread bilinearly over its 4 neighbouring
+    offsets. The residual is the GT flow at that level's grid (legacy bilinear resize, / 2^l)
+    minus the warp the network applied (treated as a constant). Pixels whose residual is not
+    strictly inside the +-4 window, or not valid, are left out. Returns the mean over levels
+    of the mean over the counted pixels (0 for a level without any).
+
+    matching: NetworkOutputs.matching; gt NHWC [B, H, W, 4] in pixels of the network grid."""
+    r = ops.COST_VOLUME_RANGE
+    side = 2 * r + 1
+    flow = _nchw(gt[..., :2])
+    mask = None if valid is None else valid[:, None].to(gt.dtype)
+    total = gt.new_zeros(())
+    for (f1, f2w, disp), lv in zip(matching, (6, 5, 4, 3, 2)):
+        h, w = f1.shape[2], f1.shape[3]
+        logits = temperature * torch.stack(ops.cost_volume_planes(f1, f2w), dim=1) * side ** 2
+        logp = torch.log_softmax(logits, dim=1)
+        res = ops.legacy_bilinear_resize(flow, (h, w)) / 2 ** lv
+        if disp is not None:
+            res = res - disp.detach()
+        ok = (res.abs() < r).all(dim=1)
+        if mask is not None:
+            ok &= ops.legacy_nearest_resize(mask, (h, w))[:, 0] > 0
+        n = ok.sum()
+        if n == 0:
+            continue
+        res = torch.where(ok[:, None], res, torch.zeros_like(res))
+        x0, y0 = torch.floor(res[:, 0]), torch.floor(res[:, 1])
+        ax, ay = res[:, 0] - x0, res[:, 1] - y0
+        ce = torch.zeros_like(ax)
+        for oy, wy in ((0, 1 - ay), (1, ay)):
+            for ox, wx in ((0, 1 - ax), (1, ax)):
+                k = ((y0 + oy + r).clamp(0, side - 1) * side
+                     + (x0 + ox + r).clamp(0, side - 1)).long()
+                ce = ce - wy * wx * logp.gather(1, k[:, None])[:, 0]
+        total = total + (ce * ok).sum() / n
+    return total / len(matching)
+
+
 LOSSES = {"multiscale": multiscale_loss, "robust": robust_loss}

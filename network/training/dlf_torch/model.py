@@ -143,10 +143,15 @@ def _torch_to_tf(kind, t):
     return t.contiguous()
 
 
-NetworkOutputs = collections.namedtuple("NetworkOutputs", ["multiscale", "flow2", "output"])
+NetworkOutputs = collections.namedtuple("NetworkOutputs",
+                                        ["multiscale", "flow2", "output", "matching"],
+                                        defaults=(None,))
 NetworkOutputs.__doc__ = """multiscale: [w6, w5, w4, w3, refined2], NHWC [B, H/2^l, W/2^l, 4],
 in units of (full-resolution pixels) / 20; flow2: w2 NHWC [B, H/4, W/4, 4]; output: 20 * legacy
-bilinear resize of refined2 to the requested size, NHWC, pixels (None when no size requested)."""
+bilinear resize of refined2 to the requested size, NHWC, pixels (None when no size requested);
+matching (only with forward(..., keep_matching=True), else None): per decoder level 6..2 the
+cost volume's inputs (F1, F2w) [B, C, h, w] and the displacement F2 was warped by [B, 2, h, w]
+in that level's pixels (None at level 6), for training losses on the matching itself."""
 
 
 class DeepLiDARFlow(nn.Module):
@@ -427,7 +432,7 @@ class DeepLiDARFlow(nn.Module):
             feats.append(f)
         return feats
 
-    def forward(self, x, output_size=None):
+    def forward(self, x, output_size=None, keep_matching=False):
         if x.dim() != 5 or x.shape[1] != 2 or x.shape[4] != 4:
             raise ValueError(f"input must be [B, 2, H, W, 4], got {list(x.shape)}")
         h, w = x.shape[2], x.shape[3]
@@ -437,15 +442,18 @@ class DeepLiDARFlow(nn.Module):
         f1s = self.guidance(frames[:, 0, :3], frames[:, 0, 3:4], 0)
         f2s = self.guidance(frames[:, 1, :3], frames[:, 1, 3:4], 1)
 
-        flows = []
+        flows, matching = [], []
         up_flow = up_feat = None
         feat = flow = None
         for p, lv in enumerate(DECODER_LEVELS):
             f1, f2 = f1s[p], f2s[p]
             if p == 0:
-                f2w = f2
+                f2w, disp = f2, None
             else:
-                f2w = ops.bilinear_warp(f2, up_flow[:, 0:2] * (FLOW_SCALE / 2 ** lv))
+                disp = up_flow[:, 0:2] * (FLOW_SCALE / 2 ** lv)
+                f2w = ops.bilinear_warp(f2, disp)
+            if keep_matching:
+                matching.append((f1, f2w, disp))
             cv = ops.cost_volume(f1, f2w)
             parts = [cv, f1, f2w] + ([up_flow, up_feat] if p > 0 else [])
             est = self.estimators[p]
@@ -469,7 +477,8 @@ class DeepLiDARFlow(nn.Module):
             out = FLOW_SCALE * ops.legacy_bilinear_resize(refined2, tuple(output_size))
             out = _nhwc(out)
         multiscale = [_nhwc(f) for f in flows[:4]] + [_nhwc(refined2)]
-        return NetworkOutputs(multiscale, _nhwc(flows[4]), out)
+        return NetworkOutputs(multiscale, _nhwc(flows[4]), out,
+                              matching if keep_matching else None)
 
 
 def _nhwc(t):

@@ -88,6 +88,8 @@ class Config:
         self.ckpt_minutes = 10.0
         self.cv_step_gain = 1.0
         self.cv_init_scale = 1.0
+        self.match_weight = 0.0
+        self.match_temperature = 1.0
         for k, v in kw.items():
             if not hasattr(self, k):
                 raise ValueError(f"unknown training option {k!r}")
@@ -106,10 +108,12 @@ class Config:
             raise ValueError("need 0 < density_min <= density_max <= 1")
         if self.epoch_steps < 1 or self.val_count < 0 or self.ckpt_minutes <= 0:
             raise ValueError("epoch_steps >= 1, val_count >= 0, ckpt_minutes > 0 required")
-        for k in ("cv_step_gain", "cv_init_scale"):
+        for k in ("cv_step_gain", "cv_init_scale", "match_temperature"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{k} must be finite and > 0, got {v}")
+        if not (math.isfinite(self.match_weight) and self.match_weight >= 0):
+            raise ValueError(f"match_weight must be finite and >= 0, got {self.match_weight}")
 
     def to_dict(self):
         d = dict(vars(self))
@@ -207,8 +211,11 @@ def train_step(model, opt, batch, cfg, device):
     (weight decay aside, which this leaves at its step size). Inference is unchanged."""
     x, gt, valid, _ = batch
     x, gt, valid = x.to(device), gt.to(device), valid.to(device)
-    out = model(x)
+    out = model(x, keep_matching=cfg.match_weight > 0)
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
+    if cfg.match_weight > 0:
+        loss = loss + cfg.match_weight * losses.matching_loss(out.matching, gt, valid,
+                                                              cfg.match_temperature)
     opt.zero_grad(set_to_none=True)
     loss.backward()
     gain = cfg.cv_step_gain

@@ -2,6 +2,7 @@
 
 import os
 import sys
+import math
 import unittest
 
 import torch
@@ -109,6 +110,52 @@ class RobustLossTest(unittest.TestCase):
     def test_no_valid_pixel_gives_zero(self):
         loss = losses.robust_loss([torch.ones(1, 1, 1, 4)] * 5, torch.zeros(1, 4, 4, 4))
         self.assertEqual(loss.item(), 0.0)
+
+
+def planted(h, w, shift, seed=0, channels=64):
+    """Random features f1 [1, C, h, w] and f2w with f2w[y + sy, x + sx] = f1[y, x] (zero where
+    nothing lands)."""
+    g = torch.Generator().manual_seed(seed)
+    f1 = torch.randn(1, channels, h, w, generator=g)
+    sx, sy = shift
+    f2 = torch.zeros_like(f1)
+    f2[..., sy:, sx:] = f1[..., :h - sy, :w - sx]
+    return f1.requires_grad_(True), f2.requires_grad_(True)
+
+
+class MatchingLossTest(unittest.TestCase):
+    def test_flat_logits_give_log_81_whatever_the_target(self):
+        f = torch.zeros(1, 8, 4, 8)
+        gt = torch.zeros(1, 256, 512, 4)
+        gt[..., 0], gt[..., 1] = 70.0, -100.0   # 1.09 and -1.56 level-6 px: a soft target
+        loss = losses.matching_loss([(f, f, None)], gt)
+        self.assertAlmostEqual(float(loss), math.log(81), places=5)
+
+    def test_planted_shift_is_learnt_already_and_the_warp_is_subtracted(self):
+        h, w, s = 8, 16, (2, 1)                 # level-6 grid of a 512 x 1024 input
+        f1, f2 = planted(h, w, s)
+        gt = torch.zeros(1, h * 64, w * 64, 4)
+        gt[..., 0], gt[..., 1] = 3 * 64.0, 1 * 64.0   # 3 px, 1 px at level 6
+        valid = torch.zeros(1, h * 64, w * 64, dtype=torch.bool)
+        valid[:, s[1] * 64:(h - s[1]) * 64, : (w - s[0] - 1) * 64] = True  # content lands inside
+        disp = torch.zeros(1, 2, h, w)
+        disp[:, 0] = 1.0                         # warped by 1 px: residual (2, 1) = the shift
+        good = losses.matching_loss([(f1, f2, disp)], gt, valid, temperature=50.0)
+        self.assertLess(float(good), 1e-3)
+        bad = losses.matching_loss([(f1, f2, None)], gt, valid, temperature=50.0)  # residual 3
+        self.assertGreater(float(bad), 10.0)
+        bad.backward()
+        self.assertGreater(float(f1.grad.abs().sum()), 0)
+        self.assertGreater(float(f2.grad.abs().sum()), 0)
+
+    def test_pixels_outside_the_window_or_invalid_are_left_out(self):
+        f1, f2 = planted(4, 8, (0, 0))
+        gt = torch.zeros(1, 256, 512, 4)
+        gt[..., 0] = 5 * 64.0                    # 5 level-6 px: outside +-4 everywhere
+        self.assertEqual(float(losses.matching_loss([(f1, f2, None)], gt)), 0.0)
+        gt[..., 0] = 0.0
+        none = torch.zeros(1, 256, 512, dtype=torch.bool)
+        self.assertEqual(float(losses.matching_loss([(f1, f2, None)], gt, none)), 0.0)
 
 
 if __name__ == "__main__":

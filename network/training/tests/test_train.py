@@ -1,5 +1,6 @@
 """Trainer: checkpoint-resume equivalence, CSV log, batches, checkpoint errors."""
 
+import copy
 import csv
 import os
 import sys
@@ -167,6 +168,31 @@ class TrainerTest(unittest.TestCase):
             self.cfg(cv_step_gain=0.0)
         with self.assertRaises(ValueError):
             self.cfg(cv_step_gain=float("nan"))
+
+    def test_matching_weight_adds_the_matching_loss_to_the_step(self):
+        # train_step returns the loss it stepped on: with match_weight w it must be the paper's
+        # loss + w * matching_loss of the same forward pass, computed here independently.
+        batch = trainer.make_batch(self.ds, self.cfg(), 0)
+        x, gt, valid, _ = batch
+        model = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(12))
+        with torch.no_grad():
+            out = model(x, keep_matching=True)
+            paper = float(losses.multiscale_loss(out.multiscale, gt, valid))
+            match = float(losses.matching_loss(out.matching, gt, valid, 2.0))
+        self.assertIsNone(model(x).matching)
+        self.assertEqual(len(out.matching), 5)
+        self.assertGreater(match, 0)
+        for w in (0.0, 3.0):
+            cfg = self.cfg(match_weight=w, match_temperature=2.0)
+            m = copy.deepcopy(model)
+            got = trainer.train_step(m, trainer.make_optimizer(m, cfg), batch, cfg,
+                                     torch.device("cpu"))
+            self.assertAlmostEqual(got, paper + w * match, delta=1e-4 * (paper + w * match))
+        for bad in (dict(match_weight=-1.0), dict(match_weight=float("inf")),
+                    dict(match_temperature=0.0)):
+            with self.assertRaises(ValueError):
+                self.cfg(**bad)
 
     def test_cost_volume_init_scale_applies_once(self):
         # Zero steps: the stored model is the seeded initialisation, with the cost-volume
