@@ -92,32 +92,17 @@ def matching_accuracy(net, x, gt, valid):
     valid [H, W] bool. The true displacement at a level is the ground-truth flow brought to that
     level's grid (legacy bilinear resize, u scaled by W'/W and v by H'/H, divided by 2^level)
     minus the displacement the network warped frame t+1's features by there (0 at level 6)."""
-    planes, warps, cosines = [], [], []
-    orig_planes, orig_warp = ops.cost_volume_planes, ops.bilinear_warp
-
-    def planes_hook(f1, f2w, search_range=ops.COST_VOLUME_RANGE):
-        out = orig_planes(f1, f2w, search_range)
-        planes.append(torch.stack(out, dim=1)[0].detach())
-        cosines.append(feature_cosine(f1.detach()))
-        return out
-
-    def warp_hook(f2, flow):
-        warps.append(flow[0].detach())
-        return orig_warp(f2, flow)
-    ops.cost_volume_planes, ops.bilinear_warp = planes_hook, warp_hook
-    try:
-        with torch.no_grad():
-            net(x)
-    finally:
-        ops.cost_volume_planes, ops.bilinear_warp = orig_planes, orig_warp
+    with torch.no_grad():
+        matching = net(x, keep_matching=True).matching
     h_in, w_in = x.shape[2], x.shape[3]
     g = torch.from_numpy(np.ascontiguousarray(gt[..., :2])).permute(2, 0, 1)[None].float()
     g = g * torch.tensor([w_in / gt.shape[1], h_in / gt.shape[0]]).view(1, 2, 1, 1)
     m = torch.from_numpy(np.ascontiguousarray(valid))[None, None].float()
     out = {}
-    for p, lv in enumerate(DECODER_LEVELS):
-        warp = warps[p - 1] if p > 0 else None
-        out[lv] = argmax_accuracy(planes[p], g, m, lv, warp) + (cosines[p],)
+    for (f1, f2w, disp), lv in zip(matching, DECODER_LEVELS):
+        cv = torch.stack(ops.cost_volume_planes(f1, f2w), dim=1)[0]
+        out[lv] = argmax_accuracy(cv, g, m, lv, None if disp is None else disp[0]) + (
+            feature_cosine(f1),)
     return out
 
 
