@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 import torch.nn.functional as F  # noqa: E402
 
-from dlf_torch import data, metrics, ops, preprocess, trainer  # noqa: E402
+from dlf_torch import data, losses, metrics, ops, preprocess, trainer  # noqa: E402
 from dlf_torch.model import DECODER_LEVELS, DeepLiDARFlow  # noqa: E402
 
 FLOW_BINS = (0, 5, 10, 20, 40, 80, 160, float("inf"))
@@ -58,19 +58,28 @@ def load_model(path):
     return net.float().eval()
 
 
-def cost_volume_share(net, x):
-    """Per decoder level (6..2): RMS of conv1's response to the cost-volume channels / RMS of
-    its response to the other input channels (biases excluded), for network input x."""
+def inspect(net, x):
+    """One forward pass of network input x that keeps what the diagnostics read: returns
+    (the cost volume's inputs per level, NetworkOutputs.matching; the input of each
+    estimator's conv1, {decoder index: [1, Cin, h, w]})."""
     caps = {}
     hooks = [e["conv1"].register_forward_hook(
         lambda _m, inp, _o, p=p: caps.__setitem__(p, inp[0].detach()))
         for p, e in enumerate(net.estimators)]
     try:
         with torch.no_grad():
-            net(x)
+            matching = net(x, keep_matching=True).matching
     finally:
         for h in hooks:
             h.remove()
+    return matching, caps
+
+
+def cost_volume_share(net, x, inspected=None):
+    """Per decoder level (6..2): RMS of conv1's response to the cost-volume channels / RMS of
+    its response to the other input channels (biases excluded), for network input x
+    (`inspected`: inspect(net, x) when the caller already has it)."""
+    _, caps = inspected or inspect(net, x)
     n_cv = (2 * ops.COST_VOLUME_RANGE + 1) ** 2
     out = {}
     for p, lv in enumerate(DECODER_LEVELS):
@@ -83,7 +92,7 @@ def cost_volume_share(net, x):
     return out
 
 
-def matching_accuracy(net, x, gt, valid):
+def matching_accuracy(net, x, gt, valid, inspected=None):
     """Per decoder level (6..2): (in-window %, accuracy %, feature cosine): the share of the
     valid pixels whose true displacement is inside the search window, among those the share
     where the cost volume is largest at it, and feature_cosine() of frame t's features.
@@ -91,9 +100,9 @@ def matching_accuracy(net, x, gt, valid):
     x: network input [1, 2, H', W', 4]; gt [H, W, 4] (pixels of the original H x W image) and
     valid [H, W] bool. The true displacement at a level is the ground-truth flow brought to that
     level's grid (legacy bilinear resize, u scaled by W'/W and v by H'/H, divided by 2^level)
-    minus the displacement the network warped frame t+1's features by there (0 at level 6)."""
-    with torch.no_grad():
-        matching = net(x, keep_matching=True).matching
+    minus the displacement the network warped frame t+1's features by there (0 at level 6).
+    inspected: inspect(net, x) when the caller already has it."""
+    matching, _ = inspected or inspect(net, x)
     h_in, w_in = x.shape[2], x.shape[3]
     g = torch.from_numpy(np.ascontiguousarray(gt[..., :2])).permute(2, 0, 1)[None].float()
     g = g * torch.tensor([w_in / gt.shape[1], h_in / gt.shape[0]]).view(1, 2, 1, 1)
@@ -111,11 +120,9 @@ def argmax_accuracy(cv, g, m, lv, warp=None):
     g [1, 2, H, W] (pixels of the network grid), validity m [1, 1, H, W] and the warp [2, h, w]
     (level pixels) frame t+1 was sampled with (None: no warp)."""
     r = ops.COST_VOLUME_RANGE
-    h, w = cv.shape[1], cv.shape[2]
-    res = ops.legacy_bilinear_resize(g, (h, w))[0] / 2 ** lv
-    if warp is not None:
-        res = res - warp
-    ok = ops.legacy_nearest_resize(m, (h, w))[0, 0] > 0
+    res, ok = losses.level_residual(g, m, lv, (cv.shape[1], cv.shape[2]),
+                                    None if warp is None else warp[None])
+    res, ok = res[0], ok[0]
     n_valid = int(ok.sum())
     bins = torch.round(res)
     ok &= (bins.abs() <= r).all(dim=0)
@@ -197,8 +204,9 @@ def main(argv=None):
         s = ds[i]
         l0, l1 = metrics.validation_lidar(s, args.points, args.seed, i)
         x = torch.from_numpy(preprocess.prepare_input(s["image0"], s["image1"], l0, l1))
-        share.append(cost_volume_share(net, x))
-        match.append(matching_accuracy(net, x, s["gt"], s["valid"]))
+        seen = inspect(net, x)
+        share.append(cost_volume_share(net, x, seen))
+        match.append(matching_accuracy(net, x, s["gt"], s["valid"], seen))
         patch.append(patch_descriptor_accuracy(s["image0"], s["image1"], s["gt"], s["valid"]))
         with torch.no_grad():
             pred = preprocess.predict(net, s["image0"], s["image1"], l0, l1)

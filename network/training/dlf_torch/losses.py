@@ -8,6 +8,7 @@ validity mask [B, H, W] (bool).
 import torch
 
 from . import ops
+from .model import DECODER_LEVELS
 
 MULTISCALE_WEIGHTS = (0.32, 0.08, 0.02, 0.01, 0.005)
 ROBUST_WEIGHTS = (1.0, 1.0, 1.0, 2.0, 4.0)
@@ -60,6 +61,23 @@ def robust_loss(outputs, gt, valid=None, weights=ROBUST_WEIGHTS):
     return total
 
 
+def level_residual(flow, mask, lv, size, disp=None):
+    """The displacement the cost volume of decoder level lv should find, and where it is known.
+
+    flow [B, 2, H, W] (pixels of the network grid), mask [B, 1, H, W] float or None, size (h, w)
+    of the level, disp [B, 2, h, w] the warp applied there in level pixels (None: no warp).
+    Returns res [B, 2, h, w] = legacy bilinear resize of flow / 2^lv - disp (disp treated as a
+    constant) and valid [B, h, w] bool (nearest-resized mask; all True without a mask)."""
+    res = ops.legacy_bilinear_resize(flow, size) / 2 ** lv
+    if disp is not None:
+        res = res - disp.detach()
+    if mask is None:
+        valid = torch.ones_like(res[:, 0], dtype=torch.bool)
+    else:
+        valid = ops.legacy_nearest_resize(mask, size)[:, 0] > 0
+    return res, valid
+
+
 def matching_loss(matching, gt, valid=None, temperature=1.0):
     """Auxiliary loss on the cost volume's own inputs (not in the paper; trainer option
     --match_weight): per decoder level, the cross-entropy between softmax over the 81 search
@@ -76,16 +94,11 @@ def matching_loss(matching, gt, valid=None, temperature=1.0):
     flow = _nchw(gt[..., :2])
     mask = None if valid is None else valid[:, None].to(gt.dtype)
     total = gt.new_zeros(())
-    for (f1, f2w, disp), lv in zip(matching, (6, 5, 4, 3, 2)):
-        h, w = f1.shape[2], f1.shape[3]
+    for (f1, f2w, disp), lv in zip(matching, DECODER_LEVELS):
         logits = temperature * torch.stack(ops.cost_volume_planes(f1, f2w), dim=1) * side ** 2
         logp = torch.log_softmax(logits, dim=1)
-        res = ops.legacy_bilinear_resize(flow, (h, w)) / 2 ** lv
-        if disp is not None:
-            res = res - disp.detach()
-        ok = (res.abs() < r).all(dim=1)
-        if mask is not None:
-            ok &= ops.legacy_nearest_resize(mask, (h, w))[:, 0] > 0
+        res, ok = level_residual(flow, mask, lv, (f1.shape[2], f1.shape[3]), disp)
+        ok &= (res.abs() < r).all(dim=1)
         n = ok.sum()
         if n == 0:
             continue
