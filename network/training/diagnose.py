@@ -16,6 +16,11 @@ For the first N frames of a KITTI-layout folder, at a fixed LiDAR count (the val
   feature cosine     per decoder level, the mean cosine similarity of frame t's features at
                      random pairs of pixels. Near 1: every pixel has almost the same feature
                      vector, so the correlation measures feature energy, not similarity.
+  offset spread      per decoder level, the standard deviation over the 81 search offsets of
+                     mean_c(F1 * F2w) (the cost volume before its /81 and lrelu; the logits of
+                     train.py's matching loss at --match_temperature 1), averaged over the
+                     pixels at least 4 from the border. Far below 1: at temperature 1 the
+                     matching loss's softmax is nearly flat and its gradient small.
   flow by magnitude  end-point error of the network and of zero flow, and the Fl outlier rate,
                      in bins of the true flow magnitude.
 
@@ -93,9 +98,10 @@ def cost_volume_share(net, x, inspected=None):
 
 
 def matching_accuracy(net, x, gt, valid, inspected=None):
-    """Per decoder level (6..2): (in-window %, accuracy %, feature cosine): the share of the
-    valid pixels whose true displacement is inside the search window, among those the share
-    where the cost volume is largest at it, and feature_cosine() of frame t's features.
+    """Per decoder level (6..2): (in-window %, accuracy %, feature cosine, offset spread): the
+    share of the valid pixels whose true displacement is inside the search window, among those
+    the share where the cost volume is largest at it, feature_cosine() of frame t's features
+    and offset_spread() of the cost volume.
 
     x: network input [1, 2, H', W', 4]; gt [H, W, 4] (pixels of the original H x W image) and
     valid [H, W] bool. The true displacement at a level is the ground-truth flow brought to that
@@ -111,8 +117,20 @@ def matching_accuracy(net, x, gt, valid, inspected=None):
     for (f1, f2w, disp), lv in zip(matching, DECODER_LEVELS):
         cv = torch.stack(ops.cost_volume_planes(f1, f2w), dim=1)[0]
         out[lv] = argmax_accuracy(cv, g, m, lv, None if disp is None else disp[0]) + (
-            feature_cosine(f1),)
+            feature_cosine(f1), offset_spread(cv))
     return out
+
+
+def offset_spread(cv):
+    """Mean over the pixels at least r = 4 from the border (no offset reads the zero padding)
+    of the population standard deviation over the 81 offsets of 81 * cv, cv [81, h, w] the
+    planes of ops.cost_volume_planes (= mean_c(F1 * F2w[y+dy, x+dx]) / 81). NaN when the grid
+    has no such pixel."""
+    r = ops.COST_VOLUME_RANGE
+    inner = cv[:, r:cv.shape[1] - r, r:cv.shape[2] - r] * cv.shape[0]
+    if inner.numel() == 0:
+        return float("nan")
+    return float(inner.std(dim=0, unbiased=False).mean())
 
 
 def argmax_accuracy(cv, g, m, lv, warp=None):
@@ -214,15 +232,16 @@ def main(argv=None):
     n = len(preds)
     print(f"{args.weights}: {n} frame(s) of {args.data}, {args.points} LiDAR points")
     print("level  cost-volume share  in window %  argmax = truth %  feature cosine"
-          "  | patch descriptor: in window %  argmax = truth %  (chance 1.2 %)")
+          "  offset spread  | patch descriptor: in window %  argmax = truth %  (chance 1.2 %)")
     for lv in DECODER_LEVELS:
         win = np.nanmean([r[lv][0] for r in match])
         acc = np.nanmean([r[lv][1] for r in match])
         cos = np.mean([r[lv][2] for r in match])
+        spread = np.nanmean([r[lv][3] for r in match])
         pwin = np.nanmean([r[lv][0] for r in patch])
         pacc = np.nanmean([r[lv][1] for r in patch])
         print(f"{lv:5d}  {np.mean([r[lv] for r in share]):17.3f}  {win:11.1f}  {acc:15.1f}"
-              f"  {cos:14.3f}  | {pwin:29.1f}  {pacc:15.1f}")
+              f"  {cos:14.3f}  {spread:13.4f}  | {pwin:29.1f}  {pacc:15.1f}")
     pred = np.concatenate([q[0][q[2]] for q in preds])  # valid pixels of all frames [N, 4]
     gt = np.concatenate([q[1][q[2]] for q in preds])
     valid = np.ones(len(gt), bool)

@@ -1,5 +1,6 @@
 """diagnose.py: cost-volume share, matching accuracy and flow-by-magnitude on analytic cases."""
 
+import math
 import os
 import sys
 import unittest
@@ -10,7 +11,7 @@ import torch
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 import diagnose  # noqa: E402
-from dlf_torch import trainer  # noqa: E402
+from dlf_torch import ops, trainer  # noqa: E402
 from dlf_torch.model import DECODER_LEVELS, DeepLiDARFlow, Widths  # noqa: E402
 
 
@@ -93,7 +94,7 @@ class DiagnoseTest(unittest.TestCase):
             wl = w >> lv
             cols = [x for x in range(wl) if x * (w // wl) >= 8]   # valid columns of that grid
             inside = [x for x in cols if x + shifts[lv] < wl]
-            in_window, accuracy, _ = acc[lv]
+            in_window, accuracy, _, _ = acc[lv]
             self.assertEqual(in_window, 100.0)
             self.assertAlmostEqual(accuracy, 100.0 * len(inside) / len(cols), places=6)
 
@@ -117,6 +118,18 @@ class DiagnoseTest(unittest.TestCase):
         for lv, (in_window, accuracy) in diagnose.patch_descriptor_accuracy(
                 flat, flat, gt, valid, levels=(3, 2)).items():
             self.assertEqual((in_window, accuracy), (100.0, 0.0))
+
+    def test_offset_spread_of_a_column_checkerboard(self):
+        """F1 = 1, F2w = a * (-1)^x: at an inner pixel 81 * plane(dy, dx) = s * a * (-1)^dx, so
+        45 offsets give s * a and 36 give -s * a: population std a * sqrt(1 - (1/9)^2)."""
+        a, c, h, w = 3.0, 8, 12, 20
+        f1 = torch.ones(1, c, h, w)
+        f2w = a * (1 - 2 * (torch.arange(w) % 2)).float().view(1, 1, 1, w).expand(1, c, h, w)
+        cv = torch.stack(ops.cost_volume_planes(f1, f2w), dim=1)[0]
+        self.assertAlmostEqual(diagnose.offset_spread(cv), a * math.sqrt(80 / 81), places=5)
+        self.assertAlmostEqual(diagnose.offset_spread(torch.stack(ops.cost_volume_planes(
+            f1, torch.full_like(f1, a)), dim=1)[0]), 0.0, places=6)   # constant: no spread
+        self.assertTrue(math.isnan(diagnose.offset_spread(torch.zeros(81, 8, 8))))
 
     def test_init_preset_weights(self):
         net = diagnose.load_model("init:tiny")
