@@ -18,8 +18,8 @@ For the first N frames of a KITTI-layout folder, at a fixed LiDAR count (the val
                      vector, so the correlation measures feature energy, not similarity.
   offset spread      per decoder level, the standard deviation over the 81 search offsets of
                      mean_c(F1 * F2w) (the cost volume before its /81 and lrelu; the logits of
-                     train.py's matching loss at --match_temperature 1), averaged over the
-                     pixels at least 4 from the border. Far below 1: at temperature 1 the
+                     train.py's matching loss at --match_temperature 1), averaged over all
+                     pixels. Far below 1: at temperature 1 the
                      matching loss's softmax is nearly flat and its gradient small.
   flow by magnitude  end-point error of the network and of zero flow, and the Fl outlier rate,
                      in bins of the true flow magnitude.
@@ -121,13 +121,13 @@ def matching_accuracy(net, x, gt, valid, inspected=None):
     return out
 
 
-def offset_spread(cv):
-    """Mean over the pixels at least r = 4 from the border (no offset reads the zero padding)
-    of the population standard deviation over the 81 offsets of 81 * cv, cv [81, h, w] the
-    planes of ops.cost_volume_planes (= mean_c(F1 * F2w[y+dy, x+dx]) / 81). NaN when the grid
-    has no such pixel."""
-    r = ops.COST_VOLUME_RANGE
-    inner = cv[:, r:cv.shape[1] - r, r:cv.shape[2] - r] * cv.shape[0]
+def offset_spread(cv, border=0):
+    """Mean over the pixels at least `border` from the edge of the population standard
+    deviation over the 81 offsets of 81 * cv, cv [81, h, w] the planes of
+    ops.cost_volume_planes (= mean_c(F1 * F2w[y+dy, x+dx]) / 81, zero padding included, as the
+    matching loss sees it). NaN when no pixel is that far inside."""
+    b = border
+    inner = cv[:, b:cv.shape[1] - b, b:cv.shape[2] - b] * cv.shape[0]
     if inner.numel() == 0:
         return float("nan")
     return float(inner.std(dim=0, unbiased=False).mean())

@@ -120,16 +120,21 @@ class DiagnoseTest(unittest.TestCase):
             self.assertEqual((in_window, accuracy), (100.0, 0.0))
 
     def test_offset_spread_of_a_column_checkerboard(self):
-        """F1 = 1, F2w = a * (-1)^x: at an inner pixel 81 * plane(dy, dx) = s * a * (-1)^dx, so
-        45 offsets give s * a and 36 give -s * a: population std a * sqrt(1 - (1/9)^2)."""
+        """F1 = 1, F2w = a * (-1)^x: at a pixel >= 4 from the edge 81 * plane(dy, dx) =
+        s * a * (-1)^dx, so 45 offsets give s * a and 36 give -s * a: population std
+        a * sqrt(1 - (1/9)^2). On a 1 x 1 grid of constant features only offset (0, 0) is inside
+        the image: one value a and 80 zeros, std a * sqrt(80) / 81."""
         a, c, h, w = 3.0, 8, 12, 20
         f1 = torch.ones(1, c, h, w)
         f2w = a * (1 - 2 * (torch.arange(w) % 2)).float().view(1, 1, 1, w).expand(1, c, h, w)
         cv = torch.stack(ops.cost_volume_planes(f1, f2w), dim=1)[0]
-        self.assertAlmostEqual(diagnose.offset_spread(cv), a * math.sqrt(80 / 81), places=5)
-        self.assertAlmostEqual(diagnose.offset_spread(torch.stack(ops.cost_volume_planes(
-            f1, torch.full_like(f1, a)), dim=1)[0]), 0.0, places=6)   # constant: no spread
-        self.assertTrue(math.isnan(diagnose.offset_spread(torch.zeros(81, 8, 8))))
+        self.assertAlmostEqual(diagnose.offset_spread(cv, border=4), a * math.sqrt(80 / 81),
+                               places=5)
+        self.assertLess(diagnose.offset_spread(cv), a * math.sqrt(80 / 81) - 0.1)  # padding
+        one = torch.stack(ops.cost_volume_planes(torch.ones(1, c, 1, 1),
+                                                 torch.full((1, c, 1, 1), a)), dim=1)[0]
+        self.assertAlmostEqual(diagnose.offset_spread(one), a * math.sqrt(80) / 81, places=6)
+        self.assertTrue(math.isnan(diagnose.offset_spread(one, border=1)))
 
     def test_init_preset_weights(self):
         net = diagnose.load_model("init:tiny")
