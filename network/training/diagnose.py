@@ -19,8 +19,8 @@ For the first N frames of a KITTI-layout folder, at a fixed LiDAR count (the val
   offset spread      per decoder level, the standard deviation over the 81 search offsets of
                      mean_c(F1 * F2w) (the cost volume before its /81 and lrelu; the logits of
                      train.py's matching loss at --match_temperature 1), averaged over all
-                     pixels. Far below 1: at temperature 1 the
-                     matching loss's softmax is nearly flat and its gradient small.
+                     pixels. Far below 1: at temperature 1 the matching loss's softmax is
+                     nearly flat and its gradient small.
   flow by magnitude  end-point error of the network and of zero flow, and the Fl outlier rate,
                      in bins of the true flow magnitude.
 
