@@ -97,6 +97,13 @@ def cost_volume_share(net, x, inspected=None):
     return out
 
 
+def gt_tensors(gt, valid):
+    """Ground-truth flow [1, 2, H, W] (u, v of gt [H, W, 4]) and validity [1, 1, H, W] (float)
+    as torch tensors, for losses.level_residual."""
+    g = torch.from_numpy(np.ascontiguousarray(gt[..., :2])).permute(2, 0, 1)[None].float()
+    return g, torch.from_numpy(np.ascontiguousarray(valid))[None, None].float()
+
+
 def matching_accuracy(net, x, gt, valid, inspected=None):
     """Per decoder level (6..2): (in-window %, accuracy %, feature cosine, offset spread): the
     share of the valid pixels whose true displacement is inside the search window, among those
@@ -110,12 +117,11 @@ def matching_accuracy(net, x, gt, valid, inspected=None):
     inspected: inspect(net, x) when the caller already has it."""
     matching, _ = inspected or inspect(net, x)
     h_in, w_in = x.shape[2], x.shape[3]
-    g = torch.from_numpy(np.ascontiguousarray(gt[..., :2])).permute(2, 0, 1)[None].float()
+    g, m = gt_tensors(gt, valid)
     g = g * torch.tensor([w_in / gt.shape[1], h_in / gt.shape[0]]).view(1, 2, 1, 1)
-    m = torch.from_numpy(np.ascontiguousarray(valid))[None, None].float()
     out = {}
     for (f1, f2w, disp), lv in zip(matching, DECODER_LEVELS):
-        cv = torch.stack(ops.cost_volume_planes(f1, f2w), dim=1)[0]
+        cv = ops.correlation(f1, f2w)[0]
         out[lv] = argmax_accuracy(cv, g, m, lv, None if disp is None else disp[0]) + (
             feature_cosine(f1), offset_spread(cv))
     return out
@@ -124,7 +130,7 @@ def matching_accuracy(net, x, gt, valid, inspected=None):
 def offset_spread(cv, border=0):
     """Mean over the pixels at least `border` from the edge of the population standard
     deviation over the 81 offsets of 81 * cv, cv [81, h, w] the planes of
-    ops.cost_volume_planes (= mean_c(F1 * F2w[y+dy, x+dx]) / 81, zero padding included, as the
+    ops.correlation (= mean_c(F1 * F2w[y+dy, x+dx]) / 81, zero padding included, as the
     matching loss sees it). NaN when no pixel is that far inside."""
     b = border
     inner = cv[:, b:cv.shape[1] - b, b:cv.shape[2] - b] * cv.shape[0]
@@ -161,13 +167,12 @@ def patch_descriptor_accuracy(image0, image1, gt, valid, levels=DECODER_LEVELS):
         t = F.avg_pool2d(t, 2 ** lv)
         p = F.unfold(t, 3, padding=1).view(1, 27, t.shape[2], t.shape[3])
         return F.normalize(p - p.mean(dim=1, keepdim=True), dim=1)
-    g = torch.from_numpy(np.ascontiguousarray(gt[..., :2])).permute(2, 0, 1)[None].float()
-    m = torch.from_numpy(np.ascontiguousarray(valid))[None, None].float()
+    g, m = gt_tensors(gt, valid)
     out = {}
     for lv in levels:
         d0, d1 = descriptor(image0, lv), descriptor(image1, lv)
         hb, wb = d0.shape[2] * 2 ** lv, d0.shape[3] * 2 ** lv   # the pooled part of the image
-        cv = torch.stack(ops.cost_volume_planes(d0, d1), dim=1)[0]
+        cv = ops.correlation(d0, d1)[0]
         out[lv] = argmax_accuracy(cv, g[..., :hb, :wb], m[..., :hb, :wb], lv)
     return out
 
@@ -176,7 +181,7 @@ def feature_cosine(f, pairs=2000, seed=0):
     """Mean cosine similarity of the feature vectors f [1, C, h, w] at `pairs` random pixel
     pairs (fixed seed; pairs of one pixel with itself included, weight 1 / (h w))."""
     c, n = f.shape[1], f.shape[2] * f.shape[3]
-    v = torch.nn.functional.normalize(f[0].reshape(c, n), dim=0)
+    v = F.normalize(f[0].reshape(c, n), dim=0)
     g = torch.Generator().manual_seed(seed)
     i = torch.randint(n, (pairs,), generator=g)
     j = torch.randint(n, (pairs,), generator=g)

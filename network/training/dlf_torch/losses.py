@@ -95,7 +95,7 @@ def matching_loss(matching, gt, valid=None, temperature=1.0):
     mask = None if valid is None else valid[:, None].to(gt.dtype)
     total = gt.new_zeros(())
     for (f1, f2w, disp), lv in zip(matching, DECODER_LEVELS):
-        logits = temperature * torch.stack(ops.cost_volume_planes(f1, f2w), dim=1) * side ** 2
+        logits = temperature * ops.correlation(f1, f2w) * side ** 2
         logp = torch.log_softmax(logits, dim=1)
         res, ok = level_residual(flow, mask, lv, (f1.shape[2], f1.shape[3]), disp)
         ok &= (res.abs() < r).all(dim=1)

@@ -246,13 +246,18 @@ def cost_volume_planes(f1, f2w, search_range=COST_VOLUME_RANGE):
     return planes
 
 
+def correlation(f1, f2w, search_range=COST_VOLUME_RANGE):
+    """cost_volume_planes stacked into channels: [B, (2r+1)^2, h, w], before activation."""
+    return torch.stack(cost_volume_planes(f1, f2w, search_range), dim=1)
+
+
 def cost_volume(f1, f2w, search_range=COST_VOLUME_RANGE):
     """Correlation with double normalisation, followed by lrelu(0.1).
 
     CV[k] (k = 9*(dy+4) + (dx+4), dy slow) = lrelu_0.1(mean_c(f1 * f2w[y+dy, x+dx]) / 81), with
     f2w zero outside the image. Returns [B, (2r+1)^2, h, w].
     """
-    return lrelu(torch.stack(cost_volume_planes(f1, f2w, search_range), dim=1), LRELU_SLOPE)
+    return lrelu(correlation(f1, f2w, search_range), LRELU_SLOPE)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -64,7 +64,6 @@ class DiagnoseTest(unittest.TestCase):
         self.assertEqual(diagnose.main(["--weights", "/nonexistent.safetensors",
                                         "--data", "/nonexistent"]), 2)
 
-
     def test_matching_accuracy_with_planted_shifted_features(self):
         """Frame t+1's features are frame t's shifted by the ground-truth flow on every level's
         grid, and the zero-initialised estimators never warp: the cost volume peaks at the truth
@@ -98,7 +97,6 @@ class DiagnoseTest(unittest.TestCase):
             self.assertEqual(in_window, 100.0)
             self.assertAlmostEqual(accuracy, 100.0 * len(inside) / len(cols), places=6)
 
-
     def test_patch_descriptor_matches_shifted_texture_and_not_a_flat_image(self):
         rng = np.random.default_rng(2)
         h, w, u = 64, 256, 8                     # 8 px: 2 blocks at level 2, 1 at level 3
@@ -127,12 +125,11 @@ class DiagnoseTest(unittest.TestCase):
         a, c, h, w = 3.0, 8, 12, 20
         f1 = torch.ones(1, c, h, w)
         f2w = a * (1 - 2 * (torch.arange(w) % 2)).float().view(1, 1, 1, w).expand(1, c, h, w)
-        cv = torch.stack(ops.cost_volume_planes(f1, f2w), dim=1)[0]
+        cv = ops.correlation(f1, f2w)[0]
         self.assertAlmostEqual(diagnose.offset_spread(cv, border=4), a * math.sqrt(80 / 81),
                                places=5)
         self.assertLess(diagnose.offset_spread(cv), a * math.sqrt(80 / 81) - 0.1)  # padding
-        one = torch.stack(ops.cost_volume_planes(torch.ones(1, c, 1, 1),
-                                                 torch.full((1, c, 1, 1), a)), dim=1)[0]
+        one = ops.correlation(torch.ones(1, c, 1, 1), torch.full((1, c, 1, 1), a))[0]
         self.assertAlmostEqual(diagnose.offset_spread(one), a * math.sqrt(80) / 81, places=6)
         self.assertTrue(math.isnan(diagnose.offset_spread(one, border=1)))
 

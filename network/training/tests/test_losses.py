@@ -1,8 +1,8 @@
 """Losses of reference-network.md section 5 on hand-computed cases."""
 
+import math
 import os
 import sys
-import math
 import unittest
 
 import torch
