@@ -2,7 +2,8 @@
 // layout (see dlf/synth/dataset_writer.h for the files and dlf/synth/generator.h for the scenes).
 //
 //   dlf-synth --out DIR --split test --count 20
-//       frames 000000 ... 000019 of the fixed test split (seeds 3000000 + i)
+//       frames 000000 ... 000019 of the fixed test split (seeds 3000000 + i), driving profile
+//   dlf-synth --out DIR --split train --count 200 --profile easy
 //   dlf-synth --out DIR --split train --first 100 --count 50 --lidar_points 20000 --lidar_pattern scan
 //
 // Splits: train = seeds 1000000 + i, validation = 2000000 + i, test = 3000000 + i (frame id i).
@@ -19,11 +20,14 @@ DEFINE_string(out, "", "Output dataset root (created if missing)");
 DEFINE_string(split, "test", "Split: train, validation or test (fixed seed ranges)");
 DEFINE_int64(first, 0, "Index of the first frame in the split (frame id)");
 DEFINE_int64(count, 1, "Number of frames to write");
+DEFINE_string(profile, "driving",
+              "Scene profile: driving (road scenes, KITTI-like motions), easy (the same world, small motions) or "
+              "hard (flying objects with large motions, a stress test)");
 DEFINE_int32(width, 1242, "Image width in pixels");
 DEFINE_int32(height, 375, "Image height in pixels");
-DEFINE_int32(min_objects, 5, "Fewest objects per scene");
-DEFINE_int32(max_objects, 30, "Most objects per scene (<= 255)");
-DEFINE_double(ego_forward_max, 1.5, "Largest forward camera motion between t and t+1, metres");
+DEFINE_int32(min_objects, 5, "Profile hard: fewest objects per scene (default: the profile's)");
+DEFINE_int32(max_objects, 30, "Profile hard: most objects per scene, <= 255 (default: the profile's)");
+DEFINE_double(ego_forward_max, 1.5, "Largest forward camera motion between t and t+1, metres (default: the profile's)");
 DEFINE_int32(lidar_points, 5000, "LiDAR points per frame, 100 ... 20000");
 DEFINE_string(lidar_pattern, "uniform",
               "LiDAR pattern: uniform, scan (rotating multi-beam on the camera-visible surface) or raycast "
@@ -39,7 +43,7 @@ namespace {
 constexpr const char* kTool = "dlf-synth";
 }
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage("dlf-synth --out DIR [--split train|validation|test] [--first I] [--count N] ...");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   if (argc > 1) dlf::apps::Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
@@ -49,13 +53,24 @@ int main(int argc, char** argv) {
   auto pattern = dlf::synth::ParseLidarPattern(FLAGS_lidar_pattern);
   if (!pattern.ok()) dlf::apps::Fail(kTool, pattern.message());
 
+  auto profile = dlf::synth::ParseSceneProfile(FLAGS_profile);
+  if (!profile.ok()) dlf::apps::Fail(kTool, profile.message());
+  auto given = [](const char* flag) { return !gflags::GetCommandLineFlagInfoOrDie(flag).is_default; };
+
   dlf::synth::GeneratorOptions o;
+  o.scene = dlf::synth::ProfileScene(*profile);
   o.scene.width = FLAGS_width;
   o.scene.height = FLAGS_height;
-  o.scene.min_objects = FLAGS_min_objects;
-  o.scene.max_objects = FLAGS_max_objects;
-  o.scene.ego_forward_max = FLAGS_ego_forward_max;
-  o.scene.ego_forward_min = std::min(o.scene.ego_forward_min, FLAGS_ego_forward_max);
+  if (given("min_objects") || given("max_objects")) {
+    if (o.scene.layout != dlf::synth::SceneLayout::kFlyingObjects)
+      dlf::apps::Fail(kTool, "--min_objects / --max_objects apply to --profile hard only");
+    o.scene.min_objects = FLAGS_min_objects;
+    o.scene.max_objects = FLAGS_max_objects;
+  }
+  if (given("ego_forward_max")) {
+    o.scene.ego_forward_max = FLAGS_ego_forward_max;
+    o.scene.ego_forward_min = std::min(o.scene.ego_forward_min, FLAGS_ego_forward_max);
+  }
   o.lidar.num_points = FLAGS_lidar_points;
   o.lidar.pattern = *pattern;
   o.lidar.range_noise_sigma = FLAGS_lidar_range_noise;
@@ -71,8 +86,10 @@ int main(int argc, char** argv) {
                                        static_cast<long long>(total));
       });
   if (!summary.ok()) dlf::apps::Fail(kTool, summary.message());
-  std::printf("%s: wrote %d frames of split %s to %s (generate %.3f s, write %.3f s)\n", kTool,
-              summary->frames_written, dlf::synth::SplitName(*split), FLAGS_out.c_str(), summary->generate_seconds,
+  std::printf("%s: wrote %d frames of split %s (profile %s) to %s (generate %.3f s, write %.3f s)\n", kTool,
+              summary->frames_written, dlf::synth::SplitName(*split), dlf::synth::SceneProfileName(*profile), FLAGS_out.c_str(), summary->generate_seconds,
               summary->write_seconds);
   return 0;
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

@@ -119,6 +119,7 @@ Status WriteSyntheticFrame(const std::string& root, const std::string& id, const
                        {"shape", ShapeKindName(o.kind)},
                        {"half_extents", {o.half_extents.x(), o.half_extents.y(), o.half_extents.z()}},
                        {"texture", o.texture},
+                       {"category", o.category},
                        {"camera_t_from_object", MatrixJson(o.camera_t_from_object)},
                        {"camera_t1_from_object", MatrixJson(o.camera_t1_from_object)}});
   meta["objects"] = objects;
@@ -139,6 +140,7 @@ Result<DatasetWriteSummary> WriteSyntheticDataset(const std::string& root, Split
   if (std::filesystem::exists(root, ec) && !std::filesystem::is_directory(root, ec))
     return Status::Error(root + ": exists and is not a folder");
   DLF_RETURN_IF_ERROR(MakeDirectories(root));
+  RemoveStaleTemporaries(root);  // left by a killed earlier run into the same root
   DatasetWriteSummary summary;
   using Clock = std::chrono::steady_clock;
   for (int64_t i = 0; i < count; ++i) {

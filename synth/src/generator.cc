@@ -2,6 +2,7 @@
 
 #include "synth_geometry.h"
 #include "synth_random.h"
+#include "synth_scene.h"
 
 #include <algorithm>
 #include <array>
@@ -13,7 +14,17 @@
 namespace dlf::synth {
 
 using internal::Dot;
+using internal::kDegToRad;
+using internal::kPi;
+using internal::LightPatch;
 using internal::M3;
+using internal::Material;
+using internal::Object;
+using internal::Plane;
+using internal::RandomMaterial;
+using internal::Scene;
+using internal::SmallRotation;
+using internal::TexKind;
 using internal::Norm;
 using internal::Normalized;
 using internal::Pcg32;
@@ -22,38 +33,11 @@ using internal::V3;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDegToRad = kPi / 180.0;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kTile = 16;
 constexpr int kGround = -2, kWall = -1;
 
 // ----------------------------------------------------------------------------- textures
-
-enum class TexKind { kNoise, kStripes, kCheckers, kGradient, kPatches, kFlat };
-const char* TexName(TexKind k) {
-  switch (k) {
-    case TexKind::kNoise: return "noise";
-    case TexKind::kStripes: return "stripes";
-    case TexKind::kCheckers: return "checkers";
-    case TexKind::kGradient: return "gradient";
-    case TexKind::kPatches: return "patches";
-    case TexKind::kFlat: return "flat";
-  }
-  return "?";
-}
-
-struct Material {
-  TexKind kind = TexKind::kNoise;
-  float c0[3] = {0.5f, 0.5f, 0.5f}, c1[3] = {0.5f, 0.5f, 0.5f};
-  double freq = 1.0;       // cycles per metre of the main pattern
-  V3 dir{1, 0, 0};         // stripe / gradient direction (unit), local frame
-  double extent = 1.0;     // gradient half-length (m)
-  uint32_t seed = 0;
-  float detail = 0.15f;    // amplitude of the fine noise layer
-  float specular = 0.0f;   // strength of the specular highlight (0 = matte)
-  int shininess_log2 = 4;  // exponent 2^k of the highlight
-};
 
 inline float Smooth(float t) { return t * t * (3.0f - 2.0f * t); }
 inline float Lerp(float a, float b, float t) { return a + (b - a) * t; }
@@ -105,7 +89,59 @@ float Fbm(V3 p, double freq, int octaves, double fp, uint32_t seed) {
 
 inline double Frac(double v) { return v - std::floor(v); }
 
+// Anti-aliased coverage of a line of half width hw at signed distance `dist` (m), pixel
+// footprint fp (m): a box filter of one footprint.
+inline float LineCoverage(double dist, double hw, double fp) {
+  return Clamp01((hw - std::abs(dist)) / std::max(fp, 1e-6) + 0.5);
+}
+
+// TexKind::kRoad on the ground plane (p = world x, 0, z): asphalt with lane lines, pavement
+// slabs outside the asphalt.
+void EvalRoad(const Material& m, V3 p, double fp, float rgb[3]) {
+  const internal::RoadMarkings& r = m.road;
+  const float grain = Fbm(p, m.freq, 5, fp, m.seed);
+  if (p.x < r.asphalt_left || p.x > r.asphalt_right) {
+    // Pavement: slabs of 0.6 m with darker joints.
+    const double q = 1.0 / 0.6;
+    const double jx = Frac(p.x * q), jz = Frac(p.z * q);
+    const double joint = std::min(std::min(jx, 1 - jx), std::min(jz, 1 - jz)) * 0.6;
+    const float j = LineCoverage(joint, 0.02, fp) * Visibility(q, fp);
+    const float shade = (1.0f + m.detail * (grain - 0.5f) * 2.0f) * (1.0f - 0.35f * j);
+    for (int c = 0; c < 3; ++c) rgb[c] = m.c1[c] * shade;
+    return;
+  }
+  const float shade = 1.0f + m.detail * (grain - 0.5f) * 3.0f;
+  // Lane boundaries road_left + k * lane_width, k = 0 .. lanes: solid at the road edges and
+  // between the two directions, dashed (3 m line, 9 m gap) between lanes of one direction.
+  const double kx = (p.x - r.road_left) / r.lane_width;
+  const int k = static_cast<int>(std::floor(kx + 0.5));
+  float mark = 0;
+  if (k >= 0 && k <= r.lanes) {
+    const double dist = (kx - k) * r.lane_width;
+    const bool solid = k == 0 || k == r.lanes || k == r.oncoming_lanes;
+    const bool on_dash = Frac(p.z / 12.0) < 0.25;
+    if (solid || on_dash) mark = LineCoverage(dist, 0.075, fp);
+  }
+  for (int c = 0; c < 3; ++c) rgb[c] = Lerp(m.c0[c] * shade, 0.85f, mark);
+}
+
+// TexKind::kFacade on a box (object coordinates): wall colour c0 with a grid of windows c1 on
+// the side faces (horizontal coordinate x + z, vertical y).
+void EvalFacade(const Material& m, V3 p, double fp, float rgb[3]) {
+  const double px = m.window.x, py = m.window.y;
+  const double wx = Frac((p.x + p.z) / px), wy = Frac(p.y / py);
+  const float vis = Visibility(1.0 / std::min(px, py), fp);
+  const float in_x = std::min(LineCoverage((wx - 0.5) * px, 0.3 * px, fp), 1.0f);
+  const float in_y = std::min(LineCoverage((wy - 0.5) * py, 0.25 * py, fp), 1.0f);
+  const float window = vis * in_x * in_y + (1 - vis) * 0.15f;
+  const float grain = Fbm(p, m.freq, 4, fp, m.seed);
+  const float shade = 1.0f + m.detail * (grain - 0.5f) * 2.0f;
+  for (int c = 0; c < 3; ++c) rgb[c] = Lerp(m.c0[c] * shade, m.c1[c], window);
+}
+
 void EvalTexture(const Material& m, V3 p, double fp, float rgb[3]) {
+  if (m.kind == TexKind::kRoad) return EvalRoad(m, p, fp, rgb);
+  if (m.kind == TexKind::kFacade) return EvalFacade(m, p, fp, rgb);
   float t = 0.5f;  // mix between c0 and c1
   const float* c0 = m.c0;
   const float* c1 = m.c1;
@@ -148,6 +184,8 @@ void EvalTexture(const Material& m, V3 p, double fp, float rgb[3]) {
       break;
     }
     case TexKind::kFlat:
+    case TexKind::kRoad:
+    case TexKind::kFacade:
       t = 0.5f;
       break;
   }
@@ -162,90 +200,6 @@ void EvalTexture(const Material& m, V3 p, double fp, float rgb[3]) {
 
 // ------------------------------------------------------------------------------ scene
 
-struct Object {
-  ShapeKind kind = ShapeKind::kSphere;
-  V3 he;                       // half extents (see ObjectInfo)
-  double bound = 1;            // bounding-sphere radius
-  Rigid frame_from_object[2];  // camera_t / camera_t1 from object
-  Rigid object_from_frame[2];
-  M3 world_R[2];               // rotation world (= camera t) from object at t / t+1
-  double zmin[2] = {0, 0};     // nearest possible depth in each frame
-  int rect[2][4] = {{0, 0, 0, 0}, {0, 0, 0, 0}};  // tile rect x0, y0, x1, y1 (inclusive)
-  Material mat;
-};
-
-struct Plane {  // points P with Dot(n, P) == c
-  V3 n;
-  double c = 0;
-};
-
-struct LightPatch {
-  V3 centre[2];  // world frame at t and t+1
-  V3 inv_radii;
-  float factor = 1;
-};
-
-struct Scene {
-  calib::CameraIntrinsics cam;
-  int w = 0, h = 0;
-  Rigid c1_from_c0, c0_from_c1;
-  Plane ground[2], wall[2];
-  Material ground_mat, wall_mat;
-  std::vector<Object> objects;  // sorted by nothing; tile lists are sorted by zmin
-  std::vector<LightPatch> patches;
-  V3 light;  // unit vector towards the light, world frame
-  float ambient = 0.4f;
-  // Per frame: CSR tile lists of object indices, sorted by zmin.
-  int tiles_x = 0, tiles_y = 0;
-  std::vector<int> tile_start[2], tile_items[2];
-};
-
-Plane TransformPlane(const Plane& p, const Rigid& b_from_a) {
-  // n . Pa = c, Pa = R^T (Pb - t)  ->  (R n) . Pb = c + (R n) . t
-  const V3 nb = b_from_a.R * p.n;
-  return {nb, p.c + Dot(nb, b_from_a.t)};
-}
-
-M3 SmallRotation(Pcg32& rng, double max_rad_x, double max_rad_y, double max_rad_z) {
-  // Quaternion (1, a, b, c) with half angles: rotation by about 2 * |(a, b, c)| radians.
-  const double a = rng.Uniform(-0.5, 0.5) * max_rad_x;
-  const double b = rng.Uniform(-0.5, 0.5) * max_rad_y;
-  const double c = rng.Uniform(-0.5, 0.5) * max_rad_z;
-  return internal::FromQuaternion(1.0, a, b, c);
-}
-
-void RandomColour(Pcg32& rng, float out[3]) {
-  const float base = static_cast<float>(rng.Uniform(0.15, 0.85));
-  for (int c = 0; c < 3; ++c) out[c] = Clamp01(base + rng.Uniform(-0.3, 0.3));
-}
-
-Material RandomMaterial(Pcg32& rng, const SceneOptions& o, double size) {
-  Material m;
-  m.seed = rng.Next();
-  RandomColour(rng, m.c0);
-  RandomColour(rng, m.c1);
-  m.dir = Normalized({rng.Normal(), rng.Normal(), rng.Normal()});
-  m.extent = size;
-  m.detail = static_cast<float>(rng.Uniform(0.05, 0.25));
-  const double r = rng.Uniform();
-  if (r < o.low_texture_probability) {
-    m.kind = TexKind::kFlat;
-    m.detail = static_cast<float>(rng.Uniform(0.0, 0.02));
-    for (int c = 0; c < 3; ++c) m.c1[c] = m.c0[c];
-  } else if (r < o.low_texture_probability + o.repeated_pattern_probability) {
-    m.kind = rng.Bernoulli(0.5) ? TexKind::kStripes : TexKind::kCheckers;
-    m.detail = static_cast<float>(rng.Uniform(0.0, 0.08));
-  } else {
-    const int k = rng.UniformInt(0, 2);
-    m.kind = k == 0 ? TexKind::kNoise : (k == 1 ? TexKind::kGradient : TexKind::kPatches);
-  }
-  m.freq = rng.Uniform(0.8, 4.0) / std::max(0.3, std::min(size, 2.0));
-  if (rng.Bernoulli(o.specular_probability)) {
-    m.specular = static_cast<float>(rng.Uniform(0.3, 0.8));
-    m.shininess_log2 = rng.UniformInt(3, 6);
-  }
-  return m;
-}
 
 // Ray-primitive entry distance along the ray o + t d (t > 0), or +inf.
 double IntersectBox(V3 o, V3 d, V3 he) {
@@ -502,151 +456,18 @@ void BuildTiles(Scene& s, int f) {
   }
 }
 
-double MaxOf(V3 v) { return std::max(v.x, std::max(v.y, v.z)); }
-
 Scene BuildScene(uint64_t seed, const SceneOptions& o, std::vector<ObjectInfo>* infos) {
   Scene s;
   s.cam = SceneCamera(o);
   s.w = o.width;
   s.h = o.height;
   Pcg32 rng(internal::Mix64(seed), 0x2545f491ULL);
-
-  // Ego-motion: camera_t_from_camera_t1 = [R_c | t_c].
-  Rigid c0_from_c1;
-  c0_from_c1.R = SmallRotation(rng, o.ego_pitch_roll_max_deg * kDegToRad, o.ego_yaw_max_deg * kDegToRad,
-                               o.ego_pitch_roll_max_deg * kDegToRad);
-  c0_from_c1.t = {rng.Uniform(-1, 1) * o.ego_lateral_max, rng.Uniform(-1, 1) * o.ego_vertical_max,
-                  rng.Uniform(o.ego_forward_min, o.ego_forward_max)};
-  s.c0_from_c1 = c0_from_c1;
-  s.c1_from_c0 = c0_from_c1.Inverse();
-
-  s.ground[0] = {{0, 1, 0}, o.camera_height};
-  s.wall[0] = {{0, 0, 1}, rng.Uniform(o.background_distance_min, o.background_distance_max)};
-  s.ground[1] = TransformPlane(s.ground[0], s.c1_from_c0);
-  s.wall[1] = TransformPlane(s.wall[0], s.c1_from_c0);
-
-  s.ground_mat = RandomMaterial(rng, o, 2.0);
-  s.ground_mat.kind = rng.Bernoulli(o.repeated_pattern_probability) ? TexKind::kStripes : TexKind::kNoise;
-  s.ground_mat.dir = {1, 0, 0};  // stripes across x: lane-marking-like lines along the road
-  s.ground_mat.freq = rng.Uniform(0.3, 1.5);
-  s.ground_mat.specular = 0;
-  s.wall_mat = RandomMaterial(rng, o, 20.0);
-  s.wall_mat.kind = rng.Bernoulli(0.5) ? TexKind::kPatches : TexKind::kNoise;
-  s.wall_mat.freq = rng.Uniform(0.1, 0.5);
-  s.wall_mat.detail = static_cast<float>(rng.Uniform(0.15, 0.3));
-  s.wall_mat.specular = 0;
-
-  s.light = Normalized({rng.Uniform(-0.6, 0.6), -1.0, rng.Uniform(-0.8, 0.1)});
-  s.ambient = static_cast<float>(rng.Uniform(0.3, 0.5));
-
-  const int n_objects = rng.UniformInt(o.min_objects, o.max_objects);
-  for (int k = 0; k < n_objects; ++k) {
-    Object ob;
-    const bool thin = rng.Bernoulli(o.thin_structure_probability);
-    if (thin) {
-      if (rng.Bernoulli(0.6)) {
-        ob.kind = ShapeKind::kPole;
-        const double r = rng.Uniform(0.02, 0.08);
-        ob.he = {r, rng.Uniform(1.0, 3.0), r};
-      } else {
-        ob.kind = ShapeKind::kSlab;
-        ob.he = {rng.Uniform(0.4, 2.5), rng.Uniform(0.4, 2.5), rng.Uniform(0.01, 0.04)};
-      }
-    } else {
-      switch (rng.UniformInt(0, 3)) {
-        case 0: {
-          ob.kind = ShapeKind::kSphere;
-          const double r = rng.Uniform(0.3, 1.8);
-          ob.he = {r, r, r};
-          break;
-        }
-        case 1:
-          ob.kind = ShapeKind::kBox;
-          ob.he = {rng.Uniform(0.2, 1.8), rng.Uniform(0.2, 1.8), rng.Uniform(0.2, 1.8)};
-          break;
-        case 2: {
-          ob.kind = ShapeKind::kCylinder;
-          const double r = rng.Uniform(0.2, 1.0);
-          ob.he = {r, rng.Uniform(0.3, 1.8), r};
-          break;
-        }
-        default:
-          ob.kind = ShapeKind::kSlab;
-          ob.he = {rng.Uniform(0.5, 3.0), rng.Uniform(0.5, 3.0), rng.Uniform(0.05, 0.15)};
-          break;
-      }
-    }
-    ob.bound = ob.kind == ShapeKind::kSphere ? ob.he.x
-               : (ob.kind == ShapeKind::kCylinder || ob.kind == ShapeKind::kPole)
-                   ? std::sqrt(ob.he.x * ob.he.x + ob.he.y * ob.he.y)
-                   : Norm(ob.he);
-
-    // Pose at t: depth biased towards the camera, anywhere across the (slightly widened) view.
-    const double u = rng.Uniform();
-    const double z = o.object_depth_min + (o.object_depth_max - o.object_depth_min) * u * u;
-    const double px = rng.Uniform(-0.1, 1.1) * o.width, py = rng.Uniform(0.0, 1.0) * o.height;
-    V3 centre{(px - s.cam.cx) * z / s.cam.fx, (py - s.cam.cy) * z / s.cam.fy, z};
-    const bool upright = ob.kind == ShapeKind::kPole || (ob.kind == ShapeKind::kCylinder && rng.Bernoulli(0.5));
-    M3 rot = upright ? SmallRotation(rng, 0.2, 2 * kPi, 0.2)
-                     : internal::FromQuaternion(rng.Normal(), rng.Normal(), rng.Normal(), rng.Normal());
-    if (upright || rng.Bernoulli(0.4)) centre.y = o.camera_height - (upright ? ob.he.y : ob.bound * 0.6);
-    centre.z = std::max(centre.z, ob.bound + 1.0);
-    const Rigid c0_from_obj{rot, centre};
-
-    // Motion between t and t+1 (world frame, about the object centre); keep the object in
-    // front of the camera at t+1, else retry with smaller motions, finally stand still.
-    Rigid c1_from_obj;
-    M3 world_r1;
-    const bool is_static = rng.Bernoulli(o.static_object_probability);
-    const bool large = !is_static && rng.Bernoulli(o.large_motion_probability);
-    for (int attempt = 0;; ++attempt) {
-      Rigid motion;  // world -> world, p' = Rm (p - c) + c + tm
-      if (!is_static && attempt < 8) {
-        const double tmax = (large ? o.large_translation_max : o.object_translation_max) / (1 + attempt);
-        const double rmax = o.object_rotation_max_deg * kDegToRad;
-        const M3 rm = SmallRotation(rng, rmax, rmax, rmax);
-        const V3 tm{rng.Uniform(-1, 1) * tmax, rng.Uniform(-1, 1) * tmax * 0.3, rng.Uniform(-1, 1) * tmax};
-        motion.R = rm;
-        motion.t = centre - rm * centre + tm;
-      }
-      const Rigid c0_from_obj_t1 = motion * c0_from_obj;
-      c1_from_obj = s.c1_from_c0 * c0_from_obj_t1;
-      world_r1 = c0_from_obj_t1.R;
-      if (c1_from_obj.t.z - ob.bound > 0.5 || attempt >= 8) break;
-    }
-    ob.frame_from_object[0] = c0_from_obj;
-    ob.frame_from_object[1] = c1_from_obj;
-    ob.object_from_frame[0] = c0_from_obj.Inverse();
-    ob.object_from_frame[1] = c1_from_obj.Inverse();
-    ob.world_R[0] = rot;
-    ob.world_R[1] = world_r1;
-    ob.mat = RandomMaterial(rng, o, MaxOf(ob.he));
-    if (thin && ob.mat.kind == TexKind::kFlat) ob.mat.kind = TexKind::kNoise;
-    s.objects.push_back(ob);
-    if (infos) {
-      ObjectInfo info;
-      info.id = k + 1;
-      info.kind = ob.kind;
-      info.half_extents = Eigen::Vector3d(ob.he.x, ob.he.y, ob.he.z);
-      info.camera_t_from_object = c0_from_obj.ToEigen();
-      info.camera_t1_from_object = c1_from_obj.ToEigen();
-      info.texture = TexName(ob.mat.kind);
-      infos->push_back(info);
-    }
-  }
-
-  const int n_patches = rng.UniformInt(o.min_light_patches, o.max_light_patches);
-  for (int k = 0; k < n_patches; ++k) {
-    LightPatch p;
-    const double z = rng.Uniform(5.0, 40.0);
-    const V3 c{(rng.Uniform() * o.width - s.cam.cx) * z / s.cam.fx,
-               (rng.Uniform(0.4, 1.0) * o.height - s.cam.cy) * z / s.cam.fy, z};
-    p.centre[0] = c;
-    p.centre[1] = c + V3{rng.Uniform(-1, 1), rng.Uniform(-0.2, 0.2), rng.Uniform(-1, 1)};
-    p.inv_radii = {1.0 / rng.Uniform(0.5, 3.0), 1.0 / rng.Uniform(0.5, 3.0), 1.0 / rng.Uniform(0.5, 3.0)};
-    p.factor = static_cast<float>(rng.Bernoulli(0.6) ? rng.Uniform(0.35, 0.7) : rng.Uniform(1.3, 1.8));
-    s.patches.push_back(p);
-  }
+  internal::BuildCameraAndPlanes(rng, o, s);
+  if (o.layout == SceneLayout::kFlyingObjects)
+    internal::BuildFlyingObjects(rng, o, s, infos);
+  else
+    internal::BuildDrivingContent(rng, o, s, infos);
+  internal::AddLightPatches(rng, o, s);
 
   s.tiles_x = (o.width + kTile - 1) / kTile;
   s.tiles_y = (o.height + kTile - 1) / kTile;
@@ -795,7 +616,78 @@ const char* ShapeKindName(ShapeKind kind) {
   return "?";
 }
 
+Result<SceneProfile> ParseSceneProfile(const std::string& name) {
+  if (name == "driving") return SceneProfile::kDriving;
+  if (name == "easy") return SceneProfile::kEasy;
+  if (name == "hard") return SceneProfile::kHard;
+  return Status::Error("unknown scene profile '" + name + "' (expected driving, easy or hard)");
+}
+
+const char* SceneProfileName(SceneProfile profile) {
+  switch (profile) {
+    case SceneProfile::kDriving: return "driving";
+    case SceneProfile::kEasy: return "easy";
+    case SceneProfile::kHard: return "hard";
+  }
+  return "?";
+}
+
+SceneOptions ProfileScene(SceneProfile profile) {
+  SceneOptions o;
+  switch (profile) {
+    case SceneProfile::kDriving:
+      break;
+    case SceneProfile::kEasy:
+      o.ego_forward_max = 0.5;
+      o.ego_yaw_max_deg = 0.4;
+      o.ego_pitch_roll_max_deg = 0.15;
+      o.driving.motion_scale = 0.35;
+      o.max_light_patches = 1;
+      o.specular_probability = 0.1;
+      break;
+    case SceneProfile::kHard:  // the generator's scenes before the driving profile existed
+      o.layout = SceneLayout::kFlyingObjects;
+      o.ego_forward_skewed = false;
+      o.ego_lateral_max = 0.15;
+      o.ego_yaw_max_deg = 2.0;
+      o.ego_pitch_roll_max_deg = 0.5;
+      o.max_light_patches = 4;
+      break;
+  }
+  return o;
+}
+
+Status DrivingOptions::Validate() const {
+  auto count = [](const char* name, int lo, int hi, int max) -> Status {
+    if (lo < 0 || hi < lo || hi > max)
+      return Status::Error(std::string("driving options: need 0 <= ") + name + "_min <= " + name + "_max <= " +
+                           std::to_string(max) + " (got " + std::to_string(lo) + ", " + std::to_string(hi) + ")");
+    return Status::Ok();
+  };
+  DLF_RETURN_IF_ERROR(count("lanes", lanes_min, lanes_max, 6));
+  if (lanes_min < 1) return Status::Error("driving options: lanes_min must be >= 1");
+  DLF_RETURN_IF_ERROR(count("moving_cars", moving_cars_min, moving_cars_max, 60));
+  DLF_RETURN_IF_ERROR(count("parked_cars", parked_cars_min, parked_cars_max, 60));
+  DLF_RETURN_IF_ERROR(count("pedestrians", pedestrians_min, pedestrians_max, 60));
+  DLF_RETURN_IF_ERROR(count("cyclists", cyclists_min, cyclists_max, 60));
+  if (!(lane_width >= 2 && lane_width <= 6)) return Status::Error("driving options: lane_width must be in [2, 6] m");
+  if (!(car_speed_min >= 0 && car_speed_max >= car_speed_min && car_speed_max <= 5))
+    return Status::Error("driving options: need 0 <= car_speed_min <= car_speed_max <= 5 m/frame");
+  if (!(oncoming_probability >= 0 && oncoming_probability <= 1))
+    return Status::Error("driving options: oncoming_probability must be in [0, 1]");
+  if (!(car_yaw_rate_max_deg >= 0 && car_yaw_rate_max_deg <= 20))
+    return Status::Error("driving options: car_yaw_rate_max_deg must be in [0, 20]");
+  if (!(motion_scale > 0 && motion_scale <= 1)) return Status::Error("driving options: motion_scale must be in (0, 1]");
+  return Status::Ok();
+}
+
 Status SceneOptions::Validate() const {
+  if (layout == SceneLayout::kDriving) {
+    DLF_RETURN_IF_ERROR(driving.Validate());
+    if (background_distance_min < 40)
+      return Status::Error("scene options: the driving layout needs background_distance_min >= 40 m (got " +
+                           std::to_string(background_distance_min) + ")");
+  }
   if (width < 16 || height < 16 || width > 8192 || height > 8192)
     return Status::Error("scene options: width and height must be in [16, 8192] (got " + std::to_string(width) +
                          " x " + std::to_string(height) + ")");
@@ -805,7 +697,7 @@ Status SceneOptions::Validate() const {
   DLF_RETURN_IF_ERROR(CheckRange("background_distance", background_distance_min, background_distance_max, true));
   DLF_RETURN_IF_ERROR(CheckRange("ego_forward", ego_forward_min, ego_forward_max, false));
   DLF_RETURN_IF_ERROR(CheckRange("object_depth", object_depth_min, object_depth_max, true));
-  if (object_depth_max >= background_distance_min)
+  if (layout == SceneLayout::kFlyingObjects && object_depth_max >= background_distance_min)
     return Status::Error("scene options: object_depth_max must be below background_distance_min");
   for (double v : {ego_lateral_max, ego_vertical_max, ego_yaw_max_deg, ego_pitch_roll_max_deg, object_translation_max,
                    object_rotation_max_deg, large_translation_max})
@@ -945,7 +837,7 @@ Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& opti
         V3 p1;
         if (hit.surface >= 0) {
           p1 = s.objects[hit.surface].frame_from_object[1] * local;
-          obj[c] = static_cast<uint8_t>(hit.surface + 1);
+          obj[c] = static_cast<uint8_t>(s.objects[hit.surface].id);
         } else {
           p1 = s.c1_from_c0 * (hit.z * dir);
         }

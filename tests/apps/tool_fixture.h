@@ -43,7 +43,6 @@ inline std::string MakeDataset(const std::string& tag, int count, int points = 1
   synth::GeneratorOptions o;
   o.scene.width = 320;
   o.scene.height = 96;
-  o.scene.max_objects = 8;
   o.lidar.num_points = points;
   auto r = synth::WriteSyntheticDataset(dir + "/data", synth::Split::kTest, 0, count, o);
   EXPECT_TRUE(r.ok()) << r.message();

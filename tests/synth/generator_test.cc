@@ -1,5 +1,8 @@
 #include <dlf/synth/generator.h>
 
+#include <dlf/core/statistics.h>
+#include <dlf/synth/dataset_writer.h>
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -11,8 +14,9 @@
 namespace dlf::synth {
 namespace {
 
-GeneratorOptions SmallOptions() {
+GeneratorOptions SmallOptions(SceneProfile profile = SceneProfile::kDriving) {
   GeneratorOptions o;
+  o.scene = ProfileScene(profile);
   o.scene.width = 320;
   o.scene.height = 96;
   o.lidar.num_points = 500;
@@ -28,7 +32,7 @@ bool SameBytes(const cv::Mat& a, const cv::Mat& b) {
 }
 
 TEST(GeneratorTest, OutputsHaveTheDocumentedShapesAndTypes) {
-  auto f = GenerateFrame(7, SmallOptions());
+  auto f = GenerateFrame(7, SmallOptions(SceneProfile::kHard));
   ASSERT_TRUE(f.ok()) << f.message();
   EXPECT_EQ(f->image0.type(), CV_8UC3);
   EXPECT_EQ(f->image1.type(), CV_8UC3);
@@ -55,7 +59,7 @@ TEST(GeneratorTest, OutputsHaveTheDocumentedShapesAndTypes) {
 
 // Empty scene, pure forward camera motion: every value has a closed form.
 TEST(GeneratorTest, EmptySceneWithForwardMotionMatchesClosedForm) {
-  GeneratorOptions o = SmallOptions();
+  GeneratorOptions o = SmallOptions(SceneProfile::kHard);
   o.scene.min_objects = o.scene.max_objects = 0;
   o.scene.ego_forward_min = o.scene.ego_forward_max = 1.0;
   o.scene.ego_lateral_max = o.scene.ego_vertical_max = 0;
@@ -96,8 +100,9 @@ TEST(GeneratorTest, EmptySceneWithForwardMotionMatchesClosedForm) {
 // For every pixel: back-project (x, y, d0), move by the object's motion composed with the
 // ego-motion, project into camera t+1 -> (x + u, y + v) and d1.
 TEST(GeneratorTest, GroundTruthIsSelfConsistent) {
+  for (SceneProfile profile : {SceneProfile::kDriving, SceneProfile::kEasy, SceneProfile::kHard})
   for (uint64_t seed : {1u, 2u, 3u}) {
-    auto f = GenerateFrame(seed, SmallOptions());
+    auto f = GenerateFrame(seed, SmallOptions(profile));
     ASSERT_TRUE(f.ok()) << f.message();
     const auto& cam = f->camera;
     int checked = 0, moving = 0;
@@ -125,8 +130,9 @@ TEST(GeneratorTest, GroundTruthIsSelfConsistent) {
 // the rounded target pixel: decisive cases must agree (edges of surfaces are undecided).
 TEST(GeneratorTest, OcclusionFlagsAgreeWithDepthTestAtT1) {
   int decisive = 0, agree = 0, occluded_decisive = 0;
+  for (SceneProfile profile : {SceneProfile::kDriving, SceneProfile::kHard})
   for (uint64_t seed : {4u, 5u, 6u}) {
-    auto f = GenerateFrame(seed, SmallOptions());
+    auto f = GenerateFrame(seed, SmallOptions(profile));
     ASSERT_TRUE(f.ok()) << f.message();
     for (int r = 0; r < 96; ++r)
       for (int c = 0; c < 320; ++c) {
@@ -180,9 +186,10 @@ TEST(GeneratorTest, SeedsReproduceAndDiffer) {
 }
 
 TEST(GeneratorTest, TexturesAreNotFlat) {
-  GeneratorOptions o = SmallOptions();
+  for (SceneProfile profile : {SceneProfile::kDriving, SceneProfile::kHard}) {
+  GeneratorOptions o = SmallOptions(profile);
   o.photometric.noise_sigma = 0;  // texture only, no sensor noise
-  int textured_objects = 0;
+  int textured_objects = 0, candidates = 0;
   for (uint64_t seed : {21u, 22u}) {
     auto f = GenerateFrame(seed, o);
     ASSERT_TRUE(f.ok());
@@ -203,11 +210,15 @@ TEST(GeneratorTest, TexturesAreNotFlat) {
       const cv::Mat mask = f->obj_map == ob.id;
       if (cv::countNonZero(mask) < 300 || ob.texture == "flat") continue;
       cv::meanStdDev(grey, mean, sd, mask);
-      EXPECT_GT(sd[0], 2.0) << "object " << ob.id << " texture " << ob.texture;
-      ++textured_objects;
+      // Hard: every object; driving: most (a far car's fine noise fades below the pixel size).
+      if (profile == SceneProfile::kHard) EXPECT_GT(sd[0], 2.0) << "object " << ob.id << " texture " << ob.texture;
+      ++candidates;
+      textured_objects += sd[0] > 2.0;
     }
   }
-  EXPECT_GT(textured_objects, 2);
+  EXPECT_GT(textured_objects, 0) << SceneProfileName(profile);
+  EXPECT_GE(2 * textured_objects, candidates) << SceneProfileName(profile);
+  }
 }
 
 TEST(GeneratorTest, LidarPointsLieOnTheDenseDisparityOfTheirFrame) {
@@ -229,7 +240,7 @@ TEST(GeneratorTest, LidarPointsLieOnTheDenseDisparityOfTheirFrame) {
 // rotation): every hit lies on one of the two planes, on one of the 64 beams seen from the
 // sensor position, projects to its pixel and carries d = fx B / Z.
 TEST(GeneratorTest, RaycastLidarInEmptySceneHitsThePlanesAlongTheBeams) {
-  GeneratorOptions o = SmallOptions();
+  GeneratorOptions o = SmallOptions(SceneProfile::kHard);
   o.scene.width = 1242;
   o.scene.height = 375;
   o.scene.min_objects = o.scene.max_objects = 0;
@@ -325,6 +336,7 @@ TEST(GeneratorTest, InvalidOptionsAreRejectedWithAMessage) {
   o.scene.width = 4;
   expect_error(o, "width");
   o = SmallOptions();
+  o.scene = ProfileScene(SceneProfile::kHard);
   o.scene.min_objects = 10, o.scene.max_objects = 3;
   expect_error(o, "min_objects");
   o = SmallOptions();
@@ -343,9 +355,114 @@ TEST(GeneratorTest, InvalidOptionsAreRejectedWithAMessage) {
   o.scene.kitti_intrinsics = false;
   o.scene.camera.fx = -1;
   expect_error(o, "focal");
-  o = SmallOptions();
+  o = SmallOptions(SceneProfile::kHard);
   o.scene.background_distance_min = 30;  // objects up to 45 m would stand behind the wall
   expect_error(o, "object_depth_max");
+  o = SmallOptions();
+  o.scene.background_distance_min = 30;  // the road's traffic and scenery need room
+  expect_error(o, "background_distance_min");
+  o = SmallOptions();
+  o.scene.driving.lanes_min = 0;
+  expect_error(o, "lanes");
+  o = SmallOptions();
+  o.scene.driving.moving_cars_min = 5, o.scene.driving.moving_cars_max = 2;
+  expect_error(o, "moving_cars");
+  o = SmallOptions();
+  o.scene.driving.motion_scale = 0;
+  expect_error(o, "motion_scale");
+  o = SmallOptions();
+  o.scene.driving.car_speed_max = std::nan("");
+  expect_error(o, "car_speed");
+  EXPECT_FALSE(ParseSceneProfile("flying").ok());
+  EXPECT_NE(ParseSceneProfile("flying").message().find("flying"), std::string::npos);
+}
+
+TEST(GeneratorTest, ProfilesParseAndTheDefaultIsDriving) {
+  for (SceneProfile p : {SceneProfile::kDriving, SceneProfile::kEasy, SceneProfile::kHard})
+    EXPECT_EQ(*ParseSceneProfile(SceneProfileName(p)), p);
+  EXPECT_EQ(SceneOptions{}.layout, SceneLayout::kDriving);
+  EXPECT_EQ(ProfileScene(SceneProfile::kHard).layout, SceneLayout::kFlyingObjects);
+  EXPECT_LT(ProfileScene(SceneProfile::kEasy).driving.motion_scale, 1.0);
+}
+
+// The driving layout: the static scenery is background (id 0), every id in obj_map is a listed
+// traffic participant with a category, and the background moves exactly with the camera
+// (GroundTruthIsSelfConsistent checks the pixels; here the object list).
+TEST(GeneratorTest, DrivingScenesHaveTrafficOnTheRoadAndStaticScenery) {
+  int moving = 0, parked = 0, frames_with_objects = 0;
+  for (uint64_t seed = 30; seed < 36; ++seed) {
+    GeneratorOptions o = SmallOptions();
+    o.scene.width = 621, o.scene.height = 188;
+    auto f = GenerateFrame(seed, o);
+    ASSERT_TRUE(f.ok()) << f.message();
+    double max_id = 0;
+    cv::minMaxLoc(f->obj_map, nullptr, &max_id);
+    ASSERT_LE(max_id, static_cast<double>(f->objects.size()));
+    // Most pixels are static background (road, scenery, wall), as in driving data.
+    EXPECT_GT(cv::countNonZero(f->obj_map == 0), 621 * 188 / 2) << "seed " << seed;
+    frames_with_objects += max_id > 0;
+    for (const ObjectInfo& ob : f->objects) {
+      ASSERT_FALSE(ob.category.empty());
+      const Eigen::Matrix4d m = f->MotionOf(ob.id) * f->MotionOf(0).inverse();  // world motion
+      const double step = m.block<3, 1>(0, 3).norm();
+      // Cars stand on the ground (the box's bottom face at y = camera_height).
+      if (ob.category == "car" || ob.category == "van" || ob.category == "parked_car") {
+        EXPECT_NEAR(ob.camera_t_from_object(1, 3) + ob.half_extents.y(), o.scene.camera_height, 1e-9);
+        EXPECT_GT(ob.half_extents.z(), 1.9);  // car-proportioned: long along the road
+        EXPECT_LT(ob.half_extents.x(), 1.1);
+      }
+      if (ob.category == "parked_car") {
+        ++parked;
+        EXPECT_LT(step, 1e-9);
+      }
+      if (ob.category == "car" || ob.category == "van") {
+        ++moving;
+        EXPECT_LE(step, 1.3);  // <= car_speed_max plus the yaw's lever arm
+      }
+      if (ob.category == "pedestrian") EXPECT_LE(step, 0.25);
+    }
+  }
+  EXPECT_GT(moving, 0);
+  EXPECT_GT(parked, 0);
+  EXPECT_GT(frames_with_objects, 3);
+}
+
+// The driving profile's statistics lie in the ranges of real KITTI 2015 ground truth that the
+// driving-data issue sets (20 full-size frames of the test split, as the README reports).
+TEST(GeneratorTest, DrivingProfileStatisticsMatchKitti) {
+  GeneratorOptions o;
+  o.lidar.num_points = 100;
+  GroundTruthStatisticsAccumulator acc;
+  for (int i = 0; i < 20; ++i) {
+    auto f = GenerateFrame(SplitSeed(Split::kTest, i), o);
+    ASSERT_TRUE(f.ok()) << f.message();
+    ASSERT_TRUE(acc.Add(f->gt.u, f->gt.v, f->gt.d0, f->gt.d1).ok());
+  }
+  const GroundTruthStatistics s = acc.Summary();
+  EXPECT_GE(s.flow.p50, 9.0);
+  EXPECT_LE(s.flow.p50, 17.0);
+  EXPECT_GE(s.flow.p90, 28.0);
+  EXPECT_LE(s.flow.p90, 48.0);
+  EXPECT_LE(s.flow.p99, 100.0);
+  EXPECT_LE(s.flow_above_100, 0.01);
+  EXPECT_LE(s.disparity_change.p50, 2.0);
+  EXPECT_LE(s.disparity_change.p90, 7.0);
+  EXPECT_GE(s.d0.p50, 20.0);
+  EXPECT_LE(s.d0.p50, 36.0);
+  EXPECT_GE(s.d0.p90, 45.0);
+  EXPECT_LE(s.d0.p90, 70.0);
+  EXPECT_LE(s.d0_above_100, 0.01);
+  // The hard profile is far outside them (its median flow is several times KITTI's).
+  GeneratorOptions hard;
+  hard.scene = ProfileScene(SceneProfile::kHard);
+  hard.lidar.num_points = 100;
+  GroundTruthStatisticsAccumulator hard_acc;
+  for (int i = 0; i < 4; ++i) {
+    auto f = GenerateFrame(SplitSeed(Split::kTest, i), hard);
+    ASSERT_TRUE(f.ok());
+    ASSERT_TRUE(hard_acc.Add(f->gt.u, f->gt.v, f->gt.d0, f->gt.d1).ok());
+  }
+  EXPECT_GT(hard_acc.Summary().flow.p50, 2 * s.flow.p50);
 }
 
 }  // namespace

@@ -1,20 +1,31 @@
-// Synthetic scene generator with exact scene-flow ground truth (FlyingThings3D-style scenes
-// seen by a KITTI-like camera that moves between t and t+1).
+// Synthetic scene generator with exact scene-flow ground truth, seen by a KITTI-like camera
+// that moves between t and t+1. Two scene layouts (SceneLayout), three named profiles
+// (SceneProfile, ProfileScene()):
 //
-// Scene. A pinhole camera (camera.h conventions: x right, y down, z forward, metres) at time t
-// defines the "world" frame. The scene holds
-//   - a ground plane Y = +camera_height (the road, object id 0),
-//   - a far textured background wall Z = background_distance (object id 0). There is no sky:
-//     every pixel sees a surface with a finite disparity (fx * B / Z, about 4 px at 100 m), so
-//     the ground truth is dense. (KITTI leaves the sky without ground truth; here the wall
-//     stands in for it.)
-//   - 5 to 30 objects (ids 1..K): spheres, boxes (axis-aligned in their own frame), capped
-//     cylinders, thin slabs ("planes") and thin poles, each with its own rigid motion between
-//     t and t+1 and a procedural texture defined on object-local 3D coordinates (so it moves
-//     with the object): value noise at several scales, stripes, checkers, gradients, colour
-//     patches, or an almost flat colour (low texture).
-// The camera moves between t and t+1 (mostly forward, like a car). Everything is ray cast
-// analytically, one ray per pixel centre, at t (image I0) and at t+1 (image I1).
+// kDriving layout (profiles "driving", the default, and "easy"). A road scene as a car's
+// camera sees it: the ground plane Y = +camera_height carries a road (asphalt, dashed lane
+// lines, solid edge lines) between pavements; buildings, hedges, fences (boxes), trees (trunk
+// + crown) and poles stand beside the road; a far background wall closes the view. Cars and
+// vans (car-proportioned boxes) drive in the lanes, along the road, in both directions at
+// plausible speeds; parked cars stand at the road edges; pedestrians walk on the pavements and
+// cyclists ride at the road edge. The static scenery belongs to the background (object id 0,
+// as KITTI's obj_map labels only the traffic); cars, vans, pedestrians and cyclists get ids.
+// The "easy" profile is the same world with every motion (ego and objects) scaled down, for a
+// curriculum. DrivingOptions holds the counts and speeds.
+//
+// kFlyingObjects layout (profile "hard", the stress test): FlyingThings3D-style scenes. The
+// ground plane and the wall as above, and 5 to 30 objects (ids 1..K): spheres, boxes
+// (axis-aligned in their own frame), capped cylinders, thin slabs ("planes") and thin poles,
+// each with its own large rigid motion between t and t+1 (up to 0.8 m per axis, 3 m for
+// "large" motions, 12 degrees) and a procedural texture defined on object-local 3D coordinates
+// (so it moves with the object): value noise at several scales, stripes, checkers, gradients,
+// colour patches, or an almost flat colour (low texture).
+//
+// In both layouts there is no sky: every pixel sees a surface with a finite disparity
+// (fx * B / Z, about 4 px at 100 m), so the ground truth is dense. (KITTI leaves the sky
+// without ground truth; here the wall stands in for it.) The camera moves between t and t+1
+// (mostly forward, like a car). Everything is ray cast analytically, one ray per pixel centre,
+// at t (image I0) and at t+1 (image I1).
 //
 // Ground truth on frame t's grid, for every pixel (x, y) (integer = pixel centre):
 //   P0 = the visible surface point (camera-t frame), Z0 its depth, d0 = fx * B / Z0;
@@ -30,7 +41,7 @@
 // Hard cases on purpose (probabilities in SceneOptions): low-texture objects, repeated patterns
 // (stripes, checkers), shadow-like dark patches and highlight-like bright patches that move
 // differently from the surfaces (so they break brightness constancy), specular highlights that
-// change with the viewpoint, thin poles and slabs, and objects with large motions.
+// change with the viewpoint, thin poles and slabs, and (kFlyingObjects) large motions.
 //
 // LiDAR (lidar_sim.h): points sampled from the dense disparity of frame t (on frame t's grid)
 // and of frame t+1 (on frame t+1's own grid), with 3D coordinates in that frame's camera; or,
@@ -65,8 +76,41 @@
 
 namespace dlf::synth {
 
+enum class SceneLayout { kDriving, kFlyingObjects };
+/// Named option sets: "driving" (the default of every split), "easy" (the driving world with
+/// small motions, for a curriculum), "hard" (flying objects with large motions, a stress test).
+enum class SceneProfile { kDriving, kEasy, kHard };
+/// Parses "driving", "easy" or "hard"; the error names the value.
+Result<SceneProfile> ParseSceneProfile(const std::string& name);
+const char* SceneProfileName(SceneProfile profile);
+
+/// Traffic and scenery of the kDriving layout. Speeds are metres per frame (KITTI: 10 Hz, so
+/// 1 m/frame = 36 km/h); counts are [min, max] drawn uniformly per frame.
+struct DrivingOptions {
+  int lanes_min = 2, lanes_max = 4;   ///< lanes of the road, [1, 6]. Default [2, 4].
+  double lane_width = 3.5;            ///< metres, [2, 6]. Default 3.5.
+  /// Moving cars and vans in the lanes, 4 ... 60 m ahead (oncoming: from 15 m). Default [1, 7].
+  int moving_cars_min = 1, moving_cars_max = 7;
+  /// Speed of the moving cars along the road, metres/frame (same and opposite direction as
+  /// the camera). Default [0.3, 1.2] (11 ... 43 km/h).
+  double car_speed_min = 0.3, car_speed_max = 1.2;
+  double oncoming_probability = 0.4;  ///< [0, 1]: a moving car drives towards the camera. Default 0.4.
+  double car_yaw_rate_max_deg = 1.0;  ///< a moving car's yaw change per frame, degrees. Default 1.
+  int parked_cars_min = 0, parked_cars_max = 8;  ///< at the road edges, from 5 m. Default [0, 8].
+  int pedestrians_min = 0, pedestrians_max = 4;  ///< on the pavements, 0.03 ... 0.2 m/frame. Default [0, 4].
+  int cyclists_min = 0, cyclists_max = 2;        ///< at the road edge, 0.3 ... 0.8 m/frame. Default [0, 2].
+  /// Scales every object speed (not the ego-motion), (0, 1]. Default 1; the "easy" profile 0.35.
+  double motion_scale = 1.0;
+
+  Status Validate() const;
+};
+
 /// What is in the scene and how it moves. Ranges are [min, max], sampled uniformly per frame.
+/// The defaults are the "driving" profile (ProfileScene(SceneProfile::kDriving)).
 struct SceneOptions {
+  SceneLayout layout = SceneLayout::kDriving;  ///< default kDriving
+  DrivingOptions driving;                      ///< kDriving only
+
   int width = 1242;   ///< image width in pixels (>= 16). Default: KITTI's 1242.
   int height = 375;   ///< image height in pixels (>= 16). Default: KITTI's 375.
 
@@ -82,13 +126,20 @@ struct SceneOptions {
   double background_distance_min = 60.0, background_distance_max = 100.0;
 
   /// Ego-motion of the camera from t to t+1 (metres, degrees). Forward is +Z of camera t.
-  /// Defaults: forward [0.0, 1.5] m, lateral |x| <= 0.15 m, vertical |y| <= 0.03 m,
-  /// yaw |.| <= 2 deg, pitch and roll |.| <= 0.5 deg. Rotations are drawn as small-angle
-  /// quaternions; the angle bound is approximate (exact for small angles).
+  /// Defaults: forward [0.0, 1.5] m, lateral |x| <= 0.05 m, vertical |y| <= 0.03 m,
+  /// yaw |.| <= 1 deg, pitch and roll |.| <= 0.3 deg ("hard": lateral 0.15 m, yaw 2 deg,
+  /// pitch and roll 0.5 deg). Rotations are drawn as small-angle quaternions; the angle bound
+  /// is approximate (exact for small angles).
   double ego_forward_min = 0.0, ego_forward_max = 1.5;
-  double ego_lateral_max = 0.15, ego_vertical_max = 0.03;
-  double ego_yaw_max_deg = 2.0, ego_pitch_roll_max_deg = 0.5;
+  /// When true (default) the forward motion is min + (max - min) * b^1.5 with b the mean of
+  /// four uniform draws on [0, 1]: median at 35 % of the range, 1 % above 75 %, as in recorded
+  /// drives where the top speed is rare (KITTI 2015's median flow is 12.6 px); false ("hard"):
+  /// uniform on [min, max].
+  bool ego_forward_skewed = true;
+  double ego_lateral_max = 0.05, ego_vertical_max = 0.03;
+  double ego_yaw_max_deg = 1.0, ego_pitch_roll_max_deg = 0.3;
 
+  // kFlyingObjects only: the objects and their motions.
   int min_objects = 5;    ///< >= 0. Default 5.
   int max_objects = 30;   ///< >= min_objects, <= 255 (object ids are 8-bit). Default 30.
   /// Depth range (metres) of object centres at t. Default [4, 45].
@@ -104,15 +155,16 @@ struct SceneOptions {
   /// Probability that an object does not move at all (only the camera moves). Default 0.15.
   double static_object_probability = 0.15;
 
-  // Hard cases (probabilities in [0, 1]).
+  // Hard cases (probabilities in [0, 1]), both layouts.
   double low_texture_probability = 0.12;   ///< per object: almost flat colour. Default 0.12.
   double repeated_pattern_probability = 0.2;  ///< per object: stripes or checkers. Default 0.2.
-  double thin_structure_probability = 0.15;   ///< per object: pole or thin slab. Default 0.15.
+  double thin_structure_probability = 0.15;   ///< kFlyingObjects: per object, pole or thin slab. Default 0.15.
   /// Number of shadow-like (dark) and highlight-like (bright) patches: soft ellipsoidal
   /// regions of world space that scale the brightness of any surface inside them and move
-  /// between t and t+1 independently of the surfaces. Default [0, 4].
-  int min_light_patches = 0, max_light_patches = 4;
-  /// Per-object probability of a glossy material (specular highlight, view dependent). Default 0.3.
+  /// between t and t+1 independently of the surfaces. Default [0, 3] ("hard": [0, 4]).
+  int min_light_patches = 0, max_light_patches = 3;
+  /// Per-object probability of a glossy material (specular highlight, view dependent).
+  /// Default 0.3.
   double specular_probability = 0.3;
 
   Status Validate() const;
@@ -146,7 +198,8 @@ struct GeneratorOptions {
 enum class ShapeKind { kSphere, kBox, kCylinder, kSlab, kPole };
 const char* ShapeKindName(ShapeKind kind);
 
-/// One moving object. Points given in the object's own frame (metres).
+/// One object with an id (kDriving: a car, van, pedestrian or cyclist; the static scenery is
+/// background and not listed). Points given in the object's own frame (metres).
 struct ObjectInfo {
   int id = 0;                ///< 1..255, its value in obj_map
   ShapeKind kind = ShapeKind::kSphere;
@@ -156,6 +209,7 @@ struct ObjectInfo {
   Eigen::Matrix4d camera_t_from_object = Eigen::Matrix4d::Identity();
   Eigen::Matrix4d camera_t1_from_object = Eigen::Matrix4d::Identity();
   std::string texture;       ///< texture kind, for information ("noise", "stripes", ...)
+  std::string category;      ///< "object" (kFlyingObjects); "car", "van", "parked_car", "pedestrian", "cyclist"
 };
 
 /// One generated frame pair with its ground truth. All planes are height x width.
@@ -168,7 +222,7 @@ struct SyntheticFrame {
   SceneFlow gt;
   /// CV_8UC1 on frame t's grid: 1 = occluded or out of the image at t+1, 0 = visible.
   cv::Mat occluded;
-  cv::Mat obj_map;                  ///< CV_8UC1, 0 = background (ground, wall), else object id
+  cv::Mat obj_map;                  ///< CV_8UC1, 0 = background (ground, wall, scenery), else object id
   cv::Mat disparity1;               ///< CV_32FC1 dense disparity of frame t+1 in its own view
   SparseDepth lidar0;               ///< LiDAR at t, on frame t's grid, 3D in camera t
   SparseDepth lidar1;               ///< LiDAR at t+1, on frame t+1's grid, 3D in camera t+1
@@ -188,6 +242,9 @@ struct SyntheticFrame {
 
 /// Generates one frame pair. Errors: invalid options.
 Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& options = {});
+
+/// The scene options of a named profile (see SceneProfile; "driving" equals SceneOptions{}).
+SceneOptions ProfileScene(SceneProfile profile);
 
 /// The intrinsics GenerateFrame uses for `scene` (see SceneOptions::kitti_intrinsics).
 calib::CameraIntrinsics SceneCamera(const SceneOptions& scene);
