@@ -21,7 +21,6 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <set>
 #include <string>
 #include <vector>
 
@@ -51,22 +50,6 @@ bool IsFile(const std::string& p) {
 }
 
 std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
-
-// Frame ids: names "<id>_10.png" in the occ ground-truth folders.
-std::vector<std::string> FindFrames(const std::string& gt) {
-  std::set<std::string> ids;
-  for (const char* sub : {"disp_occ_0", "disp_occ_1", "flow_occ"}) {
-    const std::string dir = gt + "/" + sub;
-    if (!IsDir(dir)) continue;
-    for (const auto& e : fs::directory_iterator(dir)) {
-      const std::string name = e.path().filename().string();
-      const std::string suffix = "_10.png";
-      if (name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
-        ids.insert(name.substr(0, name.size() - suffix.size()));
-    }
-  }
-  return {ids.begin(), ids.end()};
-}
 
 // Reads `folder/<id>_10.png` as a disparity into *out when the folder exists.
 // `required`: the folder exists, so the file must too.
@@ -116,7 +99,7 @@ void Check(const dlf::Status& s) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage(
       "dlf-eval --gt DIR --est DIR [--frames ID,ID] [--json FILE] [--csv FILE] [--interpolate_background=false]");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
@@ -130,7 +113,7 @@ int main(int argc, char** argv) {
   const bool est_d0 = IsDir(est + "/disp_0"), est_d1 = IsDir(est + "/disp_1"), est_fl = IsDir(est + "/flow");
   if (!est_d0 && !est_d1 && !est_fl) Fail(kTool, est + ": holds none of flow/, disp_0/, disp_1/");
 
-  const std::vector<std::string> all_ids = FindFrames(gt);
+  const std::vector<std::string> all_ids = dlf::ListGroundTruthFrames(gt);
   if (all_ids.empty()) Fail(kTool, gt + ": no ground truth found (disp_occ_0/, disp_occ_1/ or flow_occ/ with NNNNNN_10.png)");
   std::vector<std::string> ids = dlf::apps::SplitCommaList(FLAGS_frames);
   if (ids.empty()) ids = all_ids;
@@ -188,3 +171,5 @@ int main(int argc, char** argv) {
   if (!FLAGS_quiet) std::fputs(dlf::FormatKittiTable(report).c_str(), stdout);
   return 0;
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

@@ -149,4 +149,50 @@ Result<Frame> Dataset::Load(const std::string& id, bool load_ground_truth) const
   return f;
 }
 
+std::vector<std::string> ListGroundTruthFrames(const std::string& root) {
+  std::set<std::string> ids;
+  for (const char* sub : {"disp_occ_0", "disp_occ_1", "flow_occ"}) {
+    const fs::path dir = fs::path(root) / sub;
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec)) continue;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      const std::string name = e.path().filename().string();
+      if (name.size() > 7 && EndsWith(name, "_10.png")) ids.insert(name.substr(0, name.size() - 7));
+    }
+  }
+  return {ids.begin(), ids.end()};
+}
+
+Result<SceneFlow> ReadOccGroundTruth(const std::string& root, const std::string& id) {
+  const std::string d0_path = root + "/disp_occ_0/" + id + "_10.png";
+  const std::string d1_path = root + "/disp_occ_1/" + id + "_10.png";
+  const std::string fl_path = root + "/flow_occ/" + id + "_10.png";
+  SceneFlow gt;
+  std::string ref_path;
+  cv::Size ref;
+  auto read_disp = [&](const std::string& path, cv::Mat* out) -> Status {
+    if (!IsFile(path)) return Status::Ok();
+    Result<cv::Mat> d = ReadKittiDisparity(path);
+    if (!d.ok()) return d.status();
+    if (ref_path.empty()) ref_path = path, ref = d->size();
+    DLF_RETURN_IF_ERROR(CheckSize(path, *d, ref_path, ref));
+    *out = std::move(*d);
+    return Status::Ok();
+  };
+  DLF_RETURN_IF_ERROR(read_disp(d0_path, &gt.d0));
+  DLF_RETURN_IF_ERROR(read_disp(d1_path, &gt.d1));
+  if (IsFile(fl_path)) {
+    Result<FlowField> f = ReadKittiFlow(fl_path);
+    if (!f.ok()) return f.status();
+    if (ref_path.empty()) ref_path = fl_path, ref = f->u.size();
+    DLF_RETURN_IF_ERROR(CheckSize(fl_path, f->u, ref_path, ref));
+    gt.u = std::move(f->u);
+    gt.v = std::move(f->v);
+  }
+  if (ref_path.empty())
+    return Status::Error(root + ": frame " + id + " has no ground truth (none of disp_occ_0/" + id +
+                         "_10.png, disp_occ_1/" + id + "_10.png, flow_occ/" + id + "_10.png)");
+  return gt;
+}
+
 }  // namespace dlf

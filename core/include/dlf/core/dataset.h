@@ -65,4 +65,14 @@ class Dataset {
   std::vector<std::string> ids_;
 };
 
+/// Frame ids with ground truth in a KITTI-layout folder (image_2/ not needed): the names
+/// <id>_10.png in disp_occ_0/, disp_occ_1/ or flow_occ/, sorted, without repeats.
+std::vector<std::string> ListGroundTruthFrames(const std::string& root);
+
+/// The "occ" ground truth of one frame from root/disp_occ_0, disp_occ_1, flow_occ (image_2/ not
+/// needed; an absent file leaves its planes empty). The first file found is the size
+/// reference. Errors: none of the three files exists (the message names the folder and id),
+/// a file cannot be read, sizes differ (names both files and sizes).
+Result<SceneFlow> ReadOccGroundTruth(const std::string& root, const std::string& id);
+
 }  // namespace dlf
