@@ -75,6 +75,12 @@ def build_parser():
                         " (dlf_torch/losses.py matching_loss; 0 = off, the paper's losses only)")
     p.add_argument("--match_temperature", type=float, default=1.0,
                    help="softmax temperature of the matching loss (scales mean_c(F1 * F2w))")
+    p.add_argument("--lidar_dropout", type=float, default=0.0,
+                   help="probability that a training sample's LiDAR input (both frames) is"
+                        " zeroed, during the first --lidar_dropout_steps steps (a warm-up in"
+                        " which the matched features come from the images)")
+    p.add_argument("--lidar_dropout_steps", type=int, default=0,
+                   help="total step up to which --lidar_dropout applies")
     p.add_argument("--max_minutes", type=float, default=None, help="stop this run after")
     p.add_argument("--max_steps", type=int, default=None, help="stop at this total step")
     p.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:k]")
@@ -88,7 +94,8 @@ def build_parser():
 CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", "aug",
                "scan_probability", "noise_sigma_max", "outlier_max", "density_min",
                "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes",
-               "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature")
+               "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature",
+               "lidar_dropout", "lidar_dropout_steps")
 
 
 def main(argv=None):

@@ -4,13 +4,16 @@ D1 (disparity at t), D2 (disparity at t+1, on frame t's grid), Fl (optical flow)
 error > 3 px and error > 5 % of the true magnitude; SF = any of them; all in percent of the
 valid pixels. SF-EPE = mean 4-D Euclidean error of (u, v, d0, d1) in pixels. A zero d1 (or
 zero flow) magnitude makes the relative test true, so only the 3 px test applies there.
+Fl-EPE = mean 2-D flow error in pixels; flow-ratio = Fl-EPE / mean |true flow| (the flow error
+of zero flow), the learning signal of the training pilots: 1 = no better than predicting no
+motion.
 """
 
 import numpy as np
 
 from . import sampling
 
-NAMES = ("D1", "D2", "Fl", "SF", "SF-EPE")
+NAMES = ("D1", "D2", "Fl", "SF", "SF-EPE", "Fl-EPE", "flow-ratio")
 
 
 def outlier(err, mag):
@@ -41,8 +44,12 @@ def frame_metrics(pred, gt, valid):
     sf = o_d0 | o_d1 | o_fl
     e4 = np.sqrt((diff ** 2).sum(axis=1))
     e4[bad] = np.inf
+    epe = np.where(bad, np.inf, epe)
+    zero_epe = float(np.hypot(g[:, 0], g[:, 1]).mean())
+    fl_epe = float(epe.mean())
     return {"D1": 100.0 * o_d0.mean(), "D2": 100.0 * o_d1.mean(), "Fl": 100.0 * o_fl.mean(),
-            "SF": 100.0 * sf.mean(), "SF-EPE": float(e4.mean())}
+            "SF": 100.0 * sf.mean(), "SF-EPE": float(e4.mean()), "Fl-EPE": fl_epe,
+            "flow-ratio": fl_epe / zero_epe if zero_epe > 0 else float("nan")}
 
 
 def mean_metrics(rows):

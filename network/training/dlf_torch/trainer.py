@@ -35,7 +35,7 @@ WIDTH_PRESETS = {
 }
 
 CSV_FIELDS = ["step", "epoch", "wall_time_s", "train_loss"] + [
-    f"val_{k}_{n}" for n in (1000, 5000) for k in ("D1", "D2", "Fl", "SF", "SF-EPE")]
+    f"val_{k}_{n}" for n in (1000, 5000) for k in metrics.NAMES]
 
 
 def parse_widths(text):
@@ -90,6 +90,8 @@ class Config:
         self.cv_init_scale = 1.0
         self.match_weight = 0.0
         self.match_temperature = 1.0
+        self.lidar_dropout = 0.0
+        self.lidar_dropout_steps = 0
         for k, v in kw.items():
             if not hasattr(self, k):
                 raise ValueError(f"unknown training option {k!r}")
@@ -114,6 +116,10 @@ class Config:
                 raise ValueError(f"{k} must be finite and > 0, got {v}")
         if not (math.isfinite(self.match_weight) and self.match_weight >= 0):
             raise ValueError(f"match_weight must be finite and >= 0, got {self.match_weight}")
+        if not 0.0 <= self.lidar_dropout <= 1.0:
+            raise ValueError(f"lidar_dropout must be in [0, 1], got {self.lidar_dropout}")
+        if self.lidar_dropout_steps < 0:
+            raise ValueError(f"lidar_dropout_steps must be >= 0, got {self.lidar_dropout_steps}")
 
     def to_dict(self):
         d = dict(vars(self))
@@ -159,6 +165,14 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
         if h < ch or w < cw:
             raise ValueError(f"{s['name']}: frame {h}x{w} is smaller than the crop {ch}x{cw}")
         l0, l1, info = sampler.sample_pair(s["lidar_src0"], s["lidar_src1"], rng)
+        # LiDAR dropout (warm-up): both frames' LiDAR input zeroed, so the features the cost
+        # volume correlates come from the images alone for that sample. Its own random stream,
+        # so crops and augmentation are those of the same step without dropout.
+        drop = (step < cfg.lidar_dropout_steps and
+                np.random.default_rng([cfg.seed, int(step), k, 0x11D]).random() < cfg.lidar_dropout)
+        if drop:
+            l0, l1 = np.zeros_like(l0), np.zeros_like(l1)
+        info["lidar_dropped"] = bool(drop)
         y0 = int(rng.integers(0, h - ch + 1))
         x0 = int(rng.integers(0, w - cw + 1))
         win = (slice(y0, y0 + ch), slice(x0, x0 + cw))
@@ -473,6 +487,7 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
                     log(f"epoch {row['epoch']} (step {state['step']}): train loss"
                         f" {row['train_loss']:.5g}, val " + "; ".join(
                             f"{n} pts SF {m['SF']:.2f} % SF-EPE {m['SF-EPE']:.3f}"
+                            f" flow/zero {m['flow-ratio']:.3f}"
                             for n, m in res.items()))
                     sf = res.get(5000, {}).get("SF")
                     if sf is not None and (state["best_sf5000"] is None

@@ -177,6 +177,25 @@ class MetricsTest(unittest.TestCase):
         self.assertEqual((m["D1"], m["D2"], m["Fl"], m["SF"]), (25.0, 0.0, 0.0, 25.0))
         self.assertAlmostEqual(m["SF-EPE"], (4 + 2.5 + 3.5) / 4)
 
+    def test_flow_epe_and_ratio_to_zero_flow(self):
+        # True flows (3, 4) and (6, 8): zero flow's EPE = (5 + 10) / 2 = 7.5. Prediction errors
+        # 1 px and 2 px: Fl-EPE 1.5, ratio 0.2; zero flow itself scores exactly 1.
+        gt = np.zeros((1, 2, 4))
+        gt[0, 0, :2], gt[0, 1, :2] = (3, 4), (6, 8)
+        gt[0, :, 2:] = 20
+        pred = gt.copy()
+        pred[0, 0, 0] += 1.0
+        pred[0, 1, 1] -= 2.0
+        m = metrics.frame_metrics(pred, gt, np.ones((1, 2), bool))
+        self.assertAlmostEqual(m["Fl-EPE"], 1.5)
+        self.assertAlmostEqual(m["flow-ratio"], 0.2)
+        zero = gt.copy()
+        zero[..., :2] = 0
+        self.assertAlmostEqual(metrics.frame_metrics(zero, gt, np.ones((1, 2), bool))["flow-ratio"], 1.0)
+        # Without true motion the ratio is undefined.
+        still = np.zeros((1, 1, 4))
+        self.assertTrue(np.isnan(metrics.frame_metrics(still, still, np.ones((1, 1), bool))["flow-ratio"]))
+
     def test_zero_magnitude_uses_absolute_test_and_mask(self):
         gt = np.zeros((1, 2, 4))
         gt[0, :, 2] = 10

@@ -118,6 +118,30 @@ class TrainerTest(unittest.TestCase):
         for info in infos:
             self.assertTrue(0.002 <= info["density"] <= 0.2)
 
+    def test_lidar_dropout_zeroes_both_frames_during_the_warm_up_only(self):
+        # Dropout 1 for the first 5 steps: no LiDAR value at steps 0..4, LiDAR again at 5.
+        cfg = self.cfg(lidar_dropout=1.0, lidar_dropout_steps=5)
+        for step in (0, 4):
+            x, _, _, infos = trainer.make_batch(self.ds, cfg, step)
+            self.assertEqual(int((x[..., 3] != 0).sum()), 0)
+            self.assertTrue(all(i["lidar_dropped"] for i in infos))
+        x, _, _, infos = trainer.make_batch(self.ds, cfg, 5)
+        self.assertGreater(int((x[:, 0, ..., 3] != 0).sum()), 0)
+        self.assertGreater(int((x[:, 1, ..., 3] != 0).sum()), 0)
+        self.assertFalse(any(i["lidar_dropped"] for i in infos))
+        # The images are the same as without dropout at the same step.
+        x_plain, _, _, _ = trainer.make_batch(self.ds, self.cfg(), 2)
+        x_drop, _, _, _ = trainer.make_batch(self.ds, cfg, 2)
+        self.assertTrue(torch.equal(x_plain[..., :3], x_drop[..., :3]))
+        # About half of the samples with probability 0.5.
+        half = self.cfg(lidar_dropout=0.5, lidar_dropout_steps=1000, batch=1)
+        dropped = sum(trainer.make_batch(self.ds, half, s)[3][0]["lidar_dropped"] for s in range(200))
+        self.assertTrue(60 < dropped < 140, dropped)
+        with self.assertRaises(ValueError):
+            self.cfg(lidar_dropout=1.5)
+        with self.assertRaises(ValueError):
+            self.cfg(lidar_dropout_steps=-1)
+
     def test_each_pass_visits_every_frame(self):
         cfg = self.cfg(batch=1)
         seen = [trainer.frame_index(cfg, 3, s, 0) for s in range(3)]
