@@ -77,7 +77,7 @@ void Progress(int done, int total, int skipped, int computed, double compute_sec
 }
 }  // namespace
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage("dlf-batch --root DIR --out OUT [--shard I --num_shards N] [--evaluate_only]");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   using dlf::apps::Fail;
@@ -119,7 +119,9 @@ int main(int argc, char** argv) {
       }
       const double t0 = Now();
       bool has_gt = false;
-      dlf::Status s = dlf::apps::RunDatasetFrame(*pipe, *ds, id, FLAGS_out, output, nullptr, &has_gt);
+      dlf::Status s = dlf::apps::CatchAsStatus("frame " + id, [&] {
+        return dlf::apps::RunDatasetFrame(*pipe, *ds, id, FLAGS_out, output, nullptr, &has_gt);
+      });
       if (!s.ok()) {
         if (!FLAGS_keep_going) Fail(kTool, s.message());
         std::fprintf(stderr, "%s: warning: %s (skipped)\n", kTool, s.message().c_str());
@@ -156,3 +158,5 @@ int main(int argc, char** argv) {
   }
   return 0;
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

@@ -90,7 +90,7 @@ int Convert() {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage(
       "List or convert a TensorFlow checkpoint.\n"
       "  dlf-convert-tf --list PREFIX\n"
@@ -102,3 +102,5 @@ int main(int argc, char** argv) {
   if (!FLAGS_checkpoint.empty()) return Convert();
   dlf::apps::Fail(kTool, "nothing to do: give --list PREFIX or --checkpoint PREFIX --out FILE");
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

@@ -17,6 +17,7 @@
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/visualization.h>
+#include <dlf/pipeline/pipeline.h>
 #include <dlf/densify/densify.h>
 #include <dlf/densify/mono_lidar_flow.h>
 
@@ -29,6 +30,7 @@
 #include <string>
 
 #include "common/app_util.h"
+#include "common/run_support.h"
 
 DEFINE_string(root, "", "dataset root in the KITTI 2015 layout (image_2, lidar_0, lidar_1)");
 DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
@@ -47,8 +49,7 @@ namespace {
 
 constexpr const char* kTool = "dlf-densify";
 
-dlf::SparseDepth ToPoints(const cv::Mat& raster, int n, uint64_t seed) {
-  dlf::SparseDepth s = dlf::SparseDepth::FromRaster(raster);
+dlf::SparseDepth ToPoints(dlf::SparseDepth s, int n, uint64_t seed) {
   if (n > 0 && static_cast<size_t>(n) < s.points.size()) {
     std::mt19937_64 rng(seed);
     std::shuffle(s.points.begin(), s.points.end(), rng);
@@ -69,7 +70,7 @@ dlf::Status WriteConfidence(const std::string& path, const cv::Mat& conf) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage("densify sparse LiDAR or run the MonoLiDAR-Flow baseline on a dataset root");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   if (FLAGS_root.empty()) dlf::apps::Fail(kTool, "--root is required");
@@ -111,15 +112,14 @@ int main(int argc, char** argv) {
     const std::string& id = (*ids)[k];
     auto frame = ds->Load(id, /*load_ground_truth=*/false);
     if (!frame.ok()) dlf::apps::Fail(kTool, frame.message());
-    const std::string l0 = ds->Path("lidar_0", id), l1 = ds->Path("lidar_1", id);
-    if (frame->lidar0.empty())
-      dlf::apps::Fail(kTool, l0 + ": missing (sparse LiDAR of frame t; project scans with dlf-project)");
-    const auto p0 = ToPoints(frame->lidar0, FLAGS_num_points, FLAGS_seed + 2 * k);
+    // The one frame loader (LiDAR rasters or velodyne scans, calibration, range checks).
+    auto input = dlf::pipeline::MakeFrameInput(*frame);
+    if (!input.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + input.message());
+    dlf::apps::WarnOutOfRange(*input, "frame " + id);
+    const auto p0 = ToPoints(input->lidar0, FLAGS_num_points, FLAGS_seed + 2 * k);
     const std::string name = id + "_10.png";
     if (FLAGS_conventional) {
-      if (frame->lidar1.empty())
-        dlf::apps::Fail(kTool, l1 + ": missing (sparse LiDAR of frame t+1, needed by --conventional)");
-      const auto p1 = ToPoints(frame->lidar1, FLAGS_num_points, FLAGS_seed + 2 * k + 1);
+      const auto p1 = ToPoints(input->lidar1, FLAGS_num_points, FLAGS_seed + 2 * k + 1);
       auto res = dlf::densify::EstimateMonoLidarFlow(frame->image0, frame->image1, p0, p1, opt);
       if (!res.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + res.message());
       const auto& sf = res->scene_flow;
@@ -142,16 +142,16 @@ int main(int argc, char** argv) {
                     t.densify0_ms / 1000, t.densify1_ms / 1000, t.flow_ms / 1000, t.compose_ms / 1000);
     } else {
       auto r0 = dlf::densify::Densify(frame->image0, p0, opt.densify);
-      if (!r0.ok()) dlf::apps::Fail(kTool, l0 + ": " + r0.message());
+      if (!r0.ok()) dlf::apps::Fail(kTool, "frame " + id + ", LiDAR at t: " + r0.message());
       Check(dlf::WriteKittiDisparity(out + "/disp_0/" + name, r0->disparity));
       Check(WriteConfidence(out + "/confidence_0/" + name, r0->confidence));
       if (FLAGS_vis)
         Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png", dlf::DisparityToColorKitti(r0->disparity)));
       double ms = r0->diagnostics.time_ms;
-      if (!frame->lidar1.empty()) {
-        const auto p1 = ToPoints(frame->lidar1, FLAGS_num_points, FLAGS_seed + 2 * k + 1);
+      {
+        const auto p1 = ToPoints(input->lidar1, FLAGS_num_points, FLAGS_seed + 2 * k + 1);
         auto r1 = dlf::densify::Densify(frame->image1, p1, opt.densify);
-        if (!r1.ok()) dlf::apps::Fail(kTool, l1 + ": " + r1.message());
+        if (!r1.ok()) dlf::apps::Fail(kTool, "frame " + id + ", LiDAR at t+1: " + r1.message());
         Check(dlf::WriteKittiDisparity(out + "/dense_lidar_1/" + name, r1->disparity));
         if (FLAGS_vis)
           Check(dlf::WriteRgbImage(out + "/vis/" + id + "_dense_lidar_1.png",
@@ -171,3 +171,5 @@ int main(int argc, char** argv) {
               out.c_str());
   return 0;
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

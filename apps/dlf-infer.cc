@@ -10,6 +10,7 @@
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
+#include <dlf/pipeline/pipeline.h>
 #include <dlf/network/deeplidarflow.h>
 
 #include <gflags/gflags.h>
@@ -20,6 +21,7 @@
 #include <string>
 
 #include "common/app_util.h"
+#include "common/run_support.h"
 
 DEFINE_string(weights, "", "DeepLiDARFlow weights (.safetensors, network/FORMAT.md)");
 DEFINE_string(root, "", "dataset root in the KITTI 2015 layout (image_2, lidar_0, lidar_1)");
@@ -34,7 +36,7 @@ double Now() {
 }
 }  // namespace
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage("dlf-infer --weights FILE --root DIR [--frames ID,...] --out OUT");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   using dlf::apps::Fail;
@@ -60,12 +62,19 @@ int main(int argc, char** argv) {
     auto frame = ds->Load(id, /*load_ground_truth=*/false);
     if (!frame.ok()) Fail(kTool, frame.message());
     cv::Mat* lidar[2] = {&frame->lidar0, &frame->lidar1};
-    for (int f = 0; f < 2; ++f) {
-      if (lidar[f]->empty()) {
-        std::fprintf(stderr, "%s: warning: frame %s has no lidar_%d/%s_10.png; running without LiDAR for it\n",
-                     kTool, id.c_str(), f, id.c_str());
-        *lidar[f] = cv::Mat::zeros(frame->image0.size(), CV_32FC1);
-      }
+    const bool any_lidar = !frame->lidar0.empty() || !frame->lidar1.empty() || !frame->velodyne0_path.empty() ||
+                           !frame->velodyne1_path.empty();
+    if (any_lidar) {
+      // The one frame loader: rasters or scans, calibration (a broken file is an error), range checks.
+      auto input = dlf::pipeline::MakeFrameInput(*frame);
+      if (!input.ok()) Fail(kTool, "frame " + id + ": " + input.message());
+      dlf::apps::WarnOutOfRange(*input, "frame " + id);
+      frame->lidar0 = input->lidar0.ToRaster();
+      frame->lidar1 = input->lidar1.ToRaster();
+    } else {
+      std::fprintf(stderr, "%s: warning: frame %s has no LiDAR (no lidar_0/, lidar_1/ or velodyne/ file); running "
+                   "without LiDAR for it\n", kTool, id.c_str());
+      for (cv::Mat* m : lidar) *m = cv::Mat::zeros(frame->image0.size(), CV_32FC1);
     }
     const double t1 = Now();
     auto sf = (*net)->Estimate(frame->image0, frame->image1, frame->lidar0, frame->lidar1);
@@ -88,3 +97,5 @@ int main(int argc, char** argv) {
   if (!s.ok()) Fail(kTool, s.message());
   return 0;
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

@@ -37,11 +37,13 @@ DEFINE_double(max_depth, 0.0, "Points with Z > this (metres) are dropped; 0 = no
 DEFINE_int32(radius, 1, "Radius in pixels of the overlay discs");
 DEFINE_bool(quiet, false, "No summary line");
 
+DEFINE_bool(allow_empty, false, "write the outputs even when no point projects into the image");
+
 namespace {
 constexpr const char* kTool = "dlf-project";
 }
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage(
       "dlf-project --velodyne FILE (--calib_cam_to_cam FILE --calib_velo_to_cam FILE | --calib FILE)\n"
       "    (--image FILE | --width W --height H) [--out_disparity FILE.png] [--out_overlay FILE.png]");
@@ -81,10 +83,17 @@ int main(int argc, char** argv) {
   } else if (width <= 0 || height <= 0) {
     Fail(kTool, "give --image FILE, or --width and --height (> 0)");
   }
+  constexpr long long kMaxPixels = 100'000'000;  // the raster is 4 bytes per pixel
+  if (static_cast<long long>(width) * height > kMaxPixels)
+    Fail(kTool, "image size " + std::to_string(width) + "x" + std::to_string(height) + " exceeds the limit of " +
+                    std::to_string(kMaxPixels) + " pixels");
 
   dlf::calib::ProjectionSummary summary;
   auto sparse = dlf::calib::ProjectScan(*scan, *calib, width, height, options, &summary);
   if (!sparse.ok()) Fail(kTool, sparse.message());
+  if (sparse->points.empty() && !FLAGS_allow_empty)
+    Fail(kTool, FLAGS_velodyne + ": no point of the " + std::to_string(summary.input) +
+                    " in the scan projects into the image (--allow_empty writes the empty raster anyway)");
 
   if (!FLAGS_out_disparity.empty()) {
     cv::Mat raster = sparse->ToRaster();
@@ -103,3 +112,5 @@ int main(int argc, char** argv) {
                 summary.occluded, summary.non_finite, calib->camera.fx, calib->camera.baseline, width, height);
   return 0;
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

@@ -10,10 +10,12 @@
 // <out>/refine/<id>.json.
 #include "common/app_util.h"
 #include "common/frame_inputs.h"
+#include "common/run_support.h"
 
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/densify/densify.h>
+#include <dlf/pipeline/pipeline.h>
 #include <dlf/refinement/refinement.h>
 
 #include <gflags/gflags.h>
@@ -65,7 +67,7 @@ double Now() {
 }
 }  // namespace
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage("dlf-refine --root DIR --init DIR --out DIR [--frames ID,...]");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   if (FLAGS_root.empty() || FLAGS_init.empty() || FLAGS_out.empty())
@@ -123,12 +125,12 @@ int main(int argc, char** argv) {
     if (!frame.ok()) dlf::apps::Fail(kTool, frame.message());
     auto init = dlf::apps::ReadKittiEstimate(FLAGS_init, id, frame->image0.size());
     if (!init.ok()) dlf::apps::Fail(kTool, init.message());
-    auto l0 = dlf::apps::LoadLidar(*frame, 0);
-    if (!l0.ok()) dlf::apps::Fail(kTool, l0.message());
-    auto l1 = dlf::apps::LoadLidar(*frame, 1);
-    if (!l1.ok()) dlf::apps::Fail(kTool, l1.message());
-    auto cam = dlf::apps::LoadCamera(*frame);
-    if (!cam.ok()) dlf::apps::Fail(kTool, cam.message());
+    auto input = dlf::pipeline::MakeFrameInput(*frame);
+    if (!input.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + input.message());
+    dlf::apps::WarnOutOfRange(*input, "frame " + id);
+    const dlf::SparseDepth* l0 = &input->lidar0;
+    const dlf::SparseDepth* l1 = &input->lidar1;
+    const dlf::calib::CameraIntrinsics* cam = &input->camera;
 
     dlf::refinement::RefinementInput in;
     in.image0 = frame->image0;
@@ -183,3 +185,5 @@ int main(int argc, char** argv) {
   }
   return 0;
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

@@ -19,6 +19,7 @@
 #include "common/run_support.h"
 
 #include <dlf/core/dataset.h>
+#include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/pipeline/demo_weights.h>
 #include <dlf/pipeline/output.h>
@@ -70,6 +71,7 @@ dlf::Result<cv::Mat> ReadRaster(const std::string& path, const cv::Size& size) {
 // The explicit-files mode: one Frame from the flags.
 dlf::Result<dlf::Frame> ExplicitFrame() {
   dlf::Frame f;
+  if (auto st = dlf::ValidateNameComponent(FLAGS_id, "--id"); !st.ok()) return st;
   f.id = FLAGS_id;
   if (FLAGS_image0.empty() || FLAGS_image1.empty())
     return dlf::Status::Error("explicit inputs need --image0 and --image1");
@@ -111,7 +113,7 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
 }
 }  // namespace
 
-int main(int argc, char** argv) {
+static int ToolMain(int argc, char** argv) {
   gflags::SetUsageMessage(
       "dlf-run --root DIR [--frames ID,...] --out OUT   or   dlf-run --image0 .. --image1 .. --lidar0 .. --lidar1 .. --out OUT");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
@@ -178,3 +180,5 @@ int main(int argc, char** argv) {
   }
   return 0;
 }
+
+int main(int argc, char** argv) { return dlf::apps::GuardedMain(kTool, argc, argv, ToolMain); }

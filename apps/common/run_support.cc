@@ -8,6 +8,8 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -34,6 +36,7 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   if (f.levels >= 1) o->refinement.finest_level = std::min(o->refinement.finest_level, f.levels - 1);
   o->refinement.use_ego_motion = f.ego_motion;
   o->refinement.time_budget_seconds = f.time_budget;
+  o->max_memory_gb = f.max_memory_gb;
   if (!f.iterations.empty()) {
     o->refinement.iterations.clear();
     for (const std::string& s : SplitCommaList(f.iterations)) {
@@ -56,11 +59,19 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   return out->Validate().WithContext("--ply_stride");
 }
 
+void WarnOutOfRange(const pipeline::FrameInput& input, const std::string& context) {
+  for (int t = 0; t < 2; ++t)
+    if (input.lidar_out_of_range[t] > 0)
+      std::fprintf(stderr, "warning: %s: %d LiDAR point(s) of time t%s outside the plausible depth range dropped\n",
+                   context.c_str(), input.lidar_out_of_range[t], t == 0 ? "" : "+1");
+}
+
 Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string& out,
                 const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt) {
   const std::string ctx = "frame " + frame.id;
   auto input = pipeline::MakeFrameInput(frame);
   if (!input.ok()) return input.status().WithContext(ctx);
+  WarnOutOfRange(*input, ctx);
   auto result = pipe.Process(*input);
   if (!result.ok()) return result.status().WithContext(ctx);
   const GroundTruth* gt = frame.gt ? &*frame.gt : nullptr;
@@ -93,21 +104,18 @@ Status EvaluateWrittenFrame(const Dataset& dataset, const std::string& id, const
   if (!*has_gt) return Status::Ok();
   auto input = pipeline::MakeFrameInput(*frame);
   if (!input.ok()) return input.status().WithContext("frame " + id);
-  std::ifstream f(pipeline::SummaryPath(out, id));
-  std::stringstream ss;
-  ss << f.rdbuf();
-  const nlohmann::json summary = nlohmann::json::parse(ss.str(), nullptr, false);
-  if (summary.is_discarded()) return Status::Error(pipeline::SummaryPath(out, id) + ": not valid JSON");
+  const std::string summary_path = pipeline::SummaryPath(out, id);
+  std::vector<unsigned char> bytes;
+  DLF_RETURN_IF_ERROR(ReadFileBytes(summary_path, &bytes));
+  const std::string text(bytes.begin(), bytes.end());
   for (pipeline::Method m : evaluator->methods()) {
     const std::string dir = out + "/" + pipeline::MethodName(m);
     auto est = ReadKittiEstimate(dir, id, frame->image0.size());
     if (!est.ok()) return est.status();
     DLF_RETURN_IF_ERROR(evaluator->Add(m, id, *est, *frame->gt, input->lidar0, input->camera));
-    const auto it = summary.find("methods");
-    if (it != summary.end() && it->contains(pipeline::MethodName(m))) {
-      const auto& t = (*it)[pipeline::MethodName(m)]["total_seconds"];
-      if (t.is_number()) evaluator->AddTime(m, t.get<double>());
-    }
+    auto seconds = pipeline::SummaryMethodSeconds(text, m);
+    if (!seconds.ok()) return seconds.status().WithContext(summary_path);
+    if (std::isfinite(*seconds)) evaluator->AddTime(m, *seconds);
   }
   return Status::Ok();
 }

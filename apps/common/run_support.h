@@ -20,6 +20,7 @@ struct RunFlags {
   int threads = 2, levels = 3, ply_stride = 1;
   bool ego_motion = true, pfm = true, pictures = true, panel = true, ply = true;
   double time_budget = 0;
+  double max_memory_gb = 16.0;
 };
 
 /// PipelineOptions and OutputOptions from the flag values; errors name the flag.
@@ -32,6 +33,9 @@ Status RunDatasetFrame(pipeline::Pipeline& pipe, const Dataset& dataset, const s
                        const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt);
 
 /// Runs a loaded Frame (explicit files or a dataset frame): same as above.
+/// Prints a warning line to stderr for each time whose LiDAR had out-of-range points dropped.
+void WarnOutOfRange(const pipeline::FrameInput& input, const std::string& context);
+
 Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string& out,
                 const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt);
 
@@ -60,6 +64,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_string(flow, "dis_medium", "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow"); \
   DEFINE_bool(ego_motion, true,  "refinement: estimate the camera motion and pull static pixels to it");   \
   DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");         \
+  DEFINE_double(max_memory_gb, 16.0, "refuse frames whose estimated peak memory exceeds this (GiB)");     \
   DEFINE_bool(pfm, true, "write float32 PFM maps");                                                       \
   DEFINE_bool(pictures, true, "write colour visualisations");                                             \
   DEFINE_bool(panel, true, "write the side-by-side panel");                                               \
@@ -77,6 +82,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.flow = FLAGS_flow;                                                                                  \
     f.ego_motion = FLAGS_ego_motion;                                                                      \
     f.time_budget = FLAGS_time_budget;                                                                    \
+    f.max_memory_gb = FLAGS_max_memory_gb;                                                                \
     f.pfm = FLAGS_pfm;                                                                                    \
     f.pictures = FLAGS_pictures;                                                                          \
     f.panel = FLAGS_panel;                                                                                \

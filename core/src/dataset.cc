@@ -81,7 +81,12 @@ Result<Dataset> Dataset::Open(const std::string& root) {
 }
 
 Result<std::vector<std::string>> Dataset::Select(const std::vector<std::string>& requested) const {
-  if (requested.empty()) return ids_;
+  if (requested.empty()) {
+    // Nothing to do is an error, not a silent success.
+    if (ids_.empty())
+      return Status::Error(root_ + ": no frames found (a frame needs image_2/<id>_10.png and image_2/<id>_11.png)");
+    return ids_;
+  }
   std::set<std::string> seen;
   for (const std::string& id : requested) {
     if (id.empty()) return Status::Error(root_ + ": empty frame id in the selection");
@@ -103,6 +108,7 @@ Result<Frame> Dataset::Load(const std::string& id, bool load_ground_truth) const
                          "_11.png)");
   Frame f;
   f.id = id;
+  f.root = root_;
   const std::string img0_path = Path("image_2", id, "_10.png");
   const std::string img1_path = Path("image_2", id, "_11.png");
   Result<cv::Mat> img0 = ReadRgbImage(img0_path);

@@ -72,7 +72,25 @@ cv::Mat ToBgr(const cv::Mat& rgb) {
   return bgr;
 }
 
-cv::Mat DensifyEpic(const cv::Mat& rgb, const std::vector<PixelPoint>& pts, const DensifyOptions& o) {
+// OpenCV's EdgeAwareInterpolator stores match indices as short and refuses (throws) 32767 or
+// more matches. Denser input is thinned to kEpicMaxMatches points by an even stride over the
+// row-major point list (every k-th point in image order), which keeps the density uniform.
+constexpr size_t kEpicMaxMatches = 30000;
+
+std::vector<PixelPoint> ThinForEpic(const std::vector<PixelPoint>& pts) {
+  if (pts.size() <= kEpicMaxMatches) return pts;
+  std::vector<PixelPoint> sorted = pts;
+  std::sort(sorted.begin(), sorted.end(), [](const PixelPoint& a, const PixelPoint& b) {
+    return a.y != b.y ? a.y < b.y : a.x < b.x;
+  });
+  std::vector<PixelPoint> out;
+  out.reserve(kEpicMaxMatches);
+  for (size_t i = 0; i < kEpicMaxMatches; ++i) out.push_back(sorted[i * sorted.size() / kEpicMaxMatches]);
+  return out;
+}
+
+cv::Mat DensifyEpic(const cv::Mat& rgb, const std::vector<PixelPoint>& all_pts, const DensifyOptions& o) {
+  const std::vector<PixelPoint> pts = ThinForEpic(all_pts);
   // The interpolator returns an all-zero field when any match target lies outside the image,
   // so the disparity is encoded as the horizontal displacement scale * d with the largest
   // scale <= 1 that keeps every target inside (x + scale * d < W); the affine fits commute

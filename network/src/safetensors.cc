@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <set>
 #include <utility>
 
 namespace dlf::network {
@@ -131,8 +132,23 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, co
                 " exceeds the file size " + std::to_string(bytes.size()));
   }
   const char* hbegin = reinterpret_cast<const char*>(bytes.data() + 8);
-  nlohmann::json header = nlohmann::json::parse(hbegin, hbegin + header_len, nullptr, /*allow_exceptions=*/false);
+  // The format forbids duplicate keys (nlohmann would keep the last one silently): the parser
+  // callback sees every key of every object.
+  std::vector<std::set<std::string>> open_objects;
+  std::string duplicate;
+  const nlohmann::json::parser_callback_t on_event = [&](int, nlohmann::json::parse_event_t event,
+                                                          nlohmann::json& parsed) {
+    using E = nlohmann::json::parse_event_t;
+    if (event == E::object_start) open_objects.emplace_back();
+    if (event == E::object_end && !open_objects.empty()) open_objects.pop_back();
+    if (event == E::key && !open_objects.empty() && duplicate.empty() &&
+        !open_objects.back().insert(parsed.get<std::string>()).second)
+      duplicate = parsed.get<std::string>();
+    return true;
+  };
+  nlohmann::json header = nlohmann::json::parse(hbegin, hbegin + header_len, on_event, /*allow_exceptions=*/false);
   if (header.is_discarded()) return fail("header is not valid JSON");
+  if (!duplicate.empty()) return fail("header JSON has the key '" + duplicate + "' twice");
   if (!header.is_object()) return fail("header JSON is not an object");
 
   const unsigned char* data = bytes.data() + 8 + header_len;
@@ -192,6 +208,18 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, co
       return fail("tensors '" + spans[i - 1].name + "' and '" + spans[i].name + "' overlap in the data block");
     }
   }
+  // The tensors must index the whole data block (the format allows no holes and no bytes after
+  // the last tensor).
+  uint64_t covered = 0;
+  for (const Span& sp : spans) {
+    if (sp.begin > covered)
+      return fail("the data block has " + std::to_string(sp.begin - covered) + " unindexed bytes before tensor '" +
+                  sp.name + "'");
+    covered = std::max(covered, sp.end);
+  }
+  if (covered != data_size)
+    return fail(std::to_string(data_size - covered) + " trailing bytes after the last tensor (the data block is " +
+                std::to_string(data_size) + " bytes, the tensors end at " + std::to_string(covered) + ")");
   return st;
 }
 

@@ -110,6 +110,8 @@ Status CheckOutputFolder(const std::string& out) {
   if (out.empty()) return Status::Error("output folder: empty path");
   Status s = MakeDirectories(out);
   if (!s.ok()) return Status::Error(out + ": output folder cannot be created (" + s.message() + ")");
+  // A resumed run after a kill: the killed run's half-written temporaries go.
+  RemoveStaleTemporaries(out);
   const std::string probe = out + "/.dlf-write-check";
   s = WriteFileAtomically(probe, std::string("ok\n"));
   if (!s.ok()) return Status::Error(out + ": output folder cannot be written (" + s.message() + ")");
@@ -119,6 +121,18 @@ Status CheckOutputFolder(const std::string& out) {
 }
 
 std::string SummaryPath(const std::string& out, const std::string& id) { return out + "/summary/" + id + ".json"; }
+
+Result<double> SummaryMethodSeconds(const std::string& summary_text, Method method) {
+  const json summary = json::parse(summary_text, nullptr, /*allow_exceptions=*/false);
+  if (summary.is_discarded() || !summary.is_object()) return Status::Error("not a JSON object");
+  const auto methods = summary.find("methods");
+  if (methods == summary.end() || !methods->is_object()) return std::numeric_limits<double>::quiet_NaN();
+  const auto m = methods->find(MethodName(method));
+  if (m == methods->end() || !m->is_object()) return std::numeric_limits<double>::quiet_NaN();
+  const auto t = m->find("total_seconds");
+  if (t == m->end() || !t->is_number()) return std::numeric_limits<double>::quiet_NaN();
+  return t->get<double>();
+}
 
 bool FrameOutputsComplete(const std::string& out, const std::string& id, const std::vector<Method>& methods) {
   if (!Exists(SummaryPath(out, id))) return false;
@@ -132,6 +146,7 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
                                       const FrameResult& result, const GroundTruth* gt,
                                       const OutputOptions& options, const std::string& summary_extra) {
   DLF_RETURN_IF_ERROR(options.Validate());
+  DLF_RETURN_IF_ERROR(ValidateNameComponent(id, "frame id"));
   json summary;
   if (!summary_extra.empty()) {
     summary = json::parse(summary_extra, nullptr, false);
@@ -142,6 +157,7 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
   summary["width"] = input.image0.cols;
   summary["height"] = input.image0.rows;
   summary["lidar_points"] = {input.lidar0.points.size(), input.lidar1.points.size()};
+  summary["lidar_out_of_range"] = {input.lidar_out_of_range[0], input.lidar_out_of_range[1]};
   for (const auto& [k, v] : result.stage_seconds) summary["stage_seconds"][k] = v;
   const bool have_gt = gt != nullptr && HasAllPlanes(gt->occ);
 

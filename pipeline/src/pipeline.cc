@@ -1,5 +1,9 @@
 #include <dlf/pipeline/pipeline.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
 #include <dlf/calib/kitti_calib.h>
 #include <dlf/calib/projection.h>
 #include <dlf/core/velodyne.h>
@@ -121,7 +125,16 @@ Result<std::string> ResolveModelPath(const std::string& explicit_path) {
                        "); name one with --model / PipelineOptions::model_path or $DLF_MODEL");
 }
 
+double EstimatePeakMemoryBytes(int width, int height, const PipelineOptions& options) {
+  bool network = false;
+  for (Method m : options.methods) network = network || m == Method::kNetwork || m == Method::kNetworkRefined;
+  const double per_pixel = network ? 4.5 * 1024 : 3.0 * 1024;
+  return 0.3 * 1024 * 1024 * 1024 + per_pixel * static_cast<double>(width) * static_cast<double>(height);
+}
+
 Status PipelineOptions::Validate() const {
+  if (!(max_memory_gb > 0 && max_memory_gb <= 1024))
+    return Status::Error("PipelineOptions::max_memory_gb must be in (0, 1024] (got " + std::to_string(max_memory_gb) + ")");
   if (methods.empty()) return Status::Error("PipelineOptions::methods: empty");
   std::set<Method> seen;
   for (Method m : methods)
@@ -141,6 +154,9 @@ Status FrameInput::Validate() const {
   }
   if (image0.size() != image1.size())
     return Status::Error("image sizes differ: image0 " + SizeText(image0) + ", image1 " + SizeText(image1));
+  if (image0.cols < kMinImageSide || image0.rows < kMinImageSide)
+    return Status::Error("image size " + SizeText(image0) + " is below the minimum of " + std::to_string(kMinImageSide) +
+                         " px per side");
   for (const auto& [l, name] : {std::pair<const SparseDepth*, const char*>{&lidar0, "lidar0"}, {&lidar1, "lidar1"}}) {
     if (l->width != image0.cols || l->height != image0.rows)
       return Status::Error(std::string(name) + ": LiDAR image size " + std::to_string(l->width) + "x" +
@@ -179,6 +195,16 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const PipelineOptions& option
 
 Result<FrameResult> Pipeline::Process(const FrameInput& input) {
   DLF_RETURN_IF_ERROR(input.Validate());
+  const double need_bytes = EstimatePeakMemoryBytes(input.image0.cols, input.image0.rows, options_);
+  const double gib = 1024.0 * 1024.0 * 1024.0;
+  if (need_bytes > options_.max_memory_gb * gib) {
+    char msg[256];
+    std::snprintf(msg, sizeof(msg),
+                  "image size %dx%d needs about %.1f GiB, above the limit of %.1f GiB (max_memory_gb; tools: "
+                  "--max_memory_gb)",
+                  input.image0.cols, input.image0.rows, need_bytes / gib, options_.max_memory_gb);
+    return Status::Error(msg);
+  }
   const double t_start = Now();
   FrameResult result;
   bool need_net = false, need_conv = false, need_refine = false;
@@ -261,7 +287,25 @@ Result<FrameResult> Pipeline::Process(const FrameInput& input) {
   return result;
 }
 
-Result<FrameInput> MakeFrameInput(const Frame& frame) {
+namespace {
+
+// Drops the points of `depth` outside `range` (Z from X, Y, Z when filled, else from d).
+int DropOutOfRange(const calib::CameraIntrinsics& camera, const LidarRange& range, SparseDepth* depth) {
+  const size_t before = depth->points.size();
+  auto bad = [&](const LidarPoint& p) {
+    const double z = std::isfinite(p.Z) ? static_cast<double>(p.Z) : camera.DepthFromDisparity(p.d);
+    return !std::isfinite(p.d) || !(p.d > 0) || !std::isfinite(z) || z < range.min_depth_m || z > range.max_depth_m;
+  };
+  depth->points.erase(std::remove_if(depth->points.begin(), depth->points.end(), bad), depth->points.end());
+  return static_cast<int>(before - depth->points.size());
+}
+
+}  // namespace
+
+Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
+  if (!(range.min_depth_m > 0 && range.max_depth_m > range.min_depth_m && range.max_dropped_share >= 0 &&
+        range.max_dropped_share <= 1))
+    return Status::Error("LiDAR range: need 0 < min_depth_m < max_depth_m and max_dropped_share in [0, 1]");
   FrameInput in;
   in.image0 = frame.image0;
   in.image1 = frame.image1;
@@ -278,7 +322,8 @@ Result<FrameInput> MakeFrameInput(const Frame& frame) {
   for (int t = 0; t < 2; ++t) {
     const cv::Mat& raster = t == 0 ? frame.lidar0 : frame.lidar1;
     SparseDepth& out = t == 0 ? in.lidar0 : in.lidar1;
-    const std::string raster_name = "lidar_" + std::to_string(t) + "/" + frame.id + "_10.png";
+    const std::string raster_name = frame.root.empty() ? "lidar_" + std::to_string(t) + "/" + frame.id + "_10.png"
+                                                       : frame.root + "/lidar_" + std::to_string(t) + "/" + frame.id + "_10.png";
     std::string source;
     if (!raster.empty()) {
       out = SparseDepth::FromRaster(raster);
@@ -300,6 +345,12 @@ Result<FrameInput> MakeFrameInput(const Frame& frame) {
       source = scan_path;
     }
     if (out.points.empty()) return Status::Error(source + ": empty LiDAR (no point inside the image)");
+    const size_t total = out.points.size();
+    in.lidar_out_of_range[t] = DropOutOfRange(in.camera, range, &out);
+    if (in.lidar_out_of_range[t] > range.max_dropped_share * static_cast<double>(total) || out.points.empty())
+      return Status::Error(source + ": " + std::to_string(in.lidar_out_of_range[t]) + " of " + std::to_string(total) +
+                           " LiDAR points lie outside the plausible depth range [" + std::to_string(range.min_depth_m) +
+                           ", " + std::to_string(range.max_depth_m) + "] m (wrong encoding or calibration?)");
   }
   return in;
 }

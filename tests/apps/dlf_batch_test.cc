@@ -98,7 +98,9 @@ TEST(DlfBatchTest, KeepGoingSkipsABadFrame) {
                             " --methods conventional --pfm=false --ply=false --pictures=false --panel=false";
   ToolRun r = RunTool("dlf-batch", flags, dir);  // stops at the bad frame
   EXPECT_EQ(r.rc, 1);
-  EXPECT_NE(r.err.find("dlf-batch: error: frame 000001: lidar_0/000001_10.png: empty LiDAR"), std::string::npos) << r.err;
+  // The message names the file by its full path (a root-relative one was ambiguous).
+  EXPECT_NE(r.err.find("dlf-batch: error: frame 000001: " + data + "/lidar_0/000001_10.png: empty LiDAR"),
+            std::string::npos) << r.err;
   EXPECT_TRUE(Complete(out, "000000") || fs::is_regular_file(out + "/summary/000000.json"));
   EXPECT_FALSE(fs::exists(out + "/summary/000001.json"));
   EXPECT_FALSE(fs::exists(out + "/summary/000002.json"));

@@ -81,7 +81,9 @@ TEST_F(DlfRunTest, ExplicitFilesGiveTheDatasetResult) {
   const std::string d = data();
   const ToolRun r = RunTool("dlf-run", "--image0 " + d + "/image_2/000000_10.png --image1 " + d +
                                            "/image_2/000000_11.png --lidar0 " + d + "/lidar_0/000000_10.png --lidar1 " +
-                                           d + "/lidar_1/000000_10.png --id 000123 --out " + ex_out + " " + fast,
+                                           d + "/lidar_1/000000_10.png --calib_cam_to_cam " + d +
+                                           "/calib_cam_to_cam/000000.txt --calib_velo_to_cam " + d +
+                                           "/calib_velo_to_cam/000000.txt --id 000123 --out " + ex_out + " " + fast,
                             dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   auto a = ReadKittiDisparity(ds_out + "/conventional/disp_0/000000_10.png");

@@ -101,6 +101,42 @@ TEST(DensifyTest, EpicReproducesSlantedPlanes) {
   EXPECT_LT(err / n, 0.1);
 }
 
+// Regression: 32767 or more matches made OpenCV's interpolator throw (match_num < SHRT_MAX),
+// which aborted every tool on dense LiDAR. 100 ... 100,000 points on a 400x320 slanted plane
+// pair must all densify, as exactly as sparse input does.
+TEST(DensifyTest, EpicTakesAnyPointCountUpToDenseLidar) {
+  constexpr int h = 320, w = 400, edge = 200;
+  cv::Mat img(h, w, CV_8UC3);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> noise(-4, 4);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const uchar v = cv::saturate_cast<uchar>((c < edge ? 40 : 200) + noise(rng));
+      img.at<cv::Vec3b>(r, c) = {v, v, v};
+    }
+  auto truth = [&](int c, int r) { return c < edge ? 30.0f + 0.05f * c - 0.02f * r : 8.0f + 0.01f * c; };
+  std::vector<int> all(h * w);
+  for (int i = 0; i < h * w; ++i) all[i] = i;
+  std::shuffle(all.begin(), all.end(), std::mt19937(5));
+  for (int n : {100, 5000, 32767, 40000, 100000}) {
+    SparseDepth s;
+    s.width = w;
+    s.height = h;
+    for (int i = 0; i < n; ++i) s.points.push_back({float(all[i] % w), float(all[i] / w), truth(all[i] % w, all[i] / w)});
+    auto res = Densify(img, s);
+    ASSERT_TRUE(res.ok()) << n << " points: " << res.message();
+    double err = 0;
+    int m = 0;
+    for (int r = 8; r < h - 8; ++r)
+      for (int c = 8; c < w - 8; ++c) {
+        if (std::abs(c - edge) <= 4) continue;
+        err += std::abs(res->disparity.at<float>(r, c) - truth(c, r));
+        ++m;
+      }
+    EXPECT_LT(err / m, n >= 5000 ? 0.05 : 0.3) << n << " points";
+  }
+}
+
 TEST(DensifyTest, ConfidenceIsOneAtPointsAndFallsFasterAcrossEdges) {
   // One point on each side, each 10 px from the edge.
   SparseDepth s;

@@ -170,6 +170,16 @@ TEST(SafeTensorsTest, CorruptFilesGiveClearErrors) {
       {"noshape", MakeFile(R"({"a":{"dtype":"F32","data_offsets":[0,16]}})", data), "shape"},
       {"negshape", MakeFile(R"({"a":{"dtype":"F32","shape":[-4],"data_offsets":[0,16]}})", data), "non-negative"},
       {"meta", MakeFile(R"({"__metadata__":{"k":3}})", data), "not a string"},
+      // The format forbids duplicate keys, holes and bytes after the last tensor.
+      {"dupkey",
+       MakeFile(R"({"a":{"dtype":"F32","shape":[4],"data_offsets":[0,16]},"a":{"dtype":"F32","shape":[4],"data_offsets":[0,16]}})",
+                data),
+       "key 'a' twice"},
+      {"dupnested", MakeFile(R"({"a":{"dtype":"F32","dtype":"F16","shape":[4],"data_offsets":[0,16]}})", data),
+       "key 'dtype' twice"},
+      {"trailing", MakeFile(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[0,12]}})", data),
+       "4 trailing bytes"},
+      {"hole", MakeFile(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[4,16]}})", data), "unindexed bytes"},
   };
   for (const Case& c : cases) {
     const std::string path = WriteBytes(dir, c.name + ".safetensors", c.bytes);

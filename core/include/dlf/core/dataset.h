@@ -30,6 +30,7 @@ struct GroundTruth {
 /// Everything a frame tool may need for one frame.
 struct Frame {
   std::string id;          ///< "000046"
+  std::string root;        ///< the dataset root it was loaded from (for messages); may be empty
   cv::Mat image0, image1;  ///< CV_8UC3, R, G, B
   cv::Mat lidar0, lidar1;  ///< CV_32FC1 sparse disparity in pixels, NaN = no point (as ReadKittiDisparity gives);
                            ///< lidar0 on image0's grid, lidar1 on image1's; empty when the file is absent
@@ -49,7 +50,8 @@ class Dataset {
   /// Frame ids that have both image_2/<id>_10.png and _11.png, sorted.
   const std::vector<std::string>& frame_ids() const { return ids_; }
   /// Validates a user selection (e.g. from --frames); empty selection = all frames. Returns the
-  /// ids in the order given; an unknown, empty or repeated id is an error.
+  /// ids in the order given; an unknown, empty or repeated id is an error, and so is an empty
+  /// selection of a dataset without frames (nothing to do).
   Result<std::vector<std::string>> Select(const std::vector<std::string>& requested) const;
 
   /// Loads one frame. Checks that every file of the frame has the size of image_2/<id>_10.png

@@ -32,4 +32,15 @@ Status WriteImageAtomically(const std::string& path, const cv::Mat& image,
 /// Creates a folder and its parents; ok if it exists already.
 Status MakeDirectories(const std::string& path);
 
+/// Removes the temporary files that WriteFileAtomically left under `dir` (recursively) when
+/// its process was killed mid-write: names ending in ".tmp.<pid>.<n>" whose process no longer
+/// runs. Temporaries of live processes (a concurrent shard) are kept. Returns how many were
+/// removed; a missing folder removes nothing.
+int RemoveStaleTemporaries(const std::string& dir);
+
+/// Checks a name taken from input (a frame id, a file stem) before it becomes part of an output
+/// path: non-empty, at most 200 bytes, not "." or "..", no '/' or '\\', no control characters.
+/// `what` names the value in the error (e.g. "frame id").
+Status ValidateNameComponent(const std::string& name, const std::string& what);
+
 }  // namespace dlf

@@ -83,6 +83,9 @@ struct DensifyOptions {
 
   // --- kEpic (EdgeAwareInterpolator) ---
   /// Nearest points used per local affine fit (default 128; fewer = faster, noisier).
+  /// OpenCV's interpolator takes fewer than 32767 matches: input with more than 30000 points
+  /// (e.g. a dense LiDAR or a ground-truth map used as LiDAR) is thinned to 30000 by an even
+  /// stride in image order before the fit.
   int epic_k = 128;
   /// Weight fall-off of the local fit (default 0.05, OpenCV's default).
   float epic_sigma = 0.05f;

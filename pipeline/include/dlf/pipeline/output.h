@@ -56,6 +56,11 @@ bool FrameOutputsComplete(const std::string& out, const std::string& id, const s
 /// Path of the summary JSON of a frame.
 std::string SummaryPath(const std::string& out, const std::string& id);
 
+/// The "total_seconds" of `method` in a frame summary's text (SummaryPath's file), as
+/// dlf-batch --evaluate_only reads it back. NaN when the summary has no number there. Errors:
+/// text that is not a JSON object (the summary is untrusted input: any other shape is NaN).
+Result<double> SummaryMethodSeconds(const std::string& summary_text, Method method);
+
 /// Evaluation of several methods over frames (dense KITTI metrics against occ/noc ground truth,
 /// and sparse metrics at the frame-t LiDAR points).
 class MethodEvaluator {

@@ -92,10 +92,23 @@ struct PipelineOptions {
   refinement::RefinementOptions refinement;    ///< energy weights, levels, iterations, threads
   /// Compute the per-pixel 3D form of every estimate (MethodEstimate::motion). Default true.
   bool compute_3d = true;
+  /// Process() refuses a frame whose estimated peak memory (EstimatePeakMemoryBytes) exceeds
+  /// this many GiB, before allocating anything large. Default 16; (0, 1024].
+  double max_memory_gb = 16.0;
 
   /// Checks the method list and every nested options struct (the message names the field).
   Status Validate() const;
 };
+
+/// Smallest image side every method accepts (OpenCV's DIS flow and the network's pyramid need
+/// a few pixels per level): 32 px.
+inline constexpr int kMinImageSide = 32;
+
+/// An upper estimate of Process()'s peak memory for a width x height frame with `options`'
+/// methods (bytes): a fixed 0.3 GiB plus about 4.5 KiB per pixel when a network method runs
+/// (its activations at the resize64 grid and the refinement), 3 KiB per pixel otherwise;
+/// docs/defaults.md has the measurement behind it.
+double EstimatePeakMemoryBytes(int width, int height, const PipelineOptions& options);
 
 /// One frame pair ready for the pipeline.
 struct FrameInput {
@@ -103,9 +116,12 @@ struct FrameInput {
   SparseDepth lidar0;            ///< LiDAR at t on frame t's grid (x, y, d in pixels)
   SparseDepth lidar1;            ///< LiDAR at t+1 on frame t+1's own grid
   calib::CameraIntrinsics camera;  ///< rectified left camera and (virtual) baseline
+  /// Points MakeFrameInput dropped as out of range (see LidarRange), per time t, t+1.
+  int lidar_out_of_range[2] = {0, 0};
 
-  /// Errors: empty or non-CV_8UC3 images, different image sizes, LiDAR raster sizes that are
-  /// not the image size, a frame without any LiDAR point ("empty LiDAR"), invalid camera.
+  /// Errors: empty or non-CV_8UC3 images, a side below kMinImageSide, different image sizes,
+  /// LiDAR raster sizes that are not the image size, a frame without any LiDAR point ("empty
+  /// LiDAR"), invalid camera.
   Status Validate() const;
 };
 
@@ -153,12 +169,26 @@ class Pipeline {
   std::unique_ptr<network::DeepLiDARFlow> net_;
 };
 
+/// The plausible range of a LiDAR point, by its depth Z in the camera frame (metres). Points
+/// outside it (and non-finite ones) are dropped and counted: a real sensor returns nothing
+/// nearer than about 1 m (HDL-64E: 0.9 m) and nothing past about 120 m; a disparity map
+/// claiming otherwise (e.g. 256 px, 1.5 m at KITTI's fx * B) holds encoding errors.
+struct LidarRange {
+  double min_depth_m = 2.0;    ///< default 2 m (fx * B / 2 m = 192 px at KITTI's calibration)
+  double max_depth_m = 150.0;  ///< default 150 m
+  /// More than this share of one time's points out of range is an error, not a warning.
+  double max_dropped_share = 0.5;
+};
+
 /// Builds a FrameInput from a dataset frame (core/dataset.h): the LiDAR of each time from
 /// lidar_<time>/<id>_10.png when present, else from velodyne/<id>_1<time>.bin projected with the
 /// frame's calibration; the camera from calib_cam_to_cam/<id>.txt (+ calib_velo_to_cam) when
 /// present, else the KITTI-like defaults of calib::CameraIntrinsics. X, Y, Z of the points are
-/// filled. Errors name the file: no LiDAR source, an unreadable scan or calibration, empty LiDAR.
-Result<FrameInput> MakeFrameInput(const Frame& frame);
+/// filled; points outside `range` are dropped and counted in lidar_out_of_range. This is the
+/// one loader of every frame tool. Errors name the file (full path): no LiDAR source, an
+/// unreadable scan or calibration (a calibration file that exists must be readable), empty
+/// LiDAR, more than range.max_dropped_share of a time's points out of range.
+Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range = {});
 
 /// The same as calib::StereoIntrinsics for core's sparse metrics.
 StereoIntrinsics ToStereoIntrinsics(const calib::CameraIntrinsics& camera);
