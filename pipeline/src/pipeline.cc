@@ -200,7 +200,7 @@ Result<FrameResult> Pipeline::Process(const FrameInput& input) {
   if (need_bytes > options_.max_memory_gb * gib) {
     char msg[256];
     std::snprintf(msg, sizeof(msg),
-                  "image size %dx%d needs about %.1f GiB, above the limit of %.1f GiB (max_memory_gb; tools: "
+                  "image size %dx%d needs about %.2f GiB, above the limit of %.2f GiB (max_memory_gb; tools: "
                   "--max_memory_gb)",
                   input.image0.cols, input.image0.rows, need_bytes / gib, options_.max_memory_gb);
     return Status::Error(msg);
@@ -348,9 +348,12 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
     const size_t total = out.points.size();
     in.lidar_out_of_range[t] = DropOutOfRange(in.camera, range, &out);
     if (in.lidar_out_of_range[t] > range.max_dropped_share * static_cast<double>(total) || out.points.empty())
-      return Status::Error(source + ": " + std::to_string(in.lidar_out_of_range[t]) + " of " + std::to_string(total) +
-                           " LiDAR points lie outside the plausible depth range [" + std::to_string(range.min_depth_m) +
-                           ", " + std::to_string(range.max_depth_m) + "] m (wrong encoding or calibration?)");
+    {
+      char msg[160];
+      std::snprintf(msg, sizeof(msg), "%d of %zu LiDAR points lie outside the plausible depth range [%g, %g] m",
+                    in.lidar_out_of_range[t], total, range.min_depth_m, range.max_depth_m);
+      return Status::Error(source + ": " + msg + " (wrong encoding or calibration?)");
+    }
   }
   return in;
 }

@@ -65,7 +65,7 @@ TEST(RobustnessTest, HugeAndTinyInputsAreRefusedWithTheLimit) {
   EXPECT_NE(r.err.find("below the minimum of 32"), std::string::npos) << r.err;
   r = explicit_run({8000, 3000}, "");  // std::bad_alloc at 9.5 GB resident
   EXPECT_EQ(r.rc, 1) << r.err;
-  EXPECT_NE(r.err.find("above the limit of 16.0 GiB"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("above the limit of 16.00 GiB"), std::string::npos) << r.err;
   r = explicit_run({320, 96}, " --max_memory_gb 0.35");
   EXPECT_EQ(r.rc, 1) << r.err;
   EXPECT_NE(r.err.find("max_memory_gb"), std::string::npos) << r.err;
