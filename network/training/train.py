@@ -81,6 +81,11 @@ def build_parser():
                         " which the matched features come from the images)")
     p.add_argument("--lidar_dropout_steps", type=int, default=0,
                    help="total step up to which --lidar_dropout applies")
+    p.add_argument("--match_cosine", action="store_true",
+                   help="matching loss on the cosine of centred, unit-length features"
+                        " (losses.centred_unit) instead of mean_c(F1 * F2w)")
+    p.add_argument("--val_no_lidar", action="store_true",
+                   help="validate with the LiDAR input zeroed (what the images alone give)")
     p.add_argument("--max_minutes", type=float, default=None, help="stop this run after")
     p.add_argument("--max_steps", type=int, default=None, help="stop at this total step")
     p.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:k]")
@@ -95,7 +100,7 @@ CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", 
                "scan_probability", "noise_sigma_max", "outlier_max", "density_min",
                "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes",
                "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature",
-               "lidar_dropout", "lidar_dropout_steps")
+               "lidar_dropout", "lidar_dropout_steps", "val_no_lidar", "match_cosine")
 
 
 def main(argv=None):

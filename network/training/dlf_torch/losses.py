@@ -78,7 +78,15 @@ def level_residual(flow, mask, lv, size, disp=None):
     return res, valid
 
 
-def matching_loss(matching, gt, valid=None, temperature=1.0):
+def centred_unit(f, eps=1e-6):
+    """Features with their per-channel mean over each image's pixels removed and every pixel's
+    vector scaled to unit length: the correlation of two such maps is a cosine in [-1, 1] that a
+    common (position-independent) component or an overall scale cannot raise."""
+    c = f - f.mean(dim=(2, 3), keepdim=True)
+    return c / (c.norm(dim=1, keepdim=True) + eps)
+
+
+def matching_loss(matching, gt, valid=None, temperature=1.0, cosine=False):
     """Auxiliary loss on the cost volume's own inputs (not in the paper; trainer option
     --match_weight): per decoder level, the cross-entropy between softmax over the 81 search
     offsets of temperature * mean_c(F1 * F2w[y+dy, x+dx]) (the cost volume before its /81 and
@@ -88,6 +96,10 @@ def matching_loss(matching, gt, valid=None, temperature=1.0):
     strictly inside the +-4 window, or not valid, are left out. Returns the mean over levels
     of the mean over the counted pixels (0 for a level without any).
 
+    cosine=True: the logits are temperature * cos(F1', F2w') of centred_unit features instead
+    (shrinking the features, or growing a component shared by all pixels, no longer flattens
+    the softmax; trainer option --match_cosine).
+
     matching: NetworkOutputs.matching; gt NHWC [B, H, W, 4] in pixels of the network grid."""
     r = ops.COST_VOLUME_RANGE
     side = 2 * r + 1
@@ -95,7 +107,11 @@ def matching_loss(matching, gt, valid=None, temperature=1.0):
     mask = None if valid is None else valid[:, None].to(gt.dtype)
     total = gt.new_zeros(())
     for (f1, f2w, disp), lv in zip(matching, DECODER_LEVELS):
-        logits = temperature * ops.correlation(f1, f2w) * side ** 2
+        if cosine:
+            f1, f2w = centred_unit(f1), centred_unit(f2w)
+            logits = temperature * ops.correlation(f1, f2w) * side ** 2 * f1.shape[1]
+        else:
+            logits = temperature * ops.correlation(f1, f2w) * side ** 2
         logp = torch.log_softmax(logits, dim=1)
         res, ok = level_residual(flow, mask, lv, (f1.shape[2], f1.shape[3]), disp)
         ok &= (res.abs() < r).all(dim=1)

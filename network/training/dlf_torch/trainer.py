@@ -90,8 +90,10 @@ class Config:
         self.cv_init_scale = 1.0
         self.match_weight = 0.0
         self.match_temperature = 1.0
+        self.match_cosine = False
         self.lidar_dropout = 0.0
         self.lidar_dropout_steps = 0
+        self.val_no_lidar = False
         for k, v in kw.items():
             if not hasattr(self, k):
                 raise ValueError(f"unknown training option {k!r}")
@@ -229,7 +231,8 @@ def train_step(model, opt, batch, cfg, device):
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
     if cfg.match_weight > 0:
         loss = loss + cfg.match_weight * losses.matching_loss(out.matching, gt, valid,
-                                                              cfg.match_temperature)
+                                                              cfg.match_temperature,
+                                                              cosine=cfg.match_cosine)
     opt.zero_grad(set_to_none=True)
     loss.backward()
     gain = cfg.cv_step_gain
@@ -252,6 +255,8 @@ def validate(model, dataset, cfg, count=None):
         s = dataset[i]
         for n in cfg.val_points:
             l0, l1 = metrics.validation_lidar(s, n, cfg.val_seed, i)
+            if cfg.val_no_lidar:  # what the images alone give (a LiDAR-dropout pilot)
+                l0, l1 = np.zeros_like(l0), np.zeros_like(l1)
             pred = preprocess.predict(model, s["image0"], s["image1"], l0, l1)
             rows[n].append(metrics.frame_metrics(pred, s["gt"], s["valid"]))
     return {n: metrics.mean_metrics(r) for n, r in rows.items()}

@@ -148,6 +148,30 @@ class MatchingLossTest(unittest.TestCase):
         self.assertGreater(float(f1.grad.abs().sum()), 0)
         self.assertGreater(float(f2.grad.abs().sum()), 0)
 
+    def test_cosine_mode_ignores_scale_and_common_components(self):
+        # A planted shift matched by raw correlation at temperature 50 is matched by the cosine
+        # logits whatever the features' scale and a large vector shared by every pixel; the
+        # raw logits of the same tiny, offset features are flat (log 81 - ish).
+        h, w, s = 8, 16, (2, 1)
+        f1, f2 = planted(h, w, s)
+        gt = torch.zeros(1, h * 64, w * 64, 4)
+        gt[..., 0], gt[..., 1] = 2 * 64.0, 1 * 64.0
+        valid = torch.zeros(1, h * 64, w * 64, dtype=torch.bool)
+        valid[:, s[1] * 64:(h - s[1]) * 64, s[0] * 64: (w - s[0]) * 64] = True
+        common = torch.full((1, f1.shape[1], 1, 1), 5.0)
+        g1 = (1e-3 * f1.detach() + common).requires_grad_(True)
+        g2 = (1e-3 * f2.detach() + common).requires_grad_(True)
+        g2.data[..., :s[1], :] = common[..., 0, 0, None, None]  # the shifted-in border
+        g2.data[..., :, :s[0]] = common[..., 0, 0, None, None]
+        raw = losses.matching_loss([(g1, g2, None)], gt, valid, temperature=50.0)
+        cos = losses.matching_loss([(g1, g2, None)], gt, valid, temperature=50.0, cosine=True)
+        self.assertGreater(float(raw), 3.0)
+        self.assertLess(float(cos), 0.5)
+        cos.backward()
+        self.assertGreater(float(g1.grad.abs().sum()), 0)
+        u = losses.centred_unit(g1.detach())
+        torch.testing.assert_close(u.norm(dim=1), torch.ones(1, h, w), atol=1e-3, rtol=0)
+
     def test_pixels_outside_the_window_or_invalid_are_left_out(self):
         f1, f2 = planted(4, 8, (0, 0))
         gt = torch.zeros(1, 256, 512, 4)
