@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs dependencies, builds everything and runs all tests (the README's test command).
-#   BUILD_DIR (default build), DLF_SANITIZE=1 for an ASan+UBSan build in build-asan.
+#   BUILD_DIR (default build), DLF_SANITIZE=1 for an ASan+UBSan build in build-asan,
+#   CTEST_EXCLUDE (a ctest -E regex of tests to leave out; default none).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -12,4 +13,6 @@ if [ "${DLF_SANITIZE:-0}" = 1 ]; then
 fi
 cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release "${EXTRA[@]}"
 cmake --build "$BUILD_DIR" -j"${JOBS:-2}"
-ctest --test-dir "$BUILD_DIR" --output-on-failure -j"${JOBS:-2}" --timeout 900
+EXCLUDE=()
+[ -n "${CTEST_EXCLUDE:-}" ] && EXCLUDE=(-E "$CTEST_EXCLUDE")
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j"${JOBS:-2}" --timeout 900 "${EXCLUDE[@]}"
