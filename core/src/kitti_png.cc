@@ -96,7 +96,10 @@ Status WriteKittiDisparity(const std::string& path, const cv::Mat& disparity) {
     uint16_t* dst = raw.ptr<uint16_t>(r);
     for (int c = 0; c < disparity.cols; ++c) {
       const float d = src[c];
-      if (!std::isfinite(d) || d < 0.0f) {
+      // Zero is invalid too: a disparity of 0 is a point at infinity, which no estimate can
+      // claim; stored as the devkit's smallest valid value (1/256 px, ~100 km at KITTI's
+      // calibration) it poisoned every 3D metric read back from the file.
+      if (!std::isfinite(d) || !(d > 0.0f)) {
         dst[c] = 0;
         continue;
       }

@@ -193,6 +193,17 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const PipelineOptions& option
   return p;
 }
 
+void MarkInvalidDisparities(SceneFlow* flow) {
+  for (cv::Mat* m : {&flow->d0, &flow->d1}) {
+    if (m->empty()) continue;
+    for (int r = 0; r < m->rows; ++r) {
+      float* p = m->ptr<float>(r);
+      for (int c = 0; c < m->cols; ++c)
+        if (!(p[c] > 0.0f) || !std::isfinite(p[c])) p[c] = std::numeric_limits<float>::quiet_NaN();
+    }
+  }
+}
+
 Result<FrameResult> Pipeline::Process(const FrameInput& input) {
   DLF_RETURN_IF_ERROR(input.Validate());
   const double need_bytes = EstimatePeakMemoryBytes(input.image0.cols, input.image0.rows, options_);
@@ -275,6 +286,7 @@ Result<FrameResult> Pipeline::Process(const FrameInput& input) {
   const double t3 = Now();
   for (Method m : options_.methods) {
     MethodEstimate e = done.at(m);
+    MarkInvalidDisparities(&e.flow);
     if (options_.compute_3d) {
       auto m3 = calib::SceneFlowTo3D(e.flow, input.camera);
       if (!m3.ok()) return m3.status().WithContext(std::string("3D scene flow of ") + MethodName(m));

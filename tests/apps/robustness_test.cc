@@ -167,3 +167,43 @@ TEST(RobustnessTest, BrokenCalibrationIsAnErrorInEveryTool) {
 
 }  // namespace
 }  // namespace dlf::tooltest
+
+namespace dlf::tooltest {
+namespace {
+
+// Disparities of exactly 0 written as 1/256 px (~100 km of depth) made the 3D metrics that
+// dlf-batch --evaluate_only reads back from the PNGs differ from dlf-run's by orders of
+// magnitude (SF-EPE-3D 319 m vs 0.40 m on a driving frame). Zero and negative disparities are
+// invalid everywhere now: the two evaluations of the same estimate agree.
+TEST(RobustnessTest, EvaluateOnlyAgreesWithTheRunOnTheSameEstimates) {
+  // Full-size frame 0 of the driving test split at 5000 points: its conventional d0 holds
+  // exact zeros (1121 pixels of the far background).
+  const std::string dir = testing::MakeTempDir("robust_eval");
+  synth::GeneratorOptions o;
+  o.lidar.num_points = 5000;
+  ASSERT_TRUE(synth::WriteSyntheticDataset(dir + "/data", synth::Split::kTest, 0, 1, o).ok());
+  ASSERT_TRUE(pipeline::WriteDemoWeights(dir + "/demo.safetensors").ok());
+  const std::string out = dir + "/out";
+  ToolRun r = RunTool("dlf-run", "--root " + dir + "/data --out " + out + " " + FastFlags(dir) + kConventional, dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto run = nlohmann::json::parse(ReadText(out + "/metrics.json"));
+  r = RunTool("dlf-batch", "--root " + dir + "/data --out " + out + " --evaluate_only " + FastFlags(dir) + kConventional,
+              dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  const auto again = nlohmann::json::parse(ReadText(out + "/metrics.json"));
+  for (const char* m : {"conventional"}) {
+    const double a = run[m]["sparse"]["SF_EPE_3D"].get<double>(), b = again[m]["sparse"]["SF_EPE_3D"].get<double>();
+    EXPECT_NEAR(a, b, 0.02 * a + 1e-3) << m;  // PNG quantisation (1/256 px) only (was 0.40 vs 319 m)
+    EXPECT_NEAR(run[m]["dense"]["SF"].get<double>(), again[m]["dense"]["SF"].get<double>(), 0.2) << m;
+  }
+  // No written disparity is 1/256 px (the old encoding of 0), and reading back gives only
+  // positive values or NaN.
+  auto d0 = ReadKittiDisparity(out + "/conventional/disp_0/000000_10.png");
+  ASSERT_TRUE(d0.ok());
+  double lo = 0;
+  cv::minMaxLoc(*d0, &lo, nullptr, nullptr, nullptr, *d0 == *d0);
+  EXPECT_GT(lo, 1.5 / 256);
+}
+
+}  // namespace
+}  // namespace dlf::tooltest

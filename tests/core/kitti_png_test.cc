@@ -42,9 +42,10 @@ void CopyPrefix(const std::string& from, const std::string& to, double fraction)
 
 TEST(KittiDisparity, HandComputedEncodings) {
   const std::string dir = testing::MakeTempDir("kitti_png");
-  // d, expected stored uint16 (devkit: (uint16)max(d*256, 1), 0 = invalid; clamp at 65535).
+  // d, expected stored uint16 (devkit: (uint16)max(d*256, 1) for valid d, 0 = invalid; clamp at
+  // 65535). Zero is invalid here (a point at infinity; stored as 1 it read back as ~100 km).
   const std::vector<std::pair<float, int>> cases = {
-      {0.0f, 1},            // valid zero stored as 1
+      {0.0f, 0},            // zero disparity: invalid
       {0.001f, 1},          // 0.256 -> max(., 1) = 1
       {1.0f, 256},
       {1.00390625f, 257},   // exactly 257/256

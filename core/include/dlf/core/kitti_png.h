@@ -27,8 +27,9 @@ namespace dlf {
 /// Errors: missing/corrupt file, not 16-bit, not single-channel.
 Result<cv::Mat> ReadKittiDisparity(const std::string& path);
 
-/// Writes CV_32FC1 disparity in pixels (NaN, Inf or negative = invalid) atomically;
-/// `path` must end in ".png".
+/// Writes CV_32FC1 disparity in pixels (NaN, Inf, zero or negative = invalid, stored as 0)
+/// atomically; positive values below 1/256 px are stored as 1 (the devkit's rule). `path` must
+/// end in ".png".
 Status WriteKittiDisparity(const std::string& path, const cv::Mat& disparity);
 
 /// Optical flow with per-pixel validity: u, v CV_32FC1 (NaN where invalid).

@@ -85,14 +85,14 @@ struct DensifyOptions {
   /// Nearest points used per local affine fit (default 128; fewer = faster, noisier).
   /// OpenCV's interpolator takes fewer than 32767 matches: input with more than 30000 points
   /// (e.g. a dense LiDAR or a ground-truth map used as LiDAR) is thinned to 30000 by an even
-  /// stride in image order before the fit.
+  /// stride in image order before the fit (docs/defaults.md).
   int epic_k = 128;
   /// Weight fall-off of the local fit (default 0.05, OpenCV's default).
   float epic_sigma = 0.05f;
   /// Edge weight in the geodesic distance, 0..1000 (default 999, OpenCV's default).
   float epic_lambda = 999.0f;
-  /// Fast-global-smoother post-processing. OpenCV enables it by default; it blurs depth
-  /// edges and measured worse D1 on KITTI 000046 (see README), so the default here is false.
+  /// Fast-global-smoother post-processing (blurs depth edges). OpenCV's default is on; the
+  /// default here is false (docs/defaults.md).
   bool epic_post_processing = false;
   float epic_fgs_lambda = 500.0f;  ///< FGS lambda when post-processing is on
   float epic_fgs_sigma = 1.5f;     ///< FGS sigma when post-processing is on
@@ -104,9 +104,9 @@ struct DensifyOptions {
   double fbs_lambda = 128.0;        ///< smoothness weight (default 128)
   int fbs_iterations = 25;          ///< PCG iterations (default 25)
   /// The solver starts from the geodesic-nearest fill, trusted with this factor times the
-  /// geodesic confidence off the points (points: 1, or the see-through down-weight). In
-  /// [0, 1], default 0.05. (OpenCV's solver on the bare sparse target does not converge in
-  /// its iteration budget: D1 97 % on KITTI 000046.)
+  /// geodesic confidence off the points (points: 1, or the see-through down-weight), because
+  /// on the bare sparse target it does not converge in its iteration budget. In [0, 1],
+  /// default 0.05 (docs/defaults.md).
   float fbs_fill_confidence = 0.05f;
 
   // --- kDomainTransformNc ---

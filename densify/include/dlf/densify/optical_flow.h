@@ -29,9 +29,7 @@ Result<FlowMethod> ParseFlowMethod(const std::string& name);
 std::string FlowMethodName(FlowMethod method);
 
 struct FlowOptions {
-  /// Default kDisMedium: the lowest Fl on the real KITTI flow pair (54.5 %, vs DeepFlow 56.7 %,
-  /// PCA-Flow 67.6 %, Farneback 70.1 %, RLOF+EPIC 72.6 %) and among the fastest (0.34 s at
-  /// 1242x375 on 2 cores; DeepFlow 16.7 s, RLOF 8.4 s). See densify/README.md.
+  /// The optical-flow method. Default kDisMedium (docs/defaults.md, densify/README.md).
   FlowMethod method = FlowMethod::kDisMedium;
 
   // --- kDisFast / kDisMedium ---

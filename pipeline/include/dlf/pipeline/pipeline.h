@@ -81,9 +81,7 @@ struct PipelineOptions {
   network::NetworkOptions network;             ///< forward-pass options (threads, backend)
   densify::MonoLidarFlowOptions conventional;  ///< the baseline (densifier, optical flow)
   /// Densifier of the LiDAR anchors of the refinement (D0 on I0, D1 on I1). Default dtnc
-  /// (normalised convolution): measured on 6 synthetic test frames it lets the refinement
-  /// improve D1 at 1000 points too (7.50 -> 7.00 %, EPIC anchors: 7.51 %) and at 5000 (2.60 %
-  /// vs 2.88 %), with Fl, D2, SF unchanged or better.
+  /// (domain-transform normalised convolution; docs/defaults.md).
   densify::DensifyOptions anchor_densify = [] {
     densify::DensifyOptions d;
     d.method = densify::DensifyMethod::kDomainTransformNc;
@@ -109,6 +107,11 @@ inline constexpr int kMinImageSide = 32;
 /// (its activations at the resize64 grid and the refinement), 3 KiB per pixel otherwise;
 /// docs/defaults.md has the measurement behind it.
 double EstimatePeakMemoryBytes(int width, int height, const PipelineOptions& options);
+
+/// Sets every non-positive or non-finite value of d0 and d1 to NaN (invalid): a disparity <= 0
+/// has no depth. Process() applies it to every estimate it returns, so the files, the 3D form
+/// and every metric see the same valid pixels.
+void MarkInvalidDisparities(SceneFlow* flow);
 
 /// One frame pair ready for the pipeline.
 struct FrameInput {

@@ -56,10 +56,8 @@ struct RefinementOptions {
   // --- Energy weights (dimensionless multipliers of squared residuals) -------------------
   double photometric_weight = 1.0;   ///< brightness term weight; <= 0 disables the photometric term
   double gradient_weight = 1.0;      ///< gamma: gradient-constancy residual scale (relative to brightness)
-  /// zeta in the normalisation sqrt(|grad I0|^2 + zeta^2), grey units [0,1]/px. Measured with
-  /// flow selection on 6 synthetic test frames: Fl 70.44 % (zeta 0.01), 68.58 % (0.05), 68.36 %
-  /// (0.1); on 6 validation frames 76.78 % (0.05), 76.17 % (0.1). A small zeta blows up
-  /// brightness differences in flat regions, where illumination changes then drag the flow.
+  /// zeta in the normalisation sqrt(|grad I0|^2 + zeta^2), grey units [0,1]/px; a smaller zeta
+  /// amplifies brightness differences in flat regions. Default 0.1 (docs/defaults.md).
   double photometric_zeta = 0.1;
   double photometric_loss_scale = 1.0;  ///< Cauchy scale of the normalised photometric residual
   double anchor_d0_weight = 4.0;     ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
@@ -68,8 +66,7 @@ struct RefinementOptions {
   double anchor_d1_weight = 1.0;     ///< lambda_d1 of the densified t+1 LiDAR anchor; <= 0 disables
   double anchor_d1_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity)
   /// Whether the d1 anchor may move the flow (its derivative through D1dense(p + w) in u, v).
-  /// Off by default: measured on synthetic frames it made Fl worse (the flow was pulled to
-  /// wherever the densified t+1 disparity matched a wrong d1).
+  /// Default false (docs/defaults.md).
   bool anchor_d1_moves_flow = false;
   double smooth_weight = 2.0;        ///< lambda_s of the 4-neighbour disparity smoothness; <= 0 disables
   double smooth_flow_weight = 2.0;   ///< lambda_s of the 4-neighbour flow smoothness; <= 0 disables
@@ -81,7 +78,7 @@ struct RefinementOptions {
   double prior_weight = 0.02;        ///< lambda_prior, pull towards the initial estimate (per channel)
   double occlusion_disparity_margin = 0.5;  ///< pixels of d1 by which a nearer pixel occludes
   // --- Ego-motion term -----------------------------------------------------------------------
-  bool use_ego_motion = true;        ///< estimate the camera motion and pull static pixels to it (measured: small Fl/SF gain)
+  bool use_ego_motion = true;        ///< estimate the camera motion and pull static pixels to it (default true; docs/defaults.md)
   double ego_motion_weight = 0.5;    ///< lambda_ego
   double ego_motion_inlier_px = 1.5; ///< a pixel is "static" when its init flow is within this of the rigid flow
   // --- Flow selection (after the solve) ----------------------------------------------------
@@ -109,9 +106,8 @@ struct RefinementOptions {
   /// correction is computed on fewer pixels (level 1 has a quarter of the residual blocks).
   /// Clamped to the coarsest level actually built (so levels = 1 always solves full resolution).
   int finest_level = 1;
-  /// LM iterations per level, coarse to fine (last value repeats). {5, 2} with 10 CG steps
-  /// gives the accuracy of {10, 5} with 50 (measured on 6 + 6 synthetic frames, D1/D2/Fl/SF
-  /// within 0.2 points) in about half the time.
+  /// LM iterations per level, coarse to fine (last value repeats). Default {5, 2, 2}
+  /// (docs/defaults.md).
   std::vector<int> iterations = {5, 2, 2};
   LinearSolver linear_solver = LinearSolver::kCgnrJacobi;
   int max_linear_iterations = 10;    ///< CG iterations per LM step (CGNR only; inexact steps suffice)
