@@ -84,6 +84,9 @@ def build_parser():
     p.add_argument("--match_cosine", action="store_true",
                    help="matching loss on the cosine of centred, unit-length features"
                         " (losses.centred_unit) instead of mean_c(F1 * F2w)")
+    p.add_argument("--match_norm_weight", type=float, default=0.0,
+                   help="weight of losses.feature_norm_loss: holds mean_c(F^2) of the cost"
+                        " volume's inputs at 1 (0 = off)")
     p.add_argument("--val_no_lidar", action="store_true",
                    help="validate with the LiDAR input zeroed (what the images alone give)")
     p.add_argument("--max_minutes", type=float, default=None, help="stop this run after")
@@ -100,7 +103,8 @@ CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", 
                "scan_probability", "noise_sigma_max", "outlier_max", "density_min",
                "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes",
                "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature",
-               "lidar_dropout", "lidar_dropout_steps", "val_no_lidar", "match_cosine")
+               "lidar_dropout", "lidar_dropout_steps", "val_no_lidar", "match_cosine",
+               "match_norm_weight")
 
 
 def main(argv=None):

@@ -131,4 +131,18 @@ def matching_loss(matching, gt, valid=None, temperature=1.0, cosine=False):
     return total / len(matching)
 
 
+def feature_norm_loss(matching):
+    """Mean over the decoder levels and over pixels of (|F|^2 / C - 1)^2 for the cost volume's
+    two inputs F1 and F2w (C channels): holds the mean square feature at 1, where the raw
+    correlation mean_c(F1 * F2w) of the cost volume equals the cosine of the features (trainer
+    option --match_norm_weight; with --match_cosine the two agree)."""
+    total = None
+    for f1, f2w, _ in matching:
+        for f in (f1, f2w):
+            msq = (f * f).mean(dim=1)
+            term = ((msq - 1.0) ** 2).mean()
+            total = term if total is None else total + term
+    return total / (2 * len(matching))
+
+
 LOSSES = {"multiscale": multiscale_loss, "robust": robust_loss}

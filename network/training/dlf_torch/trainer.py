@@ -91,6 +91,7 @@ class Config:
         self.match_weight = 0.0
         self.match_temperature = 1.0
         self.match_cosine = False
+        self.match_norm_weight = 0.0
         self.lidar_dropout = 0.0
         self.lidar_dropout_steps = 0
         self.val_no_lidar = False
@@ -118,6 +119,8 @@ class Config:
                 raise ValueError(f"{k} must be finite and > 0, got {v}")
         if not (math.isfinite(self.match_weight) and self.match_weight >= 0):
             raise ValueError(f"match_weight must be finite and >= 0, got {self.match_weight}")
+        if not (math.isfinite(self.match_norm_weight) and self.match_norm_weight >= 0):
+            raise ValueError(f"match_norm_weight must be finite and >= 0, got {self.match_norm_weight}")
         if not 0.0 <= self.lidar_dropout <= 1.0:
             raise ValueError(f"lidar_dropout must be in [0, 1], got {self.lidar_dropout}")
         if self.lidar_dropout_steps < 0:
@@ -227,12 +230,14 @@ def train_step(model, opt, batch, cfg, device):
     (weight decay aside, which this leaves at its step size). Inference is unchanged."""
     x, gt, valid, _ = batch
     x, gt, valid = x.to(device), gt.to(device), valid.to(device)
-    out = model(x, keep_matching=cfg.match_weight > 0)
+    out = model(x, keep_matching=cfg.match_weight > 0 or cfg.match_norm_weight > 0)
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
     if cfg.match_weight > 0:
         loss = loss + cfg.match_weight * losses.matching_loss(out.matching, gt, valid,
                                                               cfg.match_temperature,
                                                               cosine=cfg.match_cosine)
+    if cfg.match_norm_weight > 0:
+        loss = loss + cfg.match_norm_weight * losses.feature_norm_loss(out.matching)
     opt.zero_grad(set_to_none=True)
     loss.backward()
     gain = cfg.cv_step_gain
