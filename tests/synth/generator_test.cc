@@ -427,18 +427,25 @@ TEST(GeneratorTest, DrivingScenesHaveTrafficOnTheRoadAndStaticScenery) {
   EXPECT_GT(frames_with_objects, 3);
 }
 
+// Ground-truth statistics of the first `frames` full-size test frames of a profile.
+GroundTruthStatistics ProfileStatistics(SceneProfile profile, int frames) {
+  GeneratorOptions o;
+  o.scene = ProfileScene(profile);
+  o.lidar.num_points = 100;
+  GroundTruthStatisticsAccumulator acc;
+  for (int i = 0; i < frames; ++i) {
+    auto f = GenerateFrame(SplitSeed(Split::kTest, i), o);
+    EXPECT_TRUE(f.ok()) << f.message();
+    if (f.ok()) EXPECT_TRUE(acc.Add(f->gt.u, f->gt.v, f->gt.d0, f->gt.d1).ok());
+  }
+  return acc.Summary();
+}
+
 // The driving profile's statistics lie in the ranges of real KITTI 2015 ground truth that the
 // driving-data issue sets (20 full-size frames of the test split, as the README reports).
 TEST(GeneratorTest, DrivingProfileStatisticsMatchKitti) {
-  GeneratorOptions o;
-  o.lidar.num_points = 100;
-  GroundTruthStatisticsAccumulator acc;
-  for (int i = 0; i < 20; ++i) {
-    auto f = GenerateFrame(SplitSeed(Split::kTest, i), o);
-    ASSERT_TRUE(f.ok()) << f.message();
-    ASSERT_TRUE(acc.Add(f->gt.u, f->gt.v, f->gt.d0, f->gt.d1).ok());
-  }
-  const GroundTruthStatistics s = acc.Summary();
+  const GroundTruthStatistics s = ProfileStatistics(SceneProfile::kDriving, 20);
+  ASSERT_EQ(s.frames, 20);
   EXPECT_GE(s.flow.p50, 9.0);
   EXPECT_LE(s.flow.p50, 17.0);
   EXPECT_GE(s.flow.p90, 28.0);
@@ -453,16 +460,7 @@ TEST(GeneratorTest, DrivingProfileStatisticsMatchKitti) {
   EXPECT_LE(s.d0.p90, 70.0);
   EXPECT_LE(s.d0_above_100, 0.01);
   // The hard profile is far outside them (its median flow is several times KITTI's).
-  GeneratorOptions hard;
-  hard.scene = ProfileScene(SceneProfile::kHard);
-  hard.lidar.num_points = 100;
-  GroundTruthStatisticsAccumulator hard_acc;
-  for (int i = 0; i < 4; ++i) {
-    auto f = GenerateFrame(SplitSeed(Split::kTest, i), hard);
-    ASSERT_TRUE(f.ok());
-    ASSERT_TRUE(hard_acc.Add(f->gt.u, f->gt.v, f->gt.d0, f->gt.d1).ok());
-  }
-  EXPECT_GT(hard_acc.Summary().flow.p50, 2 * s.flow.p50);
+  EXPECT_GT(ProfileStatistics(SceneProfile::kHard, 4).flow.p50, 2 * s.flow.p50);
 }
 
 }  // namespace
