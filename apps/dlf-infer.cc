@@ -1,6 +1,6 @@
 // dlf-infer: runs the native DeepLiDARFlow network on the frames of a dataset root.
 //
-//   dlf-infer --weights FILE --root DIR [--frames ID,...] --out OUT [--threads 2]
+//   dlf-infer [--weights FILE] --root DIR [--frames ID,...] --out OUT [--threads 2]   (default model without --weights)
 //
 // Reads image_2/<id>_10.png, _11.png and the sparse disparity rasters lidar_0/<id>_10.png
 // (frame t) and lidar_1/<id>_10.png (frame t+1, on its own grid); make them from scans with
@@ -23,7 +23,8 @@
 #include "common/app_util.h"
 #include "common/run_support.h"
 
-DEFINE_string(weights, "", "DeepLiDARFlow weights (.safetensors, network/FORMAT.md)");
+DEFINE_string(weights, "", "DeepLiDARFlow weights (.safetensors, network/FORMAT.md); default: the default model, "
+                           "found as dlf-run finds it ($DLF_MODEL, the installed models/, the source tree)");
 DEFINE_string(root, "", "dataset root in the KITTI 2015 layout (image_2, lidar_0, lidar_1)");
 DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
 DEFINE_string(out, "", "output folder");
@@ -37,10 +38,11 @@ double Now() {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage("dlf-infer --weights FILE --root DIR [--frames ID,...] --out OUT");
+  gflags::SetUsageMessage("dlf-infer [--weights FILE] --root DIR [--frames ID,...] --out OUT");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   using dlf::apps::Fail;
-  if (FLAGS_weights.empty()) Fail(kTool, "--weights is required");
+  auto weights = dlf::pipeline::ResolveModelPath(FLAGS_weights);  // the default model when empty
+  if (!weights.ok()) Fail(kTool, weights.message());
   if (FLAGS_root.empty()) Fail(kTool, "--root is required");
   if (FLAGS_out.empty()) Fail(kTool, "--out is required");
   auto ds = dlf::Dataset::Open(FLAGS_root);
@@ -49,7 +51,7 @@ static int ToolMain(int argc, char** argv) {
   if (!ids.ok()) Fail(kTool, ids.message());
   dlf::network::NetworkOptions opt;
   opt.num_threads = FLAGS_threads;
-  auto net = dlf::network::DeepLiDARFlow::Load(FLAGS_weights, opt);
+  auto net = dlf::network::DeepLiDARFlow::Load(*weights, opt);
   if (!net.ok()) Fail(kTool, net.message());
   for (const char* sub : {"flow", "disp_0", "disp_1"}) {
     dlf::Status s = dlf::MakeDirectories(FLAGS_out + "/" + sub);
@@ -91,7 +93,7 @@ static int ToolMain(int argc, char** argv) {
     std::printf("%s: %dx%d  forward %.3f s  total %.3f s\n", id.c_str(), frame->image0.cols, frame->image0.rows,
                 t2 - t1, t3 - t0);
   }
-  nlohmann::json out = {{"frames", timing}, {"threads", FLAGS_threads}, {"weights", FLAGS_weights},
+  nlohmann::json out = {{"frames", timing}, {"threads", FLAGS_threads}, {"weights", *weights},
                         {"mean_total_s", ids->empty() ? 0.0 : total / static_cast<double>(ids->size())}};
   dlf::Status s = dlf::WriteFileAtomically(FLAGS_out + "/timing.json", out.dump(1) + "\n");
   if (!s.ok()) Fail(kTool, s.message());
