@@ -5,8 +5,8 @@
 //
 // Input: a dense CV_32FC1 disparity map (pixels; NaN, Inf or <= 0 = no surface) of one frame
 // and that frame's intrinsics. Output: a SparseDepth on the same grid. Every point sits at a
-// pixel centre (x = column, y = row), carries the measured disparity d (pixels) and the
-// measured 3D point X, Y, Z (metres, that frame's camera: x right, y down, z forward) with
+// pixel centre (x = column, y = row), carries the disparity d (pixels) of its surface and the
+// 3D point X, Y, Z (metres, that frame's camera: x right, y down, z forward) with
 // d = fx * B / Z and (x, y) its projection. At most one point per pixel, sorted row-major.
 //
 // Patterns:
