@@ -79,8 +79,7 @@ uint64_t SplitSeed(Split split, int64_t index) {
 }
 
 Status WriteSyntheticFrame(const std::string& root, const std::string& id, const SyntheticFrame& f) {
-  if (id.empty() || id.find('/') != std::string::npos)
-    return Status::Error("WriteSyntheticFrame: invalid frame id '" + id + "'");
+  DLF_RETURN_IF_ERROR(ValidateNameComponent(id, "WriteSyntheticFrame: frame id"));
   for (const char* d : {"image_2", "disp_occ_0", "disp_occ_1", "flow_occ", "disp_noc_0", "disp_noc_1", "flow_noc",
                         "obj_map", "lidar_0", "lidar_1", "velodyne", "calib_cam_to_cam", "calib_velo_to_cam",
                         "disp_dense_1", "synth_meta"})

@@ -446,18 +446,15 @@ GroundTruthStatistics ProfileStatistics(SceneProfile profile, int frames) {
 TEST(GeneratorTest, DrivingProfileStatisticsMatchKitti) {
   const GroundTruthStatistics s = ProfileStatistics(SceneProfile::kDriving, 20);
   ASSERT_EQ(s.frames, 20);
-  EXPECT_GE(s.flow.p50, 9.0);
-  EXPECT_LE(s.flow.p50, 17.0);
-  EXPECT_GE(s.flow.p90, 28.0);
-  EXPECT_LE(s.flow.p90, 48.0);
+  auto in_range = [](double v, double lo, double hi) { return v >= lo && v <= hi; };
+  EXPECT_PRED3(in_range, s.flow.p50, 9.0, 17.0);
+  EXPECT_PRED3(in_range, s.flow.p90, 28.0, 48.0);
   EXPECT_LE(s.flow.p99, 100.0);
   EXPECT_LE(s.flow_above_100, 0.01);
   EXPECT_LE(s.disparity_change.p50, 2.0);
   EXPECT_LE(s.disparity_change.p90, 7.0);
-  EXPECT_GE(s.d0.p50, 20.0);
-  EXPECT_LE(s.d0.p50, 36.0);
-  EXPECT_GE(s.d0.p90, 45.0);
-  EXPECT_LE(s.d0.p90, 70.0);
+  EXPECT_PRED3(in_range, s.d0.p50, 20.0, 36.0);
+  EXPECT_PRED3(in_range, s.d0.p90, 45.0, 70.0);
   EXPECT_LE(s.d0_above_100, 0.01);
   // The hard profile is far outside them (its median flow is several times KITTI's).
   EXPECT_GT(ProfileStatistics(SceneProfile::kHard, 4).flow.p50, 2 * s.flow.p50);
