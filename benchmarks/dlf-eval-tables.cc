@@ -39,6 +39,11 @@ DEFINE_int32(main_density, 5000, "density of the main and sparse tables (must be
 DEFINE_string(methods, "all", "methods (see dlf-run --methods)");
 DEFINE_int32(threads, 2, "threads");
 DEFINE_int32(levels, 3, "refinement pyramid levels");
+DEFINE_string(lidar_pattern, "uniform", "LiDAR pattern of the generated frames: uniform, scan or raycast");
+DEFINE_bool(scene_model, true, "refinement: static background and rigid objects (RefinementOptions::scene_model)");
+DEFINE_bool(rigid_objects, true, "refinement: fit moving segments as rigid bodies");
+DEFINE_bool(solve_motions, true, "refinement: refine the motions in the solve");
+DEFINE_int32(first_frame, 0, "first frame of the synthetic test split");
 
 namespace {
 using dlf::pipeline::Method;
@@ -147,6 +152,11 @@ int main(int argc, char** argv) {
   po.network.num_threads = FLAGS_threads;
   po.refinement.num_threads = FLAGS_threads;
   po.refinement.levels = FLAGS_levels;
+  po.refinement.scene_model = FLAGS_scene_model;
+  po.refinement.rigid_objects = FLAGS_rigid_objects;
+  po.refinement.solve_motions = FLAGS_solve_motions;
+  auto pattern = dlf::synth::ParseLidarPattern(FLAGS_lidar_pattern);
+  if (!pattern.ok()) Fail(pattern.message());
   po.refinement.finest_level = std::min(po.refinement.finest_level, FLAGS_levels - 1);
   auto pipe = dlf::pipeline::Pipeline::Create(po);
   if (!pipe.ok()) Fail(pipe.message());
@@ -161,8 +171,9 @@ int main(int argc, char** argv) {
       go.scene.width = FLAGS_width;
       go.scene.height = FLAGS_height;
       go.lidar.num_points = densities[k];
+      go.lidar.pattern = *pattern;
       go.num_threads = FLAGS_threads;
-      auto f = dlf::synth::GenerateFrame(dlf::synth::SplitSeed(dlf::synth::Split::kTest, i), go);
+      auto f = dlf::synth::GenerateFrame(dlf::synth::SplitSeed(dlf::synth::Split::kTest, FLAGS_first_frame + i), go);
       if (!f.ok()) Fail(f.message());
       dlf::pipeline::FrameInput in{f->image0, f->image1, f->lidar0, f->lidar1, f->camera};
       const double t0 = Now();
@@ -173,7 +184,7 @@ int main(int argc, char** argv) {
       gt.noc = f->Noc();
       gt.obj_map = f->obj_map;
       char id[16];
-      std::snprintf(id, sizeof id, "%06d", i);
+      std::snprintf(id, sizeof id, "%06d", FLAGS_first_frame + i);
       Check(baseline[k].AddFrame(id, ZeroFlowNearestLidar(in.lidar0), gt));
       for (const auto& e : r->estimates) {
         Check(evals[k].Add(e.method, id, e.flow, gt, in.lidar0, in.camera));

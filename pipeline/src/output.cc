@@ -84,12 +84,59 @@ std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int
   return pts;
 }
 
+// I0 in grey, tinted by the scene model: static pixels blue with the static probability as
+// brightness, rigid objects in a colour per label, free-model pixels red.
+cv::Mat SceneModelPicture(const cv::Mat& rgb, const cv::Mat& probability, const cv::Mat& labels) {
+  cv::Mat out(rgb.size(), CV_8UC3);
+  for (int r = 0; r < rgb.rows; ++r)
+    for (int c = 0; c < rgb.cols; ++c) {
+      const cv::Vec3b p = rgb.at<cv::Vec3b>(r, c);
+      const float g = (p[0] + p[1] + p[2]) / 3.0f / 255.0f;
+      const int l = labels.at<int>(r, c);
+      cv::Vec3f tint;
+      if (l == 0) tint = cv::Vec3f(0.2f, 0.4f, 0.6f + 0.4f * probability.at<float>(r, c));
+      else if (l < 0) tint = cv::Vec3f(1.0f, 0.25f, 0.2f);
+      else tint = cv::Vec3f(0.3f + 0.7f * ((l * 97) % 7) / 6.0f, 0.9f, 0.3f + 0.7f * ((l * 37) % 5) / 4.0f);
+      for (int k = 0; k < 3; ++k) out.at<cv::Vec3b>(r, c)[k] = cv::saturate_cast<uchar>(255.0f * (0.35f * g + 0.65f * tint[k] * (0.4f + 0.6f * g)));
+    }
+  return out;
+}
+
 json RefinementJson(const refinement::Summary& s) {
   json j;
   j["total_seconds"] = s.total_seconds;
   j["filled_invalid_init_pixels"] = s.filled_invalid_init_pixels;
   j["ego_motion_used"] = s.ego_motion_used;
   j["ego_motion_inliers"] = s.ego_motion_inliers;
+  if (s.ego_motion_used) {
+    const auto& R = s.ego_motion.rotation;
+    const auto& t = s.ego_motion.translation;
+    j["ego_motion"] = {{"rotation", {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}}},
+                       {"translation_m", {t.x(), t.y(), t.z()}}};
+  }
+  j["scene_model_used"] = s.scene_model_used;
+  if (!s.scene_model_note.empty()) j["scene_model_note"] = s.scene_model_note;
+  if (s.scene_model_used) {
+    j["static_pixels"] = s.static_pixels;
+    j["object_pixels"] = s.object_pixels;
+    j["free_pixels"] = s.free_pixels;
+    j["objects"] = json::array();
+    for (const auto& o : s.objects) {
+      const auto& R = o.motion.rotation;
+      const auto& t = o.motion.translation;
+      j["objects"].push_back({{"label", o.label}, {"pixels", o.pixels}, {"correspondences", o.correspondences},
+                              {"from_lidar", o.from_lidar}, {"inliers", o.motion.inliers},
+                              {"rotation", {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}}},
+                              {"translation_m", {t.x(), t.y(), t.z()}},
+                              {"centroid_m", {o.centroid_m.x(), o.centroid_m.y(), o.centroid_m.z()}},
+                              {"displacement_m", {o.displacement_m.x(), o.displacement_m.y(), o.displacement_m.z()}}});
+    }
+  }
+  j["flow_kept_initial_pixels"] = s.flow_kept_initial_pixels;
+  j["flow_rigid_pixels"] = s.flow_rigid_pixels;
+  j["photometric_energy_initial"] = s.photometric_energy_initial;
+  j["photometric_energy_refined"] = s.photometric_energy_refined;
+  j["photometric_guard_used"] = s.photometric_guard_used;
   j["levels"] = json::array();
   for (const auto& l : s.levels)
     j["levels"].push_back({{"level", l.level}, {"width", l.width}, {"height", l.height},
@@ -212,6 +259,20 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
       po.drop_non_finite = true;
       po.comment = "DeepLiDARFlow-native " + m + " frame " + id + ": camera frame at t (m), motion t->t+1 (m)";
       s = w.Write(m + "/ply/" + id + ".ply", [&](const std::string& p) { return WritePly(p, pts, po); });
+    }
+    if (s.ok() && e.refinement && e.refinement->scene_model_used) {
+      // The scene model: static mask (8-bit, 255 = moves with the camera), motion labels
+      // (16-bit: 0 free model, 1 static background, k + 1 rigid object k) and a picture.
+      const cv::Mat& labels = e.refinement->motion_labels;
+      cv::Mat mask = labels == 0, lab16;
+      labels.convertTo(lab16, CV_16UC1, 1.0, 1.0);
+      s = w.Write(m + "/static_mask/" + id + "_10.png", [&](const std::string& p) { return WriteImageAtomically(p, mask); });
+      if (s.ok())
+        s = w.Write(m + "/motion_labels/" + id + "_10.png", [&](const std::string& p) { return WriteImageAtomically(p, lab16); });
+      if (s.ok() && options.write_pictures) {
+        const cv::Mat vis = SceneModelPicture(input.image0, e.refinement->static_probability, labels);
+        s = w.Write(m + "/vis/" + id + "_static.png", [&](const std::string& p) { return WriteRgbImage(p, vis); });
+      }
     }
     if (!s.ok()) return fail(s);
     tiles.push_back({std::string(MethodLabel(e.method)) + ": flow", flow_vis});

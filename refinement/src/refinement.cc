@@ -3,7 +3,10 @@
 #include <dlf/refinement/ego_motion.h>
 
 #include "cost_functions.h"
+#include "level.h"
+#include "scene_model.h"
 
+#include <ceres/autodiff_cost_function.h>
 #include <ceres/loss_function.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
@@ -25,6 +28,8 @@ namespace {
 
 using internal::FloatGrid;
 using internal::Interpolator;
+using internal::Level;
+using namespace internal;  // pyramid helpers of level.h
 using Clock = std::chrono::steady_clock;
 
 double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
@@ -64,126 +69,13 @@ int FillNearest(cv::Mat& m) {
   return bad;
 }
 
-cv::Mat ToGrey01(const cv::Mat& rgb) {
-  cv::Mat g, f;
-  cv::cvtColor(rgb, g, cv::COLOR_RGB2GRAY);
-  g.convertTo(f, CV_32F, 1.0 / 255.0);
-  return f;
-}
-
-// Data of one pyramid level.
-struct Level {
-  int w = 0, h = 0;
-  double sx = 1, sy = 1;  // level pixels per full-resolution pixel
-  cv::Mat rgb0;           // CV_32FC3 in [0, 1], for edge weights
-  cv::Mat grey0, grey1, gx0, gy0, gx1, gy1;
-  SceneFlow init;         // full-detail initial estimate at this level (no NaN)
-  cv::Mat prior_conf;     // CV_32FC1 in [0, 1]
-  cv::Mat d1dense, d1conf;  // NaN-free (nearest-filled); conf 0 where there was none
-  bool has_d1 = false;
-  cv::Mat d0dense, d0conf;  // NaN allowed in d0dense where d0conf is 0
-  bool has_d0 = false;
-  std::vector<LidarPoint> lidar0;  // at level coordinates
-};
-
-cv::Mat ResizeTo(const cv::Mat& m, int w, int h, int interp = cv::INTER_AREA) {
-  if (m.cols == w && m.rows == h) return m.clone();
-  cv::Mat o;
-  cv::resize(m, o, cv::Size(w, h), 0, 0, interp);
-  return o;
-}
-
-SceneFlow ResizeFlow(const SceneFlow& s, int w, int h, int interp) {
-  const double fx = double(w) / s.width(), fy = double(h) / s.height();
-  SceneFlow o;
-  o.u = ResizeTo(s.u, w, h, interp) * fx;
-  o.v = ResizeTo(s.v, w, h, interp) * fy;
-  o.d0 = ResizeTo(s.d0, w, h, interp) * fx;
-  o.d1 = ResizeTo(s.d1, w, h, interp) * fx;
-  return o;
-}
-
-void Gradients(const cv::Mat& g, cv::Mat* gx, cv::Mat* gy) {
-  cv::Sobel(g, *gx, CV_32F, 1, 0, 1, 0.5, 0, cv::BORDER_REPLICATE);
-  cv::Sobel(g, *gy, CV_32F, 0, 1, 1, 0.5, 0, cv::BORDER_REPLICATE);
-}
-
-// Per-pixel photometric weight in {0, 1}: 0 when the target leaves the image or another pixel
-// with a larger d1 (nearer at t+1) lands on the same target pixel.
-cv::Mat OcclusionWeights(const std::vector<double>& x, int w, int h, double margin) {
-  cv::Mat zbuf(h, w, CV_32FC1, cv::Scalar(-1e30f));
-  std::vector<int> target(static_cast<size_t>(w) * h, -1);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      const size_t i = static_cast<size_t>(r) * w + c;
-      const double tc = c + x[4 * i], tr = r + x[4 * i + 1];
-      const int ic = static_cast<int>(std::lround(tc)), ir = static_cast<int>(std::lround(tr));
-      if (tc < 0 || tr < 0 || tc > w - 1 || tr > h - 1) continue;
-      target[i] = ir * w + ic;
-      float& z = zbuf.at<float>(ir, ic);
-      z = std::max(z, static_cast<float>(x[4 * i + 3]));
-    }
-  cv::Mat wgt(h, w, CV_32FC1, cv::Scalar(0.0f));
-  for (size_t i = 0; i < target.size(); ++i) {
-    if (target[i] < 0) continue;
-    const float z = reinterpret_cast<const float*>(zbuf.data)[target[i]];
-    reinterpret_cast<float*>(wgt.data)[i] = x[4 * i + 3] < z - margin ? 0.0f : 1.0f;
-  }
-  return wgt;
-}
-
-// Sampling maps of the flow's targets, (c + u, r + v), for cv::remap.
-void TargetMaps(const cv::Mat& u, const cv::Mat& v, cv::Mat* mx, cv::Mat* my) {
-  mx->create(u.size(), CV_32FC1);
-  my->create(u.size(), CV_32FC1);
-  for (int r = 0; r < u.rows; ++r)
-    for (int c = 0; c < u.cols; ++c) {
-      mx->at<float>(r, c) = c + u.at<float>(r, c);
-      my->at<float>(r, c) = r + v.at<float>(r, c);
-    }
-}
-
-// Per-pixel photometric cost of the flow (u, v) on level L, the data term of the energy
-// without its Jacobian: sum over (brightness * normaliser, gamma * gradient x, gamma * gradient
-// y) of the Cauchy loss of scale a. Targets outside I1 cost as much as three residuals at the
-// loss scale (a mismatch of about one normalised grey level).
-cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v, const RefinementOptions& o) {
-  const int w = L.w, h = L.h;
-  cv::Mat mx, my;
-  TargetMaps(u, v, &mx, &my);
-  cv::Mat i1, gx1, gy1;
-  cv::remap(L.grey1, i1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  cv::remap(L.gx1, gx1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  cv::remap(L.gy1, gy1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  const double a2 = o.photometric_loss_scale * o.photometric_loss_scale;
-  auto rho = [a2](double e) { return a2 * std::log1p(e * e / a2); };
-  const double outside = 3 * rho(o.photometric_loss_scale);
-  const double zeta2 = o.photometric_zeta * o.photometric_zeta;
-  cv::Mat cost(h, w, CV_32FC1);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      const float tc = mx.at<float>(r, c), tr = my.at<float>(r, c);
-      if (!(tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1)) {
-        cost.at<float>(r, c) = static_cast<float>(outside);
-        continue;
-      }
-      const double gx = L.gx0.at<float>(r, c), gy = L.gy0.at<float>(r, c);
-      const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2);
-      const double e0 = n * (i1.at<float>(r, c) - L.grey0.at<float>(r, c));
-      const double e1 = o.gradient_weight * (gx1.at<float>(r, c) - gx);
-      const double e2 = o.gradient_weight * (gy1.at<float>(r, c) - gy);
-      cost.at<float>(r, c) = static_cast<float>(rho(e0) + rho(e1) + rho(e2));
-    }
-  return cost;
-}
-
 // RefinementOptions::flow_selection: per pixel, the candidate flow with the lowest
 // window-averaged photometric cost wins: the refined flow (ties), the initial flow, and when
 // given the rigid flow of the estimated ego-motion at the refined d0 (its d1 comes with it).
 // Returns the number of pixels that took the initial flow; *rigid_pixels those that took the
 // rigid one.
 int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, const RefinementOptions& o,
-               SceneFlow* refined, int* rigid_pixels) {
+               const cv::Mat* labels, SceneFlow* refined, int* rigid_pixels) {
   auto windowed = [&](cv::Mat cost) {
     if (o.flow_selection_radius > 0) {
       const cv::Size k(2 * o.flow_selection_radius + 1, 2 * o.flow_selection_radius + 1);
@@ -198,7 +90,7 @@ int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, co
     // Rigid flow is NaN where d0 is invalid or the point passes behind the camera: those
     // pixels cannot take it (cost +inf before the window, so no window containing them wins).
     cv::Mat ru = rigid->u.clone(), rv = rigid->v.clone();
-    cv::Mat bad = (ru != ru) | (rv != rv) | (rigid->d1 != rigid->d1);
+    cv::Mat bad = NonFiniteMask(ru) | NonFiniteMask(rv) | NonFiniteMask(rigid->d1);
     ru.setTo(0.0f, bad);
     rv.setTo(0.0f, bad);
     if (L.has_d1) {
@@ -224,6 +116,7 @@ int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, co
   *rigid_pixels = 0;
   for (int r = 0; r < L.h; ++r)
     for (int c = 0; c < L.w; ++c) {
+      if (labels && labels->at<int>(r, c) >= 0) continue;  // the scene model's rigid pixels keep their motion
       const float e_ref = cr.at<float>(r, c), e_init = ci.at<float>(r, c);
       const float e_rigid = rigid ? cg.at<float>(r, c) : std::numeric_limits<float>::infinity();
       if (e_rigid < e_ref && e_rigid < e_init) {
@@ -240,8 +133,19 @@ int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, co
   return kept;
 }
 
+struct RigidLevel;
+// The rigid parameterisation of one level (RefinementOptions::scene_model).
+struct RigidLevel {
+  cv::Mat labels;               // CV_32SC1 at the level: 0 static, k >= 1 object k, -1 free
+  std::vector<Pose>* poses;     // poses[label], refined in place
+  RigidCamera camera;           // of the level
+  bool solve_motions = true;
+};
+
+// `rigid`/`static_mask`: the free model's ego-motion pull (without a scene model); `rl`: the
+// rigid parameterisation of static and object pixels (nullptr: every pixel is free).
 LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
-                        const cv::Mat* static_mask, int iterations, double time_limit,
+                        const cv::Mat* static_mask, const RigidLevel* rl, int iterations, double time_limit,
                         std::vector<double>& x) {
   const int w = L.w, h = L.h;
   LevelSummary ls;
@@ -286,7 +190,18 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
     return &scaled.back();
   };
 
-  for (int i = 0; i < w * h; ++i) problem.AddParameterBlock(&x[4 * static_cast<size_t>(i)], 4);
+  std::deque<ceres::AutoDiffCostFunction<RigidPhotometricResidual, 3, 1, 6>> rphoto;
+  std::deque<ceres::AutoDiffCostFunction<RigidD1Residual, 1, 1, 6>> rd1;
+  std::deque<DisparityAnchorCost> ranchor;
+  DisparitySmoothCost rsmooth;
+  auto label = [&](int r, int c) { return rl ? rl->labels.at<int>(r, c) : -1; };
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const size_t i = static_cast<size_t>(r) * w + c;
+      if (label(r, c) < 0) problem.AddParameterBlock(&x[4 * i], 4);
+      else problem.AddParameterBlock(&x[4 * i + 2], 1);  // rigid: d0 only
+    }
+  std::vector<char> pose_used(rl ? rl->poses->size() : 0, 0);
 
   auto blk = [&](int r, int c) { return &x[4 * (static_cast<size_t>(r) * w + c)]; };
   const double zeta2 = o.photometric_zeta * o.photometric_zeta;
@@ -295,6 +210,59 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
     const cv::Vec3f* rgb_down = r + 1 < h ? L.rgb0.ptr<cv::Vec3f>(r + 1) : nullptr;
     for (int c = 0; c < w; ++c) {
       double* xp = blk(r, c);
+      const int lab = label(r, c);
+      if (lab >= 0) {
+        // Rigid pixel: the unknown is d0; flow and d1 follow from its label's pose.
+        double* d0p = xp + 2;
+        double* pose = (*rl->poses)[lab].data();
+        pose_used[lab] = 1;
+        // Keep d0 within a factor of 2 of its start per level: far from its data the
+        // photometric term alone can run a disparity off towards the camera.
+        problem.SetParameterLowerBound(d0p, 0, 0.5 * std::max(*d0p, 0.1));
+        problem.SetParameterUpperBound(d0p, 0, 2.0 * std::max(*d0p, 0.1) + L.sx);
+        if (o.photometric_weight > 0 && occ.at<float>(r, c) > 0) {
+          const double gx = L.gx0.at<float>(r, c), gy = L.gy0.at<float>(r, c);
+          const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2);
+          rphoto.emplace_back(new RigidPhotometricResidual{&i1, &i1x, &i1y, rl->camera, double(c), double(r),
+                                                           L.grey0.at<float>(r, c), gx, gy, n, o.gradient_weight});
+          problem.AddResidualBlock(&rphoto.back(), weighted(&photo_loss, o.photometric_weight), d0p, pose);
+        }
+        if (L.has_d0 && o.anchor_d0_dense_weight > 0) {
+          const float conf = L.d0conf.at<float>(r, c);
+          if (conf > 0.01f) {
+            ranchor.emplace_back(L.d0dense.at<float>(r, c));
+            problem.AddResidualBlock(&ranchor.back(), weighted(&a0_loss, o.anchor_d0_dense_weight * conf), d0p);
+          }
+        }
+        if (L.has_d1 && o.anchor_d1_weight > 0) {
+          const double tc = c + xp[0], tr = r + xp[1];  // induced before the solve
+          if (tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1) {
+            const float conf = L.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
+            if (conf > 0.01f) {
+              rd1.emplace_back(new RigidD1Residual{&id1, rl->camera, double(c), double(r)});
+              problem.AddResidualBlock(&rd1.back(), weighted(&a1_loss, o.anchor_d1_weight * conf), d0p, pose);
+            }
+          }
+        }
+        if (o.prior_weight > 0) {
+          const double pc = L.prior_conf.at<float>(r, c);
+          if (pc > 0) {
+            ranchor.emplace_back(L.init.d0.at<float>(r, c), std::sqrt(o.prior_weight * pc));
+            problem.AddResidualBlock(&ranchor.back(), nullptr, d0p);
+          }
+        }
+        // d0 smoothness with the right and lower neighbours of the same label.
+        if (o.smooth_weight > 0)
+          for (int k = 0; k < 2; ++k) {
+            const int rr = r + k, cc = c + 1 - k;
+            if (rr >= h || cc >= w || label(rr, cc) != lab) continue;
+            const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
+            const float diff = std::max({std::abs(rgb[c][0] - q[0]), std::abs(rgb[c][1] - q[1]), std::abs(rgb[c][2] - q[2])});
+            const double g = std::exp(-o.smooth_alpha * std::pow(static_cast<double>(diff), o.smooth_beta));
+            problem.AddResidualBlock(&rsmooth, weighted(&sd_loss, o.smooth_weight * g), xp + 2, blk(rr, cc) + 2);
+          }
+        continue;
+      }
       // Photometric.
       if (o.photometric_weight > 0 && occ.at<float>(r, c) > 0) {
         const double gx = L.gx0.at<float>(r, c), gy = L.gy0.at<float>(r, c);
@@ -325,7 +293,7 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
       if (o.smooth_weight > 0 || o.smooth_flow_weight > 0) {
         for (int k = 0; k < 2; ++k) {
           const int rr = r + k, cc = c + 1 - k;
-          if (rr >= h || cc >= w) continue;
+          if (rr >= h || cc >= w || label(rr, cc) >= 0) continue;  // free-rigid pairs: a motion boundary
           const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
           const float diff = std::max({std::abs(rgb[c][0] - q[0]), std::abs(rgb[c][1] - q[1]), std::abs(rgb[c][2] - q[2])});
           const double g = std::exp(-o.smooth_alpha * std::pow(static_cast<double>(diff), o.smooth_beta));
@@ -364,10 +332,17 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
     for (const auto& p : L.lidar0) {
       const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
       if (r < 0 || c < 0 || r >= h || c >= w || !(p.d > 0)) continue;
+      if (label(r, c) >= 0) {
+        ranchor.emplace_back(p.d);
+        problem.AddResidualBlock(&ranchor.back(), weighted(&a0_loss, o.anchor_d0_weight), blk(r, c) + 2);
+        continue;
+      }
       a0.emplace_back(p.d, 1.0);
       problem.AddResidualBlock(&a0.back(), weighted(&a0_loss, o.anchor_d0_weight), blk(r, c));
     }
   }
+  for (size_t k = 0; k < pose_used.size(); ++k)
+    if (pose_used[k] && !rl->solve_motions) problem.SetParameterBlockConstant((*rl->poses)[k].data());
 
   ceres::Solver::Options so;
   so.minimizer_type = ceres::TRUST_REGION;
@@ -429,7 +404,76 @@ Status CheckMap(const cv::Mat& m, int type, const cv::Size& size, const std::str
   return Status::Ok();
 }
 
+// Median over the LiDAR points of the image displacement the camera translation alone causes.
+double MedianParallax(const SparseDepth& lidar0, const EgoMotion& m, const calib::CameraIntrinsics& cam) {
+  std::vector<double> px;
+  for (const LidarPoint& p : lidar0.points) {
+    if (!(p.d > 0) || !std::isfinite(p.d)) continue;
+    const Eigen::Vector3d a = m.rotation * cam.BackProject(p.x, p.y, p.d), b = a + m.translation;
+    if (!(a.z() > 1e-3) || !(b.z() > 1e-3)) continue;
+    px.push_back((cam.Project(b) - cam.Project(a)).norm());
+  }
+  if (px.empty()) return 0;
+  std::nth_element(px.begin(), px.begin() + px.size() / 2, px.end());
+  return px[px.size() / 2];
+}
+
+// Labels, probability, pixel counts and the final object motions into the summary.
+void FinishSceneModelSummary(const SceneModel& m, const SceneFlow& solved, const calib::CameraIntrinsics& cam,
+                             Summary* sum) {
+  (void)solved;
+  sum->static_probability = m.probability;
+  sum->motion_labels = m.labels;
+  sum->static_pixels = cv::countNonZero(m.labels == 0);
+  sum->free_pixels = cv::countNonZero(m.labels < 0);
+  sum->object_pixels = m.labels.rows * m.labels.cols - sum->static_pixels - sum->free_pixels;
+  const EgoMotion ego = MotionFromPose(m.poses[0]);
+  sum->ego_motion.rotation = ego.rotation;
+  sum->ego_motion.translation = ego.translation;
+  sum->objects = m.objects;
+  for (ObjectMotion& obj : sum->objects) {
+    const EgoMotion fitted = MotionFromPose(m.poses[obj.label]);
+    obj.motion.rotation = fitted.rotation;
+    obj.motion.translation = fitted.translation;
+    const Eigen::Vector3d at_t1 = fitted.rotation * obj.centroid_m + fitted.translation;
+    obj.displacement_m = ego.rotation.transpose() * (at_t1 - ego.translation) - obj.centroid_m;
+  }
+  (void)cam;
+}
+
 }  // namespace
+
+std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const SceneFlow& refined,
+                                                const Summary& summary, const calib::CameraIntrinsics& cam) {
+  std::vector<LidarPointMotion> out;
+  const bool labelled = !summary.motion_labels.empty() && summary.motion_labels.size() == refined.u.size();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const LidarPoint& p : lidar0.points) {
+    const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
+    if (c < 0 || r < 0 || c >= refined.width() || r >= refined.height() || !(p.d > 0) || !std::isfinite(p.d)) continue;
+    LidarPointMotion m;
+    m.x = p.x;
+    m.y = p.y;
+    m.label = labelled ? summary.motion_labels.at<int>(r, c) : -1;
+    m.position_t = cam.BackProject(p.x, p.y, p.d);
+    if (m.label == 0) {
+      m.position_t1 = summary.ego_motion.rotation * m.position_t + summary.ego_motion.translation;
+    } else if (m.label >= 1 && m.label <= static_cast<int>(summary.objects.size())) {
+      const EgoMotion& k = summary.objects[m.label - 1].motion;
+      m.position_t1 = k.rotation * m.position_t + k.translation;
+    } else {
+      const float d1 = refined.d1.at<float>(r, c);
+      m.position_t1 = d1 > 0 ? cam.BackProject(p.x + refined.u.at<float>(r, c), p.y + refined.v.at<float>(r, c), d1)
+                             : Eigen::Vector3d(nan, nan, nan);
+    }
+    if (m.label == 0) m.motion_m.setZero();
+    else if (summary.ego_motion_used)
+      m.motion_m = summary.ego_motion.rotation.transpose() * (m.position_t1 - summary.ego_motion.translation) - m.position_t;
+    else m.motion_m = Eigen::Vector3d(nan, nan, nan);
+    out.push_back(m);
+  }
+  return out;
+}
 
 Status RefinementOptions::Validate() const {
   auto nonneg = [](double v, const char* n) -> Status {
@@ -462,6 +506,21 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(time_budget_seconds, "time_budget_seconds"));
   DLF_RETURN_IF_ERROR(nonneg(flow_selection_rigid_disparity_px, "flow_selection_rigid_disparity_px"));
   DLF_RETURN_IF_ERROR(pos(function_tolerance, "function_tolerance"));
+  if (!std::isfinite(static_prior_logodds))
+    return Status::Error("RefinementOptions.static_prior_logodds must be finite, got " + Num(static_prior_logodds));
+  DLF_RETURN_IF_ERROR(pos(static_flow_px, "static_flow_px"));
+  DLF_RETURN_IF_ERROR(pos(static_disparity_px, "static_disparity_px"));
+  DLF_RETURN_IF_ERROR(pos(static_photometric_scale, "static_photometric_scale"));
+  DLF_RETURN_IF_ERROR(nonneg(static_smoothing, "static_smoothing"));
+  DLF_RETURN_IF_ERROR(pos(object_inlier_px, "object_inlier_px"));
+  DLF_RETURN_IF_ERROR(nonneg(min_parallax_px, "min_parallax_px"));
+  if (!(object_min_inlier_fraction >= 0 && object_min_inlier_fraction <= 1))
+    return Status::Error("RefinementOptions.object_min_inlier_fraction must be in [0, 1], got " + Num(object_min_inlier_fraction));
+  if (!(min_ego_inlier_fraction >= 0 && min_ego_inlier_fraction <= 1))
+    return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " + Num(min_ego_inlier_fraction));
+  if (object_min_pixels < 1) return Status::Error("RefinementOptions.object_min_pixels must be >= 1, got " + std::to_string(object_min_pixels));
+  if (object_min_lidar_points < 6)
+    return Status::Error("RefinementOptions.object_min_lidar_points must be >= 6, got " + std::to_string(object_min_lidar_points));
   if (levels < 1 || levels > 8) return Status::Error("RefinementOptions.levels must be in [1, 8], got " + std::to_string(levels));
   if (finest_level < 0 || finest_level > 7)
     return Status::Error("RefinementOptions.finest_level must be in [0, 7], got " + std::to_string(finest_level));
@@ -482,7 +541,18 @@ std::string Summary::BriefReport() const {
   if (ego_motion_used) s << ", ego-motion inliers " << ego_motion_inliers;
   if (flow_kept_initial_pixels) s << ", initial flow kept at " << flow_kept_initial_pixels << " px";
   if (flow_rigid_pixels) s << ", rigid ego-motion flow taken at " << flow_rigid_pixels << " px";
+  if (photometric_guard_used) s << ", photometric guard: the initial flow returned";
   s << "\n";
+  if (scene_model_used) {
+    s << "  scene model: " << static_pixels << " static px, " << objects.size() << " rigid object(s) on " << object_pixels
+      << " px, " << free_pixels << " free px\n";
+    for (const auto& obj : objects)
+      s << "    object " << obj.label << ": " << obj.pixels << " px, " << obj.motion.inliers << "/" << obj.correspondences
+        << (obj.from_lidar ? " LiDAR" : " pixel") << " inliers, displacement (" << obj.displacement_m.x() << ", "
+        << obj.displacement_m.y() << ", " << obj.displacement_m.z() << ") m\n";
+  } else if (!scene_model_note.empty()) {
+    s << "  " << scene_model_note << "\n";
+  }
   for (const auto& l : levels)
     s << "  level " << l.level << " " << l.width << "x" << l.height << ": " << l.residual_blocks << " residual blocks, "
       << l.iterations << " iterations, cost " << l.initial_cost << " -> " << l.final_cost << ", " << l.seconds
@@ -556,8 +626,10 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   SceneFlow rigid_full;
   cv::Mat static_full;
   std::optional<EgoMotion> ego_motion;
+  std::string ego_failure = "use_ego_motion is off";
   if (o.use_ego_motion) {
     auto m = EstimateEgoMotionFromSceneFlow(in.lidar0, in.init, in.camera);
+    ego_failure = !m.ok() ? m.message() : m->inliers < 10 ? "ego-motion: only " + std::to_string(m->inliers) + " inliers" : "";
     if (m.ok() && m->inliers >= 10) {
       ego_motion = *m;
       sum.ego_motion = *m;
@@ -614,6 +686,32 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     }
   }
 
+  // Scene model: static background and rigid objects, or the reason it cannot be used.
+  std::optional<SceneModel> scene;
+  if (o.scene_model) {
+    std::string why = ego_failure;
+    if (why.empty()) {
+      int usable = 0;
+      for (const auto& p : in.lidar0.points)
+        if (p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 && std::isfinite(p.d)) ++usable;
+      if (ego_motion->inliers < o.min_ego_inlier_fraction * usable)
+        why = "the ego-motion agrees with only " + std::to_string(ego_motion->inliers) + " of " + std::to_string(usable) +
+              " LiDAR points (a mostly dynamic scene?)";
+      else if (const double px = MedianParallax(in.lidar0, *ego_motion, in.camera); px < o.min_parallax_px)
+        why = "static camera (translation " + Num(ego_motion->translation.norm()) + " m, median parallax " + Num(px) +
+              " px): no motion stereo";
+    }
+    if (why.empty()) {
+      scene = BuildSceneModel(lv[0], in.image0, in.lidar0, *ego_motion, in.camera, o);
+      sum.scene_model_used = true;
+      // Static pixels start from the d0 that motion stereo and the LiDAR agree on.
+      scene->d0.copyTo(init.d0, scene->labels == 0);
+      for (Level& L : lv) L.init.d0 = ResizeTo(init.d0, L.w, L.h) * L.sx;
+    } else {
+      sum.scene_model_note = "scene model not used, free model: " + why;
+    }
+  }
+
   std::vector<double> x;
   SceneFlow correction;
   for (int l = nlev - 1; l >= 0; --l) {
@@ -624,9 +722,15 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
       start.u += up.u; start.v += up.v; start.d0 += up.d0; start.d1 += up.d1;
     }
     FlowToVector(start, &x);
+    std::optional<RigidLevel> rl;
+    if (scene) {
+      rl = RigidLevel{LabelsAtLevel(scene->labels, L.w, L.h), &scene->poses, LevelCamera(in.camera, L.sx, L.sy),
+                      o.solve_motions};
+      InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
+    }
     SceneFlow rigid_l;
     cv::Mat static_l;
-    if (sum.ego_motion_used) {
+    if (sum.ego_motion_used && !scene) {
       rigid_l = ResizeFlow(rigid_full, L.w, L.h, cv::INTER_NEAREST);
       static_l = ResizeTo(static_full, L.w, L.h, cv::INTER_NEAREST);
     }
@@ -639,8 +743,9 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     }
     LevelSummary ls;
     if (iters > 0) {
-      ls = SolveLevel(L, o, sum.ego_motion_used ? &rigid_l : nullptr, sum.ego_motion_used ? &static_l : nullptr,
-                      iters, limit, x);
+      const bool pull = sum.ego_motion_used && !scene;
+      ls = SolveLevel(L, o, pull ? &rigid_l : nullptr, pull ? &static_l : nullptr, rl ? &*rl : nullptr, iters, limit, x);
+      if (rl) InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
     } else {
       ls.width = L.w;
       ls.height = L.h;
@@ -652,11 +757,25 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     SceneFlow solved = VectorToFlow(x, L.w, L.h);
     correction = SceneFlow{solved.u - L.init.u, solved.v - L.init.v, solved.d0 - L.init.d0, solved.d1 - L.init.d1};
     if (l == 0) {
+      if (scene) ego_motion = MotionFromPose(scene->poses[0]);  // refined by the solve
       if (o.flow_selection) {
         SceneFlow rigid_final;
         if (ego_motion && o.flow_selection_rigid) rigid_final = RigidSceneFlow(solved.d0, *ego_motion, in.camera);
-        sum.flow_kept_initial_pixels =
-            SelectFlow(L, L.init, rigid_final.empty() ? nullptr : &rigid_final, o, &solved, &sum.flow_rigid_pixels);
+        sum.flow_kept_initial_pixels = SelectFlow(L, L.init, rigid_final.empty() ? nullptr : &rigid_final, o,
+                                                  scene ? &scene->labels : nullptr, &solved, &sum.flow_rigid_pixels);
+      }
+      if (scene) FinishSceneModelSummary(*scene, solved, in.camera, &sum);
+      // Photometric guard of the free model: never return a flow that explains the images worse
+      // than the input. (The scene model's rigid flows trade photometric cost for geometry the
+      // LiDAR confirms, so they are not held to it.)
+      sum.photometric_energy_initial = cv::sum(PhotometricCostMap(L, L.init.u, L.init.v, o))[0];
+      sum.photometric_energy_refined = cv::sum(PhotometricCostMap(L, solved.u, solved.v, o))[0];
+      if (o.photometric_guard && !scene && sum.photometric_energy_refined > sum.photometric_energy_initial) {
+        sum.photometric_guard_used = true;
+        sum.photometric_energy_refined = sum.photometric_energy_initial;
+        L.init.u.copyTo(solved.u);
+        L.init.v.copyTo(solved.v);
+        L.init.d1.copyTo(solved.d1);
       }
       sum.total_seconds = Seconds(t_start);
       if (summary) *summary = sum;

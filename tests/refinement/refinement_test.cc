@@ -168,6 +168,7 @@ TEST(Refinement, FlowSelectionKeepsTheInitialFlowWhereItExplainsTheImagesBetter)
   o.levels = 1;
   o.iterations = {20};
   o.flow_selection = false;
+  o.photometric_guard = false;  // this test is about the per-pixel selection alone
   auto smeared = Refine(s.input, o);
   ASSERT_TRUE(smeared.ok()) << smeared.message();
   o.flow_selection = true;

@@ -81,6 +81,48 @@ struct RefinementOptions {
   bool use_ego_motion = true;        ///< estimate the camera motion and pull static pixels to it (default true; docs/defaults.md)
   double ego_motion_weight = 0.5;    ///< lambda_ego
   double ego_motion_inlier_px = 1.5; ///< a pixel is "static" when its init flow is within this of the rigid flow
+  // --- Scene model: static background and rigid objects (docs/defaults.md) ---------------
+  /// Segment frame t into static background, rigidly moving objects and free pixels, and solve
+  /// static and object pixels in the rigid parameterisation: one unknown d0 per pixel plus
+  /// one shared 6-DoF motion per segment (the camera motion for the background), flow and d1
+  /// induced. Needs a successful ego-motion estimate; otherwise (too few LiDAR points or
+  /// inliers, a mostly dynamic scene, a static camera) the free model runs and
+  /// Summary::scene_model_note says why. Default true.
+  bool scene_model = true;
+  /// Log-odds that a pixel is static before any evidence (driving scenes are mostly static).
+  double static_prior_logodds = 1.0;
+  /// Scale (pixels) of the disagreement between the initial flow and the ego-motion's rigid
+  /// flow: evidence log-odds 2 - 0.5 (e / scale)^2, clamped to [-3, 2].
+  double static_flow_px = 1.5;
+  /// Scale (pixels) of the disagreement between the rigid d1 and the densified t+1 LiDAR at the
+  /// rigid target (at least 5 % of d1): log-odds 1.5 - 0.5 (e / scale)^2 in [-3, 1.5], times
+  /// the LiDAR confidence there.
+  double static_disparity_px = 1.0;
+  /// Scale of the photometric evidence: log-odds (C_init - C_rigid) / scale in [-3, 3], C the
+  /// 5x5-window mean of the energy's per-pixel photometric cost of each flow.
+  double static_photometric_scale = 0.05;
+  /// Edge-aware smoothing of the log-odds (cv::ximgproc fast global smoother guided by I0):
+  /// lambda of the smoother; 0 = none.
+  double static_smoothing = 30.0;
+  /// Fit a rigid motion to each moving segment (else all moving pixels use the free model).
+  bool rigid_objects = true;
+  int object_min_pixels = 300;       ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
+  /// Moving segments with at least this many frame-t LiDAR points are fitted to them; smaller
+  /// ones to sampled pixels with their initial d0.
+  int object_min_lidar_points = 8;
+  double object_inlier_px = 1.5;     ///< RANSAC reprojection threshold of an object's motion (pixels)
+  /// An object's motion is accepted when this share of its correspondences are inliers and the
+  /// median disagreement with the initial flow over its pixels is below 2 object_inlier_px.
+  double object_min_inlier_fraction = 0.5;
+  /// Scene-model fallback: the ego-motion must agree with this share of the usable LiDAR points.
+  double min_ego_inlier_fraction = 0.3;
+  /// Scene-model fallback: when the camera translation moves the frame-t LiDAR points by less
+  /// than this in the image (median, pixels), the camera counts as static (motion stereo is
+  /// degenerate).
+  double min_parallax_px = 1.0;
+  /// Let the motions vary in the solve (photometric and LiDAR terms of all their pixels refine
+  /// them); false keeps the RANSAC motions fixed.
+  bool solve_motions = true;
   // --- Flow selection (after the solve) ----------------------------------------------------
   /// After the solve, each pixel takes the candidate flow that explains the images best: the
   /// photometric cost of the energy (robust brightness and gradient constancy, the same
@@ -98,6 +140,10 @@ struct RefinementOptions {
   /// agrees with the rigid d1 within max(this, 5 % of d1) pixels (a static point is where the
   /// motion puts it, at the depth it predicts); everywhere when there is no t+1 LiDAR.
   float flow_selection_rigid_disparity_px = 1.0f;
+  /// Free model (no scene model): when the returned flow's photometric energy (the per-pixel
+  /// photometric cost summed at full resolution) exceeds the initial flow's, return the initial
+  /// flow and d1 with the refined d0 (Summary::photometric_guard_used). Default true.
+  bool photometric_guard = true;
   // --- Solver ----------------------------------------------------------------------------------
   int levels = 3;                    ///< pyramid levels (1 = full resolution only), each halves H and W
   /// Finest level that is solved (0 = full resolution). Levels finer than this are not solved:
@@ -144,6 +190,21 @@ struct LevelSummary {
   std::string termination;       ///< Ceres termination type and message
 };
 
+/// A rigidly moving segment of frame t (RefinementOptions::scene_model, rigid_objects).
+struct ObjectMotion {
+  int label = 0;               ///< its value in Summary::motion_labels (>= 1)
+  int pixels = 0;              ///< frame-t pixels of the segment (full resolution)
+  int correspondences = 0;     ///< points its motion was fitted to
+  bool from_lidar = false;     ///< the correspondences were frame-t LiDAR points (else pixels with their initial d0)
+  /// camera_t1_from_object_t: a camera-t point P of the segment is at R P + t in camera t+1
+  /// (metres); `inliers` counts correspondences within object_inlier_px of it.
+  EgoMotion motion;
+  Eigen::Vector3d centroid_m = Eigen::Vector3d::Zero();      ///< mean 3D point of the segment at t, camera-t coordinates
+  /// The centroid's own motion t -> t+1 with the camera motion removed, in camera-t
+  /// coordinates (metres per frame).
+  Eigen::Vector3d displacement_m = Eigen::Vector3d::Zero();
+};
+
 struct Summary {
   std::vector<LevelSummary> levels;  ///< coarse to fine
   double total_seconds = 0;
@@ -155,8 +216,45 @@ struct Summary {
   int flow_kept_initial_pixels = 0;
   /// Pixels that took the rigid ego-motion flow and d1 (RefinementOptions::flow_selection_rigid).
   int flow_rigid_pixels = 0;
+  // --- Scene model (RefinementOptions::scene_model) ---
+  bool scene_model_used = false;
+  std::string scene_model_note;      ///< why the free model ran instead (empty when the scene model was used)
+  int static_pixels = 0;             ///< label 0: moved with the camera
+  int object_pixels = 0;             ///< labels >= 1: rigid objects
+  int free_pixels = 0;               ///< label -1: the free (u, v, d0, d1) model
+  std::vector<ObjectMotion> objects; ///< objects[k - 1] has label k
+  /// CV_32FC1 H x W in [0, 1]: probability that the pixel moves with the camera; empty when
+  /// the scene model was not used.
+  cv::Mat static_probability;
+  /// CV_32SC1 H x W: 0 static background, k >= 1 rigid object objects[k - 1], -1 free model;
+  /// empty when the scene model was not used.
+  cv::Mat motion_labels;
+  /// Photometric energy (the per-pixel photometric cost summed at full resolution) of the
+  /// initial and the returned flow. Without the scene model, when the refined flow's exceeded
+  /// the initial's, the initial flow and d1 were returned (photometric_guard_used) with the
+  /// refined d0.
+  double photometric_energy_initial = 0, photometric_energy_refined = 0;
+  bool photometric_guard_used = false;
   std::string BriefReport() const;
 };
+
+/// The motion of one frame-t LiDAR point, from a refined estimate and its Summary.
+struct LidarPointMotion {
+  float x = 0, y = 0;          ///< pixel of frame t
+  int label = -1;              ///< Summary::motion_labels at the pixel (-1 also when there are no labels)
+  Eigen::Vector3d position_t = Eigen::Vector3d::Zero();   ///< camera-t coordinates (metres), from the LiDAR disparity
+  /// The point at t+1 in camera-t+1 coordinates: its label's rigid motion for labels >= 0,
+  /// else back-projected from the estimate's flow and d1 (NaN when d1 <= 0).
+  Eigen::Vector3d position_t1 = Eigen::Vector3d::Zero();
+  /// Its own motion t -> t+1 with the camera motion removed, camera-t coordinates (metres);
+  /// exactly 0 for label 0, NaN when no ego-motion was estimated.
+  Eigen::Vector3d motion_m = Eigen::Vector3d::Zero();
+};
+
+/// Per-point motions of `lidar0` (points outside the image or with d <= 0 are skipped).
+/// `refined` and `summary` come from the same Refine call.
+std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const SceneFlow& refined,
+                                                const Summary& summary, const calib::CameraIntrinsics& camera);
 
 /// Refines `input.init`. Returns the refined estimate (same size; NaN nowhere) and fills
 /// `summary` when given. Errors: invalid options, empty or differently sized images/maps,

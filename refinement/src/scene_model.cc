@@ -1,0 +1,315 @@
+#include "scene_model.h"
+
+#include <ceres/rotation.h>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/ximgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace dlf::refinement::internal {
+
+Pose PoseFromMotion(const EgoMotion& m) {
+  Pose p{};
+  ceres::RotationMatrixToAngleAxis(m.rotation.data(), p.data());  // Eigen is column-major, as Ceres expects
+  for (int k = 0; k < 3; ++k) p[3 + k] = m.translation(k);
+  return p;
+}
+
+EgoMotion MotionFromPose(const Pose& p) {
+  EgoMotion m;
+  ceres::AngleAxisToRotationMatrix(p.data(), m.rotation.data());
+  m.translation = Eigen::Vector3d(p[3], p[4], p[5]);
+  return m;
+}
+
+RigidCamera LevelCamera(const calib::CameraIntrinsics& cam, double sx, double sy) {
+  RigidCamera k;
+  k.fx = cam.fx * sx;
+  k.fy = cam.fy * sy;
+  k.cx = (cam.cx + 0.5) * sx - 0.5;
+  k.cy = (cam.cy + 0.5) * sy - 0.5;
+  k.fb = k.fx * cam.baseline;
+  return k;
+}
+
+cv::Mat LabelsAtLevel(const cv::Mat& labels, int w, int h) {
+  if (labels.cols == w && labels.rows == h) return labels.clone();
+  cv::Mat o;
+  cv::resize(labels, o, cv::Size(w, h), 0, 0, cv::INTER_NEAREST);
+  return o;
+}
+
+void InduceRigidFlow(const cv::Mat& labels, const std::vector<Pose>& poses, const RigidCamera& cam,
+                     std::vector<double>* x) {
+  for (int r = 0; r < labels.rows; ++r)
+    for (int c = 0; c < labels.cols; ++c) {
+      const int l = labels.at<int>(r, c);
+      if (l < 0 || l >= static_cast<int>(poses.size())) continue;
+      double* p = &(*x)[4 * (static_cast<size_t>(r) * labels.cols + c)];
+      double col, row, z1;
+      if (!RigidTarget(cam, c, r, p[2], poses[l].data(), &col, &row, &z1)) continue;
+      p[0] = col - c;
+      p[1] = row - r;
+      p[3] = cam.fb / z1;
+    }
+}
+
+namespace {
+
+cv::Mat BoxMean(cv::Mat m, int radius) {
+  cv::boxFilter(m, m, -1, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  return m;
+}
+
+// Motion stereo from the initial flow: per pixel, the depth along the ray whose image under
+// the camera motion is nearest (algebraically) to the flow's target, its disparity, the
+// reprojection residual of that point (pixels: the flow's distance from the epipolar line)
+// and the disparity's standard deviation for a flow error of flow_sigma_px (from the rate
+// at which the target moves with the disparity). NaN where there is no solution in front
+// of both cameras.
+struct MotionStereo {
+  cv::Mat disparity, residual_px, sigma;
+};
+
+MotionStereo TriangulateFromFlow(const SceneFlow& flow, const EgoMotion& ego, const calib::CameraIntrinsics& cam,
+                                 double flow_sigma_px) {
+  const int w = flow.width(), h = flow.height();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  MotionStereo ms{cv::Mat(h, w, CV_32FC1, cv::Scalar(nan)), cv::Mat(h, w, CV_32FC1, cv::Scalar(nan)),
+                  cv::Mat(h, w, CV_32FC1, cv::Scalar(nan))};
+  const Eigen::Matrix3d& R = ego.rotation;
+  const Eigen::Vector3d& t = ego.translation;
+  const double fb = cam.fx * cam.baseline;
+  auto project = [&](const Eigen::Vector3d& a, double z, Eigen::Vector2d* q) {
+    const Eigen::Vector3d p = z * (R * a) + t;
+    if (!(p.z() > 1e-3)) return false;
+    *q = cam.Project(p);
+    return true;
+  };
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const double u = flow.u.at<float>(r, c), v = flow.v.at<float>(r, c);
+      if (!std::isfinite(u) || !std::isfinite(v)) continue;
+      const Eigen::Vector3d a((c - cam.cx) / cam.fx, (r - cam.cy) / cam.fy, 1.0);
+      const Eigen::Vector3d b = R * a;
+      const double mx = (c + u - cam.cx) / cam.fx, my = (r + v - cam.cy) / cam.fy;
+      // z (mx b_z - b_x) = t_x - mx t_z, and the same in y: least squares in z.
+      const double ax = mx * b.z() - b.x(), ay = my * b.z() - b.y();
+      const double bx = t.x() - mx * t.z(), by = t.y() - my * t.z();
+      const double den = ax * ax + ay * ay;
+      if (!(den > 1e-12)) continue;
+      const double z = (ax * bx + ay * by) / den;
+      if (!(z > 0.5) || !(z < 1e4)) continue;
+      Eigen::Vector2d q, q2;
+      const double eps = 0.01;
+      if (!project(a, z, &q) || !project(a, z / (1 + eps), &q2)) continue;
+      const double d = fb / z;
+      const double rate = (q2 - q).norm() / (eps * d);  // pixels of target motion per pixel of disparity
+      ms.disparity.at<float>(r, c) = static_cast<float>(d);
+      ms.residual_px.at<float>(r, c) = static_cast<float>(std::hypot(q.x() - c - u, q.y() - r - v));
+      ms.sigma.at<float>(r, c) = static_cast<float>(flow_sigma_px / std::max(rate, 1e-6));
+    }
+  return ms;
+}
+
+// The initial d0 fused with the motion stereo of the initial flow (inverse-variance weights;
+// the initial d0 is as certain as its LiDAR confidence says) and, per pixel, the disagreement
+// of the two in standard deviations (0 where motion stereo has no solution).
+void FuseDisparity(const Level& L, const MotionStereo& ms, const RefinementOptions& o, cv::Mat* fused, cv::Mat* zscore) {
+  *fused = L.init.d0.clone();
+  *zscore = cv::Mat(L.h, L.w, CV_32FC1, cv::Scalar(0.0f));
+  for (int r = 0; r < L.h; ++r)
+    for (int c = 0; c < L.w; ++c) {
+      const double dt = ms.disparity.at<float>(r, c), st = ms.sigma.at<float>(r, c);
+      if (!std::isfinite(dt) || !std::isfinite(st) || !(ms.residual_px.at<float>(r, c) < 3 * o.static_flow_px)) continue;
+      const double dl = L.init.d0.at<float>(r, c);
+      const double conf = L.has_d0 ? std::clamp(static_cast<double>(L.d0conf.at<float>(r, c)), 0.0, 1.0) : 0.5;
+      const double sl = std::min(0.5 / std::max(conf, 0.02), 0.5 * std::abs(dl) + 0.5);
+      const double wl = 1 / (sl * sl), wt = 1 / (st * st);
+      fused->at<float>(r, c) = static_cast<float>((wl * dl + wt * dt) / (wl + wt));
+      zscore->at<float>(r, c) = static_cast<float>(std::abs(dt - dl) / std::sqrt(sl * sl + st * st));
+    }
+}
+
+// Log-odds that each pixel is static under the camera motion, before smoothing; -10 where the
+// rigid flow (of the fused d0) does not exist (invalid d0, behind the camera at t+1).
+cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo& ms, const cv::Mat& zscore,
+                      const RefinementOptions& o) {
+  const int w = L.w, h = L.h;
+  cv::Mat ru = rigid.u.clone(), rv = rigid.v.clone();
+  const cv::Mat bad = NonFiniteMask(ru) | NonFiniteMask(rv) | NonFiniteMask(rigid.d1);
+  ru.setTo(0.0f, bad);
+  rv.setTo(0.0f, bad);
+  const cv::Mat c_init = BoxMean(PhotometricCostMap(L, L.init.u, L.init.v, o), 2);
+  const cv::Mat c_rigid = BoxMean(PhotometricCostMap(L, ru, rv, o), 2);
+  cv::Mat d1s, c1s;
+  if (L.has_d1) {
+    cv::Mat mx, my;
+    TargetMaps(ru, rv, &mx, &my);
+    cv::remap(L.d1dense, d1s, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    cv::remap(L.d1conf, c1s, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+  }
+  cv::Mat lo(h, w, CV_32FC1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      if (bad.at<uchar>(r, c)) {
+        lo.at<float>(r, c) = -10.0f;
+        continue;
+      }
+      double l = o.static_prior_logodds;
+      // Flow: its distance from the epipolar line (motion stereo's residual), else from the
+      // rigid flow; and the agreement of its depth with the LiDAR-based d0.
+      double e = ms.residual_px.at<float>(r, c);
+      if (!std::isfinite(e))
+        e = std::hypot(L.init.u.at<float>(r, c) - ru.at<float>(r, c), L.init.v.at<float>(r, c) - rv.at<float>(r, c));
+      e /= o.static_flow_px;
+      l += std::clamp(2.0 - 0.5 * e * e, -3.0, 2.0);
+      const double z = zscore.at<float>(r, c);
+      l += std::clamp(1.0 - 0.5 * z * z, -3.0, 1.0);
+      l += std::clamp((c_init.at<float>(r, c) - c_rigid.at<float>(r, c)) / o.static_photometric_scale, -3.0, 3.0);
+      if (L.has_d1) {
+        const double d1r = rigid.d1.at<float>(r, c);
+        const double ed = std::abs(d1s.at<float>(r, c) - d1r) / std::max(o.static_disparity_px, 0.05 * d1r);
+        l += std::clamp(static_cast<double>(c1s.at<float>(r, c)), 0.0, 1.0) * std::clamp(1.5 - 0.5 * ed * ed, -3.0, 1.5);
+      }
+      lo.at<float>(r, c) = static_cast<float>(l);
+    }
+  return lo;
+}
+
+// Connected components of `mask` (4-neighbours) that also split where d0 jumps by more than
+// max(1 px, 10 % of d0): a moving car and the moving car behind it are different segments.
+// Returns the component id per pixel (-1 outside the mask) and the number of components.
+int DepthAwareComponents(const cv::Mat& mask, const cv::Mat& d0, cv::Mat* comp) {
+  *comp = cv::Mat(mask.size(), CV_32SC1, cv::Scalar(-1));
+  int n = 0;
+  std::vector<cv::Point> stack;
+  for (int r = 0; r < mask.rows; ++r)
+    for (int c = 0; c < mask.cols; ++c) {
+      if (!mask.at<uchar>(r, c) || comp->at<int>(r, c) >= 0) continue;
+      comp->at<int>(r, c) = n;
+      stack.assign(1, cv::Point(c, r));
+      while (!stack.empty()) {
+        const cv::Point p = stack.back();
+        stack.pop_back();
+        const float dp = d0.at<float>(p);
+        const cv::Point nb[4] = {{p.x + 1, p.y}, {p.x - 1, p.y}, {p.x, p.y + 1}, {p.x, p.y - 1}};
+        for (const cv::Point& q : nb) {
+          if (q.x < 0 || q.y < 0 || q.x >= mask.cols || q.y >= mask.rows) continue;
+          if (!mask.at<uchar>(q) || comp->at<int>(q) >= 0) continue;
+          if (std::abs(d0.at<float>(q) - dp) > std::max(1.0f, 0.1f * dp)) continue;
+          comp->at<int>(q) = n;
+          stack.push_back(q);
+        }
+      }
+      ++n;
+    }
+  return n;
+}
+
+// Median of the flow disagreement between `flow` and the rigid flow of `motion` over the
+// pixels of component `id` (infinity when none is valid).
+double MedianFlowDisagreement(const cv::Mat& comp, int id, const SceneFlow& flow, const EgoMotion& motion,
+                              const calib::CameraIntrinsics& cam) {
+  std::vector<float> e;
+  for (int r = 0; r < comp.rows; ++r)
+    for (int c = 0; c < comp.cols; ++c) {
+      if (comp.at<int>(r, c) != id) continue;
+      const float d = flow.d0.at<float>(r, c);
+      if (!(d > 0)) continue;
+      const Eigen::Vector3d q = motion.rotation * cam.BackProject(c, r, d) + motion.translation;
+      if (!(q.z() > 1e-3)) continue;
+      const Eigen::Vector2d t = cam.Project(q);
+      e.push_back(static_cast<float>(std::hypot(t.x() - c - flow.u.at<float>(r, c), t.y() - r - flow.v.at<float>(r, c))));
+    }
+  if (e.empty()) return std::numeric_limits<double>::infinity();
+  std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+  return e[e.size() / 2];
+}
+
+}  // namespace
+
+SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDepth& lidar0, const EgoMotion& ego,
+                           const calib::CameraIntrinsics& cam, const RefinementOptions& o) {
+  const int w = L.w, h = L.h;
+  SceneModel m;
+  m.poses.push_back(PoseFromMotion(ego));
+
+  // Static probability: evidence log-odds, smoothed edge-aware along I0, through a logistic.
+  const MotionStereo ms = TriangulateFromFlow(L.init, ego, cam, 0.5 * o.static_flow_px);
+  cv::Mat zscore;
+  FuseDisparity(L, ms, o, &m.d0, &zscore);
+  cv::Mat lo = StaticLogOdds(L, RigidSceneFlow(m.d0, ego, cam), ms, zscore, o);
+  if (o.static_smoothing > 0) {
+    cv::Mat s;
+    cv::ximgproc::fastGlobalSmootherFilter(image0, lo, s, o.static_smoothing, 8.0);
+    lo = s;
+  }
+  m.probability.create(h, w, CV_32FC1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) m.probability.at<float>(r, c) = 1.0f / (1.0f + std::exp(-lo.at<float>(r, c)));
+
+  // Labels: static where P > 0.5; the moving rest, cleaned of specks, in depth-aware segments.
+  cv::Mat moving = m.probability <= 0.5f;
+  cv::morphologyEx(moving, moving, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  m.labels = cv::Mat(h, w, CV_32SC1, cv::Scalar(-1));
+  m.labels.setTo(0, m.probability > 0.5f);
+  if (!o.rigid_objects) return m;
+  cv::Mat comp;
+  const int n = DepthAwareComponents(moving, L.init.d0, &comp);
+  std::vector<int> size(n, 0);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      if (comp.at<int>(r, c) >= 0) ++size[comp.at<int>(r, c)];
+  // LiDAR points per component.
+  std::vector<SparseDepth> points(n);
+  for (const LidarPoint& p : lidar0.points) {
+    const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
+    if (c < 0 || r < 0 || c >= w || r >= h || !(p.d > 0) || !std::isfinite(p.d)) continue;
+    const int id = comp.at<int>(r, c);
+    if (id >= 0) points[id].points.push_back(p);
+  }
+  EgoMotionOptions eo;
+  eo.ransac_iterations = 500;
+  eo.inlier_flow_px = o.object_inlier_px;
+  for (int id = 0; id < n; ++id) {
+    if (size[id] < o.object_min_pixels) continue;
+    ObjectMotion obj;
+    obj.pixels = size[id];
+    SparseDepth corr = points[id];
+    obj.from_lidar = static_cast<int>(corr.points.size()) >= o.object_min_lidar_points;
+    if (!obj.from_lidar) {  // pixels of the segment with their initial d0, at most ~400
+      corr.points.clear();
+      const int stride = std::max(1, static_cast<int>(std::sqrt(size[id] / 400.0)));
+      for (int r = 0; r < h; r += stride)
+        for (int c = 0; c < w; c += stride)
+          if (comp.at<int>(r, c) == id) corr.points.push_back({static_cast<float>(c), static_cast<float>(r), L.init.d0.at<float>(r, c)});
+    }
+    obj.correspondences = static_cast<int>(corr.points.size());
+    auto fit = EstimateEgoMotionFromSceneFlow(corr, L.init, cam, eo);
+    if (!fit.ok() || fit->inliers < std::max(6.0, o.object_min_inlier_fraction * obj.correspondences)) continue;
+    if (!(MedianFlowDisagreement(comp, id, L.init, *fit, cam) < 2 * o.object_inlier_px)) continue;
+    obj.motion = *fit;
+    obj.label = static_cast<int>(m.objects.size()) + 1;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int cnt = 0;
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c)
+        if (comp.at<int>(r, c) == id) {
+          m.labels.at<int>(r, c) = obj.label;
+          if (L.init.d0.at<float>(r, c) > 0) {
+            sum += cam.BackProject(c, r, L.init.d0.at<float>(r, c));
+            ++cnt;
+          }
+        }
+    obj.centroid_m = cnt ? Eigen::Vector3d(sum / cnt) : Eigen::Vector3d::Zero();
+    m.poses.push_back(PoseFromMotion(obj.motion));
+    m.objects.push_back(obj);
+  }
+  return m;
+}
+
+}  // namespace dlf::refinement::internal

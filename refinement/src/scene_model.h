@@ -1,0 +1,47 @@
+// Internal: the scene model of the refinement (RefinementOptions::scene_model): static
+// probability, motion labels (static background, rigid objects, free pixels) and the motions.
+#pragma once
+
+#include "level.h"
+#include "rigid_costs.h"
+
+#include <dlf/calib/camera.h>
+#include <dlf/refinement/ego_motion.h>
+#include <dlf/refinement/refinement.h>
+
+#include <array>
+#include <vector>
+
+namespace dlf::refinement::internal {
+
+using Pose = std::array<double, 6>;  ///< angle-axis (3), translation (3): camera_t1_from_camera_t of one label
+
+Pose PoseFromMotion(const EgoMotion& m);
+EgoMotion MotionFromPose(const Pose& p);
+
+/// The camera of a pyramid level with sx, sy level pixels per full-resolution pixel
+/// (pixel centres map as (x + 0.5) s - 0.5; disparities scale with sx, depth is unchanged).
+RigidCamera LevelCamera(const calib::CameraIntrinsics& cam, double sx, double sy);
+
+struct SceneModel {
+  cv::Mat probability;         ///< CV_32FC1 full resolution, P(static)
+  cv::Mat labels;              ///< CV_32SC1 full resolution: 0 static, k >= 1 object k, -1 free
+  cv::Mat d0;                  ///< CV_32FC1 full resolution: the initial d0 fused with motion stereo (the start of static pixels)
+  std::vector<Pose> poses;     ///< poses[label]: poses[0] the camera motion
+  std::vector<ObjectMotion> objects;  ///< objects[k - 1] of label k
+};
+
+/// The scene model of frame t from the full-resolution level (its initial estimate, images
+/// and densified t+1 LiDAR), the frame-t LiDAR points and the camera motion.
+SceneModel BuildSceneModel(const Level& full, const cv::Mat& image0, const SparseDepth& lidar0, const EgoMotion& ego,
+                           const calib::CameraIntrinsics& camera, const RefinementOptions& o);
+
+/// Labels at a level's size (nearest neighbour).
+cv::Mat LabelsAtLevel(const cv::Mat& labels, int w, int h);
+
+/// For every rigid pixel (label >= 0) of a level, replaces u, v, d1 in x (4 per pixel,
+/// row-major) by the values its d0 and its label's pose induce.
+void InduceRigidFlow(const cv::Mat& labels, const std::vector<Pose>& poses, const RigidCamera& cam,
+                     std::vector<double>* x);
+
+}  // namespace dlf::refinement::internal

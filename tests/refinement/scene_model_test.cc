@@ -1,0 +1,245 @@
+// The refinement's scene model (RefinementOptions::scene_model) on an analytic scene with exact
+// ground truth: a textured background plane 20 m ahead that is static, a textured box face
+// 9 m ahead that moves sideways, and a camera that moves forward. Images are ray-traced from
+// the plane equations; ground truth comes from the same geometry.
+#include <dlf/refinement/refinement.h>
+
+#include <gtest/gtest.h>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <random>
+
+namespace dlf::refinement {
+namespace {
+
+constexpr int kW = 256, kH = 128;
+constexpr double kWallZ = 20.0, kBoxZ = 9.0;
+// Box face in camera-t coordinates at t: X in [kBoxX0, kBoxX1], Y in [kBoxY0, kBoxY1].
+constexpr double kBoxX0 = -3.2, kBoxX1 = -1.2, kBoxY0 = -0.8, kBoxY1 = 0.9;
+
+double Texture(double x, double y, double seed) {
+  return 0.5 + 0.18 * std::sin(7.1 * x + seed) * std::cos(5.3 * y) + 0.12 * std::sin(17.0 * x - 11.0 * y + 2 * seed) +
+         0.08 * std::cos(29.0 * y + 3.0 * x);
+}
+
+calib::CameraIntrinsics Camera() {
+  calib::CameraIntrinsics k;
+  k.fx = k.fy = 180.0;
+  k.cx = 127.5;
+  k.cy = 63.5;
+  k.baseline = 0.54;
+  return k;
+}
+
+struct World {
+  Eigen::Vector3d ego_t{0.02, 0.0, -0.8};   // camera_t1_from_camera_t translation (camera moves 0.8 m forward)
+  Eigen::Vector3d box_motion{0.45, 0.0, 0.0};  // the box's own motion in camera-t coordinates, metres
+};
+
+// Grey value seen through pixel (c, r) by a camera at `cam_pos` (camera-t coordinates, no
+// rotation), with the box shifted by `box_shift`; *depth_t is the hit's Z in that camera.
+double Trace(const calib::CameraIntrinsics& k, double c, double r, const Eigen::Vector3d& cam_pos,
+             const Eigen::Vector3d& box_shift, double* z_hit, bool* on_box) {
+  const Eigen::Vector3d dir((c - k.cx) / k.fx, (r - k.cy) / k.fy, 1.0);
+  const double zb = kBoxZ + box_shift.z() - cam_pos.z();
+  const Eigen::Vector3d pb = cam_pos + zb * dir;  // camera-t coordinates of the hit on the box plane
+  const double bx = pb.x() - box_shift.x(), by = pb.y() - box_shift.y();
+  if (zb > 0 && bx >= kBoxX0 && bx <= kBoxX1 && by >= kBoxY0 && by <= kBoxY1) {
+    *z_hit = zb;
+    *on_box = true;
+    return Texture(bx, by, 1.7);
+  }
+  const double zw = kWallZ - cam_pos.z();
+  const Eigen::Vector3d pw = cam_pos + zw * dir;
+  *z_hit = zw;
+  *on_box = false;
+  return Texture(0.35 * pw.x(), 0.35 * pw.y(), 0.3);
+}
+
+struct AnalyticScene {
+  RefinementInput input;
+  SceneFlow gt;
+  cv::Mat box_mask;  // 255 on the moving box at t
+};
+
+// `ego_t`: camera_t1_from_camera_t translation (no rotation). Camera position at t+1 in
+// camera-t coordinates is -ego_t.
+AnalyticScene MakeAnalyticScene(const World& world, int lidar_stride) {
+  const calib::CameraIntrinsics k = Camera();
+  AnalyticScene s;
+  s.input.camera = k;
+  s.input.image0.create(kH, kW, CV_8UC3);
+  s.input.image1.create(kH, kW, CV_8UC3);
+  s.gt = SceneFlow::Create(kH, kW);
+  s.box_mask = cv::Mat(kH, kW, CV_8UC1, cv::Scalar(0));
+  const Eigen::Vector3d pos1 = -world.ego_t;
+  for (int r = 0; r < kH; ++r)
+    for (int c = 0; c < kW; ++c) {
+      double z0, z1;
+      bool box0, box1;
+      const double g0 = Trace(k, c, r, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), &z0, &box0);
+      const double g1 = Trace(k, c, r, pos1, world.box_motion, &z1, &box1);
+      const auto v0 = cv::saturate_cast<uchar>(255 * g0), v1 = cv::saturate_cast<uchar>(255 * g1);
+      s.input.image0.at<cv::Vec3b>(r, c) = {v0, v0, v0};
+      s.input.image1.at<cv::Vec3b>(r, c) = {v1, v1, v1};
+      // Ground truth of the frame-t point.
+      const Eigen::Vector3d p = k.BackProject(c, r, k.DisparityFromDepth(z0));
+      const Eigen::Vector3d q = p + (box0 ? world.box_motion : Eigen::Vector3d::Zero()) + world.ego_t;
+      const Eigen::Vector2d t = k.Project(q);
+      s.gt.u.at<float>(r, c) = static_cast<float>(t.x() - c);
+      s.gt.v.at<float>(r, c) = static_cast<float>(t.y() - r);
+      s.gt.d0.at<float>(r, c) = static_cast<float>(k.DisparityFromDepth(z0));
+      s.gt.d1.at<float>(r, c) = static_cast<float>(k.DisparityFromDepth(q.z()));
+      if (box0) s.box_mask.at<uchar>(r, c) = 255;
+    }
+  // LiDAR at t: exact disparities on a grid; the t+1 LiDAR is not given.
+  for (int r = 2; r < kH; r += lidar_stride)
+    for (int c = 2; c < kW; c += lidar_stride)
+      s.input.lidar0.points.push_back({static_cast<float>(c), static_cast<float>(r), s.gt.d0.at<float>(r, c)});
+  // Initial estimate: ground truth with a smooth error of up to 1.5 px in the flow, and a 40 x
+  // 30 px block of the background whose flow failed (zero) and whose d0 is 30 % too large.
+  s.input.init = s.gt.Clone();
+  for (int r = 0; r < kH; ++r)
+    for (int c = 0; c < kW; ++c) {
+      s.input.init.u.at<float>(r, c) += static_cast<float>(1.5 * std::sin(c / 23.0) * std::cos(r / 17.0));
+      s.input.init.v.at<float>(r, c) += static_cast<float>(1.0 * std::cos(c / 19.0));
+    }
+  const cv::Rect failed(180, 70, 40, 30);
+  s.input.init.u(failed).setTo(0.0f);
+  s.input.init.v(failed).setTo(0.0f);
+  s.input.init.d0(failed) *= 1.3;
+  return s;
+}
+
+double MeanEpe(const SceneFlow& a, const SceneFlow& b, const cv::Mat& mask = cv::Mat()) {
+  cv::Mat du = a.u - b.u, dv = a.v - b.v, e;
+  cv::magnitude(du, dv, e);
+  return cv::mean(e, mask)[0];
+}
+
+RefinementOptions TestOptions() {
+  RefinementOptions o;
+  o.num_threads = 2;
+  o.levels = 2;
+  o.finest_level = 0;
+  o.iterations = {6, 4};
+  o.object_min_pixels = 150;
+  return o;
+}
+
+TEST(SceneModel, SegmentsTheMovingBoxAndRecoversBothMotions) {
+  const World world;
+  AnalyticScene s = MakeAnalyticScene(world, 6);
+  Summary sum;
+  auto out = Refine(s.input, TestOptions(), &sum);
+  ASSERT_TRUE(out.ok()) << out.message();
+  ASSERT_TRUE(sum.scene_model_used) << sum.scene_model_note;
+  ASSERT_EQ(sum.motion_labels.size(), s.input.image0.size());
+  ASSERT_EQ(sum.static_probability.type(), CV_32FC1);
+
+  // Static labels against the truth (the box's rim pixels may go either way).
+  cv::Mat rim;
+  cv::Mat grown, shrunk;
+  cv::dilate(s.box_mask, grown, cv::Mat::ones(7, 7, CV_8UC1));
+  cv::erode(s.box_mask, shrunk, cv::Mat::ones(7, 7, CV_8UC1));
+  const cv::Mat bg = grown == 0, box = shrunk > 0;
+  const cv::Mat labelled_static = sum.motion_labels == 0;
+  EXPECT_GT(cv::countNonZero(labelled_static & bg), 0.9 * cv::countNonZero(bg)) << sum.BriefReport();
+  EXPECT_LT(cv::countNonZero(labelled_static & box), 0.05 * cv::countNonZero(box)) << sum.BriefReport();
+
+  // The camera motion and the box's own motion.
+  EXPECT_LT((sum.ego_motion.translation - world.ego_t).norm(), 0.03) << sum.ego_motion.translation.transpose();
+  ASSERT_GE(sum.objects.size(), 1u) << sum.BriefReport();
+  const ObjectMotion* biggest = &sum.objects[0];
+  for (const auto& obj : sum.objects)
+    if (obj.pixels > biggest->pixels) biggest = &obj;
+  EXPECT_LT((biggest->displacement_m - world.box_motion).norm(), 0.1) << biggest->displacement_m.transpose();
+
+  // The failed block of background flow and the wrong d0 are repaired.
+  const cv::Rect failed(180, 70, 40, 30);
+  cv::Mat fmask(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
+  fmask(failed).setTo(255);
+  EXPECT_LT(MeanEpe(*out, s.gt, fmask), 0.5);
+  EXPECT_LT(cv::mean(cv::abs(out->d0 - s.gt.d0), fmask)[0], 0.3);
+  EXPECT_LT(MeanEpe(*out, s.gt), 0.5 * MeanEpe(s.input.init, s.gt));
+
+  // Per-point motions: static points do not move, the box's points move with it.
+  const auto points = LidarPointMotions(s.input.lidar0, *out, sum, s.input.camera);
+  ASSERT_EQ(points.size(), s.input.lidar0.points.size());
+  int static_ok = 0, static_n = 0, box_ok = 0, box_n = 0;
+  for (const auto& p : points) {
+    const int c = static_cast<int>(p.x), r = static_cast<int>(p.y);
+    if (bg.at<uchar>(r, c)) {
+      ++static_n;
+      static_ok += p.motion_m.norm() < 0.1;
+    } else if (box.at<uchar>(r, c)) {
+      ++box_n;
+      box_ok += (p.motion_m - world.box_motion).norm() < 0.15;
+    }
+  }
+  EXPECT_GT(static_ok, 0.9 * static_n);
+  // Box points on free-model pixels carry the noise of the initial flow; most are on the object.
+  EXPECT_GT(box_ok, 0.6 * box_n);
+}
+
+TEST(SceneModel, TooFewLidarPointsFallBackToTheFreeModel) {
+  AnalyticScene s = MakeAnalyticScene(World(), 6);
+  s.input.lidar0.points.resize(5);
+  Summary sum;
+  auto out = Refine(s.input, TestOptions(), &sum);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_FALSE(sum.scene_model_used);
+  EXPECT_NE(sum.scene_model_note.find("free model"), std::string::npos) << sum.scene_model_note;
+  EXPECT_TRUE(sum.motion_labels.empty());
+  EXPECT_LE(sum.photometric_energy_refined, sum.photometric_energy_initial);
+}
+
+TEST(SceneModel, StaticCameraFallsBackToTheFreeModel) {
+  World world;
+  world.ego_t.setZero();
+  AnalyticScene s = MakeAnalyticScene(world, 6);
+  Summary sum;
+  auto out = Refine(s.input, TestOptions(), &sum);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_FALSE(sum.scene_model_used) << sum.BriefReport() << sum.ego_motion.translation.transpose();
+  EXPECT_NE(sum.scene_model_note.find("static camera"), std::string::npos) << sum.BriefReport();
+  EXPECT_LE(sum.photometric_energy_refined, sum.photometric_energy_initial);
+}
+
+TEST(SceneModel, IncoherentMotionEverywhereFallsBackToTheFreeModel) {
+  // A fully dynamic scene: every pixel's initial flow is an independent random motion, so no
+  // camera motion agrees with enough of the LiDAR points.
+  AnalyticScene s = MakeAnalyticScene(World(), 6);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> jump(-12.0f, 12.0f);
+  for (int r = 0; r < kH; r += 4)
+    for (int c = 0; c < kW; c += 4) {
+      const cv::Rect blk(c, r, 4, 4);
+      s.input.init.u(blk).setTo(jump(rng));
+      s.input.init.v(blk).setTo(jump(rng));
+    }
+  Summary sum;
+  auto out = Refine(s.input, TestOptions(), &sum);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_FALSE(sum.scene_model_used) << sum.BriefReport();
+  EXPECT_FALSE(sum.scene_model_note.empty());
+  EXPECT_LE(sum.photometric_energy_refined, sum.photometric_energy_initial);
+}
+
+TEST(SceneModel, OptionsAreValidated) {
+  RefinementOptions o;
+  o.static_flow_px = 0;
+  EXPECT_NE(o.Validate().message().find("static_flow_px"), std::string::npos);
+  o = RefinementOptions();
+  o.object_min_inlier_fraction = 1.5;
+  EXPECT_NE(o.Validate().message().find("object_min_inlier_fraction"), std::string::npos);
+  o = RefinementOptions();
+  o.object_min_lidar_points = 3;
+  EXPECT_NE(o.Validate().message().find("object_min_lidar_points"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace dlf::refinement
