@@ -33,6 +33,7 @@ DEFINE_int32(threads, 2, "threads for Ceres");
 DEFINE_int32(levels, 3, "coarse-to-fine pyramid levels");
 DEFINE_string(densify, "dtnc", "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");
 DEFINE_bool(ego_motion, true, "estimate the camera motion and pull static pixels to it");
+DEFINE_bool(scene_model, true, "static background and rigid objects (RefinementOptions::scene_model)");
 DEFINE_double(time_budget, 0, "wall-clock budget per frame in seconds (0 = none)");
 DEFINE_bool(verbose, false, "print Ceres progress");
 DEFINE_int32(finest_level, dlf::refinement::RefinementOptions{}.finest_level,
@@ -83,6 +84,7 @@ static int ToolMain(int argc, char** argv) {
   ro.num_threads = FLAGS_threads;
   ro.levels = FLAGS_levels;
   ro.use_ego_motion = FLAGS_ego_motion;
+  ro.scene_model = FLAGS_scene_model;
   ro.time_budget_seconds = FLAGS_time_budget;
   ro.verbose = FLAGS_verbose;
   ro.finest_level = FLAGS_finest_level;

@@ -35,6 +35,7 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   // The module's default finest level (1: solve at half resolution) needs two levels.
   if (f.levels >= 1) o->refinement.finest_level = std::min(o->refinement.finest_level, f.levels - 1);
   o->refinement.use_ego_motion = f.ego_motion;
+  o->refinement.scene_model = f.scene_model;
   o->refinement.time_budget_seconds = f.time_budget;
   o->max_memory_gb = f.max_memory_gb;
   if (!f.iterations.empty()) {

@@ -18,7 +18,7 @@ namespace dlf::apps {
 struct RunFlags {
   std::string methods = "all", model, densify = "epic", anchor_densify = "dtnc", flow = "dis_medium", iterations;
   int threads = 2, levels = 3, ply_stride = 1;
-  bool ego_motion = true, pfm = true, pictures = true, panel = true, ply = true;
+  bool ego_motion = true, scene_model = true, pfm = true, pictures = true, panel = true, ply = true;
   double time_budget = 0;
   double max_memory_gb = 16.0;
 };
@@ -63,6 +63,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_string(anchor_densify, "dtnc", "densifier of the refinement's LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn"); \
   DEFINE_string(flow, "dis_medium", "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow"); \
   DEFINE_bool(ego_motion, true,  "refinement: estimate the camera motion and pull static pixels to it");   \
+  DEFINE_bool(scene_model, true, "refinement: static background and rigid objects (RefinementOptions::scene_model)"); \
   DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");         \
   DEFINE_double(max_memory_gb, 16.0, "refuse frames whose estimated peak memory exceeds this (GiB)");     \
   DEFINE_bool(pfm, true, "write float32 PFM maps");                                                       \
@@ -81,6 +82,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.anchor_densify = FLAGS_anchor_densify;                                                              \
     f.flow = FLAGS_flow;                                                                                  \
     f.ego_motion = FLAGS_ego_motion;                                                                      \
+    f.scene_model = FLAGS_scene_model;                                                                    \
     f.time_budget = FLAGS_time_budget;                                                                    \
     f.max_memory_gb = FLAGS_max_memory_gb;                                                                \
     f.pfm = FLAGS_pfm;                                                                                    \

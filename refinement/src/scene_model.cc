@@ -292,6 +292,14 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     auto fit = EstimateEgoMotionFromSceneFlow(corr, L.init, cam, eo);
     if (!fit.ok() || fit->inliers < std::max(6.0, o.object_min_inlier_fraction * obj.correspondences)) continue;
     if (!(MedianFlowDisagreement(comp, id, L.init, *fit, cam) < 2 * o.object_inlier_px)) continue;
+    // Not faster than 3 m per frame (about 100 km/h at 10 Hz) once the camera motion is removed.
+    {
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      for (const LidarPoint& p : corr.points) sum += cam.BackProject(p.x, p.y, p.d);
+      const Eigen::Vector3d c0 = sum / static_cast<double>(corr.points.size());
+      const Eigen::Vector3d own = ego.rotation.transpose() * (fit->rotation * c0 + fit->translation - ego.translation) - c0;
+      if (!(own.norm() <= 3.0)) continue;
+    }
     obj.motion = *fit;
     obj.label = static_cast<int>(m.objects.size()) + 1;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();

@@ -146,6 +146,10 @@ TEST(PipelineTest, AllMethodsOnKnownSceneFlow) {
   const FrameInput in = testing::MakeScene(h, w, 400);
   const std::string dir = dlf::testing::MakeTempDir("pipeline_all");
   PipelineOptions o = FastOptions();
+  // The scene is a constant image-plane shift with a constant change of disparity, which no
+  // rigid motion produces: the scene model (a rigid camera motion for the background) does
+  // not apply to it.
+  o.refinement.scene_model = false;
   o.model_path = dir + "/demo.safetensors";
   ASSERT_TRUE(WriteDemoWeights(o.model_path).ok());
   auto pipe = Pipeline::Create(o);
