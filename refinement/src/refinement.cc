@@ -215,7 +215,6 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
         // Rigid pixel: the unknown is d0; flow and d1 follow from its label's pose.
         double* d0p = xp + 2;
         double* pose = (*rl->poses)[lab].data();
-        pose_used[lab] = 1;
         // Keep d0 within a factor of 2 of its start per level: far from its data the
         // photometric term alone can run a disparity off towards the camera.
         problem.SetParameterLowerBound(d0p, 0, 0.5 * std::max(*d0p, 0.1));
@@ -226,6 +225,7 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
           rphoto.emplace_back(new RigidPhotometricResidual{&i1, &i1x, &i1y, rl->camera, double(c), double(r),
                                                            L.grey0.at<float>(r, c), gx, gy, n, o.gradient_weight});
           problem.AddResidualBlock(&rphoto.back(), weighted(&photo_loss, o.photometric_weight), d0p, pose);
+          pose_used[lab] = 1;  // the pose is in the problem only once a residual uses it
         }
         if (L.has_d0 && o.anchor_d0_dense_weight > 0) {
           const float conf = L.d0conf.at<float>(r, c);
@@ -241,6 +241,7 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
             if (conf > 0.01f) {
               rd1.emplace_back(new RigidD1Residual{&id1, rl->camera, double(c), double(r)});
               problem.AddResidualBlock(&rd1.back(), weighted(&a1_loss, o.anchor_d1_weight * conf), d0p, pose);
+              pose_used[lab] = 1;
             }
           }
         }

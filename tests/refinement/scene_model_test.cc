@@ -185,6 +185,19 @@ TEST(SceneModel, SegmentsTheMovingBoxAndRecoversBothMotions) {
   EXPECT_GT(box_ok, 0.6 * box_n);
 }
 
+TEST(SceneModel, FixedMotionsKeepTheRansacEstimates) {
+  // solve_motions = false holds every pose constant, including poses no residual uses
+  // (a regression: holding an unused pose constant aborted inside Ceres).
+  AnalyticScene s = MakeAnalyticScene(World(), 6);
+  RefinementOptions o = TestOptions();
+  o.solve_motions = false;
+  o.photometric_weight = 0;  // few residuals touch the poses
+  Summary sum;
+  auto out = Refine(s.input, o, &sum);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
+}
+
 TEST(SceneModel, TooFewLidarPointsFallBackToTheFreeModel) {
   AnalyticScene s = MakeAnalyticScene(World(), 6);
   s.input.lidar0.points.resize(5);
