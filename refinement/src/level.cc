@@ -65,6 +65,29 @@ cv::Mat NonFiniteMask(const cv::Mat& m) {
   return bad;
 }
 
+cv::Mat WindowMean(const cv::Mat& m, int radius) {
+  if (radius <= 0) return m.clone();
+  cv::Mat out;
+  cv::boxFilter(m, out, -1, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  return out;
+}
+
+cv::Mat FiniteRigidFlow(const SceneFlow& rigid, cv::Mat* u, cv::Mat* v) {
+  const cv::Mat bad = NonFiniteMask(rigid.u) | NonFiniteMask(rigid.v) | NonFiniteMask(rigid.d1);
+  *u = rigid.u.clone();
+  *v = rigid.v.clone();
+  u->setTo(0.0f, bad);
+  v->setTo(0.0f, bad);
+  return bad;
+}
+
+void SampleD1AtTargets(const Level& L, const cv::Mat& u, const cv::Mat& v, cv::Mat* d1, cv::Mat* conf) {
+  cv::Mat mx, my;
+  TargetMaps(u, v, &mx, &my);
+  cv::remap(L.d1dense, *d1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::remap(L.d1conf, *conf, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+}
+
 // Sampling maps of the flow's targets, (c + u, r + v), for cv::remap.
 void TargetMaps(const cv::Mat& u, const cv::Mat& v, cv::Mat* mx, cv::Mat* my) {
   mx->create(u.size(), CV_32FC1);

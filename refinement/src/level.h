@@ -24,6 +24,7 @@ struct Level {
   cv::Mat d0dense, d0conf;  // NaN allowed in d0dense where d0conf is 0
   bool has_d0 = false;
   std::vector<LidarPoint> lidar0;  // at level coordinates
+  cv::Mat init_cost;      // PhotometricCostMap of init's flow; full-resolution level only
 };
 
 /// Grey image in [0, 1] (CV_32FC1) of an R, G, B CV_8UC3 image.
@@ -41,6 +42,14 @@ cv::Mat OcclusionWeights(const std::vector<double>& x, int w, int h, double marg
 /// CV_8UC1 mask, 255 where the CV_32FC1 `m` is NaN or infinite. (cv::compare does not flag
 /// NaN: `m != m` is all zero.)
 cv::Mat NonFiniteMask(const cv::Mat& m);
+/// The (2r+1)^2 box mean of `m` (replicated borders) in a new matrix; r = 0 gives a copy.
+cv::Mat WindowMean(const cv::Mat& m, int radius);
+/// u, v of a rigid-flow candidate with its invalid pixels (NaN in u, v or d1) set to 0, and the
+/// mask (255) of those pixels.
+cv::Mat FiniteRigidFlow(const SceneFlow& rigid, cv::Mat* u, cv::Mat* v);
+/// The level's densified t+1 LiDAR and its confidence sampled (bilinear) at the targets of the
+/// flow (u, v); the confidence is 0 outside the image. Needs L.has_d1.
+void SampleD1AtTargets(const Level& L, const cv::Mat& u, const cv::Mat& v, cv::Mat* d1, cv::Mat* conf);
 /// Sampling maps of the flow's targets, (c + u, r + v), for cv::remap.
 void TargetMaps(const cv::Mat& u, const cv::Mat& v, cv::Mat* mx, cv::Mat* my);
 /// Per-pixel photometric cost (CV_32FC1) of the flow (u, v) on level L: the energy's robust

@@ -74,32 +74,23 @@ int FillNearest(cv::Mat& m) {
 // given the rigid flow of the estimated ego-motion at the refined d0 (its d1 comes with it).
 // Returns the number of pixels that took the initial flow; *rigid_pixels those that took the
 // rigid one.
-int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, const RefinementOptions& o,
-               const cv::Mat* labels, SceneFlow* refined, int* rigid_pixels) {
-  auto windowed = [&](cv::Mat cost) {
-    if (o.flow_selection_radius > 0) {
-      const cv::Size k(2 * o.flow_selection_radius + 1, 2 * o.flow_selection_radius + 1);
-      cv::boxFilter(cost, cost, -1, k, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
-    }
-    return cost;
-  };
-  const cv::Mat ci = windowed(PhotometricCostMap(L, init.u, init.v, o));
-  const cv::Mat cr = windowed(PhotometricCostMap(L, refined->u, refined->v, o));
+int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& o, const cv::Mat* labels,
+               SceneFlow* refined, int* rigid_pixels) {
+  const SceneFlow& init = L.init;
+  const int radius = o.flow_selection_radius;
+  const cv::Mat ci = WindowMean(L.init_cost, radius);
+  const cv::Mat cr = WindowMean(PhotometricCostMap(L, refined->u, refined->v, o), radius);
   cv::Mat cg;
   if (rigid) {
     // Rigid flow is NaN where d0 is invalid or the point passes behind the camera: those
     // pixels cannot take it (cost +inf before the window, so no window containing them wins).
-    cv::Mat ru = rigid->u.clone(), rv = rigid->v.clone();
-    cv::Mat bad = NonFiniteMask(ru) | NonFiniteMask(rv) | NonFiniteMask(rigid->d1);
-    ru.setTo(0.0f, bad);
-    rv.setTo(0.0f, bad);
+    cv::Mat ru, rv;
+    cv::Mat bad = FiniteRigidFlow(*rigid, &ru, &rv);
     if (L.has_d1) {
       // Static check with the t+1 LiDAR: a static point must be where the motion puts it with
       // the disparity it predicts; a moving object's pixel meets other depths there.
-      cv::Mat mx, my, d1s, c1s;
-      TargetMaps(ru, rv, &mx, &my);
-      cv::remap(L.d1dense, d1s, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-      cv::remap(L.d1conf, c1s, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
+      cv::Mat d1s, c1s;
+      SampleD1AtTargets(L, ru, rv, &d1s, &c1s);
       for (int r = 0; r < L.h; ++r)
         for (int c = 0; c < L.w; ++c) {
           const float d = rigid->d1.at<float>(r, c);
@@ -110,7 +101,7 @@ int SelectFlow(const Level& L, const SceneFlow& init, const SceneFlow* rigid, co
     }
     cv::Mat c = PhotometricCostMap(L, ru, rv, o);
     c.setTo(std::numeric_limits<float>::infinity(), bad);
-    cg = windowed(c);
+    cg = WindowMean(c, radius);
   }
   int kept = 0;
   *rigid_pixels = 0;
@@ -420,9 +411,7 @@ double MedianParallax(const SparseDepth& lidar0, const EgoMotion& m, const calib
 }
 
 // Labels, probability, pixel counts and the final object motions into the summary.
-void FinishSceneModelSummary(const SceneModel& m, const SceneFlow& solved, const calib::CameraIntrinsics& cam,
-                             Summary* sum) {
-  (void)solved;
+void FinishSceneModelSummary(const SceneModel& m, Summary* sum) {
   sum->static_probability = m.probability;
   sum->motion_labels = m.labels;
   sum->static_pixels = cv::countNonZero(m.labels == 0);
@@ -436,10 +425,8 @@ void FinishSceneModelSummary(const SceneModel& m, const SceneFlow& solved, const
     const EgoMotion fitted = MotionFromPose(m.poses[obj.label]);
     obj.motion.rotation = fitted.rotation;
     obj.motion.translation = fitted.translation;
-    const Eigen::Vector3d at_t1 = fitted.rotation * obj.centroid_m + fitted.translation;
-    obj.displacement_m = ego.rotation.transpose() * (at_t1 - ego.translation) - obj.centroid_m;
+    obj.displacement_m = OwnDisplacement(ego, fitted, obj.centroid_m);
   }
-  (void)cam;
 }
 
 }  // namespace
@@ -469,7 +456,7 @@ std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const
     }
     if (m.label == 0) m.motion_m.setZero();
     else if (summary.ego_motion_used)
-      m.motion_m = summary.ego_motion.rotation.transpose() * (m.position_t1 - summary.ego_motion.translation) - m.position_t;
+      m.motion_m = OwnDisplacementOfImage(summary.ego_motion, m.position_t, m.position_t1);
     else m.motion_m = Eigen::Vector3d(nan, nan, nan);
     out.push_back(m);
   }
@@ -687,6 +674,8 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     }
   }
 
+  lv[0].init_cost = PhotometricCostMap(lv[0], lv[0].init.u, lv[0].init.v, o);
+
   // Scene model: static background and rigid objects, or the reason it cannot be used.
   std::optional<SceneModel> scene;
   if (o.scene_model) {
@@ -777,14 +766,14 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
       if (o.flow_selection) {
         SceneFlow rigid_final;
         if (ego_motion && o.flow_selection_rigid) rigid_final = RigidSceneFlow(solved.d0, *ego_motion, in.camera);
-        sum.flow_kept_initial_pixels = SelectFlow(L, L.init, rigid_final.empty() ? nullptr : &rigid_final, o,
+        sum.flow_kept_initial_pixels = SelectFlow(L, rigid_final.empty() ? nullptr : &rigid_final, o,
                                                   scene ? &scene->labels : nullptr, &solved, &sum.flow_rigid_pixels);
       }
-      if (scene) FinishSceneModelSummary(*scene, solved, in.camera, &sum);
+      if (scene) FinishSceneModelSummary(*scene, &sum);
       // Photometric guard of the free model: never return a flow that explains the images worse
       // than the input. (The scene model's rigid flows trade photometric cost for geometry the
       // LiDAR confirms, so they are not held to it.)
-      sum.photometric_energy_initial = cv::sum(PhotometricCostMap(L, L.init.u, L.init.v, o))[0];
+      sum.photometric_energy_initial = cv::sum(L.init_cost)[0];
       sum.photometric_energy_refined = cv::sum(PhotometricCostMap(L, solved.u, solved.v, o))[0];
       if (o.photometric_guard && !scene && sum.photometric_energy_refined > sum.photometric_energy_initial) {
         sum.photometric_guard_used = true;

@@ -59,11 +59,6 @@ void InduceRigidFlow(const cv::Mat& labels, const std::vector<Pose>& poses, cons
 
 namespace {
 
-cv::Mat BoxMean(cv::Mat m, int radius) {
-  cv::boxFilter(m, m, -1, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
-  return m;
-}
-
 // Motion stereo from the initial flow: per pixel, the depth along the ray whose image under
 // the camera motion is nearest (algebraically) to the flow's target, its disparity, the
 // reprojection residual of that point (pixels: the flow's distance from the epipolar line)
@@ -139,19 +134,12 @@ void FuseDisparity(const Level& L, const MotionStereo& ms, const RefinementOptio
 cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo& ms, const cv::Mat& zscore,
                       const RefinementOptions& o) {
   const int w = L.w, h = L.h;
-  cv::Mat ru = rigid.u.clone(), rv = rigid.v.clone();
-  const cv::Mat bad = NonFiniteMask(ru) | NonFiniteMask(rv) | NonFiniteMask(rigid.d1);
-  ru.setTo(0.0f, bad);
-  rv.setTo(0.0f, bad);
-  const cv::Mat c_init = BoxMean(PhotometricCostMap(L, L.init.u, L.init.v, o), 2);
-  const cv::Mat c_rigid = BoxMean(PhotometricCostMap(L, ru, rv, o), 2);
+  cv::Mat ru, rv;
+  const cv::Mat bad = FiniteRigidFlow(rigid, &ru, &rv);
+  const cv::Mat c_init = WindowMean(L.init_cost, 2);
+  const cv::Mat c_rigid = WindowMean(PhotometricCostMap(L, ru, rv, o), 2);
   cv::Mat d1s, c1s;
-  if (L.has_d1) {
-    cv::Mat mx, my;
-    TargetMaps(ru, rv, &mx, &my);
-    cv::remap(L.d1dense, d1s, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    cv::remap(L.d1conf, c1s, mx, my, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
-  }
+  if (L.has_d1) SampleD1AtTargets(L, ru, rv, &d1s, &c1s);
   cv::Mat lo(h, w, CV_32FC1);
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
@@ -210,21 +198,19 @@ int DepthAwareComponents(const cv::Mat& mask, const cv::Mat& d0, cv::Mat* comp) 
   return n;
 }
 
-// Median of the flow disagreement between `flow` and the rigid flow of `motion` over the
-// pixels of component `id` (infinity when none is valid).
-double MedianFlowDisagreement(const cv::Mat& comp, int id, const SceneFlow& flow, const EgoMotion& motion,
+// Median of the flow disagreement between `flow` and the rigid flow of `motion` over
+// `pixels` (infinity when none is valid).
+double MedianFlowDisagreement(const std::vector<cv::Point>& pixels, const SceneFlow& flow, const EgoMotion& motion,
                               const calib::CameraIntrinsics& cam) {
   std::vector<float> e;
-  for (int r = 0; r < comp.rows; ++r)
-    for (int c = 0; c < comp.cols; ++c) {
-      if (comp.at<int>(r, c) != id) continue;
-      const float d = flow.d0.at<float>(r, c);
-      if (!(d > 0)) continue;
-      const Eigen::Vector3d q = motion.rotation * cam.BackProject(c, r, d) + motion.translation;
-      if (!(q.z() > 1e-3)) continue;
-      const Eigen::Vector2d t = cam.Project(q);
-      e.push_back(static_cast<float>(std::hypot(t.x() - c - flow.u.at<float>(r, c), t.y() - r - flow.v.at<float>(r, c))));
-    }
+  for (const cv::Point& p : pixels) {
+    const float d = flow.d0.at<float>(p);
+    if (!(d > 0)) continue;
+    const Eigen::Vector3d q = motion.rotation * cam.BackProject(p.x, p.y, d) + motion.translation;
+    if (!(q.z() > 1e-3)) continue;
+    const Eigen::Vector2d t = cam.Project(q);
+    e.push_back(static_cast<float>(std::hypot(t.x() - p.x - flow.u.at<float>(p), t.y() - p.y - flow.v.at<float>(p))));
+  }
   if (e.empty()) return std::numeric_limits<double>::infinity();
   std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
   return e[e.size() / 2];
@@ -260,10 +246,10 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   if (!o.rigid_objects) return m;
   cv::Mat comp;
   const int n = DepthAwareComponents(moving, L.init.d0, &comp);
-  std::vector<int> size(n, 0);
+  std::vector<std::vector<cv::Point>> pixels(n);
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c)
-      if (comp.at<int>(r, c) >= 0) ++size[comp.at<int>(r, c)];
+      if (comp.at<int>(r, c) >= 0) pixels[comp.at<int>(r, c)].emplace_back(c, r);
   // LiDAR points per component.
   std::vector<SparseDepth> points(n);
   for (const LidarPoint& p : lidar0.points) {
@@ -276,44 +262,35 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   eo.ransac_iterations = 500;
   eo.inlier_flow_px = o.object_inlier_px;
   for (int id = 0; id < n; ++id) {
-    if (size[id] < o.object_min_pixels) continue;
+    const std::vector<cv::Point>& px = pixels[id];
+    if (static_cast<int>(px.size()) < o.object_min_pixels) continue;
     ObjectMotion obj;
-    obj.pixels = size[id];
+    obj.pixels = static_cast<int>(px.size());
     SparseDepth corr = points[id];
     obj.from_lidar = static_cast<int>(corr.points.size()) >= o.object_min_lidar_points;
     if (!obj.from_lidar) {  // pixels of the segment with their initial d0, at most ~400
       corr.points.clear();
-      const int stride = std::max(1, static_cast<int>(std::sqrt(size[id] / 400.0)));
-      for (int r = 0; r < h; r += stride)
-        for (int c = 0; c < w; c += stride)
-          if (comp.at<int>(r, c) == id) corr.points.push_back({static_cast<float>(c), static_cast<float>(r), L.init.d0.at<float>(r, c)});
+      const size_t step = std::max<size_t>(1, px.size() / 400);
+      for (size_t k = 0; k < px.size(); k += step)
+        corr.points.push_back({static_cast<float>(px[k].x), static_cast<float>(px[k].y), L.init.d0.at<float>(px[k])});
     }
     obj.correspondences = static_cast<int>(corr.points.size());
     auto fit = EstimateEgoMotionFromSceneFlow(corr, L.init, cam, eo);
     if (!fit.ok() || fit->inliers < std::max(6.0, o.object_min_inlier_fraction * obj.correspondences)) continue;
-    if (!(MedianFlowDisagreement(comp, id, L.init, *fit, cam) < 2 * o.object_inlier_px)) continue;
-    // Not faster than 3 m per frame (about 100 km/h at 10 Hz) once the camera motion is removed.
-    {
-      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      for (const LidarPoint& p : corr.points) sum += cam.BackProject(p.x, p.y, p.d);
-      const Eigen::Vector3d c0 = sum / static_cast<double>(corr.points.size());
-      const Eigen::Vector3d own = ego.rotation.transpose() * (fit->rotation * c0 + fit->translation - ego.translation) - c0;
-      if (!(own.norm() <= 3.0)) continue;
-    }
-    obj.motion = *fit;
-    obj.label = static_cast<int>(m.objects.size()) + 1;
+    if (!(MedianFlowDisagreement(px, L.init, *fit, cam) < 2 * o.object_inlier_px)) continue;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     int cnt = 0;
-    for (int r = 0; r < h; ++r)
-      for (int c = 0; c < w; ++c)
-        if (comp.at<int>(r, c) == id) {
-          m.labels.at<int>(r, c) = obj.label;
-          if (L.init.d0.at<float>(r, c) > 0) {
-            sum += cam.BackProject(c, r, L.init.d0.at<float>(r, c));
-            ++cnt;
-          }
-        }
+    for (const cv::Point& p : px)
+      if (L.init.d0.at<float>(p) > 0) {
+        sum += cam.BackProject(p.x, p.y, L.init.d0.at<float>(p));
+        ++cnt;
+      }
     obj.centroid_m = cnt ? Eigen::Vector3d(sum / cnt) : Eigen::Vector3d::Zero();
+    // Not faster than 3 m per frame (about 100 km/h at 10 Hz) once the camera motion is removed.
+    if (!(OwnDisplacement(ego, *fit, obj.centroid_m).norm() <= 3.0)) continue;
+    obj.motion = *fit;
+    obj.label = static_cast<int>(m.objects.size()) + 1;
+    for (const cv::Point& p : px) m.labels.at<int>(p) = obj.label;
     m.poses.push_back(PoseFromMotion(obj.motion));
     m.objects.push_back(obj);
   }

@@ -19,6 +19,16 @@ using Pose = std::array<double, 6>;  ///< angle-axis (3), translation (3): camer
 Pose PoseFromMotion(const EgoMotion& m);
 EgoMotion MotionFromPose(const Pose& p);
 
+/// The motion of a camera-t point p that is at p1 (camera t+1) with the camera motion `ego`
+/// removed: ego^-1(p1) - p, camera-t coordinates.
+inline Eigen::Vector3d OwnDisplacementOfImage(const EgoMotion& ego, const Eigen::Vector3d& p, const Eigen::Vector3d& p1) {
+  return ego.rotation.transpose() * (p1 - ego.translation) - p;
+}
+/// The same for a point that moves with `motion` (camera_t1_from_object_t).
+inline Eigen::Vector3d OwnDisplacement(const EgoMotion& ego, const EgoMotion& motion, const Eigen::Vector3d& p) {
+  return OwnDisplacementOfImage(ego, p, motion.rotation * p + motion.translation);
+}
+
 /// The camera of a pyramid level with sx, sy level pixels per full-resolution pixel
 /// (pixel centres map as (x + 0.5) s - 0.5; disparities scale with sx, depth is unchanged).
 RigidCamera LevelCamera(const calib::CameraIntrinsics& cam, double sx, double sy);
