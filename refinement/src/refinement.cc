@@ -640,8 +640,9 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   // Pyramid, finest first in construction.
   const int nlev = std::max(1, std::min(o.levels, 1 + static_cast<int>(std::floor(std::log2(std::min(W, H) / 16.0)))));
   std::vector<Level> lv(nlev);
-  cv::Mat rgb0f, rgb1f;
+  cv::Mat rgb0f;
   in.image0.convertTo(rgb0f, CV_32FC3, 1.0 / 255.0);
+  const cv::Mat grey0 = ToGrey01(in.image0), grey1 = ToGrey01(in.image1);
   for (int l = 0; l < nlev; ++l) {
     Level& L = lv[l];
     L.w = std::max(1, static_cast<int>(std::lround(W / std::pow(2.0, l))));
@@ -649,8 +650,8 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     L.sx = double(L.w) / W;
     L.sy = double(L.h) / H;
     L.rgb0 = ResizeTo(rgb0f, L.w, L.h);
-    L.grey0 = ResizeTo(ToGrey01(in.image0), L.w, L.h);
-    L.grey1 = ResizeTo(ToGrey01(in.image1), L.w, L.h);
+    L.grey0 = ResizeTo(grey0, L.w, L.h);
+    L.grey1 = ResizeTo(grey1, L.w, L.h);
     Gradients(L.grey0, &L.gx0, &L.gy0);
     Gradients(L.grey1, &L.gx1, &L.gy1);
     L.init = ResizeFlow(init, L.w, L.h, cv::INTER_AREA);
