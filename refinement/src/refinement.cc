@@ -750,19 +750,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     if (l == 0) {
       if (scene) {
         ego_motion = MotionFromPose(scene->poses[0]);  // refined by the solve
-        // A rigid pixel whose induced motion is absurd (target beyond an image size away, d1 <= 0)
-        // goes back to the free model's start values.
-        for (int r = 0; r < H; ++r)
-          for (int c = 0; c < W; ++c) {
-            int& lab = scene->labels.at<int>(r, c);
-            if (lab < 0) continue;
-            const float u = solved.u.at<float>(r, c), v = solved.v.at<float>(r, c), d1 = solved.d1.at<float>(r, c);
-            if (std::abs(u) <= W && std::abs(v) <= H && d1 > 0 && std::isfinite(d1)) continue;
-            lab = -1;
-            solved.u.at<float>(r, c) = start.u.at<float>(r, c);
-            solved.v.at<float>(r, c) = start.v.at<float>(r, c);
-            solved.d1.at<float>(r, c) = start.d1.at<float>(r, c);
-          }
+        FinalizeRigidPixels(L.init, &*scene, &solved);
       }
       if (o.flow_selection) {
         SceneFlow rigid_final;

@@ -57,6 +57,41 @@ void InduceRigidFlow(const cv::Mat& labels, const std::vector<Pose>& poses, cons
     }
 }
 
+void FinalizeRigidPixels(const SceneFlow& init, SceneModel* m, SceneFlow* solved) {
+  const int w = solved->width(), h = solved->height();
+  const EgoMotion ego = MotionFromPose(m->poses[0]);
+  // New label of each old label: 0 stays, kept objects are renumbered, dropped ones become -1.
+  std::vector<int> relabel(m->poses.size(), -1);
+  relabel[0] = 0;
+  std::vector<ObjectMotion> kept;
+  std::vector<Pose> poses{m->poses[0]};
+  for (ObjectMotion obj : m->objects) {
+    const EgoMotion fit = MotionFromPose(m->poses[obj.label]);
+    const Eigen::Vector3d at_t1 = fit.rotation * obj.centroid_m + fit.translation;
+    const Eigen::Vector3d ransac_t1 = obj.motion.rotation * obj.centroid_m + obj.motion.translation;
+    if (!(OwnDisplacement(ego, fit, obj.centroid_m).norm() <= 3.0) || !((at_t1 - ransac_t1).norm() <= 0.5)) continue;
+    relabel[obj.label] = static_cast<int>(kept.size()) + 1;
+    poses.push_back(m->poses[obj.label]);
+    obj.label = relabel[obj.label];
+    kept.push_back(obj);
+  }
+  m->objects = kept;
+  m->poses = poses;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      int& lab = m->labels.at<int>(r, c);
+      if (lab < 0) continue;
+      lab = relabel[lab];
+      const float u = solved->u.at<float>(r, c), v = solved->v.at<float>(r, c), d1 = solved->d1.at<float>(r, c);
+      if (lab >= 0 && std::abs(u) <= w && std::abs(v) <= h && d1 > 0 && std::isfinite(d1)) continue;
+      lab = -1;
+      solved->u.at<float>(r, c) = init.u.at<float>(r, c);
+      solved->v.at<float>(r, c) = init.v.at<float>(r, c);
+      solved->d0.at<float>(r, c) = init.d0.at<float>(r, c);
+      solved->d1.at<float>(r, c) = init.d1.at<float>(r, c);
+    }
+}
+
 namespace {
 
 // Motion stereo from the initial flow: per pixel, the depth along the ray whose image under
@@ -286,8 +321,14 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
         ++cnt;
       }
     obj.centroid_m = cnt ? Eigen::Vector3d(sum / cnt) : Eigen::Vector3d::Zero();
-    // Not faster than 3 m per frame (about 100 km/h at 10 Hz) once the camera motion is removed.
-    if (!(OwnDisplacement(ego, *fit, obj.centroid_m).norm() <= 3.0)) continue;
+    // Not faster than 3 m per frame (about 100 km/h at 10 Hz) once the camera motion is removed;
+    // a segment that moves with the camera (within 0.1 m) is static background after all.
+    const double speed = OwnDisplacement(ego, *fit, obj.centroid_m).norm();
+    if (!(speed <= 3.0)) continue;
+    if (speed < 0.1) {
+      for (const cv::Point& p : px) m.labels.at<int>(p) = 0;
+      continue;
+    }
     obj.motion = *fit;
     obj.label = static_cast<int>(m.objects.size()) + 1;
     for (const cv::Point& p : px) m.labels.at<int>(p) = obj.label;

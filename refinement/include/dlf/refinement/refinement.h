@@ -105,6 +105,9 @@ struct RefinementOptions {
   /// lambda of the smoother; 0 = none.
   double static_smoothing = 30.0;
   /// Fit a rigid motion to each moving segment (else all moving pixels use the free model).
+  /// A segment whose motion is within 0.1 m of the camera's becomes static background; one
+  /// faster than 3 m per frame, or whose motion the solve moves by more than 0.5 m at its
+  /// centroid, goes back to the free model.
   bool rigid_objects = true;
   int object_min_pixels = 300;       ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
   /// Moving segments with at least this many frame-t LiDAR points are fitted to them; smaller
