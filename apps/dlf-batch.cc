@@ -98,7 +98,9 @@ static int ToolMain(int argc, char** argv) {
   for (size_t i = 0; i < sel->size(); ++i)
     if (static_cast<int>(i % FLAGS_num_shards) == FLAGS_shard) ids.push_back((*sel)[i]);
 
-  dlf::pipeline::MethodEvaluator evaluator(options.methods);
+  dlf::EvaluationOptions eval_options;
+  eval_options.max_depth_m = output.max_depth_m;
+  dlf::pipeline::MethodEvaluator evaluator(options.methods, eval_options);
   std::vector<std::string> failed;
   if (!FLAGS_evaluate_only) {
     Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));

@@ -161,7 +161,9 @@ static int ToolMain(int argc, char** argv) {
   if (!pipe.ok()) Fail(kTool, pipe.message());
   Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));
 
-  dlf::pipeline::MethodEvaluator evaluator(options.methods);
+  dlf::EvaluationOptions eval_options;
+  eval_options.max_depth_m = output.max_depth_m;
+  dlf::pipeline::MethodEvaluator evaluator(options.methods, eval_options);
   int gt_frames = 0;
   for (const std::string& id : ids) {
     const double t0 = Now();

@@ -57,7 +57,8 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   out->write_panel = f.panel;
   out->write_ply = f.ply;
   out->ply_stride = f.ply_stride;
-  return out->Validate().WithContext("--ply_stride");
+  out->max_depth_m = f.max_depth;
+  return out->Validate().WithContext("--ply_stride / --max_depth");
 }
 
 void WarnOutOfRange(const pipeline::FrameInput& input, const std::string& context) {

@@ -21,6 +21,7 @@ struct RunFlags {
   bool ego_motion = true, scene_model = true, pfm = true, pictures = true, panel = true, ply = true;
   double time_budget = 0;
   double max_memory_gb = 16.0;
+  double max_depth = 80.0;
 };
 
 /// PipelineOptions and OutputOptions from the flag values; errors name the flag.
@@ -71,6 +72,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_bool(panel, true, "write the side-by-side panel");                                               \
   DEFINE_bool(ply, true, "write the 3D scene flow as PLY");                                               \
   DEFINE_int32(ply_stride, 1, "keep every n-th pixel in x and y for the PLY");                             \
+  DEFINE_double(max_depth, 80.0, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");             \
   static dlf::apps::RunFlags CollectRunFlags() {                                                          \
     dlf::apps::RunFlags f;                                                                                \
     f.methods = FLAGS_methods;                                                                            \
@@ -90,5 +92,6 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.panel = FLAGS_panel;                                                                                \
     f.ply = FLAGS_ply;                                                                                    \
     f.ply_stride = FLAGS_ply_stride;                                                                      \
+    f.max_depth = FLAGS_max_depth;                                                                        \
     return f;                                                                                             \
   }

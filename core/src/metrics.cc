@@ -371,7 +371,10 @@ Result<FrameCounts> CountFrameErrors(const SceneFlow& original, const SceneFlow&
   return fc;
 }
 
-Status EvaluationOptions::Validate() const { return rule.Validate().WithContext("EvaluationOptions.rule"); }
+Status EvaluationOptions::Validate() const {
+  if (!(max_depth_m > 0)) return Status::Error("EvaluationOptions.max_depth_m must be > 0, got " + std::to_string(max_depth_m));
+  return rule.Validate().WithContext("EvaluationOptions.rule");
+}
 
 SceneFlowEvaluator::SceneFlowEvaluator(EvaluationOptions options) : options_(options) {}
 
@@ -511,8 +514,9 @@ SparseCounts& SparseCounts::operator+=(const SparseCounts& o) {
 
 Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlow& scored, const SceneFlow& gt,
                                        const SparseDepth& points, const StereoIntrinsics& camera,
-                                       const OutlierRule& rule, const OutlierRule& rule_3d) {
+                                       const OutlierRule& rule, const OutlierRule& rule_3d, double max_depth_m) {
   DLF_RETURN_IF_ERROR(rule.Validate());
+  if (!(max_depth_m > 0)) return Status::Error("3D evaluation: max_depth_m must be > 0, got " + std::to_string(max_depth_m));
   DLF_RETURN_IF_ERROR(rule_3d.Validate().WithContext("3D rule"));
   DLF_RETURN_IF_ERROR(camera.Validate());
   for (const SceneFlow* s : {&original, &scored, &gt})
@@ -556,10 +560,12 @@ Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlo
     s.outlier = s0.outlier || s1.outlier || sf.outlier;
     s.error = std::sqrt(du * du + dv * dv + s0.error * s0.error + s1.error * s1.error);
     Tally(&sc.metric[3], s, o0);
-    if (!(g0 > 0 && g1 > 0)) continue;
+    // Disparity of a point at max_depth_m: nearer points have larger disparities.
+    const double d_min = camera.fx * camera.baseline / max_depth_m;
+    if (!(g0 > 0 && g1 > 0) || g0 < d_min || g1 < d_min) continue;
     const cv::Vec3d mg = BackProject(c + double(gu), r + double(gv), g1, camera) - BackProject(c, r, g0, camera);
     PixelScore s3;
-    if (e0 > 0 && e1 > 0 && std::isfinite(e0) && std::isfinite(e1) && ValidFlow(eu, ev)) {
+    if (e0 >= d_min && e1 >= d_min && std::isfinite(e0) && std::isfinite(e1) && ValidFlow(eu, ev)) {
       const cv::Vec3d me = BackProject(c + double(eu), r + double(ev), e1, camera) - BackProject(c, r, e0, camera);
       s3.error = cv::norm(me - mg);
     }

@@ -70,7 +70,7 @@ float MaxFinite(const cv::Mat& a, const cv::Mat& b = cv::Mat()) {
 
 bool HasAllPlanes(const SceneFlow& s) { return !s.u.empty() && !s.v.empty() && !s.d0.empty() && !s.d1.empty(); }
 
-std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int stride) {
+std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int stride, double max_depth_m) {
   std::vector<PlyPoint> pts;
   if (e.motion.points_t.empty()) return pts;
   for (int r = 0; r < rgb.rows; r += stride)
@@ -78,6 +78,7 @@ std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int
       const cv::Vec3f p = e.motion.points_t.at<cv::Vec3f>(r, c);
       const cv::Vec3f m = e.motion.motion.at<cv::Vec3f>(r, c);
       if (!std::isfinite(p[0]) || !std::isfinite(m[0]) || !std::isfinite(p[2]) || !std::isfinite(m[2])) continue;
+      if (!(p[2] <= max_depth_m && p[2] + m[2] <= max_depth_m)) continue;
       const cv::Vec3b col = rgb.at<cv::Vec3b>(r, c);
       pts.push_back({p[0], p[1], p[2], m[0], m[1], m[2], col[0], col[1], col[2]});
     }
@@ -150,6 +151,7 @@ json RefinementJson(const refinement::Summary& s) {
 
 Status OutputOptions::Validate() const {
   if (ply_stride < 1) return Status::Error("OutputOptions::ply_stride must be >= 1 (got " + std::to_string(ply_stride) + ")");
+  if (!(max_depth_m > 0)) return Status::Error("OutputOptions::max_depth_m must be > 0 (got " + std::to_string(max_depth_m) + ")");
   return Status::Ok();
 }
 
@@ -254,7 +256,7 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
         s = w.Write(m + "/vis/" + id + "_sf_error.png", [&](const std::string& p) { return WriteRgbImage(p, sf_err); });
     }
     if (s.ok() && options.write_ply) {
-      const std::vector<PlyPoint> pts = PlyPoints(e, input.image0, options.ply_stride);
+      const std::vector<PlyPoint> pts = PlyPoints(e, input.image0, options.ply_stride, options.max_depth_m);
       PlyWriteOptions po;
       po.drop_non_finite = true;
       po.comment = "DeepLiDARFlow-native " + m + " frame " + id + ": camera frame at t (m), motion t->t+1 (m)";
@@ -294,7 +296,8 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
       for (const char* k : {"D1", "D2", "Fl", "SF", "SF_EPE", "Fl_EPE", "D1_EPE", "D2_EPE"})
         if (dense.contains(k)) jm["metrics"][k] = dense[k];
       if (!input.lidar0.points.empty()) {
-        auto sc = CountSparseErrors(f, InterpolateBackground(f), gt->occ, input.lidar0, ToStereoIntrinsics(input.camera));
+        auto sc = CountSparseErrors(f, InterpolateBackground(f), gt->occ, input.lidar0, ToStereoIntrinsics(input.camera),
+                                    kKittiOutlierRule, kSceneFlow3dOutlierRule, options.max_depth_m);
         if (!sc.ok()) return fail(sc.status());
         jm["metrics"]["sparse"] = json::parse(SparseToJson(*sc));
       }
@@ -339,7 +342,8 @@ Status MethodEvaluator::Add(Method method, const std::string& id, const SceneFlo
   DLF_RETURN_IF_ERROR(dense_[i].AddFrame(id, estimate, gt));
   if (!lidar0.points.empty() && HasAllPlanes(gt.occ) && HasAllPlanes(estimate)) {
     const SceneFlow scored = options_.interpolate_background ? InterpolateBackground(estimate) : estimate;
-    auto sc = CountSparseErrors(estimate, scored, gt.occ, lidar0, ToStereoIntrinsics(camera), options_.rule);
+    auto sc = CountSparseErrors(estimate, scored, gt.occ, lidar0, ToStereoIntrinsics(camera), options_.rule,
+                                kSceneFlow3dOutlierRule, options_.max_depth_m);
     if (!sc.ok()) return sc.status().WithContext("frame " + id + " (sparse)");
     sparse_[i] += *sc;
   }

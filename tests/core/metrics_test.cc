@@ -367,6 +367,36 @@ TEST(CountSparseErrors, ThreeDMotionErrorsHandComputed) {
   EXPECT_EQ(j["evaluated_points"].get<int>(), 4);
 }
 
+TEST(CountSparseErrors, DepthRangeOfThe3dMetric) {
+  // fx = 100, B = 1 m: Z = 100 / d. max_depth 80 m <=> d >= 1.25 px.
+  const StereoIntrinsics cam{100, 100, 0, 0, 1.0};
+  SceneFlow gt = SceneFlow::Create(1, 3, 0.0f);
+  gt.d0.setTo(2.0f);                   // Z 50 m
+  gt.d1.setTo(2.0f);
+  gt.d0.at<float>(0, 2) = 1.0f;        // Z 100 m: beyond the range, not evaluated in 3D
+  gt.d1.at<float>(0, 2) = 1.0f;
+  SceneFlow est = gt.Clone();
+  est.d1.at<float>(0, 1) = 1.0f;       // estimate at 100 m at t+1: counts as invalid
+  SparseDepth pts;
+  pts.width = 3;
+  pts.height = 1;
+  for (int c = 0; c < 3; ++c) pts.points.push_back({float(c), 0.0f, 2.0f});
+  Result<SparseCounts> r = CountSparseErrors(est, est, gt, pts, cam);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->sf3d.pixels, 2);
+  EXPECT_EQ(r->sf3d.outliers, 1);
+  EXPECT_EQ(r->sf3d.epe_pixels, 1);
+  EXPECT_NEAR(r->sf3d.Epe(), 0.0, 1e-9);
+  // A wider range takes every point, and the far estimate is scored: at pixel (1, 0) its
+  // t+1 point is at Z 100 instead of 50 m, X 1 instead of 0.5 m.
+  r = CountSparseErrors(est, est, gt, pts, cam, kKittiOutlierRule, kSceneFlow3dOutlierRule, 200.0);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->sf3d.pixels, 3);
+  EXPECT_EQ(r->sf3d.epe_pixels, 3);
+  EXPECT_NEAR(r->sf3d.Epe(), std::hypot(50.0, 0.5) / 3, 1e-6);
+  EXPECT_FALSE(CountSparseErrors(est, est, gt, pts, cam, kKittiOutlierRule, kSceneFlow3dOutlierRule, 0.0).ok());
+}
+
 TEST(CountSparseErrors, BadInputsAreErrors) {
   SceneFlow gt = SceneFlow::Create(2, 2, 1.0f);
   SparseDepth pts;

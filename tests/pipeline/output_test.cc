@@ -128,6 +128,40 @@ TEST(OutputTest, OptionsTurnFilesOff) {
   EXPECT_FALSE(WriteFrameOutputs(out, "000001", in, MakeResult(in), nullptr, o).ok());
 }
 
+TEST(OutputTest, PlyKeepsTheDepthRange) {
+  const int h = 16, w = 24;
+  const FrameInput in = testing::MakeScene(h, w, 20);
+  // One estimate: the truth with the left half twice as near (d0 40, d1 42).
+  SceneFlow est = testing::TruthOf(h, w);
+  est.d0(cv::Rect(0, 0, w / 2, h)).setTo(2 * testing::kD0);
+  est.d1(cv::Rect(0, 0, w / 2, h)).setTo(2 * testing::kD1);
+  FrameResult r;
+  MethodEstimate e;
+  e.method = Method::kConventional;
+  e.flow = est;
+  e.motion = *calib::SceneFlowTo3D(est, in.camera);
+  r.estimates = {e};
+  // The threshold halfway between the two depths at t; the t+1 points are nearer still.
+  const double z_near = in.camera.BackProject(0, 0, 2 * testing::kD0).z();
+  const double z_far = in.camera.BackProject(0, 0, testing::kD0).z();
+  OutputOptions o;
+  o.write_pfm = o.write_pictures = o.write_panel = false;
+  o.max_depth_m = 0.5 * (z_near + z_far);
+  const std::string out = dlf::testing::MakeTempDir("output_depth_range");
+  ASSERT_TRUE(WriteFrameOutputs(out, "000000", in, r, nullptr, o).ok());
+  auto ply = ReadPly(out + "/conventional/ply/000000.ply");
+  ASSERT_TRUE(ply.ok()) << ply.message();
+  EXPECT_EQ(ply->points.size(), size_t(h * (w / 2)));
+  for (const PlyPoint& p : ply->points) EXPECT_NEAR(p.z, z_near, 1e-4);
+  o.max_depth_m = 1.01 * z_far;
+  ASSERT_TRUE(WriteFrameOutputs(out, "000001", in, r, nullptr, o).ok());
+  ply = ReadPly(out + "/conventional/ply/000001.ply");
+  ASSERT_TRUE(ply.ok()) << ply.message();
+  EXPECT_EQ(ply->points.size(), size_t(h * w));
+  o.max_depth_m = 0;
+  EXPECT_FALSE(WriteFrameOutputs(out, "000002", in, r, nullptr, o).ok());
+}
+
 TEST(OutputTest, FailedWriteRemovesTheFrame) {
   const FrameInput in = testing::MakeScene(16, 24, 20);
   const std::string out = dlf::testing::MakeTempDir("output_rollback");

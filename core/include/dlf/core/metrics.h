@@ -57,6 +57,10 @@ struct OutlierRule {
 inline constexpr OutlierRule kKittiOutlierRule{3.0, 0.05};
 /// 3D scene-flow rule: > 0.3 m and > 10 % of the ground-truth motion length.
 inline constexpr OutlierRule kSceneFlow3dOutlierRule{0.3, 0.10};
+/// Depth range of the 3D outputs and metrics (m): KITTI's evaluation range. Points farther
+/// away carry disparities below ~1 px at KITTI's focal length and baseline, where a 1/256 px
+/// quantisation step is metres of depth.
+inline constexpr double kDefaultMaxDepthM = 80.0;
 
 // ---------------------------------------------------------------------------------------------
 // The devkit's background interpolation
@@ -165,6 +169,8 @@ struct EvaluationOptions {
   bool interpolate_background = true;
   /// Outlier thresholds. Default: KITTI (3 px, 5 %).
   OutlierRule rule = kKittiOutlierRule;
+  /// Depth range of the 3D metrics (m), see CountSparseErrors. Default 80. Must be > 0.
+  double max_depth_m = kDefaultMaxDepthM;
   Status Validate() const;
 };
 
@@ -253,13 +259,16 @@ struct SparseCounts {
 /// 3D: P0 = BackProject(c, r, d0), P1 = BackProject(c + u, r + v, d1) at the integer pixel
 /// (c, r), for estimate and ground truth; motion = P1 - P0; error = ||motion_est - motion_gt|| (m).
 /// An estimate with NaN values or a disparity <= 0 there is an SF-3D outlier, left out of the EPE.
+/// Depth range: a point whose ground-truth depth at t or t+1 exceeds max_depth_m is left out of
+/// SF-3D; an estimate deeper than max_depth_m at t or t+1 counts like an invalid one.
 /// All four planes of estimate and ground truth must be present. Errors as in CountFrameErrors,
 /// plus a points image size (SparseDepth::width/height) that differs from the planes.
 Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlow& scored,
                                        const SceneFlow& gt, const SparseDepth& points,
                                        const StereoIntrinsics& camera,
                                        const OutlierRule& rule = kKittiOutlierRule,
-                                       const OutlierRule& rule_3d = kSceneFlow3dOutlierRule);
+                                       const OutlierRule& rule_3d = kSceneFlow3dOutlierRule,
+                                       double max_depth_m = kDefaultMaxDepthM);
 
 /// JSON object text of sparse counts: {"points", "points_outside", "D1", "D2", "Fl", "SF"
 /// (outlier %), "Fl_EPE", "SF_EPE" (px), "SF_3D" (%), "SF_EPE_3D" (m), "evaluated_points"

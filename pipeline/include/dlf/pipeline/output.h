@@ -36,6 +36,9 @@ struct OutputOptions {
   bool write_ply = true;       ///< 3D scene flow as PLY. Default true.
   /// Keep every ply_stride-th pixel in x and y for the PLY (>= 1). Default 1 (all pixels).
   int ply_stride = 1;
+  /// Depth range of the 3D outputs (m): PLY points deeper than this at t or t+1 are left out,
+  /// and the summary's 3D metrics use it (CountSparseErrors). Default 80 (KITTI's range).
+  double max_depth_m = kDefaultMaxDepthM;
   Status Validate() const;
 };
 
