@@ -93,6 +93,14 @@ def build_parser():
     p.add_argument("--max_steps", type=int, default=None, help="stop at this total step")
     p.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda[:k]")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    p.add_argument("--init_scheme", default="spec", choices=["spec", "lsuv"],
+                   help="from scratch: the authors' initialisation, or it followed by a"
+                        " layer-sequential unit-variance rescaling on the first batch")
+    p.add_argument("--affine_pairs", type=float, default=0.0,
+                   help="share of training samples whose frame t+1 is a random affine warp of"
+                        " frame t (dlf_torch/pairs.py): flow that context cannot predict")
+    p.add_argument("--affine_shift_px", type=float, default=12.0,
+                   help="largest translation per axis of an affine pair (pixels)")
     p.add_argument("--init", default=None, help="start from a weights .safetensors")
     p.add_argument("--override_config", action="store_true",
                    help="on resume, use the command line's options instead of the stored ones")
@@ -104,7 +112,7 @@ CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", 
                "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes",
                "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature",
                "lidar_dropout", "lidar_dropout_steps", "val_no_lidar", "match_cosine",
-               "match_norm_weight")
+               "match_norm_weight", "init_scheme", "affine_pairs", "affine_shift_px")
 
 
 def main(argv=None):

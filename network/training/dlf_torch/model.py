@@ -7,6 +7,7 @@ returns NHWC tensors like the reference.
 """
 
 import collections
+import math
 import json
 
 import torch
@@ -383,6 +384,55 @@ class DeepLiDARFlow(nn.Module):
                     param.zero_()
         return self
 
+    def activated_layers(self):
+        """The conv and deconv layers followed by lrelu, in the order forward() runs them
+        (the nconv layers and the linear flow / feature outputs are not among them)."""
+        order = []
+        hooks = [m.register_forward_pre_hook(lambda m, _i: order.append(m))
+                 for m in self.modules() if isinstance(m, (Conv, Deconv)) and m.act]
+        return order, hooks
+
+    def lsuv_(self, x, target_rms=1.0):
+        """Data-dependent rescaling of an initialised model (layer-sequential unit variance,
+        Mishkin and Matas 2016): in forward order, each conv / deconv kernel followed by lrelu
+        is multiplied so that its pre-activation RMS on the network input x [B, 2, H, W, 4]
+        is target_rms. Biases are left as they are (zero after init_weights_). The graph and
+        the checkpoint names are unchanged; only the initial kernels' scale differs, so the
+        fused features, and with them the cost volume, start with unit size instead of the
+        ~0.02-0.1 RMS that the spec initialisation's 15-20 shrinking layers leave.
+        Returns {layer index: RMS before its rescaling}."""
+        order, hooks = self.activated_layers()
+        try:
+            with torch.no_grad():
+                self(x)
+        finally:
+            for h in hooks:
+                h.remove()
+        seen, layers = set(), []
+        for m in order:  # a layer runs once per frame: keep its first call
+            if id(m) not in seen:
+                seen.add(id(m))
+                layers.append(m)
+        before = {}
+        for k, layer in enumerate(layers):
+            box = []
+
+            def grab(m, inp, _out):  # both frames' calls of the guidance layers
+                box.append(_pre_activation(m, inp[0]))
+            h = layer.register_forward_hook(grab)
+            try:
+                with torch.no_grad():
+                    self(x)
+            finally:
+                h.remove()
+            pre = torch.cat([b.flatten() for b in box])
+            rms = float(pre.pow(2).mean().sqrt())
+            before[k] = rms
+            if rms > 0 and math.isfinite(rms):
+                with torch.no_grad():
+                    layer.weight.mul_(target_rms / rms)
+        return before
+
     # -----------------------------------------------------------------------------------------
     # Forward pass
     # -----------------------------------------------------------------------------------------
@@ -479,6 +529,13 @@ class DeepLiDARFlow(nn.Module):
         multiscale = [_nhwc(f) for f in flows[:4]] + [_nhwc(refined2)]
         return NetworkOutputs(multiscale, _nhwc(flows[4]), out,
                               matching if keep_matching else None)
+
+
+def _pre_activation(layer, x):
+    """What a Conv / Deconv layer computes from x before its lrelu."""
+    if isinstance(layer, Conv):
+        return ops.conv2d_same(x, layer.weight, layer.bias, layer.stride, layer.dilation)
+    return ops.deconv4x4_same(x, layer.weight, layer.bias)
 
 
 def _nhwc(t):

@@ -20,7 +20,7 @@ import time
 import numpy as np
 import torch
 
-from . import augment, losses, metrics, ops, preprocess, sampling
+from . import augment, losses, metrics, ops, pairs, preprocess, sampling
 from .model import KITTI_PREPROCESSING, DeepLiDARFlow, Widths
 
 WIDTH_PRESETS = {
@@ -36,6 +36,11 @@ WIDTH_PRESETS = {
 
 CSV_FIELDS = ["step", "epoch", "wall_time_s", "train_loss"] + [
     f"val_{k}_{n}" for n in (1000, 5000) for k in metrics.NAMES]
+
+
+# Initialisations of a run from scratch: "spec" (the authors', reference-network.md section
+# 2.1) or "spec" followed by DeepLiDARFlow.lsuv_ on the run's first training batch.
+INIT_SCHEMES = ("spec", "lsuv")
 
 
 def parse_widths(text):
@@ -95,6 +100,9 @@ class Config:
         self.lidar_dropout = 0.0
         self.lidar_dropout_steps = 0
         self.val_no_lidar = False
+        self.init_scheme = "spec"
+        self.affine_pairs = 0.0
+        self.affine_shift_px = 12.0
         for k, v in kw.items():
             if not hasattr(self, k):
                 raise ValueError(f"unknown training option {k!r}")
@@ -123,6 +131,13 @@ class Config:
             raise ValueError(f"match_norm_weight must be finite and >= 0, got {self.match_norm_weight}")
         if not 0.0 <= self.lidar_dropout <= 1.0:
             raise ValueError(f"lidar_dropout must be in [0, 1], got {self.lidar_dropout}")
+        if self.init_scheme not in INIT_SCHEMES:
+            raise ValueError(f"init_scheme must be one of {', '.join(INIT_SCHEMES)},"
+                             f" got {self.init_scheme!r}")
+        if not 0.0 <= self.affine_pairs <= 1.0:
+            raise ValueError(f"affine_pairs must be in [0, 1], got {self.affine_pairs}")
+        if not (math.isfinite(self.affine_shift_px) and self.affine_shift_px >= 0):
+            raise ValueError(f"affine_shift_px must be finite and >= 0, got {self.affine_shift_px}")
         if self.lidar_dropout_steps < 0:
             raise ValueError(f"lidar_dropout_steps must be >= 0, got {self.lidar_dropout_steps}")
 
@@ -166,6 +181,12 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
     for k in range(cfg.batch):
         idx = frame_index(cfg, len(dataset), step, k)
         s = dataset[idx]
+        # Affine pair (pairs.py): frame t+1 replaced by a random warp of frame t, drawn from
+        # its own stream so the rest of the step's draws stay those of a run without it.
+        prng = np.random.default_rng([cfg.seed, int(step), k, 0xAFF])
+        affine = cfg.affine_pairs > 0 and prng.random() < cfg.affine_pairs
+        if affine:
+            s = pairs.affine_pair(s, prng, shift_px=cfg.affine_shift_px)
         h, w = s["gt"].shape[:2]
         if h < ch or w < cw:
             raise ValueError(f"{s['name']}: frame {h}x{w} is smaller than the crop {ch}x{cw}")
@@ -178,6 +199,7 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
         if drop:
             l0, l1 = np.zeros_like(l0), np.zeros_like(l1)
         info["lidar_dropped"] = bool(drop)
+        info["affine_pair"] = bool(affine)
         y0 = int(rng.integers(0, h - ch + 1))
         x0 = int(rng.integers(0, w - cw + 1))
         win = (slice(y0, y0 + ch), slice(x0, x0 + cw))
@@ -429,6 +451,11 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
                 f" ({prior.get('iterations', '?')} earlier iterations)")
         else:
             model.init_weights_(gen)
+            if cfg.init_scheme == "lsuv":
+                x0 = make_batch(train_set, cfg, 0)[0]
+                rms = model.lsuv_(x0)
+                log(f"lsuv: {len(rms)} kernels rescaled to unit pre-activation RMS on step 0's"
+                    f" batch (RMS before: {min(rms.values()):.3g} .. {max(rms.values()):.3g})")
         if cfg.cv_init_scale != 1.0:
             # Once, at the start of a run: amplify what the estimators take from the cost
             # volume (see train_step); resumed runs keep the kernels they have.

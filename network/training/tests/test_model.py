@@ -249,5 +249,37 @@ class WidthsTest(unittest.TestCase):
             Widths(fusion_out=0)
 
 
+class LsuvInitTest(unittest.TestCase):
+    def test_unit_pre_activation_rms_and_unchanged_graph(self):
+        from dlf_torch.model import Conv, Deconv
+        model = DeepLiDARFlow(TINY).init_weights_(torch.Generator().manual_seed(0))
+        names_before = list(model.tf_shapes().items())
+        x = random_input(64, 128, seed=3)
+        before = model.lsuv_(x)
+        layers = [m for m in model.modules() if isinstance(m, (Conv, Deconv)) and m.act]
+        self.assertEqual(len(before), len(layers))
+        # Pre-activation RMS of every activated layer, recomputed from its inputs.
+        seen = {}
+
+        def grab(m, inp, _out):
+            w, b = m.weight, m.bias
+            y = (ops.conv2d_same(inp[0], w, b, m.stride, m.dilation) if isinstance(m, Conv)
+                 else ops.deconv4x4_same(inp[0], w, b))
+            seen.setdefault(id(m), []).append(y.flatten())
+        hooks = [m.register_forward_hook(grab) for m in layers]
+        with torch.no_grad():
+            model(x)
+        for h in hooks:
+            h.remove()
+        for m in layers:
+            rms = float(torch.cat(seen[id(m)]).pow(2).mean().sqrt())
+            self.assertAlmostEqual(rms, 1.0, delta=1e-3)
+        self.assertEqual(list(model.tf_shapes().items()), names_before)
+        # The untouched linear outputs keep the spec initialisation's scale (flow near 0).
+        spec = DeepLiDARFlow(TINY).init_weights_(torch.Generator().manual_seed(0))
+        torch.testing.assert_close(model.estimators[0]["conv_w"].weight,
+                                   spec.estimators[0]["conv_w"].weight)
+
+
 if __name__ == "__main__":
     unittest.main()
