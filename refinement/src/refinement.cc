@@ -499,6 +499,7 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(pos(static_flow_px, "static_flow_px"));
   DLF_RETURN_IF_ERROR(pos(static_disparity_px, "static_disparity_px"));
   DLF_RETURN_IF_ERROR(pos(static_photometric_scale, "static_photometric_scale"));
+  DLF_RETURN_IF_ERROR(nonneg(static_explained_scale, "static_explained_scale"));
   DLF_RETURN_IF_ERROR(nonneg(static_smoothing, "static_smoothing"));
   DLF_RETURN_IF_ERROR(pos(object_inlier_px, "object_inlier_px"));
   DLF_RETURN_IF_ERROR(nonneg(min_parallax_px, "min_parallax_px"));

@@ -189,10 +189,21 @@ cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo
       if (!std::isfinite(e))
         e = std::hypot(L.init.u.at<float>(r, c) - ru.at<float>(r, c), L.init.v.at<float>(r, c) - rv.at<float>(r, c));
       e /= o.static_flow_px;
-      l += std::clamp(2.0 - 0.5 * e * e, -3.0, 2.0);
       const double z = zscore.at<float>(r, c);
-      l += std::clamp(1.0 - 0.5 * z * z, -3.0, 1.0);
-      l += std::clamp((c_init.at<float>(r, c) - c_rigid.at<float>(r, c)) / o.static_photometric_scale, -3.0, 3.0);
+      double flow_ev = std::clamp(2.0 - 0.5 * e * e, -3.0, 2.0) + std::clamp(1.0 - 0.5 * z * z, -3.0, 1.0);
+      const double tc = c + ru.at<float>(r, c), tr = r + rv.at<float>(r, c);
+      const bool inside = tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1;
+      const double photo =
+          inside ? std::clamp((c_init.at<float>(r, c) - c_rigid.at<float>(r, c)) / o.static_photometric_scale, -3.0, 3.0)
+                 : 0.0;
+      if (o.static_explained_scale > 0 && flow_ev < 0) {
+        // The initial flow disagrees with the rigid flow. Where the rigid flow explains the
+        // images better, the initial flow is the likelier to be wrong; where the rigid target
+        // leaves the image, the initial flow cannot be checked: in both cases the
+        // disagreement is weaker evidence of motion.
+        flow_ev *= inside ? std::clamp(1.0 - photo / o.static_explained_scale, 0.0, 1.0) : 0.0;
+      }
+      l += flow_ev + photo;
       if (L.has_d1) {
         const double d1r = rigid.d1.at<float>(r, c);
         const double ed = std::abs(d1s.at<float>(r, c) - d1r) / std::max(o.static_disparity_px, 0.05 * d1r);

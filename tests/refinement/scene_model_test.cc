@@ -182,7 +182,43 @@ TEST(SceneModel, SegmentsTheMovingBoxAndRecoversBothMotions) {
   }
   EXPECT_GT(static_ok, 0.9 * static_n);
   // Box points on free-model pixels carry the noise of the initial flow; most are on the object.
-  EXPECT_GT(box_ok, 0.6 * box_n);
+  EXPECT_GT(box_ok, 0.6 * box_n) << sum.BriefReport();
+}
+
+TEST(SceneModel, BackgroundWithAWrongInitialFlowIsStatic) {
+  // Without smoothing of the log-odds, so that each pixel's own evidence decides.
+  AnalyticScene s = MakeAnalyticScene(World(), 6);
+  // (1) A 60 x 40 px block of textured background whose initial flow is off by 12 px: it
+  // disagrees with the camera's rigid flow, which explains the images better.
+  const cv::Rect wrong(140, 10, 60, 40);
+  ASSERT_EQ(cv::countNonZero(s.box_mask(wrong)), 0);
+  s.input.init.u(wrong) += 12.0f;
+  // (2) The left border, whose rigid targets leave the image (the camera moves forward), with
+  // the zero flow a matcher returns there.
+  cv::Mat leaves(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
+  for (int r = 0; r < kH; ++r)
+    for (int c = 0; c < kW; ++c)
+      if (!s.box_mask.at<uchar>(r, c) && c + s.gt.u.at<float>(r, c) < -1.5f) leaves.at<uchar>(r, c) = 255;
+  ASSERT_GT(cv::countNonZero(leaves), 150);
+  s.input.init.u.setTo(0.0f, leaves);
+  s.input.init.v.setTo(0.0f, leaves);
+  cv::Mat wmask(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
+  wmask(wrong).setTo(255);
+  auto static_share = [&](const RefinementOptions& o, const cv::Mat& mask) {
+    Summary sum;
+    auto out = Refine(s.input, o, &sum);
+    EXPECT_TRUE(out.ok()) << out.message();
+    EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
+    return cv::countNonZero((sum.motion_labels == 0) & mask) / double(cv::countNonZero(mask));
+  };
+  RefinementOptions on = TestOptions();
+  on.static_smoothing = 0;
+  EXPECT_GT(static_share(on, wmask), 0.9);
+  EXPECT_GT(static_share(on, leaves), 0.85);
+  // Without the discount, far less of the border whose flow cannot be checked is static.
+  RefinementOptions off = on;
+  off.static_explained_scale = 0;
+  EXPECT_LT(static_share(off, leaves), 0.65);
 }
 
 TEST(SceneModel, FixedMotionsKeepTheRansacEstimates) {
@@ -252,6 +288,9 @@ TEST(SceneModel, OptionsAreValidated) {
   o = RefinementOptions();
   o.object_min_lidar_points = 3;
   EXPECT_NE(o.Validate().message().find("object_min_lidar_points"), std::string::npos);
+  o = RefinementOptions();
+  o.static_explained_scale = -1;
+  EXPECT_NE(o.Validate().message().find("static_explained_scale"), std::string::npos);
 }
 
 }  // namespace

@@ -90,6 +90,7 @@ struct RefinementOptions {
   /// Summary::scene_model_note says why. Default true.
   bool scene_model = true;
   /// Log-odds that a pixel is static before any evidence (driving scenes are mostly static).
+  /// Default 1 (docs/defaults.md).
   double static_prior_logodds = 1.0;
   /// Scale (pixels) of the disagreement between the initial flow and the ego-motion's rigid
   /// flow: evidence log-odds 2 - 0.5 (e / scale)^2, clamped to [-3, 2].
@@ -101,6 +102,11 @@ struct RefinementOptions {
   /// Scale of the photometric evidence: log-odds (C_init - C_rigid) / scale in [-3, 3], C the
   /// 5x5-window mean of the energy's per-pixel photometric cost of each flow.
   double static_photometric_scale = 0.05;
+  /// Discount of the flow evidence against static (the two terms above, where negative) when
+  /// the rigid flow explains the images better: multiplied by clamp(1 - P / scale, 0, 1), P the
+  /// photometric log-odds in (0, 3]; dropped where the rigid target leaves the image (the
+  /// photometric evidence is then 0). 0 = no discount. Default 1 (docs/defaults.md).
+  double static_explained_scale = 1.0;
   /// Edge-aware smoothing of the log-odds (cv::ximgproc fast global smoother guided by I0):
   /// lambda of the smoother; 0 = none.
   double static_smoothing = 30.0;
