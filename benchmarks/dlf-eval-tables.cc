@@ -1,4 +1,4 @@
-// dlf-eval-tables: the paper-style evaluation tables on the synthetic test split.
+// dlf-eval-tables: the paper-style evaluation tables on a synthetic split (test by default).
 //
 //   dlf-eval-tables --out DIR [--frames 4] [--width 1242 --height 375] [--model FILE]
 //       [--densities 100,500,1000,5000,10000,20000] [--main_density 5000] [--methods all]
@@ -30,7 +30,8 @@
 #include <sstream>
 
 DEFINE_string(out, "", "output folder");
-DEFINE_int32(frames, 4, "frames of the synthetic test split");
+DEFINE_int32(frames, 4, "frames of the synthetic split");
+DEFINE_string(split, "test", "synthetic split: test, or validation to tune on");
 DEFINE_int32(width, 1242, "image width");
 DEFINE_int32(height, 375, "image height");
 DEFINE_string(model, "", "network weights (default: the default model)");
@@ -43,7 +44,11 @@ DEFINE_string(lidar_pattern, "uniform", "LiDAR pattern of the generated frames: 
 DEFINE_bool(scene_model, true, "refinement: static background and rigid objects (RefinementOptions::scene_model)");
 DEFINE_bool(rigid_objects, true, "refinement: fit moving segments as rigid bodies");
 DEFINE_bool(solve_motions, true, "refinement: refine the motions in the solve");
-DEFINE_int32(first_frame, 0, "first frame of the synthetic test split");
+DEFINE_double(static_explained_scale, 1.0, "refinement: RefinementOptions::static_explained_scale (0 = off)");
+DEFINE_string(densify, "epic", "densifier of the conventional baseline (see dlf-run --densify)");
+DEFINE_string(anchor_densify, "dtnc", "densifier of the refinement's LiDAR anchors");
+DEFINE_string(flow, "dis_medium", "optical flow of the conventional baseline (see dlf-run --flow)");
+DEFINE_int32(first_frame, 0, "first frame of the synthetic split");
 
 namespace {
 using dlf::pipeline::Method;
@@ -155,8 +160,20 @@ int main(int argc, char** argv) {
   po.refinement.scene_model = FLAGS_scene_model;
   po.refinement.rigid_objects = FLAGS_rigid_objects;
   po.refinement.solve_motions = FLAGS_solve_motions;
+  po.refinement.static_explained_scale = FLAGS_static_explained_scale;
   auto pattern = dlf::synth::ParseLidarPattern(FLAGS_lidar_pattern);
   if (!pattern.ok()) Fail(pattern.message());
+  auto split = dlf::synth::ParseSplit(FLAGS_split);
+  if (!split.ok()) Fail("--split: " + split.message());
+  auto dm = dlf::densify::ParseDensifyMethod(FLAGS_densify);
+  if (!dm.ok()) Fail("--densify: " + dm.message());
+  po.conventional.densify.method = *dm;
+  auto am = dlf::densify::ParseDensifyMethod(FLAGS_anchor_densify);
+  if (!am.ok()) Fail("--anchor_densify: " + am.message());
+  po.anchor_densify.method = *am;
+  auto fm = dlf::densify::ParseFlowMethod(FLAGS_flow);
+  if (!fm.ok()) Fail("--flow: " + fm.message());
+  po.conventional.flow.method = *fm;
   po.refinement.finest_level = std::min(po.refinement.finest_level, FLAGS_levels - 1);
   auto pipe = dlf::pipeline::Pipeline::Create(po);
   if (!pipe.ok()) Fail(pipe.message());
@@ -173,7 +190,7 @@ int main(int argc, char** argv) {
       go.lidar.num_points = densities[k];
       go.lidar.pattern = *pattern;
       go.num_threads = FLAGS_threads;
-      auto f = dlf::synth::GenerateFrame(dlf::synth::SplitSeed(dlf::synth::Split::kTest, FLAGS_first_frame + i), go);
+      auto f = dlf::synth::GenerateFrame(dlf::synth::SplitSeed(*split, FLAGS_first_frame + i), go);
       if (!f.ok()) Fail(f.message());
       dlf::pipeline::FrameInput in{f->image0, f->image1, f->lidar0, f->lidar1, f->camera};
       const double t0 = Now();
@@ -196,8 +213,9 @@ int main(int argc, char** argv) {
   const size_t main_k = std::find(densities.begin(), densities.end(), FLAGS_main_density) - densities.begin();
   std::string md;
   char head[256];
-  std::snprintf(head, sizeof head, "Synthetic test split, frames 0-%d at %dx%d, model %s.\n\n", FLAGS_frames - 1,
-                FLAGS_width, FLAGS_height, (*pipe)->model_path().empty() ? "(none)" : (*pipe)->model_path().c_str());
+  std::snprintf(head, sizeof head, "Synthetic %s split, frames %d-%d at %dx%d, model %s.\n\n",
+                dlf::synth::SplitName(*split), FLAGS_first_frame, FLAGS_first_frame + FLAGS_frames - 1, FLAGS_width,
+                FLAGS_height, (*pipe)->model_path().empty() ? "(none)" : (*pipe)->model_path().c_str());
   md += head;
   md += "### Methods at " + std::to_string(FLAGS_main_density) +
         " LiDAR points (outliers % over all pixels, occ; SF-EPE px; time s per frame)\n\n" + evals[main_k].DenseTable() +
