@@ -7,6 +7,7 @@ option(DLF_BUILD_EXAMPLES "Build the examples ladder" ON)
 option(DLF_BUILD_BENCHMARKS "Build the benchmark programs" ON)
 option(DLF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DLF_NATIVE_ARCH "Compile for the host CPU (-march=native)" ON)
+option(DLF_BUILD_PYTHON "Build the Python module deeplidarflow (needs pybind11-dev, python3-dev)" ON)
 option(DLF_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (needs clang; instruments every library)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
@@ -75,6 +76,20 @@ target_link_libraries(dlf INTERFACE dlf_core dlf_calib dlf_network dlf_densify d
 target_include_directories(dlf INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                          $<INSTALL_INTERFACE:include>)
 set_target_properties(dlf PROPERTIES EXPORT_NAME dlf)
+
+if(DLF_BUILD_PYTHON AND NOT DLF_BUILD_FUZZERS)
+  # Debian's interpreter (the one with python3-dev and numpy), unless the caller names another.
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python interpreter of the module")
+  endif()
+  find_package(Python 3 COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG QUIET)
+  if(Python_FOUND AND pybind11_FOUND)
+    add_subdirectory(python)
+  else()
+    message(STATUS "Python module not built: needs python3-dev and pybind11-dev")
+  endif()
+endif()
 
 if(DLF_BUILD_APPS)
   add_subdirectory(apps)

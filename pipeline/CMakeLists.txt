@@ -1,11 +1,12 @@
 dlf_add_module(pipeline DEPS dlf::core dlf::calib dlf::network dlf::densify dlf::refinement
                PRIVATE_DEPS nlohmann_json::nlohmann_json)
-# Where the default model is looked for (pipeline.h, DefaultModelCandidates): the install
-# prefix chosen at configure time and this source tree's models/ folder.
-target_compile_definitions(dlf_pipeline PRIVATE
-  DLF_INSTALL_PREFIX="${CMAKE_INSTALL_PREFIX}"
-  DLF_SOURCE_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
-file(GLOB dlf_model_files ${PROJECT_SOURCE_DIR}/models/*.safetensors)
+# Where the default model is looked for (pipeline.h, DefaultModelCandidates): relative to the
+# binary that holds the library (installed, or this build tree, which gets a copy of the
+# models in the installed layout), and the install prefix chosen at configure time.
+target_compile_definitions(dlf_pipeline PRIVATE DLF_INSTALL_PREFIX="${CMAKE_INSTALL_PREFIX}")
+target_link_libraries(dlf_pipeline PRIVATE ${CMAKE_DL_LIBS})
+file(GLOB dlf_model_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/models/*.safetensors)
 if(dlf_model_files)
   install(FILES ${dlf_model_files} DESTINATION share/deeplidarflow/models)
+  file(COPY ${dlf_model_files} DESTINATION ${CMAKE_BINARY_DIR}/share/deeplidarflow/models)
 endif()

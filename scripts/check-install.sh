@@ -17,4 +17,11 @@ test -f "$PREFIX/lib/cmake/deeplidarflow/deeplidarflowConfig.cmake" || test -f "
 cmake -S examples/consumer -B "$CONSUMER_BUILD" -DCMAKE_PREFIX_PATH="$PREFIX" -DCMAKE_BUILD_TYPE=Release > "$CONSUMER_BUILD/configure.log"
 cmake --build "$CONSUMER_BUILD" -j"${JOBS:-2}"
 "$CONSUMER_BUILD/consumer"
+# The Python module from the install (when it was built): imported from the prefix's
+# site-packages with the installed default model, outside the build and source trees.
+PYMOD=$(find "$PREFIX" -name 'deeplidarflow*.so' -print -quit)
+if [ -n "$PYMOD" ]; then
+  (cd /tmp && PYTHONPATH=$(dirname "$PYMOD") /usr/bin/python3 -c \
+    "import deeplidarflow as d; import numpy as np; d.SceneFlowEstimator(d.Rig(721.5, 721.5, 609.6, 172.9, 0.54, np.eye(4)), methods=['network']); print('python module', d.__version__, 'imported from the install')")
+fi
 echo "check-install: OK (installed into $PREFIX, consumer built and ran)"

@@ -45,3 +45,12 @@ add_test(NAME python_training_unittests
   COMMAND sh -c "if ! /usr/bin/python3 -c 'import torch, cv2' 2>/dev/null; then echo 'SKIPPED: /usr/bin/python3 lacks torch or cv2'; exit 0; fi; exec /usr/bin/python3 -m unittest discover -s tests"
   WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/network/training)
 set_tests_properties(python_training_unittests PROPERTIES TIMEOUT 900)
+
+# The Python module (python/): its unittest suite against the module in the build tree.
+if(TARGET deeplidarflow_py)
+  add_test(NAME python_bindings
+    COMMAND ${Python_EXECUTABLE} -m unittest -v test_bindings
+    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_bindings PROPERTIES TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DLF_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DLF_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+endif()

@@ -1,5 +1,7 @@
 #include <dlf/pipeline/pipeline.h>
 
+#include <dlfcn.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -94,14 +96,35 @@ Result<std::vector<Method>> ParseMethods(const std::string& comma_list) {
   return out;
 }
 
+namespace {
+// Folder of the loaded file (executable or shared object) that holds this function.
+std::string FolderOfThisCode() {
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<const void*>(&FolderOfThisCode), &info) == 0 || info.dli_fname == nullptr) return "";
+  std::error_code ec;
+  const fs::path p = fs::canonical(info.dli_fname, ec);
+  return ec ? "" : p.parent_path().string();
+}
+}  // namespace
+
 std::vector<std::string> DefaultModelCandidates() {
   std::vector<std::string> c;
   if (const char* env = std::getenv("DLF_MODEL"); env != nullptr && *env != '\0') c.push_back(env);
-  std::vector<std::string> dirs{std::string(DLF_INSTALL_PREFIX) + "/" + kModelDir};
+  std::vector<std::string> dirs;
+  auto add_ancestors = [&](const fs::path& start) {
+    fs::path p = start;
+    for (int up = 0; up < 5 && !p.empty(); ++up, p = p.parent_path()) {
+      const std::string d = (p / kModelDir).lexically_normal().string();
+      if (std::find(dirs.begin(), dirs.end(), d) == dirs.end()) dirs.push_back(d);
+      if (p == p.root_path()) break;
+    }
+  };
+  if (const std::string lib = FolderOfThisCode(); !lib.empty()) add_ancestors(lib);
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) dirs.push_back((exe.parent_path().parent_path() / kModelDir).lexically_normal().string());
-  if (std::string(DLF_SOURCE_MODELS_DIR).size() > 0) dirs.push_back(DLF_SOURCE_MODELS_DIR);
+  if (!ec) add_ancestors(exe.parent_path());
+  const std::string configured = (fs::path(DLF_INSTALL_PREFIX) / kModelDir).lexically_normal().string();
+  if (std::find(dirs.begin(), dirs.end(), configured) == dirs.end()) dirs.push_back(configured);
   for (const std::string& d : dirs)
     for (const char* name : kModelNames) c.push_back(d + "/" + name);
   return c;

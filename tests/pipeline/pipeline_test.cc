@@ -84,12 +84,25 @@ TEST(ModelPathTest, ExplicitEnvironmentAndMissing) {
   EXPECT_FALSE(env_missing.ok());
   EXPECT_NE(env_missing.message().find("DLF_MODEL"), std::string::npos);
   unsetenv("DLF_MODEL");
-  // Without the variable the install and source locations are tried, in that order.
+  // Without the variable: first the folders relative to this test program (bin/.. of the build
+  // tree holds a copy of the models), never the source tree.
   const auto c = DefaultModelCandidates();
-  ASSERT_GE(c.size(), 2u);
-  EXPECT_NE(c.back().find("models/deeplidarflow-default.safetensors"), std::string::npos);
-  EXPECT_NE(c[c.size() - 2].find("models/default.safetensors"), std::string::npos);
-  EXPECT_NE(c.front().find("share/deeplidarflow/models/default.safetensors"), std::string::npos);
+  ASSERT_GE(c.size(), 4u);
+  std::error_code ec;
+  const std::string exe_dir = std::filesystem::read_symlink("/proc/self/exe", ec).parent_path().string();
+  ASSERT_FALSE(ec);
+  EXPECT_EQ(c[0], exe_dir + "/share/deeplidarflow/models/default.safetensors");
+  EXPECT_EQ(c[1], exe_dir + "/share/deeplidarflow/models/deeplidarflow-default.safetensors");
+  const std::string build_models = std::filesystem::path(exe_dir).parent_path().string() + "/share/deeplidarflow/models/";
+  EXPECT_EQ(c[2], build_models + "default.safetensors");
+  if (const char* src = std::getenv("DLF_SOURCE_DIR")) {
+    for (const std::string& p : c) EXPECT_NE(p.rfind(std::string(src) + "/models/", 0), 0u) << p;
+  }
+  // The build tree's copy is what a run from build/bin finds.
+  unsetenv("DLF_MODEL");
+  auto found = ResolveModelPath();
+  ASSERT_TRUE(found.ok()) << found.message();
+  EXPECT_EQ(found->rfind(build_models, 0), 0u) << *found;
 }
 
 TEST(PipelineTest, CreateChecksOptionsAndModel) {

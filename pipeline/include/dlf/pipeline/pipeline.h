@@ -9,11 +9,12 @@
 // The default model. When PipelineOptions::model_path is empty the weights are looked for, in
 // this order, at
 //   1. $DLF_MODEL (an environment variable holding a path),
-//   2. <install prefix>/share/deeplidarflow/models/ (the prefix chosen when the library was
-//      configured),
-//   3. <folder of the running program>/../share/deeplidarflow/models/ (an installed tree moved
-//      elsewhere or installed with cmake --install --prefix),
-//   4. <source tree>/models/ (a build tree used in place),
+//   2. <A>/share/deeplidarflow/models/ for A the folder of the file that holds this library
+//      (the executable it is linked into, or the Python module) and up to four of its
+//      parents: bin/ or lib/python3/dist-packages/ below an install prefix, wherever that
+//      prefix was moved; a build tree has the same layout (the models are copied into it),
+//   3. the same for the folder of the running program,
+//   4. <install prefix configured at build time>/share/deeplidarflow/models/,
 // taking in each folder default.safetensors, else deeplidarflow-default.safetensors (the name
 // the training export gives the project's trained model; models/MODEL_CARD.md).
 // An explicit model_path is used as is (and must exist). ResolveModelPath() applies the rule.

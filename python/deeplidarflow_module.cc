@@ -1,0 +1,264 @@
+// Python bindings (pybind11) of the library API: the scene-flow estimator of
+// dlf/pipeline/mapping.h, the KITTI readers and writers and the KITTI metrics, on numpy arrays.
+//
+//   import deeplidarflow as dlf
+//   rig = dlf.Rig(fx, fy, cx, cy, baseline, camera_from_lidar)      # 4x4 numpy, metres
+//   est = dlf.SceneFlowEstimator(rig, methods=["conventional", "conventional_refined"])
+//   r = est.estimate(img0, img1, scan0, scan1, channel_order="rgb")  # HxWx3 uint8, Nx3 float
+//   r["conventional_refined"]["flow"]                                # HxWx2 float32, pixels
+//
+// Array conventions: images H x W x 3 uint8 in the order `channel_order` names ("rgb", or
+// "bgr" as OpenCV reads them); disparities H x W float32 in pixels, NaN = invalid; flow
+// H x W x 2 float32 (u, v) in pixels; 3D points and motions H x W x 3 float32 in the camera
+// frame of t (x right, y down, z forward, metres); LiDAR scans N x 3 (float32 or float64) in
+// the LiDAR frame, metres. Errors of the library raise RuntimeError with its message.
+#include <dlf/core/kitti_png.h>
+#include <dlf/core/metrics.h>
+#include <dlf/pipeline/mapping.h>
+#include <dlf/pipeline/pipeline.h>
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace py = pybind11;
+
+namespace {
+
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+[[noreturn]] void Raise(const std::string& message) { throw std::runtime_error(message); }
+
+template <typename T>
+T Unwrap(dlf::Result<T> r) {
+  if (!r.ok()) Raise(r.message());
+  return std::move(*r);
+}
+
+void Check(const dlf::Status& s) {
+  if (!s.ok()) Raise(s.message());
+}
+
+// H x W x C (C = 1 squeezed to H x W) float32 numpy copy of a CV_32FC1 / CV_32FC3 / two planes.
+py::array_t<float> ToNumpy(const cv::Mat& m) {
+  if (m.empty()) return py::array_t<float>(std::vector<py::ssize_t>{0, 0});
+  CV_Assert(m.depth() == CV_32F);
+  const int c = m.channels();
+  std::vector<py::ssize_t> shape{m.rows, m.cols};
+  if (c > 1) shape.push_back(c);
+  py::array_t<float> out(shape);
+  for (int r = 0; r < m.rows; ++r)
+    std::memcpy(out.mutable_data() + static_cast<size_t>(r) * m.cols * c, m.ptr<float>(r), sizeof(float) * m.cols * c);
+  return out;
+}
+
+py::array_t<float> FlowToNumpy(const cv::Mat& u, const cv::Mat& v) {
+  cv::Mat uv;
+  cv::merge(std::vector<cv::Mat>{u, v}, uv);
+  return ToNumpy(uv);
+}
+
+// A CV_32FC1 copy of an H x W float array; `what` names it in errors.
+cv::Mat PlaneFromNumpy(const FloatArray& a, const char* what) {
+  if (a.ndim() != 2) Raise(std::string(what) + ": expected an H x W array, got " + std::to_string(a.ndim()) + " dimensions");
+  cv::Mat m(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_32FC1);
+  std::memcpy(m.data, a.data(), sizeof(float) * m.total());
+  return m;
+}
+
+// u, v planes of an H x W x 2 float array.
+void FlowFromNumpy(const FloatArray& a, const char* what, cv::Mat* u, cv::Mat* v) {
+  if (a.ndim() != 3 || a.shape(2) != 2) Raise(std::string(what) + ": expected an H x W x 2 array (u, v)");
+  cv::Mat uv(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_32FC2);
+  std::memcpy(uv.data, a.data(), sizeof(float) * 2 * uv.total());
+  std::vector<cv::Mat> p;
+  cv::split(uv, p);
+  *u = p[0];
+  *v = p[1];
+}
+
+// An RGB CV_8UC3 copy of an H x W x 3 uint8 array in `order`.
+cv::Mat ImageFromNumpy(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& a, const std::string& order,
+                       const char* what) {
+  if (a.ndim() != 3 || a.shape(2) != 3) Raise(std::string(what) + ": expected an H x W x 3 uint8 image");
+  cv::Mat m(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_8UC3);
+  std::memcpy(m.data, a.data(), 3 * m.total());
+  if (order == "bgr") cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
+  else if (order != "rgb") Raise("channel_order must be 'rgb' or 'bgr', got '" + order + "'");
+  return m;
+}
+
+std::vector<Eigen::Vector3d> ScanFromNumpy(const DoubleArray& a, const char* what) {
+  if (a.ndim() != 2 || (a.shape(1) != 3 && a.shape(1) != 4))
+    Raise(std::string(what) + ": expected an N x 3 (or N x 4 with reflectance) array of LiDAR points");
+  std::vector<Eigen::Vector3d> pts(static_cast<size_t>(a.shape(0)));
+  const auto u = a.unchecked<2>();
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) pts[i] = {u(i, 0), u(i, 1), u(i, 2)};
+  return pts;
+}
+
+dlf::SceneFlow SceneFlowFromArrays(const FloatArray& flow, const FloatArray& d0, const FloatArray& d1, const char* what) {
+  dlf::SceneFlow s;
+  FlowFromNumpy(flow, what, &s.u, &s.v);
+  s.d0 = PlaneFromNumpy(d0, what);
+  s.d1 = PlaneFromNumpy(d1, what);
+  if (s.d0.size() != s.u.size() || s.d1.size() != s.u.size())
+    Raise(std::string(what) + ": flow, d0 and d1 must have the same H x W");
+  return s;
+}
+
+class Estimator {
+ public:
+  Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods, const std::string& model,
+            int threads) {
+    dlf::pipeline::SceneFlowEstimator::Config config;
+    std::string list;
+    for (const std::string& m : methods) list += (list.empty() ? "" : ",") + m;
+    config.options.methods = Unwrap(dlf::pipeline::ParseMethods(list));
+    config.options.model_path = model;
+    config.options.network.num_threads = threads;
+    config.options.refinement.num_threads = threads;
+    impl_ = Unwrap(dlf::pipeline::SceneFlowEstimator::Create(config, rig));
+  }
+
+  py::dict Estimate(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image0,
+                    const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image1,
+                    const DoubleArray& scan0, const DoubleArray& scan1, const std::string& channel_order) {
+    const cv::Mat i0 = ImageFromNumpy(image0, channel_order, "image0"), i1 = ImageFromNumpy(image1, channel_order, "image1");
+    const auto s0 = ScanFromNumpy(scan0, "scan0"), s1 = ScanFromNumpy(scan1, "scan1");
+    dlf::pipeline::MappingResult r;
+    {
+      py::gil_scoped_release release;
+      auto res = impl_->Estimate(i0, i1, s0, s1);
+      if (!res.ok()) {
+        py::gil_scoped_acquire acquire;
+        Raise(res.message());
+      }
+      r = std::move(*res);
+    }
+    py::dict out;
+    for (const auto& e : r.estimates) {
+      py::dict d;
+      d["flow"] = FlowToNumpy(e.flow.u, e.flow.v);
+      d["d0"] = ToNumpy(e.flow.d0);
+      d["d1"] = ToNumpy(e.flow.d1);
+      d["points"] = ToNumpy(e.pixels.points_t);
+      d["motion"] = ToNumpy(e.pixels.motion);
+      const py::ssize_t n = static_cast<py::ssize_t>(e.point_motion.size());
+      py::array_t<float> pm(std::vector<py::ssize_t>{n, 3});
+      py::array_t<bool> valid(std::vector<py::ssize_t>{n});
+      py::array_t<int32_t> pixel(std::vector<py::ssize_t>{n, 2});
+      auto pmu = pm.mutable_unchecked<2>();
+      auto vu = valid.mutable_unchecked<1>();
+      auto pxu = pixel.mutable_unchecked<2>();
+      for (py::ssize_t i = 0; i < n; ++i) {
+        const auto& p = e.point_motion[i];
+        vu(i) = p.valid;
+        pxu(i, 0) = p.pixel_x;
+        pxu(i, 1) = p.pixel_y;
+        for (int k = 0; k < 3; ++k) pmu(i, k) = p.valid ? p.motion_camera[k] : std::nanf("");
+      }
+      d["point_motion"] = pm;
+      d["point_valid"] = valid;
+      d["point_pixel"] = pixel;
+      for (const auto& m : r.frame.estimates)
+        if (m.method == e.method) d["seconds"] = m.seconds;
+      out[dlf::pipeline::MethodName(e.method)] = d;
+    }
+    return out;
+  }
+
+ private:
+  std::unique_ptr<dlf::pipeline::SceneFlowEstimator> impl_;
+};
+
+py::dict Evaluate(const FloatArray& flow, const FloatArray& d0, const FloatArray& d1, const FloatArray& gt_flow,
+                  const FloatArray& gt_d0, const FloatArray& gt_d1, bool interpolate_background) {
+  dlf::GroundTruth gt;
+  gt.occ = SceneFlowFromArrays(gt_flow, gt_d0, gt_d1, "ground truth");
+  const dlf::SceneFlow est = SceneFlowFromArrays(flow, d0, d1, "estimate");
+  dlf::EvaluationOptions o;
+  o.interpolate_background = interpolate_background;
+  dlf::SceneFlowEvaluator ev(o);
+  Check(ev.AddFrame("frame", est, gt));
+  const dlf::EvaluationReport rep = ev.Report();
+  py::dict out;
+  for (int i = 0; i < dlf::kNumMetrics; ++i) {
+    const auto m = static_cast<dlf::Metric>(i);
+    const dlf::ErrorCounts& all = rep.occ[m][dlf::Region::kAll];
+    out[dlf::MetricName(m)] = all.OutlierPercent();
+    out[(std::string(dlf::MetricName(m)) + "_EPE").c_str()] = all.Epe();
+  }
+  return out;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(deeplidarflow, m) {
+  m.doc() = "DeepLiDARFlow-native: dense scene flow from a monocular camera and sparse LiDAR";
+  m.attr("__version__") = DLF_VERSION;
+
+  py::class_<dlf::pipeline::RigCalibration>(m, "Rig", "Camera intrinsics (pixels), virtual baseline (m) and LiDAR mount")
+      .def(py::init([](double fx, double fy, double cx, double cy, double baseline, const DoubleArray& camera_from_lidar) {
+             dlf::pipeline::RigCalibration rig;
+             rig.camera.fx = fx;
+             rig.camera.fy = fy;
+             rig.camera.cx = cx;
+             rig.camera.cy = cy;
+             rig.camera.baseline = baseline;
+             if (camera_from_lidar.ndim() != 2 || camera_from_lidar.shape(0) != 4 || camera_from_lidar.shape(1) != 4)
+               Raise("camera_from_lidar: expected a 4 x 4 array");
+             const auto t = camera_from_lidar.unchecked<2>();
+             for (int r = 0; r < 4; ++r)
+               for (int c = 0; c < 4; ++c) rig.camera_from_lidar(r, c) = t(r, c);
+             Check(rig.Validate());
+             return rig;
+           }),
+           py::arg("fx"), py::arg("fy"), py::arg("cx"), py::arg("cy"), py::arg("baseline"), py::arg("camera_from_lidar"))
+      .def_property_readonly("fx", [](const dlf::pipeline::RigCalibration& r) { return r.camera.fx; })
+      .def_property_readonly("fy", [](const dlf::pipeline::RigCalibration& r) { return r.camera.fy; })
+      .def_property_readonly("cx", [](const dlf::pipeline::RigCalibration& r) { return r.camera.cx; })
+      .def_property_readonly("cy", [](const dlf::pipeline::RigCalibration& r) { return r.camera.cy; })
+      .def_property_readonly("baseline", [](const dlf::pipeline::RigCalibration& r) { return r.camera.baseline; });
+
+  py::class_<Estimator>(m, "SceneFlowEstimator",
+                        "Loads the model once; estimate() runs every selected method on one frame pair")
+      .def(py::init<const dlf::pipeline::RigCalibration&, const std::vector<std::string>&, const std::string&, int>(),
+           py::arg("rig"), py::arg("methods") = std::vector<std::string>{"all"}, py::arg("model") = "",
+           py::arg("threads") = 2)
+      .def("estimate", &Estimator::Estimate, py::arg("image0"), py::arg("image1"), py::arg("scan0"), py::arg("scan1"),
+           py::arg("channel_order") = "rgb",
+           "Returns {method: {flow HxWx2, d0 HxW, d1 HxW, points HxWx3, motion HxWx3, point_motion Nx3 "
+           "(camera frame of t, m; NaN where not valid), point_valid N, point_pixel Nx2 (x, y; -1 outside), "
+           "seconds}}");
+
+  m.def("read_kitti_disparity", [](const std::string& p) { return ToNumpy(Unwrap(dlf::ReadKittiDisparity(p))); },
+        py::arg("path"), "KITTI 16-bit disparity PNG -> H x W float32 pixels, NaN = invalid");
+  m.def("read_kitti_flow",
+        [](const std::string& p) {
+          const auto f = Unwrap(dlf::ReadKittiFlow(p));
+          return FlowToNumpy(f.u, f.v);
+        },
+        py::arg("path"), "KITTI flow PNG -> H x W x 2 float32 (u, v) pixels, NaN = invalid");
+  m.def("write_kitti_disparity", [](const std::string& p, const FloatArray& d) { Check(dlf::WriteKittiDisparity(p, PlaneFromNumpy(d, "disparity"))); },
+        py::arg("path"), py::arg("disparity"));
+  m.def("write_kitti_flow",
+        [](const std::string& p, const FloatArray& f) {
+          cv::Mat u, v;
+          FlowFromNumpy(f, "flow", &u, &v);
+          Check(dlf::WriteKittiFlow(p, u, v));
+        },
+        py::arg("path"), py::arg("flow"));
+  m.def("evaluate", &Evaluate, py::arg("flow"), py::arg("d0"), py::arg("d1"), py::arg("gt_flow"), py::arg("gt_d0"),
+        py::arg("gt_d1"), py::arg("interpolate_background") = true,
+        "KITTI 2015 metrics of one frame: D1, D2, Fl, SF outlier % (3 px and 5 %) and their EPEs (px)");
+}

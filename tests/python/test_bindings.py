@@ -1,0 +1,169 @@
+"""The Python module deeplidarflow (python/deeplidarflow_module.cc) against files and frames
+with known truth: KITTI PNG round trips on the shared KITTI files, the metrics on hand-made
+cases, and the estimator end to end on a generated frame (images, velodyne scans and
+calibration read here, independently of the library's readers)."""
+
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import numpy as np
+
+import deeplidarflow as dlf
+
+SOURCE = os.environ.get("DLF_SOURCE_DIR", os.path.join(os.path.dirname(__file__), "..", ".."))
+SHARED = next((p for p in (os.path.join(SOURCE, "shared", "data"), os.path.join(SOURCE, "..", "shared", "data"))
+               if os.path.isdir(p)), None)
+BIN = os.environ.get("DLF_BIN_DIR", "")
+
+
+def read_calib(path):
+    out = {}
+    with open(path) as f:
+        for line in f:
+            key, _, val = line.partition(":")
+            try:
+                out[key.strip()] = np.array([float(x) for x in val.split()])
+            except ValueError:
+                pass
+    return out
+
+
+def read_png(path):
+    import cv2  # only for reading the test's own inputs
+    return cv2.imread(path, cv2.IMREAD_UNCHANGED)
+
+
+@unittest.skipIf(SHARED is None, "shared/data not found")
+class KittiFilesTest(unittest.TestCase):
+    def test_disparity_round_trip(self):
+        d = dlf.read_kitti_disparity(os.path.join(SHARED, "kitti-2015-disparity", "disp_occ_0_000046_10.png"))
+        raw = read_png(os.path.join(SHARED, "kitti-2015-disparity", "disp_occ_0_000046_10.png")).astype(np.float64)
+        self.assertEqual(d.shape, raw.shape)
+        np.testing.assert_array_equal(np.isnan(d), raw == 0)
+        np.testing.assert_allclose(d[raw > 0], raw[raw > 0] / 256.0, rtol=0, atol=1e-6)
+        with tempfile.TemporaryDirectory() as tmp:
+            dlf.write_kitti_disparity(os.path.join(tmp, "d.png"), d)
+            np.testing.assert_array_equal(read_png(os.path.join(tmp, "d.png")), raw.astype(np.uint16))
+
+    def test_flow_round_trip(self):
+        f = dlf.read_kitti_flow(os.path.join(SHARED, "kitti-flow", "flow_gt.png"))
+        raw = read_png(os.path.join(SHARED, "kitti-flow", "flow_gt.png"))[..., ::-1].astype(np.float64)  # BGR -> RGB
+        ok = raw[..., 2] > 0
+        self.assertEqual(f.shape, raw.shape[:2] + (2,))
+        np.testing.assert_allclose(f[ok, 0], (raw[ok, 0] - 2 ** 15) / 64.0, atol=1e-6)
+        np.testing.assert_allclose(f[ok, 1], (raw[ok, 1] - 2 ** 15) / 64.0, atol=1e-6)
+        self.assertTrue(np.isnan(f[~ok]).all())
+
+    def test_missing_file_raises(self):
+        with self.assertRaisesRegex(RuntimeError, "nope.png"):
+            dlf.read_kitti_disparity("/nonexistent/nope.png")
+
+
+class MetricsTest(unittest.TestCase):
+    def test_hand_made_outliers(self):
+        h, w = 10, 20
+        flow = np.zeros((h, w, 2), np.float32)
+        flow[..., 0] = 4.0
+        d0 = np.full((h, w), 30.0, np.float32)
+        d1 = np.full((h, w), 31.0, np.float32)
+        est_d0 = d0.copy()
+        est_d0[:, :5] += 10.0  # a quarter of the pixels: 10 px off (> 3 px and > 5 %)
+        r = dlf.evaluate(flow, est_d0, d1, flow, d0, d1)
+        self.assertAlmostEqual(r["D1"], 25.0)
+        self.assertAlmostEqual(r["D2"], 0.0)
+        self.assertAlmostEqual(r["Fl"], 0.0)
+        self.assertAlmostEqual(r["SF"], 25.0)
+        self.assertAlmostEqual(r["D1_EPE"], 2.5, places=5)
+
+    def test_size_mismatch_raises(self):
+        a = np.zeros((4, 4), np.float32)
+        with self.assertRaises(RuntimeError):
+            dlf.evaluate(np.zeros((4, 4, 2), np.float32), a, a, np.zeros((4, 5, 2), np.float32),
+                         np.zeros((4, 5), np.float32), np.zeros((4, 5), np.float32))
+
+
+@unittest.skipIf(not BIN, "DLF_BIN_DIR (the build's bin folder) not set")
+class EstimatorTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.root = os.path.join(cls.tmp.name, "synth")
+        subprocess.run([os.path.join(BIN, "dlf-synth"), "--out", cls.root, "--split", "test", "--count", "1",
+                        "--width", "640", "--height", "192", "--lidar_pattern", "raycast", "--lidar_points", "3000"],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def frame(self):
+        import cv2
+        r = self.root
+        cam = read_calib(os.path.join(r, "calib_cam_to_cam", "000000.txt"))
+        velo = read_calib(os.path.join(r, "calib_velo_to_cam", "000000.txt"))
+        p2, p3 = cam["P_rect_02"].reshape(3, 4), cam["P_rect_03"].reshape(3, 4)
+        fx = p2[0, 0]
+        baseline = (p2[0, 3] - p3[0, 3]) / fx
+        t = np.eye(4)
+        t[:3, :3] = velo["R"].reshape(3, 3)
+        t[:3, 3] = velo["T"]
+        if "R_rect_00" in cam:  # rectified camera from the unrectified one
+            rr = np.eye(4)
+            rr[:3, :3] = cam["R_rect_00"].reshape(3, 3)
+            t = rr @ t
+        # The rectified left colour camera sits at -P2[0, 3] / fx along x from camera 0.
+        t[0, 3] += p2[0, 3] / fx
+        rig = dlf.Rig(fx, p2[1, 1], p2[0, 2], p2[1, 2], baseline, t)
+        img = [cv2.imread(os.path.join(r, "image_2", f"000000_{k}.png")) for k in ("10", "11")]  # BGR
+        scans = [np.fromfile(os.path.join(r, "velodyne", f"000000_{k}.bin"), np.float32).reshape(-1, 4)
+                 for k in ("10", "11")]
+        return rig, img, scans
+
+    def test_estimate_end_to_end(self):
+        rig, img, scans = self.frame()
+        est = dlf.SceneFlowEstimator(rig, methods=["conventional", "conventional_refined"], threads=2)
+        r = est.estimate(img[0], img[1], scans[0], scans[1], channel_order="bgr")
+        self.assertEqual(sorted(r), ["conventional", "conventional_refined"])
+        gt_flow = dlf.read_kitti_flow(os.path.join(self.root, "flow_occ", "000000_10.png"))
+        gt_d0 = dlf.read_kitti_disparity(os.path.join(self.root, "disp_occ_0", "000000_10.png"))
+        gt_d1 = dlf.read_kitti_disparity(os.path.join(self.root, "disp_occ_1", "000000_10.png"))
+        h, w = gt_d0.shape
+        sf = {}
+        for name, e in r.items():
+            self.assertEqual(e["flow"].shape, (h, w, 2))
+            self.assertEqual(e["d0"].shape, (h, w))
+            self.assertEqual(e["motion"].shape, (h, w, 3))
+            self.assertEqual(e["point_motion"].shape, (len(scans[0]), 3))
+            m = dlf.evaluate(e["flow"], e["d0"], e["d1"], gt_flow, gt_d0, gt_d1)
+            sf[name] = m["SF"]
+            self.assertLess(m["D1"], 40.0, name)  # LiDAR-anchored depth on a driving frame
+            # Each valid LiDAR point's motion is the motion of its pixel.
+            ok = e["point_valid"]
+            self.assertGreater(ok.sum(), 0.3 * len(ok))
+            px = e["point_pixel"][ok]
+            np.testing.assert_allclose(e["point_motion"][ok], e["motion"][px[:, 1], px[:, 0]], atol=1e-5)
+        self.assertLess(sf["conventional_refined"], sf["conventional"])
+        # The same images in RGB order give the same estimate.
+        r2 = est.estimate(img[0][..., ::-1], img[1][..., ::-1], scans[0], scans[1], channel_order="rgb")
+        np.testing.assert_array_equal(r2["conventional"]["flow"], r["conventional"]["flow"])
+
+    def test_bad_input_raises(self):
+        rig, img, scans = self.frame()
+        est = dlf.SceneFlowEstimator(rig, methods=["conventional"])
+        with self.assertRaisesRegex(RuntimeError, "channel_order"):
+            est.estimate(img[0], img[1], scans[0], scans[1], channel_order="gbr")
+        with self.assertRaisesRegex(RuntimeError, "N x 3"):
+            est.estimate(img[0], img[1], scans[0][:, :2], scans[1])
+        with self.assertRaises(RuntimeError):
+            est.estimate(img[0], img[1][:100], scans[0], scans[1])
+        with self.assertRaises(RuntimeError):  # no point in front of the camera
+            est.estimate(img[0], img[1], np.zeros((0, 3)), scans[1])
+        with self.assertRaisesRegex(RuntimeError, "4 x 4"):
+            dlf.Rig(700, 700, 300, 100, 0.5, np.eye(3))
+
+
+if __name__ == "__main__":
+    unittest.main()
