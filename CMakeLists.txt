@@ -77,7 +77,8 @@ target_include_directories(dlf INTERFACE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURC
                                          $<INSTALL_INTERFACE:include>)
 set_target_properties(dlf PROPERTIES EXPORT_NAME dlf)
 
-if(DLF_BUILD_PYTHON AND NOT DLF_BUILD_FUZZERS)
+# Not under the sanitizers: the module would need the ASan runtime preloaded into python.
+if(DLF_BUILD_PYTHON AND NOT DLF_BUILD_FUZZERS AND NOT DLF_SANITIZE)
   # Debian's interpreter (the one with python3-dev and numpy), unless the caller names another.
   if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
     set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python interpreter of the module")
