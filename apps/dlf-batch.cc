@@ -21,6 +21,7 @@
 #include <dlf/core/dataset.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>
+#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 
@@ -46,9 +47,7 @@ constexpr const char* kTool = "dlf-batch";
 void Check(const dlf::Status& s) {
   if (!s.ok()) dlf::apps::Fail(kTool, s.message());
 }
-double Now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+using dlf::Now;
 std::string Duration(double s) {
   if (!(s >= 0)) return "?";
   const long t = static_cast<long>(s + 0.5);

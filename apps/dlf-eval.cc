@@ -15,6 +15,7 @@
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/metrics.h>
+#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 
@@ -49,7 +50,7 @@ bool IsFile(const std::string& p) {
   return fs::is_regular_file(p, ec);
 }
 
-std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
+using dlf::SizeText;
 
 // Reads `folder/<id>_10.png` as a disparity into *out when the folder exists.
 // `required`: the folder exists, so the file must too.

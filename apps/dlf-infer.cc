@@ -12,6 +12,7 @@
 #include <dlf/core/kitti_png.h>
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/network/deeplidarflow.h>
+#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
@@ -32,9 +33,7 @@ DEFINE_int32(threads, 2, "worker threads of the forward pass");
 
 namespace {
 constexpr const char* kTool = "dlf-infer";
-double Now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+using dlf::Now;
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {

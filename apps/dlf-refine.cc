@@ -17,6 +17,7 @@
 #include <dlf/densify/densify.h>
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/refinement/refinement.h>
+#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
@@ -63,9 +64,7 @@ constexpr const char* kTool = "dlf-refine";
 void Check(const dlf::Status& s) {
   if (!s.ok()) dlf::apps::Fail(kTool, s.message());
 }
-double Now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+using dlf::Now;
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {

@@ -24,6 +24,7 @@
 #include <dlf/pipeline/demo_weights.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>
+#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 
@@ -54,10 +55,8 @@ namespace fs = std::filesystem;
 void Check(const dlf::Status& s) {
   if (!s.ok()) dlf::apps::Fail(kTool, s.message());
 }
-double Now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
+using dlf::Now;
+using dlf::SizeText;
 
 dlf::Result<cv::Mat> ReadRaster(const std::string& path, const cv::Size& size) {
   auto r = dlf::ReadKittiDisparity(path);

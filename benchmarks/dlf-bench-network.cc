@@ -12,6 +12,7 @@
 #include <dlf/network/deeplidarflow.h>
 #include <dlf/network/ops.h>
 #include <dlf/network/safetensors.h>
+#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
@@ -40,9 +41,7 @@ DEFINE_bool(winograd, true, "allow oneDNN's Winograd kernel for the eligible 3x3
 
 namespace {
 
-double Now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+using dlf::Now;
 
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;

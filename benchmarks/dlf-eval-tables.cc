@@ -18,6 +18,7 @@
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/synth/dataset_writer.h>
 #include <dlf/synth/generator.h>
+#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
@@ -132,9 +133,7 @@ std::string BaselineRow(const dlf::EvaluationReport& r) {
   return row + " " + dlf::pipeline::FormatNumber(r.occ[dlf::Metric::kSF][dlf::Region::kAll].Epe(), 3) + " | - |\n";
 }
 
-double Now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+using dlf::Now;
 }  // namespace
 
 int main(int argc, char** argv) {

@@ -1,4 +1,5 @@
 #include <dlf/calib/scene_flow_3d.h>
+#include <dlf/core/util.h>
 
 #include <cmath>
 #include <string>
@@ -8,9 +9,7 @@ namespace {
 
 bool Positive(float d) { return std::isfinite(d) && d > 0; }
 
-std::string SizeText(const cv::Mat& m) {
-  return std::to_string(m.cols) + "x" + std::to_string(m.rows);
-}
+using dlf::SizeText;
 
 const cv::Vec3f kNan3(kInvalid, kInvalid, kInvalid);
 

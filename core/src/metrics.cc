@@ -1,4 +1,5 @@
 #include <dlf/core/metrics.h>
+#include <dlf/core/util.h>
 
 #include <nlohmann/json.hpp>
 
@@ -16,7 +17,7 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 inline bool ValidDisp(float d) { return std::isfinite(d) && d >= 0.0f; }
 inline bool ValidFlow(float u, float v) { return std::isfinite(u) && std::isfinite(v); }
 
-std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
+using dlf::SizeText;
 
 // ---- background interpolation of N planes that share one validity predicate.
 // The planes are filled together; `valid(r, c)` tells whether a pixel is valid; a gap takes the

@@ -1,4 +1,5 @@
 #include <dlf/pipeline/pipeline.h>
+#include <dlf/core/util.h>
 
 #include <dlfcn.h>
 
@@ -29,16 +30,14 @@ namespace {
 
 namespace fs = std::filesystem;
 
-double Now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
+using dlf::Now;
 
 bool IsFile(const std::string& p) {
   std::error_code ec;
   return !p.empty() && fs::is_regular_file(p, ec);
 }
 
-std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
+using dlf::SizeText;
 
 constexpr const char* kModelDir = "share/deeplidarflow/models";
 // File names of the default model, tried in this order in every location.
