@@ -356,11 +356,10 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
   if (time_limit > 0) so.max_solver_time_in_seconds = time_limit;
   so.minimizer_progress_to_stdout = o.verbose;
   so.logging_type = o.verbose ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
-  const bool full_report = std::getenv("DLF_CERES_REPORT") != nullptr;
 
   ceres::Solver::Summary sum;
   ceres::Solve(so, &problem, &sum);
-  if (full_report) std::fprintf(stderr, "%s\n", sum.FullReport().c_str());
+  if (o.keep_solver_reports) ls.solver_report = sum.FullReport();
   ls.parameter_blocks = problem.NumParameterBlocks();
   ls.residual_blocks = problem.NumResidualBlocks();
   ls.iterations = static_cast<int>(sum.iterations.size()) - 1;

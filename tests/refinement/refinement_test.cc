@@ -143,6 +143,28 @@ TEST(Refinement, WorksWithoutLidar) {
   EXPECT_LT(MeanAbsDiff(out->u, s.gt.u), 0.2);
 }
 
+TEST(Refinement, SolverReportsOnRequest) {
+  Scene s = MakeScene(32, 64, 1.5, 0.0);
+  s.input.init = s.gt.Clone();
+  RefinementOptions o;
+  o.use_ego_motion = false;
+  o.levels = 2;
+  o.finest_level = 0;
+  o.iterations = {2, 2};
+  Summary sum;
+  ASSERT_TRUE(Refine(s.input, o, &sum).ok());
+  ASSERT_EQ(sum.levels.size(), 2u);
+  for (const auto& l : sum.levels) EXPECT_TRUE(l.solver_report.empty());
+  o.keep_solver_reports = true;
+  ASSERT_TRUE(Refine(s.input, o, &sum).ok());
+  ASSERT_EQ(sum.levels.size(), 2u);
+  for (const auto& l : sum.levels) {
+    // Ceres' full report names the solver and the residual blocks of that level.
+    EXPECT_NE(l.solver_report.find("Solver Summary"), std::string::npos);
+    EXPECT_NE(l.solver_report.find(std::to_string(l.residual_blocks)), std::string::npos);
+  }
+}
+
 // Two motions split at x = w/2 (left +2 px, right -2 px, the right half in front), exact
 // initial flow, and a refinement that over-smooths on purpose (no edge awareness, strong flow
 // smoothness): it drags the flow across the motion boundary. Flow selection must give the

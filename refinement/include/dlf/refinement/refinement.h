@@ -170,6 +170,9 @@ struct RefinementOptions {
   int num_threads = 2;               ///< threads for evaluation and the linear solver
   double time_budget_seconds = 0;    ///< wall-clock budget for all levels together; 0 = none
   bool verbose = false;              ///< print Ceres progress to stderr
+  /// Keep Ceres' full report of each level's solve in LevelSummary::solver_report (a few KB
+  /// per level). Default false.
+  bool keep_solver_reports = false;
 
   /// Checks every field; the message names the first bad field and its value.
   Status Validate() const;
@@ -197,6 +200,7 @@ struct LevelSummary {
   double initial_cost = 0, final_cost = 0;
   double seconds = 0;
   std::string termination;       ///< Ceres termination type and message
+  std::string solver_report;     ///< ceres::Solver::Summary::FullReport() when RefinementOptions::keep_solver_reports
 };
 
 /// A rigidly moving segment of frame t (RefinementOptions::scene_model, rigid_objects).
