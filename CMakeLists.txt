@@ -1,6 +1,7 @@
 cmake_minimum_required(VERSION 3.22)
 project(deeplidarflow VERSION 0.1.0 LANGUAGES CXX)
 
+option(BUILD_SHARED_LIBS "Build the module libraries as shared libraries" ON)
 option(DLF_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(DLF_BUILD_APPS "Build the dlf-* command-line tools" ON)
 option(DLF_BUILD_EXAMPLES "Build the examples ladder" ON)
@@ -14,6 +15,9 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+# Installed tools and the Python module find the installed libraries relative to themselves,
+# so an installed tree works wherever it is moved (bin/ -> ../lib, lib/python3/dist-packages/ -> ../..).
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../lib;$ORIGIN/../..")
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)

@@ -4,7 +4,7 @@
 function(dlf_add_module name)
   cmake_parse_arguments(ARG "" "" "DEPS;PRIVATE_DEPS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
-  add_library(dlf_${name} STATIC ${srcs})
+  add_library(dlf_${name} ${srcs})  # shared or static: BUILD_SHARED_LIBS
   add_library(dlf::${name} ALIAS dlf_${name})
   set_target_properties(dlf_${name} PROPERTIES EXPORT_NAME ${name})
   target_include_directories(dlf_${name}
