@@ -2,4 +2,5 @@ file(GLOB app_common_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*
 add_library(dlf_app_common STATIC ${app_common_srcs})
 target_include_directories(dlf_app_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dlf_app_common PUBLIC dlf::dlf gflags glog::glog nlohmann_json::nlohmann_json)
+target_compile_definitions(dlf_app_common PRIVATE DLF_VERSION="${PROJECT_VERSION}")
 dlf_add_apps()

@@ -77,8 +77,7 @@ void Progress(int done, int total, int skipped, int computed, double compute_sec
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage("dlf-batch --root DIR --out OUT [--shard I --num_shards N] [--evaluate_only]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-batch", "dlf-batch --root DIR --out OUT [--shard I --num_shards N] [--evaluate_only]", &argc, &argv);
   using dlf::apps::Fail;
   if (FLAGS_root.empty() || FLAGS_out.empty()) Fail(kTool, "--root and --out are required");
   if (FLAGS_num_shards < 1) Fail(kTool, "--num_shards must be >= 1 (got " + std::to_string(FLAGS_num_shards) + ")");

@@ -91,11 +91,10 @@ int Convert() {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage(
+  dlf::apps::ParseFlags("dlf-convert-tf", 
       "List or convert a TensorFlow checkpoint.\n"
       "  dlf-convert-tf --list PREFIX\n"
-      "  dlf-convert-tf --checkpoint PREFIX --out FILE.safetensors [--dataset KITTI|FT3D]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+      "  dlf-convert-tf --checkpoint PREFIX --out FILE.safetensors [--dataset KITTI|FT3D]", &argc, &argv);
   if (argc > 1) dlf::apps::Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   if (!FLAGS_list.empty() && !FLAGS_checkpoint.empty()) dlf::apps::Fail(kTool, "give either --list or --checkpoint");
   if (!FLAGS_list.empty()) return List(FLAGS_list);

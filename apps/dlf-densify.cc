@@ -71,8 +71,7 @@ dlf::Status WriteConfidence(const std::string& path, const cv::Mat& conf) {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage("densify sparse LiDAR or run the MonoLiDAR-Flow baseline on a dataset root");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-densify", "densify sparse LiDAR or run the MonoLiDAR-Flow baseline on a dataset root", &argc, &argv);
   if (FLAGS_root.empty()) dlf::apps::Fail(kTool, "--root is required");
   if (FLAGS_out.empty()) dlf::apps::Fail(kTool, "--out is required");
   if (FLAGS_num_points < 0) dlf::apps::Fail(kTool, "--num_points must be >= 0");

@@ -101,9 +101,8 @@ void Check(const dlf::Status& s) {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage(
-      "dlf-eval --gt DIR --est DIR [--frames ID,ID] [--json FILE] [--csv FILE] [--interpolate_background=false]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-eval", 
+      "dlf-eval --gt DIR --est DIR [--frames ID,ID] [--json FILE] [--csv FILE] [--interpolate_background=false]", &argc, &argv);
   using dlf::apps::Fail;
   if (argc > 1) Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   if (FLAGS_gt.empty() || FLAGS_est.empty()) Fail(kTool, "--gt DIR and --est DIR are required");

@@ -37,8 +37,7 @@ using dlf::Now;
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage("dlf-infer [--weights FILE] --root DIR [--frames ID,...] --out OUT");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-infer", "dlf-infer [--weights FILE] --root DIR [--frames ID,...] --out OUT", &argc, &argv);
   using dlf::apps::Fail;
   auto weights = dlf::pipeline::ResolveModelPath(FLAGS_weights);  // the default model when empty
   if (!weights.ok()) Fail(kTool, weights.message());

@@ -44,10 +44,9 @@ constexpr const char* kTool = "dlf-project";
 }
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage(
+  dlf::apps::ParseFlags("dlf-project", 
       "dlf-project --velodyne FILE (--calib_cam_to_cam FILE --calib_velo_to_cam FILE | --calib FILE)\n"
-      "    (--image FILE | --width W --height H) [--out_disparity FILE.png] [--out_overlay FILE.png]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+      "    (--image FILE | --width W --height H) [--out_disparity FILE.png] [--out_overlay FILE.png]", &argc, &argv);
   using dlf::apps::Fail;
   if (argc > 1) Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   if (FLAGS_velodyne.empty()) Fail(kTool, "--velodyne FILE is required");

@@ -68,8 +68,7 @@ using dlf::Now;
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage("dlf-refine --root DIR --init DIR --out DIR [--frames ID,...]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-refine", "dlf-refine --root DIR --init DIR --out DIR [--frames ID,...]", &argc, &argv);
   if (FLAGS_root.empty() || FLAGS_init.empty() || FLAGS_out.empty())
     dlf::apps::Fail(kTool, "--root, --init and --out are required");
   auto ds = dlf::Dataset::Open(FLAGS_root);

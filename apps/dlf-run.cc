@@ -113,9 +113,8 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage(
-      "dlf-run --root DIR [--frames ID,...] --out OUT   or   dlf-run --image0 .. --image1 .. --lidar0 .. --lidar1 .. --out OUT");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-run", 
+      "dlf-run --root DIR [--frames ID,...] --out OUT   or   dlf-run --image0 .. --image1 .. --lidar0 .. --lidar1 .. --out OUT", &argc, &argv);
   using dlf::apps::Fail;
   if (!FLAGS_write_demo_weights.empty()) {
     Check(dlf::pipeline::WriteDemoWeights(FLAGS_write_demo_weights));

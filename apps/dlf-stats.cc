@@ -59,8 +59,7 @@ int Run() {
 }  // namespace
 
 int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage("dlf-stats --root DIR [--frames ID,ID] [--json FILE]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-stats", "dlf-stats --root DIR [--frames ID,ID] [--json FILE]", &argc, &argv);
   if (argc > 1) dlf::apps::Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   return Run();
 }

@@ -44,8 +44,7 @@ constexpr const char* kTool = "dlf-synth";
 }
 
 static int ToolMain(int argc, char** argv) {
-  gflags::SetUsageMessage("dlf-synth --out DIR [--split train|validation|test] [--first I] [--count N] ...");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-synth", "dlf-synth --out DIR [--split train|validation|test] [--first I] [--count N] ...", &argc, &argv);
   if (argc > 1) dlf::apps::Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   if (FLAGS_out.empty()) dlf::apps::Fail(kTool, "--out DIR is required");
   auto split = dlf::synth::ParseSplit(FLAGS_split);

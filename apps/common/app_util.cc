@@ -1,9 +1,11 @@
 #include "common/app_util.h"
 
+#include <gflags/gflags.h>
 #include <opencv2/core.hpp>
 
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <exception>
 #include <new>
 #include <sstream>
@@ -19,6 +21,21 @@ std::vector<std::string> SplitCommaList(const std::string& s) {
   while (std::getline(ss, item, ','))
     if (!item.empty()) out.push_back(item);
   return out;
+}
+
+void ParseFlags(const char* tool, const char* usage, int* argc, char*** argv) {
+  gflags::SetVersionString(DLF_VERSION);
+  gflags::SetUsageMessage(usage);
+  for (int i = 1; i < *argc; ++i) {
+    const char* a = (*argv)[i];
+    if (std::strcmp(a, "--help") == 0 || std::strcmp(a, "-help") == 0 || std::strcmp(a, "--helpfull") == 0) {
+      // Flags defined in files whose path contains the tool's name: its own .cc (the shared
+      // pipeline flags are defined there too, by DLF_DEFINE_PIPELINE_FLAGS).
+      gflags::ShowUsageWithFlagsRestrict((*argv)[0], (std::string(tool) + ".cc").c_str());
+      std::exit(0);
+    }
+  }
+  gflags::ParseCommandLineFlags(argc, argv, true);
 }
 
 void Fail(const std::string& tool, const std::string& message) {

@@ -24,4 +24,9 @@ Status CatchAsStatus(const std::string& context, const std::function<Status()>& 
 
 int GuardedMain(const char* tool, int argc, char** argv, int (*body)(int, char**));
 
+/// gflags parsing for a dlf-* tool: `--version` prints "<tool> version <project version>",
+/// `--help` lists the tool's own flags only (not glog's and gflags' internals), and the usage
+/// line is `usage`. Removes the parsed flags from argc / argv.
+void ParseFlags(const char* tool, const char* usage, int* argc, char*** argv);
+
 }  // namespace dlf::apps
