@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <algorithm>
 #include <filesystem>
 
 #include "common/test_util.h"
@@ -84,17 +85,18 @@ TEST(ModelPathTest, ExplicitEnvironmentAndMissing) {
   EXPECT_FALSE(env_missing.ok());
   EXPECT_NE(env_missing.message().find("DLF_MODEL"), std::string::npos);
   unsetenv("DLF_MODEL");
-  // Without the variable: first the folders relative to this test program (bin/.. of the build
-  // tree holds a copy of the models), never the source tree.
+  // Without the variable: the folders relative to the binary holding the library (this test
+  // program, or libdlf_pipeline.so in build/lib) and to this program, never the source tree.
   const auto c = DefaultModelCandidates();
   ASSERT_GE(c.size(), 4u);
   std::error_code ec;
   const std::string exe_dir = std::filesystem::read_symlink("/proc/self/exe", ec).parent_path().string();
   ASSERT_FALSE(ec);
-  EXPECT_EQ(c[0], exe_dir + "/share/deeplidarflow/models/default.safetensors");
-  EXPECT_EQ(c[1], exe_dir + "/share/deeplidarflow/models/deeplidarflow-default.safetensors");
   const std::string build_models = std::filesystem::path(exe_dir).parent_path().string() + "/share/deeplidarflow/models/";
-  EXPECT_EQ(c[2], build_models + "default.safetensors");
+  auto listed = [&](const std::string& p) { return std::find(c.begin(), c.end(), p) != c.end(); };
+  EXPECT_TRUE(listed(exe_dir + "/share/deeplidarflow/models/default.safetensors"));
+  EXPECT_TRUE(listed(build_models + "default.safetensors"));
+  EXPECT_TRUE(listed(build_models + "deeplidarflow-default.safetensors"));
   if (const char* src = std::getenv("DLF_SOURCE_DIR")) {
     for (const std::string& p : c) EXPECT_NE(p.rfind(std::string(src) + "/models/", 0), 0u) << p;
   }
