@@ -2,6 +2,7 @@
 // on frame pairs, with every output of pipeline/output.h.
 //
 //   dlf-run --root DIR [--frames ID,...] --out OUT [--methods all] [--model FILE]
+//   dlf-run --kitti_raw DATE/DATE_drive_NNNN_sync [--frames A-B,...] --out OUT
 //   dlf-run --image0 A.png --image1 B.png (--lidar0 D0.png --lidar1 D1.png |
 //           --velodyne0 S0.bin --velodyne1 S1.bin --calib_cam_to_cam C.txt --calib_velo_to_cam V.txt)
 //           [--id 000000] --out OUT
@@ -21,10 +22,11 @@
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
+#include <dlf/core/kitti_raw.h>
 #include <dlf/pipeline/demo_weights.h>
 #include <dlf/pipeline/output.h>
-#include <dlf/pipeline/pipeline.h>
 #include <dlf/core/util.h>
+#include <dlf/pipeline/pipeline.h>
 
 #include <gflags/gflags.h>
 
@@ -33,7 +35,8 @@
 #include <filesystem>
 
 DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");
-DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
+DEFINE_string(kitti_raw, "", "a KITTI raw drive, DATE/DATE_drive_NNNN_sync (image_02, velodyne_points, the date's calibration)");
+DEFINE_string(frames, "", "comma-separated frame ids, with --kitti_raw also ranges A-B of frame numbers (default: every frame)");
 DEFINE_string(out, "", "output folder");
 DEFINE_string(image0, "", "explicit input: image at t");
 DEFINE_string(image1, "", "explicit input: image at t+1");
@@ -114,7 +117,8 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
 
 static int ToolMain(int argc, char** argv) {
   dlf::apps::ParseFlags("dlf-run", 
-      "dlf-run --root DIR [--frames ID,...] --out OUT   or   dlf-run --image0 .. --image1 .. --lidar0 .. --lidar1 .. --out OUT", &argc, &argv);
+      "dlf-run --root DIR [--frames ID,...] --out OUT   or   dlf-run --kitti_raw DRIVE_sync [--frames A-B] --out OUT   or   "
+      "dlf-run --image0 .. --image1 .. --lidar0 .. --lidar1 .. --out OUT", &argc, &argv);
   using dlf::apps::Fail;
   if (!FLAGS_write_demo_weights.empty()) {
     Check(dlf::pipeline::WriteDemoWeights(FLAGS_write_demo_weights));
@@ -122,7 +126,9 @@ static int ToolMain(int argc, char** argv) {
   }
   if (FLAGS_out.empty()) Fail(kTool, "--out is required");
   const bool explicit_mode = !FLAGS_image0.empty() || !FLAGS_image1.empty();
-  if (explicit_mode == !FLAGS_root.empty()) Fail(kTool, "give either --root or --image0/--image1");
+  const bool raw_mode = !FLAGS_kitti_raw.empty();
+  if (int(explicit_mode) + int(raw_mode) + int(!FLAGS_root.empty()) != 1)
+    Fail(kTool, "give one of --root, --kitti_raw or --image0/--image1");
 
   dlf::pipeline::PipelineOptions options;
   dlf::pipeline::OutputOptions output;
@@ -132,7 +138,22 @@ static int ToolMain(int argc, char** argv) {
   std::optional<dlf::Dataset> ds;
   std::vector<std::string> ids;
   std::optional<dlf::Frame> explicit_frame;
-  if (explicit_mode) {
+  std::optional<dlf::KittiRawDrive> drive;
+  if (raw_mode) {
+    auto d = dlf::KittiRawDrive::Open(FLAGS_kitti_raw);
+    if (!d.ok()) Fail(kTool, d.message());
+    drive = std::move(*d);
+    auto sel = drive->Select(dlf::apps::SplitCommaList(FLAGS_frames));
+    if (!sel.ok()) Fail(kTool, sel.message());
+    ids = *sel;
+    for (const std::string& id : ids) {
+      auto frame = drive->Load(id);
+      if (!frame.ok()) Fail(kTool, frame.message());
+      auto in = dlf::pipeline::MakeFrameInput(*frame);
+      if (!in.ok()) Fail(kTool, "frame " + id + ": " + in.message());
+      Check(in->Validate().WithContext("frame " + id));
+    }
+  } else if (explicit_mode) {
     auto f = ExplicitFrame();
     if (!f.ok()) Fail(kTool, f.message());
     auto in = dlf::pipeline::MakeFrameInput(*f);
@@ -166,10 +187,15 @@ static int ToolMain(int argc, char** argv) {
   for (const std::string& id : ids) {
     const double t0 = Now();
     bool has_gt = false;
-    if (explicit_frame)
+    if (explicit_frame) {
       Check(dlf::apps::RunFrame(**pipe, *explicit_frame, FLAGS_out, output, &evaluator, &has_gt));
-    else
+    } else if (drive) {
+      auto frame = drive->Load(id);
+      if (!frame.ok()) Fail(kTool, frame.message());
+      Check(dlf::apps::RunFrame(**pipe, *frame, FLAGS_out, output, &evaluator, &has_gt));
+    } else {
       Check(dlf::apps::RunDatasetFrame(**pipe, *ds, id, FLAGS_out, output, &evaluator, &has_gt));
+    }
     gt_frames += has_gt ? 1 : 0;
     if (!FLAGS_quiet) std::printf("%s: frame %s done in %.2f s\n", kTool, id.c_str(), Now() - t0);
   }

@@ -109,6 +109,43 @@ TEST_F(DlfRunTest, VelodyneScansWithCalibration) {
   EXPECT_LE(j["lidar_points"][0].get<int>(), 1500);
 }
 
+TEST_F(DlfRunTest, KittiRawDriveGivesTheVelodyneDatasetResult) {
+  // The same frame pair as a KITTI raw drive (date-level calibration, image_02/data and
+  // velodyne_points/data) and as a dataset root with velodyne scans only.
+  const std::string root = dir() + "/velo_only";
+  CopyTree(data(), root);
+  fs::remove_all(root + "/lidar_0");
+  fs::remove_all(root + "/lidar_1");
+  const std::string date = dir() + "/2011_09_26", drive = date + "/2011_09_26_drive_0001_sync";
+  fs::create_directories(drive + "/image_02/data");
+  fs::create_directories(drive + "/velodyne_points/data");
+  fs::copy_file(root + "/calib_cam_to_cam/000000.txt", date + "/calib_cam_to_cam.txt");
+  fs::copy_file(root + "/calib_velo_to_cam/000000.txt", date + "/calib_velo_to_cam.txt");
+  fs::copy_file(root + "/image_2/000000_10.png", drive + "/image_02/data/0000000000.png");
+  fs::copy_file(root + "/image_2/000000_11.png", drive + "/image_02/data/0000000001.png");
+  fs::copy_file(root + "/velodyne/000000_10.bin", drive + "/velodyne_points/data/0000000000.bin");
+  fs::copy_file(root + "/velodyne/000000_11.bin", drive + "/velodyne_points/data/0000000001.bin");
+  const std::string fast = FastFlags(dir()) + " --methods conventional,conventional_refined --pfm=false --ply=false";
+  const std::string ds_out = dir() + "/out_velo_ds", raw_out = dir() + "/out_raw";
+  ToolRun r = RunTool("dlf-run", "--root " + root + " --frames 000000 --out " + ds_out + " " + fast, dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  r = RunTool("dlf-run", "--kitti_raw " + drive + " --frames 0-0 --out " + raw_out + " " + fast, dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  for (const char* m : {"conventional", "conventional_refined"})
+    for (const char* sub : {"disp_0", "disp_1", "flow"}) {
+      const std::string a = ReadText(ds_out + "/" + m + "/" + sub + "/000000_10.png");
+      const std::string b = ReadText(raw_out + "/" + m + "/" + sub + "/0000000000_10.png");
+      EXPECT_FALSE(a.empty());
+      EXPECT_EQ(a, b) << m << "/" << sub << " differs between the raw drive and the dataset root";
+    }
+  // A drive whose last image has no scan is refused before anything is written.
+  fs::copy_file(root + "/image_2/000000_11.png", drive + "/image_02/data/0000000002.png");
+  r = RunTool("dlf-run", "--kitti_raw " + drive + " --out " + dir() + "/out_raw_bad " + fast, dir());
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("0000000002.bin"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir() + "/out_raw_bad"));
+}
+
 TEST_F(DlfRunTest, BadInputIsOneLineAndWritesNothing) {
   const std::string conv = FastFlags(dir()) + " --methods conventional";
   ExpectError("--root " + dir() + "/nope " + conv, dir() + "/nope", dir() + "/e_root");
