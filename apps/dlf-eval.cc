@@ -41,15 +41,8 @@ namespace {
 constexpr const char* kTool = "dlf-eval";
 namespace fs = std::filesystem;
 
-bool IsDir(const std::string& p) {
-  std::error_code ec;
-  return fs::is_directory(p, ec);
-}
-bool IsFile(const std::string& p) {
-  std::error_code ec;
-  return fs::is_regular_file(p, ec);
-}
-
+using dlf::IsDir;
+using dlf::IsFile;
 using dlf::SizeText;
 
 // Reads `folder/<id>_10.png` as a disparity into *out when the folder exists.

@@ -33,6 +33,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 
 DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");
 DEFINE_string(kitti_raw, "", "a KITTI raw drive, DATE/DATE_drive_NNNN_sync (image_02, velodyne_points, the date's calibration)");
@@ -134,11 +135,11 @@ static int ToolMain(int argc, char** argv) {
   dlf::pipeline::OutputOptions output;
   Check(dlf::apps::MakeOptions(CollectRunFlags(), &options, &output));
 
-  // Check every input before anything is written.
+  // One loader per input mode; every frame is loaded and checked before anything is written.
   std::optional<dlf::Dataset> ds;
-  std::vector<std::string> ids;
-  std::optional<dlf::Frame> explicit_frame;
   std::optional<dlf::KittiRawDrive> drive;
+  std::vector<std::string> ids;
+  std::function<dlf::Result<dlf::Frame>(const std::string&)> load;
   if (raw_mode) {
     auto d = dlf::KittiRawDrive::Open(FLAGS_kitti_raw);
     if (!d.ok()) Fail(kTool, d.message());
@@ -146,21 +147,10 @@ static int ToolMain(int argc, char** argv) {
     auto sel = drive->Select(dlf::apps::SplitCommaList(FLAGS_frames));
     if (!sel.ok()) Fail(kTool, sel.message());
     ids = *sel;
-    for (const std::string& id : ids) {
-      auto frame = drive->Load(id);
-      if (!frame.ok()) Fail(kTool, frame.message());
-      auto in = dlf::pipeline::MakeFrameInput(*frame);
-      if (!in.ok()) Fail(kTool, "frame " + id + ": " + in.message());
-      Check(in->Validate().WithContext("frame " + id));
-    }
+    load = [&](const std::string& id) { return drive->Load(id); };
   } else if (explicit_mode) {
-    auto f = ExplicitFrame();
-    if (!f.ok()) Fail(kTool, f.message());
-    auto in = dlf::pipeline::MakeFrameInput(*f);
-    if (!in.ok()) Fail(kTool, in.message());
-    Check(in->Validate());
-    explicit_frame = std::move(*f);
     ids.push_back(FLAGS_id);
+    load = [](const std::string&) { return ExplicitFrame(); };
   } else {
     auto d = dlf::Dataset::Open(FLAGS_root);
     if (!d.ok()) Fail(kTool, d.message());
@@ -168,13 +158,14 @@ static int ToolMain(int argc, char** argv) {
     auto sel = ds->Select(dlf::apps::SplitCommaList(FLAGS_frames));
     if (!sel.ok()) Fail(kTool, sel.message());
     ids = *sel;
-    for (const std::string& id : ids) {
-      auto frame = ds->Load(id, /*load_ground_truth=*/true);
-      if (!frame.ok()) Fail(kTool, frame.message());
-      auto in = dlf::pipeline::MakeFrameInput(*frame);
-      if (!in.ok()) Fail(kTool, in.message());
-      Check(in->Validate().WithContext("frame " + id));
-    }
+    load = [&](const std::string& id) { return ds->Load(id, /*load_ground_truth=*/true); };
+  }
+  for (const std::string& id : ids) {
+    auto frame = load(id);
+    if (!frame.ok()) Fail(kTool, frame.message());
+    auto in = dlf::pipeline::MakeFrameInput(*frame);
+    if (!in.ok()) Fail(kTool, "frame " + id + ": " + in.message());
+    Check(in->Validate().WithContext("frame " + id));
   }
   auto pipe = dlf::pipeline::Pipeline::Create(options);
   if (!pipe.ok()) Fail(kTool, pipe.message());
@@ -187,15 +178,9 @@ static int ToolMain(int argc, char** argv) {
   for (const std::string& id : ids) {
     const double t0 = Now();
     bool has_gt = false;
-    if (explicit_frame) {
-      Check(dlf::apps::RunFrame(**pipe, *explicit_frame, FLAGS_out, output, &evaluator, &has_gt));
-    } else if (drive) {
-      auto frame = drive->Load(id);
-      if (!frame.ok()) Fail(kTool, frame.message());
-      Check(dlf::apps::RunFrame(**pipe, *frame, FLAGS_out, output, &evaluator, &has_gt));
-    } else {
-      Check(dlf::apps::RunDatasetFrame(**pipe, *ds, id, FLAGS_out, output, &evaluator, &has_gt));
-    }
+    auto frame = load(id);
+    if (!frame.ok()) Fail(kTool, frame.message());
+    Check(dlf::apps::RunFrame(**pipe, *frame, FLAGS_out, output, &evaluator, &has_gt));
     gt_frames += has_gt ? 1 : 0;
     if (!FLAGS_quiet) std::printf("%s: frame %s done in %.2f s\n", kTool, id.c_str(), Now() - t0);
   }

@@ -1,4 +1,5 @@
 #include <dlf/core/dataset.h>
+#include <dlf/core/file_util.h>
 
 #include <dlf/core/kitti_png.h>
 
@@ -12,11 +13,6 @@ namespace dlf {
 namespace {
 
 namespace fs = std::filesystem;
-
-bool IsFile(const std::string& path) {
-  std::error_code ec;
-  return fs::is_regular_file(path, ec);
-}
 
 bool EndsWith(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;

@@ -13,6 +13,16 @@
 
 namespace dlf {
 
+bool IsFile(const std::string& path) {
+  std::error_code ec;
+  return !path.empty() && std::filesystem::is_regular_file(path, ec);
+}
+
+bool IsDir(const std::string& path) {
+  std::error_code ec;
+  return !path.empty() && std::filesystem::is_directory(path, ec);
+}
+
 Status ReadFileBytes(const std::string& path, std::vector<unsigned char>* bytes) {
   std::ifstream f(path, std::ios::binary);
   if (!f) return Status::Error(path + ": cannot open for reading (" + std::strerror(errno) + ")");

@@ -1,6 +1,8 @@
 #include <dlf/core/kitti_raw.h>
+#include <dlf/core/file_util.h>
 
 #include <dlf/core/kitti_png.h>
+#include <dlf/core/util.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -11,11 +13,6 @@ namespace dlf {
 namespace fs = std::filesystem;
 
 namespace {
-
-bool IsFile(const std::string& p) {
-  std::error_code ec;
-  return fs::is_regular_file(p, ec);
-}
 
 std::string ImagePath(const std::string& dir, const std::string& stem) { return dir + "/image_02/data/" + stem + ".png"; }
 std::string ScanPath(const std::string& dir, const std::string& stem) { return dir + "/velodyne_points/data/" + stem + ".bin"; }
@@ -98,9 +95,8 @@ Result<Frame> KittiRawDrive::Load(const std::string& id) const {
   Result<cv::Mat> i1 = ReadRgbImage(ImagePath(dir_, next));
   if (!i1.ok()) return i1.status();
   if (i0->size() != i1->size())
-    return Status::Error(ImagePath(dir_, next) + ": size " + std::to_string(i1->cols) + "x" + std::to_string(i1->rows) +
-                         " differs from " + ImagePath(dir_, id) + " (" + std::to_string(i0->cols) + "x" +
-                         std::to_string(i0->rows) + ")");
+    return Status::Error(ImagePath(dir_, next) + ": size " + SizeText(*i1) + " differs from " + ImagePath(dir_, id) +
+                         " (" + SizeText(*i0) + ")");
   f.image0 = std::move(*i0);
   f.image1 = std::move(*i1);
   f.velodyne0_path = ScanPath(dir_, id);

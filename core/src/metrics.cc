@@ -531,6 +531,8 @@ Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlo
     return Status::Error("LiDAR points belong to a " + std::to_string(points.width) + "x" +
                          std::to_string(points.height) + " image but the planes are " +
                          std::to_string(size.width) + "x" + std::to_string(size.height));
+  // Disparity of a point at max_depth_m: nearer points have larger disparities.
+  const double d_min = camera.fx * camera.baseline / max_depth_m;
   SparseCounts sc;
   for (const LidarPoint& p : points.points) {
     ++sc.points;
@@ -561,8 +563,6 @@ Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlo
     s.outlier = s0.outlier || s1.outlier || sf.outlier;
     s.error = std::sqrt(du * du + dv * dv + s0.error * s0.error + s1.error * s1.error);
     Tally(&sc.metric[3], s, o0);
-    // Disparity of a point at max_depth_m: nearer points have larger disparities.
-    const double d_min = camera.fx * camera.baseline / max_depth_m;
     if (!(g0 > 0 && g1 > 0) || g0 < d_min || g1 < d_min) continue;
     const cv::Vec3d mg = BackProject(c + double(gu), r + double(gv), g1, camera) - BackProject(c, r, g0, camera);
     PixelScore s3;

@@ -1,5 +1,6 @@
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/core/util.h>
+#include <dlf/core/file_util.h>
 
 #include <dlfcn.h>
 
@@ -31,11 +32,6 @@ namespace {
 namespace fs = std::filesystem;
 
 using dlf::Now;
-
-bool IsFile(const std::string& p) {
-  std::error_code ec;
-  return !p.empty() && fs::is_regular_file(p, ec);
-}
 
 using dlf::SizeText;
 

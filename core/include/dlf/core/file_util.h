@@ -1,4 +1,4 @@
-// File helpers shared by every writer: atomic writes and whole-file reads.
+// File helpers shared by every reader and writer: existence tests, atomic writes, whole-file reads.
 #pragma once
 
 #include <dlf/core/status.h>
@@ -9,6 +9,11 @@
 #include <vector>
 
 namespace dlf {
+
+/// True when `path` is a regular file (following links); false for "" and on any error.
+bool IsFile(const std::string& path);
+/// True when `path` is a folder (following links); false on any error.
+bool IsDir(const std::string& path);
 
 /// Reads a whole file into `bytes`. Errors name the path.
 Status ReadFileBytes(const std::string& path, std::vector<unsigned char>* bytes);
