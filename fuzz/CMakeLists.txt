@@ -1,5 +1,5 @@
 # libFuzzer targets, one per reader of untrusted bytes (scripts/fuzz.sh builds and runs them).
-set(DLF_FUZZ_TARGETS kitti_png pfm flo velodyne ply calibration safetensors tf_bundle summary_json)
+set(DLF_FUZZ_TARGETS kitti_png pfm flo velodyne ply pcd rig calibration safetensors tf_bundle summary_json)
 foreach(t ${DLF_FUZZ_TARGETS})
   add_executable(fuzz_${t} fuzz_${t}.cc)
   target_link_libraries(fuzz_${t} PRIVATE dlf::dlf)

@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER_TARGET=${1:-60}
 shift || true
-ALL=(kitti_png pfm flo velodyne ply calibration safetensors tf_bundle summary_json)
+ALL=(kitti_png pfm flo velodyne ply pcd rig calibration safetensors tf_bundle summary_json)
 TARGETS=("$@")
 [ ${#TARGETS[@]} -eq 0 ] && TARGETS=("${ALL[@]}")
 BUILD=${FUZZ_BUILD_DIR:-build-fuzz}
@@ -52,6 +52,18 @@ if [ ! -f "$BUILD/corpus/ply/seed.ply" ]; then
   mkdir -p "$BUILD/corpus/ply"
   printf 'ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n' \
     > "$BUILD/corpus/ply/seed.ply"
+fi
+if [ ! -f "$BUILD/corpus/pcd/seed.pcd" ]; then
+  mkdir -p "$BUILD/corpus/pcd"
+  printf 'VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 2\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 2\nDATA ascii\n1 2 3 0.5\nnan nan nan 0\n' \
+    > "$BUILD/corpus/pcd/seed.pcd"
+  printf 'VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n\x00\x00\x80\x3f\x00\x00\x00\x40\x00\x00\x40\x40' \
+    > "$BUILD/corpus/pcd/seed_binary.pcd"
+fi
+if [ ! -f "$BUILD/corpus/rig/seed.json" ]; then
+  mkdir -p "$BUILD/corpus/rig"
+  printf '{"camera": {"width": 64, "height": 48, "fx": 50, "fy": 50, "cx": 32, "cy": 24, "distortion": [0.1, 0, 0, 0]}, "camera_from_lidar": [[0,-1,0,0],[0,0,-1,0],[1,0,0,0]]}\n' \
+    > "$BUILD/corpus/rig/seed.json"
 fi
 
 status=0
