@@ -1,6 +1,9 @@
-// dlf-batch: the pipeline over a whole KITTI-layout dataset, resumable and shardable.
+// dlf-batch: the pipeline over a whole dataset or drive (sequence mode: the model is loaded
+// once), resumable and shardable.
 //
 //   dlf-batch --root DIR --out OUT [--frames ...] [--shard I --num_shards N] [--methods all]
+//   dlf-batch --kitti_raw DATE/DATE_drive_NNNN_sync --out OUT [--frames A-B]
+//   dlf-batch --rig RIG.json --images DIR --scans DIR --out OUT
 //   dlf-batch --root DIR --out OUT --evaluate_only        (the table over every frame, after
 //                                                          all shards have finished)
 //
@@ -31,8 +34,8 @@
 #include <chrono>
 #include <cstdio>
 
-DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");
-DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
+DLF_DEFINE_SOURCE_FLAGS()
+DEFINE_string(frames, "", "comma-separated frame ids, with --kitti_raw or --rig also ranges A-B (default: every frame found)");
 DEFINE_string(out, "", "output folder");
 DEFINE_int32(shard, 0, "index of this shard, 0 <= shard < num_shards");
 DEFINE_int32(num_shards, 1, "number of shards the frame list is split into");
@@ -77,9 +80,12 @@ void Progress(int done, int total, int skipped, int computed, double compute_sec
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-batch", "dlf-batch --root DIR --out OUT [--shard I --num_shards N] [--evaluate_only]", &argc, &argv);
+  dlf::apps::ParseFlags("dlf-batch",
+                        "dlf-batch (--root DIR | --kitti_raw DRIVE_sync | --rig RIG.json --images DIR --scans DIR) "
+                        "--out OUT [--shard I --num_shards N] [--evaluate_only]",
+                        &argc, &argv);
   using dlf::apps::Fail;
-  if (FLAGS_root.empty() || FLAGS_out.empty()) Fail(kTool, "--root and --out are required");
+  if (FLAGS_out.empty()) Fail(kTool, "--out is required");
   if (FLAGS_num_shards < 1) Fail(kTool, "--num_shards must be >= 1 (got " + std::to_string(FLAGS_num_shards) + ")");
   if (FLAGS_shard < 0 || FLAGS_shard >= FLAGS_num_shards)
     Fail(kTool, "--shard must be in [0, " + std::to_string(FLAGS_num_shards) + ") (got " + std::to_string(FLAGS_shard) + ")");
@@ -88,9 +94,10 @@ static int ToolMain(int argc, char** argv) {
   dlf::pipeline::PipelineOptions options;
   dlf::pipeline::OutputOptions output;
   Check(dlf::apps::MakeOptions(CollectRunFlags(), &options, &output));
-  auto ds = dlf::Dataset::Open(FLAGS_root);
-  if (!ds.ok()) Fail(kTool, ds.message());
-  auto sel = ds->Select(dlf::apps::SplitCommaList(FLAGS_frames));
+  auto src = dlf::OpenFrameSource(CollectSourceSpec());
+  if (!src.ok()) Fail(kTool, src.message());
+  const dlf::FrameSource& source = **src;
+  auto sel = source.Select(dlf::apps::SplitCommaList(FLAGS_frames));
   if (!sel.ok()) Fail(kTool, sel.message());
   std::vector<std::string> ids;
   for (size_t i = 0; i < sel->size(); ++i)
@@ -120,7 +127,7 @@ static int ToolMain(int argc, char** argv) {
       const double t0 = Now();
       bool has_gt = false;
       dlf::Status s = dlf::apps::CatchAsStatus("frame " + id, [&] {
-        return dlf::apps::RunDatasetFrame(*pipe, *ds, id, FLAGS_out, output, nullptr, &has_gt);
+        return dlf::apps::RunSourceFrame(*pipe, source, id, FLAGS_out, output, nullptr, &has_gt);
       });
       if (!s.ok()) {
         if (!FLAGS_keep_going) Fail(kTool, s.message());
@@ -138,7 +145,7 @@ static int ToolMain(int argc, char** argv) {
     if (!dlf::pipeline::FrameOutputsComplete(FLAGS_out, id, options.methods))
       Fail(kTool, "frame " + id + ": outputs in " + FLAGS_out + " are incomplete (run dlf-batch without --evaluate_only first)");
     bool has_gt = false;
-    Check(dlf::apps::EvaluateWrittenFrame(*ds, id, FLAGS_out, &evaluator, &has_gt));
+    Check(dlf::apps::EvaluateWrittenFrame(source, id, FLAGS_out, &evaluator, &has_gt));
     gt_frames += has_gt ? 1 : 0;
   }
   if (gt_frames > 0) {

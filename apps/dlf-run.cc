@@ -3,6 +3,7 @@
 //
 //   dlf-run --root DIR [--frames ID,...] --out OUT [--methods all] [--model FILE]
 //   dlf-run --kitti_raw DATE/DATE_drive_NNNN_sync [--frames A-B,...] --out OUT
+//   dlf-run --rig RIG.json --images DIR --scans DIR [--frames ...] --out OUT
 //   dlf-run --image0 A.png --image1 B.png (--lidar0 D0.png --lidar1 D1.png |
 //           --velodyne0 S0.bin --velodyne1 S1.bin --calib_cam_to_cam C.txt --calib_velo_to_cam V.txt)
 //           [--id 000000] --out OUT
@@ -22,7 +23,7 @@
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
-#include <dlf/core/kitti_raw.h>
+#include <dlf/core/frame_source.h>
 #include <dlf/pipeline/demo_weights.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/core/util.h>
@@ -35,9 +36,8 @@
 #include <filesystem>
 #include <functional>
 
-DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");
-DEFINE_string(kitti_raw, "", "a KITTI raw drive, DATE/DATE_drive_NNNN_sync (image_02, velodyne_points, the date's calibration)");
-DEFINE_string(frames, "", "comma-separated frame ids, with --kitti_raw also ranges A-B of frame numbers (default: every frame)");
+DLF_DEFINE_SOURCE_FLAGS()
+DEFINE_string(frames, "", "comma-separated frame ids, with --kitti_raw or --rig also ranges A-B of frame numbers (default: every frame)");
 DEFINE_string(out, "", "output folder");
 DEFINE_string(image0, "", "explicit input: image at t");
 DEFINE_string(image1, "", "explicit input: image at t+1");
@@ -119,6 +119,7 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
 static int ToolMain(int argc, char** argv) {
   dlf::apps::ParseFlags("dlf-run", 
       "dlf-run --root DIR [--frames ID,...] --out OUT   or   dlf-run --kitti_raw DRIVE_sync [--frames A-B] --out OUT   or   "
+      "dlf-run --rig RIG.json --images DIR --scans DIR --out OUT   or   "
       "dlf-run --image0 .. --image1 .. --lidar0 .. --lidar1 .. --out OUT", &argc, &argv);
   using dlf::apps::Fail;
   if (!FLAGS_write_demo_weights.empty()) {
@@ -127,38 +128,31 @@ static int ToolMain(int argc, char** argv) {
   }
   if (FLAGS_out.empty()) Fail(kTool, "--out is required");
   const bool explicit_mode = !FLAGS_image0.empty() || !FLAGS_image1.empty();
-  const bool raw_mode = !FLAGS_kitti_raw.empty();
-  if (int(explicit_mode) + int(raw_mode) + int(!FLAGS_root.empty()) != 1)
-    Fail(kTool, "give one of --root, --kitti_raw or --image0/--image1");
+  const dlf::FrameSourceSpec spec = CollectSourceSpec();
+  const bool source_mode = !spec.root.empty() || !spec.kitti_raw.empty() || !spec.rig.empty() ||
+                           !spec.images.empty() || !spec.scans.empty();
+  if (explicit_mode == source_mode)
+    Fail(kTool, "give one of --root, --kitti_raw, --rig (with --images, --scans) or --image0/--image1");
 
   dlf::pipeline::PipelineOptions options;
   dlf::pipeline::OutputOptions output;
   Check(dlf::apps::MakeOptions(CollectRunFlags(), &options, &output));
 
-  // One loader per input mode; every frame is loaded and checked before anything is written.
-  std::optional<dlf::Dataset> ds;
-  std::optional<dlf::KittiRawDrive> drive;
+  // One loader for every input mode; every frame is loaded and checked before anything is written.
+  std::unique_ptr<dlf::FrameSource> source;
   std::vector<std::string> ids;
   std::function<dlf::Result<dlf::Frame>(const std::string&)> load;
-  if (raw_mode) {
-    auto d = dlf::KittiRawDrive::Open(FLAGS_kitti_raw);
-    if (!d.ok()) Fail(kTool, d.message());
-    drive = std::move(*d);
-    auto sel = drive->Select(dlf::apps::SplitCommaList(FLAGS_frames));
-    if (!sel.ok()) Fail(kTool, sel.message());
-    ids = *sel;
-    load = [&](const std::string& id) { return drive->Load(id); };
-  } else if (explicit_mode) {
+  if (explicit_mode) {
     ids.push_back(FLAGS_id);
     load = [](const std::string&) { return ExplicitFrame(); };
   } else {
-    auto d = dlf::Dataset::Open(FLAGS_root);
-    if (!d.ok()) Fail(kTool, d.message());
-    ds = std::move(*d);
-    auto sel = ds->Select(dlf::apps::SplitCommaList(FLAGS_frames));
+    auto s = dlf::OpenFrameSource(spec);
+    if (!s.ok()) Fail(kTool, s.message());
+    source = std::move(*s);
+    auto sel = source->Select(dlf::apps::SplitCommaList(FLAGS_frames));
     if (!sel.ok()) Fail(kTool, sel.message());
     ids = *sel;
-    load = [&](const std::string& id) { return ds->Load(id, /*load_ground_truth=*/true); };
+    load = [&](const std::string& id) { return source->Load(id, /*load_ground_truth=*/true); };
   }
   for (const std::string& id : ids) {
     auto frame = load(id);

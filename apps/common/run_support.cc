@@ -91,16 +91,17 @@ Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string&
   return Status::Ok();
 }
 
-Status RunDatasetFrame(pipeline::Pipeline& pipe, const Dataset& dataset, const std::string& id, const std::string& out,
-                       const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt) {
-  auto frame = dataset.Load(id, /*load_ground_truth=*/true);
+Status RunSourceFrame(pipeline::Pipeline& pipe, const FrameSource& source, const std::string& id,
+                      const std::string& out, const pipeline::OutputOptions& output,
+                      pipeline::MethodEvaluator* evaluator, bool* has_gt) {
+  auto frame = source.Load(id, /*load_ground_truth=*/true);
   if (!frame.ok()) return frame.status();
   return RunFrame(pipe, *frame, out, output, evaluator, has_gt);
 }
 
-Status EvaluateWrittenFrame(const Dataset& dataset, const std::string& id, const std::string& out,
+Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id, const std::string& out,
                             pipeline::MethodEvaluator* evaluator, bool* has_gt) {
-  auto frame = dataset.Load(id, /*load_ground_truth=*/true);
+  auto frame = source.Load(id, /*load_ground_truth=*/true);
   if (!frame.ok()) return frame.status();
   *has_gt = frame->gt.has_value();
   if (!*has_gt) return Status::Ok();

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <dlf/core/dataset.h>
+#include <dlf/core/frame_source.h>
 #include <dlf/core/status.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>
@@ -27,11 +28,12 @@ struct RunFlags {
 /// PipelineOptions and OutputOptions from the flag values; errors name the flag.
 Status MakeOptions(const RunFlags& flags, pipeline::PipelineOptions* options, pipeline::OutputOptions* output);
 
-/// Loads frame `id` (with ground truth), runs it, writes its outputs under `out` and, when the
-/// frame has ground truth, adds it to `evaluator` (may be null). `*has_gt` tells which.
-/// Errors are prefixed with "frame <id>".
-Status RunDatasetFrame(pipeline::Pipeline& pipe, const Dataset& dataset, const std::string& id, const std::string& out,
-                       const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt);
+/// Loads frame `id` of `source` (with ground truth), runs it, writes its outputs under `out`
+/// and, when the frame has ground truth, adds it to `evaluator` (may be null). `*has_gt`
+/// tells which. Errors are prefixed with "frame <id>".
+Status RunSourceFrame(pipeline::Pipeline& pipe, const FrameSource& source, const std::string& id,
+                      const std::string& out, const pipeline::OutputOptions& output,
+                      pipeline::MethodEvaluator* evaluator, bool* has_gt);
 
 /// Runs a loaded Frame (explicit files or a dataset frame): same as above.
 /// Prints a warning line to stderr for each time whose LiDAR had out-of-range points dropped.
@@ -42,7 +44,7 @@ Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string&
 
 /// Re-evaluates frame `id` from the PNGs written under `out` (for frames processed by an earlier
 /// run), and adds the time recorded in its summary. `*has_gt` false when the frame has none.
-Status EvaluateWrittenFrame(const Dataset& dataset, const std::string& id, const std::string& out,
+Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id, const std::string& out,
                             pipeline::MethodEvaluator* evaluator, bool* has_gt);
 
 /// Writes <out>/<basename>.md (dense and sparse tables) and <out>/metrics.json; returns the Markdown.
@@ -51,6 +53,25 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
                                  const std::string& basename = "metrics");
 
 }  // namespace dlf::apps
+
+/// Defines the frame-source flags (--root, --kitti_raw, --rig, --images, --scans) in a tool's
+/// translation unit and CollectSourceSpec().
+#define DLF_DEFINE_SOURCE_FLAGS()                                                                         \
+  DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");                                       \
+  DEFINE_string(kitti_raw, "",                                                                            \
+                "a KITTI raw drive, DATE/DATE_drive_NNNN_sync (image_02, velodyne_points, the date's calibration)"); \
+  DEFINE_string(rig, "", "a rig file (JSON: camera, distortion, camera_from_lidar; README 'Your own rig'), with --images and --scans"); \
+  DEFINE_string(images, "", "with --rig: folder of images (consecutive pairs by name)");                  \
+  DEFINE_string(scans, "", "with --rig: folder of scans (.bin, .ply or .pcd) named like the images");     \
+  static dlf::FrameSourceSpec CollectSourceSpec() {                                                       \
+    dlf::FrameSourceSpec s;                                                                               \
+    s.root = FLAGS_root;                                                                                  \
+    s.kitti_raw = FLAGS_kitti_raw;                                                                        \
+    s.rig = FLAGS_rig;                                                                                    \
+    s.images = FLAGS_images;                                                                              \
+    s.scans = FLAGS_scans;                                                                                \
+    return s;                                                                                             \
+  }
 
 /// Defines the pipeline flags in a tool's translation unit and CollectRunFlags().
 #define DLF_DEFINE_PIPELINE_FLAGS()                                                                       \

@@ -113,6 +113,7 @@ Result<Frame> Dataset::Load(const std::string& id, bool load_ground_truth) const
   if (!img1.ok()) return img1.status();
   f.image0 = std::move(*img0);
   f.image1 = std::move(*img1);
+  f.image0_path = img0_path;
   const cv::Size size0 = f.image0.size();
   DLF_RETURN_IF_ERROR(CheckSize(img1_path, f.image1, img0_path, size0));
   const cv::Size size1 = f.image1.size();

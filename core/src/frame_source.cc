@@ -1,11 +1,14 @@
-#include <dlf/core/kitti_raw.h>
-#include <dlf/core/file_util.h>
+#include <dlf/core/frame_source.h>
 
+#include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
+#include <dlf/core/lidar_scan.h>
 #include <dlf/core/util.h>
 
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
+#include <map>
 #include <set>
 #include <system_error>
 
@@ -14,9 +17,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string ImagePath(const std::string& dir, const std::string& stem) { return dir + "/image_02/data/" + stem + ".png"; }
-std::string ScanPath(const std::string& dir, const std::string& stem) { return dir + "/velodyne_points/data/" + stem + ".bin"; }
-
 // The frame number of a stem of digits; -1 when it is not one.
 long long FrameNumber(const std::string& s) {
   if (s.empty() || s.size() > 12 || !std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; }))
@@ -24,50 +24,117 @@ long long FrameNumber(const std::string& s) {
   return std::stoll(s);
 }
 
-}  // namespace
+std::string LowerExt(const fs::path& p) {
+  std::string e = p.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
+  return e;
+}
 
-Result<KittiRawDrive> KittiRawDrive::Open(const std::string& drive_dir) {
-  std::error_code ec;
-  if (!fs::is_directory(drive_dir, ec)) return Status::Error(drive_dir + ": not a folder (expected DATE/DATE_drive_NNNN_sync)");
-  KittiRawDrive d;
-  d.dir_ = fs::path(drive_dir).lexically_normal().string();
-  if (!d.dir_.empty() && d.dir_.back() == '/') d.dir_.pop_back();
-  for (const char* sub : {"/image_02/data", "/velodyne_points/data"})
-    if (!fs::is_directory(d.dir_ + sub, ec)) return Status::Error(d.dir_ + sub + ": folder not found (KITTI raw layout)");
-  const fs::path date = fs::path(d.dir_).parent_path();
-  d.calib_cam_to_cam_ = (date / "calib_cam_to_cam.txt").string();
-  d.calib_velo_to_cam_ = (date / "calib_velo_to_cam.txt").string();
-  for (const std::string& c : {d.calib_cam_to_cam_, d.calib_velo_to_cam_})
-    if (!IsFile(c)) return Status::Error(c + ": calibration file not found (the drive's date folder must hold it)");
-  for (const auto& e : fs::directory_iterator(d.dir_ + "/image_02/data", ec))
-    if (e.is_regular_file() && e.path().extension() == ".png") d.stems_.push_back(e.path().stem().string());
-  if (ec) return Status::Error(d.dir_ + "/image_02/data: cannot be listed: " + ec.message());
-  std::sort(d.stems_.begin(), d.stems_.end());
-  if (d.stems_.size() < 2)
-    return Status::Error(d.dir_ + "/image_02/data: " + std::to_string(d.stems_.size()) + " image(s); a frame pair needs two");
-  for (const std::string& s : d.stems_)
-    if (!IsFile(ScanPath(d.dir_, s)))
-      return Status::Error(ScanPath(d.dir_, s) + ": scan missing for image " + ImagePath(d.dir_, s) +
-                           " (every image needs its velodyne scan)");
-  d.ids_.assign(d.stems_.begin(), d.stems_.end() - 1);
+std::string Normal(const std::string& dir) {
+  std::string d = fs::path(dir).lexically_normal().string();
+  while (d.size() > 1 && d.back() == '/') d.pop_back();
   return d;
 }
 
-Result<std::vector<std::string>> KittiRawDrive::Select(const std::vector<std::string>& requested) const {
+// Files of `dir` whose lower-case extension is in `exts`, by stem. Two files of one stem are
+// an error.
+Status ListByStem(const std::string& dir, const std::vector<std::string>& exts, std::map<std::string, std::string>* out) {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (!e.is_regular_file()) continue;
+    if (std::find(exts.begin(), exts.end(), LowerExt(e.path())) == exts.end()) continue;
+    const std::string stem = e.path().stem().string();
+    const std::string name = e.path().filename().string();
+    auto [it, inserted] = out->emplace(stem, name);
+    if (!inserted)
+      return Status::Error(dir + ": two files of stem '" + stem + "' (" + it->second + ", " + name + "); keep one");
+  }
+  if (ec) return Status::Error(dir + ": cannot be listed: " + ec.message());
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<ImageScanSequence> ImageScanSequence::OpenKittiRaw(const std::string& drive_dir) {
+  std::error_code ec;
+  if (!fs::is_directory(drive_dir, ec))
+    return Status::Error(drive_dir + ": not a folder (expected DATE/DATE_drive_NNNN_sync)");
+  ImageScanSequence s;
+  s.what_ = "KITTI raw drive";
+  s.dir_ = Normal(drive_dir);
+  s.images_dir_ = s.dir_ + "/image_02/data";
+  s.scans_dir_ = s.dir_ + "/velodyne_points/data";
+  for (const std::string& sub : {s.images_dir_, s.scans_dir_})
+    if (!fs::is_directory(sub, ec)) return Status::Error(sub + ": folder not found (KITTI raw layout)");
+  const fs::path date = fs::path(s.dir_).parent_path();
+  s.calib_cam_to_cam_ = (date / "calib_cam_to_cam.txt").string();
+  s.calib_velo_to_cam_ = (date / "calib_velo_to_cam.txt").string();
+  for (const std::string& c : {s.calib_cam_to_cam_, s.calib_velo_to_cam_})
+    if (!IsFile(c)) return Status::Error(c + ": calibration file not found (the drive's date folder must hold it)");
+  std::map<std::string, std::string> images, scans;
+  DLF_RETURN_IF_ERROR(ListByStem(s.images_dir_, {".png"}, &images));
+  DLF_RETURN_IF_ERROR(ListByStem(s.scans_dir_, {".bin"}, &scans));
+  if (images.size() < 2)
+    return Status::Error(s.images_dir_ + ": " + std::to_string(images.size()) + " image(s); a frame pair needs two");
+  for (const auto& [stem, name] : images) {
+    auto it = scans.find(stem);
+    if (it == scans.end())
+      return Status::Error(s.scans_dir_ + "/" + stem + ".bin: scan missing for image " + s.images_dir_ + "/" + name +
+                           " (every image needs its velodyne scan)");
+    s.stems_.push_back(stem);
+    s.image_files_.push_back(name);
+    s.scan_files_.push_back(it->second);
+  }
+  s.ids_.assign(s.stems_.begin(), s.stems_.end() - 1);
+  return s;
+}
+
+Result<ImageScanSequence> ImageScanSequence::OpenRigFolder(const std::string& rig_file, const std::string& images_dir,
+                                                           const std::string& scans_dir) {
+  std::error_code ec;
+  if (!IsFile(rig_file)) return Status::Error(rig_file + ": rig file not found");
+  for (const std::string& d : {images_dir, scans_dir})
+    if (!fs::is_directory(d, ec)) return Status::Error(d + ": not a folder");
+  ImageScanSequence s;
+  s.what_ = "rig folder";
+  s.dir_ = Normal(images_dir);
+  s.images_dir_ = s.dir_;
+  s.scans_dir_ = Normal(scans_dir);
+  s.rig_file_ = rig_file;
+  std::map<std::string, std::string> images, scans;
+  DLF_RETURN_IF_ERROR(
+      ListByStem(s.images_dir_, {".png", ".jpg", ".jpeg", ".ppm", ".bmp", ".tif", ".tiff"}, &images));
+  DLF_RETURN_IF_ERROR(ListByStem(s.scans_dir_, LidarScanExtensions(), &scans));
+  if (images.size() < 2)
+    return Status::Error(s.images_dir_ + ": " + std::to_string(images.size()) + " image(s); a frame pair needs two");
+  for (const auto& [stem, name] : images) {
+    auto it = scans.find(stem);
+    if (it == scans.end())
+      return Status::Error(s.scans_dir_ + ": no scan " + stem + ".bin, .ply or .pcd for image " + s.images_dir_ + "/" +
+                           name + " (" + std::to_string(scans.size()) + " scans for " +
+                           std::to_string(images.size()) + " images; every image needs its scan)");
+    s.stems_.push_back(stem);
+    s.image_files_.push_back(name);
+    s.scan_files_.push_back(it->second);
+  }
+  s.ids_.assign(s.stems_.begin(), s.stems_.end() - 1);
+  return s;
+}
+
+Result<std::vector<std::string>> ImageScanSequence::Select(const std::vector<std::string>& requested) const {
   if (requested.empty()) return ids_;
   std::vector<std::string> out;
   std::set<std::string> seen;
   auto add = [&](const std::string& id) -> Status {
     if (!std::binary_search(ids_.begin(), ids_.end(), id))
-      return Status::Error(dir_ + ": frame '" + id + "' is not the first frame of a pair (image_02/data/" + id +
-                           ".png and the next image)");
+      return Status::Error(dir_ + ": frame '" + id + "' is not the first frame of a pair (an image and the next one)");
     if (!seen.insert(id).second) return Status::Error(dir_ + ": frame '" + id + "' selected twice");
     out.push_back(id);
     return Status::Ok();
   };
   for (const std::string& r : requested) {
     const size_t dash = r.find('-');
-    if (dash == std::string::npos) {
+    if (dash == std::string::npos || std::binary_search(ids_.begin(), ids_.end(), r)) {
       DLF_RETURN_IF_ERROR(add(r));
       continue;
     }
@@ -83,27 +150,50 @@ Result<std::vector<std::string>> KittiRawDrive::Select(const std::vector<std::st
   return out;
 }
 
-Result<Frame> KittiRawDrive::Load(const std::string& id) const {
+Result<Frame> ImageScanSequence::Load(const std::string& id, bool /*load_ground_truth*/) const {
   const auto it = std::lower_bound(ids_.begin(), ids_.end(), id);
   if (it == ids_.end() || *it != id) return Status::Error(dir_ + ": frame '" + id + "' is not the first frame of a pair");
-  const std::string next = stems_[static_cast<size_t>(it - ids_.begin()) + 1];
+  const size_t k = static_cast<size_t>(it - ids_.begin());
+  const std::string path0 = images_dir_ + "/" + image_files_[k], path1 = images_dir_ + "/" + image_files_[k + 1];
   Frame f;
   f.id = id;
   f.root = dir_;
-  Result<cv::Mat> i0 = ReadRgbImage(ImagePath(dir_, id));
+  Result<cv::Mat> i0 = ReadRgbImage(path0);
   if (!i0.ok()) return i0.status();
-  Result<cv::Mat> i1 = ReadRgbImage(ImagePath(dir_, next));
+  Result<cv::Mat> i1 = ReadRgbImage(path1);
   if (!i1.ok()) return i1.status();
   if (i0->size() != i1->size())
-    return Status::Error(ImagePath(dir_, next) + ": size " + SizeText(*i1) + " differs from " + ImagePath(dir_, id) +
-                         " (" + SizeText(*i0) + ")");
+    return Status::Error(path1 + ": size " + SizeText(*i1) + " differs from " + path0 + " (" + SizeText(*i0) + ")");
   f.image0 = std::move(*i0);
   f.image1 = std::move(*i1);
-  f.velodyne0_path = ScanPath(dir_, id);
-  f.velodyne1_path = ScanPath(dir_, next);
+  f.image0_path = path0;
+  f.velodyne0_path = scans_dir_ + "/" + scan_files_[k];
+  f.velodyne1_path = scans_dir_ + "/" + scan_files_[k + 1];
   f.calib_cam_to_cam_path = calib_cam_to_cam_;
   f.calib_velo_to_cam_path = calib_velo_to_cam_;
+  f.rig_path = rig_file_;
   return f;
+}
+
+Result<std::unique_ptr<FrameSource>> OpenFrameSource(const FrameSourceSpec& spec) {
+  const bool rig_part = !spec.rig.empty() || !spec.images.empty() || !spec.scans.empty();
+  const int given = int(!spec.root.empty()) + int(!spec.kitti_raw.empty()) + int(rig_part);
+  if (given != 1) return Status::Error("give exactly one of --root, --kitti_raw or --rig with --images and --scans");
+  if (!spec.root.empty()) {
+    auto d = Dataset::Open(spec.root);
+    if (!d.ok()) return d.status();
+    return std::unique_ptr<FrameSource>(new Dataset(std::move(*d)));
+  }
+  if (!spec.kitti_raw.empty()) {
+    auto s = ImageScanSequence::OpenKittiRaw(spec.kitti_raw);
+    if (!s.ok()) return s.status();
+    return std::unique_ptr<FrameSource>(new ImageScanSequence(std::move(*s)));
+  }
+  if (spec.rig.empty() || spec.images.empty() || spec.scans.empty())
+    return Status::Error("a rig folder needs --rig FILE, --images DIR and --scans DIR together");
+  auto s = ImageScanSequence::OpenRigFolder(spec.rig, spec.images, spec.scans);
+  if (!s.ok()) return s.status();
+  return std::unique_ptr<FrameSource>(new ImageScanSequence(std::move(*s)));
 }
 
 }  // namespace dlf

@@ -10,7 +10,11 @@
 
 #include <dlf/calib/kitti_calib.h>
 #include <dlf/calib/projection.h>
-#include <dlf/core/velodyne.h>
+#include <dlf/calib/rig.h>
+#include <dlf/core/lidar_scan.h>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <chrono>
 #include <cstdlib>
@@ -339,14 +343,40 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
   FrameInput in;
   in.image0 = frame.image0;
   in.image1 = frame.image1;
-  std::optional<calib::KittiCalibration> kc;
-  if (!frame.calib_cam_to_cam_path.empty()) {
+  // The LiDAR -> camera transform of the scans, when the frame has a calibration.
+  std::optional<Eigen::Matrix4d> camera_from_lidar;
+  std::string calib_name;
+  if (!frame.rig_path.empty()) {
+    if (!frame.calib_cam_to_cam_path.empty())
+      return Status::Error(frame.rig_path + ": a frame takes a rig file or KITTI calibration files, not both");
+    auto rig = calib::ReadRigFile(frame.rig_path);
+    if (!rig.ok()) return rig.status();
+    const std::string image_name = frame.image0_path.empty() ? "frame " + frame.id + "'s images" : frame.image0_path;
+    if (frame.image0.cols != rig->width || frame.image0.rows != rig->height)
+      return Status::Error(image_name + ": size " + SizeText(frame.image0) + " differs from the rig file " +
+                           frame.rig_path + " (camera.width x camera.height = " + std::to_string(rig->width) + "x" +
+                           std::to_string(rig->height) + ")");
+    if (rig->HasDistortion()) {
+      // Undistort both images onto the pinhole camera of the same K (bilinear), so that the
+      // estimates and the projected LiDAR share one distortion-free grid.
+      cv::Mat k = (cv::Mat_<double>(3, 3) << rig->camera.fx, 0, rig->camera.cx, 0, rig->camera.fy, rig->camera.cy, 0,
+                   0, 1);
+      cv::Mat map_x, map_y;
+      cv::initUndistortRectifyMap(k, cv::Mat(rig->distortion), cv::Mat(), k, frame.image0.size(), CV_32FC1, map_x,
+                                  map_y);
+      cv::remap(frame.image0, in.image0, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+      cv::remap(frame.image1, in.image1, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    }
+    in.camera = rig->camera;
+    camera_from_lidar = rig->camera_from_lidar;
+    calib_name = frame.rig_path;
+  } else if (!frame.calib_cam_to_cam_path.empty()) {
     if (frame.calib_velo_to_cam_path.empty())
       return Status::Error(frame.calib_cam_to_cam_path + ": calib_velo_to_cam/" + frame.id + ".txt is missing");
     auto c = calib::ReadKittiCalibration(frame.calib_cam_to_cam_path, frame.calib_velo_to_cam_path);
     if (!c.ok()) return c.status();
-    kc = *c;
     in.camera = c->camera;
+    camera_from_lidar = c->camera_from_velodyne;
   }
   const int w = frame.image0.cols, h = frame.image0.rows;
   for (int t = 0; t < 2; ++t) {
@@ -364,17 +394,19 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
       if (scan_path.empty())
         return Status::Error("frame " + frame.id + ": no LiDAR for time t" + (t == 0 ? "" : "+1") + " (neither " +
                              raster_name + " nor velodyne/" + frame.id + "_1" + std::to_string(t) + ".bin)");
-      if (!kc)
+      if (!camera_from_lidar)
         return Status::Error(scan_path + ": a velodyne scan needs calib_cam_to_cam/" + frame.id +
                              ".txt and calib_velo_to_cam/" + frame.id + ".txt");
-      auto scan = ReadVelodyneBin(scan_path);
+      auto scan = ReadLidarScan(scan_path);
       if (!scan.ok()) return scan.status();
-      auto s = calib::ProjectScan(*scan, *kc, w, h);
+      auto s = calib::ProjectScan(*scan, in.camera, *camera_from_lidar, w, h);
       if (!s.ok()) return s.status().WithContext(scan_path);
       out = std::move(*s);
       source = scan_path;
     }
-    if (out.points.empty()) return Status::Error(source + ": empty LiDAR (no point inside the image)");
+    if (out.points.empty())
+      return Status::Error(source + ": empty LiDAR (no point inside the image" +
+                           (calib_name.empty() ? std::string(")") : "; is camera_from_lidar of " + calib_name + " right?)"));
     const size_t total = out.points.size();
     in.lidar_out_of_range[t] = DropOutOfRange(in.camera, range, &out);
     if (in.lidar_out_of_range[t] > range.max_dropped_share * static_cast<double>(total) || out.points.empty())

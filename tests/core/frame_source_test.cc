@@ -1,5 +1,5 @@
-// KittiRawDrive on drive folders built here in the KITTI raw layout.
-#include <dlf/core/kitti_raw.h>
+// Frame sources: KITTI raw drives and rig folders built here, and OpenFrameSource.
+#include <dlf/core/frame_source.h>
 
 #include <dlf/core/kitti_png.h>
 
@@ -42,9 +42,9 @@ std::string MakeDrive(const std::string& name, int n, bool calib = true, int sca
   return drive;
 }
 
-TEST(KittiRawDrive, PairsConsecutiveFramesWithBothScans) {
+TEST(FrameSourceTest, KittiRawPairsConsecutiveFramesWithBothScans) {
   const std::string drive = MakeDrive("raw_pairs", 4);
-  auto d = KittiRawDrive::Open(drive);
+  auto d = ImageScanSequence::OpenKittiRaw(drive);
   ASSERT_TRUE(d.ok()) << d.message();
   EXPECT_EQ(d->frame_ids(), (std::vector<std::string>{"0000000000", "0000000001", "0000000002"}));
   auto f = d->Load("0000000001");
@@ -59,8 +59,8 @@ TEST(KittiRawDrive, PairsConsecutiveFramesWithBothScans) {
   EXPECT_FALSE(d->Load("0000000003").ok());  // the last image starts no pair
 }
 
-TEST(KittiRawDrive, SelectsIdsAndRanges) {
-  auto d = KittiRawDrive::Open(MakeDrive("raw_select", 6));
+TEST(FrameSourceTest, KittiRawSelectsIdsAndRanges) {
+  auto d = ImageScanSequence::OpenKittiRaw(MakeDrive("raw_select", 6));
   ASSERT_TRUE(d.ok()) << d.message();
   EXPECT_EQ(d->Select({})->size(), 5u);
   EXPECT_EQ(*d->Select({"1-3"}), (std::vector<std::string>{"0000000001", "0000000002", "0000000003"}));
@@ -72,30 +72,109 @@ TEST(KittiRawDrive, SelectsIdsAndRanges) {
   EXPECT_FALSE(d->Select({"a-b"}).ok());
 }
 
-TEST(KittiRawDrive, BadLayoutsNameTheProblem) {
-  auto no_calib = KittiRawDrive::Open(MakeDrive("raw_nocalib", 3, /*calib=*/false));
+TEST(FrameSourceTest, KittiRawBadLayoutsNameTheProblem) {
+  auto no_calib = ImageScanSequence::OpenKittiRaw(MakeDrive("raw_nocalib", 3, /*calib=*/false));
   ASSERT_FALSE(no_calib.ok());
   EXPECT_NE(no_calib.message().find("calib_cam_to_cam.txt"), std::string::npos) << no_calib.message();
-  auto few_scans = KittiRawDrive::Open(MakeDrive("raw_fewscans", 3, true, /*scans=*/2));
+  auto few_scans = ImageScanSequence::OpenKittiRaw(MakeDrive("raw_fewscans", 3, true, /*scans=*/2));
   ASSERT_FALSE(few_scans.ok());
   EXPECT_NE(few_scans.message().find("0000000002.bin"), std::string::npos) << few_scans.message();
-  auto one = KittiRawDrive::Open(MakeDrive("raw_one", 1));
+  auto one = ImageScanSequence::OpenKittiRaw(MakeDrive("raw_one", 1));
   ASSERT_FALSE(one.ok());
   EXPECT_NE(one.message().find("needs two"), std::string::npos) << one.message();
-  EXPECT_FALSE(KittiRawDrive::Open("/nonexistent/drive").ok());
+  EXPECT_FALSE(ImageScanSequence::OpenKittiRaw("/nonexistent/drive").ok());
   const std::string drive = MakeDrive("raw_noscans_dir", 2);
   fs::remove_all(drive + "/velodyne_points");
-  auto no_dir = KittiRawDrive::Open(drive);
+  auto no_dir = ImageScanSequence::OpenKittiRaw(drive);
   ASSERT_FALSE(no_dir.ok());
   EXPECT_NE(no_dir.message().find("velodyne_points/data"), std::string::npos);
   // Images of two sizes.
   const std::string sizes = MakeDrive("raw_sizes", 2);
   cv::imwrite(sizes + "/image_02/data/0000000001.png", cv::Mat(41, 64, CV_8UC3, cv::Scalar::all(0)));
-  auto d = KittiRawDrive::Open(sizes);
+  auto d = ImageScanSequence::OpenKittiRaw(sizes);
   ASSERT_TRUE(d.ok());
   auto f = d->Load("0000000000");
   ASSERT_FALSE(f.ok());
   EXPECT_NE(f.message().find("differs"), std::string::npos) << f.message();
+}
+
+
+// A rig folder: rig.json (not parsed here), images/ with `n` images, scans/ with `scans` of
+// them in the formats given in turn.
+std::string MakeRigFolder(const std::string& name, int n, int scans = -1) {
+  const std::string dir = dlf::testing::MakeTempDir(name);
+  fs::create_directories(dir + "/images");
+  fs::create_directories(dir + "/scans");
+  std::ofstream(dir + "/rig.json") << "{}";
+  const char* ext[3] = {".bin", ".ply", ".pcd"};
+  for (int k = 0; k < n; ++k) {
+    const std::string stem = "f" + std::to_string(100 + k);
+    cv::imwrite(dir + "/images/" + stem + (k % 2 ? ".jpg" : ".png"), cv::Mat(40, 64, CV_8UC3, cv::Scalar::all(10 * k)));
+    if (scans < 0 || k < scans) std::ofstream(dir + "/scans/" + stem + ext[k % 3]) << "x";
+  }
+  return dir;
+}
+
+TEST(FrameSourceTest, RigFolderPairsImagesWithScansOfTheSameStem) {
+  const std::string dir = MakeRigFolder("rig_pairs", 4);
+  auto s = ImageScanSequence::OpenRigFolder(dir + "/rig.json", dir + "/images", dir + "/scans");
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_EQ(s->frame_ids(), (std::vector<std::string>{"f100", "f101", "f102"}));
+  auto f = s->Load("f101");
+  ASSERT_TRUE(f.ok()) << f.message();
+  EXPECT_EQ(f->image0.at<cv::Vec3b>(0, 0)[0], 10);
+  EXPECT_NEAR(f->image1.at<cv::Vec3b>(0, 0)[0], 20, 1);  // a PNG; frame 1 was a JPEG
+  EXPECT_EQ(f->velodyne0_path, dir + "/scans/f101.ply");
+  EXPECT_EQ(f->velodyne1_path, dir + "/scans/f102.pcd");
+  EXPECT_EQ(f->rig_path, dir + "/rig.json");
+  EXPECT_EQ(f->image0_path, dir + "/images/f101.jpg");
+  EXPECT_TRUE(f->calib_cam_to_cam_path.empty());
+  EXPECT_EQ(*s->Select({"f102", "f100"}), (std::vector<std::string>{"f102", "f100"}));
+  EXPECT_FALSE(s->Select({"f103"}).ok());
+}
+
+TEST(FrameSourceTest, RigFolderWithFewerScansThanImagesNamesTheImage) {
+  const std::string dir = MakeRigFolder("rig_few", 4, /*scans=*/3);
+  auto s = ImageScanSequence::OpenRigFolder(dir + "/rig.json", dir + "/images", dir + "/scans");
+  ASSERT_FALSE(s.ok());
+  EXPECT_TRUE(dlf::testing::Contains(s.message(), "f103")) << s.message();
+  EXPECT_TRUE(dlf::testing::Contains(s.message(), "3 scans for 4 images")) << s.message();
+  // Two scans of one stem are ambiguous.
+  const std::string two = MakeRigFolder("rig_two", 2);
+  std::ofstream(two + "/scans/f100.pcd") << "x";
+  auto t = ImageScanSequence::OpenRigFolder(two + "/rig.json", two + "/images", two + "/scans");
+  ASSERT_FALSE(t.ok());
+  EXPECT_TRUE(dlf::testing::Contains(t.message(), "two files of stem 'f100'")) << t.message();
+  EXPECT_FALSE(ImageScanSequence::OpenRigFolder(dir + "/none.json", dir + "/images", dir + "/scans").ok());
+  EXPECT_FALSE(ImageScanSequence::OpenRigFolder(dir + "/rig.json", dir + "/nothing", dir + "/scans").ok());
+}
+
+TEST(FrameSourceTest, OpenFrameSourceTakesExactlyOneSource) {
+  const std::string dir = MakeRigFolder("rig_spec", 3);
+  FrameSourceSpec rig;
+  rig.rig = dir + "/rig.json";
+  rig.images = dir + "/images";
+  rig.scans = dir + "/scans";
+  auto s = OpenFrameSource(rig);
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_EQ((*s)->frame_ids().size(), 2u);
+  EXPECT_TRUE(dlf::testing::Contains((*s)->Describe(), "rig folder")) << (*s)->Describe();
+  FrameSourceSpec none;
+  EXPECT_FALSE(OpenFrameSource(none).ok());
+  FrameSourceSpec two = rig;
+  two.kitti_raw = MakeDrive("raw_spec", 3);
+  EXPECT_FALSE(OpenFrameSource(two).ok());
+  FrameSourceSpec partial;
+  partial.rig = rig.rig;
+  auto p = OpenFrameSource(partial);
+  ASSERT_FALSE(p.ok());
+  EXPECT_TRUE(dlf::testing::Contains(p.message(), "--images")) << p.message();
+  FrameSourceSpec raw;
+  raw.kitti_raw = two.kitti_raw;
+  auto r = OpenFrameSource(raw);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ((*r)->frame_ids().size(), 2u);
+  EXPECT_TRUE(dlf::testing::Contains((*r)->Describe(), "KITTI raw drive")) << (*r)->Describe();
 }
 
 }  // namespace

@@ -184,14 +184,18 @@ struct LidarRange {
   double max_dropped_share = 0.5;
 };
 
-/// Builds a FrameInput from a dataset frame (core/dataset.h): the LiDAR of each time from
-/// lidar_<time>/<id>_10.png when present, else from velodyne/<id>_1<time>.bin projected with the
-/// frame's calibration; the camera from calib_cam_to_cam/<id>.txt (+ calib_velo_to_cam) when
-/// present, else the KITTI-like defaults of calib::CameraIntrinsics. X, Y, Z of the points are
-/// filled; points outside `range` are dropped and counted in lidar_out_of_range. This is the
-/// one loader of every frame tool. Errors name the file (full path): no LiDAR source, an
-/// unreadable scan or calibration (a calibration file that exists must be readable), empty
-/// LiDAR, more than range.max_dropped_share of a time's points out of range.
+/// Builds a FrameInput from a Frame of any source (core/dataset.h, core/frame_source.h). The
+/// LiDAR of each time from lidar_<time>/<id>_10.png when present, else from its scan file
+/// (.bin, .ply or .pcd) projected with the frame's calibration. The calibration: the rig file
+/// (calib/rig.h) when the frame names one: the images must have its size, and are undistorted
+/// onto the pinhole camera of the same K when it has distortion (bilinear; the scans are then
+/// projected with that K); else calib_cam_to_cam (+ calib_velo_to_cam) when present; else the
+/// KITTI-like defaults of calib::CameraIntrinsics (LiDAR rasters only). X, Y, Z of the points
+/// are filled; points outside `range` are dropped and counted in lidar_out_of_range. This is
+/// the one loader of every frame tool. Errors name the file (full path): no LiDAR source, an
+/// unreadable scan, calibration or rig file (one that exists must be readable), images of
+/// another size than the rig file says, empty LiDAR, more than range.max_dropped_share of a
+/// time's points out of range.
 Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range = {});
 
 /// The same as calib::StereoIntrinsics for core's sparse metrics.
