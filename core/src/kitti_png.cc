@@ -67,14 +67,7 @@ Status CheckPngPath(const std::string& path) {
   return Status::Ok();
 }
 
-}  // namespace
-
-Result<cv::Mat> ReadKittiDisparity(const std::string& path) {
-  Result<cv::Mat> img = DecodeFile(path, /*require_png=*/true);
-  if (!img.ok()) return img.status();
-  const cv::Mat& raw = *img;
-  if (raw.depth() != CV_16U || raw.channels() != 1)
-    return Status::Error(path + ": expected a 16-bit single-channel PNG (KITTI disparity), got " + Describe(raw));
+cv::Mat DecodeKittiDisparity(const cv::Mat& raw) {
   cv::Mat d(raw.rows, raw.cols, CV_32FC1);
   for (int r = 0; r < raw.rows; ++r) {
     const uint16_t* src = raw.ptr<uint16_t>(r);
@@ -85,11 +78,7 @@ Result<cv::Mat> ReadKittiDisparity(const std::string& path) {
   return d;
 }
 
-Status WriteKittiDisparity(const std::string& path, const cv::Mat& disparity) {
-  if (disparity.empty()) return Status::Error(path + ": refusing to write an empty disparity map");
-  if (disparity.type() != CV_32FC1)
-    return Status::Error(path + ": disparity must be CV_32FC1, got " + Describe(disparity));
-  DLF_RETURN_IF_ERROR(CheckPngPath(path));
+cv::Mat EncodeKittiDisparity(const cv::Mat& disparity) {
   cv::Mat raw(disparity.rows, disparity.cols, CV_16UC1);
   for (int r = 0; r < disparity.rows; ++r) {
     const float* src = disparity.ptr<float>(r);
@@ -109,15 +98,10 @@ Status WriteKittiDisparity(const std::string& path, const cv::Mat& disparity) {
       dst[c] = static_cast<uint16_t>(scaled);
     }
   }
-  return WriteImageAtomically(path, raw);
+  return raw;
 }
 
-Result<FlowField> ReadKittiFlow(const std::string& path) {
-  Result<cv::Mat> img = DecodeFile(path, /*require_png=*/true);
-  if (!img.ok()) return img.status();
-  const cv::Mat& raw = *img;
-  if (raw.depth() != CV_16U || raw.channels() != 3)
-    return Status::Error(path + ": expected a 16-bit 3-channel PNG (KITTI flow), got " + Describe(raw));
+FlowField DecodeKittiFlow(const cv::Mat& raw) {
   FlowField f;
   f.u.create(raw.rows, raw.cols, CV_32FC1);
   f.v.create(raw.rows, raw.cols, CV_32FC1);
@@ -138,14 +122,7 @@ Result<FlowField> ReadKittiFlow(const std::string& path) {
   return f;
 }
 
-Status WriteKittiFlow(const std::string& path, const cv::Mat& u, const cv::Mat& v) {
-  if (u.empty() || v.empty()) return Status::Error(path + ": refusing to write an empty flow field");
-  if (u.type() != CV_32FC1 || v.type() != CV_32FC1)
-    return Status::Error(path + ": flow planes must be CV_32FC1, got u " + Describe(u) + " and v " + Describe(v));
-  if (u.size() != v.size())
-    return Status::Error(path + ": u is " + std::to_string(u.cols) + "x" + std::to_string(u.rows) + " but v is " +
-                         std::to_string(v.cols) + "x" + std::to_string(v.rows));
-  DLF_RETURN_IF_ERROR(CheckPngPath(path));
+cv::Mat EncodeKittiFlow(const cv::Mat& u, const cv::Mat& v) {
   // Devkit: (uint16)max(min(f * 64 + 32768, 65535), 0) in float arithmetic, truncating.
   auto encode = [](float f) -> uint16_t {
     const float e = f * 64.0f + 32768.0f;
@@ -163,7 +140,56 @@ Status WriteKittiFlow(const std::string& path, const cv::Mat& u, const cv::Mat& 
         dst[c] = cv::Vec<uint16_t, 3>(0, 0, 0);
     }
   }
-  return WriteImageAtomically(path, raw);
+  return raw;
+}
+
+}  // namespace
+
+Result<cv::Mat> ReadKittiDisparity(const std::string& path) {
+  Result<cv::Mat> img = DecodeFile(path, /*require_png=*/true);
+  if (!img.ok()) return img.status();
+  const cv::Mat& raw = *img;
+  if (raw.depth() != CV_16U || raw.channels() != 1)
+    return Status::Error(path + ": expected a 16-bit single-channel PNG (KITTI disparity), got " + Describe(raw));
+  return DecodeKittiDisparity(raw);
+}
+
+Status WriteKittiDisparity(const std::string& path, const cv::Mat& disparity) {
+  if (disparity.empty()) return Status::Error(path + ": refusing to write an empty disparity map");
+  if (disparity.type() != CV_32FC1)
+    return Status::Error(path + ": disparity must be CV_32FC1, got " + Describe(disparity));
+  DLF_RETURN_IF_ERROR(CheckPngPath(path));
+  return WriteImageAtomically(path, EncodeKittiDisparity(disparity));
+}
+
+Result<FlowField> ReadKittiFlow(const std::string& path) {
+  Result<cv::Mat> img = DecodeFile(path, /*require_png=*/true);
+  if (!img.ok()) return img.status();
+  const cv::Mat& raw = *img;
+  if (raw.depth() != CV_16U || raw.channels() != 3)
+    return Status::Error(path + ": expected a 16-bit 3-channel PNG (KITTI flow), got " + Describe(raw));
+  return DecodeKittiFlow(raw);
+}
+
+Status WriteKittiFlow(const std::string& path, const cv::Mat& u, const cv::Mat& v) {
+  if (u.empty() || v.empty()) return Status::Error(path + ": refusing to write an empty flow field");
+  if (u.type() != CV_32FC1 || v.type() != CV_32FC1)
+    return Status::Error(path + ": flow planes must be CV_32FC1, got u " + Describe(u) + " and v " + Describe(v));
+  if (u.size() != v.size())
+    return Status::Error(path + ": u is " + std::to_string(u.cols) + "x" + std::to_string(u.rows) + " but v is " +
+                         std::to_string(v.cols) + "x" + std::to_string(v.rows));
+  DLF_RETURN_IF_ERROR(CheckPngPath(path));
+  return WriteImageAtomically(path, EncodeKittiFlow(u, v));
+}
+
+SceneFlow AsStoredInKittiPngs(const SceneFlow& flow) {
+  SceneFlow q;
+  FlowField f = DecodeKittiFlow(EncodeKittiFlow(flow.u, flow.v));
+  q.u = f.u;
+  q.v = f.v;
+  q.d0 = DecodeKittiDisparity(EncodeKittiDisparity(flow.d0));
+  q.d1 = DecodeKittiDisparity(EncodeKittiDisparity(flow.d1));
+  return q;
 }
 
 Result<cv::Mat> ReadRgbImage(const std::string& path) {

@@ -70,6 +70,15 @@ float MaxFinite(const cv::Mat& a, const cv::Mat& b = cv::Mat()) {
 
 bool HasAllPlanes(const SceneFlow& s) { return !s.u.empty() && !s.v.empty() && !s.d0.empty() && !s.d1.empty(); }
 
+// AsStoredInKittiPngs for a complete estimate (four CV_32FC1 planes of one size); anything
+// else is returned as it is (the evaluators report its problem).
+SceneFlow AsStored(const SceneFlow& s) {
+  if (!HasAllPlanes(s)) return s;
+  for (const cv::Mat* m : {&s.u, &s.v, &s.d0, &s.d1})
+    if (m->type() != CV_32FC1 || m->size() != s.u.size()) return s;
+  return AsStoredInKittiPngs(s);
+}
+
 std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int stride, double max_depth_m) {
   std::vector<PlyPoint> pts;
   if (e.motion.points_t.empty()) return pts;
@@ -289,14 +298,16 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
     jm["total_seconds"] = Num(result.MethodTotalSeconds(e.method));
     if (e.refinement) jm["refinement"] = RefinementJson(*e.refinement);
     if (have_gt) {
+      // Scored as the KITTI PNGs store it (as MethodEvaluator::Add does).
+      const SceneFlow fq = AsStored(f);
       SceneFlowEvaluator ev;
-      Status es = ev.AddFrame(id, f, *gt);
+      Status es = ev.AddFrame(id, fq, *gt);
       if (!es.ok()) return fail(es);
       json dense = json::parse(ToJson(ev.Report()));
       for (const char* k : {"D1", "D2", "Fl", "SF", "SF_EPE", "Fl_EPE", "D1_EPE", "D2_EPE"})
         if (dense.contains(k)) jm["metrics"][k] = dense[k];
       if (!input.lidar0.points.empty()) {
-        auto sc = CountSparseErrors(f, InterpolateBackground(f), gt->occ, input.lidar0, ToStereoIntrinsics(input.camera),
+        auto sc = CountSparseErrors(fq, InterpolateBackground(fq), gt->occ, input.lidar0, ToStereoIntrinsics(input.camera),
                                     kKittiOutlierRule, kSceneFlow3dOutlierRule, options.max_depth_m);
         if (!sc.ok()) return fail(sc.status());
         jm["metrics"]["sparse"] = json::parse(SparseToJson(*sc));
@@ -335,10 +346,12 @@ int MethodEvaluator::Index(Method method) const {
   return -1;
 }
 
-Status MethodEvaluator::Add(Method method, const std::string& id, const SceneFlow& estimate, const GroundTruth& gt,
+Status MethodEvaluator::Add(Method method, const std::string& id, const SceneFlow& estimate_in_memory, const GroundTruth& gt,
                             const SparseDepth& lidar0, const calib::CameraIntrinsics& camera) {
   const int i = Index(method);
   if (i < 0) return Status::Error(std::string("MethodEvaluator: method '") + MethodName(method) + "' not evaluated");
+  // Scored as the KITTI PNGs store it, so that a run and a later evaluation of its files agree.
+  const SceneFlow estimate = AsStored(estimate_in_memory);
   DLF_RETURN_IF_ERROR(dense_[i].AddFrame(id, estimate, gt));
   if (!lidar0.points.empty() && HasAllPlanes(gt.occ) && HasAllPlanes(estimate)) {
     const SceneFlow scored = options_.interpolate_background ? InterpolateBackground(estimate) : estimate;

@@ -16,6 +16,7 @@
 #pragma once
 
 #include <dlf/core/status.h>
+#include <dlf/core/types.h>
 
 #include <opencv2/core.hpp>
 
@@ -43,6 +44,13 @@ Result<FlowField> ReadKittiFlow(const std::string& path);
 /// Writes a flow field (u, v CV_32FC1 of one size, pixels) atomically; a pixel is valid when
 /// both u and v are finite. `path` must end in ".png".
 Status WriteKittiFlow(const std::string& path, const cv::Mat& u, const cv::Mat& v);
+
+/// The estimate as the three KITTI PNGs of WriteKittiDisparity / WriteKittiFlow store it and
+/// the readers give it back (flow to 1/64 px, disparity to 1/256 px, invalid pixels NaN),
+/// without touching the disk: every metric a tool reports is computed on this, so that the
+/// numbers of a run and of a later evaluation of its files agree to the last digit. The
+/// planes must be CV_32FC1 of one size.
+SceneFlow AsStoredInKittiPngs(const SceneFlow& flow);
 
 /// Reads an 8-bit colour image (PNG/JPEG, grey, RGB or RGBA) -> CV_8UC3 in R, G, B order
 /// (grey is replicated, alpha is dropped). Errors: missing/corrupt file, not 8-bit.

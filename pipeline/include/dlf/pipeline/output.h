@@ -69,8 +69,11 @@ Result<double> SummaryMethodSeconds(const std::string& summary_text, Method meth
 class MethodEvaluator {
  public:
   explicit MethodEvaluator(std::vector<Method> methods, EvaluationOptions options = {});
-  /// Adds one frame's estimate of `method`. `lidar0` and `camera` drive the sparse metrics
-  /// (skipped when lidar0 has no points or the ground truth lacks a plane).
+  /// Adds one frame's estimate of `method`, scored as its KITTI PNGs store it
+  /// (AsStoredInKittiPngs: flow to 1/64 px, disparity to 1/256 px), so that every tool reports
+  /// the same numbers for the same estimate, from memory or from its files. `lidar0` and
+  /// `camera` drive the sparse metrics (skipped when lidar0 has no points or the ground truth
+  /// lacks a plane).
   Status Add(Method method, const std::string& id, const SceneFlow& estimate, const GroundTruth& gt,
              const SparseDepth& lidar0, const calib::CameraIntrinsics& camera);
   /// Adds the wall time of one frame of `method` (seconds; for the time column).
