@@ -7,11 +7,18 @@
 //   r = est.estimate(img0, img1, scan0, scan1, channel_order="rgb")  # HxWx3 uint8, Nx3 float
 //   r["conventional_refined"]["flow"]                                # HxWx2 float32, pixels
 //
+// Sequences (a KITTI raw drive, a rig folder or a dataset root), the model loaded once:
+//   src = dlf.FrameSource(kitti_raw="2011_09_26/2011_09_26_drive_0005_sync")
+//   pipe = dlf.Pipeline(methods=["conventional_refined"])
+//   for id in src.ids: r = pipe.process(src, id)    # the same dict per method as estimate()
+//
 // Array conventions: images H x W x 3 uint8 in the order `channel_order` names ("rgb", or
 // "bgr" as OpenCV reads them); disparities H x W float32 in pixels, NaN = invalid; flow
 // H x W x 2 float32 (u, v) in pixels; 3D points and motions H x W x 3 float32 in the camera
 // frame of t (x right, y down, z forward, metres); LiDAR scans N x 3 (float32 or float64) in
 // the LiDAR frame, metres. Errors of the library raise RuntimeError with its message.
+#include <dlf/calib/rig.h>
+#include <dlf/core/frame_source.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/metrics.h>
 #include <dlf/pipeline/mapping.h>
@@ -58,6 +65,14 @@ py::array_t<float> ToNumpy(const cv::Mat& m) {
   py::array_t<float> out(shape);
   for (int r = 0; r < m.rows; ++r)
     std::memcpy(out.mutable_data() + static_cast<size_t>(r) * m.cols * c, m.ptr<float>(r), sizeof(float) * m.cols * c);
+  return out;
+}
+
+py::array_t<uint8_t> ImageToNumpy(const cv::Mat& rgb) {
+  CV_Assert(rgb.type() == CV_8UC3);
+  py::array_t<uint8_t> out(std::vector<py::ssize_t>{rgb.rows, rgb.cols, 3});
+  for (int r = 0; r < rgb.rows; ++r)
+    std::memcpy(out.mutable_data() + static_cast<size_t>(r) * rgb.cols * 3, rgb.ptr<uint8_t>(r), 3 * rgb.cols);
   return out;
 }
 
@@ -181,6 +196,101 @@ class Estimator {
   std::unique_ptr<dlf::pipeline::SceneFlowEstimator> impl_;
 };
 
+// The per-method dict of estimate() / process() for one pipeline estimate.
+py::dict EstimateDict(const dlf::pipeline::MethodEstimate& e) {
+  py::dict d;
+  d["flow"] = FlowToNumpy(e.flow.u, e.flow.v);
+  d["d0"] = ToNumpy(e.flow.d0);
+  d["d1"] = ToNumpy(e.flow.d1);
+  d["points"] = ToNumpy(e.motion.points_t);
+  d["motion"] = ToNumpy(e.motion.motion);
+  d["seconds"] = e.seconds;
+  return d;
+}
+
+// A frame source (core/frame_source.h) for Python.
+class PyFrameSource {
+ public:
+  PyFrameSource(const std::string& root, const std::string& kitti_raw, const std::string& rig,
+                const std::string& images, const std::string& scans) {
+    dlf::FrameSourceSpec spec;
+    spec.root = root;
+    spec.kitti_raw = kitti_raw;
+    spec.rig = rig;
+    spec.images = images;
+    spec.scans = scans;
+    impl_ = Unwrap(dlf::OpenFrameSource(spec));
+  }
+  std::vector<std::string> ids() const { return impl_->frame_ids(); }
+  std::string describe() const { return impl_->Describe(); }
+  const dlf::FrameSource& impl() const { return *impl_; }
+
+  // The frame as the pipeline sees it (undistorted images, LiDAR projected to sparse disparity).
+  py::dict Load(const std::string& id) const {
+    const dlf::Frame f = Unwrap(impl_->Load(id, /*load_ground_truth=*/true));
+    const dlf::pipeline::FrameInput in = Unwrap(dlf::pipeline::MakeFrameInput(f));
+    py::dict d;
+    d["id"] = id;
+    d["image0"] = ImageToNumpy(in.image0);
+    d["image1"] = ImageToNumpy(in.image1);
+    for (int t = 0; t < 2; ++t) {
+      cv::Mat raster = (t == 0 ? in.lidar0 : in.lidar1).ToRaster();
+      raster.setTo(std::nanf(""), raster == 0);
+      d[t == 0 ? "lidar0" : "lidar1"] = ToNumpy(raster);
+    }
+    d["fx"] = in.camera.fx;
+    d["fy"] = in.camera.fy;
+    d["cx"] = in.camera.cx;
+    d["cy"] = in.camera.cy;
+    d["baseline"] = in.camera.baseline;
+    if (f.gt) {
+      d["gt_flow"] = FlowToNumpy(f.gt->occ.u, f.gt->occ.v);
+      d["gt_d0"] = ToNumpy(f.gt->occ.d0);
+      d["gt_d1"] = ToNumpy(f.gt->occ.d1);
+    }
+    return d;
+  }
+
+ private:
+  std::unique_ptr<dlf::FrameSource> impl_;
+};
+
+// The pipeline with its model loaded once, over frames of a FrameSource.
+class PyPipeline {
+ public:
+  PyPipeline(const std::vector<std::string>& methods, const std::string& model, int threads) {
+    dlf::pipeline::PipelineOptions o;
+    std::string list;
+    for (const std::string& m : methods) list += (list.empty() ? "" : ",") + m;
+    o.methods = Unwrap(dlf::pipeline::ParseMethods(list));
+    o.model_path = model;
+    o.network.num_threads = threads;
+    o.refinement.num_threads = threads;
+    impl_ = Unwrap(dlf::pipeline::Pipeline::Create(o));
+  }
+  py::dict Process(const PyFrameSource& source, const std::string& id) {
+    const dlf::Frame f = Unwrap(source.impl().Load(id, /*load_ground_truth=*/false));
+    const dlf::pipeline::FrameInput in = Unwrap(dlf::pipeline::MakeFrameInput(f));
+    dlf::pipeline::FrameResult r;
+    {
+      py::gil_scoped_release release;
+      auto res = impl_->Process(in);
+      if (!res.ok()) {
+        py::gil_scoped_acquire acquire;
+        Raise(res.message());
+      }
+      r = std::move(*res);
+    }
+    py::dict out;
+    for (const auto& e : r.estimates) out[dlf::pipeline::MethodName(e.method)] = EstimateDict(e);
+    return out;
+  }
+  std::string model() const { return impl_->model_path(); }
+
+ private:
+  std::unique_ptr<dlf::pipeline::Pipeline> impl_;
+};
+
 py::dict Evaluate(const FloatArray& flow, const FloatArray& d0, const FloatArray& d1, const FloatArray& gt_flow,
                   const FloatArray& gt_d0, const FloatArray& gt_d1, bool interpolate_background) {
   dlf::GroundTruth gt;
@@ -240,6 +350,24 @@ PYBIND11_MODULE(deeplidarflow, m) {
            "Returns {method: {flow HxWx2, d0 HxW, d1 HxW, points HxWx3, motion HxWx3, point_motion Nx3 "
            "(camera frame of t, m; NaN where not valid), point_valid N, point_pixel Nx2 (x, y; -1 outside), "
            "seconds}}");
+
+  py::class_<PyFrameSource>(m, "FrameSource",
+                            "Frame pairs of a dataset root, a KITTI raw drive or a rig folder (give exactly one)")
+      .def(py::init<const std::string&, const std::string&, const std::string&, const std::string&, const std::string&>(),
+           py::arg("root") = "", py::arg("kitti_raw") = "", py::arg("rig") = "", py::arg("images") = "",
+           py::arg("scans") = "")
+      .def_property_readonly("ids", &PyFrameSource::ids, "ids of the frame pairs, sorted")
+      .def("describe", &PyFrameSource::describe)
+      .def("load", &PyFrameSource::Load, py::arg("id"),
+           "The frame as the pipeline sees it: {id, image0, image1 (HxWx3 uint8 RGB, undistorted), lidar0, "
+           "lidar1 (HxW float32 sparse disparity, NaN = no point), fx, fy, cx, cy, baseline, and gt_flow, "
+           "gt_d0, gt_d1 when the source has ground truth}");
+  py::class_<PyPipeline>(m, "Pipeline", "The pipeline with its model loaded once (sequence mode)")
+      .def(py::init<const std::vector<std::string>&, const std::string&, int>(),
+           py::arg("methods") = std::vector<std::string>{"all"}, py::arg("model") = "", py::arg("threads") = 2)
+      .def_property_readonly("model", &PyPipeline::model, "the weights file in use (empty without a network method)")
+      .def("process", &PyPipeline::Process, py::arg("source"), py::arg("id"),
+           "Runs frame `id` of `source`: {method: {flow HxWx2, d0, d1 HxW, points, motion HxWx3, seconds}}");
 
   m.def("read_kitti_disparity", [](const std::string& p) { return ToNumpy(Unwrap(dlf::ReadKittiDisparity(p))); },
         py::arg("path"), "KITTI 16-bit disparity PNG -> H x W float32 pixels, NaN = invalid");

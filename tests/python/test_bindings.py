@@ -165,5 +165,68 @@ class EstimatorTest(unittest.TestCase):
             dlf.Rig(700, 700, 300, 100, 0.5, np.eye(3))
 
 
+@unittest.skipIf(not BIN, "DLF_BIN_DIR (the build's bin folder) not set")
+class SequenceTest(unittest.TestCase):
+    """A KITTI raw drive (date-level calibration) built from a generated frame, run from the
+    CLI and from Python: the same estimates."""
+
+    @classmethod
+    def setUpClass(cls):
+        import shutil
+        cls.tmp = tempfile.TemporaryDirectory()
+        t = cls.tmp.name
+        cls.root = os.path.join(t, "synth")
+        subprocess.run([os.path.join(BIN, "dlf-synth"), "--out", cls.root, "--split", "test", "--count", "1",
+                        "--width", "320", "--height", "96", "--lidar_points", "1500"],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        date = os.path.join(t, "2011_09_26")
+        cls.drive = os.path.join(date, "2011_09_26_drive_0001_sync")
+        os.makedirs(os.path.join(cls.drive, "image_02", "data"))
+        os.makedirs(os.path.join(cls.drive, "velodyne_points", "data"))
+        shutil.copy(os.path.join(cls.root, "calib_cam_to_cam", "000000.txt"), os.path.join(date, "calib_cam_to_cam.txt"))
+        shutil.copy(os.path.join(cls.root, "calib_velo_to_cam", "000000.txt"), os.path.join(date, "calib_velo_to_cam.txt"))
+        for k, time in enumerate(("10", "11", "10")):
+            shutil.copy(os.path.join(cls.root, "image_2", f"000000_{time}.png"),
+                        os.path.join(cls.drive, "image_02", "data", f"{k:010d}.png"))
+            shutil.copy(os.path.join(cls.root, "velodyne", f"000000_{time}.bin"),
+                        os.path.join(cls.drive, "velodyne_points", "data", f"{k:010d}.bin"))
+        cls.out = os.path.join(t, "out")
+        subprocess.run([os.path.join(BIN, "dlf-run"), "--kitti_raw", cls.drive, "--frames", "0-0", "--out", cls.out,
+                        "--methods", "conventional", "--threads", "1", "--quiet", "--pfm=false", "--ply=false"],
+                       check=True, stdout=subprocess.DEVNULL)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_raw_drive_from_python_gives_the_cli_estimate(self):
+        src = dlf.FrameSource(kitti_raw=self.drive)
+        self.assertEqual(src.ids, ["0000000000", "0000000001"])
+        self.assertIn("KITTI raw drive", src.describe())
+        frame = src.load("0000000000")
+        self.assertEqual(frame["image0"].shape, (96, 320, 3))
+        self.assertGreater(np.isfinite(frame["lidar0"]).sum(), 1000)
+        self.assertNotIn("gt_flow", frame)
+        pipe = dlf.Pipeline(methods=["conventional"], threads=1)
+        r = pipe.process(src, "0000000000")["conventional"]
+        cli_d0 = dlf.read_kitti_disparity(os.path.join(self.out, "conventional", "disp_0", "0000000000_10.png"))
+        cli_flow = dlf.read_kitti_flow(os.path.join(self.out, "conventional", "flow", "0000000000_10.png"))
+        np.testing.assert_array_equal(np.isnan(cli_d0), ~(r["d0"] > 0))
+        ok = np.isfinite(cli_d0)
+        np.testing.assert_allclose(r["d0"][ok], cli_d0[ok], atol=1.0 / 256 + 1e-6)  # the PNG's 1/256 px steps
+        np.testing.assert_allclose(r["flow"], cli_flow, atol=1.0 / 64 + 1e-5)
+        # The dataset root has ground truth: load() returns it.
+        frame = dlf.FrameSource(root=self.root).load("000000")
+        self.assertEqual(frame["gt_d0"].shape, (96, 320))
+
+    def test_bad_sources_raise(self):
+        with self.assertRaisesRegex(RuntimeError, "exactly one"):
+            dlf.FrameSource()
+        with self.assertRaisesRegex(RuntimeError, "nothing_here"):
+            dlf.FrameSource(kitti_raw=os.path.join(self.tmp.name, "nothing_here"))
+        with self.assertRaisesRegex(RuntimeError, "--images"):
+            dlf.FrameSource(rig=os.path.join(self.tmp.name, "rig.json"))
+
+
 if __name__ == "__main__":
     unittest.main()
