@@ -51,7 +51,7 @@ DEFINE_string(id, "000000", "explicit input: frame id used for the output names"
 DEFINE_bool(quiet, false, "no per-frame lines");
 DEFINE_string(write_demo_weights, "",
               "write random demo weights (small widths; meaningless estimates, for tests and CI) to this file and exit");
-DLF_DEFINE_PIPELINE_FLAGS()
+DLF_DEFINE_PIPELINE_FLAGS(true)
 
 namespace {
 constexpr const char* kTool = "dlf-run";

@@ -56,6 +56,7 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   out->write_pictures = f.pictures;
   out->write_panel = f.panel;
   out->write_ply = f.ply;
+  out->write_flo = f.flo;
   out->ply_stride = f.ply_stride;
   out->max_depth_m = f.max_depth;
   return out->Validate().WithContext("--ply_stride / --max_depth");
@@ -78,7 +79,11 @@ Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string&
   if (!result.ok()) return result.status().WithContext(ctx);
   const GroundTruth* gt = frame.gt ? &*frame.gt : nullptr;
   nlohmann::json extra;
+  extra["version"] = DLF_VERSION;
   extra["model"] = pipe.model_path();
+  extra["model_sha256"] = pipe.model_sha256();
+  extra["options"] = nlohmann::json::parse(pipeline::OptionsJson(pipe.options()));
+  if (!frame.root.empty()) extra["source"] = frame.root;
   auto text = pipeline::WriteFrameOutputs(out, frame.id, *input, *result, gt, output, extra.dump());
   if (!text.ok()) return text.status().WithContext(ctx);
   if (has_gt) *has_gt = gt != nullptr;

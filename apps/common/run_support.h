@@ -19,7 +19,7 @@ namespace dlf::apps {
 struct RunFlags {
   std::string methods = "all", model, densify = "epic", anchor_densify = "dtnc", flow = "dis_medium", iterations;
   int threads = 2, levels = 3, ply_stride = 1;
-  bool ego_motion = true, scene_model = true, pfm = true, pictures = true, panel = true, ply = true;
+  bool ego_motion = true, scene_model = true, pfm = true, pictures = true, panel = true, ply = true, flo = false;
   double time_budget = 0;
   double max_memory_gb = 16.0;
   double max_depth = 80.0;
@@ -73,8 +73,10 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     return s;                                                                                             \
   }
 
-/// Defines the pipeline flags in a tool's translation unit and CollectRunFlags().
-#define DLF_DEFINE_PIPELINE_FLAGS()                                                                       \
+/// Defines the pipeline flags in a tool's translation unit and CollectRunFlags(). The bulky
+/// float and 3D outputs default to `heavy_outputs` (true for dlf-run, false for dlf-batch,
+/// whose runs cover whole drives: KITTI PNGs, pictures, panels and summaries by default).
+#define DLF_DEFINE_PIPELINE_FLAGS(heavy_outputs)                                                          \
   DEFINE_string(methods, "all",                                                                           \
                 "comma list of network, network_refined, conventional, conventional_refined (or all)");   \
   DEFINE_string(model, "", "network weights (.safetensors); default: the embedded default model");        \
@@ -88,10 +90,11 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_bool(scene_model, true, "refinement: static background and rigid objects (RefinementOptions::scene_model)"); \
   DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");         \
   DEFINE_double(max_memory_gb, 16.0, "refuse frames whose estimated peak memory exceeds this (GiB)");     \
-  DEFINE_bool(pfm, true, "write float32 PFM maps");                                                       \
+  DEFINE_bool(pfm, heavy_outputs, "write float32 PFM maps");                                              \
   DEFINE_bool(pictures, true, "write colour visualisations");                                             \
   DEFINE_bool(panel, true, "write the side-by-side panel");                                               \
-  DEFINE_bool(ply, true, "write the 3D scene flow as PLY");                                               \
+  DEFINE_bool(ply, heavy_outputs, "write the 3D scene flow as PLY");                                      \
+  DEFINE_bool(flo, false, "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");                     \
   DEFINE_int32(ply_stride, 1, "keep every n-th pixel in x and y for the PLY");                             \
   DEFINE_double(max_depth, 80.0, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");             \
   static dlf::apps::RunFlags CollectRunFlags() {                                                          \
@@ -112,6 +115,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.pictures = FLAGS_pictures;                                                                          \
     f.panel = FLAGS_panel;                                                                                \
     f.ply = FLAGS_ply;                                                                                    \
+    f.flo = FLAGS_flo;                                                                                    \
     f.ply_stride = FLAGS_ply_stride;                                                                      \
     f.max_depth = FLAGS_max_depth;                                                                        \
     return f;                                                                                             \

@@ -1,6 +1,7 @@
 #include <dlf/pipeline/output.h>
 
 #include <dlf/core/file_util.h>
+#include <dlf/core/flo.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/pfm.h>
 #include <dlf/core/ply.h>
@@ -158,6 +159,32 @@ json RefinementJson(const refinement::Summary& s) {
 
 }  // namespace
 
+std::string OptionsJson(const PipelineOptions& o) {
+  json j;
+  for (Method m : o.methods) j["methods"].push_back(MethodName(m));
+  j["network"]["threads"] = o.network.num_threads;
+  j["conventional"]["densify"] = densify::DensifyMethodName(o.conventional.densify.method);
+  j["conventional"]["flow"] = densify::FlowMethodName(o.conventional.flow.method);
+  j["anchor_densify"] = densify::DensifyMethodName(o.anchor_densify.method);
+  const refinement::RefinementOptions& r = o.refinement;
+  json& jr = j["refinement"];
+  jr["levels"] = r.levels;
+  jr["finest_level"] = r.finest_level;
+  jr["iterations"] = r.iterations;
+  jr["threads"] = r.num_threads;
+  jr["time_budget_seconds"] = r.time_budget_seconds;
+  jr["use_ego_motion"] = r.use_ego_motion;
+  jr["scene_model"] = r.scene_model;
+  jr["rigid_objects"] = r.rigid_objects;
+  jr["solve_motions"] = r.solve_motions;
+  jr["static_explained_scale"] = r.static_explained_scale;
+  jr["static_prior_logodds"] = r.static_prior_logodds;
+  jr["flow_selection"] = r.flow_selection;
+  j["compute_3d"] = o.compute_3d;
+  j["max_memory_gb"] = o.max_memory_gb;
+  return j.dump();
+}
+
 Status OutputOptions::Validate() const {
   if (ply_stride < 1) return Status::Error("OutputOptions::ply_stride must be >= 1 (got " + std::to_string(ply_stride) + ")");
   if (!(max_depth_m > 0)) return Status::Error("OutputOptions::max_depth_m must be > 0 (got " + std::to_string(max_depth_m) + ")");
@@ -252,6 +279,8 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
       if (s.ok()) s = w.Write(m + "/pfm/" + id + "_disp_0.pfm", [&](const std::string& p) { return WritePfm(p, f.d0); });
       if (s.ok()) s = w.Write(m + "/pfm/" + id + "_disp_1.pfm", [&](const std::string& p) { return WritePfm(p, f.d1); });
     }
+    if (s.ok() && options.write_flo)
+      s = w.Write(m + "/flo/" + id + "_10.flo", [&](const std::string& p) { return WriteFlo(p, f.u, f.v); });
     const cv::Mat flow_vis = FlowToColorKitti(f.u, f.v, max_flow);
     const cv::Mat d0_vis = DisparityToColorKitti(f.d0, max_disp);
     const cv::Mat d1_vis = DisparityToColorKitti(f.d1, max_disp);

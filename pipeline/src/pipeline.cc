@@ -1,6 +1,7 @@
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/core/util.h>
 #include <dlf/core/file_util.h>
+#include <dlf/core/hash.h>
 
 #include <dlfcn.h>
 
@@ -210,6 +211,9 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const PipelineOptions& option
     auto net = network::DeepLiDARFlow::Load(*path, options.network);
     if (!net.ok()) return net.status();
     p->model_path_ = *path;
+    auto sha = Sha256OfFile(*path);
+    if (!sha.ok()) return sha.status();
+    p->model_sha256_ = *sha;
     p->net_ = std::move(*net);
   }
   return p;

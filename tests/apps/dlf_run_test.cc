@@ -1,5 +1,6 @@
 // dlf-run end to end on a tiny generated dataset: every output of every method, the explicit-
 // files and velodyne modes, and one-line errors with nothing written for bad input.
+#include <dlf/core/flo.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/ply.h>
 
@@ -42,6 +43,7 @@ TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
                           "/vis/000000_flow.png", "/vis/000000_disp_0.png", "/vis/000000_sf_error.png",
                           "/ply/000000.ply"})
       EXPECT_TRUE(fs::is_regular_file(d + f)) << d + f;
+    EXPECT_FALSE(fs::exists(d + "/flo")) << "no .flo unless --flo";
     auto d0 = ReadKittiDisparity(d + "/disp_0/000000_10.png");
     ASSERT_TRUE(d0.ok());
     EXPECT_EQ(d0->size(), cv::Size(320, 96));
@@ -61,6 +63,14 @@ TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
   EXPECT_EQ(j["methods"]["network_refined"]["refinement"]["levels"][0]["iterations"].get<int>() <= 2, true);
   EXPECT_EQ(j["lidar_points"][0].get<int>(), 1500);
   EXPECT_EQ(j["model"], dir() + "/demo.safetensors");
+  // Provenance: the model file's SHA-256 (as sha256sum prints it), the version, the options.
+  ASSERT_EQ(std::system(("sha256sum " + dir() + "/demo.safetensors > " + dir() + "/sha256.txt").c_str()), 0);
+  EXPECT_EQ(j["model_sha256"].get<std::string>(), ReadText(dir() + "/sha256.txt").substr(0, 64));
+  const ToolRun version = RunTool("dlf-run", "--version", dir());
+  EXPECT_NE(version.out.find(j["version"].get<std::string>()), std::string::npos) << version.out;
+  EXPECT_EQ(j["options"]["methods"].size(), 4u);
+  EXPECT_EQ(j["options"]["refinement"]["levels"].get<int>(), 1);
+  EXPECT_EQ(j["options"]["conventional"]["densify"].get<std::string>(), "epic");
   // The conventional baseline on exact LiDAR: few disparity outliers against the ground truth.
   EXPECT_LT(j["methods"]["conventional"]["metrics"]["D1"].get<double>(), 20.0);
   // The table: one row per method, also printed.
@@ -72,6 +82,29 @@ TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
   const auto mj = nlohmann::json::parse(ReadText(out + "/metrics.json"));
   EXPECT_DOUBLE_EQ(mj["conventional"]["dense"]["D1"].get<double>(),
                    j["methods"]["conventional"]["metrics"]["D1"].get<double>());
+}
+
+TEST_F(DlfRunTest, FloOnRequestHoldsTheKittiFlow) {
+  const std::string out = dir() + "/out_flo";
+  const ToolRun r = RunTool("dlf-run", "--root " + data() + " --out " + out + " " + FastFlags(dir()) +
+                                           " --methods conventional --flo --pfm=false --ply=false --pictures=false",
+                            dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  // The .flo holds the estimate in float; the KITTI PNG the same to 1/64 px.
+  auto flo = ReadFlo(out + "/conventional/flo/000000_10.flo");
+  auto png = ReadKittiFlow(out + "/conventional/flow/000000_10.png");
+  ASSERT_TRUE(flo.ok() && png.ok()) << flo.message() << png.message();
+  int compared = 0;
+  for (int y = 0; y < png->u.rows; ++y)
+    for (int x = 0; x < png->u.cols; ++x) {
+      const float a = flo->u.at<float>(y, x), b = png->u.at<float>(y, x);
+      EXPECT_EQ(std::isnan(a), std::isnan(b));
+      if (!std::isnan(a)) {
+        EXPECT_NEAR(a, b, 1.0 / 64 + 1e-4);
+        ++compared;
+      }
+    }
+  EXPECT_GT(compared, 320 * 96 / 2);
 }
 
 TEST_F(DlfRunTest, ExplicitFilesGiveTheDatasetResult) {

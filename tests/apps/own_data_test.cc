@@ -253,6 +253,19 @@ TEST_F(OwnDataTest, KittiRawDriveInSequenceMode) {
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_TRUE(fs::is_regular_file(out + "_shard/conventional/flow/0000000001_10.png"));
   EXPECT_FALSE(fs::exists(out + "_shard/conventional/flow/0000000000_10.png"));
+  // dlf-batch's default outputs are the light ones: KITTI PNGs, pictures, panel, summary; PFM
+  // and PLY on request.
+  const std::string light = FastFlags(dir()) + " --methods conventional --frames 0-0 --progress=false";
+  r = RunTool("dlf-batch", "--kitti_raw " + drive + " --out " + out + "_light " + light, dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(fs::is_regular_file(out + "_light/conventional/vis/0000000000_flow.png"));
+  EXPECT_TRUE(fs::is_regular_file(out + "_light/panel/0000000000.png"));
+  EXPECT_FALSE(fs::exists(out + "_light/conventional/pfm"));
+  EXPECT_FALSE(fs::exists(out + "_light/conventional/ply"));
+  r = RunTool("dlf-batch", "--kitti_raw " + drive + " --out " + out + "_heavy --ply --pfm " + light, dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(fs::is_regular_file(out + "_heavy/conventional/ply/0000000000.ply"));
+  EXPECT_TRUE(fs::is_regular_file(out + "_heavy/conventional/pfm/0000000000_flow.pfm"));
 }
 
 }  // namespace

@@ -8,12 +8,14 @@
 //   OUT/M/pfm/ID_disp_0.pfm, OUT/M/pfm/ID_disp_1.pfm   "Pf", pixels, NaN = invalid
 //   OUT/M/vis/ID_flow.png, ID_disp_0.png, ID_disp_1.png   KITTI colour codings (and
 //   ID_sf_error.png, the KITTI scene-flow error map, when ground truth is present)
+//   OUT/M/flo/ID_10.flo     Middlebury flow (u, v pixels; unknown = 1e10), with write_flo
 //   OUT/M/ply/ID.ply        binary PLY: 3D points at t (camera frame, metres), motion to t+1,
 //                           colour of I0; pixels without a valid 3D motion are left out
 //   OUT/panel/ID.png        side-by-side panel: I0, LiDAR over I0, ground-truth or I1, then per
 //                           method flow, d0 and d1 (or the scene-flow error map with GT)
 //   OUT/summary/ID.json     written LAST: stage times, refinement summaries, LiDAR counts,
-//                           metrics per method when ground truth is present
+//                           metrics per method when ground truth is present; the tools add
+//                           the project version, the options, the model file and its SHA-256
 // Every file is written atomically. A frame is complete when its summary and every method's
 // three KITTI PNGs exist (FrameOutputsComplete); when a write fails, the files of that frame
 // written so far are removed, so a failed frame leaves nothing that looks finished.
@@ -34,6 +36,7 @@ struct OutputOptions {
   bool write_pictures = true;  ///< colour visualisations per method. Default true.
   bool write_panel = true;     ///< the side-by-side panel. Default true.
   bool write_ply = true;       ///< 3D scene flow as PLY. Default true.
+  bool write_flo = false;      ///< Middlebury .flo of the flow (OUT/M/flo/ID_10.flo). Default false.
   /// Keep every ply_stride-th pixel in x and y for the PLY (>= 1). Default 1 (all pixels).
   int ply_stride = 1;
   /// Depth range of the 3D outputs (m): PLY points deeper than this at t or t+1 are left out,
@@ -41,6 +44,11 @@ struct OutputOptions {
   double max_depth_m = kDefaultMaxDepthM;
   Status Validate() const;
 };
+
+/// The options that shape the estimates (methods, densifiers, optical flow, the refinement's
+/// levels, iterations, threads and scene-model switches), as a JSON object text, for the
+/// summaries: what produced a file can be read off the file.
+std::string OptionsJson(const PipelineOptions& options);
 
 /// Creates `out` (and parents) and checks that a file can be written in it; the error names
 /// the folder ("output folder cannot be written").

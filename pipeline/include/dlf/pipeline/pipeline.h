@@ -165,11 +165,13 @@ class Pipeline {
   const PipelineOptions& options() const { return options_; }
   /// The weights file in use (empty when no network method is selected).
   const std::string& model_path() const { return model_path_; }
+  /// SHA-256 of that file (64 hex digits; empty when no network method is selected).
+  const std::string& model_sha256() const { return model_sha256_; }
 
  private:
   Pipeline() = default;
   PipelineOptions options_;
-  std::string model_path_;
+  std::string model_path_, model_sha256_;
   std::unique_ptr<network::DeepLiDARFlow> net_;
 };
 
