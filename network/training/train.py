@@ -101,6 +101,11 @@ def build_parser():
                         " frame t (dlf_torch/pairs.py): flow that context cannot predict")
     p.add_argument("--affine_shift_px", type=float, default=12.0,
                    help="largest translation per axis of an affine pair (pixels)")
+    p.add_argument("--pretrain_matching_steps", type=int, default=0,
+                   help="first N steps: train only the guidance features, with the matching"
+                        " loss of the unwarped cost volumes (--match_temperature, --match_cosine)")
+    p.add_argument("--pretrain_lr", type=float, default=1e-3,
+                   help="learning rate of the --pretrain_matching_steps steps")
     p.add_argument("--init", default=None, help="start from a weights .safetensors")
     p.add_argument("--override_config", action="store_true",
                    help="on resume, use the command line's options instead of the stored ones")
@@ -112,7 +117,8 @@ CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", 
                "density_max", "epoch_steps", "val_count", "val_seed", "ckpt_minutes",
                "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature",
                "lidar_dropout", "lidar_dropout_steps", "val_no_lidar", "match_cosine",
-               "match_norm_weight", "init_scheme", "affine_pairs", "affine_shift_px")
+               "match_norm_weight", "init_scheme", "affine_pairs", "affine_shift_px",
+               "pretrain_matching_steps", "pretrain_lr")
 
 
 def main(argv=None):

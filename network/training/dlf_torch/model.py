@@ -482,15 +482,20 @@ class DeepLiDARFlow(nn.Module):
             feats.append(f)
         return feats
 
+    def features(self, x):
+        """Guidance features of both frames of network input x [B, 2, H, W, 4]:
+        ([F_6 .. F_2] of frame t, [F_6 .. F_2] of frame t+1), as forward() computes them."""
+        frames = x.permute(0, 1, 4, 2, 3)  # [B, 2, 4, H, W]
+        return (self.guidance(frames[:, 0, :3], frames[:, 0, 3:4], 0),
+                self.guidance(frames[:, 1, :3], frames[:, 1, 3:4], 1))
+
     def forward(self, x, output_size=None, keep_matching=False):
         if x.dim() != 5 or x.shape[1] != 2 or x.shape[4] != 4:
             raise ValueError(f"input must be [B, 2, H, W, 4], got {list(x.shape)}")
         h, w = x.shape[2], x.shape[3]
         if h % 64 or w % 64 or h == 0 or w == 0:
             raise ValueError(f"input H and W must be positive multiples of 64, got {h}x{w}")
-        frames = x.permute(0, 1, 4, 2, 3)  # [B, 2, 4, H, W]
-        f1s = self.guidance(frames[:, 0, :3], frames[:, 0, 3:4], 0)
-        f2s = self.guidance(frames[:, 1, :3], frames[:, 1, 3:4], 1)
+        f1s, f2s = self.features(x)
 
         flows, matching = [], []
         up_flow = up_feat = None

@@ -103,6 +103,8 @@ class Config:
         self.init_scheme = "spec"
         self.affine_pairs = 0.0
         self.affine_shift_px = 12.0
+        self.pretrain_matching_steps = 0
+        self.pretrain_lr = 1e-3
         for k, v in kw.items():
             if not hasattr(self, k):
                 raise ValueError(f"unknown training option {k!r}")
@@ -140,6 +142,10 @@ class Config:
             raise ValueError(f"affine_shift_px must be finite and >= 0, got {self.affine_shift_px}")
         if self.lidar_dropout_steps < 0:
             raise ValueError(f"lidar_dropout_steps must be >= 0, got {self.lidar_dropout_steps}")
+        if self.pretrain_matching_steps < 0:
+            raise ValueError(f"pretrain_matching_steps must be >= 0, got {self.pretrain_matching_steps}")
+        if not (math.isfinite(self.pretrain_lr) and self.pretrain_lr > 0):
+            raise ValueError(f"pretrain_lr must be finite and > 0, got {self.pretrain_lr}")
 
     def to_dict(self):
         d = dict(vars(self))
@@ -236,6 +242,28 @@ def cost_volume_kernels(model):
     parameter [Cout, Cin, 3, 3], slice of its first 81 input channels, section 3.6)."""
     n_cv = (2 * ops.COST_VOLUME_RANGE + 1) ** 2
     return [(est["conv1"].weight, slice(0, n_cv)) for est in model.estimators]
+
+
+def pretrain_matching_step(model, opt, batch, cfg, device):
+    """One Adam step of the guidance pre-training (--pretrain_matching_steps): only the two
+    frames' guidance features are computed (model.features), and the loss is
+    losses.matching_loss of them without any warp, i.e. the cost volume of each decoder level
+    between F1 and the unwarped F2 against the ground-truth flow at that level (pixels whose
+    displacement is outside the +-4 window left out). The estimators get no gradient. Why: the
+    warped matching loss of the full network needs a flow estimate to warp by, which an
+    untrained network does not have, so its residuals fall outside the window and its features
+    never learn to match (network/training/README.md, pilots E-G); without the warp every
+    level's target is the true displacement, and the features learn to match in a few hundred
+    steps."""
+    x, gt, valid, _ = batch
+    x, gt, valid = x.to(device), gt.to(device), valid.to(device)
+    f1s, f2s = model.features(x)
+    loss = losses.matching_loss([(a, b, None) for a, b in zip(f1s, f2s)], gt, valid,
+                                cfg.match_temperature, cosine=cfg.match_cosine)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    return float(loss.detach())
 
 
 def train_step(model, opt, batch, cfg, device):
@@ -469,7 +497,11 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
     state["runs"] += 1
     # Learning rate in force from each run's first step on (the model card's schedule).
     history = state.setdefault("lr_history", [])
-    if not history or history[-1][1] != cfg.lr:
+    if state["step"] < cfg.pretrain_matching_steps:
+        if not history or history[-1][1] != cfg.pretrain_lr:
+            history.append([state["step"], cfg.pretrain_lr])
+        history.append([cfg.pretrain_matching_steps, cfg.lr])
+    elif not history or history[-1][1] != cfg.lr:
         history.append([state["step"], cfg.lr])
     # Data provenance for the model card (the training set may grow between runs).
     state["train_frames"] = max(state.get("train_frames", 0), len(train_set))
@@ -505,7 +537,14 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
                 break
             model.train()
             batch = make_batch(train_set, cfg, state["step"])
-            loss = train_step(model, opt, batch, cfg, device)
+            pretraining = state["step"] < cfg.pretrain_matching_steps
+            lr = cfg.pretrain_lr if pretraining else cfg.lr
+            for group in opt.param_groups:
+                group["lr"] = lr
+            if pretraining:
+                loss = pretrain_matching_step(model, opt, batch, cfg, device)
+            else:
+                loss = train_step(model, opt, batch, cfg, device)
             if not math.isfinite(loss):
                 raise FloatingPointError(f"step {state['step']}: loss is {loss}")
             state["step"] += 1

@@ -218,6 +218,67 @@ class TrainerTest(unittest.TestCase):
             with self.assertRaises(ValueError):
                 self.cfg(**bad)
 
+    def test_matching_pretraining_trains_the_guidance_then_the_whole_network(self):
+        cfg = self.cfg(pretrain_matching_steps=2, pretrain_lr=1e-3, lr=1e-4, match_cosine=True,
+                       match_temperature=10.0)
+        rd = self.run_dir("pretrain")
+        trainer.run(cfg, self.ds, None, rd, torch.device("cpu"), max_steps=0, log=quiet)
+        p0 = self.params(rd)
+        trainer.run(cfg, self.ds, None, rd, torch.device("cpu"), max_steps=2, log=quiet)
+        p2 = self.params(rd)
+        s = trainer.run(cfg, self.ds, None, rd, torch.device("cpu"), max_steps=3, log=quiet)
+        p3 = self.params(rd)
+
+        def changed(a, b, part):
+            keys = [k for k in a if part in k]
+            self.assertTrue(keys, part)
+            return [k for k in keys if not torch.equal(a[k], b[k])]
+        # Pre-training moves the guidance network (the features) and nothing after the
+        # cost volume; the first normal step moves the estimators too.
+        self.assertTrue(changed(p0, p2, "rgb_encoder"))
+        self.assertEqual(changed(p0, p2, "estimators"), [])
+        self.assertEqual(changed(p0, p2, "context"), [])
+        self.assertTrue(changed(p2, p3, "estimators"))
+        self.assertEqual(s["lr_history"][:2], [[0, 1e-3], [2, 1e-4]])
+
+    def test_matching_pretraining_makes_the_features_match(self):
+        # Frame t's pixel x shows what frame t+1 shows at x + 8 (flow u = 8): after pre-training
+        # steps on that pair, level 3 (8 px = one cell) finds the shift more often than at init.
+        from dlf_torch import ops
+        from dlf_torch.model import DECODER_LEVELS
+        torch.manual_seed(0)
+        rng = np.random.default_rng(0)
+        # Texture at the scale of level 3's cells: random values on a 4 px grid, bilinear.
+        img = torch.from_numpy(rng.random((1, 3, 16, 34)).astype(np.float32))
+        img = torch.nn.functional.interpolate(img, size=(64, 136), mode="bilinear",
+                                              align_corners=False) - 0.5
+        x = torch.zeros(1, 2, 64, 128, 4)
+        x[0, 0, ..., :3] = img[0, :, :, 8:].permute(1, 2, 0)
+        x[0, 1, ..., :3] = img[0, :, :, :128].permute(1, 2, 0)
+        gt = torch.zeros(1, 64, 128, 4)
+        gt[..., 0] = 8.0
+        valid = torch.ones(1, 64, 128, dtype=torch.bool)
+        # Light widths: the tiny test widths have too few channels to learn this.
+        model = DeepLiDARFlow(trainer.parse_widths("light")).init_weights_(torch.Generator().manual_seed(1))
+        cfg = self.cfg(widths="light", match_cosine=True, match_temperature=10.0)
+        opt = trainer.make_optimizer(model, cfg)
+        for group in opt.param_groups:
+            group["lr"] = 1e-3
+        lv3 = DECODER_LEVELS.index(3)
+
+        def hit_rate():
+            with torch.no_grad():
+                f1s, f2s = model.features(x)
+            cv = ops.correlation(f1s[lv3], f2s[lv3])[0]
+            want = 4 * 9 + (4 + 1)  # dy = 0, dx = +1 cell
+            inner = cv[:, 1:-1, 2:-2]
+            return float((inner.argmax(dim=0) == want).float().mean())
+        before = hit_rate()
+        for _ in range(60):
+            trainer.pretrain_matching_step(model, opt, (x, gt, valid, None), cfg, torch.device("cpu"))
+        after = hit_rate()
+        self.assertGreater(after, before + 0.2, f"level-3 hit rate {before:.2f} -> {after:.2f}")
+
     def test_cost_volume_init_scale_applies_once(self):
         # Zero steps: the stored model is the seeded initialisation, with the cost-volume
         # slices times 3 when cv_init_scale = 3; a resumed run does not scale them again.
