@@ -17,7 +17,7 @@ int main(int argc, char** argv) {
   example::Check(ev.AddFrame("000000", est->scene_flow, gt));
   std::printf("%s\n", dlf::FormatKittiTable(ev.Report()).c_str());
 
-  const dlf::StereoIntrinsics cam = dlf::pipeline::ToStereoIntrinsics(f.camera);
+  const dlf::CameraIntrinsics& cam = f.camera;
   auto sparse = dlf::CountSparseErrors(est->scene_flow, est->scene_flow, f.gt, f.lidar0, cam);
   example::Check(sparse.status());
   std::printf("at the %lld LiDAR points: Fl-EPE %.3f px, SF-EPE-3D %.3f m, SF-3D %.2f %%\n",

@@ -200,7 +200,7 @@ std::string Cell(double x, int width, int precision) {
   return buf;
 }
 
-inline cv::Vec3d BackProject(double x, double y, double d, const StereoIntrinsics& k) {
+inline cv::Vec3d BackProject(double x, double y, double d, const CameraIntrinsics& k) {
   const double z = k.fx * k.baseline / d;
   return {(x - k.cx) * z / k.fx, (y - k.cy) * z / k.fy, z};
 }
@@ -496,15 +496,6 @@ std::string ToCsv(const EvaluationReport& rep) {
 
 // ---------------------------------------------------------------------------------------------
 
-Status StereoIntrinsics::Validate() const {
-  if (!(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy))
-    return Status::Error("StereoIntrinsics: fx and fy must be finite and > 0");
-  if (!std::isfinite(cx) || !std::isfinite(cy)) return Status::Error("StereoIntrinsics: cx and cy must be finite");
-  if (!(baseline > 0) || !std::isfinite(baseline))
-    return Status::Error("StereoIntrinsics: baseline must be finite and > 0 (metres)");
-  return Status::Ok();
-}
-
 SparseCounts& SparseCounts::operator+=(const SparseCounts& o) {
   points += o.points;
   points_outside += o.points_outside;
@@ -514,7 +505,7 @@ SparseCounts& SparseCounts::operator+=(const SparseCounts& o) {
 }
 
 Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlow& scored, const SceneFlow& gt,
-                                       const SparseDepth& points, const StereoIntrinsics& camera,
+                                       const SparseDepth& points, const CameraIntrinsics& camera,
                                        const OutlierRule& rule, const OutlierRule& rule_3d, double max_depth_m) {
   DLF_RETURN_IF_ERROR(rule.Validate());
   if (!(max_depth_m > 0)) return Status::Error("3D evaluation: max_depth_m must be > 0, got " + std::to_string(max_depth_m));

@@ -336,7 +336,7 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
       for (const char* k : {"D1", "D2", "Fl", "SF", "SF_EPE", "Fl_EPE", "D1_EPE", "D2_EPE"})
         if (dense.contains(k)) jm["metrics"][k] = dense[k];
       if (!input.lidar0.points.empty()) {
-        auto sc = CountSparseErrors(fq, InterpolateBackground(fq), gt->occ, input.lidar0, ToStereoIntrinsics(input.camera),
+        auto sc = CountSparseErrors(fq, InterpolateBackground(fq), gt->occ, input.lidar0, input.camera,
                                     kKittiOutlierRule, kSceneFlow3dOutlierRule, options.max_depth_m);
         if (!sc.ok()) return fail(sc.status());
         jm["metrics"]["sparse"] = json::parse(SparseToJson(*sc));
@@ -384,7 +384,7 @@ Status MethodEvaluator::Add(Method method, const std::string& id, const SceneFlo
   DLF_RETURN_IF_ERROR(dense_[i].AddFrame(id, estimate, gt));
   if (!lidar0.points.empty() && HasAllPlanes(gt.occ) && HasAllPlanes(estimate)) {
     const SceneFlow scored = options_.interpolate_background ? InterpolateBackground(estimate) : estimate;
-    auto sc = CountSparseErrors(estimate, scored, gt.occ, lidar0, ToStereoIntrinsics(camera), options_.rule,
+    auto sc = CountSparseErrors(estimate, scored, gt.occ, lidar0, camera, options_.rule,
                                 kSceneFlow3dOutlierRule, options_.max_depth_m);
     if (!sc.ok()) return sc.status().WithContext("frame " + id + " (sparse)");
     sparse_[i] += *sc;

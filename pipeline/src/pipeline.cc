@@ -424,15 +424,6 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
   return in;
 }
 
-StereoIntrinsics ToStereoIntrinsics(const calib::CameraIntrinsics& c) {
-  StereoIntrinsics s;
-  s.fx = c.fx;
-  s.fy = c.fy;
-  s.cx = c.cx;
-  s.cy = c.cy;
-  s.baseline = c.baseline;
-  return s;
-}
 
 }  // namespace dlf::pipeline
 

@@ -323,7 +323,7 @@ TEST(SceneFlowEvaluator, ErrorNamesFrameAndAddsNothing) {
 
 TEST(CountSparseErrors, ThreeDMotionErrorsHandComputed) {
   // Camera: fx = fy = 100, cx = cy = 0, B = 1 m -> Z = 100 / d, X = x Z / 100, Y = y Z / 100.
-  const StereoIntrinsics cam{100, 100, 0, 0, 1.0};
+  const CameraIntrinsics cam{100, 100, 0, 0, 1.0};
   const int H = 2, W = 4;
   SceneFlow gt = SceneFlow::Create(H, W, 0.0f);
   gt.d0.setTo(10.0f);
@@ -369,7 +369,7 @@ TEST(CountSparseErrors, ThreeDMotionErrorsHandComputed) {
 
 TEST(CountSparseErrors, DepthRangeOfThe3dMetric) {
   // fx = 100, B = 1 m: Z = 100 / d. max_depth 80 m <=> d >= 1.25 px.
-  const StereoIntrinsics cam{100, 100, 0, 0, 1.0};
+  const CameraIntrinsics cam{100, 100, 0, 0, 1.0};
   SceneFlow gt = SceneFlow::Create(1, 3, 0.0f);
   gt.d0.setTo(2.0f);                   // Z 50 m
   gt.d1.setTo(2.0f);

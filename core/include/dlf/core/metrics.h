@@ -22,6 +22,7 @@
 // error > 0.3 m AND > 10 % of the ground-truth 3D motion length).
 #pragma once
 
+#include <dlf/core/camera.h>
 #include <dlf/core/dataset.h>
 #include <dlf/core/status.h>
 #include <dlf/core/types.h>
@@ -230,15 +231,6 @@ std::string ToCsv(const EvaluationReport& report);
 // ---------------------------------------------------------------------------------------------
 // Sparse evaluation at LiDAR points
 
-/// Pinhole intrinsics of the rectified left camera and the (virtual) stereo baseline, used to
-/// back-project (x, y, d): Z = fx * B / d, X = (x - cx) * Z / fx, Y = (y - cy) * Z / fy
-/// (camera frame: x right, y down, z forward; metres). Plain numbers so that core needs no calib.
-struct StereoIntrinsics {
-  double fx = 0, fy = 0;   ///< focal lengths, px; must be > 0
-  double cx = 0, cy = 0;   ///< principal point, px; must be finite
-  double baseline = 0;     ///< stereo baseline B, m; must be > 0
-  Status Validate() const;
-};
 
 /// Counts at LiDAR points (one frame, or summed). Indexed by Metric for D1, D2, Fl, SF (pixel
 /// rule, EPE in px; SF's EPE is the 4D norm) plus the 3D scene-flow metric.
@@ -265,7 +257,7 @@ struct SparseCounts {
 /// plus a points image size (SparseDepth::width/height) that differs from the planes.
 Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlow& scored,
                                        const SceneFlow& gt, const SparseDepth& points,
-                                       const StereoIntrinsics& camera,
+                                       const CameraIntrinsics& camera,
                                        const OutlierRule& rule = kKittiOutlierRule,
                                        const OutlierRule& rule_3d = kSceneFlow3dOutlierRule,
                                        double max_depth_m = kDefaultMaxDepthM);

@@ -200,7 +200,5 @@ struct LidarRange {
 /// time's points out of range.
 Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range = {});
 
-/// The same as calib::StereoIntrinsics for core's sparse metrics.
-StereoIntrinsics ToStereoIntrinsics(const calib::CameraIntrinsics& camera);
 
 }  // namespace dlf::pipeline
