@@ -4,6 +4,7 @@
 
 #include "cost_functions.h"
 #include "level.h"
+#include "level_problem.h"
 #include "scene_model.h"
 
 #include <ceres/autodiff_cost_function.h>
@@ -124,244 +125,21 @@ int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& 
   return kept;
 }
 
-struct RigidLevel;
-// The rigid parameterisation of one level (RefinementOptions::scene_model).
-struct RigidLevel {
-  cv::Mat labels;               // CV_32SC1 at the level: 0 static, k >= 1 object k, -1 free
-  std::vector<Pose>* poses;     // poses[label], refined in place
-  RigidCamera camera;           // of the level
-  bool solve_motions = true;
-};
-
-// `rigid`/`static_mask`: the free model's ego-motion pull (without a scene model); `rl`: the
-// rigid parameterisation of static and object pixels (nullptr: every pixel is free).
+// Builds and solves one level's problem (level_problem.h) in place in x.
 LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
                         const cv::Mat* static_mask, const RigidLevel* rl, int iterations, double time_limit,
                         std::vector<double>& x) {
-  const int w = L.w, h = L.h;
   LevelSummary ls;
-  ls.width = w;
-  ls.height = h;
+  ls.width = L.w;
+  ls.height = L.h;
   const auto t0 = Clock::now();
-
-  const cv::Mat occ = OcclusionWeights(x, w, h, o.occlusion_disparity_margin * L.sx);
-
-  FloatGrid g1(reinterpret_cast<const float*>(L.grey1.data), 0, h, 0, w);
-  FloatGrid g1x(reinterpret_cast<const float*>(L.gx1.data), 0, h, 0, w);
-  FloatGrid g1y(reinterpret_cast<const float*>(L.gy1.data), 0, h, 0, w);
-  Interpolator i1(g1), i1x(g1x), i1y(g1y);
-  FloatGrid gd1(L.has_d1 ? reinterpret_cast<const float*>(L.d1dense.data) : nullptr, 0, h, 0, w);
-  Interpolator id1(gd1);
-
-  ceres::Problem::Options popts;
-  popts.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  popts.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  popts.enable_fast_removal = false;
-  popts.disable_all_safety_checks = true;
-  ceres::Problem problem(popts);
-
-  ceres::CauchyLoss photo_loss(o.photometric_loss_scale);
-  ceres::CauchyLoss a0_loss(o.anchor_d0_loss_scale * L.sx);
-  ceres::CauchyLoss a1_loss(o.anchor_d1_loss_scale * L.sx);
-  ceres::CauchyLoss sf_loss(o.smooth_flow_loss_scale * L.sx);
-  ceres::CauchyLoss sd_loss(o.smooth_disp_loss_scale * L.sx);
-  ceres::CauchyLoss ego_loss(o.ego_motion_inlier_px * L.sx);
-
-  std::deque<internal::PhotometricCost> photo;
-  std::deque<internal::AnchorD0Cost> a0;
-  std::deque<internal::AnchorD1Cost> a1;
-  std::deque<internal::SmoothFlowCost> sflow;
-  std::deque<internal::SmoothDispCost> sdisp;
-  std::deque<internal::PriorCost> prior;
-  // Each weighted robust term is lambda * rho_a(e): the residual e is unweighted and the weight
-  // enters through a ScaledLoss around the shared Cauchy loss of that term (a in error units).
-  std::deque<ceres::ScaledLoss> scaled;
-  auto weighted = [&scaled](ceres::LossFunction* rho, double weight) -> ceres::LossFunction* {
-    scaled.emplace_back(rho, weight, ceres::DO_NOT_TAKE_OWNERSHIP);
-    return &scaled.back();
-  };
-
-  std::deque<ceres::AutoDiffCostFunction<RigidPhotometricResidual, 3, 1, 6>> rphoto;
-  std::deque<ceres::AutoDiffCostFunction<RigidD1Residual, 1, 1, 6>> rd1;
-  std::deque<DisparityAnchorCost> ranchor;
-  DisparitySmoothCost rsmooth;
-  auto label = [&](int r, int c) { return rl ? rl->labels.at<int>(r, c) : -1; };
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) {
-      const size_t i = static_cast<size_t>(r) * w + c;
-      if (label(r, c) < 0) problem.AddParameterBlock(&x[4 * i], 4);
-      else problem.AddParameterBlock(&x[4 * i + 2], 1);  // rigid: d0 only
-    }
-  std::vector<char> pose_used(rl ? rl->poses->size() : 0, 0);
-
-  auto blk = [&](int r, int c) { return &x[4 * (static_cast<size_t>(r) * w + c)]; };
-  const double zeta2 = o.photometric_zeta * o.photometric_zeta;
-  for (int r = 0; r < h; ++r) {
-    const cv::Vec3f* rgb = L.rgb0.ptr<cv::Vec3f>(r);
-    const cv::Vec3f* rgb_down = r + 1 < h ? L.rgb0.ptr<cv::Vec3f>(r + 1) : nullptr;
-    for (int c = 0; c < w; ++c) {
-      double* xp = blk(r, c);
-      const int lab = label(r, c);
-      if (lab >= 0) {
-        // Rigid pixel: the unknown is d0; flow and d1 follow from its label's pose.
-        double* d0p = xp + 2;
-        double* pose = (*rl->poses)[lab].data();
-        // Keep d0 within a factor of 2 of its start per level: far from its data the
-        // photometric term alone can run a disparity off towards the camera.
-        problem.SetParameterLowerBound(d0p, 0, 0.5 * std::max(*d0p, 0.1));
-        problem.SetParameterUpperBound(d0p, 0, 2.0 * std::max(*d0p, 0.1) + L.sx);
-        if (o.photometric_weight > 0 && occ.at<float>(r, c) > 0) {
-          const double gx = L.gx0.at<float>(r, c), gy = L.gy0.at<float>(r, c);
-          const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2);
-          rphoto.emplace_back(new RigidPhotometricResidual{&i1, &i1x, &i1y, rl->camera, double(c), double(r),
-                                                           L.grey0.at<float>(r, c), gx, gy, n, o.gradient_weight});
-          problem.AddResidualBlock(&rphoto.back(), weighted(&photo_loss, o.photometric_weight), d0p, pose);
-          pose_used[lab] = 1;  // the pose is in the problem only once a residual uses it
-        }
-        if (L.has_d0 && o.anchor_d0_dense_weight > 0) {
-          const float conf = L.d0conf.at<float>(r, c);
-          if (conf > 0.01f) {
-            ranchor.emplace_back(L.d0dense.at<float>(r, c));
-            problem.AddResidualBlock(&ranchor.back(), weighted(&a0_loss, o.anchor_d0_dense_weight * conf), d0p);
-          }
-        }
-        if (L.has_d1 && o.anchor_d1_weight > 0) {
-          const double tc = c + xp[0], tr = r + xp[1];  // induced before the solve
-          if (tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1) {
-            const float conf = L.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
-            if (conf > 0.01f) {
-              rd1.emplace_back(new RigidD1Residual{&id1, rl->camera, double(c), double(r)});
-              problem.AddResidualBlock(&rd1.back(), weighted(&a1_loss, o.anchor_d1_weight * conf), d0p, pose);
-              pose_used[lab] = 1;
-            }
-          }
-        }
-        if (o.prior_weight > 0) {
-          const double pc = L.prior_conf.at<float>(r, c);
-          if (pc > 0) {
-            ranchor.emplace_back(L.init.d0.at<float>(r, c), std::sqrt(o.prior_weight * pc));
-            problem.AddResidualBlock(&ranchor.back(), nullptr, d0p);
-          }
-        }
-        // d0 smoothness with the right and lower neighbours of the same label.
-        if (o.smooth_weight > 0)
-          for (int k = 0; k < 2; ++k) {
-            const int rr = r + k, cc = c + 1 - k;
-            if (rr >= h || cc >= w || label(rr, cc) != lab) continue;
-            const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
-            const float diff = std::max({std::abs(rgb[c][0] - q[0]), std::abs(rgb[c][1] - q[1]), std::abs(rgb[c][2] - q[2])});
-            const double g = std::exp(-o.smooth_alpha * std::pow(static_cast<double>(diff), o.smooth_beta));
-            problem.AddResidualBlock(&rsmooth, weighted(&sd_loss, o.smooth_weight * g), xp + 2, blk(rr, cc) + 2);
-          }
-        continue;
-      }
-      // Photometric.
-      if (o.photometric_weight > 0 && occ.at<float>(r, c) > 0) {
-        const double gx = L.gx0.at<float>(r, c), gy = L.gy0.at<float>(r, c);
-        const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2);
-        photo.emplace_back(&i1, &i1x, &i1y, c, r, L.grey0.at<float>(r, c), gx, gy, n, o.gradient_weight, 1.0);
-        problem.AddResidualBlock(&photo.back(), weighted(&photo_loss, o.photometric_weight), xp);
-      }
-      // Densified frame-t LiDAR.
-      if (L.has_d0 && o.anchor_d0_dense_weight > 0) {
-        const float conf = L.d0conf.at<float>(r, c);
-        if (conf > 0.01f) {
-          a0.emplace_back(L.d0dense.at<float>(r, c), 1.0);
-          problem.AddResidualBlock(&a0.back(), weighted(&a0_loss, o.anchor_d0_dense_weight * conf), xp);
-        }
-      }
-      // d1 anchor through the flow, weighted by the densification confidence at the target.
-      if (L.has_d1 && o.anchor_d1_weight > 0) {
-        const double tc = c + xp[0], tr = r + xp[1];
-        if (tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1) {
-          const float conf = L.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
-          if (conf > 0.01f) {
-            a1.emplace_back(&id1, c, r, 1.0, o.anchor_d1_moves_flow);
-            problem.AddResidualBlock(&a1.back(), weighted(&a1_loss, o.anchor_d1_weight * conf), xp);
-          }
-        }
-      }
-      // Edge-aware smoothness with the right and lower neighbours.
-      if (o.smooth_weight > 0 || o.smooth_flow_weight > 0) {
-        for (int k = 0; k < 2; ++k) {
-          const int rr = r + k, cc = c + 1 - k;
-          if (rr >= h || cc >= w || label(rr, cc) >= 0) continue;  // free-rigid pairs: a motion boundary
-          const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
-          const float diff = std::max({std::abs(rgb[c][0] - q[0]), std::abs(rgb[c][1] - q[1]), std::abs(rgb[c][2] - q[2])});
-          const double g = std::exp(-o.smooth_alpha * std::pow(static_cast<double>(diff), o.smooth_beta));
-          if (o.smooth_flow_weight > 0) {
-            sflow.emplace_back(1.0);
-            problem.AddResidualBlock(&sflow.back(), weighted(&sf_loss, o.smooth_flow_weight * g), xp, blk(rr, cc));
-          }
-          if (o.smooth_weight > 0) {
-            sdisp.emplace_back(1.0, o.smooth_scene_flow_scale);
-            problem.AddResidualBlock(&sdisp.back(), weighted(&sd_loss, o.smooth_weight * g), xp, blk(rr, cc));
-          }
-        }
-      }
-      // Weak prior towards the initial estimate.
-      if (o.prior_weight > 0) {
-        const double pc = L.prior_conf.at<float>(r, c);
-        if (pc > 0) {
-          const double t[4] = {L.init.u.at<float>(r, c), L.init.v.at<float>(r, c), L.init.d0.at<float>(r, c),
-                               L.init.d1.at<float>(r, c)};
-          const double s = std::sqrt(o.prior_weight * pc);
-          const double sc[4] = {s, s, s, s};
-          prior.emplace_back(t, sc);
-          problem.AddResidualBlock(&prior.back(), nullptr, xp);
-        }
-      }
-      // Ego-motion pull of static pixels towards the rigid flow and d1.
-      if (rigid && static_mask->at<uchar>(r, c)) {
-        const double t[4] = {rigid->u.at<float>(r, c), rigid->v.at<float>(r, c), 0.0, rigid->d1.at<float>(r, c)};
-        const double sc[4] = {1.0, 1.0, 0.0, 1.0};
-        prior.emplace_back(t, sc);
-        problem.AddResidualBlock(&prior.back(), weighted(&ego_loss, o.ego_motion_weight), xp);
-      }
-    }
-  }
-  if (o.anchor_d0_weight > 0) {
-    for (const auto& p : L.lidar0) {
-      const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
-      if (r < 0 || c < 0 || r >= h || c >= w || !(p.d > 0)) continue;
-      if (label(r, c) >= 0) {
-        ranchor.emplace_back(p.d);
-        problem.AddResidualBlock(&ranchor.back(), weighted(&a0_loss, o.anchor_d0_weight), blk(r, c) + 2);
-        continue;
-      }
-      a0.emplace_back(p.d, 1.0);
-      problem.AddResidualBlock(&a0.back(), weighted(&a0_loss, o.anchor_d0_weight), blk(r, c));
-    }
-  }
-  for (size_t k = 0; k < pose_used.size(); ++k)
-    if (pose_used[k] && !rl->solve_motions) problem.SetParameterBlockConstant((*rl->poses)[k].data());
-
-  ceres::Solver::Options so;
-  so.minimizer_type = ceres::TRUST_REGION;
-  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  if (o.linear_solver == LinearSolver::kCgnrJacobi) {
-    so.linear_solver_type = ceres::CGNR;
-    so.preconditioner_type = ceres::JACOBI;
-    so.max_linear_solver_iterations = o.max_linear_iterations;
-    so.min_linear_solver_iterations = 1;
-  } else {
-    so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
-  }
-  so.max_num_iterations = iterations;
-  so.num_threads = o.num_threads;
-  so.function_tolerance = o.function_tolerance;
-  so.gradient_tolerance = 1e-10;
-  so.parameter_tolerance = 1e-6;
-  if (time_limit > 0) so.max_solver_time_in_seconds = time_limit;
-  so.minimizer_progress_to_stdout = o.verbose;
-  so.logging_type = o.verbose ? ceres::PER_MINIMIZER_ITERATION : ceres::SILENT;
-
+  LevelProblem level(L, o, rigid, static_mask, rl, x);
+  level.Build();
   ceres::Solver::Summary sum;
-  ceres::Solve(so, &problem, &sum);
+  ceres::Solve(LevelSolverOptions(o, iterations, time_limit), &level.problem(), &sum);
   if (o.keep_solver_reports) ls.solver_report = sum.FullReport();
-  ls.parameter_blocks = problem.NumParameterBlocks();
-  ls.residual_blocks = problem.NumResidualBlocks();
+  ls.parameter_blocks = level.problem().NumParameterBlocks();
+  ls.residual_blocks = level.problem().NumResidualBlocks();
   ls.iterations = static_cast<int>(sum.iterations.size()) - 1;
   ls.initial_cost = sum.initial_cost;
   ls.final_cost = sum.final_cost;
@@ -425,6 +203,237 @@ void FinishSceneModelSummary(const SceneModel& m, Summary* sum) {
     obj.motion.rotation = fitted.rotation;
     obj.motion.translation = fitted.translation;
     obj.displacement_m = OwnDisplacement(ego, fitted, obj.centroid_m);
+  }
+}
+
+// Refine, step 1: the options and every input map (size, type; the confidences only with
+// their maps).
+Status CheckInput(const RefinementInput& in, const RefinementOptions& o) {
+  DLF_RETURN_IF_ERROR(o.Validate());
+  if (in.image0.empty() || in.image1.empty()) return Status::Error("Refine: image0 or image1 is empty");
+  const cv::Size size = in.image0.size();
+  DLF_RETURN_IF_ERROR(CheckMap(in.image0, CV_8UC3, size, "image0"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.image1, CV_8UC3, size, "image1"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.init.u, CV_32FC1, size, "init.u"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.init.v, CV_32FC1, size, "init.v"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.init.d0, CV_32FC1, size, "init.d0"));
+  DLF_RETURN_IF_ERROR(CheckMap(in.init.d1, CV_32FC1, size, "init.d1"));
+  if (!in.init_confidence.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.init_confidence, CV_32FC1, size, "init_confidence"));
+  if (!in.lidar1_dense.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_dense, CV_32FC1, size, "lidar1_dense"));
+  if (!in.lidar0_dense.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_dense, CV_32FC1, size, "lidar0_dense"));
+  if (!in.lidar0_confidence.empty()) {
+    if (in.lidar0_dense.empty()) return Status::Error("Refine: lidar0_confidence given without lidar0_dense");
+    DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_confidence, CV_32FC1, size, "lidar0_confidence"));
+  }
+  if (!in.lidar1_confidence.empty()) {
+    if (in.lidar1_dense.empty()) return Status::Error("Refine: lidar1_confidence given without lidar1_dense");
+    DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_confidence, CV_32FC1, size, "lidar1_confidence"));
+  }
+  return Status::Ok();
+}
+
+// The inputs without NaN: the initial estimate nearest-filled (its prior is off where it was
+// invalid) and the densified LiDAR maps (see PrepareInput).
+struct PreparedInput {
+  SceneFlow init;
+  cv::Mat prior_conf;
+  int filled = 0;  // pixels of init that had a non-finite value
+  cv::Mat d0dense, d0conf, d1dense, d1conf;
+  bool has_d0 = false, has_d1 = false;
+};
+
+// Refine, step 2.
+Result<PreparedInput> PrepareInput(const RefinementInput& in) {
+  const cv::Size size = in.image0.size();
+  const int W = size.width, H = size.height;
+  PreparedInput p;
+  SceneFlow& init = p.init;
+  cv::Mat& prior_conf = p.prior_conf;
+  // Full-resolution initial estimate without NaN; the prior is off where it was invalid.
+  init = in.init.Clone();
+  prior_conf = in.init_confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f)) : in.init_confidence.clone();
+  cv::Mat invalid(size, CV_8UC1, cv::Scalar(0));
+  cv::Mat* planes[4] = {&init.u, &init.v, &init.d0, &init.d1};
+  for (cv::Mat* p : planes)
+    for (int r = 0; r < H; ++r)
+      for (int c = 0; c < W; ++c)
+        if (!std::isfinite(p->at<float>(r, c))) invalid.at<uchar>(r, c) = 1;
+  p.filled = cv::countNonZero(invalid);
+  prior_conf.setTo(0.0f, invalid);
+  for (cv::Mat* p : planes)
+    if (FillNearest(*p) < 0)
+      return Status::Error("Refine: the initial estimate has no finite value in one of u, v, d0, d1");
+  cv::patchNaNs(prior_conf, 0.0);
+
+  // Densified LiDAR maps: NaN-free values (nearest-filled) + confidence in [0, 1] (0 where
+  // there was no value).
+  auto prepare_dense = [&](const cv::Mat& dense, const cv::Mat& confidence, cv::Mat* d, cv::Mat* cf) {
+    if (dense.empty()) return false;
+    *d = dense.clone();
+    *cf = confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f)) : confidence.clone();
+    for (int r = 0; r < H; ++r)
+      for (int c = 0; c < W; ++c) {
+        float& v = d->at<float>(r, c);
+        float& k = cf->at<float>(r, c);
+        if (!std::isfinite(k)) k = 0.0f;
+        k = std::clamp(k, 0.0f, 1.0f);
+        if (!std::isfinite(v) || v <= 0) { v = kInvalid; k = 0.0f; }
+      }
+    return FillNearest(*d) >= 0;
+  };
+  p.has_d0 = prepare_dense(in.lidar0_dense, in.lidar0_confidence, &p.d0dense, &p.d0conf);
+  p.has_d1 = prepare_dense(in.lidar1_dense, in.lidar1_confidence, &p.d1dense, &p.d1conf);
+  return p;
+}
+
+// The free model's ego-motion pull: the camera motion of the initial estimate at the frame-t
+// LiDAR points, the rigid flow it induces (NaN patched to 0) and the pixels whose initial
+// flow agrees with it; `failure` says why there is none.
+struct EgoPull {
+  std::optional<EgoMotion> motion;
+  SceneFlow rigid_full;
+  cv::Mat static_full;
+  std::string failure = "use_ego_motion is off";
+};
+
+// Refine, step 3.
+EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init, const RefinementOptions& o, Summary* sum) {
+  const cv::Size size = in.image0.size();
+  const int W = size.width, H = size.height;
+  EgoPull e;
+  if (o.use_ego_motion) {
+    auto m = EstimateEgoMotionFromSceneFlow(in.lidar0, in.init, in.camera);
+    e.failure = !m.ok() ? m.message() : m->inliers < 10 ? "ego-motion: only " + std::to_string(m->inliers) + " inliers" : "";
+    if (m.ok() && m->inliers >= 10) {
+      e.motion = *m;
+      sum->ego_motion = *m;
+      e.rigid_full = RigidSceneFlow(init.d0, *m, in.camera);
+      e.static_full = cv::Mat(size, CV_8UC1, cv::Scalar(0));
+      for (int r = 0; r < H; ++r)
+        for (int c = 0; c < W; ++c) {
+          const float ru = e.rigid_full.u.at<float>(r, c), rv = e.rigid_full.v.at<float>(r, c);
+          if (!std::isfinite(ru) || !std::isfinite(e.rigid_full.d1.at<float>(r, c))) continue;
+          const float du = init.u.at<float>(r, c) - ru, dv = init.v.at<float>(r, c) - rv;
+          if (std::sqrt(du * du + dv * dv) < o.ego_motion_inlier_px) e.static_full.at<uchar>(r, c) = 1;
+        }
+      cv::Mat* rp[4] = {&e.rigid_full.u, &e.rigid_full.v, &e.rigid_full.d0, &e.rigid_full.d1};
+      for (cv::Mat* p : rp) cv::patchNaNs(*p, 0.0);
+      sum->ego_motion_used = true;
+      sum->ego_motion_inliers = m->inliers;
+    }
+  }
+  return e;
+}
+
+// Refine, step 4: the pyramid, level 0 = full resolution, with the photometric cost of the
+// initial flow at level 0.
+std::vector<Level> BuildPyramid(const RefinementInput& in, const PreparedInput& p, const RefinementOptions& o) {
+  const int W = in.image0.cols, H = in.image0.rows;
+  const int nlev = std::max(1, std::min(o.levels, 1 + static_cast<int>(std::floor(std::log2(std::min(W, H) / 16.0)))));
+  std::vector<Level> lv(nlev);
+  cv::Mat rgb0f;
+  in.image0.convertTo(rgb0f, CV_32FC3, 1.0 / 255.0);
+  const cv::Mat grey0 = ToGrey01(in.image0), grey1 = ToGrey01(in.image1);
+  for (int l = 0; l < nlev; ++l) {
+    Level& L = lv[l];
+    L.w = std::max(1, static_cast<int>(std::lround(W / std::pow(2.0, l))));
+    L.h = std::max(1, static_cast<int>(std::lround(H / std::pow(2.0, l))));
+    L.sx = double(L.w) / W;
+    L.sy = double(L.h) / H;
+    L.rgb0 = ResizeTo(rgb0f, L.w, L.h);
+    L.grey0 = ResizeTo(grey0, L.w, L.h);
+    L.grey1 = ResizeTo(grey1, L.w, L.h);
+    Gradients(L.grey0, &L.gx0, &L.gy0);
+    Gradients(L.grey1, &L.gx1, &L.gy1);
+    L.init = ResizeFlow(p.init, L.w, L.h, cv::INTER_AREA);
+    L.prior_conf = ResizeTo(p.prior_conf, L.w, L.h);
+    if (p.has_d0) {
+      L.has_d0 = true;
+      L.d0dense = ResizeTo(p.d0dense, L.w, L.h) * L.sx;
+      L.d0conf = ResizeTo(p.d0conf, L.w, L.h);
+    }
+    if (p.has_d1) {
+      L.has_d1 = true;
+      L.d1dense = ResizeTo(p.d1dense, L.w, L.h) * L.sx;
+      L.d1conf = ResizeTo(p.d1conf, L.w, L.h);
+    }
+    for (const auto& p : in.lidar0.points) {
+      LidarPoint q = p;
+      q.x = static_cast<float>((p.x + 0.5) * L.sx - 0.5);
+      q.y = static_cast<float>((p.y + 0.5) * L.sy - 0.5);
+      q.d = static_cast<float>(p.d * L.sx);
+      L.lidar0.push_back(q);
+    }
+  }
+
+  lv[0].init_cost = PhotometricCostMap(lv[0], lv[0].init.u, lv[0].init.v, o);
+  return lv;
+}
+
+// Refine, step 5: the scene model (static background and rigid objects) when the ego-motion
+// allows one, else nullopt with the reason in sum->scene_model_note. With a model, the static
+// pixels of `init` and of every level start from the d0 motion stereo and the LiDAR agree on.
+std::optional<SceneModel> MaybeBuildSceneModel(const RefinementInput& in, const RefinementOptions& o,
+                                               const EgoPull& ego, SceneFlow* init, std::vector<Level>* lv,
+                                               Summary* sum) {
+  const int W = in.image0.cols, H = in.image0.rows;
+  std::optional<SceneModel> scene;
+  if (o.scene_model) {
+    std::string why = ego.failure;
+    if (why.empty()) {
+      int usable = 0;
+      for (const auto& p : in.lidar0.points)
+        if (p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 && std::isfinite(p.d)) ++usable;
+      if (ego.motion->inliers < o.min_ego_inlier_fraction * usable)
+        why = "the ego-motion agrees with only " + std::to_string(ego.motion->inliers) + " of " + std::to_string(usable) +
+              " LiDAR points (a mostly dynamic scene?)";
+      else if (const double px = MedianParallax(in.lidar0, *ego.motion, in.camera); px < o.min_parallax_px)
+        why = "static camera (translation " + Num(ego.motion->translation.norm()) + " m, median parallax " + Num(px) +
+              " px): no motion stereo";
+    }
+    if (why.empty()) {
+      scene = BuildSceneModel((*lv)[0], in.image0, in.lidar0, *ego.motion, in.camera, o);
+      sum->scene_model_used = true;
+      // Static pixels start from the d0 that motion stereo and the LiDAR agree on.
+      scene->d0.copyTo(init->d0, scene->labels == 0);
+      for (Level& L : *lv) L.init.d0 = ResizeTo(init->d0, L.w, L.h) * L.sx;
+    } else {
+      sum->scene_model_note = "scene model not used, free model: " + why;
+    }
+  }
+  return scene;
+}
+
+// Refine, the finest level's last steps: the scene model's rigid pixels and refined ego-motion,
+// the flow selection, and the free model's photometric guard (never a flow that explains the
+// images worse than the input; the scene model's rigid flows trade photometric cost for
+// geometry the LiDAR confirms, so they are not held to it).
+void FinishFinestLevel(const Level& L, const RefinementInput& in, const RefinementOptions& o,
+                       std::optional<SceneModel>& scene, std::optional<EgoMotion>& ego_motion, SceneFlow* out,
+                       Summary* sum) {
+  SceneFlow& solved = *out;
+  if (scene) {
+    ego_motion = MotionFromPose(scene->poses[0]);  // refined by the solve
+    FinalizeRigidPixels(L.init, &*scene, &solved);
+  }
+  if (o.flow_selection) {
+    SceneFlow rigid_final;
+    if (ego_motion && o.flow_selection_rigid) rigid_final = RigidSceneFlow(solved.d0, *ego_motion, in.camera);
+    sum->flow_kept_initial_pixels = SelectFlow(L, rigid_final.empty() ? nullptr : &rigid_final, o,
+                                              scene ? &scene->labels : nullptr, &solved, &sum->flow_rigid_pixels);
+  }
+  if (scene) FinishSceneModelSummary(*scene, sum);
+  // Photometric guard of the free model: never return a flow that explains the images worse
+  // than the input. (The scene model's rigid flows trade photometric cost for geometry the
+  // LiDAR confirms, so they are not held to it.)
+  sum->photometric_energy_initial = cv::sum(L.init_cost)[0];
+  sum->photometric_energy_refined = cv::sum(PhotometricCostMap(L, solved.u, solved.v, o))[0];
+  if (o.photometric_guard && !scene && sum->photometric_energy_refined > sum->photometric_energy_initial) {
+    sum->photometric_guard_used = true;
+    sum->photometric_energy_refined = sum->photometric_energy_initial;
+    L.init.u.copyTo(solved.u);
+    L.init.v.copyTo(solved.v);
+    L.init.d1.copyTo(solved.d1);
   }
 }
 
@@ -550,159 +559,22 @@ std::string Summary::BriefReport() const {
 
 Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, Summary* summary) {
   const auto t_start = Clock::now();
-  DLF_RETURN_IF_ERROR(o.Validate());
-  if (in.image0.empty() || in.image1.empty()) return Status::Error("Refine: image0 or image1 is empty");
-  const cv::Size size = in.image0.size();
-  DLF_RETURN_IF_ERROR(CheckMap(in.image0, CV_8UC3, size, "image0"));
-  DLF_RETURN_IF_ERROR(CheckMap(in.image1, CV_8UC3, size, "image1"));
-  DLF_RETURN_IF_ERROR(CheckMap(in.init.u, CV_32FC1, size, "init.u"));
-  DLF_RETURN_IF_ERROR(CheckMap(in.init.v, CV_32FC1, size, "init.v"));
-  DLF_RETURN_IF_ERROR(CheckMap(in.init.d0, CV_32FC1, size, "init.d0"));
-  DLF_RETURN_IF_ERROR(CheckMap(in.init.d1, CV_32FC1, size, "init.d1"));
-  if (!in.init_confidence.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.init_confidence, CV_32FC1, size, "init_confidence"));
-  if (!in.lidar1_dense.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_dense, CV_32FC1, size, "lidar1_dense"));
-  if (!in.lidar0_dense.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_dense, CV_32FC1, size, "lidar0_dense"));
-  if (!in.lidar0_confidence.empty()) {
-    if (in.lidar0_dense.empty()) return Status::Error("Refine: lidar0_confidence given without lidar0_dense");
-    DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_confidence, CV_32FC1, size, "lidar0_confidence"));
-  }
-  if (!in.lidar1_confidence.empty()) {
-    if (in.lidar1_dense.empty()) return Status::Error("Refine: lidar1_confidence given without lidar1_dense");
-    DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_confidence, CV_32FC1, size, "lidar1_confidence"));
-  }
-  const int W = size.width, H = size.height;
-
-  // Full-resolution initial estimate without NaN; the prior is off where it was invalid.
-  SceneFlow init = in.init.Clone();
-  cv::Mat prior_conf = in.init_confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f)) : in.init_confidence.clone();
-  cv::Mat invalid(size, CV_8UC1, cv::Scalar(0));
-  cv::Mat* planes[4] = {&init.u, &init.v, &init.d0, &init.d1};
-  for (cv::Mat* p : planes)
-    for (int r = 0; r < H; ++r)
-      for (int c = 0; c < W; ++c)
-        if (!std::isfinite(p->at<float>(r, c))) invalid.at<uchar>(r, c) = 1;
-  const int filled = cv::countNonZero(invalid);
-  prior_conf.setTo(0.0f, invalid);
-  for (cv::Mat* p : planes)
-    if (FillNearest(*p) < 0)
-      return Status::Error("Refine: the initial estimate has no finite value in one of u, v, d0, d1");
-  cv::patchNaNs(prior_conf, 0.0);
-
-  // Densified LiDAR maps: NaN-free values (nearest-filled) + confidence in [0, 1] (0 where
-  // there was no value).
-  auto prepare_dense = [&](const cv::Mat& dense, const cv::Mat& confidence, cv::Mat* d, cv::Mat* cf) {
-    if (dense.empty()) return false;
-    *d = dense.clone();
-    *cf = confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f)) : confidence.clone();
-    for (int r = 0; r < H; ++r)
-      for (int c = 0; c < W; ++c) {
-        float& v = d->at<float>(r, c);
-        float& k = cf->at<float>(r, c);
-        if (!std::isfinite(k)) k = 0.0f;
-        k = std::clamp(k, 0.0f, 1.0f);
-        if (!std::isfinite(v) || v <= 0) { v = kInvalid; k = 0.0f; }
-      }
-    return FillNearest(*d) >= 0;
-  };
-  cv::Mat d0dense, d0conf, d1dense, d1conf;
-  const bool has_d0 = prepare_dense(in.lidar0_dense, in.lidar0_confidence, &d0dense, &d0conf);
-  const bool has_d1 = prepare_dense(in.lidar1_dense, in.lidar1_confidence, &d1dense, &d1conf);
-
-  // Ego-motion from the initial estimate at the frame-t LiDAR points.
+  DLF_RETURN_IF_ERROR(CheckInput(in, o));
+  auto prepared = PrepareInput(in);
+  if (!prepared.ok()) return prepared.status();
+  SceneFlow& init = prepared->init;
   Summary sum;
-  sum.filled_invalid_init_pixels = filled;
-  SceneFlow rigid_full;
-  cv::Mat static_full;
-  std::optional<EgoMotion> ego_motion;
-  std::string ego_failure = "use_ego_motion is off";
-  if (o.use_ego_motion) {
-    auto m = EstimateEgoMotionFromSceneFlow(in.lidar0, in.init, in.camera);
-    ego_failure = !m.ok() ? m.message() : m->inliers < 10 ? "ego-motion: only " + std::to_string(m->inliers) + " inliers" : "";
-    if (m.ok() && m->inliers >= 10) {
-      ego_motion = *m;
-      sum.ego_motion = *m;
-      rigid_full = RigidSceneFlow(init.d0, *m, in.camera);
-      static_full = cv::Mat(size, CV_8UC1, cv::Scalar(0));
-      for (int r = 0; r < H; ++r)
-        for (int c = 0; c < W; ++c) {
-          const float ru = rigid_full.u.at<float>(r, c), rv = rigid_full.v.at<float>(r, c);
-          if (!std::isfinite(ru) || !std::isfinite(rigid_full.d1.at<float>(r, c))) continue;
-          const float du = init.u.at<float>(r, c) - ru, dv = init.v.at<float>(r, c) - rv;
-          if (std::sqrt(du * du + dv * dv) < o.ego_motion_inlier_px) static_full.at<uchar>(r, c) = 1;
-        }
-      cv::Mat* rp[4] = {&rigid_full.u, &rigid_full.v, &rigid_full.d0, &rigid_full.d1};
-      for (cv::Mat* p : rp) cv::patchNaNs(*p, 0.0);
-      sum.ego_motion_used = true;
-      sum.ego_motion_inliers = m->inliers;
-    }
-  }
+  sum.filled_invalid_init_pixels = prepared->filled;
+  EgoPull ego = EstimateEgoPull(in, init, o, &sum);
+  std::optional<EgoMotion>& ego_motion = ego.motion;
+  const SceneFlow& rigid_full = ego.rigid_full;
+  const cv::Mat& static_full = ego.static_full;
+  std::vector<Level> lv = BuildPyramid(in, *prepared, o);
+  const int nlev = static_cast<int>(lv.size());
+  std::optional<SceneModel> scene = MaybeBuildSceneModel(in, o, ego, &init, &lv, &sum);
 
-  // Pyramid, finest first in construction.
-  const int nlev = std::max(1, std::min(o.levels, 1 + static_cast<int>(std::floor(std::log2(std::min(W, H) / 16.0)))));
-  std::vector<Level> lv(nlev);
-  cv::Mat rgb0f;
-  in.image0.convertTo(rgb0f, CV_32FC3, 1.0 / 255.0);
-  const cv::Mat grey0 = ToGrey01(in.image0), grey1 = ToGrey01(in.image1);
-  for (int l = 0; l < nlev; ++l) {
-    Level& L = lv[l];
-    L.w = std::max(1, static_cast<int>(std::lround(W / std::pow(2.0, l))));
-    L.h = std::max(1, static_cast<int>(std::lround(H / std::pow(2.0, l))));
-    L.sx = double(L.w) / W;
-    L.sy = double(L.h) / H;
-    L.rgb0 = ResizeTo(rgb0f, L.w, L.h);
-    L.grey0 = ResizeTo(grey0, L.w, L.h);
-    L.grey1 = ResizeTo(grey1, L.w, L.h);
-    Gradients(L.grey0, &L.gx0, &L.gy0);
-    Gradients(L.grey1, &L.gx1, &L.gy1);
-    L.init = ResizeFlow(init, L.w, L.h, cv::INTER_AREA);
-    L.prior_conf = ResizeTo(prior_conf, L.w, L.h);
-    if (has_d0) {
-      L.has_d0 = true;
-      L.d0dense = ResizeTo(d0dense, L.w, L.h) * L.sx;
-      L.d0conf = ResizeTo(d0conf, L.w, L.h);
-    }
-    if (has_d1) {
-      L.has_d1 = true;
-      L.d1dense = ResizeTo(d1dense, L.w, L.h) * L.sx;
-      L.d1conf = ResizeTo(d1conf, L.w, L.h);
-    }
-    for (const auto& p : in.lidar0.points) {
-      LidarPoint q = p;
-      q.x = static_cast<float>((p.x + 0.5) * L.sx - 0.5);
-      q.y = static_cast<float>((p.y + 0.5) * L.sy - 0.5);
-      q.d = static_cast<float>(p.d * L.sx);
-      L.lidar0.push_back(q);
-    }
-  }
-
-  lv[0].init_cost = PhotometricCostMap(lv[0], lv[0].init.u, lv[0].init.v, o);
-
-  // Scene model: static background and rigid objects, or the reason it cannot be used.
-  std::optional<SceneModel> scene;
-  if (o.scene_model) {
-    std::string why = ego_failure;
-    if (why.empty()) {
-      int usable = 0;
-      for (const auto& p : in.lidar0.points)
-        if (p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 && std::isfinite(p.d)) ++usable;
-      if (ego_motion->inliers < o.min_ego_inlier_fraction * usable)
-        why = "the ego-motion agrees with only " + std::to_string(ego_motion->inliers) + " of " + std::to_string(usable) +
-              " LiDAR points (a mostly dynamic scene?)";
-      else if (const double px = MedianParallax(in.lidar0, *ego_motion, in.camera); px < o.min_parallax_px)
-        why = "static camera (translation " + Num(ego_motion->translation.norm()) + " m, median parallax " + Num(px) +
-              " px): no motion stereo";
-    }
-    if (why.empty()) {
-      scene = BuildSceneModel(lv[0], in.image0, in.lidar0, *ego_motion, in.camera, o);
-      sum.scene_model_used = true;
-      // Static pixels start from the d0 that motion stereo and the LiDAR agree on.
-      scene->d0.copyTo(init.d0, scene->labels == 0);
-      for (Level& L : lv) L.init.d0 = ResizeTo(init.d0, L.w, L.h) * L.sx;
-    } else {
-      sum.scene_model_note = "scene model not used, free model: " + why;
-    }
-  }
-
+  // Coarse to fine: each level starts from its initial estimate plus the correction of the
+  // level below, upsampled.
   std::vector<double> x;
   SceneFlow correction;
   for (int l = nlev - 1; l >= 0; --l) {
@@ -748,29 +620,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     SceneFlow solved = VectorToFlow(x, L.w, L.h);
     correction = SceneFlow{solved.u - L.init.u, solved.v - L.init.v, solved.d0 - L.init.d0, solved.d1 - L.init.d1};
     if (l == 0) {
-      if (scene) {
-        ego_motion = MotionFromPose(scene->poses[0]);  // refined by the solve
-        FinalizeRigidPixels(L.init, &*scene, &solved);
-      }
-      if (o.flow_selection) {
-        SceneFlow rigid_final;
-        if (ego_motion && o.flow_selection_rigid) rigid_final = RigidSceneFlow(solved.d0, *ego_motion, in.camera);
-        sum.flow_kept_initial_pixels = SelectFlow(L, rigid_final.empty() ? nullptr : &rigid_final, o,
-                                                  scene ? &scene->labels : nullptr, &solved, &sum.flow_rigid_pixels);
-      }
-      if (scene) FinishSceneModelSummary(*scene, &sum);
-      // Photometric guard of the free model: never return a flow that explains the images worse
-      // than the input. (The scene model's rigid flows trade photometric cost for geometry the
-      // LiDAR confirms, so they are not held to it.)
-      sum.photometric_energy_initial = cv::sum(L.init_cost)[0];
-      sum.photometric_energy_refined = cv::sum(PhotometricCostMap(L, solved.u, solved.v, o))[0];
-      if (o.photometric_guard && !scene && sum.photometric_energy_refined > sum.photometric_energy_initial) {
-        sum.photometric_guard_used = true;
-        sum.photometric_energy_refined = sum.photometric_energy_initial;
-        L.init.u.copyTo(solved.u);
-        L.init.v.copyTo(solved.v);
-        L.init.d1.copyTo(solved.d1);
-      }
+      FinishFinestLevel(L, in, o, scene, ego_motion, &solved, &sum);
       sum.total_seconds = Seconds(t_start);
       if (summary) *summary = sum;
       return solved;
