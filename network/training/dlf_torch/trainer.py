@@ -537,6 +537,18 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
                 break
             model.train()
             batch = make_batch(train_set, cfg, state["step"])
+            if cfg.pretrain_matching_steps > 0 and state["step"] == cfg.pretrain_matching_steps:
+                # End of the guidance pre-training: its features are no longer on the scale
+                # the estimators were initialised for (the cosine matching loss leaves their
+                # norm free), and the first flow steps explode (pilot H: loss 5e5). Rescale
+                # every activated kernel to unit pre-activation RMS on this step's batch again
+                # (lrelu is positively homogeneous, so the features still match), and keep a
+                # copy of the pre-trained weights.
+                save_checkpoint(os.path.join(run_dir, "pretrained.pt"), model, opt, cfg, state)
+                rms = model.lsuv_(batch[0].to(device))
+                log(f"matching pre-training done at step {state['step']}: {len(rms)} kernels"
+                    f" rescaled to unit pre-activation RMS (RMS before: {min(rms.values()):.3g}"
+                    f" .. {max(rms.values()):.3g}); weights in pretrained.pt")
             pretraining = state["step"] < cfg.pretrain_matching_steps
             lr = cfg.pretrain_lr if pretraining else cfg.lr
             for group in opt.param_groups:

@@ -240,6 +240,10 @@ class TrainerTest(unittest.TestCase):
         self.assertEqual(changed(p0, p2, "context"), [])
         self.assertTrue(changed(p2, p3, "estimators"))
         self.assertEqual(s["lr_history"][:2], [[0, 1e-3], [2, 1e-4]])
+        # The pre-trained weights are kept (as they were before the rescaling at the switch).
+        pre = trainer.load_checkpoint(os.path.join(rd, "pretrained.pt"))
+        self.assertEqual(pre["state"]["step"], 2)
+        self.assertEqual(changed(p2, pre["model"], "rgb_encoder"), [])
 
     def test_matching_pretraining_makes_the_features_match(self):
         # Frame t's pixel x shows what frame t+1 shows at x + 8 (flow u = 8): after pre-training
