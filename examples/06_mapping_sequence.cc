@@ -29,7 +29,8 @@ int main(int argc, char** argv) {
   };
   for (uint64_t seed = 3000010; seed < 3000013; ++seed) {
     const dlf::synth::SyntheticFrame f = example::MakeFrame(seed);
-    auto r = (*estimator)->Estimate(f.image0, f.image1, to_lidar(f.lidar0), to_lidar(f.lidar1));
+    auto r = (*estimator)->Estimate(f.image0, f.image1, to_lidar(f.lidar0), to_lidar(f.lidar1),
+                                    dlf::pipeline::ChannelOrder::kRgb);
     example::Check(r.status());
     for (const dlf::pipeline::MappingEstimate& e : r->estimates) {
       // The camera itself moves, so "moving" means: motion differs from the ego-motion of a

@@ -131,6 +131,32 @@ dlf::SceneFlow SceneFlowFromArrays(const FloatArray& flow, const FloatArray& d0,
   return s;
 }
 
+// ego_motion (4 x 4 float64 camera_t1_from_camera_t, or None), static_mask (H x W uint8, 255 =
+// static, or None), confidence (H x W float32 in [0, 1], or None).
+void AddEstimateExtras(const std::optional<dlf::refinement::EgoMotion>& ego, const cv::Mat& static_mask,
+                       const cv::Mat& confidence, py::dict* d) {
+  if (ego) {
+    py::array_t<double> t(std::vector<py::ssize_t>{4, 4});
+    auto u = t.mutable_unchecked<2>();
+    for (int r = 0; r < 4; ++r)
+      for (int c = 0; c < 4; ++c)
+        u(r, c) = r < 3 && c < 3 ? ego->rotation(r, c) : r < 3 ? ego->translation(r) : (c == 3 ? 1.0 : 0.0);
+    (*d)["ego_motion"] = t;
+  } else {
+    (*d)["ego_motion"] = py::none();
+  }
+  if (!static_mask.empty()) {
+    py::array_t<uint8_t> m(std::vector<py::ssize_t>{static_mask.rows, static_mask.cols});
+    for (int r = 0; r < static_mask.rows; ++r)
+      std::memcpy(m.mutable_data() + static_cast<size_t>(r) * static_mask.cols, static_mask.ptr<uint8_t>(r),
+                  static_mask.cols);
+    (*d)["static_mask"] = m;
+  } else {
+    (*d)["static_mask"] = py::none();
+  }
+  (*d)["confidence"] = confidence.empty() ? py::object(py::none()) : py::object(ToNumpy(confidence));
+}
+
 class Estimator {
  public:
   Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods, const std::string& model,
@@ -148,12 +174,16 @@ class Estimator {
   py::dict Estimate(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image0,
                     const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image1,
                     const DoubleArray& scan0, const DoubleArray& scan1, const std::string& channel_order) {
-    const cv::Mat i0 = ImageFromNumpy(image0, channel_order, "image0"), i1 = ImageFromNumpy(image1, channel_order, "image1");
+    if (channel_order != "rgb" && channel_order != "bgr")
+      Raise("channel_order must be 'rgb' or 'bgr', got '" + channel_order + "'");
+    const dlf::pipeline::ChannelOrder order =
+        channel_order == "bgr" ? dlf::pipeline::ChannelOrder::kBgr : dlf::pipeline::ChannelOrder::kRgb;
+    const cv::Mat i0 = ImageFromNumpy(image0, "rgb", "image0"), i1 = ImageFromNumpy(image1, "rgb", "image1");
     const auto s0 = ScanFromNumpy(scan0, "scan0"), s1 = ScanFromNumpy(scan1, "scan1");
     dlf::pipeline::MappingResult r;
     {
       py::gil_scoped_release release;
-      auto res = impl_->Estimate(i0, i1, s0, s1);
+      auto res = impl_->Estimate(i0, i1, s0, s1, order);
       if (!res.ok()) {
         py::gil_scoped_acquire acquire;
         Raise(res.message());
@@ -182,6 +212,7 @@ class Estimator {
         pxu(i, 1) = p.pixel_y;
         for (int k = 0; k < 3; ++k) pmu(i, k) = p.valid ? p.motion_camera[k] : std::nanf("");
       }
+      AddEstimateExtras(e.ego_motion, e.static_mask, e.confidence, &d);
       d["point_motion"] = pm;
       d["point_valid"] = valid;
       d["point_pixel"] = pixel;
@@ -205,6 +236,7 @@ py::dict EstimateDict(const dlf::pipeline::MethodEstimate& e) {
   d["points"] = ToNumpy(e.motion.points_t);
   d["motion"] = ToNumpy(e.motion.motion);
   d["seconds"] = e.seconds;
+  AddEstimateExtras(e.ego_motion, e.static_mask, e.confidence, &d);
   return d;
 }
 
@@ -349,7 +381,9 @@ PYBIND11_MODULE(deeplidarflow, m) {
            py::arg("channel_order") = "rgb",
            "Returns {method: {flow HxWx2, d0 HxW, d1 HxW, points HxWx3, motion HxWx3, point_motion Nx3 "
            "(camera frame of t, m; NaN where not valid), point_valid N, point_pixel Nx2 (x, y; -1 outside), "
-           "seconds}}");
+           "seconds, ego_motion (4x4 camera_t1_from_camera_t of the refined methods, else None), "
+           "static_mask (HxW uint8, 255 = static, with the scene model, else None), confidence (HxW "
+           "float32 d0 confidence of the conventional method, else None)}}");
 
   py::class_<PyFrameSource>(m, "FrameSource",
                             "Frame pairs of a dataset root, a KITTI raw drive or a rig folder (give exactly one)")

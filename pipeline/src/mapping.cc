@@ -32,7 +32,8 @@ Result<std::unique_ptr<SceneFlowEstimator>> SceneFlowEstimator::Create(const Con
 
 Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const cv::Mat& image1,
                                                    const std::vector<Eigen::Vector3d>& scan0,
-                                                   const std::vector<Eigen::Vector3d>& scan1) {
+                                                   const std::vector<Eigen::Vector3d>& scan1,
+                                                   ChannelOrder channel_order) {
   if (image0.empty() || image0.type() != CV_8UC3) return Status::Error("image0: expected a non-empty CV_8UC3 image");
   const int w = image0.cols, h = image0.rows;
   const Eigen::Matrix3d rot = rig_.camera_from_lidar.topLeftCorner<3, 3>();
@@ -48,6 +49,7 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
   FrameInput in;
   in.image0 = image0;
   in.image1 = image1;
+  in.channel_order = channel_order;
   in.camera = rig_.camera;
   auto l0 = calib::ProjectCameraPoints(cam0, rig_.camera, w, h, config_.projection, &out.projection0);
   if (!l0.ok()) return l0.status().WithContext("scan at t");
@@ -65,6 +67,9 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
     MappingEstimate me;
     me.method = e.method;
     me.flow = e.flow;
+    me.ego_motion = e.ego_motion;
+    me.static_mask = e.static_mask;
+    me.confidence = e.confidence;
     me.pixels = e.motion;
     if (me.pixels.motion.empty()) {
       auto m3 = calib::SceneFlowTo3D(e.flow, rig_.camera);

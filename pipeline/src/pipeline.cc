@@ -230,8 +230,17 @@ void MarkInvalidDisparities(SceneFlow* flow) {
   }
 }
 
-Result<FrameResult> Pipeline::Process(const FrameInput& input) {
-  DLF_RETURN_IF_ERROR(input.Validate());
+Result<FrameResult> Pipeline::Process(const FrameInput& given) {
+  DLF_RETURN_IF_ERROR(given.Validate());
+  // Every stage works on R, G, B.
+  FrameInput converted;
+  if (given.channel_order == ChannelOrder::kBgr) {
+    converted = given;
+    cv::cvtColor(given.image0, converted.image0, cv::COLOR_BGR2RGB);
+    cv::cvtColor(given.image1, converted.image1, cv::COLOR_BGR2RGB);
+    converted.channel_order = ChannelOrder::kRgb;
+  }
+  const FrameInput& input = given.channel_order == ChannelOrder::kBgr ? converted : given;
   const double need_bytes = EstimatePeakMemoryBytes(input.image0.cols, input.image0.rows, options_);
   const double gib = 1024.0 * 1024.0 * 1024.0;
   if (need_bytes > options_.max_memory_gb * gib) {
@@ -270,6 +279,7 @@ Result<FrameResult> Pipeline::Process(const FrameInput& input) {
     MethodEstimate& e = done[Method::kConventional];
     e.method = Method::kConventional;
     e.flow = std::move(r->scene_flow);
+    e.confidence = r->confidence0;
     e.seconds = Now() - t0;
     result.stage_seconds["conventional"] = e.seconds;
   }
@@ -306,6 +316,8 @@ Result<FrameResult> Pipeline::Process(const FrameInput& input) {
       e.flow = std::move(*r);
       e.seconds = Now() - t1;
       e.refinement = summary;
+      if (summary.ego_motion_used) e.ego_motion = summary.ego_motion;
+      if (!summary.static_probability.empty()) e.static_mask = summary.static_probability >= 0.5f;
       result.stage_seconds[MethodName(refined)] = e.seconds;
     }
   }

@@ -3,6 +3,7 @@
 
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 
@@ -65,7 +66,7 @@ TEST(SceneFlowEstimatorTest, PointMotionOfScans) {
   config.options.methods = {Method::kConventional};
   auto est = SceneFlowEstimator::Create(config, rig);
   ASSERT_TRUE(est.ok()) << est.message();
-  auto r = (*est)->Estimate(scene.image0, scene.image1, scan0, scan1);
+  auto r = (*est)->Estimate(scene.image0, scene.image1, scan0, scan1, ChannelOrder::kRgb);
   ASSERT_TRUE(r.ok()) << r.message();
   ASSERT_EQ(r->estimates.size(), 1u);
   const MappingEstimate& e = r->estimates[0];
@@ -92,10 +93,27 @@ TEST(SceneFlowEstimatorTest, PointMotionOfScans) {
 
   // A scan that misses the image entirely is an error naming it.
   std::vector<Eigen::Vector3d> away{{-10, 0, 0}};
-  auto bad = (*est)->Estimate(scene.image0, scene.image1, scan0, away);
+  auto bad = (*est)->Estimate(scene.image0, scene.image1, scan0, away, ChannelOrder::kRgb);
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.message().find("scan at t+1"), std::string::npos);
-  EXPECT_FALSE((*est)->Estimate(cv::Mat(), scene.image1, scan0, scan1).ok());
+  EXPECT_FALSE((*est)->Estimate(cv::Mat(), scene.image1, scan0, scan1, ChannelOrder::kRgb).ok());
+
+  // The same images in B, G, R order, said so, give the same estimate.
+  cv::Mat bgr0, bgr1;
+  cv::cvtColor(scene.image0, bgr0, cv::COLOR_RGB2BGR);
+  cv::cvtColor(scene.image1, bgr1, cv::COLOR_RGB2BGR);
+  auto b = (*est)->Estimate(bgr0, bgr1, scan0, scan1, ChannelOrder::kBgr);
+  ASSERT_TRUE(b.ok()) << b.message();
+  EXPECT_EQ(cv::norm(b->estimates[0].flow.u, e.flow.u, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(b->estimates[0].flow.d0, e.flow.d0, cv::NORM_INF), 0.0);
+  // The conventional method reports its d0 confidence, in [0, 1], 1 at the LiDAR points.
+  ASSERT_EQ(e.confidence.size(), cv::Size(w, h));
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(e.confidence, &lo, &hi);
+  EXPECT_GE(lo, 0.0);
+  EXPECT_LE(hi, 1.0);
+  EXPECT_FLOAT_EQ(e.confidence.at<float>(2, 2), 1.0f);
+  EXPECT_FALSE(e.ego_motion.has_value());  // not a refined method
 }
 
 }  // namespace

@@ -146,6 +146,21 @@ class EstimatorTest(unittest.TestCase):
             px = e["point_pixel"][ok]
             np.testing.assert_allclose(e["point_motion"][ok], e["motion"][px[:, 1], px[:, 0]], atol=1e-5)
         self.assertLess(sf["conventional_refined"], sf["conventional"])
+        # The refined method's camera motion: a rigid transform whose forward motion is about
+        # the generator's ego speed (driving profile: up to 1.5 m per frame), a static mask,
+        # and the conventional method's d0 confidence in [0, 1].
+        t = r["conventional_refined"]["ego_motion"]
+        self.assertEqual(t.shape, (4, 4))
+        np.testing.assert_allclose(t[:3, :3] @ t[:3, :3].T, np.eye(3), atol=1e-6)
+        self.assertLess(np.linalg.norm(t[:3, 3]), 2.0)
+        self.assertIsNone(r["conventional"]["ego_motion"])
+        mask = r["conventional_refined"]["static_mask"]
+        self.assertEqual(mask.shape, (h, w))
+        self.assertGreater((mask == 255).mean(), 0.3)  # a driving scene is mostly static
+        conf = r["conventional"]["confidence"]
+        self.assertEqual(conf.shape, (h, w))
+        self.assertTrue(((conf >= 0) & (conf <= 1)).all())
+        self.assertIsNone(r["conventional_refined"]["confidence"])
         # The same images in RGB order give the same estimate.
         r2 = est.estimate(img[0][..., ::-1], img[1][..., ::-1], scans[0], scans[1], channel_order="rgb")
         np.testing.assert_array_equal(r2["conventional"]["flow"], r["conventional"]["flow"])

@@ -47,6 +47,10 @@ struct PointMotion {
 struct MappingEstimate {
   Method method = Method::kNetwork;
   SceneFlow flow;             ///< u, v, d0, d1 on frame t's grid, pixels
+  /// As in MethodEstimate (pipeline.h): the refined methods' camera motion t -> t+1 and
+  /// static mask (255 static, 0 moving), the conventional method's d0 confidence.
+  std::optional<refinement::EgoMotion> ego_motion;
+  cv::Mat static_mask, confidence;
   calib::SceneFlow3D pixels;  ///< per-pixel 3D points and motion (camera frame of t)
   std::vector<PointMotion> point_motion;  ///< one per input point of the time-t scan, same order
 };
@@ -67,12 +71,13 @@ class SceneFlowEstimator {
   /// Validates the calibration and options and loads the network.
   static Result<std::unique_ptr<SceneFlowEstimator>> Create(const Config& config, const RigCalibration& rig);
 
-  /// Estimates one frame pair. image0, image1: CV_8UC3 R, G, B of one size. scan0, scan1:
-  /// LiDAR points of t and t+1 in the LiDAR frame (metres); non-finite points are ignored.
+  /// Estimates one frame pair. image0, image1: CV_8UC3 of one size whose channels are in
+  /// `channel_order` (cv::imread gives ChannelOrder::kBgr). scan0, scan1: LiDAR points of t
+  /// and t+1 in the LiDAR frame (metres); non-finite points are ignored.
   /// Errors: bad images, a scan with no point inside the image, pipeline errors.
   Result<MappingResult> Estimate(const cv::Mat& image0, const cv::Mat& image1,
                                  const std::vector<Eigen::Vector3d>& scan0,
-                                 const std::vector<Eigen::Vector3d>& scan1);
+                                 const std::vector<Eigen::Vector3d>& scan1, ChannelOrder channel_order);
 
   const RigCalibration& rig() const { return rig_; }
   Pipeline& pipeline() { return *pipeline_; }

@@ -114,14 +114,21 @@ double EstimatePeakMemoryBytes(int width, int height, const PipelineOptions& opt
 /// and every metric see the same valid pixels.
 void MarkInvalidDisparities(SceneFlow* flow);
 
+/// The order of the channels of an 8-bit colour image: R, G, B (the project's readers,
+/// PIL, numpy images of most libraries) or B, G, R (what cv::imread gives).
+enum class ChannelOrder { kRgb, kBgr };
+
 /// One frame pair ready for the pipeline.
 struct FrameInput {
-  cv::Mat image0, image1;        ///< CV_8UC3, R, G, B, same size (frames t and t+1)
+  cv::Mat image0, image1;        ///< CV_8UC3, same size (frames t and t+1), in channel_order
   SparseDepth lidar0;            ///< LiDAR at t on frame t's grid (x, y, d in pixels)
   SparseDepth lidar1;            ///< LiDAR at t+1 on frame t+1's own grid
   calib::CameraIntrinsics camera;  ///< rectified left camera and (virtual) baseline
   /// Points MakeFrameInput dropped as out of range (see LidarRange), per time t, t+1.
   int lidar_out_of_range[2] = {0, 0};
+  /// The channel order of image0 and image1. Default kRgb (what MakeFrameInput gives);
+  /// Process() converts kBgr images itself.
+  ChannelOrder channel_order = ChannelOrder::kRgb;
 
   /// Errors: empty or non-CV_8UC3 images, a side below kMinImageSide, different image sizes,
   /// LiDAR raster sizes that are not the image size, a frame without any LiDAR point ("empty
@@ -136,6 +143,17 @@ struct MethodEstimate {
   calib::SceneFlow3D motion;  ///< per pixel, camera frame of time t (empty when !compute_3d)
   double seconds = 0;         ///< wall time of this method's own stage (excluding its init)
   std::optional<refinement::Summary> refinement;  ///< for the refined methods
+  /// The camera motion t -> t+1 (camera_t1_from_camera_t: a static point P of frame t's camera
+  /// is at R P + t at t+1; metres) a refined method estimated; nullopt for the unrefined
+  /// methods and when the refinement found none.
+  std::optional<refinement::EgoMotion> ego_motion;
+  /// CV_8UC1, 255 = static (moves with the camera), 0 = moving: the scene model's decision
+  /// (static probability >= 0.5) for a refined method whose refinement used it; else empty.
+  cv::Mat static_mask;
+  /// CV_32FC1 in [0, 1]: confidence of d0 where the method has one (the conventional
+  /// method: its densifier's confidence, 1 at a LiDAR point, falling with edge-aware
+  /// distance); empty for the others.
+  cv::Mat confidence;
 };
 
 struct FrameResult {
