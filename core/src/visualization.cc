@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 
 namespace dlf {
 namespace {
@@ -342,6 +343,49 @@ Status WritePanel(const std::string& path, const cv::Mat& rgb) {
   else
     bgr = rgb;
   return WriteImageAtomically(path, bgr);
+}
+
+cv::Mat PanelLegend(int width, int height, float max_flow, float max_disparity) {
+  cv::Mat img(std::max(height, 1), std::max(width, 1), CV_8UC3, cv::Scalar(40, 40, 40));
+  if (height < 40 || width < 2 * height || !(max_flow > 0) || !(max_disparity > 0)) return cv::Mat::zeros(img.size(), CV_8UC3);
+  // Flow disc.
+  const int radius = (height - 20) / 2, cx = radius + 8, cy = radius + 4;
+  const float per_px = max_flow / 8.0f / static_cast<float>(radius);
+  cv::Mat u(2 * radius + 1, 2 * radius + 1, CV_32FC1), v(u.size(), CV_32FC1);
+  for (int r = 0; r < u.rows; ++r)
+    for (int c = 0; c < u.cols; ++c) {
+      const int dx = c - radius, dy = r - radius;
+      const bool inside = dx * dx + dy * dy <= radius * radius;
+      u.at<float>(r, c) = inside ? dx * per_px : kInvalid;
+      v.at<float>(r, c) = inside ? dy * per_px : kInvalid;
+    }
+  const cv::Mat disc = FlowToColorKitti(u, v, max_flow);
+  for (int r = 0; r < disc.rows; ++r)
+    for (int c = 0; c < disc.cols; ++c)
+      if (std::isfinite(u.at<float>(r, c))) img.at<cv::Vec3b>(cy - radius + r, cx - radius + c) = disc.at<cv::Vec3b>(r, c);
+  char text[64];
+  std::snprintf(text, sizeof text, "flow, rim %.3g px", max_flow / 8.0f);
+  cv::putText(img, text, cv::Point(4, height - 5), cv::FONT_HERSHEY_SIMPLEX, 0.35, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  // Disparity bar.
+  const int x0 = 2 * radius + 24, x1 = width - 12, bar_top = height / 2 - 10, bar_h = 16;
+  if (x1 - x0 < 20) return img;
+  for (int x = x0; x <= x1; ++x) {
+    const cv::Vec3b col = KittiDisparityColor(static_cast<float>(x - x0) / static_cast<float>(x1 - x0));
+    for (int y = bar_top; y < bar_top + bar_h; ++y) img.at<cv::Vec3b>(y, x) = col;
+  }
+  for (int k = 0; k <= 2; ++k) {
+    const int x = x0 + (x1 - x0) * k / 2;
+    cv::line(img, cv::Point(x, bar_top + bar_h), cv::Point(x, bar_top + bar_h + 4), cv::Scalar(255, 255, 255));
+    std::snprintf(text, sizeof text, "%.3g", max_disparity * k / 2.0f);
+    int baseline = 0;
+    const cv::Size ts = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, 0.35, 1, &baseline);
+    const int tx = std::clamp(x - ts.width / 2, 0, width - ts.width);
+    cv::putText(img, text, cv::Point(tx, bar_top + bar_h + 16), cv::FONT_HERSHEY_SIMPLEX, 0.35, cv::Scalar(255, 255, 255),
+                1, cv::LINE_AA);
+  }
+  cv::putText(img, "disparity, px", cv::Point(x0, bar_top - 5), cv::FONT_HERSHEY_SIMPLEX, 0.35, cv::Scalar(255, 255, 255),
+              1, cv::LINE_AA);
+  return img;
 }
 
 }  // namespace dlf

@@ -348,6 +348,9 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
     po.columns = 3;
     po.tile_width = std::min(input.image0.cols, 640);
     po.tile_height = std::max(1, po.tile_width * input.image0.rows / input.image0.cols);
+    // The key to the colours: the flow wheel and the disparity scale of every tile.
+    if (po.tile_height >= 40 && po.tile_width >= 2 * po.tile_height)
+      tiles.push_back({"colour key", PanelLegend(po.tile_width, po.tile_height, max_flow, max_disp)});
     auto panel = MakePanel(tiles, po);
     if (!panel.ok()) return fail(panel.status());
     Status s = w.Write("panel/" + id + ".png", [&](const std::string& p) { return WritePanel(p, *panel); });

@@ -197,5 +197,33 @@ TEST(MakePanel, BadInputsAreErrors) {
   EXPECT_FALSE(WritePanel("/tmp/x.png", cv::Mat()).ok());
 }
 
+TEST(PanelLegend, DiscShowsTheFlowCodingAndBarTheDisparityCoding) {
+  const int w = 640, h = 193;
+  const float max_flow = 80, max_disp = 64;
+  const cv::Mat img = PanelLegend(w, h, max_flow, max_disp);
+  ASSERT_EQ(img.size(), cv::Size(w, h));
+  ASSERT_EQ(img.type(), CV_8UC3);
+  // The disc: radius (h - 20) / 2 = 86 centred at (94, 90); its rim to the right is the
+  // colour of flow (max_flow / 8, 0): fully saturated red; its rim below is flow (0, 10).
+  const int radius = 86, cx = 94, cy = 90;
+  auto coded = [&](float fu, float fv) {
+    const cv::Mat u(1, 1, CV_32FC1, cv::Scalar(fu)), v(1, 1, CV_32FC1, cv::Scalar(fv));
+    return FlowToColorKitti(u, v, max_flow).at<cv::Vec3b>(0, 0);
+  };
+  EXPECT_EQ(img.at<cv::Vec3b>(cy, cx + radius), coded(10, 0));
+  EXPECT_EQ(img.at<cv::Vec3b>(cy, cx + radius), cv::Vec3b(255, 0, 0));
+  EXPECT_EQ(img.at<cv::Vec3b>(cy + radius, cx), coded(0, 10));
+  EXPECT_EQ(img.at<cv::Vec3b>(cy, cx - radius / 2), coded(-5, 0));
+  EXPECT_EQ(img.at<cv::Vec3b>(cy, cx), cv::Vec3b(0, 0, 0));  // zero flow is black
+  // The bar: from x0 = 2 * 86 + 24 = 196 to x1 = 628, at rows 86 .. 101, the disparity map from
+  // 0 to 1.
+  EXPECT_EQ(img.at<cv::Vec3b>(90, 196), KittiDisparityColor(0.0f));
+  EXPECT_EQ(img.at<cv::Vec3b>(90, 628), KittiDisparityColor(1.0f));
+  EXPECT_EQ(img.at<cv::Vec3b>(90, 412), KittiDisparityColor(0.5f));
+  // Too small or without a range: black, no crash.
+  EXPECT_EQ(cv::countNonZero(PanelLegend(50, 30, 10, 10).reshape(1)), 0);
+  EXPECT_EQ(cv::countNonZero(PanelLegend(640, 193, 0, 10).reshape(1)), 0);
+}
+
 }  // namespace
 }  // namespace dlf

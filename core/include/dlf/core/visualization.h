@@ -75,6 +75,15 @@ cv::Mat SceneFlowErrorImage(const SceneFlow& estimate, const SceneFlow& gt_occ, 
 cv::Mat DrawLidarPoints(const cv::Mat& image, const SparseDepth& points, float max_disparity = -1.0f,
                         int radius = 1);
 
+/// The key to FlowToColorKitti and DisparityToColorKitti for a panel, width x height (R, G,
+/// B, dark grey background): on the left a disc whose pixel at offset (dx, dy) from its
+/// centre has the colour of the flow (dx, dy) * (max_flow / 8) / radius, so its rim shows
+/// |flow| = max_flow / 8, where the coding saturates, in every direction (flow to the right
+/// red, down yellow-green), labelled with that magnitude; on the right a horizontal bar of
+/// KittiDisparityColor from 0 to max_disparity px with ticks at 0, 1/2 and 1 labelled in px.
+/// Both maxima must be > 0; width >= 2 * height, height >= 40 (else a black image).
+cv::Mat PanelLegend(int width, int height, float max_flow, float max_disparity);
+
 /// One tile of a panel.
 struct PanelTile {
   std::string label;  ///< drawn in a band above the image (may be empty)

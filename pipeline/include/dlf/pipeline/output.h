@@ -12,7 +12,8 @@
 //   OUT/M/ply/ID.ply        binary PLY: 3D points at t (camera frame, metres), motion to t+1,
 //                           colour of I0; pixels without a valid 3D motion are left out
 //   OUT/panel/ID.png        side-by-side panel: I0, LiDAR over I0, ground-truth or I1, then per
-//                           method flow, d0 and d1 (or the scene-flow error map with GT)
+//                           method flow, d0 and d1 (or the scene-flow error map with GT), and a
+//                           colour key (flow wheel, disparity scale; PanelLegend)
 //   OUT/summary/ID.json     written LAST: stage times, refinement summaries, LiDAR counts,
 //                           metrics per method when ground truth is present; the tools add
 //                           the project version, the options, the model file and its SHA-256
