@@ -15,6 +15,7 @@
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/metrics.h>
+#include <dlf/core/metrics_report.h>
 #include <dlf/core/util.h>
 
 #include <gflags/gflags.h>

@@ -13,6 +13,7 @@
 //   DIR/sweep.png    SF % and SF-EPE against the number of points (log axis), one line per method
 //   DIR/results.json every number (dense and sparse per method and density)
 #include <dlf/core/file_util.h>
+#include <dlf/core/metrics_report.h>
 #include <dlf/densify/densify.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>

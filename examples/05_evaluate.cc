@@ -3,6 +3,8 @@
 //   05_evaluate [work_dir]
 #include "example_data.h"
 
+#include <dlf/core/metrics_report.h>
+
 int main(int argc, char** argv) {
   const std::string work = argc > 1 ? argv[1] : ".";
   const dlf::synth::SyntheticFrame f = example::MakeFrame(3000003, 1000);

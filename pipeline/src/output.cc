@@ -3,6 +3,7 @@
 #include <dlf/core/file_util.h>
 #include <dlf/core/flo.h>
 #include <dlf/core/kitti_png.h>
+#include <dlf/core/metrics_report.h>
 #include <dlf/core/pfm.h>
 #include <dlf/core/ply.h>
 #include <dlf/core/visualization.h>
@@ -332,14 +333,13 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
       SceneFlowEvaluator ev;
       Status es = ev.AddFrame(id, fq, *gt);
       if (!es.ok()) return fail(es);
-      json dense = json::parse(ToJson(ev.Report()));
-      for (const char* k : {"D1", "D2", "Fl", "SF", "SF_EPE", "Fl_EPE", "D1_EPE", "D2_EPE"})
-        if (dense.contains(k)) jm["metrics"][k] = dense[k];
+      const json headline = HeadlineJson(ev.Report().occ);
+      for (const auto& [k, v] : headline.items()) jm["metrics"][k] = v;
       if (!input.lidar0.points.empty()) {
         auto sc = CountSparseErrors(fq, InterpolateBackground(fq), gt->occ, input.lidar0, input.camera,
                                     kKittiOutlierRule, kSceneFlow3dOutlierRule, options.max_depth_m);
         if (!sc.ok()) return fail(sc.status());
-        jm["metrics"]["sparse"] = json::parse(SparseToJson(*sc));
+        jm["metrics"]["sparse"] = SparseJson(*sc);
       }
     }
   }
@@ -461,8 +461,8 @@ std::string MethodEvaluator::ToJsonText() const {
   json j = json::object();
   for (Method m : methods_) {
     json& jm = j[MethodName(m)];
-    jm["dense"] = json::parse(ToJson(Report(m)));
-    jm["sparse"] = json::parse(SparseToJson(Sparse(m)));
+    jm["dense"] = ReportJson(Report(m));
+    jm["sparse"] = SparseJson(Sparse(m));
     jm["seconds"] = Num(MeanSeconds(m));
   }
   return j.dump(2) + "\n";

@@ -1,4 +1,5 @@
 #include <dlf/core/metrics.h>
+#include <dlf/core/metrics_report.h>
 
 #include "common/test_util.h"
 
