@@ -202,7 +202,7 @@ TEST_F(DlfEvalTest, MissingOrCorruptEstimateFileIsAnError) {
 }
 
 // Real KITTI ground truth (frame 000046, 55068 valid pixels, about 4.87 ... 65.74 px).
-TEST(DlfEvalReal, KittiDisparityWithPerturbedPixels) {
+TEST(DlfEvalRealTest, KittiDisparityWithPerturbedPixels) {
   DLF_REQUIRE_SHARED_DATA("kitti-2015-disparity");
   const std::string dir = testing::MakeTempDir("dlf_eval_real");
   Mk(dir + "/gt/disp_occ_0");

@@ -99,7 +99,7 @@ TinyDataset MakeTinyDataset() {
   return t;
 }
 
-TEST(Dataset, EnumeratesFramesWithBothImages) {
+TEST(DatasetTest, EnumeratesFramesWithBothImages) {
   const TinyDataset t = MakeTinyDataset();
   auto ds = Dataset::Open(t.root + "/");  // trailing slash is accepted
   ASSERT_TRUE(ds.ok()) << ds.message();
@@ -108,7 +108,7 @@ TEST(Dataset, EnumeratesFramesWithBothImages) {
   EXPECT_EQ(ds->Path("calib_cam_to_cam", "000000", ".txt"), t.root + "/calib_cam_to_cam/000000.txt");
 }
 
-TEST(Dataset, LoadsEverythingThatWasWritten) {
+TEST(DatasetTest, LoadsEverythingThatWasWritten) {
   const TinyDataset t = MakeTinyDataset();
   auto ds = Dataset::Open(t.root);
   ASSERT_TRUE(ds.ok()) << ds.message();
@@ -141,7 +141,7 @@ TEST(Dataset, LoadsEverythingThatWasWritten) {
   EXPECT_FALSE(no_gt->lidar0.empty());
 }
 
-TEST(Dataset, FrameWithoutOptionalFiles) {
+TEST(DatasetTest, FrameWithoutOptionalFiles) {
   const TinyDataset t = MakeTinyDataset();
   auto ds = Dataset::Open(t.root);
   ASSERT_TRUE(ds.ok());
@@ -155,7 +155,7 @@ TEST(Dataset, FrameWithoutOptionalFiles) {
   EXPECT_FALSE(f->gt.has_value());
 }
 
-TEST(Dataset, SelectValidatesIds) {
+TEST(DatasetTest, SelectValidatesIds) {
   const TinyDataset t = MakeTinyDataset();
   auto ds = Dataset::Open(t.root);
   ASSERT_TRUE(ds.ok());
@@ -175,7 +175,7 @@ TEST(Dataset, SelectValidatesIds) {
   EXPECT_TRUE(Contains(load.message(), "123456")) << load.message();
 }
 
-TEST(DatasetBadInput, MissingOrInvalidRoot) {
+TEST(DatasetBadInputTest, MissingOrInvalidRoot) {
   auto a = Dataset::Open("/nonexistent/dlf_dataset");
   ASSERT_FALSE(a.ok());
   EXPECT_TRUE(Contains(a.message(), "/nonexistent/dlf_dataset")) << a.message();
@@ -187,7 +187,7 @@ TEST(DatasetBadInput, MissingOrInvalidRoot) {
   EXPECT_FALSE(Dataset::Open(dir + "/file").ok());
 }
 
-TEST(DatasetBadInput, SizeMismatchNamesTheFileAndBothSizes) {
+TEST(DatasetBadInputTest, SizeMismatchNamesTheFileAndBothSizes) {
   const TinyDataset t = MakeTinyDataset();
   ASSERT_TRUE(WriteKittiDisparity(t.root + "/disp_occ_0/000000_10.png", TestDisparity(5.0f, kW - 1, kH)).ok());
   auto ds = Dataset::Open(t.root);
@@ -201,7 +201,7 @@ TEST(DatasetBadInput, SizeMismatchNamesTheFileAndBothSizes) {
   EXPECT_TRUE(ds->Load("000000", false).ok());
 }
 
-TEST(DatasetBadInput, MismatchedLidarAndImages) {
+TEST(DatasetBadInputTest, MismatchedLidarAndImages) {
   TinyDataset t = MakeTinyDataset();
   ASSERT_TRUE(WriteKittiDisparity(t.root + "/lidar_1/000000_10.png", TestDisparity(5.0f, kW, kH + 2)).ok());
   auto ds = Dataset::Open(t.root);
@@ -218,7 +218,7 @@ TEST(DatasetBadInput, MismatchedLidarAndImages) {
   EXPECT_TRUE(Contains(g.message(), "7x4")) << g.message();
 }
 
-TEST(DatasetBadInput, CorruptFilesInAFrame) {
+TEST(DatasetBadInputTest, CorruptFilesInAFrame) {
   const TinyDataset t = MakeTinyDataset();
   auto ds = Dataset::Open(t.root);
   ASSERT_TRUE(ds.ok());
@@ -240,7 +240,7 @@ TEST(DatasetBadInput, CorruptFilesInAFrame) {
   EXPECT_TRUE(Contains(h.message(), "000001_1")) << h.message();
 }
 
-TEST(Dataset, RealKittiFrameInTheLayout) {
+TEST(DatasetTest, RealKittiFrameInTheLayout) {
   DLF_REQUIRE_SHARED_DATA("kitti-2015-disparity");
   const std::string src = shared_dir + "/kitti-2015-disparity";
   const std::string root = testing::MakeTempDir("dataset_real");

@@ -8,7 +8,7 @@
 namespace dlf {
 namespace {
 
-TEST(FileUtil, AtomicWriteRoundTrip) {
+TEST(FileUtilTest, AtomicWriteRoundTrip) {
   const std::string dir = testing::MakeTempDir("file_util");
   const std::string path = dir + "/a.bin";
   const std::string payload = "hello\0world";
@@ -22,14 +22,14 @@ TEST(FileUtil, AtomicWriteRoundTrip) {
   EXPECT_EQ(n, 1);
 }
 
-TEST(FileUtil, FailedWriteLeavesOldFileIntact) {
+TEST(FileUtilTest, FailedWriteLeavesOldFileIntact) {
   const std::string dir = testing::MakeTempDir("file_util");
   const Status s = WriteFileAtomically(dir + "/missing_folder/a.bin", std::string("x"));
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message().find("missing_folder/a.bin"), std::string::npos) << s.message();
 }
 
-TEST(FileUtil, ReadMissingFileNamesThePath) {
+TEST(FileUtilTest, ReadMissingFileNamesThePath) {
   std::vector<unsigned char> b;
   const Status s = ReadFileBytes("/nonexistent/dlf.bin", &b);
   EXPECT_FALSE(s.ok());

@@ -32,7 +32,7 @@ const Bytes kHand = {'P',  'I',  'E',  'H',  0x03, 0x00, 0x00, 0x00, 0x01, 0x00,
                      0xF9, 0x02, 0x15, 0x50, 0x00, 0x00, 0x00, 0x00,                          //
                      0x00, 0x00, 0x00, 0x40, 0x00, 0x00, 0x40, 0x40};
 
-TEST(Flo, ReadsHandEncodedFile) {
+TEST(FloTest, ReadsHandEncodedFile) {
   const std::string dir = testing::MakeTempDir("flo");
   WriteBytes(dir + "/h.flo", kHand);
   auto f = ReadFlo(dir + "/h.flo");
@@ -46,7 +46,7 @@ TEST(Flo, ReadsHandEncodedFile) {
   EXPECT_EQ(f->v.at<float>(0, 2), 3.0f);
 }
 
-TEST(Flo, WritesTheHandEncodedBytes) {
+TEST(FloTest, WritesTheHandEncodedBytes) {
   const std::string dir = testing::MakeTempDir("flo");
   cv::Mat u = (cv::Mat_<float>(1, 3) << 1.0f, kNaN, 2.0f);
   cv::Mat v = (cv::Mat_<float>(1, 3) << -0.5f, 7.0f, 3.0f);  // pixel 1 invalid via u
@@ -57,7 +57,7 @@ TEST(Flo, WritesTheHandEncodedBytes) {
   EXPECT_EQ(ReadBytes(dir + "/w.flo"), expected);
 }
 
-TEST(Flo, AgreesWithOpenCvReaderAndWriter) {
+TEST(FloTest, AgreesWithOpenCvReaderAndWriter) {
   const std::string dir = testing::MakeTempDir("flo");
   cv::Mat flow(11, 13, CV_32FC2);
   cv::randu(flow, -50.0f, 50.0f);
@@ -76,7 +76,7 @@ TEST(Flo, AgreesWithOpenCvReaderAndWriter) {
   EXPECT_EQ(ReadBytes(dir + "/ours.flo"), ReadBytes(dir + "/cv.flo"));
 }
 
-TEST(Flo, RoundTripWithInvalidPixels) {
+TEST(FloTest, RoundTripWithInvalidPixels) {
   const std::string dir = testing::MakeTempDir("flo");
   cv::Mat u(4, 5, CV_32FC1), v(4, 5, CV_32FC1);
   cv::randu(u, -10.0f, 10.0f);
@@ -99,7 +99,7 @@ TEST(Flo, RoundTripWithInvalidPixels) {
     }
 }
 
-TEST(FloBadInput, WrongMagic) {
+TEST(FloBadInputTest, WrongMagic) {
   const std::string dir = testing::MakeTempDir("flo");
   Bytes b = kHand;
   b[3] = 'X';
@@ -110,7 +110,7 @@ TEST(FloBadInput, WrongMagic) {
   EXPECT_TRUE(Contains(f.message(), "magic")) << f.message();
 }
 
-TEST(FloBadInput, TruncatedTrailingAndBadSizes) {
+TEST(FloBadInputTest, TruncatedTrailingAndBadSizes) {
   const std::string dir = testing::MakeTempDir("flo");
   Bytes b = kHand;
   b.pop_back();
@@ -145,7 +145,7 @@ TEST(FloBadInput, TruncatedTrailingAndBadSizes) {
   EXPECT_FALSE(ReadFlo(dir + "/huge.flo").ok());
 }
 
-TEST(FloBadInput, MissingFileAndBadWrites) {
+TEST(FloBadInputTest, MissingFileAndBadWrites) {
   auto f = ReadFlo("/nonexistent/dlf/a.flo");
   ASSERT_FALSE(f.ok());
   EXPECT_TRUE(Contains(f.message(), "/nonexistent/dlf/a.flo")) << f.message();

@@ -40,7 +40,7 @@ void CopyPrefix(const std::string& from, const std::string& to, double fraction)
 
 // ---------------------------------------------------------------- disparity encoding
 
-TEST(KittiDisparity, HandComputedEncodings) {
+TEST(KittiDisparityTest, HandComputedEncodings) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   // d, expected stored uint16 (devkit: (uint16)max(d*256, 1) for valid d, 0 = invalid; clamp at
   // 65535). Zero is invalid here (a point at infinity; stored as 1 it read back as ~100 km).
@@ -70,7 +70,7 @@ TEST(KittiDisparity, HandComputedEncodings) {
   EXPECT_EQ(CountFiles(dir), 1);  // no temporary file left
 }
 
-TEST(KittiDisparity, HandComputedDecoding) {
+TEST(KittiDisparityTest, HandComputedDecoding) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   cv::Mat raw = (cv::Mat_<uint16_t>(1, 5) << 0, 1, 256, 257, 65535);
   ASSERT_TRUE(cv::imwrite(dir + "/r.png", raw));
@@ -84,7 +84,7 @@ TEST(KittiDisparity, HandComputedDecoding) {
   EXPECT_EQ(d->at<float>(0, 4), 65535.0f / 256.0f);
 }
 
-TEST(KittiDisparity, RoundTripOfRepresentableValues) {
+TEST(KittiDisparityTest, RoundTripOfRepresentableValues) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   cv::Mat d(7, 9, CV_32FC1);
   for (int r = 0; r < d.rows; ++r)
@@ -100,7 +100,7 @@ TEST(KittiDisparity, RoundTripOfRepresentableValues) {
     }
 }
 
-TEST(KittiDisparity, RealFileCountRangeAndBitExactRoundTrip) {
+TEST(KittiDisparityTest, RealFileCountRangeAndBitExactRoundTrip) {
   DLF_REQUIRE_SHARED_DATA("kitti-2015-disparity");
   const std::string path = shared_dir + "/kitti-2015-disparity/disp_occ_0_000046_10.png";
   auto d = ReadKittiDisparity(path);
@@ -135,7 +135,7 @@ TEST(KittiDisparity, RealFileCountRangeAndBitExactRoundTrip) {
 
 // ---------------------------------------------------------------- flow encoding
 
-TEST(KittiFlow, HandComputedEncodings) {
+TEST(KittiFlowTest, HandComputedEncodings) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   // f, expected stored value: (uint16)max(min(f*64 + 32768, 65535), 0).
   const std::vector<std::pair<float, int>> cases = {
@@ -166,7 +166,7 @@ TEST(KittiFlow, HandComputedEncodings) {
   for (int i = n; i < n + 2; ++i) EXPECT_EQ(raw.at<Vec3u16>(0, i), zero);
 }
 
-TEST(KittiFlow, HandComputedDecoding) {
+TEST(KittiFlowTest, HandComputedDecoding) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   cv::Mat raw(1, 3, CV_16UC3);
   raw.at<Vec3u16>(0, 0) = {1, 32768 + 64, 32736};  // B=valid, G=v=+1, R=u=-0.5
@@ -183,7 +183,7 @@ TEST(KittiFlow, HandComputedDecoding) {
   EXPECT_EQ(f->v.at<float>(0, 2), -512.0f);
 }
 
-TEST(KittiFlow, RealFileStatisticsAndBitExactRoundTrip) {
+TEST(KittiFlowTest, RealFileStatisticsAndBitExactRoundTrip) {
   DLF_REQUIRE_SHARED_DATA("kitti-flow");
   const std::string path = shared_dir + "/kitti-flow/flow_gt.png";
   auto f = ReadKittiFlow(path);
@@ -227,7 +227,7 @@ TEST(KittiFlow, RealFileStatisticsAndBitExactRoundTrip) {
 
 // ---------------------------------------------------------------- colour images, object maps
 
-TEST(RgbImage, RealFilesAreConvertedToRgb) {
+TEST(RgbImageTest, RealFilesAreConvertedToRgb) {
   DLF_REQUIRE_SHARED_DATA("ft3d-disparity");
   const std::string ft3d = shared_dir + "/ft3d-disparity/cleanpass_left_A-0032-0006.png";
   const cv::Mat raw = RawDecode(ft3d);
@@ -252,7 +252,7 @@ TEST(RgbImage, RealFilesAreConvertedToRgb) {
   }
 }
 
-TEST(RgbImage, RoundTripKeepsChannelOrder) {
+TEST(RgbImageTest, RoundTripKeepsChannelOrder) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   cv::Mat rgb(2, 2, CV_8UC3, cv::Scalar(0, 0, 0));
   rgb.at<cv::Vec3b>(0, 0) = {255, 0, 0};  // pure red
@@ -273,7 +273,7 @@ TEST(RgbImage, RoundTripKeepsChannelOrder) {
   EXPECT_FALSE(fs::exists(dir + "/bad.png"));
 }
 
-TEST(ObjectMap, ReadsGreyAndRejectsOthers) {
+TEST(ObjectMapTest, ReadsGreyAndRejectsOthers) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   cv::Mat m = (cv::Mat_<uint8_t>(2, 3) << 0, 1, 2, 0, 5, 255);
   ASSERT_TRUE(cv::imwrite(dir + "/o.png", m));
@@ -290,7 +290,7 @@ TEST(ObjectMap, ReadsGreyAndRejectsOthers) {
 
 // ---------------------------------------------------------------- bad input
 
-TEST(KittiPngBadInput, MissingFileNamesThePath) {
+TEST(KittiPngBadInputTest, MissingFileNamesThePath) {
   auto d = ReadKittiDisparity("/nonexistent/dlf/disp.png");
   ASSERT_FALSE(d.ok());
   EXPECT_TRUE(Contains(d.message(), "/nonexistent/dlf/disp.png")) << d.message();
@@ -300,7 +300,7 @@ TEST(KittiPngBadInput, MissingFileNamesThePath) {
   EXPECT_FALSE(ReadObjectMap("/nonexistent/dlf/obj.png").ok());
 }
 
-TEST(KittiPngBadInput, TruncatedRealPng) {
+TEST(KittiPngBadInputTest, TruncatedRealPng) {
   DLF_REQUIRE_SHARED_DATA("kitti-2015-disparity");
   const std::string dir = testing::MakeTempDir("kitti_png");
   const std::string src = shared_dir + "/kitti-2015-disparity/disp_occ_0_000046_10.png";
@@ -320,7 +320,7 @@ TEST(KittiPngBadInput, TruncatedRealPng) {
   }
 }
 
-TEST(KittiPngBadInput, CorruptAndEmptyFiles) {
+TEST(KittiPngBadInputTest, CorruptAndEmptyFiles) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   { std::ofstream(dir + "/empty.png"); }
   { std::ofstream(dir + "/text.png") << "this is not a png"; }
@@ -345,7 +345,7 @@ TEST(KittiPngBadInput, CorruptAndEmptyFiles) {
   EXPECT_TRUE(Contains(g.message(), "garbage.png")) << g.message();
 }
 
-TEST(KittiPngBadInput, WrongBitDepthOrChannelCount) {
+TEST(KittiPngBadInputTest, WrongBitDepthOrChannelCount) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   ASSERT_TRUE(cv::imwrite(dir + "/grey8.png", cv::Mat(4, 5, CV_8UC1, cv::Scalar(9))));
   ASSERT_TRUE(cv::imwrite(dir + "/rgb16.png", cv::Mat(4, 5, CV_16UC3, cv::Scalar(1, 2, 3))));
@@ -371,7 +371,7 @@ TEST(KittiPngBadInput, WrongBitDepthOrChannelCount) {
   EXPECT_TRUE(Contains(e.message(), "16-bit")) << e.message();
 }
 
-TEST(KittiPngBadInput, WritersRefuseBadInputAndLeaveNoPartialOutput) {
+TEST(KittiPngBadInputTest, WritersRefuseBadInputAndLeaveNoPartialOutput) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   // An existing good file must survive a failed overwrite.
   cv::Mat good(2, 2, CV_32FC1, cv::Scalar(3.0f));

@@ -29,7 +29,7 @@ SceneFlow DispOnly(const cv::Mat& d0) {
 
 // ---- outlier rule: the edges of both thresholds ----------------------------------------------
 
-TEST(OutlierRule, KittiThresholdEdges) {
+TEST(OutlierRuleTest, KittiThresholdEdges) {
   const OutlierRule& k = kKittiOutlierRule;
   EXPECT_FALSE(k.IsOutlier(3.0, 50.0));     // exactly 3 px: not an outlier
   EXPECT_TRUE(k.IsOutlier(3.0001, 50.0));   // > 3 px and 6 % of 50
@@ -42,7 +42,7 @@ TEST(OutlierRule, KittiThresholdEdges) {
   EXPECT_TRUE(k.IsOutlier(std::nan(""), 10.0));  // missing estimate
 }
 
-TEST(OutlierRule, SceneFlow3dThresholdEdges) {
+TEST(OutlierRuleTest, SceneFlow3dThresholdEdges) {
   const OutlierRule& k = kSceneFlow3dOutlierRule;
   EXPECT_FALSE(k.IsOutlier(0.3, 1.0));   // exactly 0.3 m
   EXPECT_TRUE(k.IsOutlier(0.31, 1.0));   // 31 %
@@ -51,7 +51,7 @@ TEST(OutlierRule, SceneFlow3dThresholdEdges) {
   EXPECT_TRUE(k.IsOutlier(0.51, 5.0));
 }
 
-TEST(OutlierRule, ValidateRejectsNegativeOrNaN) {
+TEST(OutlierRuleTest, ValidateRejectsNegativeOrNaN) {
   EXPECT_TRUE(kKittiOutlierRule.Validate().ok());
   EXPECT_FALSE((OutlierRule{-1.0, 0.05}).Validate().ok());
   EXPECT_FALSE((OutlierRule{3.0, std::nan("")}).Validate().ok());
@@ -62,14 +62,14 @@ TEST(OutlierRule, ValidateRejectsNegativeOrNaN) {
 
 // ---- background interpolation ----------------------------------------------------------------
 
-TEST(InterpolateBackground, DisparityRowGapsTakeSmallerNeighbourAndEdgesExtrapolate) {
+TEST(InterpolateBackgroundTest, DisparityRowGapsTakeSmallerNeighbourAndEdgesExtrapolate) {
   const cv::Mat in = Row({N, 5, N, N, 8, -1, 3, N});
   const cv::Mat out = InterpolateDisparityBackground(in);
   const float expected[] = {5, 5, 5, 5, 8, 3, 3, 3};
   for (int c = 0; c < 8; ++c) EXPECT_FLOAT_EQ(out.at<float>(0, c), expected[c]) << "column " << c;
 }
 
-TEST(InterpolateBackground, EmptyTopAndBottomRowsFilledInteriorEmptyRowStays) {
+TEST(InterpolateBackgroundTest, EmptyTopAndBottomRowsFilledInteriorEmptyRowStays) {
   // rows: empty, valid, empty (interior), valid, empty
   cv::Mat in(5, 3, CV_32FC1, cv::Scalar(N));
   in.at<float>(1, 0) = 4;  // row 1 -> 4 4 4
@@ -86,12 +86,12 @@ TEST(InterpolateBackground, EmptyTopAndBottomRowsFilledInteriorEmptyRowStays) {
   EXPECT_TRUE(std::isnan(in.at<float>(0, 0)));
 }
 
-TEST(InterpolateBackground, AllInvalidStaysInvalid) {
+TEST(InterpolateBackgroundTest, AllInvalidStaysInvalid) {
   const cv::Mat out = InterpolateDisparityBackground(cv::Mat(2, 2, CV_32FC1, cv::Scalar(N)));
   for (int i = 0; i < 4; ++i) EXPECT_TRUE(std::isnan(out.at<float>(i / 2, i % 2)));
 }
 
-TEST(InterpolateBackground, FlowGapTakesComponentwiseMinimum) {
+TEST(InterpolateBackgroundTest, FlowGapTakesComponentwiseMinimum) {
   const cv::Mat u = Row({1, N, N, 4, N}), v = Row({9, N, 7, 2, N});  // (N, 7) is invalid: u missing
   cv::Mat uo, vo;
   InterpolateFlowBackground(u, v, &uo, &vo);
@@ -104,7 +104,7 @@ TEST(InterpolateBackground, FlowGapTakesComponentwiseMinimum) {
 
 // ---- dense counts ----------------------------------------------------------------------------
 
-TEST(CountFrameErrors, D1HandComputedWithRegions) {
+TEST(CountFrameErrorsTest, D1HandComputedWithRegions) {
   // px: 0: err 3 (no), 1: err 3.0001 on 50 (yes), 2: 4 % (no), 3: no GT, 4: err 3.5 on 10 (yes),
   //     5: missing estimate (yes, no background interpolation here)
   const cv::Mat gt = Row({50, 50, 100, N, 10, 60});
@@ -134,7 +134,7 @@ TEST(CountFrameErrors, D1HandComputedWithRegions) {
   EXPECT_EQ(d1[Region::kForeground].outliers, 2);
 }
 
-TEST(CountFrameErrors, NoObjectMapCountsOnlyAll) {
+TEST(CountFrameErrorsTest, NoObjectMapCountsOnlyAll) {
   Result<FrameCounts> r = CountFrameErrors(DispOnly(Row({10})), DispOnly(Row({10})), DispOnly(Row({10})), cv::Mat());
   ASSERT_TRUE(r.ok());
   EXPECT_FALSE((*r)[Metric::kD1].has_regions());
@@ -142,7 +142,7 @@ TEST(CountFrameErrors, NoObjectMapCountsOnlyAll) {
   EXPECT_EQ((*r)[Metric::kD1][Region::kBackground].pixels, 0);
 }
 
-TEST(CountFrameErrors, FlowEndPointErrorEdges) {
+TEST(CountFrameErrorsTest, FlowEndPointErrorEdges) {
   SceneFlow gt, est;
   // GT (3,4)|5, err 3 -> no; GT (30,40)|50, err 3.5 (7 %) -> yes; GT (60,80)|100, err 5 (5 %) -> no;
   // GT (0,0), err 3.1 -> yes; GT invalid -> not counted.
@@ -159,7 +159,7 @@ TEST(CountFrameErrors, FlowEndPointErrorEdges) {
   EXPECT_NEAR(fl.Epe(), (3 + 3.5 + 5 + 3.1) / 4, 1e-6);
 }
 
-TEST(CountFrameErrors, SceneFlowNeedsAllThreeGroundTruthsAndAnyOutlier) {
+TEST(CountFrameErrorsTest, SceneFlowNeedsAllThreeGroundTruthsAndAnyOutlier) {
   SceneFlow gt, est;
   // px0: all fine; px1: only d1 wrong by 4 px on 20 (20 %) -> D2 and SF outlier;
   // px2: no d1 GT -> in D1 and Fl but not in SF or D2; px3: flow wrong (err 5 on |gt| 0) -> SF outlier.
@@ -186,7 +186,7 @@ TEST(CountFrameErrors, SceneFlowNeedsAllThreeGroundTruthsAndAnyOutlier) {
   EXPECT_NEAR(f[Metric::kSF][Region::kAll].Epe(), (0 + 4 + std::sqrt(26.0)) / 3, 1e-9);
 }
 
-TEST(CountFrameErrors, SizeAndTypeMismatchesAreErrors) {
+TEST(CountFrameErrorsTest, SizeAndTypeMismatchesAreErrors) {
   const cv::Mat a = Row({1, 2, 3}), b = Row({1, 2});
   Result<FrameCounts> r = CountFrameErrors(DispOnly(b), DispOnly(b), DispOnly(a), cv::Mat());
   ASSERT_FALSE(r.ok());
@@ -210,7 +210,7 @@ TEST(CountFrameErrors, SizeAndTypeMismatchesAreErrors) {
 
 // ---- evaluator: interpolation, summation over frames, writers ----------------------------------
 
-TEST(SceneFlowEvaluator, CountsAreSummedOverFramesBeforeDividing) {
+TEST(SceneFlowEvaluatorTest, CountsAreSummedOverFramesBeforeDividing) {
   SceneFlowEvaluator ev(EvaluationOptions{false, kKittiOutlierRule});
   GroundTruth g1, g2;
   g1.occ = DispOnly(Row({10, 10}));
@@ -224,7 +224,7 @@ TEST(SceneFlowEvaluator, CountsAreSummedOverFramesBeforeDividing) {
   EXPECT_FALSE(rep.noc.has_value());
 }
 
-TEST(SceneFlowEvaluator, BackgroundInterpolationOnScoresFilledPixelsAndKeepsDensity) {
+TEST(SceneFlowEvaluatorTest, BackgroundInterpolationOnScoresFilledPixelsAndKeepsDensity) {
   // GT 20 everywhere; estimate valid at both ends only: [20, N, N, 30].
   // With interpolation the gap gets min(20, 30) = 20 -> only px3 is an outlier (10 px, 50 %).
   // Without it the two missing pixels are outliers as well.
@@ -246,7 +246,7 @@ TEST(SceneFlowEvaluator, BackgroundInterpolationOnScoresFilledPixelsAndKeepsDens
   EXPECT_EQ(c_off.epe_pixels, 2);
 }
 
-TEST(SceneFlowEvaluator, NocAndJsonCsvTable) {
+TEST(SceneFlowEvaluatorTest, NocAndJsonCsvTable) {
   GroundTruth g;
   g.occ = SceneFlow::Create(1, 4, 10.0f);
   g.occ.u = Row({0, 0, 0, 0});
@@ -293,7 +293,7 @@ TEST(SceneFlowEvaluator, NocAndJsonCsvTable) {
   EXPECT_NE(table.find("25.00"), std::string::npos) << table;
 }
 
-TEST(SceneFlowEvaluator, MissingEstimatePlanesAreNotReported) {
+TEST(SceneFlowEvaluatorTest, MissingEstimatePlanesAreNotReported) {
   GroundTruth g;
   g.occ = SceneFlow::Create(1, 2, 10.0f);
   SceneFlow est;
@@ -310,7 +310,7 @@ TEST(SceneFlowEvaluator, MissingEstimatePlanesAreNotReported) {
   EXPECT_FALSE(j.contains("SF_EPE"));
 }
 
-TEST(SceneFlowEvaluator, ErrorNamesFrameAndAddsNothing) {
+TEST(SceneFlowEvaluatorTest, ErrorNamesFrameAndAddsNothing) {
   GroundTruth g;
   g.occ = DispOnly(Row({1, 2, 3}));
   SceneFlowEvaluator ev;
@@ -322,7 +322,7 @@ TEST(SceneFlowEvaluator, ErrorNamesFrameAndAddsNothing) {
 
 // ---- sparse metrics at LiDAR points -----------------------------------------------------------
 
-TEST(CountSparseErrors, ThreeDMotionErrorsHandComputed) {
+TEST(CountSparseErrorsTest, ThreeDMotionErrorsHandComputed) {
   // Camera: fx = fy = 100, cx = cy = 0, B = 1 m -> Z = 100 / d, X = x Z / 100, Y = y Z / 100.
   const CameraIntrinsics cam{100, 100, 0, 0, 1.0};
   const int H = 2, W = 4;
@@ -368,7 +368,7 @@ TEST(CountSparseErrors, ThreeDMotionErrorsHandComputed) {
   EXPECT_EQ(j["evaluated_points"].get<int>(), 4);
 }
 
-TEST(CountSparseErrors, DepthRangeOfThe3dMetric) {
+TEST(CountSparseErrorsTest, DepthRangeOfThe3dMetric) {
   // fx = 100, B = 1 m: Z = 100 / d. max_depth 80 m <=> d >= 1.25 px.
   const CameraIntrinsics cam{100, 100, 0, 0, 1.0};
   SceneFlow gt = SceneFlow::Create(1, 3, 0.0f);
@@ -398,7 +398,7 @@ TEST(CountSparseErrors, DepthRangeOfThe3dMetric) {
   EXPECT_FALSE(CountSparseErrors(est, est, gt, pts, cam, kKittiOutlierRule, kSceneFlow3dOutlierRule, 0.0).ok());
 }
 
-TEST(CountSparseErrors, BadInputsAreErrors) {
+TEST(CountSparseErrorsTest, BadInputsAreErrors) {
   SceneFlow gt = SceneFlow::Create(2, 2, 1.0f);
   SparseDepth pts;
   pts.width = 3;

@@ -37,7 +37,7 @@ float FromBits(uint32_t bits) {
 
 // IEEE-754: 1.0f = 0x3F800000, 2.0f = 0x40000000, 3.0f = 0x40400000, -0.5f = 0xBF000000.
 
-TEST(Pfm, WritesHandCheckedLittleEndianGrey) {
+TEST(PfmTest, WritesHandCheckedLittleEndianGrey) {
   const std::string dir = testing::MakeTempDir("pfm");
   // 2 wide, 2 high: top row (1, 2), bottom row (3, -0.5). File rows go bottom to top.
   cv::Mat m = (cv::Mat_<float>(2, 2) << 1.0f, 2.0f, 3.0f, -0.5f);
@@ -47,7 +47,7 @@ TEST(Pfm, WritesHandCheckedLittleEndianGrey) {
   EXPECT_EQ(ReadBytes(dir + "/a.pfm"), expected);
 }
 
-TEST(Pfm, WritesHandCheckedBigEndianColour) {
+TEST(PfmTest, WritesHandCheckedBigEndianColour) {
   const std::string dir = testing::MakeTempDir("pfm");
   cv::Mat m(1, 1, CV_32FC3);
   m.at<cv::Vec3f>(0, 0) = cv::Vec3f(1.0f, 2.0f, 3.0f);  // R, G, B
@@ -57,7 +57,7 @@ TEST(Pfm, WritesHandCheckedBigEndianColour) {
   EXPECT_EQ(ReadBytes(dir + "/c.pfm"), expected);
 }
 
-TEST(Pfm, ReadsHandWrittenFilesOfBothByteOrders) {
+TEST(PfmTest, ReadsHandWrittenFilesOfBothByteOrders) {
   const std::string dir = testing::MakeTempDir("pfm");
   // 1 wide, 2 high, big endian, odd whitespace in the header: bottom = 1.0, top = 2.0.
   WriteBytes(dir + "/be.pfm", Concat("Pf \n 1   2\r\n2.5 \n", {0x3F, 0x80, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00}));
@@ -83,7 +83,7 @@ TEST(Pfm, ReadsHandWrittenFilesOfBothByteOrders) {
   EXPECT_EQ(raw->at<cv::Vec3f>(0, 1)[1], std::numeric_limits<float>::infinity());
 }
 
-TEST(Pfm, RoundTripsBothByteOrdersAndChannelCounts) {
+TEST(PfmTest, RoundTripsBothByteOrdersAndChannelCounts) {
   const std::string dir = testing::MakeTempDir("pfm");
   cv::Mat grey(5, 7, CV_32FC1), colour(3, 4, CV_32FC3);
   cv::randu(grey, -100.0f, 100.0f);
@@ -101,7 +101,7 @@ TEST(Pfm, RoundTripsBothByteOrdersAndChannelCounts) {
   }
 }
 
-TEST(Pfm, RealFlyingThings3DDisparity) {
+TEST(PfmTest, RealFlyingThings3DDisparity) {
   DLF_REQUIRE_SHARED_DATA("ft3d-disparity");
   const std::string path = shared_dir + "/ft3d-disparity/disparity_left_A-0032-0006.pfm";
   auto d = ReadPfm(path);
@@ -127,7 +127,7 @@ TEST(Pfm, RealFlyingThings3DDisparity) {
   EXPECT_TRUE(std::equal(a.end() - n, a.end(), b.end() - n));
 }
 
-TEST(PfmBadInput, TruncatedBody) {
+TEST(PfmBadInputTest, TruncatedBody) {
   const std::string dir = testing::MakeTempDir("pfm");
   WriteBytes(dir + "/t.pfm", Concat("Pf\n2 2\n-1.0\n", Bytes(15, 0)));  // needs 16 bytes
   auto r = ReadPfm(dir + "/t.pfm");
@@ -138,7 +138,7 @@ TEST(PfmBadInput, TruncatedBody) {
   EXPECT_FALSE(ReadPfm(dir + "/h.pfm").ok());
 }
 
-TEST(PfmBadInput, TruncatedRealFile) {
+TEST(PfmBadInputTest, TruncatedRealFile) {
   DLF_REQUIRE_SHARED_DATA("ft3d-disparity");
   Bytes b = ReadBytes(shared_dir + "/ft3d-disparity/disparity_left_A-0032-0006.pfm");
   b.resize(b.size() - 1000);
@@ -149,7 +149,7 @@ TEST(PfmBadInput, TruncatedRealFile) {
   EXPECT_TRUE(Contains(r.message(), "cut.pfm")) << r.message();
 }
 
-TEST(PfmBadInput, BadHeaders) {
+TEST(PfmBadInputTest, BadHeaders) {
   const std::string dir = testing::MakeTempDir("pfm");
   const Bytes four(4, 0);
   const std::vector<std::pair<std::string, std::string>> cases = {
@@ -171,7 +171,7 @@ TEST(PfmBadInput, BadHeaders) {
   EXPECT_FALSE(ReadPfm(dir + "/empty.pfm").ok());
 }
 
-TEST(PfmBadInput, MissingFileAndBadWrites) {
+TEST(PfmBadInputTest, MissingFileAndBadWrites) {
   auto r = ReadPfm("/nonexistent/dlf/x.pfm");
   ASSERT_FALSE(r.ok());
   EXPECT_TRUE(Contains(r.message(), "/nonexistent/dlf/x.pfm")) << r.message();

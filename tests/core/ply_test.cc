@@ -34,7 +34,7 @@ const char kHeaderFull[] =
     "property float motion_x\nproperty float motion_y\nproperty float motion_z\n"
     "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n";
 
-TEST(Ply, BinaryBytesAreHandChecked) {
+TEST(PlyTest, BinaryBytesAreHandChecked) {
   const std::string dir = testing::MakeTempDir("ply");
   PlyPoint p;
   p.x = 1.0f, p.y = -2.5f, p.z = 0.5f, p.mx = 2.0f, p.my = 0.0f, p.mz = 3.0f, p.r = 255, p.g = 7, p.b = 0;
@@ -48,7 +48,7 @@ TEST(Ply, BinaryBytesAreHandChecked) {
   EXPECT_EQ(ReadBytes(dir + "/p.ply"), expected);
 }
 
-TEST(Ply, AsciiTextIsHandChecked) {
+TEST(PlyTest, AsciiTextIsHandChecked) {
   const std::string dir = testing::MakeTempDir("ply");
   PlyPoint a, b;
   a.x = 1.0f, a.y = -2.5f, a.z = 0.1f, a.mx = 0.0f, a.my = 1e-3f, a.mz = 12.25f, a.r = 1, a.g = 2, a.b = 3;
@@ -73,7 +73,7 @@ TEST(Ply, AsciiTextIsHandChecked) {
             "end_header\n1 -2.5 0.1\n");
 }
 
-TEST(Ply, RoundTripsBitForBitInBothFormats) {
+TEST(PlyTest, RoundTripsBitForBitInBothFormats) {
   const std::string dir = testing::MakeTempDir("ply");
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> pos(-80.0f, 80.0f);
@@ -107,7 +107,7 @@ TEST(Ply, RoundTripsBitForBitInBothFormats) {
   }
 }
 
-TEST(Ply, ReadsForeignLayouts) {
+TEST(PlyTest, ReadsForeignLayouts) {
   const std::string dir = testing::MakeTempDir("ply");
   // Other property order, an extra property, CRLF lines, double coordinates, no motion.
   WriteText(dir + "/f.ply",
@@ -142,7 +142,7 @@ TEST(Ply, ReadsForeignLayouts) {
   EXPECT_FALSE(d->has_colour);
 }
 
-TEST(Ply, NonFinitePointsAreAnErrorOrDropped) {
+TEST(PlyTest, NonFinitePointsAreAnErrorOrDropped) {
   const std::string dir = testing::MakeTempDir("ply");
   PlyPoint good, bad_pos, bad_motion;
   good.x = 1;
@@ -165,7 +165,7 @@ TEST(Ply, NonFinitePointsAreAnErrorOrDropped) {
   EXPECT_EQ(c->points.size(), 2u);
 }
 
-TEST(Ply, OptionsValidate) {
+TEST(PlyTest, OptionsValidate) {
   PlyWriteOptions o;
   EXPECT_TRUE(o.Validate().ok());
   o.comment = "two\nlines";
@@ -177,7 +177,7 @@ TEST(Ply, OptionsValidate) {
   EXPECT_TRUE(fs::is_empty(dir));
 }
 
-TEST(PlyBadInput, TruncatedAndTrailingData) {
+TEST(PlyBadInputTest, TruncatedAndTrailingData) {
   const std::string dir = testing::MakeTempDir("ply");
   std::vector<PlyPoint> pts(3);
   ASSERT_TRUE(WritePly(dir + "/p.ply", pts).ok());
@@ -209,7 +209,7 @@ TEST(PlyBadInput, TruncatedAndTrailingData) {
   EXPECT_TRUE(Contains(g.message(), "g.ply")) << g.message();
 }
 
-TEST(PlyBadInput, BadHeaders) {
+TEST(PlyBadInputTest, BadHeaders) {
   const std::string dir = testing::MakeTempDir("ply");
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"plx\nformat ascii 1.0\nelement vertex 0\nproperty float x\nend_header\n", "not a PLY"},

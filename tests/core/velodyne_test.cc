@@ -29,7 +29,7 @@ const std::vector<unsigned char> kTwoPoints = {
     0x00, 0x00, 0x20, 0x41,  0x00, 0x00, 0x00, 0x00,  0x00, 0x00, 0x80, 0x3F,  0x00, 0x00, 0x00, 0x3F,
 };
 
-TEST(Velodyne, ReadsHandEncodedFile) {
+TEST(VelodyneTest, ReadsHandEncodedFile) {
   const std::string dir = testing::MakeTempDir("velodyne");
   WriteBytes(dir + "/s.bin", kTwoPoints);
   auto pts = ReadVelodyneBin(dir + "/s.bin");
@@ -45,7 +45,7 @@ TEST(Velodyne, ReadsHandEncodedFile) {
   EXPECT_EQ((*pts)[1].reflectance, 0.5f);
 }
 
-TEST(Velodyne, WritesTheSameBytesAndRoundTrips) {
+TEST(VelodyneTest, WritesTheSameBytesAndRoundTrips) {
   const std::string dir = testing::MakeTempDir("velodyne");
   const std::vector<VelodynePoint> pts = {{1.0f, -2.5f, 0.5f, 0.25f}, {10.0f, 0.0f, 1.0f, 0.5f}};
   ASSERT_TRUE(WriteVelodyneBin(dir + "/s.bin", pts).ok());
@@ -66,7 +66,7 @@ TEST(Velodyne, WritesTheSameBytesAndRoundTrips) {
   }
 }
 
-TEST(Velodyne, EmptyFileIsAnEmptyScan) {
+TEST(VelodyneTest, EmptyFileIsAnEmptyScan) {
   const std::string dir = testing::MakeTempDir("velodyne");
   WriteBytes(dir + "/e.bin", {});
   auto pts = ReadVelodyneBin(dir + "/e.bin");
@@ -74,7 +74,7 @@ TEST(Velodyne, EmptyFileIsAnEmptyScan) {
   EXPECT_TRUE(pts->empty());
 }
 
-TEST(VelodyneBadInput, SizeNotAMultipleOf16) {
+TEST(VelodyneBadInputTest, SizeNotAMultipleOf16) {
   const std::string dir = testing::MakeTempDir("velodyne");
   std::vector<unsigned char> b = kTwoPoints;
   b.resize(b.size() - 3);  // truncated last record: 29 bytes
@@ -86,7 +86,7 @@ TEST(VelodyneBadInput, SizeNotAMultipleOf16) {
   EXPECT_TRUE(Contains(pts.message(), "multiple of 16")) << pts.message();
 }
 
-TEST(VelodyneBadInput, NaNAndInfInFile) {
+TEST(VelodyneBadInputTest, NaNAndInfInFile) {
   const std::string dir = testing::MakeTempDir("velodyne");
   std::vector<unsigned char> b = kTwoPoints;
   // Record 1, z := quiet NaN (0x7FC00000).
@@ -106,7 +106,7 @@ TEST(VelodyneBadInput, NaNAndInfInFile) {
   EXPECT_TRUE(Contains(inf.message(), "point 0")) << inf.message();
 }
 
-TEST(VelodyneBadInput, MissingFile) {
+TEST(VelodyneBadInputTest, MissingFile) {
   auto pts = ReadVelodyneBin("/nonexistent/dlf/000000_10.bin");
   ASSERT_FALSE(pts.ok());
   EXPECT_TRUE(Contains(pts.message(), "/nonexistent/dlf/000000_10.bin")) << pts.message();
@@ -115,7 +115,7 @@ TEST(VelodyneBadInput, MissingFile) {
   EXPECT_FALSE(folder.ok());
 }
 
-TEST(VelodyneBadInput, WriterRefusesNaNAndKeepsTheOldFile) {
+TEST(VelodyneBadInputTest, WriterRefusesNaNAndKeepsTheOldFile) {
   const std::string dir = testing::MakeTempDir("velodyne");
   ASSERT_TRUE(WriteVelodyneBin(dir + "/s.bin", {{1, 2, 3, 0.5f}}).ok());
   const float nan = std::numeric_limits<float>::quiet_NaN();

@@ -21,7 +21,7 @@ cv::Mat Row(std::initializer_list<float> values) {
 #define EXPECT_RGB(img, r, c, R, G, B)                                                              \
   EXPECT_EQ((img).at<cv::Vec3b>(r, c), cv::Vec3b(R, G, B)) << "pixel (row " << (r) << ", col " << (c) << ")"
 
-TEST(FlowToColorKitti, DevkitHsvScheme) {
+TEST(FlowToColorKittiTest, DevkitHsvScheme) {
   // max_flow 16 -> saturation 1 from |flow| = 2 on.
   const cv::Mat u = Row({2, 0, 1, 0, -2, N, 100});
   const cv::Mat v = Row({0, 2, 0, 0, 0, 1, 0});
@@ -36,13 +36,13 @@ TEST(FlowToColorKitti, DevkitHsvScheme) {
   EXPECT_RGB(img, 0, 6, 255, 0, 0);    // saturates
 }
 
-TEST(FlowToColorKitti, DefaultMaxFlowIsLargestValidMagnitude) {
+TEST(FlowToColorKittiTest, DefaultMaxFlowIsLargestValidMagnitude) {
   // largest |flow| = 16 -> |flow| 1 gives saturation 8 * 1 / 16 = 0.5
   const cv::Mat img = FlowToColorKitti(Row({1, 16, 1000}), Row({0, 0, N}));
   EXPECT_RGB(img, 0, 0, 127, 0, 0);
 }
 
-TEST(FlowToColorMiddlebury, WheelColours) {
+TEST(FlowToColorMiddleburyTest, WheelColours) {
   const cv::Mat u = Row({1, -1, 0, 0.5f, 2, N});
   const cv::Mat v = Row({0, 0, 0, 0, 0, 0});
   const cv::Mat img = FlowToColorMiddlebury(u, v, 1.0f);
@@ -54,7 +54,7 @@ TEST(FlowToColorMiddlebury, WheelColours) {
   EXPECT_RGB(img, 0, 5, 0, 0, 0);        // invalid
 }
 
-TEST(DisparityToColorKitti, EightNodeMap) {
+TEST(DisparityToColorKittiTest, EightNodeMap) {
   EXPECT_EQ(KittiDisparityColor(0.0f), cv::Vec3b(0, 0, 0));
   // The top of the map is white; the devkit's float arithmetic (w = 1 - (t - 0.886) * 1000 / 114)
   // leaves the blue channel at 254 or 255 there.
@@ -74,7 +74,7 @@ TEST(DisparityToColorKitti, EightNodeMap) {
   EXPECT_RGB(img, 0, 4, 63, 0, 191);
 }
 
-TEST(KittiErrorColor, LogTableBins) {
+TEST(KittiErrorColorTest, LogTableBins) {
   EXPECT_EQ(KittiErrorColor(0.0f), cv::Vec3b(49, 54, 149));
   EXPECT_EQ(KittiErrorColor(0.0625f), cv::Vec3b(69, 117, 180));
   EXPECT_EQ(KittiErrorColor(0.99f), cv::Vec3b(224, 243, 248));
@@ -84,7 +84,7 @@ TEST(KittiErrorColor, LogTableBins) {
   EXPECT_EQ(KittiErrorColor(std::nanf("")), cv::Vec3b(165, 0, 38));
 }
 
-TEST(DisparityErrorImage, BlocksAroundGroundTruthPixelsAndHalvedWhenOccluded) {
+TEST(DisparityErrorImageTest, BlocksAroundGroundTruthPixelsAndHalvedWhenOccluded) {
   cv::Mat gt(7, 7, CV_32FC1, cv::Scalar(N));
   gt.at<float>(2, 2) = 10;   // est 20: err 10 -> n = min(10/3, 20) -> bin [2, 4)
   gt.at<float>(4, 5) = 100;  // est 103: err 3 on 100 -> n = min(1, 0.6) = 0.6 -> bin [0.5, 1)
@@ -103,7 +103,7 @@ TEST(DisparityErrorImage, BlocksAroundGroundTruthPixelsAndHalvedWhenOccluded) {
   EXPECT_RGB(img, 6, 0, 0, 0, 0);
 }
 
-TEST(FlowErrorImage, EndPointErrorColours) {
+TEST(FlowErrorImageTest, EndPointErrorColours) {
   cv::Mat gu(5, 5, CV_32FC1, cv::Scalar(N)), gv(5, 5, CV_32FC1, cv::Scalar(N));
   gu.at<float>(2, 2) = 30;
   gv.at<float>(2, 2) = 40;  // |gt| 50
@@ -114,7 +114,7 @@ TEST(FlowErrorImage, EndPointErrorColours) {
   EXPECT_RGB(img, 0, 0, 0, 0, 0);
 }
 
-TEST(SceneFlowErrorImage, WorstOfTheThreeErrors) {
+TEST(SceneFlowErrorImageTest, WorstOfTheThreeErrors) {
   SceneFlow gt = SceneFlow::Create(3, 3, N);
   gt.u.at<float>(1, 1) = 0;
   gt.v.at<float>(1, 1) = 0;
@@ -127,7 +127,7 @@ TEST(SceneFlowErrorImage, WorstOfTheThreeErrors) {
   EXPECT_RGB(img, 1, 1, 224, 243, 248);
 }
 
-TEST(DrawLidarPoints, PointsAtRoundedPixelsColouredByDisparity) {
+TEST(DrawLidarPointsTest, PointsAtRoundedPixelsColouredByDisparity) {
   const cv::Mat grey(10, 10, CV_8UC1, cv::Scalar(100));
   SparseDepth pts;
   pts.width = 10;
@@ -149,7 +149,7 @@ TEST(DrawLidarPoints, PointsAtRoundedPixelsColouredByDisparity) {
   EXPECT_RGB(disc, 6, 7, 100, 100, 100);  // 3 px right
 }
 
-TEST(MakePanel, GridLayoutLabelsAndRgbToBgrOnWrite) {
+TEST(MakePanelTest, GridLayoutLabelsAndRgbToBgrOnWrite) {
   const cv::Mat red(2, 4, CV_8UC3, cv::Scalar(255, 0, 0));  // R, G, B
   const cv::Mat blue_big(4, 8, CV_8UC3, cv::Scalar(0, 0, 255));
   const cv::Mat grey(2, 4, CV_8UC1, cv::Scalar(77));
@@ -182,7 +182,7 @@ TEST(MakePanel, GridLayoutLabelsAndRgbToBgrOnWrite) {
   EXPECT_EQ(back.at<cv::Vec3b>(26, 12), cv::Vec3b(255, 0, 0));
 }
 
-TEST(MakePanel, BadInputsAreErrors) {
+TEST(MakePanelTest, BadInputsAreErrors) {
   EXPECT_FALSE(MakePanel({}).ok());
   EXPECT_FALSE(MakePanel({{"empty", cv::Mat()}}).ok());
   Result<cv::Mat> r = MakePanel({{"deep", cv::Mat(2, 2, CV_16UC1, cv::Scalar(1))}});
@@ -197,7 +197,7 @@ TEST(MakePanel, BadInputsAreErrors) {
   EXPECT_FALSE(WritePanel("/tmp/x.png", cv::Mat()).ok());
 }
 
-TEST(PanelLegend, DiscShowsTheFlowCodingAndBarTheDisparityCoding) {
+TEST(PanelLegendTest, DiscShowsTheFlowCodingAndBarTheDisparityCoding) {
   const int w = 640, h = 193;
   const float max_flow = 80, max_disp = 64;
   const cv::Mat img = PanelLegend(w, h, max_flow, max_disp);

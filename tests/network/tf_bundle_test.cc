@@ -48,7 +48,7 @@ std::string CopyBundle(const std::string& src_dir, const std::string& tag) {
 }
 
 // --- CRC32C on published vectors (RFC 3720 appendix B.4 and the usual check value) ---
-TEST(TfBundleCrc, MatchesPublishedVectors) {
+TEST(TfBundleCrcTest, MatchesPublishedVectors) {
   EXPECT_EQ(tfformat::Crc32c("123456789", 9), 0xE3069283u);
   std::string zeros(32, '\0'), ones(32, '\xff'), inc(32, '\0'), dec(32, '\0');
   for (int i = 0; i < 32; ++i) inc[i] = static_cast<char>(i), dec[i] = static_cast<char>(31 - i);
@@ -60,7 +60,7 @@ TEST(TfBundleCrc, MatchesPublishedVectors) {
   EXPECT_EQ(tfformat::Crc32cExtend(tfformat::Crc32c("1234", 4), "56789", 5), 0xE3069283u);
 }
 
-TEST(TfBundleCrc, MaskMatchesDefinition) {
+TEST(TfBundleCrcTest, MaskMatchesDefinition) {
   // mask(c) = ((c >> 15) | (c << 17)) + 0xa282ead8, computed by hand for two values.
   EXPECT_EQ(tfformat::MaskCrc32c(0u), 0xa282ead8u);
   EXPECT_EQ(tfformat::MaskCrc32c(0x00008000u), 0x00000001u + 0xa282ead8u);
@@ -68,7 +68,7 @@ TEST(TfBundleCrc, MaskMatchesDefinition) {
 }
 
 // --- The real bundles ---
-TEST(TfBundleReal, HalfPlusTwoGpuUncompressed) {
+TEST(TfBundleRealTest, HalfPlusTwoGpuUncompressed) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
   auto b = TfBundle::Open(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu/variables");
   ASSERT_TRUE(b.ok()) << b.message();
@@ -86,7 +86,7 @@ TEST(TfBundleReal, HalfPlusTwoGpuUncompressed) {
   EXPECT_EQ(Scalar(*b, "c"), 3.0f);
 }
 
-TEST(TfBundleReal, HalfPlusTwoCpuSnappyCompressed) {
+TEST(TfBundleRealTest, HalfPlusTwoCpuSnappyCompressed) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_cpu");
   const std::string prefix = shared_dir + "/tf-bundles/saved_model_half_plus_two_cpu/variables";
   // Independent of the reader: follow the footer's index handle to the (uncompressed) index
@@ -117,7 +117,7 @@ TEST(TfBundleReal, HalfPlusTwoCpuSnappyCompressed) {
   EXPECT_EQ(Scalar(*b, "c2"), 3.0f);
 }
 
-TEST(TfBundleReal, HalfPlusTwoMklShapes) {
+TEST(TfBundleRealTest, HalfPlusTwoMklShapes) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_mkl");
   auto b = TfBundle::Open(shared_dir + "/tf-bundles/saved_model_half_plus_two_mkl/variables");
   ASSERT_TRUE(b.ok()) << b.message();
@@ -139,7 +139,7 @@ TEST(TfBundleReal, HalfPlusTwoMklShapes) {
   EXPECT_EQ(Scalar(*b, "c"), 3.0f);
 }
 
-TEST(TfBundleReal, Tf2CpuListsStringAndRefusesToReadItAsFloat) {
+TEST(TfBundleRealTest, Tf2CpuListsStringAndRefusesToReadItAsFloat) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_tf2_cpu");
   auto b = TfBundle::Open(shared_dir + "/tf-bundles/saved_model_half_plus_two_tf2_cpu/variables");
   ASSERT_TRUE(b.ok()) << b.message();
@@ -176,7 +176,7 @@ TEST(TfBundleReal, Tf2CpuListsStringAndRefusesToReadItAsFloat) {
   EXPECT_EQ(Scalar(*b, "c/.ATTRIBUTES/VARIABLE_VALUE"), 3.0f);
 }
 
-TEST(TfBundleReal, Counter) {
+TEST(TfBundleRealTest, Counter) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_counter");
   auto b = TfBundle::Open(shared_dir + "/tf-bundles/saved_model_counter/variables");
   ASSERT_TRUE(b.ok()) << b.message();
@@ -184,7 +184,7 @@ TEST(TfBundleReal, Counter) {
   EXPECT_EQ(Scalar(*b, "counter"), 0.0f);
 }
 
-TEST(TfBundleReal, StoredCrcsMatchTheDataBytes) {
+TEST(TfBundleRealTest, StoredCrcsMatchTheDataBytes) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles");
   for (const char* name : {"saved_model_half_plus_two_gpu", "saved_model_half_plus_two_cpu",
                            "saved_model_half_plus_two_mkl", "saved_model_half_plus_two_tf2_cpu",
@@ -203,7 +203,7 @@ TEST(TfBundleReal, StoredCrcsMatchTheDataBytes) {
 }
 
 // --- Corrupted copies ---
-TEST(TfBundleCorrupt, TruncatedIndexIsRejected) {
+TEST(TfBundleCorruptTest, TruncatedIndexIsRejected) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
   const std::string prefix = CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tftrunc");
   const std::string orig = ReadAll(prefix + ".index");
@@ -231,7 +231,7 @@ TEST(TfBundleCorrupt, TruncatedIndexIsRejected) {
   EXPECT_THAT(b.message(), HasSubstr("truncated"));
 }
 
-TEST(TfBundleCorrupt, FlippedDataByteFailsTheTensorCrc) {
+TEST(TfBundleCorruptTest, FlippedDataByteFailsTheTensorCrc) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
   const std::string prefix = CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tfflip");
   auto b0 = TfBundle::Open(prefix);
@@ -252,7 +252,7 @@ TEST(TfBundleCorrupt, FlippedDataByteFailsTheTensorCrc) {
   EXPECT_EQ(Scalar(*b, "a"), 0.5f);  // other tensors still read
 }
 
-TEST(TfBundleCorrupt, WrongBlockCrcIsRejected) {
+TEST(TfBundleCorruptTest, WrongBlockCrcIsRejected) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_cpu");
   for (const char* which : {"saved_model_half_plus_two_gpu", "saved_model_half_plus_two_cpu"}) {
     const std::string prefix = CopyBundle(shared_dir + "/tf-bundles/" + which, "tfcrc");
@@ -276,7 +276,7 @@ TEST(TfBundleCorrupt, WrongBlockCrcIsRejected) {
   }
 }
 
-TEST(TfBundleCorrupt, MissingOrTruncatedShardIsRejected) {
+TEST(TfBundleCorruptTest, MissingOrTruncatedShardIsRejected) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
   const std::string prefix = CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tfshard");
   const std::string data = ReadAll(prefix + ".data-00000-of-00001");
@@ -294,7 +294,7 @@ TEST(TfBundleCorrupt, MissingOrTruncatedShardIsRejected) {
 }
 
 // --- Bundles from the test-only writer ---
-TEST(TfBundleWritten, ManyTensorsAcrossBlocksRoundTrip) {
+TEST(TfBundleWrittenTest, ManyTensorsAcrossBlocksRoundTrip) {
   for (bool snappy : {false, true}) {
     const std::string dir = dlf::testing::MakeTempDir("tfwrite");
     std::vector<dlf::testing::FakeTensor> ts;
@@ -340,7 +340,7 @@ TEST(TfBundleWritten, ManyTensorsAcrossBlocksRoundTrip) {
   }
 }
 
-TEST(TfBundleWritten, ThreeShards) {
+TEST(TfBundleWrittenTest, ThreeShards) {
   const std::string dir = dlf::testing::MakeTempDir("tfshards");
   std::vector<dlf::testing::FakeTensor> ts;
   for (int i = 0; i < 7; ++i) ts.push_back(dlf::testing::FloatTensor("t" + std::to_string(i), {2}, {float(i), -float(i)}));
@@ -364,7 +364,7 @@ TEST(TfBundleWritten, ThreeShards) {
   EXPECT_THAT(missing.message(), HasSubstr("ckpt.data-00001-of-00003"));
 }
 
-TEST(TfBundleTable, RejectsUnknownCompressionTypeAndBadRestarts) {
+TEST(TfBundleTableTest, RejectsUnknownCompressionTypeAndBadRestarts) {
   // Hand-built one-block table: entries "" -> "x", then footer. Type byte 2 with a valid CRC.
   using namespace dlf::testing::bundle_writer_detail;
   const std::string block = BuildBlock({{"", "x"}, {"k", "v"}}, 1);

@@ -123,7 +123,7 @@ std::string WriteFullBundle(const std::string& tag, const BundleSpec& spec) {
 }
 
 // --- The variable list ---
-TEST(TfConvertVariables, MatchSpecSection10InOrder) {
+TEST(TfConvertVariablesTest, MatchSpecSection10InOrder) {
   const auto spec = SpecList();
   const auto& vars = DeepLiDARFlowTfVariables();
   ASSERT_EQ(spec.size(), 257u) << "tests/network/data/reference_network_section10.txt unreadable?";
@@ -138,14 +138,14 @@ TEST(TfConvertVariables, MatchSpecSection10InOrder) {
   EXPECT_EQ(t1, 15);
 }
 
-TEST(TfConvertVariables, AgreeWithTheEnginesExpectedTensors) {
+TEST(TfConvertVariablesTest, AgreeWithTheEnginesExpectedTensors) {
   std::set<std::pair<std::string, std::vector<int64_t>>> mine, engine;
   for (const auto& v : DeepLiDARFlowTfVariables()) mine.insert({v.name, v.shape});
   for (const auto& t : ExpectedTensors(Widths{})) engine.insert({t.name, t.shape});
   EXPECT_EQ(mine, engine);
 }
 
-TEST(TfConvertVariables, T1BiasNamings) {
+TEST(TfConvertVariablesTest, T1BiasNamings) {
   const std::string a = kP + "rgb_guidance_connections_1/biases0b";
   const std::string b = kP + "final_scene_flow_tensors_1/upsampling5to4/biases6to5";
   EXPECT_EQ(TfT1BiasCheckpointName(a, TfT1BiasNaming::kScopeSuffix), a);
@@ -161,7 +161,7 @@ TEST(TfConvertVariables, T1BiasNamings) {
             "model/guidance_network/final_scene_flow_tensors/upsampling5to4/biases6to5_1");
 }
 
-TEST(TfConvertVariables, IgnoredKeys) {
+TEST(TfConvertVariablesTest, IgnoredKeys) {
   const std::string k = "model/context_network/conv1/kernel";
   EXPECT_TRUE(IsIgnoredTfVariable(k + "/Adam_optimizer"));
   EXPECT_TRUE(IsIgnoredTfVariable(k + "/Adam_optimizer_1"));
@@ -175,7 +175,7 @@ TEST(TfConvertVariables, IgnoredKeys) {
   EXPECT_FALSE(IsIgnoredTfVariable("model/training_layer/kernel"));
 }
 
-TEST(TfConvertOptions, Validate) {
+TEST(TfConvertOptionsTest, Validate) {
   TfConvertOptions o;
   EXPECT_TRUE(o.Validate().ok());
   o.dataset = "FT3D";
@@ -186,7 +186,7 @@ TEST(TfConvertOptions, Validate) {
 }
 
 // --- Conversion of a complete bundle ---
-TEST(TfConvert, EveryVariableArrivesByteExactUnderEachNaming) {
+TEST(TfConvertTest, EveryVariableArrivesByteExactUnderEachNaming) {
   const auto& vars = DeepLiDARFlowTfVariables();
   int round = 0;
   for (TfT1BiasNaming naming : kAllTfT1BiasNamings) {
@@ -237,7 +237,7 @@ TEST(TfConvert, EveryVariableArrivesByteExactUnderEachNaming) {
   }
 }
 
-TEST(TfConvert, Ft3dPreprocessingAndProvenanceNote) {
+TEST(TfConvertTest, Ft3dPreprocessingAndProvenanceNote) {
   const std::string prefix = WriteFullBundle("tfft3d", BundleSpec{});
   const std::string out = prefix + ".safetensors";
   TfConvertOptions opt;
@@ -266,7 +266,7 @@ void ExpectRejected(const std::string& prefix, const std::vector<std::string>& s
     EXPECT_EQ(e.path().string().find(".safetensors"), std::string::npos) << e.path();
 }
 
-TEST(TfConvertReject, MissingVariable) {
+TEST(TfConvertRejectTest, MissingVariable) {
   BundleSpec spec;
   spec.with_optimizer = true;  // the slots of the missing variable must not stand in for it
   spec.drop = {"model/context_network/conv7/bias"};
@@ -274,7 +274,7 @@ TEST(TfConvertReject, MissingVariable) {
                                                    "DeepLiDARFlow-KITTI.index"});
 }
 
-TEST(TfConvertReject, MissingFrameT1Bias) {
+TEST(TfConvertRejectTest, MissingFrameT1Bias) {
   BundleSpec spec;
   spec.naming = TfT1BiasNaming::kModelSuffix;
   spec.drop = {kP + "final_scene_flow_tensors_1/refine2/biasesrefinement"};
@@ -282,7 +282,7 @@ TEST(TfConvertReject, MissingFrameT1Bias) {
                  {"model_1/guidance_network/final_scene_flow_tensors/refine2/biasesrefinement", "14 of 15"});
 }
 
-TEST(TfConvertReject, WrongShapeAndDtype) {
+TEST(TfConvertRejectTest, WrongShapeAndDtype) {
   BundleSpec spec;
   const std::string k = kP + "rgb_features_encoder_decoder/conv1a/kernel";
   const std::string b = "model/scene_flow_estimator_4/conv2/bias";
@@ -298,7 +298,7 @@ TEST(TfConvertReject, WrongShapeAndDtype) {
                  {k + " (shape [3,3,3,17], expected [3,3,3,16])", b + " (dtype DT_DOUBLE, expected DT_FLOAT)"});
 }
 
-TEST(TfConvertReject, UnexpectedVariableUnlessAllowed) {
+TEST(TfConvertRejectTest, UnexpectedVariableUnlessAllowed) {
   BundleSpec spec;
   spec.extra.push_back(FloatTensor("model/occlusion_estimator/conv1/kernel", {1}, {1.f}));
   const std::string prefix = WriteFullBundle("tfunexp", spec);
@@ -311,7 +311,7 @@ TEST(TfConvertReject, UnexpectedVariableUnlessAllowed) {
   EXPECT_EQ(report.num_converted, 257);
 }
 
-TEST(TfConvertReject, TwoCompleteBiasNamingsAreAmbiguous) {
+TEST(TfConvertRejectTest, TwoCompleteBiasNamingsAreAmbiguous) {
   BundleSpec spec;  // kScopeSuffix, plus a second complete set under kVariableSuffix
   for (const auto& v : DeepLiDARFlowTfVariables()) {
     if (!v.frame_t1_bias) continue;
@@ -321,7 +321,7 @@ TEST(TfConvertReject, TwoCompleteBiasNamingsAreAmbiguous) {
   ExpectRejected(WriteFullBundle("tfambig", spec), {"two namings", "scope_1 (spec)", "variable_1"});
 }
 
-TEST(TfConvertReject, CorruptTensorBytesAndExistingOutputUntouched) {
+TEST(TfConvertRejectTest, CorruptTensorBytesAndExistingOutputUntouched) {
   const std::string prefix = WriteFullBundle("tfcorrupt", BundleSpec{});
   auto b = TfBundle::Open(prefix);
   ASSERT_TRUE(b.ok()) << b.message();
@@ -344,7 +344,7 @@ TEST(TfConvertReject, CorruptTensorBytesAndExistingOutputUntouched) {
   EXPECT_EQ(content, "previous");
 }
 
-TEST(TfConvertReject, NotACheckpointAndBadOptions) {
+TEST(TfConvertRejectTest, NotACheckpointAndBadOptions) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
   const std::string dir = TempDir("tfnotckpt");
   const std::string out = dir + "/x.safetensors";
@@ -432,7 +432,7 @@ std::string ReferenceAsBundle(const SafeTensors& ref, TfT1BiasNaming naming, boo
   return dir + "/DeepLiDARFlow-FT3D";
 }
 
-TEST(TfConvertEndToEnd, NativeOnConvertedCheckpointMatchesPyTorchReference) {
+TEST(TfConvertEndToEndTest, NativeOnConvertedCheckpointMatchesPyTorchReference) {
   const std::string fx = ParityFixtures();
   if (fx.empty()) GTEST_SKIP() << "SKIPPED: no parity fixtures and no /usr/bin/python3 with torch to make them";
   auto ref = ReadSafeTensors(fx + "/weights.safetensors");

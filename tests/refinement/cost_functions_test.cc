@@ -31,7 +31,7 @@ void ExpectJacobianMatchesNumeric(const ceres::CostFunction& cost, std::vector<s
   EXPECT_TRUE(results.return_value);
 }
 
-TEST(CostFunctions, PhotometricMatchesNumericDerivatives) {
+TEST(CostFunctionsTest, PhotometricMatchesNumericDerivatives) {
   const int h = 40, w = 50;
   const auto i1 = SmoothImage(h, w, 0.0), gx = SmoothImage(h, w, 1.0), gy = SmoothImage(h, w, 2.0);
   FloatGrid g1(i1.data(), 0, h, 0, w), g1x(gx.data(), 0, h, 0, w), g1y(gy.data(), 0, h, 0, w);
@@ -41,7 +41,7 @@ TEST(CostFunctions, PhotometricMatchesNumericDerivatives) {
   ExpectJacobianMatchesNumeric(cost, {{1.37, -2.61, 30.0, 29.0}});
 }
 
-TEST(CostFunctions, PhotometricResidualIsTheNormalisedDifference) {
+TEST(CostFunctionsTest, PhotometricResidualIsTheNormalisedDifference) {
   const int h = 10, w = 10;
   std::vector<float> flat(h * w, 0.5f), zero(h * w, 0.0f);
   FloatGrid g(flat.data(), 0, h, 0, w), z(zero.data(), 0, h, 0, w);
@@ -55,7 +55,7 @@ TEST(CostFunctions, PhotometricResidualIsTheNormalisedDifference) {
   EXPECT_NEAR(r[1], 0.0, 1e-12);
 }
 
-TEST(CostFunctions, AnchorD1MatchesNumericDerivatives) {
+TEST(CostFunctionsTest, AnchorD1MatchesNumericDerivatives) {
   const int h = 30, w = 30;
   const auto d = SmoothImage(h, w, 0.5);
   FloatGrid g(d.data(), 0, h, 0, w);
@@ -64,7 +64,7 @@ TEST(CostFunctions, AnchorD1MatchesNumericDerivatives) {
   ExpectJacobianMatchesNumeric(cost, {{0.81, 1.43, 5.0, 2.2}});
 }
 
-TEST(CostFunctions, LinearTermsMatchNumericDerivatives) {
+TEST(CostFunctionsTest, LinearTermsMatchNumericDerivatives) {
   AnchorD0Cost a0(12.5, 2.0);
   ExpectJacobianMatchesNumeric(a0, {{1, 2, 13.0, 4}});
   SmoothFlowCost sf(0.8);
@@ -76,7 +76,7 @@ TEST(CostFunctions, LinearTermsMatchNumericDerivatives) {
   ExpectJacobianMatchesNumeric(pc, {{0.3, -1, 9, 2}});
 }
 
-TEST(CostFunctions, SmoothDispPenalisesSceneFlowDifferenceOnly) {
+TEST(CostFunctionsTest, SmoothDispPenalisesSceneFlowDifferenceOnly) {
   // Same d0 and same d1 - d0 at both pixels: zero residual even if d1 differs from d0.
   SmoothDispCost sd(1.0, 1.0);
   double p[4] = {0, 0, 10, 12}, q[4] = {0, 0, 10, 12};

@@ -9,7 +9,7 @@
 namespace dlf::refinement {
 namespace {
 
-TEST(EgoMotion, RecoversRigidMotionDespiteMovingPoints) {
+TEST(EgoMotionTest, RecoversRigidMotionDespiteMovingPoints) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> ux(-10, 10), uy(-2, 2), uz(4, 40);
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.03, Eigen::Vector3d(0.1, 1, 0.05).normalized()).toRotationMatrix();
@@ -29,7 +29,7 @@ TEST(EgoMotion, RecoversRigidMotionDespiteMovingPoints) {
   EXPECT_EQ(m->inliers, 300);
 }
 
-TEST(EgoMotion, RigidSceneFlowMatchesProjection) {
+TEST(EgoMotionTest, RigidSceneFlowMatchesProjection) {
   calib::CameraIntrinsics cam;
   EgoMotion m;
   m.translation = Eigen::Vector3d(0, 0, -1.0);  // camera moves 1 m forward: points come 1 m closer
@@ -45,7 +45,7 @@ TEST(EgoMotion, RigidSceneFlowMatchesProjection) {
 // Scene flow of a static scene under a known camera motion, built by projection (independent
 // of the estimator), with 70 % of the LiDAR points given wrong flow (independently moving or
 // mismatched): the PnP RANSAC estimate must recover the motion.
-TEST(EgoMotion, FromSceneFlowRecoversTheMotionWithMostFlowWrong) {
+TEST(EgoMotionTest, FromSceneFlowRecoversTheMotionWithMostFlowWrong) {
   calib::CameraIntrinsics cam;
   const int w = 400, h = 160;
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.02, Eigen::Vector3d(0.05, 1, 0.02).normalized()).toRotationMatrix();
@@ -88,7 +88,7 @@ TEST(EgoMotion, FromSceneFlowRecoversTheMotionWithMostFlowWrong) {
   EXPECT_NE(bad.message().find("at least 6"), std::string::npos) << bad.message();
 }
 
-TEST(EgoMotion, TooFewPointsIsAnError) {
+TEST(EgoMotionTest, TooFewPointsIsAnError) {
   std::vector<Eigen::Vector3d> a = {{0, 0, 5}, {1, 0, 5}}, b = a;
   auto m = EstimateEgoMotion(a, b);
   EXPECT_FALSE(m.ok());

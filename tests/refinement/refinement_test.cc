@@ -56,7 +56,7 @@ double MeanAbsDiff(const cv::Mat& a, const cv::Mat& b) {
   return cv::mean(cv::abs(a - b))[0];
 }
 
-TEST(Refinement, PerturbedGroundTruthConvergesBack) {
+TEST(RefinementTest, PerturbedGroundTruthConvergesBack) {
   Scene s = MakeScene(64, 128, 2.3, -1.2);
   s.input.init = s.gt.Clone();
   cv::Mat noise(64, 128, CV_32FC1);
@@ -92,7 +92,7 @@ TEST(Refinement, PerturbedGroundTruthConvergesBack) {
   for (const auto& l : sum.levels) EXPECT_LE(l.final_cost, l.initial_cost);
 }
 
-TEST(Refinement, DenseLidarAnchorsRemoveTheBias) {
+TEST(RefinementTest, DenseLidarAnchorsRemoveTheBias) {
   Scene s = MakeScene(64, 128, 2.3, -1.2);
   s.input.init = s.gt.Clone();
   s.input.init.d0 += 1.5f;
@@ -111,7 +111,7 @@ TEST(Refinement, DenseLidarAnchorsRemoveTheBias) {
   EXPECT_LT(MeanAbsDiff(out->u, s.gt.u), 0.1);
 }
 
-TEST(Refinement, InvalidInitialPixelsAreFilledNotPropagated) {
+TEST(RefinementTest, InvalidInitialPixelsAreFilledNotPropagated) {
   Scene s = MakeScene(48, 96, 1.0, 0.5);
   s.input.init = s.gt.Clone();
   s.input.init.u(cv::Rect(10, 10, 8, 8)).setTo(kInvalid);
@@ -128,7 +128,7 @@ TEST(Refinement, InvalidInitialPixelsAreFilledNotPropagated) {
   EXPECT_LT(MeanAbsDiff(out->u, s.gt.u), 0.1);
 }
 
-TEST(Refinement, WorksWithoutLidar) {
+TEST(RefinementTest, WorksWithoutLidar) {
   Scene s = MakeScene(48, 96, 1.5, 0.0);
   s.input.init = s.gt.Clone();
   s.input.init.u += 0.5f;
@@ -143,7 +143,7 @@ TEST(Refinement, WorksWithoutLidar) {
   EXPECT_LT(MeanAbsDiff(out->u, s.gt.u), 0.2);
 }
 
-TEST(Refinement, SolverReportsOnRequest) {
+TEST(RefinementTest, SolverReportsOnRequest) {
   Scene s = MakeScene(32, 64, 1.5, 0.0);
   s.input.init = s.gt.Clone();
   RefinementOptions o;
@@ -169,7 +169,7 @@ TEST(Refinement, SolverReportsOnRequest) {
 // initial flow, and a refinement that over-smooths on purpose (no edge awareness, strong flow
 // smoothness): it drags the flow across the motion boundary. Flow selection must give the
 // exact initial flow back where the images disagree with the smeared one.
-TEST(Refinement, FlowSelectionKeepsTheInitialFlowWhereItExplainsTheImagesBetter) {
+TEST(RefinementTest, FlowSelectionKeepsTheInitialFlowWhereItExplainsTheImagesBetter) {
   const int h = 48, w = 96;
   Scene s = MakeScene(h, w, 0, 0);
   for (int r = 0; r < h; ++r)
@@ -210,7 +210,7 @@ TEST(Refinement, FlowSelectionKeepsTheInitialFlowWhereItExplainsTheImagesBetter)
   EXPECT_LT(MeanAbsDiff(selected->d1, smeared->d1), 1e-6);
 }
 
-TEST(Refinement, RejectsBadInput) {
+TEST(RefinementTest, RejectsBadInput) {
   Scene s = MakeScene(32, 64, 1, 1);
   s.input.init = s.gt.Clone();
   RefinementOptions o;

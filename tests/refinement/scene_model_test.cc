@@ -130,7 +130,7 @@ RefinementOptions TestOptions() {
   return o;
 }
 
-TEST(SceneModel, SegmentsTheMovingBoxAndRecoversBothMotions) {
+TEST(SceneModelTest, SegmentsTheMovingBoxAndRecoversBothMotions) {
   const World world;
   AnalyticScene s = MakeAnalyticScene(world, 6);
   Summary sum;
@@ -185,7 +185,7 @@ TEST(SceneModel, SegmentsTheMovingBoxAndRecoversBothMotions) {
   EXPECT_GT(box_ok, 0.6 * box_n) << sum.BriefReport();
 }
 
-TEST(SceneModel, BackgroundWithAWrongInitialFlowIsStatic) {
+TEST(SceneModelTest, BackgroundWithAWrongInitialFlowIsStatic) {
   // Without smoothing of the log-odds, so that each pixel's own evidence decides.
   AnalyticScene s = MakeAnalyticScene(World(), 6);
   // (1) A 60 x 40 px block of textured background whose initial flow is off by 12 px: it
@@ -221,7 +221,7 @@ TEST(SceneModel, BackgroundWithAWrongInitialFlowIsStatic) {
   EXPECT_LT(static_share(off, leaves), 0.65);
 }
 
-TEST(SceneModel, FixedMotionsKeepTheRansacEstimates) {
+TEST(SceneModelTest, FixedMotionsKeepTheRansacEstimates) {
   // solve_motions = false holds every pose constant, including poses no residual uses
   // (a regression: holding an unused pose constant aborted inside Ceres).
   AnalyticScene s = MakeAnalyticScene(World(), 6);
@@ -234,7 +234,7 @@ TEST(SceneModel, FixedMotionsKeepTheRansacEstimates) {
   EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
 }
 
-TEST(SceneModel, TooFewLidarPointsFallBackToTheFreeModel) {
+TEST(SceneModelTest, TooFewLidarPointsFallBackToTheFreeModel) {
   AnalyticScene s = MakeAnalyticScene(World(), 6);
   s.input.lidar0.points.resize(5);
   Summary sum;
@@ -246,7 +246,7 @@ TEST(SceneModel, TooFewLidarPointsFallBackToTheFreeModel) {
   EXPECT_LE(sum.photometric_energy_refined, sum.photometric_energy_initial);
 }
 
-TEST(SceneModel, StaticCameraFallsBackToTheFreeModel) {
+TEST(SceneModelTest, StaticCameraFallsBackToTheFreeModel) {
   World world;
   world.ego_t.setZero();
   AnalyticScene s = MakeAnalyticScene(world, 6);
@@ -258,7 +258,7 @@ TEST(SceneModel, StaticCameraFallsBackToTheFreeModel) {
   EXPECT_LE(sum.photometric_energy_refined, sum.photometric_energy_initial);
 }
 
-TEST(SceneModel, IncoherentMotionEverywhereFallsBackToTheFreeModel) {
+TEST(SceneModelTest, IncoherentMotionEverywhereFallsBackToTheFreeModel) {
   // A fully dynamic scene: every pixel's initial flow is an independent random motion, so no
   // camera motion agrees with enough of the LiDAR points.
   AnalyticScene s = MakeAnalyticScene(World(), 6);
@@ -278,7 +278,7 @@ TEST(SceneModel, IncoherentMotionEverywhereFallsBackToTheFreeModel) {
   EXPECT_LE(sum.photometric_energy_refined, sum.photometric_energy_initial);
 }
 
-TEST(SceneModel, OptionsAreValidated) {
+TEST(SceneModelTest, OptionsAreValidated) {
   RefinementOptions o;
   o.static_flow_px = 0;
   EXPECT_NE(o.Validate().message().find("static_flow_px"), std::string::npos);
