@@ -22,8 +22,8 @@
 #include <dlf/calib/camera.h>
 #include <dlf/calib/kitti_calib.h>
 #include <dlf/calib/projection.h>
-#include <dlf/calib/random.h>
-#include <dlf/calib/sampling.h>
+#include <dlf/synth/random.h>
+#include <dlf/synth/lidar_sampling.h>
 #include <dlf/calib/scene_flow_3d.h>
 // network
 #include <dlf/network/deeplidarflow.h>

@@ -1,7 +1,7 @@
 #include <dlf/synth/lidar_sim.h>
 
 #include <dlf/calib/projection.h>
-#include <dlf/calib/sampling.h>
+#include <dlf/synth/lidar_sampling.h>
 
 #include <cmath>
 
@@ -46,22 +46,22 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
                          "disparity map");
   SparseDepth depth;
   if (options.pattern == LidarOptions::Pattern::kUniform) {
-    auto s = calib::SampleUniform(disparity, static_cast<size_t>(options.num_points), seed);
+    auto s = SampleUniform(disparity, static_cast<size_t>(options.num_points), seed);
     if (!s.ok()) return s.status();
     depth = std::move(s).value();
   } else {
-    calib::ScanLineOptions so;
+    ScanLineOptions so;
     so.rings = options.scan_lines;
     so.elevation_min_deg = options.scan_elevation_min_deg;
     so.elevation_max_deg = options.scan_elevation_max_deg;
     so.sensor_in_camera = options.sensor_in_camera;
-    auto s = calib::SampleScanLines(disparity, camera, so);
+    auto s = SampleScanLines(disparity, camera, so);
     if (!s.ok()) return s.status();
     // Coarsen the azimuth step until about num_points remain (the count falls like 1 / step
     // once a step spans more than a pixel; below that pixels, not firings, limit it).
     for (int iter = 0; iter < 8 && s->points.size() > static_cast<size_t>(options.num_points) * 103 / 100; ++iter) {
       so.azimuth_step_deg *= static_cast<double>(s->points.size()) / options.num_points;
-      s = calib::SampleScanLines(disparity, camera, so);
+      s = SampleScanLines(disparity, camera, so);
       if (!s.ok()) return s.status();
     }
     depth = std::move(s).value();
@@ -74,13 +74,13 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
 Status ApplyLidarNoise(const LidarOptions& options, const calib::CameraIntrinsics& camera, uint64_t seed,
                        SparseDepth* depth) {
   if (options.range_noise_sigma > 0 || options.outlier_fraction > 0) {
-    calib::NoiseModel noise;
+    NoiseModel noise;
     noise.range_sigma_m = options.range_noise_sigma;
     noise.outlier_fraction = options.outlier_fraction;
     noise.outlier_min_disparity = options.outlier_min_disparity;
     noise.outlier_max_disparity = options.outlier_max_disparity;
     noise.seed = seed ^ 0x6e6f697365ULL;
-    DLF_RETURN_IF_ERROR(calib::ApplyNoise(noise, camera, depth));
+    DLF_RETURN_IF_ERROR(ApplyNoise(noise, camera, depth));
   }
   return Status::Ok();
 }

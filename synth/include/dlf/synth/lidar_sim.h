@@ -1,6 +1,6 @@
 // Simulated LiDAR of one synthetic frame: sparse points sampled from its dense disparity.
 //
-// A thin layer over calib/sampling.h (SampleUniform, SampleScanLines, ApplyNoise) that adds the
+// A thin layer over synth/lidar_sampling.h (SampleUniform, SampleScanLines, ApplyNoise) that adds the
 // 3D coordinates of every point and a point-count target for the scan pattern.
 //
 // Input: a dense CV_32FC1 disparity map (pixels; NaN, Inf or <= 0 = no surface) of one frame
@@ -11,9 +11,9 @@
 //
 // Patterns:
 //  - kUniform: exactly num_points distinct pixels (fewer when fewer have a surface) drawn
-//    uniformly (calib::SampleUniform).
+//    uniformly (SampleUniform).
 //  - kScanLines: a rotating multi-beam LiDAR at sensor_in_camera (default 8 cm above, 27 cm behind)
-//    (calib::SampleScanLines, HDL-64E-like beams). The azimuth step is chosen so that about
+//    (SampleScanLines, HDL-64E-like beams). The azimuth step is chosen so that about
 //    num_points land in the image: the pattern is sampled at 0.08 deg and, while that gives
 //    more than 1.03 * num_points, again with the step scaled up by the ratio (at most 8 times).
 //  - kRaycast (synth::GenerateFrame only; SimulateLidar returns an error): the same multi-beam
@@ -24,7 +24,7 @@
 //    edges of foreground objects can lie on surfaces the camera does not see at that pixel
 //    ("see-through" points, as on a real scan projected into the image). Azimuth step
 //    coarsened from 0.08 deg as for kScanLines until about num_points land in the image.
-// Noise (calib::ApplyNoise): Gaussian range noise of range_noise_sigma metres, then a fraction
+// Noise (ApplyNoise): Gaussian range noise of range_noise_sigma metres, then a fraction
 // outlier_fraction of the points get a disparity uniform in
 // [outlier_min_disparity, outlier_max_disparity).
 // Determinism: uniform sampling without noise is bit-identical on every machine; the scan
@@ -32,7 +32,7 @@
 #pragma once
 
 #include <dlf/calib/camera.h>
-#include <dlf/calib/sampling.h>
+#include <dlf/synth/lidar_sampling.h>
 #include <dlf/core/status.h>
 #include <dlf/core/types.h>
 
@@ -54,8 +54,8 @@ struct LidarOptions {
   double scan_elevation_min_deg = -24.8; ///< lowest beam, degrees (up positive). Default HDL-64E.
   double scan_elevation_max_deg = 2.0;   ///< highest beam, degrees (> min).
   /// Sensor position in the camera frame (metres) for kScanLines and kRaycast. Default
-  /// calib::ScanLineOptions' (KITTI-like: 8 cm above, 27 cm behind the camera).
-  Eigen::Vector3d sensor_in_camera = calib::ScanLineOptions().sensor_in_camera;
+  /// ScanLineOptions' (KITTI-like: 8 cm above, 27 cm behind the camera).
+  Eigen::Vector3d sensor_in_camera = ScanLineOptions().sensor_in_camera;
   double max_range_m = 120.0;  ///< kRaycast: hits farther than this are lost (> 0). HDL-64E ~120 m.
   double range_noise_sigma = 0.0;  ///< metres, >= 0. Default 0 (exact depths).
   double outlier_fraction = 0.0;   ///< [0, 1]. Default 0.

@@ -19,7 +19,7 @@
 #include <cstddef>
 #include <cstdint>
 
-namespace dlf::calib {
+namespace dlf::synth {
 
 /// Exactly min(n, number of valid pixels) distinct valid pixels, chosen uniformly at random
 /// without replacement: a partial Fisher-Yates shuffle of the row-major list of valid pixels,
@@ -85,4 +85,4 @@ struct NoiseModel {
 /// `depth` is left unchanged on error.
 Status ApplyNoise(const NoiseModel& noise, const CameraIntrinsics& camera, SparseDepth* depth);
 
-}  // namespace dlf::calib
+}  // namespace dlf::synth

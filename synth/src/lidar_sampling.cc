@@ -1,6 +1,6 @@
-#include <dlf/calib/sampling.h>
+#include <dlf/synth/lidar_sampling.h>
 
-#include <dlf/calib/random.h>
+#include <dlf/synth/random.h>
 
 #include <algorithm>
 #include <cmath>
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace dlf::calib {
+namespace dlf::synth {
 namespace {
 
 bool ValidDisparity(float d) { return std::isfinite(d) && d > 0; }
@@ -229,4 +229,4 @@ Status ApplyNoise(const NoiseModel& noise, const CameraIntrinsics& camera, Spars
   return Status::Ok();
 }
 
-}  // namespace dlf::calib
+}  // namespace dlf::synth

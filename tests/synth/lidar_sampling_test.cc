@@ -1,5 +1,5 @@
-#include <dlf/calib/random.h>
-#include <dlf/calib/sampling.h>
+#include <dlf/synth/random.h>
+#include <dlf/synth/lidar_sampling.h>
 
 #include "common/test_util.h"
 
@@ -13,7 +13,7 @@
 #include <set>
 #include <vector>
 
-namespace dlf::calib {
+namespace dlf::synth {
 namespace {
 
 // 40 x 50 map with NaN, 0 and negative holes; returns the number of valid pixels counted here.
@@ -382,4 +382,4 @@ TEST(NoiseModelTest, ValidationAndNoChangeOnError) {
 }
 
 }  // namespace
-}  // namespace dlf::calib
+}  // namespace dlf::synth

@@ -11,7 +11,7 @@
 #include <numbers>
 #include <random>
 
-namespace dlf::calib {
+namespace dlf::synth {
 
 class DeterministicRng {
  public:
@@ -50,4 +50,4 @@ class DeterministicRng {
   std::mt19937_64 engine_;
 };
 
-}  // namespace dlf::calib
+}  // namespace dlf::synth
