@@ -104,6 +104,9 @@ def build_parser():
     p.add_argument("--pretrain_matching_steps", type=int, default=0,
                    help="first N steps: train only the guidance features, with the matching"
                         " loss of the unwarped cost volumes (--match_temperature, --match_cosine)")
+    p.add_argument("--match_unwarped_weight", type=float, default=0.0,
+                   help="weight of the pre-training's matching loss (unwarped cost volumes) kept"
+                        " beside the flow loss after --pretrain_matching_steps")
     p.add_argument("--pretrain_lr", type=float, default=1e-3,
                    help="learning rate of the --pretrain_matching_steps steps")
     p.add_argument("--init", default=None, help="start from a weights .safetensors")
@@ -118,7 +121,7 @@ CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", 
                "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature",
                "lidar_dropout", "lidar_dropout_steps", "val_no_lidar", "match_cosine",
                "match_norm_weight", "init_scheme", "affine_pairs", "affine_shift_px",
-               "pretrain_matching_steps", "pretrain_lr")
+               "pretrain_matching_steps", "pretrain_lr", "match_unwarped_weight")
 
 
 def main(argv=None):

@@ -145,14 +145,16 @@ def _torch_to_tf(kind, t):
 
 
 NetworkOutputs = collections.namedtuple("NetworkOutputs",
-                                        ["multiscale", "flow2", "output", "matching"],
-                                        defaults=(None,))
+                                        ["multiscale", "flow2", "output", "matching", "features"],
+                                        defaults=(None, None))
 NetworkOutputs.__doc__ = """multiscale: [w6, w5, w4, w3, refined2], NHWC [B, H/2^l, W/2^l, 4],
 in units of (full-resolution pixels) / 20; flow2: w2 NHWC [B, H/4, W/4, 4]; output: 20 * legacy
 bilinear resize of refined2 to the requested size, NHWC, pixels (None when no size requested);
 matching (only with forward(..., keep_matching=True), else None): per decoder level 6..2 the
 cost volume's inputs (F1, F2w) [B, C, h, w] and the displacement F2 was warped by [B, 2, h, w]
-in that level's pixels (None at level 6), for training losses on the matching itself."""
+in that level's pixels (None at level 6), for training losses on the matching itself;
+features (with keep_matching=True): the guidance features of both frames, as features()
+returns them (F2 unwarped)."""
 
 
 class DeepLiDARFlow(nn.Module):
@@ -533,7 +535,8 @@ class DeepLiDARFlow(nn.Module):
             out = _nhwc(out)
         multiscale = [_nhwc(f) for f in flows[:4]] + [_nhwc(refined2)]
         return NetworkOutputs(multiscale, _nhwc(flows[4]), out,
-                              matching if keep_matching else None)
+                              matching if keep_matching else None,
+                              (f1s, f2s) if keep_matching else None)
 
 
 def _pre_activation(layer, x):

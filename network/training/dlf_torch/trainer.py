@@ -104,6 +104,7 @@ class Config:
         self.affine_pairs = 0.0
         self.affine_shift_px = 12.0
         self.pretrain_matching_steps = 0
+        self.match_unwarped_weight = 0.0
         self.pretrain_lr = 1e-3
         for k, v in kw.items():
             if not hasattr(self, k):
@@ -142,6 +143,8 @@ class Config:
             raise ValueError(f"affine_shift_px must be finite and >= 0, got {self.affine_shift_px}")
         if self.lidar_dropout_steps < 0:
             raise ValueError(f"lidar_dropout_steps must be >= 0, got {self.lidar_dropout_steps}")
+        if not (math.isfinite(self.match_unwarped_weight) and self.match_unwarped_weight >= 0):
+            raise ValueError(f"match_unwarped_weight must be finite and >= 0, got {self.match_unwarped_weight}")
         if self.pretrain_matching_steps < 0:
             raise ValueError(f"pretrain_matching_steps must be >= 0, got {self.pretrain_matching_steps}")
         if not (math.isfinite(self.pretrain_lr) and self.pretrain_lr > 0):
@@ -280,8 +283,17 @@ def train_step(model, opt, batch, cfg, device):
     (weight decay aside, which this leaves at its step size). Inference is unchanged."""
     x, gt, valid, _ = batch
     x, gt, valid = x.to(device), gt.to(device), valid.to(device)
-    out = model(x, keep_matching=cfg.match_weight > 0 or cfg.match_norm_weight > 0)
+    out = model(x, keep_matching=(cfg.match_weight > 0 or cfg.match_norm_weight > 0
+                                  or cfg.match_unwarped_weight > 0))
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
+    if cfg.match_unwarped_weight > 0:
+        # The pre-training's loss (pretrain_matching_step) kept on beside the flow loss, so
+        # that the flow steps do not undo the matching (pilot H: argmax accuracy back at
+        # chance after 1000 flow steps without it).
+        f1s, f2s = out.features
+        loss = loss + cfg.match_unwarped_weight * losses.matching_loss(
+            [(a, b, None) for a, b in zip(f1s, f2s)], gt, valid, cfg.match_temperature,
+            cosine=cfg.match_cosine)
     if cfg.match_weight > 0:
         loss = loss + cfg.match_weight * losses.matching_loss(out.matching, gt, valid,
                                                               cfg.match_temperature,

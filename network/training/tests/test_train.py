@@ -218,6 +218,26 @@ class TrainerTest(unittest.TestCase):
             with self.assertRaises(ValueError):
                 self.cfg(**bad)
 
+    def test_unwarped_matching_weight_adds_the_pretraining_loss_to_the_step(self):
+        batch = trainer.make_batch(self.ds, self.cfg(), 0)
+        x, gt, valid, _ = batch
+        model = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(12))
+        with torch.no_grad():
+            out = model(x, keep_matching=True)
+            paper = float(losses.multiscale_loss(out.multiscale, gt, valid))
+            f1s, f2s = model.features(x)
+            unwarped = float(losses.matching_loss([(a, b, None) for a, b in zip(f1s, f2s)], gt,
+                                                  valid, 2.0, cosine=True))
+        self.assertEqual(len(out.features[0]), 5)
+        self.assertGreater(unwarped, 0)
+        cfg = self.cfg(match_unwarped_weight=2.0, match_temperature=2.0, match_cosine=True)
+        got = trainer.train_step(model, trainer.make_optimizer(model, cfg), batch, cfg,
+                                 torch.device("cpu"))
+        self.assertAlmostEqual(got, paper + 2.0 * unwarped, delta=1e-4 * (paper + 2 * unwarped))
+        with self.assertRaises(ValueError):
+            self.cfg(match_unwarped_weight=-1.0)
+
     def test_matching_pretraining_trains_the_guidance_then_the_whole_network(self):
         cfg = self.cfg(pretrain_matching_steps=2, pretrain_lr=1e-3, lr=1e-4, match_cosine=True,
                        match_temperature=10.0)
