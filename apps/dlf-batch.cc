@@ -22,9 +22,9 @@
 #include "common/run_support.h"
 
 #include <dlf/core/dataset.h>
+#include <dlf/core/util.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>
-#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 
@@ -35,7 +35,9 @@
 #include <cstdio>
 
 DLF_DEFINE_SOURCE_FLAGS()
-DEFINE_string(frames, "", "comma-separated frame ids, with --kitti_raw or --rig also ranges A-B (default: every frame found)");
+DEFINE_string(frames, "",
+              "comma-separated frame ids, with --kitti_raw or --rig also ranges A-B (default: "
+              "every frame found)");
 DEFINE_string(out, "", "output folder");
 DEFINE_int32(shard, 0, "index of this shard, 0 <= shard < num_shards");
 DEFINE_int32(num_shards, 1, "number of shards the frame list is split into");
@@ -63,33 +65,39 @@ std::string Duration(double s) {
 }
 
 // One progress line: [#####-----] done/total (skipped), s/frame, ETA.
-void Progress(int done, int total, int skipped, int computed, double compute_seconds, const std::string& id) {
+void Progress(int done, int total, int skipped, int computed, double compute_seconds,
+              const std::string& id) {
   if (!FLAGS_progress) return;
   const int width = 30;
   const int filled = total > 0 ? done * width / total : width;
   const double per = computed > 0 ? compute_seconds / computed : -1;
   const int left = total - done;
   const bool tty = isatty(fileno(stderr));
-  std::fprintf(stderr, "%s[%s%s] %d/%d frames (%d skipped)  %s s/frame  ETA %s  %s%s", tty ? "\r" : "",
-               std::string(filled, '#').c_str(), std::string(width - filled, '-').c_str(), done, total, skipped,
-               per >= 0 ? std::to_string(per).substr(0, 5).c_str() : "?", per >= 0 ? Duration(per * left).c_str() : "?",
-               id.c_str(), tty ? "   " : "\n");
+  std::fprintf(stderr, "%s[%s%s] %d/%d frames (%d skipped)  %s s/frame  ETA %s  %s%s",
+               tty ? "\r" : "", std::string(filled, '#').c_str(),
+               std::string(width - filled, '-').c_str(), done, total, skipped,
+               per >= 0 ? std::to_string(per).substr(0, 5).c_str() : "?",
+               per >= 0 ? Duration(per * left).c_str() : "?", id.c_str(), tty ? "   " : "\n");
   if (tty && done == total) std::fprintf(stderr, "\n");
   std::fflush(stderr);
 }
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-batch",
-                        "dlf-batch (--root DIR | --kitti_raw DRIVE_sync | --rig RIG.json --images DIR --scans DIR) "
-                        "--out OUT [--shard I --num_shards N] [--evaluate_only]",
-                        &argc, &argv);
+  dlf::apps::ParseFlags(
+      "dlf-batch",
+      "dlf-batch (--root DIR | --kitti_raw DRIVE_sync | --rig RIG.json --images DIR --scans DIR) "
+      "--out OUT [--shard I --num_shards N] [--evaluate_only]",
+      &argc, &argv);
   using dlf::apps::Fail;
   if (FLAGS_out.empty()) Fail(kTool, "--out is required");
-  if (FLAGS_num_shards < 1) Fail(kTool, "--num_shards must be >= 1 (got " + std::to_string(FLAGS_num_shards) + ")");
+  if (FLAGS_num_shards < 1)
+    Fail(kTool, "--num_shards must be >= 1 (got " + std::to_string(FLAGS_num_shards) + ")");
   if (FLAGS_shard < 0 || FLAGS_shard >= FLAGS_num_shards)
-    Fail(kTool, "--shard must be in [0, " + std::to_string(FLAGS_num_shards) + ") (got " + std::to_string(FLAGS_shard) + ")");
-  if (FLAGS_evaluate_only && FLAGS_num_shards > 1) Fail(kTool, "--evaluate_only covers every frame; drop --shard/--num_shards");
+    Fail(kTool, "--shard must be in [0, " + std::to_string(FLAGS_num_shards) + ") (got " +
+                    std::to_string(FLAGS_shard) + ")");
+  if (FLAGS_evaluate_only && FLAGS_num_shards > 1)
+    Fail(kTool, "--evaluate_only covers every frame; drop --shard/--num_shards");
 
   dlf::pipeline::PipelineOptions options;
   dlf::pipeline::OutputOptions output;
@@ -116,7 +124,8 @@ static int ToolMain(int argc, char** argv) {
       const std::string& id = ids[i];
       if (!FLAGS_force && dlf::pipeline::FrameOutputsComplete(FLAGS_out, id, options.methods)) {
         ++skipped;
-        Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed, compute_seconds, id);
+        Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed,
+                 compute_seconds, id);
         continue;
       }
       if (!pipe) {
@@ -136,21 +145,23 @@ static int ToolMain(int argc, char** argv) {
       }
       ++computed;
       compute_seconds += Now() - t0;
-      Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed, compute_seconds, id);
+      Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed,
+               compute_seconds, id);
     }
   }
   int gt_frames = 0;
   for (const std::string& id : ids) {
     if (std::find(failed.begin(), failed.end(), id) != failed.end()) continue;
     if (!dlf::pipeline::FrameOutputsComplete(FLAGS_out, id, options.methods))
-      Fail(kTool, "frame " + id + ": outputs in " + FLAGS_out + " are incomplete (run dlf-batch without --evaluate_only first)");
+      Fail(kTool, "frame " + id + ": outputs in " + FLAGS_out +
+                      " are incomplete (run dlf-batch without --evaluate_only first)");
     bool has_gt = false;
     Check(dlf::apps::EvaluateWrittenFrame(source, id, FLAGS_out, &evaluator, &has_gt));
     gt_frames += has_gt ? 1 : 0;
   }
   if (gt_frames > 0) {
-    const std::string base = FLAGS_num_shards > 1 ? "metrics_shard" + std::to_string(FLAGS_shard) + "of" +
-                                                        std::to_string(FLAGS_num_shards)
+    const std::string base = FLAGS_num_shards > 1 ? "metrics_shard" + std::to_string(FLAGS_shard) +
+                                                        "of" + std::to_string(FLAGS_num_shards)
                                                   : "metrics";
     auto md = dlf::apps::WriteMetrics(FLAGS_out, evaluator, gt_frames, base);
     if (!md.ok()) Fail(kTool, md.message());

@@ -43,7 +43,8 @@ int List(const std::string& prefix) {
   if (!bundle.ok()) dlf::apps::Fail(kTool, bundle.message());
   int failures = 0;
   for (const auto& t : bundle->tensors()) {
-    std::string line = t.name + "\t" + dlf::network::TfDataTypeName(t.dtype) + "\t" + ShapeText(t.shape);
+    std::string line =
+        t.name + "\t" + dlf::network::TfDataTypeName(t.dtype) + "\t" + ShapeText(t.shape);
     if (t.dtype == static_cast<int>(dlf::network::TfDataType::kFloat) && t.NumElements() <= 8) {
       auto values = bundle->ReadFloat(t.name);
       if (!values.ok()) {
@@ -61,9 +62,11 @@ int List(const std::string& prefix) {
     std::printf("%s\n", line.c_str());
   }
   const auto& s = bundle->index_stats();
-  std::fprintf(stderr, "%s: %zu tensors, %d shard(s), index: %d data block(s), %d Snappy / %d uncompressed blocks\n",
-               prefix.c_str(), bundle->tensors().size(), bundle->num_shards(), s.num_data_blocks,
-               s.num_snappy_blocks, s.num_uncompressed_blocks);
+  std::fprintf(
+      stderr,
+      "%s: %zu tensors, %d shard(s), index: %d data block(s), %d Snappy / %d uncompressed blocks\n",
+      prefix.c_str(), bundle->tensors().size(), bundle->num_shards(), s.num_data_blocks,
+      s.num_snappy_blocks, s.num_uncompressed_blocks);
   if (failures > 0) {
     std::fprintf(stderr, "%s: error: %d tensor(s) could not be read\n", kTool, failures);
     return 1;
@@ -78,7 +81,8 @@ int Convert() {
   options.allow_unexpected = FLAGS_allow_unexpected;
   options.provenance_note = FLAGS_note;
   dlf::network::TfConvertReport report;
-  const dlf::Status st = dlf::network::ConvertTfCheckpoint(FLAGS_checkpoint, FLAGS_out, options, &report);
+  const dlf::Status st =
+      dlf::network::ConvertTfCheckpoint(FLAGS_checkpoint, FLAGS_out, options, &report);
   if (!st.ok()) dlf::apps::Fail(kTool, st.message());
   std::printf("%s: wrote %d tensors to %s\n", kTool, report.num_converted, FLAGS_out.c_str());
   std::printf("  frame-(t+1) confidence-convolution bias naming in the checkpoint: %s\n",
@@ -91,12 +95,15 @@ int Convert() {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-convert-tf", 
+  dlf::apps::ParseFlags(
+      "dlf-convert-tf",
       "List or convert a TensorFlow checkpoint.\n"
       "  dlf-convert-tf --list PREFIX\n"
-      "  dlf-convert-tf --checkpoint PREFIX --out FILE.safetensors [--dataset KITTI|FT3D]", &argc, &argv);
+      "  dlf-convert-tf --checkpoint PREFIX --out FILE.safetensors [--dataset KITTI|FT3D]",
+      &argc, &argv);
   if (argc > 1) dlf::apps::Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
-  if (!FLAGS_list.empty() && !FLAGS_checkpoint.empty()) dlf::apps::Fail(kTool, "give either --list or --checkpoint");
+  if (!FLAGS_list.empty() && !FLAGS_checkpoint.empty())
+    dlf::apps::Fail(kTool, "give either --list or --checkpoint");
   if (!FLAGS_list.empty()) return List(FLAGS_list);
   if (!FLAGS_checkpoint.empty()) return Convert();
   dlf::apps::Fail(kTool, "nothing to do: give --list PREFIX or --checkpoint PREFIX --out FILE");

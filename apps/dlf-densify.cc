@@ -8,8 +8,9 @@
 // lidar_1/<id>_10.png (KITTI disparity PNGs; make them from scans with dlf-project).
 // Writes (KITTI PNGs, atomically):
 //   densify only:   OUT/disp_0/<id>_10.png        densified D0 on frame t
-//                   OUT/dense_lidar_1/<id>_10.png densified D1 on frame t+1's own grid (when lidar_1 exists)
-//                   OUT/confidence_0/<id>_10.png  confidence of D0, 16-bit grey, value = round(65535 * c)
+//                   OUT/dense_lidar_1/<id>_10.png densified D1 on frame t+1's own grid (when
+//                   lidar_1 exists) OUT/confidence_0/<id>_10.png  confidence of D0, 16-bit grey,
+//                   value = round(65535 * c)
 //   --conventional: OUT/flow/<id>_10.png, OUT/disp_0/<id>_10.png, OUT/disp_1/<id>_10.png (the KITTI
 //                   submission layout, d1 on frame t's grid), OUT/confidence_0/<id>_10.png
 //   --vis:          OUT/vis/<id>_disp_0.png, _disp_1.png, _flow.png (KITTI colour maps)
@@ -17,9 +18,9 @@
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/visualization.h>
-#include <dlf/pipeline/pipeline.h>
 #include <dlf/densify/densify.h>
 #include <dlf/densify/mono_lidar_flow.h>
+#include <dlf/pipeline/pipeline.h>
 
 #include <gflags/gflags.h>
 
@@ -35,12 +36,16 @@
 DEFINE_string(root, "", "dataset root in the KITTI 2015 layout (image_2, lidar_0, lidar_1)");
 DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
 DEFINE_string(out, "", "output folder");
-DEFINE_bool(conventional, false, "run the whole MonoLiDAR-Flow baseline instead of densification alone");
+DEFINE_bool(conventional, false,
+            "run the whole MonoLiDAR-Flow baseline instead of densification alone");
 DEFINE_string(method, "epic", "densifier: epic, fbs, dtnc, nnjbf, geonn");
-DEFINE_string(flow, "dis_medium", "optical flow (with --conventional): dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow");
+DEFINE_string(
+    flow, "dis_medium",
+    "optical flow (with --conventional): dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow");
 DEFINE_string(occlusion, "depth", "occlusion check for d1 (with --conventional): none, depth, fb");
 DEFINE_bool(see_through, true, "detect and drop LiDAR points that see through foreground objects");
-DEFINE_int32(num_points, 0, "keep only N LiDAR points per raster (seeded uniform subsample); 0 = all");
+DEFINE_int32(num_points, 0,
+             "keep only N LiDAR points per raster (seeded uniform subsample); 0 = all");
 DEFINE_uint64(seed, 1, "seed of --num_points");
 DEFINE_bool(vis, true, "write colour pictures to OUT/vis");
 DEFINE_bool(quiet, false, "no per-frame lines");
@@ -71,7 +76,9 @@ dlf::Status WriteConfidence(const std::string& path, const cv::Mat& conf) {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-densify", "densify sparse LiDAR or run the MonoLiDAR-Flow baseline on a dataset root", &argc, &argv);
+  dlf::apps::ParseFlags("dlf-densify",
+                        "densify sparse LiDAR or run the MonoLiDAR-Flow baseline on a dataset root",
+                        &argc, &argv);
   if (FLAGS_root.empty()) dlf::apps::Fail(kTool, "--root is required");
   if (FLAGS_out.empty()) dlf::apps::Fail(kTool, "--out is required");
   if (FLAGS_num_points < 0) dlf::apps::Fail(kTool, "--num_points must be >= 0");
@@ -84,17 +91,22 @@ static int ToolMain(int argc, char** argv) {
   auto flow = dlf::densify::ParseFlowMethod(FLAGS_flow);
   if (!flow.ok()) dlf::apps::Fail(kTool, "--flow: " + flow.message());
   opt.flow.method = *flow;
-  if (FLAGS_occlusion == "none") opt.occlusion = dlf::densify::OcclusionCheck::kNone;
-  else if (FLAGS_occlusion == "depth") opt.occlusion = dlf::densify::OcclusionCheck::kDepthOrder;
-  else if (FLAGS_occlusion == "fb") opt.occlusion = dlf::densify::OcclusionCheck::kForwardBackward;
-  else dlf::apps::Fail(kTool, "--occlusion must be none, depth or fb, got '" + FLAGS_occlusion + "'");
+  if (FLAGS_occlusion == "none")
+    opt.occlusion = dlf::densify::OcclusionCheck::kNone;
+  else if (FLAGS_occlusion == "depth")
+    opt.occlusion = dlf::densify::OcclusionCheck::kDepthOrder;
+  else if (FLAGS_occlusion == "fb")
+    opt.occlusion = dlf::densify::OcclusionCheck::kForwardBackward;
+  else
+    dlf::apps::Fail(kTool, "--occlusion must be none, depth or fb, got '" + FLAGS_occlusion + "'");
   Check(opt.Validate());
 
   auto ds = dlf::Dataset::Open(FLAGS_root);
   if (!ds.ok()) dlf::apps::Fail(kTool, ds.message());
   auto ids = ds->Select(dlf::apps::SplitCommaList(FLAGS_frames));
   if (!ids.ok()) dlf::apps::Fail(kTool, ids.message());
-  if (ids->empty()) dlf::apps::Fail(kTool, FLAGS_root + ": no frames found (image_2/<id>_10.png and _11.png)");
+  if (ids->empty())
+    dlf::apps::Fail(kTool, FLAGS_root + ": no frames found (image_2/<id>_10.png and _11.png)");
 
   const std::string out = FLAGS_out;
   for (const char* sub : {"disp_0", "confidence_0"}) Check(dlf::MakeDirectories(out + "/" + sub));
@@ -127,25 +139,31 @@ static int ToolMain(int argc, char** argv) {
       Check(dlf::WriteKittiDisparity(out + "/disp_1/" + name, sf.d1));
       Check(WriteConfidence(out + "/confidence_0/" + name, res->confidence0));
       if (FLAGS_vis) {
-        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png", dlf::DisparityToColorKitti(sf.d0)));
-        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_1.png", dlf::DisparityToColorKitti(sf.d1)));
-        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_flow.png", dlf::FlowToColorKitti(sf.u, sf.v)));
+        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png",
+                                 dlf::DisparityToColorKitti(sf.d0)));
+        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_1.png",
+                                 dlf::DisparityToColorKitti(sf.d1)));
+        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_flow.png",
+                                 dlf::FlowToColorKitti(sf.u, sf.v)));
       }
       const auto& t = res->timing;
       total_s += t.total_ms / 1000;
       if (!FLAGS_quiet)
-        std::printf("%s: %d + %d points (%d + %d see-through dropped), %d px d1 filled; %.2f s "
-                    "(densify %.2f + %.2f, flow %.2f, compose %.2f)\n",
-                    id.c_str(), res->densify0.used_points, res->densify1.used_points, res->densify0.see_through,
-                    res->densify1.see_through, cv::countNonZero(res->d1_status), t.total_ms / 1000,
-                    t.densify0_ms / 1000, t.densify1_ms / 1000, t.flow_ms / 1000, t.compose_ms / 1000);
+        std::printf(
+            "%s: %d + %d points (%d + %d see-through dropped), %d px d1 filled; %.2f s "
+            "(densify %.2f + %.2f, flow %.2f, compose %.2f)\n",
+            id.c_str(), res->densify0.used_points, res->densify1.used_points,
+            res->densify0.see_through, res->densify1.see_through, cv::countNonZero(res->d1_status),
+            t.total_ms / 1000, t.densify0_ms / 1000, t.densify1_ms / 1000, t.flow_ms / 1000,
+            t.compose_ms / 1000);
     } else {
       auto r0 = dlf::densify::Densify(frame->image0, p0, opt.densify);
       if (!r0.ok()) dlf::apps::Fail(kTool, "frame " + id + ", LiDAR at t: " + r0.message());
       Check(dlf::WriteKittiDisparity(out + "/disp_0/" + name, r0->disparity));
       Check(WriteConfidence(out + "/confidence_0/" + name, r0->confidence));
       if (FLAGS_vis)
-        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png", dlf::DisparityToColorKitti(r0->disparity)));
+        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png",
+                                 dlf::DisparityToColorKitti(r0->disparity)));
       double ms = r0->diagnostics.time_ms;
       {
         const auto p1 = ToPoints(input->lidar1, FLAGS_num_points, FLAGS_seed + 2 * k + 1);
@@ -159,15 +177,16 @@ static int ToolMain(int argc, char** argv) {
       }
       total_s += ms / 1000;
       if (!FLAGS_quiet)
-        std::printf("%s: %d points used (%d see-through dropped, %d outside, %d invalid)%s; %.2f s\n", id.c_str(),
-                    r0->diagnostics.used_points, r0->diagnostics.see_through, r0->diagnostics.rejected_outside,
-                    r0->diagnostics.rejected_invalid,
-                    r0->diagnostics.fallback.empty() ? "" : (" [" + r0->diagnostics.fallback + "]").c_str(),
-                    ms / 1000);
+        std::printf(
+            "%s: %d points used (%d see-through dropped, %d outside, %d invalid)%s; %.2f s\n",
+            id.c_str(), r0->diagnostics.used_points, r0->diagnostics.see_through,
+            r0->diagnostics.rejected_outside, r0->diagnostics.rejected_invalid,
+            r0->diagnostics.fallback.empty() ? "" : (" [" + r0->diagnostics.fallback + "]").c_str(),
+            ms / 1000);
     }
   }
-  std::printf("%s: %zu frame(s), %.2f s per frame, output in %s\n", kTool, ids->size(), total_s / ids->size(),
-              out.c_str());
+  std::printf("%s: %zu frame(s), %.2f s per frame, output in %s\n", kTool, ids->size(),
+              total_s / ids->size(), out.c_str());
   return 0;
 }
 

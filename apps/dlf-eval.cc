@@ -1,5 +1,6 @@
 // dlf-eval: evaluates scene-flow estimates against KITTI 2015 ground truth with the devkit's
-// definitions (D1, D2, Fl, SF outliers: > 3 px and > 5 %; bg / fg / all; noc / occ; SF-EPE, Fl-EPE).
+// definitions (D1, D2, Fl, SF outliers: > 3 px and > 5 %; bg / fg / all; noc / occ; SF-EPE,
+// Fl-EPE).
 //
 //   dlf-eval --gt KITTI/training --est results/run1 [--frames 000000,000001]
 //       [--json metrics.json] [--csv metrics.csv] [--interpolate_background=false]
@@ -28,13 +29,16 @@
 
 #include "common/app_util.h"
 
-DEFINE_string(gt, "", "Ground-truth folder in the KITTI 2015 layout (disp_occ_0, disp_occ_1, flow_occ, ...)");
-DEFINE_string(est, "", "Estimate folder with flow/, disp_0/, disp_1/ (KITTI PNGs, any may be absent)");
+DEFINE_string(
+    gt, "", "Ground-truth folder in the KITTI 2015 layout (disp_occ_0, disp_occ_1, flow_occ, ...)");
+DEFINE_string(est, "",
+              "Estimate folder with flow/, disp_0/, disp_1/ (KITTI PNGs, any may be absent)");
 DEFINE_string(frames, "", "Comma-separated frame ids (default: every frame with ground truth)");
 DEFINE_string(json, "", "Write the metrics as JSON to this file");
 DEFINE_string(csv, "", "Write the metrics as CSV to this file");
-DEFINE_bool(interpolate_background, true,
-            "Fill missing estimate pixels with the KITTI devkit's background interpolation before scoring");
+DEFINE_bool(
+    interpolate_background, true,
+    "Fill missing estimate pixels with the KITTI devkit's background interpolation before scoring");
 DEFINE_bool(quiet, false, "Do not print the table");
 
 namespace {
@@ -48,7 +52,8 @@ using dlf::SizeText;
 
 // Reads `folder/<id>_10.png` as a disparity into *out when the folder exists.
 // `required`: the folder exists, so the file must too.
-dlf::Status ReadDispIfPresent(const std::string& folder, const std::string& id, bool required, cv::Mat* out) {
+dlf::Status ReadDispIfPresent(const std::string& folder, const std::string& id, bool required,
+                              cv::Mat* out) {
   const std::string path = folder + "/" + id + "_10.png";
   if (!IsDir(folder)) return dlf::Status::Ok();
   if (!required && !IsFile(path)) return dlf::Status::Ok();
@@ -58,8 +63,8 @@ dlf::Status ReadDispIfPresent(const std::string& folder, const std::string& id, 
   return dlf::Status::Ok();
 }
 
-dlf::Status ReadFlowIfPresent(const std::string& folder, const std::string& id, bool required, cv::Mat* u,
-                              cv::Mat* v) {
+dlf::Status ReadFlowIfPresent(const std::string& folder, const std::string& id, bool required,
+                              cv::Mat* u, cv::Mat* v) {
   const std::string path = folder + "/" + id + "_10.png";
   if (!IsDir(folder)) return dlf::Status::Ok();
   if (!required && !IsFile(path)) return dlf::Status::Ok();
@@ -82,8 +87,9 @@ struct SizeChecker {
       return dlf::Status::Ok();
     }
     if (m.size() != ref)
-      return dlf::Status::Error(path + ": size " + SizeText(m) + " (width x height) differs from " + ref_path + " (" +
-                                std::to_string(ref.width) + "x" + std::to_string(ref.height) + ")");
+      return dlf::Status::Error(path + ": size " + SizeText(m) + " (width x height) differs from " +
+                                ref_path + " (" + std::to_string(ref.width) + "x" +
+                                std::to_string(ref.height) + ")");
     return dlf::Status::Ok();
   }
 };
@@ -95,8 +101,10 @@ void Check(const dlf::Status& s) {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-eval", 
-      "dlf-eval --gt DIR --est DIR [--frames ID,ID] [--json FILE] [--csv FILE] [--interpolate_background=false]", &argc, &argv);
+  dlf::apps::ParseFlags("dlf-eval",
+                        "dlf-eval --gt DIR --est DIR [--frames ID,ID] [--json FILE] [--csv FILE] "
+                        "[--interpolate_background=false]",
+                        &argc, &argv);
   using dlf::apps::Fail;
   if (argc > 1) Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   if (FLAGS_gt.empty() || FLAGS_est.empty()) Fail(kTool, "--gt DIR and --est DIR are required");
@@ -104,18 +112,22 @@ static int ToolMain(int argc, char** argv) {
   if (!IsDir(FLAGS_est)) Fail(kTool, FLAGS_est + ": estimate folder not found");
 
   const std::string gt = FLAGS_gt, est = FLAGS_est;
-  const bool est_d0 = IsDir(est + "/disp_0"), est_d1 = IsDir(est + "/disp_1"), est_fl = IsDir(est + "/flow");
+  const bool est_d0 = IsDir(est + "/disp_0"), est_d1 = IsDir(est + "/disp_1"),
+             est_fl = IsDir(est + "/flow");
   if (!est_d0 && !est_d1 && !est_fl) Fail(kTool, est + ": holds none of flow/, disp_0/, disp_1/");
 
   const std::vector<std::string> all_ids = dlf::ListGroundTruthFrames(gt);
-  if (all_ids.empty()) Fail(kTool, gt + ": no ground truth found (disp_occ_0/, disp_occ_1/ or flow_occ/ with NNNNNN_10.png)");
+  if (all_ids.empty())
+    Fail(kTool,
+         gt + ": no ground truth found (disp_occ_0/, disp_occ_1/ or flow_occ/ with NNNNNN_10.png)");
   std::vector<std::string> ids = dlf::apps::SplitCommaList(FLAGS_frames);
   if (ids.empty()) ids = all_ids;
   for (const std::string& id : ids)
     if (!std::binary_search(all_ids.begin(), all_ids.end(), id))
       Fail(kTool, "frame '" + id + "' has no ground truth in " + gt);
 
-  const bool has_noc = IsDir(gt + "/disp_noc_0") || IsDir(gt + "/disp_noc_1") || IsDir(gt + "/flow_noc");
+  const bool has_noc =
+      IsDir(gt + "/disp_noc_0") || IsDir(gt + "/disp_noc_1") || IsDir(gt + "/flow_noc");
 
   dlf::EvaluationOptions options;
   options.interpolate_background = FLAGS_interpolate_background;
@@ -123,7 +135,9 @@ static int ToolMain(int argc, char** argv) {
   for (const std::string& id : ids) {
     dlf::GroundTruth g;
     SizeChecker sizes;
-    auto path = [&](const std::string& root, const std::string& sub) { return root + "/" + sub + "/" + id + "_10.png"; };
+    auto path = [&](const std::string& root, const std::string& sub) {
+      return root + "/" + sub + "/" + id + "_10.png";
+    };
     Check(ReadDispIfPresent(gt + "/disp_occ_0", id, false, &g.occ.d0));
     Check(ReadDispIfPresent(gt + "/disp_occ_1", id, false, &g.occ.d1));
     Check(ReadFlowIfPresent(gt + "/flow_occ", id, false, &g.occ.u, &g.occ.v));

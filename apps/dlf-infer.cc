@@ -1,6 +1,7 @@
 // dlf-infer: runs the native DeepLiDARFlow network on the frames of a dataset root.
 //
-//   dlf-infer [--weights FILE] --root DIR [--frames ID,...] --out OUT [--threads 2]   (default model without --weights)
+//   dlf-infer [--weights FILE] --root DIR [--frames ID,...] --out OUT [--threads 2]   (default
+//   model without --weights)
 //
 // Reads image_2/<id>_10.png, _11.png and the sparse disparity rasters lidar_0/<id>_10.png
 // (frame t) and lidar_1/<id>_10.png (frame t+1, on its own grid); make them from scans with
@@ -10,9 +11,9 @@
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
-#include <dlf/pipeline/pipeline.h>
-#include <dlf/network/deeplidarflow.h>
 #include <dlf/core/util.h>
+#include <dlf/network/deeplidarflow.h>
+#include <dlf/pipeline/pipeline.h>
 
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
@@ -24,8 +25,10 @@
 #include "common/app_util.h"
 #include "common/run_support.h"
 
-DEFINE_string(weights, "", "DeepLiDARFlow weights (.safetensors, network/FORMAT.md); default: the default model, "
-                           "found as dlf-run finds it ($DLF_MODEL, the installed models/, the source tree)");
+DEFINE_string(
+    weights, "",
+    "DeepLiDARFlow weights (.safetensors, network/FORMAT.md); default: the default model, "
+    "found as dlf-run finds it ($DLF_MODEL, the installed models/, the source tree)");
 DEFINE_string(root, "", "dataset root in the KITTI 2015 layout (image_2, lidar_0, lidar_1)");
 DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
 DEFINE_string(out, "", "output folder");
@@ -37,7 +40,9 @@ using dlf::Now;
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-infer", "dlf-infer [--weights FILE] --root DIR [--frames ID,...] --out OUT", &argc, &argv);
+  dlf::apps::ParseFlags("dlf-infer",
+                        "dlf-infer [--weights FILE] --root DIR [--frames ID,...] --out OUT", &argc,
+                        &argv);
   using dlf::apps::Fail;
   auto weights = dlf::pipeline::ResolveModelPath(FLAGS_weights);  // the default model when empty
   if (!weights.ok()) Fail(kTool, weights.message());
@@ -62,18 +67,22 @@ static int ToolMain(int argc, char** argv) {
     auto frame = ds->Load(id, /*load_ground_truth=*/false);
     if (!frame.ok()) Fail(kTool, frame.message());
     cv::Mat* lidar[2] = {&frame->lidar0, &frame->lidar1};
-    const bool any_lidar = !frame->lidar0.empty() || !frame->lidar1.empty() || !frame->velodyne0_path.empty() ||
-                           !frame->velodyne1_path.empty();
+    const bool any_lidar = !frame->lidar0.empty() || !frame->lidar1.empty() ||
+                           !frame->velodyne0_path.empty() || !frame->velodyne1_path.empty();
     if (any_lidar) {
-      // The one frame loader: rasters or scans, calibration (a broken file is an error), range checks.
+      // The one frame loader: rasters or scans, calibration (a broken file is an error), range
+      // checks.
       auto input = dlf::pipeline::MakeFrameInput(*frame);
       if (!input.ok()) Fail(kTool, "frame " + id + ": " + input.message());
       dlf::apps::WarnOutOfRange(*input, "frame " + id);
       frame->lidar0 = input->lidar0.ToRaster();
       frame->lidar1 = input->lidar1.ToRaster();
     } else {
-      std::fprintf(stderr, "%s: warning: frame %s has no LiDAR (no lidar_0/, lidar_1/ or velodyne/ file); running "
-                   "without LiDAR for it\n", kTool, id.c_str());
+      std::fprintf(
+          stderr,
+          "%s: warning: frame %s has no LiDAR (no lidar_0/, lidar_1/ or velodyne/ file); running "
+          "without LiDAR for it\n",
+          kTool, id.c_str());
       for (cv::Mat* m : lidar) *m = cv::Mat::zeros(frame->image0.size(), CV_32FC1);
     }
     const double t1 = Now();
@@ -88,11 +97,14 @@ static int ToolMain(int argc, char** argv) {
     const double t3 = Now();
     timing[id] = {{"total_s", t3 - t0}, {"forward_s", t2 - t1}};
     total += t3 - t0;
-    std::printf("%s: %dx%d  forward %.3f s  total %.3f s\n", id.c_str(), frame->image0.cols, frame->image0.rows,
-                t2 - t1, t3 - t0);
+    std::printf("%s: %dx%d  forward %.3f s  total %.3f s\n", id.c_str(), frame->image0.cols,
+                frame->image0.rows, t2 - t1, t3 - t0);
   }
-  nlohmann::json out = {{"frames", timing}, {"threads", FLAGS_threads}, {"weights", *weights},
-                        {"mean_total_s", ids->empty() ? 0.0 : total / static_cast<double>(ids->size())}};
+  nlohmann::json out = {
+      {"frames", timing},
+      {"threads", FLAGS_threads},
+      {"weights", *weights},
+      {"mean_total_s", ids->empty() ? 0.0 : total / static_cast<double>(ids->size())}};
   dlf::Status s = dlf::WriteFileAtomically(FLAGS_out + "/timing.json", out.dump(1) + "\n");
   if (!s.ok()) Fail(kTool, s.message());
   return 0;

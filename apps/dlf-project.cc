@@ -44,9 +44,12 @@ constexpr const char* kTool = "dlf-project";
 }
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-project", 
-      "dlf-project --velodyne FILE (--calib_cam_to_cam FILE --calib_velo_to_cam FILE | --calib FILE)\n"
-      "    (--image FILE | --width W --height H) [--out_disparity FILE.png] [--out_overlay FILE.png]", &argc, &argv);
+  dlf::apps::ParseFlags("dlf-project",
+                        "dlf-project --velodyne FILE (--calib_cam_to_cam FILE --calib_velo_to_cam "
+                        "FILE | --calib FILE)\n"
+                        "    (--image FILE | --width W --height H) [--out_disparity FILE.png] "
+                        "[--out_overlay FILE.png]",
+                        &argc, &argv);
   using dlf::apps::Fail;
   if (argc > 1) Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   if (FLAGS_velodyne.empty()) Fail(kTool, "--velodyne FILE is required");
@@ -65,8 +68,9 @@ static int ToolMain(int argc, char** argv) {
   if (FLAGS_max_depth > 0) options.max_depth = FLAGS_max_depth;
   if (auto s = options.Validate(); !s.ok()) Fail(kTool, s.message());
 
-  auto calib = two_files ? dlf::calib::ReadKittiCalibration(FLAGS_calib_cam_to_cam, FLAGS_calib_velo_to_cam)
-                         : dlf::calib::ReadKittiCalibrationSingleFile(FLAGS_calib);
+  auto calib =
+      two_files ? dlf::calib::ReadKittiCalibration(FLAGS_calib_cam_to_cam, FLAGS_calib_velo_to_cam)
+                : dlf::calib::ReadKittiCalibrationSingleFile(FLAGS_calib);
   if (!calib.ok()) Fail(kTool, calib.message());
   auto scan = dlf::ReadVelodyneBin(FLAGS_velodyne);
   if (!scan.ok()) Fail(kTool, scan.message());
@@ -84,31 +88,37 @@ static int ToolMain(int argc, char** argv) {
   }
   constexpr long long kMaxPixels = 100'000'000;  // the raster is 4 bytes per pixel
   if (static_cast<long long>(width) * height > kMaxPixels)
-    Fail(kTool, "image size " + std::to_string(width) + "x" + std::to_string(height) + " exceeds the limit of " +
-                    std::to_string(kMaxPixels) + " pixels");
+    Fail(kTool, "image size " + std::to_string(width) + "x" + std::to_string(height) +
+                    " exceeds the limit of " + std::to_string(kMaxPixels) + " pixels");
 
   dlf::calib::ProjectionSummary summary;
   auto sparse = dlf::calib::ProjectScan(*scan, *calib, width, height, options, &summary);
   if (!sparse.ok()) Fail(kTool, sparse.message());
   if (sparse->points.empty() && !FLAGS_allow_empty)
-    Fail(kTool, FLAGS_velodyne + ": no point of the " + std::to_string(summary.input) +
-                    " in the scan projects into the image (--allow_empty writes the empty raster anyway)");
+    Fail(kTool,
+         FLAGS_velodyne + ": no point of the " + std::to_string(summary.input) +
+             " in the scan projects into the image (--allow_empty writes the empty raster anyway)");
 
   if (!FLAGS_out_disparity.empty()) {
     cv::Mat raster = sparse->ToRaster();
-    // ToRaster marks "no point" with 0; the PNG writer needs NaN there (0 would be stored as valid).
+    // ToRaster marks "no point" with 0; the PNG writer needs NaN there (0 would be stored as
+    // valid).
     raster.setTo(cv::Scalar(std::nanf("")), raster == 0);
-    if (auto s = dlf::WriteKittiDisparity(FLAGS_out_disparity, raster); !s.ok()) Fail(kTool, s.message());
+    if (auto s = dlf::WriteKittiDisparity(FLAGS_out_disparity, raster); !s.ok())
+      Fail(kTool, s.message());
   }
   if (!FLAGS_out_overlay.empty()) {
     const cv::Mat overlay = dlf::DrawLidarPoints(image, *sparse, -1.0f, FLAGS_radius);
     if (auto s = dlf::WriteRgbImage(FLAGS_out_overlay, overlay); !s.ok()) Fail(kTool, s.message());
   }
   if (!FLAGS_quiet)
-    std::printf("%s: %zu points: %zu kept, %zu behind, %zu too far, %zu outside, %zu occluded, %zu non-finite"
-                " (fx %.4f, B %.6f m, %dx%d)\n",
-                kTool, summary.input, summary.kept, summary.behind, summary.too_far, summary.outside,
-                summary.occluded, summary.non_finite, calib->camera.fx, calib->camera.baseline, width, height);
+    std::printf(
+        "%s: %zu points: %zu kept, %zu behind, %zu too far, %zu outside, %zu occluded, %zu "
+        "non-finite"
+        " (fx %.4f, B %.6f m, %dx%d)\n",
+        kTool, summary.input, summary.kept, summary.behind, summary.too_far, summary.outside,
+        summary.occluded, summary.non_finite, calib->camera.fx, calib->camera.baseline, width,
+        height);
   return 0;
 }
 

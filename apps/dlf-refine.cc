@@ -14,10 +14,10 @@
 
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
+#include <dlf/core/util.h>
 #include <dlf/densify/densify.h>
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/refinement/refinement.h>
-#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
@@ -34,16 +34,19 @@ DEFINE_int32(threads, 2, "threads for Ceres");
 DEFINE_int32(levels, 3, "coarse-to-fine pyramid levels");
 DEFINE_string(densify, "dtnc", "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");
 DEFINE_bool(ego_motion, true, "estimate the camera motion and pull static pixels to it");
-DEFINE_bool(scene_model, true, "static background and rigid objects (RefinementOptions::scene_model)");
+DEFINE_bool(scene_model, true,
+            "static background and rigid objects (RefinementOptions::scene_model)");
 DEFINE_double(time_budget, 0, "wall-clock budget per frame in seconds (0 = none)");
 DEFINE_bool(verbose, false, "print Ceres progress");
-DEFINE_int32(finest_level, dlf::refinement::RefinementOptions{}.finest_level,
-             "finest solved level (0 = full resolution); finer levels get the upsampled correction");
+DEFINE_int32(
+    finest_level, dlf::refinement::RefinementOptions{}.finest_level,
+    "finest solved level (0 = full resolution); finer levels get the upsampled correction");
 DEFINE_bool(flow_selection, dlf::refinement::RefinementOptions{}.flow_selection,
             "keep the initial flow where its photometric cost is lower than the refined flow's");
 DEFINE_bool(flow_selection_rigid, dlf::refinement::RefinementOptions{}.flow_selection_rigid,
             "offer the ego-motion flow as a flow-selection candidate");
-DEFINE_string(iterations, "", "LM iterations per solved level, coarse to fine, e.g. 10,5 (default: library)");
+DEFINE_string(iterations, "",
+              "LM iterations per solved level, coarse to fine, e.g. 10,5 (default: library)");
 DEFINE_int32(max_linear_iterations, -1, "CG iterations per LM step (default: library)");
 // Energy weights (RefinementOptions); negative = keep the library default.
 DEFINE_double(photometric_weight, -1, "photometric term weight (0 disables)");
@@ -52,9 +55,11 @@ DEFINE_double(smooth_flow_weight, -1, "edge-aware flow smoothness weight (0 disa
 DEFINE_double(prior_weight, -1, "weak prior towards the initial estimate (0 disables)");
 DEFINE_double(anchor_d0_weight, -1, "weight of the frame-t LiDAR points (0 disables)");
 DEFINE_double(anchor_d0_dense_weight, -1, "weight of the densified frame-t LiDAR (0 disables)");
-DEFINE_double(anchor_d1_weight, -1, "weight of the densified t+1 LiDAR reached through the flow (0 disables)");
+DEFINE_double(anchor_d1_weight, -1,
+              "weight of the densified t+1 LiDAR reached through the flow (0 disables)");
 DEFINE_double(gradient_weight, -1, "gradient-constancy weight relative to brightness");
-DEFINE_double(photometric_zeta, -1, "zeta of the photometric normalisation (grey units [0,1] per px)");
+DEFINE_double(photometric_zeta, -1,
+              "zeta of the photometric normalisation (grey units [0,1] per px)");
 DEFINE_double(photometric_loss_scale, -1, "Cauchy scale of the normalised photometric residual");
 DEFINE_double(ego_motion_weight, -1, "weight of the ego-motion pull of static pixels");
 DEFINE_double(smooth_alpha, -1, "alpha of the edge weight exp(-alpha |dI|^beta)");
@@ -68,7 +73,8 @@ using dlf::Now;
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-refine", "dlf-refine --root DIR --init DIR --out DIR [--frames ID,...]", &argc, &argv);
+  dlf::apps::ParseFlags(
+      "dlf-refine", "dlf-refine --root DIR --init DIR --out DIR [--frames ID,...]", &argc, &argv);
   if (FLAGS_root.empty() || FLAGS_init.empty() || FLAGS_out.empty())
     dlf::apps::Fail(kTool, "--root, --init and --out are required");
   auto ds = dlf::Dataset::Open(FLAGS_root);
@@ -93,7 +99,8 @@ static int ToolMain(int argc, char** argv) {
     for (const std::string& t : dlf::apps::SplitCommaList(FLAGS_iterations)) {
       char* end = nullptr;
       const long v = std::strtol(t.c_str(), &end, 10);
-      if (end == t.c_str() || *end != 0) dlf::apps::Fail(kTool, "--iterations: '" + t + "' is not an integer");
+      if (end == t.c_str() || *end != 0)
+        dlf::apps::Fail(kTool, "--iterations: '" + t + "' is not an integer");
       ro.iterations.push_back(static_cast<int>(v));
     }
   }
@@ -174,13 +181,18 @@ static int ToolMain(int argc, char** argv) {
     j["flow_kept_initial_pixels"] = summary.flow_kept_initial_pixels;
     j["flow_rigid_pixels"] = summary.flow_rigid_pixels;
     for (const auto& l : summary.levels)
-      j["levels"].push_back({{"level", l.level}, {"width", l.width}, {"height", l.height},
-                             {"residual_blocks", l.residual_blocks}, {"iterations", l.iterations},
-                             {"initial_cost", l.initial_cost}, {"final_cost", l.final_cost},
-                             {"seconds", l.seconds}, {"termination", l.termination}});
+      j["levels"].push_back({{"level", l.level},
+                             {"width", l.width},
+                             {"height", l.height},
+                             {"residual_blocks", l.residual_blocks},
+                             {"iterations", l.iterations},
+                             {"initial_cost", l.initial_cost},
+                             {"final_cost", l.final_cost},
+                             {"seconds", l.seconds},
+                             {"termination", l.termination}});
     Check(dlf::WriteFileAtomically(FLAGS_out + "/refine/" + id + ".json", j.dump(2) + "\n"));
-    std::printf("%s: %s: densify %.2f s, refine %.2f s, total %.2f s\n", kTool, id.c_str(), densify_s,
-                summary.total_seconds, Now() - t0);
+    std::printf("%s: %s: densify %.2f s, refine %.2f s, total %.2f s\n", kTool, id.c_str(),
+                densify_s, summary.total_seconds, Now() - t0);
     if (FLAGS_verbose) std::printf("%s", summary.BriefReport().c_str());
   }
   return 0;

@@ -5,7 +5,8 @@
 //   dlf-run --kitti_raw DATE/DATE_drive_NNNN_sync [--frames A-B,...] --out OUT
 //   dlf-run --rig RIG.json --images DIR --scans DIR [--frames ...] --out OUT
 //   dlf-run --image0 A.png --image1 B.png (--lidar0 D0.png --lidar1 D1.png |
-//           --velodyne0 S0.bin --velodyne1 S1.bin --calib_cam_to_cam C.txt --calib_velo_to_cam V.txt)
+//           --velodyne0 S0.bin --velodyne1 S1.bin --calib_cam_to_cam C.txt --calib_velo_to_cam
+//           V.txt)
 //           [--id 000000] --out OUT
 //
 // Dataset mode reads the KITTI-layout root of ARCHITECTURE.md section 4 (image_2, lidar_0 /
@@ -22,11 +23,11 @@
 
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
-#include <dlf/core/kitti_png.h>
 #include <dlf/core/frame_source.h>
+#include <dlf/core/kitti_png.h>
+#include <dlf/core/util.h>
 #include <dlf/pipeline/demo_weights.h>
 #include <dlf/pipeline/output.h>
-#include <dlf/core/util.h>
 #include <dlf/pipeline/pipeline.h>
 
 #include <gflags/gflags.h>
@@ -37,7 +38,9 @@
 #include <functional>
 
 DLF_DEFINE_SOURCE_FLAGS()
-DEFINE_string(frames, "", "comma-separated frame ids, with --kitti_raw or --rig also ranges A-B of frame numbers (default: every frame)");
+DEFINE_string(frames, "",
+              "comma-separated frame ids, with --kitti_raw or --rig also ranges A-B of frame "
+              "numbers (default: every frame)");
 DEFINE_string(out, "", "output folder");
 DEFINE_string(image0, "", "explicit input: image at t");
 DEFINE_string(image1, "", "explicit input: image at t+1");
@@ -50,7 +53,8 @@ DEFINE_string(calib_velo_to_cam, "", "explicit input: KITTI calib_velo_to_cam fi
 DEFINE_string(id, "000000", "explicit input: frame id used for the output names");
 DEFINE_bool(quiet, false, "no per-frame lines");
 DEFINE_string(write_demo_weights, "",
-              "write random demo weights (small widths; meaningless estimates, for tests and CI) to this file and exit");
+              "write random demo weights (small widths; meaningless estimates, for tests and CI) "
+              "to this file and exit");
 DLF_DEFINE_PIPELINE_FLAGS(true)
 
 namespace {
@@ -83,16 +87,18 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
   auto i1 = dlf::ReadRgbImage(FLAGS_image1);
   if (!i1.ok()) return i1.status();
   if (i0->size() != i1->size())
-    return dlf::Status::Error(FLAGS_image1 + ": size " + SizeText(*i1) + " differs from " + FLAGS_image0 + " (" +
-                              SizeText(*i0) + ")");
+    return dlf::Status::Error(FLAGS_image1 + ": size " + SizeText(*i1) + " differs from " +
+                              FLAGS_image0 + " (" + SizeText(*i0) + ")");
   f.image0 = *i0;
   f.image1 = *i1;
   const bool rasters = !FLAGS_lidar0.empty() || !FLAGS_lidar1.empty();
   const bool scans = !FLAGS_velodyne0.empty() || !FLAGS_velodyne1.empty();
   if (rasters == scans)
-    return dlf::Status::Error("give the LiDAR either as --lidar0/--lidar1 or as --velodyne0/--velodyne1");
+    return dlf::Status::Error(
+        "give the LiDAR either as --lidar0/--lidar1 or as --velodyne0/--velodyne1");
   if (rasters) {
-    if (FLAGS_lidar0.empty() || FLAGS_lidar1.empty()) return dlf::Status::Error("--lidar0 and --lidar1 go together");
+    if (FLAGS_lidar0.empty() || FLAGS_lidar1.empty())
+      return dlf::Status::Error("--lidar0 and --lidar1 go together");
     auto l0 = ReadRaster(FLAGS_lidar0, i0->size());
     if (!l0.ok()) return l0.status();
     auto l1 = ReadRaster(FLAGS_lidar1, i0->size());
@@ -108,7 +114,8 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
     f.velodyne1_path = FLAGS_velodyne1;
   }
   if (!FLAGS_calib_cam_to_cam.empty()) {
-    if (FLAGS_calib_velo_to_cam.empty()) return dlf::Status::Error("--calib_cam_to_cam needs --calib_velo_to_cam");
+    if (FLAGS_calib_velo_to_cam.empty())
+      return dlf::Status::Error("--calib_cam_to_cam needs --calib_velo_to_cam");
     f.calib_cam_to_cam_path = FLAGS_calib_cam_to_cam;
     f.calib_velo_to_cam_path = FLAGS_calib_velo_to_cam;
   }
@@ -117,10 +124,12 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-run", 
-      "dlf-run --root DIR [--frames ID,...] --out OUT   or   dlf-run --kitti_raw DRIVE_sync [--frames A-B] --out OUT   or   "
-      "dlf-run --rig RIG.json --images DIR --scans DIR --out OUT   or   "
-      "dlf-run --image0 .. --image1 .. --lidar0 .. --lidar1 .. --out OUT", &argc, &argv);
+  dlf::apps::ParseFlags("dlf-run",
+                        "dlf-run --root DIR [--frames ID,...] --out OUT   or   dlf-run --kitti_raw "
+                        "DRIVE_sync [--frames A-B] --out OUT   or   "
+                        "dlf-run --rig RIG.json --images DIR --scans DIR --out OUT   or   "
+                        "dlf-run --image0 .. --image1 .. --lidar0 .. --lidar1 .. --out OUT",
+                        &argc, &argv);
   using dlf::apps::Fail;
   if (!FLAGS_write_demo_weights.empty()) {
     Check(dlf::pipeline::WriteDemoWeights(FLAGS_write_demo_weights));
@@ -132,7 +141,8 @@ static int ToolMain(int argc, char** argv) {
   const bool source_mode = !spec.root.empty() || !spec.kitti_raw.empty() || !spec.rig.empty() ||
                            !spec.images.empty() || !spec.scans.empty();
   if (explicit_mode == source_mode)
-    Fail(kTool, "give one of --root, --kitti_raw, --rig (with --images, --scans) or --image0/--image1");
+    Fail(kTool,
+         "give one of --root, --kitti_raw, --rig (with --images, --scans) or --image0/--image1");
 
   dlf::pipeline::PipelineOptions options;
   dlf::pipeline::OutputOptions output;

@@ -4,7 +4,8 @@
 //   dlf-synth --out DIR --split test --count 20
 //       frames 000000 ... 000019 of the fixed test split (seeds 3000000 + i), driving profile
 //   dlf-synth --out DIR --split train --count 200 --profile easy
-//   dlf-synth --out DIR --split train --first 100 --count 50 --lidar_points 20000 --lidar_pattern scan
+//   dlf-synth --out DIR --split train --first 100 --count 50 --lidar_points 20000 --lidar_pattern
+//   scan
 //
 // Splits: train = seeds 1000000 + i, validation = 2000000 + i, test = 3000000 + i (frame id i).
 #include <dlf/synth/dataset_writer.h>
@@ -21,17 +22,21 @@ DEFINE_string(split, "test", "Split: train, validation or test (fixed seed range
 DEFINE_int64(first, 0, "Index of the first frame in the split (frame id)");
 DEFINE_int64(count, 1, "Number of frames to write");
 DEFINE_string(profile, "driving",
-              "Scene profile: driving (road scenes, KITTI-like motions), easy (the same world, small motions) or "
+              "Scene profile: driving (road scenes, KITTI-like motions), easy (the same world, "
+              "small motions) or "
               "hard (flying objects with large motions, a stress test)");
 DEFINE_int32(width, 1242, "Image width in pixels");
 DEFINE_int32(height, 375, "Image height in pixels");
 DEFINE_int32(min_objects, 5, "Profile hard: fewest objects per scene (default: the profile's)");
-DEFINE_int32(max_objects, 30, "Profile hard: most objects per scene, <= 255 (default: the profile's)");
-DEFINE_double(ego_forward_max, 1.5, "Largest forward camera motion between t and t+1, metres (default: the profile's)");
+DEFINE_int32(max_objects, 30,
+             "Profile hard: most objects per scene, <= 255 (default: the profile's)");
+DEFINE_double(ego_forward_max, 1.5,
+              "Largest forward camera motion between t and t+1, metres (default: the profile's)");
 DEFINE_int32(lidar_points, 5000, "LiDAR points per frame, 100 ... 20000");
-DEFINE_string(lidar_pattern, "uniform",
-              "LiDAR pattern: uniform, scan (rotating multi-beam on the camera-visible surface) or raycast "
-              "(the multi-beam sensor ray-cast from its own position: see-through points included)");
+DEFINE_string(
+    lidar_pattern, "uniform",
+    "LiDAR pattern: uniform, scan (rotating multi-beam on the camera-visible surface) or raycast "
+    "(the multi-beam sensor ray-cast from its own position: see-through points included)");
 DEFINE_double(lidar_range_noise, 0.0, "LiDAR range noise sigma, metres");
 DEFINE_double(lidar_outliers, 0.0, "Fraction of LiDAR points replaced by outliers, [0, 1]");
 DEFINE_double(photometric_probability, 0.3, "Probability of a brightness / gamma change in I1");
@@ -44,7 +49,10 @@ constexpr const char* kTool = "dlf-synth";
 }
 
 static int ToolMain(int argc, char** argv) {
-  dlf::apps::ParseFlags("dlf-synth", "dlf-synth --out DIR [--split train|validation|test] [--first I] [--count N] ...", &argc, &argv);
+  dlf::apps::ParseFlags(
+      "dlf-synth",
+      "dlf-synth --out DIR [--split train|validation|test] [--first I] [--count N] ...", &argc,
+      &argv);
   if (argc > 1) dlf::apps::Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   if (FLAGS_out.empty()) dlf::apps::Fail(kTool, "--out DIR is required");
   auto split = dlf::synth::ParseSplit(FLAGS_split);
@@ -54,7 +62,9 @@ static int ToolMain(int argc, char** argv) {
 
   auto profile = dlf::synth::ParseSceneProfile(FLAGS_profile);
   if (!profile.ok()) dlf::apps::Fail(kTool, profile.message());
-  auto given = [](const char* flag) { return !gflags::GetCommandLineFlagInfoOrDie(flag).is_default; };
+  auto given = [](const char* flag) {
+    return !gflags::GetCommandLineFlagInfoOrDie(flag).is_default;
+  };
 
   dlf::synth::GeneratorOptions o;
   o.scene = dlf::synth::ProfileScene(*profile);
@@ -81,13 +91,16 @@ static int ToolMain(int argc, char** argv) {
 
   auto summary = dlf::synth::WriteSyntheticDataset(
       FLAGS_out, *split, FLAGS_first, FLAGS_count, o, [](int64_t done, int64_t total) {
-        if (!FLAGS_quiet) std::fprintf(stderr, "%s: %lld / %lld frames\n", kTool, static_cast<long long>(done),
-                                       static_cast<long long>(total));
+        if (!FLAGS_quiet)
+          std::fprintf(stderr, "%s: %lld / %lld frames\n", kTool, static_cast<long long>(done),
+                       static_cast<long long>(total));
       });
   if (!summary.ok()) dlf::apps::Fail(kTool, summary.message());
-  std::printf("%s: wrote %d frames of split %s (profile %s) to %s (generate %.3f s, write %.3f s)\n", kTool,
-              summary->frames_written, dlf::synth::SplitName(*split), dlf::synth::SceneProfileName(*profile), FLAGS_out.c_str(), summary->generate_seconds,
-              summary->write_seconds);
+  std::printf(
+      "%s: wrote %d frames of split %s (profile %s) to %s (generate %.3f s, write %.3f s)\n", kTool,
+      summary->frames_written, dlf::synth::SplitName(*split),
+      dlf::synth::SceneProfileName(*profile), FLAGS_out.c_str(), summary->generate_seconds,
+      summary->write_seconds);
   return 0;
 }
 

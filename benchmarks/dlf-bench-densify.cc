@@ -28,9 +28,11 @@
 #include <string>
 #include <vector>
 
-DEFINE_string(shared_data, "", "folder of the real test files (default: $DLF_SHARED_DATA or ../shared/data)");
+DEFINE_string(shared_data, "",
+              "folder of the real test files (default: $DLF_SHARED_DATA or ../shared/data)");
 DEFINE_string(counts, "100,1000,5000,20000", "LiDAR point counts sampled from the disparity GT");
-DEFINE_string(methods, "epic,epic_fgs,fbs,dtnc,nnjbf,geonn", "densifiers (epic_fgs = epic with OpenCV's post-processing)");
+DEFINE_string(methods, "epic,epic_fgs,fbs,dtnc,nnjbf,geonn",
+              "densifiers (epic_fgs = epic with OpenCV's post-processing)");
 DEFINE_string(flows, "dis_fast,dis_medium,deepflow,rlof,farneback,pcaflow", "optical-flow methods");
 DEFINE_int32(repeats, 3, "timing repeats (median reported)");
 DEFINE_uint64(seed, 1, "sampling seed");
@@ -42,7 +44,8 @@ DEFINE_string(synth_flows, "dis_medium,rlof,deepflow", "flow methods for the syn
 DEFINE_int32(epic_k, 128, "EPIC neighbours K");
 DEFINE_bool(see_through, true, "run the see-through detector in the densifiers");
 DEFINE_int32(see_through_radius, -1, "see-through window half size (default: the densify default)");
-DEFINE_int32(see_through_quadrants, -1, "see-through quadrants needed (default: the densify default)");
+DEFINE_int32(see_through_quadrants, -1,
+             "see-through quadrants needed (default: the densify default)");
 
 namespace {
 
@@ -71,7 +74,9 @@ dlf::SparseDepth Sample(const cv::Mat& dense, int n, uint64_t seed) {
   dlf::SparseDepth s;
   s.width = dense.cols;
   s.height = dense.rows;
-  for (int i : idx) s.points.push_back({float(i % dense.cols), float(i / dense.cols), dense.at<float>(i / dense.cols, i % dense.cols)});
+  for (int i : idx)
+    s.points.push_back({float(i % dense.cols), float(i / dense.cols),
+                        dense.at<float>(i / dense.cols, i % dense.cols)});
   return s;
 }
 
@@ -133,12 +138,16 @@ void RealDensify(const std::string& dir) {
   auto img = dlf::ReadRgbImage(dir + "/kitti-2015-disparity/image_2_000046_10.png");
   auto gt = dlf::ReadKittiDisparity(dir + "/kitti-2015-disparity/disp_occ_0_000046_10.png");
   if (!img.ok() || !gt.ok()) {
-    std::fprintf(stderr, "cannot read the KITTI disparity frame: %s %s\n", img.message().c_str(), gt.message().c_str());
+    std::fprintf(stderr, "cannot read the KITTI disparity frame: %s %s\n", img.message().c_str(),
+                 gt.message().c_str());
     std::exit(1);
   }
-  std::printf("## Densification, KITTI 2015 000046 (1242x375), GT sampled to N points, seed %llu\n\n",
-              (unsigned long long)FLAGS_seed);
-  std::printf("| method | N | D1 %% | EPE px | time ms | see-through flagged |\n|---|---|---|---|---|---|\n");
+  std::printf(
+      "## Densification, KITTI 2015 000046 (1242x375), GT sampled to N points, seed %llu\n\n",
+      (unsigned long long)FLAGS_seed);
+  std::printf(
+      "| method | N | D1 %% | EPE px | time ms | see-through flagged "
+      "|\n|---|---|---|---|---|---|\n");
   for (const auto& count : Split(FLAGS_counts)) {
     const int n = std::stoi(count);
     const auto sparse = Sample(*gt, n, FLAGS_seed);
@@ -157,8 +166,8 @@ void RealDensify(const std::string& dir) {
       }
       DispStats s;
       AccumulateDisp(res->disparity, *gt, &s);
-      std::printf("| %s | %d | %.2f | %.3f | %.0f | %d |\n", m.c_str(), n, 100.0 * s.outliers / s.n, s.epe / s.n,
-                  Median(times), res->diagnostics.see_through);
+      std::printf("| %s | %d | %.2f | %.3f | %.0f | %d |\n", m.c_str(), n, 100.0 * s.outliers / s.n,
+                  s.epe / s.n, Median(times), res->diagnostics.see_through);
       std::fflush(stdout);
     }
   }
@@ -169,7 +178,8 @@ struct FlowStats {
   double outliers = 0, epe = 0, n = 0;
 };
 
-void AccumulateFlow(const cv::Mat& u, const cv::Mat& v, const cv::Mat& gu, const cv::Mat& gv, FlowStats* s) {
+void AccumulateFlow(const cv::Mat& u, const cv::Mat& v, const cv::Mat& gu, const cv::Mat& gv,
+                    FlowStats* s) {
   for (int r = 0; r < gu.rows; ++r)
     for (int c = 0; c < gu.cols; ++c) {
       const float a = gu.at<float>(r, c), b = gv.at<float>(r, c);
@@ -206,14 +216,17 @@ void RealFlow(const std::string& dir) {
     }
     FlowStats s;
     AccumulateFlow(res->u, res->v, gt->u, gt->v, &s);
-    std::printf("| %s | %.2f | %.3f | %.0f |\n", m.c_str(), 100.0 * s.outliers / s.n, s.epe / s.n, Median(times));
+    std::printf("| %s | %.2f | %.3f | %.0f |\n", m.c_str(), 100.0 * s.outliers / s.n, s.epe / s.n,
+                Median(times));
     std::fflush(stdout);
   }
   std::printf("\n");
 }
 
 // Keeps N of the points of a sparse raster (seeded).
-dlf::SparseDepth SubsampleRaster(const cv::Mat& raster, int n, uint64_t seed) { return Sample(raster, n, seed); }
+dlf::SparseDepth SubsampleRaster(const cv::Mat& raster, int n, uint64_t seed) {
+  return Sample(raster, n, seed);
+}
 
 void Synth(const std::string& root) {
   auto ds = dlf::Dataset::Open(root);
@@ -265,16 +278,19 @@ void Synth(const std::string& root) {
         hits += behind && flag;
       }
     }
-    std::printf("## See-through detection on %s (%zu frames, all points of lidar_0)\n\n", root.c_str(),
-                frames.size());
-    std::printf("| points | see-through (GT) | flagged | flagged and see-through | precision %% | recall %% |\n"
-                "|---|---|---|---|---|---|\n");
+    std::printf("## See-through detection on %s (%zu frames, all points of lidar_0)\n\n",
+                root.c_str(), frames.size());
+    std::printf(
+        "| points | see-through (GT) | flagged | flagged and see-through | precision %% | recall "
+        "%% |\n"
+        "|---|---|---|---|---|---|\n");
     std::printf("| %ld | %ld | %ld | %ld | %.1f | %.1f |\n\n", points, truth, flagged, hits,
                 flagged ? 100.0 * hits / flagged : 0.0, truth ? 100.0 * hits / truth : 0.0);
   }
   std::printf("## MonoLiDAR-Flow on %s (%zu frames)\n\n", root.c_str(), frames.size());
-  std::printf("| N | densifier | flow | D1 %% | D2 %% | Fl %% | SF %% | SF-EPE px | time s/frame |\n"
-              "|---|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "| N | densifier | flow | D1 %% | D2 %% | Fl %% | SF %% | SF-EPE px | time s/frame |\n"
+      "|---|---|---|---|---|---|---|---|---|\n");
   for (const auto& count : Split(FLAGS_synth_counts)) {
     const int n = std::stoi(count);
     for (const auto& dm : Split(FLAGS_synth_methods))
@@ -298,13 +314,19 @@ void Synth(const std::string& root) {
           const auto& e = res->scene_flow;
           for (int r = 0; r < g.height(); ++r)
             for (int c = 0; c < g.width(); ++c) {
-              const float gd0 = g.d0.at<float>(r, c), gd1 = g.d1.empty() ? NAN : g.d1.at<float>(r, c);
-              const float gu = g.u.empty() ? NAN : g.u.at<float>(r, c), gv = g.v.empty() ? NAN : g.v.at<float>(r, c);
-              if (!(std::isfinite(gd0) && std::isfinite(gd1) && std::isfinite(gu) && std::isfinite(gv))) continue;
-              const float e0 = std::abs(e.d0.at<float>(r, c) - gd0), e1 = std::abs(e.d1.at<float>(r, c) - gd1);
+              const float gd0 = g.d0.at<float>(r, c),
+                          gd1 = g.d1.empty() ? NAN : g.d1.at<float>(r, c);
+              const float gu = g.u.empty() ? NAN : g.u.at<float>(r, c),
+                          gv = g.v.empty() ? NAN : g.v.at<float>(r, c);
+              if (!(std::isfinite(gd0) && std::isfinite(gd1) && std::isfinite(gu) &&
+                    std::isfinite(gv)))
+                continue;
+              const float e0 = std::abs(e.d0.at<float>(r, c) - gd0),
+                          e1 = std::abs(e.d1.at<float>(r, c) - gd1);
               const float du = e.u.at<float>(r, c) - gu, dv = e.v.at<float>(r, c) - gv;
               const float ef = std::hypot(du, dv);
-              const bool o0 = Outlier(e0, gd0), o1 = Outlier(e1, gd1), of = Outlier(ef, std::hypot(gu, gv));
+              const bool o0 = Outlier(e0, gd0), o1 = Outlier(e1, gd1),
+                         of = Outlier(ef, std::hypot(gu, gv));
               d1 += o0;
               d2 += o1;
               fl += of;
@@ -313,9 +335,9 @@ void Synth(const std::string& root) {
               npx += 1;
             }
         }
-        std::printf("| %d | %s | %s | %.2f | %.2f | %.2f | %.2f | %.3f | %.2f |\n", n, dm.c_str(), fm.c_str(),
-                    100 * d1 / npx, 100 * d2 / npx, 100 * fl / npx, 100 * sf / npx, epe / npx,
-                    time_s / frames.size());
+        std::printf("| %d | %s | %s | %.2f | %.2f | %.2f | %.2f | %.3f | %.2f |\n", n, dm.c_str(),
+                    fm.c_str(), 100 * d1 / npx, 100 * d2 / npx, 100 * fl / npx, 100 * sf / npx,
+                    epe / npx, time_s / frames.size());
         std::fflush(stdout);
       }
   }
@@ -326,7 +348,8 @@ void Synth(const std::string& root) {
 int main(int argc, char** argv) {
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   std::string dir = FLAGS_shared_data;
-  if (dir.empty()) dir = std::getenv("DLF_SHARED_DATA") ? std::getenv("DLF_SHARED_DATA") : "../shared/data";
+  if (dir.empty())
+    dir = std::getenv("DLF_SHARED_DATA") ? std::getenv("DLF_SHARED_DATA") : "../shared/data";
   if (!FLAGS_methods.empty()) RealDensify(dir);
   if (!FLAGS_flows.empty()) RealFlow(dir);
   if (!FLAGS_synth_root.empty()) Synth(FLAGS_synth_root);

@@ -1,7 +1,8 @@
 // dlf-bench-network: speed and memory of the native DeepLiDARFlow forward pass (not a test).
 //
 //   dlf-bench-network [--weights FILE] [--height 384 --width 1216] [--threads 1,2] [--runs 7]
-//                     [--torch] [--python /usr/bin/python3] [--json benchmarks/results/network.json]
+//                     [--torch] [--python /usr/bin/python3] [--json
+//                     benchmarks/results/network.json]
 //
 // Without --weights, random weights of the authors' widths are used (timing does not depend on
 // the values). For each thread count: warm-up, then --runs timed forward passes (median),
@@ -9,10 +10,10 @@
 // in PyTorch (network/training/dlf_torch, CPU, channels_last, same thread count) is timed in a
 // Python subprocess between the native runs (interleaved), and the ratio torch/native reported.
 #include <dlf/core/file_util.h>
+#include <dlf/core/util.h>
 #include <dlf/network/deeplidarflow.h>
 #include <dlf/network/ops.h>
 #include <dlf/network/safetensors.h>
-#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
@@ -35,7 +36,8 @@ DEFINE_string(threads, "1,2", "comma-separated thread counts");
 DEFINE_int32(runs, 7, "timed runs per thread count");
 DEFINE_bool(torch, false, "also time the PyTorch graph (interleaved)");
 DEFINE_string(python, "/usr/bin/python3", "python with torch, for --torch");
-DEFINE_string(torch_script, "benchmarks/network_torch_peer.py", "the PyTorch peer script (run from the source root)");
+DEFINE_string(torch_script, "benchmarks/network_torch_peer.py",
+              "the PyTorch peer script (run from the source root)");
 DEFINE_string(json, "", "write the results as JSON to this file");
 DEFINE_bool(winograd, true, "allow oneDNN's Winograd kernel for the eligible 3x3 convolutions");
 
@@ -74,9 +76,11 @@ dlf::network::Weights RandomWeights() {
 std::vector<double> TorchRuns(const std::string& script, int threads, int runs) {
   std::ostringstream cmd;
   cmd << "OMP_NUM_THREADS=" << threads << " OPENBLAS_NUM_THREADS=1 "
-      << "MALLOC_MMAP_THRESHOLD_=33554432 MALLOC_TRIM_THRESHOLD_=17179869184 MALLOC_TOP_PAD_=268435456 " << FLAGS_python << " " << script
-      << " --threads " << threads << " --runs " << runs << " --height " << FLAGS_height << " --width "
-      << FLAGS_width << (FLAGS_weights.empty() ? "" : " --weights " + FLAGS_weights);
+      << "MALLOC_MMAP_THRESHOLD_=33554432 MALLOC_TRIM_THRESHOLD_=17179869184 "
+         "MALLOC_TOP_PAD_=268435456 "
+      << FLAGS_python << " " << script << " --threads " << threads << " --runs " << runs
+      << " --height " << FLAGS_height << " --width " << FLAGS_width
+      << (FLAGS_weights.empty() ? "" : " --weights " + FLAGS_weights);
   FILE* p = popen(cmd.str().c_str(), "r");
   std::vector<double> out;
   if (!p) return out;
@@ -120,9 +124,12 @@ int main(int argc, char** argv) {
   }
   const std::string script = FLAGS_torch_script;
   fast::SetUseWinograd(FLAGS_winograd);
-  nlohmann::json results = {{"height", FLAGS_height}, {"width", FLAGS_width}, {"onednn", fast::UsingOneDnn()},
+  nlohmann::json results = {{"height", FLAGS_height},
+                            {"width", FLAGS_width},
+                            {"onednn", fast::UsingOneDnn()},
                             {"winograd", fast::UsingWinograd()},
-                            {"runs", FLAGS_runs}, {"per_threads", nlohmann::json::array()}};
+                            {"runs", FLAGS_runs},
+                            {"per_threads", nlohmann::json::array()}};
   for (int threads : thread_counts) {
     NetworkOptions opt;
     opt.num_threads = threads;
@@ -151,10 +158,13 @@ int main(int argc, char** argv) {
         }
       }
     }
-    nlohmann::json jr = {{"threads", threads}, {"warmup_s", warm}, {"native_median_s", Median(native)},
-                         {"native_runs_s", native}, {"peak_rss_mb", PeakRssMb()}};
-    std::printf("threads %d: native median %.3f s (warm-up %.2f s), peak RSS %.0f MB\n", threads, Median(native), warm,
-                PeakRssMb());
+    nlohmann::json jr = {{"threads", threads},
+                         {"warmup_s", warm},
+                         {"native_median_s", Median(native)},
+                         {"native_runs_s", native},
+                         {"peak_rss_mb", PeakRssMb()}};
+    std::printf("threads %d: native median %.3f s (warm-up %.2f s), peak RSS %.0f MB\n", threads,
+                Median(native), warm, PeakRssMb());
     nlohmann::json jo = nlohmann::json::object();
     for (const auto& [k, v] : ops) {
       jo[k] = Median(v);
@@ -165,7 +175,8 @@ int main(int argc, char** argv) {
       jr["torch_median_s"] = Median(torch);
       jr["torch_runs_s"] = torch;
       jr["ratio_median"] = Median(ratios);
-      std::printf("    torch median %.3f s, median ratio torch/native %.2f\n", Median(torch), Median(ratios));
+      std::printf("    torch median %.3f s, median ratio torch/native %.2f\n", Median(torch),
+                  Median(ratios));
     }
     results["per_threads"].push_back(jr);
   }

@@ -64,7 +64,8 @@ int main(int argc, char** argv) {
     auto f = ds->Load(id, false);
     if (!f.ok()) Fail(f.message());
     if (f->lidar0.empty() || f->lidar1.empty()) Fail("frame " + id + " has no lidar_0/lidar_1");
-    const auto l0 = dlf::SparseDepth::FromRaster(f->lidar0), l1 = dlf::SparseDepth::FromRaster(f->lidar1);
+    const auto l0 = dlf::SparseDepth::FromRaster(f->lidar0),
+               l1 = dlf::SparseDepth::FromRaster(f->lidar1);
     auto conv = dlf::densify::EstimateMonoLidarFlow(f->image0, f->image1, l0, l1);
     if (!conv.ok()) Fail(conv.message());
     // Anchors densified as the pipeline does by default (PipelineOptions::anchor_densify).
@@ -97,14 +98,17 @@ int main(int argc, char** argv) {
     fj["width"] = f->image0.cols;
     fj["height"] = f->image0.rows;
     fj["median_s"] = Median(t);
-    std::printf("%s %dx%d: refine median %.2f s over %d runs\n", id.c_str(), f->image0.cols, f->image0.rows,
-                Median(t), FLAGS_runs);
+    std::printf("%s %dx%d: refine median %.2f s over %d runs\n", id.c_str(), f->image0.cols,
+                f->image0.rows, Median(t), FLAGS_runs);
     for (size_t l = 0; l < sum.levels.size(); ++l) {
       const auto& L = sum.levels[l];
-      std::printf("  level %d %dx%d: %d residual blocks, %d iterations, median %.2f s\n", L.level, L.width,
-                  L.height, L.residual_blocks, L.iterations, Median(per_level[l]));
-      fj["levels"].push_back({{"level", L.level}, {"width", L.width}, {"height", L.height},
-                              {"residual_blocks", L.residual_blocks}, {"iterations", L.iterations},
+      std::printf("  level %d %dx%d: %d residual blocks, %d iterations, median %.2f s\n", L.level,
+                  L.width, L.height, L.residual_blocks, L.iterations, Median(per_level[l]));
+      fj["levels"].push_back({{"level", L.level},
+                              {"width", L.width},
+                              {"height", L.height},
+                              {"residual_blocks", L.residual_blocks},
+                              {"iterations", L.iterations},
                               {"median_s", Median(per_level[l])}});
     }
     out["frames"].push_back(fj);
@@ -112,8 +116,10 @@ int main(int argc, char** argv) {
   }
   out["median_s"] = Median(totals);
   out["peak_rss_mb"] = PeakRssMb();
-  std::printf("median over frames %.2f s, process peak RSS %.0f MB (includes densification and the baseline)\n",
-              Median(totals), PeakRssMb());
+  std::printf(
+      "median over frames %.2f s, process peak RSS %.0f MB (includes densification and the "
+      "baseline)\n",
+      Median(totals), PeakRssMb());
   if (!FLAGS_json.empty()) {
     const dlf::Status s = dlf::WriteFileAtomically(FLAGS_json, out.dump(2) + "\n");
     if (!s.ok()) Fail(s.message());

@@ -63,20 +63,28 @@ int main(int argc, char** argv) {
     }
     times.push_back(s);
     cpu_times.push_back(cpu);
-    std::printf("seed %llu: %zu objects, wall %.4f s, cpu %.4f s\n", static_cast<unsigned long long>(seed),
-                f->objects.size(), s, cpu);
+    std::printf("seed %llu: %zu objects, wall %.4f s, cpu %.4f s\n",
+                static_cast<unsigned long long>(seed), f->objects.size(), s, cpu);
   }
   std::vector<double> sorted = times;
   std::sort(sorted.begin(), sorted.end());
   const size_t n = sorted.size();
   const double median = median_of(times), cpu_median = median_of(cpu_times);
-  std::printf("frame pair %dx%d, %d thread(s), %zu frames: median wall %.4f s (min %.4f, max %.4f), "
-              "median cpu %.4f s\n",
-              FLAGS_width, FLAGS_height, FLAGS_threads, n, median, sorted.front(), sorted.back(), cpu_median);
+  std::printf(
+      "frame pair %dx%d, %d thread(s), %zu frames: median wall %.4f s (min %.4f, max %.4f), "
+      "median cpu %.4f s\n",
+      FLAGS_width, FLAGS_height, FLAGS_threads, n, median, sorted.front(), sorted.back(),
+      cpu_median);
   if (!FLAGS_json.empty()) {
-    nlohmann::json j = {{"benchmark", "synth_frame_pair"}, {"width", FLAGS_width},  {"height", FLAGS_height},
-                        {"threads", FLAGS_threads},        {"frames", n},           {"median_s", median},
-                        {"min_s", sorted.front()},          {"max_s", sorted.back()}, {"times_s", times},
+    nlohmann::json j = {{"benchmark", "synth_frame_pair"},
+                        {"width", FLAGS_width},
+                        {"height", FLAGS_height},
+                        {"threads", FLAGS_threads},
+                        {"frames", n},
+                        {"median_s", median},
+                        {"min_s", sorted.front()},
+                        {"max_s", sorted.back()},
+                        {"times_s", times},
                         {"median_cpu_s", cpu_median}};
     std::ofstream(FLAGS_json) << j.dump(1) << "\n";
   }

@@ -14,12 +14,12 @@
 //   DIR/results.json every number (dense and sparse per method and density)
 #include <dlf/core/file_util.h>
 #include <dlf/core/metrics_report.h>
+#include <dlf/core/util.h>
 #include <dlf/densify/densify.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/synth/dataset_writer.h>
 #include <dlf/synth/generator.h>
-#include <dlf/core/util.h>
 
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
@@ -42,11 +42,14 @@ DEFINE_int32(main_density, 5000, "density of the main and sparse tables (must be
 DEFINE_string(methods, "all", "methods (see dlf-run --methods)");
 DEFINE_int32(threads, 2, "threads");
 DEFINE_int32(levels, 3, "refinement pyramid levels");
-DEFINE_string(lidar_pattern, "uniform", "LiDAR pattern of the generated frames: uniform, scan or raycast");
-DEFINE_bool(scene_model, true, "refinement: static background and rigid objects (RefinementOptions::scene_model)");
+DEFINE_string(lidar_pattern, "uniform",
+              "LiDAR pattern of the generated frames: uniform, scan or raycast");
+DEFINE_bool(scene_model, true,
+            "refinement: static background and rigid objects (RefinementOptions::scene_model)");
 DEFINE_bool(rigid_objects, true, "refinement: fit moving segments as rigid bodies");
 DEFINE_bool(solve_motions, true, "refinement: refine the motions in the solve");
-DEFINE_double(static_explained_scale, 1.0, "refinement: RefinementOptions::static_explained_scale (0 = off)");
+DEFINE_double(static_explained_scale, 1.0,
+              "refinement: RefinementOptions::static_explained_scale (0 = off)");
 DEFINE_string(densify, "epic", "densifier of the conventional baseline (see dlf-run --densify)");
 DEFINE_string(anchor_densify, "dtnc", "densifier of the refinement's LiDAR anchors");
 DEFINE_string(flow, "dis_medium", "optical flow of the conventional baseline (see dlf-run --flow)");
@@ -71,14 +74,18 @@ const cv::Scalar kColours[] = {{200, 80, 0}, {0, 140, 255}, {40, 160, 40}, {60, 
 void DrawChart(cv::Mat& img, cv::Rect area, const std::string& title, const std::string& ylabel,
                const std::vector<int>& densities, const std::vector<std::vector<double>>& series,
                const std::vector<Method>& methods) {
-  const int left = area.x + 70, right = area.x + area.width - 20, top = area.y + 40, bottom = area.y + area.height - 60;
+  const int left = area.x + 70, right = area.x + area.width - 20, top = area.y + 40,
+            bottom = area.y + area.height - 60;
   double ymax = 0;
   for (const auto& s : series)
     for (double v : s)
       if (std::isfinite(v)) ymax = std::max(ymax, v);
   ymax = ymax > 0 ? ymax * 1.1 : 1;
   const double lx0 = std::log10(densities.front()), lx1 = std::log10(densities.back());
-  auto px = [&](double d) { return left + static_cast<int>((std::log10(d) - lx0) / std::max(1e-9, lx1 - lx0) * (right - left)); };
+  auto px = [&](double d) {
+    return left +
+           static_cast<int>((std::log10(d) - lx0) / std::max(1e-9, lx1 - lx0) * (right - left));
+  };
   auto py = [&](double v) { return bottom - static_cast<int>(v / ymax * (bottom - top)); };
   const cv::Scalar black(0, 0, 0), grey(210, 210, 210);
   const int font = cv::FONT_HERSHEY_SIMPLEX;
@@ -92,13 +99,15 @@ void DrawChart(cv::Mat& img, cv::Rect area, const std::string& title, const std:
   for (int d : densities) {  // x ticks
     cv::line(img, {px(d), bottom}, {px(d), bottom + 5}, black, 1);
     const std::string t = std::to_string(d);
-    cv::putText(img, t, {px(d) - 4 * static_cast<int>(t.size()), bottom + 20}, font, 0.4, black, 1, cv::LINE_AA);
+    cv::putText(img, t, {px(d) - 4 * static_cast<int>(t.size()), bottom + 20}, font, 0.4, black, 1,
+                cv::LINE_AA);
   }
   cv::line(img, {left, bottom}, {right, bottom}, black, 1);
   cv::line(img, {left, top}, {left, bottom}, black, 1);
-  cv::putText(img, title, {(left + right) / 2 - 110, area.y + 22}, font, 0.6, black, 1, cv::LINE_AA);
-  cv::putText(img, "LiDAR points per frame (log scale)", {(left + right) / 2 - 130, bottom + 45}, font, 0.45, black, 1,
+  cv::putText(img, title, {(left + right) / 2 - 110, area.y + 22}, font, 0.6, black, 1,
               cv::LINE_AA);
+  cv::putText(img, "LiDAR points per frame (log scale)", {(left + right) / 2 - 130, bottom + 45},
+              font, 0.45, black, 1, cv::LINE_AA);
   cv::putText(img, ylabel, {area.x + 8, top - 12}, font, 0.45, black, 1, cv::LINE_AA);
   for (size_t m = 0; m < series.size(); ++m) {
     std::vector<cv::Point> pts;
@@ -131,7 +140,9 @@ std::string BaselineRow(const dlf::EvaluationReport& r) {
     row += dlf::pipeline::FormatNumber(r.occ[m][dlf::Region::kAll].OutlierPercent(), 2);
     row += " |";
   }
-  return row + " " + dlf::pipeline::FormatNumber(r.occ[dlf::Metric::kSF][dlf::Region::kAll].Epe(), 3) + " | - |\n";
+  return row + " " +
+         dlf::pipeline::FormatNumber(r.occ[dlf::Metric::kSF][dlf::Region::kAll].Epe(), 3) +
+         " | - |\n";
 }
 
 using dlf::Now;
@@ -147,7 +158,8 @@ int main(int argc, char** argv) {
     while (std::getline(ss, s, ',')) densities.push_back(std::stoi(s));
   }
   std::sort(densities.begin(), densities.end());
-  if (densities.empty() || std::find(densities.begin(), densities.end(), FLAGS_main_density) == densities.end())
+  if (densities.empty() ||
+      std::find(densities.begin(), densities.end(), FLAGS_main_density) == densities.end())
     Fail("--main_density must be one of --densities");
   dlf::pipeline::PipelineOptions po;
   auto methods = dlf::pipeline::ParseMethods(FLAGS_methods);
@@ -210,16 +222,18 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "density %d frame %d: %.1f s\n", densities[k], i, Now() - t0);
     }
   }
-  const size_t main_k = std::find(densities.begin(), densities.end(), FLAGS_main_density) - densities.begin();
+  const size_t main_k =
+      std::find(densities.begin(), densities.end(), FLAGS_main_density) - densities.begin();
   std::string md;
   char head[256];
   std::snprintf(head, sizeof head, "Synthetic %s split, frames %d-%d at %dx%d, model %s.\n\n",
-                dlf::synth::SplitName(*split), FLAGS_first_frame, FLAGS_first_frame + FLAGS_frames - 1, FLAGS_width,
-                FLAGS_height, (*pipe)->model_path().empty() ? "(none)" : (*pipe)->model_path().c_str());
+                dlf::synth::SplitName(*split), FLAGS_first_frame,
+                FLAGS_first_frame + FLAGS_frames - 1, FLAGS_width, FLAGS_height,
+                (*pipe)->model_path().empty() ? "(none)" : (*pipe)->model_path().c_str());
   md += head;
   md += "### Methods at " + std::to_string(FLAGS_main_density) +
-        " LiDAR points (outliers % over all pixels, occ; SF-EPE px; time s per frame)\n\n" + evals[main_k].DenseTable() +
-        BaselineRow(baseline[main_k].Report());
+        " LiDAR points (outliers % over all pixels, occ; SF-EPE px; time s per frame)\n\n" +
+        evals[main_k].DenseTable() + BaselineRow(baseline[main_k].Report());
   std::vector<std::vector<double>> sf(po.methods.size()), epe(po.methods.size());
   for (const char* what : {"SF %", "SF-EPE px"}) {
     md += std::string("\n### LiDAR density sweep: ") + what + "\n\n| method |";
@@ -248,30 +262,36 @@ int main(int argc, char** argv) {
     for (size_t k = 0; k < densities.size(); ++k) {
       const auto& c = baseline[k].Report().occ[dlf::Metric::kSF][dlf::Region::kAll];
       md += ' ';
-      md += what[3] == '%' ? dlf::pipeline::FormatNumber(c.OutlierPercent(), 2) : dlf::pipeline::FormatNumber(c.Epe(), 3);
+      md += what[3] == '%' ? dlf::pipeline::FormatNumber(c.OutlierPercent(), 2)
+                           : dlf::pipeline::FormatNumber(c.Epe(), 3);
       md += " |";
     }
     md += "\n";
   }
-  md += "\n### Sparse evaluation at the LiDAR points of frame t (" + std::to_string(FLAGS_main_density) +
-        " points; Fl-EPE px, Fl %, SF-EPE-3D m, SF-3D %: > 0.3 m and > 10 %)\n\n" + evals[main_k].SparseTable();
+  md += "\n### Sparse evaluation at the LiDAR points of frame t (" +
+        std::to_string(FLAGS_main_density) +
+        " points; Fl-EPE px, Fl %, SF-EPE-3D m, SF-3D %: > 0.3 m and > 10 %)\n\n" +
+        evals[main_k].SparseTable();
   Check(dlf::WriteFileAtomically(FLAGS_out + "/tables.md", md));
   nlohmann::json j;
   for (size_t k = 0; k < densities.size(); ++k) {
     j[std::to_string(densities[k])] = nlohmann::json::parse(evals[k].ToJsonText());
-    j[std::to_string(densities[k])]["zero_flow_nn_lidar"]["dense"] = nlohmann::json::parse(dlf::ToJson(baseline[k].Report()));
+    j[std::to_string(densities[k])]["zero_flow_nn_lidar"]["dense"] =
+        nlohmann::json::parse(dlf::ToJson(baseline[k].Report()));
   }
   Check(dlf::WriteFileAtomically(FLAGS_out + "/results.json", j.dump(1) + "\n"));
 
   cv::Mat plot(440, 1100, CV_8UC3, cv::Scalar(255, 255, 255));
-  DrawChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", "SF %", densities, sf, po.methods);
-  DrawChart(plot, {550, 0, 550, 380}, "SF-EPE vs LiDAR density", "SF-EPE px", densities, epe, po.methods);
+  DrawChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", "SF %", densities, sf,
+            po.methods);
+  DrawChart(plot, {550, 0, 550, 380}, "SF-EPE vs LiDAR density", "SF-EPE px", densities, epe,
+            po.methods);
   for (size_t m = 0; m < po.methods.size(); ++m) {  // legend
     const int x = 80 + static_cast<int>(m) * 250;
     const cv::Scalar c = kColours[static_cast<int>(po.methods[m]) % 4];
     cv::line(plot, {x, 412}, {x + 30, 412}, c, 2, cv::LINE_AA);
-    cv::putText(plot, dlf::pipeline::MethodLabel(po.methods[m]), {x + 38, 417}, cv::FONT_HERSHEY_SIMPLEX, 0.45,
-                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    cv::putText(plot, dlf::pipeline::MethodLabel(po.methods[m]), {x + 38, 417},
+                cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
   }
   Check(dlf::WriteImageAtomically(FLAGS_out + "/sweep.png", plot));
   std::printf("%s", md.c_str());

@@ -15,8 +15,9 @@ int main(int argc, char** argv) {
   // on that time's own image grid.
   auto sf = (*net)->Estimate(f.image0, f.image1, f.lidar0.ToRaster(), f.lidar1.ToRaster());
   example::Check(sf.status());
-  std::printf("scene flow %dx%d: u(48,160) = %.2f px, d0(48,160) = %.2f px (truth %.2f)\n", sf->width(),
-              sf->height(), sf->u.at<float>(48, 160), sf->d0.at<float>(48, 160), f.gt.d0.at<float>(48, 160));
+  std::printf("scene flow %dx%d: u(48,160) = %.2f px, d0(48,160) = %.2f px (truth %.2f)\n",
+              sf->width(), sf->height(), sf->u.at<float>(48, 160), sf->d0.at<float>(48, 160),
+              f.gt.d0.at<float>(48, 160));
   example::Check(dlf::WriteKittiFlow(work + "/flow_000000_10.png", sf->u, sf->v));
   example::Check(dlf::WriteKittiDisparity(work + "/disp_0_000000_10.png", sf->d0));
   example::Check(dlf::WriteKittiDisparity(work + "/disp_1_000000_10.png", sf->d1));

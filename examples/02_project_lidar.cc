@@ -16,11 +16,11 @@ int main(int argc, char** argv) {
     scan.push_back({float(v.x()), float(v.y()), float(v.z()), 1.0f});
   }
   dlf::calib::ProjectionSummary summary;
-  auto depth = dlf::calib::ProjectScan(scan, f.camera, f.camera_from_velodyne, f.image0.cols, f.image0.rows, {},
-                                       &summary);
+  auto depth = dlf::calib::ProjectScan(scan, f.camera, f.camera_from_velodyne, f.image0.cols,
+                                       f.image0.rows, {}, &summary);
   example::Check(depth.status());
-  std::printf("scan of %zu points: %zu kept, %zu behind, %zu outside, %zu occluded\n", summary.input,
-              summary.kept, summary.behind, summary.outside, summary.occluded);
+  std::printf("scan of %zu points: %zu kept, %zu behind, %zu outside, %zu occluded\n",
+              summary.input, summary.kept, summary.behind, summary.outside, summary.occluded);
   // Each projected point lands on the pixel it was sampled from, with its disparity.
   double max_err = 0;
   for (const dlf::LidarPoint& p : depth->points) {
@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   }
   std::printf("largest disparity difference to the ground truth: %.4f px\n", max_err);
   example::Check(dlf::WriteKittiDisparity(work + "/lidar_0_000000_10.png", depth->ToRaster()));
-  example::Check(dlf::WritePanel(work + "/lidar_overlay.png", dlf::DrawLidarPoints(f.image0, *depth)));
+  example::Check(
+      dlf::WritePanel(work + "/lidar_overlay.png", dlf::DrawLidarPoints(f.image0, *depth)));
   return max_err < 0.05 ? 0 : 1;
 }

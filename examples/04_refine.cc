@@ -34,7 +34,8 @@ int main(int argc, char** argv) {
 
   dlf::GroundTruth gt;
   gt.occ = f.gt;
-  for (auto [name, sf] : {std::pair{"initial", &init->scene_flow}, std::pair{"refined", &*refined}}) {
+  for (auto [name, sf] :
+       {std::pair{"initial", &init->scene_flow}, std::pair{"refined", &*refined}}) {
     dlf::SceneFlowEvaluator ev;
     example::Check(ev.AddFrame("000000", *sf, gt));
     const auto r = ev.Report();

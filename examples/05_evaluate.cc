@@ -23,8 +23,9 @@ int main(int argc, char** argv) {
   auto sparse = dlf::CountSparseErrors(est->scene_flow, est->scene_flow, f.gt, f.lidar0, cam);
   example::Check(sparse.status());
   std::printf("at the %lld LiDAR points: Fl-EPE %.3f px, SF-EPE-3D %.3f m, SF-3D %.2f %%\n",
-              static_cast<long long>(sparse->points), (*sparse)[dlf::Metric::kFl].Epe(), sparse->sf3d.Epe(),
-              sparse->sf3d.OutlierPercent());
-  example::Check(dlf::WritePanel(work + "/sf_error.png", dlf::SceneFlowErrorImage(est->scene_flow, f.gt, f.Noc())));
+              static_cast<long long>(sparse->points), (*sparse)[dlf::Metric::kFl].Epe(),
+              sparse->sf3d.Epe(), sparse->sf3d.OutlierPercent());
+  example::Check(dlf::WritePanel(work + "/sf_error.png",
+                                 dlf::SceneFlowErrorImage(est->scene_flow, f.gt, f.Noc())));
   return 0;
 }

@@ -15,6 +15,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string cam = dlf::fuzz::WriteScratch("cam", ".txt", data, n0);
   const std::string velo = dlf::fuzz::WriteScratch("velo", ".txt", second, n1);
   (void)dlf::calib::ReadKittiCalibration(cam, velo);
-  (void)dlf::calib::ReadKittiCalibrationSingleFile(dlf::fuzz::WriteScratch("single", ".txt", data, size));
+  (void)dlf::calib::ReadKittiCalibrationSingleFile(
+      dlf::fuzz::WriteScratch("single", ".txt", data, size));
   return 0;
 }

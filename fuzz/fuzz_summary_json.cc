@@ -5,6 +5,7 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  for (dlf::pipeline::Method m : dlf::pipeline::AllMethods()) (void)dlf::pipeline::SummaryMethodSeconds(text, m);
+  for (dlf::pipeline::Method m : dlf::pipeline::AllMethods())
+    (void)dlf::pipeline::SummaryMethodSeconds(text, m);
   return 0;
 }

@@ -15,7 +15,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const uint8_t* shard = split == data + size ? data + size : split + 4;
   const std::string prefix = dlf::fuzz::ScratchPath("tf", "");
   dlf::fuzz::WriteScratch("tf", ".index", data, n_index);
-  dlf::fuzz::WriteScratch("tf", ".data-00000-of-00001", shard, static_cast<size_t>(data + size - shard));
+  dlf::fuzz::WriteScratch("tf", ".data-00000-of-00001", shard,
+                          static_cast<size_t>(data + size - shard));
   auto bundle = dlf::network::TfBundle::Open(prefix);
   if (!bundle.ok()) return 0;
   for (const auto& t : bundle->tensors()) {

@@ -15,7 +15,8 @@ inline std::string ScratchPath(const char* tag, const char* ext) {
   return dir + "/dlf_fuzz_" + tag + "_" + std::to_string(getpid()) + ext;
 }
 
-inline std::string WriteScratch(const char* tag, const char* ext, const uint8_t* data, size_t size) {
+inline std::string WriteScratch(const char* tag, const char* ext, const uint8_t* data,
+                                size_t size) {
   const std::string path = ScratchPath(tag, ext);
   if (std::FILE* f = std::fopen(path.c_str(), "wb")) {
     if (size > 0) std::fwrite(data, 1, size, f);

@@ -64,7 +64,8 @@ py::array_t<float> ToNumpy(const cv::Mat& m) {
   if (c > 1) shape.push_back(c);
   py::array_t<float> out(shape);
   for (int r = 0; r < m.rows; ++r)
-    std::memcpy(out.mutable_data() + static_cast<size_t>(r) * m.cols * c, m.ptr<float>(r), sizeof(float) * m.cols * c);
+    std::memcpy(out.mutable_data() + static_cast<size_t>(r) * m.cols * c, m.ptr<float>(r),
+                sizeof(float) * m.cols * c);
   return out;
 }
 
@@ -72,7 +73,8 @@ py::array_t<uint8_t> ImageToNumpy(const cv::Mat& rgb) {
   CV_Assert(rgb.type() == CV_8UC3);
   py::array_t<uint8_t> out(std::vector<py::ssize_t>{rgb.rows, rgb.cols, 3});
   for (int r = 0; r < rgb.rows; ++r)
-    std::memcpy(out.mutable_data() + static_cast<size_t>(r) * rgb.cols * 3, rgb.ptr<uint8_t>(r), 3 * rgb.cols);
+    std::memcpy(out.mutable_data() + static_cast<size_t>(r) * rgb.cols * 3, rgb.ptr<uint8_t>(r),
+                3 * rgb.cols);
   return out;
 }
 
@@ -84,7 +86,9 @@ py::array_t<float> FlowToNumpy(const cv::Mat& u, const cv::Mat& v) {
 
 // A CV_32FC1 copy of an H x W float array; `what` names it in errors.
 cv::Mat PlaneFromNumpy(const FloatArray& a, const char* what) {
-  if (a.ndim() != 2) Raise(std::string(what) + ": expected an H x W array, got " + std::to_string(a.ndim()) + " dimensions");
+  if (a.ndim() != 2)
+    Raise(std::string(what) + ": expected an H x W array, got " + std::to_string(a.ndim()) +
+          " dimensions");
   cv::Mat m(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_32FC1);
   std::memcpy(m.data, a.data(), sizeof(float) * m.total());
   return m;
@@ -92,7 +96,8 @@ cv::Mat PlaneFromNumpy(const FloatArray& a, const char* what) {
 
 // u, v planes of an H x W x 2 float array.
 void FlowFromNumpy(const FloatArray& a, const char* what, cv::Mat* u, cv::Mat* v) {
-  if (a.ndim() != 3 || a.shape(2) != 2) Raise(std::string(what) + ": expected an H x W x 2 array (u, v)");
+  if (a.ndim() != 3 || a.shape(2) != 2)
+    Raise(std::string(what) + ": expected an H x W x 2 array (u, v)");
   cv::Mat uv(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_32FC2);
   std::memcpy(uv.data, a.data(), sizeof(float) * 2 * uv.total());
   std::vector<cv::Mat> p;
@@ -102,26 +107,31 @@ void FlowFromNumpy(const FloatArray& a, const char* what, cv::Mat* u, cv::Mat* v
 }
 
 // An RGB CV_8UC3 copy of an H x W x 3 uint8 array in `order`.
-cv::Mat ImageFromNumpy(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& a, const std::string& order,
-                       const char* what) {
-  if (a.ndim() != 3 || a.shape(2) != 3) Raise(std::string(what) + ": expected an H x W x 3 uint8 image");
+cv::Mat ImageFromNumpy(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& a,
+                       const std::string& order, const char* what) {
+  if (a.ndim() != 3 || a.shape(2) != 3)
+    Raise(std::string(what) + ": expected an H x W x 3 uint8 image");
   cv::Mat m(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_8UC3);
   std::memcpy(m.data, a.data(), 3 * m.total());
-  if (order == "bgr") cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
-  else if (order != "rgb") Raise("channel_order must be 'rgb' or 'bgr', got '" + order + "'");
+  if (order == "bgr")
+    cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
+  else if (order != "rgb")
+    Raise("channel_order must be 'rgb' or 'bgr', got '" + order + "'");
   return m;
 }
 
 std::vector<Eigen::Vector3d> ScanFromNumpy(const DoubleArray& a, const char* what) {
   if (a.ndim() != 2 || (a.shape(1) != 3 && a.shape(1) != 4))
-    Raise(std::string(what) + ": expected an N x 3 (or N x 4 with reflectance) array of LiDAR points");
+    Raise(std::string(what) +
+          ": expected an N x 3 (or N x 4 with reflectance) array of LiDAR points");
   std::vector<Eigen::Vector3d> pts(static_cast<size_t>(a.shape(0)));
   const auto u = a.unchecked<2>();
   for (py::ssize_t i = 0; i < a.shape(0); ++i) pts[i] = {u(i, 0), u(i, 1), u(i, 2)};
   return pts;
 }
 
-dlf::SceneFlow SceneFlowFromArrays(const FloatArray& flow, const FloatArray& d0, const FloatArray& d1, const char* what) {
+dlf::SceneFlow SceneFlowFromArrays(const FloatArray& flow, const FloatArray& d0,
+                                   const FloatArray& d1, const char* what) {
   dlf::SceneFlow s;
   FlowFromNumpy(flow, what, &s.u, &s.v);
   s.d0 = PlaneFromNumpy(d0, what);
@@ -133,14 +143,16 @@ dlf::SceneFlow SceneFlowFromArrays(const FloatArray& flow, const FloatArray& d0,
 
 // ego_motion (4 x 4 float64 camera_t1_from_camera_t, or None), static_mask (H x W uint8, 255 =
 // static, or None), confidence (H x W float32 in [0, 1], or None).
-void AddEstimateExtras(const std::optional<dlf::refinement::EgoMotion>& ego, const cv::Mat& static_mask,
-                       const cv::Mat& confidence, py::dict* d) {
+void AddEstimateExtras(const std::optional<dlf::refinement::EgoMotion>& ego,
+                       const cv::Mat& static_mask, const cv::Mat& confidence, py::dict* d) {
   if (ego) {
     py::array_t<double> t(std::vector<py::ssize_t>{4, 4});
     auto u = t.mutable_unchecked<2>();
     for (int r = 0; r < 4; ++r)
       for (int c = 0; c < 4; ++c)
-        u(r, c) = r < 3 && c < 3 ? ego->rotation(r, c) : r < 3 ? ego->translation(r) : (c == 3 ? 1.0 : 0.0);
+        u(r, c) = r < 3 && c < 3 ? ego->rotation(r, c)
+                  : r < 3        ? ego->translation(r)
+                                 : (c == 3 ? 1.0 : 0.0);
     (*d)["ego_motion"] = t;
   } else {
     (*d)["ego_motion"] = py::none();
@@ -148,19 +160,20 @@ void AddEstimateExtras(const std::optional<dlf::refinement::EgoMotion>& ego, con
   if (!static_mask.empty()) {
     py::array_t<uint8_t> m(std::vector<py::ssize_t>{static_mask.rows, static_mask.cols});
     for (int r = 0; r < static_mask.rows; ++r)
-      std::memcpy(m.mutable_data() + static_cast<size_t>(r) * static_mask.cols, static_mask.ptr<uint8_t>(r),
-                  static_mask.cols);
+      std::memcpy(m.mutable_data() + static_cast<size_t>(r) * static_mask.cols,
+                  static_mask.ptr<uint8_t>(r), static_mask.cols);
     (*d)["static_mask"] = m;
   } else {
     (*d)["static_mask"] = py::none();
   }
-  (*d)["confidence"] = confidence.empty() ? py::object(py::none()) : py::object(ToNumpy(confidence));
+  (*d)["confidence"] =
+      confidence.empty() ? py::object(py::none()) : py::object(ToNumpy(confidence));
 }
 
 class Estimator {
  public:
-  Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods, const std::string& model,
-            int threads) {
+  Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods,
+            const std::string& model, int threads) {
     dlf::pipeline::SceneFlowEstimator::Config config;
     std::string list;
     for (const std::string& m : methods) list += (list.empty() ? "" : ",") + m;
@@ -173,12 +186,15 @@ class Estimator {
 
   py::dict Estimate(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image0,
                     const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image1,
-                    const DoubleArray& scan0, const DoubleArray& scan1, const std::string& channel_order) {
+                    const DoubleArray& scan0, const DoubleArray& scan1,
+                    const std::string& channel_order) {
     if (channel_order != "rgb" && channel_order != "bgr")
       Raise("channel_order must be 'rgb' or 'bgr', got '" + channel_order + "'");
-    const dlf::pipeline::ChannelOrder order =
-        channel_order == "bgr" ? dlf::pipeline::ChannelOrder::kBgr : dlf::pipeline::ChannelOrder::kRgb;
-    const cv::Mat i0 = ImageFromNumpy(image0, "rgb", "image0"), i1 = ImageFromNumpy(image1, "rgb", "image1");
+    const dlf::pipeline::ChannelOrder order = channel_order == "bgr"
+                                                  ? dlf::pipeline::ChannelOrder::kBgr
+                                                  : dlf::pipeline::ChannelOrder::kRgb;
+    const cv::Mat i0 = ImageFromNumpy(image0, "rgb", "image0"),
+                  i1 = ImageFromNumpy(image1, "rgb", "image1");
     const auto s0 = ScanFromNumpy(scan0, "scan0"), s1 = ScanFromNumpy(scan1, "scan1");
     dlf::pipeline::MappingResult r;
     {
@@ -323,8 +339,9 @@ class PyPipeline {
   std::unique_ptr<dlf::pipeline::Pipeline> impl_;
 };
 
-py::dict Evaluate(const FloatArray& flow, const FloatArray& d0, const FloatArray& d1, const FloatArray& gt_flow,
-                  const FloatArray& gt_d0, const FloatArray& gt_d1, bool interpolate_background) {
+py::dict Evaluate(const FloatArray& flow, const FloatArray& d0, const FloatArray& d1,
+                  const FloatArray& gt_flow, const FloatArray& gt_d0, const FloatArray& gt_d1,
+                  bool interpolate_background) {
   dlf::GroundTruth gt;
   gt.occ = SceneFlowFromArrays(gt_flow, gt_d0, gt_d1, "ground truth");
   const dlf::SceneFlow est = SceneFlowFromArrays(flow, d0, d1, "estimate");
@@ -349,15 +366,18 @@ PYBIND11_MODULE(deeplidarflow, m) {
   m.doc() = "DeepLiDARFlow-native: dense scene flow from a monocular camera and sparse LiDAR";
   m.attr("__version__") = DLF_VERSION;
 
-  py::class_<dlf::pipeline::RigCalibration>(m, "Rig", "Camera intrinsics (pixels), virtual baseline (m) and LiDAR mount")
-      .def(py::init([](double fx, double fy, double cx, double cy, double baseline, const DoubleArray& camera_from_lidar) {
+  py::class_<dlf::pipeline::RigCalibration>(
+      m, "Rig", "Camera intrinsics (pixels), virtual baseline (m) and LiDAR mount")
+      .def(py::init([](double fx, double fy, double cx, double cy, double baseline,
+                       const DoubleArray& camera_from_lidar) {
              dlf::pipeline::RigCalibration rig;
              rig.camera.fx = fx;
              rig.camera.fy = fy;
              rig.camera.cx = cx;
              rig.camera.cy = cy;
              rig.camera.baseline = baseline;
-             if (camera_from_lidar.ndim() != 2 || camera_from_lidar.shape(0) != 4 || camera_from_lidar.shape(1) != 4)
+             if (camera_from_lidar.ndim() != 2 || camera_from_lidar.shape(0) != 4 ||
+                 camera_from_lidar.shape(1) != 4)
                Raise("camera_from_lidar: expected a 4 x 4 array");
              const auto t = camera_from_lidar.unchecked<2>();
              for (int r = 0; r < 4; ++r)
@@ -365,62 +385,89 @@ PYBIND11_MODULE(deeplidarflow, m) {
              Check(rig.Validate());
              return rig;
            }),
-           py::arg("fx"), py::arg("fy"), py::arg("cx"), py::arg("cy"), py::arg("baseline"), py::arg("camera_from_lidar"))
-      .def_property_readonly("fx", [](const dlf::pipeline::RigCalibration& r) { return r.camera.fx; })
-      .def_property_readonly("fy", [](const dlf::pipeline::RigCalibration& r) { return r.camera.fy; })
-      .def_property_readonly("cx", [](const dlf::pipeline::RigCalibration& r) { return r.camera.cx; })
-      .def_property_readonly("cy", [](const dlf::pipeline::RigCalibration& r) { return r.camera.cy; })
-      .def_property_readonly("baseline", [](const dlf::pipeline::RigCalibration& r) { return r.camera.baseline; });
+           py::arg("fx"), py::arg("fy"), py::arg("cx"), py::arg("cy"), py::arg("baseline"),
+           py::arg("camera_from_lidar"))
+      .def_property_readonly("fx",
+                             [](const dlf::pipeline::RigCalibration& r) { return r.camera.fx; })
+      .def_property_readonly("fy",
+                             [](const dlf::pipeline::RigCalibration& r) { return r.camera.fy; })
+      .def_property_readonly("cx",
+                             [](const dlf::pipeline::RigCalibration& r) { return r.camera.cx; })
+      .def_property_readonly("cy",
+                             [](const dlf::pipeline::RigCalibration& r) { return r.camera.cy; })
+      .def_property_readonly(
+          "baseline", [](const dlf::pipeline::RigCalibration& r) { return r.camera.baseline; });
 
-  py::class_<Estimator>(m, "SceneFlowEstimator",
-                        "Loads the model once; estimate() runs every selected method on one frame pair")
-      .def(py::init<const dlf::pipeline::RigCalibration&, const std::vector<std::string>&, const std::string&, int>(),
-           py::arg("rig"), py::arg("methods") = std::vector<std::string>{"all"}, py::arg("model") = "",
-           py::arg("threads") = 2)
-      .def("estimate", &Estimator::Estimate, py::arg("image0"), py::arg("image1"), py::arg("scan0"), py::arg("scan1"),
-           py::arg("channel_order") = "rgb",
-           "Returns {method: {flow HxWx2, d0 HxW, d1 HxW, points HxWx3, motion HxWx3, point_motion Nx3 "
-           "(camera frame of t, m; NaN where not valid), point_valid N, point_pixel Nx2 (x, y; -1 outside), "
-           "seconds, ego_motion (4x4 camera_t1_from_camera_t of the refined methods, else None), "
-           "static_mask (HxW uint8, 255 = static, with the scene model, else None), confidence (HxW "
-           "float32 d0 confidence of the conventional method, else None)}}");
+  py::class_<Estimator>(
+      m, "SceneFlowEstimator",
+      "Loads the model once; estimate() runs every selected method on one frame pair")
+      .def(py::init<const dlf::pipeline::RigCalibration&, const std::vector<std::string>&,
+                    const std::string&, int>(),
+           py::arg("rig"), py::arg("methods") = std::vector<std::string>{"all"},
+           py::arg("model") = "", py::arg("threads") = 2)
+      .def(
+          "estimate", &Estimator::Estimate, py::arg("image0"), py::arg("image1"), py::arg("scan0"),
+          py::arg("scan1"), py::arg("channel_order") = "rgb",
+          "Returns {method: {flow HxWx2, d0 HxW, d1 HxW, points HxWx3, motion HxWx3, point_motion "
+          "Nx3 "
+          "(camera frame of t, m; NaN where not valid), point_valid N, point_pixel Nx2 (x, y; -1 "
+          "outside), "
+          "seconds, ego_motion (4x4 camera_t1_from_camera_t of the refined methods, else None), "
+          "static_mask (HxW uint8, 255 = static, with the scene model, else None), confidence (HxW "
+          "float32 d0 confidence of the conventional method, else None)}}");
 
-  py::class_<PyFrameSource>(m, "FrameSource",
-                            "Frame pairs of a dataset root, a KITTI raw drive or a rig folder (give exactly one)")
-      .def(py::init<const std::string&, const std::string&, const std::string&, const std::string&, const std::string&>(),
-           py::arg("root") = "", py::arg("kitti_raw") = "", py::arg("rig") = "", py::arg("images") = "",
-           py::arg("scans") = "")
+  py::class_<PyFrameSource>(
+      m, "FrameSource",
+      "Frame pairs of a dataset root, a KITTI raw drive or a rig folder (give exactly one)")
+      .def(py::init<const std::string&, const std::string&, const std::string&, const std::string&,
+                    const std::string&>(),
+           py::arg("root") = "", py::arg("kitti_raw") = "", py::arg("rig") = "",
+           py::arg("images") = "", py::arg("scans") = "")
       .def_property_readonly("ids", &PyFrameSource::ids, "ids of the frame pairs, sorted")
       .def("describe", &PyFrameSource::describe)
       .def("load", &PyFrameSource::Load, py::arg("id"),
-           "The frame as the pipeline sees it: {id, image0, image1 (HxWx3 uint8 RGB, undistorted), lidar0, "
-           "lidar1 (HxW float32 sparse disparity, NaN = no point), fx, fy, cx, cy, baseline, and gt_flow, "
+           "The frame as the pipeline sees it: {id, image0, image1 (HxWx3 uint8 RGB, undistorted), "
+           "lidar0, "
+           "lidar1 (HxW float32 sparse disparity, NaN = no point), fx, fy, cx, cy, baseline, and "
+           "gt_flow, "
            "gt_d0, gt_d1 when the source has ground truth}");
   py::class_<PyPipeline>(m, "Pipeline", "The pipeline with its model loaded once (sequence mode)")
       .def(py::init<const std::vector<std::string>&, const std::string&, int>(),
-           py::arg("methods") = std::vector<std::string>{"all"}, py::arg("model") = "", py::arg("threads") = 2)
-      .def_property_readonly("model", &PyPipeline::model, "the weights file in use (empty without a network method)")
+           py::arg("methods") = std::vector<std::string>{"all"}, py::arg("model") = "",
+           py::arg("threads") = 2)
+      .def_property_readonly("model", &PyPipeline::model,
+                             "the weights file in use (empty without a network method)")
       .def("process", &PyPipeline::Process, py::arg("source"), py::arg("id"),
-           "Runs frame `id` of `source`: {method: {flow HxWx2, d0, d1 HxW, points, motion HxWx3, seconds}}");
+           "Runs frame `id` of `source`: {method: {flow HxWx2, d0, d1 HxW, points, motion HxWx3, "
+           "seconds}}");
 
-  m.def("read_kitti_disparity", [](const std::string& p) { return ToNumpy(Unwrap(dlf::ReadKittiDisparity(p))); },
-        py::arg("path"), "KITTI 16-bit disparity PNG -> H x W float32 pixels, NaN = invalid");
-  m.def("read_kitti_flow",
-        [](const std::string& p) {
-          const auto f = Unwrap(dlf::ReadKittiFlow(p));
-          return FlowToNumpy(f.u, f.v);
-        },
-        py::arg("path"), "KITTI flow PNG -> H x W x 2 float32 (u, v) pixels, NaN = invalid");
-  m.def("write_kitti_disparity", [](const std::string& p, const FloatArray& d) { Check(dlf::WriteKittiDisparity(p, PlaneFromNumpy(d, "disparity"))); },
-        py::arg("path"), py::arg("disparity"));
-  m.def("write_kitti_flow",
-        [](const std::string& p, const FloatArray& f) {
-          cv::Mat u, v;
-          FlowFromNumpy(f, "flow", &u, &v);
-          Check(dlf::WriteKittiFlow(p, u, v));
-        },
-        py::arg("path"), py::arg("flow"));
-  m.def("evaluate", &Evaluate, py::arg("flow"), py::arg("d0"), py::arg("d1"), py::arg("gt_flow"), py::arg("gt_d0"),
-        py::arg("gt_d1"), py::arg("interpolate_background") = true,
-        "KITTI 2015 metrics of one frame: D1, D2, Fl, SF outlier % (3 px and 5 %) and their EPEs (px)");
+  m.def(
+      "read_kitti_disparity",
+      [](const std::string& p) { return ToNumpy(Unwrap(dlf::ReadKittiDisparity(p))); },
+      py::arg("path"), "KITTI 16-bit disparity PNG -> H x W float32 pixels, NaN = invalid");
+  m.def(
+      "read_kitti_flow",
+      [](const std::string& p) {
+        const auto f = Unwrap(dlf::ReadKittiFlow(p));
+        return FlowToNumpy(f.u, f.v);
+      },
+      py::arg("path"), "KITTI flow PNG -> H x W x 2 float32 (u, v) pixels, NaN = invalid");
+  m.def(
+      "write_kitti_disparity",
+      [](const std::string& p, const FloatArray& d) {
+        Check(dlf::WriteKittiDisparity(p, PlaneFromNumpy(d, "disparity")));
+      },
+      py::arg("path"), py::arg("disparity"));
+  m.def(
+      "write_kitti_flow",
+      [](const std::string& p, const FloatArray& f) {
+        cv::Mat u, v;
+        FlowFromNumpy(f, "flow", &u, &v);
+        Check(dlf::WriteKittiFlow(p, u, v));
+      },
+      py::arg("path"), py::arg("flow"));
+  m.def("evaluate", &Evaluate, py::arg("flow"), py::arg("d0"), py::arg("d1"), py::arg("gt_flow"),
+        py::arg("gt_d0"), py::arg("gt_d1"), py::arg("interpolate_background") = true,
+        "KITTI 2015 metrics of one frame: D1, D2, Fl, SF outlier % (3 px and 5 %) and their EPEs "
+        "(px)");
 }

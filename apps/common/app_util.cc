@@ -28,7 +28,8 @@ void ParseFlags(const char* tool, const char* usage, int* argc, char*** argv) {
   gflags::SetUsageMessage(usage);
   for (int i = 1; i < *argc; ++i) {
     const char* a = (*argv)[i];
-    if (std::strcmp(a, "--help") == 0 || std::strcmp(a, "-help") == 0 || std::strcmp(a, "--helpfull") == 0) {
+    if (std::strcmp(a, "--help") == 0 || std::strcmp(a, "-help") == 0 ||
+        std::strcmp(a, "--helpfull") == 0) {
       // Flags defined in files whose path contains the tool's name: its own .cc (the shared
       // pipeline flags are defined there too, by DLF_DEFINE_PIPELINE_FLAGS).
       gflags::ShowUsageWithFlagsRestrict((*argv)[0], (std::string(tool) + ".cc").c_str());
@@ -46,8 +47,10 @@ void Fail(const std::string& tool, const std::string& message) {
 namespace {
 const char* g_tool = "dlf";
 [[noreturn]] void OnTerminate() {
-  std::fprintf(stderr, "%s: error: unexpected failure in a worker thread (no result written for the current item)\n",
-               g_tool);
+  std::fprintf(
+      stderr,
+      "%s: error: unexpected failure in a worker thread (no result written for the current item)\n",
+      g_tool);
   std::fflush(stderr);
   _exit(1);
 }
@@ -69,7 +72,8 @@ int GuardedMain(const char* tool, int argc, char** argv, int (*body)(int, char**
   try {
     return body(argc, argv);
   } catch (const std::bad_alloc&) {
-    Fail(tool, "out of memory (the input is too large for this machine; see --help for the size limits)");
+    Fail(tool,
+         "out of memory (the input is too large for this machine; see --help for the size limits)");
   } catch (const cv::Exception& e) {
     Fail(tool, std::string("OpenCV failed: ") + e.what());
   } catch (const std::exception& e) {

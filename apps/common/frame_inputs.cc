@@ -8,7 +8,8 @@
 
 namespace dlf::apps {
 
-Result<SceneFlow> ReadKittiEstimate(const std::string& dir, const std::string& id, cv::Size expected) {
+Result<SceneFlow> ReadKittiEstimate(const std::string& dir, const std::string& id,
+                                    cv::Size expected) {
   const std::string name = "/" + id + "_10.png";
   auto flow = ReadKittiFlow(dir + "/flow" + name);
   if (!flow.ok()) return flow.status();
@@ -22,13 +23,15 @@ Result<SceneFlow> ReadKittiEstimate(const std::string& dir, const std::string& i
   const cv::Size want = expected.empty() ? s.u.size() : expected;
   for (const auto& [m, folder] : planes)
     if (m->size() != want)
-      return Status::Error(dir + folder + name + ": size " + std::to_string(m->cols) + "x" + std::to_string(m->rows) +
-                           " differs from " + std::to_string(want.width) + "x" + std::to_string(want.height));
+      return Status::Error(dir + folder + name + ": size " + std::to_string(m->cols) + "x" +
+                           std::to_string(m->rows) + " differs from " + std::to_string(want.width) +
+                           "x" + std::to_string(want.height));
   return s;
 }
 
 Status WriteKittiEstimate(const std::string& dir, const std::string& id, const SceneFlow& sf) {
-  for (const char* f : {"/flow", "/disp_0", "/disp_1"}) DLF_RETURN_IF_ERROR(MakeDirectories(dir + f));
+  for (const char* f : {"/flow", "/disp_0", "/disp_1"})
+    DLF_RETURN_IF_ERROR(MakeDirectories(dir + f));
   const std::string name = "/" + id + "_10.png";
   DLF_RETURN_IF_ERROR(WriteKittiFlow(dir + "/flow" + name, sf.u, sf.v));
   DLF_RETURN_IF_ERROR(WriteKittiDisparity(dir + "/disp_0" + name, sf.d0));

@@ -33,7 +33,8 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   o->refinement.num_threads = f.threads;
   o->refinement.levels = f.levels;
   // The module's default finest level (1: solve at half resolution) needs two levels.
-  if (f.levels >= 1) o->refinement.finest_level = std::min(o->refinement.finest_level, f.levels - 1);
+  if (f.levels >= 1)
+    o->refinement.finest_level = std::min(o->refinement.finest_level, f.levels - 1);
   o->refinement.use_ego_motion = f.ego_motion;
   o->refinement.scene_model = f.scene_model;
   o->refinement.time_budget_seconds = f.time_budget;
@@ -65,12 +66,15 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
 void WarnOutOfRange(const pipeline::FrameInput& input, const std::string& context) {
   for (int t = 0; t < 2; ++t)
     if (input.lidar_out_of_range[t] > 0)
-      std::fprintf(stderr, "warning: %s: %d LiDAR point(s) of time t%s outside the plausible depth range dropped\n",
-                   context.c_str(), input.lidar_out_of_range[t], t == 0 ? "" : "+1");
+      std::fprintf(
+          stderr,
+          "warning: %s: %d LiDAR point(s) of time t%s outside the plausible depth range dropped\n",
+          context.c_str(), input.lidar_out_of_range[t], t == 0 ? "" : "+1");
 }
 
 Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string& out,
-                const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt) {
+                const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator,
+                bool* has_gt) {
   const std::string ctx = "frame " + frame.id;
   auto input = pipeline::MakeFrameInput(frame);
   if (!input.ok()) return input.status().WithContext(ctx);
@@ -89,7 +93,8 @@ Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string&
   if (has_gt) *has_gt = gt != nullptr;
   if (evaluator != nullptr && gt != nullptr) {
     for (const pipeline::MethodEstimate& e : result->estimates) {
-      DLF_RETURN_IF_ERROR(evaluator->Add(e.method, frame.id, e.flow, *gt, input->lidar0, input->camera));
+      DLF_RETURN_IF_ERROR(
+          evaluator->Add(e.method, frame.id, e.flow, *gt, input->lidar0, input->camera));
       evaluator->AddTime(e.method, result->MethodTotalSeconds(e.method));
     }
   }
@@ -104,8 +109,9 @@ Status RunSourceFrame(pipeline::Pipeline& pipe, const FrameSource& source, const
   return RunFrame(pipe, *frame, out, output, evaluator, has_gt);
 }
 
-Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id, const std::string& out,
-                            pipeline::MethodEvaluator* evaluator, bool* has_gt) {
+Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
+                            const std::string& out, pipeline::MethodEvaluator* evaluator,
+                            bool* has_gt) {
   auto frame = source.Load(id, /*load_ground_truth=*/true);
   if (!frame.ok()) return frame.status();
   *has_gt = frame->gt.has_value();
@@ -128,12 +134,13 @@ Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id, co
   return Status::Ok();
 }
 
-Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodEvaluator& evaluator, int frames,
-                                 const std::string& basename) {
-  std::string md = "Dense evaluation over " + std::to_string(frames) +
-                   " frames (KITTI 2015 outliers > 3 px and > 5 %, all pixels with ground truth, occ):\n\n" +
-                   evaluator.DenseTable() + "\nSparse evaluation at the LiDAR points of frame t:\n\n" +
-                   evaluator.SparseTable();
+Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodEvaluator& evaluator,
+                                 int frames, const std::string& basename) {
+  std::string md =
+      "Dense evaluation over " + std::to_string(frames) +
+      " frames (KITTI 2015 outliers > 3 px and > 5 %, all pixels with ground truth, occ):\n\n" +
+      evaluator.DenseTable() + "\nSparse evaluation at the LiDAR points of frame t:\n\n" +
+      evaluator.SparseTable();
   DLF_RETURN_IF_ERROR(WriteFileAtomically(out + "/" + basename + ".md", md));
   DLF_RETURN_IF_ERROR(WriteFileAtomically(out + "/" + basename + ".json", evaluator.ToJsonText()));
   return md;

@@ -17,16 +17,19 @@ namespace dlf::apps {
 
 /// Values of the pipeline flags (see DLF_DEFINE_PIPELINE_FLAGS).
 struct RunFlags {
-  std::string methods = "all", model, densify = "epic", anchor_densify = "dtnc", flow = "dis_medium", iterations;
+  std::string methods = "all", model, densify = "epic", anchor_densify = "dtnc",
+              flow = "dis_medium", iterations;
   int threads = 2, levels = 3, ply_stride = 1;
-  bool ego_motion = true, scene_model = true, pfm = true, pictures = true, panel = true, ply = true, flo = false;
+  bool ego_motion = true, scene_model = true, pfm = true, pictures = true, panel = true, ply = true,
+       flo = false;
   double time_budget = 0;
   double max_memory_gb = 16.0;
   double max_depth = 80.0;
 };
 
 /// PipelineOptions and OutputOptions from the flag values; errors name the flag.
-Status MakeOptions(const RunFlags& flags, pipeline::PipelineOptions* options, pipeline::OutputOptions* output);
+Status MakeOptions(const RunFlags& flags, pipeline::PipelineOptions* options,
+                   pipeline::OutputOptions* output);
 
 /// Loads frame `id` of `source` (with ground truth), runs it, writes its outputs under `out`
 /// and, when the frame has ground truth, adds it to `evaluator` (may be null). `*has_gt`
@@ -40,83 +43,98 @@ Status RunSourceFrame(pipeline::Pipeline& pipe, const FrameSource& source, const
 void WarnOutOfRange(const pipeline::FrameInput& input, const std::string& context);
 
 Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string& out,
-                const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator, bool* has_gt);
+                const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator,
+                bool* has_gt);
 
 /// Re-evaluates frame `id` from the PNGs written under `out` (for frames processed by an earlier
 /// run), and adds the time recorded in its summary. `*has_gt` false when the frame has none.
-Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id, const std::string& out,
-                            pipeline::MethodEvaluator* evaluator, bool* has_gt);
+Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
+                            const std::string& out, pipeline::MethodEvaluator* evaluator,
+                            bool* has_gt);
 
-/// Writes <out>/<basename>.md (dense and sparse tables) and <out>/metrics.json; returns the Markdown.
-/// `basename` "metrics" gives metrics.md / metrics.json.
-Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodEvaluator& evaluator, int frames,
-                                 const std::string& basename = "metrics");
+/// Writes <out>/<basename>.md (dense and sparse tables) and <out>/metrics.json; returns the
+/// Markdown. `basename` "metrics" gives metrics.md / metrics.json.
+Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodEvaluator& evaluator,
+                                 int frames, const std::string& basename = "metrics");
 
 }  // namespace dlf::apps
 
 /// Defines the frame-source flags (--root, --kitti_raw, --rig, --images, --scans) in a tool's
 /// translation unit and CollectSourceSpec().
-#define DLF_DEFINE_SOURCE_FLAGS()                                                                         \
-  DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");                                       \
-  DEFINE_string(kitti_raw, "",                                                                            \
-                "a KITTI raw drive, DATE/DATE_drive_NNNN_sync (image_02, velodyne_points, the date's calibration)"); \
-  DEFINE_string(rig, "", "a rig file (JSON: camera, distortion, camera_from_lidar; README 'Your own rig'), with --images and --scans"); \
-  DEFINE_string(images, "", "with --rig: folder of images (consecutive pairs by name)");                  \
-  DEFINE_string(scans, "", "with --rig: folder of scans (.bin, .ply or .pcd) named like the images");     \
-  static dlf::FrameSourceSpec CollectSourceSpec() {                                                       \
-    dlf::FrameSourceSpec s;                                                                               \
-    s.root = FLAGS_root;                                                                                  \
-    s.kitti_raw = FLAGS_kitti_raw;                                                                        \
-    s.rig = FLAGS_rig;                                                                                    \
-    s.images = FLAGS_images;                                                                              \
-    s.scans = FLAGS_scans;                                                                                \
-    return s;                                                                                             \
+#define DLF_DEFINE_SOURCE_FLAGS()                                                               \
+  DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");                             \
+  DEFINE_string(kitti_raw, "",                                                                  \
+                "a KITTI raw drive, DATE/DATE_drive_NNNN_sync (image_02, velodyne_points, the " \
+                "date's calibration)");                                                         \
+  DEFINE_string(rig, "",                                                                        \
+                "a rig file (JSON: camera, distortion, camera_from_lidar; README 'Your own "    \
+                "rig'), with --images and --scans");                                            \
+  DEFINE_string(images, "", "with --rig: folder of images (consecutive pairs by name)");        \
+  DEFINE_string(scans, "",                                                                      \
+                "with --rig: folder of scans (.bin, .ply or .pcd) named like the images");      \
+  static dlf::FrameSourceSpec CollectSourceSpec() {                                             \
+    dlf::FrameSourceSpec s;                                                                     \
+    s.root = FLAGS_root;                                                                        \
+    s.kitti_raw = FLAGS_kitti_raw;                                                              \
+    s.rig = FLAGS_rig;                                                                          \
+    s.images = FLAGS_images;                                                                    \
+    s.scans = FLAGS_scans;                                                                      \
+    return s;                                                                                   \
   }
 
 /// Defines the pipeline flags in a tool's translation unit and CollectRunFlags(). The bulky
 /// float and 3D outputs default to `heavy_outputs` (true for dlf-run, false for dlf-batch,
 /// whose runs cover whole drives: KITTI PNGs, pictures, panels and summaries by default).
-#define DLF_DEFINE_PIPELINE_FLAGS(heavy_outputs)                                                          \
-  DEFINE_string(methods, "all",                                                                           \
-                "comma list of network, network_refined, conventional, conventional_refined (or all)");   \
-  DEFINE_string(model, "", "network weights (.safetensors); default: the embedded default model");        \
-  DEFINE_int32(threads, 2, "threads of the network, the optical flow and Ceres");                         \
-  DEFINE_int32(levels, 3, "refinement pyramid levels");                                                   \
-  DEFINE_string(iterations, "", "refinement LM iterations per level, coarse to fine, e.g. 10,5,3");       \
-  DEFINE_string(densify, "epic", "densifier of the conventional baseline: epic, fbs, dtnc, nnjbf, geonn"); \
-  DEFINE_string(anchor_densify, "dtnc", "densifier of the refinement's LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn"); \
-  DEFINE_string(flow, "dis_medium", "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow"); \
-  DEFINE_bool(ego_motion, true,  "refinement: estimate the camera motion and pull static pixels to it");   \
-  DEFINE_bool(scene_model, true, "refinement: static background and rigid objects (RefinementOptions::scene_model)"); \
-  DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");         \
-  DEFINE_double(max_memory_gb, 16.0, "refuse frames whose estimated peak memory exceeds this (GiB)");     \
-  DEFINE_bool(pfm, heavy_outputs, "write float32 PFM maps");                                              \
-  DEFINE_bool(pictures, true, "write colour visualisations");                                             \
-  DEFINE_bool(panel, true, "write the side-by-side panel");                                               \
-  DEFINE_bool(ply, heavy_outputs, "write the 3D scene flow as PLY");                                      \
-  DEFINE_bool(flo, false, "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");                     \
-  DEFINE_int32(ply_stride, 1, "keep every n-th pixel in x and y for the PLY");                             \
-  DEFINE_double(max_depth, 80.0, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");             \
-  static dlf::apps::RunFlags CollectRunFlags() {                                                          \
-    dlf::apps::RunFlags f;                                                                                \
-    f.methods = FLAGS_methods;                                                                            \
-    f.model = FLAGS_model;                                                                                \
-    f.threads = FLAGS_threads;                                                                            \
-    f.levels = FLAGS_levels;                                                                              \
-    f.iterations = FLAGS_iterations;                                                                      \
-    f.densify = FLAGS_densify;                                                                            \
-    f.anchor_densify = FLAGS_anchor_densify;                                                              \
-    f.flow = FLAGS_flow;                                                                                  \
-    f.ego_motion = FLAGS_ego_motion;                                                                      \
-    f.scene_model = FLAGS_scene_model;                                                                    \
-    f.time_budget = FLAGS_time_budget;                                                                    \
-    f.max_memory_gb = FLAGS_max_memory_gb;                                                                \
-    f.pfm = FLAGS_pfm;                                                                                    \
-    f.pictures = FLAGS_pictures;                                                                          \
-    f.panel = FLAGS_panel;                                                                                \
-    f.ply = FLAGS_ply;                                                                                    \
-    f.flo = FLAGS_flo;                                                                                    \
-    f.ply_stride = FLAGS_ply_stride;                                                                      \
-    f.max_depth = FLAGS_max_depth;                                                                        \
-    return f;                                                                                             \
+#define DLF_DEFINE_PIPELINE_FLAGS(heavy_outputs)                                                   \
+  DEFINE_string(                                                                                   \
+      methods, "all",                                                                              \
+      "comma list of network, network_refined, conventional, conventional_refined (or all)");      \
+  DEFINE_string(model, "", "network weights (.safetensors); default: the embedded default model"); \
+  DEFINE_int32(threads, 2, "threads of the network, the optical flow and Ceres");                  \
+  DEFINE_int32(levels, 3, "refinement pyramid levels");                                            \
+  DEFINE_string(iterations, "",                                                                    \
+                "refinement LM iterations per level, coarse to fine, e.g. 10,5,3");                \
+  DEFINE_string(densify, "epic",                                                                   \
+                "densifier of the conventional baseline: epic, fbs, dtnc, nnjbf, geonn");          \
+  DEFINE_string(anchor_densify, "dtnc",                                                            \
+                "densifier of the refinement's LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");     \
+  DEFINE_string(                                                                                   \
+      flow, "dis_medium",                                                                          \
+      "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow");   \
+  DEFINE_bool(ego_motion, true,                                                                    \
+              "refinement: estimate the camera motion and pull static pixels to it");              \
+  DEFINE_bool(scene_model, true,                                                                   \
+              "refinement: static background and rigid objects (RefinementOptions::scene_model)"); \
+  DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");  \
+  DEFINE_double(max_memory_gb, 16.0,                                                               \
+                "refuse frames whose estimated peak memory exceeds this (GiB)");                   \
+  DEFINE_bool(pfm, heavy_outputs, "write float32 PFM maps");                                       \
+  DEFINE_bool(pictures, true, "write colour visualisations");                                      \
+  DEFINE_bool(panel, true, "write the side-by-side panel");                                        \
+  DEFINE_bool(ply, heavy_outputs, "write the 3D scene flow as PLY");                               \
+  DEFINE_bool(flo, false, "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");             \
+  DEFINE_int32(ply_stride, 1, "keep every n-th pixel in x and y for the PLY");                     \
+  DEFINE_double(max_depth, 80.0, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");      \
+  static dlf::apps::RunFlags CollectRunFlags() {                                                   \
+    dlf::apps::RunFlags f;                                                                         \
+    f.methods = FLAGS_methods;                                                                     \
+    f.model = FLAGS_model;                                                                         \
+    f.threads = FLAGS_threads;                                                                     \
+    f.levels = FLAGS_levels;                                                                       \
+    f.iterations = FLAGS_iterations;                                                               \
+    f.densify = FLAGS_densify;                                                                     \
+    f.anchor_densify = FLAGS_anchor_densify;                                                       \
+    f.flow = FLAGS_flow;                                                                           \
+    f.ego_motion = FLAGS_ego_motion;                                                               \
+    f.scene_model = FLAGS_scene_model;                                                             \
+    f.time_budget = FLAGS_time_budget;                                                             \
+    f.max_memory_gb = FLAGS_max_memory_gb;                                                         \
+    f.pfm = FLAGS_pfm;                                                                             \
+    f.pictures = FLAGS_pictures;                                                                   \
+    f.panel = FLAGS_panel;                                                                         \
+    f.ply = FLAGS_ply;                                                                             \
+    f.flo = FLAGS_flo;                                                                             \
+    f.ply_stride = FLAGS_ply_stride;                                                               \
+    f.max_depth = FLAGS_max_depth;                                                                 \
+    return f;                                                                                      \
   }

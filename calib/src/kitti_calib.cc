@@ -109,7 +109,8 @@ Status CheckRotation(const Eigen::Matrix3d& r, const std::string& path, const st
 // velodyne -> (unrectified) camera-0 transform.
 Result<KittiCalibration> Derive(const std::string& path, const std::string& p2_key,
                                 const Eigen::Matrix<double, 3, 4>& p2,
-                                const Eigen::Matrix<double, 3, 4>& p3, const Eigen::Matrix3d& r_rect,
+                                const Eigen::Matrix<double, 3, 4>& p3,
+                                const Eigen::Matrix3d& r_rect,
                                 const Eigen::Matrix4d& cam0_from_velodyne) {
   KittiCalibration c;
   c.p_rect_02 = p2;
@@ -217,8 +218,9 @@ std::string RowMajor(const Eigen::MatrixBase<Derived>& m) {
 
 }  // namespace
 
-Status WriteKittiCalibration(const std::string& cam_to_cam_path, const std::string& velo_to_cam_path,
-                             const CameraIntrinsics& camera, const Eigen::Matrix4d& camera_from_velodyne) {
+Status WriteKittiCalibration(const std::string& cam_to_cam_path,
+                             const std::string& velo_to_cam_path, const CameraIntrinsics& camera,
+                             const Eigen::Matrix4d& camera_from_velodyne) {
   DLF_RETURN_IF_ERROR(camera.Validate().WithContext(cam_to_cam_path));
   if (!camera_from_velodyne.allFinite())
     return Status::Error(velo_to_cam_path + ": camera_from_velodyne has non-finite entries");

@@ -18,7 +18,8 @@ Status ProjectionOptions::Validate() const {
 
 Result<SparseDepth> ProjectCameraPoints(const std::vector<Eigen::Vector3d>& points_in_camera,
                                         const CameraIntrinsics& camera, int width, int height,
-                                        const ProjectionOptions& options, ProjectionSummary* summary) {
+                                        const ProjectionOptions& options,
+                                        ProjectionSummary* summary) {
   DLF_RETURN_IF_ERROR(options.Validate());
   DLF_RETURN_IF_ERROR(camera.Validate());
   if (width <= 0 || height <= 0)
@@ -84,7 +85,8 @@ Result<SparseDepth> ProjectCameraPoints(const std::vector<Eigen::Vector3d>& poin
   out.height = height;
   std::vector<size_t> order(candidates.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return pixel_of[a] < pixel_of[b]; });
+  std::sort(order.begin(), order.end(),
+            [&](size_t a, size_t b) { return pixel_of[a] < pixel_of[b]; });
   out.points.reserve(order.size());
   for (size_t i : order) out.points.push_back(candidates[i]);
   s.kept = out.points.size();
@@ -92,7 +94,8 @@ Result<SparseDepth> ProjectCameraPoints(const std::vector<Eigen::Vector3d>& poin
   return out;
 }
 
-Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan, const CameraIntrinsics& camera,
+Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan,
+                                const CameraIntrinsics& camera,
                                 const Eigen::Matrix4d& camera_from_velodyne, int width, int height,
                                 const ProjectionOptions& options, ProjectionSummary* summary) {
   if (!camera_from_velodyne.allFinite())
@@ -105,10 +108,11 @@ Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan, const Ca
   return ProjectCameraPoints(cam, camera, width, height, options, summary);
 }
 
-Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan, const KittiCalibration& calib,
-                                int width, int height, const ProjectionOptions& options,
-                                ProjectionSummary* summary) {
-  return ProjectScan(scan, calib.camera, calib.camera_from_velodyne, width, height, options, summary);
+Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan,
+                                const KittiCalibration& calib, int width, int height,
+                                const ProjectionOptions& options, ProjectionSummary* summary) {
+  return ProjectScan(scan, calib.camera, calib.camera_from_velodyne, width, height, options,
+                     summary);
 }
 
 void FillCameraPoints(const CameraIntrinsics& camera, SparseDepth* depth) {

@@ -37,8 +37,8 @@ Status CheckRotation(const Eigen::Matrix3d& r) {
   const double orth = (r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   const double det = r.determinant();
   if (!(orth <= 1e-4) || !(std::abs(det - 1.0) <= 1e-4))
-    return Status::Error("camera_from_lidar: the 3x3 block is not a rotation (|R^T R - I| = " + std::to_string(orth) +
-                         ", det = " + std::to_string(det) + ")");
+    return Status::Error("camera_from_lidar: the 3x3 block is not a rotation (|R^T R - I| = " +
+                         std::to_string(orth) + ", det = " + std::to_string(det) + ")");
   return Status::Ok();
 }
 
@@ -55,12 +55,14 @@ Status Rig::Validate() const {
   DLF_RETURN_IF_ERROR(camera.Validate().WithContext("camera"));
   const size_t n = distortion.size();
   if (n != 0 && n != 4 && n != 5 && n != 8)
-    return Status::Error("camera.distortion: expected 4, 5 or 8 coefficients, got " + std::to_string(n));
+    return Status::Error("camera.distortion: expected 4, 5 or 8 coefficients, got " +
+                         std::to_string(n));
   for (double d : distortion)
     if (!std::isfinite(d)) return Status::Error("camera.distortion: not a finite number");
   for (int i = 0; i < 4; ++i)
     for (int j = 0; j < 4; ++j)
-      if (!std::isfinite(camera_from_lidar(i, j))) return Status::Error("camera_from_lidar: not a finite number");
+      if (!std::isfinite(camera_from_lidar(i, j)))
+        return Status::Error("camera_from_lidar: not a finite number");
   if ((camera_from_lidar.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-12)
     return Status::Error("camera_from_lidar: the last row must be 0 0 0 1");
   return CheckRotation(camera_from_lidar.topLeftCorner<3, 3>());
@@ -76,16 +78,19 @@ Result<Rig> ReadRigFile(const std::string& path) {
   for (const auto& [key, value] : j.items()) {
     (void)value;
     if (key != "camera" && key != "camera_from_lidar" && key != "baseline_m")
-      return Status::Error(where + "unknown key '" + key + "' (expected camera, camera_from_lidar, baseline_m)");
+      return Status::Error(where + "unknown key '" + key +
+                           "' (expected camera, camera_from_lidar, baseline_m)");
   }
   if (!j.contains("camera")) return Status::Error(where + "camera: missing");
   const json& cam = j.at("camera");
   if (!cam.is_object()) return Status::Error(where + "camera: expected an object");
   for (const auto& [key, value] : cam.items()) {
     (void)value;
-    static const std::set<std::string> known = {"width", "height", "fx", "fy", "cx", "cy", "distortion"};
+    static const std::set<std::string> known = {"width", "height", "fx",        "fy",
+                                                "cx",    "cy",     "distortion"};
     if (!known.count(key))
-      return Status::Error(where + "camera." + key + ": unknown key (expected width, height, fx, fy, cx, cy, distortion)");
+      return Status::Error(where + "camera." + key +
+                           ": unknown key (expected width, height, fx, fy, cx, cy, distortion)");
   }
   Rig rig;
   const std::string cw = where + "camera.";
@@ -106,7 +111,8 @@ Result<Rig> ReadRigFile(const std::string& path) {
     const json& d = cam.at("distortion");
     if (!d.is_array()) return Status::Error(cw + "distortion: expected a list of numbers");
     for (const json& v : d) {
-      if (!v.is_number()) return Status::Error(cw + "distortion: expected numbers, got " + TypeName(v));
+      if (!v.is_number())
+        return Status::Error(cw + "distortion: expected numbers, got " + TypeName(v));
       rig.distortion.push_back(v.get<double>());
     }
   }
@@ -116,11 +122,12 @@ Result<Rig> ReadRigFile(const std::string& path) {
     return Status::Error(where + "camera_from_lidar: expected 3 or 4 rows of 4 numbers");
   for (size_t r = 0; r < t.size(); ++r) {
     if (!t[r].is_array() || t[r].size() != 4)
-      return Status::Error(where + "camera_from_lidar: row " + std::to_string(r) + " is not a list of 4 numbers");
+      return Status::Error(where + "camera_from_lidar: row " + std::to_string(r) +
+                           " is not a list of 4 numbers");
     for (size_t c = 0; c < 4; ++c) {
       if (!t[r][c].is_number())
-        return Status::Error(where + "camera_from_lidar: row " + std::to_string(r) + ": expected numbers, got " +
-                             TypeName(t[r][c]));
+        return Status::Error(where + "camera_from_lidar: row " + std::to_string(r) +
+                             ": expected numbers, got " + TypeName(t[r][c]));
       rig.camera_from_lidar(static_cast<int>(r), static_cast<int>(c)) = t[r][c].get<double>();
     }
   }
@@ -143,12 +150,14 @@ Status WriteRigFile(const std::string& path, const Rig& rig) {
     return std::string(b);
   };
   std::string s = "{\n  \"camera\": {\n";
-  s += "    \"width\": " + std::to_string(rig.width) + ", \"height\": " + std::to_string(rig.height) + ",\n";
+  s += "    \"width\": " + std::to_string(rig.width) +
+       ", \"height\": " + std::to_string(rig.height) + ",\n";
   s += "    \"fx\": " + num(rig.camera.fx) + ", \"fy\": " + num(rig.camera.fy) + ",\n";
   s += "    \"cx\": " + num(rig.camera.cx) + ", \"cy\": " + num(rig.camera.cy);
   if (!rig.distortion.empty()) {
     s += ",\n    \"distortion\": [";
-    for (size_t i = 0; i < rig.distortion.size(); ++i) s += (i ? ", " : "") + num(rig.distortion[i]);
+    for (size_t i = 0; i < rig.distortion.size(); ++i)
+      s += (i ? ", " : "") + num(rig.distortion[i]);
     s += "]";
   }
   s += "\n  },\n  \"camera_from_lidar\": [";

@@ -15,21 +15,25 @@ namespace {
 namespace fs = std::filesystem;
 
 bool EndsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
-std::string SizeText(const cv::Size& s) { return std::to_string(s.width) + "x" + std::to_string(s.height); }
+std::string SizeText(const cv::Size& s) {
+  return std::to_string(s.width) + "x" + std::to_string(s.height);
+}
 
 // Error when `m` (read from `path`) does not have the size of the reference image.
-Status CheckSize(const std::string& path, const cv::Mat& m, const std::string& ref_path, const cv::Size& ref) {
+Status CheckSize(const std::string& path, const cv::Mat& m, const std::string& ref_path,
+                 const cv::Size& ref) {
   if (m.size() == ref) return Status::Ok();
-  return Status::Error(path + ": size " + SizeText(m.size()) + " (width x height) differs from " + ref_path +
-                       " (" + SizeText(ref) + ")");
+  return Status::Error(path + ": size " + SizeText(m.size()) + " (width x height) differs from " +
+                       ref_path + " (" + SizeText(ref) + ")");
 }
 
 // Reads an optional disparity PNG into `*out` (left empty when the file is absent).
-Status LoadOptionalDisparity(const std::string& path, const std::string& ref_path, const cv::Size& ref,
-                             cv::Mat* out, bool* found) {
+Status LoadOptionalDisparity(const std::string& path, const std::string& ref_path,
+                             const cv::Size& ref, cv::Mat* out, bool* found) {
   if (!IsFile(path)) return Status::Ok();
   Result<cv::Mat> d = ReadKittiDisparity(path);
   if (!d.ok()) return d.status();
@@ -39,8 +43,8 @@ Status LoadOptionalDisparity(const std::string& path, const std::string& ref_pat
   return Status::Ok();
 }
 
-Status LoadOptionalFlow(const std::string& path, const std::string& ref_path, const cv::Size& ref, cv::Mat* u,
-                        cv::Mat* v, bool* found) {
+Status LoadOptionalFlow(const std::string& path, const std::string& ref_path, const cv::Size& ref,
+                        cv::Mat* u, cv::Mat* v, bool* found) {
   if (!IsFile(path)) return Status::Ok();
   Result<FlowField> f = ReadKittiFlow(path);
   if (!f.ok()) return f.status();
@@ -63,7 +67,8 @@ Result<Dataset> Dataset::Open(const std::string& root) {
   while (ds.root_.size() > 1 && ds.root_.back() == '/') ds.root_.pop_back();
   const std::string images = ds.root_ + "/image_2";
   if (!fs::is_directory(images, ec))
-    return Status::Error(images + ": missing; a dataset root needs an image_2/ folder (KITTI 2015 layout)");
+    return Status::Error(images +
+                         ": missing; a dataset root needs an image_2/ folder (KITTI 2015 layout)");
   fs::directory_iterator it(images, ec);
   if (ec) return Status::Error(images + ": cannot list the folder (" + ec.message() + ")");
   for (const auto& entry : it) {
@@ -80,28 +85,31 @@ Result<std::vector<std::string>> Dataset::Select(const std::vector<std::string>&
   if (requested.empty()) {
     // Nothing to do is an error, not a silent success.
     if (ids_.empty())
-      return Status::Error(root_ + ": no frames found (a frame needs image_2/<id>_10.png and image_2/<id>_11.png)");
+      return Status::Error(
+          root_ + ": no frames found (a frame needs image_2/<id>_10.png and image_2/<id>_11.png)");
     return ids_;
   }
   std::set<std::string> seen;
   for (const std::string& id : requested) {
     if (id.empty()) return Status::Error(root_ + ": empty frame id in the selection");
     if (!std::binary_search(ids_.begin(), ids_.end(), id))
-      return Status::Error(root_ + ": frame '" + id + "' not found (needs image_2/" + id + "_10.png and image_2/" +
-                           id + "_11.png)");
-    if (!seen.insert(id).second) return Status::Error(root_ + ": frame '" + id + "' is selected twice");
+      return Status::Error(root_ + ": frame '" + id + "' not found (needs image_2/" + id +
+                           "_10.png and image_2/" + id + "_11.png)");
+    if (!seen.insert(id).second)
+      return Status::Error(root_ + ": frame '" + id + "' is selected twice");
   }
   return requested;
 }
 
-std::string Dataset::Path(const std::string& folder, const std::string& id, const std::string& suffix) const {
+std::string Dataset::Path(const std::string& folder, const std::string& id,
+                          const std::string& suffix) const {
   return root_ + "/" + folder + "/" + id + suffix;
 }
 
 Result<Frame> Dataset::Load(const std::string& id, bool load_ground_truth) const {
   if (!std::binary_search(ids_.begin(), ids_.end(), id))
-    return Status::Error(root_ + ": frame '" + id + "' not found (needs image_2/" + id + "_10.png and image_2/" + id +
-                         "_11.png)");
+    return Status::Error(root_ + ": frame '" + id + "' not found (needs image_2/" + id +
+                         "_10.png and image_2/" + id + "_11.png)");
   Frame f;
   f.id = id;
   f.root = root_;
@@ -119,8 +127,10 @@ Result<Frame> Dataset::Load(const std::string& id, bool load_ground_truth) const
   const cv::Size size1 = f.image1.size();
 
   bool unused = false;
-  DLF_RETURN_IF_ERROR(LoadOptionalDisparity(Path("lidar_0", id), img0_path, size0, &f.lidar0, &unused));
-  DLF_RETURN_IF_ERROR(LoadOptionalDisparity(Path("lidar_1", id), img1_path, size1, &f.lidar1, &unused));
+  DLF_RETURN_IF_ERROR(
+      LoadOptionalDisparity(Path("lidar_0", id), img0_path, size0, &f.lidar0, &unused));
+  DLF_RETURN_IF_ERROR(
+      LoadOptionalDisparity(Path("lidar_1", id), img1_path, size1, &f.lidar1, &unused));
 
   auto path_if_present = [](const std::string& p) { return IsFile(p) ? p : std::string(); };
   f.velodyne0_path = path_if_present(Path("velodyne", id, "_10.bin"));
@@ -131,14 +141,20 @@ Result<Frame> Dataset::Load(const std::string& id, bool load_ground_truth) const
   if (!load_ground_truth) return f;
   GroundTruth gt;
   bool any = false;
-  DLF_RETURN_IF_ERROR(LoadOptionalDisparity(Path("disp_occ_0", id), img0_path, size0, &gt.occ.d0, &any));
-  DLF_RETURN_IF_ERROR(LoadOptionalDisparity(Path("disp_occ_1", id), img0_path, size0, &gt.occ.d1, &any));
-  DLF_RETURN_IF_ERROR(LoadOptionalFlow(Path("flow_occ", id), img0_path, size0, &gt.occ.u, &gt.occ.v, &any));
+  DLF_RETURN_IF_ERROR(
+      LoadOptionalDisparity(Path("disp_occ_0", id), img0_path, size0, &gt.occ.d0, &any));
+  DLF_RETURN_IF_ERROR(
+      LoadOptionalDisparity(Path("disp_occ_1", id), img0_path, size0, &gt.occ.d1, &any));
+  DLF_RETURN_IF_ERROR(
+      LoadOptionalFlow(Path("flow_occ", id), img0_path, size0, &gt.occ.u, &gt.occ.v, &any));
   SceneFlow noc;
   bool any_noc = false;
-  DLF_RETURN_IF_ERROR(LoadOptionalDisparity(Path("disp_noc_0", id), img0_path, size0, &noc.d0, &any_noc));
-  DLF_RETURN_IF_ERROR(LoadOptionalDisparity(Path("disp_noc_1", id), img0_path, size0, &noc.d1, &any_noc));
-  DLF_RETURN_IF_ERROR(LoadOptionalFlow(Path("flow_noc", id), img0_path, size0, &noc.u, &noc.v, &any_noc));
+  DLF_RETURN_IF_ERROR(
+      LoadOptionalDisparity(Path("disp_noc_0", id), img0_path, size0, &noc.d0, &any_noc));
+  DLF_RETURN_IF_ERROR(
+      LoadOptionalDisparity(Path("disp_noc_1", id), img0_path, size0, &noc.d1, &any_noc));
+  DLF_RETURN_IF_ERROR(
+      LoadOptionalFlow(Path("flow_noc", id), img0_path, size0, &noc.u, &noc.v, &any_noc));
   if (any_noc) gt.noc = std::move(noc);
   const std::string obj_path = Path("obj_map", id);
   if (IsFile(obj_path)) {

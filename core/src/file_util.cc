@@ -2,14 +2,14 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include <unistd.h>
 #include <atomic>
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <csignal>
-#include <unistd.h>
 
 namespace dlf {
 
@@ -38,8 +38,8 @@ Status ReadFileBytes(const std::string& path, std::vector<unsigned char>* bytes)
 
 Status WriteFileAtomically(const std::string& path, const void* data, size_t size) {
   static std::atomic<unsigned> counter{0};
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." +
-                          std::to_string(counter.fetch_add(1));
+  const std::string tmp =
+      path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter.fetch_add(1));
   std::FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) return Status::Error(path + ": cannot open for writing (" + std::strerror(errno) + ")");
   const bool wrote = size == 0 || std::fwrite(data, 1, size, f) == size;
@@ -61,7 +61,8 @@ Status WriteImageAtomically(const std::string& path, const cv::Mat& image,
                             const std::vector<int>& params) {
   if (image.empty()) return Status::Error(path + ": refusing to write an empty image");
   const auto dot = path.find_last_of('.');
-  if (dot == std::string::npos) return Status::Error(path + ": no file extension to choose a format");
+  if (dot == std::string::npos)
+    return Status::Error(path + ": no file extension to choose a format");
   std::vector<unsigned char> buf;
   try {
     if (!cv::imencode(path.substr(dot), image, buf, params))
@@ -76,20 +77,23 @@ Status MakeDirectories(const std::string& path) {
   std::error_code ec;
   std::filesystem::create_directories(path, ec);
   if (ec) return Status::Error(path + ": cannot create folder (" + ec.message() + ")");
-  if (!std::filesystem::is_directory(path)) return Status::Error(path + ": exists and is not a folder");
+  if (!std::filesystem::is_directory(path))
+    return Status::Error(path + ": exists and is not a folder");
   return Status::Ok();
 }
 
 Status ValidateNameComponent(const std::string& name, const std::string& what) {
   auto bad = [&](const std::string& why) {
-    return Status::Error(what + " '" + name + "' " + why + " (it names output files, so it must be a plain file name)");
+    return Status::Error(what + " '" + name + "' " + why +
+                         " (it names output files, so it must be a plain file name)");
   };
   if (name.empty()) return Status::Error(what + " is empty");
   if (name.size() > 200) return bad("is longer than 200 bytes");
   if (name == "." || name == "..") return bad("is a relative folder");
   for (char c : name) {
     if (c == '/' || c == '\\') return bad("contains a path separator");
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) return bad("contains a control character");
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+      return bad("contains a control character");
   }
   return Status::Ok();
 }
@@ -99,7 +103,8 @@ int RemoveStaleTemporaries(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return 0;
   int removed = 0;
-  for (auto it = fs::recursive_directory_iterator(dir, fs::directory_options::skip_permission_denied, ec);
+  for (auto it =
+           fs::recursive_directory_iterator(dir, fs::directory_options::skip_permission_denied, ec);
        !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
     if (!it->is_regular_file(ec)) continue;
     const std::string name = it->path().filename().string();
@@ -107,15 +112,19 @@ int RemoveStaleTemporaries(const std::string& dir) {
     const size_t dot_n = name.rfind('.');
     if (dot_n == std::string::npos || dot_n == 0) continue;
     const size_t dot_pid = name.rfind('.', dot_n - 1);
-    if (dot_pid == std::string::npos || dot_pid < 4 || name.compare(dot_pid - 4, 4, ".tmp") != 0) continue;
-    const std::string pid_text = name.substr(dot_pid + 1, dot_n - dot_pid - 1), n_text = name.substr(dot_n + 1);
+    if (dot_pid == std::string::npos || dot_pid < 4 || name.compare(dot_pid - 4, 4, ".tmp") != 0)
+      continue;
+    const std::string pid_text = name.substr(dot_pid + 1, dot_n - dot_pid - 1),
+                      n_text = name.substr(dot_n + 1);
     auto digits = [](const std::string& t) {
       return !t.empty() && t.size() <= 10 && t.find_first_not_of("0123456789") == std::string::npos;
     };
     if (!digits(pid_text) || !digits(n_text)) continue;
     const long pid = std::stol(pid_text);
     if (pid == static_cast<long>(::getpid())) continue;
-    if (pid > 0 && pid <= 0x7fffffffL && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM)) continue;
+    if (pid > 0 && pid <= 0x7fffffffL &&
+        (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM))
+      continue;
     std::error_code rm_ec;
     if (fs::remove(it->path(), rm_ec)) ++removed;
   }

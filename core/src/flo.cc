@@ -44,7 +44,8 @@ void StoreFloat(float f, unsigned char* p) {
 }
 
 bool Unknown(float u, float v) {
-  return std::isnan(u) || std::isnan(v) || std::fabs(u) > kUnknownThreshold || std::fabs(v) > kUnknownThreshold;
+  return std::isnan(u) || std::isnan(v) || std::fabs(u) > kUnknownThreshold ||
+         std::fabs(v) > kUnknownThreshold;
 }
 
 }  // namespace
@@ -54,10 +55,12 @@ Result<FlowField> ReadFlo(const std::string& path) {
   if (!std::filesystem::is_regular_file(path, ec)) return Status::Error(path + ": file not found");
   std::vector<unsigned char> b;
   DLF_RETURN_IF_ERROR(ReadFileBytes(path, &b));
-  if (b.size() < 12) return Status::Error(path + ": truncated .flo file (" + std::to_string(b.size()) +
-                                          " bytes, the header alone needs 12)");
+  if (b.size() < 12)
+    return Status::Error(path + ": truncated .flo file (" + std::to_string(b.size()) +
+                         " bytes, the header alone needs 12)");
   const float tag = LoadFloat(b.data());
-  if (tag != kTag) return Status::Error(path + ": not a .flo file (wrong magic; expected 202021.25 = \"PIEH\")");
+  if (tag != kTag)
+    return Status::Error(path + ": not a .flo file (wrong magic; expected 202021.25 = \"PIEH\")");
   const int64_t w = static_cast<int32_t>(Load32(b.data() + 4));
   const int64_t h = static_cast<int32_t>(Load32(b.data() + 8));
   if (w < 1 || w > kMaxSide || h < 1 || h > kMaxSide)
@@ -65,12 +68,13 @@ Result<FlowField> ReadFlo(const std::string& path) {
                          " (width and height must be in 1..100000)");
   const uint64_t expected = 12 + static_cast<uint64_t>(w) * static_cast<uint64_t>(h) * 8;
   if (b.size() < expected)
-    return Status::Error(path + ": truncated .flo file: " + std::to_string(w) + "x" + std::to_string(h) + " needs " +
-                         std::to_string(expected) + " bytes, the file has " + std::to_string(b.size()));
+    return Status::Error(path + ": truncated .flo file: " + std::to_string(w) + "x" +
+                         std::to_string(h) + " needs " + std::to_string(expected) +
+                         " bytes, the file has " + std::to_string(b.size()));
   if (b.size() > expected)
     return Status::Error(path + ": .flo file has " + std::to_string(b.size() - expected) +
-                         " unexpected trailing bytes after the " + std::to_string(w) + "x" + std::to_string(h) +
-                         " flow");
+                         " unexpected trailing bytes after the " + std::to_string(w) + "x" +
+                         std::to_string(h) + " flow");
   FlowField f;
   f.u.create(static_cast<int>(h), static_cast<int>(w), CV_32FC1);
   f.v.create(static_cast<int>(h), static_cast<int>(w), CV_32FC1);
@@ -90,13 +94,15 @@ Result<FlowField> ReadFlo(const std::string& path) {
 }
 
 Status WriteFlo(const std::string& path, const cv::Mat& u, const cv::Mat& v) {
-  if (u.empty() || v.empty()) return Status::Error(path + ": refusing to write an empty flow field");
+  if (u.empty() || v.empty())
+    return Status::Error(path + ": refusing to write an empty flow field");
   if (u.type() != CV_32FC1 || v.type() != CV_32FC1)
     return Status::Error(path + ": flow planes must be CV_32FC1");
   if (u.size() != v.size())
-    return Status::Error(path + ": u is " + std::to_string(u.cols) + "x" + std::to_string(u.rows) + " but v is " +
-                         std::to_string(v.cols) + "x" + std::to_string(v.rows));
-  if (u.cols > kMaxSide || u.rows > kMaxSide) return Status::Error(path + ": flow field too large for .flo");
+    return Status::Error(path + ": u is " + std::to_string(u.cols) + "x" + std::to_string(u.rows) +
+                         " but v is " + std::to_string(v.cols) + "x" + std::to_string(v.rows));
+  if (u.cols > kMaxSide || u.rows > kMaxSide)
+    return Status::Error(path + ": flow field too large for .flo");
   std::vector<unsigned char> out(12 + static_cast<size_t>(u.rows) * u.cols * 8);
   StoreFloat(kTag, out.data());
   Store32(static_cast<uint32_t>(u.cols), out.data() + 4);

@@ -19,7 +19,8 @@ namespace {
 
 // The frame number of a stem of digits; -1 when it is not one.
 long long FrameNumber(const std::string& s) {
-  if (s.empty() || s.size() > 12 || !std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; }))
+  if (s.empty() || s.size() > 12 ||
+      !std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; }))
     return -1;
   return std::stoll(s);
 }
@@ -38,7 +39,8 @@ std::string Normal(const std::string& dir) {
 
 // Files of `dir` whose lower-case extension is in `exts`, by stem. Two files of one stem are
 // an error.
-Status ListByStem(const std::string& dir, const std::vector<std::string>& exts, std::map<std::string, std::string>* out) {
+Status ListByStem(const std::string& dir, const std::vector<std::string>& exts,
+                  std::map<std::string, std::string>* out) {
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     if (!e.is_regular_file()) continue;
@@ -47,7 +49,8 @@ Status ListByStem(const std::string& dir, const std::vector<std::string>& exts, 
     const std::string name = e.path().filename().string();
     auto [it, inserted] = out->emplace(stem, name);
     if (!inserted)
-      return Status::Error(dir + ": two files of stem '" + stem + "' (" + it->second + ", " + name + "); keep one");
+      return Status::Error(dir + ": two files of stem '" + stem + "' (" + it->second + ", " + name +
+                           "); keep one");
   }
   if (ec) return Status::Error(dir + ": cannot be listed: " + ec.message());
   return Status::Ok();
@@ -65,22 +68,26 @@ Result<ImageScanSequence> ImageScanSequence::OpenKittiRaw(const std::string& dri
   s.images_dir_ = s.dir_ + "/image_02/data";
   s.scans_dir_ = s.dir_ + "/velodyne_points/data";
   for (const std::string& sub : {s.images_dir_, s.scans_dir_})
-    if (!fs::is_directory(sub, ec)) return Status::Error(sub + ": folder not found (KITTI raw layout)");
+    if (!fs::is_directory(sub, ec))
+      return Status::Error(sub + ": folder not found (KITTI raw layout)");
   const fs::path date = fs::path(s.dir_).parent_path();
   s.calib_cam_to_cam_ = (date / "calib_cam_to_cam.txt").string();
   s.calib_velo_to_cam_ = (date / "calib_velo_to_cam.txt").string();
   for (const std::string& c : {s.calib_cam_to_cam_, s.calib_velo_to_cam_})
-    if (!IsFile(c)) return Status::Error(c + ": calibration file not found (the drive's date folder must hold it)");
+    if (!IsFile(c))
+      return Status::Error(c +
+                           ": calibration file not found (the drive's date folder must hold it)");
   std::map<std::string, std::string> images, scans;
   DLF_RETURN_IF_ERROR(ListByStem(s.images_dir_, {".png"}, &images));
   DLF_RETURN_IF_ERROR(ListByStem(s.scans_dir_, {".bin"}, &scans));
   if (images.size() < 2)
-    return Status::Error(s.images_dir_ + ": " + std::to_string(images.size()) + " image(s); a frame pair needs two");
+    return Status::Error(s.images_dir_ + ": " + std::to_string(images.size()) +
+                         " image(s); a frame pair needs two");
   for (const auto& [stem, name] : images) {
     auto it = scans.find(stem);
     if (it == scans.end())
-      return Status::Error(s.scans_dir_ + "/" + stem + ".bin: scan missing for image " + s.images_dir_ + "/" + name +
-                           " (every image needs its velodyne scan)");
+      return Status::Error(s.scans_dir_ + "/" + stem + ".bin: scan missing for image " +
+                           s.images_dir_ + "/" + name + " (every image needs its velodyne scan)");
     s.stems_.push_back(stem);
     s.image_files_.push_back(name);
     s.scan_files_.push_back(it->second);
@@ -89,7 +96,8 @@ Result<ImageScanSequence> ImageScanSequence::OpenKittiRaw(const std::string& dri
   return s;
 }
 
-Result<ImageScanSequence> ImageScanSequence::OpenRigFolder(const std::string& rig_file, const std::string& images_dir,
+Result<ImageScanSequence> ImageScanSequence::OpenRigFolder(const std::string& rig_file,
+                                                           const std::string& images_dir,
                                                            const std::string& scans_dir) {
   std::error_code ec;
   if (!IsFile(rig_file)) return Status::Error(rig_file + ": rig file not found");
@@ -102,17 +110,19 @@ Result<ImageScanSequence> ImageScanSequence::OpenRigFolder(const std::string& ri
   s.scans_dir_ = Normal(scans_dir);
   s.rig_file_ = rig_file;
   std::map<std::string, std::string> images, scans;
-  DLF_RETURN_IF_ERROR(
-      ListByStem(s.images_dir_, {".png", ".jpg", ".jpeg", ".ppm", ".bmp", ".tif", ".tiff"}, &images));
+  DLF_RETURN_IF_ERROR(ListByStem(
+      s.images_dir_, {".png", ".jpg", ".jpeg", ".ppm", ".bmp", ".tif", ".tiff"}, &images));
   DLF_RETURN_IF_ERROR(ListByStem(s.scans_dir_, LidarScanExtensions(), &scans));
   if (images.size() < 2)
-    return Status::Error(s.images_dir_ + ": " + std::to_string(images.size()) + " image(s); a frame pair needs two");
+    return Status::Error(s.images_dir_ + ": " + std::to_string(images.size()) +
+                         " image(s); a frame pair needs two");
   for (const auto& [stem, name] : images) {
     auto it = scans.find(stem);
     if (it == scans.end())
-      return Status::Error(s.scans_dir_ + ": no scan " + stem + ".bin, .ply or .pcd for image " + s.images_dir_ + "/" +
-                           name + " (" + std::to_string(scans.size()) + " scans for " +
-                           std::to_string(images.size()) + " images; every image needs its scan)");
+      return Status::Error(s.scans_dir_ + ": no scan " + stem + ".bin, .ply or .pcd for image " +
+                           s.images_dir_ + "/" + name + " (" + std::to_string(scans.size()) +
+                           " scans for " + std::to_string(images.size()) +
+                           " images; every image needs its scan)");
     s.stems_.push_back(stem);
     s.image_files_.push_back(name);
     s.scan_files_.push_back(it->second);
@@ -121,13 +131,15 @@ Result<ImageScanSequence> ImageScanSequence::OpenRigFolder(const std::string& ri
   return s;
 }
 
-Result<std::vector<std::string>> ImageScanSequence::Select(const std::vector<std::string>& requested) const {
+Result<std::vector<std::string>> ImageScanSequence::Select(
+    const std::vector<std::string>& requested) const {
   if (requested.empty()) return ids_;
   std::vector<std::string> out;
   std::set<std::string> seen;
   auto add = [&](const std::string& id) -> Status {
     if (!std::binary_search(ids_.begin(), ids_.end(), id))
-      return Status::Error(dir_ + ": frame '" + id + "' is not the first frame of a pair (an image and the next one)");
+      return Status::Error(dir_ + ": frame '" + id +
+                           "' is not the first frame of a pair (an image and the next one)");
     if (!seen.insert(id).second) return Status::Error(dir_ + ": frame '" + id + "' selected twice");
     out.push_back(id);
     return Status::Ok();
@@ -139,22 +151,26 @@ Result<std::vector<std::string>> ImageScanSequence::Select(const std::vector<std
       continue;
     }
     const long long a = FrameNumber(r.substr(0, dash)), b = FrameNumber(r.substr(dash + 1));
-    if (a < 0 || b < 0 || b < a) return Status::Error("frame range '" + r + "': expected A-B with frame numbers A <= B");
+    if (a < 0 || b < 0 || b < a)
+      return Status::Error("frame range '" + r + "': expected A-B with frame numbers A <= B");
     const size_t before = out.size();
     for (const std::string& id : ids_) {
       const long long n = FrameNumber(id);
       if (n >= a && n <= b) DLF_RETURN_IF_ERROR(add(id));
     }
-    if (out.size() == before) return Status::Error(dir_ + ": frame range '" + r + "' holds no frame pair");
+    if (out.size() == before)
+      return Status::Error(dir_ + ": frame range '" + r + "' holds no frame pair");
   }
   return out;
 }
 
 Result<Frame> ImageScanSequence::Load(const std::string& id, bool /*load_ground_truth*/) const {
   const auto it = std::lower_bound(ids_.begin(), ids_.end(), id);
-  if (it == ids_.end() || *it != id) return Status::Error(dir_ + ": frame '" + id + "' is not the first frame of a pair");
+  if (it == ids_.end() || *it != id)
+    return Status::Error(dir_ + ": frame '" + id + "' is not the first frame of a pair");
   const size_t k = static_cast<size_t>(it - ids_.begin());
-  const std::string path0 = images_dir_ + "/" + image_files_[k], path1 = images_dir_ + "/" + image_files_[k + 1];
+  const std::string path0 = images_dir_ + "/" + image_files_[k],
+                    path1 = images_dir_ + "/" + image_files_[k + 1];
   Frame f;
   f.id = id;
   f.root = dir_;
@@ -163,7 +179,8 @@ Result<Frame> ImageScanSequence::Load(const std::string& id, bool /*load_ground_
   Result<cv::Mat> i1 = ReadRgbImage(path1);
   if (!i1.ok()) return i1.status();
   if (i0->size() != i1->size())
-    return Status::Error(path1 + ": size " + SizeText(*i1) + " differs from " + path0 + " (" + SizeText(*i0) + ")");
+    return Status::Error(path1 + ": size " + SizeText(*i1) + " differs from " + path0 + " (" +
+                         SizeText(*i0) + ")");
   f.image0 = std::move(*i0);
   f.image1 = std::move(*i1);
   f.image0_path = path0;
@@ -178,7 +195,9 @@ Result<Frame> ImageScanSequence::Load(const std::string& id, bool /*load_ground_
 Result<std::unique_ptr<FrameSource>> OpenFrameSource(const FrameSourceSpec& spec) {
   const bool rig_part = !spec.rig.empty() || !spec.images.empty() || !spec.scans.empty();
   const int given = int(!spec.root.empty()) + int(!spec.kitti_raw.empty()) + int(rig_part);
-  if (given != 1) return Status::Error("give exactly one of --root, --kitti_raw or --rig with --images and --scans");
+  if (given != 1)
+    return Status::Error(
+        "give exactly one of --root, --kitti_raw or --rig with --images and --scans");
   if (!spec.root.empty()) {
     auto d = Dataset::Open(spec.root);
     if (!d.ok()) return d.status();

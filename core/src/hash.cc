@@ -17,11 +17,13 @@ Result<std::string> Sha256OfFile(const std::string& path) {
   std::vector<unsigned char> buf(1 << 20);
   size_t n = 0;
   while ((n = std::fread(buf.data(), 1, buf.size(), f.get())) > 0)
-    if (EVP_DigestUpdate(ctx.get(), buf.data(), n) != 1) return Status::Error(path + ": SHA-256 update failed");
+    if (EVP_DigestUpdate(ctx.get(), buf.data(), n) != 1)
+      return Status::Error(path + ": SHA-256 update failed");
   if (std::ferror(f.get())) return Status::Error(path + ": read error while hashing");
   unsigned char digest[EVP_MAX_MD_SIZE];
   unsigned int len = 0;
-  if (EVP_DigestFinal_ex(ctx.get(), digest, &len) != 1) return Status::Error(path + ": SHA-256 final failed");
+  if (EVP_DigestFinal_ex(ctx.get(), digest, &len) != 1)
+    return Status::Error(path + ": SHA-256 final failed");
   static const char* hex = "0123456789abcdef";
   std::string out;
   for (unsigned int i = 0; i < len; ++i) {

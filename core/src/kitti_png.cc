@@ -20,14 +20,22 @@ namespace {
 
 std::string DepthName(int depth) {
   switch (depth) {
-    case CV_8U: return "8-bit";
-    case CV_8S: return "8-bit signed";
-    case CV_16U: return "16-bit";
-    case CV_16S: return "16-bit signed";
-    case CV_32S: return "32-bit integer";
-    case CV_32F: return "32-bit float";
-    case CV_64F: return "64-bit float";
-    default: return "unknown-depth";
+    case CV_8U:
+      return "8-bit";
+    case CV_8S:
+      return "8-bit signed";
+    case CV_16U:
+      return "16-bit";
+    case CV_16S:
+      return "16-bit signed";
+    case CV_32S:
+      return "32-bit integer";
+    case CV_32F:
+      return "32-bit float";
+    case CV_64F:
+      return "64-bit float";
+    default:
+      return "unknown-depth";
   }
 }
 
@@ -45,24 +53,28 @@ bool HasPngSignature(const std::vector<unsigned char>& b) {
 Result<cv::Mat> DecodeFile(const std::string& path, bool require_png) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) return Status::Error(path + ": file not found");
-  if (std::filesystem::is_directory(path, ec)) return Status::Error(path + ": is a folder, not an image file");
+  if (std::filesystem::is_directory(path, ec))
+    return Status::Error(path + ": is a folder, not an image file");
   std::vector<unsigned char> bytes;
   DLF_RETURN_IF_ERROR(ReadFileBytes(path, &bytes));
   if (bytes.empty()) return Status::Error(path + ": file is empty");
-  if (require_png && !HasPngSignature(bytes)) return Status::Error(path + ": not a PNG file (bad signature)");
+  if (require_png && !HasPngSignature(bytes))
+    return Status::Error(path + ": not a PNG file (bad signature)");
   cv::Mat img;
   try {
     img = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
     return Status::Error(path + ": cannot decode the image (corrupt or truncated): " + e.what());
   }
-  if (img.empty()) return Status::Error(path + ": cannot decode the image (corrupt or truncated file)");
+  if (img.empty())
+    return Status::Error(path + ": cannot decode the image (corrupt or truncated file)");
   return img;
 }
 
 Status CheckPngPath(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   if (ext != ".png") return Status::Error(path + ": a KITTI PNG file must have the extension .png");
   return Status::Ok();
 }
@@ -150,7 +162,8 @@ Result<cv::Mat> ReadKittiDisparity(const std::string& path) {
   if (!img.ok()) return img.status();
   const cv::Mat& raw = *img;
   if (raw.depth() != CV_16U || raw.channels() != 1)
-    return Status::Error(path + ": expected a 16-bit single-channel PNG (KITTI disparity), got " + Describe(raw));
+    return Status::Error(path + ": expected a 16-bit single-channel PNG (KITTI disparity), got " +
+                         Describe(raw));
   return DecodeKittiDisparity(raw);
 }
 
@@ -167,17 +180,20 @@ Result<FlowField> ReadKittiFlow(const std::string& path) {
   if (!img.ok()) return img.status();
   const cv::Mat& raw = *img;
   if (raw.depth() != CV_16U || raw.channels() != 3)
-    return Status::Error(path + ": expected a 16-bit 3-channel PNG (KITTI flow), got " + Describe(raw));
+    return Status::Error(path + ": expected a 16-bit 3-channel PNG (KITTI flow), got " +
+                         Describe(raw));
   return DecodeKittiFlow(raw);
 }
 
 Status WriteKittiFlow(const std::string& path, const cv::Mat& u, const cv::Mat& v) {
-  if (u.empty() || v.empty()) return Status::Error(path + ": refusing to write an empty flow field");
+  if (u.empty() || v.empty())
+    return Status::Error(path + ": refusing to write an empty flow field");
   if (u.type() != CV_32FC1 || v.type() != CV_32FC1)
-    return Status::Error(path + ": flow planes must be CV_32FC1, got u " + Describe(u) + " and v " + Describe(v));
+    return Status::Error(path + ": flow planes must be CV_32FC1, got u " + Describe(u) + " and v " +
+                         Describe(v));
   if (u.size() != v.size())
-    return Status::Error(path + ": u is " + std::to_string(u.cols) + "x" + std::to_string(u.rows) + " but v is " +
-                         std::to_string(v.cols) + "x" + std::to_string(v.rows));
+    return Status::Error(path + ": u is " + std::to_string(u.cols) + "x" + std::to_string(u.rows) +
+                         " but v is " + std::to_string(v.cols) + "x" + std::to_string(v.rows));
   DLF_RETURN_IF_ERROR(CheckPngPath(path));
   return WriteImageAtomically(path, EncodeKittiFlow(u, v));
 }
@@ -200,9 +216,15 @@ Result<cv::Mat> ReadRgbImage(const std::string& path) {
     return Status::Error(path + ": expected an 8-bit colour or grey image, got " + Describe(raw));
   cv::Mat rgb;
   switch (raw.channels()) {
-    case 1: cv::cvtColor(raw, rgb, cv::COLOR_GRAY2RGB); break;
-    case 3: cv::cvtColor(raw, rgb, cv::COLOR_BGR2RGB); break;
-    case 4: cv::cvtColor(raw, rgb, cv::COLOR_BGRA2RGB); break;
+    case 1:
+      cv::cvtColor(raw, rgb, cv::COLOR_GRAY2RGB);
+      break;
+    case 3:
+      cv::cvtColor(raw, rgb, cv::COLOR_BGR2RGB);
+      break;
+    case 4:
+      cv::cvtColor(raw, rgb, cv::COLOR_BGRA2RGB);
+      break;
     default:
       return Status::Error(path + ": expected 1, 3 or 4 channels, got " + Describe(raw));
   }
@@ -213,7 +235,8 @@ Status WriteRgbImage(const std::string& path, const cv::Mat& rgb) {
   if (rgb.empty()) return Status::Error(path + ": refusing to write an empty image");
   if (rgb.type() == CV_8UC1) return WriteImageAtomically(path, rgb);
   if (rgb.type() != CV_8UC3)
-    return Status::Error(path + ": image must be CV_8UC3 (R, G, B) or CV_8UC1, got " + Describe(rgb));
+    return Status::Error(path + ": image must be CV_8UC3 (R, G, B) or CV_8UC1, got " +
+                         Describe(rgb));
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
   return WriteImageAtomically(path, bgr);
@@ -224,7 +247,8 @@ Result<cv::Mat> ReadObjectMap(const std::string& path) {
   if (!img.ok()) return img.status();
   const cv::Mat& raw = *img;
   if (raw.depth() != CV_8U || raw.channels() != 1)
-    return Status::Error(path + ": expected an 8-bit single-channel PNG (KITTI object map), got " + Describe(raw));
+    return Status::Error(path + ": expected an 8-bit single-channel PNG (KITTI object map), got " +
+                         Describe(raw));
   return raw;
 }
 

@@ -6,9 +6,9 @@
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
-#include <cstdlib>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <sstream>
@@ -67,18 +67,44 @@ double Decode(const unsigned char* p, char type, int size) {
       }
     case 'I': {
       switch (size) {
-        case 1: return static_cast<std::int8_t>(p[0]);
-        case 2: { std::int16_t v; std::memcpy(&v, p, 2); return v; }
-        case 4: { std::int32_t v; std::memcpy(&v, p, 4); return v; }
-        default: { std::int64_t v; std::memcpy(&v, p, 8); return static_cast<double>(v); }
+        case 1:
+          return static_cast<std::int8_t>(p[0]);
+        case 2: {
+          std::int16_t v;
+          std::memcpy(&v, p, 2);
+          return v;
+        }
+        case 4: {
+          std::int32_t v;
+          std::memcpy(&v, p, 4);
+          return v;
+        }
+        default: {
+          std::int64_t v;
+          std::memcpy(&v, p, 8);
+          return static_cast<double>(v);
+        }
       }
     }
     default: {
       switch (size) {
-        case 1: return p[0];
-        case 2: { std::uint16_t v; std::memcpy(&v, p, 2); return v; }
-        case 4: { std::uint32_t v; std::memcpy(&v, p, 4); return v; }
-        default: { std::uint64_t v; std::memcpy(&v, p, 8); return static_cast<double>(v); }
+        case 1:
+          return p[0];
+        case 2: {
+          std::uint16_t v;
+          std::memcpy(&v, p, 2);
+          return v;
+        }
+        case 4: {
+          std::uint32_t v;
+          std::memcpy(&v, p, 4);
+          return v;
+        }
+        default: {
+          std::uint64_t v;
+          std::memcpy(&v, p, 8);
+          return static_cast<double>(v);
+        }
       }
     }
   }
@@ -99,10 +125,12 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
   size_t pos = 0;
   int line_no = 0;
   while (data_kind.empty()) {
-    if (pos >= bytes.size()) return fail("header ends before its DATA line (not a PCD file, or truncated)");
+    if (pos >= bytes.size())
+      return fail("header ends before its DATA line (not a PCD file, or truncated)");
     size_t end = pos;
     while (end < bytes.size() && bytes[end] != '\n') ++end;
-    std::string line(bytes.begin() + static_cast<long>(pos), bytes.begin() + static_cast<long>(end));
+    std::string line(bytes.begin() + static_cast<long>(pos),
+                     bytes.begin() + static_cast<long>(end));
     pos = end < bytes.size() ? end + 1 : end;
     ++line_no;
     if (line_no > 64) return fail("header longer than 64 lines (not a PCD file?)");
@@ -134,19 +162,24 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
         double d = 0;
         if (!ParseDouble(v[i], &d)) return fail("VIEWPOINT value '" + v[i] + "' is not a number");
         if (std::abs(d - identity[i]) > 1e-9)
-          return fail("VIEWPOINT is not the identity (0 0 0 1 0 0 0); transform the points into the LiDAR frame first");
+          return fail(
+              "VIEWPOINT is not the identity (0 0 0 1 0 0 0); transform the points into the LiDAR "
+              "frame first");
       }
     } else if (key == "DATA") {
       if (v.size() != 1) return fail("DATA needs one value (ascii or binary)");
       data_kind = v[0];
     } else {
-      return fail("unknown header key '" + key + "' on line " + std::to_string(line_no) + " (not a PCD file?)");
+      return fail("unknown header key '" + key + "' on line " + std::to_string(line_no) +
+                  " (not a PCD file?)");
     }
   }
   if (fields.empty()) return fail("no FIELDS line");
   if (sizes.size() != fields.size() || types.size() != fields.size())
-    return fail("SIZE and TYPE need one value per field (" + std::to_string(fields.size()) + " fields)");
-  if (!counts.empty() && counts.size() != fields.size()) return fail("COUNT needs one value per field");
+    return fail("SIZE and TYPE need one value per field (" + std::to_string(fields.size()) +
+                " fields)");
+  if (!counts.empty() && counts.size() != fields.size())
+    return fail("COUNT needs one value per field");
   if (width < 0 || height < 0) return fail("WIDTH and HEIGHT are required");
   if (points < 0) points = width * height;
   if (width * height != points) return fail("WIDTH * HEIGHT differs from POINTS");
@@ -163,8 +196,10 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
     f.type = types[i][0];
     f.size = static_cast<int>(size);
     f.count = static_cast<int>(count);
-    const bool ok_size = f.type == 'F' ? (size == 4 || size == 8) : (size == 1 || size == 2 || size == 4 || size == 8);
-    if (!ok_size) return fail("field " + f.name + ": SIZE " + sizes[i] + " is not valid for TYPE " + types[i]);
+    const bool ok_size = f.type == 'F' ? (size == 4 || size == 8)
+                                       : (size == 1 || size == 2 || size == 4 || size == 8);
+    if (!ok_size)
+      return fail("field " + f.name + ": SIZE " + sizes[i] + " is not valid for TYPE " + types[i]);
     f.offset = record;
     f.column = column;
     record += static_cast<size_t>(f.size) * static_cast<size_t>(f.count);
@@ -198,7 +233,9 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
     if (bytes.size() - pos > need) return fail("trailing bytes after the binary data");
     for (long long i = 0; i < points; ++i) {
       const unsigned char* rec = bytes.data() + pos + static_cast<size_t>(i) * record;
-      auto get = [&](const PcdField* f) { return f == nullptr ? 0.0 : Decode(rec + f->offset, f->type, f->size); };
+      auto get = [&](const PcdField* f) {
+        return f == nullptr ? 0.0 : Decode(rec + f->offset, f->type, f->size);
+      };
       keep(get(px), get(py), get(pz), get(pr));
     }
   } else if (data_kind == "ascii") {
@@ -207,26 +244,32 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
     while (pos < bytes.size()) {
       size_t end = pos;
       while (end < bytes.size() && bytes[end] != '\n') ++end;
-      const std::string line(bytes.begin() + static_cast<long>(pos), bytes.begin() + static_cast<long>(end));
+      const std::string line(bytes.begin() + static_cast<long>(pos),
+                             bytes.begin() + static_cast<long>(end));
       pos = end < bytes.size() ? end + 1 : end;
       const std::vector<std::string> w = Words(line);
       if (w.empty()) continue;
       if (i >= points) return fail("more data lines than POINTS (" + std::to_string(points) + ")");
       if (w.size() != values.size())
-        return fail("point " + std::to_string(i) + ": " + std::to_string(w.size()) + " values, expected " +
-                    std::to_string(values.size()));
+        return fail("point " + std::to_string(i) + ": " + std::to_string(w.size()) +
+                    " values, expected " + std::to_string(values.size()));
       for (size_t k = 0; k < w.size(); ++k) {
         // strtod reads "nan" and "inf" too: such points are left out below.
         if (!ParseDouble(w[k], &values[k]))
           return fail("point " + std::to_string(i) + ": '" + w[k] + "' is not a number");
       }
-      auto get = [&](const PcdField* f) { return f == nullptr ? 0.0 : values[static_cast<size_t>(f->column)]; };
+      auto get = [&](const PcdField* f) {
+        return f == nullptr ? 0.0 : values[static_cast<size_t>(f->column)];
+      };
       keep(get(px), get(py), get(pz), get(pr));
       ++i;
     }
-    if (i != points) return fail("truncated: " + std::to_string(i) + " data lines of " + std::to_string(points));
+    if (i != points)
+      return fail("truncated: " + std::to_string(i) + " data lines of " + std::to_string(points));
   } else if (data_kind == "binary_compressed") {
-    return fail("DATA binary_compressed is not supported; convert it first, e.g. pcl_convert_pcd_ascii_binary IN OUT 1");
+    return fail(
+        "DATA binary_compressed is not supported; convert it first, e.g. "
+        "pcl_convert_pcd_ascii_binary IN OUT 1");
   } else {
     return fail("unknown DATA kind '" + data_kind + "' (ascii or binary)");
   }
@@ -252,7 +295,8 @@ Result<std::vector<VelodynePoint>> ReadLidarScan(const std::string& path) {
     std::vector<VelodynePoint> out;
     out.reserve(cloud->points.size());
     for (const PlyPoint& p : cloud->points)
-      if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) out.push_back({p.x, p.y, p.z, 0.f});
+      if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z))
+        out.push_back({p.x, p.y, p.z, 0.f});
     return out;
   }
   return Status::Error(path + ": unknown scan format '" + ext + "' (expected .bin, .ply or .pcd)");

@@ -1,7 +1,6 @@
 #include <dlf/core/metrics.h>
 #include <dlf/core/util.h>
 
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -49,10 +48,16 @@ void InterpolatePlanes(std::array<cv::Mat*, N> planes, Valid valid) {
   for (int c = 0; c < cols; ++c) {
     int first = -1, last = -1;
     for (int r = 0; r < rows; ++r)
-      if (valid(r, c)) { first = r; break; }
+      if (valid(r, c)) {
+        first = r;
+        break;
+      }
     if (first < 0) continue;
     for (int r = rows - 1; r >= 0; --r)
-      if (valid(r, c)) { last = r; break; }
+      if (valid(r, c)) {
+        last = r;
+        break;
+      }
     for (int r = 0; r < first; ++r) copy_px(r, c, first, c);
     for (int r = last + 1; r < rows; ++r) copy_px(r, c, last, c);
   }
@@ -62,7 +67,8 @@ Status CheckPlane(const cv::Mat& m, const std::string& name, const cv::Size& siz
   if (m.empty()) return Status::Ok();
   if (m.type() != CV_32FC1) return Status::Error(name + " must be CV_32FC1 (float, one channel)");
   if (m.size() != size)
-    return Status::Error(name + " is " + SizeText(m) + " (width x height) but the reference plane is " +
+    return Status::Error(name + " is " + SizeText(m) +
+                         " (width x height) but the reference plane is " +
                          std::to_string(size.width) + "x" + std::to_string(size.height));
   return Status::Ok();
 }
@@ -79,7 +85,8 @@ Status CheckSceneFlow(const SceneFlow& s, const std::string& what, const cv::Siz
   DLF_RETURN_IF_ERROR(CheckPlane(s.v, what + " v", size));
   DLF_RETURN_IF_ERROR(CheckPlane(s.d0, what + " d0", size));
   DLF_RETURN_IF_ERROR(CheckPlane(s.d1, what + " d1", size));
-  if (s.u.empty() != s.v.empty()) return Status::Error(what + ": u and v must both be present or both empty");
+  if (s.u.empty() != s.v.empty())
+    return Status::Error(what + ": u and v must both be present or both empty");
   return Status::Ok();
 }
 
@@ -130,7 +137,6 @@ inline void Tally(ErrorCounts* c, const PixelScore& s, bool orig_valid) {
   }
 }
 
-
 inline cv::Vec3d BackProject(double x, double y, double d, const CameraIntrinsics& k) {
   const double z = k.fx * k.baseline / d;
   return {(x - k.cx) * z / k.fx, (y - k.cy) * z / k.fy, z};
@@ -147,9 +153,11 @@ bool OutlierRule::IsOutlier(double error, double gt_magnitude) const {
 
 Status OutlierRule::Validate() const {
   if (!std::isfinite(abs_threshold) || abs_threshold < 0)
-    return Status::Error("OutlierRule: abs_threshold must be finite and >= 0, got " + std::to_string(abs_threshold));
+    return Status::Error("OutlierRule: abs_threshold must be finite and >= 0, got " +
+                         std::to_string(abs_threshold));
   if (!std::isfinite(rel_threshold) || rel_threshold < 0)
-    return Status::Error("OutlierRule: rel_threshold must be finite and >= 0, got " + std::to_string(rel_threshold));
+    return Status::Error("OutlierRule: rel_threshold must be finite and >= 0, got " +
+                         std::to_string(rel_threshold));
   return Status::Ok();
 }
 
@@ -174,7 +182,8 @@ void InterpolateFlowBackground(const cv::Mat& u, const cv::Mat& v, cv::Mat* u_ou
         uo.at<float>(r, c) = kInvalid;
         vo.at<float>(r, c) = kInvalid;
       }
-  InterpolatePlanes<2>({&uo, &vo}, [&](int r, int c) { return ValidFlow(uo.at<float>(r, c), vo.at<float>(r, c)); });
+  InterpolatePlanes<2>(
+      {&uo, &vo}, [&](int r, int c) { return ValidFlow(uo.at<float>(r, c), vo.at<float>(r, c)); });
   *u_out = uo;
   *v_out = vo;
 }
@@ -189,19 +198,26 @@ SceneFlow InterpolateBackground(const SceneFlow& e) {
 
 const char* MetricName(Metric m) {
   switch (m) {
-    case Metric::kD1: return "D1";
-    case Metric::kD2: return "D2";
-    case Metric::kFl: return "Fl";
-    case Metric::kSF: return "SF";
+    case Metric::kD1:
+      return "D1";
+    case Metric::kD2:
+      return "D2";
+    case Metric::kFl:
+      return "Fl";
+    case Metric::kSF:
+      return "SF";
   }
   return "?";
 }
 
 const char* RegionName(Region r) {
   switch (r) {
-    case Region::kBackground: return "bg";
-    case Region::kForeground: return "fg";
-    case Region::kAll: return "all";
+    case Region::kBackground:
+      return "bg";
+    case Region::kForeground:
+      return "fg";
+    case Region::kAll:
+      return "all";
   }
   return "?";
 }
@@ -215,11 +231,15 @@ ErrorCounts& ErrorCounts::operator+=(const ErrorCounts& o) {
   epe_pixels += o.epe_pixels;
   return *this;
 }
-double ErrorCounts::OutlierPercent() const { return pixels > 0 ? 100.0 * double(outliers) / double(pixels) : kNaN; }
+double ErrorCounts::OutlierPercent() const {
+  return pixels > 0 ? 100.0 * double(outliers) / double(pixels) : kNaN;
+}
 double ErrorCounts::OutlierPercentEst() const {
   return pixels_est > 0 ? 100.0 * double(outliers_est) / double(pixels_est) : kNaN;
 }
-double ErrorCounts::DensityPercent() const { return pixels > 0 ? 100.0 * double(pixels_est) / double(pixels) : kNaN; }
+double ErrorCounts::DensityPercent() const {
+  return pixels > 0 ? 100.0 * double(pixels_est) / double(pixels) : kNaN;
+}
 double ErrorCounts::Epe() const { return epe_pixels > 0 ? epe_sum / double(epe_pixels) : kNaN; }
 
 MetricCounts& MetricCounts::operator+=(const MetricCounts& o) {
@@ -236,8 +256,9 @@ FrameCounts& FrameCounts::operator+=(const FrameCounts& o) {
   return *this;
 }
 
-Result<FrameCounts> CountFrameErrors(const SceneFlow& original, const SceneFlow& scored, const SceneFlow& gt,
-                                     const cv::Mat& obj_map, const OutlierRule& rule) {
+Result<FrameCounts> CountFrameErrors(const SceneFlow& original, const SceneFlow& scored,
+                                     const SceneFlow& gt, const cv::Mat& obj_map,
+                                     const OutlierRule& rule) {
   DLF_RETURN_IF_ERROR(rule.Validate());
   const cv::Size size = ReferenceSize(gt, scored);
   DLF_RETURN_IF_ERROR(CheckSceneFlow(gt, "ground truth", size));
@@ -247,8 +268,9 @@ Result<FrameCounts> CountFrameErrors(const SceneFlow& original, const SceneFlow&
   if (!obj_map.empty()) {
     if (obj_map.type() != CV_8UC1) return Status::Error("object map must be CV_8UC1");
     if (obj_map.size() != size)
-      return Status::Error("object map is " + SizeText(obj_map) + " (width x height) but the planes are " +
-                           std::to_string(size.width) + "x" + std::to_string(size.height));
+      return Status::Error("object map is " + SizeText(obj_map) +
+                           " (width x height) but the planes are " + std::to_string(size.width) +
+                           "x" + std::to_string(size.height));
   }
 
   FrameCounts fc;
@@ -304,13 +326,16 @@ Result<FrameCounts> CountFrameErrors(const SceneFlow& original, const SceneFlow&
 }
 
 Status EvaluationOptions::Validate() const {
-  if (!(max_depth_m > 0)) return Status::Error("EvaluationOptions.max_depth_m must be > 0, got " + std::to_string(max_depth_m));
+  if (!(max_depth_m > 0))
+    return Status::Error("EvaluationOptions.max_depth_m must be > 0, got " +
+                         std::to_string(max_depth_m));
   return rule.Validate().WithContext("EvaluationOptions.rule");
 }
 
 SceneFlowEvaluator::SceneFlowEvaluator(EvaluationOptions options) : options_(options) {}
 
-Status SceneFlowEvaluator::AddFrame(const std::string& id, const SceneFlow& estimate, const GroundTruth& gt) {
+Status SceneFlowEvaluator::AddFrame(const std::string& id, const SceneFlow& estimate,
+                                    const GroundTruth& gt) {
   DLF_RETURN_IF_ERROR(options_.Validate());
   const std::string ctx = "frame " + id;
   // Check shapes before interpolating (interpolation assumes well-formed planes).
@@ -319,14 +344,16 @@ Status SceneFlowEvaluator::AddFrame(const std::string& id, const SceneFlow& esti
     Status st = CheckSceneFlow(estimate, "estimate", size);
     if (!st.ok()) return st.WithContext(ctx);
   }
-  const SceneFlow scored = options_.interpolate_background ? InterpolateBackground(estimate) : estimate;
+  const SceneFlow scored =
+      options_.interpolate_background ? InterpolateBackground(estimate) : estimate;
   FrameEvaluation fe;
   fe.id = id;
   Result<FrameCounts> occ = CountFrameErrors(estimate, scored, gt.occ, gt.obj_map, options_.rule);
   if (!occ.ok()) return occ.status().WithContext(ctx + " (occ ground truth)");
   fe.occ = *occ;
   if (gt.noc) {
-    Result<FrameCounts> noc = CountFrameErrors(estimate, scored, *gt.noc, gt.obj_map, options_.rule);
+    Result<FrameCounts> noc =
+        CountFrameErrors(estimate, scored, *gt.noc, gt.obj_map, options_.rule);
     if (!noc.ok()) return noc.status().WithContext(ctx + " (noc ground truth)");
     fe.noc = *noc;
   }
@@ -361,16 +388,20 @@ SparseCounts& SparseCounts::operator+=(const SparseCounts& o) {
   return *this;
 }
 
-Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlow& scored, const SceneFlow& gt,
-                                       const SparseDepth& points, const CameraIntrinsics& camera,
-                                       const OutlierRule& rule, const OutlierRule& rule_3d, double max_depth_m) {
+Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlow& scored,
+                                       const SceneFlow& gt, const SparseDepth& points,
+                                       const CameraIntrinsics& camera, const OutlierRule& rule,
+                                       const OutlierRule& rule_3d, double max_depth_m) {
   DLF_RETURN_IF_ERROR(rule.Validate());
-  if (!(max_depth_m > 0)) return Status::Error("3D evaluation: max_depth_m must be > 0, got " + std::to_string(max_depth_m));
+  if (!(max_depth_m > 0))
+    return Status::Error("3D evaluation: max_depth_m must be > 0, got " +
+                         std::to_string(max_depth_m));
   DLF_RETURN_IF_ERROR(rule_3d.Validate().WithContext("3D rule"));
   DLF_RETURN_IF_ERROR(camera.Validate());
   for (const SceneFlow* s : {&original, &scored, &gt})
     if (s->u.empty() || s->v.empty() || s->d0.empty() || s->d1.empty())
-      return Status::Error("sparse evaluation needs all four planes (u, v, d0, d1) of estimate and ground truth");
+      return Status::Error(
+          "sparse evaluation needs all four planes (u, v, d0, d1) of estimate and ground truth");
   const cv::Size size = gt.u.size();
   DLF_RETURN_IF_ERROR(CheckSceneFlow(gt, "ground truth", size));
   DLF_RETURN_IF_ERROR(CheckSceneFlow(original, "estimate", size));
@@ -398,7 +429,8 @@ Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlo
     const float gu = gt.u.at<float>(ri, ci), gv = gt.v.at<float>(ri, ci);
     const float e0 = scored.d0.at<float>(ri, ci), e1 = scored.d1.at<float>(ri, ci);
     const float eu = scored.u.at<float>(ri, ci), ev = scored.v.at<float>(ri, ci);
-    const bool o0 = ValidDisp(original.d0.at<float>(ri, ci)), o1 = ValidDisp(original.d1.at<float>(ri, ci));
+    const bool o0 = ValidDisp(original.d0.at<float>(ri, ci)),
+               o1 = ValidDisp(original.d1.at<float>(ri, ci));
     const bool of = ValidFlow(original.u.at<float>(ri, ci), original.v.at<float>(ri, ci));
     PixelScore s0, s1, sf;
     double du = kNaN, dv = kNaN;
@@ -412,10 +444,12 @@ Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlo
     s.error = std::sqrt(du * du + dv * dv + s0.error * s0.error + s1.error * s1.error);
     Tally(&sc.metric[3], s, o0);
     if (!(g0 > 0 && g1 > 0) || g0 < d_min || g1 < d_min) continue;
-    const cv::Vec3d mg = BackProject(c + double(gu), r + double(gv), g1, camera) - BackProject(c, r, g0, camera);
+    const cv::Vec3d mg =
+        BackProject(c + double(gu), r + double(gv), g1, camera) - BackProject(c, r, g0, camera);
     PixelScore s3;
     if (e0 >= d_min && e1 >= d_min && std::isfinite(e0) && std::isfinite(e1) && ValidFlow(eu, ev)) {
-      const cv::Vec3d me = BackProject(c + double(eu), r + double(ev), e1, camera) - BackProject(c, r, e0, camera);
+      const cv::Vec3d me =
+          BackProject(c + double(eu), r + double(ev), e1, camera) - BackProject(c, r, e0, camera);
       s3.error = cv::norm(me - mg);
     }
     s3.outlier = rule_3d.IsOutlier(s3.error, cv::norm(mg));

@@ -10,7 +10,9 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-nlohmann::json Num(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
+nlohmann::json Num(double x) {
+  return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr);
+}
 
 std::string CsvNum(double x) {
   if (!std::isfinite(x)) return "";
@@ -56,16 +58,18 @@ nlohmann::json DetailJson(const FrameCounts& fc) {
   return j;
 }
 
-void CsvRows(const std::string& frame, const std::string& gt_name, const FrameCounts& fc, std::ostringstream* os) {
+void CsvRows(const std::string& frame, const std::string& gt_name, const FrameCounts& fc,
+             std::ostringstream* os) {
   for (Metric m : kMetrics) {
     const MetricCounts& mc = fc[m];
     if (!mc.evaluated) continue;
     for (Region r : kRegions) {
       if (r != Region::kAll && !mc.has_regions()) continue;
       const ErrorCounts& c = mc[r];
-      *os << frame << ',' << gt_name << ',' << MetricName(m) << ',' << RegionName(r) << ',' << c.outliers << ','
-          << c.pixels << ',' << CsvNum(c.OutlierPercent()) << ',' << c.outliers_est << ',' << c.pixels_est << ','
-          << CsvNum(c.DensityPercent()) << ',' << CsvNum(c.Epe()) << '\n';
+      *os << frame << ',' << gt_name << ',' << MetricName(m) << ',' << RegionName(r) << ','
+          << c.outliers << ',' << c.pixels << ',' << CsvNum(c.OutlierPercent()) << ','
+          << c.outliers_est << ',' << c.pixels_est << ',' << CsvNum(c.DensityPercent()) << ','
+          << CsvNum(c.Epe()) << '\n';
     }
   }
 }
@@ -91,10 +95,11 @@ std::string FormatKittiTable(const EvaluationReport& rep) {
   std::ostringstream os;
   os << "KITTI 2015 evaluation: " << rep.frames.size() << " frame(s), background interpolation "
      << (rep.interpolate_background ? "on" : "off") << "\n";
-  os << "outliers in % (> 3 px and > 5 %); density = valid estimate pixels / valid GT pixels (occ, all)\n";
+  os << "outliers in % (> 3 px and > 5 %); density = valid estimate pixels / valid GT pixels (occ, "
+        "all)\n";
   char head[160];
-  std::snprintf(head, sizeof(head), "%-8s |%9s%8s%8s |%9s%8s%8s |%9s\n", "", "noc bg", "fg", "all", "occ bg", "fg",
-                "all", "density");
+  std::snprintf(head, sizeof(head), "%-8s |%9s%8s%8s |%9s%8s%8s |%9s\n", "", "noc bg", "fg", "all",
+                "occ bg", "fg", "all", "density");
   os << head;
   for (Metric m : kMetrics) {
     const MetricCounts& mo = rep.occ[m];
@@ -109,7 +114,8 @@ std::string FormatKittiTable(const EvaluationReport& rep) {
     for (const MetricCounts* mc : sets) {
       for (Region r : kRegions) {
         double x = kNaN;
-        if (mc && mc->evaluated && (r == Region::kAll || mc->has_regions())) x = (*mc)[r].OutlierPercent();
+        if (mc && mc->evaluated && (r == Region::kAll || mc->has_regions()))
+          x = (*mc)[r].OutlierPercent();
         os << Cell(x, r == Region::kBackground ? 9 : 8, 2);
       }
       os << " |";
@@ -120,7 +126,8 @@ std::string FormatKittiTable(const EvaluationReport& rep) {
     const MetricCounts& mo = rep.occ[m];
     if (!mo.evaluated) return;
     os << label << Cell(mo[Region::kAll].Epe(), 0, 4) << " px (occ, all)";
-    if (rep.noc && (*rep.noc)[m].evaluated) os << ", " << Cell((*rep.noc)[m][Region::kAll].Epe(), 0, 4) << " px (noc)";
+    if (rep.noc && (*rep.noc)[m].evaluated)
+      os << ", " << Cell((*rep.noc)[m][Region::kAll].Epe(), 0, 4) << " px (noc)";
     os << "\n";
   };
   epe_line(Metric::kSF, "SF-EPE (4D): ");
@@ -153,7 +160,8 @@ std::string ToJson(const EvaluationReport& rep) { return ReportJson(rep).dump(2)
 
 std::string ToCsv(const EvaluationReport& rep) {
   std::ostringstream os;
-  os << "frame,gt,metric,region,outliers,pixels,outlier_percent,outliers_est,pixels_est,density_percent,epe\n";
+  os << "frame,gt,metric,region,outliers,pixels,outlier_percent,outliers_est,pixels_est,density_"
+        "percent,epe\n";
   for (const FrameEvaluation& f : rep.frames) {
     CsvRows(f.id, "occ", f.occ, &os);
     if (f.noc) CsvRows(f.id, "noc", *f.noc, &os);
@@ -165,16 +173,16 @@ std::string ToCsv(const EvaluationReport& rep) {
 
 nlohmann::json SparseJson(const SparseCounts& sc) {
   return {{"points", sc.points},
-                      {"points_outside", sc.points_outside},
-                      {"evaluated_points", sc[Metric::kSF].pixels},
-                      {"D1", Num(sc[Metric::kD1].OutlierPercent())},
-                      {"D2", Num(sc[Metric::kD2].OutlierPercent())},
-                      {"Fl", Num(sc[Metric::kFl].OutlierPercent())},
-                      {"SF", Num(sc[Metric::kSF].OutlierPercent())},
-                      {"Fl_EPE", Num(sc[Metric::kFl].Epe())},
-                      {"SF_EPE", Num(sc[Metric::kSF].Epe())},
-                      {"SF_3D", Num(sc.sf3d.OutlierPercent())},
-                      {"SF_EPE_3D", Num(sc.sf3d.Epe())}};
+          {"points_outside", sc.points_outside},
+          {"evaluated_points", sc[Metric::kSF].pixels},
+          {"D1", Num(sc[Metric::kD1].OutlierPercent())},
+          {"D2", Num(sc[Metric::kD2].OutlierPercent())},
+          {"Fl", Num(sc[Metric::kFl].OutlierPercent())},
+          {"SF", Num(sc[Metric::kSF].OutlierPercent())},
+          {"Fl_EPE", Num(sc[Metric::kFl].Epe())},
+          {"SF_EPE", Num(sc[Metric::kSF].Epe())},
+          {"SF_3D", Num(sc.sf3d.OutlierPercent())},
+          {"SF_EPE_3D", Num(sc.sf3d.Epe())}};
 }
 
 std::string SparseToJson(const SparseCounts& sc) { return SparseJson(sc).dump(2) + "\n"; }

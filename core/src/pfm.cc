@@ -16,7 +16,9 @@
 namespace dlf {
 namespace {
 
-bool IsSpace(unsigned char c) { return c == ' ' || c == '\n' || c == '\r' || c == '\t' || c == '\v' || c == '\f'; }
+bool IsSpace(unsigned char c) {
+  return c == ' ' || c == '\n' || c == '\r' || c == '\t' || c == '\v' || c == '\f';
+}
 
 // Reads the next whitespace-delimited token starting at *pos (leading whitespace skipped).
 // Returns false when no token starts within the first `limit` bytes.
@@ -27,7 +29,8 @@ bool NextToken(const std::vector<unsigned char>& b, size_t* pos, std::string* to
   const size_t start = p;
   while (p < b.size() && !IsSpace(b[p]) && p - start <= kMaxToken) ++p;
   if (p == start || p - start > kMaxToken) return false;
-  token->assign(b.begin() + static_cast<std::ptrdiff_t>(start), b.begin() + static_cast<std::ptrdiff_t>(p));
+  token->assign(b.begin() + static_cast<std::ptrdiff_t>(start),
+                b.begin() + static_cast<std::ptrdiff_t>(p));
   *pos = p;
   return true;
 }
@@ -63,9 +66,11 @@ Result<cv::Mat> ReadPfm(const std::string& path, bool infinite_to_nan) {
   std::string w_tok, h_tok, s_tok;
   int64_t width = 0, height = 0;
   if (!NextToken(b, &pos, &w_tok) || !ParsePositiveInt(w_tok, &width))
-    return Status::Error(path + ": bad PFM header: width '" + w_tok + "' is not a positive integer");
+    return Status::Error(path + ": bad PFM header: width '" + w_tok +
+                         "' is not a positive integer");
   if (!NextToken(b, &pos, &h_tok) || !ParsePositiveInt(h_tok, &height))
-    return Status::Error(path + ": bad PFM header: height '" + h_tok + "' is not a positive integer");
+    return Status::Error(path + ": bad PFM header: height '" + h_tok +
+                         "' is not a positive integer");
   if (!NextToken(b, &pos, &s_tok)) return Status::Error(path + ": bad PFM header: missing scale");
   char* end = nullptr;
   const double scale = std::strtod(s_tok.c_str(), &end);
@@ -75,18 +80,21 @@ Result<cv::Mat> ReadPfm(const std::string& path, bool infinite_to_nan) {
       width * height > (int64_t{1} << 31))
     return Status::Error(path + ": bad PFM header: size " + w_tok + "x" + h_tok + " is too large");
   const bool little = scale < 0;
-  const uint64_t data_bytes = static_cast<uint64_t>(width) * static_cast<uint64_t>(height) * channels * 4;
+  const uint64_t data_bytes =
+      static_cast<uint64_t>(width) * static_cast<uint64_t>(height) * channels * 4;
   // The pixel data are the last data_bytes of the file; between the scale and them there must
   // be at least one byte, all whitespace.
   if (b.size() < pos + 1 + data_bytes)
-    return Status::Error(path + ": truncated PFM: " + w_tok + "x" + h_tok + "x" + std::to_string(channels) +
-                         " float32 need " + std::to_string(data_bytes) + " bytes of pixel data, the file has " +
+    return Status::Error(path + ": truncated PFM: " + w_tok + "x" + h_tok + "x" +
+                         std::to_string(channels) + " float32 need " + std::to_string(data_bytes) +
+                         " bytes of pixel data, the file has " +
                          std::to_string(b.size() > pos + 1 ? b.size() - pos - 1 : 0));
   const size_t data_start = b.size() - static_cast<size_t>(data_bytes);
   for (size_t p = pos; p < data_start; ++p)
     if (!IsSpace(b[p]))
-      return Status::Error(path + ": PFM file has " + std::to_string(data_start - pos - 1) +
-                           " unexpected bytes between the header and the pixel data (or trailing bytes)");
+      return Status::Error(
+          path + ": PFM file has " + std::to_string(data_start - pos - 1) +
+          " unexpected bytes between the header and the pixel data (or trailing bytes)");
 
   const int w = static_cast<int>(width), h = static_cast<int>(height);
   cv::Mat img(h, w, channels == 3 ? CV_32FC3 : CV_32FC1);
@@ -94,7 +102,8 @@ Result<cv::Mat> ReadPfm(const std::string& path, bool infinite_to_nan) {
   const float nan = std::numeric_limits<float>::quiet_NaN();
   for (int file_row = 0; file_row < h; ++file_row) {
     float* dst = img.ptr<float>(h - 1 - file_row);  // file rows run bottom to top
-    const unsigned char* src = b.data() + data_start + static_cast<size_t>(file_row) * row_floats * 4;
+    const unsigned char* src =
+        b.data() + data_start + static_cast<size_t>(file_row) * row_floats * 4;
     for (size_t i = 0; i < row_floats; ++i) {
       uint32_t bits;
       std::memcpy(&bits, src + 4 * i, 4);
@@ -112,11 +121,13 @@ Status WritePfm(const std::string& path, const cv::Mat& image, PfmByteOrder byte
   if (image.empty()) return Status::Error(path + ": refusing to write an empty PFM image");
   if (image.type() != CV_32FC1 && image.type() != CV_32FC3)
     return Status::Error(path + ": PFM needs a CV_32FC1 or CV_32FC3 image, got type " +
-                         std::to_string(image.type()) + " with " + std::to_string(image.channels()) + " channels");
+                         std::to_string(image.type()) + " with " +
+                         std::to_string(image.channels()) + " channels");
   const bool little = byte_order == PfmByteOrder::kLittleEndian;
   const int channels = image.channels();
-  const std::string header = std::string(channels == 3 ? "PF" : "Pf") + "\n" + std::to_string(image.cols) + " " +
-                             std::to_string(image.rows) + "\n" + (little ? "-1.0" : "1.0") + "\n";
+  const std::string header = std::string(channels == 3 ? "PF" : "Pf") + "\n" +
+                             std::to_string(image.cols) + " " + std::to_string(image.rows) + "\n" +
+                             (little ? "-1.0" : "1.0") + "\n";
   const size_t row_floats = static_cast<size_t>(image.cols) * channels;
   std::vector<unsigned char> out(header.size() + row_floats * image.rows * 4);
   std::memcpy(out.data(), header.data(), header.size());

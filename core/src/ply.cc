@@ -49,11 +49,16 @@ void AppendFloatText(float f, std::string* out) {
 enum class ScalarType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
 
 bool ParseType(const std::string& s, ScalarType* t, size_t* size) {
-  struct Entry { const char* a; const char* b; ScalarType t; size_t n; };
+  struct Entry {
+    const char* a;
+    const char* b;
+    ScalarType t;
+    size_t n;
+  };
   static const Entry kTypes[] = {
-      {"char", "int8", ScalarType::kInt8, 1},       {"uchar", "uint8", ScalarType::kUint8, 1},
-      {"short", "int16", ScalarType::kInt16, 2},    {"ushort", "uint16", ScalarType::kUint16, 2},
-      {"int", "int32", ScalarType::kInt32, 4},      {"uint", "uint32", ScalarType::kUint32, 4},
+      {"char", "int8", ScalarType::kInt8, 1},        {"uchar", "uint8", ScalarType::kUint8, 1},
+      {"short", "int16", ScalarType::kInt16, 2},     {"ushort", "uint16", ScalarType::kUint16, 2},
+      {"int", "int32", ScalarType::kInt32, 4},       {"uint", "uint32", ScalarType::kUint32, 4},
       {"float", "float32", ScalarType::kFloat32, 4}, {"double", "float64", ScalarType::kFloat64, 8},
   };
   for (const auto& e : kTypes)
@@ -67,21 +72,30 @@ bool ParseType(const std::string& s, ScalarType* t, size_t* size) {
 
 double LoadBinary(const unsigned char* p, ScalarType t, bool little) {
   switch (t) {
-    case ScalarType::kInt8: return static_cast<int8_t>(*p);
-    case ScalarType::kUint8: return *p;
-    case ScalarType::kInt16: return LoadScalar<int16_t>(p, little);
-    case ScalarType::kUint16: return LoadScalar<uint16_t>(p, little);
-    case ScalarType::kInt32: return LoadScalar<int32_t>(p, little);
-    case ScalarType::kUint32: return LoadScalar<uint32_t>(p, little);
-    case ScalarType::kFloat32: return LoadScalar<float>(p, little);
-    case ScalarType::kFloat64: return LoadScalar<double>(p, little);
+    case ScalarType::kInt8:
+      return static_cast<int8_t>(*p);
+    case ScalarType::kUint8:
+      return *p;
+    case ScalarType::kInt16:
+      return LoadScalar<int16_t>(p, little);
+    case ScalarType::kUint16:
+      return LoadScalar<uint16_t>(p, little);
+    case ScalarType::kInt32:
+      return LoadScalar<int32_t>(p, little);
+    case ScalarType::kUint32:
+      return LoadScalar<uint32_t>(p, little);
+    case ScalarType::kFloat32:
+      return LoadScalar<float>(p, little);
+    case ScalarType::kFloat64:
+      return LoadScalar<double>(p, little);
   }
   return 0;
 }
 
 // Which PlyPoint field a property fills (-1 = skipped): 0..2 position, 3..5 motion, 6..8 colour.
 int FieldIndex(const std::string& name) {
-  static const char* kNames[] = {"x", "y", "z", "motion_x", "motion_y", "motion_z", "red", "green", "blue"};
+  static const char* kNames[] = {"x",        "y",   "z",     "motion_x", "motion_y",
+                                 "motion_z", "red", "green", "blue"};
   for (int i = 0; i < 9; ++i)
     if (name == kNames[i]) return i;
   return -1;
@@ -97,19 +111,35 @@ struct Property {
 // Stores `value` into field `field` of `p`; false when a colour value is not in 0..255.
 bool Assign(int field, double value, PlyPoint* p) {
   switch (field) {
-    case 0: p->x = static_cast<float>(value); return true;
-    case 1: p->y = static_cast<float>(value); return true;
-    case 2: p->z = static_cast<float>(value); return true;
-    case 3: p->mx = static_cast<float>(value); return true;
-    case 4: p->my = static_cast<float>(value); return true;
-    case 5: p->mz = static_cast<float>(value); return true;
-    default: break;
+    case 0:
+      p->x = static_cast<float>(value);
+      return true;
+    case 1:
+      p->y = static_cast<float>(value);
+      return true;
+    case 2:
+      p->z = static_cast<float>(value);
+      return true;
+    case 3:
+      p->mx = static_cast<float>(value);
+      return true;
+    case 4:
+      p->my = static_cast<float>(value);
+      return true;
+    case 5:
+      p->mz = static_cast<float>(value);
+      return true;
+    default:
+      break;
   }
   if (!(value >= 0 && value <= 255) || value != std::floor(value)) return false;
   const auto c = static_cast<std::uint8_t>(value);
-  if (field == 6) p->r = c;
-  else if (field == 7) p->g = c;
-  else if (field == 8) p->b = c;
+  if (field == 6)
+    p->r = c;
+  else if (field == 7)
+    p->g = c;
+  else if (field == 8)
+    p->b = c;
   return true;
 }
 
@@ -123,18 +153,22 @@ Status PlyWriteOptions::Validate() const {
   return Status::Ok();
 }
 
-Status WritePly(const std::string& path, const std::vector<PlyPoint>& points, const PlyWriteOptions& options) {
+Status WritePly(const std::string& path, const std::vector<PlyPoint>& points,
+                const PlyWriteOptions& options) {
   DLF_RETURN_IF_ERROR(options.Validate().WithContext(path));
   std::vector<const PlyPoint*> kept;
   kept.reserve(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
     const PlyPoint& p = points[i];
     bool finite = std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
-    if (options.write_motion) finite = finite && std::isfinite(p.mx) && std::isfinite(p.my) && std::isfinite(p.mz);
-    if (finite) kept.push_back(&p);
+    if (options.write_motion)
+      finite = finite && std::isfinite(p.mx) && std::isfinite(p.my) && std::isfinite(p.mz);
+    if (finite)
+      kept.push_back(&p);
     else if (!options.drop_non_finite)
-      return Status::Error(path + ": point " + std::to_string(i) + " has a non-finite position or motion " +
-                           "(NaN or Inf); nothing written (set drop_non_finite to leave such points out)");
+      return Status::Error(
+          path + ": point " + std::to_string(i) + " has a non-finite position or motion " +
+          "(NaN or Inf); nothing written (set drop_non_finite to leave such points out)");
   }
   const bool ascii = options.format == PlyFormat::kAscii;
   std::string header = "ply\nformat ";
@@ -142,8 +176,10 @@ Status WritePly(const std::string& path, const std::vector<PlyPoint>& points, co
   if (!options.comment.empty()) header += "comment " + options.comment + "\n";
   header += "element vertex " + std::to_string(kept.size()) + "\n";
   header += "property float x\nproperty float y\nproperty float z\n";
-  if (options.write_motion) header += "property float motion_x\nproperty float motion_y\nproperty float motion_z\n";
-  if (options.write_colour) header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+  if (options.write_motion)
+    header += "property float motion_x\nproperty float motion_y\nproperty float motion_z\n";
+  if (options.write_colour)
+    header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
   header += "end_header\n";
 
   std::vector<unsigned char> out(header.begin(), header.end());
@@ -212,7 +248,8 @@ Result<PlyCloud> ReadPly(const std::string& path) {
     std::istringstream ss(line);
     std::string key;
     ss >> key;
-    const std::string where = path + ": PLY header line " + std::to_string(line_no) + " ('" + line + "')";
+    const std::string where =
+        path + ": PLY header line " + std::to_string(line_no) + " ('" + line + "')";
     if (key == "end_header") {
       data_start = pos;
       break;
@@ -221,17 +258,22 @@ Result<PlyCloud> ReadPly(const std::string& path) {
     } else if (key == "format") {
       std::string fmt, version;
       ss >> fmt >> version;
-      if (fmt == "ascii") ascii = true;
-      else if (fmt == "binary_little_endian") little = true;
-      else if (fmt == "binary_big_endian") little = false;
-      else return Status::Error(where + ": unknown format '" + fmt + "'");
+      if (fmt == "ascii")
+        ascii = true;
+      else if (fmt == "binary_little_endian")
+        little = true;
+      else if (fmt == "binary_big_endian")
+        little = false;
+      else
+        return Status::Error(where + ": unknown format '" + fmt + "'");
       if (version != "1.0") return Status::Error(where + ": unsupported version '" + version + "'");
       have_format = true;
     } else if (key == "element") {
       std::string name, count_text;
       ss >> name >> count_text;
       if (name != "vertex" || have_vertex)
-        return Status::Error(where + ": unsupported element (only one 'vertex' element is supported)");
+        return Status::Error(where +
+                             ": unsupported element (only one 'vertex' element is supported)");
       if (count_text.empty() || count_text.size() > 10 ||
           count_text.find_first_not_of("0123456789") != std::string::npos)
         return Status::Error(where + ": bad vertex count '" + count_text + "'");
@@ -243,7 +285,8 @@ Result<PlyCloud> ReadPly(const std::string& path) {
       ss >> type >> name;
       if (type == "list") return Status::Error(where + ": list properties are not supported");
       Property p;
-      if (!ParseType(type, &p.type, &p.size)) return Status::Error(where + ": unknown property type '" + type + "'");
+      if (!ParseType(type, &p.type, &p.size))
+        return Status::Error(where + ": unknown property type '" + type + "'");
       if (name.empty()) return Status::Error(where + ": property without a name");
       p.name = name;
       p.field = FieldIndex(name);
@@ -269,7 +312,8 @@ Result<PlyCloud> ReadPly(const std::string& path) {
   if (ascii) {
     // Every value needs at least two bytes (a digit and a separator), bounding the count.
     if (count > 0 && static_cast<uint64_t>(count) * props.size() > remaining)
-      return Status::Error(path + ": truncated PLY data: " + std::to_string(count) + " vertices announced");
+      return Status::Error(path + ": truncated PLY data: " + std::to_string(count) +
+                           " vertices announced");
     cloud.points.resize(static_cast<size_t>(count));
     const char* p = reinterpret_cast<const char*>(b.data() + data_start);
     const char* end = reinterpret_cast<const char*>(b.data() + b.size());
@@ -281,12 +325,14 @@ Result<PlyCloud> ReadPly(const std::string& path) {
                                std::to_string(count) + " is incomplete");
         double value = 0;
         const auto res = std::from_chars(p, end, value);
-        if (res.ec != std::errc() || (res.ptr != end && !IsSpace(static_cast<unsigned char>(*res.ptr))))
-          return Status::Error(path + ": malformed PLY data: vertex " + std::to_string(i) + ", property '" +
-                               prop.name + "' is not a number");
+        if (res.ec != std::errc() ||
+            (res.ptr != end && !IsSpace(static_cast<unsigned char>(*res.ptr))))
+          return Status::Error(path + ": malformed PLY data: vertex " + std::to_string(i) +
+                               ", property '" + prop.name + "' is not a number");
         p = res.ptr;
         if (prop.field >= 0 && !Assign(prop.field, value, &cloud.points[static_cast<size_t>(i)]))
-          return Status::Error(path + ": vertex " + std::to_string(i) + ": colour value out of 0..255");
+          return Status::Error(path + ": vertex " + std::to_string(i) +
+                               ": colour value out of 0..255");
       }
     }
     while (p < end && IsSpace(static_cast<unsigned char>(*p))) ++p;
@@ -296,8 +342,9 @@ Result<PlyCloud> ReadPly(const std::string& path) {
     for (const Property& prop : props) record += prop.size;
     const uint64_t needed = static_cast<uint64_t>(count) * record;
     if (remaining < needed)
-      return Status::Error(path + ": truncated PLY data: " + std::to_string(count) + " vertices of " +
-                           std::to_string(record) + " bytes need " + std::to_string(needed) + " bytes, the file has " +
+      return Status::Error(path + ": truncated PLY data: " + std::to_string(count) +
+                           " vertices of " + std::to_string(record) + " bytes need " +
+                           std::to_string(needed) + " bytes, the file has " +
                            std::to_string(remaining));
     if (remaining > needed)
       return Status::Error(path + ": " + std::to_string(remaining - needed) +
@@ -306,9 +353,10 @@ Result<PlyCloud> ReadPly(const std::string& path) {
     const unsigned char* p = b.data() + data_start;
     for (int64_t i = 0; i < count; ++i) {
       for (const Property& prop : props) {
-        if (prop.field >= 0 &&
-            !Assign(prop.field, LoadBinary(p, prop.type, little), &cloud.points[static_cast<size_t>(i)]))
-          return Status::Error(path + ": vertex " + std::to_string(i) + ": colour value out of 0..255");
+        if (prop.field >= 0 && !Assign(prop.field, LoadBinary(p, prop.type, little),
+                                       &cloud.points[static_cast<size_t>(i)]))
+          return Status::Error(path + ": vertex " + std::to_string(i) +
+                               ": colour value out of 0..255");
         p += prop.size;
       }
     }

@@ -21,7 +21,8 @@ Status CheckPlane(const char* name, const cv::Mat& m, const cv::Mat& ref, const 
   if (m.empty()) return Status::Ok();
   if (m.type() != CV_32FC1) return Status::Error(std::string(name) + ": expected a CV_32FC1 plane");
   if (!ref.empty() && m.size() != ref.size())
-    return Status::Error(std::string(name) + " is " + Size(m) + " but " + ref_name + " is " + Size(ref));
+    return Status::Error(std::string(name) + " is " + Size(m) + " but " + ref_name + " is " +
+                         Size(ref));
   return Status::Ok();
 }
 
@@ -50,7 +51,8 @@ DistributionSummary GroundTruthStatisticsAccumulator::Histogram::Summarise() con
   for (size_t b = 0; b < bins.size() && next < 4; ++b) {
     seen += bins[b];
     // Nearest rank: the smallest value whose cumulative count reaches ceil(q * n).
-    while (next < 4 && seen >= static_cast<int64_t>(std::ceil(qs[next] * static_cast<double>(count)))) {
+    while (next < 4 &&
+           seen >= static_cast<int64_t>(std::ceil(qs[next] * static_cast<double>(count)))) {
       *outs[next] = (static_cast<double>(b) + 0.5) / kBinsPerPixel;
       ++next;
     }
@@ -64,8 +66,9 @@ GroundTruthStatisticsAccumulator::GroundTruthStatisticsAccumulator() {
 }
 
 Status GroundTruthStatisticsAccumulator::Add(const cv::Mat& u, const cv::Mat& v, const cv::Mat& d0,
-                                            const cv::Mat& d1) {
-  if (u.empty() != v.empty()) return Status::Error("ground-truth statistics: u and v must be given together");
+                                             const cv::Mat& d1) {
+  if (u.empty() != v.empty())
+    return Status::Error("ground-truth statistics: u and v must be given together");
   DLF_RETURN_IF_ERROR(CheckPlane("u", u, cv::Mat(), ""));
   DLF_RETURN_IF_ERROR(CheckPlane("v", v, u, "u"));
   const cv::Mat& ref = !u.empty() ? u : d0;
@@ -78,7 +81,8 @@ Status GroundTruthStatisticsAccumulator::Add(const cv::Mat& u, const cv::Mat& v,
       const float* pv = v.ptr<float>(r);
       for (int c = 0; c < u.cols; ++c) {
         if (!std::isfinite(pu[c]) || !std::isfinite(pv[c])) continue;
-        const double m = std::sqrt(static_cast<double>(pu[c]) * pu[c] + static_cast<double>(pv[c]) * pv[c]);
+        const double m =
+            std::sqrt(static_cast<double>(pu[c]) * pu[c] + static_cast<double>(pv[c]) * pv[c]);
         flow_.Add(m);
         flow_above_40_ += m > 40.0;
         flow_above_100_ += m > 100.0;
@@ -107,7 +111,9 @@ GroundTruthStatistics GroundTruthStatisticsAccumulator::Summary() const {
   s.flow = flow_.Summarise();
   s.disparity_change = change_.Summarise();
   s.d0 = d0_.Summarise();
-  auto share = [](int64_t k, int64_t n) { return n > 0 ? static_cast<double>(k) / static_cast<double>(n) : kNaN; };
+  auto share = [](int64_t k, int64_t n) {
+    return n > 0 ? static_cast<double>(k) / static_cast<double>(n) : kNaN;
+  };
   s.flow_above_40 = share(flow_above_40_, flow_.count);
   s.flow_above_100 = share(flow_above_100_, flow_.count);
   s.d0_above_100 = share(d0_above_100_, d0_.count);
@@ -117,17 +123,18 @@ GroundTruthStatistics GroundTruthStatisticsAccumulator::Summary() const {
 std::string FormatStatisticsTable(const GroundTruthStatistics& s) {
   std::string out;
   char line[256];
-  std::snprintf(line, sizeof(line), "%-22s %12s %8s %8s %8s %8s %8s   %s\n", "statistic (px)", "pixels", "mean", "p10",
-                "p50", "p90", "p99", "shares");
+  std::snprintf(line, sizeof(line), "%-22s %12s %8s %8s %8s %8s %8s   %s\n", "statistic (px)",
+                "pixels", "mean", "p10", "p50", "p90", "p99", "shares");
   out += line;
   auto row = [&](const char* name, const DistributionSummary& d, const std::string& extra) {
     std::snprintf(line, sizeof(line), "%-22s %12lld %8.2f %8.2f %8.2f %8.2f %8.2f   %s\n", name,
-                  static_cast<long long>(d.count), d.mean, d.p10, d.p50, d.p90, d.p99, extra.c_str());
+                  static_cast<long long>(d.count), d.mean, d.p10, d.p50, d.p90, d.p99,
+                  extra.c_str());
     out += line;
   };
   char shares[128];
-  std::snprintf(shares, sizeof(shares), "> 40 px: %.2f %%, > 100 px: %.2f %%", 100 * s.flow_above_40,
-                100 * s.flow_above_100);
+  std::snprintf(shares, sizeof(shares), "> 40 px: %.2f %%, > 100 px: %.2f %%",
+                100 * s.flow_above_40, 100 * s.flow_above_100);
   row("flow magnitude", s.flow, shares);
   row("|d1 - d0|", s.disparity_change, "");
   std::snprintf(shares, sizeof(shares), "> 100 px: %.2f %%", 100 * s.d0_above_100);
@@ -137,11 +144,15 @@ std::string FormatStatisticsTable(const GroundTruthStatistics& s) {
 
 std::string StatisticsJson(const GroundTruthStatistics& s) {
   auto dist = [](const DistributionSummary& d) {
-    auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    auto num = [](double v) {
+      return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+    };
     return nlohmann::json{{"pixels", d.count}, {"mean", num(d.mean)}, {"p10", num(d.p10)},
-                          {"p50", num(d.p50)},  {"p90", num(d.p90)},  {"p99", num(d.p99)}};
+                          {"p50", num(d.p50)}, {"p90", num(d.p90)},   {"p99", num(d.p99)}};
   };
-  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  auto num = [](double v) {
+    return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+  };
   nlohmann::json j{{"frames", s.frames},
                    {"flow_magnitude", dist(s.flow)},
                    {"disparity_change", dist(s.disparity_change)},

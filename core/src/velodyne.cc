@@ -38,9 +38,10 @@ Result<std::vector<VelodynePoint>> ReadVelodyneBin(const std::string& path) {
   std::vector<unsigned char> bytes;
   DLF_RETURN_IF_ERROR(ReadFileBytes(path, &bytes));
   if (bytes.size() % 16 != 0)
-    return Status::Error(path + ": size " + std::to_string(bytes.size()) +
-                         " bytes is not a multiple of 16 (records of 4 float32: x, y, z, reflectance); "
-                         "truncated or not a velodyne scan");
+    return Status::Error(
+        path + ": size " + std::to_string(bytes.size()) +
+        " bytes is not a multiple of 16 (records of 4 float32: x, y, z, reflectance); "
+        "truncated or not a velodyne scan");
   std::vector<VelodynePoint> points(bytes.size() / 16);
   for (size_t i = 0; i < points.size(); ++i) {
     const unsigned char* rec = bytes.data() + 16 * i;
@@ -49,9 +50,10 @@ Result<std::vector<VelodynePoint>> ReadVelodyneBin(const std::string& path) {
     p.y = LoadLittleEndianFloat(rec + 4);
     p.z = LoadLittleEndianFloat(rec + 8);
     p.reflectance = LoadLittleEndianFloat(rec + 12);
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z) || !std::isfinite(p.reflectance))
-      return Status::Error(path + ": point " + std::to_string(i) + " (byte offset " + std::to_string(16 * i) +
-                           ") has a non-finite value (NaN or Inf)");
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z) ||
+        !std::isfinite(p.reflectance))
+      return Status::Error(path + ": point " + std::to_string(i) + " (byte offset " +
+                           std::to_string(16 * i) + ") has a non-finite value (NaN or Inf)");
   }
   return points;
 }
@@ -60,7 +62,8 @@ Status WriteVelodyneBin(const std::string& path, const std::vector<VelodynePoint
   std::vector<unsigned char> bytes(points.size() * 16);
   for (size_t i = 0; i < points.size(); ++i) {
     const VelodynePoint& p = points[i];
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z) || !std::isfinite(p.reflectance))
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z) ||
+        !std::isfinite(p.reflectance))
       return Status::Error(path + ": refusing to write point " + std::to_string(i) +
                            " with a non-finite value (NaN or Inf)");
     unsigned char* rec = bytes.data() + 16 * i;

@@ -34,7 +34,9 @@ constexpr std::array<LogBin, 10> kLogBins = {{{0.0f, 0.0625f, 49, 54, 149},
                                               {16.0f, 1e9f, 165, 0, 38}}};
 
 // Normalised error of the devkit: min(err / 3, 20 err / |gt|), in float as the devkit does.
-inline float NormalizedError(float err, float mag) { return std::min(err / 3.0f, 20.0f * err / mag); }
+inline float NormalizedError(float err, float mag) {
+  return std::min(err / 3.0f, 20.0f * err / mag);
+}
 
 inline cv::Vec3b Halve(cv::Vec3b c) {
   return cv::Vec3b(uint8_t(c[0] * 0.5), uint8_t(c[1] * 0.5), uint8_t(c[2] * 0.5));
@@ -103,13 +105,27 @@ cv::Mat FlowToColorKitti(const cv::Mat& u, const cv::Mat& v, float max_flow) {
       const float h2 = 6.0f * h;
       const float x = static_cast<float>(ch * (1.0 - std::fabs(std::fmod(h2, 2.0) - 1.0)));
       float rr = 0, gg = 0, bb = 0;
-      if (h2 < 1) { rr = ch; gg = x; }
-      else if (h2 < 2) { rr = x; gg = ch; }
-      else if (h2 < 3) { gg = ch; bb = x; }
-      else if (h2 < 4) { gg = x; bb = ch; }
-      else if (h2 < 5) { rr = x; bb = ch; }
-      else { rr = ch; bb = x; }
-      img.at<cv::Vec3b>(r, c) = cv::Vec3b(uint8_t(rr * 255.0f), uint8_t(gg * 255.0f), uint8_t(bb * 255.0f));
+      if (h2 < 1) {
+        rr = ch;
+        gg = x;
+      } else if (h2 < 2) {
+        rr = x;
+        gg = ch;
+      } else if (h2 < 3) {
+        gg = ch;
+        bb = x;
+      } else if (h2 < 4) {
+        gg = x;
+        bb = ch;
+      } else if (h2 < 5) {
+        rr = x;
+        bb = ch;
+      } else {
+        rr = ch;
+        bb = x;
+      }
+      img.at<cv::Vec3b>(r, c) =
+          cv::Vec3b(uint8_t(rr * 255.0f), uint8_t(gg * 255.0f), uint8_t(bb * 255.0f));
     }
   return img;
 }
@@ -179,7 +195,8 @@ cv::Vec3b KittiDisparityColor(float t) {
   const float w = 1.0f - (val - cumsum[i]) * weights[i];
   cv::Vec3b out;
   for (int ch = 0; ch < 3; ++ch)
-    out[ch] = static_cast<uint8_t>(std::max(0.0f, (w * kMap[i][ch] + (1.0f - w) * kMap[i + 1][ch]) * 255.0f));
+    out[ch] = static_cast<uint8_t>(
+        std::max(0.0f, (w * kMap[i][ch] + (1.0f - w) * kMap[i + 1][ch]) * 255.0f));
   return out;
 }
 
@@ -223,15 +240,16 @@ cv::Mat DisparityErrorImage(const cv::Mat& est, const cv::Mat& gt_occ, const cv:
 
 cv::Mat FlowErrorImage(const cv::Mat& ue, const cv::Mat& ve, const cv::Mat& uo, const cv::Mat& vo,
                        const cv::Mat& un, const cv::Mat& vn) {
-  DLF_CHECK(ue.type() == CV_32FC1 && ve.type() == CV_32FC1 && uo.type() == CV_32FC1 && vo.type() == CV_32FC1);
+  DLF_CHECK(ue.type() == CV_32FC1 && ve.type() == CV_32FC1 && uo.type() == CV_32FC1 &&
+            vo.type() == CV_32FC1);
   DLF_CHECK(ue.size() == ve.size() && ue.size() == uo.size() && ue.size() == vo.size());
   const bool noc = !un.empty() && !vn.empty();
   DLF_CHECK(!noc || (un.size() == ue.size() && vn.size() == ue.size()));
   return PaintErrorBlocks(
       ue.size(), [&](int r, int c) { return Finite2(uo.at<float>(r, c), vo.at<float>(r, c)); },
       [&](int r, int c) {
-        cv::Vec3b col = KittiErrorColor(
-            FlowError(ue.at<float>(r, c), ve.at<float>(r, c), uo.at<float>(r, c), vo.at<float>(r, c)));
+        cv::Vec3b col = KittiErrorColor(FlowError(ue.at<float>(r, c), ve.at<float>(r, c),
+                                                  uo.at<float>(r, c), vo.at<float>(r, c)));
         if (noc && !Finite2(un.at<float>(r, c), vn.at<float>(r, c))) col = Halve(col);
         return col;
       });
@@ -240,13 +258,15 @@ cv::Mat FlowErrorImage(const cv::Mat& ue, const cv::Mat& ve, const cv::Mat& uo, 
 cv::Mat SceneFlowErrorImage(const SceneFlow& e, const SceneFlow& g, const SceneFlow& n) {
   DLF_CHECK(!e.u.empty() && !e.v.empty() && !e.d0.empty() && !e.d1.empty());
   DLF_CHECK(!g.u.empty() && !g.v.empty() && !g.d0.empty() && !g.d1.empty());
-  for (const cv::Mat* m : {&e.v, &e.d0, &e.d1, &g.u, &g.v, &g.d0, &g.d1}) DLF_CHECK(m->size() == e.u.size());
+  for (const cv::Mat* m : {&e.v, &e.d0, &e.d1, &g.u, &g.v, &g.d0, &g.d1})
+    DLF_CHECK(m->size() == e.u.size());
   const bool noc = !n.u.empty() && !n.v.empty();
   return PaintErrorBlocks(
       e.u.size(), [&](int r, int c) { return Finite2(g.u.at<float>(r, c), g.v.at<float>(r, c)); },
       [&](int r, int c) {
         float err = 0;
-        // A disparity without ground truth is left out (the devkit would compare with its -1 marker).
+        // A disparity without ground truth is left out (the devkit would compare with its -1
+        // marker).
         const float e0 = DispError(e.d0.at<float>(r, c), g.d0.at<float>(r, c));
         const float e1 = DispError(e.d1.at<float>(r, c), g.d1.at<float>(r, c));
         if (ValidDisp(g.d0.at<float>(r, c))) err = std::max(err, e0);
@@ -259,7 +279,8 @@ cv::Mat SceneFlowErrorImage(const SceneFlow& e, const SceneFlow& g, const SceneF
       });
 }
 
-cv::Mat DrawLidarPoints(const cv::Mat& image, const SparseDepth& points, float max_disparity, int radius) {
+cv::Mat DrawLidarPoints(const cv::Mat& image, const SparseDepth& points, float max_disparity,
+                        int radius) {
   DLF_CHECK(image.type() == CV_8UC3 || image.type() == CV_8UC1);
   cv::Mat out = ToRgb(image).clone();
   if (max_disparity <= 0) {
@@ -276,16 +297,18 @@ cv::Mat DrawLidarPoints(const cv::Mat& image, const SparseDepth& points, float m
     if (radius <= 0)
       out.at<cv::Vec3b>(int(r), int(c)) = col;
     else
-      cv::circle(out, cv::Point(int(c), int(r)), radius, cv::Scalar(col[0], col[1], col[2]), cv::FILLED,
-                 cv::LINE_8);
+      cv::circle(out, cv::Point(int(c), int(r)), radius, cv::Scalar(col[0], col[1], col[2]),
+                 cv::FILLED, cv::LINE_8);
   }
   return out;
 }
 
 Status PanelOptions::Validate() const {
   if (columns < 1) return Status::Error("PanelOptions: columns must be >= 1");
-  if (tile_width < 0 || tile_height < 0) return Status::Error("PanelOptions: tile_width/tile_height must be >= 0");
-  if (label_height < 0 || gap < 0) return Status::Error("PanelOptions: label_height and gap must be >= 0");
+  if (tile_width < 0 || tile_height < 0)
+    return Status::Error("PanelOptions: tile_width/tile_height must be >= 0");
+  if (label_height < 0 || gap < 0)
+    return Status::Error("PanelOptions: label_height and gap must be >= 0");
   if (!(font_scale > 0)) return Status::Error("PanelOptions: font_scale must be > 0");
   return Status::Ok();
 }
@@ -304,8 +327,9 @@ Result<cv::Mat> MakePanel(const std::vector<PanelTile>& tiles, const PanelOption
   }
   if (!first) return Status::Error("MakePanel: every tile is empty");
   const int tw = o.tile_width > 0 ? o.tile_width : first->cols;
-  const int th = o.tile_height > 0 ? o.tile_height
-                                   : std::max(1, int(std::lround(double(tw) * first->rows / first->cols)));
+  const int th = o.tile_height > 0
+                     ? o.tile_height
+                     : std::max(1, int(std::lround(double(tw) * first->rows / first->cols)));
   const int cols = std::min<int>(o.columns, int(tiles.size()));
   const int rows = (int(tiles.size()) + cols - 1) / cols;
   const int width = cols * tw + (cols + 1) * o.gap;
@@ -316,8 +340,9 @@ Result<cv::Mat> MakePanel(const std::vector<PanelTile>& tiles, const PanelOption
     const int x0 = o.gap + col * (tw + o.gap);
     const int y0 = o.gap + row * (o.label_height + th + o.gap);
     if (o.label_height > 0 && !tiles[i].label.empty())
-      cv::putText(panel, tiles[i].label, cv::Point(x0 + 2, y0 + o.label_height - 6), cv::FONT_HERSHEY_SIMPLEX,
-                  o.font_scale, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+      cv::putText(panel, tiles[i].label, cv::Point(x0 + 2, y0 + o.label_height - 6),
+                  cv::FONT_HERSHEY_SIMPLEX, o.font_scale, cv::Scalar(255, 255, 255), 1,
+                  cv::LINE_AA);
     cv::Mat dst = panel(cv::Rect(x0, y0 + o.label_height, tw, th));
     if (tiles[i].image.empty()) {
       dst.setTo(cv::Scalar(0, 0, 0));
@@ -336,7 +361,8 @@ Result<cv::Mat> MakePanel(const std::vector<PanelTile>& tiles, const PanelOption
 
 Status WritePanel(const std::string& path, const cv::Mat& rgb) {
   if (rgb.empty() || (rgb.type() != CV_8UC3 && rgb.type() != CV_8UC1))
-    return Status::Error(path + ": image to write must be a non-empty 8-bit R, G, B (or grey) image");
+    return Status::Error(path +
+                         ": image to write must be a non-empty 8-bit R, G, B (or grey) image");
   cv::Mat bgr;
   if (rgb.type() == CV_8UC3)
     cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
@@ -347,7 +373,8 @@ Status WritePanel(const std::string& path, const cv::Mat& rgb) {
 
 cv::Mat PanelLegend(int width, int height, float max_flow, float max_disparity) {
   cv::Mat img(std::max(height, 1), std::max(width, 1), CV_8UC3, cv::Scalar(40, 40, 40));
-  if (height < 40 || width < 2 * height || !(max_flow > 0) || !(max_disparity > 0)) return cv::Mat::zeros(img.size(), CV_8UC3);
+  if (height < 40 || width < 2 * height || !(max_flow > 0) || !(max_disparity > 0))
+    return cv::Mat::zeros(img.size(), CV_8UC3);
   // Flow disc.
   const int radius = (height - 20) / 2, cx = radius + 8, cy = radius + 4;
   const float per_px = max_flow / 8.0f / static_cast<float>(radius);
@@ -362,29 +389,33 @@ cv::Mat PanelLegend(int width, int height, float max_flow, float max_disparity) 
   const cv::Mat disc = FlowToColorKitti(u, v, max_flow);
   for (int r = 0; r < disc.rows; ++r)
     for (int c = 0; c < disc.cols; ++c)
-      if (std::isfinite(u.at<float>(r, c))) img.at<cv::Vec3b>(cy - radius + r, cx - radius + c) = disc.at<cv::Vec3b>(r, c);
+      if (std::isfinite(u.at<float>(r, c)))
+        img.at<cv::Vec3b>(cy - radius + r, cx - radius + c) = disc.at<cv::Vec3b>(r, c);
   char text[64];
   std::snprintf(text, sizeof text, "flow, rim %.3g px", max_flow / 8.0f);
-  cv::putText(img, text, cv::Point(4, height - 5), cv::FONT_HERSHEY_SIMPLEX, 0.35, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  cv::putText(img, text, cv::Point(4, height - 5), cv::FONT_HERSHEY_SIMPLEX, 0.35,
+              cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   // Disparity bar.
   const int x0 = 2 * radius + 24, x1 = width - 12, bar_top = height / 2 - 10, bar_h = 16;
   if (x1 - x0 < 20) return img;
   for (int x = x0; x <= x1; ++x) {
-    const cv::Vec3b col = KittiDisparityColor(static_cast<float>(x - x0) / static_cast<float>(x1 - x0));
+    const cv::Vec3b col =
+        KittiDisparityColor(static_cast<float>(x - x0) / static_cast<float>(x1 - x0));
     for (int y = bar_top; y < bar_top + bar_h; ++y) img.at<cv::Vec3b>(y, x) = col;
   }
   for (int k = 0; k <= 2; ++k) {
     const int x = x0 + (x1 - x0) * k / 2;
-    cv::line(img, cv::Point(x, bar_top + bar_h), cv::Point(x, bar_top + bar_h + 4), cv::Scalar(255, 255, 255));
+    cv::line(img, cv::Point(x, bar_top + bar_h), cv::Point(x, bar_top + bar_h + 4),
+             cv::Scalar(255, 255, 255));
     std::snprintf(text, sizeof text, "%.3g", max_disparity * k / 2.0f);
     int baseline = 0;
     const cv::Size ts = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, 0.35, 1, &baseline);
     const int tx = std::clamp(x - ts.width / 2, 0, width - ts.width);
-    cv::putText(img, text, cv::Point(tx, bar_top + bar_h + 16), cv::FONT_HERSHEY_SIMPLEX, 0.35, cv::Scalar(255, 255, 255),
-                1, cv::LINE_AA);
+    cv::putText(img, text, cv::Point(tx, bar_top + bar_h + 16), cv::FONT_HERSHEY_SIMPLEX, 0.35,
+                cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   }
-  cv::putText(img, "disparity, px", cv::Point(x0, bar_top - 5), cv::FONT_HERSHEY_SIMPLEX, 0.35, cv::Scalar(255, 255, 255),
-              1, cv::LINE_AA);
+  cv::putText(img, "disparity, px", cv::Point(x0, bar_top - 5), cv::FONT_HERSHEY_SIMPLEX, 0.35,
+              cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   return img;
 }
 

@@ -85,11 +85,13 @@ std::vector<PixelPoint> ThinForEpic(const std::vector<PixelPoint>& pts) {
   });
   std::vector<PixelPoint> out;
   out.reserve(kEpicMaxMatches);
-  for (size_t i = 0; i < kEpicMaxMatches; ++i) out.push_back(sorted[i * sorted.size() / kEpicMaxMatches]);
+  for (size_t i = 0; i < kEpicMaxMatches; ++i)
+    out.push_back(sorted[i * sorted.size() / kEpicMaxMatches]);
   return out;
 }
 
-cv::Mat DensifyEpic(const cv::Mat& rgb, const std::vector<PixelPoint>& all_pts, const DensifyOptions& o) {
+cv::Mat DensifyEpic(const cv::Mat& rgb, const std::vector<PixelPoint>& all_pts,
+                    const DensifyOptions& o) {
   const std::vector<PixelPoint> pts = ThinForEpic(all_pts);
   // The interpolator returns an all-zero field when any match target lies outside the image,
   // so the disparity is encoded as the horizontal displacement scale * d with the largest
@@ -123,8 +125,9 @@ cv::Mat DensifyEpic(const cv::Mat& rgb, const std::vector<PixelPoint>& all_pts, 
 // The solver on a sparse target converges slowly (values decay towards 0 far from the
 // points within the iteration budget), so it starts from the geodesic fill: that fill is the
 // target everywhere, with confidence `fbs_fill_confidence` * geodesic confidence off the points.
-cv::Mat DensifyBilateralSolver(const cv::Mat& rgb, const std::vector<PixelPoint>& pts, const DensifyOptions& o,
-                               const cv::Mat& geodesic_fill, const cv::Mat& geodesic_confidence) {
+cv::Mat DensifyBilateralSolver(const cv::Mat& rgb, const std::vector<PixelPoint>& pts,
+                               const DensifyOptions& o, const cv::Mat& geodesic_fill,
+                               const cv::Mat& geodesic_confidence) {
   cv::Mat src = geodesic_fill.clone();
   cv::Mat conf = geodesic_confidence * o.fbs_fill_confidence;
   for (const auto& p : pts) {
@@ -132,8 +135,9 @@ cv::Mat DensifyBilateralSolver(const cv::Mat& rgb, const std::vector<PixelPoint>
     conf.at<float>(p.y, p.x) = p.weight;
   }
   cv::Mat out;
-  cv::ximgproc::fastBilateralSolverFilter(ToBgr(rgb), src, conf, out, o.fbs_sigma_spatial, o.fbs_sigma_luma,
-                                          o.fbs_sigma_chroma, o.fbs_lambda, o.fbs_iterations);
+  cv::ximgproc::fastBilateralSolverFilter(ToBgr(rgb), src, conf, out, o.fbs_sigma_spatial,
+                                          o.fbs_sigma_luma, o.fbs_sigma_chroma, o.fbs_lambda,
+                                          o.fbs_iterations);
   return out;
 }
 
@@ -158,13 +162,15 @@ cv::Mat DensifyDomainTransformNc(const cv::Mat& rgb, const std::vector<PixelPoin
   return out;
 }
 
-cv::Mat DensifyNearestJbf(const cv::Mat& rgb, const std::vector<PixelPoint>& pts, const DensifyOptions& o) {
+cv::Mat DensifyNearestJbf(const cv::Mat& rgb, const std::vector<PixelPoint>& pts,
+                          const DensifyOptions& o) {
   cv::Mat filled = EuclideanNearestFill(pts, rgb.rows, rgb.cols);
   cv::Mat guide;
   cv::cvtColor(rgb, guide, cv::COLOR_RGB2GRAY);
   guide.convertTo(guide, CV_32F);
   cv::Mat out;
-  cv::ximgproc::jointBilateralFilter(guide, filled, out, o.jbf_diameter, o.jbf_sigma_color, o.jbf_sigma_space);
+  cv::ximgproc::jointBilateralFilter(guide, filled, out, o.jbf_diameter, o.jbf_sigma_color,
+                                     o.jbf_sigma_space);
   return out;
 }
 
@@ -209,7 +215,8 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
     return Status::Error("densify: no usable LiDAR point: " + std::to_string(diag.input_points) +
                          " given, " + std::to_string(diag.rejected_outside) + " outside the " +
                          std::to_string(w) + "x" + std::to_string(h) + " image, " +
-                         std::to_string(diag.rejected_invalid) + " with non-finite or non-positive disparity");
+                         std::to_string(diag.rejected_invalid) +
+                         " with non-finite or non-positive disparity");
 
   std::vector<bool> flags(kept.size(), false);
   if (options.see_through.enabled) flags = DetectSeeThrough(kept, w, h, options.see_through);
@@ -230,7 +237,8 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
   }
   if (used.empty()) {
     // Every point was flagged (only possible with odd options): keep them all rather than fail.
-    for (size_t i = 0; i < kept.size(); ++i) used.push_back({int(kept[i].x), int(kept[i].y), kept[i].d, 1.0f});
+    for (size_t i = 0; i < kept.size(); ++i)
+      used.push_back({int(kept[i].x), int(kept[i].y), kept[i].d, 1.0f});
     diag.fallback = "every point was flagged as see-through; used them all";
   }
   diag.used_points = static_cast<int>(used.size());
@@ -256,7 +264,8 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
   res.confidence = cv::Mat(h, w, CV_32FC1);
   const float inv_scale = 1.0f / options.confidence_scale;
   for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) res.confidence.at<float>(r, c) = std::exp(-geo.at<float>(r, c) * inv_scale);
+    for (int c = 0; c < w; ++c)
+      res.confidence.at<float>(r, c) = std::exp(-geo.at<float>(r, c) * inv_scale);
 
   DensifyMethod method = options.method;
   if (used.size() < 3 && method != DensifyMethod::kNearestJointBilateral &&
@@ -266,14 +275,21 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
     method = DensifyMethod::kGeodesicNearest;
   }
   switch (method) {
-    case DensifyMethod::kEpic: res.disparity = DensifyEpic(rgb, used, options); break;
-    case DensifyMethod::kBilateralSolver: res.disparity = DensifyBilateralSolver(rgb, used, options, geo_fill, res.confidence);
+    case DensifyMethod::kEpic:
+      res.disparity = DensifyEpic(rgb, used, options);
+      break;
+    case DensifyMethod::kBilateralSolver:
+      res.disparity = DensifyBilateralSolver(rgb, used, options, geo_fill, res.confidence);
       break;
     case DensifyMethod::kDomainTransformNc:
       res.disparity = DensifyDomainTransformNc(rgb, used, options, geo_fill);
       break;
-    case DensifyMethod::kNearestJointBilateral: res.disparity = DensifyNearestJbf(rgb, used, options); break;
-    case DensifyMethod::kGeodesicNearest: res.disparity = geo_fill; break;
+    case DensifyMethod::kNearestJointBilateral:
+      res.disparity = DensifyNearestJbf(rgb, used, options);
+      break;
+    case DensifyMethod::kGeodesicNearest:
+      res.disparity = geo_fill;
+      break;
   }
   // Guarantee a finite output: any non-finite value from a filter gets the geodesic fill.
   for (int r = 0; r < h; ++r)
@@ -293,29 +309,38 @@ Result<DensifyMethod> ParseDensifyMethod(const std::string& name) {
   if (name == "dtnc") return DensifyMethod::kDomainTransformNc;
   if (name == "nnjbf") return DensifyMethod::kNearestJointBilateral;
   if (name == "geonn") return DensifyMethod::kGeodesicNearest;
-  return Status::Error("unknown densification method '" + name + "' (expected epic, fbs, dtnc, nnjbf or geonn)");
+  return Status::Error("unknown densification method '" + name +
+                       "' (expected epic, fbs, dtnc, nnjbf or geonn)");
 }
 
 std::string DensifyMethodName(DensifyMethod method) {
   switch (method) {
-    case DensifyMethod::kEpic: return "epic";
-    case DensifyMethod::kBilateralSolver: return "fbs";
-    case DensifyMethod::kDomainTransformNc: return "dtnc";
-    case DensifyMethod::kNearestJointBilateral: return "nnjbf";
-    case DensifyMethod::kGeodesicNearest: return "geonn";
+    case DensifyMethod::kEpic:
+      return "epic";
+    case DensifyMethod::kBilateralSolver:
+      return "fbs";
+    case DensifyMethod::kDomainTransformNc:
+      return "dtnc";
+    case DensifyMethod::kNearestJointBilateral:
+      return "nnjbf";
+    case DensifyMethod::kGeodesicNearest:
+      return "geonn";
   }
   return "?";
 }
 
 Status SeeThroughOptions::Validate() const {
-  if (radius < 1 || radius > 64) return Status::Error("see_through.radius must be in [1, 64], got " + std::to_string(radius));
+  if (radius < 1 || radius > 64)
+    return Status::Error("see_through.radius must be in [1, 64], got " + std::to_string(radius));
   if (!(relative_margin >= 0) || !std::isfinite(relative_margin))
     return Status::Error("see_through.relative_margin must be finite and >= 0");
   if (!(absolute_margin_px >= 0) || !std::isfinite(absolute_margin_px))
     return Status::Error("see_through.absolute_margin_px must be finite and >= 0");
   if (min_quadrants < 1 || min_quadrants > 4)
-    return Status::Error("see_through.min_quadrants must be in [1, 4], got " + std::to_string(min_quadrants));
-  if (!(down_weight > 0 && down_weight <= 1)) return Status::Error("see_through.down_weight must be in (0, 1]");
+    return Status::Error("see_through.min_quadrants must be in [1, 4], got " +
+                         std::to_string(min_quadrants));
+  if (!(down_weight > 0 && down_weight <= 1))
+    return Status::Error("see_through.down_weight must be in (0, 1]");
   return Status::Ok();
 }
 
@@ -324,19 +349,22 @@ Status DensifyOptions::Validate() const {
   if (epic_k < 1) return bad("epic_k must be >= 1");
   if (!(epic_sigma > 0)) return bad("epic_sigma must be > 0");
   if (!(epic_lambda >= 0 && epic_lambda <= 1000)) return bad("epic_lambda must be in [0, 1000]");
-  if (!(epic_fgs_lambda > 0) || !(epic_fgs_sigma > 0)) return bad("epic_fgs_lambda and epic_fgs_sigma must be > 0");
+  if (!(epic_fgs_lambda > 0) || !(epic_fgs_sigma > 0))
+    return bad("epic_fgs_lambda and epic_fgs_sigma must be > 0");
   if (!(fbs_sigma_spatial > 0) || !(fbs_sigma_luma > 0) || !(fbs_sigma_chroma > 0))
     return bad("fbs sigmas must be > 0");
   if (!(fbs_lambda > 0)) return bad("fbs_lambda must be > 0");
   if (fbs_iterations < 1) return bad("fbs_iterations must be >= 1");
-  if (!(fbs_fill_confidence >= 0 && fbs_fill_confidence <= 1)) return bad("fbs_fill_confidence must be in [0, 1]");
+  if (!(fbs_fill_confidence >= 0 && fbs_fill_confidence <= 1))
+    return bad("fbs_fill_confidence must be in [0, 1]");
   if (!(dt_sigma_spatial > 0) || !(dt_sigma_color > 0)) return bad("dt sigmas must be > 0");
   if (dt_iterations < 1) return bad("dt_iterations must be >= 1");
   if (jbf_diameter < 1 || jbf_diameter % 2 == 0) return bad("jbf_diameter must be odd and >= 1");
   if (!(jbf_sigma_color > 0) || !(jbf_sigma_space > 0)) return bad("jbf sigmas must be > 0");
   if (!(geodesic_edge_weight >= 0) || !std::isfinite(geodesic_edge_weight))
     return bad("geodesic_edge_weight must be finite and >= 0");
-  if (!(confidence_scale > 0) || !std::isfinite(confidence_scale)) return bad("confidence_scale must be finite and > 0");
+  if (!(confidence_scale > 0) || !std::isfinite(confidence_scale))
+    return bad("confidence_scale must be finite and > 0");
   return see_through.Validate().WithContext("densify options");
 }
 
@@ -389,8 +417,8 @@ std::vector<bool> DetectSeeThrough(const std::vector<LidarPoint>& points, int wi
   return flags;
 }
 
-cv::Mat GeodesicDistance(const cv::Mat& rgb, const cv::Mat& seeds, float edge_weight, cv::Mat* nearest,
-                         int passes) {
+cv::Mat GeodesicDistance(const cv::Mat& rgb, const cv::Mat& seeds, float edge_weight,
+                         cv::Mat* nearest, int passes) {
   DLF_CHECK(rgb.type() == CV_8UC3 && seeds.type() == CV_8UC1 && rgb.size() == seeds.size());
   const int h = rgb.rows, w = rgb.cols;
   const cv::Mat cost = StepCost(rgb, edge_weight);
@@ -405,7 +433,8 @@ cv::Mat GeodesicDistance(const cv::Mat& rgb, const cv::Mat& seeds, float edge_we
   constexpr float kDiag = 1.41421356f;
   auto relax = [&](int r, int c, int nr, int nc, float len) {
     if (nr < 0 || nr >= h || nc < 0 || nc >= w) return;
-    const float cand = dist.at<float>(nr, nc) + len * 0.5f * (cost.at<float>(r, c) + cost.at<float>(nr, nc));
+    const float cand =
+        dist.at<float>(nr, nc) + len * 0.5f * (cost.at<float>(r, c) + cost.at<float>(nr, nc));
     if (cand < dist.at<float>(r, c)) {
       dist.at<float>(r, c) = cand;
       near.at<int>(r, c) = near.at<int>(nr, nc);
@@ -431,22 +460,25 @@ cv::Mat GeodesicDistance(const cv::Mat& rgb, const cv::Mat& seeds, float edge_we
   return dist;
 }
 
-Result<DensifyResult> Densify(const cv::Mat& rgb, const SparseDepth& sparse, const DensifyOptions& options) {
+Result<DensifyResult> Densify(const cv::Mat& rgb, const SparseDepth& sparse,
+                              const DensifyOptions& options) {
   DLF_RETURN_IF_ERROR(CheckImage(rgb));
   if (sparse.width != rgb.cols || sparse.height != rgb.rows)
-    return Status::Error("densify: the LiDAR points belong to a " + std::to_string(sparse.width) + "x" +
-                         std::to_string(sparse.height) + " image but the guide image is " +
+    return Status::Error("densify: the LiDAR points belong to a " + std::to_string(sparse.width) +
+                         "x" + std::to_string(sparse.height) + " image but the guide image is " +
                          std::to_string(rgb.cols) + "x" + std::to_string(rgb.rows));
   return DensifyPoints(rgb, sparse.points, options);
 }
 
-Result<DensifyResult> Densify(const cv::Mat& rgb, const cv::Mat& sparse_raster, const DensifyOptions& options) {
+Result<DensifyResult> Densify(const cv::Mat& rgb, const cv::Mat& sparse_raster,
+                              const DensifyOptions& options) {
   DLF_RETURN_IF_ERROR(CheckImage(rgb));
   if (sparse_raster.type() != CV_32FC1)
     return Status::Error("densify: the sparse LiDAR raster must be CV_32FC1, got type " +
                          std::to_string(sparse_raster.type()));
   if (sparse_raster.size() != rgb.size())
-    return Status::Error("densify: the sparse LiDAR raster is " + std::to_string(sparse_raster.cols) + "x" +
+    return Status::Error("densify: the sparse LiDAR raster is " +
+                         std::to_string(sparse_raster.cols) + "x" +
                          std::to_string(sparse_raster.rows) + " but the guide image is " +
                          std::to_string(rgb.cols) + "x" + std::to_string(rgb.rows));
   return DensifyPoints(rgb, SparseDepth::FromRaster(sparse_raster).points, options);

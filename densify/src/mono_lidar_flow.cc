@@ -9,16 +9,18 @@ namespace dlf::densify {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double MsSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+double MsSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
 
 Status CheckImages(const cv::Mat& rgb0, const cv::Mat& rgb1) {
   if (rgb0.empty() || rgb1.empty()) return Status::Error("MonoLiDAR-Flow: an input image is empty");
   if (rgb0.type() != CV_8UC3 || rgb1.type() != CV_8UC3)
     return Status::Error("MonoLiDAR-Flow: both images must be CV_8UC3 (8-bit RGB)");
   if (rgb0.size() != rgb1.size())
-    return Status::Error("MonoLiDAR-Flow: the images differ in size: I0 is " + std::to_string(rgb0.cols) + "x" +
-                         std::to_string(rgb0.rows) + ", I1 is " + std::to_string(rgb1.cols) + "x" +
-                         std::to_string(rgb1.rows));
+    return Status::Error("MonoLiDAR-Flow: the images differ in size: I0 is " +
+                         std::to_string(rgb0.cols) + "x" + std::to_string(rgb0.rows) + ", I1 is " +
+                         std::to_string(rgb1.cols) + "x" + std::to_string(rgb1.rows));
   return Status::Ok();
 }
 
@@ -40,12 +42,14 @@ Status MonoLidarFlowOptions::Validate() const {
   if (!(depth_order_margin >= 0) || !std::isfinite(depth_order_margin))
     return Status::Error("MonoLiDAR-Flow options: depth_order_margin must be finite and >= 0");
   if (!(forward_backward_threshold_px > 0) || !std::isfinite(forward_backward_threshold_px))
-    return Status::Error("MonoLiDAR-Flow options: forward_backward_threshold_px must be finite and > 0");
+    return Status::Error(
+        "MonoLiDAR-Flow options: forward_backward_threshold_px must be finite and > 0");
   return Status::Ok();
 }
 
 Result<MonoLidarFlowResult> EstimateMonoLidarFlow(const cv::Mat& rgb0, const cv::Mat& rgb1,
-                                                  const SparseDepth& lidar0, const SparseDepth& lidar1,
+                                                  const SparseDepth& lidar0,
+                                                  const SparseDepth& lidar1,
                                                   const MonoLidarFlowOptions& options) {
   const auto t_start = Clock::now();
   DLF_RETURN_IF_ERROR(options.Validate());
@@ -106,7 +110,8 @@ Result<MonoLidarFlowResult> EstimateMonoLidarFlow(const cv::Mat& rgb0, const cv:
         occluded = z > d0.at<float>(r, c) * (1.0f + options.depth_order_margin);
       } else if (options.occlusion == OcclusionCheck::kForwardBackward) {
         const float bu = Bilinear(bw->u, x, y), bv = Bilinear(bw->v, x, y);
-        occluded = std::hypot(u.at<float>(r, c) + bu, v.at<float>(r, c) + bv) > options.forward_backward_threshold_px;
+        occluded = std::hypot(u.at<float>(r, c) + bu, v.at<float>(r, c) + bv) >
+                   options.forward_backward_threshold_px;
       }
       if (occluded) {
         res.d1_status.at<uchar>(r, c) = kD1Occluded;
@@ -146,15 +151,18 @@ Result<MonoLidarFlowResult> EstimateMonoLidarFlow(const cv::Mat& rgb0, const cv:
 }
 
 Result<MonoLidarFlowResult> EstimateMonoLidarFlow(const cv::Mat& rgb0, const cv::Mat& rgb1,
-                                                  const cv::Mat& lidar0_raster, const cv::Mat& lidar1_raster,
+                                                  const cv::Mat& lidar0_raster,
+                                                  const cv::Mat& lidar1_raster,
                                                   const MonoLidarFlowOptions& options) {
   DLF_RETURN_IF_ERROR(CheckImages(rgb0, rgb1));
-  for (const auto& [name, m] : {std::pair<const char*, const cv::Mat*>{"D0", &lidar0_raster}, {"D1", &lidar1_raster}}) {
+  for (const auto& [name, m] :
+       {std::pair<const char*, const cv::Mat*>{"D0", &lidar0_raster}, {"D1", &lidar1_raster}}) {
     if (m->type() != CV_32FC1)
       return Status::Error(std::string(name) + ": the sparse LiDAR raster must be CV_32FC1");
     if (m->size() != rgb0.size())
-      return Status::Error(std::string(name) + ": the sparse LiDAR raster is " + std::to_string(m->cols) + "x" +
-                           std::to_string(m->rows) + " but the images are " + std::to_string(rgb0.cols) + "x" +
+      return Status::Error(std::string(name) + ": the sparse LiDAR raster is " +
+                           std::to_string(m->cols) + "x" + std::to_string(m->rows) +
+                           " but the images are " + std::to_string(rgb0.cols) + "x" +
                            std::to_string(rgb0.rows));
   }
   return EstimateMonoLidarFlow(rgb0, rgb1, SparseDepth::FromRaster(lidar0_raster),

@@ -23,12 +23,18 @@ Result<FlowMethod> ParseFlowMethod(const std::string& name) {
 
 std::string FlowMethodName(FlowMethod method) {
   switch (method) {
-    case FlowMethod::kDisFast: return "dis_fast";
-    case FlowMethod::kDisMedium: return "dis_medium";
-    case FlowMethod::kDeepFlow: return "deepflow";
-    case FlowMethod::kRlofEpic: return "rlof";
-    case FlowMethod::kFarneback: return "farneback";
-    case FlowMethod::kPcaFlow: return "pcaflow";
+    case FlowMethod::kDisFast:
+      return "dis_fast";
+    case FlowMethod::kDisMedium:
+      return "dis_medium";
+    case FlowMethod::kDeepFlow:
+      return "deepflow";
+    case FlowMethod::kRlofEpic:
+      return "rlof";
+    case FlowMethod::kFarneback:
+      return "farneback";
+    case FlowMethod::kPcaFlow:
+      return "pcaflow";
   }
   return "?";
 }
@@ -46,15 +52,16 @@ Status FlowOptions::Validate() const {
   return Status::Ok();
 }
 
-Result<FlowResult> ComputeOpticalFlow(const cv::Mat& rgb0, const cv::Mat& rgb1, const FlowOptions& options) {
+Result<FlowResult> ComputeOpticalFlow(const cv::Mat& rgb0, const cv::Mat& rgb1,
+                                      const FlowOptions& options) {
   DLF_RETURN_IF_ERROR(options.Validate());
   if (rgb0.empty() || rgb1.empty()) return Status::Error("optical flow: an input image is empty");
   if (rgb0.type() != CV_8UC3 || rgb1.type() != CV_8UC3)
     return Status::Error("optical flow: both images must be CV_8UC3 (8-bit RGB)");
   if (rgb0.size() != rgb1.size())
-    return Status::Error("optical flow: the images differ in size: " + std::to_string(rgb0.cols) + "x" +
-                         std::to_string(rgb0.rows) + " vs " + std::to_string(rgb1.cols) + "x" +
-                         std::to_string(rgb1.rows));
+    return Status::Error("optical flow: the images differ in size: " + std::to_string(rgb0.cols) +
+                         "x" + std::to_string(rgb0.rows) + " vs " + std::to_string(rgb1.cols) +
+                         "x" + std::to_string(rgb1.rows));
   const auto t0 = std::chrono::steady_clock::now();
   cv::Mat grey0, grey1;
   cv::cvtColor(rgb0, grey0, cv::COLOR_RGB2GRAY);
@@ -63,8 +70,9 @@ Result<FlowResult> ComputeOpticalFlow(const cv::Mat& rgb0, const cv::Mat& rgb1, 
   switch (options.method) {
     case FlowMethod::kDisFast:
     case FlowMethod::kDisMedium: {
-      auto dis = cv::DISOpticalFlow::create(options.method == FlowMethod::kDisFast ? cv::DISOpticalFlow::PRESET_FAST
-                                                                                  : cv::DISOpticalFlow::PRESET_MEDIUM);
+      auto dis = cv::DISOpticalFlow::create(options.method == FlowMethod::kDisFast
+                                                ? cv::DISOpticalFlow::PRESET_FAST
+                                                : cv::DISOpticalFlow::PRESET_MEDIUM);
       if (options.dis_refinement_iterations >= 0)
         dis->setVariationalRefinementIterations(options.dis_refinement_iterations);
       dis->calc(grey0, grey1, flow);
@@ -83,9 +91,9 @@ Result<FlowResult> ComputeOpticalFlow(const cv::Mat& rgb0, const cv::Mat& rgb1, 
       param->setMaxLevel(options.rlof_max_level);
       cv::optflow::calcOpticalFlowDenseRLOF(
           bgr0, bgr1, flow, param, options.rlof_forward_backward_threshold,
-          cv::Size(options.rlof_grid_step, options.rlof_grid_step), cv::optflow::InterpolationType::INTERP_EPIC,
-          options.rlof_epic_k, options.rlof_epic_sigma, options.rlof_epic_lambda, 15, 100,
-          options.rlof_post_processing);
+          cv::Size(options.rlof_grid_step, options.rlof_grid_step),
+          cv::optflow::InterpolationType::INTERP_EPIC, options.rlof_epic_k, options.rlof_epic_sigma,
+          options.rlof_epic_lambda, 15, 100, options.rlof_post_processing);
       break;
     }
     case FlowMethod::kFarneback:
@@ -102,9 +110,9 @@ Result<FlowResult> ComputeOpticalFlow(const cv::Mat& rgb0, const cv::Mat& rgb1, 
   cv::split(flow, ch);
   res.u = ch[0];
   res.v = ch[1];
-  for (cv::Mat* m : {&res.u, &res.v})
-    cv::patchNaNs(*m, 0.0);
-  res.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  for (cv::Mat* m : {&res.u, &res.v}) cv::patchNaNs(*m, 0.0);
+  res.time_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }
 

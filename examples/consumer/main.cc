@@ -18,7 +18,8 @@ int main() {
 
   dlf::pipeline::RigCalibration rig{f->camera, f->camera_from_velodyne};
   dlf::pipeline::SceneFlowEstimator::Config config;
-  config.options.methods = {dlf::pipeline::Method::kConventional, dlf::pipeline::Method::kConventionalRefined};
+  config.options.methods = {dlf::pipeline::Method::kConventional,
+                            dlf::pipeline::Method::kConventionalRefined};
   config.options.refinement.levels = 2;
   config.options.refinement.iterations = {3, 2};
   auto est = dlf::pipeline::SceneFlowEstimator::Create(config, rig);
@@ -26,15 +27,18 @@ int main() {
 
   const Eigen::Matrix4d lidar_from_camera = rig.camera_from_lidar.inverse();
   std::vector<Eigen::Vector3d> scan0, scan1;
-  for (const auto& p : f->lidar0.points) scan0.push_back((lidar_from_camera * Eigen::Vector4d(p.X, p.Y, p.Z, 1)).head<3>());
-  for (const auto& p : f->lidar1.points) scan1.push_back((lidar_from_camera * Eigen::Vector4d(p.X, p.Y, p.Z, 1)).head<3>());
+  for (const auto& p : f->lidar0.points)
+    scan0.push_back((lidar_from_camera * Eigen::Vector4d(p.X, p.Y, p.Z, 1)).head<3>());
+  for (const auto& p : f->lidar1.points)
+    scan1.push_back((lidar_from_camera * Eigen::Vector4d(p.X, p.Y, p.Z, 1)).head<3>());
   auto r = (*est)->Estimate(f->image0, f->image1, scan0, scan1);
   if (!r.ok()) return std::fprintf(stderr, "%s\n", r.message().c_str()), 1;
   for (const auto& e : r->estimates) {
     for (const auto& pm : e.point_motion)
       if (pm.valid) {
-        std::printf("%s: first point at pixel (%d, %d) moves (%.3f, %.3f, %.3f) m\n", dlf::pipeline::MethodLabel(e.method),
-                    pm.pixel_x, pm.pixel_y, pm.motion_camera.x(), pm.motion_camera.y(), pm.motion_camera.z());
+        std::printf("%s: first point at pixel (%d, %d) moves (%.3f, %.3f, %.3f) m\n",
+                    dlf::pipeline::MethodLabel(e.method), pm.pixel_x, pm.pixel_y,
+                    pm.motion_camera.x(), pm.motion_camera.y(), pm.motion_camera.z());
         break;
       }
   }

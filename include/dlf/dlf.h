@@ -22,9 +22,9 @@
 #include <dlf/calib/camera.h>
 #include <dlf/calib/kitti_calib.h>
 #include <dlf/calib/projection.h>
-#include <dlf/synth/random.h>
-#include <dlf/synth/lidar_sampling.h>
 #include <dlf/calib/scene_flow_3d.h>
+#include <dlf/synth/lidar_sampling.h>
+#include <dlf/synth/random.h>
 // network
 #include <dlf/network/deeplidarflow.h>
 #include <dlf/network/ops.h>

@@ -70,7 +70,8 @@ struct DeepLiDARFlow::Impl {
     times[kind] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
 
-  void InitConv(ConvLayer* L, const std::string& path, int stride = 1, int dilation = 1, bool deconv = false) {
+  void InitConv(ConvLayer* L, const std::string& path, int stride = 1, int dilation = 1,
+                bool deconv = false) {
     const std::vector<float>& k = weights.Get(path + "/kernel");
     const std::vector<float>& b = weights.Get(path + "/bias");
     const int cout = static_cast<int>(b.size());
@@ -80,8 +81,10 @@ struct DeepLiDARFlow::Impl {
     L->stride = stride;
     L->dilation = dilation;
     L->deconv = deconv;
-    if (deconv) L->op.InitDeconv(L->k);
-    else L->op.InitConv(L->k, stride, dilation);
+    if (deconv)
+      L->op.InitDeconv(L->k);
+    else
+      L->op.InitConv(L->k, stride, dilation);
   }
 
   void InitNConv(NConvLayer* L, const std::string& kernel_path, const std::string& bias_path0,
@@ -109,7 +112,8 @@ struct DeepLiDARFlow::Impl {
     InitNConv(&dtop, F + "/kernels__pyr_top", F + "/biases_pyr_top", F + "_1/biases_pyr_top");
     for (int k = 4; k >= 1; --k) {
       const std::string up = "/upsampling" + S(k + 1) + "to" + S(k);
-      InitNConv(&dup[k], F + up + "/kernels_" + S(k + 2) + "to" + S(k + 1), F + up + "/biases" + S(k + 2) + "to" + S(k + 1),
+      InitNConv(&dup[k], F + up + "/kernels_" + S(k + 2) + "to" + S(k + 1),
+                F + up + "/biases" + S(k + 2) + "to" + S(k + 1),
                 F + "_1" + up + "/biases" + S(k + 2) + "to" + S(k + 1));
       const std::string rf = "/refine" + S(k);
       InitNConv(&dref[k], F + rf + "/kernels_refinement", F + rf + "/biasesrefinement",
@@ -134,15 +138,18 @@ struct DeepLiDARFlow::Impl {
       }
     }
     const int dil[7] = {1, 2, 4, 8, 16, 1, 1};
-    for (int j = 0; j < 7; ++j) InitConv(&ctx[j], "model/context_network/conv" + S(j + 1), 1, dil[j]);
+    for (int j = 0; j < 7; ++j)
+      InitConv(&ctx[j], "model/context_network/conv" + S(j + 1), 1, dil[j]);
   }
 
   // ---- operator dispatch ----
   void Conv(ConvLayer& L, const Tensor& in, float slope, Tensor* out) {
     Timed(L.deconv ? "deconv" : "conv", [&] {
       if (Ref()) {
-        if (L.deconv) ref::ConvTranspose4x4s2(in, L.k, slope, out);
-        else ref::Conv2D(in, L.k, L.stride, L.dilation, slope, out);
+        if (L.deconv)
+          ref::ConvTranspose4x4s2(in, L.k, slope, out);
+        else
+          ref::Conv2D(in, L.k, L.stride, L.dilation, slope, out);
       } else {
         L.op.Run(in, slope, out, T());
       }
@@ -150,15 +157,19 @@ struct DeepLiDARFlow::Impl {
   }
   void NConv(NConvLayer& L, int f, const Tensor& d, const Tensor& c, Tensor* od, Tensor* oc) {
     Timed("nconv", [&] {
-      if (Ref()) ref::NConv(d, c, L.Kernel(f), od, oc);
-      else L.op[f].RunNConv(d, c, od, oc, &B("nconv_in"), &B("nconv_out"), T());
+      if (Ref())
+        ref::NConv(d, c, L.Kernel(f), od, oc);
+      else
+        L.op[f].RunNConv(d, c, od, oc, &B("nconv_in"), &B("nconv_out"), T());
     });
   }
   void Pool(const Tensor& d, const Tensor& c, Tensor* od, Tensor* oc) {
-    Timed("pool", [&] { Ref() ? ref::ConfMaxPool(d, c, od, oc) : fast::ConfMaxPool(d, c, od, oc, T()); });
+    Timed("pool",
+          [&] { Ref() ? ref::ConfMaxPool(d, c, od, oc) : fast::ConfMaxPool(d, c, od, oc, T()); });
   }
   void Up(const Tensor& in, Tensor* out) {
-    Timed("other", [&] { Ref() ? ref::UpsampleNearest2x(in, out) : fast::UpsampleNearest2x(in, out, T()); });
+    Timed("other",
+          [&] { Ref() ? ref::UpsampleNearest2x(in, out) : fast::UpsampleNearest2x(in, out, T()); });
   }
   void Add(const Tensor& a, const Tensor& b, Tensor* out) {
     Timed("other", [&] { Ref() ? ref::Add(a, b, out) : fast::Add(a, b, out, T()); });
@@ -167,14 +178,18 @@ struct DeepLiDARFlow::Impl {
     Timed("other", [&] { Ref() ? ref::Concat(parts, out) : fast::Concat(parts, out, T()); });
   }
   void WarpOp(const Tensor& f2, const Tensor& flow, float scale, Tensor* out) {
-    Timed("warp", [&] { Ref() ? ref::Warp(f2, flow, scale, out) : fast::Warp(f2, flow, scale, out, T()); });
+    Timed("warp",
+          [&] { Ref() ? ref::Warp(f2, flow, scale, out) : fast::Warp(f2, flow, scale, out, T()); });
   }
   void Cost(const Tensor& a, const Tensor& b, Tensor* out) {
-    Timed("cost_volume", [&] { Ref() ? ref::CostVolume(a, b, kAct, out) : fast::CostVolume(a, b, kAct, out, T()); });
+    Timed("cost_volume", [&] {
+      Ref() ? ref::CostVolume(a, b, kAct, out) : fast::CostVolume(a, b, kAct, out, T());
+    });
   }
   void Bilinear(const Tensor& in, int h, int w, Tensor* out) {
     Timed("resize", [&] {
-      Ref() ? ref::ResizeBilinearLegacy(in, h, w, out) : fast::ResizeBilinearLegacy(in, h, w, out, T());
+      Ref() ? ref::ResizeBilinearLegacy(in, h, w, out)
+            : fast::ResizeBilinearLegacy(in, h, w, out, T());
     });
   }
 
@@ -209,7 +224,8 @@ struct DeepLiDARFlow::Impl {
     const Tensor* c = &conf;
     for (int k = 0; k < 6; ++k) {
       Pool(*d, *c, &B(p + "Pd" + S(k)), &B(p + "Pc" + S(k)));
-      NConv(denc[k], f, B(p + "Pd" + S(k)), B(p + "Pc" + S(k)), &B(p + "Dd" + S(k)), &B(p + "Dc" + S(k)));
+      NConv(denc[k], f, B(p + "Pd" + S(k)), B(p + "Pc" + S(k)), &B(p + "Dd" + S(k)),
+            &B(p + "Dc" + S(k)));
       d = &B(p + "Dd" + S(k));
       c = &B(p + "Dc" + S(k));
     }
@@ -255,7 +271,8 @@ struct DeepLiDARFlow::Impl {
     const int H = input.h(), W = input.w();
     const size_t frame_size = static_cast<size_t>(H) * W * 4;
     for (int f = 0; f < 2; ++f) {
-      const Tensor frame = Tensor::View(const_cast<float*>(input.data()) + f * frame_size, 1, H, W, 4);
+      const Tensor frame =
+          Tensor::View(const_cast<float*>(input.data()) + f * frame_size, 1, H, W, 4);
       Guidance(f, frame, outs);
     }
     // Scene-flow decoder, p = 0..4 (level 6 - p).
@@ -269,8 +286,10 @@ struct DeepLiDARFlow::Impl {
         F2w = &B("F2w");
       }
       Cost(F1, *F2w, &B("cv"));
-      if (p == 0) Cat({&B("cv"), &F1, F2w}, &B("est_in"));
-      else Cat({&B("cv"), &F1, F2w, &B("up_flow"), &B("up_feat")}, &B("est_in"));
+      if (p == 0)
+        Cat({&B("cv"), &F1, F2w}, &B("est_in"));
+      else
+        Cat({&B("cv"), &F1, F2w, &B("up_flow"), &B("up_feat")}, &B("est_in"));
       Conv(est[p][0], B("est_in"), kAct, &B("e0"));
       Conv(est[p][1], B("e0"), kAct, &B("e1"));
       Conv(est[p][2], B("e1"), kAct, &B("e0"));
@@ -298,7 +317,8 @@ struct DeepLiDARFlow::Impl {
 };
 
 Status NetworkOptions::Validate() const {
-  if (num_threads < 1 || num_threads > 256) return Status::Error("NetworkOptions.num_threads must be in [1, 256]");
+  if (num_threads < 1 || num_threads > 256)
+    return Status::Error("NetworkOptions.num_threads must be in [1, 256]");
   return Status::Ok();
 }
 
@@ -317,14 +337,16 @@ Result<cv::Size> NetworkInputSize(int h, int w, InputRule rule) {
 DeepLiDARFlow::DeepLiDARFlow() : impl_(std::make_unique<Impl>()) {}
 DeepLiDARFlow::~DeepLiDARFlow() = default;
 
-Result<std::unique_ptr<DeepLiDARFlow>> DeepLiDARFlow::Load(const std::string& path, const NetworkOptions& options) {
+Result<std::unique_ptr<DeepLiDARFlow>> DeepLiDARFlow::Load(const std::string& path,
+                                                           const NetworkOptions& options) {
   DLF_RETURN_IF_ERROR(options.Validate());
   Result<Weights> w = LoadWeights(path, options.allow_extra_tensors);
   if (!w.ok()) return w.status();
   return Create(std::move(w).value(), options);
 }
 
-Result<std::unique_ptr<DeepLiDARFlow>> DeepLiDARFlow::Create(Weights weights, const NetworkOptions& options) {
+Result<std::unique_ptr<DeepLiDARFlow>> DeepLiDARFlow::Create(Weights weights,
+                                                             const NetworkOptions& options) {
   DLF_RETURN_IF_ERROR(options.Validate());
   DLF_RETURN_IF_ERROR(weights.widths.Validate());
   for (const TensorSpec& s : ExpectedTensors(weights.widths)) {
@@ -343,7 +365,9 @@ Result<std::unique_ptr<DeepLiDARFlow>> DeepLiDARFlow::Create(Weights weights, co
 
 const Widths& DeepLiDARFlow::widths() const { return impl_->weights.widths; }
 const Preprocessing& DeepLiDARFlow::preprocessing() const { return impl_->weights.preprocessing; }
-const std::map<std::string, std::string>& DeepLiDARFlow::metadata() const { return impl_->weights.metadata; }
+const std::map<std::string, std::string>& DeepLiDARFlow::metadata() const {
+  return impl_->weights.metadata;
+}
 std::map<std::string, double> DeepLiDARFlow::LastOpTimes() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return impl_->times;
@@ -352,22 +376,24 @@ std::map<std::string, double> DeepLiDARFlow::LastOpTimes() const {
 Status DeepLiDARFlow::Forward(const Tensor& input, NetworkOutputs* outputs) {
   if (outputs == nullptr) return Status::Error("Forward: outputs must not be null");
   if (input.n() != 2 || input.c() != 4)
-    return Status::Error("Forward: input must have shape [2, H, W, 4], got [" + std::to_string(input.n()) + ", " +
-                         std::to_string(input.h()) + ", " + std::to_string(input.w()) + ", " +
-                         std::to_string(input.c()) + "]");
+    return Status::Error("Forward: input must have shape [2, H, W, 4], got [" +
+                         std::to_string(input.n()) + ", " + std::to_string(input.h()) + ", " +
+                         std::to_string(input.w()) + ", " + std::to_string(input.c()) + "]");
   if (input.h() <= 0 || input.w() <= 0 || input.h() % 64 != 0 || input.w() % 64 != 0)
     return Status::Error("Forward: input height and width must be positive multiples of 64, got " +
                          std::to_string(input.h()) + "x" + std::to_string(input.w()));
   for (size_t i = 0; i < input.size(); ++i)
     if (!std::isfinite(input.data()[i]))
-      return Status::Error("Forward: input holds a non-finite value (NaN or inf) at element " + std::to_string(i));
+      return Status::Error("Forward: input holds a non-finite value (NaN or inf) at element " +
+                           std::to_string(i));
   std::lock_guard<std::mutex> lock(mutex_);
   impl_->Forward(input, outputs);
   return Status::Ok();
 }
 
-Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& image1, const cv::Mat& disp0,
-                                         const cv::Mat& disp1, cv::Rect* crop) const {
+Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& image1,
+                                         const cv::Mat& disp0, const cv::Mat& disp1,
+                                         cv::Rect* crop) const {
   const cv::Mat* imgs[2] = {&image0, &image1};
   const cv::Mat* disps[2] = {&disp0, &disp1};
   for (int f = 0; f < 2; ++f) {
@@ -378,12 +404,13 @@ Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& i
   }
   if (image0.size() != image1.size())
     return Status::Error("images of different sizes: image0 " + std::to_string(image0.cols) + "x" +
-                         std::to_string(image0.rows) + ", image1 " + std::to_string(image1.cols) + "x" +
-                         std::to_string(image1.rows));
+                         std::to_string(image0.rows) + ", image1 " + std::to_string(image1.cols) +
+                         "x" + std::to_string(image1.rows));
   for (int f = 0; f < 2; ++f)
     if (disps[f]->size() != image0.size())
-      return Status::Error("disp" + S(f) + " is " + std::to_string(disps[f]->cols) + "x" + std::to_string(disps[f]->rows) +
-                           " but the images are " + std::to_string(image0.cols) + "x" + std::to_string(image0.rows));
+      return Status::Error("disp" + S(f) + " is " + std::to_string(disps[f]->cols) + "x" +
+                           std::to_string(disps[f]->rows) + " but the images are " +
+                           std::to_string(image0.cols) + "x" + std::to_string(image0.rows));
   const Preprocessing& pp = impl_->weights.preprocessing;
   const int H = image0.rows, W = image0.cols;
   Result<cv::Size> ns = NetworkInputSize(H, W, pp.input_rule);
@@ -399,12 +426,15 @@ Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& i
       const float* dp = disps[f]->ptr<float>(window.y + y) + window.x;
       for (int x = 0; x < window.width; ++x) {
         float* o = full.pixel(f, y, x);
-        for (int c = 0; c < 3; ++c) o[c] = static_cast<float>(ip[3 * x + c] / 255.0 - pp.rgb_mean[c]);
+        for (int c = 0; c < 3; ++c)
+          o[c] = static_cast<float>(ip[3 * x + c] / 255.0 - pp.rgb_mean[c]);
         const float d = dp[x];
         if (std::isinf(d))
-          return Status::Error("disp" + S(f) + ": infinite disparity at (" + std::to_string(window.x + x) + ", " +
-                               std::to_string(window.y + y) + ")");
-        o[3] = (d > 0) ? static_cast<float>((static_cast<double>(d) - pp.disp_mean) / pp.disp_std) : 0.0f;
+          return Status::Error("disp" + S(f) + ": infinite disparity at (" +
+                               std::to_string(window.x + x) + ", " + std::to_string(window.y + y) +
+                               ")");
+        o[3] = (d > 0) ? static_cast<float>((static_cast<double>(d) - pp.disp_mean) / pp.disp_std)
+                       : 0.0f;
       }
     }
   if (crop) *crop = window;
@@ -414,8 +444,9 @@ Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& i
   return out;
 }
 
-Result<SceneFlow> DeepLiDARFlow::Estimate(const cv::Mat& image0, const cv::Mat& image1, const cv::Mat& disp0,
-                                          const cv::Mat& disp1, NetworkOutputs* extras) {
+Result<SceneFlow> DeepLiDARFlow::Estimate(const cv::Mat& image0, const cv::Mat& image1,
+                                          const cv::Mat& disp0, const cv::Mat& disp1,
+                                          NetworkOutputs* extras) {
   cv::Rect window;
   Result<Tensor> input = Preprocess(image0, image1, disp0, disp1, &window);
   if (!input.ok()) return input.status();

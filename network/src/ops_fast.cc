@@ -44,7 +44,8 @@ dnnl::engine& Engine() {
 // The calling thread's oneDNN scratchpad for a primitive, grown to the largest one it has run.
 dnnl::memory ScratchpadFor(const dnnl::memory::desc& md) {
   thread_local Tensor scratchpad;
-  scratchpad.Reshape(1, 1, 1, static_cast<int>((md.get_size() + sizeof(float) - 1) / sizeof(float)));
+  scratchpad.Reshape(1, 1, 1,
+                     static_cast<int>((md.get_size() + sizeof(float) - 1) / sizeof(float)));
   return dnnl::memory(md, Engine(), scratchpad.data());
 }
 #endif
@@ -66,8 +67,8 @@ bool UsingOneDnn() { return HaveOneDnn() && g_use_onednn; }
 struct ConvOp::Impl {
   int kh = 3, kw = 3, cin = 0, cout = 0, stride = 1, dilation = 1;
   bool deconv = false;
-  std::vector<float> w;     // [kh][kw][cin][cout] for both kinds
-  std::vector<float> bias;  // [cout], zeros when absent
+  std::vector<float> w;                       // [kh][kw][cin][cout] for both kinds
+  std::vector<float> bias;                    // [cout], zeros when absent
   std::vector<float> nconv_bias, nconv_sums;  // nconv only: b and sum of S per output channel
 #if DLF_HAVE_DNNL
   // Deconvolution through oneDNN runs as a 3x3 stride-1 convolution (pad 1) with 4 * cout
@@ -131,8 +132,8 @@ struct ConvOp::Impl {
       dnnl::memory::desc any_dst({n, cout, oh, ow}, dt::f32, tag::any);
       try {
         dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference,
-                                          dnnl::algorithm::convolution_winograd, any_src, w_any, b_md, any_dst,
-                                          {1, 1}, {1, 1}, {1, 1});
+                                          dnnl::algorithm::convolution_winograd, any_src, w_any,
+                                          b_md, any_dst, {1, 1}, {1, 1}, {1, 1});
         dnnl::convolution_forward::primitive_desc pd(d, wino_attr, Engine());
         const dnnl::memory::desc blocked16({n, cout, oh, ow}, dt::f32, tag::nChw16c);
         if (pd.dst_desc() == blocked16) {
@@ -152,16 +153,18 @@ struct ConvOp::Impl {
     if (!plan.winograd && !deconv) {
       const SamePadding py = ComputeSamePadding(h, kh, stride, dilation);
       const SamePadding px = ComputeSamePadding(wd, kw, stride, dilation);
-      dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, dnnl::algorithm::convolution_direct,
-                                        src_md, w_any, b_md, dst_md, {stride, stride},
-                                        {dilation - 1, dilation - 1}, {py.before, px.before}, {py.after, px.after});
+      dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference,
+                                        dnnl::algorithm::convolution_direct, src_md, w_any, b_md,
+                                        dst_md, {stride, stride}, {dilation - 1, dilation - 1},
+                                        {py.before, px.before}, {py.after, px.after});
       dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
       weights_md = pd.weights_desc();
       plan.prim = dnnl::convolution_forward(pd);
       plan.scratchpad_md = pd.scratchpad_desc();
     } else if (!plan.winograd) {
-      dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, dnnl::algorithm::convolution_direct,
-                                        src_md, w_any, b_md, dst_md, {1, 1}, {0, 0}, {1, 1}, {1, 1});
+      dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference,
+                                        dnnl::algorithm::convolution_direct, src_md, w_any, b_md,
+                                        dst_md, {1, 1}, {0, 0}, {1, 1}, {1, 1});
       dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
       weights_md = pd.weights_desc();
       plan.prim = dnnl::convolution_forward(pd);
@@ -313,7 +316,8 @@ void ConvOp::Impl::RunDirect(const Tensor& in, float slope, Tensor* out, int num
               const int ix0 = ox0 * stride - pad_l + kx * dilation;
               const int ixl = (ox0 + np - 1) * stride - pad_l + kx * dilation;
               if (np == 4 && ix0 >= 0 && ixl < W) {
-                MicroKernel<4>(acc, in.pixel(n, iy, ix0), static_cast<size_t>(stride) * cin, wk, cin, cout);
+                MicroKernel<4>(acc, in.pixel(n, iy, ix0), static_cast<size_t>(stride) * cin, wk,
+                               cin, cout);
               } else {
                 for (int p = 0; p < np; ++p) {
                   const int ix = ix0 + p * stride;
@@ -378,8 +382,11 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
     omp_set_num_threads(num_threads);
     dnnl::stream s(Engine());
     plan.to_blocked.execute(s, src, bsrc);
-    plan.prim.execute(s, {{DNNL_ARG_SRC, bsrc}, {DNNL_ARG_WEIGHTS, plan.weights}, {DNNL_ARG_BIAS, plan.bias},
-                          {DNNL_ARG_DST, bdst}, {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+    plan.prim.execute(s, {{DNNL_ARG_SRC, bsrc},
+                          {DNNL_ARG_WEIGHTS, plan.weights},
+                          {DNNL_ARG_BIAS, plan.bias},
+                          {DNNL_ARG_DST, bdst},
+                          {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
     s.wait();
     m.BlockedToNhwc(scratch_dst.data(), slope, out, num_threads);
     return;
@@ -388,8 +395,11 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
   dnnl::memory dst(plan.dst_md, Engine(), m.deconv ? m.phase_out.data() : out->data());
   omp_set_num_threads(num_threads);
   dnnl::stream s(Engine());
-  plan.prim.execute(s, {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, plan.weights}, {DNNL_ARG_BIAS, plan.bias},
-                        {DNNL_ARG_DST, dst}, {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+  plan.prim.execute(s, {{DNNL_ARG_SRC, src},
+                        {DNNL_ARG_WEIGHTS, plan.weights},
+                        {DNNL_ARG_BIAS, plan.bias},
+                        {DNNL_ARG_DST, dst},
+                        {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
   s.wait();
   if (m.deconv) {
     // Pixel shuffle: out(2a + py, 2b + px, co) = phase_out(a, b, (2 py + px) * cout + co).
@@ -402,7 +412,8 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
       for (int b = 0; b < W; ++b) {
         const float* src_px = po.pixel(n, a, b);
         for (int ph = 0; ph < 4; ++ph)
-          std::memcpy(out->pixel(n, 2 * a + ph / 2, 2 * b + ph % 2), src_px + ph * C, sizeof(float) * C);
+          std::memcpy(out->pixel(n, 2 * a + ph / 2, 2 * b + ph % 2), src_px + ph * C,
+                      sizeof(float) * C);
       }
     }
   }
@@ -448,7 +459,8 @@ void ConvOp::RunNConv(const Tensor& data, const Tensor& conf, Tensor* out_data, 
   }
 }
 
-void ConfMaxPool(const Tensor& data, const Tensor& conf, Tensor* out_data, Tensor* out_conf, int num_threads) {
+void ConfMaxPool(const Tensor& data, const Tensor& conf, Tensor* out_data, Tensor* out_conf,
+                 int num_threads) {
   DLF_CHECK(data.SameShape(conf));
   const int oh = data.h() / 2, ow = data.w() / 2, C = data.c();
   out_data->Reshape(data.n(), oh, ow, C);
@@ -471,9 +483,18 @@ void ConfMaxPool(const Tensor& data, const Tensor& conf, Tensor* out_data, Tenso
 #pragma omp simd
       for (int c = 0; c < C; ++c) {
         float best = c00[c], val = d00[c];
-        if (c01[c] > best) { best = c01[c]; val = d01[c]; }
-        if (c10[c] > best) { best = c10[c]; val = d10[c]; }
-        if (c11[c] > best) { best = c11[c]; val = d11[c]; }
+        if (c01[c] > best) {
+          best = c01[c];
+          val = d01[c];
+        }
+        if (c10[c] > best) {
+          best = c10[c];
+          val = d10[c];
+        }
+        if (c11[c] > best) {
+          best = c11[c];
+          val = d11[c];
+        }
         oc[c] = best;
         od[c] = val;
       }
@@ -488,7 +509,8 @@ void UpsampleNearest2x(const Tensor& in, Tensor* out, int num_threads) {
 #pragma omp parallel for num_threads(num_threads) schedule(static)
   for (int r = 0; r < rows; ++r) {
     const int n = r / out->h(), y = r % out->h();
-    for (int x = 0; x < out->w(); ++x) std::memcpy(out->pixel(n, y, x), in.pixel(n, y / 2, x / 2), bytes);
+    for (int x = 0; x < out->w(); ++x)
+      std::memcpy(out->pixel(n, y, x), in.pixel(n, y / 2, x / 2), bytes);
   }
 }
 
@@ -510,7 +532,8 @@ void Warp(const Tensor& f2, const Tensor& flow, float scale, Tensor* out, int nu
       const int x0 = static_cast<int>(x0f), y0 = static_cast<int>(y0f);
       const int cx0 = std::clamp(x0, 0, W - 1), cx1 = std::clamp(x0 + 1, 0, W - 1);
       const int cy0 = std::clamp(y0, 0, H - 1), cy1 = std::clamp(y0 + 1, 0, H - 1);
-      const float w00 = (1 - ay) * (1 - ax), w01 = (1 - ay) * ax, w10 = ay * (1 - ax), w11 = ay * ax;
+      const float w00 = (1 - ay) * (1 - ax), w01 = (1 - ay) * ax, w10 = ay * (1 - ax),
+                  w11 = ay * ax;
       const float* p00 = f2.pixel(n, cy0, cx0);
       const float* p01 = f2.pixel(n, cy0, cx1);
       const float* p10 = f2.pixel(n, cy1, cx0);

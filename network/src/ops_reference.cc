@@ -25,7 +25,8 @@ namespace {
 inline float Act(float v, float slope) { return v > 0 ? v : v * slope; }
 }  // namespace
 
-void Conv2D(const Tensor& in, const ConvKernel& k, int stride, int dilation, float slope, Tensor* out) {
+void Conv2D(const Tensor& in, const ConvKernel& k, int stride, int dilation, float slope,
+            Tensor* out) {
   DLF_CHECK(in.c() == k.cin && stride >= 1 && dilation >= 1);
   const SamePadding py = ComputeSamePadding(in.h(), k.kh, stride, dilation);
   const SamePadding px = ComputeSamePadding(in.w(), k.kw, stride, dilation);
@@ -81,7 +82,8 @@ void ConvTranspose4x4s2(const Tensor& in, const ConvKernel& k, float slope, Tens
   }
 }
 
-void NConv(const Tensor& data, const Tensor& conf, const NConvKernel& k, Tensor* out_data, Tensor* out_conf) {
+void NConv(const Tensor& data, const Tensor& conf, const NConvKernel& k, Tensor* out_data,
+           Tensor* out_conf) {
   DLF_CHECK(data.SameShape(conf) && data.c() == k.cin);
   Tensor masked(data.n(), data.h(), data.w(), data.c());
   for (size_t i = 0; i < data.size(); ++i) masked.data()[i] = data.data()[i] * conf.data()[i];
@@ -150,8 +152,9 @@ void Warp(const Tensor& f2, const Tensor& flow, float scale, Tensor* out) {
         const int cx0 = std::clamp(x0, 0, W - 1), cx1 = std::clamp(x0 + 1, 0, W - 1);
         const int cy0 = std::clamp(y0, 0, H - 1), cy1 = std::clamp(y0 + 1, 0, H - 1);
         for (int c = 0; c < C; ++c) {
-          out->at(n, y, x, c) = (1 - ay) * (1 - ax) * f2.at(n, cy0, cx0, c) + (1 - ay) * ax * f2.at(n, cy0, cx1, c) +
-                                ay * (1 - ax) * f2.at(n, cy1, cx0, c) + ay * ax * f2.at(n, cy1, cx1, c);
+          out->at(n, y, x, c) =
+              (1 - ay) * (1 - ax) * f2.at(n, cy0, cx0, c) + (1 - ay) * ax * f2.at(n, cy0, cx1, c) +
+              ay * (1 - ax) * f2.at(n, cy1, cx0, c) + ay * ax * f2.at(n, cy1, cx1, c);
         }
       }
 }
@@ -237,7 +240,8 @@ void ResizeNearestLegacy(const Tensor& in, int out_h, int out_w, Tensor* out) {
     for (int y = 0; y < out_h; ++y) {
       const int iy = std::min(static_cast<int>(std::floor(static_cast<float>(y) * sy)), in.h() - 1);
       for (int x = 0; x < out_w; ++x) {
-        const int ix = std::min(static_cast<int>(std::floor(static_cast<float>(x) * sx)), in.w() - 1);
+        const int ix =
+            std::min(static_cast<int>(std::floor(static_cast<float>(x) * sx)), in.w() - 1);
         std::memcpy(out->pixel(n, y, x), in.pixel(n, iy, ix), sizeof(float) * in.c());
       }
     }

@@ -33,10 +33,12 @@ T LoadLE(const unsigned char* p) {
   return v;
 }
 
-static_assert(std::endian::native == std::endian::little, "safetensors I/O assumes a little-endian host");
+static_assert(std::endian::native == std::endian::little,
+              "safetensors I/O assumes a little-endian host");
 
 // Converts `n` elements of `dtype` at `p` to float; false for dtypes not converted.
-bool ConvertToFloat(const std::string& dtype, const unsigned char* p, size_t n, std::vector<float>* out) {
+bool ConvertToFloat(const std::string& dtype, const unsigned char* p, size_t n,
+                    std::vector<float>* out) {
   out->resize(n);
   float* o = out->data();
   if (dtype == "F32") {
@@ -105,11 +107,12 @@ uint16_t FloatToHalf(float f) {
   if (absx >= 0x7F800000u) {  // inf or NaN
     return static_cast<uint16_t>(sign | 0x7C00u | (absx > 0x7F800000u ? 0x200u : 0u));
   }
-  if (absx >= 0x477FF000u) return static_cast<uint16_t>(sign | 0x7C00u);  // rounds to >= 65520 -> inf
+  if (absx >= 0x477FF000u)
+    return static_cast<uint16_t>(sign | 0x7C00u);  // rounds to >= 65520 -> inf
   if (absx < 0x38800000u) {  // below the smallest normal half (2^-14): subnormal or zero
     // value / 2^-24, rounded to nearest even.
     const float a = std::bit_cast<float>(absx);
-    const float scaled = a * 16777216.0f;  // exact (power of two)
+    const float scaled = a * 16777216.0f;    // exact (power of two)
     const float r = std::nearbyint(scaled);  // default rounding mode: nearest even
     return static_cast<uint16_t>(sign | static_cast<uint16_t>(r));
   }
@@ -120,7 +123,8 @@ uint16_t FloatToHalf(float f) {
   return static_cast<uint16_t>(sign | (v >> 13));
 }
 
-Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, const std::string& name) {
+Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes,
+                                     const std::string& name) {
   auto fail = [&](const std::string& what) { return Status::Error(name + ": " + what); };
   if (bytes.size() < 8) {
     return fail("not a safetensors file: " + std::to_string(bytes.size()) +
@@ -137,7 +141,7 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, co
   std::vector<std::set<std::string>> open_objects;
   std::string duplicate;
   const nlohmann::json::parser_callback_t on_event = [&](int, nlohmann::json::parse_event_t event,
-                                                          nlohmann::json& parsed) {
+                                                         nlohmann::json& parsed) {
     using E = nlohmann::json::parse_event_t;
     if (event == E::object_start) open_objects.emplace_back();
     if (event == E::object_end && !open_objects.empty()) open_objects.pop_back();
@@ -146,7 +150,8 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, co
       duplicate = parsed.get<std::string>();
     return true;
   };
-  nlohmann::json header = nlohmann::json::parse(hbegin, hbegin + header_len, on_event, /*allow_exceptions=*/false);
+  nlohmann::json header =
+      nlohmann::json::parse(hbegin, hbegin + header_len, on_event, /*allow_exceptions=*/false);
   if (header.is_discarded()) return fail("header is not valid JSON");
   if (!duplicate.empty()) return fail("header JSON has the key '" + duplicate + "' twice");
   if (!header.is_object()) return fail("header JSON is not an object");
@@ -161,16 +166,20 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, co
     if (key == "__metadata__") {
       if (!v.is_object()) return fail("__metadata__ is not an object");
       for (auto m = v.begin(); m != v.end(); ++m) {
-        if (!m.value().is_string()) return fail("__metadata__ value of '" + m.key() + "' is not a string");
+        if (!m.value().is_string())
+          return fail("__metadata__ value of '" + m.key() + "' is not a string");
         st.metadata[m.key()] = m.value().get<std::string>();
       }
       continue;
     }
     const std::string where = "tensor '" + key + "': ";
     if (!v.is_object()) return fail(where + "entry is not an object");
-    if (!v.contains("dtype") || !v["dtype"].is_string()) return fail(where + "missing or non-string dtype");
-    if (!v.contains("shape") || !v["shape"].is_array()) return fail(where + "missing or non-array shape");
-    if (!v.contains("data_offsets") || !v["data_offsets"].is_array() || v["data_offsets"].size() != 2)
+    if (!v.contains("dtype") || !v["dtype"].is_string())
+      return fail(where + "missing or non-string dtype");
+    if (!v.contains("shape") || !v["shape"].is_array())
+      return fail(where + "missing or non-array shape");
+    if (!v.contains("data_offsets") || !v["data_offsets"].is_array() ||
+        v["data_offsets"].size() != 2)
       return fail(where + "data_offsets must be an array of two integers");
     TensorData t;
     t.dtype = v["dtype"].get<std::string>();
@@ -178,7 +187,8 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, co
     if (esize == 0) return fail(where + "unknown dtype '" + t.dtype + "'");
     uint64_t count = 1;
     for (const auto& d : v["shape"]) {
-      if (!d.is_number_unsigned()) return fail(where + "shape entries must be non-negative integers");
+      if (!d.is_number_unsigned())
+        return fail(where + "shape entries must be non-negative integers");
       const uint64_t dim = d.get<uint64_t>();
       if (dim != 0 && count > std::numeric_limits<uint64_t>::max() / 16 / dim)
         return fail(where + "shape is too large");
@@ -195,17 +205,19 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, co
                   " bytes; file truncated?)");
     }
     if (e - b != count * static_cast<uint64_t>(esize)) {
-      return fail(where + "byte size " + std::to_string(e - b) + " does not match shape x " + t.dtype +
-                  " size (" + std::to_string(count * esize) + ")");
+      return fail(where + "byte size " + std::to_string(e - b) + " does not match shape x " +
+                  t.dtype + " size (" + std::to_string(count * esize) + ")");
     }
     ConvertToFloat(t.dtype, data + b, static_cast<size_t>(count), &t.values);
     spans.push_back({b, e, key});
     st.tensors.emplace(key, std::move(t));
   }
-  std::sort(spans.begin(), spans.end(), [](const Span& a, const Span& b) { return a.begin < b.begin; });
+  std::sort(spans.begin(), spans.end(),
+            [](const Span& a, const Span& b) { return a.begin < b.begin; });
   for (size_t i = 1; i < spans.size(); ++i) {
     if (spans[i].begin < spans[i - 1].end && spans[i].end > spans[i].begin) {
-      return fail("tensors '" + spans[i - 1].name + "' and '" + spans[i].name + "' overlap in the data block");
+      return fail("tensors '" + spans[i - 1].name + "' and '" + spans[i].name +
+                  "' overlap in the data block");
     }
   }
   // The tensors must index the whole data block (the format allows no holes and no bytes after
@@ -213,13 +225,15 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, co
   uint64_t covered = 0;
   for (const Span& sp : spans) {
     if (sp.begin > covered)
-      return fail("the data block has " + std::to_string(sp.begin - covered) + " unindexed bytes before tensor '" +
-                  sp.name + "'");
+      return fail("the data block has " + std::to_string(sp.begin - covered) +
+                  " unindexed bytes before tensor '" + sp.name + "'");
     covered = std::max(covered, sp.end);
   }
   if (covered != data_size)
-    return fail(std::to_string(data_size - covered) + " trailing bytes after the last tensor (the data block is " +
-                std::to_string(data_size) + " bytes, the tensors end at " + std::to_string(covered) + ")");
+    return fail(std::to_string(data_size - covered) +
+                " trailing bytes after the last tensor (the data block is " +
+                std::to_string(data_size) + " bytes, the tensors end at " +
+                std::to_string(covered) + ")");
   return st;
 }
 
@@ -239,7 +253,8 @@ Status WriteSafeTensors(const std::string& path, const SafeTensors& st, bool fp1
   const int esize = fp16 ? 2 : 4;
   uint64_t offset = 0;
   for (const auto& [name, t] : st.tensors) {
-    if (name == "__metadata__") return Status::Error(path + ": '__metadata__' cannot be a tensor name");
+    if (name == "__metadata__")
+      return Status::Error(path + ": '__metadata__' cannot be a tensor name");
     for (int64_t d : t.shape)
       if (d < 0) return Status::Error(path + ": tensor '" + name + "' has a negative dimension");
     if (static_cast<int64_t>(t.values.size()) != t.NumElements()) {
@@ -247,7 +262,9 @@ Status WriteSafeTensors(const std::string& path, const SafeTensors& st, bool fp1
                            " values but its shape holds " + std::to_string(t.NumElements()));
     }
     const uint64_t n = t.values.size() * static_cast<uint64_t>(esize);
-    header[name] = {{"dtype", fp16 ? "F16" : "F32"}, {"shape", t.shape}, {"data_offsets", {offset, offset + n}}};
+    header[name] = {{"dtype", fp16 ? "F16" : "F32"},
+                    {"shape", t.shape},
+                    {"data_offsets", {offset, offset + n}}};
     offset += n;
   }
   std::string h = header.dump();

@@ -55,14 +55,18 @@ class WireReader {
     uint32_t f = 0;
     std::string s;
     switch (wt) {
-      case 0: return Varint(&v);
+      case 0:
+        return Varint(&v);
       case 1:
         if (n_ - pos_ < 8) return false;
         pos_ += 8;
         return true;
-      case 2: return Bytes(&s);
-      case 5: return Fixed32(&f);
-      default: return false;  // groups (3, 4) and invalid types do not occur in these messages
+      case 2:
+        return Bytes(&s);
+      case 5:
+        return Fixed32(&f);
+      default:
+        return false;  // groups (3, 4) and invalid types do not occur in these messages
     }
   }
   // Reads a tag; false at a malformed tag.
@@ -251,10 +255,10 @@ bool TensorCrc(const TfTensorInfo& e, const std::vector<unsigned char>& b, uint3
 
 std::string TfDataTypeName(int dtype) {
   static const char* const kNames[] = {
-      "DT_INVALID", "DT_FLOAT",   "DT_DOUBLE",   "DT_INT32",      "DT_UINT8",   "DT_INT16",
-      "DT_INT8",    "DT_STRING",  "DT_COMPLEX64", "DT_INT64",     "DT_BOOL",    "DT_QINT8",
-      "DT_QUINT8",  "DT_QINT32",  "DT_BFLOAT16", "DT_QINT16",     "DT_QUINT16", "DT_UINT16",
-      "DT_COMPLEX128", "DT_HALF", "DT_RESOURCE", "DT_VARIANT",    "DT_UINT32",  "DT_UINT64"};
+      "DT_INVALID",    "DT_FLOAT",  "DT_DOUBLE",    "DT_INT32",   "DT_UINT8",   "DT_INT16",
+      "DT_INT8",       "DT_STRING", "DT_COMPLEX64", "DT_INT64",   "DT_BOOL",    "DT_QINT8",
+      "DT_QUINT8",     "DT_QINT32", "DT_BFLOAT16",  "DT_QINT16",  "DT_QUINT16", "DT_UINT16",
+      "DT_COMPLEX128", "DT_HALF",   "DT_RESOURCE",  "DT_VARIANT", "DT_UINT32",  "DT_UINT64"};
   if (dtype >= 0 && dtype < int(sizeof(kNames) / sizeof(kNames[0]))) return kNames[dtype];
   return "DT_" + std::to_string(dtype);
 }
@@ -280,14 +284,16 @@ Result<TfBundle> TfBundle::Open(const std::string& prefix) {
   auto entries = tfformat::ParseTable(bytes, index_path, &b.stats_);
   if (!entries.ok()) return entries.status();
   if (entries->empty() || !entries->front().first.empty()) {
-    return Status::Error(index_path + ": no bundle header (the entry with the empty key is missing)");
+    return Status::Error(index_path +
+                         ": no bundle header (the entry with the empty key is missing)");
   }
   Header h;
   if (!DecodeHeader(entries->front().second, &h)) {
     return Status::Error(index_path + ": the bundle header (BundleHeaderProto) does not decode");
   }
   if (h.endianness != 0) {
-    return Status::Error(index_path + ": the bundle is big-endian; only little-endian bundles are supported");
+    return Status::Error(index_path +
+                         ": the bundle is big-endian; only little-endian bundles are supported");
   }
   if (h.num_shards < 1 || h.num_shards > 99999) {
     return Status::Error(index_path + ": invalid shard count " + std::to_string(h.num_shards));
@@ -300,7 +306,8 @@ Result<TfBundle> TfBundle::Open(const std::string& prefix) {
     const std::string path = b.ShardPath(s);
     std::error_code ec;
     const auto sz = std::filesystem::file_size(path, ec);
-    if (ec) return Status::Error(path + ": data shard missing or unreadable (" + ec.message() + ")");
+    if (ec)
+      return Status::Error(path + ": data shard missing or unreadable (" + ec.message() + ")");
     shard_sizes[s] = sz;
   }
 
@@ -318,10 +325,10 @@ Result<TfBundle> TfBundle::Open(const std::string& prefix) {
     }
     const uint64_t end = uint64_t(e.offset) + uint64_t(e.size);
     if (e.num_slices == 0 && end > shard_sizes[e.shard_id]) {
-      return Status::Error(b.ShardPath(e.shard_id) + ": tensor '" + e.name + "' (bytes " +
-                           std::to_string(e.offset) + ".." + std::to_string(end) +
-                           ") lies beyond the end of the shard (" +
-                           std::to_string(shard_sizes[e.shard_id]) + " bytes); truncated data file");
+      return Status::Error(
+          b.ShardPath(e.shard_id) + ": tensor '" + e.name + "' (bytes " + std::to_string(e.offset) +
+          ".." + std::to_string(end) + ") lies beyond the end of the shard (" +
+          std::to_string(shard_sizes[e.shard_id]) + " bytes); truncated data file");
     }
     b.by_name_[e.name] = b.tensors_.size();
     b.tensors_.push_back(std::move(e));
@@ -348,8 +355,9 @@ Result<std::vector<unsigned char>> TfBundle::ReadRaw(const std::string& name) co
   in.seekg(e->offset);
   if (e->size > 0) in.read(reinterpret_cast<char*>(buf.data()), e->size);
   if (!in || in.gcount() != e->size) {
-    return Status::Error(path + ": short read of tensor '" + name + "' (" + std::to_string(e->size) +
-                         " bytes at offset " + std::to_string(e->offset) + ")");
+    return Status::Error(path + ": short read of tensor '" + name + "' (" +
+                         std::to_string(e->size) + " bytes at offset " + std::to_string(e->offset) +
+                         ")");
   }
   uint32_t actual = 0;
   std::string problem;
@@ -375,8 +383,9 @@ Result<std::vector<float>> TfBundle::ReadFloat(const std::string& name) const {
   }
   const int64_t count = e->NumElements();
   if (count < 0 || count > std::numeric_limits<int64_t>::max() / 4 || e->size != 4 * count) {
-    return Status::Error(prefix_ + ".index: tensor '" + name + "' holds " + std::to_string(e->size) +
-                         " bytes, but its shape needs " + std::to_string(4 * count));
+    return Status::Error(prefix_ + ".index: tensor '" + name + "' holds " +
+                         std::to_string(e->size) + " bytes, but its shape needs " +
+                         std::to_string(4 * count));
   }
   auto raw = ReadRaw(name);
   if (!raw.ok()) return raw.status();

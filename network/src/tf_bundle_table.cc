@@ -80,8 +80,8 @@ Result<std::string> ReadBlock(const std::vector<unsigned char>& bytes, const Blo
   if (stored != actual) {
     char buf[96];
     std::snprintf(buf, sizeof(buf), "stored CRC32C 0x%08x, computed 0x%08x", stored, actual);
-    return Status::Error(file + ": CRC mismatch in " + what + " block (" + HandleText(h) + "): " +
-                         buf);
+    return Status::Error(file + ": CRC mismatch in " + what + " block (" + HandleText(h) +
+                         "): " + buf);
   }
   if (type == 0) {
     if (stats) ++stats->num_uncompressed_blocks;
@@ -123,7 +123,8 @@ Status ParseBlock(const std::string& contents, const std::string& file, const st
   while (pos < entries_end) {
     const size_t entry_start = pos;
     uint32_t shared = 0, non_shared = 0, value_len = 0;
-    if (!GetVarint32(d, entries_end, &pos, &shared) || !GetVarint32(d, entries_end, &pos, &non_shared) ||
+    if (!GetVarint32(d, entries_end, &pos, &shared) ||
+        !GetVarint32(d, entries_end, &pos, &non_shared) ||
         !GetVarint32(d, entries_end, &pos, &value_len)) {
       return Status::Error(where + "bad entry header at byte " + std::to_string(entry_start));
     }
@@ -140,7 +141,8 @@ Status ParseBlock(const std::string& contents, const std::string& file, const st
     if (is_restart) {
       if (shared != 0) {
         return Status::Error(where + "restart point at byte " + std::to_string(entry_start) +
-                             " has a prefix-compressed key (shared = " + std::to_string(shared) + ")");
+                             " has a prefix-compressed key (shared = " + std::to_string(shared) +
+                             ")");
       }
       ++next_restart;
     } else if (next_restart < restarts.size() && restarts[next_restart] < entry_start) {

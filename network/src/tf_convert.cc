@@ -47,8 +47,8 @@ std::vector<TfVariableSpec> BuildVariables() {
     const std::string up = "upsampling" + std::to_string(k + 1) + "to" + std::to_string(k);
     const std::string ks = "kernels_" + std::to_string(k + 2) + "to" + std::to_string(k + 1);
     v.push_back({ft + up + "/" + ks, {3, 3, pyr[k + 1], pyr[k]}, false});
-    v.push_back({ft + "refine" + std::to_string(k) + "/kernels_refinement",
-                 {3, 3, pyr[k], pyr[k]}, false});
+    v.push_back(
+        {ft + "refine" + std::to_string(k) + "/kernels_refinement", {3, 3, pyr[k], pyr[k]}, false});
   }
   // 3.4 RGB decoder.
   AddLayer(&v, ft + "conv_pyr_top", {1, 1, 2 * pyr[5], pyr[5]}, pyr[5]);
@@ -61,12 +61,14 @@ std::vector<TfVariableSpec> BuildVariables() {
   for (int i = 0; i < 5; ++i) {
     const std::string n = std::to_string(i);
     AddLayer(&v, ft + "convdepth_refine_a" + n, {3, 3, pyr[5 - i], fd}, fd);
-    for (const char* c : {"b", "c", "d"}) AddLayer(&v, ft + "convdepth_refine_" + c + n, {3, 3, fd, fd}, fd);
+    for (const char* c : {"b", "c", "d"})
+      AddLayer(&v, ft + "convdepth_refine_" + c + n, {3, 3, fd, fd}, fd);
   }
   for (int i = 0; i < 5; ++i) {
     const std::string n = std::to_string(i);
     AddLayer(&v, ft + "convconcat_refine_a" + n, {3, 3, pyr[5 - i] + fd, fo}, fo);
-    for (const char* c : {"b", "c", "d"}) AddLayer(&v, ft + "convconcat_refine_" + c + n, {3, 3, fo, fo}, fo);
+    for (const char* c : {"b", "c", "d"})
+      AddLayer(&v, ft + "convconcat_refine_" + c + n, {3, 3, fo, fo}, fo);
   }
   // 3.6 scene-flow estimators, levels 6..2.
   for (int level = 6; level >= 2; --level) {
@@ -96,13 +98,15 @@ std::vector<TfVariableSpec> BuildVariables() {
     const std::string sfx = frame == 0 ? "" : "_1";
     const std::string g = P + "rgb_guidance_connections" + sfx + "/";
     const std::string f = P + "final_scene_flow_tensors" + sfx + "/";
-    for (int k = 0; k < 6; ++k) v.push_back({g + "biases" + std::to_string(k) + "b", {1, 1, 1, pyr[k]}, frame == 1});
+    for (int k = 0; k < 6; ++k)
+      v.push_back({g + "biases" + std::to_string(k) + "b", {1, 1, 1, pyr[k]}, frame == 1});
     v.push_back({f + "biases_pyr_top", {1, 1, 1, pyr[5]}, frame == 1});
     for (int k = 4; k >= 1; --k) {
       const std::string up = "upsampling" + std::to_string(k + 1) + "to" + std::to_string(k);
       const std::string bs = "biases" + std::to_string(k + 2) + "to" + std::to_string(k + 1);
       v.push_back({f + up + "/" + bs, {1, 1, 1, pyr[k]}, frame == 1});
-      v.push_back({f + "refine" + std::to_string(k) + "/biasesrefinement", {1, 1, 1, pyr[k]}, frame == 1});
+      v.push_back(
+          {f + "refine" + std::to_string(k) + "/biasesrefinement", {1, 1, 1, pyr[k]}, frame == 1});
     }
   }
   return v;
@@ -128,7 +132,9 @@ std::string NameList(const std::vector<std::string>& names, size_t max = 20) {
   return out;
 }
 
-bool StartsWith(const std::string& s, const std::string& p) { return s.compare(0, p.size(), p) == 0; }
+bool StartsWith(const std::string& s, const std::string& p) {
+  return s.compare(0, p.size(), p) == 0;
+}
 bool EndsWith(const std::string& s, const std::string& p) {
   return s.size() >= p.size() && s.compare(s.size() - p.size(), p.size(), p) == 0;
 }
@@ -156,10 +162,14 @@ const std::vector<TfVariableSpec>& DeepLiDARFlowTfVariables() {
 
 std::string TfT1BiasNamingName(TfT1BiasNaming naming) {
   switch (naming) {
-    case TfT1BiasNaming::kScopeSuffix: return "scope_1 (spec)";
-    case TfT1BiasNaming::kGuidanceNetworkSuffix: return "guidance_network_1";
-    case TfT1BiasNaming::kModelSuffix: return "model_1";
-    case TfT1BiasNaming::kVariableSuffix: return "variable_1";
+    case TfT1BiasNaming::kScopeSuffix:
+      return "scope_1 (spec)";
+    case TfT1BiasNaming::kGuidanceNetworkSuffix:
+      return "guidance_network_1";
+    case TfT1BiasNaming::kModelSuffix:
+      return "model_1";
+    case TfT1BiasNaming::kVariableSuffix:
+      return "variable_1";
   }
   return "?";
 }
@@ -219,20 +229,24 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
     if (count > best_count) best_count = count, best = naming;
   }
   if (complete.size() > 1) {
-    return Status::Error(where + ": the frame-(t+1) confidence-convolution biases are present under two namings (" +
-                         TfT1BiasNamingName(complete[0]) + " and " + TfT1BiasNamingName(complete[1]) +
-                         "); cannot tell which set is the trained one");
+    return Status::Error(
+        where + ": the frame-(t+1) confidence-convolution biases are present under two namings (" +
+        TfT1BiasNamingName(complete[0]) + " and " + TfT1BiasNamingName(complete[1]) +
+        "); cannot tell which set is the trained one");
   }
   const TfT1BiasNaming naming = complete.empty() ? best : complete[0];
   report->t1_bias_naming = naming;
 
   // Map every checkpoint key to a model variable (or ignore it, or call it unexpected).
   std::map<std::string, const TfVariableSpec*> key_to_var;
-  for (const auto& v : vars) key_to_var[v.frame_t1_bias ? TfT1BiasCheckpointName(v.name, naming) : v.name] = &v;
+  for (const auto& v : vars)
+    key_to_var[v.frame_t1_bias ? TfT1BiasCheckpointName(v.name, naming) : v.name] = &v;
   for (const auto& t : bundle.tensors()) {
     if (key_to_var.count(t.name)) continue;
-    if (IsIgnoredTfVariable(t.name)) report->ignored.push_back(t.name);
-    else report->unexpected.push_back(t.name);
+    if (IsIgnoredTfVariable(t.name))
+      report->ignored.push_back(t.name);
+    else
+      report->unexpected.push_back(t.name);
   }
 
   std::vector<std::string> missing, wrong;
@@ -245,7 +259,8 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
     if (t->dtype != static_cast<int>(TfDataType::kFloat)) {
       wrong.push_back(key + " (dtype " + TfDataTypeName(t->dtype) + ", expected DT_FLOAT)");
     } else if (t->shape != v->shape) {
-      wrong.push_back(key + " (shape " + ShapeText(t->shape) + ", expected " + ShapeText(v->shape) + ")");
+      wrong.push_back(key + " (shape " + ShapeText(t->shape) + ", expected " + ShapeText(v->shape) +
+                      ")");
     }
   }
   std::string problems;
@@ -261,11 +276,14 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
                 " variable(s) with the wrong dtype or shape: " + NameList(wrong);
   }
   if (!report->unexpected.empty() && !options.allow_unexpected) {
-    problems += std::string(problems.empty() ? "" : "; ") + std::to_string(report->unexpected.size()) +
-                " unexpected variable(s) (neither model variables of reference-network.md section 10 "
-                "nor optimiser/bookkeeping keys): " + NameList(report->unexpected);
+    problems +=
+        std::string(problems.empty() ? "" : "; ") + std::to_string(report->unexpected.size()) +
+        " unexpected variable(s) (neither model variables of reference-network.md section 10 "
+        "nor optimiser/bookkeeping keys): " +
+        NameList(report->unexpected);
   }
-  if (!problems.empty()) return Status::Error(where + ": not a DeepLiDARFlow checkpoint: " + problems);
+  if (!problems.empty())
+    return Status::Error(where + ": not a DeepLiDARFlow checkpoint: " + problems);
 
   SafeTensors st;
   for (const auto& [key, v] : key_to_var) {
@@ -282,16 +300,19 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
   st.metadata["dlf.format"] = "deeplidarflow-weights";
   st.metadata["dlf.format_version"] = "1";
   st.metadata["dlf.widths"] = kWidthsJson;
-  st.metadata["dlf.preprocessing"] = options.dataset == "FT3D" ? kFt3dPreprocessing : kKittiPreprocessing;
-  std::string prov = "converted by dlf-convert-tf from the TensorFlow checkpoint '" + bundle.prefix() +
-                     "' (tensor bundle, " + std::to_string(bundle.num_shards()) + " shard(s), producer version " +
-                     std::to_string(bundle.producer_version()) + "): " + std::to_string(report->num_converted) +
-                     " model tensors copied unchanged (float32, TF layouts, data CRC32C verified), " +
-                     std::to_string(report->ignored.size()) + " optimiser/bookkeeping keys ignored";
+  st.metadata["dlf.preprocessing"] =
+      options.dataset == "FT3D" ? kFt3dPreprocessing : kKittiPreprocessing;
+  std::string prov =
+      "converted by dlf-convert-tf from the TensorFlow checkpoint '" + bundle.prefix() +
+      "' (tensor bundle, " + std::to_string(bundle.num_shards()) + " shard(s), producer version " +
+      std::to_string(bundle.producer_version()) + "): " + std::to_string(report->num_converted) +
+      " model tensors copied unchanged (float32, TF layouts, data CRC32C verified), " +
+      std::to_string(report->ignored.size()) + " optimiser/bookkeeping keys ignored";
   if (!report->unexpected.empty()) {
     prov += ", " + std::to_string(report->unexpected.size()) + " unexpected keys ignored";
   }
-  prov += "; frame-(t+1) nconv bias naming: " + TfT1BiasNamingName(naming) + "; preprocessing: " + options.dataset;
+  prov += "; frame-(t+1) nconv bias naming: " + TfT1BiasNamingName(naming) +
+          "; preprocessing: " + options.dataset;
   if (!options.provenance_note.empty()) prov += "; " + options.provenance_note;
   st.metadata["dlf.provenance"] = prov;
   return st;

@@ -25,7 +25,9 @@ std::string ShapeStr(const std::vector<int64_t>& s) {
 Status ReadIntList(const nlohmann::json& j, const char* key, size_t n, std::vector<int>* out) {
   if (!j.contains(key)) return Status::Ok();
   const auto& v = j[key];
-  if (!v.is_array() || v.size() != n) return Status::Error(std::string(key) + " must be a list of " + std::to_string(n) + " integers");
+  if (!v.is_array() || v.size() != n)
+    return Status::Error(std::string(key) + " must be a list of " + std::to_string(n) +
+                         " integers");
   out->clear();
   for (const auto& x : v) {
     if (!x.is_number_integer()) return Status::Error(std::string(key) + " must hold integers");
@@ -59,7 +61,8 @@ Result<Widths> Widths::FromJson(const std::string& text) {
   DLF_RETURN_IF_ERROR(ReadIntList(j, "context", 6, &w.context).WithContext("dlf.widths"));
   for (const char* k : {"fusion_depth", "fusion_out"}) {
     if (!j.contains(k)) continue;
-    if (!j[k].is_number_integer()) return Status::Error(std::string("dlf.widths: ") + k + " must be an integer");
+    if (!j[k].is_number_integer())
+      return Status::Error(std::string("dlf.widths: ") + k + " must be an integer");
     (std::string(k) == "fusion_depth" ? w.fusion_depth : w.fusion_out) = j[k].get<int>();
   }
   DLF_RETURN_IF_ERROR(w.Validate().WithContext("dlf.widths"));
@@ -67,8 +70,11 @@ Result<Widths> Widths::FromJson(const std::string& text) {
 }
 
 std::string Widths::ToJson() const {
-  nlohmann::json j = {{"pyramid", pyramid}, {"fusion_depth", fusion_depth}, {"fusion_out", fusion_out},
-                      {"estimator", estimator}, {"context", context}};
+  nlohmann::json j = {{"pyramid", pyramid},
+                      {"fusion_depth", fusion_depth},
+                      {"fusion_out", fusion_out},
+                      {"estimator", estimator},
+                      {"context", context}};
   return j.dump();
 }
 
@@ -82,33 +88,42 @@ Status Preprocessing::Validate() const {
 
 Result<Preprocessing> Preprocessing::FromJson(const std::string& text) {
   nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
-  if (j.is_discarded() || !j.is_object()) return Status::Error("dlf.preprocessing is not a JSON object");
+  if (j.is_discarded() || !j.is_object())
+    return Status::Error("dlf.preprocessing is not a JSON object");
   Preprocessing p;
   if (j.contains("rgb_mean")) {
     const auto& m = j["rgb_mean"];
-    if (!m.is_array() || m.size() != 3) return Status::Error("dlf.preprocessing: rgb_mean must have 3 numbers");
+    if (!m.is_array() || m.size() != 3)
+      return Status::Error("dlf.preprocessing: rgb_mean must have 3 numbers");
     for (int c = 0; c < 3; ++c) {
-      if (!m[c].is_number()) return Status::Error("dlf.preprocessing: rgb_mean must have 3 numbers");
+      if (!m[c].is_number())
+        return Status::Error("dlf.preprocessing: rgb_mean must have 3 numbers");
       p.rgb_mean[c] = m[c].get<double>();
     }
   }
   for (const char* k : {"disp_mean", "disp_std"}) {
     if (!j.contains(k)) continue;
-    if (!j[k].is_number()) return Status::Error(std::string("dlf.preprocessing: ") + k + " must be a number");
+    if (!j[k].is_number())
+      return Status::Error(std::string("dlf.preprocessing: ") + k + " must be a number");
     (std::string(k) == "disp_mean" ? p.disp_mean : p.disp_std) = j[k].get<double>();
   }
   if (j.contains("input_rule")) {
     const std::string r = j["input_rule"].is_string() ? j["input_rule"].get<std::string>() : "";
-    if (r == "resize64") p.input_rule = InputRule::kResize64;
-    else if (r == "crop64") p.input_rule = InputRule::kCrop64;
-    else return Status::Error("dlf.preprocessing: input_rule must be \"resize64\" or \"crop64\"");
+    if (r == "resize64")
+      p.input_rule = InputRule::kResize64;
+    else if (r == "crop64")
+      p.input_rule = InputRule::kCrop64;
+    else
+      return Status::Error("dlf.preprocessing: input_rule must be \"resize64\" or \"crop64\"");
   }
   DLF_RETURN_IF_ERROR(p.Validate().WithContext("dlf.preprocessing"));
   return p;
 }
 
 std::string Preprocessing::ToJson() const {
-  nlohmann::json j = {{"rgb_mean", rgb_mean}, {"disp_mean", disp_mean}, {"disp_std", disp_std},
+  nlohmann::json j = {{"rgb_mean", rgb_mean},
+                      {"disp_mean", disp_mean},
+                      {"disp_std", disp_std},
                       {"input_rule", input_rule == InputRule::kResize64 ? "resize64" : "crop64"}};
   return j.dump();
 }
@@ -138,14 +153,15 @@ std::vector<TensorSpec> ExpectedTensors(const Widths& w) {
     out.push_back({C + "kernels_" + std::to_string(k) + "b", {3, 3, k == 0 ? 1 : P[k - 1], P[k]}});
   out.push_back({F + "kernels__pyr_top", {3, 3, P[5], P[5]}});
   for (int k = 4; k >= 1; --k) {
-    out.push_back({F + "upsampling" + std::to_string(k + 1) + "to" + std::to_string(k) + "/kernels_" +
-                       std::to_string(k + 2) + "to" + std::to_string(k + 1),
+    out.push_back({F + "upsampling" + std::to_string(k + 1) + "to" + std::to_string(k) +
+                       "/kernels_" + std::to_string(k + 2) + "to" + std::to_string(k + 1),
                    {3, 3, P[k + 1], P[k]}});
     out.push_back({F + "refine" + std::to_string(k) + "/kernels_refinement", {3, 3, P[k], P[k]}});
   }
   conv(F + "conv_pyr_top", 1, 2 * P[5], P[5]);
   for (int k = 4; k >= 1; --k) {
-    deconv(F + "deconv_upsample" + std::to_string(k + 1) + "to" + std::to_string(k), P[k + 1], P[k]);
+    deconv(F + "deconv_upsample" + std::to_string(k + 1) + "to" + std::to_string(k), P[k + 1],
+           P[k]);
     conv(F + "conv_refine" + std::to_string(k), 3, 2 * P[k], P[k]);
   }
   for (int i = 0; i < 5; ++i) {
@@ -186,11 +202,12 @@ std::vector<TensorSpec> ExpectedTensors(const Widths& w) {
   for (const std::string& scope : {std::string(""), std::string("_1")}) {
     const std::string Cb = G + "rgb_guidance_connections" + scope + "/";
     const std::string Fb = G + "final_scene_flow_tensors" + scope + "/";
-    for (int k = 0; k < 6; ++k) out.push_back({Cb + "biases" + std::to_string(k) + "b", {1, 1, 1, P[k]}});
+    for (int k = 0; k < 6; ++k)
+      out.push_back({Cb + "biases" + std::to_string(k) + "b", {1, 1, 1, P[k]}});
     out.push_back({Fb + "biases_pyr_top", {1, 1, 1, P[5]}});
     for (int k = 4; k >= 1; --k) {
-      out.push_back({Fb + "upsampling" + std::to_string(k + 1) + "to" + std::to_string(k) + "/biases" +
-                         std::to_string(k + 2) + "to" + std::to_string(k + 1),
+      out.push_back({Fb + "upsampling" + std::to_string(k + 1) + "to" + std::to_string(k) +
+                         "/biases" + std::to_string(k + 2) + "to" + std::to_string(k + 1),
                      {1, 1, 1, P[k]}});
       out.push_back({Fb + "refine" + std::to_string(k) + "/biasesrefinement", {1, 1, 1, P[k]}});
     }
@@ -219,7 +236,8 @@ Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
   };
   const std::string* fmt = meta("dlf.format");
   if (fmt == nullptr || *fmt != "deeplidarflow-weights")
-    return fail("not a DeepLiDARFlow weights file (metadata dlf.format != \"deeplidarflow-weights\")");
+    return fail(
+        "not a DeepLiDARFlow weights file (metadata dlf.format != \"deeplidarflow-weights\")");
   const std::string* ver = meta("dlf.format_version");
   if (ver == nullptr || *ver != "1") return fail("unsupported dlf.format_version (expected \"1\")");
   if (const std::string* s = meta("dlf.widths")) {
@@ -237,12 +255,14 @@ Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
   const std::vector<TensorSpec> expected = ExpectedTensors(w.widths);
   for (const TensorSpec& spec : expected) {
     auto it = st->tensors.find(spec.name);
-    if (it == st->tensors.end()) return fail("missing tensor '" + spec.name + "' " + ShapeStr(spec.shape));
+    if (it == st->tensors.end())
+      return fail("missing tensor '" + spec.name + "' " + ShapeStr(spec.shape));
     const TensorData& t = it->second;
     if (t.dtype != "F32" && t.dtype != "F16")
       return fail("tensor '" + spec.name + "' has dtype " + t.dtype + ", expected F32 or F16");
     if (t.shape != spec.shape)
-      return fail("tensor '" + spec.name + "' has shape " + ShapeStr(t.shape) + ", expected " + ShapeStr(spec.shape));
+      return fail("tensor '" + spec.name + "' has shape " + ShapeStr(t.shape) + ", expected " +
+                  ShapeStr(spec.shape));
     for (float v : t.values)
       if (!std::isfinite(v)) return fail("tensor '" + spec.name + "' holds a non-finite value");
   }
@@ -250,9 +270,11 @@ Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
     std::map<std::string, int> names;
     for (const TensorSpec& s : expected) names[s.name] = 1;
     for (const auto& [name, t] : st->tensors)
-      if (!names.count(name)) return fail("unexpected extra tensor '" + name + "' " + ShapeStr(t.shape));
+      if (!names.count(name))
+        return fail("unexpected extra tensor '" + name + "' " + ShapeStr(t.shape));
   }
-  for (const TensorSpec& spec : expected) w.tensors[spec.name] = std::move(st->tensors[spec.name].values);
+  for (const TensorSpec& spec : expected)
+    w.tensors[spec.name] = std::move(st->tensors[spec.name].values);
   return w;
 }
 

@@ -8,7 +8,8 @@ namespace dlf::pipeline {
 
 Status RigCalibration::Validate() const {
   DLF_RETURN_IF_ERROR(camera.Validate().WithContext("rig calibration"));
-  if (!camera_from_lidar.allFinite()) return Status::Error("rig calibration: camera_from_lidar has non-finite values");
+  if (!camera_from_lidar.allFinite())
+    return Status::Error("rig calibration: camera_from_lidar has non-finite values");
   if (camera_from_lidar.row(3) != Eigen::RowVector4d(0, 0, 0, 1))
     return Status::Error("rig calibration: camera_from_lidar's last row must be (0 0 0 1)");
   const Eigen::Matrix3d r = camera_from_lidar.topLeftCorner<3, 3>();
@@ -20,7 +21,8 @@ Status RigCalibration::Validate() const {
 Result<std::unique_ptr<SceneFlowEstimator>> SceneFlowEstimator::Create(const Config& config,
                                                                        const RigCalibration& rig) {
   DLF_RETURN_IF_ERROR(rig.Validate());
-  DLF_RETURN_IF_ERROR(config.projection.Validate().WithContext("SceneFlowEstimator::Config::projection"));
+  DLF_RETURN_IF_ERROR(
+      config.projection.Validate().WithContext("SceneFlowEstimator::Config::projection"));
   auto p = Pipeline::Create(config.options);
   if (!p.ok()) return p.status();
   std::unique_ptr<SceneFlowEstimator> e(new SceneFlowEstimator());
@@ -34,7 +36,8 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
                                                    const std::vector<Eigen::Vector3d>& scan0,
                                                    const std::vector<Eigen::Vector3d>& scan1,
                                                    ChannelOrder channel_order) {
-  if (image0.empty() || image0.type() != CV_8UC3) return Status::Error("image0: expected a non-empty CV_8UC3 image");
+  if (image0.empty() || image0.type() != CV_8UC3)
+    return Status::Error("image0: expected a non-empty CV_8UC3 image");
   const int w = image0.cols, h = image0.rows;
   const Eigen::Matrix3d rot = rig_.camera_from_lidar.topLeftCorner<3, 3>();
   const Eigen::Vector3d trans = rig_.camera_from_lidar.topRightCorner<3, 1>();
@@ -51,14 +54,17 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
   in.image1 = image1;
   in.channel_order = channel_order;
   in.camera = rig_.camera;
-  auto l0 = calib::ProjectCameraPoints(cam0, rig_.camera, w, h, config_.projection, &out.projection0);
+  auto l0 =
+      calib::ProjectCameraPoints(cam0, rig_.camera, w, h, config_.projection, &out.projection0);
   if (!l0.ok()) return l0.status().WithContext("scan at t");
-  auto l1 = calib::ProjectCameraPoints(to_camera(scan1), rig_.camera, w, h, config_.projection, &out.projection1);
+  auto l1 = calib::ProjectCameraPoints(to_camera(scan1), rig_.camera, w, h, config_.projection,
+                                       &out.projection1);
   if (!l1.ok()) return l1.status().WithContext("scan at t+1");
   in.lidar0 = std::move(*l0);
   in.lidar1 = std::move(*l1);
   if (in.lidar0.points.empty()) return Status::Error("scan at t: no point projects into the image");
-  if (in.lidar1.points.empty()) return Status::Error("scan at t+1: no point projects into the image");
+  if (in.lidar1.points.empty())
+    return Status::Error("scan at t+1: no point projects into the image");
   auto fr = pipeline_->Process(in);
   if (!fr.ok()) return fr.status();
   out.frame = std::move(*fr);
@@ -80,7 +86,9 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
     for (size_t i = 0; i < cam0.size(); ++i) {
       const Eigen::Vector3d& p = cam0[i];
       PointMotion& pm = me.point_motion[i];
-      if (!p.allFinite() || p.z() <= config_.projection.min_depth || p.z() > config_.projection.max_depth) continue;
+      if (!p.allFinite() || p.z() <= config_.projection.min_depth ||
+          p.z() > config_.projection.max_depth)
+        continue;
       const Eigen::Vector2d q = rig_.camera.Project(p);
       const long c = std::lround(q.x()), r = std::lround(q.y());
       if (c < 0 || r < 0 || c >= w || r >= h) continue;

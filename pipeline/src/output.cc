@@ -70,7 +70,9 @@ float MaxFinite(const cv::Mat& a, const cv::Mat& b = cv::Mat()) {
   return m;
 }
 
-bool HasAllPlanes(const SceneFlow& s) { return !s.u.empty() && !s.v.empty() && !s.d0.empty() && !s.d1.empty(); }
+bool HasAllPlanes(const SceneFlow& s) {
+  return !s.u.empty() && !s.v.empty() && !s.d0.empty() && !s.d1.empty();
+}
 
 // AsStoredInKittiPngs for a complete estimate (four CV_32FC1 planes of one size); anything
 // else is returned as it is (the evaluators report its problem).
@@ -81,14 +83,17 @@ SceneFlow AsStored(const SceneFlow& s) {
   return AsStoredInKittiPngs(s);
 }
 
-std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int stride, double max_depth_m) {
+std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int stride,
+                                double max_depth_m) {
   std::vector<PlyPoint> pts;
   if (e.motion.points_t.empty()) return pts;
   for (int r = 0; r < rgb.rows; r += stride)
     for (int c = 0; c < rgb.cols; c += stride) {
       const cv::Vec3f p = e.motion.points_t.at<cv::Vec3f>(r, c);
       const cv::Vec3f m = e.motion.motion.at<cv::Vec3f>(r, c);
-      if (!std::isfinite(p[0]) || !std::isfinite(m[0]) || !std::isfinite(p[2]) || !std::isfinite(m[2])) continue;
+      if (!std::isfinite(p[0]) || !std::isfinite(m[0]) || !std::isfinite(p[2]) ||
+          !std::isfinite(m[2]))
+        continue;
       if (!(p[2] <= max_depth_m && p[2] + m[2] <= max_depth_m)) continue;
       const cv::Vec3b col = rgb.at<cv::Vec3b>(r, c);
       pts.push_back({p[0], p[1], p[2], m[0], m[1], m[2], col[0], col[1], col[2]});
@@ -106,10 +111,16 @@ cv::Mat SceneModelPicture(const cv::Mat& rgb, const cv::Mat& probability, const 
       const float g = (p[0] + p[1] + p[2]) / 3.0f / 255.0f;
       const int l = labels.at<int>(r, c);
       cv::Vec3f tint;
-      if (l == 0) tint = cv::Vec3f(0.2f, 0.4f, 0.6f + 0.4f * probability.at<float>(r, c));
-      else if (l < 0) tint = cv::Vec3f(1.0f, 0.25f, 0.2f);
-      else tint = cv::Vec3f(0.3f + 0.7f * ((l * 97) % 7) / 6.0f, 0.9f, 0.3f + 0.7f * ((l * 37) % 5) / 4.0f);
-      for (int k = 0; k < 3; ++k) out.at<cv::Vec3b>(r, c)[k] = cv::saturate_cast<uchar>(255.0f * (0.35f * g + 0.65f * tint[k] * (0.4f + 0.6f * g)));
+      if (l == 0)
+        tint = cv::Vec3f(0.2f, 0.4f, 0.6f + 0.4f * probability.at<float>(r, c));
+      else if (l < 0)
+        tint = cv::Vec3f(1.0f, 0.25f, 0.2f);
+      else
+        tint = cv::Vec3f(0.3f + 0.7f * ((l * 97) % 7) / 6.0f, 0.9f,
+                         0.3f + 0.7f * ((l * 37) % 5) / 4.0f);
+      for (int k = 0; k < 3; ++k)
+        out.at<cv::Vec3b>(r, c)[k] =
+            cv::saturate_cast<uchar>(255.0f * (0.35f * g + 0.65f * tint[k] * (0.4f + 0.6f * g)));
     }
   return out;
 }
@@ -123,8 +134,10 @@ json RefinementJson(const refinement::Summary& s) {
   if (s.ego_motion_used) {
     const auto& R = s.ego_motion.rotation;
     const auto& t = s.ego_motion.translation;
-    j["ego_motion"] = {{"rotation", {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}}},
-                       {"translation_m", {t.x(), t.y(), t.z()}}};
+    j["ego_motion"] = {
+        {"rotation",
+         {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}}},
+        {"translation_m", {t.x(), t.y(), t.z()}}};
   }
   j["scene_model_used"] = s.scene_model_used;
   if (!s.scene_model_note.empty()) j["scene_model_note"] = s.scene_model_note;
@@ -136,12 +149,19 @@ json RefinementJson(const refinement::Summary& s) {
     for (const auto& o : s.objects) {
       const auto& R = o.motion.rotation;
       const auto& t = o.motion.translation;
-      j["objects"].push_back({{"label", o.label}, {"pixels", o.pixels}, {"correspondences", o.correspondences},
-                              {"from_lidar", o.from_lidar}, {"inliers", o.motion.inliers},
-                              {"rotation", {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}}},
-                              {"translation_m", {t.x(), t.y(), t.z()}},
-                              {"centroid_m", {o.centroid_m.x(), o.centroid_m.y(), o.centroid_m.z()}},
-                              {"displacement_m", {o.displacement_m.x(), o.displacement_m.y(), o.displacement_m.z()}}});
+      j["objects"].push_back(
+          {{"label", o.label},
+           {"pixels", o.pixels},
+           {"correspondences", o.correspondences},
+           {"from_lidar", o.from_lidar},
+           {"inliers", o.motion.inliers},
+           {"rotation",
+            {{R(0, 0), R(0, 1), R(0, 2)},
+             {R(1, 0), R(1, 1), R(1, 2)},
+             {R(2, 0), R(2, 1), R(2, 2)}}},
+           {"translation_m", {t.x(), t.y(), t.z()}},
+           {"centroid_m", {o.centroid_m.x(), o.centroid_m.y(), o.centroid_m.z()}},
+           {"displacement_m", {o.displacement_m.x(), o.displacement_m.y(), o.displacement_m.z()}}});
     }
   }
   j["flow_kept_initial_pixels"] = s.flow_kept_initial_pixels;
@@ -151,10 +171,16 @@ json RefinementJson(const refinement::Summary& s) {
   j["photometric_guard_used"] = s.photometric_guard_used;
   j["levels"] = json::array();
   for (const auto& l : s.levels)
-    j["levels"].push_back({{"level", l.level}, {"width", l.width}, {"height", l.height},
-                           {"parameter_blocks", l.parameter_blocks}, {"residual_blocks", l.residual_blocks},
-                           {"iterations", l.iterations}, {"initial_cost", l.initial_cost},
-                           {"final_cost", l.final_cost}, {"seconds", l.seconds}, {"termination", l.termination}});
+    j["levels"].push_back({{"level", l.level},
+                           {"width", l.width},
+                           {"height", l.height},
+                           {"parameter_blocks", l.parameter_blocks},
+                           {"residual_blocks", l.residual_blocks},
+                           {"iterations", l.iterations},
+                           {"initial_cost", l.initial_cost},
+                           {"final_cost", l.final_cost},
+                           {"seconds", l.seconds},
+                           {"termination", l.termination}});
   return j;
 }
 
@@ -187,32 +213,41 @@ std::string OptionsJson(const PipelineOptions& o) {
 }
 
 Status OutputOptions::Validate() const {
-  if (ply_stride < 1) return Status::Error("OutputOptions::ply_stride must be >= 1 (got " + std::to_string(ply_stride) + ")");
-  if (!(max_depth_m > 0)) return Status::Error("OutputOptions::max_depth_m must be > 0 (got " + std::to_string(max_depth_m) + ")");
+  if (ply_stride < 1)
+    return Status::Error("OutputOptions::ply_stride must be >= 1 (got " +
+                         std::to_string(ply_stride) + ")");
+  if (!(max_depth_m > 0))
+    return Status::Error("OutputOptions::max_depth_m must be > 0 (got " +
+                         std::to_string(max_depth_m) + ")");
   return Status::Ok();
 }
 
 Status CheckOutputFolder(const std::string& out) {
   if (out.empty()) return Status::Error("output folder: empty path");
   Status s = MakeDirectories(out);
-  if (!s.ok()) return Status::Error(out + ": output folder cannot be created (" + s.message() + ")");
+  if (!s.ok())
+    return Status::Error(out + ": output folder cannot be created (" + s.message() + ")");
   // A resumed run after a kill: the killed run's half-written temporaries go.
   RemoveStaleTemporaries(out);
   const std::string probe = out + "/.dlf-write-check";
   s = WriteFileAtomically(probe, std::string("ok\n"));
-  if (!s.ok()) return Status::Error(out + ": output folder cannot be written (" + s.message() + ")");
+  if (!s.ok())
+    return Status::Error(out + ": output folder cannot be written (" + s.message() + ")");
   std::error_code ec;
   fs::remove(probe, ec);
   return Status::Ok();
 }
 
-std::string SummaryPath(const std::string& out, const std::string& id) { return out + "/summary/" + id + ".json"; }
+std::string SummaryPath(const std::string& out, const std::string& id) {
+  return out + "/summary/" + id + ".json";
+}
 
 Result<double> SummaryMethodSeconds(const std::string& summary_text, Method method) {
   const json summary = json::parse(summary_text, nullptr, /*allow_exceptions=*/false);
   if (summary.is_discarded() || !summary.is_object()) return Status::Error("not a JSON object");
   const auto methods = summary.find("methods");
-  if (methods == summary.end() || !methods->is_object()) return std::numeric_limits<double>::quiet_NaN();
+  if (methods == summary.end() || !methods->is_object())
+    return std::numeric_limits<double>::quiet_NaN();
   const auto m = methods->find(MethodName(method));
   if (m == methods->end() || !m->is_object()) return std::numeric_limits<double>::quiet_NaN();
   const auto t = m->find("total_seconds");
@@ -220,7 +255,8 @@ Result<double> SummaryMethodSeconds(const std::string& summary_text, Method meth
   return t->get<double>();
 }
 
-bool FrameOutputsComplete(const std::string& out, const std::string& id, const std::vector<Method>& methods) {
+bool FrameOutputsComplete(const std::string& out, const std::string& id,
+                          const std::vector<Method>& methods) {
   if (!Exists(SummaryPath(out, id))) return false;
   for (Method m : methods)
     for (const char* f : {"flow", "disp_0", "disp_1"})
@@ -228,9 +264,10 @@ bool FrameOutputsComplete(const std::string& out, const std::string& id, const s
   return true;
 }
 
-Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id, const FrameInput& input,
-                                      const FrameResult& result, const GroundTruth* gt,
-                                      const OutputOptions& options, const std::string& summary_extra) {
+Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id,
+                                      const FrameInput& input, const FrameResult& result,
+                                      const GroundTruth* gt, const OutputOptions& options,
+                                      const std::string& summary_extra) {
   DLF_RETURN_IF_ERROR(options.Validate());
   DLF_RETURN_IF_ERROR(ValidateNameComponent(id, "frame id"));
   json summary;
@@ -252,7 +289,8 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
     w.RollBack();
     return s;
   };
-  const float max_disp = std::max(1.0f, have_gt ? MaxFinite(gt->occ.d0) : MaxFinite(input.lidar0.ToRaster()));
+  const float max_disp =
+      std::max(1.0f, have_gt ? MaxFinite(gt->occ.d0) : MaxFinite(input.lidar0.ToRaster()));
   float max_flow = have_gt ? MaxFinite(gt->occ.u, gt->occ.v) : 0.0f;
   if (max_flow <= 1 && !result.estimates.empty())
     max_flow = MaxFinite(result.estimates[0].flow.u, result.estimates[0].flow.v);
@@ -270,36 +308,56 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
   for (const MethodEstimate& e : result.estimates) {
     const std::string m = MethodName(e.method);
     const SceneFlow& f = e.flow;
-    Status s = w.Write(m + "/flow/" + id + "_10.png", [&](const std::string& p) { return WriteKittiFlow(p, f.u, f.v); });
-    if (s.ok()) s = w.Write(m + "/disp_0/" + id + "_10.png", [&](const std::string& p) { return WriteKittiDisparity(p, f.d0); });
-    if (s.ok()) s = w.Write(m + "/disp_1/" + id + "_10.png", [&](const std::string& p) { return WriteKittiDisparity(p, f.d1); });
+    Status s = w.Write(m + "/flow/" + id + "_10.png",
+                       [&](const std::string& p) { return WriteKittiFlow(p, f.u, f.v); });
+    if (s.ok())
+      s = w.Write(m + "/disp_0/" + id + "_10.png",
+                  [&](const std::string& p) { return WriteKittiDisparity(p, f.d0); });
+    if (s.ok())
+      s = w.Write(m + "/disp_1/" + id + "_10.png",
+                  [&](const std::string& p) { return WriteKittiDisparity(p, f.d1); });
     if (s.ok() && options.write_pfm) {
       cv::Mat flow3;
       cv::merge(std::vector<cv::Mat>{f.u, f.v, cv::Mat::zeros(f.u.size(), CV_32FC1)}, flow3);
-      s = w.Write(m + "/pfm/" + id + "_flow.pfm", [&](const std::string& p) { return WritePfm(p, flow3); });
-      if (s.ok()) s = w.Write(m + "/pfm/" + id + "_disp_0.pfm", [&](const std::string& p) { return WritePfm(p, f.d0); });
-      if (s.ok()) s = w.Write(m + "/pfm/" + id + "_disp_1.pfm", [&](const std::string& p) { return WritePfm(p, f.d1); });
+      s = w.Write(m + "/pfm/" + id + "_flow.pfm",
+                  [&](const std::string& p) { return WritePfm(p, flow3); });
+      if (s.ok())
+        s = w.Write(m + "/pfm/" + id + "_disp_0.pfm",
+                    [&](const std::string& p) { return WritePfm(p, f.d0); });
+      if (s.ok())
+        s = w.Write(m + "/pfm/" + id + "_disp_1.pfm",
+                    [&](const std::string& p) { return WritePfm(p, f.d1); });
     }
     if (s.ok() && options.write_flo)
-      s = w.Write(m + "/flo/" + id + "_10.flo", [&](const std::string& p) { return WriteFlo(p, f.u, f.v); });
+      s = w.Write(m + "/flo/" + id + "_10.flo",
+                  [&](const std::string& p) { return WriteFlo(p, f.u, f.v); });
     const cv::Mat flow_vis = FlowToColorKitti(f.u, f.v, max_flow);
     const cv::Mat d0_vis = DisparityToColorKitti(f.d0, max_disp);
     const cv::Mat d1_vis = DisparityToColorKitti(f.d1, max_disp);
     cv::Mat sf_err;
     if (have_gt) sf_err = SceneFlowErrorImage(f, gt->occ, gt->noc ? *gt->noc : SceneFlow());
     if (s.ok() && options.write_pictures) {
-      s = w.Write(m + "/vis/" + id + "_flow.png", [&](const std::string& p) { return WriteRgbImage(p, flow_vis); });
-      if (s.ok()) s = w.Write(m + "/vis/" + id + "_disp_0.png", [&](const std::string& p) { return WriteRgbImage(p, d0_vis); });
-      if (s.ok()) s = w.Write(m + "/vis/" + id + "_disp_1.png", [&](const std::string& p) { return WriteRgbImage(p, d1_vis); });
+      s = w.Write(m + "/vis/" + id + "_flow.png",
+                  [&](const std::string& p) { return WriteRgbImage(p, flow_vis); });
+      if (s.ok())
+        s = w.Write(m + "/vis/" + id + "_disp_0.png",
+                    [&](const std::string& p) { return WriteRgbImage(p, d0_vis); });
+      if (s.ok())
+        s = w.Write(m + "/vis/" + id + "_disp_1.png",
+                    [&](const std::string& p) { return WriteRgbImage(p, d1_vis); });
       if (s.ok() && have_gt)
-        s = w.Write(m + "/vis/" + id + "_sf_error.png", [&](const std::string& p) { return WriteRgbImage(p, sf_err); });
+        s = w.Write(m + "/vis/" + id + "_sf_error.png",
+                    [&](const std::string& p) { return WriteRgbImage(p, sf_err); });
     }
     if (s.ok() && options.write_ply) {
-      const std::vector<PlyPoint> pts = PlyPoints(e, input.image0, options.ply_stride, options.max_depth_m);
+      const std::vector<PlyPoint> pts =
+          PlyPoints(e, input.image0, options.ply_stride, options.max_depth_m);
       PlyWriteOptions po;
       po.drop_non_finite = true;
-      po.comment = "DeepLiDARFlow-native " + m + " frame " + id + ": camera frame at t (m), motion t->t+1 (m)";
-      s = w.Write(m + "/ply/" + id + ".ply", [&](const std::string& p) { return WritePly(p, pts, po); });
+      po.comment = "DeepLiDARFlow-native " + m + " frame " + id +
+                   ": camera frame at t (m), motion t->t+1 (m)";
+      s = w.Write(m + "/ply/" + id + ".ply",
+                  [&](const std::string& p) { return WritePly(p, pts, po); });
     }
     if (s.ok() && e.refinement && e.refinement->scene_model_used) {
       // The scene model: static mask (8-bit, 255 = moves with the camera), motion labels
@@ -307,12 +365,16 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
       const cv::Mat& labels = e.refinement->motion_labels;
       cv::Mat mask = labels == 0, lab16;
       labels.convertTo(lab16, CV_16UC1, 1.0, 1.0);
-      s = w.Write(m + "/static_mask/" + id + "_10.png", [&](const std::string& p) { return WriteImageAtomically(p, mask); });
+      s = w.Write(m + "/static_mask/" + id + "_10.png",
+                  [&](const std::string& p) { return WriteImageAtomically(p, mask); });
       if (s.ok())
-        s = w.Write(m + "/motion_labels/" + id + "_10.png", [&](const std::string& p) { return WriteImageAtomically(p, lab16); });
+        s = w.Write(m + "/motion_labels/" + id + "_10.png",
+                    [&](const std::string& p) { return WriteImageAtomically(p, lab16); });
       if (s.ok() && options.write_pictures) {
-        const cv::Mat vis = SceneModelPicture(input.image0, e.refinement->static_probability, labels);
-        s = w.Write(m + "/vis/" + id + "_static.png", [&](const std::string& p) { return WriteRgbImage(p, vis); });
+        const cv::Mat vis =
+            SceneModelPicture(input.image0, e.refinement->static_probability, labels);
+        s = w.Write(m + "/vis/" + id + "_static.png",
+                    [&](const std::string& p) { return WriteRgbImage(p, vis); });
       }
     }
     if (!s.ok()) return fail(s);
@@ -336,8 +398,9 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
       const json headline = HeadlineJson(ev.Report().occ);
       for (const auto& [k, v] : headline.items()) jm["metrics"][k] = v;
       if (!input.lidar0.points.empty()) {
-        auto sc = CountSparseErrors(fq, InterpolateBackground(fq), gt->occ, input.lidar0, input.camera,
-                                    kKittiOutlierRule, kSceneFlow3dOutlierRule, options.max_depth_m);
+        auto sc =
+            CountSparseErrors(fq, InterpolateBackground(fq), gt->occ, input.lidar0, input.camera,
+                              kKittiOutlierRule, kSceneFlow3dOutlierRule, options.max_depth_m);
         if (!sc.ok()) return fail(sc.status());
         jm["metrics"]["sparse"] = SparseJson(*sc);
       }
@@ -350,14 +413,17 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
     po.tile_height = std::max(1, po.tile_width * input.image0.rows / input.image0.cols);
     // The key to the colours: the flow wheel and the disparity scale of every tile.
     if (po.tile_height >= 40 && po.tile_width >= 2 * po.tile_height)
-      tiles.push_back({"colour key", PanelLegend(po.tile_width, po.tile_height, max_flow, max_disp)});
+      tiles.push_back(
+          {"colour key", PanelLegend(po.tile_width, po.tile_height, max_flow, max_disp)});
     auto panel = MakePanel(tiles, po);
     if (!panel.ok()) return fail(panel.status());
-    Status s = w.Write("panel/" + id + ".png", [&](const std::string& p) { return WritePanel(p, *panel); });
+    Status s = w.Write("panel/" + id + ".png",
+                       [&](const std::string& p) { return WritePanel(p, *panel); });
     if (!s.ok()) return fail(s);
   }
   const std::string text = summary.dump(2) + "\n";
-  Status s = w.Write("summary/" + id + ".json", [&](const std::string& p) { return WriteFileAtomically(p, text); });
+  Status s = w.Write("summary/" + id + ".json",
+                     [&](const std::string& p) { return WriteFileAtomically(p, text); });
   if (!s.ok()) return fail(s);
   return text;
 }
@@ -378,15 +444,19 @@ int MethodEvaluator::Index(Method method) const {
   return -1;
 }
 
-Status MethodEvaluator::Add(Method method, const std::string& id, const SceneFlow& estimate_in_memory, const GroundTruth& gt,
+Status MethodEvaluator::Add(Method method, const std::string& id,
+                            const SceneFlow& estimate_in_memory, const GroundTruth& gt,
                             const SparseDepth& lidar0, const calib::CameraIntrinsics& camera) {
   const int i = Index(method);
-  if (i < 0) return Status::Error(std::string("MethodEvaluator: method '") + MethodName(method) + "' not evaluated");
+  if (i < 0)
+    return Status::Error(std::string("MethodEvaluator: method '") + MethodName(method) +
+                         "' not evaluated");
   // Scored as the KITTI PNGs store it, so that a run and a later evaluation of its files agree.
   const SceneFlow estimate = AsStored(estimate_in_memory);
   DLF_RETURN_IF_ERROR(dense_[i].AddFrame(id, estimate, gt));
   if (!lidar0.points.empty() && HasAllPlanes(gt.occ) && HasAllPlanes(estimate)) {
-    const SceneFlow scored = options_.interpolate_background ? InterpolateBackground(estimate) : estimate;
+    const SceneFlow scored =
+        options_.interpolate_background ? InterpolateBackground(estimate) : estimate;
     auto sc = CountSparseErrors(estimate, scored, gt.occ, lidar0, camera, options_.rule,
                                 kSceneFlow3dOutlierRule, options_.max_depth_m);
     if (!sc.ok()) return sc.status().WithContext("frame " + id + " (sparse)");
@@ -428,7 +498,9 @@ std::string FormatNumber(double value, int decimals) {
 }
 
 std::string MethodEvaluator::DenseTable() const {
-  std::string t = "| method | D1 % | D2 % | Fl % | SF % | SF-EPE px | time s |\n|---|---:|---:|---:|---:|---:|---:|\n";
+  std::string t =
+      "| method | D1 % | D2 % | Fl % | SF % | SF-EPE px | time s "
+      "|\n|---|---:|---:|---:|---:|---:|---:|\n";
   for (Method m : methods_) {
     const EvaluationReport r = Report(m);
     auto pct = [&](Metric k) {
@@ -436,17 +508,18 @@ std::string MethodEvaluator::DenseTable() const {
       return mc.evaluated ? FormatNumber(mc[Region::kAll].OutlierPercent(), 2) : std::string("-");
     };
     const MetricCounts& sf = r.occ[Metric::kSF];
-    t += std::string("| ") + MethodLabel(m) + " | " + pct(Metric::kD1) + " | " + pct(Metric::kD2) + " | " +
-         pct(Metric::kFl) + " | " + pct(Metric::kSF) + " | " +
-         (sf.evaluated ? FormatNumber(sf[Region::kAll].Epe(), 3) : "-") + " | " + FormatNumber(MeanSeconds(m), 2) +
-         " |\n";
+    t += std::string("| ") + MethodLabel(m) + " | " + pct(Metric::kD1) + " | " + pct(Metric::kD2) +
+         " | " + pct(Metric::kFl) + " | " + pct(Metric::kSF) + " | " +
+         (sf.evaluated ? FormatNumber(sf[Region::kAll].Epe(), 3) : "-") + " | " +
+         FormatNumber(MeanSeconds(m), 2) + " |\n";
   }
   return t;
 }
 
 std::string MethodEvaluator::SparseTable() const {
   std::string t =
-      "| method | Fl-EPE px | Fl % | SF-EPE-3D m | SF-3D % | points |\n|---|---:|---:|---:|---:|---:|\n";
+      "| method | Fl-EPE px | Fl % | SF-EPE-3D m | SF-3D % | points "
+      "|\n|---|---:|---:|---:|---:|---:|\n";
   for (Method m : methods_) {
     const SparseCounts& s = Sparse(m);
     const ErrorCounts& fl = s[Metric::kFl];

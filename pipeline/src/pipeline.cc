@@ -1,7 +1,7 @@
-#include <dlf/pipeline/pipeline.h>
-#include <dlf/core/util.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/hash.h>
+#include <dlf/core/util.h>
+#include <dlf/pipeline/pipeline.h>
 
 #include <dlfcn.h>
 
@@ -48,29 +48,40 @@ constexpr const char* kModelNames[] = {"default.safetensors", "deeplidarflow-def
 
 const char* MethodName(Method method) {
   switch (method) {
-    case Method::kNetwork: return "network";
-    case Method::kNetworkRefined: return "network_refined";
-    case Method::kConventional: return "conventional";
-    case Method::kConventionalRefined: return "conventional_refined";
+    case Method::kNetwork:
+      return "network";
+    case Method::kNetworkRefined:
+      return "network_refined";
+    case Method::kConventional:
+      return "conventional";
+    case Method::kConventionalRefined:
+      return "conventional_refined";
   }
   return "?";
 }
 
 const char* MethodLabel(Method method) {
   switch (method) {
-    case Method::kNetwork: return "network";
-    case Method::kNetworkRefined: return "network + refined";
-    case Method::kConventional: return "conventional";
-    case Method::kConventionalRefined: return "conventional + refined";
+    case Method::kNetwork:
+      return "network";
+    case Method::kNetworkRefined:
+      return "network + refined";
+    case Method::kConventional:
+      return "conventional";
+    case Method::kConventionalRefined:
+      return "conventional + refined";
   }
   return "?";
 }
 
 std::vector<Method> AllMethods() {
-  return {Method::kNetwork, Method::kNetworkRefined, Method::kConventional, Method::kConventionalRefined};
+  return {Method::kNetwork, Method::kNetworkRefined, Method::kConventional,
+          Method::kConventionalRefined};
 }
 
-bool NeedsNetwork(Method method) { return method == Method::kNetwork || method == Method::kNetworkRefined; }
+bool NeedsNetwork(Method method) {
+  return method == Method::kNetwork || method == Method::kNetworkRefined;
+}
 
 Result<std::vector<Method>> ParseMethods(const std::string& comma_list) {
   if (comma_list == "all") return AllMethods();
@@ -89,7 +100,8 @@ Result<std::vector<Method>> ParseMethods(const std::string& comma_list) {
         out.push_back(m);
         found = true;
       }
-    if (!found) return Status::Error("methods: unknown method '" + item + "' (expected " + valid + ")");
+    if (!found)
+      return Status::Error("methods: unknown method '" + item + "' (expected " + valid + ")");
   }
   if (!comma_list.empty() && comma_list.back() == ',')
     return Status::Error("methods: empty entry in '" + comma_list + "'");
@@ -100,7 +112,9 @@ namespace {
 // Folder of the loaded file (executable or shared object) that holds this function.
 std::string FolderOfThisCode() {
   Dl_info info{};
-  if (dladdr(reinterpret_cast<const void*>(&FolderOfThisCode), &info) == 0 || info.dli_fname == nullptr) return "";
+  if (dladdr(reinterpret_cast<const void*>(&FolderOfThisCode), &info) == 0 ||
+      info.dli_fname == nullptr)
+    return "";
   std::error_code ec;
   const fs::path p = fs::canonical(info.dli_fname, ec);
   return ec ? "" : p.parent_path().string();
@@ -123,7 +137,8 @@ std::vector<std::string> DefaultModelCandidates() {
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) add_ancestors(exe.parent_path());
-  const std::string configured = (fs::path(DLF_INSTALL_PREFIX) / kModelDir).lexically_normal().string();
+  const std::string configured =
+      (fs::path(DLF_INSTALL_PREFIX) / kModelDir).lexically_normal().string();
   if (std::find(dirs.begin(), dirs.end(), configured) == dirs.end()) dirs.push_back(configured);
   for (const std::string& d : dirs)
     for (const char* name : kModelNames) c.push_back(d + "/" + name);
@@ -132,11 +147,13 @@ std::vector<std::string> DefaultModelCandidates() {
 
 Result<std::string> ResolveModelPath(const std::string& explicit_path) {
   if (!explicit_path.empty()) {
-    if (!IsFile(explicit_path)) return Status::Error(explicit_path + ": model file does not exist or is not a file");
+    if (!IsFile(explicit_path))
+      return Status::Error(explicit_path + ": model file does not exist or is not a file");
     return explicit_path;
   }
   if (const char* env = std::getenv("DLF_MODEL"); env != nullptr && *env != '\0') {
-    if (!IsFile(env)) return Status::Error(std::string("DLF_MODEL=") + env + ": model file does not exist");
+    if (!IsFile(env))
+      return Status::Error(std::string("DLF_MODEL=") + env + ": model file does not exist");
     return std::string(env);
   }
   std::string tried;
@@ -150,19 +167,23 @@ Result<std::string> ResolveModelPath(const std::string& explicit_path) {
 
 double EstimatePeakMemoryBytes(int width, int height, const PipelineOptions& options) {
   bool network = false;
-  for (Method m : options.methods) network = network || m == Method::kNetwork || m == Method::kNetworkRefined;
+  for (Method m : options.methods)
+    network = network || m == Method::kNetwork || m == Method::kNetworkRefined;
   const double per_pixel = network ? 4.5 * 1024 : 3.0 * 1024;
-  return 0.3 * 1024 * 1024 * 1024 + per_pixel * static_cast<double>(width) * static_cast<double>(height);
+  return 0.3 * 1024 * 1024 * 1024 +
+         per_pixel * static_cast<double>(width) * static_cast<double>(height);
 }
 
 Status PipelineOptions::Validate() const {
   if (!(max_memory_gb > 0 && max_memory_gb <= 1024))
-    return Status::Error("PipelineOptions::max_memory_gb must be in (0, 1024] (got " + std::to_string(max_memory_gb) + ")");
+    return Status::Error("PipelineOptions::max_memory_gb must be in (0, 1024] (got " +
+                         std::to_string(max_memory_gb) + ")");
   if (methods.empty()) return Status::Error("PipelineOptions::methods: empty");
   std::set<Method> seen;
   for (Method m : methods)
     if (!seen.insert(m).second)
-      return Status::Error(std::string("PipelineOptions::methods: '") + MethodName(m) + "' given twice");
+      return Status::Error(std::string("PipelineOptions::methods: '") + MethodName(m) +
+                           "' given twice");
   DLF_RETURN_IF_ERROR(network.Validate().WithContext("PipelineOptions::network"));
   DLF_RETURN_IF_ERROR(conventional.Validate().WithContext("PipelineOptions::conventional"));
   DLF_RETURN_IF_ERROR(anchor_densify.Validate().WithContext("PipelineOptions::anchor_densify"));
@@ -171,24 +192,31 @@ Status PipelineOptions::Validate() const {
 }
 
 Status FrameInput::Validate() const {
-  for (const auto& [m, name] : {std::pair<const cv::Mat*, const char*>{&image0, "image0"}, {&image1, "image1"}}) {
+  for (const auto& [m, name] :
+       {std::pair<const cv::Mat*, const char*>{&image0, "image0"}, {&image1, "image1"}}) {
     if (m->empty()) return Status::Error(std::string(name) + ": empty image");
-    if (m->type() != CV_8UC3) return Status::Error(std::string(name) + ": expected an 8-bit 3-channel image");
+    if (m->type() != CV_8UC3)
+      return Status::Error(std::string(name) + ": expected an 8-bit 3-channel image");
   }
   if (image0.size() != image1.size())
-    return Status::Error("image sizes differ: image0 " + SizeText(image0) + ", image1 " + SizeText(image1));
+    return Status::Error("image sizes differ: image0 " + SizeText(image0) + ", image1 " +
+                         SizeText(image1));
   if (image0.cols < kMinImageSide || image0.rows < kMinImageSide)
-    return Status::Error("image size " + SizeText(image0) + " is below the minimum of " + std::to_string(kMinImageSide) +
-                         " px per side");
-  for (const auto& [l, name] : {std::pair<const SparseDepth*, const char*>{&lidar0, "lidar0"}, {&lidar1, "lidar1"}}) {
+    return Status::Error("image size " + SizeText(image0) + " is below the minimum of " +
+                         std::to_string(kMinImageSide) + " px per side");
+  for (const auto& [l, name] :
+       {std::pair<const SparseDepth*, const char*>{&lidar0, "lidar0"}, {&lidar1, "lidar1"}}) {
     if (l->width != image0.cols || l->height != image0.rows)
-      return Status::Error(std::string(name) + ": LiDAR image size " + std::to_string(l->width) + "x" +
-                           std::to_string(l->height) + " differs from the image size " + SizeText(image0));
+      return Status::Error(std::string(name) + ": LiDAR image size " + std::to_string(l->width) +
+                           "x" + std::to_string(l->height) + " differs from the image size " +
+                           SizeText(image0));
     int inside = 0;
     for (const LidarPoint& p : l->points)
-      if (std::isfinite(p.d) && p.d > 0 && p.x > -0.5f && p.y > -0.5f && p.x < l->width - 0.5f && p.y < l->height - 0.5f)
+      if (std::isfinite(p.d) && p.d > 0 && p.x > -0.5f && p.y > -0.5f && p.x < l->width - 0.5f &&
+          p.y < l->height - 0.5f)
         ++inside;
-    if (inside == 0) return Status::Error(std::string(name) + ": empty LiDAR (no valid point inside the image)");
+    if (inside == 0)
+      return Status::Error(std::string(name) + ": empty LiDAR (no valid point inside the image)");
   }
   return camera.Validate();
 }
@@ -245,10 +273,11 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
   const double gib = 1024.0 * 1024.0 * 1024.0;
   if (need_bytes > options_.max_memory_gb * gib) {
     char msg[256];
-    std::snprintf(msg, sizeof(msg),
-                  "image size %dx%d needs about %.2f GiB, above the limit of %.2f GiB (max_memory_gb; tools: "
-                  "--max_memory_gb)",
-                  input.image0.cols, input.image0.rows, need_bytes / gib, options_.max_memory_gb);
+    std::snprintf(
+        msg, sizeof(msg),
+        "image size %dx%d needs about %.2f GiB, above the limit of %.2f GiB (max_memory_gb; tools: "
+        "--max_memory_gb)",
+        input.image0.cols, input.image0.rows, need_bytes / gib, options_.max_memory_gb);
     return Status::Error(msg);
   }
   const double t_start = Now();
@@ -263,7 +292,8 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
   if (need_net) {
     DLF_CHECK(net_ != nullptr);
     const double t0 = Now();
-    auto sf = net_->Estimate(input.image0, input.image1, input.lidar0.ToRaster(), input.lidar1.ToRaster());
+    auto sf = net_->Estimate(input.image0, input.image1, input.lidar0.ToRaster(),
+                             input.lidar1.ToRaster());
     if (!sf.ok()) return sf.status().WithContext("network");
     MethodEstimate& e = done[Method::kNetwork];
     e.method = Method::kNetwork;
@@ -327,7 +357,8 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
     MarkInvalidDisparities(&e.flow);
     if (options_.compute_3d) {
       auto m3 = calib::SceneFlowTo3D(e.flow, input.camera);
-      if (!m3.ok()) return m3.status().WithContext(std::string("3D scene flow of ") + MethodName(m));
+      if (!m3.ok())
+        return m3.status().WithContext(std::string("3D scene flow of ") + MethodName(m));
       e.motion = std::move(*m3);
     }
     result.estimates.push_back(std::move(e));
@@ -340,22 +371,26 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
 namespace {
 
 // Drops the points of `depth` outside `range` (Z from X, Y, Z when filled, else from d).
-int DropOutOfRange(const calib::CameraIntrinsics& camera, const LidarRange& range, SparseDepth* depth) {
+int DropOutOfRange(const calib::CameraIntrinsics& camera, const LidarRange& range,
+                   SparseDepth* depth) {
   const size_t before = depth->points.size();
   auto bad = [&](const LidarPoint& p) {
     const double z = std::isfinite(p.Z) ? static_cast<double>(p.Z) : camera.DepthFromDisparity(p.d);
-    return !std::isfinite(p.d) || !(p.d > 0) || !std::isfinite(z) || z < range.min_depth_m || z > range.max_depth_m;
+    return !std::isfinite(p.d) || !(p.d > 0) || !std::isfinite(z) || z < range.min_depth_m ||
+           z > range.max_depth_m;
   };
-  depth->points.erase(std::remove_if(depth->points.begin(), depth->points.end(), bad), depth->points.end());
+  depth->points.erase(std::remove_if(depth->points.begin(), depth->points.end(), bad),
+                      depth->points.end());
   return static_cast<int>(before - depth->points.size());
 }
 
 }  // namespace
 
 Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
-  if (!(range.min_depth_m > 0 && range.max_depth_m > range.min_depth_m && range.max_dropped_share >= 0 &&
-        range.max_dropped_share <= 1))
-    return Status::Error("LiDAR range: need 0 < min_depth_m < max_depth_m and max_dropped_share in [0, 1]");
+  if (!(range.min_depth_m > 0 && range.max_depth_m > range.min_depth_m &&
+        range.max_dropped_share >= 0 && range.max_dropped_share <= 1))
+    return Status::Error(
+        "LiDAR range: need 0 < min_depth_m < max_depth_m and max_dropped_share in [0, 1]");
   FrameInput in;
   in.image0 = frame.image0;
   in.image1 = frame.image1;
@@ -364,22 +399,25 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
   std::string calib_name;
   if (!frame.rig_path.empty()) {
     if (!frame.calib_cam_to_cam_path.empty())
-      return Status::Error(frame.rig_path + ": a frame takes a rig file or KITTI calibration files, not both");
+      return Status::Error(frame.rig_path +
+                           ": a frame takes a rig file or KITTI calibration files, not both");
     auto rig = calib::ReadRigFile(frame.rig_path);
     if (!rig.ok()) return rig.status();
-    const std::string image_name = frame.image0_path.empty() ? "frame " + frame.id + "'s images" : frame.image0_path;
+    const std::string image_name =
+        frame.image0_path.empty() ? "frame " + frame.id + "'s images" : frame.image0_path;
     if (frame.image0.cols != rig->width || frame.image0.rows != rig->height)
-      return Status::Error(image_name + ": size " + SizeText(frame.image0) + " differs from the rig file " +
-                           frame.rig_path + " (camera.width x camera.height = " + std::to_string(rig->width) + "x" +
+      return Status::Error(image_name + ": size " + SizeText(frame.image0) +
+                           " differs from the rig file " + frame.rig_path +
+                           " (camera.width x camera.height = " + std::to_string(rig->width) + "x" +
                            std::to_string(rig->height) + ")");
     if (rig->HasDistortion()) {
       // Undistort both images onto the pinhole camera of the same K (bilinear), so that the
       // estimates and the projected LiDAR share one distortion-free grid.
-      cv::Mat k = (cv::Mat_<double>(3, 3) << rig->camera.fx, 0, rig->camera.cx, 0, rig->camera.fy, rig->camera.cy, 0,
-                   0, 1);
+      cv::Mat k = (cv::Mat_<double>(3, 3) << rig->camera.fx, 0, rig->camera.cx, 0, rig->camera.fy,
+                   rig->camera.cy, 0, 0, 1);
       cv::Mat map_x, map_y;
-      cv::initUndistortRectifyMap(k, cv::Mat(rig->distortion), cv::Mat(), k, frame.image0.size(), CV_32FC1, map_x,
-                                  map_y);
+      cv::initUndistortRectifyMap(k, cv::Mat(rig->distortion), cv::Mat(), k, frame.image0.size(),
+                                  CV_32FC1, map_x, map_y);
       cv::remap(frame.image0, in.image0, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
       cv::remap(frame.image1, in.image1, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
     }
@@ -388,7 +426,8 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
     calib_name = frame.rig_path;
   } else if (!frame.calib_cam_to_cam_path.empty()) {
     if (frame.calib_velo_to_cam_path.empty())
-      return Status::Error(frame.calib_cam_to_cam_path + ": calib_velo_to_cam/" + frame.id + ".txt is missing");
+      return Status::Error(frame.calib_cam_to_cam_path + ": calib_velo_to_cam/" + frame.id +
+                           ".txt is missing");
     auto c = calib::ReadKittiCalibration(frame.calib_cam_to_cam_path, frame.calib_velo_to_cam_path);
     if (!c.ok()) return c.status();
     in.camera = c->camera;
@@ -398,8 +437,10 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
   for (int t = 0; t < 2; ++t) {
     const cv::Mat& raster = t == 0 ? frame.lidar0 : frame.lidar1;
     SparseDepth& out = t == 0 ? in.lidar0 : in.lidar1;
-    const std::string raster_name = frame.root.empty() ? "lidar_" + std::to_string(t) + "/" + frame.id + "_10.png"
-                                                       : frame.root + "/lidar_" + std::to_string(t) + "/" + frame.id + "_10.png";
+    const std::string raster_name =
+        frame.root.empty()
+            ? "lidar_" + std::to_string(t) + "/" + frame.id + "_10.png"
+            : frame.root + "/lidar_" + std::to_string(t) + "/" + frame.id + "_10.png";
     std::string source;
     if (!raster.empty()) {
       out = SparseDepth::FromRaster(raster);
@@ -408,8 +449,9 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
     } else {
       const std::string& scan_path = t == 0 ? frame.velodyne0_path : frame.velodyne1_path;
       if (scan_path.empty())
-        return Status::Error("frame " + frame.id + ": no LiDAR for time t" + (t == 0 ? "" : "+1") + " (neither " +
-                             raster_name + " nor velodyne/" + frame.id + "_1" + std::to_string(t) + ".bin)");
+        return Status::Error("frame " + frame.id + ": no LiDAR for time t" + (t == 0 ? "" : "+1") +
+                             " (neither " + raster_name + " nor velodyne/" + frame.id + "_1" +
+                             std::to_string(t) + ".bin)");
       if (!camera_from_lidar)
         return Status::Error(scan_path + ": a velodyne scan needs calib_cam_to_cam/" + frame.id +
                              ".txt and calib_velo_to_cam/" + frame.id + ".txt");
@@ -422,20 +464,22 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
     }
     if (out.points.empty())
       return Status::Error(source + ": empty LiDAR (no point inside the image" +
-                           (calib_name.empty() ? std::string(")") : "; is camera_from_lidar of " + calib_name + " right?)"));
+                           (calib_name.empty()
+                                ? std::string(")")
+                                : "; is camera_from_lidar of " + calib_name + " right?)"));
     const size_t total = out.points.size();
     in.lidar_out_of_range[t] = DropOutOfRange(in.camera, range, &out);
-    if (in.lidar_out_of_range[t] > range.max_dropped_share * static_cast<double>(total) || out.points.empty())
-    {
+    if (in.lidar_out_of_range[t] > range.max_dropped_share * static_cast<double>(total) ||
+        out.points.empty()) {
       char msg[160];
-      std::snprintf(msg, sizeof(msg), "%d of %zu LiDAR points lie outside the plausible depth range [%g, %g] m",
+      std::snprintf(msg, sizeof(msg),
+                    "%d of %zu LiDAR points lie outside the plausible depth range [%g, %g] m",
                     in.lidar_out_of_range[t], total, range.min_depth_m, range.max_depth_m);
       return Status::Error(source + ": " + msg + " (wrong encoding or calibration?)");
     }
   }
   return in;
 }
-
 
 }  // namespace dlf::pipeline
 
@@ -447,9 +491,12 @@ double FrameResult::MethodTotalSeconds(Method method) const {
     return it == stage_seconds.end() ? std::numeric_limits<double>::quiet_NaN() : it->second;
   };
   switch (method) {
-    case Method::kNetwork: return get("network");
-    case Method::kConventional: return get("conventional");
-    case Method::kNetworkRefined: return get("network") + get("densify_anchors") + get("network_refined");
+    case Method::kNetwork:
+      return get("network");
+    case Method::kConventional:
+      return get("conventional");
+    case Method::kNetworkRefined:
+      return get("network") + get("densify_anchors") + get("network_refined");
     case Method::kConventionalRefined:
       return get("conventional") + get("densify_anchors") + get("conventional_refined");
   }

@@ -18,8 +18,16 @@ class PhotometricCost final : public ceres::SizedCostFunction<3, 4> {
   PhotometricCost(const Interpolator* i1, const Interpolator* i1x, const Interpolator* i1y,
                   double x, double y, double i0, double i0x, double i0y, double normaliser,
                   double gamma, double weight)
-      : i1_(i1), i1x_(i1x), i1y_(i1y), x_(x), y_(y), i0_(i0), i0x_(i0x), i0y_(i0y),
-        a_(weight * normaliser), g_(weight * gamma) {}
+      : i1_(i1),
+        i1x_(i1x),
+        i1y_(i1y),
+        x_(x),
+        y_(y),
+        i0_(i0),
+        i0x_(i0x),
+        i0y_(i0y),
+        a_(weight * normaliser),
+        g_(weight * gamma) {}
 
   bool Evaluate(double const* const* p, double* r, double** J) const override {
     const double col = x_ + p[0][0], row = y_ + p[0][1];
@@ -32,9 +40,18 @@ class PhotometricCost final : public ceres::SizedCostFunction<3, 4> {
     r[2] = g_ * (gy - i0y_);
     if (J && J[0]) {
       double* j = J[0];
-      j[0] = a_ * fc;  j[1] = a_ * fr;  j[2] = 0; j[3] = 0;
-      j[4] = g_ * gxc; j[5] = g_ * gxr; j[6] = 0; j[7] = 0;
-      j[8] = g_ * gyc; j[9] = g_ * gyr; j[10] = 0; j[11] = 0;
+      j[0] = a_ * fc;
+      j[1] = a_ * fr;
+      j[2] = 0;
+      j[3] = 0;
+      j[4] = g_ * gxc;
+      j[5] = g_ * gxr;
+      j[6] = 0;
+      j[7] = 0;
+      j[8] = g_ * gyc;
+      j[9] = g_ * gyr;
+      j[10] = 0;
+      j[11] = 0;
     }
     return true;
   }
@@ -50,7 +67,12 @@ class AnchorD0Cost final : public ceres::SizedCostFunction<1, 4> {
   AnchorD0Cost(double target, double s) : t_(target), s_(s) {}
   bool Evaluate(double const* const* p, double* r, double** J) const override {
     r[0] = s_ * (p[0][2] - t_);
-    if (J && J[0]) { J[0][0] = 0; J[0][1] = 0; J[0][2] = s_; J[0][3] = 0; }
+    if (J && J[0]) {
+      J[0][0] = 0;
+      J[0][1] = 0;
+      J[0][2] = s_;
+      J[0][3] = 0;
+    }
     return true;
   }
 
@@ -69,7 +91,12 @@ class AnchorD1Cost final : public ceres::SizedCostFunction<1, 4> {
     double f, fr, fc;
     d1_->Evaluate(y_ + p[0][1], x_ + p[0][0], &f, &fr, &fc);
     r[0] = s_ * (p[0][3] - f);
-    if (J && J[0]) { J[0][0] = -g_ * s_ * fc; J[0][1] = -g_ * s_ * fr; J[0][2] = 0; J[0][3] = s_; }
+    if (J && J[0]) {
+      J[0][0] = -g_ * s_ * fc;
+      J[0][1] = -g_ * s_ * fr;
+      J[0][2] = 0;
+      J[0][3] = s_;
+    }
     return true;
   }
 
@@ -89,8 +116,14 @@ class SmoothFlowCost final : public ceres::SizedCostFunction<2, 4, 4> {
       if (!J || !J[b]) continue;
       const double sg = b == 0 ? s_ : -s_;
       double* j = J[b];
-      j[0] = sg; j[1] = 0; j[2] = 0; j[3] = 0;
-      j[4] = 0; j[5] = sg; j[6] = 0; j[7] = 0;
+      j[0] = sg;
+      j[1] = 0;
+      j[2] = 0;
+      j[3] = 0;
+      j[4] = 0;
+      j[5] = sg;
+      j[6] = 0;
+      j[7] = 0;
     }
     return true;
   }
@@ -110,8 +143,14 @@ class SmoothDispCost final : public ceres::SizedCostFunction<2, 4, 4> {
       if (!J || !J[b]) continue;
       const double sg = b == 0 ? s_ : -s_;
       double* j = J[b];
-      j[0] = 0; j[1] = 0; j[2] = sg; j[3] = 0;
-      j[4] = 0; j[5] = 0; j[6] = -sg * k_; j[7] = sg * k_;
+      j[0] = 0;
+      j[1] = 0;
+      j[2] = sg;
+      j[3] = 0;
+      j[4] = 0;
+      j[5] = 0;
+      j[6] = -sg * k_;
+      j[7] = sg * k_;
     }
     return true;
   }
@@ -125,7 +164,10 @@ class SmoothDispCost final : public ceres::SizedCostFunction<2, 4, 4> {
 class PriorCost final : public ceres::SizedCostFunction<4, 4> {
  public:
   PriorCost(const double target[4], const double scale[4]) {
-    for (int k = 0; k < 4; ++k) { t_[k] = target[k]; s_[k] = scale[k]; }
+    for (int k = 0; k < 4; ++k) {
+      t_[k] = target[k];
+      s_[k] = scale[k];
+    }
   }
   bool Evaluate(double const* const* p, double* r, double** J) const override {
     for (int k = 0; k < 4; ++k) r[k] = s_[k] * (p[0][k] - t_[k]);

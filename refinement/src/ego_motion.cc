@@ -32,12 +32,24 @@ struct AlignmentResidual {
 }  // namespace
 
 Status EgoMotionOptions::Validate() const {
-  if (!(loss_scale_m > 0)) return Status::Error("EgoMotionOptions.loss_scale_m must be > 0, got " + std::to_string(loss_scale_m));
-  if (!(inlier_threshold_m > 0)) return Status::Error("EgoMotionOptions.inlier_threshold_m must be > 0, got " + std::to_string(inlier_threshold_m));
-  if (max_iterations < 1) return Status::Error("EgoMotionOptions.max_iterations must be >= 1, got " + std::to_string(max_iterations));
-  if (!(max_depth_m > 0)) return Status::Error("EgoMotionOptions.max_depth_m must be > 0, got " + std::to_string(max_depth_m));
-  if (ransac_iterations < 1) return Status::Error("EgoMotionOptions.ransac_iterations must be >= 1, got " + std::to_string(ransac_iterations));
-  if (!(inlier_flow_px > 0)) return Status::Error("EgoMotionOptions.inlier_flow_px must be > 0, got " + std::to_string(inlier_flow_px));
+  if (!(loss_scale_m > 0))
+    return Status::Error("EgoMotionOptions.loss_scale_m must be > 0, got " +
+                         std::to_string(loss_scale_m));
+  if (!(inlier_threshold_m > 0))
+    return Status::Error("EgoMotionOptions.inlier_threshold_m must be > 0, got " +
+                         std::to_string(inlier_threshold_m));
+  if (max_iterations < 1)
+    return Status::Error("EgoMotionOptions.max_iterations must be >= 1, got " +
+                         std::to_string(max_iterations));
+  if (!(max_depth_m > 0))
+    return Status::Error("EgoMotionOptions.max_depth_m must be > 0, got " +
+                         std::to_string(max_depth_m));
+  if (ransac_iterations < 1)
+    return Status::Error("EgoMotionOptions.ransac_iterations must be >= 1, got " +
+                         std::to_string(ransac_iterations));
+  if (!(inlier_flow_px > 0))
+    return Status::Error("EgoMotionOptions.inlier_flow_px must be > 0, got " +
+                         std::to_string(inlier_flow_px));
 
   return Status::Ok();
 }
@@ -47,8 +59,8 @@ Result<EgoMotion> EstimateEgoMotion(const std::vector<Eigen::Vector3d>& points_t
                                     const EgoMotionOptions& options) {
   DLF_RETURN_IF_ERROR(options.Validate());
   if (points_t.size() != points_t1.size())
-    return Status::Error("EstimateEgoMotion: " + std::to_string(points_t.size()) + " points at t but " +
-                         std::to_string(points_t1.size()) + " at t+1");
+    return Status::Error("EstimateEgoMotion: " + std::to_string(points_t.size()) +
+                         " points at t but " + std::to_string(points_t1.size()) + " at t+1");
   std::vector<int> use;
   for (size_t i = 0; i < points_t.size(); ++i) {
     const auto& a = points_t[i];
@@ -58,7 +70,8 @@ Result<EgoMotion> EstimateEgoMotion(const std::vector<Eigen::Vector3d>& points_t
       use.push_back(static_cast<int>(i));
   }
   if (use.size() < 3)
-    return Status::Error("EstimateEgoMotion: need at least 3 valid correspondences, got " + std::to_string(use.size()));
+    return Status::Error("EstimateEgoMotion: need at least 3 valid correspondences, got " +
+                         std::to_string(use.size()));
 
   // Least-squares start (Umeyama, no scale).
   Eigen::Matrix3Xd A(3, use.size()), B(3, use.size());
@@ -119,7 +132,8 @@ Result<EgoMotion> EstimateEgoMotion(const std::vector<Eigen::Vector3d>& points_t
   return m;
 }
 Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& est,
-                                                 const calib::CameraIntrinsics& cam, const EgoMotionOptions& o) {
+                                                 const calib::CameraIntrinsics& cam,
+                                                 const EgoMotionOptions& o) {
   DLF_RETURN_IF_ERROR(o.Validate());
   DLF_RETURN_IF_ERROR(cam.Validate());
   // 3D points of frame t from the LiDAR disparity; their images at t+1 from the flow.
@@ -127,7 +141,9 @@ Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0, cons
   std::vector<cv::Point2d> image;
   for (const auto& pt : lidar0.points) {
     const int c = static_cast<int>(std::lround(pt.x)), r = static_cast<int>(std::lround(pt.y));
-    if (r < 0 || c < 0 || r >= est.height() || c >= est.width() || !(pt.d > 0) || !std::isfinite(pt.d)) continue;
+    if (r < 0 || c < 0 || r >= est.height() || c >= est.width() || !(pt.d > 0) ||
+        !std::isfinite(pt.d))
+      continue;
     const float u = est.u.at<float>(r, c), v = est.v.at<float>(r, c);
     if (!std::isfinite(u) || !std::isfinite(v)) continue;
     // No depth limit here: far points have accurate reprojections (their LiDAR disparity is
@@ -137,16 +153,19 @@ Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0, cons
     image.emplace_back(pt.x + u, pt.y + v);
   }
   if (object.size() < 6)
-    return Status::Error("EstimateEgoMotionFromSceneFlow: need at least 6 usable LiDAR points, got " +
-                         std::to_string(object.size()));
+    return Status::Error(
+        "EstimateEgoMotionFromSceneFlow: need at least 6 usable LiDAR points, got " +
+        std::to_string(object.size()));
   const cv::Matx33d K(cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1);
   cv::Mat rvec, tvec;
   std::vector<int> inliers;
-  const bool ok = cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, o.ransac_iterations,
-                                     static_cast<float>(o.inlier_flow_px), 0.999, inliers, cv::SOLVEPNP_AP3P);
+  const bool ok =
+      cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, o.ransac_iterations,
+                         static_cast<float>(o.inlier_flow_px), 0.999, inliers, cv::SOLVEPNP_AP3P);
   if (!ok || inliers.size() < 6)
-    return Status::Error("EstimateEgoMotionFromSceneFlow: no rigid motion agrees with 6 or more points (" +
-                         std::to_string(inliers.size()) + " inliers)");
+    return Status::Error(
+        "EstimateEgoMotionFromSceneFlow: no rigid motion agrees with 6 or more points (" +
+        std::to_string(inliers.size()) + " inliers)");
   // Least-squares polish (Levenberg-Marquardt on the reprojection error) over the inliers.
   std::vector<cv::Point3d> oi;
   std::vector<cv::Point2d> ii;
@@ -166,7 +185,8 @@ Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0, cons
   // predicted depth (the reprojection error in metres).
   double ss = 0;
   for (size_t k = 0; k < object.size(); ++k) {
-    const Eigen::Vector3d q = m.rotation * Eigen::Vector3d(object[k].x, object[k].y, object[k].z) + m.translation;
+    const Eigen::Vector3d q =
+        m.rotation * Eigen::Vector3d(object[k].x, object[k].y, object[k].z) + m.translation;
     if (!(q.z() > 1e-6)) continue;
     const Eigen::Vector2d p = cam.Project(q);
     const double e = std::hypot(p.x() - image[k].x, p.y() - image[k].y);
@@ -181,7 +201,8 @@ Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0, cons
 
 void CorrespondencesFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& est,
                                   const calib::CameraIntrinsics& cam,
-                                  std::vector<Eigen::Vector3d>* pt, std::vector<Eigen::Vector3d>* pt1) {
+                                  std::vector<Eigen::Vector3d>* pt,
+                                  std::vector<Eigen::Vector3d>* pt1) {
   pt->clear();
   pt1->clear();
   for (const auto& p : lidar0.points) {
@@ -194,7 +215,8 @@ void CorrespondencesFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& es
   }
 }
 
-SceneFlow RigidSceneFlow(const cv::Mat& d0, const EgoMotion& m, const calib::CameraIntrinsics& cam) {
+SceneFlow RigidSceneFlow(const cv::Mat& d0, const EgoMotion& m,
+                         const calib::CameraIntrinsics& cam) {
   SceneFlow s = SceneFlow::Create(d0.rows, d0.cols);
   for (int r = 0; r < d0.rows; ++r)
     for (int c = 0; c < d0.cols; ++c) {

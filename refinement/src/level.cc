@@ -61,14 +61,16 @@ cv::Mat OcclusionWeights(const std::vector<double>& x, int w, int h, double marg
 cv::Mat NonFiniteMask(const cv::Mat& m) {
   cv::Mat bad(m.size(), CV_8UC1);
   for (int r = 0; r < m.rows; ++r)
-    for (int c = 0; c < m.cols; ++c) bad.at<uchar>(r, c) = std::isfinite(m.at<float>(r, c)) ? 0 : 255;
+    for (int c = 0; c < m.cols; ++c)
+      bad.at<uchar>(r, c) = std::isfinite(m.at<float>(r, c)) ? 0 : 255;
   return bad;
 }
 
 cv::Mat WindowMean(const cv::Mat& m, int radius) {
   if (radius <= 0) return m.clone();
   cv::Mat out;
-  cv::boxFilter(m, out, -1, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::boxFilter(m, out, -1, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1), true,
+                cv::BORDER_REPLICATE);
   return out;
 }
 
@@ -81,7 +83,8 @@ cv::Mat FiniteRigidFlow(const SceneFlow& rigid, cv::Mat* u, cv::Mat* v) {
   return bad;
 }
 
-void SampleD1AtTargets(const Level& L, const cv::Mat& u, const cv::Mat& v, cv::Mat* d1, cv::Mat* conf) {
+void SampleD1AtTargets(const Level& L, const cv::Mat& u, const cv::Mat& v, cv::Mat* d1,
+                       cv::Mat* conf) {
   cv::Mat mx, my;
   TargetMaps(u, v, &mx, &my);
   cv::remap(L.d1dense, *d1, mx, my, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
@@ -103,7 +106,8 @@ void TargetMaps(const cv::Mat& u, const cv::Mat& v, cv::Mat* mx, cv::Mat* my) {
 // without its Jacobian: sum over (brightness * normaliser, gamma * gradient x, gamma * gradient
 // y) of the Cauchy loss of scale a. Targets outside I1 cost as much as three residuals at the
 // loss scale (a mismatch of about one normalised grey level).
-cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v, const RefinementOptions& o) {
+cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v,
+                           const RefinementOptions& o) {
   const int w = L.w, h = L.h;
   cv::Mat mx, my;
   TargetMaps(u, v, &mx, &my);

@@ -17,14 +17,14 @@ struct Level {
   double sx = 1, sy = 1;  // level pixels per full-resolution pixel
   cv::Mat rgb0;           // CV_32FC3 in [0, 1], for edge weights
   cv::Mat grey0, grey1, gx0, gy0, gx1, gy1;
-  SceneFlow init;         // full-detail initial estimate at this level (no NaN)
-  cv::Mat prior_conf;     // CV_32FC1 in [0, 1]
+  SceneFlow init;           // full-detail initial estimate at this level (no NaN)
+  cv::Mat prior_conf;       // CV_32FC1 in [0, 1]
   cv::Mat d1dense, d1conf;  // NaN-free (nearest-filled); conf 0 where there was none
   bool has_d1 = false;
   cv::Mat d0dense, d0conf;  // NaN allowed in d0dense where d0conf is 0
   bool has_d0 = false;
   std::vector<LidarPoint> lidar0;  // at level coordinates
-  cv::Mat init_cost;      // PhotometricCostMap of init's flow; full-resolution level only
+  cv::Mat init_cost;               // PhotometricCostMap of init's flow; full-resolution level only
 };
 
 /// Grey image in [0, 1] (CV_32FC1) of an R, G, B CV_8UC3 image.
@@ -49,12 +49,14 @@ cv::Mat WindowMean(const cv::Mat& m, int radius);
 cv::Mat FiniteRigidFlow(const SceneFlow& rigid, cv::Mat* u, cv::Mat* v);
 /// The level's densified t+1 LiDAR and its confidence sampled (bilinear) at the targets of the
 /// flow (u, v); the confidence is 0 outside the image. Needs L.has_d1.
-void SampleD1AtTargets(const Level& L, const cv::Mat& u, const cv::Mat& v, cv::Mat* d1, cv::Mat* conf);
+void SampleD1AtTargets(const Level& L, const cv::Mat& u, const cv::Mat& v, cv::Mat* d1,
+                       cv::Mat* conf);
 /// Sampling maps of the flow's targets, (c + u, r + v), for cv::remap.
 void TargetMaps(const cv::Mat& u, const cv::Mat& v, cv::Mat* mx, cv::Mat* my);
 /// Per-pixel photometric cost (CV_32FC1) of the flow (u, v) on level L: the energy's robust
 /// brightness and gradient-constancy terms without Jacobians. Targets outside I1 cost as much
 /// as three residuals at the loss scale.
-cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v, const RefinementOptions& o);
+cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v,
+                           const RefinementOptions& o);
 
 }  // namespace dlf::refinement::internal

@@ -18,7 +18,8 @@ ceres::Problem::Options ProblemOptions() {
 // The smoothness weight exp(-alpha * |dI|^beta) of two neighbouring pixels, |dI| their largest
 // colour channel difference (in [0, 1]).
 double EdgeWeight(const cv::Vec3f& p, const cv::Vec3f& q, const RefinementOptions& o) {
-  const float diff = std::max({std::abs(p[0] - q[0]), std::abs(p[1] - q[1]), std::abs(p[2] - q[2])});
+  const float diff =
+      std::max({std::abs(p[0] - q[0]), std::abs(p[1] - q[1]), std::abs(p[2] - q[2])});
   return std::exp(-o.smooth_alpha * std::pow(static_cast<double>(diff), o.smooth_beta));
 }
 
@@ -79,12 +80,15 @@ void LevelProblem::AddParameterBlocks() {
   for (int r = 0; r < h_; ++r)
     for (int c = 0; c < w_; ++c) {
       const size_t i = static_cast<size_t>(r) * w_ + c;
-      if (Label(r, c) < 0) problem_.AddParameterBlock(&x_[4 * i], 4);
-      else problem_.AddParameterBlock(&x_[4 * i + 2], 1);  // rigid: d0 only
+      if (Label(r, c) < 0)
+        problem_.AddParameterBlock(&x_[4 * i], 4);
+      else
+        problem_.AddParameterBlock(&x_[4 * i + 2], 1);  // rigid: d0 only
     }
 }
 
-void LevelProblem::AddRigidPixelTerms(int r, int c, int lab, const cv::Vec3f* rgb, const cv::Vec3f* rgb_down) {
+void LevelProblem::AddRigidPixelTerms(int r, int c, int lab, const cv::Vec3f* rgb,
+                                      const cv::Vec3f* rgb_down) {
   double* xp = Block(r, c);
   double* d0p = xp + 2;
   double* pose = (*rl_->poses)[lab].data();
@@ -95,25 +99,30 @@ void LevelProblem::AddRigidPixelTerms(int r, int c, int lab, const cv::Vec3f* rg
   if (o_.photometric_weight > 0 && occ_.at<float>(r, c) > 0) {
     const double gx = L_.gx0.at<float>(r, c), gy = L_.gy0.at<float>(r, c);
     const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2_);
-    rphoto_.emplace_back(new RigidPhotometricResidual{&i1_, &i1x_, &i1y_, rl_->camera, double(c), double(r),
-                                                     L_.grey0.at<float>(r, c), gx, gy, n, o_.gradient_weight});
-    problem_.AddResidualBlock(&rphoto_.back(), Weighted(&photo_loss_, o_.photometric_weight), d0p, pose);
+    rphoto_.emplace_back(new RigidPhotometricResidual{&i1_, &i1x_, &i1y_, rl_->camera, double(c),
+                                                      double(r), L_.grey0.at<float>(r, c), gx, gy,
+                                                      n, o_.gradient_weight});
+    problem_.AddResidualBlock(&rphoto_.back(), Weighted(&photo_loss_, o_.photometric_weight), d0p,
+                              pose);
     pose_used_[lab] = 1;  // the pose is in the problem only once a residual uses it
   }
   if (L_.has_d0 && o_.anchor_d0_dense_weight > 0) {
     const float conf = L_.d0conf.at<float>(r, c);
     if (conf > 0.01f) {
       ranchor_.emplace_back(L_.d0dense.at<float>(r, c));
-      problem_.AddResidualBlock(&ranchor_.back(), Weighted(&a0_loss_, o_.anchor_d0_dense_weight * conf), d0p);
+      problem_.AddResidualBlock(&ranchor_.back(),
+                                Weighted(&a0_loss_, o_.anchor_d0_dense_weight * conf), d0p);
     }
   }
   if (L_.has_d1 && o_.anchor_d1_weight > 0) {
     const double tc = c + xp[0], tr = r + xp[1];  // induced before the solve
     if (tc >= 0 && tr >= 0 && tc <= w_ - 1 && tr <= h_ - 1) {
-      const float conf = L_.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
+      const float conf =
+          L_.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
       if (conf > 0.01f) {
         rd1_.emplace_back(new RigidD1Residual{&id1_, rl_->camera, double(c), double(r)});
-        problem_.AddResidualBlock(&rd1_.back(), Weighted(&a1_loss_, o_.anchor_d1_weight * conf), d0p, pose);
+        problem_.AddResidualBlock(&rd1_.back(), Weighted(&a1_loss_, o_.anchor_d1_weight * conf),
+                                  d0p, pose);
         pose_used_[lab] = 1;
       }
     }
@@ -132,17 +141,20 @@ void LevelProblem::AddRigidPixelTerms(int r, int c, int lab, const cv::Vec3f* rg
       if (rr >= h_ || cc >= w_ || Label(rr, cc) != lab) continue;
       const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
       const double g = EdgeWeight(rgb[c], q, o_);
-      problem_.AddResidualBlock(&rsmooth_, Weighted(&sd_loss_, o_.smooth_weight * g), xp + 2, Block(rr, cc) + 2);
+      problem_.AddResidualBlock(&rsmooth_, Weighted(&sd_loss_, o_.smooth_weight * g), xp + 2,
+                                Block(rr, cc) + 2);
     }
 }
 
-void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb, const cv::Vec3f* rgb_down) {
+void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb,
+                                     const cv::Vec3f* rgb_down) {
   double* xp = Block(r, c);
   // Photometric.
   if (o_.photometric_weight > 0 && occ_.at<float>(r, c) > 0) {
     const double gx = L_.gx0.at<float>(r, c), gy = L_.gy0.at<float>(r, c);
     const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2_);
-    photo_.emplace_back(&i1_, &i1x_, &i1y_, c, r, L_.grey0.at<float>(r, c), gx, gy, n, o_.gradient_weight, 1.0);
+    photo_.emplace_back(&i1_, &i1x_, &i1y_, c, r, L_.grey0.at<float>(r, c), gx, gy, n,
+                        o_.gradient_weight, 1.0);
     problem_.AddResidualBlock(&photo_.back(), Weighted(&photo_loss_, o_.photometric_weight), xp);
   }
   // Densified frame-t LiDAR.
@@ -150,14 +162,16 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb, const c
     const float conf = L_.d0conf.at<float>(r, c);
     if (conf > 0.01f) {
       a0_.emplace_back(L_.d0dense.at<float>(r, c), 1.0);
-      problem_.AddResidualBlock(&a0_.back(), Weighted(&a0_loss_, o_.anchor_d0_dense_weight * conf), xp);
+      problem_.AddResidualBlock(&a0_.back(), Weighted(&a0_loss_, o_.anchor_d0_dense_weight * conf),
+                                xp);
     }
   }
   // d1 anchor through the flow, weighted by the densification confidence at the target.
   if (L_.has_d1 && o_.anchor_d1_weight > 0) {
     const double tc = c + xp[0], tr = r + xp[1];
     if (tc >= 0 && tr >= 0 && tc <= w_ - 1 && tr <= h_ - 1) {
-      const float conf = L_.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
+      const float conf =
+          L_.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
       if (conf > 0.01f) {
         a1_.emplace_back(&id1_, c, r, 1.0, o_.anchor_d1_moves_flow);
         problem_.AddResidualBlock(&a1_.back(), Weighted(&a1_loss_, o_.anchor_d1_weight * conf), xp);
@@ -168,16 +182,19 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb, const c
   if (o_.smooth_weight > 0 || o_.smooth_flow_weight > 0) {
     for (int k = 0; k < 2; ++k) {
       const int rr = r + k, cc = c + 1 - k;
-      if (rr >= h_ || cc >= w_ || Label(rr, cc) >= 0) continue;  // free-rigid pairs: a motion boundary
+      if (rr >= h_ || cc >= w_ || Label(rr, cc) >= 0)
+        continue;  // free-rigid pairs: a motion boundary
       const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
       const double g = EdgeWeight(rgb[c], q, o_);
       if (o_.smooth_flow_weight > 0) {
         sflow_.emplace_back(1.0);
-        problem_.AddResidualBlock(&sflow_.back(), Weighted(&sf_loss_, o_.smooth_flow_weight * g), xp, Block(rr, cc));
+        problem_.AddResidualBlock(&sflow_.back(), Weighted(&sf_loss_, o_.smooth_flow_weight * g),
+                                  xp, Block(rr, cc));
       }
       if (o_.smooth_weight > 0) {
         sdisp_.emplace_back(1.0, o_.smooth_scene_flow_scale);
-        problem_.AddResidualBlock(&sdisp_.back(), Weighted(&sd_loss_, o_.smooth_weight * g), xp, Block(rr, cc));
+        problem_.AddResidualBlock(&sdisp_.back(), Weighted(&sd_loss_, o_.smooth_weight * g), xp,
+                                  Block(rr, cc));
       }
     }
   }
@@ -185,8 +202,8 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb, const c
   if (o_.prior_weight > 0) {
     const double pc = L_.prior_conf.at<float>(r, c);
     if (pc > 0) {
-      const double t[4] = {L_.init.u.at<float>(r, c), L_.init.v.at<float>(r, c), L_.init.d0.at<float>(r, c),
-                           L_.init.d1.at<float>(r, c)};
+      const double t[4] = {L_.init.u.at<float>(r, c), L_.init.v.at<float>(r, c),
+                           L_.init.d0.at<float>(r, c), L_.init.d1.at<float>(r, c)};
       const double s = std::sqrt(o_.prior_weight * pc);
       const double sc[4] = {s, s, s, s};
       prior_.emplace_back(t, sc);
@@ -195,7 +212,8 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb, const c
   }
   // Ego-motion pull of static pixels towards the rigid flow and d1.
   if (rigid_ && static_mask_->at<uchar>(r, c)) {
-    const double t[4] = {rigid_->u.at<float>(r, c), rigid_->v.at<float>(r, c), 0.0, rigid_->d1.at<float>(r, c)};
+    const double t[4] = {rigid_->u.at<float>(r, c), rigid_->v.at<float>(r, c), 0.0,
+                         rigid_->d1.at<float>(r, c)};
     const double sc[4] = {1.0, 1.0, 0.0, 1.0};
     prior_.emplace_back(t, sc);
     problem_.AddResidualBlock(&prior_.back(), Weighted(&ego_loss_, o_.ego_motion_weight), xp);
@@ -209,7 +227,8 @@ void LevelProblem::AddLidarPointAnchors() {
       if (r < 0 || c < 0 || r >= h_ || c >= w_ || !(p.d > 0)) continue;
       if (Label(r, c) >= 0) {
         ranchor_.emplace_back(p.d);
-        problem_.AddResidualBlock(&ranchor_.back(), Weighted(&a0_loss_, o_.anchor_d0_weight), Block(r, c) + 2);
+        problem_.AddResidualBlock(&ranchor_.back(), Weighted(&a0_loss_, o_.anchor_d0_weight),
+                                  Block(r, c) + 2);
         continue;
       }
       a0_.emplace_back(p.d, 1.0);
@@ -220,10 +239,12 @@ void LevelProblem::AddLidarPointAnchors() {
 
 void LevelProblem::HoldPosesConstant() {
   for (size_t k = 0; k < pose_used_.size(); ++k)
-    if (pose_used_[k] && !rl_->solve_motions) problem_.SetParameterBlockConstant((*rl_->poses)[k].data());
+    if (pose_used_[k] && !rl_->solve_motions)
+      problem_.SetParameterBlockConstant((*rl_->poses)[k].data());
 }
 
-ceres::Solver::Options LevelSolverOptions(const RefinementOptions& o, int iterations, double time_limit) {
+ceres::Solver::Options LevelSolverOptions(const RefinementOptions& o, int iterations,
+                                          double time_limit) {
   ceres::Solver::Options so;
   so.minimizer_type = ceres::TRUST_REGION;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;

@@ -36,8 +36,8 @@ class LevelProblem {
   /// `x`: the level's unknowns (u, v, d0, d1 per pixel, row-major), solved in place. `rigid`
   /// and `static_mask`: the free model's ego-motion pull (without a scene model); `rl`: the
   /// rigid parameterisation of static and object pixels (nullptr: every pixel is free).
-  LevelProblem(const Level& L, const RefinementOptions& o, const SceneFlow* rigid, const cv::Mat* static_mask,
-               const RigidLevel* rl, std::vector<double>& x);
+  LevelProblem(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
+               const cv::Mat* static_mask, const RigidLevel* rl, std::vector<double>& x);
   LevelProblem(const LevelProblem&) = delete;
   LevelProblem& operator=(const LevelProblem&) = delete;
 
@@ -92,6 +92,7 @@ class LevelProblem {
 
 /// Levenberg-Marquardt with CGNR + Jacobi (or sparse Cholesky), `iterations` steps at most,
 /// the options' tolerances and threads, and `time_limit` seconds when > 0.
-ceres::Solver::Options LevelSolverOptions(const RefinementOptions& o, int iterations, double time_limit);
+ceres::Solver::Options LevelSolverOptions(const RefinementOptions& o, int iterations,
+                                          double time_limit);
 
 }  // namespace dlf::refinement::internal

@@ -33,7 +33,9 @@ using internal::Level;
 using namespace internal;  // pyramid helpers of level.h
 using Clock = std::chrono::steady_clock;
 
-double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
+double Seconds(Clock::time_point a) {
+  return std::chrono::duration<double>(Clock::now() - a).count();
+}
 
 std::string Num(double v) {
   std::ostringstream s;
@@ -75,8 +77,8 @@ int FillNearest(cv::Mat& m) {
 // given the rigid flow of the estimated ego-motion at the refined d0 (its d1 comes with it).
 // Returns the number of pixels that took the initial flow; *rigid_pixels those that took the
 // rigid one.
-int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& o, const cv::Mat* labels,
-               SceneFlow* refined, int* rigid_pixels) {
+int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& o,
+               const cv::Mat* labels, SceneFlow* refined, int* rigid_pixels) {
   const SceneFlow& init = L.init;
   const int radius = o.flow_selection_radius;
   const cv::Mat ci = WindowMean(L.init_cost, radius);
@@ -96,7 +98,8 @@ int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& 
         for (int c = 0; c < L.w; ++c) {
           const float d = rigid->d1.at<float>(r, c);
           if (c1s.at<float>(r, c) > 0.01f &&
-              !(std::abs(d1s.at<float>(r, c) - d) <= std::max(o.flow_selection_rigid_disparity_px, 0.05f * d)))
+              !(std::abs(d1s.at<float>(r, c) - d) <=
+                std::max(o.flow_selection_rigid_disparity_px, 0.05f * d)))
             bad.at<uchar>(r, c) = 255;
         }
     }
@@ -108,7 +111,8 @@ int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& 
   *rigid_pixels = 0;
   for (int r = 0; r < L.h; ++r)
     for (int c = 0; c < L.w; ++c) {
-      if (labels && labels->at<int>(r, c) >= 0) continue;  // the scene model's rigid pixels keep their motion
+      if (labels && labels->at<int>(r, c) >= 0)
+        continue;  // the scene model's rigid pixels keep their motion
       const float e_ref = cr.at<float>(r, c), e_init = ci.at<float>(r, c);
       const float e_rigid = rigid ? cg.at<float>(r, c) : std::numeric_limits<float>::infinity();
       if (e_rigid < e_ref && e_rigid < e_init) {
@@ -127,8 +131,8 @@ int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& 
 
 // Builds and solves one level's problem (level_problem.h) in place in x.
 LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
-                        const cv::Mat* static_mask, const RigidLevel* rl, int iterations, double time_limit,
-                        std::vector<double>& x) {
+                        const cv::Mat* static_mask, const RigidLevel* rl, int iterations,
+                        double time_limit, std::vector<double>& x) {
   LevelSummary ls;
   ls.width = L.w;
   ls.height = L.h;
@@ -143,7 +147,8 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
   ls.iterations = static_cast<int>(sum.iterations.size()) - 1;
   ls.initial_cost = sum.initial_cost;
   ls.final_cost = sum.final_cost;
-  ls.termination = std::string(ceres::TerminationTypeToString(sum.termination_type)) + ": " + sum.message;
+  ls.termination =
+      std::string(ceres::TerminationTypeToString(sum.termination_type)) + ": " + sum.message;
   ls.seconds = Seconds(t0);
   return ls;
 }
@@ -168,13 +173,15 @@ Status CheckMap(const cv::Mat& m, int type, const cv::Size& size, const std::str
   if (m.empty()) return Status::Error("Refine: " + name + " is empty");
   if (m.type() != type) return Status::Error("Refine: " + name + " has the wrong pixel type");
   if (m.size() != size)
-    return Status::Error("Refine: " + name + " is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
-                         " but image0 is " + std::to_string(size.width) + "x" + std::to_string(size.height));
+    return Status::Error("Refine: " + name + " is " + std::to_string(m.cols) + "x" +
+                         std::to_string(m.rows) + " but image0 is " + std::to_string(size.width) +
+                         "x" + std::to_string(size.height));
   return Status::Ok();
 }
 
 // Median over the LiDAR points of the image displacement the camera translation alone causes.
-double MedianParallax(const SparseDepth& lidar0, const EgoMotion& m, const calib::CameraIntrinsics& cam) {
+double MedianParallax(const SparseDepth& lidar0, const EgoMotion& m,
+                      const calib::CameraIntrinsics& cam) {
   std::vector<double> px;
   for (const LidarPoint& p : lidar0.points) {
     if (!(p.d > 0) || !std::isfinite(p.d)) continue;
@@ -210,7 +217,8 @@ void FinishSceneModelSummary(const SceneModel& m, Summary* sum) {
 // their maps).
 Status CheckInput(const RefinementInput& in, const RefinementOptions& o) {
   DLF_RETURN_IF_ERROR(o.Validate());
-  if (in.image0.empty() || in.image1.empty()) return Status::Error("Refine: image0 or image1 is empty");
+  if (in.image0.empty() || in.image1.empty())
+    return Status::Error("Refine: image0 or image1 is empty");
   const cv::Size size = in.image0.size();
   DLF_RETURN_IF_ERROR(CheckMap(in.image0, CV_8UC3, size, "image0"));
   DLF_RETURN_IF_ERROR(CheckMap(in.image1, CV_8UC3, size, "image1"));
@@ -218,15 +226,20 @@ Status CheckInput(const RefinementInput& in, const RefinementOptions& o) {
   DLF_RETURN_IF_ERROR(CheckMap(in.init.v, CV_32FC1, size, "init.v"));
   DLF_RETURN_IF_ERROR(CheckMap(in.init.d0, CV_32FC1, size, "init.d0"));
   DLF_RETURN_IF_ERROR(CheckMap(in.init.d1, CV_32FC1, size, "init.d1"));
-  if (!in.init_confidence.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.init_confidence, CV_32FC1, size, "init_confidence"));
-  if (!in.lidar1_dense.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_dense, CV_32FC1, size, "lidar1_dense"));
-  if (!in.lidar0_dense.empty()) DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_dense, CV_32FC1, size, "lidar0_dense"));
+  if (!in.init_confidence.empty())
+    DLF_RETURN_IF_ERROR(CheckMap(in.init_confidence, CV_32FC1, size, "init_confidence"));
+  if (!in.lidar1_dense.empty())
+    DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_dense, CV_32FC1, size, "lidar1_dense"));
+  if (!in.lidar0_dense.empty())
+    DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_dense, CV_32FC1, size, "lidar0_dense"));
   if (!in.lidar0_confidence.empty()) {
-    if (in.lidar0_dense.empty()) return Status::Error("Refine: lidar0_confidence given without lidar0_dense");
+    if (in.lidar0_dense.empty())
+      return Status::Error("Refine: lidar0_confidence given without lidar0_dense");
     DLF_RETURN_IF_ERROR(CheckMap(in.lidar0_confidence, CV_32FC1, size, "lidar0_confidence"));
   }
   if (!in.lidar1_confidence.empty()) {
-    if (in.lidar1_dense.empty()) return Status::Error("Refine: lidar1_confidence given without lidar1_dense");
+    if (in.lidar1_dense.empty())
+      return Status::Error("Refine: lidar1_confidence given without lidar1_dense");
     DLF_RETURN_IF_ERROR(CheckMap(in.lidar1_confidence, CV_32FC1, size, "lidar1_confidence"));
   }
   return Status::Ok();
@@ -251,7 +264,8 @@ Result<PreparedInput> PrepareInput(const RefinementInput& in) {
   cv::Mat& prior_conf = p.prior_conf;
   // Full-resolution initial estimate without NaN; the prior is off where it was invalid.
   init = in.init.Clone();
-  prior_conf = in.init_confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f)) : in.init_confidence.clone();
+  prior_conf = in.init_confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f))
+                                          : in.init_confidence.clone();
   cv::Mat invalid(size, CV_8UC1, cv::Scalar(0));
   cv::Mat* planes[4] = {&init.u, &init.v, &init.d0, &init.d1};
   for (cv::Mat* p : planes)
@@ -262,12 +276,14 @@ Result<PreparedInput> PrepareInput(const RefinementInput& in) {
   prior_conf.setTo(0.0f, invalid);
   for (cv::Mat* p : planes)
     if (FillNearest(*p) < 0)
-      return Status::Error("Refine: the initial estimate has no finite value in one of u, v, d0, d1");
+      return Status::Error(
+          "Refine: the initial estimate has no finite value in one of u, v, d0, d1");
   cv::patchNaNs(prior_conf, 0.0);
 
   // Densified LiDAR maps: NaN-free values (nearest-filled) + confidence in [0, 1] (0 where
   // there was no value).
-  auto prepare_dense = [&](const cv::Mat& dense, const cv::Mat& confidence, cv::Mat* d, cv::Mat* cf) {
+  auto prepare_dense = [&](const cv::Mat& dense, const cv::Mat& confidence, cv::Mat* d,
+                           cv::Mat* cf) {
     if (dense.empty()) return false;
     *d = dense.clone();
     *cf = confidence.empty() ? cv::Mat(size, CV_32FC1, cv::Scalar(1.0f)) : confidence.clone();
@@ -277,7 +293,10 @@ Result<PreparedInput> PrepareInput(const RefinementInput& in) {
         float& k = cf->at<float>(r, c);
         if (!std::isfinite(k)) k = 0.0f;
         k = std::clamp(k, 0.0f, 1.0f);
-        if (!std::isfinite(v) || v <= 0) { v = kInvalid; k = 0.0f; }
+        if (!std::isfinite(v) || v <= 0) {
+          v = kInvalid;
+          k = 0.0f;
+        }
       }
     return FillNearest(*d) >= 0;
   };
@@ -297,13 +316,16 @@ struct EgoPull {
 };
 
 // Refine, step 3.
-EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init, const RefinementOptions& o, Summary* sum) {
+EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
+                        const RefinementOptions& o, Summary* sum) {
   const cv::Size size = in.image0.size();
   const int W = size.width, H = size.height;
   EgoPull e;
   if (o.use_ego_motion) {
     auto m = EstimateEgoMotionFromSceneFlow(in.lidar0, in.init, in.camera);
-    e.failure = !m.ok() ? m.message() : m->inliers < 10 ? "ego-motion: only " + std::to_string(m->inliers) + " inliers" : "";
+    e.failure = !m.ok()           ? m.message()
+                : m->inliers < 10 ? "ego-motion: only " + std::to_string(m->inliers) + " inliers"
+                                  : "";
     if (m.ok() && m->inliers >= 10) {
       e.motion = *m;
       sum->ego_motion = *m;
@@ -314,7 +336,8 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init, const 
           const float ru = e.rigid_full.u.at<float>(r, c), rv = e.rigid_full.v.at<float>(r, c);
           if (!std::isfinite(ru) || !std::isfinite(e.rigid_full.d1.at<float>(r, c))) continue;
           const float du = init.u.at<float>(r, c) - ru, dv = init.v.at<float>(r, c) - rv;
-          if (std::sqrt(du * du + dv * dv) < o.ego_motion_inlier_px) e.static_full.at<uchar>(r, c) = 1;
+          if (std::sqrt(du * du + dv * dv) < o.ego_motion_inlier_px)
+            e.static_full.at<uchar>(r, c) = 1;
         }
       cv::Mat* rp[4] = {&e.rigid_full.u, &e.rigid_full.v, &e.rigid_full.d0, &e.rigid_full.d1};
       for (cv::Mat* p : rp) cv::patchNaNs(*p, 0.0);
@@ -327,9 +350,11 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init, const 
 
 // Refine, step 4: the pyramid, level 0 = full resolution, with the photometric cost of the
 // initial flow at level 0.
-std::vector<Level> BuildPyramid(const RefinementInput& in, const PreparedInput& p, const RefinementOptions& o) {
+std::vector<Level> BuildPyramid(const RefinementInput& in, const PreparedInput& p,
+                                const RefinementOptions& o) {
   const int W = in.image0.cols, H = in.image0.rows;
-  const int nlev = std::max(1, std::min(o.levels, 1 + static_cast<int>(std::floor(std::log2(std::min(W, H) / 16.0)))));
+  const int nlev = std::max(
+      1, std::min(o.levels, 1 + static_cast<int>(std::floor(std::log2(std::min(W, H) / 16.0)))));
   std::vector<Level> lv(nlev);
   cv::Mat rgb0f;
   in.image0.convertTo(rgb0f, CV_32FC3, 1.0 / 255.0);
@@ -373,8 +398,9 @@ std::vector<Level> BuildPyramid(const RefinementInput& in, const PreparedInput& 
 // Refine, step 5: the scene model (static background and rigid objects) when the ego-motion
 // allows one, else nullopt with the reason in sum->scene_model_note. With a model, the static
 // pixels of `init` and of every level start from the d0 motion stereo and the LiDAR agree on.
-std::optional<SceneModel> MaybeBuildSceneModel(const RefinementInput& in, const RefinementOptions& o,
-                                               const EgoPull& ego, SceneFlow* init, std::vector<Level>* lv,
+std::optional<SceneModel> MaybeBuildSceneModel(const RefinementInput& in,
+                                               const RefinementOptions& o, const EgoPull& ego,
+                                               SceneFlow* init, std::vector<Level>* lv,
                                                Summary* sum) {
   const int W = in.image0.cols, H = in.image0.rows;
   std::optional<SceneModel> scene;
@@ -383,13 +409,16 @@ std::optional<SceneModel> MaybeBuildSceneModel(const RefinementInput& in, const 
     if (why.empty()) {
       int usable = 0;
       for (const auto& p : in.lidar0.points)
-        if (p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 && std::isfinite(p.d)) ++usable;
+        if (p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 &&
+            std::isfinite(p.d))
+          ++usable;
       if (ego.motion->inliers < o.min_ego_inlier_fraction * usable)
-        why = "the ego-motion agrees with only " + std::to_string(ego.motion->inliers) + " of " + std::to_string(usable) +
-              " LiDAR points (a mostly dynamic scene?)";
-      else if (const double px = MedianParallax(in.lidar0, *ego.motion, in.camera); px < o.min_parallax_px)
-        why = "static camera (translation " + Num(ego.motion->translation.norm()) + " m, median parallax " + Num(px) +
-              " px): no motion stereo";
+        why = "the ego-motion agrees with only " + std::to_string(ego.motion->inliers) + " of " +
+              std::to_string(usable) + " LiDAR points (a mostly dynamic scene?)";
+      else if (const double px = MedianParallax(in.lidar0, *ego.motion, in.camera);
+               px < o.min_parallax_px)
+        why = "static camera (translation " + Num(ego.motion->translation.norm()) +
+              " m, median parallax " + Num(px) + " px): no motion stereo";
     }
     if (why.empty()) {
       scene = BuildSceneModel((*lv)[0], in.image0, in.lidar0, *ego.motion, in.camera, o);
@@ -409,8 +438,8 @@ std::optional<SceneModel> MaybeBuildSceneModel(const RefinementInput& in, const 
 // images worse than the input; the scene model's rigid flows trade photometric cost for
 // geometry the LiDAR confirms, so they are not held to it).
 void FinishFinestLevel(const Level& L, const RefinementInput& in, const RefinementOptions& o,
-                       std::optional<SceneModel>& scene, std::optional<EgoMotion>& ego_motion, SceneFlow* out,
-                       Summary* sum) {
+                       std::optional<SceneModel>& scene, std::optional<EgoMotion>& ego_motion,
+                       SceneFlow* out, Summary* sum) {
   SceneFlow& solved = *out;
   if (scene) {
     ego_motion = MotionFromPose(scene->poses[0]);  // refined by the solve
@@ -418,9 +447,11 @@ void FinishFinestLevel(const Level& L, const RefinementInput& in, const Refineme
   }
   if (o.flow_selection) {
     SceneFlow rigid_final;
-    if (ego_motion && o.flow_selection_rigid) rigid_final = RigidSceneFlow(solved.d0, *ego_motion, in.camera);
-    sum->flow_kept_initial_pixels = SelectFlow(L, rigid_final.empty() ? nullptr : &rigid_final, o,
-                                              scene ? &scene->labels : nullptr, &solved, &sum->flow_rigid_pixels);
+    if (ego_motion && o.flow_selection_rigid)
+      rigid_final = RigidSceneFlow(solved.d0, *ego_motion, in.camera);
+    sum->flow_kept_initial_pixels =
+        SelectFlow(L, rigid_final.empty() ? nullptr : &rigid_final, o,
+                   scene ? &scene->labels : nullptr, &solved, &sum->flow_rigid_pixels);
   }
   if (scene) FinishSceneModelSummary(*scene, sum);
   // Photometric guard of the free model: never return a flow that explains the images worse
@@ -428,7 +459,8 @@ void FinishFinestLevel(const Level& L, const RefinementInput& in, const Refineme
   // LiDAR confirms, so they are not held to it.)
   sum->photometric_energy_initial = cv::sum(L.init_cost)[0];
   sum->photometric_energy_refined = cv::sum(PhotometricCostMap(L, solved.u, solved.v, o))[0];
-  if (o.photometric_guard && !scene && sum->photometric_energy_refined > sum->photometric_energy_initial) {
+  if (o.photometric_guard && !scene &&
+      sum->photometric_energy_refined > sum->photometric_energy_initial) {
     sum->photometric_guard_used = true;
     sum->photometric_energy_refined = sum->photometric_energy_initial;
     L.init.u.copyTo(solved.u);
@@ -440,13 +472,17 @@ void FinishFinestLevel(const Level& L, const RefinementInput& in, const Refineme
 }  // namespace
 
 std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const SceneFlow& refined,
-                                                const Summary& summary, const calib::CameraIntrinsics& cam) {
+                                                const Summary& summary,
+                                                const calib::CameraIntrinsics& cam) {
   std::vector<LidarPointMotion> out;
-  const bool labelled = !summary.motion_labels.empty() && summary.motion_labels.size() == refined.u.size();
+  const bool labelled =
+      !summary.motion_labels.empty() && summary.motion_labels.size() == refined.u.size();
   const double nan = std::numeric_limits<double>::quiet_NaN();
   for (const LidarPoint& p : lidar0.points) {
     const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
-    if (c < 0 || r < 0 || c >= refined.width() || r >= refined.height() || !(p.d > 0) || !std::isfinite(p.d)) continue;
+    if (c < 0 || r < 0 || c >= refined.width() || r >= refined.height() || !(p.d > 0) ||
+        !std::isfinite(p.d))
+      continue;
     LidarPointMotion m;
     m.x = p.x;
     m.y = p.y;
@@ -459,13 +495,16 @@ std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const
       m.position_t1 = k.rotation * m.position_t + k.translation;
     } else {
       const float d1 = refined.d1.at<float>(r, c);
-      m.position_t1 = d1 > 0 ? cam.BackProject(p.x + refined.u.at<float>(r, c), p.y + refined.v.at<float>(r, c), d1)
+      m.position_t1 = d1 > 0 ? cam.BackProject(p.x + refined.u.at<float>(r, c),
+                                               p.y + refined.v.at<float>(r, c), d1)
                              : Eigen::Vector3d(nan, nan, nan);
     }
-    if (m.label == 0) m.motion_m.setZero();
+    if (m.label == 0)
+      m.motion_m.setZero();
     else if (summary.ego_motion_used)
       m.motion_m = OwnDisplacementOfImage(summary.ego_motion, m.position_t, m.position_t1);
-    else m.motion_m = Eigen::Vector3d(nan, nan, nan);
+    else
+      m.motion_m = Eigen::Vector3d(nan, nan, nan);
     out.push_back(m);
   }
   return out;
@@ -473,11 +512,14 @@ std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const
 
 Status RefinementOptions::Validate() const {
   auto nonneg = [](double v, const char* n) -> Status {
-    if (!(v >= 0) || !std::isfinite(v)) return Status::Error(std::string("RefinementOptions.") + n + " must be a finite value >= 0, got " + Num(v));
+    if (!(v >= 0) || !std::isfinite(v))
+      return Status::Error(std::string("RefinementOptions.") + n +
+                           " must be a finite value >= 0, got " + Num(v));
     return Status::Ok();
   };
   auto pos = [](double v, const char* n) -> Status {
-    if (!(v > 0) || !std::isfinite(v)) return Status::Error(std::string("RefinementOptions.") + n + " must be > 0, got " + Num(v));
+    if (!(v > 0) || !std::isfinite(v))
+      return Status::Error(std::string("RefinementOptions.") + n + " must be > 0, got " + Num(v));
     return Status::Ok();
   };
   DLF_RETURN_IF_ERROR(nonneg(photometric_weight, "photometric_weight"));
@@ -500,10 +542,12 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(ego_motion_weight, "ego_motion_weight"));
   DLF_RETURN_IF_ERROR(pos(ego_motion_inlier_px, "ego_motion_inlier_px"));
   DLF_RETURN_IF_ERROR(nonneg(time_budget_seconds, "time_budget_seconds"));
-  DLF_RETURN_IF_ERROR(nonneg(flow_selection_rigid_disparity_px, "flow_selection_rigid_disparity_px"));
+  DLF_RETURN_IF_ERROR(
+      nonneg(flow_selection_rigid_disparity_px, "flow_selection_rigid_disparity_px"));
   DLF_RETURN_IF_ERROR(pos(function_tolerance, "function_tolerance"));
   if (!std::isfinite(static_prior_logodds))
-    return Status::Error("RefinementOptions.static_prior_logodds must be finite, got " + Num(static_prior_logodds));
+    return Status::Error("RefinementOptions.static_prior_logodds must be finite, got " +
+                         Num(static_prior_logodds));
   DLF_RETURN_IF_ERROR(pos(static_flow_px, "static_flow_px"));
   DLF_RETURN_IF_ERROR(pos(static_disparity_px, "static_disparity_px"));
   DLF_RETURN_IF_ERROR(pos(static_photometric_scale, "static_photometric_scale"));
@@ -512,48 +556,64 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(pos(object_inlier_px, "object_inlier_px"));
   DLF_RETURN_IF_ERROR(nonneg(min_parallax_px, "min_parallax_px"));
   if (!(object_min_inlier_fraction >= 0 && object_min_inlier_fraction <= 1))
-    return Status::Error("RefinementOptions.object_min_inlier_fraction must be in [0, 1], got " + Num(object_min_inlier_fraction));
+    return Status::Error("RefinementOptions.object_min_inlier_fraction must be in [0, 1], got " +
+                         Num(object_min_inlier_fraction));
   if (!(min_ego_inlier_fraction >= 0 && min_ego_inlier_fraction <= 1))
-    return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " + Num(min_ego_inlier_fraction));
-  if (object_min_pixels < 1) return Status::Error("RefinementOptions.object_min_pixels must be >= 1, got " + std::to_string(object_min_pixels));
+    return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " +
+                         Num(min_ego_inlier_fraction));
+  if (object_min_pixels < 1)
+    return Status::Error("RefinementOptions.object_min_pixels must be >= 1, got " +
+                         std::to_string(object_min_pixels));
   if (object_min_lidar_points < 6)
-    return Status::Error("RefinementOptions.object_min_lidar_points must be >= 6, got " + std::to_string(object_min_lidar_points));
-  if (levels < 1 || levels > 8) return Status::Error("RefinementOptions.levels must be in [1, 8], got " + std::to_string(levels));
+    return Status::Error("RefinementOptions.object_min_lidar_points must be >= 6, got " +
+                         std::to_string(object_min_lidar_points));
+  if (levels < 1 || levels > 8)
+    return Status::Error("RefinementOptions.levels must be in [1, 8], got " +
+                         std::to_string(levels));
   if (finest_level < 0 || finest_level > 7)
-    return Status::Error("RefinementOptions.finest_level must be in [0, 7], got " + std::to_string(finest_level));
+    return Status::Error("RefinementOptions.finest_level must be in [0, 7], got " +
+                         std::to_string(finest_level));
   if (iterations.empty()) return Status::Error("RefinementOptions.iterations must not be empty");
   for (int it : iterations)
-    if (it < 0) return Status::Error("RefinementOptions.iterations must be >= 0, got " + std::to_string(it));
+    if (it < 0)
+      return Status::Error("RefinementOptions.iterations must be >= 0, got " + std::to_string(it));
   if (flow_selection_radius < 0 || flow_selection_radius > 32)
-    return Status::Error("RefinementOptions.flow_selection_radius must be in [0, 32], got " + std::to_string(flow_selection_radius));
-  if (max_linear_iterations < 1) return Status::Error("RefinementOptions.max_linear_iterations must be >= 1, got " + std::to_string(max_linear_iterations));
-  if (num_threads < 1) return Status::Error("RefinementOptions.num_threads must be >= 1, got " + std::to_string(num_threads));
+    return Status::Error("RefinementOptions.flow_selection_radius must be in [0, 32], got " +
+                         std::to_string(flow_selection_radius));
+  if (max_linear_iterations < 1)
+    return Status::Error("RefinementOptions.max_linear_iterations must be >= 1, got " +
+                         std::to_string(max_linear_iterations));
+  if (num_threads < 1)
+    return Status::Error("RefinementOptions.num_threads must be >= 1, got " +
+                         std::to_string(num_threads));
   return Status::Ok();
 }
 
 std::string Summary::BriefReport() const {
   std::ostringstream s;
   s << "refinement: " << levels.size() << " level(s), " << total_seconds << " s";
-  if (filled_invalid_init_pixels) s << ", " << filled_invalid_init_pixels << " invalid initial pixels filled";
+  if (filled_invalid_init_pixels)
+    s << ", " << filled_invalid_init_pixels << " invalid initial pixels filled";
   if (ego_motion_used) s << ", ego-motion inliers " << ego_motion_inliers;
   if (flow_kept_initial_pixels) s << ", initial flow kept at " << flow_kept_initial_pixels << " px";
   if (flow_rigid_pixels) s << ", rigid ego-motion flow taken at " << flow_rigid_pixels << " px";
   if (photometric_guard_used) s << ", photometric guard: the initial flow returned";
   s << "\n";
   if (scene_model_used) {
-    s << "  scene model: " << static_pixels << " static px, " << objects.size() << " rigid object(s) on " << object_pixels
-      << " px, " << free_pixels << " free px\n";
+    s << "  scene model: " << static_pixels << " static px, " << objects.size()
+      << " rigid object(s) on " << object_pixels << " px, " << free_pixels << " free px\n";
     for (const auto& obj : objects)
-      s << "    object " << obj.label << ": " << obj.pixels << " px, " << obj.motion.inliers << "/" << obj.correspondences
-        << (obj.from_lidar ? " LiDAR" : " pixel") << " inliers, displacement (" << obj.displacement_m.x() << ", "
-        << obj.displacement_m.y() << ", " << obj.displacement_m.z() << ") m\n";
+      s << "    object " << obj.label << ": " << obj.pixels << " px, " << obj.motion.inliers << "/"
+        << obj.correspondences << (obj.from_lidar ? " LiDAR" : " pixel")
+        << " inliers, displacement (" << obj.displacement_m.x() << ", " << obj.displacement_m.y()
+        << ", " << obj.displacement_m.z() << ") m\n";
   } else if (!scene_model_note.empty()) {
     s << "  " << scene_model_note << "\n";
   }
   for (const auto& l : levels)
-    s << "  level " << l.level << " " << l.width << "x" << l.height << ": " << l.residual_blocks << " residual blocks, "
-      << l.iterations << " iterations, cost " << l.initial_cost << " -> " << l.final_cost << ", " << l.seconds
-      << " s (" << l.termination << ")\n";
+    s << "  level " << l.level << " " << l.width << "x" << l.height << ": " << l.residual_blocks
+      << " residual blocks, " << l.iterations << " iterations, cost " << l.initial_cost << " -> "
+      << l.final_cost << ", " << l.seconds << " s (" << l.termination << ")\n";
   return s.str();
 }
 
@@ -582,13 +642,16 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     SceneFlow start = L.init.Clone();
     if (!correction.empty()) {
       const SceneFlow up = ResizeFlow(correction, L.w, L.h, cv::INTER_LINEAR);
-      start.u += up.u; start.v += up.v; start.d0 += up.d0; start.d1 += up.d1;
+      start.u += up.u;
+      start.v += up.v;
+      start.d0 += up.d0;
+      start.d1 += up.d1;
     }
     FlowToVector(start, &x);
     std::optional<RigidLevel> rl;
     if (scene) {
-      rl = RigidLevel{LabelsAtLevel(scene->labels, L.w, L.h), &scene->poses, LevelCamera(in.camera, L.sx, L.sy),
-                      o.solve_motions};
+      rl = RigidLevel{LabelsAtLevel(scene->labels, L.w, L.h), &scene->poses,
+                      LevelCamera(in.camera, L.sx, L.sy), o.solve_motions};
       InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
     }
     SceneFlow rigid_l;
@@ -598,7 +661,9 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
       static_l = ResizeTo(static_full, L.w, L.h, cv::INTER_NEAREST);
     }
     const int idx = nlev - 1 - l;
-    const int iters = l < std::min(o.finest_level, nlev - 1) ? 0 : o.iterations[std::min<size_t>(idx, o.iterations.size() - 1)];
+    const int iters = l < std::min(o.finest_level, nlev - 1)
+                          ? 0
+                          : o.iterations[std::min<size_t>(idx, o.iterations.size() - 1)];
     double limit = 0;
     if (o.time_budget_seconds > 0) {
       limit = o.time_budget_seconds - Seconds(t_start);
@@ -607,18 +672,21 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     LevelSummary ls;
     if (iters > 0) {
       const bool pull = sum.ego_motion_used && !scene;
-      ls = SolveLevel(L, o, pull ? &rigid_l : nullptr, pull ? &static_l : nullptr, rl ? &*rl : nullptr, iters, limit, x);
+      ls = SolveLevel(L, o, pull ? &rigid_l : nullptr, pull ? &static_l : nullptr,
+                      rl ? &*rl : nullptr, iters, limit, x);
       if (rl) InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
     } else {
       ls.width = L.w;
       ls.height = L.h;
-      ls.termination = l < std::min(o.finest_level, nlev - 1) ? "not solved (finer than finest_level): upsampled correction applied"
-                                          : "skipped (0 iterations)";
+      ls.termination = l < std::min(o.finest_level, nlev - 1)
+                           ? "not solved (finer than finest_level): upsampled correction applied"
+                           : "skipped (0 iterations)";
     }
     ls.level = l;
     sum.levels.push_back(ls);
     SceneFlow solved = VectorToFlow(x, L.w, L.h);
-    correction = SceneFlow{solved.u - L.init.u, solved.v - L.init.v, solved.d0 - L.init.d0, solved.d1 - L.init.d1};
+    correction = SceneFlow{solved.u - L.init.u, solved.v - L.init.v, solved.d0 - L.init.d0,
+                           solved.d1 - L.init.d1};
     if (l == 0) {
       FinishFinestLevel(L, in, o, scene, ego_motion, &solved, &sum);
       sum.total_seconds = Seconds(t_start);

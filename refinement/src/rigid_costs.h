@@ -16,7 +16,9 @@ namespace dlf::refinement::internal {
 
 inline double ScalarPart(double v) { return v; }
 template <typename T, int N>
-double ScalarPart(const ceres::Jet<T, N>& j) { return j.a; }
+double ScalarPart(const ceres::Jet<T, N>& j) {
+  return j.a;
+}
 
 /// Pinhole geometry of one pyramid level (intrinsics in level pixels, fb = fx * baseline).
 struct RigidCamera {
@@ -26,7 +28,8 @@ struct RigidCamera {
 /// The induced target (col, row) and depth at t+1 of pixel (c, r) with disparity d0 under
 /// `pose`. False when the point is behind (or at) the camera at t or t+1.
 template <typename T>
-bool RigidTarget(const RigidCamera& k, double c, double r, const T& d0, const T* pose, T* col, T* row, T* z1) {
+bool RigidTarget(const RigidCamera& k, double c, double r, const T& d0, const T* pose, T* col,
+                 T* row, T* z1) {
   if (!(ScalarPart(d0) > 1e-6)) return false;
   const T z = T(k.fb) / d0;
   const T p[3] = {T((c - k.cx) / k.fx) * z, T((r - k.cy) / k.fy) * z, z};

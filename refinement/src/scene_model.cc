@@ -13,7 +13,8 @@ namespace dlf::refinement::internal {
 
 Pose PoseFromMotion(const EgoMotion& m) {
   Pose p{};
-  ceres::RotationMatrixToAngleAxis(m.rotation.data(), p.data());  // Eigen is column-major, as Ceres expects
+  ceres::RotationMatrixToAngleAxis(m.rotation.data(),
+                                   p.data());  // Eigen is column-major, as Ceres expects
   for (int k = 0; k < 3; ++k) p[3 + k] = m.translation(k);
   return p;
 }
@@ -69,7 +70,9 @@ void FinalizeRigidPixels(const SceneFlow& init, SceneModel* m, SceneFlow* solved
     const EgoMotion fit = MotionFromPose(m->poses[obj.label]);
     const Eigen::Vector3d at_t1 = fit.rotation * obj.centroid_m + fit.translation;
     const Eigen::Vector3d ransac_t1 = obj.motion.rotation * obj.centroid_m + obj.motion.translation;
-    if (!(OwnDisplacement(ego, fit, obj.centroid_m).norm() <= 3.0) || !((at_t1 - ransac_t1).norm() <= 0.5)) continue;
+    if (!(OwnDisplacement(ego, fit, obj.centroid_m).norm() <= 3.0) ||
+        !((at_t1 - ransac_t1).norm() <= 0.5))
+      continue;
     relabel[obj.label] = static_cast<int>(kept.size()) + 1;
     poses.push_back(m->poses[obj.label]);
     obj.label = relabel[obj.label];
@@ -82,7 +85,8 @@ void FinalizeRigidPixels(const SceneFlow& init, SceneModel* m, SceneFlow* solved
       int& lab = m->labels.at<int>(r, c);
       if (lab < 0) continue;
       lab = relabel[lab];
-      const float u = solved->u.at<float>(r, c), v = solved->v.at<float>(r, c), d1 = solved->d1.at<float>(r, c);
+      const float u = solved->u.at<float>(r, c), v = solved->v.at<float>(r, c),
+                  d1 = solved->d1.at<float>(r, c);
       if (lab >= 0 && std::abs(u) <= w && std::abs(v) <= h && d1 > 0 && std::isfinite(d1)) continue;
       lab = -1;
       solved->u.at<float>(r, c) = init.u.at<float>(r, c);
@@ -104,11 +108,12 @@ struct MotionStereo {
   cv::Mat disparity, residual_px, sigma;
 };
 
-MotionStereo TriangulateFromFlow(const SceneFlow& flow, const EgoMotion& ego, const calib::CameraIntrinsics& cam,
-                                 double flow_sigma_px) {
+MotionStereo TriangulateFromFlow(const SceneFlow& flow, const EgoMotion& ego,
+                                 const calib::CameraIntrinsics& cam, double flow_sigma_px) {
   const int w = flow.width(), h = flow.height();
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  MotionStereo ms{cv::Mat(h, w, CV_32FC1, cv::Scalar(nan)), cv::Mat(h, w, CV_32FC1, cv::Scalar(nan)),
+  MotionStereo ms{cv::Mat(h, w, CV_32FC1, cv::Scalar(nan)),
+                  cv::Mat(h, w, CV_32FC1, cv::Scalar(nan)),
                   cv::Mat(h, w, CV_32FC1, cv::Scalar(nan))};
   const Eigen::Matrix3d& R = ego.rotation;
   const Eigen::Vector3d& t = ego.translation;
@@ -137,7 +142,8 @@ MotionStereo TriangulateFromFlow(const SceneFlow& flow, const EgoMotion& ego, co
       const double eps = 0.01;
       if (!project(a, z, &q) || !project(a, z / (1 + eps), &q2)) continue;
       const double d = fb / z;
-      const double rate = (q2 - q).norm() / (eps * d);  // pixels of target motion per pixel of disparity
+      const double rate =
+          (q2 - q).norm() / (eps * d);  // pixels of target motion per pixel of disparity
       ms.disparity.at<float>(r, c) = static_cast<float>(d);
       ms.residual_px.at<float>(r, c) = static_cast<float>(std::hypot(q.x() - c - u, q.y() - r - v));
       ms.sigma.at<float>(r, c) = static_cast<float>(flow_sigma_px / std::max(rate, 1e-6));
@@ -148,26 +154,31 @@ MotionStereo TriangulateFromFlow(const SceneFlow& flow, const EgoMotion& ego, co
 // The initial d0 fused with the motion stereo of the initial flow (inverse-variance weights;
 // the initial d0 is as certain as its LiDAR confidence says) and, per pixel, the disagreement
 // of the two in standard deviations (0 where motion stereo has no solution).
-void FuseDisparity(const Level& L, const MotionStereo& ms, const RefinementOptions& o, cv::Mat* fused, cv::Mat* zscore) {
+void FuseDisparity(const Level& L, const MotionStereo& ms, const RefinementOptions& o,
+                   cv::Mat* fused, cv::Mat* zscore) {
   *fused = L.init.d0.clone();
   *zscore = cv::Mat(L.h, L.w, CV_32FC1, cv::Scalar(0.0f));
   for (int r = 0; r < L.h; ++r)
     for (int c = 0; c < L.w; ++c) {
       const double dt = ms.disparity.at<float>(r, c), st = ms.sigma.at<float>(r, c);
-      if (!std::isfinite(dt) || !std::isfinite(st) || !(ms.residual_px.at<float>(r, c) < 3 * o.static_flow_px)) continue;
+      if (!std::isfinite(dt) || !std::isfinite(st) ||
+          !(ms.residual_px.at<float>(r, c) < 3 * o.static_flow_px))
+        continue;
       const double dl = L.init.d0.at<float>(r, c);
-      const double conf = L.has_d0 ? std::clamp(static_cast<double>(L.d0conf.at<float>(r, c)), 0.0, 1.0) : 0.5;
+      const double conf =
+          L.has_d0 ? std::clamp(static_cast<double>(L.d0conf.at<float>(r, c)), 0.0, 1.0) : 0.5;
       const double sl = std::min(0.5 / std::max(conf, 0.02), 0.5 * std::abs(dl) + 0.5);
       const double wl = 1 / (sl * sl), wt = 1 / (st * st);
       fused->at<float>(r, c) = static_cast<float>((wl * dl + wt * dt) / (wl + wt));
-      zscore->at<float>(r, c) = static_cast<float>(std::abs(dt - dl) / std::sqrt(sl * sl + st * st));
+      zscore->at<float>(r, c) =
+          static_cast<float>(std::abs(dt - dl) / std::sqrt(sl * sl + st * st));
     }
 }
 
 // Log-odds that each pixel is static under the camera motion, before smoothing; -10 where the
 // rigid flow (of the fused d0) does not exist (invalid d0, behind the camera at t+1).
-cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo& ms, const cv::Mat& zscore,
-                      const RefinementOptions& o) {
+cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo& ms,
+                      const cv::Mat& zscore, const RefinementOptions& o) {
   const int w = L.w, h = L.h;
   cv::Mat ru, rv;
   const cv::Mat bad = FiniteRigidFlow(rigid, &ru, &rv);
@@ -187,15 +198,18 @@ cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo
       // rigid flow; and the agreement of its depth with the LiDAR-based d0.
       double e = ms.residual_px.at<float>(r, c);
       if (!std::isfinite(e))
-        e = std::hypot(L.init.u.at<float>(r, c) - ru.at<float>(r, c), L.init.v.at<float>(r, c) - rv.at<float>(r, c));
+        e = std::hypot(L.init.u.at<float>(r, c) - ru.at<float>(r, c),
+                       L.init.v.at<float>(r, c) - rv.at<float>(r, c));
       e /= o.static_flow_px;
       const double z = zscore.at<float>(r, c);
-      double flow_ev = std::clamp(2.0 - 0.5 * e * e, -3.0, 2.0) + std::clamp(1.0 - 0.5 * z * z, -3.0, 1.0);
+      double flow_ev =
+          std::clamp(2.0 - 0.5 * e * e, -3.0, 2.0) + std::clamp(1.0 - 0.5 * z * z, -3.0, 1.0);
       const double tc = c + ru.at<float>(r, c), tr = r + rv.at<float>(r, c);
       const bool inside = tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1;
-      const double photo =
-          inside ? std::clamp((c_init.at<float>(r, c) - c_rigid.at<float>(r, c)) / o.static_photometric_scale, -3.0, 3.0)
-                 : 0.0;
+      const double photo = inside ? std::clamp((c_init.at<float>(r, c) - c_rigid.at<float>(r, c)) /
+                                                   o.static_photometric_scale,
+                                               -3.0, 3.0)
+                                  : 0.0;
       if (o.static_explained_scale > 0 && flow_ev < 0) {
         // The initial flow disagrees with the rigid flow. Where the rigid flow explains the
         // images better, the initial flow is the likelier to be wrong; where the rigid target
@@ -206,8 +220,10 @@ cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo
       l += flow_ev + photo;
       if (L.has_d1) {
         const double d1r = rigid.d1.at<float>(r, c);
-        const double ed = std::abs(d1s.at<float>(r, c) - d1r) / std::max(o.static_disparity_px, 0.05 * d1r);
-        l += std::clamp(static_cast<double>(c1s.at<float>(r, c)), 0.0, 1.0) * std::clamp(1.5 - 0.5 * ed * ed, -3.0, 1.5);
+        const double ed =
+            std::abs(d1s.at<float>(r, c) - d1r) / std::max(o.static_disparity_px, 0.05 * d1r);
+        l += std::clamp(static_cast<double>(c1s.at<float>(r, c)), 0.0, 1.0) *
+             std::clamp(1.5 - 0.5 * ed * ed, -3.0, 1.5);
       }
       lo.at<float>(r, c) = static_cast<float>(l);
     }
@@ -246,8 +262,8 @@ int DepthAwareComponents(const cv::Mat& mask, const cv::Mat& d0, cv::Mat* comp) 
 
 // Median of the flow disagreement between `flow` and the rigid flow of `motion` over
 // `pixels` (infinity when none is valid).
-double MedianFlowDisagreement(const std::vector<cv::Point>& pixels, const SceneFlow& flow, const EgoMotion& motion,
-                              const calib::CameraIntrinsics& cam) {
+double MedianFlowDisagreement(const std::vector<cv::Point>& pixels, const SceneFlow& flow,
+                              const EgoMotion& motion, const calib::CameraIntrinsics& cam) {
   std::vector<float> e;
   for (const cv::Point& p : pixels) {
     const float d = flow.d0.at<float>(p);
@@ -255,7 +271,8 @@ double MedianFlowDisagreement(const std::vector<cv::Point>& pixels, const SceneF
     const Eigen::Vector3d q = motion.rotation * cam.BackProject(p.x, p.y, d) + motion.translation;
     if (!(q.z() > 1e-3)) continue;
     const Eigen::Vector2d t = cam.Project(q);
-    e.push_back(static_cast<float>(std::hypot(t.x() - p.x - flow.u.at<float>(p), t.y() - p.y - flow.v.at<float>(p))));
+    e.push_back(static_cast<float>(
+        std::hypot(t.x() - p.x - flow.u.at<float>(p), t.y() - p.y - flow.v.at<float>(p))));
   }
   if (e.empty()) return std::numeric_limits<double>::infinity();
   std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
@@ -264,8 +281,9 @@ double MedianFlowDisagreement(const std::vector<cv::Point>& pixels, const SceneF
 
 }  // namespace
 
-SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDepth& lidar0, const EgoMotion& ego,
-                           const calib::CameraIntrinsics& cam, const RefinementOptions& o) {
+SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDepth& lidar0,
+                           const EgoMotion& ego, const calib::CameraIntrinsics& cam,
+                           const RefinementOptions& o) {
   const int w = L.w, h = L.h;
   SceneModel m;
   m.poses.push_back(PoseFromMotion(ego));
@@ -282,11 +300,13 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   }
   m.probability.create(h, w, CV_32FC1);
   for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) m.probability.at<float>(r, c) = 1.0f / (1.0f + std::exp(-lo.at<float>(r, c)));
+    for (int c = 0; c < w; ++c)
+      m.probability.at<float>(r, c) = 1.0f / (1.0f + std::exp(-lo.at<float>(r, c)));
 
   // Labels: static where P > 0.5; the moving rest, cleaned of specks, in depth-aware segments.
   cv::Mat moving = m.probability <= 0.5f;
-  cv::morphologyEx(moving, moving, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  cv::morphologyEx(moving, moving, cv::MORPH_OPEN,
+                   cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
   m.labels = cv::Mat(h, w, CV_32SC1, cv::Scalar(-1));
   m.labels.setTo(0, m.probability > 0.5f);
   if (!o.rigid_objects) return m;
@@ -318,11 +338,14 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
       corr.points.clear();
       const size_t step = std::max<size_t>(1, px.size() / 400);
       for (size_t k = 0; k < px.size(); k += step)
-        corr.points.push_back({static_cast<float>(px[k].x), static_cast<float>(px[k].y), L.init.d0.at<float>(px[k])});
+        corr.points.push_back(
+            {static_cast<float>(px[k].x), static_cast<float>(px[k].y), L.init.d0.at<float>(px[k])});
     }
     obj.correspondences = static_cast<int>(corr.points.size());
     auto fit = EstimateEgoMotionFromSceneFlow(corr, L.init, cam, eo);
-    if (!fit.ok() || fit->inliers < std::max(6.0, o.object_min_inlier_fraction * obj.correspondences)) continue;
+    if (!fit.ok() ||
+        fit->inliers < std::max(6.0, o.object_min_inlier_fraction * obj.correspondences))
+      continue;
     if (!(MedianFlowDisagreement(px, L.init, *fit, cam) < 2 * o.object_inlier_px)) continue;
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     int cnt = 0;

@@ -14,18 +14,21 @@
 
 namespace dlf::refinement::internal {
 
-using Pose = std::array<double, 6>;  ///< angle-axis (3), translation (3): camera_t1_from_camera_t of one label
+using Pose = std::array<double, 6>;  ///< angle-axis (3), translation (3): camera_t1_from_camera_t
+                                     ///< of one label
 
 Pose PoseFromMotion(const EgoMotion& m);
 EgoMotion MotionFromPose(const Pose& p);
 
 /// The motion of a camera-t point p that is at p1 (camera t+1) with the camera motion `ego`
 /// removed: ego^-1(p1) - p, camera-t coordinates.
-inline Eigen::Vector3d OwnDisplacementOfImage(const EgoMotion& ego, const Eigen::Vector3d& p, const Eigen::Vector3d& p1) {
+inline Eigen::Vector3d OwnDisplacementOfImage(const EgoMotion& ego, const Eigen::Vector3d& p,
+                                              const Eigen::Vector3d& p1) {
   return ego.rotation.transpose() * (p1 - ego.translation) - p;
 }
 /// The same for a point that moves with `motion` (camera_t1_from_object_t).
-inline Eigen::Vector3d OwnDisplacement(const EgoMotion& ego, const EgoMotion& motion, const Eigen::Vector3d& p) {
+inline Eigen::Vector3d OwnDisplacement(const EgoMotion& ego, const EgoMotion& motion,
+                                       const Eigen::Vector3d& p) {
   return OwnDisplacementOfImage(ego, p, motion.rotation * p + motion.translation);
 }
 
@@ -34,17 +37,19 @@ inline Eigen::Vector3d OwnDisplacement(const EgoMotion& ego, const EgoMotion& mo
 RigidCamera LevelCamera(const calib::CameraIntrinsics& cam, double sx, double sy);
 
 struct SceneModel {
-  cv::Mat probability;         ///< CV_32FC1 full resolution, P(static)
-  cv::Mat labels;              ///< CV_32SC1 full resolution: 0 static, k >= 1 object k, -1 free
-  cv::Mat d0;                  ///< CV_32FC1 full resolution: the initial d0 fused with motion stereo (the start of static pixels)
-  std::vector<Pose> poses;     ///< poses[label]: poses[0] the camera motion
+  cv::Mat probability;  ///< CV_32FC1 full resolution, P(static)
+  cv::Mat labels;       ///< CV_32SC1 full resolution: 0 static, k >= 1 object k, -1 free
+  cv::Mat d0;  ///< CV_32FC1 full resolution: the initial d0 fused with motion stereo (the start of
+               ///< static pixels)
+  std::vector<Pose> poses;            ///< poses[label]: poses[0] the camera motion
   std::vector<ObjectMotion> objects;  ///< objects[k - 1] of label k
 };
 
 /// The scene model of frame t from the full-resolution level (its initial estimate, images
 /// and densified t+1 LiDAR), the frame-t LiDAR points and the camera motion.
-SceneModel BuildSceneModel(const Level& full, const cv::Mat& image0, const SparseDepth& lidar0, const EgoMotion& ego,
-                           const calib::CameraIntrinsics& camera, const RefinementOptions& o);
+SceneModel BuildSceneModel(const Level& full, const cv::Mat& image0, const SparseDepth& lidar0,
+                           const EgoMotion& ego, const calib::CameraIntrinsics& camera,
+                           const RefinementOptions& o);
 
 /// After the finest level: objects whose solved motion is implausible (own speed above 3 m per
 /// frame, or the segment centroid's t+1 position moved by more than 0.5 m from the RANSAC

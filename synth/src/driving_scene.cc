@@ -21,7 +21,8 @@ void SetColour(float out[3], double r, double g, double b) {
 // A grey (or slightly tinted) colour of brightness in [lo, hi].
 void GreyColour(Pcg32& rng, double lo, double hi, double tint, float out[3]) {
   const double base = rng.Uniform(lo, hi);
-  for (int c = 0; c < 3; ++c) out[c] = static_cast<float>(std::clamp(base + rng.Uniform(-tint, tint), 0.0, 1.0));
+  for (int c = 0; c < 3; ++c)
+    out[c] = static_cast<float>(std::clamp(base + rng.Uniform(-tint, tint), 0.0, 1.0));
 }
 
 Material RoadMaterial(Pcg32& rng, const RoadMarkings& road) {
@@ -40,8 +41,8 @@ Material FacadeMaterial(Pcg32& rng) {
   Material m;
   m.kind = TexKind::kFacade;
   m.seed = rng.Next();
-  RandomColour(rng, m.c0);                    // wall
-  GreyColour(rng, 0.05, 0.25, 0.05, m.c1);    // glass
+  RandomColour(rng, m.c0);                  // wall
+  GreyColour(rng, 0.05, 0.25, 0.05, m.c1);  // glass
   m.window = {rng.Uniform(1.0, 3.0), rng.Uniform(2.6, 3.4), 0.0};
   m.freq = rng.Uniform(0.5, 2.0);
   m.detail = static_cast<float>(rng.Uniform(0.1, 0.25));
@@ -53,7 +54,8 @@ Material VegetationMaterial(Pcg32& rng) {
   m.kind = TexKind::kNoise;
   m.seed = rng.Next();
   const double g = rng.Uniform(0.25, 0.5);
-  SetColour(m.c0, g * rng.Uniform(0.3, 0.6), g * rng.Uniform(0.5, 0.8), g * rng.Uniform(0.15, 0.35));
+  SetColour(m.c0, g * rng.Uniform(0.3, 0.6), g * rng.Uniform(0.5, 0.8),
+            g * rng.Uniform(0.15, 0.35));
   SetColour(m.c1, g * rng.Uniform(0.8, 1.2), g * rng.Uniform(1.3, 1.8), g * rng.Uniform(0.4, 0.8));
   m.freq = rng.Uniform(2.0, 5.0);
   m.detail = static_cast<float>(rng.Uniform(0.2, 0.35));
@@ -83,7 +85,8 @@ M3 Heading(double rad, bool reverse) {
 }
 
 // Static scenery along one side (side = -1 left, +1 right) from x_edge outwards.
-void AddSideScenery(Pcg32& rng, const SceneOptions& o, Scene& s, int side, double x_edge, double z_far) {
+void AddSideScenery(Pcg32& rng, const SceneOptions& o, Scene& s, int side, double x_edge,
+                    double z_far) {
   const double h = o.camera_height;
   double z = rng.Uniform(-15.0, -5.0);
   while (z < z_far) {
@@ -111,26 +114,26 @@ void AddSideScenery(Pcg32& rng, const SceneOptions& o, Scene& s, int side, doubl
 }
 
 // Trees and poles on a pavement between x_in and x_out (absolute values) on one side.
-void AddPavementScenery(Pcg32& rng, const SceneOptions& o, Scene& s, int side, double x_in, double x_out,
-                        double z_far) {
+void AddPavementScenery(Pcg32& rng, const SceneOptions& o, Scene& s, int side, double x_in,
+                        double x_out, double z_far) {
   const double h = o.camera_height;
   const int trees = rng.UniformInt(0, 6), poles = rng.UniformInt(1, 5);
   for (int k = 0; k < trees; ++k) {
     const double x = side * rng.Uniform(x_in + 0.3, std::max(x_in + 0.4, x_out - 0.3));
     const double z = rng.Uniform(6.0, z_far);
     const double r = rng.Uniform(0.12, 0.25), hh = rng.Uniform(1.0, 2.0);
-    AddObject(s, ShapeKind::kCylinder, {r, hh, r}, At({x, h - hh, z}), Rigid{}, PlainMaterial(rng, 0.2, 0.35, 6.0),
-              0, "scenery", nullptr);
+    AddObject(s, ShapeKind::kCylinder, {r, hh, r}, At({x, h - hh, z}), Rigid{},
+              PlainMaterial(rng, 0.2, 0.35, 6.0), 0, "scenery", nullptr);
     const double crown = rng.Uniform(1.2, 2.5);
-    AddObject(s, ShapeKind::kSphere, {crown, crown, crown}, At({x, h - 2 * hh - 0.7 * crown, z}), Rigid{},
-              VegetationMaterial(rng), 0, "scenery", nullptr);
+    AddObject(s, ShapeKind::kSphere, {crown, crown, crown}, At({x, h - 2 * hh - 0.7 * crown, z}),
+              Rigid{}, VegetationMaterial(rng), 0, "scenery", nullptr);
   }
   for (int k = 0; k < poles; ++k) {
     const double x = side * (x_in + rng.Uniform(0.2, 0.6));
     const double z = rng.Uniform(6.0, z_far);
     const double r = rng.Uniform(0.05, 0.12), hh = rng.Uniform(1.5, 4.0);
-    AddObject(s, ShapeKind::kPole, {r, hh, r}, At({x, h - hh, z}), Rigid{}, PlainMaterial(rng, 0.3, 0.7, 4.0), 0,
-              "scenery", nullptr);
+    AddObject(s, ShapeKind::kPole, {r, hh, r}, At({x, h - hh, z}), Rigid{},
+              PlainMaterial(rng, 0.3, 0.7, 4.0), 0, "scenery", nullptr);
   }
 }
 
@@ -140,8 +143,8 @@ struct Slot {  // an occupied stretch of a lane
 
 // A z in [z_min, z_max] where a vehicle of half length hl at lane centre x does not overlap
 // any slot (2 m gaps); false after 20 tries.
-bool FindFreeZ(Pcg32& rng, const std::vector<Slot>& used, double x, double hl, double z_min, double z_max,
-               double* z) {
+bool FindFreeZ(Pcg32& rng, const std::vector<Slot>& used, double x, double hl, double z_min,
+               double z_max, double* z) {
   for (int attempt = 0; attempt < 20; ++attempt) {
     const double c = rng.Uniform(z_min, z_max);
     bool free = true;
@@ -163,7 +166,8 @@ V3 CarSize(Pcg32& rng, bool* van) {
 
 }  // namespace
 
-void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s, std::vector<ObjectInfo>* infos) {
+void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s,
+                         std::vector<ObjectInfo>* infos) {
   const DrivingOptions& d = o.driving;
   const double h = o.camera_height, lw = d.lane_width;
   const double z_far = s.wall[0].c - 2.0;  // scenery stops before the background wall
@@ -211,14 +215,15 @@ void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s, std::vecto
     if (!FindFreeZ(rng, used, x, he.z, z_min, z_traffic, &z)) continue;
     used.push_back({x, z - he.z, z + he.z});
     const double heading = rng.Uniform(-2.0, 2.0) * kDegToRad;  // off the road's direction
-    const double yaw_rate = rng.Uniform(-1.0, 1.0) * d.car_yaw_rate_max_deg * kDegToRad * d.motion_scale;
+    const double yaw_rate =
+        rng.Uniform(-1.0, 1.0) * d.car_yaw_rate_max_deg * kDegToRad * d.motion_scale;
     const V3 centre{x, h - he.y, z};
     Rigid motion;
     motion.R = YawRotation(yaw_rate);
     const double dir = oncoming ? -1.0 : 1.0;
     motion.t = centre - motion.R * centre + V3{dir * speed * heading, 0.0, dir * speed};
-    AddObject(s, ShapeKind::kBox, he, At(centre, Heading(heading, oncoming)), motion, RandomMaterial(rng, o, 2.0),
-              next_id++, van ? "van" : "car", infos);
+    AddObject(s, ShapeKind::kBox, he, At(centre, Heading(heading, oncoming)), motion,
+              RandomMaterial(rng, o, 2.0), next_id++, van ? "van" : "car", infos);
   }
   // Parked cars in the parking strips or at the road edges.
   const int parked = rng.UniformInt(d.parked_cars_min, d.parked_cars_max);
@@ -234,8 +239,8 @@ void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s, std::vecto
     if (!FindFreeZ(rng, used, x, he.z, 5.0 + he.z, z_traffic, &z)) continue;
     used.push_back({x, z - he.z, z + he.z});
     const double heading = rng.Uniform(-3.0, 3.0) * kDegToRad;
-    AddObject(s, ShapeKind::kBox, he, At({x, h - he.y, z}, Heading(heading, rng.Bernoulli(0.3))), Rigid{},
-              RandomMaterial(rng, o, 2.0), next_id++, "parked_car", infos);
+    AddObject(s, ShapeKind::kBox, he, At({x, h - he.y, z}, Heading(heading, rng.Bernoulli(0.3))),
+              Rigid{}, RandomMaterial(rng, o, 2.0), next_id++, "parked_car", infos);
   }
   // Pedestrians on the pavements.
   const int pedestrians = rng.UniformInt(d.pedestrians_min, d.pedestrians_max);
@@ -248,8 +253,8 @@ void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s, std::vecto
     const double walk = rng.Uniform(0.03, 0.2) * d.motion_scale * (rng.Bernoulli(0.5) ? 1.0 : -1.0);
     Rigid motion;
     motion.t = {rng.Uniform(-0.05, 0.05) * d.motion_scale, 0.0, walk};
-    AddObject(s, ShapeKind::kCylinder, {r, hh, r}, At({x, h - hh, z}), motion, RandomMaterial(rng, o, 1.0),
-              next_id++, "pedestrian", infos);
+    AddObject(s, ShapeKind::kCylinder, {r, hh, r}, At({x, h - hh, z}), motion,
+              RandomMaterial(rng, o, 1.0), next_id++, "pedestrian", infos);
   }
   // Cyclists at the right road edge, riding along.
   const int cyclists = rng.UniformInt(d.cyclists_min, d.cyclists_max);
@@ -261,8 +266,8 @@ void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s, std::vecto
     used.push_back({x, z - he.z, z + he.z});
     Rigid motion;
     motion.t = {0.0, 0.0, rng.Uniform(0.3, 0.8) * d.motion_scale};
-    AddObject(s, ShapeKind::kBox, he, At({x, h - he.y, z}), motion, RandomMaterial(rng, o, 1.0), next_id++,
-              "cyclist", infos);
+    AddObject(s, ShapeKind::kBox, he, At({x, h - he.y, z}), motion, RandomMaterial(rng, o, 1.0),
+              next_id++, "cyclist", infos);
   }
 }
 

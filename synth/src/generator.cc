@@ -19,16 +19,16 @@ using internal::kPi;
 using internal::LightPatch;
 using internal::M3;
 using internal::Material;
+using internal::Norm;
+using internal::Normalized;
 using internal::Object;
+using internal::Pcg32;
 using internal::Plane;
 using internal::RandomMaterial;
+using internal::Rigid;
 using internal::Scene;
 using internal::SmallRotation;
 using internal::TexKind;
-using internal::Norm;
-using internal::Normalized;
-using internal::Pcg32;
-using internal::Rigid;
 using internal::V3;
 
 namespace {
@@ -54,9 +54,12 @@ float ValueNoise(V3 p, uint32_t seed) {
   const float tz = Smooth(static_cast<float>(p.z - fz));
   using internal::Hash3;
   using internal::HashToUnit;
-  const float v000 = HashToUnit(Hash3(ix, iy, iz, seed)), v100 = HashToUnit(Hash3(ix + 1, iy, iz, seed));
-  const float v010 = HashToUnit(Hash3(ix, iy + 1, iz, seed)), v110 = HashToUnit(Hash3(ix + 1, iy + 1, iz, seed));
-  const float v001 = HashToUnit(Hash3(ix, iy, iz + 1, seed)), v101 = HashToUnit(Hash3(ix + 1, iy, iz + 1, seed));
+  const float v000 = HashToUnit(Hash3(ix, iy, iz, seed)),
+              v100 = HashToUnit(Hash3(ix + 1, iy, iz, seed));
+  const float v010 = HashToUnit(Hash3(ix, iy + 1, iz, seed)),
+              v110 = HashToUnit(Hash3(ix + 1, iy + 1, iz, seed));
+  const float v001 = HashToUnit(Hash3(ix, iy, iz + 1, seed)),
+              v101 = HashToUnit(Hash3(ix + 1, iy, iz + 1, seed));
   const float v011 = HashToUnit(Hash3(ix, iy + 1, iz + 1, seed));
   const float v111 = HashToUnit(Hash3(ix + 1, iy + 1, iz + 1, seed));
   const float a = Lerp(Lerp(v000, v100, tx), Lerp(v010, v110, tx), ty);
@@ -79,7 +82,8 @@ float Fbm(V3 p, double freq, int octaves, double fp, uint32_t seed) {
   for (int o = 0; o < octaves; ++o) {
     const float vis = Visibility(freq, fp);
     if (vis <= 0) break;
-    sum += amp * vis * ValueNoise(freq * p, seed + 0x632be5abU * static_cast<uint32_t>(o)) + amp * (1 - vis) * 0.5f;
+    sum += amp * vis * ValueNoise(freq * p, seed + 0x632be5abU * static_cast<uint32_t>(o)) +
+           amp * (1 - vis) * 0.5f;
     norm += amp;
     amp *= 0.5f;
     freq *= 2.0;
@@ -161,7 +165,8 @@ void EvalTexture(const Material& m, V3 p, double fp, float rgb[3]) {
     }
     case TexKind::kCheckers: {
       const double q = m.freq;
-      const int64_t s = static_cast<int64_t>(std::floor(p.x * q)) + static_cast<int64_t>(std::floor(p.y * q)) +
+      const int64_t s = static_cast<int64_t>(std::floor(p.x * q)) +
+                        static_cast<int64_t>(std::floor(p.y * q)) +
                         static_cast<int64_t>(std::floor(p.z * q));
       const float vis = Visibility(q * 0.5, fp);
       t = vis * static_cast<float>(s & 1) + (1 - vis) * 0.5f;
@@ -193,13 +198,13 @@ void EvalTexture(const Material& m, V3 p, double fp, float rgb[3]) {
   if (m.detail > 0) {
     // Fine fractal detail from 4x the pattern frequency, as far as the pixel footprint resolves.
     const double f = m.freq * 4.0 + 1.0;
-    if (Visibility(f, fp) > 0) detail = m.detail * (Fbm(p, f, 4, fp, m.seed ^ 0xa511e9b3U) - 0.5f) * 2.5f;
+    if (Visibility(f, fp) > 0)
+      detail = m.detail * (Fbm(p, f, 4, fp, m.seed ^ 0xa511e9b3U) - 0.5f) * 2.5f;
   }
   for (int c = 0; c < 3; ++c) rgb[c] = Lerp(c0[c], c1[c], t) * (1.0f + detail);
 }
 
 // ------------------------------------------------------------------------------ scene
-
 
 // Ray-primitive entry distance along the ray o + t d (t > 0), or +inf.
 double IntersectBox(V3 o, V3 d, V3 he) {
@@ -229,7 +234,8 @@ double IntersectSphere(V3 o, V3 d, double r) {
 
 double IntersectCylinder(V3 o, V3 d, double r, double hh) {
   double t0 = -kInf, t1 = kInf;
-  const double a = d.x * d.x + d.z * d.z, b = o.x * d.x + o.z * d.z, c = o.x * o.x + o.z * o.z - r * r;
+  const double a = d.x * d.x + d.z * d.z, b = o.x * d.x + o.z * d.z,
+               c = o.x * o.x + o.z * o.z - r * r;
   if (a == 0.0) {
     if (c > 0) return kInf;
   } else {
@@ -254,11 +260,14 @@ double IntersectCylinder(V3 o, V3 d, double r, double hh) {
 // Entry distance of the ray o + t d (object coordinates) into the object, or +inf.
 double IntersectLocal(const Object& ob, V3 o, V3 d) {
   switch (ob.kind) {
-    case ShapeKind::kSphere: return IntersectSphere(o, d, ob.he.x);
+    case ShapeKind::kSphere:
+      return IntersectSphere(o, d, ob.he.x);
     case ShapeKind::kBox:
-    case ShapeKind::kSlab: return IntersectBox(o, d, ob.he);
+    case ShapeKind::kSlab:
+      return IntersectBox(o, d, ob.he);
     case ShapeKind::kCylinder:
-    case ShapeKind::kPole: return IntersectCylinder(o, d, ob.he.x, ob.he.y);
+    case ShapeKind::kPole:
+      return IntersectCylinder(o, d, ob.he.x, ob.he.y);
   }
   return kInf;
 }
@@ -272,10 +281,12 @@ double IntersectObject(const Object& ob, int f, V3 dir) {
 
 V3 LocalNormal(const Object& ob, V3 p) {
   switch (ob.kind) {
-    case ShapeKind::kSphere: return Normalized(p);
+    case ShapeKind::kSphere:
+      return Normalized(p);
     case ShapeKind::kBox:
     case ShapeKind::kSlab: {
-      const double ax = std::abs(p.x) / ob.he.x, ay = std::abs(p.y) / ob.he.y, az = std::abs(p.z) / ob.he.z;
+      const double ax = std::abs(p.x) / ob.he.x, ay = std::abs(p.y) / ob.he.y,
+                   az = std::abs(p.z) / ob.he.z;
       if (ax >= ay && ax >= az) return {p.x < 0 ? -1.0 : 1.0, 0, 0};
       if (ay >= az) return {0, p.y < 0 ? -1.0 : 1.0, 0};
       return {0, 0, p.z < 0 ? -1.0 : 1.0};
@@ -312,7 +323,8 @@ Hit CastRay(const Scene& s, int f, double px, double py) {
     const double t = s.wall[f].c / dw;
     if (t > 0 && t < hit.z) hit = {t, kWall};
   }
-  int tx = static_cast<int>(std::floor((px + 0.5) / kTile)), ty = static_cast<int>(std::floor((py + 0.5) / kTile));
+  int tx = static_cast<int>(std::floor((px + 0.5) / kTile)),
+      ty = static_cast<int>(std::floor((py + 0.5) / kTile));
   tx = std::clamp(tx, 0, s.tiles_x - 1);
   ty = std::clamp(ty, 0, s.tiles_y - 1);
   const int tile = ty * s.tiles_x + tx;
@@ -352,7 +364,8 @@ Result<SparseDepth> RaycastLidar(const Scene& s, int f, const LidarOptions& o, u
   const V3 sensor{o.sensor_in_camera[0], o.sensor_in_camera[1], o.sensor_in_camera[2]};
   const double fb = s.cam.fx * s.cam.baseline;
   // Azimuths that can reach the image: its horizontal field of view plus 15 degrees.
-  const double half_fov = std::max(std::atan2(s.cam.cx + 0.5, s.cam.fx), std::atan2(s.w - 0.5 - s.cam.cx, s.cam.fx));
+  const double half_fov =
+      std::max(std::atan2(s.cam.cx + 0.5, s.cam.fx), std::atan2(s.w - 0.5 - s.cam.cx, s.cam.fx));
   const double az_max = half_fov + 15.0 * kDeg;
   auto fire = [&](double step_deg) {
     std::vector<float> zbuf(static_cast<size_t>(s.w) * s.h, std::numeric_limits<float>::infinity());
@@ -360,10 +373,12 @@ Result<SparseDepth> RaycastLidar(const Scene& s, int f, const LidarOptions& o, u
     const double step = step_deg * kDeg;
     const long n_az = static_cast<long>(std::floor(az_max / step));
     for (int ring = 0; ring < o.scan_lines; ++ring) {
-      const double el = (o.scan_lines > 1 ? o.scan_elevation_max_deg -
-                                                ring * (o.scan_elevation_max_deg - o.scan_elevation_min_deg) /
-                                                    (o.scan_lines - 1)
-                                          : o.scan_elevation_max_deg) * kDeg;
+      const double el =
+          (o.scan_lines > 1 ? o.scan_elevation_max_deg -
+                                  ring * (o.scan_elevation_max_deg - o.scan_elevation_min_deg) /
+                                      (o.scan_lines - 1)
+                            : o.scan_elevation_max_deg) *
+          kDeg;
       for (long k = -n_az; k <= n_az; ++k) {
         const double az = k * step;
         const V3 dir{std::cos(el) * std::sin(az), -std::sin(el), std::cos(el) * std::cos(az)};
@@ -371,7 +386,8 @@ Result<SparseDepth> RaycastLidar(const Scene& s, int f, const LidarOptions& o, u
         if (!(t < kInf) || t > o.max_range_m) continue;
         const V3 p = sensor + t * dir;
         if (!(p.z > 0.1)) continue;
-        const long x = std::lround(s.cam.fx * p.x / p.z + s.cam.cx), y = std::lround(s.cam.fy * p.y / p.z + s.cam.cy);
+        const long x = std::lround(s.cam.fx * p.x / p.z + s.cam.cx),
+                   y = std::lround(s.cam.fy * p.y / p.z + s.cam.cy);
         if (x < 0 || x >= s.w || y < 0 || y >= s.h) continue;
         const size_t i = static_cast<size_t>(y) * s.w + x;
         if (p.z < zbuf[i]) {
@@ -398,7 +414,8 @@ Result<SparseDepth> RaycastLidar(const Scene& s, int f, const LidarOptions& o, u
   };
   double step = 0.08;
   SparseDepth depth = fire(step);
-  for (int iter = 0; iter < 8 && depth.points.size() > static_cast<size_t>(o.num_points) * 103 / 100; ++iter) {
+  for (int iter = 0;
+       iter < 8 && depth.points.size() > static_cast<size_t>(o.num_points) * 103 / 100; ++iter) {
     step *= static_cast<double>(depth.points.size()) / o.num_points;
     depth = fire(step);
   }
@@ -508,7 +525,8 @@ void Shade(const Scene& s, int f, const Hit& hit, V3 dir, float rgb[3], V3* loca
   float shade = s.ambient + (1.0f - s.ambient) * static_cast<float>(ndl > 0 ? ndl : 0);
   for (const LightPatch& lp : s.patches) {
     const V3 q = p_world - lp.centre[f];
-    const double e = q.x * q.x * lp.inv_radii.x * lp.inv_radii.x + q.y * q.y * lp.inv_radii.y * lp.inv_radii.y +
+    const double e = q.x * q.x * lp.inv_radii.x * lp.inv_radii.x +
+                     q.y * q.y * lp.inv_radii.y * lp.inv_radii.y +
                      q.z * q.z * lp.inv_radii.z * lp.inv_radii.z;
     if (e < 1.0) shade *= 1.0f + (lp.factor - 1.0f) * Clamp01((1.0 - e) * 3.0);
   }
@@ -568,7 +586,8 @@ uint8_t ToByte(float v01, const Photometric& ph, int x, int y, int c, int frame)
   if (ph.noise > 0) {
     const uint32_t h = internal::Hash3(x, y, frame * 4 + c, ph.noise_seed);
     const uint32_t h2 = internal::Mix32(h ^ 0x68e31da4U);
-    const float s = static_cast<float>(h & 0xffffu) + static_cast<float>(h >> 16) + static_cast<float>(h2 & 0xffffu) +
+    const float s = static_cast<float>(h & 0xffffu) + static_cast<float>(h >> 16) +
+                    static_cast<float>(h2 & 0xffffu) +
                     static_cast<float>(h2 >> 16);  // 4 uniforms in [0, 65535]
     g += ph.noise * (s * (1.0f / 65536.0f) - 2.0f) * 1.7320508f;
   }
@@ -593,13 +612,15 @@ void ParallelRows(int rows, int threads, const Fn& fn) {
 
 Status CheckProbability(const char* name, double p) {
   if (!(p >= 0 && p <= 1))
-    return Status::Error(std::string("scene options: ") + name + " must be in [0, 1] (got " + std::to_string(p) + ")");
+    return Status::Error(std::string("scene options: ") + name + " must be in [0, 1] (got " +
+                         std::to_string(p) + ")");
   return Status::Ok();
 }
 Status CheckRange(const char* name, double lo, double hi, bool positive) {
   if (!std::isfinite(lo) || !std::isfinite(hi) || lo > hi || (positive ? lo <= 0 : lo < 0))
-    return Status::Error(std::string("scene options: ") + name + " needs finite " + (positive ? "0 < " : "0 <= ") +
-                         "min <= max (got " + std::to_string(lo) + ", " + std::to_string(hi) + ")");
+    return Status::Error(std::string("scene options: ") + name + " needs finite " +
+                         (positive ? "0 < " : "0 <= ") + "min <= max (got " + std::to_string(lo) +
+                         ", " + std::to_string(hi) + ")");
   return Status::Ok();
 }
 
@@ -607,11 +628,16 @@ Status CheckRange(const char* name, double lo, double hi, bool positive) {
 
 const char* ShapeKindName(ShapeKind kind) {
   switch (kind) {
-    case ShapeKind::kSphere: return "sphere";
-    case ShapeKind::kBox: return "box";
-    case ShapeKind::kCylinder: return "cylinder";
-    case ShapeKind::kSlab: return "slab";
-    case ShapeKind::kPole: return "pole";
+    case ShapeKind::kSphere:
+      return "sphere";
+    case ShapeKind::kBox:
+      return "box";
+    case ShapeKind::kCylinder:
+      return "cylinder";
+    case ShapeKind::kSlab:
+      return "slab";
+    case ShapeKind::kPole:
+      return "pole";
   }
   return "?";
 }
@@ -625,9 +651,12 @@ Result<SceneProfile> ParseSceneProfile(const std::string& name) {
 
 const char* SceneProfileName(SceneProfile profile) {
   switch (profile) {
-    case SceneProfile::kDriving: return "driving";
-    case SceneProfile::kEasy: return "easy";
-    case SceneProfile::kHard: return "hard";
+    case SceneProfile::kDriving:
+      return "driving";
+    case SceneProfile::kEasy:
+      return "easy";
+    case SceneProfile::kHard:
+      return "hard";
   }
   return "?";
 }
@@ -660,8 +689,9 @@ SceneOptions ProfileScene(SceneProfile profile) {
 Status DrivingOptions::Validate() const {
   auto count = [](const char* name, int lo, int hi, int max) -> Status {
     if (lo < 0 || hi < lo || hi > max)
-      return Status::Error(std::string("driving options: need 0 <= ") + name + "_min <= " + name + "_max <= " +
-                           std::to_string(max) + " (got " + std::to_string(lo) + ", " + std::to_string(hi) + ")");
+      return Status::Error(std::string("driving options: need 0 <= ") + name + "_min <= " + name +
+                           "_max <= " + std::to_string(max) + " (got " + std::to_string(lo) + ", " +
+                           std::to_string(hi) + ")");
     return Status::Ok();
   };
   DLF_RETURN_IF_ERROR(count("lanes", lanes_min, lanes_max, 6));
@@ -670,14 +700,16 @@ Status DrivingOptions::Validate() const {
   DLF_RETURN_IF_ERROR(count("parked_cars", parked_cars_min, parked_cars_max, 60));
   DLF_RETURN_IF_ERROR(count("pedestrians", pedestrians_min, pedestrians_max, 60));
   DLF_RETURN_IF_ERROR(count("cyclists", cyclists_min, cyclists_max, 60));
-  if (!(lane_width >= 2 && lane_width <= 6)) return Status::Error("driving options: lane_width must be in [2, 6] m");
+  if (!(lane_width >= 2 && lane_width <= 6))
+    return Status::Error("driving options: lane_width must be in [2, 6] m");
   if (!(car_speed_min >= 0 && car_speed_max >= car_speed_min && car_speed_max <= 5))
     return Status::Error("driving options: need 0 <= car_speed_min <= car_speed_max <= 5 m/frame");
   if (!(oncoming_probability >= 0 && oncoming_probability <= 1))
     return Status::Error("driving options: oncoming_probability must be in [0, 1]");
   if (!(car_yaw_rate_max_deg >= 0 && car_yaw_rate_max_deg <= 20))
     return Status::Error("driving options: car_yaw_rate_max_deg must be in [0, 20]");
-  if (!(motion_scale > 0 && motion_scale <= 1)) return Status::Error("driving options: motion_scale must be in (0, 1]");
+  if (!(motion_scale > 0 && motion_scale <= 1))
+    return Status::Error("driving options: motion_scale must be in (0, 1]");
   return Status::Ok();
 }
 
@@ -685,28 +717,33 @@ Status SceneOptions::Validate() const {
   if (layout == SceneLayout::kDriving) {
     DLF_RETURN_IF_ERROR(driving.Validate());
     if (background_distance_min < 40)
-      return Status::Error("scene options: the driving layout needs background_distance_min >= 40 m (got " +
-                           std::to_string(background_distance_min) + ")");
+      return Status::Error(
+          "scene options: the driving layout needs background_distance_min >= 40 m (got " +
+          std::to_string(background_distance_min) + ")");
   }
   if (width < 16 || height < 16 || width > 8192 || height > 8192)
-    return Status::Error("scene options: width and height must be in [16, 8192] (got " + std::to_string(width) +
-                         " x " + std::to_string(height) + ")");
+    return Status::Error("scene options: width and height must be in [16, 8192] (got " +
+                         std::to_string(width) + " x " + std::to_string(height) + ")");
   if (!kitti_intrinsics) DLF_RETURN_IF_ERROR(camera.Validate().WithContext("scene options"));
   if (!std::isfinite(camera_height) || camera_height <= 0)
     return Status::Error("scene options: camera_height must be finite and > 0");
-  DLF_RETURN_IF_ERROR(CheckRange("background_distance", background_distance_min, background_distance_max, true));
+  DLF_RETURN_IF_ERROR(
+      CheckRange("background_distance", background_distance_min, background_distance_max, true));
   DLF_RETURN_IF_ERROR(CheckRange("ego_forward", ego_forward_min, ego_forward_max, false));
   DLF_RETURN_IF_ERROR(CheckRange("object_depth", object_depth_min, object_depth_max, true));
   if (layout == SceneLayout::kFlyingObjects && object_depth_max >= background_distance_min)
     return Status::Error("scene options: object_depth_max must be below background_distance_min");
-  for (double v : {ego_lateral_max, ego_vertical_max, ego_yaw_max_deg, ego_pitch_roll_max_deg, object_translation_max,
-                   object_rotation_max_deg, large_translation_max})
+  for (double v : {ego_lateral_max, ego_vertical_max, ego_yaw_max_deg, ego_pitch_roll_max_deg,
+                   object_translation_max, object_rotation_max_deg, large_translation_max})
     if (!std::isfinite(v) || v < 0)
-      return Status::Error("scene options: motion bounds must be finite and >= 0 (got " + std::to_string(v) + ")");
+      return Status::Error("scene options: motion bounds must be finite and >= 0 (got " +
+                           std::to_string(v) + ")");
   if (ego_yaw_max_deg > 45 || ego_pitch_roll_max_deg > 45 || object_rotation_max_deg > 90)
-    return Status::Error("scene options: rotation bounds too large (ego <= 45 deg, objects <= 90 deg)");
+    return Status::Error(
+        "scene options: rotation bounds too large (ego <= 45 deg, objects <= 90 deg)");
   if (ego_forward_max >= background_distance_min * 0.5)
-    return Status::Error("scene options: ego_forward_max must be below half the background distance");
+    return Status::Error(
+        "scene options: ego_forward_max must be below half the background distance");
   if (min_objects < 0 || max_objects < min_objects || max_objects > 255)
     return Status::Error("scene options: need 0 <= min_objects <= max_objects <= 255 (got " +
                          std::to_string(min_objects) + ", " + std::to_string(max_objects) + ")");
@@ -715,20 +752,25 @@ Status SceneOptions::Validate() const {
   DLF_RETURN_IF_ERROR(CheckProbability("large_motion_probability", large_motion_probability));
   DLF_RETURN_IF_ERROR(CheckProbability("static_object_probability", static_object_probability));
   DLF_RETURN_IF_ERROR(CheckProbability("low_texture_probability", low_texture_probability));
-  DLF_RETURN_IF_ERROR(CheckProbability("repeated_pattern_probability", repeated_pattern_probability));
+  DLF_RETURN_IF_ERROR(
+      CheckProbability("repeated_pattern_probability", repeated_pattern_probability));
   DLF_RETURN_IF_ERROR(CheckProbability("thin_structure_probability", thin_structure_probability));
   DLF_RETURN_IF_ERROR(CheckProbability("specular_probability", specular_probability));
   if (low_texture_probability + repeated_pattern_probability > 1)
-    return Status::Error("scene options: low_texture_probability + repeated_pattern_probability must be <= 1");
+    return Status::Error(
+        "scene options: low_texture_probability + repeated_pattern_probability must be <= 1");
   return Status::Ok();
 }
 
 Status PhotometricOptions::Validate() const {
   if (!(change_probability >= 0 && change_probability <= 1))
     return Status::Error("photometric options: change_probability must be in [0, 1]");
-  if (!(gain_max >= 0 && gain_max < 1)) return Status::Error("photometric options: gain_max must be in [0, 1)");
-  if (!(gamma_max >= 0 && gamma_max < 1)) return Status::Error("photometric options: gamma_max must be in [0, 1)");
-  if (!(bias_max >= 0 && bias_max <= 255)) return Status::Error("photometric options: bias_max must be in [0, 255]");
+  if (!(gain_max >= 0 && gain_max < 1))
+    return Status::Error("photometric options: gain_max must be in [0, 1)");
+  if (!(gamma_max >= 0 && gamma_max < 1))
+    return Status::Error("photometric options: gamma_max must be in [0, 1)");
+  if (!(bias_max >= 0 && bias_max <= 255))
+    return Status::Error("photometric options: bias_max must be in [0, 255]");
   if (!(noise_sigma >= 0 && noise_sigma <= 64))
     return Status::Error("photometric options: noise_sigma must be in [0, 64]");
   return Status::Ok();
@@ -738,7 +780,8 @@ Status GeneratorOptions::Validate() const {
   DLF_RETURN_IF_ERROR(scene.Validate());
   DLF_RETURN_IF_ERROR(photometric.Validate());
   DLF_RETURN_IF_ERROR(lidar.Validate());
-  if (num_threads < 0 || num_threads > 256) return Status::Error("generator options: num_threads must be in [0, 256]");
+  if (num_threads < 0 || num_threads > 256)
+    return Status::Error("generator options: num_threads must be in [0, 256]");
   return Status::Ok();
 }
 
@@ -801,7 +844,8 @@ Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& opti
       const double gamma = rng.Uniform(1 - po.gamma_max, 1 + po.gamma_max);
       ph1.use_gamma = gamma != 1.0;
       for (int i = 0; i <= 1024; ++i)
-        ph1.gamma_lut[i] = i == 0 ? 0.0f : static_cast<float>(Exp2Portable(gamma * Log2Portable(i / 1024.0)));
+        ph1.gamma_lut[i] =
+            i == 0 ? 0.0f : static_cast<float>(Exp2Portable(gamma * Log2Portable(i / 1024.0)));
     }
   }
 
@@ -878,11 +922,13 @@ Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& opti
   });
 
   const bool raycast = options.lidar.pattern == LidarOptions::Pattern::kRaycast;
-  auto l0 = raycast ? RaycastLidar(s, 0, options.lidar, internal::Mix64(seed) ^ 0x11ULL)
-                    : SimulateLidar(out.gt.d0, s.cam, options.lidar, internal::Mix64(seed) ^ 0x11ULL);
+  auto l0 = raycast
+                ? RaycastLidar(s, 0, options.lidar, internal::Mix64(seed) ^ 0x11ULL)
+                : SimulateLidar(out.gt.d0, s.cam, options.lidar, internal::Mix64(seed) ^ 0x11ULL);
   if (!l0.ok()) return l0.status();
   auto l1 = raycast ? RaycastLidar(s, 1, options.lidar, internal::Mix64(seed) ^ 0x22ULL)
-                    : SimulateLidar(out.disparity1, s.cam, options.lidar, internal::Mix64(seed) ^ 0x22ULL);
+                    : SimulateLidar(out.disparity1, s.cam, options.lidar,
+                                    internal::Mix64(seed) ^ 0x22ULL);
   if (!l1.ok()) return l1.status();
   out.lidar0 = std::move(l0).value();
   out.lidar1 = std::move(l1).value();

@@ -16,7 +16,8 @@ bool ValidDisparity(float d) { return std::isfinite(d) && d > 0; }
 Status CheckDense(const cv::Mat& dense, const char* fn) {
   if (dense.empty()) return Status::Error(std::string(fn) + ": the dense disparity is empty");
   if (dense.type() != CV_32FC1)
-    return Status::Error(std::string(fn) + ": the dense disparity must be CV_32FC1 (float), got type " +
+    return Status::Error(std::string(fn) +
+                         ": the dense disparity must be CV_32FC1 (float), got type " +
                          std::to_string(dense.type()));
   return Status::Ok();
 }
@@ -80,11 +81,14 @@ Result<SparseDepth> SampleBernoulli(const cv::Mat& dense_disparity, size_t n, ui
 }
 
 Status ScanLineOptions::Validate() const {
-  if (rings < 1) return Status::Error("ScanLineOptions: rings must be >= 1 (got " + std::to_string(rings) + ")");
+  if (rings < 1)
+    return Status::Error("ScanLineOptions: rings must be >= 1 (got " + std::to_string(rings) + ")");
   if (!std::isfinite(elevation_max_deg) || !std::isfinite(elevation_min_deg) ||
-      !(elevation_min_deg < elevation_max_deg) || elevation_max_deg >= 90 || elevation_min_deg <= -90)
-    return Status::Error("ScanLineOptions: need -90 < elevation_min_deg < elevation_max_deg < 90 (got " +
-                         std::to_string(elevation_min_deg) + ", " + std::to_string(elevation_max_deg) + ")");
+      !(elevation_min_deg < elevation_max_deg) || elevation_max_deg >= 90 ||
+      elevation_min_deg <= -90)
+    return Status::Error(
+        "ScanLineOptions: need -90 < elevation_min_deg < elevation_max_deg < 90 (got " +
+        std::to_string(elevation_min_deg) + ", " + std::to_string(elevation_max_deg) + ")");
   if (!std::isfinite(azimuth_step_deg) || !(azimuth_step_deg > 0) || azimuth_step_deg > 360)
     return Status::Error("ScanLineOptions: azimuth_step_deg must be in (0, 360] (got " +
                          std::to_string(azimuth_step_deg) + ")");
@@ -146,7 +150,8 @@ Result<SparseDepth> SampleScanLines(const cv::Mat& dense_disparity, const Camera
   std::vector<const Best*> chosen;
   for (const Best& b : cells)
     if (b.cell_set) chosen.push_back(&b);
-  std::sort(chosen.begin(), chosen.end(), [](const Best* a, const Best* b) { return a->pixel < b->pixel; });
+  std::sort(chosen.begin(), chosen.end(),
+            [](const Best* a, const Best* b) { return a->pixel < b->pixel; });
   SparseDepth s;
   s.width = w;
   s.height = dense_disparity.rows;
@@ -155,7 +160,8 @@ Result<SparseDepth> SampleScanLines(const cv::Mat& dense_disparity, const Camera
     LidarPoint lp;
     lp.x = static_cast<float>(b->pixel % w);
     lp.y = static_cast<float>(b->pixel / w);
-    lp.d = dense_disparity.at<float>(static_cast<int>(b->pixel / w), static_cast<int>(b->pixel % w));
+    lp.d =
+        dense_disparity.at<float>(static_cast<int>(b->pixel / w), static_cast<int>(b->pixel % w));
     lp.X = static_cast<float>(b->p.x());
     lp.Y = static_cast<float>(b->p.y());
     lp.Z = static_cast<float>(b->p.z());

@@ -22,14 +22,22 @@ double MaxOf(V3 v) { return std::max(v.x, std::max(v.y, v.z)); }
 
 const char* TexName(TexKind k) {
   switch (k) {
-    case TexKind::kNoise: return "noise";
-    case TexKind::kStripes: return "stripes";
-    case TexKind::kCheckers: return "checkers";
-    case TexKind::kGradient: return "gradient";
-    case TexKind::kPatches: return "patches";
-    case TexKind::kFlat: return "flat";
-    case TexKind::kRoad: return "road";
-    case TexKind::kFacade: return "facade";
+    case TexKind::kNoise:
+      return "noise";
+    case TexKind::kStripes:
+      return "stripes";
+    case TexKind::kCheckers:
+      return "checkers";
+    case TexKind::kGradient:
+      return "gradient";
+    case TexKind::kPatches:
+      return "patches";
+    case TexKind::kFlat:
+      return "flat";
+    case TexKind::kRoad:
+      return "road";
+    case TexKind::kFacade:
+      return "facade";
   }
   return "?";
 }
@@ -86,12 +94,13 @@ Material RandomMaterial(Pcg32& rng, const SceneOptions& o, double size) {
 
 double BoundingRadius(ShapeKind kind, V3 he) {
   if (kind == ShapeKind::kSphere) return he.x;
-  if (kind == ShapeKind::kCylinder || kind == ShapeKind::kPole) return std::sqrt(he.x * he.x + he.y * he.y);
+  if (kind == ShapeKind::kCylinder || kind == ShapeKind::kPole)
+    return std::sqrt(he.x * he.x + he.y * he.y);
   return Norm(he);
 }
 
-void AddObject(Scene& s, ShapeKind kind, V3 he, const Rigid& c0_from_obj, const Rigid& motion, const Material& mat,
-               int id, const char* category, std::vector<ObjectInfo>* infos) {
+void AddObject(Scene& s, ShapeKind kind, V3 he, const Rigid& c0_from_obj, const Rigid& motion,
+               const Material& mat, int id, const char* category, std::vector<ObjectInfo>* infos) {
   Object ob;
   ob.id = id;
   ob.kind = kind;
@@ -123,9 +132,10 @@ void AddObject(Scene& s, ShapeKind kind, V3 he, const Rigid& c0_from_obj, const 
 void BuildCameraAndPlanes(Pcg32& rng, const SceneOptions& o, Scene& s) {
   // Ego-motion: camera_t_from_camera_t1 = [R_c | t_c].
   Rigid c0_from_c1;
-  c0_from_c1.R = SmallRotation(rng, o.ego_pitch_roll_max_deg * kDegToRad, o.ego_yaw_max_deg * kDegToRad,
-                               o.ego_pitch_roll_max_deg * kDegToRad);
-  const double lateral = rng.Uniform(-1, 1) * o.ego_lateral_max, vertical = rng.Uniform(-1, 1) * o.ego_vertical_max;
+  c0_from_c1.R = SmallRotation(rng, o.ego_pitch_roll_max_deg * kDegToRad,
+                               o.ego_yaw_max_deg * kDegToRad, o.ego_pitch_roll_max_deg * kDegToRad);
+  const double lateral = rng.Uniform(-1, 1) * o.ego_lateral_max,
+               vertical = rng.Uniform(-1, 1) * o.ego_vertical_max;
   double forward = rng.Uniform(o.ego_forward_min, o.ego_forward_max);
   if (o.ego_forward_skewed) {
     // b = mean of four uniforms on [0, 1] (bell-shaped), then b^1.5: median 0.35, 1 % above 0.75.
@@ -142,7 +152,8 @@ void BuildCameraAndPlanes(Pcg32& rng, const SceneOptions& o, Scene& s) {
   s.wall[1] = TransformPlane(s.wall[0], s.c1_from_c0);
 
   s.ground_mat = RandomMaterial(rng, o, 2.0);
-  s.ground_mat.kind = rng.Bernoulli(o.repeated_pattern_probability) ? TexKind::kStripes : TexKind::kNoise;
+  s.ground_mat.kind =
+      rng.Bernoulli(o.repeated_pattern_probability) ? TexKind::kStripes : TexKind::kNoise;
   s.ground_mat.dir = {1, 0, 0};  // stripes across x: lane-marking-like lines along the road
   s.ground_mat.freq = rng.Uniform(0.3, 1.5);
   s.ground_mat.specular = 0;
@@ -156,7 +167,8 @@ void BuildCameraAndPlanes(Pcg32& rng, const SceneOptions& o, Scene& s) {
   s.ambient = static_cast<float>(rng.Uniform(0.3, 0.5));
 }
 
-void BuildFlyingObjects(Pcg32& rng, const SceneOptions& o, Scene& s, std::vector<ObjectInfo>* infos) {
+void BuildFlyingObjects(Pcg32& rng, const SceneOptions& o, Scene& s,
+                        std::vector<ObjectInfo>* infos) {
   const int n_objects = rng.UniformInt(o.min_objects, o.max_objects);
   for (int k = 0; k < n_objects; ++k) {
     ShapeKind kind;
@@ -202,7 +214,8 @@ void BuildFlyingObjects(Pcg32& rng, const SceneOptions& o, Scene& s, std::vector
     const double z = o.object_depth_min + (o.object_depth_max - o.object_depth_min) * u * u;
     const double px = rng.Uniform(-0.1, 1.1) * o.width, py = rng.Uniform(0.0, 1.0) * o.height;
     V3 centre{(px - s.cam.cx) * z / s.cam.fx, (py - s.cam.cy) * z / s.cam.fy, z};
-    const bool upright = kind == ShapeKind::kPole || (kind == ShapeKind::kCylinder && rng.Bernoulli(0.5));
+    const bool upright =
+        kind == ShapeKind::kPole || (kind == ShapeKind::kCylinder && rng.Bernoulli(0.5));
     M3 rot = upright ? SmallRotation(rng, 0.2, 2 * kPi, 0.2)
                      : FromQuaternion(rng.Normal(), rng.Normal(), rng.Normal(), rng.Normal());
     if (upright || rng.Bernoulli(0.4)) centre.y = o.camera_height - (upright ? he.y : bound * 0.6);
@@ -217,10 +230,12 @@ void BuildFlyingObjects(Pcg32& rng, const SceneOptions& o, Scene& s, std::vector
     for (int attempt = 0;; ++attempt) {
       motion = Rigid{};  // world -> world, p' = Rm (p - c) + c + tm
       if (!is_static && attempt < 8) {
-        const double tmax = (large ? o.large_translation_max : o.object_translation_max) / (1 + attempt);
+        const double tmax =
+            (large ? o.large_translation_max : o.object_translation_max) / (1 + attempt);
         const double rmax = o.object_rotation_max_deg * kDegToRad;
         const M3 rm = SmallRotation(rng, rmax, rmax, rmax);
-        const V3 tm{rng.Uniform(-1, 1) * tmax, rng.Uniform(-1, 1) * tmax * 0.3, rng.Uniform(-1, 1) * tmax};
+        const V3 tm{rng.Uniform(-1, 1) * tmax, rng.Uniform(-1, 1) * tmax * 0.3,
+                    rng.Uniform(-1, 1) * tmax};
         motion.R = rm;
         motion.t = centre - rm * centre + tm;
       }
@@ -242,8 +257,10 @@ void AddLightPatches(Pcg32& rng, const SceneOptions& o, Scene& s) {
                (rng.Uniform(0.4, 1.0) * o.height - s.cam.cy) * z / s.cam.fy, z};
     p.centre[0] = c;
     p.centre[1] = c + V3{rng.Uniform(-1, 1), rng.Uniform(-0.2, 0.2), rng.Uniform(-1, 1)};
-    p.inv_radii = {1.0 / rng.Uniform(0.5, 3.0), 1.0 / rng.Uniform(0.5, 3.0), 1.0 / rng.Uniform(0.5, 3.0)};
-    p.factor = static_cast<float>(rng.Bernoulli(0.6) ? rng.Uniform(0.35, 0.7) : rng.Uniform(1.3, 1.8));
+    p.inv_radii = {1.0 / rng.Uniform(0.5, 3.0), 1.0 / rng.Uniform(0.5, 3.0),
+                   1.0 / rng.Uniform(0.5, 3.0)};
+    p.factor =
+        static_cast<float>(rng.Bernoulli(0.6) ? rng.Uniform(0.35, 0.7) : rng.Uniform(1.3, 1.8));
     s.patches.push_back(p);
   }
 }

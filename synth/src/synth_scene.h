@@ -33,9 +33,9 @@ struct RoadMarkings {
 struct Material {
   TexKind kind = TexKind::kNoise;
   float c0[3] = {0.5f, 0.5f, 0.5f}, c1[3] = {0.5f, 0.5f, 0.5f};
-  double freq = 1.0;       // cycles per metre of the main pattern
-  V3 dir{1, 0, 0};         // stripe / gradient direction (unit), local frame
-  double extent = 1.0;     // gradient half-length (m)
+  double freq = 1.0;    // cycles per metre of the main pattern
+  V3 dir{1, 0, 0};      // stripe / gradient direction (unit), local frame
+  double extent = 1.0;  // gradient half-length (m)
   uint32_t seed = 0;
   float detail = 0.15f;    // amplitude of the fine noise layer
   float specular = 0.0f;   // strength of the specular highlight (0 = matte)
@@ -45,14 +45,14 @@ struct Material {
 };
 
 struct Object {
-  int id = 0;                  // value in obj_map: 0 = static scenery (background), else 1..255
+  int id = 0;  // value in obj_map: 0 = static scenery (background), else 1..255
   ShapeKind kind = ShapeKind::kSphere;
   V3 he;                       // half extents (see ObjectInfo)
   double bound = 1;            // bounding-sphere radius
   Rigid frame_from_object[2];  // camera_t / camera_t1 from object
   Rigid object_from_frame[2];
-  M3 world_R[2];               // rotation world (= camera t) from object at t / t+1
-  double zmin[2] = {0, 0};     // nearest possible depth in each frame
+  M3 world_R[2];            // rotation world (= camera t) from object at t / t+1
+  double zmin[2] = {0, 0};  // nearest possible depth in each frame
   int rect[2][4] = {{0, 0, 0, 0}, {0, 0, 0, 0}};  // tile rect x0, y0, x1, y1 (inclusive)
   Material mat;
 };
@@ -96,17 +96,19 @@ double BoundingRadius(ShapeKind kind, V3 he);
 /// Appends an object: pose camera_t_from_object at t, `motion` (world -> world, the camera-t
 /// frame) from t to t+1, so camera_t1_from_object = c1_from_c0 * motion * c0_from_obj. With
 /// id > 0 and `infos` set, also appends its ObjectInfo (infos->size() must be id - 1).
-void AddObject(Scene& s, ShapeKind kind, V3 he, const Rigid& c0_from_obj, const Rigid& motion, const Material& mat,
-               int id, const char* category, std::vector<ObjectInfo>* infos);
+void AddObject(Scene& s, ShapeKind kind, V3 he, const Rigid& c0_from_obj, const Rigid& motion,
+               const Material& mat, int id, const char* category, std::vector<ObjectInfo>* infos);
 
 /// Ego-motion, ground plane, wall and light of `o` (the common part of both layouts), drawn
 /// from `rng` in a fixed order.
 void BuildCameraAndPlanes(Pcg32& rng, const SceneOptions& o, Scene& s);
 /// The objects of the kFlyingObjects layout, ids 1..K.
-void BuildFlyingObjects(Pcg32& rng, const SceneOptions& o, Scene& s, std::vector<ObjectInfo>* infos);
+void BuildFlyingObjects(Pcg32& rng, const SceneOptions& o, Scene& s,
+                        std::vector<ObjectInfo>* infos);
 /// Shadow / highlight patches of `o` from `rng`.
 void AddLightPatches(Pcg32& rng, const SceneOptions& o, Scene& s);
 /// Road, scenery and traffic of the kDriving layout (driving_scene.cc).
-void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s, std::vector<ObjectInfo>* infos);
+void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s,
+                         std::vector<ObjectInfo>* infos);
 
 }  // namespace dlf::synth::internal

@@ -20,8 +20,9 @@ bool Complete(const std::string& out, const std::string& id) {
 TEST(DlfBatchTest, ShardsResumeAndTable) {
   const std::string dir = MakeDataset("dlf_batch", 3);
   const std::string data = dir + "/data", out = dir + "/out";
-  const std::string flags = "--root " + data + " --out " + out + " " + FastFlags(dir) +
-                            " --methods conventional,network --pfm=false --ply=false --pictures=false --panel=false";
+  const std::string flags =
+      "--root " + data + " --out " + out + " " + FastFlags(dir) +
+      " --methods conventional,network --pfm=false --ply=false --pictures=false --panel=false";
   // Shard 0 of 2 takes positions 0 and 2.
   ToolRun r = RunTool("dlf-batch", flags + " --shard 0 --num-shards 2", dir);
   ASSERT_EQ(r.rc, 0) << r.err;
@@ -82,7 +83,9 @@ TEST(DlfBatchTest, ShardsResumeAndTable) {
 
   r = RunTool("dlf-batch", flags + " --evaluate_only", dir);
   EXPECT_EQ(r.rc, 0) << r.err;
-  r = RunTool("dlf-batch", "--root " + data + " --out " + dir + "/fresh --methods conventional --evaluate_only", dir);
+  r = RunTool("dlf-batch",
+              "--root " + data + " --out " + dir + "/fresh --methods conventional --evaluate_only",
+              dir);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("incomplete"), std::string::npos) << r.err;
   r = RunTool("dlf-batch", flags + " --shard 2 --num_shards 2", dir);
@@ -93,14 +96,19 @@ TEST(DlfBatchTest, ShardsResumeAndTable) {
 TEST(DlfBatchTest, KeepGoingSkipsABadFrame) {
   const std::string dir = MakeDataset("dlf_batch_bad", 3, 500);
   const std::string data = dir + "/data", out = dir + "/out";
-  ASSERT_TRUE(WriteKittiDisparity(data + "/lidar_0/000001_10.png", cv::Mat(96, 320, CV_32FC1, cv::Scalar(kInvalid))).ok());
-  const std::string flags = "--root " + data + " --out " + out + " " + FastFlags(dir) +
-                            " --methods conventional --pfm=false --ply=false --pictures=false --panel=false";
+  ASSERT_TRUE(WriteKittiDisparity(data + "/lidar_0/000001_10.png",
+                                  cv::Mat(96, 320, CV_32FC1, cv::Scalar(kInvalid)))
+                  .ok());
+  const std::string flags =
+      "--root " + data + " --out " + out + " " + FastFlags(dir) +
+      " --methods conventional --pfm=false --ply=false --pictures=false --panel=false";
   ToolRun r = RunTool("dlf-batch", flags, dir);  // stops at the bad frame
   EXPECT_EQ(r.rc, 1);
   // The message names the file by its full path (a root-relative one was ambiguous).
-  EXPECT_NE(r.err.find("dlf-batch: error: frame 000001: " + data + "/lidar_0/000001_10.png: empty LiDAR"),
-            std::string::npos) << r.err;
+  EXPECT_NE(
+      r.err.find("dlf-batch: error: frame 000001: " + data + "/lidar_0/000001_10.png: empty LiDAR"),
+      std::string::npos)
+      << r.err;
   EXPECT_TRUE(Complete(out, "000000") || fs::is_regular_file(out + "/summary/000000.json"));
   EXPECT_FALSE(fs::exists(out + "/summary/000001.json"));
   EXPECT_FALSE(fs::exists(out + "/summary/000002.json"));

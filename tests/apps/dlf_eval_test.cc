@@ -24,7 +24,9 @@ std::string Binary() { return testing::BinDir() + "/dlf-eval"; }
 using testing::ReadText;
 using EvalRun = testing::ToolRun;
 
-EvalRun RunEval(const std::string& args, const std::string& dir) { return testing::RunTool("dlf-eval", args, dir); }
+EvalRun RunEval(const std::string& args, const std::string& dir) {
+  return testing::RunTool("dlf-eval", args, dir);
+}
 
 void Mk(const std::string& d) { fs::create_directories(d); }
 
@@ -71,8 +73,8 @@ Gt DenseEstimate(const Gt& g) {
   return e;
 }
 
-void WriteEst(const std::string& root, const std::string& id, const Gt& e, bool d0 = true, bool d1 = true,
-              bool fl = true) {
+void WriteEst(const std::string& root, const std::string& id, const Gt& e, bool d0 = true,
+              bool d1 = true, bool fl = true) {
   if (d0) {
     Mk(root + "/disp_0");
     ASSERT_TRUE(WriteKittiDisparity(root + "/disp_0/" + id + "_10.png", e.d0).ok());
@@ -103,7 +105,9 @@ class DlfEvalTest : public ::testing::Test {
 TEST_F(DlfEvalTest, EstimateEqualToGroundTruthHasNoOutliers) {
   WriteEst(est_, "000000", DenseEstimate(FrameGt(true)));
   WriteEst(est_, "000001", DenseEstimate(FrameGt(false)));
-  const EvalRun r = RunEval("--gt " + gt_ + " --est " + est_ + " --json " + dir_ + "/m.json --csv " + dir_ + "/m.csv", dir_);
+  const EvalRun r = RunEval(
+      "--gt " + gt_ + " --est " + est_ + " --json " + dir_ + "/m.json --csv " + dir_ + "/m.csv",
+      dir_);
   ASSERT_EQ(r.rc, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(ReadText(dir_ + "/m.json"));
   for (const char* k : {"D1", "D2", "Fl", "SF", "SF_EPE", "Fl_EPE"}) {
@@ -120,16 +124,16 @@ TEST_F(DlfEvalTest, EstimateEqualToGroundTruthHasNoOutliers) {
 
 TEST_F(DlfEvalTest, HandPlacedErrorsGiveExactPercentages) {
   Gt a = DenseEstimate(FrameGt(true));
-  a.d0.at<float>(5, 5) += 4;   // D1 outlier (4 px, 13 %)
-  a.d0.at<float>(5, 6) += 4;   // D1 outlier
-  a.d0.at<float>(5, 7) += 4;   // D1 outlier
-  a.d0.at<float>(0, 3) += 4;   // D1 outlier; row 0 has no flow GT -> not in SF
-  a.d0.at<float>(4, 0) += 4;   // column 0 has no d0 GT -> not counted
-  a.d1.at<float>(2, 2) += 3;   // exactly 3 px: not an outlier
+  a.d0.at<float>(5, 5) += 4;     // D1 outlier (4 px, 13 %)
+  a.d0.at<float>(5, 6) += 4;     // D1 outlier
+  a.d0.at<float>(5, 7) += 4;     // D1 outlier
+  a.d0.at<float>(0, 3) += 4;     // D1 outlier; row 0 has no flow GT -> not in SF
+  a.d0.at<float>(4, 0) += 4;     // column 0 has no d0 GT -> not counted
+  a.d1.at<float>(2, 2) += 3;     // exactly 3 px: not an outlier
   a.d1.at<float>(3, 3) += 3.5f;  // D2 outlier (12.5 %)
-  a.v.at<float>(5, 5) = 4;     // Fl outlier (4 px on |10|: 40 %)
-  a.v.at<float>(7, 17) = 4;    // Fl outlier, foreground
-  a.u.at<float>(8, 8) = 13;    // exactly 3 px: not an outlier
+  a.v.at<float>(5, 5) = 4;       // Fl outlier (4 px on |10|: 40 %)
+  a.v.at<float>(7, 17) = 4;      // Fl outlier, foreground
+  a.u.at<float>(8, 8) = 13;      // exactly 3 px: not an outlier
   WriteEst(est_, "000000", a);
   WriteEst(est_, "000001", DenseEstimate(FrameGt(false)));
   const EvalRun r = RunEval("--gt " + gt_ + " --est " + est_ + " --json " + dir_ + "/m.json", dir_);
@@ -207,7 +211,8 @@ TEST(DlfEvalRealTest, KittiDisparityWithPerturbedPixels) {
   const std::string dir = testing::MakeTempDir("dlf_eval_real");
   Mk(dir + "/gt/disp_occ_0");
   Mk(dir + "/est/disp_0");
-  fs::copy_file(shared_dir + "/kitti-2015-disparity/disp_occ_0_000046_10.png", dir + "/gt/disp_occ_0/000046_10.png");
+  fs::copy_file(shared_dir + "/kitti-2015-disparity/disp_occ_0_000046_10.png",
+                dir + "/gt/disp_occ_0/000046_10.png");
   Result<cv::Mat> gt = ReadKittiDisparity(dir + "/gt/disp_occ_0/000046_10.png");
   ASSERT_TRUE(gt.ok()) << gt.message();
   // Estimate: GT + 4 px where (row + col) % 7 == 0 (4 px is > 5 % of every d < 80: all outliers);
@@ -233,10 +238,11 @@ TEST(DlfEvalRealTest, KittiDisparityWithPerturbedPixels) {
     }
   ASSERT_EQ(valid, 55068);
   ASSERT_TRUE(WriteKittiDisparity(dir + "/est/disp_0/000046_10.png", est).ok());
-  const EvalRun r = RunEval("--gt " + dir + "/gt --est " + dir + "/est --json " + dir + "/m.json", dir);
+  const EvalRun r =
+      RunEval("--gt " + dir + "/gt --est " + dir + "/est --json " + dir + "/m.json", dir);
   ASSERT_EQ(r.rc, 0) << r.err;
-  std::printf("%s+4 px: %d pixels, +3.25 px: %d outliers (d < 65) and %d not (d >= 65)\n", r.out.c_str(), plus4,
-              plus325_out, plus325_in);
+  std::printf("%s+4 px: %d pixels, +3.25 px: %d outliers (d < 65) and %d not (d >= 65)\n",
+              r.out.c_str(), plus4, plus325_out, plus325_in);
   const nlohmann::json j = nlohmann::json::parse(ReadText(dir + "/m.json"));
   EXPECT_DOUBLE_EQ(j["D1"].get<double>(), 100.0 * (plus4 + plus325_out) / 55068);
   EXPECT_EQ(j["occ"]["D1"]["all"]["outliers"].get<int>(), plus4 + plus325_out);

@@ -16,10 +16,13 @@ TEST(DlfInferTest, UsesTheDefaultModelWithoutWeights) {
   ToolRun r = RunTool("dlf-infer", "--root " + dir + "/data --out " + dir + "/a --threads 1", dir);
   unsetenv("DLF_MODEL");
   ASSERT_EQ(r.rc, 0) << r.err;
-  EXPECT_EQ(nlohmann::json::parse(ReadText(dir + "/a/timing.json"))["weights"].get<std::string>(), demo);
+  EXPECT_EQ(nlohmann::json::parse(ReadText(dir + "/a/timing.json"))["weights"].get<std::string>(),
+            demo);
   EXPECT_TRUE(fs::exists(dir + "/a/flow/000000_10.png"));
   // An explicit --weights wins; a missing file is an error naming it.
-  r = RunTool("dlf-infer", "--root " + dir + "/data --out " + dir + "/b --weights " + dir + "/none.safetensors", dir);
+  r = RunTool("dlf-infer",
+              "--root " + dir + "/data --out " + dir + "/b --weights " + dir + "/none.safetensors",
+              dir);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find(dir + "/none.safetensors"), std::string::npos) << r.err;
 }

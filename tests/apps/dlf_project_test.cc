@@ -26,7 +26,9 @@ std::string Binary() { return testing::BinDir() + "/dlf-project"; }
 using testing::ReadText;
 using testing::ToolRun;
 
-ToolRun RunTool(const std::string& args, const std::string& dir) { return testing::RunTool("dlf-project", args, dir); }
+ToolRun RunTool(const std::string& args, const std::string& dir) {
+  return testing::RunTool("dlf-project", args, dir);
+}
 
 class DlfProjectTest : public ::testing::Test {
  protected:
@@ -44,22 +46,25 @@ class DlfProjectTest : public ::testing::Test {
     t.topRightCorner<3, 1>() << 0, -0.08, -0.27;
     ASSERT_TRUE(calib::WriteKittiCalibration(dir_ + "/cam.txt", dir_ + "/velo.txt", cam, t).ok());
     const std::vector<VelodynePoint> scan = {
-        {10.27f, -1.0f, -0.42f, 0.f},   // camera (1, 0.34, 10): pixel (24, 16.36), d = 40 * 0.5 / 10 = 2
-        {20.27f, -2.0f, -0.76f, 0.f},   // camera (2, 0.68, 20): same pixel, farther (d = 1): hidden
-        {5.27f, 0.5f, 0.42f, 0.f},      // camera (-0.5, -0.5, 5): pixel (16, 11), d = 4
-        {-5.0f, 0.0f, 0.0f, 0.f},       // behind the camera
-        {10.27f, -30.0f, 0.0f, 0.f}};   // camera x = 30 at Z = 10: column 140, outside
+        {10.27f, -1.0f, -0.42f,
+         0.f},  // camera (1, 0.34, 10): pixel (24, 16.36), d = 40 * 0.5 / 10 = 2
+        {20.27f, -2.0f, -0.76f, 0.f},  // camera (2, 0.68, 20): same pixel, farther (d = 1): hidden
+        {5.27f, 0.5f, 0.42f, 0.f},     // camera (-0.5, -0.5, 5): pixel (16, 11), d = 4
+        {-5.0f, 0.0f, 0.0f, 0.f},      // behind the camera
+        {10.27f, -30.0f, 0.0f, 0.f}};  // camera x = 30 at Z = 10: column 140, outside
     ASSERT_TRUE(WriteVelodyneBin(dir_ + "/scan.bin", scan).ok());
-    ASSERT_TRUE(WriteRgbImage(dir_ + "/image.png", cv::Mat(30, 40, CV_8UC3, cv::Scalar(90, 90, 90))).ok());
+    ASSERT_TRUE(
+        WriteRgbImage(dir_ + "/image.png", cv::Mat(30, 40, CV_8UC3, cv::Scalar(90, 90, 90))).ok());
   }
   std::string dir_;
 };
 
 TEST_F(DlfProjectTest, WritesHandComputedDisparities) {
-  const ToolRun r = RunTool("--velodyne " + dir_ + "/scan.bin --calib_cam_to_cam " + dir_ + "/cam.txt" +
-                            " --calib_velo_to_cam " + dir_ + "/velo.txt --image " + dir_ + "/image.png" +
-                            " --out_disparity " + dir_ + "/disp.png --out_overlay " + dir_ + "/overlay.png",
-                        dir_);
+  const ToolRun r =
+      RunTool("--velodyne " + dir_ + "/scan.bin --calib_cam_to_cam " + dir_ + "/cam.txt" +
+                  " --calib_velo_to_cam " + dir_ + "/velo.txt --image " + dir_ + "/image.png" +
+                  " --out_disparity " + dir_ + "/disp.png --out_overlay " + dir_ + "/overlay.png",
+              dir_);
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.out.find("5 points: 2 kept, 1 behind"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("1 occluded"), std::string::npos) << r.out;
@@ -85,19 +90,21 @@ TEST_F(DlfProjectTest, WritesHandComputedDisparities) {
 
 TEST_F(DlfProjectTest, ErrorsAreOneLineAndWriteNothing) {
   const std::string out = dir_ + "/never.png";
-  ToolRun r = RunTool("--velodyne " + dir_ + "/missing.bin --calib_cam_to_cam " + dir_ + "/cam.txt" +
-                      " --calib_velo_to_cam " + dir_ + "/velo.txt --width 40 --height 30 --out_disparity " + out,
-                  dir_);
+  ToolRun r = RunTool("--velodyne " + dir_ + "/missing.bin --calib_cam_to_cam " + dir_ +
+                          "/cam.txt" + " --calib_velo_to_cam " + dir_ +
+                          "/velo.txt --width 40 --height 30 --out_disparity " + out,
+                      dir_);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("missing.bin"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   // The two-file calibration given as a single file: no P2 key.
-  r = RunTool("--velodyne " + dir_ + "/scan.bin --calib " + dir_ + "/cam.txt --width 40 --height 30 --out_disparity " +
-                  out,
+  r = RunTool("--velodyne " + dir_ + "/scan.bin --calib " + dir_ +
+                  "/cam.txt --width 40 --height 30 --out_disparity " + out,
               dir_);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("missing key 'P2'"), std::string::npos) << r.err;
-  r = RunTool("--velodyne " + dir_ + "/scan.bin --calib " + dir_ + "/cam.txt --out_overlay " + out, dir_);
+  r = RunTool("--velodyne " + dir_ + "/scan.bin --calib " + dir_ + "/cam.txt --out_overlay " + out,
+              dir_);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("--image"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(out));

@@ -20,7 +20,8 @@ class DlfRunTest : public ::testing::Test {
   static std::string data() { return *dir_ + "/data"; }
   // Expects a failed run: exit 1, exactly one line "dlf-run: error: ..." containing `needle`,
   // and no file under `out`.
-  static void ExpectError(const std::string& args, const std::string& needle, const std::string& out) {
+  static void ExpectError(const std::string& args, const std::string& needle,
+                          const std::string& out) {
     const ToolRun r = RunTool("dlf-run", args + " --out " + out, dir());
     EXPECT_EQ(r.rc, 1) << args;
     EXPECT_EQ(r.err.rfind("dlf-run: error: ", 0), 0u) << r.err;
@@ -34,14 +35,16 @@ std::string* DlfRunTest::dir_ = nullptr;
 
 TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
   const std::string out = dir() + "/out_all";
-  const ToolRun r = RunTool("dlf-run", "--root " + data() + " --out " + out + " " + FastFlags(dir()) + " --ply_stride 2", dir());
+  const ToolRun r = RunTool(
+      "dlf-run", "--root " + data() + " --out " + out + " " + FastFlags(dir()) + " --ply_stride 2",
+      dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   for (const char* m : {"network", "network_refined", "conventional", "conventional_refined"}) {
     const std::string d = out + "/" + m;
     for (const char* f : {"/flow/000000_10.png", "/disp_0/000000_10.png", "/disp_1/000000_10.png",
-                          "/pfm/000000_flow.pfm", "/pfm/000000_disp_0.pfm", "/pfm/000000_disp_1.pfm",
-                          "/vis/000000_flow.png", "/vis/000000_disp_0.png", "/vis/000000_sf_error.png",
-                          "/ply/000000.ply"})
+                          "/pfm/000000_flow.pfm", "/pfm/000000_disp_0.pfm",
+                          "/pfm/000000_disp_1.pfm", "/vis/000000_flow.png",
+                          "/vis/000000_disp_0.png", "/vis/000000_sf_error.png", "/ply/000000.ply"})
       EXPECT_TRUE(fs::is_regular_file(d + f)) << d + f;
     EXPECT_FALSE(fs::exists(d + "/flo")) << "no .flo unless --flo";
     auto d0 = ReadKittiDisparity(d + "/disp_0/000000_10.png");
@@ -57,14 +60,19 @@ TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
   EXPECT_TRUE(ply->has_motion && ply->has_colour);
   // Summary: stage times, refinement summaries (one level, as asked), per-method metrics.
   const auto j = nlohmann::json::parse(ReadText(out + "/summary/000000.json"));
-  for (const char* k : {"network", "conventional", "densify_anchors", "network_refined", "conventional_refined", "total"})
+  for (const char* k : {"network", "conventional", "densify_anchors", "network_refined",
+                        "conventional_refined", "total"})
     EXPECT_TRUE(j["stage_seconds"].contains(k)) << k;
   EXPECT_EQ(j["methods"]["network_refined"]["refinement"]["levels"].size(), 1u);
-  EXPECT_EQ(j["methods"]["network_refined"]["refinement"]["levels"][0]["iterations"].get<int>() <= 2, true);
+  EXPECT_EQ(
+      j["methods"]["network_refined"]["refinement"]["levels"][0]["iterations"].get<int>() <= 2,
+      true);
   EXPECT_EQ(j["lidar_points"][0].get<int>(), 1500);
   EXPECT_EQ(j["model"], dir() + "/demo.safetensors");
   // Provenance: the model file's SHA-256 (as sha256sum prints it), the version, the options.
-  ASSERT_EQ(std::system(("sha256sum " + dir() + "/demo.safetensors > " + dir() + "/sha256.txt").c_str()), 0);
+  ASSERT_EQ(
+      std::system(("sha256sum " + dir() + "/demo.safetensors > " + dir() + "/sha256.txt").c_str()),
+      0);
   EXPECT_EQ(j["model_sha256"].get<std::string>(), ReadText(dir() + "/sha256.txt").substr(0, 64));
   const ToolRun version = RunTool("dlf-run", "--version", dir());
   EXPECT_NE(version.out.find(j["version"].get<std::string>()), std::string::npos) << version.out;
@@ -75,7 +83,8 @@ TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
   EXPECT_LT(j["methods"]["conventional"]["metrics"]["D1"].get<double>(), 20.0);
   // The table: one row per method, also printed.
   const std::string md = ReadText(out + "/metrics.md");
-  for (const char* row : {"| network |", "| network + refined |", "| conventional |", "| conventional + refined |"}) {
+  for (const char* row :
+       {"| network |", "| network + refined |", "| conventional |", "| conventional + refined |"}) {
     EXPECT_NE(md.find(row), std::string::npos) << row;
     EXPECT_NE(r.out.find(row), std::string::npos) << row;
   }
@@ -86,9 +95,11 @@ TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
 
 TEST_F(DlfRunTest, FloOnRequestHoldsTheKittiFlow) {
   const std::string out = dir() + "/out_flo";
-  const ToolRun r = RunTool("dlf-run", "--root " + data() + " --out " + out + " " + FastFlags(dir()) +
-                                           " --methods conventional --flo --pfm=false --ply=false --pictures=false",
-                            dir());
+  const ToolRun r =
+      RunTool("dlf-run",
+              "--root " + data() + " --out " + out + " " + FastFlags(dir()) +
+                  " --methods conventional --flo --pfm=false --ply=false --pictures=false",
+              dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   // The .flo holds the estimate in float; the KITTI PNG the same to 1/64 px.
   auto flo = ReadFlo(out + "/conventional/flo/000000_10.flo");
@@ -109,15 +120,18 @@ TEST_F(DlfRunTest, FloOnRequestHoldsTheKittiFlow) {
 
 TEST_F(DlfRunTest, ExplicitFilesGiveTheDatasetResult) {
   const std::string ds_out = dir() + "/out_ds", ex_out = dir() + "/out_explicit";
-  const std::string fast = FastFlags(dir()) + " --methods conventional --pfm=false --ply=false --pictures=false";
+  const std::string fast =
+      FastFlags(dir()) + " --methods conventional --pfm=false --ply=false --pictures=false";
   ASSERT_EQ(RunTool("dlf-run", "--root " + data() + " --out " + ds_out + " " + fast, dir()).rc, 0);
   const std::string d = data();
-  const ToolRun r = RunTool("dlf-run", "--image0 " + d + "/image_2/000000_10.png --image1 " + d +
-                                           "/image_2/000000_11.png --lidar0 " + d + "/lidar_0/000000_10.png --lidar1 " +
-                                           d + "/lidar_1/000000_10.png --calib_cam_to_cam " + d +
-                                           "/calib_cam_to_cam/000000.txt --calib_velo_to_cam " + d +
-                                           "/calib_velo_to_cam/000000.txt --id 000123 --out " + ex_out + " " + fast,
-                            dir());
+  const ToolRun r =
+      RunTool("dlf-run",
+              "--image0 " + d + "/image_2/000000_10.png --image1 " + d +
+                  "/image_2/000000_11.png --lidar0 " + d + "/lidar_0/000000_10.png --lidar1 " + d +
+                  "/lidar_1/000000_10.png --calib_cam_to_cam " + d +
+                  "/calib_cam_to_cam/000000.txt --calib_velo_to_cam " + d +
+                  "/calib_velo_to_cam/000000.txt --id 000123 --out " + ex_out + " " + fast,
+              dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   auto a = ReadKittiDisparity(ds_out + "/conventional/disp_0/000000_10.png");
   auto b = ReadKittiDisparity(ex_out + "/conventional/disp_0/000123_10.png");
@@ -132,8 +146,9 @@ TEST_F(DlfRunTest, VelodyneScansWithCalibration) {
   fs::remove_all(root + "/lidar_0");
   fs::remove_all(root + "/lidar_1");
   const std::string out = dir() + "/out_velo";
-  const ToolRun r = RunTool("dlf-run", "--root " + root + " --out " + out + " " + FastFlags(dir()) +
-                                           " --methods conventional --ply=false",
+  const ToolRun r = RunTool("dlf-run",
+                            "--root " + root + " --out " + out + " " + FastFlags(dir()) +
+                                " --methods conventional --ply=false",
                             dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto j = nlohmann::json::parse(ReadText(out + "/summary/000000.json"));
@@ -158,11 +173,14 @@ TEST_F(DlfRunTest, KittiRawDriveGivesTheVelodyneDatasetResult) {
   fs::copy_file(root + "/image_2/000000_11.png", drive + "/image_02/data/0000000001.png");
   fs::copy_file(root + "/velodyne/000000_10.bin", drive + "/velodyne_points/data/0000000000.bin");
   fs::copy_file(root + "/velodyne/000000_11.bin", drive + "/velodyne_points/data/0000000001.bin");
-  const std::string fast = FastFlags(dir()) + " --methods conventional,conventional_refined --pfm=false --ply=false";
+  const std::string fast =
+      FastFlags(dir()) + " --methods conventional,conventional_refined --pfm=false --ply=false";
   const std::string ds_out = dir() + "/out_velo_ds", raw_out = dir() + "/out_raw";
-  ToolRun r = RunTool("dlf-run", "--root " + root + " --frames 000000 --out " + ds_out + " " + fast, dir());
+  ToolRun r =
+      RunTool("dlf-run", "--root " + root + " --frames 000000 --out " + ds_out + " " + fast, dir());
   ASSERT_EQ(r.rc, 0) << r.err;
-  r = RunTool("dlf-run", "--kitti_raw " + drive + " --frames 0-0 --out " + raw_out + " " + fast, dir());
+  r = RunTool("dlf-run", "--kitti_raw " + drive + " --frames 0-0 --out " + raw_out + " " + fast,
+              dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   for (const char* m : {"conventional", "conventional_refined"})
     for (const char* sub : {"disp_0", "disp_1", "flow"}) {
@@ -173,7 +191,8 @@ TEST_F(DlfRunTest, KittiRawDriveGivesTheVelodyneDatasetResult) {
     }
   // A drive whose last image has no scan is refused before anything is written.
   fs::copy_file(root + "/image_2/000000_11.png", drive + "/image_02/data/0000000002.png");
-  r = RunTool("dlf-run", "--kitti_raw " + drive + " --out " + dir() + "/out_raw_bad " + fast, dir());
+  r = RunTool("dlf-run", "--kitti_raw " + drive + " --out " + dir() + "/out_raw_bad " + fast,
+              dir());
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("0000000002.bin"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir() + "/out_raw_bad"));
@@ -182,24 +201,30 @@ TEST_F(DlfRunTest, KittiRawDriveGivesTheVelodyneDatasetResult) {
 TEST_F(DlfRunTest, BadInputIsOneLineAndWritesNothing) {
   const std::string conv = FastFlags(dir()) + " --methods conventional";
   ExpectError("--root " + dir() + "/nope " + conv, dir() + "/nope", dir() + "/e_root");
-  ExpectError("--image0 " + data() + "/image_2/000000_10.png --image1 " + dir() + "/missing.png --lidar0 " + data() +
-                  "/lidar_0/000000_10.png --lidar1 " + data() + "/lidar_1/000000_10.png " + conv,
+  ExpectError("--image0 " + data() + "/image_2/000000_10.png --image1 " + dir() +
+                  "/missing.png --lidar0 " + data() + "/lidar_0/000000_10.png --lidar1 " + data() +
+                  "/lidar_1/000000_10.png " + conv,
               "missing.png", dir() + "/e_missing");
   ExpectError("--root " + data() + " --frames 000009 " + conv, "000009", dir() + "/e_frame");
   ExpectError("--root " + data() + " --methods netwerk", "netwerk", dir() + "/e_methods");
-  ExpectError("--root " + data() + " " + FastFlags(dir()) + " --methods network --model " + dir() + "/none.safetensors",
+  ExpectError("--root " + data() + " " + FastFlags(dir()) + " --methods network --model " + dir() +
+                  "/none.safetensors",
               dir() + "/none.safetensors", dir() + "/e_model");
 
   // Mismatched sizes: a LiDAR raster of another size.
   const std::string sizes = dir() + "/sizes";
   CopyTree(data(), sizes);
-  ASSERT_TRUE(WriteKittiDisparity(sizes + "/lidar_0/000000_10.png", cv::Mat(48, 160, CV_32FC1, cv::Scalar(10))).ok());
+  ASSERT_TRUE(WriteKittiDisparity(sizes + "/lidar_0/000000_10.png",
+                                  cv::Mat(48, 160, CV_32FC1, cv::Scalar(10)))
+                  .ok());
   ExpectError("--root " + sizes + " " + conv, "lidar_0/000000_10.png", dir() + "/e_sizes");
 
   // Empty LiDAR: a raster without a single point.
   const std::string empty = dir() + "/empty";
   CopyTree(data(), empty);
-  ASSERT_TRUE(WriteKittiDisparity(empty + "/lidar_1/000000_10.png", cv::Mat(96, 320, CV_32FC1, cv::Scalar(kInvalid))).ok());
+  ASSERT_TRUE(WriteKittiDisparity(empty + "/lidar_1/000000_10.png",
+                                  cv::Mat(96, 320, CV_32FC1, cv::Scalar(kInvalid)))
+                  .ok());
   ExpectError("--root " + empty + " " + conv, "empty LiDAR", dir() + "/e_empty");
 
   // Unreadable calibration (velodyne mode needs it).
@@ -212,7 +237,8 @@ TEST_F(DlfRunTest, BadInputIsOneLineAndWritesNothing) {
 
   // An output folder that cannot be created (its parent is a file).
   std::ofstream(dir() + "/a_file") << "x";
-  const ToolRun r = RunTool("dlf-run", "--root " + data() + " " + conv + " --out " + dir() + "/a_file/out", dir());
+  const ToolRun r = RunTool(
+      "dlf-run", "--root " + data() + " " + conv + " --out " + dir() + "/a_file/out", dir());
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("output folder cannot be"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;

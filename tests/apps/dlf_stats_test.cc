@@ -19,7 +19,8 @@ namespace {
 TEST(DlfStatsTest, PrintsAndWritesTheStatisticsOfADataset) {
   if (!fs::exists(BinDir() + "/dlf-stats")) GTEST_SKIP() << "SKIPPED: dlf-stats not built";
   const std::string dir = MakeDataset("stats_tool", 2, 300);
-  const ToolRun run = RunTool("dlf-stats", "--root " + dir + "/data --json " + dir + "/s.json", dir);
+  const ToolRun run =
+      RunTool("dlf-stats", "--root " + dir + "/data --json " + dir + "/s.json", dir);
   ASSERT_EQ(run.rc, 0) << run.err;
   EXPECT_NE(run.out.find("flow magnitude"), std::string::npos) << run.out;
   EXPECT_NE(run.out.find("2 frames"), std::string::npos) << run.out;
@@ -34,7 +35,8 @@ TEST(DlfStatsTest, PrintsAndWritesTheStatisticsOfADataset) {
   const GroundTruthStatistics s = acc.Summary();
   EXPECT_EQ(j.at("frames").get<int>(), 2);
   EXPECT_EQ(j.at("flow_magnitude").at("pixels").get<int64_t>(), s.flow.count);
-  EXPECT_GT(s.flow.count, 2 * 320 * 96 * 9 / 10);  // dense GT: flow everywhere but behind the camera
+  EXPECT_GT(s.flow.count,
+            2 * 320 * 96 * 9 / 10);  // dense GT: flow everywhere but behind the camera
   EXPECT_DOUBLE_EQ(j.at("d0").at("p50").get<double>(), s.d0.p50);
   EXPECT_DOUBLE_EQ(j.at("flow_above_40").get<double>(), s.flow_above_40);
   // --frames selects.

@@ -23,10 +23,13 @@ using json = nlohmann::json;
 
 void WriteBinaryPcd(const std::string& path, const std::vector<VelodynePoint>& pts) {
   std::ofstream f(path, std::ios::binary);
-  f << "# written by own_data_test\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\n"
+  f << "# written by own_data_test\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F "
+       "F\n"
        "COUNT 1 1 1 1\nWIDTH "
-    << pts.size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << pts.size() << "\nDATA binary\n";
-  f.write(reinterpret_cast<const char*>(pts.data()), static_cast<std::streamsize>(pts.size() * sizeof(VelodynePoint)));
+    << pts.size() << "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " << pts.size()
+    << "\nDATA binary\n";
+  f.write(reinterpret_cast<const char*>(pts.data()),
+          static_cast<std::streamsize>(pts.size() * sizeof(VelodynePoint)));
 }
 
 class OwnDataTest : public ::testing::Test {
@@ -34,7 +37,8 @@ class OwnDataTest : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new std::string(MakeDataset("own_data", 1));
     const std::string d = data();
-    auto kc = calib::ReadKittiCalibration(d + "/calib_cam_to_cam/000000.txt", d + "/calib_velo_to_cam/000000.txt");
+    auto kc = calib::ReadKittiCalibration(d + "/calib_cam_to_cam/000000.txt",
+                                          d + "/calib_velo_to_cam/000000.txt");
     ASSERT_TRUE(kc.ok()) << kc.message();
     rig_ = new calib::Rig;
     rig_->width = 320;
@@ -51,8 +55,8 @@ class OwnDataTest : public ::testing::Test {
 
   // A rig folder from frame 000000: images/a.png, b.png; scans/a.pcd, b.ply (the same points
   // as the dataset's velodyne scans); rig.json. `images` replaces the two images when given.
-  static std::string MakeRigFolder(const std::string& name, const calib::Rig& rig, const cv::Mat& image0 = {},
-                                   const cv::Mat& image1 = {}) {
+  static std::string MakeRigFolder(const std::string& name, const calib::Rig& rig,
+                                   const cv::Mat& image0 = {}, const cv::Mat& image1 = {}) {
     const std::string root = dir() + "/" + name;
     fs::create_directories(root + "/images");
     fs::create_directories(root + "/scans");
@@ -90,10 +94,12 @@ class OwnDataTest : public ::testing::Test {
     const std::string renamed = dir() + "/eval_" + tag;
     for (const char* sub : {"flow", "disp_0", "disp_1"}) {
       fs::create_directories(renamed + "/" + sub);
-      fs::copy_file(est + "/" + sub + "/" + id_from + "_10.png", renamed + "/" + sub + "/000000_10.png",
-                    fs::copy_options::overwrite_existing);
+      fs::copy_file(est + "/" + sub + "/" + id_from + "_10.png",
+                    renamed + "/" + sub + "/000000_10.png", fs::copy_options::overwrite_existing);
     }
-    const ToolRun r = RunTool("dlf-eval", "--gt " + data() + " --est " + renamed + " --json " + renamed + ".json --quiet", dir());
+    const ToolRun r = RunTool(
+        "dlf-eval", "--gt " + data() + " --est " + renamed + " --json " + renamed + ".json --quiet",
+        dir());
     EXPECT_EQ(r.rc, 0) << r.err;
     return json::parse(ReadText(renamed + ".json"));
   }
@@ -103,7 +109,9 @@ class OwnDataTest : public ::testing::Test {
 std::string* OwnDataTest::dir_ = nullptr;
 calib::Rig* OwnDataTest::rig_ = nullptr;
 
-const char* kFast = " --methods conventional,conventional_refined --pfm=false --ply=false --pictures=false --panel=false";
+const char* kFast =
+    " --methods conventional,conventional_refined --pfm=false --ply=false --pictures=false "
+    "--panel=false";
 
 TEST_F(OwnDataTest, RigFolderGivesTheVelodyneDatasetResult) {
   // The same pair as a dataset root with velodyne scans and as a rig folder with .pcd / .ply
@@ -126,11 +134,13 @@ TEST_F(OwnDataTest, RigFolderGivesTheVelodyneDatasetResult) {
       EXPECT_EQ(a, b) << m << "/" << sub << " differs between the rig folder and the dataset root";
     }
   // dlf-batch runs the rig folder too (sequence mode), and resumes.
-  r = RunTool("dlf-batch", RigArgs(rig) + " --out " + dir() + "/out_rig_batch --progress=false " + fast, dir());
+  r = RunTool("dlf-batch",
+              RigArgs(rig) + " --out " + dir() + "/out_rig_batch --progress=false " + fast, dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_EQ(ReadText(dir() + "/out_rig/conventional/flow/a_10.png"),
             ReadText(dir() + "/out_rig_batch/conventional/flow/a_10.png"));
-  r = RunTool("dlf-batch", RigArgs(rig) + " --out " + dir() + "/out_rig_batch --progress " + fast, dir());
+  r = RunTool("dlf-batch", RigArgs(rig) + " --out " + dir() + "/out_rig_batch --progress " + fast,
+              dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.err.find("(1 skipped)"), std::string::npos) << r.err;
 }
@@ -140,8 +150,8 @@ TEST_F(OwnDataTest, DistortedImagesAreUndistortedWithTheRigsModel) {
   // takes the undistorted image at the point cv::undistortPoints gives for it.
   calib::Rig distorted = *rig_;
   distorted.distortion = {-0.25, 0.08, 0.0, 0.0, 0.0};
-  const cv::Mat k = (cv::Mat_<double>(3, 3) << distorted.camera.fx, 0, distorted.camera.cx, 0, distorted.camera.fy,
-                     distorted.camera.cy, 0, 0, 1);
+  const cv::Mat k = (cv::Mat_<double>(3, 3) << distorted.camera.fx, 0, distorted.camera.cx, 0,
+                     distorted.camera.fy, distorted.camera.cy, 0, 0, 1);
   std::vector<cv::Point2f> pd, pu;
   for (int y = 0; y < 96; ++y)
     for (int x = 0; x < 320; ++x) pd.emplace_back(static_cast<float>(x), static_cast<float>(y));
@@ -156,7 +166,8 @@ TEST_F(OwnDataTest, DistortedImagesAreUndistortedWithTheRigsModel) {
   for (int i = 0; i < 96 * 320; ++i) max_shift = std::max(max_shift, cv::norm(pu[i] - pd[i]));
   EXPECT_GT(max_shift, 4.0);  // the distortion moves the corners by pixels, not sub-pixels
   for (int t = 0; t < 2; ++t) {
-    img[t] = cv::imread(data() + "/image_2/000000_1" + std::to_string(t) + ".png", cv::IMREAD_COLOR);
+    img[t] =
+        cv::imread(data() + "/image_2/000000_1" + std::to_string(t) + ".png", cv::IMREAD_COLOR);
     cv::remap(img[t], warped[t], map_x, map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   }
   const std::string fast = FastFlags(dir()) + kFast;
@@ -175,7 +186,8 @@ TEST_F(OwnDataTest, DistortedImagesAreUndistortedWithTheRigsModel) {
   const json und = Eval(dir() + "/out_dist/conventional", "a", "und");
   const json ign = Eval(dir() + "/out_dist_ignored/conventional", "a", "ign");
   // (Measured when written: SF 5.7 % pinhole, 7.4 % undistorted, 16.4 % distortion ignored.)
-  const double sf_ref = ref["SF"].get<double>(), sf_und = und["SF"].get<double>(), sf_ign = ign["SF"].get<double>();
+  const double sf_ref = ref["SF"].get<double>(), sf_und = und["SF"].get<double>(),
+               sf_ign = ign["SF"].get<double>();
   EXPECT_LT(sf_und, sf_ref + 3.0) << "undistorted SF " << sf_und << " vs pinhole " << sf_ref;
   EXPECT_GT(sf_ign, sf_und + 5.0) << "ignoring the distortion: SF " << sf_ign << " vs " << sf_und;
   EXPECT_GT(ign["Fl"].get<double>(), 3 * und["Fl"].get<double>());
@@ -186,22 +198,26 @@ TEST_F(OwnDataTest, ImagesOfAnotherSizeThanTheRigAreRefusedBeforeWriting) {
   wrong.width = 640;
   const std::string root = MakeRigFolder("rig_wrong_size", wrong);
   const std::string out = dir() + "/out_wrong_size";
-  const ToolRun r = RunTool("dlf-run", RigArgs(root) + " --out " + out + " " + FastFlags(dir()) + kFast, dir());
+  const ToolRun r =
+      RunTool("dlf-run", RigArgs(root) + " --out " + out + " " + FastFlags(dir()) + kFast, dir());
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("images/a.png"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("rig.json"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("640x96"), std::string::npos) << r.err;
   EXPECT_EQ(CountFiles(out), 0);
   // A rig file with a non-numeric field: the file and the field are named.
-  std::ofstream(root + "/rig.json") << R"({"camera": {"width": 320, "height": 96, "fx": "a lot", "fy": 1, "cx": 0,
+  std::ofstream(root + "/rig.json")
+      << R"({"camera": {"width": 320, "height": 96, "fx": "a lot", "fy": 1, "cx": 0,
                                          "cy": 0}, "camera_from_lidar": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]})";
-  const ToolRun bad = RunTool("dlf-run", RigArgs(root) + " --out " + out + " " + FastFlags(dir()) + kFast, dir());
+  const ToolRun bad =
+      RunTool("dlf-run", RigArgs(root) + " --out " + out + " " + FastFlags(dir()) + kFast, dir());
   EXPECT_EQ(bad.rc, 1);
   EXPECT_NE(bad.err.find("rig.json: camera.fx: expected a number"), std::string::npos) << bad.err;
   EXPECT_EQ(CountFiles(out), 0);
   // Fewer scans than images.
   fs::remove(root + "/scans/b.ply");
-  const ToolRun few = RunTool("dlf-batch", RigArgs(root) + " --out " + out + " " + FastFlags(dir()) + kFast, dir());
+  const ToolRun few =
+      RunTool("dlf-batch", RigArgs(root) + " --out " + out + " " + FastFlags(dir()) + kFast, dir());
   EXPECT_EQ(few.rc, 1);
   EXPECT_NE(few.err.find("1 scans for 2 images"), std::string::npos) << few.err;
   EXPECT_EQ(CountFiles(out), 0);
@@ -214,7 +230,8 @@ TEST_F(OwnDataTest, RunBatchAndEvalReportTheSameMetrics) {
   ASSERT_EQ(r.rc, 0) << r.err;
   const json run = json::parse(ReadText(out + "/metrics.json"));
   const json summary = json::parse(ReadText(out + "/summary/000000.json"));
-  r = RunTool("dlf-batch", "--root " + data() + " --out " + out + " --evaluate_only " + fast, dir());
+  r = RunTool("dlf-batch", "--root " + data() + " --out " + out + " --evaluate_only " + fast,
+              dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   const json batch = json::parse(ReadText(out + "/metrics.json"));
   const json eval = Eval(out + "/conventional", "000000", "same");
@@ -222,10 +239,12 @@ TEST_F(OwnDataTest, RunBatchAndEvalReportTheSameMetrics) {
     const double a = run["conventional"]["dense"][k].get<double>();
     EXPECT_EQ(a, batch["conventional"]["dense"][k].get<double>()) << k << ": dlf-run vs dlf-batch";
     EXPECT_EQ(a, eval[k].get<double>()) << k << ": dlf-run vs dlf-eval";
-    EXPECT_EQ(a, summary["methods"]["conventional"]["metrics"][k].get<double>()) << k << ": table vs summary";
+    EXPECT_EQ(a, summary["methods"]["conventional"]["metrics"][k].get<double>())
+        << k << ": table vs summary";
   }
   for (const char* k : {"SF_EPE_3D", "SF_3D", "Fl"})
-    EXPECT_EQ(run["conventional"]["sparse"][k], batch["conventional"]["sparse"][k]) << "sparse " << k;
+    EXPECT_EQ(run["conventional"]["sparse"][k], batch["conventional"]["sparse"][k])
+        << "sparse " << k;
 }
 
 TEST_F(OwnDataTest, KittiRawDriveInSequenceMode) {
@@ -237,32 +256,41 @@ TEST_F(OwnDataTest, KittiRawDriveInSequenceMode) {
   for (int k = 0; k < 3; ++k) {
     const std::string t = k == 1 ? "11" : "10";
     const std::string stem = "000000000" + std::to_string(k);
-    fs::copy_file(data() + "/image_2/000000_" + t + ".png", drive + "/image_02/data/" + stem + ".png");
-    fs::copy_file(data() + "/velodyne/000000_" + t + ".bin", drive + "/velodyne_points/data/" + stem + ".bin");
+    fs::copy_file(data() + "/image_2/000000_" + t + ".png",
+                  drive + "/image_02/data/" + stem + ".png");
+    fs::copy_file(data() + "/velodyne/000000_" + t + ".bin",
+                  drive + "/velodyne_points/data/" + stem + ".bin");
   }
   const std::string out = dir() + "/out_raw_batch";
   const std::string fast = FastFlags(dir()) + kFast;
-  ToolRun r = RunTool("dlf-batch", "--kitti_raw " + drive + " --out " + out + " --progress=false " + fast, dir());
+  ToolRun r = RunTool(
+      "dlf-batch", "--kitti_raw " + drive + " --out " + out + " --progress=false " + fast, dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   for (const char* id : {"0000000000", "0000000001"})
-    EXPECT_TRUE(fs::is_regular_file(out + "/conventional_refined/flow/" + std::string(id) + "_10.png")) << id;
+    EXPECT_TRUE(
+        fs::is_regular_file(out + "/conventional_refined/flow/" + std::string(id) + "_10.png"))
+        << id;
   EXPECT_NE(r.out.find("none with ground truth"), std::string::npos) << r.out;
   // Shards of the drive: the second shard takes the second pair.
-  r = RunTool("dlf-batch", "--kitti_raw " + drive + " --frames 0-1 --shard 1 --num_shards 2 --out " + out +
-                               "_shard --progress=false " + fast, dir());
+  r = RunTool("dlf-batch",
+              "--kitti_raw " + drive + " --frames 0-1 --shard 1 --num_shards 2 --out " + out +
+                  "_shard --progress=false " + fast,
+              dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_TRUE(fs::is_regular_file(out + "_shard/conventional/flow/0000000001_10.png"));
   EXPECT_FALSE(fs::exists(out + "_shard/conventional/flow/0000000000_10.png"));
   // dlf-batch's default outputs are the light ones: KITTI PNGs, pictures, panel, summary; PFM
   // and PLY on request.
-  const std::string light = FastFlags(dir()) + " --methods conventional --frames 0-0 --progress=false";
+  const std::string light =
+      FastFlags(dir()) + " --methods conventional --frames 0-0 --progress=false";
   r = RunTool("dlf-batch", "--kitti_raw " + drive + " --out " + out + "_light " + light, dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_TRUE(fs::is_regular_file(out + "_light/conventional/vis/0000000000_flow.png"));
   EXPECT_TRUE(fs::is_regular_file(out + "_light/panel/0000000000.png"));
   EXPECT_FALSE(fs::exists(out + "_light/conventional/pfm"));
   EXPECT_FALSE(fs::exists(out + "_light/conventional/ply"));
-  r = RunTool("dlf-batch", "--kitti_raw " + drive + " --out " + out + "_heavy --ply --pfm " + light, dir());
+  r = RunTool("dlf-batch", "--kitti_raw " + drive + " --out " + out + "_heavy --ply --pfm " + light,
+              dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_TRUE(fs::is_regular_file(out + "_heavy/conventional/ply/0000000000.ply"));
   EXPECT_TRUE(fs::is_regular_file(out + "_heavy/conventional/pfm/0000000000_flow.pfm"));

@@ -12,7 +12,8 @@
 namespace dlf::tooltest {
 namespace {
 
-const std::string kConventional = " --methods conventional --pfm=false --ply=false --pictures=false --panel=false";
+const std::string kConventional =
+    " --methods conventional --pfm=false --ply=false --pictures=false --panel=false";
 
 // 1. Dense LiDAR (the ground truth used as LiDAR: every pixel of a 640x192 frame, 122,880 points,
 // above the 32,767 matches OpenCV's EPIC interpolator takes) made the baseline abort (rc 134).
@@ -27,12 +28,15 @@ TEST(RobustnessTest, DenseLidarRunsTheConventionalBaseline) {
                 fs::copy_options::overwrite_existing);
   fs::copy_file(dir + "/data/disp_dense_1/000000_10.png", dir + "/data/lidar_1/000000_10.png",
                 fs::copy_options::overwrite_existing);
-  ToolRun r = RunTool("dlf-run", "--root " + dir + "/data --out " + dir + "/out --levels 1 --iterations 1" +
-                                     kConventional, dir);
+  ToolRun r = RunTool(
+      "dlf-run",
+      "--root " + dir + "/data --out " + dir + "/out --levels 1 --iterations 1" + kConventional,
+      dir);
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto j = nlohmann::json::parse(ReadText(dir + "/out/summary/000000.json"));
   EXPECT_GT(j["lidar_points"][0].get<int>(), 100000);
-  EXPECT_LT(j["methods"]["conventional"]["metrics"]["D1"].get<double>(), 10.0);  // dense exact LiDAR
+  EXPECT_LT(j["methods"]["conventional"]["metrics"]["D1"].get<double>(),
+            10.0);  // dense exact LiDAR
   r = RunTool("dlf-densify", "--root " + dir + "/data --out " + dir + "/dens --quiet", dir);
   EXPECT_EQ(r.rc, 0) << r.err;
 }
@@ -40,11 +44,14 @@ TEST(RobustnessTest, DenseLidarRunsTheConventionalBaseline) {
 // 2. Uncaught exceptions and oversized input: exit 1 with a message naming the limit.
 TEST(RobustnessTest, HugeAndTinyInputsAreRefusedWithTheLimit) {
   const std::string dir = MakeDataset("robust_sizes", 1, 500);
-  ToolRun r = RunTool("dlf-project", "--velodyne " + dir + "/data/velodyne/000000_10.bin --calib_cam_to_cam " + dir +
-                                         "/data/calib_cam_to_cam/000000.txt --calib_velo_to_cam " + dir +
-                                         "/data/calib_velo_to_cam/000000.txt --width 2000000000 --height 2000000000"
-                                         " --out_disparity " + dir + "/p.png",
-                      dir);
+  ToolRun r =
+      RunTool("dlf-project",
+              "--velodyne " + dir + "/data/velodyne/000000_10.bin --calib_cam_to_cam " + dir +
+                  "/data/calib_cam_to_cam/000000.txt --calib_velo_to_cam " + dir +
+                  "/data/calib_velo_to_cam/000000.txt --width 2000000000 --height 2000000000"
+                  " --out_disparity " +
+                  dir + "/p.png",
+              dir);
   EXPECT_EQ(r.rc, 1) << r.err;
   EXPECT_NE(r.err.find("exceeds the limit"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/p.png"));
@@ -56,8 +63,10 @@ TEST(RobustnessTest, HugeAndTinyInputsAreRefusedWithTheLimit) {
     EXPECT_TRUE(WriteRgbImage(dir + "/i0.png", img).ok());
     EXPECT_TRUE(WriteRgbImage(dir + "/i1.png", img).ok());
     EXPECT_TRUE(WriteKittiDisparity(dir + "/l.png", lidar).ok());
-    return RunTool("dlf-run", "--image0 " + dir + "/i0.png --image1 " + dir + "/i1.png --lidar0 " + dir +
-                                  "/l.png --lidar1 " + dir + "/l.png --out " + dir + "/o " + FastFlags(dir) + extra,
+    return RunTool("dlf-run",
+                   "--image0 " + dir + "/i0.png --image1 " + dir + "/i1.png --lidar0 " + dir +
+                       "/l.png --lidar1 " + dir + "/l.png --out " + dir + "/o " + FastFlags(dir) +
+                       extra,
                    dir);
   };
   r = explicit_run({500, 3}, "");  // aborted inside OpenCV's DIS flow
@@ -75,11 +84,13 @@ TEST(RobustnessTest, HugeAndTinyInputsAreRefusedWithTheLimit) {
 TEST(RobustnessTest, FrameIdCannotLeaveTheOutputFolder) {
   const std::string dir = MakeDataset("robust_id", 1, 500);
   const std::string d = dir + "/data";
-  const ToolRun r = RunTool("dlf-run", "--image0 " + d + "/image_2/000000_10.png --image1 " + d +
-                                           "/image_2/000000_11.png --lidar0 " + d + "/lidar_0/000000_10.png --lidar1 " +
-                                           d + "/lidar_1/000000_10.png --id ../../escaped --out " + dir + "/a/b/out " +
-                                           FastFlags(dir) + kConventional,
-                            dir);
+  const ToolRun r =
+      RunTool("dlf-run",
+              "--image0 " + d + "/image_2/000000_10.png --image1 " + d +
+                  "/image_2/000000_11.png --lidar0 " + d + "/lidar_0/000000_10.png --lidar1 " + d +
+                  "/lidar_1/000000_10.png --id ../../escaped --out " + dir + "/a/b/out " +
+                  FastFlags(dir) + kConventional,
+              dir);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("path separator"), std::string::npos) << r.err;
   for (const auto& e : fs::recursive_directory_iterator(dir))
@@ -93,10 +104,13 @@ TEST(RobustnessTest, ResumedBatchRemovesStaleTemporaries) {
   const std::string out = dir + "/out";
   fs::create_directories(out + "/conventional/flow");
   const std::string stale = out + "/conventional/flow/000000_10.png.tmp.999999999.3";
-  const std::string live = out + "/conventional/flow/000000_10.png.tmp." + std::to_string(::getpid()) + ".1";
+  const std::string live =
+      out + "/conventional/flow/000000_10.png.tmp." + std::to_string(::getpid()) + ".1";
   testing::WriteBytes(stale, {1, 2, 3});
   testing::WriteBytes(live, {1, 2, 3});
-  const ToolRun r = RunTool("dlf-batch", "--root " + dir + "/data --out " + out + " " + FastFlags(dir) + kConventional, dir);
+  const ToolRun r =
+      RunTool("dlf-batch",
+              "--root " + dir + "/data --out " + out + " " + FastFlags(dir) + kConventional, dir);
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_FALSE(fs::exists(stale));
   EXPECT_TRUE(fs::exists(live));
@@ -107,18 +121,24 @@ TEST(RobustnessTest, EmptyInputsFailLoudly) {
   const std::string dir = MakeDataset("robust_empty", 1, 500);
   fs::create_directories(dir + "/empty/image_2");
   for (const char* tool : {"dlf-run", "dlf-batch"}) {
-    const ToolRun r = RunTool(tool, "--root " + dir + "/empty --out " + dir + "/o_" + tool + " " + FastFlags(dir), dir);
+    const ToolRun r = RunTool(
+        tool, "--root " + dir + "/empty --out " + dir + "/o_" + tool + " " + FastFlags(dir), dir);
     EXPECT_EQ(r.rc, 1) << tool;
     EXPECT_NE(r.err.find("no frames found"), std::string::npos) << tool << ": " << r.err;
   }
   ASSERT_TRUE(WriteVelodyneBin(dir + "/empty.bin", {}).ok());
-  const std::string calib = " --calib_cam_to_cam " + dir + "/data/calib_cam_to_cam/000000.txt --calib_velo_to_cam " +
-                            dir + "/data/calib_velo_to_cam/000000.txt --width 320 --height 96";
-  ToolRun r = RunTool("dlf-project", "--velodyne " + dir + "/empty.bin" + calib + " --out_disparity " + dir + "/e.png", dir);
+  const std::string calib = " --calib_cam_to_cam " + dir +
+                            "/data/calib_cam_to_cam/000000.txt --calib_velo_to_cam " + dir +
+                            "/data/calib_velo_to_cam/000000.txt --width 320 --height 96";
+  ToolRun r = RunTool(
+      "dlf-project",
+      "--velodyne " + dir + "/empty.bin" + calib + " --out_disparity " + dir + "/e.png", dir);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("no point"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/e.png"));
-  r = RunTool("dlf-project", "--velodyne " + dir + "/empty.bin" + calib + " --out_disparity " + dir + "/e.png --allow_empty",
+  r = RunTool("dlf-project",
+              "--velodyne " + dir + "/empty.bin" + calib + " --out_disparity " + dir +
+                  "/e.png --allow_empty",
               dir);
   EXPECT_EQ(r.rc, 0) << r.err;
 }
@@ -133,16 +153,22 @@ TEST(RobustnessTest, OutOfRangeLidarIsDroppedWithAWarningOrRefused) {
   m.at<float>(10, 10) = 255.9f;  // 0.39 m at this calibration (fx * B = 99 px m)
   m.at<float>(10, 12) = 250.0f;
   ASSERT_TRUE(WriteKittiDisparity(l0, m).ok());
-  ToolRun r = RunTool("dlf-run", "--root " + dir + "/data --out " + dir + "/o1 " + FastFlags(dir) + kConventional, dir);
+  ToolRun r = RunTool(
+      "dlf-run", "--root " + dir + "/data --out " + dir + "/o1 " + FastFlags(dir) + kConventional,
+      dir);
   ASSERT_EQ(r.rc, 0) << r.err;
-  EXPECT_NE(r.err.find("2 LiDAR point(s) of time t outside the plausible depth range dropped"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("2 LiDAR point(s) of time t outside the plausible depth range dropped"),
+            std::string::npos)
+      << r.err;
   const auto j = nlohmann::json::parse(ReadText(dir + "/o1/summary/000000.json"));
   EXPECT_EQ(j["lidar_out_of_range"][0].get<int>(), 2);
   EXPECT_EQ(j["lidar_points"][0].get<int>(), 500);
   // Every point at 250 px: an error naming the file.
   m.setTo(cv::Scalar(250.0f), m == m);
   ASSERT_TRUE(WriteKittiDisparity(l0, m).ok());
-  r = RunTool("dlf-run", "--root " + dir + "/data --out " + dir + "/o2 " + FastFlags(dir) + kConventional, dir);
+  r = RunTool("dlf-run",
+              "--root " + dir + "/data --out " + dir + "/o2 " + FastFlags(dir) + kConventional,
+              dir);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find(l0), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("plausible depth range"), std::string::npos) << r.err;
@@ -184,17 +210,24 @@ TEST(RobustnessTest, EvaluateOnlyAgreesWithTheRunOnTheSameEstimates) {
   ASSERT_TRUE(synth::WriteSyntheticDataset(dir + "/data", synth::Split::kTest, 0, 1, o).ok());
   ASSERT_TRUE(pipeline::WriteDemoWeights(dir + "/demo.safetensors").ok());
   const std::string out = dir + "/out";
-  ToolRun r = RunTool("dlf-run", "--root " + dir + "/data --out " + out + " " + FastFlags(dir) + kConventional, dir);
+  ToolRun r =
+      RunTool("dlf-run",
+              "--root " + dir + "/data --out " + out + " " + FastFlags(dir) + kConventional, dir);
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto run = nlohmann::json::parse(ReadText(out + "/metrics.json"));
-  r = RunTool("dlf-batch", "--root " + dir + "/data --out " + out + " --evaluate_only " + FastFlags(dir) + kConventional,
-              dir);
+  r = RunTool(
+      "dlf-batch",
+      "--root " + dir + "/data --out " + out + " --evaluate_only " + FastFlags(dir) + kConventional,
+      dir);
   ASSERT_EQ(r.rc, 0) << r.err;
   const auto again = nlohmann::json::parse(ReadText(out + "/metrics.json"));
   for (const char* m : {"conventional"}) {
-    const double a = run[m]["sparse"]["SF_EPE_3D"].get<double>(), b = again[m]["sparse"]["SF_EPE_3D"].get<double>();
-    EXPECT_NEAR(a, b, 0.02 * a + 1e-3) << m;  // PNG quantisation (1/256 px) only (was 0.40 vs 319 m)
-    EXPECT_NEAR(run[m]["dense"]["SF"].get<double>(), again[m]["dense"]["SF"].get<double>(), 0.2) << m;
+    const double a = run[m]["sparse"]["SF_EPE_3D"].get<double>(),
+                 b = again[m]["sparse"]["SF_EPE_3D"].get<double>();
+    EXPECT_NEAR(a, b, 0.02 * a + 1e-3)
+        << m;  // PNG quantisation (1/256 px) only (was 0.40 vs 319 m)
+    EXPECT_NEAR(run[m]["dense"]["SF"].get<double>(), again[m]["dense"]["SF"].get<double>(), 0.2)
+        << m;
   }
   // No written disparity is 1/256 px (the old encoding of 0), and reading back gives only
   // positive values or NaN.

@@ -15,11 +15,12 @@ struct ToolFlag {
 
 TEST(ToolFlagsTest, HelpListsTheToolsOwnFlagsAndVersionPrintsTheVersion) {
   const std::string dir = dlf::testing::MakeTempDir("tool_flags");
-  for (const ToolFlag& t : {ToolFlag{"dlf-run", "-root"}, ToolFlag{"dlf-batch", "-num_shards"},
-                            ToolFlag{"dlf-synth", "-lidar_pattern"}, ToolFlag{"dlf-eval", "-interpolate_background"},
-                            ToolFlag{"dlf-infer", "-weights"}, ToolFlag{"dlf-refine", "-init"},
-                            ToolFlag{"dlf-densify", "-conventional"}, ToolFlag{"dlf-project", "-velodyne"},
-                            ToolFlag{"dlf-stats", "-json"}, ToolFlag{"dlf-convert-tf", "-checkpoint"}}) {
+  for (const ToolFlag& t :
+       {ToolFlag{"dlf-run", "-root"}, ToolFlag{"dlf-batch", "-num_shards"},
+        ToolFlag{"dlf-synth", "-lidar_pattern"}, ToolFlag{"dlf-eval", "-interpolate_background"},
+        ToolFlag{"dlf-infer", "-weights"}, ToolFlag{"dlf-refine", "-init"},
+        ToolFlag{"dlf-densify", "-conventional"}, ToolFlag{"dlf-project", "-velodyne"},
+        ToolFlag{"dlf-stats", "-json"}, ToolFlag{"dlf-convert-tf", "-checkpoint"}}) {
     ToolRun help = RunTool(t.tool, "--help", dir);
     EXPECT_EQ(help.rc, 0) << t.tool << help.err;
     EXPECT_NE(help.out.find(t.own_flag), std::string::npos) << t.tool << ":\n" << help.out;
@@ -27,7 +28,8 @@ TEST(ToolFlagsTest, HelpListsTheToolsOwnFlagsAndVersionPrintsTheVersion) {
     EXPECT_EQ(help.out.find("flagfile"), std::string::npos) << t.tool << " lists gflags' own flags";
     ToolRun version = RunTool(t.tool, "--version", dir);
     EXPECT_EQ(version.rc, 0) << t.tool;
-    EXPECT_NE(version.out.find(std::string(t.tool) + " version "), std::string::npos) << t.tool << ": " << version.out;
+    EXPECT_NE(version.out.find(std::string(t.tool) + " version "), std::string::npos)
+        << t.tool << ": " << version.out;
   }
 }
 

@@ -2,8 +2,8 @@
 
 #include "common/test_util.h"
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include <fstream>
 #include <string>
@@ -136,7 +136,8 @@ TEST_F(KittiCalibTest, RawFilesProjectLikeTheDevkitFormula) {
   EXPECT_NEAR(r.z(), 9.727321089, 1e-8);
   const Eigen::Vector4d q = c->camera_from_velodyne * Eigen::Vector4d(10, 0, 0, 1);
   EXPECT_NEAR(q.z(), 9.727321089 + 2.745884e-3, 1e-8);
-  // image_2 sits about 6 cm to the left of camera 0: t2.x = (44.85728 - 609.5593 * 2.745884e-3) / fx.
+  // image_2 sits about 6 cm to the left of camera 0: t2.x = (44.85728 - 609.5593 * 2.745884e-3) /
+  // fx.
   const Eigen::Vector4d o = c->camera_from_velodyne * Eigen::Vector4d(0, 0, 0, 1) -
                             c->rectified_from_velodyne * Eigen::Vector4d(0, 0, 0, 1);
   EXPECT_NEAR(o.x(), 5.984926480e-02, 1e-10);
@@ -170,7 +171,8 @@ TEST_F(KittiCalibTest, OdometryStyleFileWithTr) {
   // Tr maps into rectified camera 0 directly: its translation is the velodyne origin there.
   EXPECT_NEAR(c->rectified_from_velodyne(0, 3), -1.198459927713e-02, 1e-15);
   EXPECT_NEAR(c->rectified_from_velodyne(2, 3), -2.921968648686e-01, 1e-15);
-  // image_2 adds t2 = K^-1 * P2(:,3): z = 3.779761e-3, x = (45.38225 - 607.1928 * 3.779761e-3) / 718.856.
+  // image_2 adds t2 = K^-1 * P2(:,3): z = 3.779761e-3, x = (45.38225 - 607.1928 * 3.779761e-3) /
+  // 718.856.
   EXPECT_NEAR(c->camera_from_velodyne(2, 3), -2.921968648686e-01 + 3.779761e-03, 1e-12);
   EXPECT_NEAR(c->camera_from_velodyne(0, 3), -1.198459927713e-02 + 0.0599385779, 1e-9);
 }
@@ -202,7 +204,8 @@ TEST_F(KittiCalibTest, WriteReadRoundTripIsExact) {
   // The written file has the real-file keys and KITTI's P_rect_03 convention (-fx * B).
   std::ifstream in(cp);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  for (const char* key : {"calib_time:", "K_02:", "D_03:", "R_rect_00:", "P_rect_02:", "P_rect_03:"})
+  for (const char* key :
+       {"calib_time:", "K_02:", "D_03:", "R_rect_00:", "P_rect_02:", "P_rect_03:"})
     EXPECT_NE(text.find(key), std::string::npos) << key;
   EXPECT_NEAR(c->p_rect_03(0, 3), -cam.fx * cam.baseline, 1e-12);
 }
@@ -210,7 +213,9 @@ TEST_F(KittiCalibTest, WriteReadRoundTripIsExact) {
 TEST_F(KittiCalibTest, WriteErrors) {
   CameraIntrinsics bad;
   bad.baseline = 0;
-  EXPECT_FALSE(WriteKittiCalibration(dir_ + "/a.txt", dir_ + "/b.txt", bad, Eigen::Matrix4d::Identity()).ok());
+  EXPECT_FALSE(
+      WriteKittiCalibration(dir_ + "/a.txt", dir_ + "/b.txt", bad, Eigen::Matrix4d::Identity())
+          .ok());
   Eigen::Matrix4d scaled = Eigen::Matrix4d::Identity() * 2.0;
   scaled(3, 3) = 1;
   auto s = WriteKittiCalibration(dir_ + "/a.txt", dir_ + "/b.txt", CameraIntrinsics{}, scaled);
@@ -223,7 +228,8 @@ TEST_F(KittiCalibTest, WriteErrors) {
 }
 
 // Expects an error whose message names `path` and contains `what`.
-void ExpectError(const Result<KittiCalibration>& r, const std::string& path, const std::string& what) {
+void ExpectError(const Result<KittiCalibration>& r, const std::string& path,
+                 const std::string& what) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find(path), std::string::npos) << r.message();
   EXPECT_NE(r.message().find(what), std::string::npos) << r.message();
@@ -237,15 +243,17 @@ TEST_F(KittiCalibTest, MalformedRawFiles) {
     ExpectError(ReadKittiCalibration(p, velo), p, "missing key 'P_rect_03'");
   }
   {
-    const std::string p = WriteText(dir_, "count.txt",
-                                    ReplaceLine(kCamToCam, "R_rect_00:", "R_rect_00: 1 0 0 0 1 0 0 0"));
+    const std::string p = WriteText(
+        dir_, "count.txt", ReplaceLine(kCamToCam, "R_rect_00:", "R_rect_00: 1 0 0 0 1 0 0 0"));
     ExpectError(ReadKittiCalibration(p, velo), p, "'R_rect_00' has 8 values, expected 9");
   }
   {
     const std::string p = WriteText(
         dir_, "nan.txt",
-        ReplaceLine(kCamToCam, "P_rect_02:", "P_rect_02: 7.215377e+02 0 6.095593e+02 abc 0 7.2e2 1.7e2 0 0 0 1 0"));
-    ExpectError(ReadKittiCalibration(p, velo), p, "'P_rect_02': value 4 'abc' is not a finite number");
+        ReplaceLine(kCamToCam, "P_rect_02:",
+                    "P_rect_02: 7.215377e+02 0 6.095593e+02 abc 0 7.2e2 1.7e2 0 0 0 1 0"));
+    ExpectError(ReadKittiCalibration(p, velo), p,
+                "'P_rect_02': value 4 'abc' is not a finite number");
   }
   {
     const std::string p = WriteText(dir_, "velo_t.txt", ReplaceLine(kVeloToCam, "T:", "T: 1 2"));
@@ -256,7 +264,8 @@ TEST_F(KittiCalibTest, MalformedRawFiles) {
     ExpectError(ReadKittiCalibration(cam, p), p, "missing key 'R'");
   }
   {
-    const std::string p = WriteText(dir_, "velo_rot.txt", ReplaceLine(kVeloToCam, "R:", "R: 1 0 0 0 1 0 0 0 2"));
+    const std::string p =
+        WriteText(dir_, "velo_rot.txt", ReplaceLine(kVeloToCam, "R:", "R: 1 0 0 0 1 0 0 0 2"));
     ExpectError(ReadKittiCalibration(cam, p), p, "'R' is not a rotation");
   }
   {
@@ -265,9 +274,10 @@ TEST_F(KittiCalibTest, MalformedRawFiles) {
   }
   {
     // Camera 3 to the left of camera 2: negative baseline.
-    std::string t = ReplaceLine(kCamToCam, "P_rect_03:",
-                                "P_rect_03: 7.215377e+02 0 6.095593e+02 3.395242e+02 0 7.215377e+02 "
-                                "1.728540e+02 0 0 0 1 0");
+    std::string t =
+        ReplaceLine(kCamToCam, "P_rect_03:",
+                    "P_rect_03: 7.215377e+02 0 6.095593e+02 3.395242e+02 0 7.215377e+02 "
+                    "1.728540e+02 0 0 0 1 0");
     const std::string p = WriteText(dir_, "neg.txt", t);
     ExpectError(ReadKittiCalibration(p, velo), p, "baseline");
   }
@@ -291,14 +301,17 @@ TEST_F(KittiCalibTest, MalformedSingleFiles) {
     ExpectError(ReadKittiCalibrationSingleFile(p), p, "missing key 'P3'");
   }
   {
-    const std::string p = WriteText(dir_, "tr11.txt", ReplaceLine(kObjectStyle, "Tr_velo_to_cam:",
-                                                                  "Tr_velo_to_cam: 1 0 0 0 0 1 0 0 0 0 1"));
-    ExpectError(ReadKittiCalibrationSingleFile(p), p, "'Tr_velo_to_cam' has 11 values, expected 12");
+    const std::string p = WriteText(
+        dir_, "tr11.txt",
+        ReplaceLine(kObjectStyle, "Tr_velo_to_cam:", "Tr_velo_to_cam: 1 0 0 0 0 1 0 0 0 0 1"));
+    ExpectError(ReadKittiCalibrationSingleFile(p), p,
+                "'Tr_velo_to_cam' has 11 values, expected 12");
   }
   {
-    const std::string p = WriteText(dir_, "inf.txt", ReplaceLine(kObjectStyle, "R0_rect:",
-                                                                 "R0_rect: 1 0 0 0 1 0 0 0 inf"));
-    ExpectError(ReadKittiCalibrationSingleFile(p), p, "'R0_rect': value 9 'inf' is not a finite number");
+    const std::string p = WriteText(
+        dir_, "inf.txt", ReplaceLine(kObjectStyle, "R0_rect:", "R0_rect: 1 0 0 0 1 0 0 0 inf"));
+    ExpectError(ReadKittiCalibrationSingleFile(p), p,
+                "'R0_rect': value 9 'inf' is not a finite number");
   }
   ExpectError(ReadKittiCalibrationSingleFile(dir_ + "/none.txt"), dir_ + "/none.txt", "");
 }

@@ -1,7 +1,7 @@
 #include <dlf/calib/projection.h>
 
-#include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include <cmath>
 #include <limits>
@@ -73,7 +73,8 @@ TEST(ProjectionTest, AnalyticVelodynePoint) {
 TEST(ProjectionTest, ZBufferKeepsNearestInEitherOrder) {
   // Both on the ray through (370, 265): Z = 10 (d = 25) and Z = 20 (d = 12.5).
   const Eigen::Vector3d nearp(1.0, 0.5, 10.0), farp(2.0, 1.0, 20.0);
-  for (const auto& pts : {std::vector<Eigen::Vector3d>{nearp, farp}, std::vector<Eigen::Vector3d>{farp, nearp}}) {
+  for (const auto& pts :
+       {std::vector<Eigen::Vector3d>{nearp, farp}, std::vector<Eigen::Vector3d>{farp, nearp}}) {
     ProjectionSummary s;
     auto r = ProjectCameraPoints(pts, SimpleCamera(), 640, 480, {}, &s);
     ASSERT_TRUE(r.ok());
@@ -97,13 +98,13 @@ TEST(ProjectionTest, BehindFarOutsideAndNonFiniteDropped) {
   ProjectionOptions o;
   o.max_depth = 50;
   ProjectionSummary s;
-  auto r = ProjectCameraPoints({{1, 0.5, -10},    // behind (would project to 270, 215)
-                                {0, 0, 0},        // at the centre
-                                {0, 0, 0.05},     // closer than min_depth 0.1
-                                {0, 0, 60},       // beyond max_depth
-                                {10, 0, 10},      // x = 820 > 640
-                                {nan, 0, 10},     // non-finite
-                                {0, 0, 5}},       // kept: (320, 240)
+  auto r = ProjectCameraPoints({{1, 0.5, -10},  // behind (would project to 270, 215)
+                                {0, 0, 0},      // at the centre
+                                {0, 0, 0.05},   // closer than min_depth 0.1
+                                {0, 0, 60},     // beyond max_depth
+                                {10, 0, 10},    // x = 820 > 640
+                                {nan, 0, 10},   // non-finite
+                                {0, 0, 5}},     // kept: (320, 240)
                                SimpleCamera(), 640, 480, o, &s);
   ASSERT_TRUE(r.ok());
   ASSERT_EQ(r->points.size(), 1u);
@@ -143,7 +144,8 @@ TEST(ProjectionTest, ImageBorderFollowsRounding) {
 TEST(ProjectionTest, SnapToPixelCentres) {
   ProjectionOptions o;
   o.snap_to_pixel_centres = true;
-  auto r = ProjectCameraPoints({{1.01, 0.49, 10.0}}, SimpleCamera(), 640, 480, o);  // (370.5, 264.5)
+  auto r =
+      ProjectCameraPoints({{1.01, 0.49, 10.0}}, SimpleCamera(), 640, 480, o);  // (370.5, 264.5)
   ASSERT_TRUE(r.ok());
   ASSERT_EQ(r->points.size(), 1u);
   EXPECT_EQ(r->points[0].x, 371.0f);  // lround rounds halves away from zero
@@ -157,10 +159,10 @@ TEST(ProjectionTest, SyntheticCloudProjectsToItsPixels) {
   const CameraIntrinsics cam;  // KITTI-like defaults
   const int w = 1242, h = 375;
   Eigen::Matrix4d cam_from_velo = Eigen::Matrix4d::Identity();
-  cam_from_velo.topLeftCorner<3, 3>() =
-      (Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(-0.01, Eigen::Vector3d::UnitY()))
-          .toRotationMatrix() *
-      SimpleCameraFromVelodyne().topLeftCorner<3, 3>();
+  cam_from_velo.topLeftCorner<3, 3>() = (Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX()) *
+                                         Eigen::AngleAxisd(-0.01, Eigen::Vector3d::UnitY()))
+                                            .toRotationMatrix() *
+                                        SimpleCameraFromVelodyne().topLeftCorner<3, 3>();
   cam_from_velo.topRightCorner<3, 1>() << 0.06, -0.076, -0.272;
   const Eigen::Matrix4d velo_from_cam = cam_from_velo.inverse();
   std::vector<VelodynePoint> scan;
@@ -174,12 +176,12 @@ TEST(ProjectionTest, SyntheticCloudProjectsToItsPixels) {
       const double d = 2.0 + (r * 7 + c * 3) % 90;  // 2 .. 91 px, i.e. Z 4.2 .. 192 m
       truth[{r, c}] = d;
       add(cam.BackProject(c, r, d));
-      add(cam.BackProject(c, r, d * 0.5));                   // farther on the same ray
-      add(-cam.BackProject(c, r, d));                        // mirrored behind the camera
+      add(cam.BackProject(c, r, d * 0.5));  // farther on the same ray
+      add(-cam.BackProject(c, r, d));       // mirrored behind the camera
     }
-  add(cam.BackProject(-5, 100, 10));      // left of the image
-  add(cam.BackProject(w + 3, 100, 10));   // right of it
-  add(cam.BackProject(300, h + 1, 10));   // below
+  add(cam.BackProject(-5, 100, 10));     // left of the image
+  add(cam.BackProject(w + 3, 100, 10));  // right of it
+  add(cam.BackProject(300, h + 1, 10));  // below
   ProjectionSummary s;
   auto r = ProjectScan(scan, cam, cam_from_velo, w, h, {}, &s);
   ASSERT_TRUE(r.ok()) << r.message();

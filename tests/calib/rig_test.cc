@@ -51,7 +51,8 @@ TEST(RigTest, ReadsTheDocumentedFields) {
 }
 
 TEST(RigTest, DefaultBaselineKeepsKittisFocalTimesBaseline) {
-  auto rig = ReadRigFile(Write(R"({"camera": {"width": 100, "height": 50, "fx": 250, "fy": 250, "cx": 50, "cy": 25},
+  auto rig = ReadRigFile(
+      Write(R"({"camera": {"width": 100, "height": 50, "fx": 250, "fy": 250, "cx": 50, "cy": 25},
                                   "camera_from_lidar": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]})"));
   ASSERT_TRUE(rig.ok()) << rig.message();
   EXPECT_NEAR(rig->camera.fx * rig->camera.baseline, 721.5377 * 0.5327, 1e-9);
@@ -82,19 +83,24 @@ TEST(RigTest, BadFilesNameTheFileAndTheField) {
       {"not json", "not valid JSON"},
       {"[1, 2]", "JSON object"},
       {"{" + t + "}", "camera: missing"},
-      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0}, )" + t + "}", "camera.cy: missing"},
-      {R"({"camera": {"width": 10, "height": 10, "fx": "500", "fy": 1, "cx": 0, "cy": 0}, )" + t + "}",
+      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0}, )" + t + "}",
+       "camera.cy: missing"},
+      {R"({"camera": {"width": 10, "height": 10, "fx": "500", "fy": 1, "cx": 0, "cy": 0}, )" + t +
+           "}",
        "camera.fx: expected a number, got string"},
-      {R"({"camera": {"width": 10.5, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}, )" + t + "}",
+      {R"({"camera": {"width": 10.5, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}, )" + t +
+           "}",
        "camera.width"},
       {R"({"camera": {"width": 10, "height": 10, "fx": -1, "fy": 1, "cx": 0, "cy": 0}, )" + t + "}",
        "focal lengths"},
       {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0, "distortion": [1, 2, 3]}, )" +
            t + "}",
        "4, 5 or 8"},
-      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0, "k1": 0}, )" + t + "}",
+      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0, "k1": 0}, )" +
+           t + "}",
        "camera.k1: unknown key"},
-      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}})", "camera_from_lidar: missing"},
+      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}})",
+       "camera_from_lidar: missing"},
       {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0},
            "camera_from_lidar": [[1,0,0],[0,1,0],[0,0,1]]})",
        "row 0"},
@@ -104,16 +110,19 @@ TEST(RigTest, BadFilesNameTheFileAndTheField) {
       {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0},
            "camera_from_lidar": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]})",
        "last row"},
-      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "baseline": 1, )" + t + "}",
+      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "baseline": 1, )" +
+           t + "}",
        "unknown key 'baseline'"},
-      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "baseline_m": 0, )" + t + "}",
+      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "baseline_m": 0, )" +
+           t + "}",
        "baseline"},
   };
   for (const Case& c : cases) {
     auto r = ReadRigFile(Write(c.text, "bad_rig.json"));
     ASSERT_FALSE(r.ok()) << c.text;
     EXPECT_TRUE(Contains(r.message(), "bad_rig.json")) << r.message();
-    EXPECT_TRUE(Contains(r.message(), c.expect)) << r.message() << " (expected '" << c.expect << "')";
+    EXPECT_TRUE(Contains(r.message(), c.expect))
+        << r.message() << " (expected '" << c.expect << "')";
   }
   EXPECT_FALSE(ReadRigFile("/nonexistent/rig.json").ok());
 }
@@ -127,8 +136,9 @@ TEST(RigTest, TheShippedExampleIsTheGeneratorsRig) {
   EXPECT_EQ(rig->height, 375);
   EXPECT_EQ(rig->camera.fx, 721.5377);
   EXPECT_FALSE(rig->HasDistortion());
-  const Eigen::Vector4d up = rig->camera_from_lidar * Eigen::Vector4d(0, 0, 1, 1);  // 1 m above the LiDAR
-  EXPECT_NEAR(up.y(), -1.08, 1e-12);  // camera y points down
+  const Eigen::Vector4d up =
+      rig->camera_from_lidar * Eigen::Vector4d(0, 0, 1, 1);  // 1 m above the LiDAR
+  EXPECT_NEAR(up.y(), -1.08, 1e-12);                         // camera y points down
   EXPECT_NEAR(up.z(), -0.27, 1e-12);
 }
 

@@ -135,7 +135,8 @@ TEST(SceneFlow3DTest, InvalidInputsPropagatePerPixel) {
   EXPECT_FALSE(std::isnan(r->motion.at<cv::Vec3f>(1, 1)[2]));
 
   // Inverse: a point moving behind the camera keeps only d0.
-  cv::Mat pts(1, 2, CV_32FC3, cv::Scalar(0.0f, 0.0f, 5.0f)), mot(1, 2, CV_32FC3, cv::Scalar(0, 0, -6.0f));
+  cv::Mat pts(1, 2, CV_32FC3, cv::Scalar(0.0f, 0.0f, 5.0f)),
+      mot(1, 2, CV_32FC3, cv::Scalar(0, 0, -6.0f));
   mot.at<cv::Vec3f>(0, 1) = cv::Vec3f(0, 0, 1);
   auto b = SceneFlowFrom3D(pts, mot, SimpleCamera());
   ASSERT_TRUE(b.ok());

@@ -1,14 +1,14 @@
 #include "common/test_util.h"
 
+#include <unistd.h>
 #include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <unistd.h>
 
-#include <sstream>
 #include <sys/wait.h>
+#include <sstream>
 
 namespace dlf::testing {
 
@@ -19,7 +19,9 @@ std::string ReadText(const std::string& path) {
   return ss.str();
 }
 
-std::string BinDir() { return std::filesystem::read_symlink("/proc/self/exe").parent_path().string(); }
+std::string BinDir() {
+  return std::filesystem::read_symlink("/proc/self/exe").parent_path().string();
+}
 
 ToolRun RunTool(const std::string& tool, const std::string& args, const std::string& dir) {
   const std::string out = dir + "/stdout.txt", err = dir + "/stderr.txt";

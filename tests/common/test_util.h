@@ -21,7 +21,9 @@ std::string MakeTempDir(const std::string& tag);
 std::string SourceDir();
 
 /// True when `s` contains `sub` (for checking error messages).
-inline bool Contains(const std::string& s, const std::string& sub) { return s.find(sub) != std::string::npos; }
+inline bool Contains(const std::string& s, const std::string& sub) {
+  return s.find(sub) != std::string::npos;
+}
 
 /// Whole file as bytes (empty when unreadable).
 std::vector<unsigned char> ReadBytes(const std::string& path);
@@ -48,8 +50,8 @@ ToolRun RunTool(const std::string& tool, const std::string& args, const std::str
 
 /// Skips the current test, visibly, when the shared data folder (or `sub` inside it) is absent.
 /// Defines `const std::string shared_dir` for the test body.
-#define DLF_REQUIRE_SHARED_DATA(sub)                                                          \
-  const std::string shared_dir = ::dlf::testing::SharedDataDir();                            \
-  if (shared_dir.empty() || !std::filesystem::exists(shared_dir + "/" + (sub)))              \
-  GTEST_SKIP() << "SKIPPED: shared data folder '" << (sub)                                   \
+#define DLF_REQUIRE_SHARED_DATA(sub)                                            \
+  const std::string shared_dir = ::dlf::testing::SharedDataDir();               \
+  if (shared_dir.empty() || !std::filesystem::exists(shared_dir + "/" + (sub))) \
+  GTEST_SKIP() << "SKIPPED: shared data folder '" << (sub)                      \
                << "' not found (set DLF_SHARED_DATA to ../shared/data)"

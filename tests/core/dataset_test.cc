@@ -35,14 +35,16 @@ cv::Mat TestImage(int seed, int w = kW, int h = kH) {
 cv::Mat TestDisparity(float base, int w = kW, int h = kH) {
   cv::Mat d(h, w, CV_32FC1);
   for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) d.at<float>(r, c) = (r + c) % 3 == 0 ? kNaN : base + (r * w + c) / 256.0f;
+    for (int c = 0; c < w; ++c)
+      d.at<float>(r, c) = (r + c) % 3 == 0 ? kNaN : base + (r * w + c) / 256.0f;
   return d;
 }
 
 cv::Mat TestFlow(float base) {
   cv::Mat f(kH, kW, CV_32FC1);
   for (int r = 0; r < kH; ++r)
-    for (int c = 0; c < kW; ++c) f.at<float>(r, c) = (r * c) % 4 == 1 ? kNaN : base + (r - c) / 64.0f;
+    for (int c = 0; c < kW; ++c)
+      f.at<float>(r, c) = (r * c) % 4 == 1 ? kNaN : base + (r - c) / 64.0f;
   return f;
 }
 
@@ -51,8 +53,10 @@ void ExpectSamePlane(const cv::Mat& a, const cv::Mat& b) {
   for (int r = 0; r < a.rows; ++r)
     for (int c = 0; c < a.cols; ++c) {
       const float x = a.at<float>(r, c), y = b.at<float>(r, c);
-      if (std::isnan(x)) EXPECT_TRUE(std::isnan(y)) << r << "," << c;
-      else EXPECT_EQ(x, y) << r << "," << c;
+      if (std::isnan(x))
+        EXPECT_TRUE(std::isnan(y)) << r << "," << c;
+      else
+        EXPECT_EQ(x, y) << r << "," << c;
     }
 }
 
@@ -65,8 +69,9 @@ struct TinyDataset {
 TinyDataset MakeTinyDataset() {
   TinyDataset t;
   t.root = testing::MakeTempDir("dataset");
-  for (const char* d : {"image_2", "lidar_0", "lidar_1", "velodyne", "calib_cam_to_cam", "calib_velo_to_cam",
-                        "disp_occ_0", "disp_occ_1", "flow_occ", "disp_noc_0", "obj_map"})
+  for (const char* d :
+       {"image_2", "lidar_0", "lidar_1", "velodyne", "calib_cam_to_cam", "calib_velo_to_cam",
+        "disp_occ_0", "disp_occ_1", "flow_occ", "disp_noc_0", "obj_map"})
     EXPECT_TRUE(MakeDirectories(t.root + "/" + d).ok());
   t.img0 = TestImage(1);
   t.img1 = TestImage(2);
@@ -105,7 +110,8 @@ TEST(DatasetTest, EnumeratesFramesWithBothImages) {
   ASSERT_TRUE(ds.ok()) << ds.message();
   EXPECT_EQ(ds->frame_ids(), (std::vector<std::string>{"000000", "000001"}));
   EXPECT_EQ(ds->Path("disp_occ_0", "000000"), t.root + "/disp_occ_0/000000_10.png");
-  EXPECT_EQ(ds->Path("calib_cam_to_cam", "000000", ".txt"), t.root + "/calib_cam_to_cam/000000.txt");
+  EXPECT_EQ(ds->Path("calib_cam_to_cam", "000000", ".txt"),
+            t.root + "/calib_cam_to_cam/000000.txt");
 }
 
 TEST(DatasetTest, LoadsEverythingThatWasWritten) {
@@ -189,7 +195,9 @@ TEST(DatasetBadInputTest, MissingOrInvalidRoot) {
 
 TEST(DatasetBadInputTest, SizeMismatchNamesTheFileAndBothSizes) {
   const TinyDataset t = MakeTinyDataset();
-  ASSERT_TRUE(WriteKittiDisparity(t.root + "/disp_occ_0/000000_10.png", TestDisparity(5.0f, kW - 1, kH)).ok());
+  ASSERT_TRUE(
+      WriteKittiDisparity(t.root + "/disp_occ_0/000000_10.png", TestDisparity(5.0f, kW - 1, kH))
+          .ok());
   auto ds = Dataset::Open(t.root);
   ASSERT_TRUE(ds.ok());
   auto f = ds->Load("000000");
@@ -203,7 +211,8 @@ TEST(DatasetBadInputTest, SizeMismatchNamesTheFileAndBothSizes) {
 
 TEST(DatasetBadInputTest, MismatchedLidarAndImages) {
   TinyDataset t = MakeTinyDataset();
-  ASSERT_TRUE(WriteKittiDisparity(t.root + "/lidar_1/000000_10.png", TestDisparity(5.0f, kW, kH + 2)).ok());
+  ASSERT_TRUE(
+      WriteKittiDisparity(t.root + "/lidar_1/000000_10.png", TestDisparity(5.0f, kW, kH + 2)).ok());
   auto ds = Dataset::Open(t.root);
   ASSERT_TRUE(ds.ok());
   auto f = ds->Load("000000", false);
@@ -223,13 +232,17 @@ TEST(DatasetBadInputTest, CorruptFilesInAFrame) {
   auto ds = Dataset::Open(t.root);
   ASSERT_TRUE(ds.ok());
   // flow_occ replaced by an 8-bit colour PNG.
-  ASSERT_TRUE(cv::imwrite(t.root + "/flow_occ/000000_10.png", cv::Mat(kH, kW, CV_8UC3, cv::Scalar(1, 2, 3))));
+  ASSERT_TRUE(cv::imwrite(t.root + "/flow_occ/000000_10.png",
+                          cv::Mat(kH, kW, CV_8UC3, cv::Scalar(1, 2, 3))));
   auto f = ds->Load("000000");
   ASSERT_FALSE(f.ok());
   EXPECT_TRUE(Contains(f.message(), "flow_occ/000000_10.png")) << f.message();
   EXPECT_TRUE(Contains(f.message(), "8-bit")) << f.message();
   // A truncated image.
-  { std::ofstream(t.root + "/image_2/000001_10.png", std::ios::binary).write("\x89PNG\r\n\x1a\n", 8); }
+  {
+    std::ofstream(t.root + "/image_2/000001_10.png", std::ios::binary)
+        .write("\x89PNG\r\n\x1a\n", 8);
+  }
   auto g = ds->Load("000001");
   ASSERT_FALSE(g.ok());
   EXPECT_TRUE(Contains(g.message(), "image_2/000001_10.png")) << g.message();
@@ -247,7 +260,8 @@ TEST(DatasetTest, RealKittiFrameInTheLayout) {
   ASSERT_TRUE(MakeDirectories(root + "/image_2").ok());
   ASSERT_TRUE(MakeDirectories(root + "/disp_occ_0").ok());
   fs::copy_file(src + "/image_2_000046_10.png", root + "/image_2/000046_10.png");
-  fs::copy_file(src + "/image_3_000046_10.png", root + "/image_2/000046_11.png");  // stands in for t+1
+  fs::copy_file(src + "/image_3_000046_10.png",
+                root + "/image_2/000046_11.png");  // stands in for t+1
   fs::copy_file(src + "/disp_occ_0_000046_10.png", root + "/disp_occ_0/000046_10.png");
   auto ds = Dataset::Open(root);
   ASSERT_TRUE(ds.ok()) << ds.message();

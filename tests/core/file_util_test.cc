@@ -18,7 +18,10 @@ TEST(FileUtilTest, AtomicWriteRoundTrip) {
   EXPECT_EQ(std::string(back.begin(), back.end()), payload);
   // No temporary files left behind.
   int n = 0;
-  for (const auto& e : std::filesystem::directory_iterator(dir)) { (void)e; ++n; }
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    (void)e;
+    ++n;
+  }
   EXPECT_EQ(n, 1);
 }
 

@@ -32,7 +32,8 @@ std::string MakeDrive(const std::string& name, int n, bool calib = true, int sca
   for (int k = 0; k < n; ++k) {
     char stem[16];
     std::snprintf(stem, sizeof stem, "%010d", k);
-    cv::imwrite(drive + "/image_02/data/" + stem + ".png", cv::Mat(40, 64, CV_8UC3, cv::Scalar::all(10 * k)));
+    cv::imwrite(drive + "/image_02/data/" + stem + ".png",
+                cv::Mat(40, 64, CV_8UC3, cv::Scalar::all(10 * k)));
     if (scans < 0 || k < scans) {
       const float pt[4] = {static_cast<float>(k), 0.0f, 0.0f, 1.0f};
       std::ofstream(drive + "/velodyne_points/data/" + stem + ".bin", std::ios::binary)
@@ -53,8 +54,10 @@ TEST(FrameSourceTest, KittiRawPairsConsecutiveFramesWithBothScans) {
   EXPECT_EQ(f->image1.at<cv::Vec3b>(0, 0)[0], 20);  // frame 2
   EXPECT_EQ(f->velodyne0_path, drive + "/velodyne_points/data/0000000001.bin");
   EXPECT_EQ(f->velodyne1_path, drive + "/velodyne_points/data/0000000002.bin");
-  EXPECT_EQ(f->calib_cam_to_cam_path, fs::path(drive).parent_path().string() + "/calib_cam_to_cam.txt");
-  EXPECT_EQ(f->calib_velo_to_cam_path, fs::path(drive).parent_path().string() + "/calib_velo_to_cam.txt");
+  EXPECT_EQ(f->calib_cam_to_cam_path,
+            fs::path(drive).parent_path().string() + "/calib_cam_to_cam.txt");
+  EXPECT_EQ(f->calib_velo_to_cam_path,
+            fs::path(drive).parent_path().string() + "/calib_velo_to_cam.txt");
   EXPECT_FALSE(f->gt.has_value());
   EXPECT_FALSE(d->Load("0000000003").ok());  // the last image starts no pair
 }
@@ -63,8 +66,10 @@ TEST(FrameSourceTest, KittiRawSelectsIdsAndRanges) {
   auto d = ImageScanSequence::OpenKittiRaw(MakeDrive("raw_select", 6));
   ASSERT_TRUE(d.ok()) << d.message();
   EXPECT_EQ(d->Select({})->size(), 5u);
-  EXPECT_EQ(*d->Select({"1-3"}), (std::vector<std::string>{"0000000001", "0000000002", "0000000003"}));
-  EXPECT_EQ(*d->Select({"0000000004", "0-0"}), (std::vector<std::string>{"0000000004", "0000000000"}));
+  EXPECT_EQ(*d->Select({"1-3"}),
+            (std::vector<std::string>{"0000000001", "0000000002", "0000000003"}));
+  EXPECT_EQ(*d->Select({"0000000004", "0-0"}),
+            (std::vector<std::string>{"0000000004", "0000000000"}));
   EXPECT_FALSE(d->Select({"3-1"}).ok());
   EXPECT_FALSE(d->Select({"7-9"}).ok());
   EXPECT_FALSE(d->Select({"1-2", "0000000002"}).ok());  // twice
@@ -75,7 +80,8 @@ TEST(FrameSourceTest, KittiRawSelectsIdsAndRanges) {
 TEST(FrameSourceTest, KittiRawBadLayoutsNameTheProblem) {
   auto no_calib = ImageScanSequence::OpenKittiRaw(MakeDrive("raw_nocalib", 3, /*calib=*/false));
   ASSERT_FALSE(no_calib.ok());
-  EXPECT_NE(no_calib.message().find("calib_cam_to_cam.txt"), std::string::npos) << no_calib.message();
+  EXPECT_NE(no_calib.message().find("calib_cam_to_cam.txt"), std::string::npos)
+      << no_calib.message();
   auto few_scans = ImageScanSequence::OpenKittiRaw(MakeDrive("raw_fewscans", 3, true, /*scans=*/2));
   ASSERT_FALSE(few_scans.ok());
   EXPECT_NE(few_scans.message().find("0000000002.bin"), std::string::npos) << few_scans.message();
@@ -90,14 +96,14 @@ TEST(FrameSourceTest, KittiRawBadLayoutsNameTheProblem) {
   EXPECT_NE(no_dir.message().find("velodyne_points/data"), std::string::npos);
   // Images of two sizes.
   const std::string sizes = MakeDrive("raw_sizes", 2);
-  cv::imwrite(sizes + "/image_02/data/0000000001.png", cv::Mat(41, 64, CV_8UC3, cv::Scalar::all(0)));
+  cv::imwrite(sizes + "/image_02/data/0000000001.png",
+              cv::Mat(41, 64, CV_8UC3, cv::Scalar::all(0)));
   auto d = ImageScanSequence::OpenKittiRaw(sizes);
   ASSERT_TRUE(d.ok());
   auto f = d->Load("0000000000");
   ASSERT_FALSE(f.ok());
   EXPECT_NE(f.message().find("differs"), std::string::npos) << f.message();
 }
-
 
 // A rig folder: rig.json (not parsed here), images/ with `n` images, scans/ with `scans` of
 // them in the formats given in turn.
@@ -109,7 +115,8 @@ std::string MakeRigFolder(const std::string& name, int n, int scans = -1) {
   const char* ext[3] = {".bin", ".ply", ".pcd"};
   for (int k = 0; k < n; ++k) {
     const std::string stem = "f" + std::to_string(100 + k);
-    cv::imwrite(dir + "/images/" + stem + (k % 2 ? ".jpg" : ".png"), cv::Mat(40, 64, CV_8UC3, cv::Scalar::all(10 * k)));
+    cv::imwrite(dir + "/images/" + stem + (k % 2 ? ".jpg" : ".png"),
+                cv::Mat(40, 64, CV_8UC3, cv::Scalar::all(10 * k)));
     if (scans < 0 || k < scans) std::ofstream(dir + "/scans/" + stem + ext[k % 3]) << "x";
   }
   return dir;
@@ -145,8 +152,10 @@ TEST(FrameSourceTest, RigFolderWithFewerScansThanImagesNamesTheImage) {
   auto t = ImageScanSequence::OpenRigFolder(two + "/rig.json", two + "/images", two + "/scans");
   ASSERT_FALSE(t.ok());
   EXPECT_TRUE(dlf::testing::Contains(t.message(), "two files of stem 'f100'")) << t.message();
-  EXPECT_FALSE(ImageScanSequence::OpenRigFolder(dir + "/none.json", dir + "/images", dir + "/scans").ok());
-  EXPECT_FALSE(ImageScanSequence::OpenRigFolder(dir + "/rig.json", dir + "/nothing", dir + "/scans").ok());
+  EXPECT_FALSE(
+      ImageScanSequence::OpenRigFolder(dir + "/none.json", dir + "/images", dir + "/scans").ok());
+  EXPECT_FALSE(
+      ImageScanSequence::OpenRigFolder(dir + "/rig.json", dir + "/nothing", dir + "/scans").ok());
 }
 
 TEST(FrameSourceTest, OpenFrameSourceTakesExactlyOneSource) {

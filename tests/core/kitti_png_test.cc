@@ -27,7 +27,10 @@ using testing::Contains;
 
 int CountFiles(const std::string& dir) {
   int n = 0;
-  for (const auto& e : fs::directory_iterator(dir)) { (void)e; ++n; }
+  for (const auto& e : fs::directory_iterator(dir)) {
+    (void)e;
+    ++n;
+  }
   return n;
 }
 
@@ -45,19 +48,14 @@ TEST(KittiDisparityTest, HandComputedEncodings) {
   // d, expected stored uint16 (devkit: (uint16)max(d*256, 1) for valid d, 0 = invalid; clamp at
   // 65535). Zero is invalid here (a point at infinity; stored as 1 it read back as ~100 km).
   const std::vector<std::pair<float, int>> cases = {
-      {0.0f, 0},            // zero disparity: invalid
-      {0.001f, 1},          // 0.256 -> max(., 1) = 1
-      {1.0f, 256},
-      {1.00390625f, 257},   // exactly 257/256
-      {1.0039f, 256},       // 256.998 truncates to 256
-      {1.5f, 384},
-      {65.74f, 16829},      // 16829.44 truncates
-      {255.99998f, 65535},  // 65535.99... truncates to 65535
-      {300.0f, 65535},      // clamp
-      {kNaN, 0},
-      {kInf, 0},
-      {-kInf, 0},
-      {-1.0f, 0},
+      {0.0f, 0},                                // zero disparity: invalid
+      {0.001f, 1},                              // 0.256 -> max(., 1) = 1
+      {1.0f, 256},         {1.00390625f, 257},  // exactly 257/256
+      {1.0039f, 256},                           // 256.998 truncates to 256
+      {1.5f, 384},         {65.74f, 16829},     // 16829.44 truncates
+      {255.99998f, 65535},                      // 65535.99... truncates to 65535
+      {300.0f, 65535},                          // clamp
+      {kNaN, 0},           {kInf, 0},          {-kInf, 0}, {-1.0f, 0},
   };
   cv::Mat d(1, static_cast<int>(cases.size()), CV_32FC1);
   for (size_t i = 0; i < cases.size(); ++i) d.at<float>(0, static_cast<int>(i)) = cases[i].first;
@@ -66,7 +64,8 @@ TEST(KittiDisparityTest, HandComputedEncodings) {
   const cv::Mat raw = RawDecode(path);
   ASSERT_EQ(raw.type(), CV_16UC1);
   for (size_t i = 0; i < cases.size(); ++i)
-    EXPECT_EQ(raw.at<uint16_t>(0, static_cast<int>(i)), cases[i].second) << "d = " << cases[i].first;
+    EXPECT_EQ(raw.at<uint16_t>(0, static_cast<int>(i)), cases[i].second)
+        << "d = " << cases[i].first;
   EXPECT_EQ(CountFiles(dir), 1);  // no temporary file left
 }
 
@@ -88,15 +87,18 @@ TEST(KittiDisparityTest, RoundTripOfRepresentableValues) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   cv::Mat d(7, 9, CV_32FC1);
   for (int r = 0; r < d.rows; ++r)
-    for (int c = 0; c < d.cols; ++c) d.at<float>(r, c) = (r * 9 + c) % 5 == 0 ? kNaN : (1 + r * 97 + c * 13) / 256.0f;
+    for (int c = 0; c < d.cols; ++c)
+      d.at<float>(r, c) = (r * 9 + c) % 5 == 0 ? kNaN : (1 + r * 97 + c * 13) / 256.0f;
   ASSERT_TRUE(WriteKittiDisparity(dir + "/d.png", d).ok());
   auto back = ReadKittiDisparity(dir + "/d.png");
   ASSERT_TRUE(back.ok()) << back.message();
   for (int r = 0; r < d.rows; ++r)
     for (int c = 0; c < d.cols; ++c) {
       const float a = d.at<float>(r, c), b = back->at<float>(r, c);
-      if (std::isnan(a)) EXPECT_TRUE(std::isnan(b));
-      else EXPECT_EQ(a, b);
+      if (std::isnan(a))
+        EXPECT_TRUE(std::isnan(b));
+      else
+        EXPECT_EQ(a, b);
     }
 }
 
@@ -138,11 +140,14 @@ TEST(KittiDisparityTest, RealFileCountRangeAndBitExactRoundTrip) {
 TEST(KittiFlowTest, HandComputedEncodings) {
   const std::string dir = testing::MakeTempDir("kitti_png");
   // f, expected stored value: (uint16)max(min(f*64 + 32768, 65535), 0).
-  const std::vector<std::pair<float, int>> cases = {
-      {0.0f, 32768},   {-0.5f, 32736},  {1.0f / 64, 32769}, {0.01f, 32768},  // 32768.64 truncates
-      {-0.01f, 32767},                                                        // 32767.36 truncates
-      {511.984375f, 65535}, {600.0f, 65535}, {-512.0f, 0}, {-600.0f, 0}, {-184.25f, 20976},
-  };
+  const std::vector<std::pair<float, int>> cases =
+      {
+          {0.0f, 32768},        {-0.5f, 32736},    {1.0f / 64, 32769},
+          {0.01f, 32768},   // 32768.64 truncates
+          {-0.01f, 32767},  // 32767.36 truncates
+          {511.984375f, 65535}, {600.0f, 65535},   {-512.0f, 0},
+          {-600.0f, 0},         {-184.25f, 20976},
+      };
   const int n = static_cast<int>(cases.size());
   cv::Mat u(1, n + 2, CV_32FC1), v(1, n + 2, CV_32FC1);
   for (int i = 0; i < n; ++i) {
@@ -198,7 +203,8 @@ TEST(KittiFlowTest, RealFileStatisticsAndBitExactRoundTrip) {
       ASSERT_EQ(std::isnan(u), std::isnan(v));
       if (std::isnan(u)) continue;
       ++valid;
-      ulo = std::min(ulo, u), uhi = std::max(uhi, u), vlo = std::min(vlo, v), vhi = std::max(vhi, v);
+      ulo = std::min(ulo, u), uhi = std::max(uhi, u), vlo = std::min(vlo, v),
+      vhi = std::max(vhi, v);
     }
   const double fraction = double(valid) / (1242.0 * 375.0);
   EXPECT_GT(fraction, 0.15);
@@ -217,8 +223,10 @@ TEST(KittiFlowTest, RealFileStatisticsAndBitExactRoundTrip) {
   for (int r = 0; r < a.rows; ++r)
     for (int c = 0; c < a.cols; ++c) {
       const auto pa = a.at<Vec3u16>(r, c), pb = b.at<Vec3u16>(r, c);
-      if (pa[0] == 0) differing += pb != Vec3u16(0, 0, 0);   // invalid -> written as zeros
-      else differing += pa[1] != pb[1] || pa[2] != pb[2] || pb[0] != 1;   // valid -> identical u, v
+      if (pa[0] == 0)
+        differing += pb != Vec3u16(0, 0, 0);  // invalid -> written as zeros
+      else
+        differing += pa[1] != pb[1] || pa[2] != pb[2] || pb[0] != 1;  // valid -> identical u, v
     }
   // (The real file holds R = G = 32768 at invalid pixels; the devkit writer, like ours, writes
   // zeros there, so only the valid pixels can be compared value by value.)
@@ -258,7 +266,8 @@ TEST(RgbImageTest, RoundTripKeepsChannelOrder) {
   rgb.at<cv::Vec3b>(0, 0) = {255, 0, 0};  // pure red
   rgb.at<cv::Vec3b>(1, 1) = {10, 20, 30};
   ASSERT_TRUE(WriteRgbImage(dir + "/c.png", rgb).ok());
-  EXPECT_EQ(RawDecode(dir + "/c.png").at<cv::Vec3b>(0, 0), cv::Vec3b(0, 0, 255));  // BGR on disk side
+  EXPECT_EQ(RawDecode(dir + "/c.png").at<cv::Vec3b>(0, 0),
+            cv::Vec3b(0, 0, 255));  // BGR on disk side
   auto back = ReadRgbImage(dir + "/c.png");
   ASSERT_TRUE(back.ok()) << back.message();
   EXPECT_EQ(cv::norm(*back, rgb, cv::NORM_INF), 0.0);

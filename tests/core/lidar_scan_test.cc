@@ -46,7 +46,8 @@ const char* kAsciiHeader =
     "DATA ascii\n";
 
 TEST(LidarScanTest, AsciiPcdGivesThePointsAndDropsMissingReturns) {
-  const std::string path = Write("a.pcd", std::string(kAsciiHeader) + "1.5 -2 3 0.25\nnan nan nan 0\n10 20 30 1\n");
+  const std::string path =
+      Write("a.pcd", std::string(kAsciiHeader) + "1.5 -2 3 0.25\nnan nan nan 0\n10 20 30 1\n");
   auto scan = ReadPcd(path);
   ASSERT_TRUE(scan.ok()) << scan.message();
   ASSERT_EQ(scan->size(), 2u);
@@ -56,7 +57,8 @@ TEST(LidarScanTest, AsciiPcdGivesThePointsAndDropsMissingReturns) {
   EXPECT_EQ((*scan)[0].reflectance, 0.25f);
   EXPECT_EQ((*scan)[1].z, 30.f);
   // Through the dispatch, with an upper-case extension.
-  const std::string upper = Write("A.PCD", std::string(kAsciiHeader) + "1 2 3 4\n5 6 7 8\n9 10 11 12\n");
+  const std::string upper =
+      Write("A.PCD", std::string(kAsciiHeader) + "1 2 3 4\n5 6 7 8\n9 10 11 12\n");
   auto u = ReadLidarScan(upper);
   ASSERT_TRUE(u.ok()) << u.message();
   EXPECT_EQ(u->size(), 3u);
@@ -121,7 +123,8 @@ TEST(LidarScanTest, BadPcdHeadersNameTheProblem) {
     auto r = ReadPcd(Write("bad.pcd", c.text));
     ASSERT_FALSE(r.ok()) << c.expect;
     EXPECT_TRUE(Contains(r.message(), "bad.pcd")) << r.message();
-    EXPECT_TRUE(Contains(r.message(), c.expect)) << r.message() << " (expected '" << c.expect << "')";
+    EXPECT_TRUE(Contains(r.message(), c.expect))
+        << r.message() << " (expected '" << c.expect << "')";
   }
   EXPECT_FALSE(ReadPcd("/nonexistent/scan.pcd").ok());
 }

@@ -33,9 +33,9 @@ TEST(MetricsReportTest, HeadlineAndReportJsonAgreeWithTheText) {
   EXPECT_DOUBLE_EQ(head["Fl"].get<double>(), 25.0);
   EXPECT_DOUBLE_EQ(head["SF"].get<double>(), 50.0);
   EXPECT_DOUBLE_EQ(head["D2"].get<double>(), 0.0);
-  EXPECT_DOUBLE_EQ(head["D1_EPE"].get<double>(), 2.5);   // 10 px at one of four pixels
-  EXPECT_DOUBLE_EQ(head["SF_EPE"].get<double>(), 3.5);   // (4 + 10) / 4
-  EXPECT_EQ(head.size(), 8u);                            // four metrics and their EPEs
+  EXPECT_DOUBLE_EQ(head["D1_EPE"].get<double>(), 2.5);  // 10 px at one of four pixels
+  EXPECT_DOUBLE_EQ(head["SF_EPE"].get<double>(), 3.5);  // (4 + 10) / 4
+  EXPECT_EQ(head.size(), 8u);                           // four metrics and their EPEs
   const nlohmann::json text = nlohmann::json::parse(ToJson(rep));
   EXPECT_EQ(ReportJson(rep), text);
   for (const auto& [k, v] : head.items()) EXPECT_EQ(text[k], v) << k;

@@ -31,13 +31,13 @@ SceneFlow DispOnly(const cv::Mat& d0) {
 
 TEST(OutlierRuleTest, KittiThresholdEdges) {
   const OutlierRule& k = kKittiOutlierRule;
-  EXPECT_FALSE(k.IsOutlier(3.0, 50.0));     // exactly 3 px: not an outlier
-  EXPECT_TRUE(k.IsOutlier(3.0001, 50.0));   // > 3 px and 6 % of 50
-  EXPECT_FALSE(k.IsOutlier(4.0, 100.0));    // > 3 px but only 4 %
-  EXPECT_FALSE(k.IsOutlier(5.0, 100.0));    // exactly 5 %: not an outlier
-  EXPECT_TRUE(k.IsOutlier(5.001, 100.0));   // just over 5 %
-  EXPECT_FALSE(k.IsOutlier(2.9, 1.0));      // 290 % but under 3 px
-  EXPECT_TRUE(k.IsOutlier(3.5, 0.0));       // zero ground truth magnitude
+  EXPECT_FALSE(k.IsOutlier(3.0, 50.0));    // exactly 3 px: not an outlier
+  EXPECT_TRUE(k.IsOutlier(3.0001, 50.0));  // > 3 px and 6 % of 50
+  EXPECT_FALSE(k.IsOutlier(4.0, 100.0));   // > 3 px but only 4 %
+  EXPECT_FALSE(k.IsOutlier(5.0, 100.0));   // exactly 5 %: not an outlier
+  EXPECT_TRUE(k.IsOutlier(5.001, 100.0));  // just over 5 %
+  EXPECT_FALSE(k.IsOutlier(2.9, 1.0));     // 290 % but under 3 px
+  EXPECT_TRUE(k.IsOutlier(3.5, 0.0));      // zero ground truth magnitude
   EXPECT_FALSE(k.IsOutlier(0.0, 0.0));
   EXPECT_TRUE(k.IsOutlier(std::nan(""), 10.0));  // missing estimate
 }
@@ -78,7 +78,8 @@ TEST(InterpolateBackgroundTest, EmptyTopAndBottomRowsFilledInteriorEmptyRowStays
   for (int c = 0; c < 3; ++c) {
     EXPECT_FLOAT_EQ(out.at<float>(0, c), 4);  // extrapolated up from row 1
     EXPECT_FLOAT_EQ(out.at<float>(1, c), 4);
-    EXPECT_TRUE(std::isnan(out.at<float>(2, c))) << "interior empty row stays invalid, column " << c;
+    EXPECT_TRUE(std::isnan(out.at<float>(2, c)))
+        << "interior empty row stays invalid, column " << c;
     EXPECT_FLOAT_EQ(out.at<float>(3, c), 9);
     EXPECT_FLOAT_EQ(out.at<float>(4, c), 9);  // extrapolated down from row 3
   }
@@ -135,7 +136,8 @@ TEST(CountFrameErrorsTest, D1HandComputedWithRegions) {
 }
 
 TEST(CountFrameErrorsTest, NoObjectMapCountsOnlyAll) {
-  Result<FrameCounts> r = CountFrameErrors(DispOnly(Row({10})), DispOnly(Row({10})), DispOnly(Row({10})), cv::Mat());
+  Result<FrameCounts> r =
+      CountFrameErrors(DispOnly(Row({10})), DispOnly(Row({10})), DispOnly(Row({10})), cv::Mat());
   ASSERT_TRUE(r.ok());
   EXPECT_FALSE((*r)[Metric::kD1].has_regions());
   EXPECT_EQ((*r)[Metric::kD1][Region::kAll].pixels, 1);
@@ -144,8 +146,8 @@ TEST(CountFrameErrorsTest, NoObjectMapCountsOnlyAll) {
 
 TEST(CountFrameErrorsTest, FlowEndPointErrorEdges) {
   SceneFlow gt, est;
-  // GT (3,4)|5, err 3 -> no; GT (30,40)|50, err 3.5 (7 %) -> yes; GT (60,80)|100, err 5 (5 %) -> no;
-  // GT (0,0), err 3.1 -> yes; GT invalid -> not counted.
+  // GT (3,4)|5, err 3 -> no; GT (30,40)|50, err 3.5 (7 %) -> yes; GT (60,80)|100, err 5 (5 %) ->
+  // no; GT (0,0), err 3.1 -> yes; GT invalid -> not counted.
   gt.u = Row({3, 30, 60, 0, N});
   gt.v = Row({4, 40, 80, 0, 1});
   est.u = Row({6, 30, 63, 3.1f, 0});
@@ -162,7 +164,8 @@ TEST(CountFrameErrorsTest, FlowEndPointErrorEdges) {
 TEST(CountFrameErrorsTest, SceneFlowNeedsAllThreeGroundTruthsAndAnyOutlier) {
   SceneFlow gt, est;
   // px0: all fine; px1: only d1 wrong by 4 px on 20 (20 %) -> D2 and SF outlier;
-  // px2: no d1 GT -> in D1 and Fl but not in SF or D2; px3: flow wrong (err 5 on |gt| 0) -> SF outlier.
+  // px2: no d1 GT -> in D1 and Fl but not in SF or D2; px3: flow wrong (err 5 on |gt| 0) -> SF
+  // outlier.
   gt.d0 = Row({20, 20, 20, 20});
   gt.d1 = Row({18, 20, N, 20});
   gt.u = Row({1, 1, 1, 0});
@@ -198,7 +201,8 @@ TEST(CountFrameErrorsTest, SizeAndTypeMismatchesAreErrors) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("CV_32FC1"), std::string::npos) << r.message();
 
-  r = CountFrameErrors(DispOnly(a), DispOnly(a), DispOnly(a), cv::Mat(2, 3, CV_8UC1, cv::Scalar(0)));
+  r = CountFrameErrors(DispOnly(a), DispOnly(a), DispOnly(a),
+                       cv::Mat(2, 3, CV_8UC1, cv::Scalar(0)));
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("object map"), std::string::npos) << r.message();
 
@@ -216,7 +220,8 @@ TEST(SceneFlowEvaluatorTest, CountsAreSummedOverFramesBeforeDividing) {
   g1.occ = DispOnly(Row({10, 10}));
   g2.occ = DispOnly(Row({10, 10, 10, 10, 10, 10, 10, 10}));
   ASSERT_TRUE(ev.AddFrame("000000", DispOnly(Row({10, 20})), g1).ok());  // 1 / 2 outliers
-  ASSERT_TRUE(ev.AddFrame("000001", DispOnly(Row({10, 10, 10, 10, 10, 10, 10, 10})), g2).ok());  // 0 / 8
+  ASSERT_TRUE(
+      ev.AddFrame("000001", DispOnly(Row({10, 10, 10, 10, 10, 10, 10, 10})), g2).ok());  // 0 / 8
   const EvaluationReport rep = ev.Report();
   ASSERT_EQ(rep.frames.size(), 2u);
   EXPECT_DOUBLE_EQ(rep.occ[Metric::kD1][Region::kAll].OutlierPercent(), 10.0);  // not (50 + 0) / 2
@@ -274,8 +279,8 @@ TEST(SceneFlowEvaluatorTest, NocAndJsonCsvTable) {
   EXPECT_DOUBLE_EQ(j["Fl"].get<double>(), 25.0);
   EXPECT_DOUBLE_EQ(j["SF"].get<double>(), 50.0);
   EXPECT_DOUBLE_EQ(j["D2"].get<double>(), 0.0);
-  EXPECT_DOUBLE_EQ(j["Fl_EPE"].get<double>(), 1.0);                    // 4 px at one of four pixels
-  EXPECT_DOUBLE_EQ(j["SF_EPE"].get<double>(), (4.0 + 10.0) / 4.0);     // px0 4, px3 10
+  EXPECT_DOUBLE_EQ(j["Fl_EPE"].get<double>(), 1.0);                 // 4 px at one of four pixels
+  EXPECT_DOUBLE_EQ(j["SF_EPE"].get<double>(), (4.0 + 10.0) / 4.0);  // px0 4, px3 10
   EXPECT_EQ(j["num_frames"].get<int>(), 1);
   ASSERT_EQ(j["frames"].size(), 1u);
   EXPECT_EQ(j["frames"][0]["id"].get<std::string>(), "000007");
@@ -345,14 +350,16 @@ TEST(CountSparseErrorsTest, ThreeDMotionErrorsHandComputed) {
   EXPECT_EQ(r->points, 5);
   EXPECT_EQ(r->points_outside, 1);
   // 3D error at (c, 1) with estimated Z1: the motion difference is (c, 1, 100) * (Z1 - 5) / 100.
-  auto err = [](int c, double z1) { return std::fabs(z1 - 5.0) * std::sqrt(c * c + 1.0 + 1e4) / 100.0; };
+  auto err = [](int c, double z1) {
+    return std::fabs(z1 - 5.0) * std::sqrt(c * c + 1.0 + 1e4) / 100.0;
+  };
   auto gt_norm = [](int c) { return 5.0 * std::sqrt(c * c + 1.0 + 1e4) / 100.0; };
   const double e0 = err(0, 100.0 / 19), e1 = err(1, 100.0 / 18), e2 = err(2, 100.0 / 18.5);
-  ASSERT_LT(e0, 0.3);                                    // 0.263 m: not an outlier
+  ASSERT_LT(e0, 0.3);  // 0.263 m: not an outlier
   ASSERT_GT(e1, 0.3);
-  ASSERT_GT(e1 / gt_norm(1), 0.10);                      // 0.556 m, 11 %: outlier
+  ASSERT_GT(e1 / gt_norm(1), 0.10);  // 0.556 m, 11 %: outlier
   ASSERT_GT(e2, 0.3);
-  ASSERT_LT(e2 / gt_norm(2), 0.10);                      // 0.405 m, 8.1 %: not an outlier
+  ASSERT_LT(e2 / gt_norm(2), 0.10);  // 0.405 m, 8.1 %: not an outlier
   EXPECT_EQ(r->sf3d.pixels, 4);
   EXPECT_EQ(r->sf3d.outliers, 2);  // px1 and the missing px3
   EXPECT_EQ(r->sf3d.epe_pixels, 3);
@@ -372,12 +379,12 @@ TEST(CountSparseErrorsTest, DepthRangeOfThe3dMetric) {
   // fx = 100, B = 1 m: Z = 100 / d. max_depth 80 m <=> d >= 1.25 px.
   const CameraIntrinsics cam{100, 100, 0, 0, 1.0};
   SceneFlow gt = SceneFlow::Create(1, 3, 0.0f);
-  gt.d0.setTo(2.0f);                   // Z 50 m
+  gt.d0.setTo(2.0f);  // Z 50 m
   gt.d1.setTo(2.0f);
-  gt.d0.at<float>(0, 2) = 1.0f;        // Z 100 m: beyond the range, not evaluated in 3D
+  gt.d0.at<float>(0, 2) = 1.0f;  // Z 100 m: beyond the range, not evaluated in 3D
   gt.d1.at<float>(0, 2) = 1.0f;
   SceneFlow est = gt.Clone();
-  est.d1.at<float>(0, 1) = 1.0f;       // estimate at 100 m at t+1: counts as invalid
+  est.d1.at<float>(0, 1) = 1.0f;  // estimate at 100 m at t+1: counts as invalid
   SparseDepth pts;
   pts.width = 3;
   pts.height = 1;
@@ -395,7 +402,9 @@ TEST(CountSparseErrorsTest, DepthRangeOfThe3dMetric) {
   EXPECT_EQ(r->sf3d.pixels, 3);
   EXPECT_EQ(r->sf3d.epe_pixels, 3);
   EXPECT_NEAR(r->sf3d.Epe(), std::hypot(50.0, 0.5) / 3, 1e-6);
-  EXPECT_FALSE(CountSparseErrors(est, est, gt, pts, cam, kKittiOutlierRule, kSceneFlow3dOutlierRule, 0.0).ok());
+  EXPECT_FALSE(
+      CountSparseErrors(est, est, gt, pts, cam, kKittiOutlierRule, kSceneFlow3dOutlierRule, 0.0)
+          .ok());
 }
 
 TEST(CountSparseErrorsTest, BadInputsAreErrors) {

@@ -42,8 +42,9 @@ TEST(PfmTest, WritesHandCheckedLittleEndianGrey) {
   // 2 wide, 2 high: top row (1, 2), bottom row (3, -0.5). File rows go bottom to top.
   cv::Mat m = (cv::Mat_<float>(2, 2) << 1.0f, 2.0f, 3.0f, -0.5f);
   ASSERT_TRUE(WritePfm(dir + "/a.pfm", m).ok());
-  const Bytes expected = Concat("Pf\n2 2\n-1.0\n", {0x00, 0x00, 0x40, 0x40, 0x00, 0x00, 0x00, 0xBF,  //
-                                                    0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x00, 0x40});
+  const Bytes expected =
+      Concat("Pf\n2 2\n-1.0\n", {0x00, 0x00, 0x40, 0x40, 0x00, 0x00, 0x00, 0xBF,  //
+                                 0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x00, 0x40});
   EXPECT_EQ(ReadBytes(dir + "/a.pfm"), expected);
 }
 
@@ -52,15 +53,17 @@ TEST(PfmTest, WritesHandCheckedBigEndianColour) {
   cv::Mat m(1, 1, CV_32FC3);
   m.at<cv::Vec3f>(0, 0) = cv::Vec3f(1.0f, 2.0f, 3.0f);  // R, G, B
   ASSERT_TRUE(WritePfm(dir + "/c.pfm", m, PfmByteOrder::kBigEndian).ok());
-  const Bytes expected = Concat("PF\n1 1\n1.0\n", {0x3F, 0x80, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00,  //
-                                                   0x40, 0x40, 0x00, 0x00});
+  const Bytes expected =
+      Concat("PF\n1 1\n1.0\n", {0x3F, 0x80, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00,  //
+                                0x40, 0x40, 0x00, 0x00});
   EXPECT_EQ(ReadBytes(dir + "/c.pfm"), expected);
 }
 
 TEST(PfmTest, ReadsHandWrittenFilesOfBothByteOrders) {
   const std::string dir = testing::MakeTempDir("pfm");
   // 1 wide, 2 high, big endian, odd whitespace in the header: bottom = 1.0, top = 2.0.
-  WriteBytes(dir + "/be.pfm", Concat("Pf \n 1   2\r\n2.5 \n", {0x3F, 0x80, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00}));
+  WriteBytes(dir + "/be.pfm",
+             Concat("Pf \n 1   2\r\n2.5 \n", {0x3F, 0x80, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00}));
   auto be = ReadPfm(dir + "/be.pfm");
   ASSERT_TRUE(be.ok()) << be.message();
   ASSERT_EQ(be->type(), CV_32FC1);
@@ -68,9 +71,10 @@ TEST(PfmTest, ReadsHandWrittenFilesOfBothByteOrders) {
   EXPECT_EQ(be->at<float>(0, 0), 2.0f);
   EXPECT_EQ(be->at<float>(1, 0), 1.0f);
   // Colour, little endian, 2x1: pixel 0 = (1, 2, 3), pixel 1 = (-0.5, +Inf, NaN).
-  WriteBytes(dir + "/le.pfm", Concat("PF\n2 1\n-1\n", {0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x00, 0x40, 0x00, 0x00,
-                                                      0x40, 0x40, 0x00, 0x00, 0x00, 0xBF, 0x00, 0x00, 0x80, 0x7F,
-                                                      0x00, 0x00, 0xC0, 0x7F}));
+  WriteBytes(dir + "/le.pfm",
+             Concat("PF\n2 1\n-1\n",
+                    {0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x00, 0x40, 0x00, 0x00, 0x40, 0x40,
+                     0x00, 0x00, 0x00, 0xBF, 0x00, 0x00, 0x80, 0x7F, 0x00, 0x00, 0xC0, 0x7F}));
   auto le = ReadPfm(dir + "/le.pfm");
   ASSERT_TRUE(le.ok()) << le.message();
   ASSERT_EQ(le->type(), CV_32FC3);
@@ -153,10 +157,10 @@ TEST(PfmBadInputTest, BadHeaders) {
   const std::string dir = testing::MakeTempDir("pfm");
   const Bytes four(4, 0);
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {"P5\n1 1\n-1.0\n", "magic"},      {"Pfx\n1 1\n-1.0\n", "magic"},
-      {"Pf\nabc 1\n-1.0\n", "width"},    {"Pf\n0 1\n-1.0\n", "width"},
-      {"Pf\n1 -1\n-1.0\n", "height"},    {"Pf\n1 1\n0.0\n", "scale"},
-      {"Pf\n1 1\nbig\n", "scale"},       {"Pf\n99999999 99999999\n-1.0\n", "large"},
+      {"P5\n1 1\n-1.0\n", "magic"},        {"Pfx\n1 1\n-1.0\n", "magic"},
+      {"Pf\nabc 1\n-1.0\n", "width"},      {"Pf\n0 1\n-1.0\n", "width"},
+      {"Pf\n1 -1\n-1.0\n", "height"},      {"Pf\n1 1\n0.0\n", "scale"},
+      {"Pf\n1 1\nbig\n", "scale"},         {"Pf\n99999999 99999999\n-1.0\n", "large"},
       {"Pf\n1 1\n-1.0\nXY", "unexpected"},
   };
   for (size_t i = 0; i < cases.size(); ++i) {

@@ -26,7 +26,9 @@ std::string ReadText(const std::string& path) {
   return std::string(b.begin(), b.end());
 }
 
-void WriteText(const std::string& path, const std::string& s) { std::ofstream(path, std::ios::binary) << s; }
+void WriteText(const std::string& path, const std::string& s) {
+  std::ofstream(path, std::ios::binary) << s;
+}
 
 const char kHeaderFull[] =
     "ply\nformat binary_little_endian 1.0\nelement vertex 1\n"
@@ -37,13 +39,14 @@ const char kHeaderFull[] =
 TEST(PlyTest, BinaryBytesAreHandChecked) {
   const std::string dir = testing::MakeTempDir("ply");
   PlyPoint p;
-  p.x = 1.0f, p.y = -2.5f, p.z = 0.5f, p.mx = 2.0f, p.my = 0.0f, p.mz = 3.0f, p.r = 255, p.g = 7, p.b = 0;
+  p.x = 1.0f, p.y = -2.5f, p.z = 0.5f, p.mx = 2.0f, p.my = 0.0f, p.mz = 3.0f, p.r = 255, p.g = 7,
+  p.b = 0;
   ASSERT_TRUE(WritePly(dir + "/p.ply", {p}).ok());
   Bytes expected(kHeaderFull, kHeaderFull + sizeof(kHeaderFull) - 1);
   // IEEE-754 little endian: 1.0, -2.5, 0.5, 2.0, 0.0, 3.0; then colour bytes.
-  const Bytes data = {0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x20, 0xC0, 0x00, 0x00, 0x00, 0x3F,
-                      0x00, 0x00, 0x00, 0x40, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x40, 0x40,
-                      0xFF, 0x07, 0x00};
+  const Bytes data = {0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x20, 0xC0, 0x00,
+                      0x00, 0x00, 0x3F, 0x00, 0x00, 0x00, 0x40, 0x00, 0x00,
+                      0x00, 0x00, 0x00, 0x00, 0x40, 0x40, 0xFF, 0x07, 0x00};
   expected.insert(expected.end(), data.begin(), data.end());
   EXPECT_EQ(ReadBytes(dir + "/p.ply"), expected);
 }
@@ -51,7 +54,8 @@ TEST(PlyTest, BinaryBytesAreHandChecked) {
 TEST(PlyTest, AsciiTextIsHandChecked) {
   const std::string dir = testing::MakeTempDir("ply");
   PlyPoint a, b;
-  a.x = 1.0f, a.y = -2.5f, a.z = 0.1f, a.mx = 0.0f, a.my = 1e-3f, a.mz = 12.25f, a.r = 1, a.g = 2, a.b = 3;
+  a.x = 1.0f, a.y = -2.5f, a.z = 0.1f, a.mx = 0.0f, a.my = 1e-3f, a.mz = 12.25f, a.r = 1, a.g = 2,
+  a.b = 3;
   b.x = 3.0f;
   PlyWriteOptions o;
   o.format = PlyFormat::kAscii;
@@ -69,7 +73,8 @@ TEST(PlyTest, AsciiTextIsHandChecked) {
   o.comment.clear();
   ASSERT_TRUE(WritePly(dir + "/b.ply", {a}, o).ok());
   EXPECT_EQ(ReadText(dir + "/b.ply"),
-            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty "
+            "float z\n"
             "end_header\n1 -2.5 0.1\n");
 }
 
@@ -80,8 +85,10 @@ TEST(PlyTest, RoundTripsBitForBitInBothFormats) {
   std::uniform_int_distribution<int> col(0, 255);
   std::vector<PlyPoint> pts(500);
   for (auto& p : pts) {
-    p.x = pos(rng), p.y = pos(rng), p.z = pos(rng), p.mx = pos(rng) * 1e-3f, p.my = pos(rng), p.mz = pos(rng) * 1e5f;
-    p.r = static_cast<uint8_t>(col(rng)), p.g = static_cast<uint8_t>(col(rng)), p.b = static_cast<uint8_t>(col(rng));
+    p.x = pos(rng), p.y = pos(rng), p.z = pos(rng), p.mx = pos(rng) * 1e-3f, p.my = pos(rng),
+    p.mz = pos(rng) * 1e5f;
+    p.r = static_cast<uint8_t>(col(rng)), p.g = static_cast<uint8_t>(col(rng)),
+    p.b = static_cast<uint8_t>(col(rng));
   }
   for (PlyFormat f : {PlyFormat::kBinaryLittleEndian, PlyFormat::kAscii}) {
     PlyWriteOptions o;
@@ -111,8 +118,10 @@ TEST(PlyTest, ReadsForeignLayouts) {
   const std::string dir = testing::MakeTempDir("ply");
   // Other property order, an extra property, CRLF lines, double coordinates, no motion.
   WriteText(dir + "/f.ply",
-            "ply\r\nformat ascii 1.0\r\ncomment made by hand\r\nelement vertex 2\r\nproperty uchar red\r\n"
-            "property uchar green\r\nproperty uchar blue\r\nproperty double z\r\nproperty float intensity\r\n"
+            "ply\r\nformat ascii 1.0\r\ncomment made by hand\r\nelement vertex 2\r\nproperty uchar "
+            "red\r\n"
+            "property uchar green\r\nproperty uchar blue\r\nproperty double z\r\nproperty float "
+            "intensity\r\n"
             "property double x\r\nproperty double y\r\nend_header\r\n"
             "10 20 30 5.5 0.7 1 2\r\n0 0 255 -1 0 3e2 4\r\n");
   auto c = ReadPly(dir + "/f.ply");
@@ -129,8 +138,9 @@ TEST(PlyTest, ReadsForeignLayouts) {
   EXPECT_EQ(c->points[1].z, -1.0f);
   EXPECT_EQ(c->points[1].b, 255);
   // Big-endian binary, x y z only: (1, 2, 3).
-  std::string be = "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
-                   "property float z\nend_header\n";
+  std::string be =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+      "property float z\nend_header\n";
   be += std::string("\x3F\x80\x00\x00\x40\x00\x00\x00\x40\x40\x00\x00", 12);
   WriteText(dir + "/be.ply", be);
   auto d = ReadPly(dir + "/be.ply");
@@ -216,12 +226,17 @@ TEST(PlyBadInputTest, BadHeaders) {
       {"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\n", "end_header"},
       {"ply\nformat weird 1.0\nelement vertex 0\nend_header\n", "format"},
       {"ply\nformat ascii 1.0\nelement vertex -3\nend_header\n", "vertex count"},
-      {"ply\nformat ascii 1.0\nelement vertex 0\nproperty list uchar int idx\nend_header\n", "list"},
-      {"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nelement face 0\nend_header\n", "element"},
-      {"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nend_header\n", "x, y, z"},
+      {"ply\nformat ascii 1.0\nelement vertex 0\nproperty list uchar int idx\nend_header\n",
+       "list"},
+      {"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nelement face 0\nend_header\n",
+       "element"},
+      {"ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nend_header\n",
+       "x, y, z"},
       {"ply\nformat ascii 1.0\nelement vertex 0\nproperty float128 x\nend_header\n", "type"},
-      {"ply\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n", "format"},
-      {"ply\nformat binary_little_endian 1.0\nelement vertex 99999999\nproperty float x\nproperty float y\n"
+      {"ply\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n",
+       "format"},
+      {"ply\nformat binary_little_endian 1.0\nelement vertex 99999999\nproperty float x\nproperty "
+       "float y\n"
        "property float z\nend_header\n",
        "truncated"},
   };

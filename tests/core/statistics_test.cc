@@ -73,7 +73,9 @@ TEST(StatisticsTest, MismatchedSizesAndTypesAreErrors) {
   ASSERT_FALSE(st.ok());
   EXPECT_NE(st.message().find("2x3"), std::string::npos) << st.message();  // d0 is 2 wide, 3 high
   EXPECT_FALSE(acc.Add(Plane(2, 3, 1), cv::Mat(), cv::Mat(), cv::Mat()).ok());
-  EXPECT_FALSE(acc.Add(cv::Mat(2, 2, CV_64FC1, cv::Scalar(1)), cv::Mat(2, 2, CV_64FC1), cv::Mat(), cv::Mat()).ok());
+  EXPECT_FALSE(
+      acc.Add(cv::Mat(2, 2, CV_64FC1, cv::Scalar(1)), cv::Mat(2, 2, CV_64FC1), cv::Mat(), cv::Mat())
+          .ok());
   EXPECT_EQ(acc.Summary().frames, 0);
 }
 
@@ -108,7 +110,8 @@ TEST(StatisticsTest, GroundTruthFilesOfDifferentSizesAreNamed) {
   std::filesystem::create_directories(root + "/disp_occ_0");
   std::filesystem::create_directories(root + "/flow_occ");
   ASSERT_TRUE(WriteKittiDisparity(root + "/disp_occ_0/000000_10.png", Plane(10, 20, 5)).ok());
-  ASSERT_TRUE(WriteKittiFlow(root + "/flow_occ/000000_10.png", Plane(10, 21, 1), Plane(10, 21, 1)).ok());
+  ASSERT_TRUE(
+      WriteKittiFlow(root + "/flow_occ/000000_10.png", Plane(10, 21, 1), Plane(10, 21, 1)).ok());
   auto gt = ReadOccGroundTruth(root, "000000");
   ASSERT_FALSE(gt.ok());
   EXPECT_NE(gt.message().find("flow_occ/000000_10.png"), std::string::npos) << gt.message();

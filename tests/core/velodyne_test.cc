@@ -25,8 +25,8 @@ std::vector<unsigned char> ReadBytes(const std::string& path) {
 // IEEE-754 little-endian encodings written out by hand:
 // 1.0f = 0x3F800000, -2.5f = 0xC0200000, 0.5f = 0x3F000000, 10.0f = 0x41200000, 0.25f = 0x3E800000.
 const std::vector<unsigned char> kTwoPoints = {
-    0x00, 0x00, 0x80, 0x3F,  0x00, 0x00, 0x20, 0xC0,  0x00, 0x00, 0x00, 0x3F,  0x00, 0x00, 0x80, 0x3E,
-    0x00, 0x00, 0x20, 0x41,  0x00, 0x00, 0x00, 0x00,  0x00, 0x00, 0x80, 0x3F,  0x00, 0x00, 0x00, 0x3F,
+    0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x20, 0xC0, 0x00, 0x00, 0x00, 0x3F, 0x00, 0x00, 0x80, 0x3E,
+    0x00, 0x00, 0x20, 0x41, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3F, 0x00, 0x00, 0x00, 0x3F,
 };
 
 TEST(VelodyneTest, ReadsHandEncodedFile) {
@@ -52,7 +52,8 @@ TEST(VelodyneTest, WritesTheSameBytesAndRoundTrips) {
   EXPECT_EQ(ReadBytes(dir + "/s.bin"), kTwoPoints);
 
   std::vector<VelodynePoint> many;
-  for (int i = 0; i < 1000; ++i) many.push_back({i * 0.1f, -i * 0.03f, 1.7f - i * 1e-3f, (i % 100) / 100.0f});
+  for (int i = 0; i < 1000; ++i)
+    many.push_back({i * 0.1f, -i * 0.03f, 1.7f - i * 1e-3f, (i % 100) / 100.0f});
   ASSERT_TRUE(WriteVelodyneBin(dir + "/m.bin", many).ok());
   EXPECT_EQ(fs::file_size(dir + "/m.bin"), 16000u);
   auto back = ReadVelodyneBin(dir + "/m.bin");
@@ -125,7 +126,10 @@ TEST(VelodyneBadInputTest, WriterRefusesNaNAndKeepsTheOldFile) {
   EXPECT_EQ(fs::file_size(dir + "/s.bin"), 16u);  // old content intact
   EXPECT_FALSE(WriteVelodyneBin(dir + "/missing/s.bin", {{1, 2, 3, 0}}).ok());
   int n = 0;
-  for (const auto& e : fs::directory_iterator(dir)) { (void)e; ++n; }
+  for (const auto& e : fs::directory_iterator(dir)) {
+    (void)e;
+    ++n;
+  }
   EXPECT_EQ(n, 1);  // no temporaries
 }
 

@@ -18,8 +18,9 @@ cv::Mat Row(std::initializer_list<float> values) {
   return m;
 }
 
-#define EXPECT_RGB(img, r, c, R, G, B)                                                              \
-  EXPECT_EQ((img).at<cv::Vec3b>(r, c), cv::Vec3b(R, G, B)) << "pixel (row " << (r) << ", col " << (c) << ")"
+#define EXPECT_RGB(img, r, c, R, G, B)                     \
+  EXPECT_EQ((img).at<cv::Vec3b>(r, c), cv::Vec3b(R, G, B)) \
+      << "pixel (row " << (r) << ", col " << (c) << ")"
 
 TEST(FlowToColorKittiTest, DevkitHsvScheme) {
   // max_flow 16 -> saturation 1 from |flow| = 2 on.
@@ -46,8 +47,9 @@ TEST(FlowToColorMiddleburyTest, WheelColours) {
   const cv::Mat u = Row({1, -1, 0, 0.5f, 2, N});
   const cv::Mat v = Row({0, 0, 0, 0, 0, 0});
   const cv::Mat img = FlowToColorMiddlebury(u, v, 1.0f);
-  EXPECT_RGB(img, 0, 0, 255, 0, 0);      // right: wheel entry 0 (red)
-  EXPECT_RGB(img, 0, 1, 0, 209, 255);    // left: entry 27 = cyan-blue ramp step 2: 255 - 255*2/11 = 209
+  EXPECT_RGB(img, 0, 0, 255, 0, 0);  // right: wheel entry 0 (red)
+  EXPECT_RGB(img, 0, 1, 0, 209,
+             255);  // left: entry 27 = cyan-blue ramp step 2: 255 - 255*2/11 = 209
   EXPECT_RGB(img, 0, 2, 255, 255, 255);  // zero flow: white
   EXPECT_RGB(img, 0, 3, 255, 127, 127);  // radius 0.5: halfway to white
   EXPECT_RGB(img, 0, 4, 191, 0, 0);      // radius 2: darkened by 0.75
@@ -107,7 +109,8 @@ TEST(FlowErrorImageTest, EndPointErrorColours) {
   cv::Mat gu(5, 5, CV_32FC1, cv::Scalar(N)), gv(5, 5, CV_32FC1, cv::Scalar(N));
   gu.at<float>(2, 2) = 30;
   gv.at<float>(2, 2) = 40;  // |gt| 50
-  cv::Mat eu(5, 5, CV_32FC1, cv::Scalar(30)), ev(5, 5, CV_32FC1, cv::Scalar(43));  // err 3: n = min(1, 1.2) = 1
+  cv::Mat eu(5, 5, CV_32FC1, cv::Scalar(30)),
+      ev(5, 5, CV_32FC1, cv::Scalar(43));  // err 3: n = min(1, 1.2) = 1
   const cv::Mat img = FlowErrorImage(eu, ev, gu, gv);
   EXPECT_RGB(img, 2, 2, 254, 224, 144);
   EXPECT_RGB(img, 1, 3, 254, 224, 144);
@@ -121,8 +124,8 @@ TEST(SceneFlowErrorImageTest, WorstOfTheThreeErrors) {
   gt.d0.at<float>(1, 1) = 100;
   gt.d1.at<float>(1, 1) = 10;
   SceneFlow est = SceneFlow::Create(3, 3, 0.0f);
-  est.d0.setTo(100);   // n 0
-  est.d1.setTo(11.5f); // err 1.5: n = min(0.5, 3) = 0.5 -> bin [0.5, 1)
+  est.d0.setTo(100);    // n 0
+  est.d1.setTo(11.5f);  // err 1.5: n = min(0.5, 3) = 0.5 -> bin [0.5, 1)
   const cv::Mat img = SceneFlowErrorImage(est, gt);
   EXPECT_RGB(img, 1, 1, 224, 243, 248);
 }
@@ -146,7 +149,7 @@ TEST(DrawLidarPointsTest, PointsAtRoundedPixelsColouredByDisparity) {
   // radius 2: a filled disc
   const cv::Mat disc = DrawLidarPoints(grey, pts, 20.0f, 2);
   EXPECT_EQ(disc.at<cv::Vec3b>(6, 6), top);  // 2 px right of the centre
-  EXPECT_RGB(disc, 6, 7, 100, 100, 100);  // 3 px right
+  EXPECT_RGB(disc, 6, 7, 100, 100, 100);     // 3 px right
 }
 
 TEST(MakePanelTest, GridLayoutLabelsAndRgbToBgrOnWrite) {
@@ -162,11 +165,11 @@ TEST(MakePanelTest, GridLayoutLabelsAndRgbToBgrOnWrite) {
   // width 2 * 4 + 3 * 4 = 20, height 2 * (22 + 2) + 3 * 4 = 60
   ASSERT_EQ(p->cols, 20);
   ASSERT_EQ(p->rows, 60);
-  EXPECT_RGB(*p, 26, 4, 255, 0, 0);    // tile 0 image origin (x 4, y 4 + 22)
+  EXPECT_RGB(*p, 26, 4, 255, 0, 0);  // tile 0 image origin (x 4, y 4 + 22)
   EXPECT_RGB(*p, 27, 7, 255, 0, 0);
-  EXPECT_RGB(*p, 26, 12, 0, 0, 255);   // tile 1 resized to 4 x 2 (x 4 + 4 + 4)
-  EXPECT_RGB(*p, 54, 4, 77, 77, 77);   // tile 2 in row 1: y = 4 + 28 + 22
-  EXPECT_RGB(*p, 0, 0, 40, 40, 40);    // background
+  EXPECT_RGB(*p, 26, 12, 0, 0, 255);  // tile 1 resized to 4 x 2 (x 4 + 4 + 4)
+  EXPECT_RGB(*p, 54, 4, 77, 77, 77);  // tile 2 in row 1: y = 4 + 28 + 22
+  EXPECT_RGB(*p, 0, 0, 40, 40, 40);   // background
   // the label band of tile 0 holds some bright text pixels
   int bright = 0;
   for (int r = 4; r < 26; ++r)
@@ -191,7 +194,8 @@ TEST(MakePanelTest, BadInputsAreErrors) {
   PanelOptions bad;
   bad.columns = 0;
   EXPECT_FALSE(MakePanel({{"a", cv::Mat(2, 2, CV_8UC3, cv::Scalar(0))}}, bad).ok());
-  const Status s = WritePanel("/nonexistent_dlf_folder/x.png", cv::Mat(2, 2, CV_8UC3, cv::Scalar(0)));
+  const Status s =
+      WritePanel("/nonexistent_dlf_folder/x.png", cv::Mat(2, 2, CV_8UC3, cv::Scalar(0)));
   ASSERT_FALSE(s.ok());
   EXPECT_NE(s.message().find("/nonexistent_dlf_folder/x.png"), std::string::npos) << s.message();
   EXPECT_FALSE(WritePanel("/tmp/x.png", cv::Mat()).ok());

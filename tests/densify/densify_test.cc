@@ -82,7 +82,9 @@ INSTANTIATE_TEST_SUITE_P(Methods, TwoPlaneTest,
 TEST(DensifyTest, EpicReproducesSlantedPlanes) {
   // d = 30 + 0.1 x - 0.05 y on the left, 8 + 0.02 x on the right: locally affine, which the
   // EPIC affine fits reproduce exactly away from the edge.
-  auto truth = [](int c, int r) { return c < kEdge ? 30.0f + 0.1f * c - 0.05f * r : 8.0f + 0.02f * c; };
+  auto truth = [](int c, int r) {
+    return c < kEdge ? 30.0f + 0.1f * c - 0.05f * r : 8.0f + 0.02f * c;
+  };
   SparseDepth s;
   s.width = kW;
   s.height = kH;
@@ -114,7 +116,9 @@ TEST(DensifyTest, EpicTakesAnyPointCountUpToDenseLidar) {
       const uchar v = cv::saturate_cast<uchar>((c < edge ? 40 : 200) + noise(rng));
       img.at<cv::Vec3b>(r, c) = {v, v, v};
     }
-  auto truth = [&](int c, int r) { return c < edge ? 30.0f + 0.05f * c - 0.02f * r : 8.0f + 0.01f * c; };
+  auto truth = [&](int c, int r) {
+    return c < edge ? 30.0f + 0.05f * c - 0.02f * r : 8.0f + 0.01f * c;
+  };
   std::vector<int> all(h * w);
   for (int i = 0; i < h * w; ++i) all[i] = i;
   std::shuffle(all.begin(), all.end(), std::mt19937(5));
@@ -122,7 +126,8 @@ TEST(DensifyTest, EpicTakesAnyPointCountUpToDenseLidar) {
     SparseDepth s;
     s.width = w;
     s.height = h;
-    for (int i = 0; i < n; ++i) s.points.push_back({float(all[i] % w), float(all[i] / w), truth(all[i] % w, all[i] / w)});
+    for (int i = 0; i < n; ++i)
+      s.points.push_back({float(all[i] % w), float(all[i] / w), truth(all[i] % w, all[i] / w)});
     auto res = Densify(img, s);
     ASSERT_TRUE(res.ok()) << n << " points: " << res.message();
     double err = 0;
@@ -156,7 +161,8 @@ TEST(DensifyTest, ConfidenceIsOneAtPointsAndFallsFasterAcrossEdges) {
   // 5 px from the left point on the same side vs. 5 px towards... the right side at the same
   // Euclidean distance from the nearest point but behind the image edge.
   const float same_side = conf.at<float>(48, kEdge - 15);
-  const float across = conf.at<float>(48, kEdge + 1);  // 11 px from the left point, 29 from the right
+  const float across =
+      conf.at<float>(48, kEdge + 1);  // 11 px from the left point, 29 from the right
   const float right_side = conf.at<float>(48, kEdge + 19);  // 11 px from the right point, same side
   EXPECT_GT(same_side, across);
   EXPECT_GT(right_side, across);
@@ -316,7 +322,8 @@ TEST(DensifyBadInputTest, InvalidPointsAreDroppedAndFewPointsFallBack) {
   SparseDepth s;
   s.width = kW;
   s.height = kH;
-  s.points = {{10.0f, 10.0f, 12.5f}, {20.0f, 20.0f, NAN}, {30.0f, 30.0f, -1.0f}, {-3.0f, 5.0f, 9.0f}};
+  s.points = {
+      {10.0f, 10.0f, 12.5f}, {20.0f, 20.0f, NAN}, {30.0f, 30.0f, -1.0f}, {-3.0f, 5.0f, 9.0f}};
   auto r = Densify(img, s);  // kEpic with one usable point
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->diagnostics.rejected_invalid, 2);
@@ -341,14 +348,17 @@ SparseDepth SampleGt(const cv::Mat& gt, int n, uint64_t seed) {
   std::vector<int> idx;
   for (int r = 0; r < gt.rows; ++r)
     for (int c = 0; c < gt.cols; ++c)
-      if (std::isfinite(gt.at<float>(r, c)) && gt.at<float>(r, c) > 0) idx.push_back(r * gt.cols + c);
+      if (std::isfinite(gt.at<float>(r, c)) && gt.at<float>(r, c) > 0)
+        idx.push_back(r * gt.cols + c);
   std::mt19937_64 rng(seed);
   std::shuffle(idx.begin(), idx.end(), rng);
   idx.resize(std::min<size_t>(idx.size(), n));
   SparseDepth s;
   s.width = gt.cols;
   s.height = gt.rows;
-  for (int i : idx) s.points.push_back({float(i % gt.cols), float(i / gt.cols), gt.at<float>(i / gt.cols, i % gt.cols)});
+  for (int i : idx)
+    s.points.push_back(
+        {float(i % gt.cols), float(i / gt.cols), gt.at<float>(i / gt.cols, i % gt.cols)});
   return s;
 }
 
@@ -376,9 +386,10 @@ TEST(DensifyRealTest, Kitti000046D1) {
     int n;
     double max_d1;
   };
-  for (const Case& k : {Case{DensifyMethod::kEpic, 5000, 3.5}, Case{DensifyMethod::kEpic, 1000, 8.0},
-                        Case{DensifyMethod::kGeodesicNearest, 5000, 3.0},
-                        Case{DensifyMethod::kNearestJointBilateral, 5000, 2.7}}) {
+  for (const Case& k :
+       {Case{DensifyMethod::kEpic, 5000, 3.5}, Case{DensifyMethod::kEpic, 1000, 8.0},
+        Case{DensifyMethod::kGeodesicNearest, 5000, 3.0},
+        Case{DensifyMethod::kNearestJointBilateral, 5000, 2.7}}) {
     DensifyOptions opt;
     opt.method = k.method;
     auto res = Densify(*img, SampleGt(*gt, k.n, 1), opt);

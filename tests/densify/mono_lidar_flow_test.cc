@@ -50,7 +50,8 @@ TEST(MonoLidarFlowTest, SamplesD1AlongTheFlowAndFillsOutside) {
   MonoLidarFlowOptions opt;
   opt.flow.method = FlowMethod::kDisMedium;
   opt.densify.see_through.enabled = false;
-  auto res = EstimateMonoLidarFlow(i0, i1, Points([](float) { return 20.0f; }), Points(D1OnGrid1), opt);
+  auto res =
+      EstimateMonoLidarFlow(i0, i1, Points([](float) { return 20.0f; }), Points(D1OnGrid1), opt);
   ASSERT_TRUE(res.ok()) << res.message();
   const SceneFlow& sf = res->scene_flow;
   ASSERT_EQ(sf.width(), kW);
@@ -89,12 +90,14 @@ TEST(MonoLidarFlowTest, ForwardBackwardCheckMarksOnlyTheBorder) {
   MonoLidarFlowOptions opt;
   opt.flow.method = FlowMethod::kDisMedium;
   opt.occlusion = OcclusionCheck::kForwardBackward;
-  auto res = EstimateMonoLidarFlow(i0, i1, Points([](float) { return 20.0f; }), Points(D1OnGrid1), opt);
+  auto res =
+      EstimateMonoLidarFlow(i0, i1, Points([](float) { return 20.0f; }), Points(D1OnGrid1), opt);
   ASSERT_TRUE(res.ok()) << res.message();
   // A pure translation has no occlusion inside the image (except the uncovered left strip).
   int occluded_inside = 0;
   for (int r = 12; r < kH - 12; ++r)
-    for (int c = 16; c < kW - 16; ++c) occluded_inside += res->d1_status.at<uchar>(r, c) == kD1Occluded;
+    for (int c = 16; c < kW - 16; ++c)
+      occluded_inside += res->d1_status.at<uchar>(r, c) == kD1Occluded;
   EXPECT_LT(occluded_inside, (kH - 24) * (kW - 32) / 50);
 }
 

@@ -65,8 +65,9 @@ TEST_P(TranslationTest, RecoversTheTranslation) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Methods, TranslationTest,
-                         ::testing::Values(FlowMethod::kDisFast, FlowMethod::kDisMedium, FlowMethod::kDeepFlow,
-                                           FlowMethod::kRlofEpic, FlowMethod::kFarneback, FlowMethod::kPcaFlow),
+                         ::testing::Values(FlowMethod::kDisFast, FlowMethod::kDisMedium,
+                                           FlowMethod::kDeepFlow, FlowMethod::kRlofEpic,
+                                           FlowMethod::kFarneback, FlowMethod::kPcaFlow),
                          [](const auto& info) { return FlowMethodName(info.param); });
 
 TEST(OpticalFlowTest, BadInputs) {
@@ -86,8 +87,8 @@ TEST(OpticalFlowTest, BadInputs) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("rlof_grid_step"), std::string::npos);
   EXPECT_FALSE(ParseFlowMethod("nope").ok());
-  for (auto m : {FlowMethod::kDisFast, FlowMethod::kDisMedium, FlowMethod::kDeepFlow, FlowMethod::kRlofEpic,
-                 FlowMethod::kFarneback, FlowMethod::kPcaFlow}) {
+  for (auto m : {FlowMethod::kDisFast, FlowMethod::kDisMedium, FlowMethod::kDeepFlow,
+                 FlowMethod::kRlofEpic, FlowMethod::kFarneback, FlowMethod::kPcaFlow}) {
     auto p = ParseFlowMethod(FlowMethodName(m));
     ASSERT_TRUE(p.ok());
     EXPECT_EQ(*p, m);

@@ -45,7 +45,8 @@ struct Frames {
 
 Frames MakeFrames(int h, int w, unsigned seed, double lidar_fraction = 0.05) {
   std::mt19937 rng(seed);
-  Frames f{cv::Mat(h, w, CV_8UC3), cv::Mat(h, w, CV_8UC3), cv::Mat::zeros(h, w, CV_32FC1), cv::Mat::zeros(h, w, CV_32FC1)};
+  Frames f{cv::Mat(h, w, CV_8UC3), cv::Mat(h, w, CV_8UC3), cv::Mat::zeros(h, w, CV_32FC1),
+           cv::Mat::zeros(h, w, CV_32FC1)};
   cv::randu(f.i0, 0, 255);
   cv::randu(f.i1, 0, 255);
   std::uniform_real_distribution<float> u(0, 1);
@@ -57,8 +58,8 @@ Frames MakeFrames(int h, int w, unsigned seed, double lidar_fraction = 0.05) {
   return f;
 }
 
-std::unique_ptr<DeepLiDARFlow> MakeNet(NetworkOptions::Backend backend = NetworkOptions::Backend::kOptimized,
-                                       int threads = 2) {
+std::unique_ptr<DeepLiDARFlow> MakeNet(
+    NetworkOptions::Backend backend = NetworkOptions::Backend::kOptimized, int threads = 2) {
   NetworkOptions o;
   o.backend = backend;
   o.num_threads = threads;

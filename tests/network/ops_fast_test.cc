@@ -53,7 +53,7 @@ struct ConvCase {
 TEST_P(OpsFastConvTest, ConvMatchesReference) {
   std::mt19937 rng(1);
   const std::vector<ConvCase> cases = {
-      {12, 16, 3, 16, 3, 2, 1}, {9, 7, 5, 4, 3, 2, 1},   {10, 12, 17, 33, 3, 1, 1},
+      {12, 16, 3, 16, 3, 2, 1}, {9, 7, 5, 4, 3, 2, 1},     {10, 12, 17, 33, 3, 1, 1},
       {20, 20, 8, 12, 3, 1, 4}, {24, 18, 6, 10, 3, 1, 16}, {6, 8, 40, 20, 1, 1, 1},
       {5, 3, 1, 16, 3, 1, 1},
   };
@@ -68,7 +68,8 @@ TEST_P(OpsFastConvTest, ConvMatchesReference) {
       fast::ConvOp op;
       op.InitConv(ck, c.stride, c.dilation);
       op.Run(in, 0.1f, &fast_out, threads);
-      EXPECT_LT(RelErr(fast_out, ref_out), 1e-5) << c.h << "x" << c.w << " cin " << c.cin << " s" << c.stride;
+      EXPECT_LT(RelErr(fast_out, ref_out), 1e-5)
+          << c.h << "x" << c.w << " cin " << c.cin << " s" << c.stride;
       op.Run(in, kLinear, &fast_out, threads);  // second plan (no activation) on the same op
       ref::Conv2D(in, ck, c.stride, c.dilation, kLinear, &ref_out);
       EXPECT_LT(RelErr(fast_out, ref_out), 1e-5);
@@ -85,7 +86,8 @@ TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
   struct Case {
     int n, h, w, cin, cout;
   };
-  for (const Case& c : std::vector<Case>{{1, 23, 37, 40, 70}, {2, 20, 24, 32, 64}, {1, 33, 45, 81, 96}}) {
+  for (const Case& c :
+       std::vector<Case>{{1, 23, 37, 40, 70}, {2, 20, 24, 32, 64}, {1, 33, 45, 81, 96}}) {
     Tensor in = Random(c.n, c.h, c.w, c.cin, &rng);
     std::vector<float> k = RandomVec(size_t(9) * c.cin * c.cout, &rng, 0.3f);
     std::vector<float> b = RandomVec(c.cout, &rng);
@@ -102,8 +104,8 @@ TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
           op.Run(in, slope, &out, threads);
           // Winograd rounds differently: ~3e-6 of the output's magnitude here.
           EXPECT_LT(RelErr(out, ref_out), winograd ? 2e-5 : 1e-5)
-              << c.n << "x" << c.h << "x" << c.w << " " << c.cin << "->" << c.cout << " slope " << slope
-              << " winograd " << winograd << " threads " << threads;
+              << c.n << "x" << c.h << "x" << c.w << " " << c.cin << "->" << c.cout << " slope "
+              << slope << " winograd " << winograd << " threads " << threads;
         }
       }
       fast::SetUseWinograd(true);
@@ -115,8 +117,8 @@ TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
 TEST_P(OpsFastConvTest, DeconvMatchesReference) {
   std::mt19937 rng(2);
   // Batch 2 and both activations too: the oneDNN path runs a phase convolution + pixel shuffle.
-  for (auto [n, h, w, cin, cout] :
-       std::vector<std::array<int, 5>>{{1, 3, 5, 4, 4}, {1, 6, 7, 32, 4}, {1, 4, 4, 19, 13}, {2, 5, 9, 16, 24}}) {
+  for (auto [n, h, w, cin, cout] : std::vector<std::array<int, 5>>{
+           {1, 3, 5, 4, 4}, {1, 6, 7, 32, 4}, {1, 4, 4, 19, 13}, {2, 5, 9, 16, 24}}) {
     Tensor in = Random(n, h, w, cin, &rng);
     std::vector<float> k = RandomVec(16 * cin * cout, &rng, 0.3f);
     std::vector<float> b = RandomVec(cout, &rng);
@@ -128,7 +130,8 @@ TEST_P(OpsFastConvTest, DeconvMatchesReference) {
         Tensor ref_out, fast_out;
         ref::ConvTranspose4x4s2(in, ck, slope, &ref_out);
         op.Run(in, slope, &fast_out, threads);
-        EXPECT_LT(RelErr(fast_out, ref_out), 1e-5) << n << " x " << cin << "->" << cout << " slope " << slope;
+        EXPECT_LT(RelErr(fast_out, ref_out), 1e-5)
+            << n << " x " << cin << "->" << cout << " slope " << slope;
       }
   }
 }
@@ -155,7 +158,9 @@ TEST_P(OpsFastConvTest, NConvMatchesReference) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, OpsFastConvTest, ::testing::Values(true, false),
-                         [](const ::testing::TestParamInfo<bool>& i) { return i.param ? "OneDnn" : "Direct"; });
+                         [](const ::testing::TestParamInfo<bool>& i) {
+                           return i.param ? "OneDnn" : "Direct";
+                         });
 
 TEST(OpsFastTest, ElementwiseOpsMatchReference) {
   std::mt19937 rng(4);

@@ -182,7 +182,7 @@ TEST(OpsReferenceTest, WarpBilinearWithClamping) {
   flow.at(0, 1, 0, 0) = -0.75f;  // u = -1.5 at (x=0, y=1): both x corners clamp to 0
   Tensor out;
   ref::Warp(f2, flow, 2.0f, &out);
-  EXPECT_FLOAT_EQ(out.at(0, 0, 0, 0), 3.0f);   // 10*0.25 + 0.5
+  EXPECT_FLOAT_EQ(out.at(0, 0, 0, 0), 3.0f);  // 10*0.25 + 0.5
   EXPECT_FLOAT_EQ(out.at(0, 0, 1, 0), 4.0f);
   EXPECT_FLOAT_EQ(out.at(0, 2, 3, 0), 23.0f);  // all corners clamp to (2,3)
   // x corners -2,-1 -> 0 with a_x = 0.5: rows 1 (0.75) and 2 (0.25) -> 10*1.25 = 12.5
@@ -209,9 +209,9 @@ TEST(OpsReferenceTest, CostVolumeOrderAndNormalisation) {
   // k = 9*(dy+4) + (dx+4) reads f2[4+dy, 4+dx] = 9*(4+dy) + (4+dx) = k.
   for (int k : {0, 1, 9, 40, 80})
     EXPECT_FLOAT_EQ(cv.at(0, 4, 4, k), float(k + 2) / 2.0f / 81.0f) << k;
-  EXPECT_EQ(cv.at(0, 0, 0, 0), 0.0f);                          // (-4,-4) outside
-  EXPECT_FLOAT_EQ(cv.at(0, 0, 0, 80), 40.0f / 2.0f / 81.0f);   // f2[4,4] = 40
-  EXPECT_FLOAT_EQ(cv.at(0, 0, 0, 41), 1.0f / 2.0f / 81.0f);    // (0,+1): f2[0,1] = 1
+  EXPECT_EQ(cv.at(0, 0, 0, 0), 0.0f);                                 // (-4,-4) outside
+  EXPECT_FLOAT_EQ(cv.at(0, 0, 0, 80), 40.0f / 2.0f / 81.0f);          // f2[4,4] = 40
+  EXPECT_FLOAT_EQ(cv.at(0, 0, 0, 41), 1.0f / 2.0f / 81.0f);           // (0,+1): f2[0,1] = 1
   EXPECT_FLOAT_EQ(cv.at(0, 8, 0, 40), -0.1f * 72.0f / 2.0f / 81.0f);  // f2[8,0] = 72
 }
 
@@ -260,9 +260,9 @@ TEST(OpsReferenceTest, LegacyNearestResizeKittiSize) {
   std::set<int> rows, cols;
   for (int y = 0; y < 384; ++y) rows.insert(int(out.at(0, y, 0, 0)) / 10000);
   for (int x = 0; x < 1216; ++x) cols.insert(int(out.at(0, 0, x, 0)) % 10000);
-  EXPECT_EQ(rows.size(), 375u);         // every row kept, 384 - 375 = 9 duplicates
-  EXPECT_EQ(cols.size(), 1216u);        // 1242 - 1216 = 26 columns dropped
-  EXPECT_EQ(out.at(0, 0, 0, 0), 0.0f);  // top-left aligned
+  EXPECT_EQ(rows.size(), 375u);                         // every row kept, 384 - 375 = 9 duplicates
+  EXPECT_EQ(cols.size(), 1216u);                        // 1242 - 1216 = 26 columns dropped
+  EXPECT_EQ(out.at(0, 0, 0, 0), 0.0f);                  // top-left aligned
   EXPECT_EQ(int(out.at(0, 0, 1215, 0)) % 10000, 1240);  // floor(1215 * 1242/1216) = 1240
   Tensor small = Make(1, 3, 1, 1, {1, 2, 3});
   ref::ResizeNearestLegacy(small, 2, 1, &out);  // s = 1.5: rows 0 and floor(1.5) = 1

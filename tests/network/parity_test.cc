@@ -25,11 +25,12 @@ std::string FixtureDir() {
   return DLF_BUILD_DIR "/fixtures/parity";
 }
 
-#define REQUIRE_FIXTURES()                                                                        \
-  const std::string dir = FixtureDir();                                                           \
-  if (!std::filesystem::exists(dir + "/weights.safetensors"))                                     \
-  GTEST_SKIP() << "SKIPPED: parity fixtures not found in " << dir                                 \
-               << " (run network/training/make_parity_fixtures.py --out DIR, set DLF_PARITY_FIXTURES)"
+#define REQUIRE_FIXTURES()                                    \
+  const std::string dir = FixtureDir();                       \
+  if (!std::filesystem::exists(dir + "/weights.safetensors")) \
+  GTEST_SKIP()                                                \
+      << "SKIPPED: parity fixtures not found in " << dir      \
+      << " (run network/training/make_parity_fixtures.py --out DIR, set DLF_PARITY_FIXTURES)"
 
 double RelErr(const float* native, const std::vector<float>& torch, size_t n) {
   double num = 0, den = 0;
@@ -48,7 +49,8 @@ void CheckTensor(const std::string& name, const Tensor& native, const TensorData
   EXPECT_LE(e, kMaxRelErr) << name;
 }
 
-void RunGraphCase(const std::string& dir, const std::string& file, NetworkOptions::Backend backend) {
+void RunGraphCase(const std::string& dir, const std::string& file,
+                  NetworkOptions::Backend backend) {
   NetworkOptions opt;
   opt.backend = backend;
   auto net = DeepLiDARFlow::Load(dir + "/weights.safetensors", opt);
@@ -62,7 +64,8 @@ void RunGraphCase(const std::string& dir, const std::string& file, NetworkOption
   std::copy(in.values.begin(), in.values.end(), input.data());
   NetworkOutputs out;
   ASSERT_TRUE((*net)->Forward(input, &out).ok());
-  std::printf("%s (%s):\n", file.c_str(), backend == NetworkOptions::Backend::kReference ? "reference" : "optimised");
+  std::printf("%s (%s):\n", file.c_str(),
+              backend == NetworkOptions::Backend::kReference ? "reference" : "optimised");
   const char* names[5] = {"flow6", "flow5", "flow4", "flow3", "flow2"};
   for (int p = 0; p < 5; ++p) CheckTensor(names[p], out.flows[p], fx->tensors.at(names[p]));
   CheckTensor("refined2", out.refined2, fx->tensors.at("refined2"));
@@ -102,7 +105,8 @@ TEST(ParityTest, RawPreprocessingResize64) {
     std::copy(t.values.begin(), t.values.end(), m.ptr<float>());
     return m;
   };
-  auto sf = (*net)->Estimate(to_image("image0"), to_image("image1"), to_disp("disp0"), to_disp("disp1"));
+  auto sf =
+      (*net)->Estimate(to_image("image0"), to_image("image1"), to_disp("disp0"), to_disp("disp1"));
   ASSERT_TRUE(sf.ok()) << sf.message();
   ASSERT_EQ(sf->height(), 150);
   ASSERT_EQ(sf->width(), 300);

@@ -18,7 +18,8 @@ namespace dlf::network {
 namespace {
 
 // Builds file bytes: 8-byte LE header length, header text, data bytes.
-std::vector<unsigned char> MakeFile(const std::string& header, const std::vector<unsigned char>& data) {
+std::vector<unsigned char> MakeFile(const std::string& header,
+                                    const std::vector<unsigned char>& data) {
   std::vector<unsigned char> b(8 + header.size() + data.size());
   const uint64_t n = header.size();
   for (int i = 0; i < 8; ++i) b[i] = static_cast<unsigned char>((n >> (8 * i)) & 0xFF);
@@ -33,7 +34,8 @@ std::vector<unsigned char> FloatBytes(const std::vector<float>& v) {
   return b;
 }
 
-std::string WriteBytes(const std::string& dir, const std::string& name, const std::vector<unsigned char>& b) {
+std::string WriteBytes(const std::string& dir, const std::string& name,
+                       const std::vector<unsigned char>& b) {
   const std::string path = dir + "/" + name;
   std::ofstream f(path, std::ios::binary);
   f.write(reinterpret_cast<const char*>(b.data()), static_cast<std::streamsize>(b.size()));
@@ -41,7 +43,8 @@ std::string WriteBytes(const std::string& dir, const std::string& name, const st
 }
 
 TEST(SafeTensorsTest, ReadsHandBuiltFile) {
-  // Two tensors: "a" F32 [2,2] = 1,2,3,4 and "b" F16 [3] = 1.0 (0x3C00), -2.0 (0xC000), 0.5 (0x3800).
+  // Two tensors: "a" F32 [2,2] = 1,2,3,4 and "b" F16 [3] = 1.0 (0x3C00), -2.0 (0xC000), 0.5
+  // (0x3800).
   std::vector<unsigned char> data = FloatBytes({1, 2, 3, 4});
   for (uint16_t h : {0x3C00, 0xC000, 0x3800}) {
     data.push_back(static_cast<unsigned char>(h & 0xFF));
@@ -150,7 +153,8 @@ TEST(SafeTensorsTest, CorruptFilesGiveClearErrors) {
   };
   std::vector<unsigned char> huge_len = MakeFile("{}", {});
   huge_len[5] = 1;  // header length ~ 2^40
-  std::vector<unsigned char> full = MakeFile(R"({"a":{"dtype":"F32","shape":[4],"data_offsets":[0,16]}})", data);
+  std::vector<unsigned char> full =
+      MakeFile(R"({"a":{"dtype":"F32","shape":[4],"data_offsets":[0,16]}})", data);
   std::vector<unsigned char> truncated(full.begin(), full.end() - 3);
   const std::vector<Case> cases = {
       {"short", {1, 2, 3}, "shorter than the 8-byte"},
@@ -158,28 +162,36 @@ TEST(SafeTensorsTest, CorruptFilesGiveClearErrors) {
       {"badjson", MakeFile("{\"a\": [", data), "not valid JSON"},
       {"notobject", MakeFile("[1,2]", data), "not an object"},
       {"truncated", truncated, "out of range"},
-      {"offsets", MakeFile(R"({"a":{"dtype":"F32","shape":[4],"data_offsets":[0,20]}})", data), "out of range"},
-      {"reversed", MakeFile(R"({"a":{"dtype":"F32","shape":[0],"data_offsets":[8,4]}})", data), "out of range"},
+      {"offsets", MakeFile(R"({"a":{"dtype":"F32","shape":[4],"data_offsets":[0,20]}})", data),
+       "out of range"},
+      {"reversed", MakeFile(R"({"a":{"dtype":"F32","shape":[0],"data_offsets":[8,4]}})", data),
+       "out of range"},
       {"sizemismatch", MakeFile(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[0,16]}})", data),
        "does not match"},
       {"overlap",
-       MakeFile(R"({"a":{"dtype":"F32","shape":[2],"data_offsets":[0,8]},"b":{"dtype":"F32","shape":[2],"data_offsets":[4,12]}})",
-                data),
+       MakeFile(
+           R"({"a":{"dtype":"F32","shape":[2],"data_offsets":[0,8]},"b":{"dtype":"F32","shape":[2],"data_offsets":[4,12]}})",
+           data),
        "overlap"},
-      {"dtype", MakeFile(R"({"a":{"dtype":"Q7","shape":[4],"data_offsets":[0,16]}})", data), "unknown dtype"},
+      {"dtype", MakeFile(R"({"a":{"dtype":"Q7","shape":[4],"data_offsets":[0,16]}})", data),
+       "unknown dtype"},
       {"noshape", MakeFile(R"({"a":{"dtype":"F32","data_offsets":[0,16]}})", data), "shape"},
-      {"negshape", MakeFile(R"({"a":{"dtype":"F32","shape":[-4],"data_offsets":[0,16]}})", data), "non-negative"},
+      {"negshape", MakeFile(R"({"a":{"dtype":"F32","shape":[-4],"data_offsets":[0,16]}})", data),
+       "non-negative"},
       {"meta", MakeFile(R"({"__metadata__":{"k":3}})", data), "not a string"},
       // The format forbids duplicate keys, holes and bytes after the last tensor.
       {"dupkey",
-       MakeFile(R"({"a":{"dtype":"F32","shape":[4],"data_offsets":[0,16]},"a":{"dtype":"F32","shape":[4],"data_offsets":[0,16]}})",
-                data),
+       MakeFile(
+           R"({"a":{"dtype":"F32","shape":[4],"data_offsets":[0,16]},"a":{"dtype":"F32","shape":[4],"data_offsets":[0,16]}})",
+           data),
        "key 'a' twice"},
-      {"dupnested", MakeFile(R"({"a":{"dtype":"F32","dtype":"F16","shape":[4],"data_offsets":[0,16]}})", data),
+      {"dupnested",
+       MakeFile(R"({"a":{"dtype":"F32","dtype":"F16","shape":[4],"data_offsets":[0,16]}})", data),
        "key 'dtype' twice"},
       {"trailing", MakeFile(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[0,12]}})", data),
        "4 trailing bytes"},
-      {"hole", MakeFile(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[4,16]}})", data), "unindexed bytes"},
+      {"hole", MakeFile(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[4,16]}})", data),
+       "unindexed bytes"},
   };
   for (const Case& c : cases) {
     const std::string path = WriteBytes(dir, c.name + ".safetensors", c.bytes);

@@ -17,8 +17,8 @@ namespace dlf::network {
 namespace {
 
 namespace fs = std::filesystem;
-using ::testing::HasSubstr;
 using ::testing::ElementsAre;
+using ::testing::HasSubstr;
 
 std::string ReadAll(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -64,7 +64,8 @@ TEST(TfBundleCrcTest, MaskMatchesDefinition) {
   // mask(c) = ((c >> 15) | (c << 17)) + 0xa282ead8, computed by hand for two values.
   EXPECT_EQ(tfformat::MaskCrc32c(0u), 0xa282ead8u);
   EXPECT_EQ(tfformat::MaskCrc32c(0x00008000u), 0x00000001u + 0xa282ead8u);
-  for (uint32_t c : {0u, 1u, 0xE3069283u, 0xffffffffu}) EXPECT_EQ(tfformat::UnmaskCrc32c(tfformat::MaskCrc32c(c)), c);
+  for (uint32_t c : {0u, 1u, 0xE3069283u, 0xffffffffu})
+    EXPECT_EQ(tfformat::UnmaskCrc32c(tfformat::MaskCrc32c(c)), c);
 }
 
 // --- The real bundles ---
@@ -143,8 +144,9 @@ TEST(TfBundleRealTest, Tf2CpuListsStringAndRefusesToReadItAsFloat) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_tf2_cpu");
   auto b = TfBundle::Open(shared_dir + "/tf-bundles/saved_model_half_plus_two_tf2_cpu/variables");
   ASSERT_TRUE(b.ok()) << b.message();
-  EXPECT_THAT(Names(*b), ElementsAre("_CHECKPOINTABLE_OBJECT_GRAPH", "a/.ATTRIBUTES/VARIABLE_VALUE",
-                                     "b/.ATTRIBUTES/VARIABLE_VALUE", "c/.ATTRIBUTES/VARIABLE_VALUE"));
+  EXPECT_THAT(Names(*b),
+              ElementsAre("_CHECKPOINTABLE_OBJECT_GRAPH", "a/.ATTRIBUTES/VARIABLE_VALUE",
+                          "b/.ATTRIBUTES/VARIABLE_VALUE", "c/.ATTRIBUTES/VARIABLE_VALUE"));
   EXPECT_GT(b->index_stats().num_snappy_blocks, 0);
   const TfTensorInfo* g = b->Find("_CHECKPOINTABLE_OBJECT_GRAPH");
   ASSERT_NE(g, nullptr);
@@ -205,7 +207,8 @@ TEST(TfBundleRealTest, StoredCrcsMatchTheDataBytes) {
 // --- Corrupted copies ---
 TEST(TfBundleCorruptTest, TruncatedIndexIsRejected) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
-  const std::string prefix = CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tftrunc");
+  const std::string prefix =
+      CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tftrunc");
   const std::string orig = ReadAll(prefix + ".index");
 
   WriteAll(prefix + ".index", orig.substr(0, orig.size() - 10));  // footer cut
@@ -233,7 +236,8 @@ TEST(TfBundleCorruptTest, TruncatedIndexIsRejected) {
 
 TEST(TfBundleCorruptTest, FlippedDataByteFailsTheTensorCrc) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
-  const std::string prefix = CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tfflip");
+  const std::string prefix =
+      CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tfflip");
   auto b0 = TfBundle::Open(prefix);
   ASSERT_TRUE(b0.ok()) << b0.message();
   const TfTensorInfo* t = b0->Find("b");
@@ -278,7 +282,8 @@ TEST(TfBundleCorruptTest, WrongBlockCrcIsRejected) {
 
 TEST(TfBundleCorruptTest, MissingOrTruncatedShardIsRejected) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
-  const std::string prefix = CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tfshard");
+  const std::string prefix =
+      CopyBundle(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu", "tfshard");
   const std::string data = ReadAll(prefix + ".data-00000-of-00001");
   WriteAll(prefix + ".data-00000-of-00001", data.substr(0, data.size() - 2));
   auto b = TfBundle::Open(prefix);
@@ -301,8 +306,10 @@ TEST(TfBundleWrittenTest, ManyTensorsAcrossBlocksRoundTrip) {
     for (int i = 0; i < 40; ++i) {
       const std::vector<int64_t> shape = {2, 3, i % 5 + 1};
       std::vector<float> v(static_cast<size_t>(6 * (i % 5 + 1)));
-      for (size_t k = 0; k < v.size(); ++k) v[k] = static_cast<float>(i) * 100.f + static_cast<float>(k) * 0.25f;
-      ts.push_back(dlf::testing::FloatTensor("model/scope_" + std::to_string(i % 7) + "/layer" + std::to_string(i), shape, v));
+      for (size_t k = 0; k < v.size(); ++k)
+        v[k] = static_cast<float>(i) * 100.f + static_cast<float>(k) * 0.25f;
+      ts.push_back(dlf::testing::FloatTensor(
+          "model/scope_" + std::to_string(i % 7) + "/layer" + std::to_string(i), shape, v));
     }
     dlf::testing::FakeTensor step;
     step.name = "train/global_step";
@@ -320,7 +327,8 @@ TEST(TfBundleWrittenTest, ManyTensorsAcrossBlocksRoundTrip) {
     EXPECT_EQ(b->index_stats().num_data_blocks, 6);  // 42 entries incl. the header / 7
     EXPECT_EQ(b->index_stats().num_snappy_blocks, snappy ? 8 : 0);
     for (int i = 0; i < 40; ++i) {
-      const std::string name = "model/scope_" + std::to_string(i % 7) + "/layer" + std::to_string(i);
+      const std::string name =
+          "model/scope_" + std::to_string(i % 7) + "/layer" + std::to_string(i);
       const TfTensorInfo* t = b->Find(name);
       ASSERT_NE(t, nullptr) << name;
       EXPECT_EQ(t->shape, (std::vector<int64_t>{2, 3, i % 5 + 1}));
@@ -328,7 +336,8 @@ TEST(TfBundleWrittenTest, ManyTensorsAcrossBlocksRoundTrip) {
       ASSERT_TRUE(v.ok()) << v.message();
       ASSERT_EQ(v->size(), static_cast<size_t>(6 * (i % 5 + 1)));
       EXPECT_EQ((*v)[0], static_cast<float>(i) * 100.f);
-      EXPECT_EQ(v->back(), static_cast<float>(i) * 100.f + static_cast<float>(v->size() - 1) * 0.25f);
+      EXPECT_EQ(v->back(),
+                static_cast<float>(i) * 100.f + static_cast<float>(v->size() - 1) * 0.25f);
     }
     const TfTensorInfo* s = b->Find("train/global_step");
     ASSERT_NE(s, nullptr);
@@ -343,7 +352,8 @@ TEST(TfBundleWrittenTest, ManyTensorsAcrossBlocksRoundTrip) {
 TEST(TfBundleWrittenTest, ThreeShards) {
   const std::string dir = dlf::testing::MakeTempDir("tfshards");
   std::vector<dlf::testing::FakeTensor> ts;
-  for (int i = 0; i < 7; ++i) ts.push_back(dlf::testing::FloatTensor("t" + std::to_string(i), {2}, {float(i), -float(i)}));
+  for (int i = 0; i < 7; ++i)
+    ts.push_back(dlf::testing::FloatTensor("t" + std::to_string(i), {2}, {float(i), -float(i)}));
   dlf::testing::BundleWriterOptions opt;
   opt.num_shards = 3;
   ASSERT_TRUE(dlf::testing::WriteTestBundle(dir + "/ckpt", ts, opt));
@@ -370,10 +380,12 @@ TEST(TfBundleTableTest, RejectsUnknownCompressionTypeAndBadRestarts) {
   const std::string block = BuildBlock({{"", "x"}, {"k", "v"}}, 1);
   for (int variant = 0; variant < 2; ++variant) {
     std::string contents = block;
-    if (variant == 1) contents[contents.size() - 8] = 5;  // second restart offset -> not an entry start
+    if (variant == 1)
+      contents[contents.size() - 8] = 5;  // second restart offset -> not an entry start
     std::string file = contents;
     const char type = variant == 0 ? 2 : 0;
-    uint32_t crc = tfformat::Crc32cExtend(tfformat::Crc32c(contents.data(), contents.size()), &type, 1);
+    uint32_t crc =
+        tfformat::Crc32cExtend(tfformat::Crc32c(contents.data(), contents.size()), &type, 1);
     file.push_back(type);
     PutFixed32(&file, tfformat::MaskCrc32c(crc));
     std::string footer;
@@ -389,7 +401,8 @@ TEST(TfBundleTableTest, RejectsUnknownCompressionTypeAndBadRestarts) {
     auto r = tfformat::ParseTable(bytes, "hand.index", nullptr);
     ASSERT_FALSE(r.ok());
     EXPECT_THAT(r.message(), HasSubstr("hand.index"));
-    EXPECT_THAT(r.message(), HasSubstr(variant == 0 ? "unknown compression type 2" : "restart offset"));
+    EXPECT_THAT(r.message(),
+                HasSubstr(variant == 0 ? "unknown compression type 2" : "restart offset"));
   }
 }
 

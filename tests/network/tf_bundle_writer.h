@@ -33,10 +33,10 @@ inline FakeTensor FloatTensor(const std::string& name, const std::vector<int64_t
 }
 
 struct BundleWriterOptions {
-  bool snappy = false;          // compress every block with Snappy
-  int entries_per_block = 16;   // data-block size in entries
-  int restart_interval = 4;     // prefix-compression restart interval
-  int num_shards = 1;           // tensor i (in name order) goes to shard i % num_shards
+  bool snappy = false;         // compress every block with Snappy
+  int entries_per_block = 16;  // data-block size in entries
+  int restart_interval = 4;    // prefix-compression restart interval
+  int num_shards = 1;          // tensor i (in name order) goes to shard i % num_shards
 };
 
 namespace bundle_writer_detail {
@@ -51,7 +51,9 @@ inline void PutVarint(std::string* s, uint64_t v) {
 inline void PutFixed32(std::string* s, uint32_t v) {
   for (int i = 0; i < 4; ++i) s->push_back(static_cast<char>((v >> (8 * i)) & 0xff));
 }
-inline void PutTag(std::string* s, int field, int wt) { PutVarint(s, uint64_t(field) << 3 | uint64_t(wt)); }
+inline void PutTag(std::string* s, int field, int wt) {
+  PutVarint(s, uint64_t(field) << 3 | uint64_t(wt));
+}
 inline void PutBytesField(std::string* s, int field, const std::string& b) {
   PutTag(s, field, 2);
   PutVarint(s, b.size());
@@ -81,12 +83,14 @@ inline std::string EntryProto(const FakeTensor& t, int shard, int64_t offset) {
   PutTag(&e, 5, 0);
   PutVarint(&e, t.bytes.size());
   PutTag(&e, 6, 5);
-  PutFixed32(&e, network::tfformat::MaskCrc32c(network::tfformat::Crc32c(t.bytes.data(), t.bytes.size())));
+  PutFixed32(
+      &e, network::tfformat::MaskCrc32c(network::tfformat::Crc32c(t.bytes.data(), t.bytes.size())));
   return e;
 }
 
 // One block: prefix-compressed entries + restart array.
-inline std::string BuildBlock(const std::vector<std::pair<std::string, std::string>>& kv, int restart_interval) {
+inline std::string BuildBlock(const std::vector<std::pair<std::string, std::string>>& kv,
+                              int restart_interval) {
   std::string out;
   std::vector<uint32_t> restarts;
   std::string prev;
@@ -95,7 +99,9 @@ inline std::string BuildBlock(const std::vector<std::pair<std::string, std::stri
     if (i % restart_interval == 0) {
       restarts.push_back(static_cast<uint32_t>(out.size()));
     } else {
-      while (shared < prev.size() && shared < kv[i].first.size() && prev[shared] == kv[i].first[shared]) ++shared;
+      while (shared < prev.size() && shared < kv[i].first.size() &&
+             prev[shared] == kv[i].first[shared])
+        ++shared;
     }
     PutVarint(&out, shared);
     PutVarint(&out, kv[i].first.size() - shared);
@@ -131,7 +137,8 @@ inline std::string AppendBlock(std::string* file, const std::string& contents, b
 inline bool WriteTestBundle(const std::string& prefix, std::vector<FakeTensor> tensors,
                             const BundleWriterOptions& opt = {}) {
   using namespace bundle_writer_detail;
-  std::sort(tensors.begin(), tensors.end(), [](const FakeTensor& a, const FakeTensor& b) { return a.name < b.name; });
+  std::sort(tensors.begin(), tensors.end(),
+            [](const FakeTensor& a, const FakeTensor& b) { return a.name < b.name; });
   std::vector<std::string> data(static_cast<size_t>(opt.num_shards));
   std::vector<std::pair<std::string, std::string>> kv;
   std::string header;
@@ -153,7 +160,8 @@ inline bool WriteTestBundle(const std::string& prefix, std::vector<FakeTensor> t
   for (size_t b = 0; b < kv.size(); b += opt.entries_per_block) {
     std::vector<std::pair<std::string, std::string>> part(
         kv.begin() + b, kv.begin() + std::min(kv.size(), b + opt.entries_per_block));
-    index.emplace_back(part.back().first, AppendBlock(&file, BuildBlock(part, opt.restart_interval), opt.snappy));
+    index.emplace_back(part.back().first,
+                       AppendBlock(&file, BuildBlock(part, opt.restart_interval), opt.snappy));
   }
   const std::string meta_handle = AppendBlock(&file, BuildBlock({}, 1), opt.snappy);
   const std::string index_handle = AppendBlock(&file, BuildBlock(index, 1), opt.snappy);
@@ -167,7 +175,8 @@ inline bool WriteTestBundle(const std::string& prefix, std::vector<FakeTensor> t
   bool ok = static_cast<bool>(idx);
   for (size_t s = 0; s < data.size(); ++s) {
     char suffix[64];
-    std::snprintf(suffix, sizeof(suffix), ".data-%05d-of-%05d", static_cast<int>(s), opt.num_shards);
+    std::snprintf(suffix, sizeof(suffix), ".data-%05d-of-%05d", static_cast<int>(s),
+                  opt.num_shards);
     std::ofstream dat(prefix + suffix, std::ios::binary);
     dat.write(data[s].data(), static_cast<std::streamsize>(data[s].size()));
     ok = ok && static_cast<bool>(dat);

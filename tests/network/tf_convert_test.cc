@@ -55,7 +55,8 @@ const auto* const kRemoveTempDirs = ::testing::AddGlobalTestEnvironment(new Remo
 
 // The spec's list, parsed from the committed copy: "name, [d0, d1, ...]" per line.
 std::vector<std::pair<std::string, std::vector<int64_t>>> SpecList() {
-  std::ifstream in(dlf::testing::SourceDir() + "/tests/network/data/reference_network_section10.txt");
+  std::ifstream in(dlf::testing::SourceDir() +
+                   "/tests/network/data/reference_network_section10.txt");
   std::vector<std::pair<std::string, std::vector<int64_t>>> out;
   std::string line;
   while (std::getline(in, line)) {
@@ -75,7 +76,9 @@ std::vector<std::pair<std::string, std::vector<int64_t>>> SpecList() {
 }
 
 // Known value of element k of the i-th variable: integer part i+1 identifies the tensor.
-float KnownValue(size_t i, size_t k) { return static_cast<float>(i + 1) + static_cast<float>(k % 1024) / 1024.f; }
+float KnownValue(size_t i, size_t k) {
+  return static_cast<float>(i + 1) + static_cast<float>(k % 1024) / 1024.f;
+}
 
 struct BundleSpec {
   TfT1BiasNaming naming = TfT1BiasNaming::kScopeSuffix;
@@ -96,7 +99,8 @@ std::string WriteFullBundle(const std::string& tag, const BundleSpec& spec) {
     for (int64_t d : vars[i].shape) n *= d;
     std::vector<float> v(static_cast<size_t>(n));
     for (size_t k = 0; k < v.size(); ++k) v[k] = KnownValue(i, k);
-    const std::string key = vars[i].frame_t1_bias ? TfT1BiasCheckpointName(vars[i].name, spec.naming) : vars[i].name;
+    const std::string key =
+        vars[i].frame_t1_bias ? TfT1BiasCheckpointName(vars[i].name, spec.naming) : vars[i].name;
     if (!dropped) ts.push_back(FloatTensor(key, vars[i].shape, v));
     if (spec.with_optimizer) {
       for (float& x : v) x = -x;  // slots hold other values: picking one by mistake shows
@@ -215,7 +219,8 @@ TEST(TfConvertTest, EveryVariableArrivesByteExactUnderEachNaming) {
       ASSERT_EQ(it->second.values.size(), static_cast<size_t>(it->second.NumElements()));
       std::vector<float> expect(it->second.values.size());
       for (size_t k = 0; k < expect.size(); ++k) expect[k] = KnownValue(i, k);
-      EXPECT_EQ(std::memcmp(expect.data(), it->second.values.data(), expect.size() * 4), 0) << vars[i].name;
+      EXPECT_EQ(std::memcmp(expect.data(), it->second.values.data(), expect.size() * 4), 0)
+          << vars[i].name;
     }
     EXPECT_EQ(file->metadata["dlf.format"], "deeplidarflow-weights");
     EXPECT_EQ(file->metadata["dlf.format_version"], "1");
@@ -270,16 +275,18 @@ TEST(TfConvertRejectTest, MissingVariable) {
   BundleSpec spec;
   spec.with_optimizer = true;  // the slots of the missing variable must not stand in for it
   spec.drop = {"model/context_network/conv7/bias"};
-  ExpectRejected(WriteFullBundle("tfmiss", spec), {"1 model variable(s) missing", "model/context_network/conv7/bias",
-                                                   "DeepLiDARFlow-KITTI.index"});
+  ExpectRejected(WriteFullBundle("tfmiss", spec),
+                 {"1 model variable(s) missing", "model/context_network/conv7/bias",
+                  "DeepLiDARFlow-KITTI.index"});
 }
 
 TEST(TfConvertRejectTest, MissingFrameT1Bias) {
   BundleSpec spec;
   spec.naming = TfT1BiasNaming::kModelSuffix;
   spec.drop = {kP + "final_scene_flow_tensors_1/refine2/biasesrefinement"};
-  ExpectRejected(WriteFullBundle("tfmisst1", spec),
-                 {"model_1/guidance_network/final_scene_flow_tensors/refine2/biasesrefinement", "14 of 15"});
+  ExpectRejected(
+      WriteFullBundle("tfmisst1", spec),
+      {"model_1/guidance_network/final_scene_flow_tensors/refine2/biasesrefinement", "14 of 15"});
 }
 
 TEST(TfConvertRejectTest, WrongShapeAndDtype) {
@@ -294,8 +301,8 @@ TEST(TfConvertRejectTest, WrongShapeAndDtype) {
   dbl.shape = {128};
   dbl.bytes = std::string(128 * 8, '\0');
   spec.extra.push_back(dbl);
-  ExpectRejected(WriteFullBundle("tfshape", spec),
-                 {k + " (shape [3,3,3,17], expected [3,3,3,16])", b + " (dtype DT_DOUBLE, expected DT_FLOAT)"});
+  ExpectRejected(WriteFullBundle("tfshape", spec), {k + " (shape [3,3,3,17], expected [3,3,3,16])",
+                                                    b + " (dtype DT_DOUBLE, expected DT_FLOAT)"});
 }
 
 TEST(TfConvertRejectTest, UnexpectedVariableUnlessAllowed) {
@@ -315,8 +322,9 @@ TEST(TfConvertRejectTest, TwoCompleteBiasNamingsAreAmbiguous) {
   BundleSpec spec;  // kScopeSuffix, plus a second complete set under kVariableSuffix
   for (const auto& v : DeepLiDARFlowTfVariables()) {
     if (!v.frame_t1_bias) continue;
-    spec.extra.push_back(FloatTensor(TfT1BiasCheckpointName(v.name, TfT1BiasNaming::kVariableSuffix), v.shape,
-                                     std::vector<float>(static_cast<size_t>(v.shape[3]), 0.f)));
+    spec.extra.push_back(
+        FloatTensor(TfT1BiasCheckpointName(v.name, TfT1BiasNaming::kVariableSuffix), v.shape,
+                    std::vector<float>(static_cast<size_t>(v.shape[3]), 0.f)));
   }
   ExpectRejected(WriteFullBundle("tfambig", spec), {"two namings", "scope_1 (spec)", "variable_1"});
 }
@@ -328,7 +336,8 @@ TEST(TfConvertRejectTest, CorruptTensorBytesAndExistingOutputUntouched) {
   const TfTensorInfo* t = b->Find("model/context_network/conv3/kernel");
   ASSERT_NE(t, nullptr);
   {
-    std::fstream f(prefix + ".data-00000-of-00001", std::ios::in | std::ios::out | std::ios::binary);
+    std::fstream f(prefix + ".data-00000-of-00001",
+                   std::ios::in | std::ios::out | std::ios::binary);
     f.seekp(t->offset + 100);
     f.put('\x5a');
   }
@@ -348,8 +357,9 @@ TEST(TfConvertRejectTest, NotACheckpointAndBadOptions) {
   DLF_REQUIRE_SHARED_DATA("tf-bundles/saved_model_half_plus_two_gpu");
   const std::string dir = TempDir("tfnotckpt");
   const std::string out = dir + "/x.safetensors";
-  Status st = ConvertTfCheckpoint(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu/variables", out,
-                                  TfConvertOptions{}, nullptr);
+  Status st =
+      ConvertTfCheckpoint(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu/variables", out,
+                          TfConvertOptions{}, nullptr);
   ASSERT_FALSE(st.ok());
   EXPECT_THAT(st.message(), HasSubstr("257 model variable(s) missing"));
   EXPECT_THAT(st.message(), HasSubstr("unexpected"));
@@ -372,7 +382,8 @@ std::string ParityFixtures() {
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) {
     const fs::path d = exe.parent_path().parent_path() / "fixtures" / "parity";
-    if (fs::exists(d / "case_128x256.safetensors") && fs::exists(d / "weights.safetensors")) return d.string();
+    if (fs::exists(d / "case_128x256.safetensors") && fs::exists(d / "weights.safetensors"))
+      return d.string();
   }
   if (std::system("/usr/bin/python3 -c 'import torch' >/dev/null 2>&1") != 0) return "";
   const std::string dir = TempDir("tfparity");
@@ -434,7 +445,8 @@ std::string ReferenceAsBundle(const SafeTensors& ref, TfT1BiasNaming naming, boo
 
 TEST(TfConvertEndToEndTest, NativeOnConvertedCheckpointMatchesPyTorchReference) {
   const std::string fx = ParityFixtures();
-  if (fx.empty()) GTEST_SKIP() << "SKIPPED: no parity fixtures and no /usr/bin/python3 with torch to make them";
+  if (fx.empty())
+    GTEST_SKIP() << "SKIPPED: no parity fixtures and no /usr/bin/python3 with torch to make them";
   auto ref = ReadSafeTensors(fx + "/weights.safetensors");
   ASSERT_TRUE(ref.ok()) << ref.message();
   auto cs = ReadSafeTensors(fx + "/case_128x256.safetensors");
@@ -444,7 +456,8 @@ TEST(TfConvertEndToEndTest, NativeOnConvertedCheckpointMatchesPyTorchReference) 
 
   double err_ok = 0, err_swapped = 0;
   for (bool swap : {false, true}) {
-    const std::string prefix = ReferenceAsBundle(*ref, TfT1BiasNaming::kGuidanceNetworkSuffix, swap);
+    const std::string prefix =
+        ReferenceAsBundle(*ref, TfT1BiasNaming::kGuidanceNetworkSuffix, swap);
     const std::string out = prefix + ".safetensors";
     TfConvertReport report;
     const Status st = ConvertTfCheckpoint(prefix, out, TfConvertOptions{}, &report);
@@ -468,7 +481,8 @@ TEST(TfConvertEndToEndTest, NativeOnConvertedCheckpointMatchesPyTorchReference) 
     worst = std::max(worst, MaxRelErr(o.output, cs->tensors.at("output").values));
     (swap ? err_swapped : err_ok) = worst;
   }
-  std::printf("max relative error vs PyTorch: converted %.3g, frame biases swapped %.3g\n", err_ok, err_swapped);
+  std::printf("max relative error vs PyTorch: converted %.3g, frame biases swapped %.3g\n", err_ok,
+              err_swapped);
   EXPECT_LE(err_ok, 1e-4);
   // Control: the comparison is sensitive to where the frame-(t+1) biases land.
   EXPECT_GT(err_swapped, 1e-3);

@@ -61,9 +61,12 @@ TEST(WeightsTest, AuthorsTensorListMatchesSpec) {
   };
   EXPECT_EQ(shape_of("model/guidance_network/final_scene_flow_tensors/deconv_upsample5to4/kernel"),
             (std::vector<int64_t>{4, 4, 128, 196}));
-  EXPECT_EQ(shape_of("model/scene_flow_estimator_6/conv1/kernel"), (std::vector<int64_t>{3, 3, 209, 128}));
-  EXPECT_EQ(shape_of("model/scene_flow_estimator_5/conv1/kernel"), (std::vector<int64_t>{3, 3, 217, 128}));
-  EXPECT_EQ(shape_of("model/scene_flow_estimator_6/deconv_up_feature/kernel"), (std::vector<int64_t>{4, 4, 4, 32}));
+  EXPECT_EQ(shape_of("model/scene_flow_estimator_6/conv1/kernel"),
+            (std::vector<int64_t>{3, 3, 209, 128}));
+  EXPECT_EQ(shape_of("model/scene_flow_estimator_5/conv1/kernel"),
+            (std::vector<int64_t>{3, 3, 217, 128}));
+  EXPECT_EQ(shape_of("model/scene_flow_estimator_6/deconv_up_feature/kernel"),
+            (std::vector<int64_t>{4, 4, 4, 32}));
   EXPECT_EQ(shape_of("model/guidance_network/final_scene_flow_tensors_1/upsampling5to4/biases6to5"),
             (std::vector<int64_t>{1, 1, 1, 128}));
   EXPECT_EQ(shape_of("model/guidance_network/final_scene_flow_tensors/kernels__pyr_top"),
@@ -106,7 +109,9 @@ TEST(WeightsTest, BadFilesGiveClearErrors) {
     SafeTensors st = MakeWeights(Small());
     st.tensors[victim].shape = {3, 3, 4, 1};
     st.tensors[victim].values.resize(36);
-    cases.push_back({{"misshaped", "tensor '" + victim + "' has shape [3, 3, 4, 1], expected [3, 3, 4, 3]"}, st});
+    cases.push_back(
+        {{"misshaped", "tensor '" + victim + "' has shape [3, 3, 4, 1], expected [3, 3, 4, 3]"},
+         st});
   }
   {
     SafeTensors st = MakeWeights(Small());

@@ -1,8 +1,8 @@
 // SceneFlowEstimator: LiDAR scans in the LiDAR frame + rig calibration in, per-point motion out.
 #include <dlf/pipeline/mapping.h>
 
-#include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
@@ -51,17 +51,21 @@ TEST(SceneFlowEstimatorTest, PointMotionOfScans) {
   const Eigen::Matrix4d lidar_from_camera = rig.camera_from_lidar.inverse();
   // Scan points on the surface: depth Z0 = fx B / 20 at t, Z1 = fx B / 21 at t+1, each on a
   // grid of pixels, expressed in the LiDAR frame.
-  const double z0 = rig.camera.DepthFromDisparity(testing::kD0), z1 = rig.camera.DepthFromDisparity(testing::kD1);
+  const double z0 = rig.camera.DepthFromDisparity(testing::kD0),
+               z1 = rig.camera.DepthFromDisparity(testing::kD1);
   std::vector<Eigen::Vector3d> scan0, scan1;
   for (int y = 2; y < h; y += 3)
     for (int x = 2; x < w; x += 3) {
       for (auto [z, scan] : {std::pair{z0, &scan0}, std::pair{z1, &scan1}}) {
-        const Eigen::Vector3d pc((x - rig.camera.cx) * z / rig.camera.fx, (y - rig.camera.cy) * z / rig.camera.fy, z);
+        const Eigen::Vector3d pc((x - rig.camera.cx) * z / rig.camera.fx,
+                                 (y - rig.camera.cy) * z / rig.camera.fy, z);
         scan->push_back((lidar_from_camera * pc.homogeneous()).head<3>());
       }
     }
-  scan0.push_back((lidar_from_camera * Eigen::Vector4d(0, 0, -5, 1)).head<3>());   // behind the camera
-  scan0.push_back((lidar_from_camera * Eigen::Vector4d(50, 0, 5, 1)).head<3>());   // outside the image
+  scan0.push_back(
+      (lidar_from_camera * Eigen::Vector4d(0, 0, -5, 1)).head<3>());  // behind the camera
+  scan0.push_back(
+      (lidar_from_camera * Eigen::Vector4d(50, 0, 5, 1)).head<3>());  // outside the image
   SceneFlowEstimator::Config config;
   config.options.methods = {Method::kConventional};
   auto est = SceneFlowEstimator::Create(config, rig);

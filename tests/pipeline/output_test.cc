@@ -62,14 +62,16 @@ TEST(OutputTest, WritesTheLayoutAndTheSummary) {
   ASSERT_TRUE(CheckOutputFolder(out).ok());
   const std::vector<Method> methods{Method::kConventional, Method::kNetwork};
   EXPECT_FALSE(FrameOutputsComplete(out, "000003", methods));
-  auto text = WriteFrameOutputs(out, "000003", in, r, &gt, OutputOptions{}, R"({"model": "m.safetensors"})");
+  auto text = WriteFrameOutputs(out, "000003", in, r, &gt, OutputOptions{},
+                                R"({"model": "m.safetensors"})");
   ASSERT_TRUE(text.ok()) << text.message();
   EXPECT_TRUE(FrameOutputsComplete(out, "000003", methods));
   EXPECT_FALSE(FrameOutputsComplete(out, "000003", {Method::kNetworkRefined}));
   for (const char* m : {"conventional", "network"}) {
     const std::string d = out + "/" + m;
-    for (const char* f : {"/vis/000003_flow.png", "/vis/000003_disp_0.png", "/vis/000003_disp_1.png",
-                          "/vis/000003_sf_error.png", "/pfm/000003_flow.pfm", "/ply/000003.ply"})
+    for (const char* f :
+         {"/vis/000003_flow.png", "/vis/000003_disp_0.png", "/vis/000003_disp_1.png",
+          "/vis/000003_sf_error.png", "/pfm/000003_flow.pfm", "/ply/000003.ply"})
       EXPECT_TRUE(fs::is_regular_file(d + f)) << d + f;
   }
   EXPECT_TRUE(fs::is_regular_file(out + "/panel/000003.png"));
@@ -197,20 +199,26 @@ TEST(MethodEvaluatorTest, TablesMatchHandCounts) {
       ASSERT_TRUE(ev.Add(e.method, id, e.flow, gt, in.lidar0, in.camera).ok());
       ev.AddTime(e.method, e.seconds);
     }
-  EXPECT_FALSE(ev.Add(Method::kNetworkRefined, "a", r.estimates[0].flow, gt, in.lidar0, in.camera).ok());
-  EXPECT_DOUBLE_EQ(ev.Report(Method::kNetwork).occ[Metric::kD1][Region::kAll].OutlierPercent(), 50.0);
+  EXPECT_FALSE(
+      ev.Add(Method::kNetworkRefined, "a", r.estimates[0].flow, gt, in.lidar0, in.camera).ok());
+  EXPECT_DOUBLE_EQ(ev.Report(Method::kNetwork).occ[Metric::kD1][Region::kAll].OutlierPercent(),
+                   50.0);
   EXPECT_DOUBLE_EQ(ev.MeanSeconds(Method::kNetwork), 0.25);
   const std::string t = ev.DenseTable();
-  EXPECT_NE(t.find("| conventional | 0.00 | 0.00 | 0.00 | 0.00 | 0.000 | 0.50 |"), std::string::npos) << t;
+  EXPECT_NE(t.find("| conventional | 0.00 | 0.00 | 0.00 | 0.00 | 0.000 | 0.50 |"),
+            std::string::npos)
+      << t;
   // network: D1 50 %, SF 50 %, SF-EPE = mean 4D error = 10 px on half the pixels = 5 px.
-  EXPECT_NE(t.find("| network | 50.00 | 0.00 | 0.00 | 50.00 | 5.000 | 0.25 |"), std::string::npos) << t;
+  EXPECT_NE(t.find("| network | 50.00 | 0.00 | 0.00 | 50.00 | 5.000 | 0.25 |"), std::string::npos)
+      << t;
   // Sparse: the 3D motion is exact for conventional; for network the points in the left half
   // have a wrong d0 (and so a wrong P0).
   const SparseCounts& sc = ev.Sparse(Method::kConventional);
   EXPECT_EQ(sc.sf3d.pixels, 120);
   EXPECT_NEAR(sc.sf3d.Epe(), 0.0, 1e-5);
   const std::string st = ev.SparseTable();
-  EXPECT_NE(st.find("| conventional | 0.000 | 0.00 | 0.000 | 0.00 | 120 |"), std::string::npos) << st;
+  EXPECT_NE(st.find("| conventional | 0.000 | 0.00 | 0.000 | 0.00 | 120 |"), std::string::npos)
+      << st;
   const auto j = nlohmann::json::parse(ev.ToJsonText());
   EXPECT_DOUBLE_EQ(j["network"]["dense"]["D1"].get<double>(), 50.0);
   EXPECT_DOUBLE_EQ(j["network"]["seconds"].get<double>(), 0.25);

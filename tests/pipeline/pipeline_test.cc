@@ -8,9 +8,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
-#include <algorithm>
 #include <filesystem>
 
 #include "common/test_util.h"
@@ -90,9 +90,11 @@ TEST(ModelPathTest, ExplicitEnvironmentAndMissing) {
   const auto c = DefaultModelCandidates();
   ASSERT_GE(c.size(), 4u);
   std::error_code ec;
-  const std::string exe_dir = std::filesystem::read_symlink("/proc/self/exe", ec).parent_path().string();
+  const std::string exe_dir =
+      std::filesystem::read_symlink("/proc/self/exe", ec).parent_path().string();
   ASSERT_FALSE(ec);
-  const std::string build_models = std::filesystem::path(exe_dir).parent_path().string() + "/share/deeplidarflow/models/";
+  const std::string build_models =
+      std::filesystem::path(exe_dir).parent_path().string() + "/share/deeplidarflow/models/";
   auto listed = [&](const std::string& p) { return std::find(c.begin(), c.end(), p) != c.end(); };
   EXPECT_TRUE(listed(exe_dir + "/share/deeplidarflow/models/default.safetensors"));
   EXPECT_TRUE(listed(build_models + "default.safetensors"));
@@ -173,8 +175,8 @@ TEST(PipelineTest, AllMethodsOnKnownSceneFlow) {
   ASSERT_TRUE(r.ok()) << r.message();
   ASSERT_EQ(r->estimates.size(), 4u);
   for (size_t i = 0; i < 4; ++i) EXPECT_EQ(r->estimates[i].method, AllMethods()[i]);
-  for (const char* k : {"network", "conventional", "densify_anchors", "network_refined", "conventional_refined",
-                        "motion_3d", "total"})
+  for (const char* k : {"network", "conventional", "densify_anchors", "network_refined",
+                        "conventional_refined", "motion_3d", "total"})
     EXPECT_TRUE(r->stage_seconds.count(k)) << k;
   EXPECT_GE(r->stage_seconds.at("total"), r->stage_seconds.at("conventional"));
   EXPECT_NEAR(r->MethodTotalSeconds(Method::kConventionalRefined),
@@ -212,7 +214,8 @@ TEST(PipelineTest, AllMethodsOnKnownSceneFlow) {
   // 3D motion of the conventional estimate at the centre pixel against the analytic value:
   // P0 = BackProject(x, y, 20), P1 = BackProject(x + 3, y, 21).
   const int x = w / 2, y = h / 2;
-  const Eigen::Vector3d p0 = in.camera.BackProject(x, y, kD0), p1 = in.camera.BackProject(x + kShift, y, kD1);
+  const Eigen::Vector3d p0 = in.camera.BackProject(x, y, kD0),
+                        p1 = in.camera.BackProject(x + kShift, y, kD1);
   const cv::Vec3f m = conv->motion.motion.at<cv::Vec3f>(y, x);
   EXPECT_NEAR(m[0], (p1 - p0).x(), 0.05);
   EXPECT_NEAR(m[1], (p1 - p0).y(), 0.05);
@@ -284,7 +287,8 @@ TEST(MakeFrameInputTest, RastersScansAndErrors) {
   cam_from_velo(1, 2) = -1;  // camera y = -velo z
   cam_from_velo(2, 0) = 1;   // camera z = velo x
   cam_from_velo(3, 3) = 1;
-  ASSERT_TRUE(calib::WriteKittiCalibration(dir + "/c2c.txt", dir + "/v2c.txt", c, cam_from_velo).ok());
+  ASSERT_TRUE(
+      calib::WriteKittiCalibration(dir + "/c2c.txt", dir + "/v2c.txt", c, cam_from_velo).ok());
   ASSERT_TRUE(WriteVelodyneBin(dir + "/s0.bin", {{10, 0, 0, 1}, {-5, 0, 0, 1}}).ok());
   ASSERT_TRUE(WriteVelodyneBin(dir + "/s1.bin", {{8, 0, 0, 1}}).ok());
   Frame scans = f;

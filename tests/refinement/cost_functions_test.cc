@@ -15,11 +15,13 @@ std::vector<float> SmoothImage(int h, int w, double phase) {
   std::vector<float> img(static_cast<size_t>(h) * w);
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c)
-      img[r * w + c] = static_cast<float>(std::sin(0.3 * c + phase) + std::cos(0.2 * r) + 0.01 * r * c);
+      img[r * w + c] =
+          static_cast<float>(std::sin(0.3 * c + phase) + std::cos(0.2 * r) + 0.01 * r * c);
   return img;
 }
 
-void ExpectJacobianMatchesNumeric(const ceres::CostFunction& cost, std::vector<std::vector<double>> params) {
+void ExpectJacobianMatchesNumeric(const ceres::CostFunction& cost,
+                                  std::vector<std::vector<double>> params) {
   ceres::NumericDiffOptions nd;
   nd.relative_step_size = 1e-6;
   const std::vector<const ceres::Manifold*>* no_manifolds = nullptr;

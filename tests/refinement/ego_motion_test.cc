@@ -12,7 +12,8 @@ namespace {
 TEST(EgoMotionTest, RecoversRigidMotionDespiteMovingPoints) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> ux(-10, 10), uy(-2, 2), uz(4, 40);
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.03, Eigen::Vector3d(0.1, 1, 0.05).normalized()).toRotationMatrix();
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(0.03, Eigen::Vector3d(0.1, 1, 0.05).normalized()).toRotationMatrix();
   const Eigen::Vector3d t(0.05, -0.02, -0.9);
   std::vector<Eigen::Vector3d> a, b;
   for (int i = 0; i < 400; ++i) {
@@ -48,7 +49,8 @@ TEST(EgoMotionTest, RigidSceneFlowMatchesProjection) {
 TEST(EgoMotionTest, FromSceneFlowRecoversTheMotionWithMostFlowWrong) {
   calib::CameraIntrinsics cam;
   const int w = 400, h = 160;
-  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.02, Eigen::Vector3d(0.05, 1, 0.02).normalized()).toRotationMatrix();
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(0.02, Eigen::Vector3d(0.05, 1, 0.02).normalized()).toRotationMatrix();
   const Eigen::Vector3d t(0.08, -0.01, -1.2);
   SceneFlow est = SceneFlow::Create(h, w, 0.0f);
   SparseDepth lidar;

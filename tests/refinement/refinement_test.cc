@@ -52,9 +52,7 @@ Scene MakeScene(int h, int w, double du, double dv) {
   return s;
 }
 
-double MeanAbsDiff(const cv::Mat& a, const cv::Mat& b) {
-  return cv::mean(cv::abs(a - b))[0];
-}
+double MeanAbsDiff(const cv::Mat& a, const cv::Mat& b) { return cv::mean(cv::abs(a - b))[0]; }
 
 TEST(RefinementTest, PerturbedGroundTruthConvergesBack) {
   Scene s = MakeScene(64, 128, 2.3, -1.2);
@@ -67,8 +65,9 @@ TEST(RefinementTest, PerturbedGroundTruthConvergesBack) {
   s.input.init.d0 += 1.5f;
   s.input.init.d1 -= 1.2f;
   RefinementOptions o;
-  o.use_ego_motion = false;  // the test scene is an image-plane translation, not a rigid camera motion
-  o.finest_level = 0;        // per-pixel noise is only removed by solving at full resolution
+  o.use_ego_motion =
+      false;           // the test scene is an image-plane translation, not a rigid camera motion
+  o.finest_level = 0;  // per-pixel noise is only removed by solving at full resolution
   o.levels = 2;
   o.iterations = {20, 20};
   // No illumination change in this scene: a small zeta gives the photometric term its full
@@ -100,7 +99,8 @@ TEST(RefinementTest, DenseLidarAnchorsRemoveTheBias) {
   s.input.lidar0_dense = s.gt.d0.clone();
   s.input.lidar0_confidence = cv::Mat(64, 128, CV_32FC1, cv::Scalar(0.5f));
   RefinementOptions o;
-  o.use_ego_motion = false;  // the test scene is an image-plane translation, not a rigid camera motion
+  o.use_ego_motion =
+      false;  // the test scene is an image-plane translation, not a rigid camera motion
   o.levels = 2;
   o.iterations = {20, 20};
   Summary sum;
@@ -117,7 +117,8 @@ TEST(RefinementTest, InvalidInitialPixelsAreFilledNotPropagated) {
   s.input.init.u(cv::Rect(10, 10, 8, 8)).setTo(kInvalid);
   s.input.init.d1(cv::Rect(40, 20, 5, 5)).setTo(kInvalid);
   RefinementOptions o;
-  o.use_ego_motion = false;  // the test scene is an image-plane translation, not a rigid camera motion
+  o.use_ego_motion =
+      false;  // the test scene is an image-plane translation, not a rigid camera motion
   o.levels = 1;
   o.iterations = {10};
   Summary sum;
@@ -135,7 +136,8 @@ TEST(RefinementTest, WorksWithoutLidar) {
   s.input.lidar0.points.clear();
   s.input.lidar1_dense.release();
   RefinementOptions o;
-  o.use_ego_motion = false;  // the test scene is an image-plane translation, not a rigid camera motion
+  o.use_ego_motion =
+      false;  // the test scene is an image-plane translation, not a rigid camera motion
   o.levels = 1;
   o.iterations = {15};
   auto out = Refine(s.input, o);
@@ -176,7 +178,8 @@ TEST(RefinementTest, FlowSelectionKeepsTheInitialFlowWhereItExplainsTheImagesBet
     for (int c = 0; c < w; ++c) {
       const float du = c < w / 2 ? 2.0f : -2.0f;
       s.gt.u.at<float>(r, c) = du;
-      const auto g1 = cv::saturate_cast<uchar>(c >= w / 2 - 2 ? Texture(c + 2, r) : Texture(c - 2, r));
+      const auto g1 =
+          cv::saturate_cast<uchar>(c >= w / 2 - 2 ? Texture(c + 2, r) : Texture(c - 2, r));
       s.input.image1.at<cv::Vec3b>(r, c) = {g1, g1, g1};
     }
   s.input.init = s.gt.Clone();

@@ -21,8 +21,8 @@ constexpr double kWallZ = 20.0, kBoxZ = 9.0;
 constexpr double kBoxX0 = -3.2, kBoxX1 = -1.2, kBoxY0 = -0.8, kBoxY1 = 0.9;
 
 double Texture(double x, double y, double seed) {
-  return 0.5 + 0.18 * std::sin(7.1 * x + seed) * std::cos(5.3 * y) + 0.12 * std::sin(17.0 * x - 11.0 * y + 2 * seed) +
-         0.08 * std::cos(29.0 * y + 3.0 * x);
+  return 0.5 + 0.18 * std::sin(7.1 * x + seed) * std::cos(5.3 * y) +
+         0.12 * std::sin(17.0 * x - 11.0 * y + 2 * seed) + 0.08 * std::cos(29.0 * y + 3.0 * x);
 }
 
 calib::CameraIntrinsics Camera() {
@@ -35,8 +35,10 @@ calib::CameraIntrinsics Camera() {
 }
 
 struct World {
-  Eigen::Vector3d ego_t{0.02, 0.0, -0.8};   // camera_t1_from_camera_t translation (camera moves 0.8 m forward)
-  Eigen::Vector3d box_motion{0.45, 0.0, 0.0};  // the box's own motion in camera-t coordinates, metres
+  Eigen::Vector3d ego_t{0.02, 0.0,
+                        -0.8};  // camera_t1_from_camera_t translation (camera moves 0.8 m forward)
+  Eigen::Vector3d box_motion{0.45, 0.0,
+                             0.0};  // the box's own motion in camera-t coordinates, metres
 };
 
 // Grey value seen through pixel (c, r) by a camera at `cam_pos` (camera-t coordinates, no
@@ -45,7 +47,8 @@ double Trace(const calib::CameraIntrinsics& k, double c, double r, const Eigen::
              const Eigen::Vector3d& box_shift, double* z_hit, bool* on_box) {
   const Eigen::Vector3d dir((c - k.cx) / k.fx, (r - k.cy) / k.fy, 1.0);
   const double zb = kBoxZ + box_shift.z() - cam_pos.z();
-  const Eigen::Vector3d pb = cam_pos + zb * dir;  // camera-t coordinates of the hit on the box plane
+  const Eigen::Vector3d pb =
+      cam_pos + zb * dir;  // camera-t coordinates of the hit on the box plane
   const double bx = pb.x() - box_shift.x(), by = pb.y() - box_shift.y();
   if (zb > 0 && bx >= kBoxX0 && bx <= kBoxX1 && by >= kBoxY0 && by <= kBoxY1) {
     *z_hit = zb;
@@ -80,14 +83,16 @@ AnalyticScene MakeAnalyticScene(const World& world, int lidar_stride) {
     for (int c = 0; c < kW; ++c) {
       double z0, z1;
       bool box0, box1;
-      const double g0 = Trace(k, c, r, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), &z0, &box0);
+      const double g0 =
+          Trace(k, c, r, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), &z0, &box0);
       const double g1 = Trace(k, c, r, pos1, world.box_motion, &z1, &box1);
       const auto v0 = cv::saturate_cast<uchar>(255 * g0), v1 = cv::saturate_cast<uchar>(255 * g1);
       s.input.image0.at<cv::Vec3b>(r, c) = {v0, v0, v0};
       s.input.image1.at<cv::Vec3b>(r, c) = {v1, v1, v1};
       // Ground truth of the frame-t point.
       const Eigen::Vector3d p = k.BackProject(c, r, k.DisparityFromDepth(z0));
-      const Eigen::Vector3d q = p + (box0 ? world.box_motion : Eigen::Vector3d::Zero()) + world.ego_t;
+      const Eigen::Vector3d q =
+          p + (box0 ? world.box_motion : Eigen::Vector3d::Zero()) + world.ego_t;
       const Eigen::Vector2d t = k.Project(q);
       s.gt.u.at<float>(r, c) = static_cast<float>(t.x() - c);
       s.gt.v.at<float>(r, c) = static_cast<float>(t.y() - r);
@@ -98,13 +103,15 @@ AnalyticScene MakeAnalyticScene(const World& world, int lidar_stride) {
   // LiDAR at t: exact disparities on a grid; the t+1 LiDAR is not given.
   for (int r = 2; r < kH; r += lidar_stride)
     for (int c = 2; c < kW; c += lidar_stride)
-      s.input.lidar0.points.push_back({static_cast<float>(c), static_cast<float>(r), s.gt.d0.at<float>(r, c)});
+      s.input.lidar0.points.push_back(
+          {static_cast<float>(c), static_cast<float>(r), s.gt.d0.at<float>(r, c)});
   // Initial estimate: ground truth with a smooth error of up to 1.5 px in the flow, and a 40 x
   // 30 px block of the background whose flow failed (zero) and whose d0 is 30 % too large.
   s.input.init = s.gt.Clone();
   for (int r = 0; r < kH; ++r)
     for (int c = 0; c < kW; ++c) {
-      s.input.init.u.at<float>(r, c) += static_cast<float>(1.5 * std::sin(c / 23.0) * std::cos(r / 17.0));
+      s.input.init.u.at<float>(r, c) +=
+          static_cast<float>(1.5 * std::sin(c / 23.0) * std::cos(r / 17.0));
       s.input.init.v.at<float>(r, c) += static_cast<float>(1.0 * std::cos(c / 19.0));
     }
   const cv::Rect failed(180, 70, 40, 30);
@@ -147,16 +154,20 @@ TEST(SceneModelTest, SegmentsTheMovingBoxAndRecoversBothMotions) {
   cv::erode(s.box_mask, shrunk, cv::Mat::ones(7, 7, CV_8UC1));
   const cv::Mat bg = grown == 0, box = shrunk > 0;
   const cv::Mat labelled_static = sum.motion_labels == 0;
-  EXPECT_GT(cv::countNonZero(labelled_static & bg), 0.9 * cv::countNonZero(bg)) << sum.BriefReport();
-  EXPECT_LT(cv::countNonZero(labelled_static & box), 0.05 * cv::countNonZero(box)) << sum.BriefReport();
+  EXPECT_GT(cv::countNonZero(labelled_static & bg), 0.9 * cv::countNonZero(bg))
+      << sum.BriefReport();
+  EXPECT_LT(cv::countNonZero(labelled_static & box), 0.05 * cv::countNonZero(box))
+      << sum.BriefReport();
 
   // The camera motion and the box's own motion.
-  EXPECT_LT((sum.ego_motion.translation - world.ego_t).norm(), 0.03) << sum.ego_motion.translation.transpose();
+  EXPECT_LT((sum.ego_motion.translation - world.ego_t).norm(), 0.03)
+      << sum.ego_motion.translation.transpose();
   ASSERT_GE(sum.objects.size(), 1u) << sum.BriefReport();
   const ObjectMotion* biggest = &sum.objects[0];
   for (const auto& obj : sum.objects)
     if (obj.pixels > biggest->pixels) biggest = &obj;
-  EXPECT_LT((biggest->displacement_m - world.box_motion).norm(), 0.1) << biggest->displacement_m.transpose();
+  EXPECT_LT((biggest->displacement_m - world.box_motion).norm(), 0.1)
+      << biggest->displacement_m.transpose();
 
   // The failed block of background flow and the wrong d0 are repaired.
   const cv::Rect failed(180, 70, 40, 30);
@@ -198,7 +209,8 @@ TEST(SceneModelTest, BackgroundWithAWrongInitialFlowIsStatic) {
   cv::Mat leaves(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
   for (int r = 0; r < kH; ++r)
     for (int c = 0; c < kW; ++c)
-      if (!s.box_mask.at<uchar>(r, c) && c + s.gt.u.at<float>(r, c) < -1.5f) leaves.at<uchar>(r, c) = 255;
+      if (!s.box_mask.at<uchar>(r, c) && c + s.gt.u.at<float>(r, c) < -1.5f)
+        leaves.at<uchar>(r, c) = 255;
   ASSERT_GT(cv::countNonZero(leaves), 150);
   s.input.init.u.setTo(0.0f, leaves);
   s.input.init.v.setTo(0.0f, leaves);

@@ -53,7 +53,8 @@ TEST(DatasetWriterTest, RoundTripsThroughTheDatasetReader) {
   const std::string root = testing::MakeTempDir("synth_roundtrip");
   const GeneratorOptions o = SmallOptions();
   int calls = 0;
-  auto summary = WriteSyntheticDataset(root, Split::kTest, 3, 2, o, [&](int64_t, int64_t) { ++calls; });
+  auto summary =
+      WriteSyntheticDataset(root, Split::kTest, 3, 2, o, [&](int64_t, int64_t) { ++calls; });
   ASSERT_TRUE(summary.ok()) << summary.message();
   EXPECT_EQ(summary->frames_written, 2);
   EXPECT_EQ(calls, 2);
@@ -90,14 +91,17 @@ TEST(DatasetWriterTest, RoundTripsThroughTheDatasetReader) {
       const cv::Mat& raster = s == &gen->lidar0 ? frame->lidar0 : frame->lidar1;
       int valid = 0;
       for (int r = 0; r < raster.rows; ++r)
-        for (int c = 0; c < raster.cols; ++c) valid += std::isfinite(raster.at<float>(r, c)) && raster.at<float>(r, c) > 0;
+        for (int c = 0; c < raster.cols; ++c)
+          valid += std::isfinite(raster.at<float>(r, c)) && raster.at<float>(r, c) > 0;
       EXPECT_EQ(valid, static_cast<int>(s->points.size()));
       for (const auto& p : s->points)
-        EXPECT_NEAR(raster.at<float>(static_cast<int>(p.y), static_cast<int>(p.x)), p.d, 1.0 / 256 + 1e-6);
+        EXPECT_NEAR(raster.at<float>(static_cast<int>(p.y), static_cast<int>(p.x)), p.d,
+                    1.0 / 256 + 1e-6);
     }
 
     // Velodyne scans through the written calibration land on the same pixels and disparities.
-    auto calib = calib::ReadKittiCalibration(frame->calib_cam_to_cam_path, frame->calib_velo_to_cam_path);
+    auto calib =
+        calib::ReadKittiCalibration(frame->calib_cam_to_cam_path, frame->calib_velo_to_cam_path);
     ASSERT_TRUE(calib.ok()) << calib.message();
     EXPECT_NEAR(calib->camera.fx, gen->camera.fx, 1e-6);
     EXPECT_NEAR(calib->camera.baseline, gen->camera.baseline, 1e-6);
@@ -111,9 +115,11 @@ TEST(DatasetWriterTest, RoundTripsThroughTheDatasetReader) {
       ASSERT_TRUE(projected.ok()) << projected.message();
       ASSERT_EQ(projected->points.size(), truth.points.size());
       std::map<std::pair<int, int>, float> by_pixel;
-      for (const auto& p : truth.points) by_pixel[{static_cast<int>(p.x), static_cast<int>(p.y)}] = p.d;
+      for (const auto& p : truth.points)
+        by_pixel[{static_cast<int>(p.x), static_cast<int>(p.y)}] = p.d;
       for (const auto& p : projected->points) {
-        auto it = by_pixel.find({static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y))});
+        auto it =
+            by_pixel.find({static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y))});
         ASSERT_NE(it, by_pixel.end());
         EXPECT_NEAR(p.d, it->second, 1e-3 * it->second);
       }
@@ -145,12 +151,13 @@ TEST(DatasetWriterTest, GroundTruthScoredAgainstItselfHasNoOutliers) {
 TEST(DatasetWriterTest, WritesTheDocumentedFiles) {
   const std::string root = testing::MakeTempDir("synth_files");
   ASSERT_TRUE(WriteSyntheticDataset(root, Split::kTrain, 0, 1, SmallOptions()).ok());
-  for (const char* f : {"image_2/000000_10.png", "image_2/000000_11.png", "disp_occ_0/000000_10.png",
-                        "disp_occ_1/000000_10.png", "disp_noc_0/000000_10.png", "disp_noc_1/000000_10.png",
-                        "flow_occ/000000_10.png", "flow_noc/000000_10.png", "obj_map/000000_10.png",
-                        "lidar_0/000000_10.png", "lidar_1/000000_10.png", "velodyne/000000_10.bin",
-                        "velodyne/000000_11.bin", "calib_cam_to_cam/000000.txt", "calib_velo_to_cam/000000.txt",
-                        "disp_dense_1/000000_10.png", "synth_meta/000000.json"})
+  for (const char* f :
+       {"image_2/000000_10.png", "image_2/000000_11.png", "disp_occ_0/000000_10.png",
+        "disp_occ_1/000000_10.png", "disp_noc_0/000000_10.png", "disp_noc_1/000000_10.png",
+        "flow_occ/000000_10.png", "flow_noc/000000_10.png", "obj_map/000000_10.png",
+        "lidar_0/000000_10.png", "lidar_1/000000_10.png", "velodyne/000000_10.bin",
+        "velodyne/000000_11.bin", "calib_cam_to_cam/000000.txt", "calib_velo_to_cam/000000.txt",
+        "disp_dense_1/000000_10.png", "synth_meta/000000.json"})
     EXPECT_TRUE(std::filesystem::is_regular_file(root + "/" + f)) << f;
   // No temporary files are left behind.
   for (const auto& e : std::filesystem::recursive_directory_iterator(root)) {

@@ -48,7 +48,8 @@ TEST(GeneratorTest, OutputsHaveTheDocumentedShapesAndTypes) {
   double max_id = 0;
   cv::minMaxLoc(f->obj_map, nullptr, &max_id);
   EXPECT_LE(max_id, static_cast<double>(f->objects.size()));
-  for (size_t i = 0; i < f->objects.size(); ++i) EXPECT_EQ(f->objects[i].id, static_cast<int>(i) + 1);
+  for (size_t i = 0; i < f->objects.size(); ++i)
+    EXPECT_EQ(f->objects[i].id, static_cast<int>(i) + 1);
   // Default intrinsics are KITTI's scaled to the width.
   EXPECT_NEAR(f->camera.fx, 721.5377 * 320 / 1242, 1e-9);
   EXPECT_EQ(f->lidar0.points.size(), 500u);
@@ -68,7 +69,8 @@ TEST(GeneratorTest, EmptySceneWithForwardMotionMatchesClosedForm) {
   ASSERT_TRUE(f.ok()) << f.message();
   const auto& cam = f->camera;
   const double fb = cam.fx * cam.baseline;
-  // The top row sees only the wall: one constant disparity d_wall = fb / Z_wall, Z_wall in [60, 100].
+  // The top row sees only the wall: one constant disparity d_wall = fb / Z_wall, Z_wall in [60,
+  // 100].
   const float d_wall = f->gt.d0.at<float>(0, 0);
   EXPECT_GT(fb / d_wall, 60 - 1e-6);
   EXPECT_LT(fb / d_wall, 100 + 1e-6);
@@ -92,7 +94,8 @@ TEST(GeneratorTest, EmptySceneWithForwardMotionMatchesClosedForm) {
   for (int r = 0; r < 96; ++r)
     for (int c = 0; c < 320; ++c) {
       const double x1 = c + f->gt.u.at<float>(r, c), y1 = r + f->gt.v.at<float>(r, c);
-      const bool out = std::lround(x1) < 0 || std::lround(x1) > 319 || std::lround(y1) < 0 || std::lround(y1) > 95;
+      const bool out = std::lround(x1) < 0 || std::lround(x1) > 319 || std::lround(y1) < 0 ||
+                       std::lround(y1) > 95;
       ASSERT_EQ(f->occluded.at<uint8_t>(r, c) != 0, out) << r << "," << c;
     }
 }
@@ -101,29 +104,30 @@ TEST(GeneratorTest, EmptySceneWithForwardMotionMatchesClosedForm) {
 // ego-motion, project into camera t+1 -> (x + u, y + v) and d1.
 TEST(GeneratorTest, GroundTruthIsSelfConsistent) {
   for (SceneProfile profile : {SceneProfile::kDriving, SceneProfile::kEasy, SceneProfile::kHard})
-  for (uint64_t seed : {1u, 2u, 3u}) {
-    auto f = GenerateFrame(seed, SmallOptions(profile));
-    ASSERT_TRUE(f.ok()) << f.message();
-    const auto& cam = f->camera;
-    int checked = 0, moving = 0;
-    for (int r = 0; r < 96; ++r)
-      for (int c = 0; c < 320; ++c) {
-        const float u = f->gt.u.at<float>(r, c);
-        if (!std::isfinite(u)) continue;
-        const int id = f->obj_map.at<uint8_t>(r, c);
-        const Eigen::Vector3d p0 = cam.BackProject(c, r, f->gt.d0.at<float>(r, c));
-        const Eigen::Vector4d p1 = f->MotionOf(id) * p0.homogeneous();
-        const Eigen::Vector2d x1 = cam.Project(p1.head<3>());
-        ASSERT_NEAR(c + u, x1.x(), 2e-3) << "seed " << seed << " pixel " << c << "," << r;
-        ASSERT_NEAR(r + f->gt.v.at<float>(r, c), x1.y(), 2e-3) << "seed " << seed << " pixel " << c << "," << r;
-        const double d1 = cam.DisparityFromDepth(p1.z());
-        ASSERT_NEAR(f->gt.d1.at<float>(r, c), d1, 1e-5 * d1 + 1e-6);
-        ++checked;
-        if (id > 0) ++moving;
-      }
-    EXPECT_GT(checked, 96 * 320 * 9 / 10);
-    EXPECT_GT(moving, 0);
-  }
+    for (uint64_t seed : {1u, 2u, 3u}) {
+      auto f = GenerateFrame(seed, SmallOptions(profile));
+      ASSERT_TRUE(f.ok()) << f.message();
+      const auto& cam = f->camera;
+      int checked = 0, moving = 0;
+      for (int r = 0; r < 96; ++r)
+        for (int c = 0; c < 320; ++c) {
+          const float u = f->gt.u.at<float>(r, c);
+          if (!std::isfinite(u)) continue;
+          const int id = f->obj_map.at<uint8_t>(r, c);
+          const Eigen::Vector3d p0 = cam.BackProject(c, r, f->gt.d0.at<float>(r, c));
+          const Eigen::Vector4d p1 = f->MotionOf(id) * p0.homogeneous();
+          const Eigen::Vector2d x1 = cam.Project(p1.head<3>());
+          ASSERT_NEAR(c + u, x1.x(), 2e-3) << "seed " << seed << " pixel " << c << "," << r;
+          ASSERT_NEAR(r + f->gt.v.at<float>(r, c), x1.y(), 2e-3)
+              << "seed " << seed << " pixel " << c << "," << r;
+          const double d1 = cam.DisparityFromDepth(p1.z());
+          ASSERT_NEAR(f->gt.d1.at<float>(r, c), d1, 1e-5 * d1 + 1e-6);
+          ++checked;
+          if (id > 0) ++moving;
+        }
+      EXPECT_GT(checked, 96 * 320 * 9 / 10);
+      EXPECT_GT(moving, 0);
+    }
 }
 
 // The occlusion flags against an independent depth test on the dense disparity of t+1 at
@@ -131,33 +135,33 @@ TEST(GeneratorTest, GroundTruthIsSelfConsistent) {
 TEST(GeneratorTest, OcclusionFlagsAgreeWithDepthTestAtT1) {
   int decisive = 0, agree = 0, occluded_decisive = 0;
   for (SceneProfile profile : {SceneProfile::kDriving, SceneProfile::kHard})
-  for (uint64_t seed : {4u, 5u, 6u}) {
-    auto f = GenerateFrame(seed, SmallOptions(profile));
-    ASSERT_TRUE(f.ok()) << f.message();
-    for (int r = 0; r < 96; ++r)
-      for (int c = 0; c < 320; ++c) {
-        const float u = f->gt.u.at<float>(r, c);
-        const bool occ = f->occluded.at<uint8_t>(r, c) != 0;
-        if (!std::isfinite(u)) {
-          ASSERT_TRUE(occ);
-          continue;
+    for (uint64_t seed : {4u, 5u, 6u}) {
+      auto f = GenerateFrame(seed, SmallOptions(profile));
+      ASSERT_TRUE(f.ok()) << f.message();
+      for (int r = 0; r < 96; ++r)
+        for (int c = 0; c < 320; ++c) {
+          const float u = f->gt.u.at<float>(r, c);
+          const bool occ = f->occluded.at<uint8_t>(r, c) != 0;
+          if (!std::isfinite(u)) {
+            ASSERT_TRUE(occ);
+            continue;
+          }
+          const long x1 = std::lround(c + u), y1 = std::lround(r + f->gt.v.at<float>(r, c));
+          if (x1 < 0 || x1 >= 320 || y1 < 0 || y1 >= 96) {
+            ASSERT_TRUE(occ) << "out of the image at t+1 but not flagged";
+            continue;
+          }
+          const float d1 = f->gt.d1.at<float>(r, c);
+          const float seen = f->disparity1.at<float>(static_cast<int>(y1), static_cast<int>(x1));
+          if (seen > d1 * 1.1f + 0.5f) {  // a clearly nearer surface covers the target
+            ++decisive, ++occluded_decisive;
+            agree += occ;
+          } else if (std::abs(seen - d1) < 0.01f * d1) {  // the same depth is seen there
+            ++decisive;
+            agree += !occ;
+          }
         }
-        const long x1 = std::lround(c + u), y1 = std::lround(r + f->gt.v.at<float>(r, c));
-        if (x1 < 0 || x1 >= 320 || y1 < 0 || y1 >= 96) {
-          ASSERT_TRUE(occ) << "out of the image at t+1 but not flagged";
-          continue;
-        }
-        const float d1 = f->gt.d1.at<float>(r, c);
-        const float seen = f->disparity1.at<float>(static_cast<int>(y1), static_cast<int>(x1));
-        if (seen > d1 * 1.1f + 0.5f) {  // a clearly nearer surface covers the target
-          ++decisive, ++occluded_decisive;
-          agree += occ;
-        } else if (std::abs(seen - d1) < 0.01f * d1) {  // the same depth is seen there
-          ++decisive;
-          agree += !occ;
-        }
-      }
-  }
+    }
   EXPECT_GT(occluded_decisive, 100);
   EXPECT_GT(agree, decisive * 0.99) << agree << " of " << decisive;
 }
@@ -171,8 +175,11 @@ TEST(GeneratorTest, SeedsReproduceAndDiffer) {
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   EXPECT_TRUE(SameBytes(a->image0, b->image0));
   EXPECT_TRUE(SameBytes(a->image1, b->image1));
-  for (auto [x, y] : {std::pair{&a->gt.u, &b->gt.u}, {&a->gt.v, &b->gt.v}, {&a->gt.d0, &b->gt.d0},
-                      {&a->gt.d1, &b->gt.d1}, {&a->disparity1, &b->disparity1}})
+  for (auto [x, y] : {std::pair{&a->gt.u, &b->gt.u},
+                      {&a->gt.v, &b->gt.v},
+                      {&a->gt.d0, &b->gt.d0},
+                      {&a->gt.d1, &b->gt.d1},
+                      {&a->disparity1, &b->disparity1}})
     EXPECT_TRUE(SameBytes(*x, *y));
   EXPECT_TRUE(SameBytes(a->occluded, b->occluded));
   EXPECT_TRUE(SameBytes(a->obj_map, b->obj_map));
@@ -187,37 +194,38 @@ TEST(GeneratorTest, SeedsReproduceAndDiffer) {
 
 TEST(GeneratorTest, TexturesAreNotFlat) {
   for (SceneProfile profile : {SceneProfile::kDriving, SceneProfile::kHard}) {
-  GeneratorOptions o = SmallOptions(profile);
-  o.photometric.noise_sigma = 0;  // texture only, no sensor noise
-  int textured_objects = 0, candidates = 0;
-  for (uint64_t seed : {21u, 22u}) {
-    auto f = GenerateFrame(seed, o);
-    ASSERT_TRUE(f.ok());
-    cv::Mat grey;
-    cv::cvtColor(f->image0, grey, cv::COLOR_RGB2GRAY);
-    cv::Scalar mean, sd;
-    cv::meanStdDev(grey, mean, sd);
-    EXPECT_GT(sd[0], 15.0);
-    // Mean absolute horizontal gradient: texture detail everywhere, not just object edges.
-    cv::Mat g;
-    grey.convertTo(g, CV_32F);
-    const cv::Mat dx = cv::abs(g.colRange(1, g.cols) - g.colRange(0, g.cols - 1));
-    EXPECT_GT(cv::mean(dx)[0], 1.0);
-    // The static background (ground and wall) is textured too.
-    cv::meanStdDev(grey, mean, sd, f->obj_map == 0);
-    EXPECT_GT(sd[0], 5.0);
-    for (const ObjectInfo& ob : f->objects) {
-      const cv::Mat mask = f->obj_map == ob.id;
-      if (cv::countNonZero(mask) < 300 || ob.texture == "flat") continue;
-      cv::meanStdDev(grey, mean, sd, mask);
-      // Hard: every object; driving: most (a far car's fine noise fades below the pixel size).
-      if (profile == SceneProfile::kHard) EXPECT_GT(sd[0], 2.0) << "object " << ob.id << " texture " << ob.texture;
-      ++candidates;
-      textured_objects += sd[0] > 2.0;
+    GeneratorOptions o = SmallOptions(profile);
+    o.photometric.noise_sigma = 0;  // texture only, no sensor noise
+    int textured_objects = 0, candidates = 0;
+    for (uint64_t seed : {21u, 22u}) {
+      auto f = GenerateFrame(seed, o);
+      ASSERT_TRUE(f.ok());
+      cv::Mat grey;
+      cv::cvtColor(f->image0, grey, cv::COLOR_RGB2GRAY);
+      cv::Scalar mean, sd;
+      cv::meanStdDev(grey, mean, sd);
+      EXPECT_GT(sd[0], 15.0);
+      // Mean absolute horizontal gradient: texture detail everywhere, not just object edges.
+      cv::Mat g;
+      grey.convertTo(g, CV_32F);
+      const cv::Mat dx = cv::abs(g.colRange(1, g.cols) - g.colRange(0, g.cols - 1));
+      EXPECT_GT(cv::mean(dx)[0], 1.0);
+      // The static background (ground and wall) is textured too.
+      cv::meanStdDev(grey, mean, sd, f->obj_map == 0);
+      EXPECT_GT(sd[0], 5.0);
+      for (const ObjectInfo& ob : f->objects) {
+        const cv::Mat mask = f->obj_map == ob.id;
+        if (cv::countNonZero(mask) < 300 || ob.texture == "flat") continue;
+        cv::meanStdDev(grey, mean, sd, mask);
+        // Hard: every object; driving: most (a far car's fine noise fades below the pixel size).
+        if (profile == SceneProfile::kHard)
+          EXPECT_GT(sd[0], 2.0) << "object " << ob.id << " texture " << ob.texture;
+        ++candidates;
+        textured_objects += sd[0] > 2.0;
+      }
     }
-  }
-  EXPECT_GT(textured_objects, 0) << SceneProfileName(profile);
-  EXPECT_GE(2 * textured_objects, candidates) << SceneProfileName(profile);
+    EXPECT_GT(textured_objects, 0) << SceneProfileName(profile);
+    EXPECT_GE(2 * textured_objects, candidates) << SceneProfileName(profile);
   }
 }
 
@@ -252,13 +260,15 @@ TEST(GeneratorTest, RaycastLidarInEmptySceneHitsThePlanesAlongTheBeams) {
   const auto& cam = f->camera;
   const double z_wall = cam.DepthFromDisparity(f->gt.d0.at<float>(0, 0));
   const Eigen::Vector3d sensor = o.lidar.sensor_in_camera;
-  const double step = (o.lidar.scan_elevation_max_deg - o.lidar.scan_elevation_min_deg) / (o.lidar.scan_lines - 1);
+  const double step =
+      (o.lidar.scan_elevation_max_deg - o.lidar.scan_elevation_min_deg) / (o.lidar.scan_lines - 1);
   ASSERT_GT(f->lidar0.points.size(), 2000u);
   EXPECT_LE(f->lidar0.points.size(), 3090u);
   cv::Mat seen(375, 1242, CV_8UC1, cv::Scalar(0));
   for (const auto& p : f->lidar0.points) {
     const Eigen::Vector3d P(p.X, p.Y, p.Z);
-    const bool on_ground = std::abs(P.y() - 1.65) < 1e-4, on_wall = std::abs(P.z() - z_wall) < 1e-4 * z_wall;
+    const bool on_ground = std::abs(P.y() - 1.65) < 1e-4,
+               on_wall = std::abs(P.z() - z_wall) < 1e-4 * z_wall;
     ASSERT_TRUE(on_ground || on_wall) << P.transpose();
     const Eigen::Vector3d q = P - sensor;
     const double elevation = std::atan2(-q.y(), std::hypot(q.x(), q.z())) * 180.0 / M_PI;
@@ -268,7 +278,8 @@ TEST(GeneratorTest, RaycastLidarInEmptySceneHitsThePlanesAlongTheBeams) {
     ASSERT_LE(std::abs(px.x() - p.x), 0.5 + 1e-6);
     ASSERT_LE(std::abs(px.y() - p.y), 0.5 + 1e-6);
     ASSERT_NEAR(p.d, cam.fx * cam.baseline / p.Z, 1e-4 * p.d);
-    ASSERT_EQ(seen.at<uchar>(static_cast<int>(p.y), static_cast<int>(p.x)), 0) << "two points on one pixel";
+    ASSERT_EQ(seen.at<uchar>(static_cast<int>(p.y), static_cast<int>(p.x)), 0)
+        << "two points on one pixel";
     seen.at<uchar>(static_cast<int>(p.y), static_cast<int>(p.x)) = 1;
   }
 }
@@ -407,7 +418,8 @@ TEST(GeneratorTest, DrivingScenesHaveTrafficOnTheRoadAndStaticScenery) {
       const double step = m.block<3, 1>(0, 3).norm();
       // Cars stand on the ground (the box's bottom face at y = camera_height).
       if (ob.category == "car" || ob.category == "van" || ob.category == "parked_car") {
-        EXPECT_NEAR(ob.camera_t_from_object(1, 3) + ob.half_extents.y(), o.scene.camera_height, 1e-9);
+        EXPECT_NEAR(ob.camera_t_from_object(1, 3) + ob.half_extents.y(), o.scene.camera_height,
+                    1e-9);
         EXPECT_GT(ob.half_extents.z(), 1.9);  // car-proportioned: long along the road
         EXPECT_LT(ob.half_extents.x(), 1.1);
       }

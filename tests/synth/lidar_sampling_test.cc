@@ -1,5 +1,5 @@
-#include <dlf/synth/random.h>
 #include <dlf/synth/lidar_sampling.h>
+#include <dlf/synth/random.h>
 
 #include "common/test_util.h"
 
@@ -23,10 +23,14 @@ cv::Mat HoleyDense(size_t* valid) {
   for (int r = 0; r < m.rows; ++r)
     for (int c = 0; c < m.cols; ++c) {
       float v = 1.0f + 0.25f * float(r) + 0.01f * float(c);
-      if ((r + c) % 7 == 0) v = kInvalid;
-      else if ((r * c) % 11 == 3) v = 0.0f;
-      else if ((r + 2 * c) % 13 == 5) v = -2.0f;
-      else ++*valid;
+      if ((r + c) % 7 == 0)
+        v = kInvalid;
+      else if ((r * c) % 11 == 3)
+        v = 0.0f;
+      else if ((r + 2 * c) % 13 == 5)
+        v = -2.0f;
+      else
+        ++*valid;
       m.at<float>(r, c) = v;
     }
   return m;
@@ -70,8 +74,8 @@ TEST(RandomTest, MappingsAreInRangeAndUnbiased) {
   }
   EXPECT_GE(lo, 0.0);
   EXPECT_LT(hi, 1.0);
-  EXPECT_NEAR(sum / 20000, 0.0, 0.04);      // sigma of the mean 0.007
-  EXPECT_NEAR(sum2 / 20000, 1.0, 0.05);     // sigma of the variance 0.01
+  EXPECT_NEAR(sum / 20000, 0.0, 0.04);   // sigma of the mean 0.007
+  EXPECT_NEAR(sum2 / 20000, 1.0, 0.05);  // sigma of the variance 0.01
 }
 
 TEST(SampleUniformTest, ExactCountDistinctValidPixels) {
@@ -100,7 +104,8 @@ TEST(SampleUniformTest, ExactCountDistinctValidPixels) {
 TEST(SampleUniformTest, DeterministicBySeed) {
   size_t valid = 0;
   const cv::Mat dense = HoleyDense(&valid);
-  auto a = SampleUniform(dense, 200, 77), b = SampleUniform(dense, 200, 77), c = SampleUniform(dense, 200, 78);
+  auto a = SampleUniform(dense, 200, 77), b = SampleUniform(dense, 200, 77),
+       c = SampleUniform(dense, 200, 78);
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   EXPECT_EQ(PixelSet(*a), PixelSet(*b));
   EXPECT_NE(PixelSet(*a), PixelSet(*c));
@@ -153,7 +158,8 @@ TEST(SampleBernoulliTest, CountIsBinomialAroundN) {
   EXPECT_EQ(all->points.size(), 8000u);
   // Averaged over seeds the mean count is N.
   double total = 0;
-  for (uint64_t seed = 0; seed < 50; ++seed) total += double(SampleBernoulli(dense, 800, seed)->points.size());
+  for (uint64_t seed = 0; seed < 50; ++seed)
+    total += double(SampleBernoulli(dense, 800, seed)->points.size());
   EXPECT_NEAR(total / 50, 800.0, 5 * std::sqrt(800 * 0.9 / 50));
 }
 
@@ -192,7 +198,7 @@ TEST(SampleScanLinesTest, SamplesLieOnRings) {
   const double z = 10.0;
   const float d = float(cam.DisparityFromDepth(z));
   const cv::Mat plane(h, w, CV_32FC1, cv::Scalar(d));  // fronto-parallel wall 10 m ahead
-  const ScanLineOptions o;                              // 64 rings, +2 .. -24.8 deg
+  const ScanLineOptions o;                             // 64 rings, +2 .. -24.8 deg
   auto s = SampleScanLines(plane, cam, o);
   ASSERT_TRUE(s.ok()) << s.message();
   const double spacing = (2.0 + 24.8) / 63 * kDeg;

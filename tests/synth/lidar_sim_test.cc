@@ -82,7 +82,8 @@ TEST(LidarSimTest, RangeNoiseHasTheRequestedSpread) {
   ASSERT_TRUE(s.ok());
   double sum = 0, sum2 = 0;
   for (const auto& p : s->points) {
-    const double ray = std::sqrt(1 + std::pow((p.x - 160) / 200, 2) + std::pow((p.y - 48) / 200, 2));
+    const double ray =
+        std::sqrt(1 + std::pow((p.x - 160) / 200, 2) + std::pow((p.y - 48) / 200, 2));
     const double err = (p.Z - 10.0) * ray;  // range error along the ray
     sum += err, sum2 += err * err;
     EXPECT_NEAR(p.d, 0.5 * 200 / p.Z, 1e-3);  // d stays consistent with the noisy point

@@ -32,12 +32,17 @@ TEST(SynthToolsTest, GroundTruthCopiedAsEstimateScoresZeroOutliersInDlfEval) {
     GTEST_SKIP() << "SKIPPED: dlf-synth or dlf-eval not built in " << BinDir();
   const std::string dir = dlf::testing::MakeTempDir("synth_eval");
   const std::string gt = dir + "/gt", est = dir + "/est";
-  ASSERT_EQ(RunCommand(dlf_synth + " --out " + gt + " --split test --count 2 --width 320 --height 96 --lidar_points 300 --quiet"),
-            0);
+  ASSERT_EQ(
+      RunCommand(dlf_synth + " --out " + gt +
+                 " --split test --count 2 --width 320 --height 96 --lidar_points 300 --quiet"),
+      0);
   fs::create_directories(est);
-  for (auto [from, to] : {std::pair{"flow_occ", "flow"}, {"disp_occ_0", "disp_0"}, {"disp_occ_1", "disp_1"}})
+  for (auto [from, to] :
+       {std::pair{"flow_occ", "flow"}, {"disp_occ_0", "disp_0"}, {"disp_occ_1", "disp_1"}})
     fs::copy(gt + "/" + from, est + "/" + to, fs::copy_options::recursive);
-  ASSERT_EQ(RunCommand(dlf_eval + " --gt " + gt + " --est " + est + " --json " + dir + "/m.json --quiet"), 0);
+  ASSERT_EQ(
+      RunCommand(dlf_eval + " --gt " + gt + " --est " + est + " --json " + dir + "/m.json --quiet"),
+      0);
   std::ifstream in(dir + "/m.json");
   const nlohmann::json j = nlohmann::json::parse(in);
   EXPECT_EQ(j.at("num_frames").get<int>(), 2);

@@ -31,7 +31,7 @@
 namespace dlf::calib {
 
 struct KittiCalibration {
-  CameraIntrinsics camera;                 ///< of the left colour camera (image_2), rectified
+  CameraIntrinsics camera;  ///< of the left colour camera (image_2), rectified
   Eigen::Matrix4d rectified_from_velodyne = Eigen::Matrix4d::Identity();  ///< rectified cam-0 frame
   Eigen::Matrix4d camera_from_velodyne = Eigen::Matrix4d::Identity();     ///< image_2 camera frame
   /// The raw matrices as read (P_rect_02 / P2, P_rect_03 / P3, R_rect_00 / R0_rect).
@@ -53,7 +53,8 @@ Result<KittiCalibration> ReadKittiCalibrationSingleFile(const std::string& path)
 /// S_rect/R_rect/P_rect for cameras 00..03; R, T, delta_f, delta_c), with cameras 00 = 02 and
 /// 01 = 03. Numbers are printed with %.16e, so reading them back gives the same doubles
 /// (baseline within 1e-15 relative, since it is recovered as (fx * B) / fx).
-Status WriteKittiCalibration(const std::string& cam_to_cam_path, const std::string& velo_to_cam_path,
-                             const CameraIntrinsics& camera, const Eigen::Matrix4d& camera_from_velodyne);
+Status WriteKittiCalibration(const std::string& cam_to_cam_path,
+                             const std::string& velo_to_cam_path, const CameraIntrinsics& camera,
+                             const Eigen::Matrix4d& camera_from_velodyne);
 
 }  // namespace dlf::calib

@@ -43,13 +43,13 @@ struct ProjectionOptions {
 
 /// What happened to the input points (counts add up to `input`).
 struct ProjectionSummary {
-  size_t input = 0;          ///< points given
-  size_t non_finite = 0;     ///< dropped: NaN / Inf coordinates
-  size_t behind = 0;         ///< dropped: Z <= min_depth
-  size_t too_far = 0;        ///< dropped: Z > max_depth
-  size_t outside = 0;        ///< dropped: projection outside the image
-  size_t occluded = 0;       ///< dropped by the z-buffer (a nearer point hit the same pixel)
-  size_t kept = 0;           ///< in the output
+  size_t input = 0;       ///< points given
+  size_t non_finite = 0;  ///< dropped: NaN / Inf coordinates
+  size_t behind = 0;      ///< dropped: Z <= min_depth
+  size_t too_far = 0;     ///< dropped: Z > max_depth
+  size_t outside = 0;     ///< dropped: projection outside the image
+  size_t occluded = 0;    ///< dropped by the z-buffer (a nearer point hit the same pixel)
+  size_t kept = 0;        ///< in the output
 };
 
 /// Projects points given in the camera frame (metres). Errors: invalid options or intrinsics,
@@ -61,15 +61,17 @@ Result<SparseDepth> ProjectCameraPoints(const std::vector<Eigen::Vector3d>& poin
 
 /// Projects a velodyne scan (points in the LiDAR frame) with an explicit transform
 /// camera_from_velodyne (4x4, to the frame of the camera described by `camera`).
-Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan, const CameraIntrinsics& camera,
+Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan,
+                                const CameraIntrinsics& camera,
                                 const Eigen::Matrix4d& camera_from_velodyne, int width, int height,
                                 const ProjectionOptions& options = {},
                                 ProjectionSummary* summary = nullptr);
 
 /// Projects a velodyne scan into image_2 of a KITTI calibration (calib.camera,
 /// calib.camera_from_velodyne).
-Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan, const KittiCalibration& calib,
-                                int width, int height, const ProjectionOptions& options = {},
+Result<SparseDepth> ProjectScan(const std::vector<VelodynePoint>& scan,
+                                const KittiCalibration& calib, int width, int height,
+                                const ProjectionOptions& options = {},
                                 ProjectionSummary* summary = nullptr);
 
 /// Fills X, Y, Z of every point from its (x, y, d) by back-projection (camera.BackProject).

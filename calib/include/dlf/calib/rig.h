@@ -24,7 +24,8 @@
 // string"): unreadable file, invalid JSON, a missing required field, a non-numeric or
 // non-finite value, sizes or focal lengths <= 0, a distortion list of another length, a
 // camera_from_lidar that is not 3x4 or 4x4 or whose rotation is not a rotation (R^T R = I
-// within 1e-4, det R = +1 within 1e-4), unknown top-level keys (a misspelt key would silently be ignored).
+// within 1e-4, det R = +1 within 1e-4), unknown top-level keys (a misspelt key would silently be
+// ignored).
 #pragma once
 
 #include <dlf/calib/camera.h>
@@ -41,8 +42,8 @@ namespace dlf::calib {
 inline constexpr double kKittiFocalBaseline = 721.5377 * 0.5327;
 
 struct Rig {
-  int width = 0, height = 0;   ///< image size the calibration is for, pixels
-  CameraIntrinsics camera;     ///< fx, fy, cx, cy (pixels) and the virtual baseline (m)
+  int width = 0, height = 0;  ///< image size the calibration is for, pixels
+  CameraIntrinsics camera;    ///< fx, fy, cx, cy (pixels) and the virtual baseline (m)
   /// OpenCV distortion coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]]); empty = none.
   std::vector<double> distortion;
   Eigen::Matrix4d camera_from_lidar = Eigen::Matrix4d::Identity();  ///< LiDAR -> camera, metres

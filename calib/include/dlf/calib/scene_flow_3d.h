@@ -40,10 +40,12 @@ inline void BackProjectSceneFlow(const CameraIntrinsics& camera, double x, doubl
 /// One pixel, the inverse: (u, v, d0, d1) of pixel (x, y) from P0 and motion. Requires
 /// Z0 > 0 and Z0 + Mz > 0.
 inline Eigen::Vector4d SceneFlowFromMotion(const CameraIntrinsics& camera, double x, double y,
-                                           const Eigen::Vector3d& p0, const Eigen::Vector3d& motion) {
+                                           const Eigen::Vector3d& p0,
+                                           const Eigen::Vector3d& motion) {
   const Eigen::Vector3d p1 = p0 + motion;
   const Eigen::Vector2d q1 = camera.Project(p1);
-  return {q1.x() - x, q1.y() - y, camera.DisparityFromDepth(p0.z()), camera.DisparityFromDepth(p1.z())};
+  return {q1.x() - x, q1.y() - y, camera.DisparityFromDepth(p0.z()),
+          camera.DisparityFromDepth(p1.z())};
 }
 
 /// Converts a whole scene flow. Errors: empty flow, planes not CV_32FC1 or of different sizes,

@@ -22,9 +22,11 @@ namespace dlf {
 
 /// Ground truth of one frame on frame t's grid (KITTI convention), NaN = invalid.
 struct GroundTruth {
-  SceneFlow occ;                 ///< d0 <- disp_occ_0, d1 <- disp_occ_1, u, v <- flow_occ (a plane is empty when its file is absent)
-  std::optional<SceneFlow> noc;  ///< from disp_noc_0, disp_noc_1, flow_noc when at least one exists (same rule)
-  cv::Mat obj_map;               ///< CV_8UC1, 0 = background; empty when absent
+  SceneFlow occ;  ///< d0 <- disp_occ_0, d1 <- disp_occ_1, u, v <- flow_occ (a plane is empty when
+                  ///< its file is absent)
+  std::optional<SceneFlow>
+      noc;          ///< from disp_noc_0, disp_noc_1, flow_noc when at least one exists (same rule)
+  cv::Mat obj_map;  ///< CV_8UC1, 0 = background; empty when absent
 };
 
 /// Everything a frame tool may need for one frame.
@@ -32,14 +34,18 @@ struct Frame {
   std::string id;          ///< "000046"
   std::string root;        ///< the dataset root it was loaded from (for messages); may be empty
   cv::Mat image0, image1;  ///< CV_8UC3, R, G, B
-  cv::Mat lidar0, lidar1;  ///< CV_32FC1 sparse disparity in pixels, NaN = no point (as ReadKittiDisparity gives);
-                           ///< lidar0 on image0's grid, lidar1 on image1's; empty when the file is absent
+  cv::Mat lidar0, lidar1;  ///< CV_32FC1 sparse disparity in pixels, NaN = no point (as
+                           ///< ReadKittiDisparity gives); lidar0 on image0's grid, lidar1 on
+                           ///< image1's; empty when the file is absent
   std::string image0_path;  ///< the file image0 was read from (for messages); may be empty
-  /// Scans of t and t+1 in the LiDAR frame (.bin, .ply or .pcd; core/lidar_scan.h); empty when absent.
+  /// Scans of t and t+1 in the LiDAR frame (.bin, .ply or .pcd; core/lidar_scan.h); empty when
+  /// absent.
   std::string velodyne0_path, velodyne1_path;
-  std::string calib_cam_to_cam_path, calib_velo_to_cam_path;  ///< KITTI calibration; empty when absent
-  std::string rig_path;  ///< a rig file (calib/rig.h) instead of KITTI calibration; empty when absent
-  std::optional<GroundTruth> gt;                        ///< when any GT file exists and GT was requested
+  std::string calib_cam_to_cam_path,
+      calib_velo_to_cam_path;  ///< KITTI calibration; empty when absent
+  std::string
+      rig_path;  ///< a rig file (calib/rig.h) instead of KITTI calibration; empty when absent
+  std::optional<GroundTruth> gt;  ///< when any GT file exists and GT was requested
 };
 
 /// A sequence of frame pairs a tool can run over (a dataset root, a KITTI raw drive, a rig
@@ -49,8 +55,10 @@ class FrameSource {
   virtual ~FrameSource() = default;
   /// Ids of every frame pair, sorted.
   virtual const std::vector<std::string>& frame_ids() const = 0;
-  /// Validates a user selection (e.g. from --frames); empty = every frame. Errors name the bad entry.
-  virtual Result<std::vector<std::string>> Select(const std::vector<std::string>& requested) const = 0;
+  /// Validates a user selection (e.g. from --frames); empty = every frame. Errors name the bad
+  /// entry.
+  virtual Result<std::vector<std::string>> Select(
+      const std::vector<std::string>& requested) const = 0;
   /// Loads one frame pair (with its ground truth when the source has it and it is requested).
   virtual Result<Frame> Load(const std::string& id, bool load_ground_truth = true) const = 0;
   /// What was opened, for messages and summaries, e.g. "dataset root /data/kitti".
@@ -79,7 +87,8 @@ class Dataset : public FrameSource {
   std::string Describe() const override { return "dataset root " + root_; }
 
   /// Path of a file in the root: Path("disp_occ_0", id) -> root/disp_occ_0/<id>_10.png.
-  std::string Path(const std::string& folder, const std::string& id, const std::string& suffix = "_10.png") const;
+  std::string Path(const std::string& folder, const std::string& id,
+                   const std::string& suffix = "_10.png") const;
 
  private:
   std::string root_;

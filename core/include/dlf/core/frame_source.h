@@ -35,7 +35,8 @@ class ImageScanSequence : public FrameSource {
   /// pipeline::MakeFrameInput), the images in `images_dir`, the scans in `scans_dir`.
   /// Errors, naming the path: a missing folder or rig file, fewer than two images, an image
   /// without a scan of the same stem ("fewer scans than images"), two scans of one stem.
-  static Result<ImageScanSequence> OpenRigFolder(const std::string& rig_file, const std::string& images_dir,
+  static Result<ImageScanSequence> OpenRigFolder(const std::string& rig_file,
+                                                 const std::string& images_dir,
                                                  const std::string& scans_dir);
 
   /// Ids of the frame pairs: every image but the last, sorted by name.
@@ -58,10 +59,10 @@ class ImageScanSequence : public FrameSource {
   std::string what_, dir_;
   std::string images_dir_, scans_dir_, image_ext_hint_;
   std::string calib_cam_to_cam_, calib_velo_to_cam_, rig_file_;
-  std::vector<std::string> stems_;       // every image, sorted
-  std::vector<std::string> image_files_; // file name of each stem's image
-  std::vector<std::string> scan_files_;  // file name of each stem's scan
-  std::vector<std::string> ids_;         // stems_ without the last
+  std::vector<std::string> stems_;        // every image, sorted
+  std::vector<std::string> image_files_;  // file name of each stem's image
+  std::vector<std::string> scan_files_;   // file name of each stem's scan
+  std::vector<std::string> ids_;          // stems_ without the last
 };
 
 /// Which source a tool was pointed at: exactly one of `root`, `kitti_raw`, or `rig` with

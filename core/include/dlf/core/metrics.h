@@ -3,7 +3,8 @@
 // Metrics (all on frame t's pixel grid, the KITTI convention; NaN = invalid in memory):
 //   D1  disparity d0 at t          error |d0_est - d0_gt|            (px)
 //   D2  disparity d1 at t+1        error |d1_est - d1_gt|            (px; the devkit compares the
-//                                  estimated d1 with disp_occ_1 / disp_noc_1, both on frame t's grid)
+//                                  estimated d1 with disp_occ_1 / disp_noc_1, both on frame t's
+//                                  grid)
 //   Fl  optical flow               error ||(u, v)_est - (u, v)_gt||  (end-point error, px)
 //   SF  scene flow                 outlier in D1 or D2 or Fl, over pixels where the d0, d1 AND
 //                                  flow ground truths are all valid; its EPE is the 4D norm
@@ -44,10 +45,13 @@ namespace dlf {
 ///   error > abs_threshold  AND  error / gt_magnitude > rel_threshold,
 /// evaluated in double precision (the relative test as a division, as in the devkit).
 /// An error exactly at a threshold is NOT an outlier (3.0 px; 5.0 px at a GT of 100 px).
-/// gt_magnitude 0 with error > abs_threshold is an outlier. A NaN error (no estimate) is an outlier.
+/// gt_magnitude 0 with error > abs_threshold is an outlier. A NaN error (no estimate) is an
+/// outlier.
 struct OutlierRule {
-  double abs_threshold = 3.0;   ///< absolute threshold, px (KITTI) or m (3D). Default 3. Must be >= 0.
-  double rel_threshold = 0.05;  ///< relative threshold, fraction of |gt|. Default 0.05. Must be >= 0.
+  double abs_threshold =
+      3.0;  ///< absolute threshold, px (KITTI) or m (3D). Default 3. Must be >= 0.
+  double rel_threshold =
+      0.05;  ///< relative threshold, fraction of |gt|. Default 0.05. Must be >= 0.
 
   bool IsOutlier(double error, double gt_magnitude) const;
   /// Fails when a threshold is negative or not finite.
@@ -76,7 +80,8 @@ inline constexpr double kDefaultMaxDepthM = 80.0;
 /// 2. Column pass: in every column, pixels above the first valid pixel take its value and pixels
 ///    below the last valid pixel take its value (this fills empty rows at the top and bottom).
 /// Empty rows BETWEEN valid rows stay invalid (NaN), as in the devkit; an all-invalid map stays
-/// all NaN. Valid input pixels are never changed; invalid input pixels come out either filled or NaN.
+/// all NaN. Valid input pixels are never changed; invalid input pixels come out either filled or
+/// NaN.
 cv::Mat InterpolateDisparityBackground(const cv::Mat& disparity);
 
 /// KITTI devkit background interpolation of a flow field (io_flow.h, interpolateBackground): the
@@ -123,9 +128,9 @@ struct ErrorCounts {
 
 /// One metric over the three regions.
 struct MetricCounts {
-  bool evaluated = false;             ///< estimate and ground truth were both present
-  int64_t frames = 0;                 ///< frames that contributed
-  int64_t frames_with_object_map = 0; ///< of those, frames with an object map (bg/fg counted)
+  bool evaluated = false;              ///< estimate and ground truth were both present
+  int64_t frames = 0;                  ///< frames that contributed
+  int64_t frames_with_object_map = 0;  ///< of those, frames with an object map (bg/fg counted)
   std::array<ErrorCounts, kNumRegions> region{};
 
   const ErrorCounts& operator[](Region r) const { return region[static_cast<int>(r)]; }
@@ -146,7 +151,8 @@ struct FrameCounts {
 
 /// Scores one frame against one ground-truth set.
 ///  - `original`: the estimate as produced (decides pixels_est / density);
-///  - `scored`: the values compared with the ground truth (= original, or InterpolateBackground(original));
+///  - `scored`: the values compared with the ground truth (= original, or
+///  InterpolateBackground(original));
 ///    it must have the same planes (empty or not) as `original`;
 ///  - `gt`: ground truth, NaN = invalid; a plane may be empty (file absent);
 ///  - `obj_map`: CV_8UC1, 0 = background, or empty.
@@ -215,10 +221,10 @@ class SceneFlowEvaluator {
 /// Counts at LiDAR points (one frame, or summed). Indexed by Metric for D1, D2, Fl, SF (pixel
 /// rule, EPE in px; SF's EPE is the 4D norm) plus the 3D scene-flow metric.
 struct SparseCounts {
-  int64_t points = 0;               ///< points given
-  int64_t points_outside = 0;       ///< of those, outside the image (skipped)
+  int64_t points = 0;          ///< points given
+  int64_t points_outside = 0;  ///< of those, outside the image (skipped)
   std::array<ErrorCounts, kNumMetrics> metric{};
-  ErrorCounts sf3d;                 ///< SF-3D outliers (> 0.3 m and > 10 %) and SF-EPE-3D (m)
+  ErrorCounts sf3d;  ///< SF-3D outliers (> 0.3 m and > 10 %) and SF-EPE-3D (m)
 
   const ErrorCounts& operator[](Metric m) const { return metric[static_cast<int>(m)]; }
   SparseCounts& operator+=(const SparseCounts& o);

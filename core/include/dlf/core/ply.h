@@ -19,21 +19,21 @@ namespace dlf {
 
 /// One point. Motion and colour are ignored by the writer when disabled in the options.
 struct PlyPoint {
-  float x = 0, y = 0, z = 0;               ///< position
-  float mx = 0, my = 0, mz = 0;            ///< motion vector
-  std::uint8_t r = 0, g = 0, b = 0;        ///< colour, R, G, B
+  float x = 0, y = 0, z = 0;         ///< position
+  float mx = 0, my = 0, mz = 0;      ///< motion vector
+  std::uint8_t r = 0, g = 0, b = 0;  ///< colour, R, G, B
 };
 
 enum class PlyFormat { kBinaryLittleEndian, kAscii };
 
 struct PlyWriteOptions {
   PlyFormat format = PlyFormat::kBinaryLittleEndian;  ///< file encoding; default binary LE
-  bool write_motion = true;   ///< default true: write motion_x/y/z
-  bool write_colour = true;   ///< default true: write red/green/blue
+  bool write_motion = true;                           ///< default true: write motion_x/y/z
+  bool write_colour = true;                           ///< default true: write red/green/blue
   /// Default false: a point with a non-finite position (or motion, when written) is an error
   /// and nothing is written. True: such points are left out of the file.
   bool drop_non_finite = false;
-  std::string comment;        ///< optional header comment (one line; default none)
+  std::string comment;  ///< optional header comment (one line; default none)
 
   /// Errors: comment containing a line break.
   Status Validate() const;
@@ -41,7 +41,8 @@ struct PlyWriteOptions {
 
 /// Writes atomically (temporary file, then rename). Errors name the file: invalid options,
 /// a non-finite value (with its point index) unless drop_non_finite, I/O failure.
-Status WritePly(const std::string& path, const std::vector<PlyPoint>& points, const PlyWriteOptions& options = {});
+Status WritePly(const std::string& path, const std::vector<PlyPoint>& points,
+                const PlyWriteOptions& options = {});
 
 /// Contents of a PLY file read back.
 struct PlyCloud {

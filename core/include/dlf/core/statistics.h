@@ -31,11 +31,11 @@ struct DistributionSummary {
 
 struct GroundTruthStatistics {
   int frames = 0;
-  DistributionSummary flow;               ///< |(u, v)|, px
-  DistributionSummary disparity_change;   ///< |d1 - d0|, px
-  DistributionSummary d0;                 ///< px
+  DistributionSummary flow;                      ///< |(u, v)|, px
+  DistributionSummary disparity_change;          ///< |d1 - d0|, px
+  DistributionSummary d0;                        ///< px
   double flow_above_40 = 0, flow_above_100 = 0;  ///< shares in [0, 1] of the flow pixels
-  double d0_above_100 = 0;                        ///< share in [0, 1] of the d0 pixels
+  double d0_above_100 = 0;                       ///< share in [0, 1] of the d0 pixels
 };
 
 /// Accumulates ground truth frame by frame (bounded memory: three fixed histograms).

@@ -39,9 +39,10 @@ class [[nodiscard]] Status {
 template <typename T>
 class [[nodiscard]] Result {
  public:
-  Result(T value) : value_(std::move(value)) {}                          // NOLINT
-  Result(Status status) : status_(std::move(status)) {                   // NOLINT
-    if (status_.ok()) status_ = Status::Error("Result constructed from an ok Status without a value");
+  Result(T value) : value_(std::move(value)) {}         // NOLINT
+  Result(Status status) : status_(std::move(status)) {  // NOLINT
+    if (status_.ok())
+      status_ = Status::Error("Result constructed from an ok Status without a value");
   }
   bool ok() const { return value_.has_value(); }
   const Status& status() const { return status_; }
@@ -62,17 +63,17 @@ class [[nodiscard]] Result {
 }  // namespace dlf
 
 /// Returns early from a function returning Status or Result<T> when `expr` failed.
-#define DLF_RETURN_IF_ERROR(expr)                 \
-  do {                                            \
-    ::dlf::Status dlf_status_ = (expr);           \
-    if (!dlf_status_.ok()) return dlf_status_;    \
+#define DLF_RETURN_IF_ERROR(expr)              \
+  do {                                         \
+    ::dlf::Status dlf_status_ = (expr);        \
+    if (!dlf_status_.ok()) return dlf_status_; \
   } while (0)
 
 /// Aborts with a message when an internal invariant is broken (a programming error).
-#define DLF_CHECK(cond)                                                                \
-  do {                                                                                 \
-    if (!(cond)) {                                                                     \
+#define DLF_CHECK(cond)                                                                 \
+  do {                                                                                  \
+    if (!(cond)) {                                                                      \
       std::fprintf(stderr, "%s:%d: DLF_CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-      std::abort();                                                                    \
-    }                                                                                  \
+      std::abort();                                                                     \
+    }                                                                                   \
   } while (0)

@@ -49,8 +49,8 @@ struct LidarPoint {
 
 /// Sparse LiDAR of one frame, projected into that frame's own image.
 struct SparseDepth {
-  int width = 0, height = 0;        ///< size of the image it belongs to
-  std::vector<LidarPoint> points;   ///< at most one point per pixel after z-buffering
+  int width = 0, height = 0;       ///< size of the image it belongs to
+  std::vector<LidarPoint> points;  ///< at most one point per pixel after z-buffering
 
   /// Rasterises to a CV_32FC1 map of disparities (0 = no point) at round(x), round(y).
   cv::Mat ToRaster() const {

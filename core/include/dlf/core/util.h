@@ -15,6 +15,8 @@ inline double Now() {
 }
 
 /// "WxH" of an image, for error messages (e.g. "1242x375").
-inline std::string SizeText(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
+inline std::string SizeText(const cv::Mat& m) {
+  return std::to_string(m.cols) + "x" + std::to_string(m.rows);
+}
 
 }  // namespace dlf

@@ -35,9 +35,10 @@ cv::Mat FlowToColorMiddlebury(const cv::Mat& u, const cv::Mat& v, float max_flow
 
 /// The KITTI devkit's disparity colour map (io_disp.h, writeFalseColors): 8 nodes
 /// black, blue, red, magenta, green, cyan, yellow, white, with segment widths 114, 185, 114,
-/// 174, 114, 185, 114 (of 1000) starting at each node; value = clamp(d / max_disp, 0, 1) is linearly interpolated
-/// between neighbouring nodes in float (as the devkit) and truncated to uint8. 0 and invalid
-/// pixels are black, d >= max_disp is white (blue 254 or 255: float rounding of the last segment). max_disp (px): when <= 1, max(largest valid d, 1) (the devkit's rule).
+/// 174, 114, 185, 114 (of 1000) starting at each node; value = clamp(d / max_disp, 0, 1) is
+/// linearly interpolated between neighbouring nodes in float (as the devkit) and truncated to
+/// uint8. 0 and invalid pixels are black, d >= max_disp is white (blue 254 or 255: float rounding
+/// of the last segment). max_disp (px): when <= 1, max(largest valid d, 1) (the devkit's rule).
 /// disparity: CV_32FC1.
 cv::Mat DisparityToColorKitti(const cv::Mat& disparity, float max_disp = -1.0f);
 
@@ -55,25 +56,28 @@ cv::Vec3b KittiErrorColor(float normalized_error);
 /// (raster order, later pixels overwrite); the colour is halved (truncated) where gt_noc is
 /// invalid (occluded). Other pixels stay black. gt_noc may be empty (nothing is halved).
 /// A NaN estimate gets the worst bin. All CV_32FC1 of one size.
-cv::Mat DisparityErrorImage(const cv::Mat& estimate, const cv::Mat& gt_occ, const cv::Mat& gt_noc = cv::Mat());
+cv::Mat DisparityErrorImage(const cv::Mat& estimate, const cv::Mat& gt_occ,
+                            const cv::Mat& gt_noc = cv::Mat());
 
 /// KITTI flow error map (io_flow.h errorImage with log colours): as DisparityErrorImage with
 /// the end-point error and |gt flow|; a pixel is valid when both components are finite.
-cv::Mat FlowErrorImage(const cv::Mat& u_est, const cv::Mat& v_est, const cv::Mat& u_occ, const cv::Mat& v_occ,
-                       const cv::Mat& u_noc = cv::Mat(), const cv::Mat& v_noc = cv::Mat());
+cv::Mat FlowErrorImage(const cv::Mat& u_est, const cv::Mat& v_est, const cv::Mat& u_occ,
+                       const cv::Mat& v_occ, const cv::Mat& u_noc = cv::Mat(),
+                       const cv::Mat& v_noc = cv::Mat());
 
 /// KITTI scene-flow error map (evaluate_scene_flow.cpp): the largest of the three normalised
 /// errors (d0, d1, flow) at pixels where the occ flow ground truth is valid; halved where the
 /// noc flow ground truth is invalid. `gt_noc` may be empty (nothing is halved). Needs all four
 /// planes of `estimate` and `gt_occ`.
-cv::Mat SceneFlowErrorImage(const SceneFlow& estimate, const SceneFlow& gt_occ, const SceneFlow& gt_noc = SceneFlow());
+cv::Mat SceneFlowErrorImage(const SceneFlow& estimate, const SceneFlow& gt_occ,
+                            const SceneFlow& gt_noc = SceneFlow());
 
 /// Draws LiDAR points over an image: each point at (round(x), round(y)) as a filled disc of
 /// `radius` px, coloured with KittiDisparityColor(d / max_disparity). `image`: CV_8UC3 R, G, B
 /// or CV_8UC1 grey (replicated); returns a new R, G, B image. max_disparity <= 0: the largest d
 /// of the points. Points outside the image are skipped.
-cv::Mat DrawLidarPoints(const cv::Mat& image, const SparseDepth& points, float max_disparity = -1.0f,
-                        int radius = 1);
+cv::Mat DrawLidarPoints(const cv::Mat& image, const SparseDepth& points,
+                        float max_disparity = -1.0f, int radius = 1);
 
 /// The key to FlowToColorKitti and DisparityToColorKitti for a panel, width x height (R, G,
 /// B, dark grey background): on the left a disc whose pixel at offset (dx, dy) from its

@@ -133,15 +133,15 @@ struct DensifyOptions {
 };
 
 struct DensifyDiagnostics {
-  int input_points = 0;        ///< points given
-  int rejected_invalid = 0;    ///< non-finite or <= 0 disparity
-  int rejected_outside = 0;    ///< outside the image
-  int merged_duplicates = 0;   ///< dropped by the per-pixel z-buffer
-  int see_through = 0;         ///< flagged by the see-through detector
-  int used_points = 0;         ///< points that drove the interpolation
+  int input_points = 0;       ///< points given
+  int rejected_invalid = 0;   ///< non-finite or <= 0 disparity
+  int rejected_outside = 0;   ///< outside the image
+  int merged_duplicates = 0;  ///< dropped by the per-pixel z-buffer
+  int see_through = 0;        ///< flagged by the see-through detector
+  int used_points = 0;        ///< points that drove the interpolation
   /// Non-empty when a documented fallback was taken (e.g. "epic: 2 points < 3, used geonn").
   std::string fallback;
-  double time_ms = 0;          ///< wall time of Densify()
+  double time_ms = 0;  ///< wall time of Densify()
 };
 
 struct DensifyResult {

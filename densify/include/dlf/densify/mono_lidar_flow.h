@@ -23,7 +23,7 @@ namespace dlf::densify {
 
 /// How pixels whose d1 sample is unreliable because they are hidden at t+1 are found.
 enum class OcclusionCheck {
-  kNone,             ///< only samples outside the image are marked
+  kNone,  ///< only samples outside the image are marked
   /// z-buffer of the forward-warped d0: p is occluded when a pixel with a clearly larger d0
   /// (closer) lands on the same target pixel. Costs one pass; no second flow.
   kDepthOrder,
@@ -60,7 +60,7 @@ struct MonoLidarFlowResult {
   SceneFlow scene_flow;  ///< u, v, d0, d1 on frame t's grid, all finite
   cv::Mat d1_status;     ///< CV_8UC1 H x W, values of D1Status (non-zero = filled)
   cv::Mat confidence0;   ///< CV_32FC1 [0, 1]: confidence of d0 (densify confidence on I0)
-  cv::Mat confidence1;   ///< CV_32FC1 [0, 1]: densify confidence of D1 at p + (u, v); 0 where filled
+  cv::Mat confidence1;  ///< CV_32FC1 [0, 1]: densify confidence of D1 at p + (u, v); 0 where filled
   DensifyDiagnostics densify0, densify1;
   MonoLidarFlowTiming timing;
 };
@@ -70,12 +70,14 @@ struct MonoLidarFlowResult {
 /// Errors: image problems (empty, type, different sizes), LiDAR errors of Densify() (no
 /// points, all outside; prefixed "D0" / "D1"), invalid options.
 Result<MonoLidarFlowResult> EstimateMonoLidarFlow(const cv::Mat& rgb0, const cv::Mat& rgb1,
-                                                  const SparseDepth& lidar0, const SparseDepth& lidar1,
+                                                  const SparseDepth& lidar0,
+                                                  const SparseDepth& lidar1,
                                                   const MonoLidarFlowOptions& options = {});
 
 /// As above with sparse rasters (CV_32FC1, 0 or NaN = no point).
 Result<MonoLidarFlowResult> EstimateMonoLidarFlow(const cv::Mat& rgb0, const cv::Mat& rgb1,
-                                                  const cv::Mat& lidar0_raster, const cv::Mat& lidar1_raster,
+                                                  const cv::Mat& lidar0_raster,
+                                                  const cv::Mat& lidar1_raster,
                                                   const MonoLidarFlowOptions& options = {});
 
 }  // namespace dlf::densify

@@ -15,12 +15,12 @@
 namespace dlf::densify {
 
 enum class FlowMethod {
-  kDisFast,      ///< DIS optical flow, preset FAST (cv::DISOpticalFlow)
-  kDisMedium,    ///< DIS optical flow, preset MEDIUM
-  kDeepFlow,     ///< DeepFlow (cv::optflow::createOptFlow_DeepFlow), grey images
-  kRlofEpic,     ///< dense RLOF on a grid + EPIC interpolation (cv::optflow::calcOpticalFlowDenseRLOF)
-  kFarneback,    ///< Farneback polynomial expansion (cv::calcOpticalFlowFarneback)
-  kPcaFlow,      ///< PCA-Flow (cv::optflow::createOptFlow_PCAFlow)
+  kDisFast,    ///< DIS optical flow, preset FAST (cv::DISOpticalFlow)
+  kDisMedium,  ///< DIS optical flow, preset MEDIUM
+  kDeepFlow,   ///< DeepFlow (cv::optflow::createOptFlow_DeepFlow), grey images
+  kRlofEpic,  ///< dense RLOF on a grid + EPIC interpolation (cv::optflow::calcOpticalFlowDenseRLOF)
+  kFarneback,  ///< Farneback polynomial expansion (cv::calcOpticalFlowFarneback)
+  kPcaFlow,    ///< PCA-Flow (cv::optflow::createOptFlow_PCAFlow)
 };
 
 /// Parses "dis_fast", "dis_medium", "deepflow", "rlof", "farneback", "pcaflow".
@@ -60,6 +60,7 @@ struct FlowResult {
 
 /// Computes dense optical flow I0 -> I1. Errors: empty images, not CV_8UC3, different sizes,
 /// invalid options.
-Result<FlowResult> ComputeOpticalFlow(const cv::Mat& rgb0, const cv::Mat& rgb1, const FlowOptions& options = {});
+Result<FlowResult> ComputeOpticalFlow(const cv::Mat& rgb0, const cv::Mat& rgb1,
+                                      const FlowOptions& options = {});
 
 }  // namespace dlf::densify

@@ -52,7 +52,8 @@ class DeepLiDARFlow {
   static Result<std::unique_ptr<DeepLiDARFlow>> Load(const std::string& weights_path,
                                                      const NetworkOptions& options = {});
   /// Builds from already loaded weights.
-  static Result<std::unique_ptr<DeepLiDARFlow>> Create(Weights weights, const NetworkOptions& options = {});
+  static Result<std::unique_ptr<DeepLiDARFlow>> Create(Weights weights,
+                                                       const NetworkOptions& options = {});
   ~DeepLiDARFlow();
 
   /// Scene flow at input resolution.

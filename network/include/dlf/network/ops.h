@@ -51,7 +51,8 @@ namespace ref {
 
 /// 2-D convolution, TF 'SAME' zero padding, then bias and leaky ReLU.
 /// in [n,h,w,cin] -> out [n, ceil(h/stride), ceil(w/stride), cout].
-void Conv2D(const Tensor& in, const ConvKernel& k, int stride, int dilation, float slope, Tensor* out);
+void Conv2D(const Tensor& in, const ConvKernel& k, int stride, int dilation, float slope,
+            Tensor* out);
 
 /// Transposed convolution 4x4, stride 2, 'SAME' (section 2.2): in [n,h,w,cin] ->
 /// out [n,2h,2w,cout], out[2i+ky-1, 2j+kx-1, co] += in[i,j,ci] * K[ky,kx,co,ci]; then bias, act.
@@ -60,7 +61,8 @@ void ConvTranspose4x4s2(const Tensor& in, const ConvKernel& k, float slope, Tens
 /// Confidence convolution (section 2.3), 3x3 stride 1 SAME:
 /// den = conv(conf, S); num = conv(data*conf, S);
 /// out_data = lrelu_0.2(num / (den + 1e-5) + b); out_conf = den / sum(S[..., co]).
-void NConv(const Tensor& data, const Tensor& conf, const NConvKernel& k, Tensor* out_data, Tensor* out_conf);
+void NConv(const Tensor& data, const Tensor& conf, const NConvKernel& k, Tensor* out_data,
+           Tensor* out_conf);
 
 /// Confidence max-pooling 2x2/2 VALID (section 2.4): out_conf = window max; out_data = data at
 /// the first (row-major) argmax of conf, per channel.
@@ -131,7 +133,8 @@ class ConvOp {
   std::unique_ptr<Impl> impl_;
 };
 
-void ConfMaxPool(const Tensor& data, const Tensor& conf, Tensor* out_data, Tensor* out_conf, int num_threads);
+void ConfMaxPool(const Tensor& data, const Tensor& conf, Tensor* out_data, Tensor* out_conf,
+                 int num_threads);
 void UpsampleNearest2x(const Tensor& in, Tensor* out, int num_threads);
 void Warp(const Tensor& f2, const Tensor& flow, float scale, Tensor* out, int num_threads);
 void CostVolume(const Tensor& f1, const Tensor& f2, float slope, Tensor* out, int num_threads);

@@ -51,7 +51,8 @@ struct SafeTensors {
 Result<SafeTensors> ReadSafeTensors(const std::string& path);
 
 /// Parses safetensors bytes already in memory; `name` is used in error messages.
-Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes, const std::string& name);
+Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes,
+                                     const std::string& name);
 
 /// Writes `st` to `path` atomically (dlf::WriteFileAtomically). Tensors are stored as F32,
 /// or as F16 when `fp16` is true (round to nearest even; values beyond the F16 range become

@@ -22,7 +22,7 @@ class Tensor {
   /// A non-owning view of `data` (at least n*h*w*c floats, kept alive by the caller).
   static Tensor View(float* data, int n, int h, int w, int c);
 
-  Tensor(const Tensor&) = delete;             // copies are explicit: Clone()
+  Tensor(const Tensor&) = delete;  // copies are explicit: Clone()
   Tensor& operator=(const Tensor&) = delete;
   Tensor(Tensor&&) noexcept;
   Tensor& operator=(Tensor&&) noexcept;
@@ -48,12 +48,16 @@ class Tensor {
   bool empty() const { return size() == 0; }
   bool owns() const { return owned_ != nullptr; }
   /// True when the shapes are equal.
-  bool SameShape(const Tensor& o) const { return n_ == o.n_ && h_ == o.h_ && w_ == o.w_ && c_ == o.c_; }
+  bool SameShape(const Tensor& o) const {
+    return n_ == o.n_ && h_ == o.h_ && w_ == o.w_ && c_ == o.c_;
+  }
 
   float* data() { return data_; }
   const float* data() const { return data_; }
   /// Pointer to pixel (n, y, x), i.e. its channel 0.
-  float* pixel(int n, int y, int x) { return data_ + ((static_cast<size_t>(n) * h_ + y) * w_ + x) * c_; }
+  float* pixel(int n, int y, int x) {
+    return data_ + ((static_cast<size_t>(n) * h_ + y) * w_ + x) * c_;
+  }
   const float* pixel(int n, int y, int x) const {
     return data_ + ((static_cast<size_t>(n) * h_ + y) * w_ + x) * c_;
   }

@@ -88,15 +88,15 @@ std::string TfDataTypeName(int dtype);
 
 /// One tensor listed in a bundle's index (a decoded BundleEntryProto plus its key).
 struct TfTensorInfo {
-  std::string name;              ///< the table key, e.g. "model/context_network/conv1/kernel"
-  int dtype = 0;                 ///< TfDataType value as stored
-  std::vector<int64_t> shape;    ///< dimensions, outermost first; empty = scalar
-  bool unknown_rank = false;     ///< TensorShapeProto.unknown_rank
-  int shard_id = 0;              ///< which .data-NNNNN shard holds the bytes
-  int64_t offset = 0;            ///< byte offset of the tensor in its shard
-  int64_t size = 0;              ///< byte size of the tensor in its shard
-  uint32_t masked_crc32c = 0;    ///< masked CRC32C of those bytes, as stored
-  int num_slices = 0;            ///< number of TensorSliceProto entries (partitioned vars)
+  std::string name;            ///< the table key, e.g. "model/context_network/conv1/kernel"
+  int dtype = 0;               ///< TfDataType value as stored
+  std::vector<int64_t> shape;  ///< dimensions, outermost first; empty = scalar
+  bool unknown_rank = false;   ///< TensorShapeProto.unknown_rank
+  int shard_id = 0;            ///< which .data-NNNNN shard holds the bytes
+  int64_t offset = 0;          ///< byte offset of the tensor in its shard
+  int64_t size = 0;            ///< byte size of the tensor in its shard
+  uint32_t masked_crc32c = 0;  ///< masked CRC32C of those bytes, as stored
+  int num_slices = 0;          ///< number of TensorSliceProto entries (partitioned vars)
 
   /// Product of the shape (1 for a scalar).
   int64_t NumElements() const;
@@ -104,9 +104,9 @@ struct TfTensorInfo {
 
 /// A summary of the .index table's physical layout (for tests and the --list tool).
 struct TfIndexStats {
-  int num_data_blocks = 0;        ///< data blocks referenced by the index block
-  int num_snappy_blocks = 0;      ///< blocks (index, metaindex and data) stored Snappy-compressed
-  int num_uncompressed_blocks = 0;///< blocks stored uncompressed
+  int num_data_blocks = 0;          ///< data blocks referenced by the index block
+  int num_snappy_blocks = 0;        ///< blocks (index, metaindex and data) stored Snappy-compressed
+  int num_uncompressed_blocks = 0;  ///< blocks stored uncompressed
 };
 
 /// An opened bundle: the index is parsed and validated at Open(); tensor bytes are read

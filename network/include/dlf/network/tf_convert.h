@@ -83,10 +83,10 @@ struct TfConvertOptions {
 
 /// What the conversion found.
 struct TfConvertReport {
-  int num_converted = 0;                          ///< model tensors written (257)
+  int num_converted = 0;                                         ///< model tensors written (257)
   TfT1BiasNaming t1_bias_naming = TfT1BiasNaming::kScopeSuffix;  ///< naming the file had
-  std::vector<std::string> ignored;               ///< skipped optimiser / bookkeeping keys
-  std::vector<std::string> unexpected;            ///< keys neither model nor ignored
+  std::vector<std::string> ignored;     ///< skipped optimiser / bookkeeping keys
+  std::vector<std::string> unexpected;  ///< keys neither model nor ignored
 };
 
 /// Converts an opened bundle to the in-memory safetensors content (all tensors F32 values,

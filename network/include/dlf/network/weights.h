@@ -14,10 +14,10 @@ namespace dlf::network {
 
 /// Channel widths of the graph (metadata key `dlf.widths`); defaults are the authors'.
 struct Widths {
-  std::vector<int> pyramid{16, 32, 64, 96, 128, 196};  ///< 6 entries: encoder/decoder level k+1
-  int fusion_depth = 16;                              ///< convdepth_refine_* width
-  int fusion_out = 64;                                ///< convconcat_refine_* width (feature F)
-  std::vector<int> estimator{128, 128, 96, 64, 32};   ///< conv1..conv4, conv_f of each estimator
+  std::vector<int> pyramid{16, 32, 64, 96, 128, 196};   ///< 6 entries: encoder/decoder level k+1
+  int fusion_depth = 16;                                ///< convdepth_refine_* width
+  int fusion_out = 64;                                  ///< convconcat_refine_* width (feature F)
+  std::vector<int> estimator{128, 128, 96, 64, 32};     ///< conv1..conv4, conv_f of each estimator
   std::vector<int> context{128, 128, 128, 96, 64, 32};  ///< context conv1..conv6
 
   /// Sizes (6, 5, 6 entries) and positivity.
@@ -58,9 +58,9 @@ std::vector<TensorSpec> ExpectedTensors(const Widths& w);
 struct Weights {
   Widths widths;
   Preprocessing preprocessing;
-  std::string provenance;                              ///< `dlf.provenance`, may be empty
-  std::map<std::string, std::string> metadata;         ///< all metadata as stored
-  std::map<std::string, std::vector<float>> tensors;   ///< name -> row-major values
+  std::string provenance;                             ///< `dlf.provenance`, may be empty
+  std::map<std::string, std::string> metadata;        ///< all metadata as stored
+  std::map<std::string, std::vector<float>> tensors;  ///< name -> row-major values
 
   /// The values of an expected tensor (aborts when absent: LoadWeights checked them).
   const std::vector<float>& Get(const std::string& name) const;

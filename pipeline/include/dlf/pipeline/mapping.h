@@ -39,37 +39,38 @@ struct PointMotion {
   /// True when the point projects into the image (in front of the camera, inside the frame)
   /// and the estimate has a finite 3D motion at its pixel.
   bool valid = false;
-  int pixel_x = -1, pixel_y = -1;    ///< the pixel (round of the projection); -1 when outside
+  int pixel_x = -1, pixel_y = -1;  ///< the pixel (round of the projection); -1 when outside
   Eigen::Vector3f motion_camera = Eigen::Vector3f::Zero();  ///< camera frame of t, metres
   Eigen::Vector3f motion_lidar = Eigen::Vector3f::Zero();   ///< LiDAR frame of t, metres
 };
 
 struct MappingEstimate {
   Method method = Method::kNetwork;
-  SceneFlow flow;             ///< u, v, d0, d1 on frame t's grid, pixels
+  SceneFlow flow;  ///< u, v, d0, d1 on frame t's grid, pixels
   /// As in MethodEstimate (pipeline.h): the refined methods' camera motion t -> t+1 and
   /// static mask (255 static, 0 moving), the conventional method's d0 confidence.
   std::optional<refinement::EgoMotion> ego_motion;
   cv::Mat static_mask, confidence;
-  calib::SceneFlow3D pixels;  ///< per-pixel 3D points and motion (camera frame of t)
+  calib::SceneFlow3D pixels;              ///< per-pixel 3D points and motion (camera frame of t)
   std::vector<PointMotion> point_motion;  ///< one per input point of the time-t scan, same order
 };
 
 struct MappingResult {
-  std::vector<MappingEstimate> estimates;  ///< in Config::options.methods order
-  FrameResult frame;                       ///< the pipeline's timings and summaries
+  std::vector<MappingEstimate> estimates;             ///< in Config::options.methods order
+  FrameResult frame;                                  ///< the pipeline's timings and summaries
   calib::ProjectionSummary projection0, projection1;  ///< what happened to the scans' points
 };
 
 class SceneFlowEstimator {
  public:
   struct Config {
-    PipelineOptions options;      ///< methods, model path (empty = default model), options
+    PipelineOptions options;              ///< methods, model path (empty = default model), options
     calib::ProjectionOptions projection;  ///< depth limits of the LiDAR projection
   };
 
   /// Validates the calibration and options and loads the network.
-  static Result<std::unique_ptr<SceneFlowEstimator>> Create(const Config& config, const RigCalibration& rig);
+  static Result<std::unique_ptr<SceneFlowEstimator>> Create(const Config& config,
+                                                            const RigCalibration& rig);
 
   /// Estimates one frame pair. image0, image1: CV_8UC3 of one size whose channels are in
   /// `channel_order` (cv::imread gives ChannelOrder::kBgr). scan0, scan1: LiDAR points of t
@@ -77,7 +78,8 @@ class SceneFlowEstimator {
   /// Errors: bad images, a scan with no point inside the image, pipeline errors.
   Result<MappingResult> Estimate(const cv::Mat& image0, const cv::Mat& image1,
                                  const std::vector<Eigen::Vector3d>& scan0,
-                                 const std::vector<Eigen::Vector3d>& scan1, ChannelOrder channel_order);
+                                 const std::vector<Eigen::Vector3d>& scan1,
+                                 ChannelOrder channel_order);
 
   const RigCalibration& rig() const { return rig_; }
   Pipeline& pipeline() { return *pipeline_; }

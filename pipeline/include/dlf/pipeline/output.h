@@ -37,7 +37,7 @@ struct OutputOptions {
   bool write_pictures = true;  ///< colour visualisations per method. Default true.
   bool write_panel = true;     ///< the side-by-side panel. Default true.
   bool write_ply = true;       ///< 3D scene flow as PLY. Default true.
-  bool write_flo = false;      ///< Middlebury .flo of the flow (OUT/M/flo/ID_10.flo). Default false.
+  bool write_flo = false;  ///< Middlebury .flo of the flow (OUT/M/flo/ID_10.flo). Default false.
   /// Keep every ply_stride-th pixel in x and y for the PLY (>= 1). Default 1 (all pixels).
   int ply_stride = 1;
   /// Depth range of the 3D outputs (m): PLY points deeper than this at t or t+1 are left out,
@@ -58,12 +58,14 @@ Status CheckOutputFolder(const std::string& out);
 /// Writes every file of one frame (see the layout). `gt` may be null. `summary_extra` (a JSON
 /// object text, may be empty) is merged into the summary. Returns the summary JSON text.
 /// On error, removes the files of this frame it wrote.
-Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id, const FrameInput& input,
-                                      const FrameResult& result, const GroundTruth* gt,
-                                      const OutputOptions& options, const std::string& summary_extra = "");
+Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id,
+                                      const FrameInput& input, const FrameResult& result,
+                                      const GroundTruth* gt, const OutputOptions& options,
+                                      const std::string& summary_extra = "");
 
 /// True when OUT/summary/ID.json and the three KITTI PNGs of every method exist.
-bool FrameOutputsComplete(const std::string& out, const std::string& id, const std::vector<Method>& methods);
+bool FrameOutputsComplete(const std::string& out, const std::string& id,
+                          const std::vector<Method>& methods);
 
 /// Path of the summary JSON of a frame.
 std::string SummaryPath(const std::string& out, const std::string& id);

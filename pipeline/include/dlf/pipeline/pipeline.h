@@ -55,7 +55,8 @@ enum class Method {
 /// Machine name used for folders and JSON keys: "network", "network_refined",
 /// "conventional", "conventional_refined".
 const char* MethodName(Method method);
-/// Human label for tables: "network", "network + refined", "conventional", "conventional + refined".
+/// Human label for tables: "network", "network + refined", "conventional", "conventional +
+/// refined".
 const char* MethodLabel(Method method);
 /// All four methods, in the order above.
 std::vector<Method> AllMethods();
@@ -88,7 +89,7 @@ struct PipelineOptions {
     d.method = densify::DensifyMethod::kDomainTransformNc;
     return d;
   }();
-  refinement::RefinementOptions refinement;    ///< energy weights, levels, iterations, threads
+  refinement::RefinementOptions refinement;  ///< energy weights, levels, iterations, threads
   /// Compute the per-pixel 3D form of every estimate (MethodEstimate::motion). Default true.
   bool compute_3d = true;
   /// Process() refuses a frame whose estimated peak memory (EstimatePeakMemoryBytes) exceeds
@@ -120,9 +121,9 @@ enum class ChannelOrder { kRgb, kBgr };
 
 /// One frame pair ready for the pipeline.
 struct FrameInput {
-  cv::Mat image0, image1;        ///< CV_8UC3, same size (frames t and t+1), in channel_order
-  SparseDepth lidar0;            ///< LiDAR at t on frame t's grid (x, y, d in pixels)
-  SparseDepth lidar1;            ///< LiDAR at t+1 on frame t+1's own grid
+  cv::Mat image0, image1;          ///< CV_8UC3, same size (frames t and t+1), in channel_order
+  SparseDepth lidar0;              ///< LiDAR at t on frame t's grid (x, y, d in pixels)
+  SparseDepth lidar1;              ///< LiDAR at t+1 on frame t+1's own grid
   calib::CameraIntrinsics camera;  ///< rectified left camera and (virtual) baseline
   /// Points MakeFrameInput dropped as out of range (see LidarRange), per time t, t+1.
   int lidar_out_of_range[2] = {0, 0};
@@ -217,6 +218,5 @@ struct LidarRange {
 /// another size than the rig file says, empty LiDAR, more than range.max_dropped_share of a
 /// time's points out of range.
 Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range = {});
-
 
 }  // namespace dlf::pipeline

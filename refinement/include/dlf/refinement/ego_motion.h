@@ -13,13 +13,15 @@
 namespace dlf::refinement {
 
 struct EgoMotionOptions {
-  double loss_scale_m = 0.1;       ///< Cauchy scale of the 3D alignment residual, metres
-  double inlier_threshold_m = 0.3; ///< a correspondence is an inlier below this 3D error, metres
-  int max_iterations = 50;         ///< Ceres iterations
-  double max_depth_m = 60.0;       ///< EstimateEgoMotion: points farther than this are ignored (depth noise grows as Z^2)
+  double loss_scale_m = 0.1;        ///< Cauchy scale of the 3D alignment residual, metres
+  double inlier_threshold_m = 0.3;  ///< a correspondence is an inlier below this 3D error, metres
+  int max_iterations = 50;          ///< Ceres iterations
+  double max_depth_m =
+      60.0;  ///< EstimateEgoMotion: points farther than this are ignored (depth noise grows as Z^2)
   // --- EstimateEgoMotionFromSceneFlow (image space) ---
-  int ransac_iterations = 2000;    ///< most RANSAC samples (fewer when the inlier ratio allows)
-  double inlier_flow_px = 1.5;     ///< inlier: |predicted - estimated t+1 position| below this (pixels)
+  int ransac_iterations = 2000;  ///< most RANSAC samples (fewer when the inlier ratio allows)
+  double inlier_flow_px =
+      1.5;  ///< inlier: |predicted - estimated t+1 position| below this (pixels)
   Status Validate() const;
 };
 
@@ -53,12 +55,14 @@ void CorrespondencesFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& es
 /// ransac_iterations samples, confidence 0.999, deterministic) then solvePnPRefineLM on the
 /// inliers. EgoMotion::inliers counts the points within inlier_flow_px of the final motion.
 /// Errors: fewer than 6 usable points, or no motion that 6 points agree with.
-Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& estimate,
+Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0,
+                                                 const SceneFlow& estimate,
                                                  const calib::CameraIntrinsics& camera,
                                                  const EgoMotionOptions& options = {});
 
 /// The scene flow a static world would have under `motion`, given d0 per pixel:
 /// fills u, v, d1 (d0 copied). Pixels with d0 <= 0 or NaN, or behind the camera at t+1, are NaN.
-SceneFlow RigidSceneFlow(const cv::Mat& d0, const EgoMotion& motion, const calib::CameraIntrinsics& camera);
+SceneFlow RigidSceneFlow(const cv::Mat& d0, const EgoMotion& motion,
+                         const calib::CameraIntrinsics& camera);
 
 }  // namespace dlf::refinement

@@ -6,7 +6,8 @@
 //   E(x) = sum_p  w_occ(p) * rho_photo( [ (I1(p+w) - I0(p)) / sqrt(|grad I0(p)|^2 + zeta^2),
 //                                        gamma * (grad I1(p+w) - grad I0(p)) ] )   photometric
 //        + sum_i  lambda_d0 * rho_anchor0( d0(p_i) - D0_i )                LiDAR at t (points)
-//        + sum_p  lambda_d0_dense * c0(p) * rho_anchor0( d0(p) - D0dense(p) ) LiDAR at t (densified)
+//        + sum_p  lambda_d0_dense * c0(p) * rho_anchor0( d0(p) - D0dense(p) ) LiDAR at t
+//        (densified)
 //        + sum_p  lambda_d1 * c1(p+w_init) * rho_anchor1( d1(p) - D1dense(p+w) )  LiDAR at t+1
 //        + sum_pq lambda_sf * g_pq * rho_smooth_flow( w(p) - w(q) )
 //        + sum_pq lambda_s * g_pq * rho_smooth_disp( d0(p)-d0(q), s_d * ((d1-d0)(p)-(d1-d0)(q)) )
@@ -15,15 +16,16 @@
 //           lambda_ego * |(u, v, d1)(p) - (u, v, d1)_rigid(p)|^2 through a robust loss]
 //
 // where w = (u, v), I0/I1 are grey images in [0, 1] (bicubic interpolation of I1, its
-// gradients and of D1dense/c1 with ceres::BiCubicInterpolator), g_pq = exp(-alpha*|I0(p)-I0(q)|^beta)
-// is the edge-aware weight of the 4-neighbour pair (p, q) (max over R, G, B of the absolute
-// difference, in [0, 1]), D1dense is the t+1 LiDAR densified on I1 (on frame t+1's grid) with
-// confidence c1 in [0, 1], and w_occ is 0 for pixels whose target falls outside I1 or that are
-// occluded according to a forward z-buffer of the current estimate (a pixel whose target is
-// also reached by a pixel with a larger d1, i.e. nearer, by more than `occlusion_disparity_margin`).
-// Every robust term is lambda * rho_a(e) with rho_a the Cauchy loss of scale a (in the units of
-// the unweighted residual e: pixels of flow or disparity, or normalised grey levels), implemented
-// as a ceres::ScaledLoss; the edge-aware and confidence weights multiply lambda per block.
+// gradients and of D1dense/c1 with ceres::BiCubicInterpolator), g_pq =
+// exp(-alpha*|I0(p)-I0(q)|^beta) is the edge-aware weight of the 4-neighbour pair (p, q) (max over
+// R, G, B of the absolute difference, in [0, 1]), D1dense is the t+1 LiDAR densified on I1 (on
+// frame t+1's grid) with confidence c1 in [0, 1], and w_occ is 0 for pixels whose target falls
+// outside I1 or that are occluded according to a forward z-buffer of the current estimate (a pixel
+// whose target is also reached by a pixel with a larger d1, i.e. nearer, by more than
+// `occlusion_disparity_margin`). Every robust term is lambda * rho_a(e) with rho_a the Cauchy loss
+// of scale a (in the units of the unweighted residual e: pixels of flow or disparity, or normalised
+// grey levels), implemented as a ceres::ScaledLoss; the edge-aware and confidence weights multiply
+// lambda per block.
 //
 // Solver: coarse-to-fine over `levels` pyramid levels (factor 2). At each level the unknowns
 // start from init_l + upsample(x_{l-1} - init_{l-1}) (the coarse correction added to the
@@ -54,33 +56,37 @@ enum class LinearSolver {
 
 struct RefinementOptions {
   // --- Energy weights (dimensionless multipliers of squared residuals) -------------------
-  double photometric_weight = 1.0;   ///< brightness term weight; <= 0 disables the photometric term
-  double gradient_weight = 1.0;      ///< gamma: gradient-constancy residual scale (relative to brightness)
+  double photometric_weight = 1.0;  ///< brightness term weight; <= 0 disables the photometric term
+  double gradient_weight =
+      1.0;  ///< gamma: gradient-constancy residual scale (relative to brightness)
   /// zeta in the normalisation sqrt(|grad I0|^2 + zeta^2), grey units [0,1]/px; a smaller zeta
   /// amplifies brightness differences in flat regions. Default 0.1 (docs/defaults.md).
   double photometric_zeta = 0.1;
   double photometric_loss_scale = 1.0;  ///< Cauchy scale of the normalised photometric residual
-  double anchor_d0_weight = 4.0;     ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
+  double anchor_d0_weight = 4.0;        ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
   double anchor_d0_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity), points and dense map
-  double anchor_d0_dense_weight = 1.0;  ///< lambda_d0_dense of the densified frame-t LiDAR (times its confidence); <= 0 disables
-  double anchor_d1_weight = 1.0;     ///< lambda_d1 of the densified t+1 LiDAR anchor; <= 0 disables
+  double anchor_d0_dense_weight = 1.0;  ///< lambda_d0_dense of the densified frame-t LiDAR (times
+                                        ///< its confidence); <= 0 disables
+  double anchor_d1_weight = 1.0;  ///< lambda_d1 of the densified t+1 LiDAR anchor; <= 0 disables
   double anchor_d1_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity)
   /// Whether the d1 anchor may move the flow (its derivative through D1dense(p + w) in u, v).
   /// Default false (docs/defaults.md).
   bool anchor_d1_moves_flow = false;
-  double smooth_weight = 2.0;        ///< lambda_s of the 4-neighbour disparity smoothness; <= 0 disables
-  double smooth_flow_weight = 2.0;   ///< lambda_s of the 4-neighbour flow smoothness; <= 0 disables
-  double smooth_alpha = 5.0;         ///< alpha of g = exp(-alpha * |dI|^beta), |dI| in [0, 1]
-  double smooth_beta = 1.0;          ///< beta of the edge weight
-  double smooth_flow_loss_scale = 1.0;  ///< Cauchy scale of a flow difference (pixels)
-  double smooth_disp_loss_scale = 2.0;  ///< Cauchy scale of a disparity difference (pixels)
-  double smooth_scene_flow_scale = 1.0; ///< s_d: weight of the (d1 - d0) difference relative to d0
-  double prior_weight = 0.02;        ///< lambda_prior, pull towards the initial estimate (per channel)
+  double smooth_weight = 2.0;  ///< lambda_s of the 4-neighbour disparity smoothness; <= 0 disables
+  double smooth_flow_weight = 2.0;  ///< lambda_s of the 4-neighbour flow smoothness; <= 0 disables
+  double smooth_alpha = 5.0;        ///< alpha of g = exp(-alpha * |dI|^beta), |dI| in [0, 1]
+  double smooth_beta = 1.0;         ///< beta of the edge weight
+  double smooth_flow_loss_scale = 1.0;   ///< Cauchy scale of a flow difference (pixels)
+  double smooth_disp_loss_scale = 2.0;   ///< Cauchy scale of a disparity difference (pixels)
+  double smooth_scene_flow_scale = 1.0;  ///< s_d: weight of the (d1 - d0) difference relative to d0
+  double prior_weight = 0.02;  ///< lambda_prior, pull towards the initial estimate (per channel)
   double occlusion_disparity_margin = 0.5;  ///< pixels of d1 by which a nearer pixel occludes
   // --- Ego-motion term -----------------------------------------------------------------------
-  bool use_ego_motion = true;        ///< estimate the camera motion and pull static pixels to it (default true; docs/defaults.md)
-  double ego_motion_weight = 0.5;    ///< lambda_ego
-  double ego_motion_inlier_px = 1.5; ///< a pixel is "static" when its init flow is within this of the rigid flow
+  bool use_ego_motion = true;  ///< estimate the camera motion and pull static pixels to it (default
+                               ///< true; docs/defaults.md)
+  double ego_motion_weight = 0.5;  ///< lambda_ego
+  double ego_motion_inlier_px =
+      1.5;  ///< a pixel is "static" when its init flow is within this of the rigid flow
   // --- Scene model: static background and rigid objects (docs/defaults.md) ---------------
   /// Segment frame t into static background, rigidly moving objects and free pixels, and solve
   /// static and object pixels in the rigid parameterisation: one unknown d0 per pixel plus
@@ -115,11 +121,12 @@ struct RefinementOptions {
   /// faster than 3 m per frame, or whose motion the solve moves by more than 0.5 m at its
   /// centroid, goes back to the free model.
   bool rigid_objects = true;
-  int object_min_pixels = 300;       ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
+  int object_min_pixels =
+      300;  ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
   /// Moving segments with at least this many frame-t LiDAR points are fitted to them; smaller
   /// ones to sampled pixels with their initial d0.
   int object_min_lidar_points = 8;
-  double object_inlier_px = 1.5;     ///< RANSAC reprojection threshold of an object's motion (pixels)
+  double object_inlier_px = 1.5;  ///< RANSAC reprojection threshold of an object's motion (pixels)
   /// An object's motion is accepted when this share of its correspondences are inliers and the
   /// median disagreement with the initial flow over its pixels is below 2 object_inlier_px.
   double object_min_inlier_fraction = 0.5;
@@ -140,7 +147,8 @@ struct RefinementOptions {
   /// wins (ties: refined). d0 stays refined; d1 stays refined unless the rigid candidate wins.
   /// A guard against the smoothness and LiDAR terms dragging a correct flow off its data.
   bool flow_selection = true;
-  int flow_selection_radius = 2;     ///< r of the comparison window, pixels at full resolution (0 = per pixel)
+  int flow_selection_radius =
+      2;  ///< r of the comparison window, pixels at full resolution (0 = per pixel)
   /// Also offer the rigid flow of the estimated ego-motion at the refined d0 (with its d1) as a
   /// candidate (needs use_ego_motion and a successful estimate): static background whose
   /// initial flow is a large-displacement failure gets the flow the camera motion implies.
@@ -154,7 +162,7 @@ struct RefinementOptions {
   /// flow and d1 with the refined d0 (Summary::photometric_guard_used). Default true.
   bool photometric_guard = true;
   // --- Solver ----------------------------------------------------------------------------------
-  int levels = 3;                    ///< pyramid levels (1 = full resolution only), each halves H and W
+  int levels = 3;  ///< pyramid levels (1 = full resolution only), each halves H and W
   /// Finest level that is solved (0 = full resolution). Levels finer than this are not solved:
   /// they get their initial estimate plus the bilinearly upsampled correction of this level,
   /// so the initial estimate's full-resolution detail is kept while the LiDAR/photometric
@@ -165,7 +173,7 @@ struct RefinementOptions {
   /// (docs/defaults.md).
   std::vector<int> iterations = {5, 2, 2};
   LinearSolver linear_solver = LinearSolver::kCgnrJacobi;
-  int max_linear_iterations = 10;    ///< CG iterations per LM step (CGNR only; inexact steps suffice)
+  int max_linear_iterations = 10;  ///< CG iterations per LM step (CGNR only; inexact steps suffice)
   double function_tolerance = 1e-7;  ///< stop a level when |cost change| / cost falls below this
   int num_threads = 2;               ///< threads for evaluation and the linear solver
   double time_budget_seconds = 0;    ///< wall-clock budget for all levels together; 0 = none
@@ -180,39 +188,45 @@ struct RefinementOptions {
 
 /// Inputs. Sizes: I0, I1, init and (when given) init_confidence, D1 dense/confidence share H x W.
 struct RefinementInput {
-  cv::Mat image0, image1;        ///< CV_8UC3 R, G, B, frame t and t+1
-  SparseDepth lidar0;            ///< frame-t LiDAR points on frame t's grid (may be empty)
-  cv::Mat lidar0_dense;          ///< CV_32FC1 frame-t LiDAR densified on I0, NaN = none; may be empty
-  cv::Mat lidar0_confidence;     ///< CV_32FC1 in [0, 1], same size; empty = 1 where lidar0_dense is finite
-  cv::Mat lidar1_dense;          ///< CV_32FC1 t+1 LiDAR densified on I1 (frame t+1 grid), NaN = none; may be empty
-  cv::Mat lidar1_confidence;     ///< CV_32FC1 in [0, 1], same size; empty = 1 where lidar1_dense is finite
-  SceneFlow init;                ///< initial estimate; NaN pixels are filled (nearest valid) and get no prior
-  cv::Mat init_confidence;       ///< optional CV_32FC1 in [0, 1] scaling the prior per pixel
+  cv::Mat image0, image1;  ///< CV_8UC3 R, G, B, frame t and t+1
+  SparseDepth lidar0;      ///< frame-t LiDAR points on frame t's grid (may be empty)
+  cv::Mat lidar0_dense;    ///< CV_32FC1 frame-t LiDAR densified on I0, NaN = none; may be empty
+  cv::Mat
+      lidar0_confidence;  ///< CV_32FC1 in [0, 1], same size; empty = 1 where lidar0_dense is finite
+  cv::Mat lidar1_dense;   ///< CV_32FC1 t+1 LiDAR densified on I1 (frame t+1 grid), NaN = none; may
+                          ///< be empty
+  cv::Mat
+      lidar1_confidence;  ///< CV_32FC1 in [0, 1], same size; empty = 1 where lidar1_dense is finite
+  SceneFlow init;  ///< initial estimate; NaN pixels are filled (nearest valid) and get no prior
+  cv::Mat init_confidence;         ///< optional CV_32FC1 in [0, 1] scaling the prior per pixel
   calib::CameraIntrinsics camera;  ///< for the ego-motion term
 };
 
 struct LevelSummary {
-  int level = 0;                 ///< 0 = full resolution
+  int level = 0;  ///< 0 = full resolution
   int width = 0, height = 0;
   int parameter_blocks = 0;
   int residual_blocks = 0;
   int iterations = 0;
   double initial_cost = 0, final_cost = 0;
   double seconds = 0;
-  std::string termination;       ///< Ceres termination type and message
-  std::string solver_report;     ///< ceres::Solver::Summary::FullReport() when RefinementOptions::keep_solver_reports
+  std::string termination;    ///< Ceres termination type and message
+  std::string solver_report;  ///< ceres::Solver::Summary::FullReport() when
+                              ///< RefinementOptions::keep_solver_reports
 };
 
 /// A rigidly moving segment of frame t (RefinementOptions::scene_model, rigid_objects).
 struct ObjectMotion {
-  int label = 0;               ///< its value in Summary::motion_labels (>= 1)
-  int pixels = 0;              ///< frame-t pixels of the segment (full resolution)
-  int correspondences = 0;     ///< points its motion was fitted to
-  bool from_lidar = false;     ///< the correspondences were frame-t LiDAR points (else pixels with their initial d0)
+  int label = 0;            ///< its value in Summary::motion_labels (>= 1)
+  int pixels = 0;           ///< frame-t pixels of the segment (full resolution)
+  int correspondences = 0;  ///< points its motion was fitted to
+  bool from_lidar =
+      false;  ///< the correspondences were frame-t LiDAR points (else pixels with their initial d0)
   /// camera_t1_from_object_t: a camera-t point P of the segment is at R P + t in camera t+1
   /// (metres); `inliers` counts correspondences within object_inlier_px of it.
   EgoMotion motion;
-  Eigen::Vector3d centroid_m = Eigen::Vector3d::Zero();      ///< mean 3D point of the segment at t, camera-t coordinates
+  Eigen::Vector3d centroid_m =
+      Eigen::Vector3d::Zero();  ///< mean 3D point of the segment at t, camera-t coordinates
   /// The centroid's own motion t -> t+1 with the camera motion removed, in camera-t
   /// coordinates (metres per frame).
   Eigen::Vector3d displacement_m = Eigen::Vector3d::Zero();
@@ -224,18 +238,20 @@ struct Summary {
   int filled_invalid_init_pixels = 0;  ///< NaN pixels of the initial estimate that were filled
   bool ego_motion_used = false;
   int ego_motion_inliers = 0;
-  EgoMotion ego_motion;              ///< the estimate (camera_t1_from_camera_t) when ego_motion_used
-  /// Pixels whose refined flow was replaced by the initial flow (RefinementOptions::flow_selection).
+  EgoMotion ego_motion;  ///< the estimate (camera_t1_from_camera_t) when ego_motion_used
+  /// Pixels whose refined flow was replaced by the initial flow
+  /// (RefinementOptions::flow_selection).
   int flow_kept_initial_pixels = 0;
   /// Pixels that took the rigid ego-motion flow and d1 (RefinementOptions::flow_selection_rigid).
   int flow_rigid_pixels = 0;
   // --- Scene model (RefinementOptions::scene_model) ---
   bool scene_model_used = false;
-  std::string scene_model_note;      ///< why the free model ran instead (empty when the scene model was used)
-  int static_pixels = 0;             ///< label 0: moved with the camera
-  int object_pixels = 0;             ///< labels >= 1: rigid objects
-  int free_pixels = 0;               ///< label -1: the free (u, v, d0, d1) model
-  std::vector<ObjectMotion> objects; ///< objects[k - 1] has label k
+  std::string
+      scene_model_note;   ///< why the free model ran instead (empty when the scene model was used)
+  int static_pixels = 0;  ///< label 0: moved with the camera
+  int object_pixels = 0;  ///< labels >= 1: rigid objects
+  int free_pixels = 0;    ///< label -1: the free (u, v, d0, d1) model
+  std::vector<ObjectMotion> objects;  ///< objects[k - 1] has label k
   /// CV_32FC1 H x W in [0, 1]: probability that the pixel moves with the camera; empty when
   /// the scene model was not used.
   cv::Mat static_probability;
@@ -253,9 +269,10 @@ struct Summary {
 
 /// The motion of one frame-t LiDAR point, from a refined estimate and its Summary.
 struct LidarPointMotion {
-  float x = 0, y = 0;          ///< pixel of frame t
-  int label = -1;              ///< Summary::motion_labels at the pixel (-1 also when there are no labels)
-  Eigen::Vector3d position_t = Eigen::Vector3d::Zero();   ///< camera-t coordinates (metres), from the LiDAR disparity
+  float x = 0, y = 0;  ///< pixel of frame t
+  int label = -1;      ///< Summary::motion_labels at the pixel (-1 also when there are no labels)
+  Eigen::Vector3d position_t =
+      Eigen::Vector3d::Zero();  ///< camera-t coordinates (metres), from the LiDAR disparity
   /// The point at t+1 in camera-t+1 coordinates: its label's rigid motion for labels >= 0,
   /// else back-projected from the estimate's flow and d1 (NaN when d1 <= 0).
   Eigen::Vector3d position_t1 = Eigen::Vector3d::Zero();
@@ -267,7 +284,8 @@ struct LidarPointMotion {
 /// Per-point motions of `lidar0` (points outside the image or with d <= 0 are skipped).
 /// `refined` and `summary` come from the same Refine call.
 std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const SceneFlow& refined,
-                                                const Summary& summary, const calib::CameraIntrinsics& camera);
+                                                const Summary& summary,
+                                                const calib::CameraIntrinsics& camera);
 
 /// Refines `input.init`. Returns the refined estimate (same size; NaN nowhere) and fills
 /// `summary` when given. Errors: invalid options, empty or differently sized images/maps,

@@ -43,7 +43,8 @@ const char* SplitName(Split split);
 uint64_t SplitSeed(Split split, int64_t index);
 
 /// Writes one generated frame under `root` with id `id` (e.g. "000042"), creating folders.
-Status WriteSyntheticFrame(const std::string& root, const std::string& id, const SyntheticFrame& frame);
+Status WriteSyntheticFrame(const std::string& root, const std::string& id,
+                           const SyntheticFrame& frame);
 
 struct DatasetWriteSummary {
   int frames_written = 0;
@@ -55,8 +56,8 @@ struct DatasetWriteSummary {
 /// `progress`, when set, is called after each frame with (frames done, count).
 /// Errors: invalid options, first_index < 0, count < 0, indices beyond 999999, a root that
 /// cannot be created or written (the message names the path).
-Result<DatasetWriteSummary> WriteSyntheticDataset(const std::string& root, Split split, int64_t first_index,
-                                                  int64_t count, const GeneratorOptions& options,
-                                                  const std::function<void(int64_t, int64_t)>& progress = {});
+Result<DatasetWriteSummary> WriteSyntheticDataset(
+    const std::string& root, Split split, int64_t first_index, int64_t count,
+    const GeneratorOptions& options, const std::function<void(int64_t, int64_t)>& progress = {});
 
 }  // namespace dlf::synth

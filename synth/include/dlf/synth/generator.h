@@ -87,18 +87,21 @@ const char* SceneProfileName(SceneProfile profile);
 /// Traffic and scenery of the kDriving layout. Speeds are metres per frame (KITTI: 10 Hz, so
 /// 1 m/frame = 36 km/h); counts are [min, max] drawn uniformly per frame.
 struct DrivingOptions {
-  int lanes_min = 2, lanes_max = 4;   ///< lanes of the road, [1, 6]. Default [2, 4].
-  double lane_width = 3.5;            ///< metres, [2, 6]. Default 3.5.
+  int lanes_min = 2, lanes_max = 4;  ///< lanes of the road, [1, 6]. Default [2, 4].
+  double lane_width = 3.5;           ///< metres, [2, 6]. Default 3.5.
   /// Moving cars and vans in the lanes, 4 ... 60 m ahead (oncoming: from 15 m). Default [1, 7].
   int moving_cars_min = 1, moving_cars_max = 7;
   /// Speed of the moving cars along the road, metres/frame (same and opposite direction as
   /// the camera). Default [0.3, 1.2] (11 ... 43 km/h).
   double car_speed_min = 0.3, car_speed_max = 1.2;
-  double oncoming_probability = 0.4;  ///< [0, 1]: a moving car drives towards the camera. Default 0.4.
+  double oncoming_probability =
+      0.4;  ///< [0, 1]: a moving car drives towards the camera. Default 0.4.
   double car_yaw_rate_max_deg = 1.0;  ///< a moving car's yaw change per frame, degrees. Default 1.
   int parked_cars_min = 0, parked_cars_max = 8;  ///< at the road edges, from 5 m. Default [0, 8].
-  int pedestrians_min = 0, pedestrians_max = 4;  ///< on the pavements, 0.03 ... 0.2 m/frame. Default [0, 4].
-  int cyclists_min = 0, cyclists_max = 2;        ///< at the road edge, 0.3 ... 0.8 m/frame. Default [0, 2].
+  int pedestrians_min = 0,
+      pedestrians_max = 4;  ///< on the pavements, 0.03 ... 0.2 m/frame. Default [0, 4].
+  int cyclists_min = 0,
+      cyclists_max = 2;  ///< at the road edge, 0.3 ... 0.8 m/frame. Default [0, 2].
   /// Scales every object speed (not the ego-motion), (0, 1]. Default 1; the "easy" profile 0.35.
   double motion_scale = 1.0;
 
@@ -111,8 +114,8 @@ struct SceneOptions {
   SceneLayout layout = SceneLayout::kDriving;  ///< default kDriving
   DrivingOptions driving;                      ///< kDriving only
 
-  int width = 1242;   ///< image width in pixels (>= 16). Default: KITTI's 1242.
-  int height = 375;   ///< image height in pixels (>= 16). Default: KITTI's 375.
+  int width = 1242;  ///< image width in pixels (>= 16). Default: KITTI's 1242.
+  int height = 375;  ///< image height in pixels (>= 16). Default: KITTI's 375.
 
   /// When true (default) the intrinsics are KITTI's scaled to the resolution:
   /// fx = fy = 721.5377 * width / 1242, cx = 609.5593 * width / 1242, cy = 172.854 * height / 375,
@@ -122,7 +125,8 @@ struct SceneOptions {
   calib::CameraIntrinsics camera;  ///< used only when kitti_intrinsics is false
 
   double camera_height = 1.65;  ///< metres above the ground plane (> 0). Default KITTI's 1.65.
-  /// Distance of the background wall from the camera at t, metres (0 < min <= max). Default [60, 100].
+  /// Distance of the background wall from the camera at t, metres (0 < min <= max). Default [60,
+  /// 100].
   double background_distance_min = 60.0, background_distance_max = 100.0;
 
   /// Ego-motion of the camera from t to t+1 (metres, degrees). Forward is +Z of camera t.
@@ -140,8 +144,8 @@ struct SceneOptions {
   double ego_yaw_max_deg = 1.0, ego_pitch_roll_max_deg = 0.3;
 
   // kFlyingObjects only: the objects and their motions.
-  int min_objects = 5;    ///< >= 0. Default 5.
-  int max_objects = 30;   ///< >= min_objects, <= 255 (object ids are 8-bit). Default 30.
+  int min_objects = 5;   ///< >= 0. Default 5.
+  int max_objects = 30;  ///< >= min_objects, <= 255 (object ids are 8-bit). Default 30.
   /// Depth range (metres) of object centres at t. Default [4, 45].
   double object_depth_min = 4.0, object_depth_max = 45.0;
   /// Object motion between t and t+1: translation per axis |.| <= object_translation_max (m),
@@ -156,9 +160,10 @@ struct SceneOptions {
   double static_object_probability = 0.15;
 
   // Hard cases (probabilities in [0, 1]), both layouts.
-  double low_texture_probability = 0.12;   ///< per object: almost flat colour. Default 0.12.
+  double low_texture_probability = 0.12;      ///< per object: almost flat colour. Default 0.12.
   double repeated_pattern_probability = 0.2;  ///< per object: stripes or checkers. Default 0.2.
-  double thin_structure_probability = 0.15;   ///< kFlyingObjects: per object, pole or thin slab. Default 0.15.
+  double thin_structure_probability =
+      0.15;  ///< kFlyingObjects: per object, pole or thin slab. Default 0.15.
   /// Number of shadow-like (dark) and highlight-like (bright) patches: soft ellipsoidal
   /// regions of world space that scale the brightness of any surface inside them and move
   /// between t and t+1 independently of the surfaces. Default [0, 3] ("hard": [0, 4]).
@@ -174,9 +179,9 @@ struct SceneOptions {
 struct PhotometricOptions {
   /// Probability that I1 gets a global brightness / gamma change. Default 0.3.
   double change_probability = 0.3;
-  double gain_max = 0.15;     ///< I1 gain in [1 - gain_max, 1 + gain_max], [0, 1). Default 0.15.
-  double bias_max = 10.0;     ///< I1 offset in [-bias_max, bias_max] grey levels, >= 0. Default 10.
-  double gamma_max = 0.15;    ///< I1 gamma in [1 - gamma_max, 1 + gamma_max], [0, 1). Default 0.15.
+  double gain_max = 0.15;   ///< I1 gain in [1 - gain_max, 1 + gain_max], [0, 1). Default 0.15.
+  double bias_max = 10.0;   ///< I1 offset in [-bias_max, bias_max] grey levels, >= 0. Default 10.
+  double gamma_max = 0.15;  ///< I1 gamma in [1 - gamma_max, 1 + gamma_max], [0, 1). Default 0.15.
   /// Standard deviation (grey levels, >= 0) of the additive sensor noise added to both images
   /// (independently per pixel and channel, approximately Gaussian). Default 1.0; 0 = none.
   double noise_sigma = 1.0;
@@ -187,7 +192,7 @@ struct PhotometricOptions {
 struct GeneratorOptions {
   SceneOptions scene;
   PhotometricOptions photometric;
-  LidarOptions lidar;   ///< applied to both frames (lidar_sim.h)
+  LidarOptions lidar;  ///< applied to both frames (lidar_sim.h)
   /// Worker threads for rendering (>= 0; 0 = std::thread::hardware_concurrency()). Default 1.
   /// The output does not depend on it.
   int num_threads = 1;
@@ -201,31 +206,32 @@ const char* ShapeKindName(ShapeKind kind);
 /// One object with an id (kDriving: a car, van, pedestrian or cyclist; the static scenery is
 /// background and not listed). Points given in the object's own frame (metres).
 struct ObjectInfo {
-  int id = 0;                ///< 1..255, its value in obj_map
+  int id = 0;  ///< 1..255, its value in obj_map
   ShapeKind kind = ShapeKind::kSphere;
   /// Shape size in the object frame (metres): sphere (r, r, r); box half-extents; cylinder
   /// and pole (radius, half-height along object y, radius); slab half-extents (thin along z).
   Eigen::Vector3d half_extents = Eigen::Vector3d::Zero();
   Eigen::Matrix4d camera_t_from_object = Eigen::Matrix4d::Identity();
   Eigen::Matrix4d camera_t1_from_object = Eigen::Matrix4d::Identity();
-  std::string texture;       ///< texture kind, for information ("noise", "stripes", ...)
-  std::string category;      ///< "object" (kFlyingObjects); "car", "van", "parked_car", "pedestrian", "cyclist"
+  std::string texture;  ///< texture kind, for information ("noise", "stripes", ...)
+  std::string
+      category;  ///< "object" (kFlyingObjects); "car", "van", "parked_car", "pedestrian", "cyclist"
 };
 
 /// One generated frame pair with its ground truth. All planes are height x width.
 struct SyntheticFrame {
   uint64_t seed = 0;
-  calib::CameraIntrinsics camera;   ///< same at t and t+1
-  cv::Mat image0, image1;           ///< CV_8UC3, R, G, B
+  calib::CameraIntrinsics camera;  ///< same at t and t+1
+  cv::Mat image0, image1;          ///< CV_8UC3, R, G, B
   /// Ground truth on frame t's grid, "occ" semantic (occluded pixels included); CV_32FC1, NaN
   /// = invalid (only where the point passes behind the camera at t+1; d0 is always valid).
   SceneFlow gt;
   /// CV_8UC1 on frame t's grid: 1 = occluded or out of the image at t+1, 0 = visible.
   cv::Mat occluded;
-  cv::Mat obj_map;                  ///< CV_8UC1, 0 = background (ground, wall, scenery), else object id
-  cv::Mat disparity1;               ///< CV_32FC1 dense disparity of frame t+1 in its own view
-  SparseDepth lidar0;               ///< LiDAR at t, on frame t's grid, 3D in camera t
-  SparseDepth lidar1;               ///< LiDAR at t+1, on frame t+1's grid, 3D in camera t+1
+  cv::Mat obj_map;     ///< CV_8UC1, 0 = background (ground, wall, scenery), else object id
+  cv::Mat disparity1;  ///< CV_32FC1 dense disparity of frame t+1 in its own view
+  SparseDepth lidar0;  ///< LiDAR at t, on frame t's grid, 3D in camera t
+  SparseDepth lidar1;  ///< LiDAR at t+1, on frame t+1's grid, 3D in camera t+1
   /// Rigid ego-motion: maps a static point's camera-t coordinates to camera-t+1 coordinates.
   Eigen::Matrix4d camera_t1_from_camera_t = Eigen::Matrix4d::Identity();
   /// KITTI-like virtual LiDAR mount (velodyne x forward, y left, z up, 0.08 m above and

@@ -44,10 +44,10 @@ Result<SparseDepth> SampleBernoulli(const cv::Mat& dense_disparity, size_t n, ui
 /// azimuth_step_deg, bins centred on multiples of the step) the candidate nearest in angle is
 /// returned, with X, Y, Z = P. Deterministic (no randomness).
 struct ScanLineOptions {
-  int rings = 64;                     ///< number of beams (>= 1); HDL-64E: 64
-  double elevation_max_deg = 2.0;     ///< elevation of the top beam, degrees (up positive)
-  double elevation_min_deg = -24.8;   ///< elevation of the bottom beam, degrees (< max)
-  double azimuth_step_deg = 0.08;     ///< angle between firings, degrees (> 0); HDL-64E at 10 Hz
+  int rings = 64;                    ///< number of beams (>= 1); HDL-64E: 64
+  double elevation_max_deg = 2.0;    ///< elevation of the top beam, degrees (up positive)
+  double elevation_min_deg = -24.8;  ///< elevation of the bottom beam, degrees (< max)
+  double azimuth_step_deg = 0.08;    ///< angle between firings, degrees (> 0); HDL-64E at 10 Hz
   /// Half thickness of a ring, in pixels of the camera's vertical angular resolution
   /// (1 px = 1 / fy radians). Default 0.5 (rings one pixel thick); > 0.
   double elevation_tolerance_px = 0.5;
@@ -71,12 +71,12 @@ Result<SparseDepth> SampleScanLines(const cv::Mat& dense_disparity, const Camera
 ///     [outlier_min_disparity, outlier_max_disparity) (P rescaled to match).
 /// Pixel positions x, y never change. Normal deviates: DeterministicRng::Normal.
 struct NoiseModel {
-  double range_sigma_m = 0.0;        ///< Gaussian range noise, metres (>= 0); HDL-64E about 0.02
-  double disparity_sigma_px = 0.0;   ///< Gaussian disparity noise, pixels (>= 0)
-  double outlier_fraction = 0.0;     ///< fraction of points replaced by outliers, in [0, 1]
-  double outlier_min_disparity = 1.0;    ///< outlier disparity range, pixels (0 < min < max)
+  double range_sigma_m = 0.0;          ///< Gaussian range noise, metres (>= 0); HDL-64E about 0.02
+  double disparity_sigma_px = 0.0;     ///< Gaussian disparity noise, pixels (>= 0)
+  double outlier_fraction = 0.0;       ///< fraction of points replaced by outliers, in [0, 1]
+  double outlier_min_disparity = 1.0;  ///< outlier disparity range, pixels (0 < min < max)
   double outlier_max_disparity = 128.0;
-  uint64_t seed = 0;                 ///< seed of the DeterministicRng
+  uint64_t seed = 0;  ///< seed of the DeterministicRng
 
   Status Validate() const;
 };

@@ -1,7 +1,7 @@
 // Simulated LiDAR of one synthetic frame: sparse points sampled from its dense disparity.
 //
-// A thin layer over synth/lidar_sampling.h (SampleUniform, SampleScanLines, ApplyNoise) that adds the
-// 3D coordinates of every point and a point-count target for the scan pattern.
+// A thin layer over synth/lidar_sampling.h (SampleUniform, SampleScanLines, ApplyNoise) that adds
+// the 3D coordinates of every point and a point-count target for the scan pattern.
 //
 // Input: a dense CV_32FC1 disparity map (pixels; NaN, Inf or <= 0 = no surface) of one frame
 // and that frame's intrinsics. Output: a SparseDepth on the same grid. Every point sits at a
@@ -32,9 +32,9 @@
 #pragma once
 
 #include <dlf/calib/camera.h>
-#include <dlf/synth/lidar_sampling.h>
 #include <dlf/core/status.h>
 #include <dlf/core/types.h>
+#include <dlf/synth/lidar_sampling.h>
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
@@ -50,9 +50,9 @@ struct LidarOptions {
   /// Number of points (uniform: exactly, when that many pixels have a surface; scan lines: an
   /// upper target). Range [100, 20000]. Default 5000.
   int num_points = 5000;
-  int scan_lines = 64;                   ///< beams of the scan pattern (>= 1). Default 64 (HDL-64E).
-  double scan_elevation_min_deg = -24.8; ///< lowest beam, degrees (up positive). Default HDL-64E.
-  double scan_elevation_max_deg = 2.0;   ///< highest beam, degrees (> min).
+  int scan_lines = 64;  ///< beams of the scan pattern (>= 1). Default 64 (HDL-64E).
+  double scan_elevation_min_deg = -24.8;  ///< lowest beam, degrees (up positive). Default HDL-64E.
+  double scan_elevation_max_deg = 2.0;    ///< highest beam, degrees (> min).
   /// Sensor position in the camera frame (metres) for kScanLines and kRaycast. Default
   /// ScanLineOptions' (KITTI-like: 8 cm above, 27 cm behind the camera).
   Eigen::Vector3d sensor_in_camera = ScanLineOptions().sensor_in_camera;
@@ -74,7 +74,7 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
 
 /// The noise and outliers of `options` applied to sampled points (the Noise paragraph above);
 /// no-op when both are zero.
-Status ApplyLidarNoise(const LidarOptions& options, const calib::CameraIntrinsics& camera, uint64_t seed,
-                       SparseDepth* depth);
+Status ApplyLidarNoise(const LidarOptions& options, const calib::CameraIntrinsics& camera,
+                       uint64_t seed, SparseDepth* depth);
 
 }  // namespace dlf::synth
