@@ -19,6 +19,8 @@
 #include <dlf/pipeline/pipeline.h>
 #include <dlf/refinement/refinement.h>
 
+#include <dlf/pipeline/output.h>
+
 #include <gflags/gflags.h>
 #include <nlohmann/json.hpp>
 
@@ -168,28 +170,8 @@ static int ToolMain(int argc, char** argv) {
     j["frame"] = id;
     j["densify_s"] = densify_s;
     j["refine_s"] = summary.total_seconds;
-    j["filled_invalid_init_pixels"] = summary.filled_invalid_init_pixels;
-    j["ego_motion_used"] = summary.ego_motion_used;
-    j["ego_motion_inliers"] = summary.ego_motion_inliers;
-    if (summary.ego_motion_used) {
-      const auto& em = summary.ego_motion;
-      j["ego_motion_camera_t1_from_camera_t"] = {
-          {em.rotation(0, 0), em.rotation(0, 1), em.rotation(0, 2), em.translation(0)},
-          {em.rotation(1, 0), em.rotation(1, 1), em.rotation(1, 2), em.translation(1)},
-          {em.rotation(2, 0), em.rotation(2, 1), em.rotation(2, 2), em.translation(2)}};
-    }
-    j["flow_kept_initial_pixels"] = summary.flow_kept_initial_pixels;
-    j["flow_rigid_pixels"] = summary.flow_rigid_pixels;
-    for (const auto& l : summary.levels)
-      j["levels"].push_back({{"level", l.level},
-                             {"width", l.width},
-                             {"height", l.height},
-                             {"residual_blocks", l.residual_blocks},
-                             {"iterations", l.iterations},
-                             {"initial_cost", l.initial_cost},
-                             {"final_cost", l.final_cost},
-                             {"seconds", l.seconds},
-                             {"termination", l.termination}});
+    // The refinement's summary as dlf-run's summaries hold it (one writer, pipeline/output.h).
+    j["refinement"] = dlf::pipeline::RefinementSummaryJson(summary);
     Check(dlf::WriteFileAtomically(FLAGS_out + "/refine/" + id + ".json", j.dump(2) + "\n"));
     std::printf("%s: %s: densify %.2f s, refine %.2f s, total %.2f s\n", kTool, id.c_str(),
                 densify_s, summary.total_seconds, Now() - t0);

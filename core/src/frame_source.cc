@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <set>
 #include <system_error>
@@ -77,22 +78,11 @@ Result<ImageScanSequence> ImageScanSequence::OpenKittiRaw(const std::string& dri
     if (!IsFile(c))
       return Status::Error(c +
                            ": calibration file not found (the drive's date folder must hold it)");
-  std::map<std::string, std::string> images, scans;
-  DLF_RETURN_IF_ERROR(ListByStem(s.images_dir_, {".png"}, &images));
-  DLF_RETURN_IF_ERROR(ListByStem(s.scans_dir_, {".bin"}, &scans));
-  if (images.size() < 2)
-    return Status::Error(s.images_dir_ + ": " + std::to_string(images.size()) +
-                         " image(s); a frame pair needs two");
-  for (const auto& [stem, name] : images) {
-    auto it = scans.find(stem);
-    if (it == scans.end())
-      return Status::Error(s.scans_dir_ + "/" + stem + ".bin: scan missing for image " +
-                           s.images_dir_ + "/" + name + " (every image needs its velodyne scan)");
-    s.stems_.push_back(stem);
-    s.image_files_.push_back(name);
-    s.scan_files_.push_back(it->second);
-  }
-  s.ids_.assign(s.stems_.begin(), s.stems_.end() - 1);
+  DLF_RETURN_IF_ERROR(s.PairImagesWithScans(
+      {".png"}, {".bin"}, [&](const std::string& stem, const std::string& name, size_t, size_t) {
+        return s.scans_dir_ + "/" + stem + ".bin: scan missing for image " + s.images_dir_ + "/" +
+               name + " (every image needs its velodyne scan)";
+      }));
   return s;
 }
 
@@ -109,26 +99,35 @@ Result<ImageScanSequence> ImageScanSequence::OpenRigFolder(const std::string& ri
   s.images_dir_ = s.dir_;
   s.scans_dir_ = Normal(scans_dir);
   s.rig_file_ = rig_file;
+  DLF_RETURN_IF_ERROR(s.PairImagesWithScans(
+      {".png", ".jpg", ".jpeg", ".ppm", ".bmp", ".tif", ".tiff"}, LidarScanExtensions(),
+      [&](const std::string& stem, const std::string& name, size_t n_images, size_t n_scans) {
+        return s.scans_dir_ + ": no scan " + stem + ".bin, .ply or .pcd for image " +
+               s.images_dir_ + "/" + name + " (" + std::to_string(n_scans) + " scans for " +
+               std::to_string(n_images) + " images; every image needs its scan)";
+      }));
+  return s;
+}
+
+Status ImageScanSequence::PairImagesWithScans(
+    const std::vector<std::string>& image_exts, const std::vector<std::string>& scan_exts,
+    const std::function<std::string(const std::string&, const std::string&, size_t, size_t)>&
+        missing) {
   std::map<std::string, std::string> images, scans;
-  DLF_RETURN_IF_ERROR(ListByStem(
-      s.images_dir_, {".png", ".jpg", ".jpeg", ".ppm", ".bmp", ".tif", ".tiff"}, &images));
-  DLF_RETURN_IF_ERROR(ListByStem(s.scans_dir_, LidarScanExtensions(), &scans));
+  DLF_RETURN_IF_ERROR(ListByStem(images_dir_, image_exts, &images));
+  DLF_RETURN_IF_ERROR(ListByStem(scans_dir_, scan_exts, &scans));
   if (images.size() < 2)
-    return Status::Error(s.images_dir_ + ": " + std::to_string(images.size()) +
+    return Status::Error(images_dir_ + ": " + std::to_string(images.size()) +
                          " image(s); a frame pair needs two");
   for (const auto& [stem, name] : images) {
     auto it = scans.find(stem);
-    if (it == scans.end())
-      return Status::Error(s.scans_dir_ + ": no scan " + stem + ".bin, .ply or .pcd for image " +
-                           s.images_dir_ + "/" + name + " (" + std::to_string(scans.size()) +
-                           " scans for " + std::to_string(images.size()) +
-                           " images; every image needs its scan)");
-    s.stems_.push_back(stem);
-    s.image_files_.push_back(name);
-    s.scan_files_.push_back(it->second);
+    if (it == scans.end()) return Status::Error(missing(stem, name, images.size(), scans.size()));
+    stems_.push_back(stem);
+    image_files_.push_back(name);
+    scan_files_.push_back(it->second);
   }
-  s.ids_.assign(s.stems_.begin(), s.stems_.end() - 1);
-  return s;
+  ids_.assign(stems_.begin(), stems_.end() - 1);
+  return Status::Ok();
 }
 
 Result<std::vector<std::string>> ImageScanSequence::Select(

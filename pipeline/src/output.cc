@@ -125,7 +125,9 @@ cv::Mat SceneModelPicture(const cv::Mat& rgb, const cv::Mat& probability, const 
   return out;
 }
 
-json RefinementJson(const refinement::Summary& s) {
+}  // namespace
+
+nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
   json j;
   j["total_seconds"] = s.total_seconds;
   j["filled_invalid_init_pixels"] = s.filled_invalid_init_pixels;
@@ -183,8 +185,6 @@ json RefinementJson(const refinement::Summary& s) {
                            {"termination", l.termination}});
   return j;
 }
-
-}  // namespace
 
 std::string OptionsJson(const PipelineOptions& o) {
   json j;
@@ -388,7 +388,7 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
     json& jm = summary["methods"][m];
     jm["seconds"] = Num(e.seconds);
     jm["total_seconds"] = Num(result.MethodTotalSeconds(e.method));
-    if (e.refinement) jm["refinement"] = RefinementJson(*e.refinement);
+    if (e.refinement) jm["refinement"] = RefinementSummaryJson(*e.refinement);
     if (have_gt) {
       // Scored as the KITTI PNGs store it (as MethodEvaluator::Add does).
       const SceneFlow fq = AsStored(f);

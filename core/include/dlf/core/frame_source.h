@@ -17,6 +17,7 @@
 #include <dlf/core/dataset.h>
 #include <dlf/core/status.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -56,6 +57,14 @@ class ImageScanSequence : public FrameSource {
   const std::string& dir() const { return dir_; }
 
  private:
+  // Lists images_dir_ and scans_dir_ (by lower-case extension) and pairs every image with the
+  // scan of its stem; an image without one is the error missing(stem, image file name,
+  // number of images, number of scans). Fewer than two images is an error.
+  Status PairImagesWithScans(const std::vector<std::string>& image_exts,
+                             const std::vector<std::string>& scan_exts,
+                             const std::function<std::string(const std::string&, const std::string&,
+                                                             size_t, size_t)>& missing);
+
   std::string what_, dir_;
   std::string images_dir_, scans_dir_, image_ext_hint_;
   std::string calib_cam_to_cam_, calib_velo_to_cam_, rig_file_;

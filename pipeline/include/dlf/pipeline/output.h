@@ -27,6 +27,8 @@
 #include <dlf/core/status.h>
 #include <dlf/pipeline/pipeline.h>
 
+#include <nlohmann/json.hpp>
+
 #include <string>
 #include <vector>
 
@@ -50,6 +52,11 @@ struct OutputOptions {
 /// levels, iterations, threads and scene-model switches), as a JSON object text, for the
 /// summaries: what produced a file can be read off the file.
 std::string OptionsJson(const PipelineOptions& options);
+
+/// The refinement's Summary as the summaries hold it: times, ego-motion (rotation, translation_m),
+/// scene model (pixel counts, objects and their motions), flow selection, photometric guard
+/// and per level size, blocks, iterations, costs, seconds and termination.
+nlohmann::json RefinementSummaryJson(const refinement::Summary& summary);
 
 /// Creates `out` (and parents) and checks that a file can be written in it; the error names
 /// the folder ("output folder cannot be written").
