@@ -94,18 +94,12 @@ Result<Rig> ReadRigFile(const std::string& path) {
   }
   Rig rig;
   const std::string cw = where + "camera.";
-  auto w = PositiveInt(cam, "width", cw);
-  if (!w.ok()) return w.status();
-  auto h = PositiveInt(cam, "height", cw);
-  if (!h.ok()) return h.status();
-  rig.width = *w;
-  rig.height = *h;
+  DLF_ASSIGN_OR_RETURN(rig.width, PositiveInt(cam, "width", cw));
+  DLF_ASSIGN_OR_RETURN(rig.height, PositiveInt(cam, "height", cw));
   double* dst[4] = {&rig.camera.fx, &rig.camera.fy, &rig.camera.cx, &rig.camera.cy};
   const char* names[4] = {"fx", "fy", "cx", "cy"};
   for (int i = 0; i < 4; ++i) {
-    auto v = Number(cam, names[i], cw);
-    if (!v.ok()) return v.status();
-    *dst[i] = *v;
+    DLF_ASSIGN_OR_RETURN(*dst[i], Number(cam, names[i], cw));
   }
   if (cam.contains("distortion")) {
     const json& d = cam.at("distortion");
@@ -132,9 +126,7 @@ Result<Rig> ReadRigFile(const std::string& path) {
     }
   }
   if (j.contains("baseline_m")) {
-    auto b = Number(j, "baseline_m", where);
-    if (!b.ok()) return b.status();
-    rig.camera.baseline = *b;
+    DLF_ASSIGN_OR_RETURN(rig.camera.baseline, Number(j, "baseline_m", where));
   } else {
     rig.camera.baseline = rig.camera.fx > 0 ? kKittiFocalBaseline / rig.camera.fx : 0;
   }

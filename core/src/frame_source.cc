@@ -173,15 +173,11 @@ Result<Frame> ImageScanSequence::Load(const std::string& id, bool /*load_ground_
   Frame f;
   f.id = id;
   f.root = dir_;
-  Result<cv::Mat> i0 = ReadRgbImage(path0);
-  if (!i0.ok()) return i0.status();
-  Result<cv::Mat> i1 = ReadRgbImage(path1);
-  if (!i1.ok()) return i1.status();
-  if (i0->size() != i1->size())
-    return Status::Error(path1 + ": size " + SizeText(*i1) + " differs from " + path0 + " (" +
-                         SizeText(*i0) + ")");
-  f.image0 = std::move(*i0);
-  f.image1 = std::move(*i1);
+  DLF_ASSIGN_OR_RETURN(f.image0, ReadRgbImage(path0));
+  DLF_ASSIGN_OR_RETURN(f.image1, ReadRgbImage(path1));
+  if (f.image0.size() != f.image1.size())
+    return Status::Error(path1 + ": size " + SizeText(f.image1) + " differs from " + path0 + " (" +
+                         SizeText(f.image0) + ")");
   f.image0_path = path0;
   f.velodyne0_path = scans_dir_ + "/" + scan_files_[k];
   f.velodyne1_path = scans_dir_ + "/" + scan_files_[k + 1];

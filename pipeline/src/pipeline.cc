@@ -239,9 +239,7 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const PipelineOptions& option
     auto net = network::DeepLiDARFlow::Load(*path, options.network);
     if (!net.ok()) return net.status();
     p->model_path_ = *path;
-    auto sha = Sha256OfFile(*path);
-    if (!sha.ok()) return sha.status();
-    p->model_sha256_ = *sha;
+    DLF_ASSIGN_OR_RETURN(p->model_sha256_, Sha256OfFile(*path));
     p->net_ = std::move(*net);
   }
   return p;
