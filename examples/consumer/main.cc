@@ -31,7 +31,7 @@ int main() {
     scan0.push_back((lidar_from_camera * Eigen::Vector4d(p.X, p.Y, p.Z, 1)).head<3>());
   for (const auto& p : f->lidar1.points)
     scan1.push_back((lidar_from_camera * Eigen::Vector4d(p.X, p.Y, p.Z, 1)).head<3>());
-  auto r = (*est)->Estimate(f->image0, f->image1, scan0, scan1);
+  auto r = (*est)->Estimate(f->image0, f->image1, scan0, scan1, dlf::pipeline::ChannelOrder::kRgb);
   if (!r.ok()) return std::fprintf(stderr, "%s\n", r.message().c_str()), 1;
   for (const auto& e : r->estimates) {
     for (const auto& pm : e.point_motion)
