@@ -170,6 +170,17 @@ void AddEstimateExtras(const std::optional<dlf::refinement::EgoMotion>& ego,
       confidence.empty() ? py::object(py::none()) : py::object(ToNumpy(confidence));
 }
 
+// flow (H x W x 2), d0, d1 (H x W), points, motion (H x W x 3) of one estimate.
+py::dict SceneFlowDict(const dlf::SceneFlow& flow, const dlf::calib::SceneFlow3D& motion) {
+  py::dict d;
+  d["flow"] = FlowToNumpy(flow.u, flow.v);
+  d["d0"] = ToNumpy(flow.d0);
+  d["d1"] = ToNumpy(flow.d1);
+  d["points"] = ToNumpy(motion.points_t);
+  d["motion"] = ToNumpy(motion.motion);
+  return d;
+}
+
 class Estimator {
  public:
   Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods,
@@ -208,12 +219,7 @@ class Estimator {
     }
     py::dict out;
     for (const auto& e : r.estimates) {
-      py::dict d;
-      d["flow"] = FlowToNumpy(e.flow.u, e.flow.v);
-      d["d0"] = ToNumpy(e.flow.d0);
-      d["d1"] = ToNumpy(e.flow.d1);
-      d["points"] = ToNumpy(e.pixels.points_t);
-      d["motion"] = ToNumpy(e.pixels.motion);
+      py::dict d = SceneFlowDict(e.flow, e.pixels);
       const py::ssize_t n = static_cast<py::ssize_t>(e.point_motion.size());
       py::array_t<float> pm(std::vector<py::ssize_t>{n, 3});
       py::array_t<bool> valid(std::vector<py::ssize_t>{n});
@@ -245,12 +251,7 @@ class Estimator {
 
 // The per-method dict of estimate() / process() for one pipeline estimate.
 py::dict EstimateDict(const dlf::pipeline::MethodEstimate& e) {
-  py::dict d;
-  d["flow"] = FlowToNumpy(e.flow.u, e.flow.v);
-  d["d0"] = ToNumpy(e.flow.d0);
-  d["d1"] = ToNumpy(e.flow.d1);
-  d["points"] = ToNumpy(e.motion.points_t);
-  d["motion"] = ToNumpy(e.motion.motion);
+  py::dict d = SceneFlowDict(e.flow, e.motion);
   d["seconds"] = e.seconds;
   AddEstimateExtras(e.ego_motion, e.static_mask, e.confidence, &d);
   return d;
