@@ -96,6 +96,9 @@ def build_parser():
     p.add_argument("--init_scheme", default="spec", choices=["spec", "lsuv"],
                    help="from scratch: the authors' initialisation, or it followed by a"
                         " layer-sequential unit-variance rescaling on the first batch")
+    p.add_argument("--flow_head_init", default="spec", choices=["spec", "identity"],
+                   help="from scratch: the spec's random flow outputs, or zero flow at every"
+                        " level with bilinear flow upsampling (every warp starts at identity)")
     p.add_argument("--affine_pairs", type=float, default=0.0,
                    help="share of training samples whose frame t+1 is a random affine warp of"
                         " frame t (dlf_torch/pairs.py): flow that context cannot predict")
@@ -121,7 +124,8 @@ CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", 
                "cv_step_gain", "cv_init_scale", "match_weight", "match_temperature",
                "lidar_dropout", "lidar_dropout_steps", "val_no_lidar", "match_cosine",
                "match_norm_weight", "init_scheme", "affine_pairs", "affine_shift_px",
-               "pretrain_matching_steps", "pretrain_lr", "match_unwarped_weight")
+               "pretrain_matching_steps", "pretrain_lr", "match_unwarped_weight",
+               "flow_head_init")
 
 
 def main(argv=None):

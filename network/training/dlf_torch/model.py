@@ -386,6 +386,30 @@ class DeepLiDARFlow(nn.Module):
                     param.zero_()
         return self
 
+    def init_flow_heads_identity_(self):
+        """Start every warp at the identity and every upsampling as a plain one: zero the
+        kernels and biases of each level's flow output (conv_w) and of the context network's
+        last layer, so that the initial flow is 0 at every level, and set each deconv_up_flow
+        to channel-wise 2x bilinear upsampling (K[ky, kx] = k[ky] k[kx], k = 1/4, 3/4, 3/4,
+        1/4; no mixing of u, v with d0, d1). The spec initialisation's random flow heads make
+        the level-2 warp move frame t+1's features by ~13 px of the network grid on driving
+        frames whose true level-2 flow is ~2.5 px, so the finer cost volumes start misaligned.
+        The graph and the checkpoint names are unchanged."""
+        k1 = torch.tensor([0.25, 0.75, 0.75, 0.25])
+        with torch.no_grad():
+            for est in self.estimators:
+                est["conv_w"].weight.zero_()
+                est["conv_w"].bias.zero_()
+                if "deconv_up_flow" in est:
+                    up = est["deconv_up_flow"]
+                    up.weight.zero_()
+                    up.bias.zero_()
+                    for c in range(up.weight.shape[0]):
+                        up.weight[c, c] = k1[:, None] * k1[None, :]
+            self.context[-1].weight.zero_()
+            self.context[-1].bias.zero_()
+        return self
+
     def activated_layers(self):
         """The conv and deconv layers followed by lrelu, in the order forward() runs them
         (the nconv layers and the linear flow / feature outputs are not among them)."""

@@ -41,6 +41,9 @@ CSV_FIELDS = ["step", "epoch", "wall_time_s", "train_loss"] + [
 # Initialisations of a run from scratch: "spec" (the authors', reference-network.md section
 # 2.1) or "spec" followed by DeepLiDARFlow.lsuv_ on the run's first training batch.
 INIT_SCHEMES = ("spec", "lsuv")
+# Flow outputs and flow upsampling of a run from scratch: the spec's random kernels, or
+# "identity" (DeepLiDARFlow.init_flow_heads_identity_: zero flow, bilinear up_flow).
+FLOW_HEAD_INITS = ("spec", "identity")
 
 
 def parse_widths(text):
@@ -101,6 +104,7 @@ class Config:
         self.lidar_dropout_steps = 0
         self.val_no_lidar = False
         self.init_scheme = "spec"
+        self.flow_head_init = "spec"
         self.affine_pairs = 0.0
         self.affine_shift_px = 12.0
         self.pretrain_matching_steps = 0
@@ -145,6 +149,9 @@ class Config:
             raise ValueError(f"lidar_dropout_steps must be >= 0, got {self.lidar_dropout_steps}")
         if not (math.isfinite(self.match_unwarped_weight) and self.match_unwarped_weight >= 0):
             raise ValueError(f"match_unwarped_weight must be finite and >= 0, got {self.match_unwarped_weight}")
+        if self.flow_head_init not in FLOW_HEAD_INITS:
+            raise ValueError(f"flow_head_init must be one of {', '.join(FLOW_HEAD_INITS)},"
+                             f" got {self.flow_head_init!r}")
         if self.pretrain_matching_steps < 0:
             raise ValueError(f"pretrain_matching_steps must be >= 0, got {self.pretrain_matching_steps}")
         if not (math.isfinite(self.pretrain_lr) and self.pretrain_lr > 0):
@@ -496,6 +503,9 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
                 rms = model.lsuv_(x0)
                 log(f"lsuv: {len(rms)} kernels rescaled to unit pre-activation RMS on step 0's"
                     f" batch (RMS before: {min(rms.values()):.3g} .. {max(rms.values()):.3g})")
+            if cfg.flow_head_init == "identity":
+                model.init_flow_heads_identity_()
+                log("flow heads: zero flow at every level, bilinear up_flow")
         if cfg.cv_init_scale != 1.0:
             # Once, at the start of a run: amplify what the estimators take from the cost
             # volume (see train_step); resumed runs keep the kernels they have.

@@ -281,5 +281,27 @@ class LsuvInitTest(unittest.TestCase):
                                    spec.estimators[0]["conv_w"].weight)
 
 
+
+class IdentityFlowHeadsTest(unittest.TestCase):
+    def test_zero_flow_and_bilinear_upsampling(self):
+        import torch.nn.functional as F
+        model = DeepLiDARFlow(TINY).init_weights_(torch.Generator().manual_seed(0))
+        names_before = list(model.tf_shapes().items())
+        model.init_flow_heads_identity_()
+        self.assertEqual(list(model.tf_shapes().items()), names_before)
+        with torch.no_grad():
+            out = model(random_input(64, 128, seed=5), output_size=(64, 128))
+        for o in out.multiscale + [out.flow2, out.output]:
+            self.assertEqual(float(o.abs().max()), 0.0)
+        # Each deconv_up_flow is torch's 2x bilinear upsampling (half-pixel centres), channel
+        # by channel, away from the border row and column that SAME padding cuts.
+        x = torch.randn(1, 4, 6, 8, generator=torch.Generator().manual_seed(1))
+        want = F.interpolate(x, scale_factor=2, mode="bilinear", align_corners=False)
+        for est in model.estimators:
+            if "deconv_up_flow" in est:
+                with torch.no_grad():
+                    got = est["deconv_up_flow"](x)
+                torch.testing.assert_close(got[..., 1:-1, 1:-1], want[..., 1:-1, 1:-1])
+
 if __name__ == "__main__":
     unittest.main()
