@@ -17,6 +17,7 @@
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
+#include <dlf/core/kitti_scene_flow.h>
 #include <dlf/core/visualization.h>
 #include <dlf/densify/densify.h>
 #include <dlf/densify/mono_lidar_flow.h>
@@ -109,13 +110,9 @@ static int ToolMain(int argc, char** argv) {
     dlf::apps::Fail(kTool, FLAGS_root + ": no frames found (image_2/<id>_10.png and _11.png)");
 
   const std::string out = FLAGS_out;
-  for (const char* sub : {"disp_0", "confidence_0"}) Check(dlf::MakeDirectories(out + "/" + sub));
-  if (FLAGS_conventional) {
-    Check(dlf::MakeDirectories(out + "/disp_1"));
-    Check(dlf::MakeDirectories(out + "/flow"));
-  } else {
-    Check(dlf::MakeDirectories(out + "/dense_lidar_1"));
-  }
+  for (const char* sub : {dlf::KittiPlaneFolder(dlf::KittiPlane::kDisp0), "confidence_0"})
+    Check(dlf::MakeDirectories(out + "/" + sub));
+  if (!FLAGS_conventional) Check(dlf::MakeDirectories(out + "/dense_lidar_1"));
   if (FLAGS_vis) Check(dlf::MakeDirectories(out + "/vis"));
 
   double total_s = 0;
@@ -134,9 +131,7 @@ static int ToolMain(int argc, char** argv) {
       auto res = dlf::densify::EstimateMonoLidarFlow(frame->image0, frame->image1, p0, p1, opt);
       if (!res.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + res.message());
       const auto& sf = res->scene_flow;
-      Check(dlf::WriteKittiFlow(out + "/flow/" + name, sf.u, sf.v));
-      Check(dlf::WriteKittiDisparity(out + "/disp_0/" + name, sf.d0));
-      Check(dlf::WriteKittiDisparity(out + "/disp_1/" + name, sf.d1));
+      Check(dlf::WriteKittiSceneFlow(out, id, sf));
       Check(WriteConfidence(out + "/confidence_0/" + name, res->confidence0));
       if (FLAGS_vis) {
         Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png",
@@ -159,7 +154,8 @@ static int ToolMain(int argc, char** argv) {
     } else {
       auto r0 = dlf::densify::Densify(frame->image0, p0, opt.densify);
       if (!r0.ok()) dlf::apps::Fail(kTool, "frame " + id + ", LiDAR at t: " + r0.message());
-      Check(dlf::WriteKittiDisparity(out + "/disp_0/" + name, r0->disparity));
+      Check(dlf::WriteKittiDisparity(out + "/" + dlf::KittiPlaneFile(dlf::KittiPlane::kDisp0, id),
+                                     r0->disparity));
       Check(WriteConfidence(out + "/confidence_0/" + name, r0->confidence));
       if (FLAGS_vis)
         Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png",

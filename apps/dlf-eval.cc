@@ -14,6 +14,7 @@
 // Prints the KITTI-style table; --json and --csv write the numbers (see dlf/core/metrics.h).
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
+#include <dlf/core/kitti_scene_flow.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/metrics.h>
 #include <dlf/core/metrics_report.h>
@@ -112,8 +113,10 @@ static int ToolMain(int argc, char** argv) {
   if (!IsDir(FLAGS_est)) Fail(kTool, FLAGS_est + ": estimate folder not found");
 
   const std::string gt = FLAGS_gt, est = FLAGS_est;
-  const bool est_d0 = IsDir(est + "/disp_0"), est_d1 = IsDir(est + "/disp_1"),
-             est_fl = IsDir(est + "/flow");
+  using dlf::KittiPlane;
+  auto est_dir = [&](KittiPlane p) { return est + "/" + dlf::KittiPlaneFolder(p); };
+  const bool est_d0 = IsDir(est_dir(KittiPlane::kDisp0)), est_d1 = IsDir(est_dir(KittiPlane::kDisp1)),
+             est_fl = IsDir(est_dir(KittiPlane::kFlow));
   if (!est_d0 && !est_d1 && !est_fl) Fail(kTool, est + ": holds none of flow/, disp_0/, disp_1/");
 
   const std::vector<std::string> all_ids = dlf::ListGroundTruthFrames(gt);
@@ -163,12 +166,12 @@ static int ToolMain(int argc, char** argv) {
     }
 
     dlf::SceneFlow e;
-    Check(ReadDispIfPresent(est + "/disp_0", id, true, &e.d0));
-    Check(ReadDispIfPresent(est + "/disp_1", id, true, &e.d1));
-    Check(ReadFlowIfPresent(est + "/flow", id, true, &e.u, &e.v));
-    Check(sizes.Check(path(est, "disp_0"), e.d0));
-    Check(sizes.Check(path(est, "disp_1"), e.d1));
-    Check(sizes.Check(path(est, "flow"), e.u));
+    Check(ReadDispIfPresent(est_dir(KittiPlane::kDisp0), id, true, &e.d0));
+    Check(ReadDispIfPresent(est_dir(KittiPlane::kDisp1), id, true, &e.d1));
+    Check(ReadFlowIfPresent(est_dir(KittiPlane::kFlow), id, true, &e.u, &e.v));
+    for (KittiPlane p : dlf::kKittiPlanes)
+      Check(sizes.Check(est + "/" + dlf::KittiPlaneFile(p, id),
+                        p == KittiPlane::kFlow ? e.u : (p == KittiPlane::kDisp0 ? e.d0 : e.d1)));
 
     Check(evaluator.AddFrame(id, e, g));
   }

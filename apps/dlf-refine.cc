@@ -9,11 +9,11 @@
 // estimate to <out>/flow, <out>/disp_0, <out>/disp_1 and the per-level summary to
 // <out>/refine/<id>.json.
 #include "common/app_util.h"
-#include "common/frame_inputs.h"
 #include "common/run_support.h"
 
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
+#include <dlf/core/kitti_scene_flow.h>
 #include <dlf/core/util.h>
 #include <dlf/densify/densify.h>
 #include <dlf/pipeline/pipeline.h>
@@ -132,7 +132,7 @@ static int ToolMain(int argc, char** argv) {
     const double t0 = Now();
     auto frame = ds->Load(id, /*load_ground_truth=*/false);
     if (!frame.ok()) dlf::apps::Fail(kTool, frame.message());
-    auto init = dlf::apps::ReadKittiEstimate(FLAGS_init, id, frame->image0.size());
+    auto init = dlf::ReadKittiSceneFlow(FLAGS_init, id, frame->image0.size());
     if (!init.ok()) dlf::apps::Fail(kTool, init.message());
     auto input = dlf::pipeline::MakeFrameInput(*frame);
     if (!input.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + input.message());
@@ -164,7 +164,7 @@ static int ToolMain(int argc, char** argv) {
     dlf::refinement::Summary summary;
     auto refined = dlf::refinement::Refine(in, ro, &summary);
     if (!refined.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + refined.message());
-    Check(dlf::apps::WriteKittiEstimate(FLAGS_out, id, *refined));
+    Check(dlf::WriteKittiSceneFlow(FLAGS_out, id, *refined));
 
     nlohmann::json j;
     j["frame"] = id;

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Compares two output folders of dlf-run / dlf-batch file by file: every file must exist in
 both; images, PFM, PLY and other binary files must be byte-identical; JSON files must be equal
-once wall-clock fields are removed (keys containing "seconds", and "time"); Markdown tables
+once wall-clock fields are removed (keys containing "seconds", ending in "_s", and "time"); Markdown tables
 are compared without their time column. Prints one line per difference and exits 1 when any.
 
     scripts/compare-outputs.py OUT_BEFORE OUT_AFTER
@@ -13,7 +13,7 @@ import sys
 
 def strip_times(x):
     if isinstance(x, dict):
-        return {k: strip_times(v) for k, v in x.items() if "seconds" not in k and k != "time"}
+        return {k: strip_times(v) for k, v in x.items() if "seconds" not in k and k != "time" and not k.endswith("_s")}
     if isinstance(x, list):
         return [strip_times(v) for v in x]
     return x

@@ -1,9 +1,9 @@
 #include "common/run_support.h"
 
 #include "common/app_util.h"
-#include "common/frame_inputs.h"
 
 #include <dlf/core/file_util.h>
+#include <dlf/core/kitti_scene_flow.h>
 
 #include <nlohmann/json.hpp>
 
@@ -124,7 +124,7 @@ Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
   const std::string text(bytes.begin(), bytes.end());
   for (pipeline::Method m : evaluator->methods()) {
     const std::string dir = out + "/" + pipeline::MethodName(m);
-    auto est = ReadKittiEstimate(dir, id, frame->image0.size());
+    auto est = ReadKittiSceneFlow(dir, id, frame->image0.size());
     if (!est.ok()) return est.status();
     DLF_RETURN_IF_ERROR(evaluator->Add(m, id, *est, *frame->gt, input->lidar0, input->camera));
     auto seconds = pipeline::SummaryMethodSeconds(text, m);

@@ -1,8 +1,11 @@
 #include <dlf/pipeline/output.h>
 
+#include "estimate_planes.h"
+
 #include <dlf/core/file_util.h>
 #include <dlf/core/flo.h>
 #include <dlf/core/kitti_png.h>
+#include <dlf/core/kitti_scene_flow.h>
 #include <dlf/core/metrics_report.h>
 #include <dlf/core/pfm.h>
 #include <dlf/core/ply.h>
@@ -22,8 +25,6 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 bool Exists(const std::string& p) {
   std::error_code ec;
@@ -68,19 +69,6 @@ float MaxFinite(const cv::Mat& a, const cv::Mat& b = cv::Mat()) {
       if (std::isfinite(v)) m = std::max(m, v);
     }
   return m;
-}
-
-bool HasAllPlanes(const SceneFlow& s) {
-  return !s.u.empty() && !s.v.empty() && !s.d0.empty() && !s.d1.empty();
-}
-
-// AsStoredInKittiPngs for a complete estimate (four CV_32FC1 planes of one size); anything
-// else is returned as it is (the evaluators report its problem).
-SceneFlow AsStored(const SceneFlow& s) {
-  if (!HasAllPlanes(s)) return s;
-  for (const cv::Mat* m : {&s.u, &s.v, &s.d0, &s.d1})
-    if (m->type() != CV_32FC1 || m->size() != s.u.size()) return s;
-  return AsStoredInKittiPngs(s);
 }
 
 std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int stride,
@@ -259,17 +247,45 @@ bool FrameOutputsComplete(const std::string& out, const std::string& id,
                           const std::vector<Method>& methods) {
   if (!Exists(SummaryPath(out, id))) return false;
   for (Method m : methods)
-    for (const char* f : {"flow", "disp_0", "disp_1"})
-      if (!Exists(out + "/" + MethodName(m) + "/" + f + "/" + id + "_10.png")) return false;
+    if (!KittiSceneFlowExists(out + "/" + MethodName(m), id)) return false;
   return true;
 }
 
-Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id,
-                                      const FrameInput& input, const FrameResult& result,
-                                      const GroundTruth* gt, const OutputOptions& options,
-                                      const std::string& summary_extra) {
-  DLF_RETURN_IF_ERROR(options.Validate());
-  DLF_RETURN_IF_ERROR(ValidateNameComponent(id, "frame id"));
+namespace {
+
+// Colour scales shared by every picture of a frame: the ground truth's range when there is
+// one, else the LiDAR's (disparity) and the first estimate's (flow); at least 1 px.
+struct PictureScales {
+  float max_disp = 1, max_flow = 1;
+};
+
+PictureScales ScalesOf(const FrameInput& input, const FrameResult& result, const GroundTruth* gt) {
+  PictureScales s;
+  s.max_disp = std::max(1.0f, gt ? MaxFinite(gt->occ.d0) : MaxFinite(input.lidar0.ToRaster()));
+  float max_flow = gt ? MaxFinite(gt->occ.u, gt->occ.v) : 0.0f;
+  if (max_flow <= 1 && !result.estimates.empty())
+    max_flow = MaxFinite(result.estimates[0].flow.u, result.estimates[0].flow.v);
+  s.max_flow = std::max(max_flow, 1.0f);
+  return s;
+}
+
+// The colour pictures of one estimate (the scene-flow error map only with ground truth).
+struct MethodPictures {
+  cv::Mat flow, d0, d1, sf_error;
+};
+
+MethodPictures PicturesOf(const SceneFlow& f, const GroundTruth* gt, const PictureScales& s) {
+  MethodPictures p;
+  p.flow = FlowToColorKitti(f.u, f.v, s.max_flow);
+  p.d0 = DisparityToColorKitti(f.d0, s.max_disp);
+  p.d1 = DisparityToColorKitti(f.d1, s.max_disp);
+  if (gt) p.sf_error = SceneFlowErrorImage(f, gt->occ, gt->noc ? *gt->noc : SceneFlow());
+  return p;
+}
+
+// The summary's frame-level fields: summary_extra, then size, LiDAR counts and stage times.
+Result<json> SummaryHead(const std::string& id, const FrameInput& input, const FrameResult& result,
+                         const std::string& summary_extra) {
   json summary;
   if (!summary_extra.empty()) {
     summary = json::parse(summary_extra, nullptr, false);
@@ -282,263 +298,176 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
   summary["lidar_points"] = {input.lidar0.points.size(), input.lidar1.points.size()};
   summary["lidar_out_of_range"] = {input.lidar_out_of_range[0], input.lidar_out_of_range[1]};
   for (const auto& [k, v] : result.stage_seconds) summary["stage_seconds"][k] = v;
-  const bool have_gt = gt != nullptr && HasAllPlanes(gt->occ);
+  return summary;
+}
 
-  FrameWriter w(out);
-  auto fail = [&](const Status& s) -> Result<std::string> {
-    w.RollBack();
-    return s;
-  };
-  const float max_disp =
-      std::max(1.0f, have_gt ? MaxFinite(gt->occ.d0) : MaxFinite(input.lidar0.ToRaster()));
-  float max_flow = have_gt ? MaxFinite(gt->occ.u, gt->occ.v) : 0.0f;
-  if (max_flow <= 1 && !result.estimates.empty())
-    max_flow = MaxFinite(result.estimates[0].flow.u, result.estimates[0].flow.v);
-  max_flow = std::max(max_flow, 1.0f);
+// The KITTI PNGs and, as the options ask, the PFM and .flo maps of one method.
+Status WriteEstimateMaps(FrameWriter& w, const std::string& m, const std::string& id,
+                         const SceneFlow& f, const OutputOptions& options) {
+  DLF_RETURN_IF_ERROR(w.Write(m + "/" + KittiPlaneFile(KittiPlane::kFlow, id),
+                              [&](const std::string& p) { return WriteKittiFlow(p, f.u, f.v); }));
+  DLF_RETURN_IF_ERROR(w.Write(m + "/" + KittiPlaneFile(KittiPlane::kDisp0, id),
+                              [&](const std::string& p) { return WriteKittiDisparity(p, f.d0); }));
+  DLF_RETURN_IF_ERROR(w.Write(m + "/" + KittiPlaneFile(KittiPlane::kDisp1, id),
+                              [&](const std::string& p) { return WriteKittiDisparity(p, f.d1); }));
+  if (options.write_pfm) {
+    cv::Mat flow3;
+    cv::merge(std::vector<cv::Mat>{f.u, f.v, cv::Mat::zeros(f.u.size(), CV_32FC1)}, flow3);
+    DLF_RETURN_IF_ERROR(w.Write(m + "/pfm/" + id + "_flow.pfm",
+                                [&](const std::string& p) { return WritePfm(p, flow3); }));
+    DLF_RETURN_IF_ERROR(w.Write(m + "/pfm/" + id + "_disp_0.pfm",
+                                [&](const std::string& p) { return WritePfm(p, f.d0); }));
+    DLF_RETURN_IF_ERROR(w.Write(m + "/pfm/" + id + "_disp_1.pfm",
+                                [&](const std::string& p) { return WritePfm(p, f.d1); }));
+  }
+  if (options.write_flo)
+    DLF_RETURN_IF_ERROR(w.Write(m + "/flo/" + id + "_10.flo",
+                                [&](const std::string& p) { return WriteFlo(p, f.u, f.v); }));
+  return Status::Ok();
+}
 
+Status WriteRgb(FrameWriter& w, const std::string& rel, const cv::Mat& picture) {
+  return w.Write(rel, [&](const std::string& p) { return WriteRgbImage(p, picture); });
+}
+
+Status WritePictures(FrameWriter& w, const std::string& m, const std::string& id,
+                     const MethodPictures& pics) {
+  DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_flow.png", pics.flow));
+  DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_disp_0.png", pics.d0));
+  DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_disp_1.png", pics.d1));
+  if (!pics.sf_error.empty())
+    DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_sf_error.png", pics.sf_error));
+  return Status::Ok();
+}
+
+// The scene model: static mask (8-bit, 255 = moves with the camera), motion labels (16-bit:
+// 0 free model, 1 static background, k + 1 rigid object k) and, with pictures, its picture.
+Status WriteSceneModel(FrameWriter& w, const std::string& m, const std::string& id,
+                       const refinement::Summary& r, const cv::Mat& image0,
+                       const OutputOptions& options) {
+  const cv::Mat& labels = r.motion_labels;
+  cv::Mat mask = labels == 0, lab16;
+  labels.convertTo(lab16, CV_16UC1, 1.0, 1.0);
+  DLF_RETURN_IF_ERROR(w.Write(m + "/static_mask/" + id + "_10.png", [&](const std::string& p) {
+    return WriteImageAtomically(p, mask);
+  }));
+  DLF_RETURN_IF_ERROR(w.Write(m + "/motion_labels/" + id + "_10.png", [&](const std::string& p) {
+    return WriteImageAtomically(p, lab16);
+  }));
+  if (options.write_pictures)
+    DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_static.png",
+                                 SceneModelPicture(image0, r.static_probability, labels)));
+  return Status::Ok();
+}
+
+// Every file of one method (the layout in output.h).
+Status WriteMethodFiles(FrameWriter& w, const std::string& id, const MethodEstimate& e,
+                        const FrameInput& input, const MethodPictures& pics,
+                        const OutputOptions& options) {
+  const std::string m = MethodName(e.method);
+  DLF_RETURN_IF_ERROR(WriteEstimateMaps(w, m, id, e.flow, options));
+  if (options.write_pictures) DLF_RETURN_IF_ERROR(WritePictures(w, m, id, pics));
+  if (options.write_ply) {
+    const std::vector<PlyPoint> pts =
+        PlyPoints(e, input.image0, options.ply_stride, options.max_depth_m);
+    PlyWriteOptions po;
+    po.drop_non_finite = true;
+    po.comment = "DeepLiDARFlow-native " + m + " frame " + id +
+                 ": camera frame at t (m), motion t->t+1 (m)";
+    DLF_RETURN_IF_ERROR(
+        w.Write(m + "/ply/" + id + ".ply", [&](const std::string& p) { return WritePly(p, pts, po); }));
+  }
+  if (e.refinement && e.refinement->scene_model_used)
+    DLF_RETURN_IF_ERROR(WriteSceneModel(w, m, id, *e.refinement, input.image0, options));
+  return Status::Ok();
+}
+
+// A method's entry of the summary: its times, the refinement's summary and, with ground truth,
+// the metrics of this frame (the evaluation dlf-run and dlf-batch report, MethodEvaluator).
+Result<json> MethodSummary(const std::string& id, const MethodEstimate& e,
+                           const FrameResult& result, const FrameInput& input,
+                           const GroundTruth* gt, const OutputOptions& options) {
+  json jm;
+  jm["seconds"] = Num(e.seconds);
+  jm["total_seconds"] = Num(result.MethodTotalSeconds(e.method));
+  if (e.refinement) jm["refinement"] = RefinementSummaryJson(*e.refinement);
+  if (gt) {
+    EvaluationOptions eo;
+    eo.max_depth_m = options.max_depth_m;
+    MethodEvaluator ev({e.method}, eo);
+    DLF_RETURN_IF_ERROR(ev.Add(e.method, id, e.flow, *gt, input.lidar0, input.camera));
+    const json headline = HeadlineJson(ev.Report(e.method).occ);  // named: items() refers to it
+    for (const auto& [k, v] : headline.items()) jm["metrics"][k] = v;
+    if (!input.lidar0.points.empty()) jm["metrics"]["sparse"] = SparseJson(ev.Sparse(e.method));
+  }
+  return jm;
+}
+
+// The side-by-side panel, with the colour key when the tiles are large enough for it.
+Status WritePanelFile(FrameWriter& w, const std::string& id, const cv::Size& image_size,
+                      std::vector<PanelTile> tiles, const PictureScales& scales) {
+  PanelOptions po;
+  po.columns = 3;
+  po.tile_width = std::min(image_size.width, 640);
+  po.tile_height = std::max(1, po.tile_width * image_size.height / image_size.width);
+  if (po.tile_height >= 40 && po.tile_width >= 2 * po.tile_height)
+    tiles.push_back({"colour key", PanelLegend(po.tile_width, po.tile_height, scales.max_flow,
+                                               scales.max_disp)});
+  DLF_ASSIGN_OR_RETURN(const cv::Mat panel, MakePanel(tiles, po));
+  return w.Write("panel/" + id + ".png", [&](const std::string& p) { return WritePanel(p, panel); });
+}
+
+Result<std::string> WriteFrameFiles(FrameWriter& w, const std::string& id, const FrameInput& input,
+                                    const FrameResult& result, const GroundTruth* gt,
+                                    const OutputOptions& options,
+                                    const std::string& summary_extra) {
+  DLF_ASSIGN_OR_RETURN(json summary, SummaryHead(id, input, result, summary_extra));
+  const PictureScales scales = ScalesOf(input, result, gt);
   std::vector<PanelTile> tiles;
   tiles.push_back({"I0", input.image0});
   tiles.push_back({"LiDAR at t (" + std::to_string(input.lidar0.points.size()) + " points)",
-                   DrawLidarPoints(input.image0, input.lidar0, max_disp)});
-  if (have_gt)
-    tiles.push_back({"ground-truth flow", FlowToColorKitti(gt->occ.u, gt->occ.v, max_flow)});
+                   DrawLidarPoints(input.image0, input.lidar0, scales.max_disp)});
+  if (gt)
+    tiles.push_back({"ground-truth flow", FlowToColorKitti(gt->occ.u, gt->occ.v, scales.max_flow)});
   else
     tiles.push_back({"I1", input.image1});
 
   for (const MethodEstimate& e : result.estimates) {
-    const std::string m = MethodName(e.method);
-    const SceneFlow& f = e.flow;
-    Status s = w.Write(m + "/flow/" + id + "_10.png",
-                       [&](const std::string& p) { return WriteKittiFlow(p, f.u, f.v); });
-    if (s.ok())
-      s = w.Write(m + "/disp_0/" + id + "_10.png",
-                  [&](const std::string& p) { return WriteKittiDisparity(p, f.d0); });
-    if (s.ok())
-      s = w.Write(m + "/disp_1/" + id + "_10.png",
-                  [&](const std::string& p) { return WriteKittiDisparity(p, f.d1); });
-    if (s.ok() && options.write_pfm) {
-      cv::Mat flow3;
-      cv::merge(std::vector<cv::Mat>{f.u, f.v, cv::Mat::zeros(f.u.size(), CV_32FC1)}, flow3);
-      s = w.Write(m + "/pfm/" + id + "_flow.pfm",
-                  [&](const std::string& p) { return WritePfm(p, flow3); });
-      if (s.ok())
-        s = w.Write(m + "/pfm/" + id + "_disp_0.pfm",
-                    [&](const std::string& p) { return WritePfm(p, f.d0); });
-      if (s.ok())
-        s = w.Write(m + "/pfm/" + id + "_disp_1.pfm",
-                    [&](const std::string& p) { return WritePfm(p, f.d1); });
-    }
-    if (s.ok() && options.write_flo)
-      s = w.Write(m + "/flo/" + id + "_10.flo",
-                  [&](const std::string& p) { return WriteFlo(p, f.u, f.v); });
-    const cv::Mat flow_vis = FlowToColorKitti(f.u, f.v, max_flow);
-    const cv::Mat d0_vis = DisparityToColorKitti(f.d0, max_disp);
-    const cv::Mat d1_vis = DisparityToColorKitti(f.d1, max_disp);
-    cv::Mat sf_err;
-    if (have_gt) sf_err = SceneFlowErrorImage(f, gt->occ, gt->noc ? *gt->noc : SceneFlow());
-    if (s.ok() && options.write_pictures) {
-      s = w.Write(m + "/vis/" + id + "_flow.png",
-                  [&](const std::string& p) { return WriteRgbImage(p, flow_vis); });
-      if (s.ok())
-        s = w.Write(m + "/vis/" + id + "_disp_0.png",
-                    [&](const std::string& p) { return WriteRgbImage(p, d0_vis); });
-      if (s.ok())
-        s = w.Write(m + "/vis/" + id + "_disp_1.png",
-                    [&](const std::string& p) { return WriteRgbImage(p, d1_vis); });
-      if (s.ok() && have_gt)
-        s = w.Write(m + "/vis/" + id + "_sf_error.png",
-                    [&](const std::string& p) { return WriteRgbImage(p, sf_err); });
-    }
-    if (s.ok() && options.write_ply) {
-      const std::vector<PlyPoint> pts =
-          PlyPoints(e, input.image0, options.ply_stride, options.max_depth_m);
-      PlyWriteOptions po;
-      po.drop_non_finite = true;
-      po.comment = "DeepLiDARFlow-native " + m + " frame " + id +
-                   ": camera frame at t (m), motion t->t+1 (m)";
-      s = w.Write(m + "/ply/" + id + ".ply",
-                  [&](const std::string& p) { return WritePly(p, pts, po); });
-    }
-    if (s.ok() && e.refinement && e.refinement->scene_model_used) {
-      // The scene model: static mask (8-bit, 255 = moves with the camera), motion labels
-      // (16-bit: 0 free model, 1 static background, k + 1 rigid object k) and a picture.
-      const cv::Mat& labels = e.refinement->motion_labels;
-      cv::Mat mask = labels == 0, lab16;
-      labels.convertTo(lab16, CV_16UC1, 1.0, 1.0);
-      s = w.Write(m + "/static_mask/" + id + "_10.png",
-                  [&](const std::string& p) { return WriteImageAtomically(p, mask); });
-      if (s.ok())
-        s = w.Write(m + "/motion_labels/" + id + "_10.png",
-                    [&](const std::string& p) { return WriteImageAtomically(p, lab16); });
-      if (s.ok() && options.write_pictures) {
-        const cv::Mat vis =
-            SceneModelPicture(input.image0, e.refinement->static_probability, labels);
-        s = w.Write(m + "/vis/" + id + "_static.png",
-                    [&](const std::string& p) { return WriteRgbImage(p, vis); });
-      }
-    }
-    if (!s.ok()) return fail(s);
-    tiles.push_back({std::string(MethodLabel(e.method)) + ": flow", flow_vis});
-    tiles.push_back({std::string(MethodLabel(e.method)) + ": d0", d0_vis});
-    if (have_gt)
-      tiles.push_back({std::string(MethodLabel(e.method)) + ": scene-flow error", sf_err});
+    const MethodPictures pics = PicturesOf(e.flow, gt, scales);
+    DLF_RETURN_IF_ERROR(WriteMethodFiles(w, id, e, input, pics, options));
+    const std::string label = MethodLabel(e.method);
+    tiles.push_back({label + ": flow", pics.flow});
+    tiles.push_back({label + ": d0", pics.d0});
+    if (gt)
+      tiles.push_back({label + ": scene-flow error", pics.sf_error});
     else
-      tiles.push_back({std::string(MethodLabel(e.method)) + ": d1", d1_vis});
-
-    json& jm = summary["methods"][m];
-    jm["seconds"] = Num(e.seconds);
-    jm["total_seconds"] = Num(result.MethodTotalSeconds(e.method));
-    if (e.refinement) jm["refinement"] = RefinementSummaryJson(*e.refinement);
-    if (have_gt) {
-      // Scored as the KITTI PNGs store it (as MethodEvaluator::Add does).
-      const SceneFlow fq = AsStored(f);
-      SceneFlowEvaluator ev;
-      Status es = ev.AddFrame(id, fq, *gt);
-      if (!es.ok()) return fail(es);
-      const json headline = HeadlineJson(ev.Report().occ);
-      for (const auto& [k, v] : headline.items()) jm["metrics"][k] = v;
-      if (!input.lidar0.points.empty()) {
-        auto sc =
-            CountSparseErrors(fq, InterpolateBackground(fq), gt->occ, input.lidar0, input.camera,
-                              kKittiOutlierRule, kSceneFlow3dOutlierRule, options.max_depth_m);
-        if (!sc.ok()) return fail(sc.status());
-        jm["metrics"]["sparse"] = SparseJson(*sc);
-      }
-    }
+      tiles.push_back({label + ": d1", pics.d1});
+    DLF_ASSIGN_OR_RETURN(summary["methods"][MethodName(e.method)],
+                         MethodSummary(id, e, result, input, gt, options));
   }
-  if (options.write_panel) {
-    PanelOptions po;
-    po.columns = 3;
-    po.tile_width = std::min(input.image0.cols, 640);
-    po.tile_height = std::max(1, po.tile_width * input.image0.rows / input.image0.cols);
-    // The key to the colours: the flow wheel and the disparity scale of every tile.
-    if (po.tile_height >= 40 && po.tile_width >= 2 * po.tile_height)
-      tiles.push_back(
-          {"colour key", PanelLegend(po.tile_width, po.tile_height, max_flow, max_disp)});
-    auto panel = MakePanel(tiles, po);
-    if (!panel.ok()) return fail(panel.status());
-    Status s = w.Write("panel/" + id + ".png",
-                       [&](const std::string& p) { return WritePanel(p, *panel); });
-    if (!s.ok()) return fail(s);
-  }
+  if (options.write_panel)
+    DLF_RETURN_IF_ERROR(WritePanelFile(w, id, input.image0.size(), std::move(tiles), scales));
   const std::string text = summary.dump(2) + "\n";
-  Status s = w.Write("summary/" + id + ".json",
-                     [&](const std::string& p) { return WriteFileAtomically(p, text); });
-  if (!s.ok()) return fail(s);
+  DLF_RETURN_IF_ERROR(w.Write("summary/" + id + ".json", [&](const std::string& p) {
+    return WriteFileAtomically(p, text);
+  }));
   return text;
 }
 
-// ---------------------------------------------------------------------------------------------
+}  // namespace
 
-MethodEvaluator::MethodEvaluator(std::vector<Method> methods, EvaluationOptions options)
-    : methods_(std::move(methods)), options_(options) {
-  for (size_t i = 0; i < methods_.size(); ++i) dense_.emplace_back(options_);
-  sparse_.resize(methods_.size());
-  time_sum_.assign(methods_.size(), 0.0);
-  time_count_.assign(methods_.size(), 0);
-}
-
-int MethodEvaluator::Index(Method method) const {
-  for (size_t i = 0; i < methods_.size(); ++i)
-    if (methods_[i] == method) return static_cast<int>(i);
-  return -1;
-}
-
-Status MethodEvaluator::Add(Method method, const std::string& id,
-                            const SceneFlow& estimate_in_memory, const GroundTruth& gt,
-                            const SparseDepth& lidar0, const calib::CameraIntrinsics& camera) {
-  const int i = Index(method);
-  if (i < 0)
-    return Status::Error(std::string("MethodEvaluator: method '") + MethodName(method) +
-                         "' not evaluated");
-  // Scored as the KITTI PNGs store it, so that a run and a later evaluation of its files agree.
-  const SceneFlow estimate = AsStored(estimate_in_memory);
-  DLF_RETURN_IF_ERROR(dense_[i].AddFrame(id, estimate, gt));
-  if (!lidar0.points.empty() && HasAllPlanes(gt.occ) && HasAllPlanes(estimate)) {
-    const SceneFlow scored =
-        options_.interpolate_background ? InterpolateBackground(estimate) : estimate;
-    auto sc = CountSparseErrors(estimate, scored, gt.occ, lidar0, camera, options_.rule,
-                                kSceneFlow3dOutlierRule, options_.max_depth_m);
-    if (!sc.ok()) return sc.status().WithContext("frame " + id + " (sparse)");
-    sparse_[i] += *sc;
-  }
-  return Status::Ok();
-}
-
-void MethodEvaluator::AddTime(Method method, double seconds) {
-  const int i = Index(method);
-  if (i < 0 || !std::isfinite(seconds)) return;
-  time_sum_[i] += seconds;
-  ++time_count_[i];
-}
-
-EvaluationReport MethodEvaluator::Report(Method method) const {
-  const int i = Index(method);
-  DLF_CHECK(i >= 0);
-  return dense_[i].Report();
-}
-
-const SparseCounts& MethodEvaluator::Sparse(Method method) const {
-  const int i = Index(method);
-  DLF_CHECK(i >= 0);
-  return sparse_[i];
-}
-
-double MethodEvaluator::MeanSeconds(Method method) const {
-  const int i = Index(method);
-  if (i < 0 || time_count_[i] == 0) return kNaN;
-  return time_sum_[i] / time_count_[i];
-}
-
-std::string FormatNumber(double value, int decimals) {
-  if (!std::isfinite(value)) return "-";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", decimals, value);
-  return buf;
-}
-
-std::string MethodEvaluator::DenseTable() const {
-  std::string t =
-      "| method | D1 % | D2 % | Fl % | SF % | SF-EPE px | time s "
-      "|\n|---|---:|---:|---:|---:|---:|---:|\n";
-  for (Method m : methods_) {
-    const EvaluationReport r = Report(m);
-    auto pct = [&](Metric k) {
-      const MetricCounts& mc = r.occ[k];
-      return mc.evaluated ? FormatNumber(mc[Region::kAll].OutlierPercent(), 2) : std::string("-");
-    };
-    const MetricCounts& sf = r.occ[Metric::kSF];
-    t += std::string("| ") + MethodLabel(m) + " | " + pct(Metric::kD1) + " | " + pct(Metric::kD2) +
-         " | " + pct(Metric::kFl) + " | " + pct(Metric::kSF) + " | " +
-         (sf.evaluated ? FormatNumber(sf[Region::kAll].Epe(), 3) : "-") + " | " +
-         FormatNumber(MeanSeconds(m), 2) + " |\n";
-  }
-  return t;
-}
-
-std::string MethodEvaluator::SparseTable() const {
-  std::string t =
-      "| method | Fl-EPE px | Fl % | SF-EPE-3D m | SF-3D % | points "
-      "|\n|---|---:|---:|---:|---:|---:|\n";
-  for (Method m : methods_) {
-    const SparseCounts& s = Sparse(m);
-    const ErrorCounts& fl = s[Metric::kFl];
-    t += std::string("| ") + MethodLabel(m) + " | " + FormatNumber(fl.Epe(), 3) + " | " +
-         FormatNumber(fl.OutlierPercent(), 2) + " | " + FormatNumber(s.sf3d.Epe(), 3) + " | " +
-         FormatNumber(s.sf3d.OutlierPercent(), 2) + " | " + std::to_string(s.sf3d.pixels) + " |\n";
-  }
-  return t;
-}
-
-std::string MethodEvaluator::ToJsonText() const {
-  json j = json::object();
-  for (Method m : methods_) {
-    json& jm = j[MethodName(m)];
-    jm["dense"] = ReportJson(Report(m));
-    jm["sparse"] = SparseJson(Sparse(m));
-    jm["seconds"] = Num(MeanSeconds(m));
-  }
-  return j.dump(2) + "\n";
+Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id,
+                                      const FrameInput& input, const FrameResult& result,
+                                      const GroundTruth* gt, const OutputOptions& options,
+                                      const std::string& summary_extra) {
+  DLF_RETURN_IF_ERROR(options.Validate());
+  DLF_RETURN_IF_ERROR(ValidateNameComponent(id, "frame id"));
+  // Ground truth counts only when all its planes are there.
+  const GroundTruth* scored_gt = gt != nullptr && internal::HasAllPlanes(gt->occ) ? gt : nullptr;
+  FrameWriter w(out);
+  Result<std::string> text = WriteFrameFiles(w, id, input, result, scored_gt, options, summary_extra);
+  if (!text.ok()) w.RollBack();
+  return text;
 }
 
 }  // namespace dlf::pipeline

@@ -1,4 +1,4 @@
-// Frame outputs (layout, contents, completeness, roll-back on failure) and the method tables.
+// Frame outputs (layout, contents, completeness, roll-back on failure).
 #include <dlf/pipeline/output.h>
 
 #include <dlf/core/kitti_png.h>
@@ -20,31 +20,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A FrameResult with two made-up estimates: "conventional" = the truth, "network" = the truth
-// with d0 + 10 px in the left half of the image.
-FrameResult MakeResult(const FrameInput& in) {
-  const int h = in.image0.rows, w = in.image0.cols;
-  FrameResult r;
-  MethodEstimate a;
-  a.method = Method::kConventional;
-  a.flow = testing::TruthOf(h, w);
-  a.seconds = 0.5;
-  a.motion = *calib::SceneFlowTo3D(a.flow, in.camera);
-  MethodEstimate b = a;
-  b.method = Method::kNetwork;
-  b.flow = a.flow.Clone();
-  b.flow.d0(cv::Rect(0, 0, w / 2, h)) += 10.0f;
-  b.seconds = 0.25;
-  r.estimates = {a, b};
-  r.stage_seconds = {{"conventional", 0.5}, {"network", 0.25}, {"total", 0.8}};
-  return r;
-}
-
-GroundTruth TruthGt(int h, int w) {
-  GroundTruth gt;
-  gt.occ = testing::TruthOf(h, w);
-  return gt;
-}
+using testing::MakeResult;
+using testing::TruthGt;
 
 std::string Read(const std::string& p) {
   std::ifstream f(p);
@@ -186,44 +163,6 @@ TEST(OutputTest, OutputFolderChecks) {
   EXPECT_FALSE(CheckOutputFolder("").ok());
   EXPECT_TRUE(CheckOutputFolder(dir + "/a/b").ok());
   EXPECT_TRUE(fs::is_empty(dir + "/a/b"));  // the probe file is removed
-}
-
-TEST(MethodEvaluatorTest, TablesMatchHandCounts) {
-  const int h = 24, w = 40;
-  const FrameInput in = testing::MakeScene(h, w, 60);
-  const FrameResult r = MakeResult(in);
-  MethodEvaluator ev({Method::kConventional, Method::kNetwork});
-  const GroundTruth gt = TruthGt(h, w);
-  for (const char* id : {"a", "b"})
-    for (const MethodEstimate& e : r.estimates) {
-      ASSERT_TRUE(ev.Add(e.method, id, e.flow, gt, in.lidar0, in.camera).ok());
-      ev.AddTime(e.method, e.seconds);
-    }
-  EXPECT_FALSE(
-      ev.Add(Method::kNetworkRefined, "a", r.estimates[0].flow, gt, in.lidar0, in.camera).ok());
-  EXPECT_DOUBLE_EQ(ev.Report(Method::kNetwork).occ[Metric::kD1][Region::kAll].OutlierPercent(),
-                   50.0);
-  EXPECT_DOUBLE_EQ(ev.MeanSeconds(Method::kNetwork), 0.25);
-  const std::string t = ev.DenseTable();
-  EXPECT_NE(t.find("| conventional | 0.00 | 0.00 | 0.00 | 0.00 | 0.000 | 0.50 |"),
-            std::string::npos)
-      << t;
-  // network: D1 50 %, SF 50 %, SF-EPE = mean 4D error = 10 px on half the pixels = 5 px.
-  EXPECT_NE(t.find("| network | 50.00 | 0.00 | 0.00 | 50.00 | 5.000 | 0.25 |"), std::string::npos)
-      << t;
-  // Sparse: the 3D motion is exact for conventional; for network the points in the left half
-  // have a wrong d0 (and so a wrong P0).
-  const SparseCounts& sc = ev.Sparse(Method::kConventional);
-  EXPECT_EQ(sc.sf3d.pixels, 120);
-  EXPECT_NEAR(sc.sf3d.Epe(), 0.0, 1e-5);
-  const std::string st = ev.SparseTable();
-  EXPECT_NE(st.find("| conventional | 0.000 | 0.00 | 0.000 | 0.00 | 120 |"), std::string::npos)
-      << st;
-  const auto j = nlohmann::json::parse(ev.ToJsonText());
-  EXPECT_DOUBLE_EQ(j["network"]["dense"]["D1"].get<double>(), 50.0);
-  EXPECT_DOUBLE_EQ(j["network"]["seconds"].get<double>(), 0.25);
-  EXPECT_EQ(FormatNumber(std::nan(""), 2), "-");
-  EXPECT_EQ(FormatNumber(1.005, 1), "1.0");
 }
 
 }  // namespace

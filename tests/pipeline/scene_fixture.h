@@ -59,4 +59,30 @@ inline SceneFlow TruthOf(int h, int w) {
   return t;
 }
 
+// A FrameResult with two made-up estimates: "conventional" = the truth, "network" = the truth
+// with d0 + 10 px in the left half of the image.
+inline FrameResult MakeResult(const FrameInput& in) {
+  const int h = in.image0.rows, w = in.image0.cols;
+  FrameResult r;
+  MethodEstimate a;
+  a.method = Method::kConventional;
+  a.flow = testing::TruthOf(h, w);
+  a.seconds = 0.5;
+  a.motion = *calib::SceneFlowTo3D(a.flow, in.camera);
+  MethodEstimate b = a;
+  b.method = Method::kNetwork;
+  b.flow = a.flow.Clone();
+  b.flow.d0(cv::Rect(0, 0, w / 2, h)) += 10.0f;
+  b.seconds = 0.25;
+  r.estimates = {a, b};
+  r.stage_seconds = {{"conventional", 0.5}, {"network", 0.25}, {"total", 0.8}};
+  return r;
+}
+
+inline GroundTruth TruthGt(int h, int w) {
+  GroundTruth gt;
+  gt.occ = testing::TruthOf(h, w);
+  return gt;
+}
+
 }  // namespace dlf::pipeline::testing

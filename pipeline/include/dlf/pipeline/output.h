@@ -1,9 +1,10 @@
-// Files the frame tools (dlf-run, dlf-batch) write for one frame, and the evaluation helpers
-// they share.
+// Files the frame tools (dlf-run, dlf-batch) write for one frame (the evaluation they share is
+// in method_evaluator.h).
 //
 // Layout under the output folder OUT, per selected method M (MethodName: network,
 // network_refined, conventional, conventional_refined) and frame id ID:
 //   OUT/M/flow/ID_10.png, OUT/M/disp_0/ID_10.png, OUT/M/disp_1/ID_10.png   KITTI submission PNGs
+//                           (core/kitti_scene_flow.h, the one home of that layout)
 //   OUT/M/pfm/ID_flow.pfm   "PF", channels (u, v, 0), pixels, NaN = invalid
 //   OUT/M/pfm/ID_disp_0.pfm, OUT/M/pfm/ID_disp_1.pfm   "Pf", pixels, NaN = invalid
 //   OUT/M/vis/ID_flow.png, ID_disp_0.png, ID_disp_1.png   KITTI colour codings (and
@@ -25,6 +26,7 @@
 #include <dlf/core/dataset.h>
 #include <dlf/core/metrics.h>
 #include <dlf/core/status.h>
+#include <dlf/pipeline/method_evaluator.h>
 #include <dlf/pipeline/pipeline.h>
 
 #include <nlohmann/json.hpp>
@@ -81,48 +83,5 @@ std::string SummaryPath(const std::string& out, const std::string& id);
 /// dlf-batch --evaluate_only reads it back. NaN when the summary has no number there. Errors:
 /// text that is not a JSON object (the summary is untrusted input: any other shape is NaN).
 Result<double> SummaryMethodSeconds(const std::string& summary_text, Method method);
-
-/// Evaluation of several methods over frames (dense KITTI metrics against occ/noc ground truth,
-/// and sparse metrics at the frame-t LiDAR points).
-class MethodEvaluator {
- public:
-  explicit MethodEvaluator(std::vector<Method> methods, EvaluationOptions options = {});
-  /// Adds one frame's estimate of `method`, scored as its KITTI PNGs store it
-  /// (AsStoredInKittiPngs: flow to 1/64 px, disparity to 1/256 px), so that every tool reports
-  /// the same numbers for the same estimate, from memory or from its files. `lidar0` and
-  /// `camera` drive the sparse metrics (skipped when lidar0 has no points or the ground truth
-  /// lacks a plane).
-  Status Add(Method method, const std::string& id, const SceneFlow& estimate, const GroundTruth& gt,
-             const SparseDepth& lidar0, const calib::CameraIntrinsics& camera);
-  /// Adds the wall time of one frame of `method` (seconds; for the time column).
-  void AddTime(Method method, double seconds);
-
-  const std::vector<Method>& methods() const { return methods_; }
-  EvaluationReport Report(Method method) const;
-  const SparseCounts& Sparse(Method method) const;
-  /// Mean seconds per frame of AddTime calls (NaN when none).
-  double MeanSeconds(Method method) const;
-
-  /// Markdown table: | method | D1 | D2 | Fl | SF | SF-EPE | time |, outlier % (all pixels,
-  /// occ ground truth, after background interpolation), SF-EPE in px, time in s per frame.
-  std::string DenseTable() const;
-  /// Markdown table of the sparse metrics at the LiDAR points:
-  /// | method | Fl-EPE | Fl | SF-EPE-3D | SF-3D | (px, %, m, %).
-  std::string SparseTable() const;
-  /// JSON object {method: {"dense": ToJson(report), "sparse": SparseToJson, "seconds"}}.
-  std::string ToJsonText() const;
-
- private:
-  int Index(Method method) const;
-  std::vector<Method> methods_;
-  EvaluationOptions options_;
-  std::vector<SceneFlowEvaluator> dense_;
-  std::vector<SparseCounts> sparse_;
-  std::vector<double> time_sum_;
-  std::vector<int> time_count_;
-};
-
-/// Formats a number for the Markdown tables ("-" for NaN), with `decimals` decimals.
-std::string FormatNumber(double value, int decimals);
 
 }  // namespace dlf::pipeline
