@@ -12,12 +12,13 @@ using FloatGrid = ceres::Grid2D<float, 1>;
 using Interpolator = ceres::BiCubicInterpolator<FloatGrid>;
 
 /// Brightness and gradient constancy of I1 at p + (u, v) against I0 at p.
-/// r = weight * ( normaliser * (I1(q) - i0), gamma * (I1x(q) - i0x), gamma * (I1y(q) - i0y) ).
+/// r = ( normaliser * (I1(q) - i0), gamma * (I1x(q) - i0x), gamma * (I1y(q) - i0y) ); the
+/// term's weight is the ceres::ScaledLoss it is added with (as for every cost here).
 class PhotometricCost final : public ceres::SizedCostFunction<3, 4> {
  public:
   PhotometricCost(const Interpolator* i1, const Interpolator* i1x, const Interpolator* i1y,
                   double x, double y, double i0, double i0x, double i0y, double normaliser,
-                  double gamma, double weight)
+                  double gamma)
       : i1_(i1),
         i1x_(i1x),
         i1y_(i1y),
@@ -26,8 +27,8 @@ class PhotometricCost final : public ceres::SizedCostFunction<3, 4> {
         i0_(i0),
         i0x_(i0x),
         i0y_(i0y),
-        a_(weight * normaliser),
-        g_(weight * gamma) {}
+        a_(normaliser),
+        g_(gamma) {}
 
   bool Evaluate(double const* const* p, double* r, double** J) const override {
     const double col = x_ + p[0][0], row = y_ + p[0][1];
@@ -61,60 +62,59 @@ class PhotometricCost final : public ceres::SizedCostFunction<3, 4> {
   double x_, y_, i0_, i0x_, i0y_, a_, g_;
 };
 
-/// d0 anchor at a frame-t LiDAR point: r = s * (d0 - target).
+/// d0 anchor at a frame-t LiDAR point: r = d0 - target.
 class AnchorD0Cost final : public ceres::SizedCostFunction<1, 4> {
  public:
-  AnchorD0Cost(double target, double s) : t_(target), s_(s) {}
+  explicit AnchorD0Cost(double target) : t_(target) {}
   bool Evaluate(double const* const* p, double* r, double** J) const override {
-    r[0] = s_ * (p[0][2] - t_);
+    r[0] = p[0][2] - t_;
     if (J && J[0]) {
       J[0][0] = 0;
       J[0][1] = 0;
-      J[0][2] = s_;
+      J[0][2] = 1;
       J[0][3] = 0;
     }
     return true;
   }
 
  private:
-  double t_, s_;
+  double t_;
 };
 
-/// d1 anchor through the flow: r = s * (d1 - D1(p + (u, v))), D1 the densified t+1 LiDAR.
+/// d1 anchor through the flow: r = d1 - D1(p + (u, v)), D1 the densified t+1 LiDAR.
 class AnchorD1Cost final : public ceres::SizedCostFunction<1, 4> {
  public:
   /// `flow_gradient` false: the sample position still follows (u, v) but the term exerts no
   /// force on the flow (zero Jacobian in u, v), so a wrong d1 cannot drag the flow.
-  AnchorD1Cost(const Interpolator* d1, double x, double y, double s, bool flow_gradient = true)
-      : d1_(d1), x_(x), y_(y), s_(s), g_(flow_gradient ? 1.0 : 0.0) {}
+  AnchorD1Cost(const Interpolator* d1, double x, double y, bool flow_gradient = true)
+      : d1_(d1), x_(x), y_(y), g_(flow_gradient ? 1.0 : 0.0) {}
   bool Evaluate(double const* const* p, double* r, double** J) const override {
     double f, fr, fc;
     d1_->Evaluate(y_ + p[0][1], x_ + p[0][0], &f, &fr, &fc);
-    r[0] = s_ * (p[0][3] - f);
+    r[0] = p[0][3] - f;
     if (J && J[0]) {
-      J[0][0] = -g_ * s_ * fc;
-      J[0][1] = -g_ * s_ * fr;
+      J[0][0] = -g_ * fc;
+      J[0][1] = -g_ * fr;
       J[0][2] = 0;
-      J[0][3] = s_;
+      J[0][3] = 1;
     }
     return true;
   }
 
  private:
   const Interpolator* d1_;
-  double x_, y_, s_, g_;
+  double x_, y_, g_;
 };
 
-/// Flow smoothness between neighbours p and q: r = s * (w(p) - w(q)).
+/// Flow smoothness between neighbours p and q: r = (u, v)(p) - (u, v)(q).
 class SmoothFlowCost final : public ceres::SizedCostFunction<2, 4, 4> {
  public:
-  explicit SmoothFlowCost(double s) : s_(s) {}
   bool Evaluate(double const* const* p, double* r, double** J) const override {
-    r[0] = s_ * (p[0][0] - p[1][0]);
-    r[1] = s_ * (p[0][1] - p[1][1]);
+    r[0] = p[0][0] - p[1][0];
+    r[1] = p[0][1] - p[1][1];
     for (int b = 0; b < 2; ++b) {
       if (!J || !J[b]) continue;
-      const double sg = b == 0 ? s_ : -s_;
+      const double sg = b == 0 ? 1.0 : -1.0;
       double* j = J[b];
       j[0] = sg;
       j[1] = 0;
@@ -127,21 +127,18 @@ class SmoothFlowCost final : public ceres::SizedCostFunction<2, 4, 4> {
     }
     return true;
   }
-
- private:
-  double s_;
 };
 
-/// Disparity smoothness: r = s * (d0(p) - d0(q), k * ((d1 - d0)(p) - (d1 - d0)(q))).
+/// Disparity smoothness: r = (d0(p) - d0(q), k * ((d1 - d0)(p) - (d1 - d0)(q))).
 class SmoothDispCost final : public ceres::SizedCostFunction<2, 4, 4> {
  public:
-  SmoothDispCost(double s, double k) : s_(s), k_(k) {}
+  explicit SmoothDispCost(double k) : k_(k) {}
   bool Evaluate(double const* const* p, double* r, double** J) const override {
-    r[0] = s_ * (p[0][2] - p[1][2]);
-    r[1] = s_ * k_ * ((p[0][3] - p[0][2]) - (p[1][3] - p[1][2]));
+    r[0] = p[0][2] - p[1][2];
+    r[1] = k_ * ((p[0][3] - p[0][2]) - (p[1][3] - p[1][2]));
     for (int b = 0; b < 2; ++b) {
       if (!J || !J[b]) continue;
-      const double sg = b == 0 ? s_ : -s_;
+      const double sg = b == 0 ? 1.0 : -1.0;
       double* j = J[b];
       j[0] = 0;
       j[1] = 0;
@@ -156,7 +153,7 @@ class SmoothDispCost final : public ceres::SizedCostFunction<2, 4, 4> {
   }
 
  private:
-  double s_, k_;
+  double k_;
 };
 
 /// Pull towards a target 4-vector with per-channel scale: r_k = s_k * (x_k - t_k).

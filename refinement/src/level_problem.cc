@@ -154,14 +154,14 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb,
     const double gx = L_.gx0.at<float>(r, c), gy = L_.gy0.at<float>(r, c);
     const double n = 1.0 / std::sqrt(gx * gx + gy * gy + zeta2_);
     photo_.emplace_back(&i1_, &i1x_, &i1y_, c, r, L_.grey0.at<float>(r, c), gx, gy, n,
-                        o_.gradient_weight, 1.0);
+                        o_.gradient_weight);
     problem_.AddResidualBlock(&photo_.back(), Weighted(&photo_loss_, o_.photometric_weight), xp);
   }
   // Densified frame-t LiDAR.
   if (L_.has_d0 && o_.anchor_d0_dense_weight > 0) {
     const float conf = L_.d0conf.at<float>(r, c);
     if (conf > 0.01f) {
-      a0_.emplace_back(L_.d0dense.at<float>(r, c), 1.0);
+      a0_.emplace_back(L_.d0dense.at<float>(r, c));
       problem_.AddResidualBlock(&a0_.back(), Weighted(&a0_loss_, o_.anchor_d0_dense_weight * conf),
                                 xp);
     }
@@ -173,7 +173,7 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb,
       const float conf =
           L_.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
       if (conf > 0.01f) {
-        a1_.emplace_back(&id1_, c, r, 1.0, o_.anchor_d1_moves_flow);
+        a1_.emplace_back(&id1_, c, r, o_.anchor_d1_moves_flow);
         problem_.AddResidualBlock(&a1_.back(), Weighted(&a1_loss_, o_.anchor_d1_weight * conf), xp);
       }
     }
@@ -187,12 +187,12 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb,
       const cv::Vec3f& q = k == 0 ? rgb[c + 1] : rgb_down[c];
       const double g = EdgeWeight(rgb[c], q, o_);
       if (o_.smooth_flow_weight > 0) {
-        sflow_.emplace_back(1.0);
+        sflow_.emplace_back();
         problem_.AddResidualBlock(&sflow_.back(), Weighted(&sf_loss_, o_.smooth_flow_weight * g),
                                   xp, Block(rr, cc));
       }
       if (o_.smooth_weight > 0) {
-        sdisp_.emplace_back(1.0, o_.smooth_scene_flow_scale);
+        sdisp_.emplace_back(o_.smooth_scene_flow_scale);
         problem_.AddResidualBlock(&sdisp_.back(), Weighted(&sd_loss_, o_.smooth_weight * g), xp,
                                   Block(rr, cc));
       }
@@ -231,7 +231,7 @@ void LevelProblem::AddLidarPointAnchors() {
                                   Block(r, c) + 2);
         continue;
       }
-      a0_.emplace_back(p.d, 1.0);
+      a0_.emplace_back(p.d);
       problem_.AddResidualBlock(&a0_.back(), Weighted(&a0_loss_, o_.anchor_d0_weight), Block(r, c));
     }
   }

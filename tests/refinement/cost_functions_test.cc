@@ -38,7 +38,7 @@ TEST(CostFunctionsTest, PhotometricMatchesNumericDerivatives) {
   const auto i1 = SmoothImage(h, w, 0.0), gx = SmoothImage(h, w, 1.0), gy = SmoothImage(h, w, 2.0);
   FloatGrid g1(i1.data(), 0, h, 0, w), g1x(gx.data(), 0, h, 0, w), g1y(gy.data(), 0, h, 0, w);
   Interpolator a(g1), b(g1x), c(g1y);
-  PhotometricCost cost(&a, &b, &c, 20.0, 15.0, 0.3, 0.1, -0.2, 12.0, 0.7, 0.9);
+  PhotometricCost cost(&a, &b, &c, 20.0, 15.0, 0.3, 0.1, -0.2, 12.0, 0.7);
   // Off-grid displacement so that the bicubic derivative is exercised between samples.
   ExpectJacobianMatchesNumeric(cost, {{1.37, -2.61, 30.0, 29.0}});
 }
@@ -48,12 +48,12 @@ TEST(CostFunctionsTest, PhotometricResidualIsTheNormalisedDifference) {
   std::vector<float> flat(h * w, 0.5f), zero(h * w, 0.0f);
   FloatGrid g(flat.data(), 0, h, 0, w), z(zero.data(), 0, h, 0, w);
   Interpolator a(g), b(z), c(z);
-  PhotometricCost cost(&a, &b, &c, 4, 4, 0.2, 0.0, 0.0, /*normaliser=*/10.0, 1.0, /*weight=*/2.0);
+  PhotometricCost cost(&a, &b, &c, 4, 4, 0.2, 0.0, 0.0, /*normaliser=*/10.0, /*gamma=*/1.0);
   double x[4] = {0.5, 0.5, 0, 0};
   const double* p[1] = {x};
   double r[3];
   ASSERT_TRUE(cost.Evaluate(p, r, nullptr));
-  EXPECT_NEAR(r[0], 2.0 * 10.0 * (0.5 - 0.2), 1e-9);
+  EXPECT_NEAR(r[0], 10.0 * (0.5 - 0.2), 1e-9);
   EXPECT_NEAR(r[1], 0.0, 1e-12);
 }
 
@@ -62,16 +62,16 @@ TEST(CostFunctionsTest, AnchorD1MatchesNumericDerivatives) {
   const auto d = SmoothImage(h, w, 0.5);
   FloatGrid g(d.data(), 0, h, 0, w);
   Interpolator interp(g);
-  AnchorD1Cost cost(&interp, 10.0, 12.0, 1.7);
+  AnchorD1Cost cost(&interp, 10.0, 12.0);
   ExpectJacobianMatchesNumeric(cost, {{0.81, 1.43, 5.0, 2.2}});
 }
 
 TEST(CostFunctionsTest, LinearTermsMatchNumericDerivatives) {
-  AnchorD0Cost a0(12.5, 2.0);
+  AnchorD0Cost a0(12.5);
   ExpectJacobianMatchesNumeric(a0, {{1, 2, 13.0, 4}});
-  SmoothFlowCost sf(0.8);
+  SmoothFlowCost sf;
   ExpectJacobianMatchesNumeric(sf, {{1, 2, 3, 4}, {-1, 0.5, 2, 7}});
-  SmoothDispCost sd(0.8, 1.5);
+  SmoothDispCost sd(1.5);
   ExpectJacobianMatchesNumeric(sd, {{1, 2, 3, 4}, {-1, 0.5, 2, 7}});
   const double t[4] = {1, 2, 3, 4}, s[4] = {0.5, 1, 0, 2};
   PriorCost pc(t, s);
@@ -80,7 +80,7 @@ TEST(CostFunctionsTest, LinearTermsMatchNumericDerivatives) {
 
 TEST(CostFunctionsTest, SmoothDispPenalisesSceneFlowDifferenceOnly) {
   // Same d0 and same d1 - d0 at both pixels: zero residual even if d1 differs from d0.
-  SmoothDispCost sd(1.0, 1.0);
+  SmoothDispCost sd(1.0);
   double p[4] = {0, 0, 10, 12}, q[4] = {0, 0, 10, 12};
   const double* ps[2] = {p, q};
   double r[2];
