@@ -457,6 +457,121 @@ class Progress:
             self.bar.close()
 
 
+def _resume(latest, cfg, device, log):
+    """Model, optimiser and loop state of the run in latest.pt (torch RNG restored)."""
+    ck = load_checkpoint(latest, device)
+    model = model_from_checkpoint(ck, device)
+    opt = make_optimizer(model, cfg)
+    opt.load_state_dict(ck["optimizer"])
+    # The run's configuration wins over the learning rate and decay stored with the
+    # optimiser state (they differ only when train.py --override_config changed them).
+    for group, decay in zip(opt.param_groups, (cfg.weight_decay, 0.0)):
+        group["lr"], group["weight_decay"] = cfg.lr, decay
+    torch.set_rng_state(ck["torch_rng"])
+    state = dict(ck["state"])
+    if "lr_history" not in state:  # checkpoints written before the history was kept
+        state["lr_history"] = [[0, ck.get("config", {}).get("lr", cfg.lr)]]
+    log(f"resumed {latest}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min so far")
+    return model, opt, state
+
+
+def _start(cfg, train_set, device, init_weights, state, log):
+    """Model and optimiser of a new run: init_weights (recorded in state["init"]) or the
+    initialisation cfg names (init_scheme, flow_head_init, cv_init_scale)."""
+    gen = torch.Generator().manual_seed(cfg.seed)
+    widths = parse_widths(cfg.widths) if isinstance(cfg.widths, str) else cfg.widths
+    model = DeepLiDARFlow(widths)
+    if init_weights:
+        model, meta = DeepLiDARFlow.from_safetensors(init_weights)
+        # The earlier training of those weights, for the model card's history.
+        try:
+            prior = json.loads(meta.get("dlf.provenance", "{}"))
+        except ValueError:
+            prior = {}
+        state["init"] = {"path": os.path.basename(str(init_weights)), "provenance": prior}
+        log(f"initialised from {init_weights}"
+            f" ({prior.get('iterations', '?')} earlier iterations)")
+    else:
+        model.init_weights_(gen)
+        if cfg.init_scheme == "lsuv":
+            x0 = make_batch(train_set, cfg, 0)[0]
+            rms = model.lsuv_(x0)
+            log(f"lsuv: {len(rms)} kernels rescaled to unit pre-activation RMS on step 0's"
+                f" batch (RMS before: {min(rms.values()):.3g} .. {max(rms.values()):.3g})")
+        if cfg.flow_head_init == "identity":
+            model.init_flow_heads_identity_()
+            log("flow heads: zero flow at every level, bilinear up_flow")
+    if cfg.cv_init_scale != 1.0:
+        # Once, at the start of a run: amplify what the estimators take from the cost
+        # volume (see train_step); resumed runs keep the kernels they have.
+        with torch.no_grad():
+            for w, sl in cost_volume_kernels(model):
+                w[:, sl] *= cfg.cv_init_scale
+        log(f"cost-volume kernel slices scaled by {cfg.cv_init_scale}")
+    model = model.to(device)
+    opt = make_optimizer(model, cfg)
+    torch.manual_seed(cfg.seed)
+    return model, opt
+
+
+def _record_invocation(state, cfg, train_set, device):
+    """What the model card needs from each invocation: the learning rate in force from its
+    first step on, the training data and the hardware."""
+    state["runs"] += 1
+    history = state.setdefault("lr_history", [])
+    if state["step"] < cfg.pretrain_matching_steps:
+        if not history or history[-1][1] != cfg.pretrain_lr:
+            history.append([state["step"], cfg.pretrain_lr])
+        history.append([cfg.pretrain_matching_steps, cfg.lr])
+    elif not history or history[-1][1] != cfg.lr:
+        history.append([state["step"], cfg.lr])
+    # The training set may grow between runs.
+    state["train_frames"] = max(state.get("train_frames", 0), len(train_set))
+    state["train_root"] = str(getattr(train_set, "root", ""))
+    hw = hardware_string(device)
+    state["hardware"] = [h for h in state.get("hardware", []) if h != hw] + [hw]
+
+
+def _end_pretraining(model, opt, cfg, state, batch, run_dir, device, log):
+    """End of the guidance pre-training: its features are no longer on the scale the
+    estimators were initialised for (the cosine matching loss leaves their norm free), and the
+    first flow steps explode (pilot H: loss 5e5). Rescale every activated kernel to unit
+    pre-activation RMS on this step's batch again (lrelu is positively homogeneous, so the
+    features still match), and keep a copy of the pre-trained weights."""
+    save_checkpoint(os.path.join(run_dir, "pretrained.pt"), model, opt, cfg, state)
+    rms = model.lsuv_(batch[0].to(device))
+    log(f"matching pre-training done at step {state['step']}: {len(rms)} kernels"
+        f" rescaled to unit pre-activation RMS (RMS before: {min(rms.values()):.3g}"
+        f" .. {max(rms.values()):.3g}); weights in pretrained.pt")
+
+
+def _epoch_row(model, opt, cfg, state, val_set, run_dir, elapsed, log):
+    """The CSV row of the epoch that ends at state["step"]: mean train loss and, with a
+    validation set, its metrics (best.pt saved when SF at 5000 points improved)."""
+    row = {"step": state["step"], "epoch": state["step"] // cfg.epoch_steps,
+           "train_loss": state["epoch_loss_sum"] / max(1, state["epoch_loss_n"])}
+    if val_set is not None and cfg.val_count > 0:
+        model.eval()
+        res = validate(model, val_set, cfg)
+        for n, m in res.items():
+            for k, v in m.items():
+                row[f"val_{k}_{n}"] = f"{v:.4f}"
+        log(f"epoch {row['epoch']} (step {state['step']}): train loss"
+            f" {row['train_loss']:.5g}, val " + "; ".join(
+                f"{n} pts SF {m['SF']:.2f} % SF-EPE {m['SF-EPE']:.3f}"
+                f" flow/zero {m['flow-ratio']:.3f}"
+                for n, m in res.items()))
+        sf = res.get(5000, {}).get("SF")
+        if sf is not None and (state["best_sf5000"] is None or sf < state["best_sf5000"]):
+            state["best_sf5000"] = sf
+            state["elapsed_s"] = elapsed()
+            save_checkpoint(os.path.join(run_dir, "best.pt"), model, opt, cfg, state)
+    row["wall_time_s"] = f"{elapsed():.1f}"
+    row["train_loss"] = f"{row['train_loss']:.6g}"
+    state["epoch_loss_sum"], state["epoch_loss_n"] = 0.0, 0
+    return row
+
+
 def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=None,
         init_weights=None, log=print):
     """Train until max_steps (total) or max_minutes (this invocation) is reached or SIGTERM /
@@ -466,70 +581,14 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
     os.makedirs(run_dir, exist_ok=True)
     latest = os.path.join(run_dir, "latest.pt")
     csv_path = os.path.join(run_dir, "log.csv")
-    widths = parse_widths(cfg.widths) if isinstance(cfg.widths, str) else cfg.widths
     state = {"step": 0, "elapsed_s": 0.0, "epoch_loss_sum": 0.0, "epoch_loss_n": 0,
              "best_sf5000": None, "runs": 0, "hardware": []}
     if os.path.exists(latest):
-        ck = load_checkpoint(latest, device)
-        model = model_from_checkpoint(ck, device)
-        opt = make_optimizer(model, cfg)
-        opt.load_state_dict(ck["optimizer"])
-        # The run's configuration wins over the learning rate and decay stored with the
-        # optimiser state (they differ only when train.py --override_config changed them).
-        for group, decay in zip(opt.param_groups, (cfg.weight_decay, 0.0)):
-            group["lr"], group["weight_decay"] = cfg.lr, decay
-        torch.set_rng_state(ck["torch_rng"])
-        state.update(ck["state"])
-        if "lr_history" not in state:  # checkpoints written before the history was kept
-            state["lr_history"] = [[0, ck.get("config", {}).get("lr", cfg.lr)]]
-        log(f"resumed {latest}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min so far")
+        model, opt, resumed = _resume(latest, cfg, device, log)
+        state.update(resumed)
     else:
-        gen = torch.Generator().manual_seed(cfg.seed)
-        model = DeepLiDARFlow(widths)
-        if init_weights:
-            model, meta = DeepLiDARFlow.from_safetensors(init_weights)
-            # The earlier training of those weights, for the model card's history.
-            try:
-                prior = json.loads(meta.get("dlf.provenance", "{}"))
-            except ValueError:
-                prior = {}
-            state["init"] = {"path": os.path.basename(str(init_weights)), "provenance": prior}
-            log(f"initialised from {init_weights}"
-                f" ({prior.get('iterations', '?')} earlier iterations)")
-        else:
-            model.init_weights_(gen)
-            if cfg.init_scheme == "lsuv":
-                x0 = make_batch(train_set, cfg, 0)[0]
-                rms = model.lsuv_(x0)
-                log(f"lsuv: {len(rms)} kernels rescaled to unit pre-activation RMS on step 0's"
-                    f" batch (RMS before: {min(rms.values()):.3g} .. {max(rms.values()):.3g})")
-            if cfg.flow_head_init == "identity":
-                model.init_flow_heads_identity_()
-                log("flow heads: zero flow at every level, bilinear up_flow")
-        if cfg.cv_init_scale != 1.0:
-            # Once, at the start of a run: amplify what the estimators take from the cost
-            # volume (see train_step); resumed runs keep the kernels they have.
-            with torch.no_grad():
-                for w, sl in cost_volume_kernels(model):
-                    w[:, sl] *= cfg.cv_init_scale
-            log(f"cost-volume kernel slices scaled by {cfg.cv_init_scale}")
-        model = model.to(device)
-        opt = make_optimizer(model, cfg)
-        torch.manual_seed(cfg.seed)
-    state["runs"] += 1
-    # Learning rate in force from each run's first step on (the model card's schedule).
-    history = state.setdefault("lr_history", [])
-    if state["step"] < cfg.pretrain_matching_steps:
-        if not history or history[-1][1] != cfg.pretrain_lr:
-            history.append([state["step"], cfg.pretrain_lr])
-        history.append([cfg.pretrain_matching_steps, cfg.lr])
-    elif not history or history[-1][1] != cfg.lr:
-        history.append([state["step"], cfg.lr])
-    # Data provenance for the model card (the training set may grow between runs).
-    state["train_frames"] = max(state.get("train_frames", 0), len(train_set))
-    state["train_root"] = str(getattr(train_set, "root", ""))
-    hw = hardware_string(device)
-    state["hardware"] = [h for h in state.get("hardware", []) if h != hw] + [hw]
+        model, opt = _start(cfg, train_set, device, init_weights, state, log)
+    _record_invocation(state, cfg, train_set, device)
 
     stop = {"flag": False}
 
@@ -560,25 +619,12 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
             model.train()
             batch = make_batch(train_set, cfg, state["step"])
             if cfg.pretrain_matching_steps > 0 and state["step"] == cfg.pretrain_matching_steps:
-                # End of the guidance pre-training: its features are no longer on the scale
-                # the estimators were initialised for (the cosine matching loss leaves their
-                # norm free), and the first flow steps explode (pilot H: loss 5e5). Rescale
-                # every activated kernel to unit pre-activation RMS on this step's batch again
-                # (lrelu is positively homogeneous, so the features still match), and keep a
-                # copy of the pre-trained weights.
-                save_checkpoint(os.path.join(run_dir, "pretrained.pt"), model, opt, cfg, state)
-                rms = model.lsuv_(batch[0].to(device))
-                log(f"matching pre-training done at step {state['step']}: {len(rms)} kernels"
-                    f" rescaled to unit pre-activation RMS (RMS before: {min(rms.values()):.3g}"
-                    f" .. {max(rms.values()):.3g}); weights in pretrained.pt")
+                _end_pretraining(model, opt, cfg, state, batch, run_dir, device, log)
             pretraining = state["step"] < cfg.pretrain_matching_steps
-            lr = cfg.pretrain_lr if pretraining else cfg.lr
             for group in opt.param_groups:
-                group["lr"] = lr
-            if pretraining:
-                loss = pretrain_matching_step(model, opt, batch, cfg, device)
-            else:
-                loss = train_step(model, opt, batch, cfg, device)
+                group["lr"] = cfg.pretrain_lr if pretraining else cfg.lr
+            step = pretrain_matching_step if pretraining else train_step
+            loss = step(model, opt, batch, cfg, device)
             if not math.isfinite(loss):
                 raise FloatingPointError(f"step {state['step']}: loss is {loss}")
             state["step"] += 1
@@ -586,29 +632,7 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
             state["epoch_loss_n"] += 1
             bar.update(state["step"], loss)
             if state["step"] % cfg.epoch_steps == 0:
-                row = {"step": state["step"], "epoch": state["step"] // cfg.epoch_steps,
-                       "train_loss": state["epoch_loss_sum"] / max(1, state["epoch_loss_n"])}
-                if val_set is not None and cfg.val_count > 0:
-                    model.eval()
-                    res = validate(model, val_set, cfg)
-                    for n, m in res.items():
-                        for k, v in m.items():
-                            row[f"val_{k}_{n}"] = f"{v:.4f}"
-                    log(f"epoch {row['epoch']} (step {state['step']}): train loss"
-                        f" {row['train_loss']:.5g}, val " + "; ".join(
-                            f"{n} pts SF {m['SF']:.2f} % SF-EPE {m['SF-EPE']:.3f}"
-                            f" flow/zero {m['flow-ratio']:.3f}"
-                            for n, m in res.items()))
-                    sf = res.get(5000, {}).get("SF")
-                    if sf is not None and (state["best_sf5000"] is None
-                                           or sf < state["best_sf5000"]):
-                        state["best_sf5000"] = sf
-                        state["elapsed_s"] = elapsed()
-                        save_checkpoint(os.path.join(run_dir, "best.pt"), model, opt, cfg,
-                                        state)
-                row["wall_time_s"] = f"{elapsed():.1f}"
-                row["train_loss"] = f"{row['train_loss']:.6g}"
-                state["epoch_loss_sum"], state["epoch_loss_n"] = 0.0, 0
+                row = _epoch_row(model, opt, cfg, state, val_set, run_dir, elapsed, log)
                 checkpoint()
                 last_ckpt = time.time()
                 append_csv_row(csv_path, row, max_step=state["step"])
