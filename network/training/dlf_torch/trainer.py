@@ -262,9 +262,9 @@ def pretrain_matching_step(model, opt, batch, cfg, device):
     displacement is outside the +-4 window left out). The estimators get no gradient. Why: the
     warped matching loss of the full network needs a flow estimate to warp by, which an
     untrained network does not have, so its residuals fall outside the window and its features
-    never learn to match (network/training/README.md, pilots E-G); without the warp every
-    level's target is the true displacement, and the features learn to match in a few hundred
-    steps."""
+    never learn to match (network/training/README.md, "Matching pre-training"); without the
+    warp every level's target is the true displacement, and the features learn to match in a
+    few hundred steps."""
     x, gt, valid, _ = batch
     x, gt, valid = x.to(device), gt.to(device), valid.to(device)
     f1s, f2s = model.features(x)
@@ -295,8 +295,8 @@ def train_step(model, opt, batch, cfg, device):
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
     if cfg.match_unwarped_weight > 0:
         # The pre-training's loss (pretrain_matching_step) kept on beside the flow loss, so
-        # that the flow steps do not undo the matching (pilot H: argmax accuracy back at
-        # chance after 1000 flow steps without it).
+        # that the flow steps do not undo the matching (without it the features are back at
+        # chance within ~1000 flow steps; network/training/README.md).
         f1s, f2s = out.features
         loss = loss + cfg.match_unwarped_weight * losses.matching_loss(
             [(a, b, None) for a, b in zip(f1s, f2s)], gt, valid, cfg.match_temperature,
@@ -535,9 +535,9 @@ def _record_invocation(state, cfg, train_set, device):
 def _end_pretraining(model, opt, cfg, state, batch, run_dir, device, log):
     """End of the guidance pre-training: its features are no longer on the scale the
     estimators were initialised for (the cosine matching loss leaves their norm free), and the
-    first flow steps explode (pilot H: loss 5e5). Rescale every activated kernel to unit
-    pre-activation RMS on this step's batch again (lrelu is positively homogeneous, so the
-    features still match), and keep a copy of the pre-trained weights."""
+    first flow losses reach ~5e5 (network/training/README.md). Rescale every activated
+    kernel to unit pre-activation RMS on this step's batch again (lrelu is positively
+    homogeneous, so the features still match), and keep a copy of the pre-trained weights."""
     save_checkpoint(os.path.join(run_dir, "pretrained.pt"), model, opt, cfg, state)
     rms = model.lsuv_(batch[0].to(device))
     log(f"matching pre-training done at step {state['step']}: {len(rms)} kernels"
