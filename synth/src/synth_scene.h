@@ -1,6 +1,7 @@
 // Internal: the generator's scene description (surfaces, materials, objects, light) shared by
-// the scene builders (generator.cc: flying objects; driving_scene.cc: road scenes) and the
-// ray caster / shader in generator.cc.
+// the scene builders (scene.cc: common parts and flying objects; driving_scene.cc: road
+// scenes), the ray caster (ray_casting.cc), the textures (texture.cc) and the shader
+// (shading.cc).
 #pragma once
 
 #include <dlf/calib/camera.h>
