@@ -58,9 +58,8 @@ dlf::Status ReadDispIfPresent(const std::string& folder, const std::string& id, 
   const std::string path = folder + "/" + id + "_10.png";
   if (!IsDir(folder)) return dlf::Status::Ok();
   if (!required && !IsFile(path)) return dlf::Status::Ok();
-  dlf::Result<cv::Mat> d = dlf::ReadKittiDisparity(path);
-  if (!d.ok()) return d.status();
-  *out = *d;
+  DLF_ASSIGN_OR_RETURN(cv::Mat d, dlf::ReadKittiDisparity(path));
+  *out = d;
   return dlf::Status::Ok();
 }
 
@@ -69,10 +68,9 @@ dlf::Status ReadFlowIfPresent(const std::string& folder, const std::string& id, 
   const std::string path = folder + "/" + id + "_10.png";
   if (!IsDir(folder)) return dlf::Status::Ok();
   if (!required && !IsFile(path)) return dlf::Status::Ok();
-  dlf::Result<dlf::FlowField> f = dlf::ReadKittiFlow(path);
-  if (!f.ok()) return f.status();
-  *u = f->u;
-  *v = f->v;
+  DLF_ASSIGN_OR_RETURN(dlf::FlowField f, dlf::ReadKittiFlow(path));
+  *u = f.u;
+  *v = f.v;
   return dlf::Status::Ok();
 }
 

@@ -82,15 +82,13 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
   f.id = FLAGS_id;
   if (FLAGS_image0.empty() || FLAGS_image1.empty())
     return dlf::Status::Error("explicit inputs need --image0 and --image1");
-  auto i0 = dlf::ReadRgbImage(FLAGS_image0);
-  if (!i0.ok()) return i0.status();
-  auto i1 = dlf::ReadRgbImage(FLAGS_image1);
-  if (!i1.ok()) return i1.status();
-  if (i0->size() != i1->size())
-    return dlf::Status::Error(FLAGS_image1 + ": size " + SizeText(*i1) + " differs from " +
-                              FLAGS_image0 + " (" + SizeText(*i0) + ")");
-  f.image0 = *i0;
-  f.image1 = *i1;
+  DLF_ASSIGN_OR_RETURN(auto i0, dlf::ReadRgbImage(FLAGS_image0));
+  DLF_ASSIGN_OR_RETURN(auto i1, dlf::ReadRgbImage(FLAGS_image1));
+  if (i0.size() != i1.size())
+    return dlf::Status::Error(FLAGS_image1 + ": size " + SizeText(i1) + " differs from " +
+                              FLAGS_image0 + " (" + SizeText(i0) + ")");
+  f.image0 = i0;
+  f.image1 = i1;
   const bool rasters = !FLAGS_lidar0.empty() || !FLAGS_lidar1.empty();
   const bool scans = !FLAGS_velodyne0.empty() || !FLAGS_velodyne1.empty();
   if (rasters == scans)
@@ -99,12 +97,10 @@ dlf::Result<dlf::Frame> ExplicitFrame() {
   if (rasters) {
     if (FLAGS_lidar0.empty() || FLAGS_lidar1.empty())
       return dlf::Status::Error("--lidar0 and --lidar1 go together");
-    auto l0 = ReadRaster(FLAGS_lidar0, i0->size());
-    if (!l0.ok()) return l0.status();
-    auto l1 = ReadRaster(FLAGS_lidar1, i0->size());
-    if (!l1.ok()) return l1.status();
-    f.lidar0 = *l0;
-    f.lidar1 = *l1;
+    DLF_ASSIGN_OR_RETURN(auto l0, ReadRaster(FLAGS_lidar0, i0.size()));
+    DLF_ASSIGN_OR_RETURN(auto l1, ReadRaster(FLAGS_lidar1, i0.size()));
+    f.lidar0 = l0;
+    f.lidar1 = l1;
   } else {
     if (FLAGS_velodyne0.empty() || FLAGS_velodyne1.empty())
       return dlf::Status::Error("--velodyne0 and --velodyne1 go together");

@@ -104,9 +104,8 @@ Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string&
 Status RunSourceFrame(pipeline::Pipeline& pipe, const FrameSource& source, const std::string& id,
                       const std::string& out, const pipeline::OutputOptions& output,
                       pipeline::MethodEvaluator* evaluator, bool* has_gt) {
-  auto frame = source.Load(id, /*load_ground_truth=*/true);
-  if (!frame.ok()) return frame.status();
-  return RunFrame(pipe, *frame, out, output, evaluator, has_gt);
+  DLF_ASSIGN_OR_RETURN(auto frame, source.Load(id, /*load_ground_truth=*/true));
+  return RunFrame(pipe, frame, out, output, evaluator, has_gt);
 }
 
 Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
@@ -124,9 +123,8 @@ Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
   const std::string text(bytes.begin(), bytes.end());
   for (pipeline::Method m : evaluator->methods()) {
     const std::string dir = out + "/" + pipeline::MethodName(m);
-    auto est = ReadKittiSceneFlow(dir, id, frame->image0.size());
-    if (!est.ok()) return est.status();
-    DLF_RETURN_IF_ERROR(evaluator->Add(m, id, *est, *frame->gt, input->lidar0, input->camera));
+    DLF_ASSIGN_OR_RETURN(auto est, ReadKittiSceneFlow(dir, id, frame->image0.size()));
+    DLF_RETURN_IF_ERROR(evaluator->Add(m, id, est, *frame->gt, input->lidar0, input->camera));
     auto seconds = pipeline::SummaryMethodSeconds(text, m);
     if (!seconds.ok()) return seconds.status().WithContext(summary_path);
     if (std::isfinite(*seconds)) evaluator->AddTime(m, *seconds);

@@ -87,11 +87,10 @@ Result<std::vector<double>> GetNumbers(const KeyValueFile& f, const std::string&
 
 template <int R, int C>
 Result<Eigen::Matrix<double, R, C>> GetMatrix(const KeyValueFile& f, const std::string& key) {
-  auto v = GetNumbers(f, key, R * C);
-  if (!v.ok()) return v.status();
+  DLF_ASSIGN_OR_RETURN(auto v, GetNumbers(f, key, R * C));
   Eigen::Matrix<double, R, C> m;
   for (int r = 0; r < R; ++r)
-    for (int c = 0; c < C; ++c) m(r, c) = (*v)[r * C + c];
+    for (int c = 0; c < C; ++c) m(r, c) = v[r * C + c];
   return m;
 }
 
@@ -144,56 +143,44 @@ Result<KittiCalibration> Derive(const std::string& path, const std::string& p2_k
 
 Result<KittiCalibration> ReadKittiCalibration(const std::string& cam_to_cam_path,
                                               const std::string& velo_to_cam_path) {
-  auto cam = ReadKeyValueFile(cam_to_cam_path);
-  if (!cam.ok()) return cam.status();
-  auto velo = ReadKeyValueFile(velo_to_cam_path);
-  if (!velo.ok()) return velo.status();
-  auto p2 = GetMatrix<3, 4>(*cam, "P_rect_02");
-  if (!p2.ok()) return p2.status();
-  auto p3 = GetMatrix<3, 4>(*cam, "P_rect_03");
-  if (!p3.ok()) return p3.status();
-  auto r_rect = GetMatrix<3, 3>(*cam, "R_rect_00");
-  if (!r_rect.ok()) return r_rect.status();
-  DLF_RETURN_IF_ERROR(CheckRotation(*r_rect, cam_to_cam_path, "R_rect_00"));
-  auto r = GetMatrix<3, 3>(*velo, "R");
-  if (!r.ok()) return r.status();
-  DLF_RETURN_IF_ERROR(CheckRotation(*r, velo_to_cam_path, "R"));
-  auto t = GetMatrix<3, 1>(*velo, "T");
-  if (!t.ok()) return t.status();
+  DLF_ASSIGN_OR_RETURN(auto cam, ReadKeyValueFile(cam_to_cam_path));
+  DLF_ASSIGN_OR_RETURN(auto velo, ReadKeyValueFile(velo_to_cam_path));
+  DLF_ASSIGN_OR_RETURN(auto p2, GetMatrix<3, 4>(cam, "P_rect_02"));
+  DLF_ASSIGN_OR_RETURN(auto p3, GetMatrix<3, 4>(cam, "P_rect_03"));
+  DLF_ASSIGN_OR_RETURN(auto r_rect, GetMatrix<3, 3>(cam, "R_rect_00"));
+  DLF_RETURN_IF_ERROR(CheckRotation(r_rect, cam_to_cam_path, "R_rect_00"));
+  DLF_ASSIGN_OR_RETURN(auto r, GetMatrix<3, 3>(velo, "R"));
+  DLF_RETURN_IF_ERROR(CheckRotation(r, velo_to_cam_path, "R"));
+  DLF_ASSIGN_OR_RETURN(auto t, GetMatrix<3, 1>(velo, "T"));
   Eigen::Matrix4d cam0_from_velo = Eigen::Matrix4d::Identity();
-  cam0_from_velo.topLeftCorner<3, 3>() = *r;
-  cam0_from_velo.topRightCorner<3, 1>() = *t;
-  return Derive(cam_to_cam_path, "P_rect_02", *p2, *p3, *r_rect, cam0_from_velo);
+  cam0_from_velo.topLeftCorner<3, 3>() = r;
+  cam0_from_velo.topRightCorner<3, 1>() = t;
+  return Derive(cam_to_cam_path, "P_rect_02", p2, p3, r_rect, cam0_from_velo);
 }
 
 Result<KittiCalibration> ReadKittiCalibrationSingleFile(const std::string& path) {
-  auto f = ReadKeyValueFile(path);
-  if (!f.ok()) return f.status();
-  auto p2 = GetMatrix<3, 4>(*f, "P2");
-  if (!p2.ok()) return p2.status();
-  auto p3 = GetMatrix<3, 4>(*f, "P3");
-  if (!p3.ok()) return p3.status();
+  DLF_ASSIGN_OR_RETURN(auto f, ReadKeyValueFile(path));
+  DLF_ASSIGN_OR_RETURN(auto p2, GetMatrix<3, 4>(f, "P2"));
+  DLF_ASSIGN_OR_RETURN(auto p3, GetMatrix<3, 4>(f, "P3"));
   Eigen::Matrix3d r_rect = Eigen::Matrix3d::Identity();
-  if (Has(*f, "R0_rect")) {
-    auto r = GetMatrix<3, 3>(*f, "R0_rect");
-    if (!r.ok()) return r.status();
-    DLF_RETURN_IF_ERROR(CheckRotation(*r, path, "R0_rect"));
-    r_rect = *r;
+  if (Has(f, "R0_rect")) {
+    DLF_ASSIGN_OR_RETURN(auto r, GetMatrix<3, 3>(f, "R0_rect"));
+    DLF_RETURN_IF_ERROR(CheckRotation(r, path, "R0_rect"));
+    r_rect = r;
   }
   std::string tr_key;
-  if (Has(*f, "Tr_velo_to_cam")) {
+  if (Has(f, "Tr_velo_to_cam")) {
     tr_key = "Tr_velo_to_cam";
-  } else if (Has(*f, "Tr")) {
+  } else if (Has(f, "Tr")) {
     tr_key = "Tr";
   } else {
     return Status::Error(path + ": missing key 'Tr_velo_to_cam' (or 'Tr')");
   }
-  auto tr = GetMatrix<3, 4>(*f, tr_key);
-  if (!tr.ok()) return tr.status();
-  DLF_RETURN_IF_ERROR(CheckRotation(tr->leftCols<3>(), path, tr_key));
+  DLF_ASSIGN_OR_RETURN(auto tr, GetMatrix<3, 4>(f, tr_key));
+  DLF_RETURN_IF_ERROR(CheckRotation(tr.leftCols<3>(), path, tr_key));
   Eigen::Matrix4d cam0_from_velo = Eigen::Matrix4d::Identity();
-  cam0_from_velo.topRows<3>() = *tr;
-  return Derive(path, "P2", *p2, *p3, r_rect, cam0_from_velo);
+  cam0_from_velo.topRows<3>() = tr;
+  return Derive(path, "P2", p2, p3, r_rect, cam0_from_velo);
 }
 
 namespace {

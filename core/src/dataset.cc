@@ -35,10 +35,9 @@ Status CheckSize(const std::string& path, const cv::Mat& m, const std::string& r
 Status LoadOptionalDisparity(const std::string& path, const std::string& ref_path,
                              const cv::Size& ref, cv::Mat* out, bool* found) {
   if (!IsFile(path)) return Status::Ok();
-  Result<cv::Mat> d = ReadKittiDisparity(path);
-  if (!d.ok()) return d.status();
-  DLF_RETURN_IF_ERROR(CheckSize(path, *d, ref_path, ref));
-  *out = std::move(*d);
+  DLF_ASSIGN_OR_RETURN(cv::Mat d, ReadKittiDisparity(path));
+  DLF_RETURN_IF_ERROR(CheckSize(path, d, ref_path, ref));
+  *out = std::move(d);
   *found = true;
   return Status::Ok();
 }
@@ -46,11 +45,10 @@ Status LoadOptionalDisparity(const std::string& path, const std::string& ref_pat
 Status LoadOptionalFlow(const std::string& path, const std::string& ref_path, const cv::Size& ref,
                         cv::Mat* u, cv::Mat* v, bool* found) {
   if (!IsFile(path)) return Status::Ok();
-  Result<FlowField> f = ReadKittiFlow(path);
-  if (!f.ok()) return f.status();
-  DLF_RETURN_IF_ERROR(CheckSize(path, f->u, ref_path, ref));
-  *u = std::move(f->u);
-  *v = std::move(f->v);
+  DLF_ASSIGN_OR_RETURN(FlowField f, ReadKittiFlow(path));
+  DLF_RETURN_IF_ERROR(CheckSize(path, f.u, ref_path, ref));
+  *u = std::move(f.u);
+  *v = std::move(f.v);
   *found = true;
   return Status::Ok();
 }
@@ -115,12 +113,10 @@ Result<Frame> Dataset::Load(const std::string& id, bool load_ground_truth) const
   f.root = root_;
   const std::string img0_path = Path("image_2", id, "_10.png");
   const std::string img1_path = Path("image_2", id, "_11.png");
-  Result<cv::Mat> img0 = ReadRgbImage(img0_path);
-  if (!img0.ok()) return img0.status();
-  Result<cv::Mat> img1 = ReadRgbImage(img1_path);
-  if (!img1.ok()) return img1.status();
-  f.image0 = std::move(*img0);
-  f.image1 = std::move(*img1);
+  DLF_ASSIGN_OR_RETURN(cv::Mat img0, ReadRgbImage(img0_path));
+  DLF_ASSIGN_OR_RETURN(cv::Mat img1, ReadRgbImage(img1_path));
+  f.image0 = std::move(img0);
+  f.image1 = std::move(img1);
   f.image0_path = img0_path;
   const cv::Size size0 = f.image0.size();
   DLF_RETURN_IF_ERROR(CheckSize(img1_path, f.image1, img0_path, size0));
@@ -158,10 +154,9 @@ Result<Frame> Dataset::Load(const std::string& id, bool load_ground_truth) const
   if (any_noc) gt.noc = std::move(noc);
   const std::string obj_path = Path("obj_map", id);
   if (IsFile(obj_path)) {
-    Result<cv::Mat> obj = ReadObjectMap(obj_path);
-    if (!obj.ok()) return obj.status();
-    DLF_RETURN_IF_ERROR(CheckSize(obj_path, *obj, img0_path, size0));
-    gt.obj_map = std::move(*obj);
+    DLF_ASSIGN_OR_RETURN(cv::Mat obj, ReadObjectMap(obj_path));
+    DLF_RETURN_IF_ERROR(CheckSize(obj_path, obj, img0_path, size0));
+    gt.obj_map = std::move(obj);
     any = true;
   }
   if (any || any_noc) f.gt = std::move(gt);
@@ -191,22 +186,20 @@ Result<SceneFlow> ReadOccGroundTruth(const std::string& root, const std::string&
   cv::Size ref;
   auto read_disp = [&](const std::string& path, cv::Mat* out) -> Status {
     if (!IsFile(path)) return Status::Ok();
-    Result<cv::Mat> d = ReadKittiDisparity(path);
-    if (!d.ok()) return d.status();
-    if (ref_path.empty()) ref_path = path, ref = d->size();
-    DLF_RETURN_IF_ERROR(CheckSize(path, *d, ref_path, ref));
-    *out = std::move(*d);
+    DLF_ASSIGN_OR_RETURN(cv::Mat d, ReadKittiDisparity(path));
+    if (ref_path.empty()) ref_path = path, ref = d.size();
+    DLF_RETURN_IF_ERROR(CheckSize(path, d, ref_path, ref));
+    *out = std::move(d);
     return Status::Ok();
   };
   DLF_RETURN_IF_ERROR(read_disp(d0_path, &gt.d0));
   DLF_RETURN_IF_ERROR(read_disp(d1_path, &gt.d1));
   if (IsFile(fl_path)) {
-    Result<FlowField> f = ReadKittiFlow(fl_path);
-    if (!f.ok()) return f.status();
-    if (ref_path.empty()) ref_path = fl_path, ref = f->u.size();
-    DLF_RETURN_IF_ERROR(CheckSize(fl_path, f->u, ref_path, ref));
-    gt.u = std::move(f->u);
-    gt.v = std::move(f->v);
+    DLF_ASSIGN_OR_RETURN(FlowField f, ReadKittiFlow(fl_path));
+    if (ref_path.empty()) ref_path = fl_path, ref = f.u.size();
+    DLF_RETURN_IF_ERROR(CheckSize(fl_path, f.u, ref_path, ref));
+    gt.u = std::move(f.u);
+    gt.v = std::move(f.v);
   }
   if (ref_path.empty())
     return Status::Error(root + ": frame " + id + " has no ground truth (none of disp_occ_0/" + id +

@@ -194,9 +194,8 @@ Result<std::unique_ptr<FrameSource>> OpenFrameSource(const FrameSourceSpec& spec
     return Status::Error(
         "give exactly one of --root, --kitti_raw or --rig with --images and --scans");
   if (!spec.root.empty()) {
-    auto d = Dataset::Open(spec.root);
-    if (!d.ok()) return d.status();
-    return std::unique_ptr<FrameSource>(new Dataset(std::move(*d)));
+    DLF_ASSIGN_OR_RETURN(auto d, Dataset::Open(spec.root));
+    return std::unique_ptr<FrameSource>(new Dataset(std::move(d)));
   }
   if (!spec.kitti_raw.empty()) {
     auto s = ImageScanSequence::OpenKittiRaw(spec.kitti_raw);
@@ -205,9 +204,8 @@ Result<std::unique_ptr<FrameSource>> OpenFrameSource(const FrameSourceSpec& spec
   }
   if (spec.rig.empty() || spec.images.empty() || spec.scans.empty())
     return Status::Error("a rig folder needs --rig FILE, --images DIR and --scans DIR together");
-  auto s = ImageScanSequence::OpenRigFolder(spec.rig, spec.images, spec.scans);
-  if (!s.ok()) return s.status();
-  return std::unique_ptr<FrameSource>(new ImageScanSequence(std::move(*s)));
+  DLF_ASSIGN_OR_RETURN(auto s, ImageScanSequence::OpenRigFolder(spec.rig, spec.images, spec.scans));
+  return std::unique_ptr<FrameSource>(new ImageScanSequence(std::move(s)));
 }
 
 }  // namespace dlf

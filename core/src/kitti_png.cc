@@ -158,9 +158,8 @@ cv::Mat EncodeKittiFlow(const cv::Mat& u, const cv::Mat& v) {
 }  // namespace
 
 Result<cv::Mat> ReadKittiDisparity(const std::string& path) {
-  Result<cv::Mat> img = DecodeFile(path, /*require_png=*/true);
-  if (!img.ok()) return img.status();
-  const cv::Mat& raw = *img;
+  DLF_ASSIGN_OR_RETURN(cv::Mat img, DecodeFile(path, /*require_png=*/true));
+  const cv::Mat& raw = img;
   if (raw.depth() != CV_16U || raw.channels() != 1)
     return Status::Error(path + ": expected a 16-bit single-channel PNG (KITTI disparity), got " +
                          Describe(raw));
@@ -176,9 +175,8 @@ Status WriteKittiDisparity(const std::string& path, const cv::Mat& disparity) {
 }
 
 Result<FlowField> ReadKittiFlow(const std::string& path) {
-  Result<cv::Mat> img = DecodeFile(path, /*require_png=*/true);
-  if (!img.ok()) return img.status();
-  const cv::Mat& raw = *img;
+  DLF_ASSIGN_OR_RETURN(cv::Mat img, DecodeFile(path, /*require_png=*/true));
+  const cv::Mat& raw = img;
   if (raw.depth() != CV_16U || raw.channels() != 3)
     return Status::Error(path + ": expected a 16-bit 3-channel PNG (KITTI flow), got " +
                          Describe(raw));
@@ -209,9 +207,8 @@ SceneFlow AsStoredInKittiPngs(const SceneFlow& flow) {
 }
 
 Result<cv::Mat> ReadRgbImage(const std::string& path) {
-  Result<cv::Mat> img = DecodeFile(path, /*require_png=*/false);
-  if (!img.ok()) return img.status();
-  const cv::Mat& raw = *img;
+  DLF_ASSIGN_OR_RETURN(cv::Mat img, DecodeFile(path, /*require_png=*/false));
+  const cv::Mat& raw = img;
   if (raw.depth() != CV_8U)
     return Status::Error(path + ": expected an 8-bit colour or grey image, got " + Describe(raw));
   cv::Mat rgb;
@@ -243,9 +240,8 @@ Status WriteRgbImage(const std::string& path, const cv::Mat& rgb) {
 }
 
 Result<cv::Mat> ReadObjectMap(const std::string& path) {
-  Result<cv::Mat> img = DecodeFile(path, /*require_png=*/true);
-  if (!img.ok()) return img.status();
-  const cv::Mat& raw = *img;
+  DLF_ASSIGN_OR_RETURN(cv::Mat img, DecodeFile(path, /*require_png=*/true));
+  const cv::Mat& raw = img;
   if (raw.depth() != CV_8U || raw.channels() != 1)
     return Status::Error(path + ": expected an 8-bit single-channel PNG (KITTI object map), got " +
                          Describe(raw));

@@ -290,11 +290,10 @@ Result<std::vector<VelodynePoint>> ReadLidarScan(const std::string& path) {
   if (ext == ".bin") return ReadVelodyneBin(path);
   if (ext == ".pcd") return ReadPcd(path);
   if (ext == ".ply") {
-    auto cloud = ReadPly(path);
-    if (!cloud.ok()) return cloud.status();
+    DLF_ASSIGN_OR_RETURN(auto cloud, ReadPly(path));
     std::vector<VelodynePoint> out;
-    out.reserve(cloud->points.size());
-    for (const PlyPoint& p : cloud->points)
+    out.reserve(cloud.points.size());
+    for (const PlyPoint& p : cloud.points)
       if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z))
         out.push_back({p.x, p.y, p.z, 0.f});
     return out;

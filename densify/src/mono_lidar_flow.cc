@@ -66,8 +66,7 @@ Result<MonoLidarFlowResult> EstimateMonoLidarFlow(const cv::Mat& rgb0, const cv:
   res.timing.densify1_ms = MsSince(t0);
 
   t0 = Clock::now();
-  auto fw = ComputeOpticalFlow(rgb0, rgb1, options.flow);
-  if (!fw.ok()) return fw.status();
+  DLF_ASSIGN_OR_RETURN(auto fw, ComputeOpticalFlow(rgb0, rgb1, options.flow));
   Result<FlowResult> bw = Status::Error("not computed");
   if (options.occlusion == OcclusionCheck::kForwardBackward) {
     bw = ComputeOpticalFlow(rgb1, rgb0, options.flow);
@@ -77,8 +76,8 @@ Result<MonoLidarFlowResult> EstimateMonoLidarFlow(const cv::Mat& rgb0, const cv:
 
   t0 = Clock::now();
   const int h = rgb0.rows, w = rgb0.cols;
-  const cv::Mat& u = fw->u;
-  const cv::Mat& v = fw->v;
+  const cv::Mat& u = fw.u;
+  const cv::Mat& v = fw.v;
   const cv::Mat& d0 = dense0->disparity;
   const cv::Mat& d1_dense = dense1->disparity;
   res.d1_status = cv::Mat(h, w, CV_8UC1, cv::Scalar(kD1Sampled));

@@ -413,11 +413,10 @@ Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& i
                            std::to_string(image0.cols) + "x" + std::to_string(image0.rows));
   const Preprocessing& pp = impl_->weights.preprocessing;
   const int H = image0.rows, W = image0.cols;
-  Result<cv::Size> ns = NetworkInputSize(H, W, pp.input_rule);
-  if (!ns.ok()) return ns.status();
+  DLF_ASSIGN_OR_RETURN(cv::Size ns, NetworkInputSize(H, W, pp.input_rule));
   cv::Rect window(0, 0, W, H);
   if (pp.input_rule == InputRule::kCrop64)
-    window = cv::Rect((W - ns->width) / 2, (H - ns->height) / 2, ns->width, ns->height);
+    window = cv::Rect((W - ns.width) / 2, (H - ns.height) / 2, ns.width, ns.height);
   // Full-resolution input of the window (float64 math, then float32, as the authors).
   Tensor full(2, window.height, window.width, 4);
   for (int f = 0; f < 2; ++f)
@@ -438,9 +437,9 @@ Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& i
       }
     }
   if (crop) *crop = window;
-  if (ns->height == window.height && ns->width == window.width) return full;
+  if (ns.height == window.height && ns.width == window.width) return full;
   Tensor out;
-  ref::ResizeNearestLegacy(full, ns->height, ns->width, &out);
+  ref::ResizeNearestLegacy(full, ns.height, ns.width, &out);
   return out;
 }
 
@@ -448,14 +447,13 @@ Result<SceneFlow> DeepLiDARFlow::Estimate(const cv::Mat& image0, const cv::Mat& 
                                           const cv::Mat& disp0, const cv::Mat& disp1,
                                           NetworkOutputs* extras) {
   cv::Rect window;
-  Result<Tensor> input = Preprocess(image0, image1, disp0, disp1, &window);
-  if (!input.ok()) return input.status();
+  DLF_ASSIGN_OR_RETURN(Tensor input, Preprocess(image0, image1, disp0, disp1, &window));
   NetworkOutputs local;
   NetworkOutputs* outs = extras ? extras : &local;
-  DLF_RETURN_IF_ERROR(Forward(*input, outs));
+  DLF_RETURN_IF_ERROR(Forward(input, outs));
   const Tensor* net = &outs->output;
   Tensor resized;
-  if (window.height != input->h() || window.width != input->w()) {
+  if (window.height != input.h() || window.width != input.w()) {
     ref::ResizeBilinearLegacy(outs->refined2, window.height, window.width, &resized);
     for (size_t i = 0; i < resized.size(); ++i) resized.data()[i] *= 20.0f;
     net = &resized;

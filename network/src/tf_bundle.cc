@@ -281,14 +281,13 @@ Result<TfBundle> TfBundle::Open(const std::string& prefix) {
   DLF_RETURN_IF_ERROR(ReadFileBytes(index_path, &bytes));
   TfBundle b;
   b.prefix_ = prefix;
-  auto entries = tfformat::ParseTable(bytes, index_path, &b.stats_);
-  if (!entries.ok()) return entries.status();
-  if (entries->empty() || !entries->front().first.empty()) {
+  DLF_ASSIGN_OR_RETURN(auto entries, tfformat::ParseTable(bytes, index_path, &b.stats_));
+  if (entries.empty() || !entries.front().first.empty()) {
     return Status::Error(index_path +
                          ": no bundle header (the entry with the empty key is missing)");
   }
   Header h;
-  if (!DecodeHeader(entries->front().second, &h)) {
+  if (!DecodeHeader(entries.front().second, &h)) {
     return Status::Error(index_path + ": the bundle header (BundleHeaderProto) does not decode");
   }
   if (h.endianness != 0) {
@@ -311,10 +310,10 @@ Result<TfBundle> TfBundle::Open(const std::string& prefix) {
     shard_sizes[s] = sz;
   }
 
-  for (size_t i = 1; i < entries->size(); ++i) {
+  for (size_t i = 1; i < entries.size(); ++i) {
     TfTensorInfo e;
-    e.name = (*entries)[i].first;
-    const std::string problem = DecodeEntry((*entries)[i].second, &e);
+    e.name = entries[i].first;
+    const std::string problem = DecodeEntry(entries[i].second, &e);
     if (!problem.empty()) {
       return Status::Error(index_path + ": entry for tensor '" + e.name +
                            "' (BundleEntryProto) is invalid: " + problem);
@@ -387,10 +386,9 @@ Result<std::vector<float>> TfBundle::ReadFloat(const std::string& name) const {
                          std::to_string(e->size) + " bytes, but its shape needs " +
                          std::to_string(4 * count));
   }
-  auto raw = ReadRaw(name);
-  if (!raw.ok()) return raw.status();
+  DLF_ASSIGN_OR_RETURN(auto raw, ReadRaw(name));
   std::vector<float> out(static_cast<size_t>(count));
-  if (count > 0) std::memcpy(out.data(), raw->data(), raw->size());
+  if (count > 0) std::memcpy(out.data(), raw.data(), raw.size());
   return out;
 }
 

@@ -231,20 +231,18 @@ Result<std::vector<std::pair<std::string, std::string>>> ParseTable(
                          buf + ", expected 0xdb4775248b80fb57");
   }
   size_t pos = 0;
-  auto meta = DecodeHandle(footer, 40, &pos, file, "metaindex");
-  if (!meta.ok()) return meta.status();
+  DLF_ASSIGN_OR_RETURN(auto meta, DecodeHandle(footer, 40, &pos, file, "metaindex"));
   auto index = DecodeHandle(footer, 40, &pos, file, "index");
   if (!index.ok()) return index.status();
   const size_t limit = n - kFooterSize;
 
   // The metaindex block is not used by bundles, but its CRC is still checked.
-  auto meta_contents = ReadBlock(bytes, *meta, limit, file, "metaindex", stats);
+  auto meta_contents = ReadBlock(bytes, meta, limit, file, "metaindex", stats);
   if (!meta_contents.ok()) return meta_contents.status();
 
-  auto index_contents = ReadBlock(bytes, *index, limit, file, "index", stats);
-  if (!index_contents.ok()) return index_contents.status();
+  DLF_ASSIGN_OR_RETURN(auto index_contents, ReadBlock(bytes, *index, limit, file, "index", stats));
   std::vector<std::pair<std::string, std::string>> index_entries;
-  DLF_RETURN_IF_ERROR(ParseBlock(*index_contents, file, "index", &index_entries));
+  DLF_RETURN_IF_ERROR(ParseBlock(index_contents, file, "index", &index_entries));
 
   std::vector<std::pair<std::string, std::string>> entries;
   for (size_t b = 0; b < index_entries.size(); ++b) {
@@ -252,12 +250,10 @@ Result<std::vector<std::pair<std::string, std::string>>> ParseTable(
     size_t p = 0;
     const auto* vd = reinterpret_cast<const unsigned char*>(v.data());
     const std::string what = "data block #" + std::to_string(b);
-    auto h = DecodeHandle(vd, v.size(), &p, file, what);
-    if (!h.ok()) return h.status();
-    auto contents = ReadBlock(bytes, *h, limit, file, what, stats);
-    if (!contents.ok()) return contents.status();
+    DLF_ASSIGN_OR_RETURN(auto h, DecodeHandle(vd, v.size(), &p, file, what));
+    DLF_ASSIGN_OR_RETURN(auto contents, ReadBlock(bytes, h, limit, file, what, stats));
     const size_t before = entries.size();
-    DLF_RETURN_IF_ERROR(ParseBlock(*contents, file, what, &entries));
+    DLF_RETURN_IF_ERROR(ParseBlock(contents, file, what, &entries));
     // Index keys separate blocks: every key of block b must be <= its index key.
     if (entries.size() > before && entries.back().first > index_entries[b].first) {
       return Status::Error(file + ": " + what + " holds key '" + entries.back().first +

@@ -287,12 +287,11 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
 
   SafeTensors st;
   for (const auto& [key, v] : key_to_var) {
-    auto values = bundle.ReadFloat(key);
-    if (!values.ok()) return values.status();
+    DLF_ASSIGN_OR_RETURN(auto values, bundle.ReadFloat(key));
     TensorData td;
     td.dtype = "F32";
     td.shape = v->shape;
-    td.values = std::move(*values);
+    td.values = std::move(values);
     st.tensors[v->name] = std::move(td);
   }
   report->num_converted = static_cast<int>(st.tensors.size());
@@ -321,11 +320,9 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
 Status ConvertTfCheckpoint(const std::string& prefix, const std::string& out_path,
                            const TfConvertOptions& options, TfConvertReport* report) {
   DLF_RETURN_IF_ERROR(options.Validate());
-  auto bundle = TfBundle::Open(prefix);
-  if (!bundle.ok()) return bundle.status();
-  auto st = ConvertTfBundle(*bundle, options, report);
-  if (!st.ok()) return st.status();
-  return WriteSafeTensors(out_path, *st);
+  DLF_ASSIGN_OR_RETURN(auto bundle, TfBundle::Open(prefix));
+  DLF_ASSIGN_OR_RETURN(auto st, ConvertTfBundle(bundle, options, report));
+  return WriteSafeTensors(out_path, st);
 }
 
 }  // namespace dlf::network

@@ -225,14 +225,13 @@ const std::vector<float>& Weights::Get(const std::string& name) const {
 }
 
 Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
-  Result<SafeTensors> st = ReadSafeTensors(path);
-  if (!st.ok()) return st.status();
+  DLF_ASSIGN_OR_RETURN(SafeTensors st, ReadSafeTensors(path));
   auto fail = [&](const std::string& what) { return Status::Error(path + ": " + what); };
   Weights w;
-  w.metadata = st->metadata;
+  w.metadata = st.metadata;
   auto meta = [&](const std::string& k) -> const std::string* {
-    auto it = st->metadata.find(k);
-    return it == st->metadata.end() ? nullptr : &it->second;
+    auto it = st.metadata.find(k);
+    return it == st.metadata.end() ? nullptr : &it->second;
   };
   const std::string* fmt = meta("dlf.format");
   if (fmt == nullptr || *fmt != "deeplidarflow-weights")
@@ -254,8 +253,8 @@ Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
 
   const std::vector<TensorSpec> expected = ExpectedTensors(w.widths);
   for (const TensorSpec& spec : expected) {
-    auto it = st->tensors.find(spec.name);
-    if (it == st->tensors.end())
+    auto it = st.tensors.find(spec.name);
+    if (it == st.tensors.end())
       return fail("missing tensor '" + spec.name + "' " + ShapeStr(spec.shape));
     const TensorData& t = it->second;
     if (t.dtype != "F32" && t.dtype != "F16")
@@ -266,15 +265,15 @@ Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
     for (float v : t.values)
       if (!std::isfinite(v)) return fail("tensor '" + spec.name + "' holds a non-finite value");
   }
-  if (!allow_extra_tensors && st->tensors.size() > expected.size()) {
+  if (!allow_extra_tensors && st.tensors.size() > expected.size()) {
     std::map<std::string, int> names;
     for (const TensorSpec& s : expected) names[s.name] = 1;
-    for (const auto& [name, t] : st->tensors)
+    for (const auto& [name, t] : st.tensors)
       if (!names.count(name))
         return fail("unexpected extra tensor '" + name + "' " + ShapeStr(t.shape));
   }
   for (const TensorSpec& spec : expected)
-    w.tensors[spec.name] = std::move(st->tensors[spec.name].values);
+    w.tensors[spec.name] = std::move(st.tensors[spec.name].values);
   return w;
 }
 

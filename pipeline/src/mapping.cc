@@ -23,12 +23,11 @@ Result<std::unique_ptr<SceneFlowEstimator>> SceneFlowEstimator::Create(const Con
   DLF_RETURN_IF_ERROR(rig.Validate());
   DLF_RETURN_IF_ERROR(
       config.projection.Validate().WithContext("SceneFlowEstimator::Config::projection"));
-  auto p = Pipeline::Create(config.options);
-  if (!p.ok()) return p.status();
+  DLF_ASSIGN_OR_RETURN(auto p, Pipeline::Create(config.options));
   std::unique_ptr<SceneFlowEstimator> e(new SceneFlowEstimator());
   e->config_ = config;
   e->rig_ = rig;
-  e->pipeline_ = std::move(*p);
+  e->pipeline_ = std::move(p);
   return e;
 }
 
@@ -65,9 +64,8 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
   if (in.lidar0.points.empty()) return Status::Error("scan at t: no point projects into the image");
   if (in.lidar1.points.empty())
     return Status::Error("scan at t+1: no point projects into the image");
-  auto fr = pipeline_->Process(in);
-  if (!fr.ok()) return fr.status();
-  out.frame = std::move(*fr);
+  DLF_ASSIGN_OR_RETURN(auto fr, pipeline_->Process(in));
+  out.frame = std::move(fr);
   const Eigen::Matrix3f lidar_from_camera_rot = rot.transpose().cast<float>();
   for (const MethodEstimate& e : out.frame.estimates) {
     MappingEstimate me;
@@ -78,9 +76,8 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
     me.confidence = e.confidence;
     me.pixels = e.motion;
     if (me.pixels.motion.empty()) {
-      auto m3 = calib::SceneFlowTo3D(e.flow, rig_.camera);
-      if (!m3.ok()) return m3.status();
-      me.pixels = std::move(*m3);
+      DLF_ASSIGN_OR_RETURN(auto m3, calib::SceneFlowTo3D(e.flow, rig_.camera));
+      me.pixels = std::move(m3);
     }
     me.point_motion.resize(cam0.size());
     for (size_t i = 0; i < cam0.size(); ++i) {

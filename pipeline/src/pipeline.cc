@@ -234,13 +234,11 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const PipelineOptions& option
   bool need_net = false;
   for (Method m : options.methods) need_net = need_net || NeedsNetwork(m);
   if (need_net) {
-    auto path = ResolveModelPath(options.model_path);
-    if (!path.ok()) return path.status();
-    auto net = network::DeepLiDARFlow::Load(*path, options.network);
-    if (!net.ok()) return net.status();
-    p->model_path_ = *path;
-    DLF_ASSIGN_OR_RETURN(p->model_sha256_, Sha256OfFile(*path));
-    p->net_ = std::move(*net);
+    DLF_ASSIGN_OR_RETURN(auto path, ResolveModelPath(options.model_path));
+    DLF_ASSIGN_OR_RETURN(auto net, network::DeepLiDARFlow::Load(path, options.network));
+    p->model_path_ = path;
+    DLF_ASSIGN_OR_RETURN(p->model_sha256_, Sha256OfFile(path));
+    p->net_ = std::move(net);
   }
   return p;
 }
@@ -426,10 +424,9 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
     if (frame.calib_velo_to_cam_path.empty())
       return Status::Error(frame.calib_cam_to_cam_path + ": calib_velo_to_cam/" + frame.id +
                            ".txt is missing");
-    auto c = calib::ReadKittiCalibration(frame.calib_cam_to_cam_path, frame.calib_velo_to_cam_path);
-    if (!c.ok()) return c.status();
-    in.camera = c->camera;
-    camera_from_lidar = c->camera_from_velodyne;
+    DLF_ASSIGN_OR_RETURN(auto c, calib::ReadKittiCalibration(frame.calib_cam_to_cam_path, frame.calib_velo_to_cam_path));
+    in.camera = c.camera;
+    camera_from_lidar = c.camera_from_velodyne;
   }
   const int w = frame.image0.cols, h = frame.image0.rows;
   for (int t = 0; t < 2; ++t) {
@@ -453,9 +450,8 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
       if (!camera_from_lidar)
         return Status::Error(scan_path + ": a velodyne scan needs calib_cam_to_cam/" + frame.id +
                              ".txt and calib_velo_to_cam/" + frame.id + ".txt");
-      auto scan = ReadLidarScan(scan_path);
-      if (!scan.ok()) return scan.status();
-      auto s = calib::ProjectScan(*scan, in.camera, *camera_from_lidar, w, h);
+      DLF_ASSIGN_OR_RETURN(auto scan, ReadLidarScan(scan_path));
+      auto s = calib::ProjectScan(scan, in.camera, *camera_from_lidar, w, h);
       if (!s.ok()) return s.status().WithContext(scan_path);
       out = std::move(*s);
       source = scan_path;

@@ -620,16 +620,15 @@ std::string Summary::BriefReport() const {
 Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, Summary* summary) {
   const auto t_start = Clock::now();
   DLF_RETURN_IF_ERROR(CheckInput(in, o));
-  auto prepared = PrepareInput(in);
-  if (!prepared.ok()) return prepared.status();
-  SceneFlow& init = prepared->init;
+  DLF_ASSIGN_OR_RETURN(auto prepared, PrepareInput(in));
+  SceneFlow& init = prepared.init;
   Summary sum;
-  sum.filled_invalid_init_pixels = prepared->filled;
+  sum.filled_invalid_init_pixels = prepared.filled;
   EgoPull ego = EstimateEgoPull(in, init, o, &sum);
   std::optional<EgoMotion>& ego_motion = ego.motion;
   const SceneFlow& rigid_full = ego.rigid_full;
   const cv::Mat& static_full = ego.static_full;
-  std::vector<Level> lv = BuildPyramid(in, *prepared, o);
+  std::vector<Level> lv = BuildPyramid(in, prepared, o);
   const int nlev = static_cast<int>(lv.size());
   std::optional<SceneModel> scene = MaybeBuildSceneModel(in, o, ego, &init, &lv, &sum);
 

@@ -36,6 +36,18 @@ Result<int> Unbox(int x) {
   return *p;
 }
 
+template <int A, int B>
+Result<int> Sum(int x) {
+  if (x < 0) return Status::Error("negative");
+  return A + B + x;
+}
+
+// The expression may contain a comma (template arguments).
+Result<int> SumOfSums(int x) {
+  DLF_ASSIGN_OR_RETURN(const int s, Sum<1, 2>(x));
+  return s * 10;
+}
+
 TEST(StatusTest, AssignOrReturnAssignsOrPassesTheErrorOn) {
   EXPECT_EQ(*Quarter(12), 3);
   const Result<int> odd = Quarter(6);  // 6 / 2 = 3 is odd
@@ -43,6 +55,8 @@ TEST(StatusTest, AssignOrReturnAssignsOrPassesTheErrorOn) {
   EXPECT_EQ(odd.message(), "3 is odd");
   EXPECT_EQ(Quarter(5).message(), "5 is odd");
   EXPECT_EQ(*Unbox(7), 7);
+  EXPECT_EQ(*SumOfSums(4), 70);
+  EXPECT_EQ(SumOfSums(-1).message(), "negative");
   EXPECT_TRUE(Check(8).ok());
   EXPECT_EQ(Check(6).message(), "no quarter of 6");
   EXPECT_EQ(Status::Error("x").WithContext("file.png").message(), "file.png: x");

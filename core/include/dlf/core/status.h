@@ -72,11 +72,12 @@ class [[nodiscard]] Result {
 /// Evaluates `expr` (a Result<T>); returns its Status from the enclosing function when it
 /// failed, else moves its value into `lhs`, which may declare a variable:
 ///   DLF_ASSIGN_OR_RETURN(cv::Mat image, ReadRgbImage(path));
-#define DLF_ASSIGN_OR_RETURN(lhs, expr) \
-  DLF_ASSIGN_OR_RETURN_IMPL_(DLF_STATUS_CONCAT_(dlf_result_, __LINE__), lhs, expr)
-#define DLF_ASSIGN_OR_RETURN_IMPL_(tmp, lhs, expr) \
-  auto tmp = (expr);                               \
-  if (!tmp.ok()) return tmp.status();              \
+/// The expression may contain commas (GetMatrix<3, 4>(f, "P2")); `lhs` may not.
+#define DLF_ASSIGN_OR_RETURN(lhs, ...) \
+  DLF_ASSIGN_OR_RETURN_IMPL_(DLF_STATUS_CONCAT_(dlf_result_, __LINE__), lhs, __VA_ARGS__)
+#define DLF_ASSIGN_OR_RETURN_IMPL_(tmp, lhs, ...) \
+  auto tmp = (__VA_ARGS__);                       \
+  if (!tmp.ok()) return tmp.status();             \
   lhs = std::move(*tmp)
 #define DLF_STATUS_CONCAT_(a, b) DLF_STATUS_CONCAT_INNER_(a, b)
 #define DLF_STATUS_CONCAT_INNER_(a, b) a##b
