@@ -67,10 +67,9 @@ using dlf::Now;
 using dlf::SizeText;
 
 dlf::Result<cv::Mat> ReadRaster(const std::string& path, const cv::Size& size) {
-  auto r = dlf::ReadKittiDisparity(path);
-  if (!r.ok()) return r.status();
-  if (r->size() != size)
-    return dlf::Status::Error(path + ": size " + SizeText(*r) + " differs from the image size " +
+  DLF_ASSIGN_OR_RETURN(cv::Mat r, dlf::ReadKittiDisparity(path));
+  if (r.size() != size)
+    return dlf::Status::Error(path + ": size " + SizeText(r) + " differs from the image size " +
                               std::to_string(size.width) + "x" + std::to_string(size.height));
   return r;
 }

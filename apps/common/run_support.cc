@@ -111,11 +111,10 @@ Status RunSourceFrame(pipeline::Pipeline& pipe, const FrameSource& source, const
 Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
                             const std::string& out, pipeline::MethodEvaluator* evaluator,
                             bool* has_gt) {
-  auto frame = source.Load(id, /*load_ground_truth=*/true);
-  if (!frame.ok()) return frame.status();
-  *has_gt = frame->gt.has_value();
+  DLF_ASSIGN_OR_RETURN(const Frame frame, source.Load(id, /*load_ground_truth=*/true));
+  *has_gt = frame.gt.has_value();
   if (!*has_gt) return Status::Ok();
-  auto input = pipeline::MakeFrameInput(*frame);
+  auto input = pipeline::MakeFrameInput(frame);
   if (!input.ok()) return input.status().WithContext("frame " + id);
   const std::string summary_path = pipeline::SummaryPath(out, id);
   std::vector<unsigned char> bytes;
@@ -123,8 +122,8 @@ Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
   const std::string text(bytes.begin(), bytes.end());
   for (pipeline::Method m : evaluator->methods()) {
     const std::string dir = out + "/" + pipeline::MethodName(m);
-    DLF_ASSIGN_OR_RETURN(auto est, ReadKittiSceneFlow(dir, id, frame->image0.size()));
-    DLF_RETURN_IF_ERROR(evaluator->Add(m, id, est, *frame->gt, input->lidar0, input->camera));
+    DLF_ASSIGN_OR_RETURN(auto est, ReadKittiSceneFlow(dir, id, frame.image0.size()));
+    DLF_RETURN_IF_ERROR(evaluator->Add(m, id, est, *frame.gt, input->lidar0, input->camera));
     auto seconds = pipeline::SummaryMethodSeconds(text, m);
     if (!seconds.ok()) return seconds.status().WithContext(summary_path);
     if (std::isfinite(*seconds)) evaluator->AddTime(m, *seconds);

@@ -340,9 +340,8 @@ DeepLiDARFlow::~DeepLiDARFlow() = default;
 Result<std::unique_ptr<DeepLiDARFlow>> DeepLiDARFlow::Load(const std::string& path,
                                                            const NetworkOptions& options) {
   DLF_RETURN_IF_ERROR(options.Validate());
-  Result<Weights> w = LoadWeights(path, options.allow_extra_tensors);
-  if (!w.ok()) return w.status();
-  return Create(std::move(w).value(), options);
+  DLF_ASSIGN_OR_RETURN(Weights w, LoadWeights(path, options.allow_extra_tensors));
+  return Create(std::move(w), options);
 }
 
 Result<std::unique_ptr<DeepLiDARFlow>> DeepLiDARFlow::Create(Weights weights,

@@ -397,28 +397,27 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
     if (!frame.calib_cam_to_cam_path.empty())
       return Status::Error(frame.rig_path +
                            ": a frame takes a rig file or KITTI calibration files, not both");
-    auto rig = calib::ReadRigFile(frame.rig_path);
-    if (!rig.ok()) return rig.status();
+    DLF_ASSIGN_OR_RETURN(const calib::Rig rig, calib::ReadRigFile(frame.rig_path));
     const std::string image_name =
         frame.image0_path.empty() ? "frame " + frame.id + "'s images" : frame.image0_path;
-    if (frame.image0.cols != rig->width || frame.image0.rows != rig->height)
+    if (frame.image0.cols != rig.width || frame.image0.rows != rig.height)
       return Status::Error(image_name + ": size " + SizeText(frame.image0) +
                            " differs from the rig file " + frame.rig_path +
-                           " (camera.width x camera.height = " + std::to_string(rig->width) + "x" +
-                           std::to_string(rig->height) + ")");
-    if (rig->HasDistortion()) {
+                           " (camera.width x camera.height = " + std::to_string(rig.width) + "x" +
+                           std::to_string(rig.height) + ")");
+    if (rig.HasDistortion()) {
       // Undistort both images onto the pinhole camera of the same K (bilinear), so that the
       // estimates and the projected LiDAR share one distortion-free grid.
-      cv::Mat k = (cv::Mat_<double>(3, 3) << rig->camera.fx, 0, rig->camera.cx, 0, rig->camera.fy,
-                   rig->camera.cy, 0, 0, 1);
+      cv::Mat k = (cv::Mat_<double>(3, 3) << rig.camera.fx, 0, rig.camera.cx, 0, rig.camera.fy,
+                   rig.camera.cy, 0, 0, 1);
       cv::Mat map_x, map_y;
-      cv::initUndistortRectifyMap(k, cv::Mat(rig->distortion), cv::Mat(), k, frame.image0.size(),
+      cv::initUndistortRectifyMap(k, cv::Mat(rig.distortion), cv::Mat(), k, frame.image0.size(),
                                   CV_32FC1, map_x, map_y);
       cv::remap(frame.image0, in.image0, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
       cv::remap(frame.image1, in.image1, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
     }
-    in.camera = rig->camera;
-    camera_from_lidar = rig->camera_from_lidar;
+    in.camera = rig.camera;
+    camera_from_lidar = rig.camera_from_lidar;
     calib_name = frame.rig_path;
   } else if (!frame.calib_cam_to_cam_path.empty()) {
     if (frame.calib_velo_to_cam_path.empty())

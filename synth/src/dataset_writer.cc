@@ -161,12 +161,11 @@ Result<DatasetWriteSummary> WriteSyntheticDataset(
   for (int64_t i = 0; i < count; ++i) {
     const int64_t index = first_index + i;
     const auto t0 = Clock::now();
-    auto frame = GenerateFrame(SplitSeed(split, index), options);
-    if (!frame.ok()) return frame.status();
+    DLF_ASSIGN_OR_RETURN(const SyntheticFrame frame, GenerateFrame(SplitSeed(split, index), options));
     const auto t1 = Clock::now();
     char id[16];
     std::snprintf(id, sizeof(id), "%06lld", static_cast<long long>(index));
-    DLF_RETURN_IF_ERROR(WriteSyntheticFrame(root, id, *frame));
+    DLF_RETURN_IF_ERROR(WriteSyntheticFrame(root, id, frame));
     const auto t2 = Clock::now();
     summary.generate_seconds += std::chrono::duration<double>(t1 - t0).count();
     summary.write_seconds += std::chrono::duration<double>(t2 - t1).count();

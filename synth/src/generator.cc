@@ -356,16 +356,14 @@ Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& opti
   });
 
   const bool raycast = options.lidar.pattern == LidarOptions::Pattern::kRaycast;
-  auto l0 = raycast
-                ? RaycastLidar(s, 0, options.lidar, internal::Mix64(seed) ^ 0x11ULL)
-                : SimulateLidar(out.gt.d0, s.cam, options.lidar, internal::Mix64(seed) ^ 0x11ULL);
-  if (!l0.ok()) return l0.status();
-  auto l1 = raycast ? RaycastLidar(s, 1, options.lidar, internal::Mix64(seed) ^ 0x22ULL)
-                    : SimulateLidar(out.disparity1, s.cam, options.lidar,
-                                    internal::Mix64(seed) ^ 0x22ULL);
-  if (!l1.ok()) return l1.status();
-  out.lidar0 = std::move(l0).value();
-  out.lidar1 = std::move(l1).value();
+  DLF_ASSIGN_OR_RETURN(
+      out.lidar0,
+      raycast ? RaycastLidar(s, 0, options.lidar, internal::Mix64(seed) ^ 0x11ULL)
+              : SimulateLidar(out.gt.d0, s.cam, options.lidar, internal::Mix64(seed) ^ 0x11ULL));
+  DLF_ASSIGN_OR_RETURN(
+      out.lidar1, raycast ? RaycastLidar(s, 1, options.lidar, internal::Mix64(seed) ^ 0x22ULL)
+                          : SimulateLidar(out.disparity1, s.cam, options.lidar,
+                                          internal::Mix64(seed) ^ 0x22ULL));
   return out;
 }
 

@@ -218,8 +218,9 @@ TEST(GeneratorTest, TexturesAreNotFlat) {
         if (cv::countNonZero(mask) < 300 || ob.texture == "flat") continue;
         cv::meanStdDev(grey, mean, sd, mask);
         // Hard: every object; driving: most (a far car's fine noise fades below the pixel size).
-        if (profile == SceneProfile::kHard)
+        if (profile == SceneProfile::kHard) {
           EXPECT_GT(sd[0], 2.0) << "object " << ob.id << " texture " << ob.texture;
+        }
         ++candidates;
         textured_objects += sd[0] > 2.0;
       }
@@ -431,7 +432,9 @@ TEST(GeneratorTest, DrivingScenesHaveTrafficOnTheRoadAndStaticScenery) {
         ++moving;
         EXPECT_LE(step, 1.3);  // <= car_speed_max plus the yaw's lever arm
       }
-      if (ob.category == "pedestrian") EXPECT_LE(step, 0.25);
+      if (ob.category == "pedestrian") {
+        EXPECT_LE(step, 0.25);
+      }
     }
   }
   EXPECT_GT(moving, 0);
@@ -448,7 +451,9 @@ GroundTruthStatistics ProfileStatistics(SceneProfile profile, int frames) {
   for (int i = 0; i < frames; ++i) {
     auto f = GenerateFrame(SplitSeed(Split::kTest, i), o);
     EXPECT_TRUE(f.ok()) << f.message();
-    if (f.ok()) EXPECT_TRUE(acc.Add(f->gt.u, f->gt.v, f->gt.d0, f->gt.d1).ok());
+    if (f.ok()) {
+      EXPECT_TRUE(acc.Add(f->gt.u, f->gt.v, f->gt.d0, f->gt.d1).ok());
+    }
   }
   return acc.Summary();
 }
