@@ -99,6 +99,9 @@ def build_parser():
     p.add_argument("--flow_head_init", default="spec", choices=["spec", "identity"],
                    help="from scratch: the spec's random flow outputs, or zero flow at every"
                         " level with bilinear flow upsampling (every warp starts at identity)")
+    p.add_argument("--freeze_up_flow", action="store_true",
+                   help="keep every deconv_up_flow as it starts (with --flow_head_init identity:"
+                        " bilinear upsampling, so each warp follows the coarser flow exactly)")
     p.add_argument("--affine_pairs", type=float, default=0.0,
                    help="share of training samples whose frame t+1 is a random affine warp of"
                         " frame t (dlf_torch/pairs.py): flow that context cannot predict")
@@ -125,7 +128,7 @@ CONFIG_KEYS = ("widths", "crop", "batch", "loss", "lr", "weight_decay", "seed", 
                "lidar_dropout", "lidar_dropout_steps", "val_no_lidar", "match_cosine",
                "match_norm_weight", "init_scheme", "affine_pairs", "affine_shift_px",
                "pretrain_matching_steps", "pretrain_lr", "match_unwarped_weight",
-               "flow_head_init")
+               "flow_head_init", "freeze_up_flow")
 
 
 def main(argv=None):

@@ -105,6 +105,7 @@ class Config:
         self.val_no_lidar = False
         self.init_scheme = "spec"
         self.flow_head_init = "spec"
+        self.freeze_up_flow = False
         self.affine_pairs = 0.0
         self.affine_shift_px = 12.0
         self.pretrain_matching_steps = 0
@@ -247,6 +248,13 @@ def make_optimizer(model, cfg):
         lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
 
 
+def up_flow_parameters(model):
+    """Kernel and bias of every level's deconv_up_flow (the 2x upsampling of the flow that
+    drives the next level's warp)."""
+    return [p for est in model.estimators if "deconv_up_flow" in est
+            for p in est["deconv_up_flow"].parameters()]
+
+
 def cost_volume_kernels(model):
     """The cost-volume input slices of every estimator's conv1 kernel: a list of (weight
     parameter [Cout, Cin, 3, 3], slice of its first 81 input channels, section 3.6)."""
@@ -309,6 +317,10 @@ def train_step(model, opt, batch, cfg, device):
         loss = loss + cfg.match_norm_weight * losses.feature_norm_loss(out.matching)
     opt.zero_grad(set_to_none=True)
     loss.backward()
+    if cfg.freeze_up_flow:
+        # No gradient, so Adam (weight decay included) leaves them as they are.
+        for p in up_flow_parameters(model):
+            p.grad = None
     gain = cfg.cv_step_gain
     before = []
     if gain != 1.0:

@@ -193,6 +193,35 @@ class TrainerTest(unittest.TestCase):
         with self.assertRaises(ValueError):
             self.cfg(cv_step_gain=float("nan"))
 
+    def test_freeze_up_flow_keeps_the_flow_upsampling_and_trains_the_rest(self):
+        cfg = self.cfg(freeze_up_flow=True, flow_head_init="identity")
+        model = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(5)).init_flow_heads_identity_()
+        frozen = {id(p) for p in trainer.up_flow_parameters(model)}
+        self.assertEqual(len(frozen), 2 * 4)  # kernel and bias of levels 6, 5, 4, 3
+        before = {n: p.detach().clone() for n, p in model.named_parameters()}
+        opt = trainer.make_optimizer(model, cfg)
+        batch = trainer.make_batch(self.ds, cfg, 0)
+        for _ in range(2):  # the second step has Adam moments and weight decay in play
+            trainer.train_step(model, opt, batch, cfg, torch.device("cpu"))
+        moved = 0
+        for n, p in model.named_parameters():
+            if id(p) in frozen:
+                torch.testing.assert_close(p.detach(), before[n], rtol=0, atol=0)
+            else:
+                moved += int(not torch.equal(p.detach(), before[n]))
+        self.assertGreater(moved, 10)
+        # Without the option the same steps move the upsampling too.
+        model2 = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(5)).init_flow_heads_identity_()
+        cfg2 = self.cfg(flow_head_init="identity")
+        opt2 = trainer.make_optimizer(model2, cfg2)
+        for _ in range(2):
+            trainer.train_step(model2, opt2, batch, cfg2, torch.device("cpu"))
+        self.assertTrue(any(not torch.equal(p.detach(), q) for p, q in zip(
+            trainer.up_flow_parameters(model2), [before[n] for n, p in model2.named_parameters()
+                                                  if "deconv_up_flow" in n])))
+
     def test_matching_weight_adds_the_matching_loss_to_the_step(self):
         # train_step returns the loss it stepped on: with match_weight w it must be the paper's
         # loss + w * matching_loss of the same forward pass, computed here independently.
