@@ -198,9 +198,8 @@ Result<std::unique_ptr<FrameSource>> OpenFrameSource(const FrameSourceSpec& spec
     return std::unique_ptr<FrameSource>(new Dataset(std::move(d)));
   }
   if (!spec.kitti_raw.empty()) {
-    auto s = ImageScanSequence::OpenKittiRaw(spec.kitti_raw);
-    if (!s.ok()) return s.status();
-    return std::unique_ptr<FrameSource>(new ImageScanSequence(std::move(*s)));
+    DLF_ASSIGN_OR_RETURN(ImageScanSequence s, ImageScanSequence::OpenKittiRaw(spec.kitti_raw));
+    return std::unique_ptr<FrameSource>(new ImageScanSequence(std::move(s)));
   }
   if (spec.rig.empty() || spec.images.empty() || spec.scans.empty())
     return Status::Error("a rig folder needs --rig FILE, --images DIR and --scans DIR together");

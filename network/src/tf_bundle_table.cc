@@ -232,15 +232,13 @@ Result<std::vector<std::pair<std::string, std::string>>> ParseTable(
   }
   size_t pos = 0;
   DLF_ASSIGN_OR_RETURN(auto meta, DecodeHandle(footer, 40, &pos, file, "metaindex"));
-  auto index = DecodeHandle(footer, 40, &pos, file, "index");
-  if (!index.ok()) return index.status();
+  DLF_ASSIGN_OR_RETURN(auto index, DecodeHandle(footer, 40, &pos, file, "index"));
   const size_t limit = n - kFooterSize;
 
   // The metaindex block is not used by bundles, but its CRC is still checked.
-  auto meta_contents = ReadBlock(bytes, meta, limit, file, "metaindex", stats);
-  if (!meta_contents.ok()) return meta_contents.status();
+  DLF_RETURN_IF_ERROR(ReadBlock(bytes, meta, limit, file, "metaindex", stats).status());
 
-  DLF_ASSIGN_OR_RETURN(auto index_contents, ReadBlock(bytes, *index, limit, file, "index", stats));
+  DLF_ASSIGN_OR_RETURN(auto index_contents, ReadBlock(bytes, index, limit, file, "index", stats));
   std::vector<std::pair<std::string, std::string>> index_entries;
   DLF_RETURN_IF_ERROR(ParseBlock(index_contents, file, "index", &index_entries));
 

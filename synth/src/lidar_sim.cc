@@ -50,9 +50,8 @@ Result<SparseDepth> SimulateLidar(const cv::Mat& disparity, const calib::CameraI
         "disparity map");
   SparseDepth depth;
   if (options.pattern == LidarOptions::Pattern::kUniform) {
-    auto s = SampleUniform(disparity, static_cast<size_t>(options.num_points), seed);
-    if (!s.ok()) return s.status();
-    depth = std::move(s).value();
+    DLF_ASSIGN_OR_RETURN(depth,
+                         SampleUniform(disparity, static_cast<size_t>(options.num_points), seed));
   } else {
     ScanLineOptions so;
     so.rings = options.scan_lines;
