@@ -7,7 +7,7 @@ write the model card with the metrics measured on the exported (fp16-rounded) we
       --out models/deeplidarflow-default.safetensors --card models/MODEL_CARD.md
 
 Metrics: per-frame averages (reference-network.md section 7) on the first --eval_count frames
-of the synthetic validation split and (when --test_root exists) the test split, at 1000 and 5000
+of the synthetic validation split and (when --test_root holds frames) the test split, at 1000 and 5000
 uniformly sampled LiDAR points per frame (fixed seed, no noise), full resolution through the
 resize64 rule; on the test split also baseline (a): zero flow with d0 = d1 = the
 nearest-neighbour-filled LiDAR at t.
@@ -309,12 +309,16 @@ def main(argv=None):
     t0 = time.time()
     rows, base_rows, counts = [], [], {}
     pts = (1000, 5000)
-    if os.path.isdir(args.val_root):
+    # A split folder without frames (prepare_data.sh --test 0 creates an empty one) is skipped.
+    def has_frames(root):
+        return os.path.isdir(os.path.join(root, "image_2"))
+
+    if has_frames(args.val_root):
         n, res, _ = evaluate(net, data.KittiLayoutDataset(args.val_root), args.eval_count, pts,
                              cfg.get("val_seed", 7))
         counts["validation"] = n
         rows += [(f"validation ({n} frames)", k, res[k]) for k in pts]
-    if os.path.isdir(args.test_root):
+    if has_frames(args.test_root):
         n, res, bres = evaluate(net, data.KittiLayoutDataset(args.test_root), args.eval_count,
                                 pts, 11, baseline=True)
         counts["test"] = n
