@@ -1,13 +1,14 @@
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/kitti_scene_flow.h>
+#include <dlf/core/util.h>
 
 namespace dlf {
 namespace {
 
 std::string SizeMismatch(const std::string& path, const cv::Mat& m, cv::Size want) {
-  return path + ": size " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
-         " differs from " + std::to_string(want.width) + "x" + std::to_string(want.height);
+  return path + ": size " + SizeText(m) + " differs from " + std::to_string(want.width) + "x" +
+         std::to_string(want.height);
 }
 
 }  // namespace
