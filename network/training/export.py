@@ -35,7 +35,8 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 CURVE_KEYS = ("step", "wall_time_s", "val_SF-EPE_1000", "val_SF-EPE_5000", "val_SF_5000",
-              "val_D1_5000")
+              "val_D1_5000", "val_Fl_5000", "val_flow-ratio_5000")
+# Curves stored by older exports hold only the first six keys; zip() leaves the rest missing.
 
 
 def training_stages(provenance):
@@ -49,6 +50,7 @@ def training_stages(provenance):
                        "hardware": p.get("hardware", []),
                        "generator_commit": p.get("generator_commit", "unknown"),
                        "train_frames": p.get("train_frames", "?"),
+                       "profile": p.get("profile"),
                        "curve": p.get("validation_curve"), "record": p})
         p = p.get("earlier_training")
     return stages[::-1]
@@ -103,6 +105,7 @@ def combined_curve(stages, history=None):
             s["record"]["validation_curve"] = curve
         for vals in curve or []:
             r = dict(zip(CURVE_KEYS, vals))
+            r.update({k: None for k in CURVE_KEYS if k not in r})
             estimated = r["wall_time_s"] is None
             wall = (r["step"] / s["iterations"] * s["wall_time_s"] if estimated and s["iterations"]
                     else (r["wall_time_s"] or 0.0))
@@ -150,13 +153,38 @@ def evaluate(net, dataset, count, points, seed, baseline=False):
     return count, res, bres
 
 
+UNITS = {"SF-EPE": "px", "Fl-EPE": "px", "flow-ratio": "(Fl-EPE / zero flow's)"}
+
+
 def table(title_rows):
-    lines = ["| set | LiDAR points | D1 % | D2 % | Fl % | SF % | SF-EPE px |",
-             "|---|---|---|---|---|---|---|"]
+    """Markdown table of metrics.NAMES per (label, LiDAR points, metrics) row."""
+    heads = [f"{k} {UNITS.get(k, '%')}" for k in metrics.NAMES]
+    lines = ["| set | LiDAR points | " + " | ".join(heads) + " |",
+             "|---|---|" + "---|" * len(heads)]
     for label, n, m in title_rows:
         lines.append(f"| {label} | {n} | " + " | ".join(
-            f"{m[k]:.2f}" if k != "SF-EPE" else f"{m[k]:.3f}" for k in metrics.NAMES) + " |")
+            f"{m[k]:.2f}" if UNITS.get(k, "%") == "%" else f"{m[k]:.3f}"
+            for k in metrics.NAMES) + " |")
     return "\n".join(lines)
+
+
+def non_default_options(cfg):
+    """train.py options of a checkpoint's config that differ from trainer.Config's defaults,
+    as a command-line fragment (the recipe the card names)."""
+    base = vars(trainer.Config())
+    out = []
+    for k in sorted(cfg):
+        v, d = cfg[k], base.get(k)
+        v, d = (list(x) if isinstance(x, tuple) else x for x in (v, d))
+        if v == d:
+            continue
+        if isinstance(v, bool):
+            out.append(f"--{k}" if v else f"--no{k}")
+        elif isinstance(v, (list, tuple)):
+            out.append(f"--{k} {'x'.join(str(x) for x in v)}")
+        else:
+            out.append(f"--{k} {v:g}" if isinstance(v, float) else f"--{k} {v}")
+    return " ".join(out)
 
 
 def read_log(path):
@@ -174,17 +202,19 @@ def _fmt(v, digits=2):
 
 def curve_table(points):
     lines = ["| stage | step | iterations (all stages) | training wall time h (all stages) |"
-             " SF-EPE px @1000 | SF-EPE px @5000 | SF % @5000 | D1 % @5000 |",
-             "|---|---|---|---|---|---|---|---|"]
+             " SF-EPE px @1000 | SF-EPE px @5000 | SF % @5000 | D1 % @5000 | Fl % @5000 |"
+             " flow-ratio @5000 |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in points:
         t = _fmt(r["t_h"]) + (" (est.)" if r["time_estimated"] else "")
         lines.append(f"| {r['stage']} | {int(r['step'])} | {r['iteration']} | {t} |"
                      f" {_fmt(r['val_SF-EPE_1000'])} | {_fmt(r['val_SF-EPE_5000'])} |"
-                     f" {_fmt(r['val_SF_5000'])} | {_fmt(r['val_D1_5000'])} |")
+                     f" {_fmt(r['val_SF_5000'])} | {_fmt(r['val_D1_5000'])} |"
+                     f" {_fmt(r.get('val_Fl_5000'))} | {_fmt(r.get('val_flow-ratio_5000'), 3)} |")
     return "\n".join(lines)
 
 
-def write_curve(points, path, stage_starts_h=()):
+def write_curve(points, path, stage_starts_h=(), val_frames=20):
     """Line chart of validation SF-EPE (1000 and 5000 points) over training wall time (PNG),
     with a vertical line where each later stage starts."""
     import cv2
@@ -211,7 +241,7 @@ def write_curve(points, path, stage_starts_h=()):
     cv2.rectangle(img, (left, top), (right, bottom), (0, 0, 0), 1)
     cv2.putText(img, "training wall time, hours (all stages)", (left + 140, bottom + 42), font, 0.45,
                 (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.putText(img, "validation SF-EPE px (20 frames)", (left, 20), font, 0.45, (0, 0, 0), 1,
+    cv2.putText(img, f"validation SF-EPE px ({val_frames} frames)", (left, 20), font, 0.45, (0, 0, 0), 1,
                 cv2.LINE_AA)
     for i, (name, key, colour) in enumerate(series):
         pts = np.array([[px(r["t_h"]), py(r[key])] for r in points if r[key] is not None],
@@ -279,6 +309,7 @@ def main(argv=None):
         "train_frames": st.get("train_frames", "unknown"),
         "iterations": st["step"], "batch": cfg["batch"], "crop": cfg["crop"],
         "loss": cfg["loss"], "wall_time_s": round(st["elapsed_s"], 1),
+        "profile": gen.get("profile", "unknown"), "options": non_default_options(cfg),
         "hardware": st.get("hardware", []), "seed": cfg["seed"],
         "exported": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
@@ -330,7 +361,8 @@ def main(argv=None):
     curve_md = curve_table(points) if points else "(no validation curve recorded)"
     curve_note = ""
     if points and args.curve:
-        write_curve(points, args.curve, [t / 3600.0 for t in stage_starts_s(stages)[1:]])
+        write_curve(points, args.curve, [t / 3600.0 for t in stage_starts_s(stages)[1:]],
+                    cfg.get("val_count", 20))
         curve_note = f" (plot: `{args.curve}`, grey lines = stage starts)"
     missing = [str(k) for k, s in enumerate(stages, start=1) if not s["record"].get("validation_curve")]
     if missing:
@@ -340,12 +372,18 @@ def main(argv=None):
     widths = Widths.from_json(ck["widths"])
     preset = next((k for k, v in trainer.WIDTH_PRESETS.items() if v == widths), "custom")
     hours = st["elapsed_s"] / 3600.0
+    pretrain_text = ""
+    if cfg.get("pretrain_matching_steps"):
+        pretrain_text = (f"; the first {cfg['pretrain_matching_steps']} iterations are the"
+                         f" matching pre-training (network/training/README.md) at lr"
+                         f" {cfg.get('pretrain_lr', 1e-3):g}, the rest flow training")
     history = "\n".join(
         f"  {i + 1}. {x['iterations']} iterations, loss `{x.get('loss', '?')}`, batch"
         f" {x.get('batch', '?')}, crops {'x'.join(str(c) for c in x.get('crop', []))},"
         f" {x['wall_time_s']:.0f} s ({x['wall_time_s'] / 3600:.2f} h) wall;"
         f" {'; '.join(x.get('hardware', [])) or 'hardware unknown'}; data: {x['train_frames']}"
         f" train frames of dlf-synth {x['generator_commit']}"
+        + (f", profile {x['profile']}" if x.get("profile") else "")
         for i, x in enumerate(stages))
     card = f"""# Model card: {os.path.basename(args.out)}
 
@@ -363,6 +401,8 @@ constants, input rule resize64.
 - Last stage{' (from ' + init['path'] + ')' if init else ''}: iterations {st['step']} (batch {cfg['batch']}, random crops {cfg['crop'][0]}x{cfg['crop'][1]}),
   loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {lr_schedule}, coupled weight decay
   {cfg['weight_decay']} on kernels, seed {cfg['seed']}.
+- Recipe of the last stage (train.py options that differ from its defaults):
+  `{provenance['options'] or '(none)'}`{pretrain_text}
 - Wall time of the last stage: {st['elapsed_s']:.0f} s ({hours:.2f} h) over {st.get('runs', 1)} run(s).
 - Hardware: {'; '.join(st.get('hardware', [])) or 'unknown'}.
 - LiDAR during training: density log-uniform in [{cfg['density_min'] * 100:.1f} %,
@@ -371,7 +411,8 @@ constants, input rule resize64.
   {cfg['outlier_max']}; photometric augmentation mode `{cfg['aug']}`.
 
 ## Data
-- Generator: `dlf-synth` (synth/), commit {gen.get('generator_commit', 'unknown')}, default
+- Generator: `dlf-synth` (synth/), profile {gen.get('profile', 'unknown')}, commit
+  {gen.get('generator_commit', 'unknown')}{' (' + gen['generator_commit_source'] + ')' if gen.get('generator_commit_source') else ''}, default
   options (1242x375, KITTI intrinsics). Splits by seed: train 1000000 + i
   (i < {st.get('train_frames', 'unknown')} used so far), validation 2000000 + i, test
   3000000 + i.
@@ -386,7 +427,7 @@ pipeline (`dlf-eval-tables`), not in this script.
 {table(rows + base_rows)}
 
 ## Validation curve (all stages)
-Validation during training (trainer: first 20 validation frames, exactly N uniform points,
+Validation during training (trainer: first {cfg.get('val_count', 20)} validation frames of the last stage, exactly N uniform points,
 seed {cfg.get('val_seed', 7)}), up to each stage's exported step; wall time counted from the
 first stage's start{curve_note}. "(est.)": the row's wall time was not recorded and is the step
 times the stage's mean time per iteration.

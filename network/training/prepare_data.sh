@@ -60,7 +60,14 @@ for spec in "train:$N_TRAIN" "validation:$N_VAL" "test:$N_TEST"; do
 done
 # Provenance for the model card: generator commit (last change under synth/) and the splits.
 {
-  if [ -f "$SYNTH.provenance" ]; then cat "$SYNTH.provenance"; else echo "generator_commit=unknown"; fi
+  if [ -f "$SYNTH.provenance" ]; then
+    cat "$SYNTH.provenance"
+  else
+    # A binary this script did not build: name the source it most likely came from, and say so.
+    echo "generator_commit=$(git -C "$REPO" log -1 --format=%H -- synth apps/dlf-synth.cc 2>/dev/null || echo unknown)"
+    echo "generator_commit_source=checkout at $(git -C "$REPO" rev-parse --short HEAD 2>/dev/null || echo '?'); $SYNTH was not built by this script (unverified)"
+  fi
+  echo "profile=driving (the dlf-synth default)"
   echo "options=defaults (1242x375), --threads $THREADS"
   for split in train validation test; do
     n=$(ls "$OUT/$split/synth_meta" 2>/dev/null | wc -l)

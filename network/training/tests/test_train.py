@@ -430,6 +430,24 @@ class InitHistoryTest(unittest.TestCase):
             self.assertEqual([s["loss"] for s in stages], ["multiscale", "robust"])
             self.assertAlmostEqual(sum(s["wall_time_s"] for s in stages), 34.0)
 
+    def test_card_tables_and_recipe(self):
+        sys.path.insert(0, os.path.join(HERE, ".."))
+        import export
+        from dlf_torch import metrics
+        m = {k: float(i + 1) for i, k in enumerate(metrics.NAMES)}
+        head, rule, row = export.table([("test (2 frames)", 5000, m)]).splitlines()
+        # Every row has as many cells as the header (the card once had 7 values under 5 names).
+        self.assertEqual(head.count("|"), rule.count("|"))
+        self.assertEqual(head.count("|"), row.count("|"))
+        self.assertIn("| SF-EPE px |", head)
+        self.assertIn("| 5.000 |", row)  # SF-EPE to 1/1000 px, percentages to 1/100
+        self.assertIn("| 1.00 |", row)
+        cfg = vars(trainer.Config(crop=(192, 384), lr=2e-4, match_cosine=True,
+                                  flow_head_init="identity"))
+        self.assertEqual(export.non_default_options(cfg),
+                         "--crop 192x384 --flow_head_init identity --lr 0.0002 --match_cosine")
+        self.assertEqual(export.non_default_options(vars(trainer.Config())), "")
+
     def test_curve_over_all_stages_png_and_table(self):
         sys.path.insert(0, os.path.join(HERE, ".."))
         import cv2
@@ -460,7 +478,18 @@ class InitHistoryTest(unittest.TestCase):
             self.assertEqual(len(prov["earlier_training"]["validation_curve"]), 2)
             md = export.curve_table(points)
             self.assertIn("| 1 | 500 | 500 | 0.50 (est.) | - | 101.50 | - | - |", md)
-            self.assertIn("| 2 | 400 | 1400 | 1.33 | 90.00 | 87.50 | 97.90 | 40.00 |", md)
+            self.assertIn("| 2 | 400 | 1400 | 1.33 | 90.00 | 87.50 | 97.90 | 40.00 | - | - |", md)
+            # A curve stored by an older export (six values per row) still reads.
+            old = {"iterations": 10, "wall_time_s": 10.0,
+                   "validation_curve": [[10.0, 10.0, 5.0, 4.0, 90.0, 30.0]]}
+            (pt,) = export.combined_curve(export.training_stages(old))
+            self.assertIsNone(pt["val_flow-ratio_5000"])
+            new_row = export.compact_curve([{"step": 10.0, "wall_time_s": 10.0,
+                                             "val_SF-EPE_5000": 4.0, "val_Fl_5000": 70.0,
+                                             "val_flow-ratio_5000": 0.4321}])
+            (pt,) = export.combined_curve(export.training_stages(
+                {"iterations": 10, "wall_time_s": 10.0, "validation_curve": new_row}))
+            self.assertIn("| 70.00 | 0.432 |", export.curve_table([pt]))
             path = os.path.join(d, "c.png")
             export.write_curve(points, path, [1.0])
             img = cv2.imread(path)
