@@ -1,0 +1,81 @@
+#!/usr/bin/python3
+"""Optical flow of a weights file on the real KITTI flow pair in ../shared/data/kitti-flow
+(frame1.png, frame2.png, flow_gt.png; no LiDAR or disparity comes with it), against zero flow.
+
+  /usr/bin/python3 network/training/kitti_flow_probe.py --weights models/deeplidarflow-default.safetensors
+
+The network runs with empty LiDAR inputs (both disparity channels 0, as in the trainer's
+LiDAR dropout), so this measures the image branch's flow on real pixels only: a check that
+what was learnt on synthetic frames transfers, not a scene-flow result. Prints Fl (section 7:
+error > 3 px and > 5 % of |gt|) and the flow EPE over the ground truth's valid pixels.
+"""
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from dlf_torch import data, metrics, preprocess  # noqa: E402
+from dlf_torch.model import DeepLiDARFlow  # noqa: E402
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def read_kitti_flow(path):
+    """KITTI flow PNG (16-bit, R = u, G = v as (x - 32768) / 64, B > 0 valid; OpenCV reads it
+    as B, G, R) -> (flow float32 [H, W, 2], valid bool [H, W])."""
+    img = data.read_png(path, expect_depth=np.uint16, expect_channels=(3,))
+    flow = (img[..., [2, 1]].astype(np.float32) - 32768.0) / 64.0
+    return flow, img[..., 0] > 0
+
+
+def flow_scores(flow, gt, valid):
+    err = np.linalg.norm(flow - gt, axis=2)[valid]
+    mag = np.linalg.norm(gt, axis=2)[valid]
+    return {"Fl": 100.0 * float(metrics.outlier(err, mag).mean()), "EPE": float(err.mean())}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--weights", action="append", required=True,
+                   help="safetensors weights (repeat to compare several)")
+    p.add_argument("--pair", default=os.environ.get(
+        "DLF_SHARED_DATA", os.path.join(REPO, "..", "shared", "data")) + "/kitti-flow")
+    p.add_argument("--threads", type=int, default=None)
+    args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    try:
+        im0 = data.read_rgb(os.path.join(args.pair, "frame1.png"))
+        im1 = data.read_rgb(os.path.join(args.pair, "frame2.png"))
+        gt, valid = read_kitti_flow(os.path.join(args.pair, "flow_gt.png"))
+        if im0.shape[:2] != gt.shape[:2] or im1.shape != im0.shape:
+            raise data.DataError(f"{args.pair}: frames {im0.shape} / {im1.shape} and ground truth"
+                                 f" {gt.shape} differ in size")
+    except data.DataError as e:
+        print(f"kitti_flow_probe.py: {e}", file=sys.stderr)
+        return 2
+    no_lidar = np.zeros(im0.shape[:2], np.float32)
+    zero = flow_scores(np.zeros_like(gt), gt, valid)
+    print(f"{int(valid.sum())} valid pixels, |gt| mean {np.linalg.norm(gt, axis=2)[valid].mean():.2f} px")
+    print(f"| estimate | Fl % | EPE px |\n|---|---:|---:|\n| zero flow | {zero['Fl']:.2f} | {zero['EPE']:.3f} |")
+    for w in args.weights:
+        try:
+            net, _ = DeepLiDARFlow.from_safetensors(w)
+        except (ValueError, OSError) as e:
+            print(f"kitti_flow_probe.py: {e}", file=sys.stderr)
+            return 2
+        net.eval()
+        pred = preprocess.predict(net, im0, im1, no_lidar, no_lidar)
+        s = flow_scores(pred[..., :2], gt, valid)
+        print(f"| network, no LiDAR, {os.path.basename(w)} | {s['Fl']:.2f} | {s['EPE']:.3f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
