@@ -34,6 +34,7 @@
 DEFINE_string(out, "", "output folder");
 DEFINE_int32(frames, 4, "frames of the synthetic split");
 DEFINE_string(split, "test", "synthetic split: test, or validation to tune on");
+DEFINE_string(profile, "driving", "scene profile of the generated frames: driving, easy or hard");
 DEFINE_int32(width, 1242, "image width");
 DEFINE_int32(height, 375, "image height");
 DEFINE_string(model, "", "network weights (default: the default model)");
@@ -177,6 +178,8 @@ int main(int argc, char** argv) {
   if (!pattern.ok()) Fail(pattern.message());
   auto split = dlf::synth::ParseSplit(FLAGS_split);
   if (!split.ok()) Fail("--split: " + split.message());
+  auto profile = dlf::synth::ParseSceneProfile(FLAGS_profile);
+  if (!profile.ok()) Fail("--profile: " + profile.message());
   auto dm = dlf::densify::ParseDensifyMethod(FLAGS_densify);
   if (!dm.ok()) Fail("--densify: " + dm.message());
   po.conventional.densify.method = *dm;
@@ -197,6 +200,7 @@ int main(int argc, char** argv) {
   for (size_t k = 0; k < densities.size(); ++k) {
     for (int i = 0; i < FLAGS_frames; ++i) {
       dlf::synth::GeneratorOptions go;
+      go.scene = dlf::synth::ProfileScene(*profile);
       go.scene.width = FLAGS_width;
       go.scene.height = FLAGS_height;
       go.lidar.num_points = densities[k];
@@ -226,8 +230,9 @@ int main(int argc, char** argv) {
       std::find(densities.begin(), densities.end(), FLAGS_main_density) - densities.begin();
   std::string md;
   char head[256];
-  std::snprintf(head, sizeof head, "Synthetic %s split, frames %d-%d at %dx%d, model %s.\n\n",
-                dlf::synth::SplitName(*split), FLAGS_first_frame,
+  std::snprintf(head, sizeof head,
+                "Synthetic %s split (profile %s), frames %d-%d at %dx%d, model %s.\n\n",
+                dlf::synth::SplitName(*split), FLAGS_profile.c_str(), FLAGS_first_frame,
                 FLAGS_first_frame + FLAGS_frames - 1, FLAGS_width, FLAGS_height,
                 (*pipe)->model_path().empty() ? "(none)" : (*pipe)->model_path().c_str());
   md += head;
