@@ -246,9 +246,65 @@ def cost_volume_planes(f1, f2w, search_range=COST_VOLUME_RANGE):
     return planes
 
 
+class _Correlation(torch.autograd.Function):
+    """correlation() with a hand-written backward (same values as stacking cost_volume_planes,
+    summed in another order). Autograd through the 81 shifted slices allocates and zero-fills a
+    padded gradient per offset and then adds them up (a third of a training step's CPU time on
+    the light widths); this accumulates into one padded buffer in place instead.
+
+    out[:, k] = sum_c(f1 * f2p[.., r + dy : r + dy + h, r + dx : r + dx + w]) * s, s = 1 / (C n)
+    d f1      = sum_k g[:, k] * f2p[slice_k] * s
+    d f2p[slice_k] += g[:, k] * f1 * s            (f2p = f2w zero-padded by r; d f2w its centre)
+    """
+
+    @staticmethod
+    def forward(ctx, f1, f2w, r):
+        b, c, h, w = f1.shape
+        n = (2 * r + 1) ** 2
+        scale = 1.0 / (c * n)
+        padded = F.pad(f2w, (r, r, r, r))
+        out = f1.new_empty((b, n, h, w))
+        k = 0
+        for dy in range(2 * r + 1):
+            for dx in range(2 * r + 1):
+                torch.sum(f1 * padded[:, :, dy:dy + h, dx:dx + w], dim=1, out=out[:, k])
+                k += 1
+        out.mul_(scale)
+        ctx.save_for_backward(f1, padded)
+        ctx.r = r
+        return out
+
+    @staticmethod
+    def backward(ctx, grad):
+        f1, padded = ctx.saved_tensors
+        r = ctx.r
+        b, c, h, w = f1.shape
+        scale = 1.0 / (c * (2 * r + 1) ** 2)
+        g = (grad * scale).unsqueeze(2)  # [B, n, 1, h, w]
+        need_f1, need_f2 = ctx.needs_input_grad[0], ctx.needs_input_grad[1]
+        d1 = torch.zeros_like(f1) if need_f1 else None
+        d2 = torch.zeros_like(padded) if need_f2 else None
+        k = 0
+        for dy in range(2 * r + 1):
+            for dx in range(2 * r + 1):
+                gk = g[:, k]
+                if need_f1:
+                    d1.addcmul_(gk, padded[:, :, dy:dy + h, dx:dx + w])
+                if need_f2:
+                    d2[:, :, dy:dy + h, dx:dx + w].addcmul_(gk, f1)
+                k += 1
+        if need_f2:
+            d2 = d2[:, :, r:r + h, r:r + w]
+        return d1, d2, None
+
+
 def correlation(f1, f2w, search_range=COST_VOLUME_RANGE):
-    """cost_volume_planes stacked into channels: [B, (2r+1)^2, h, w], before activation."""
-    return torch.stack(cost_volume_planes(f1, f2w, search_range), dim=1)
+    """cost_volume_planes stacked into channels: [B, (2r+1)^2, h, w], before activation
+    (computed by _Correlation: equal values up to float rounding, a faster backward)."""
+    if f1.shape != f2w.shape or f1.dim() != 4:
+        raise ValueError(f"correlation: f1 {tuple(f1.shape)} and f2w {tuple(f2w.shape)} must be"
+                         " equal [B, C, h, w]")
+    return _Correlation.apply(f1, f2w, search_range)
 
 
 def cost_volume(f1, f2w, search_range=COST_VOLUME_RANGE):

@@ -308,6 +308,40 @@ class CostVolumeTest(unittest.TestCase):
         self.assertAlmostEqual(cv[0, 80, 2, 3].item(), raw if raw > 0 else 0.1 * raw, places=7)
 
 
+class CorrelationGradientTest(unittest.TestCase):
+    """ops.correlation's hand-written backward against autograd through cost_volume_planes
+    (the definition) and against finite differences."""
+
+    def test_gradcheck_float64(self):
+        g = torch.Generator().manual_seed(11)
+        f1 = torch.randn(2, 3, 5, 7, dtype=torch.float64, generator=g, requires_grad=True)
+        f2 = torch.randn(2, 3, 5, 7, dtype=torch.float64, generator=g, requires_grad=True)
+        self.assertTrue(torch.autograd.gradcheck(lambda a, b: ops.correlation(a, b, 2), (f1, f2)))
+
+    def test_equals_autograd_through_the_planes(self):
+        g = torch.Generator().manual_seed(12)
+        a = torch.randn(2, 8, 9, 13, generator=g, requires_grad=True)
+        b = torch.randn(2, 8, 9, 13, generator=g, requires_grad=True)
+        w = torch.randn(2, 81, 9, 13, generator=g)
+        ref = torch.stack(ops.cost_volume_planes(a, b), dim=1)
+        (ref * w).sum().backward()
+        ga, gb = a.grad.clone(), b.grad.clone()
+        a.grad = b.grad = None
+        out = ops.correlation(a, b)
+        np.testing.assert_allclose(out.detach().numpy(), ref.detach().numpy(), rtol=0, atol=1e-7)
+        (out * w).sum().backward()
+        np.testing.assert_allclose(a.grad.numpy(), ga.numpy(), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(b.grad.numpy(), gb.numpy(), rtol=0, atol=1e-6)
+        # Only one input needing a gradient (the matching loss's detached frame).
+        c = b.detach().clone().requires_grad_(True)
+        (ops.correlation(a.detach(), c) * w).sum().backward()
+        np.testing.assert_allclose(c.grad.numpy(), gb.numpy(), rtol=0, atol=1e-6)
+
+    def test_shape_mismatch_is_an_error(self):
+        with self.assertRaisesRegex(ValueError, "must be equal"):
+            ops.correlation(torch.zeros(1, 2, 3, 4), torch.zeros(1, 2, 3, 5))
+
+
 class InitTest(unittest.TestCase):
     def test_truncated_normal_bounds(self):
         t = torch.empty(20000)
