@@ -8,5 +8,10 @@ target_link_libraries(dlf_pipeline PRIVATE ${CMAKE_DL_LIBS})
 file(GLOB dlf_model_files CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/models/*.safetensors)
 if(dlf_model_files)
   install(FILES ${dlf_model_files} DESTINATION share/deeplidarflow/models)
-  file(COPY ${dlf_model_files} DESTINATION ${CMAKE_BINARY_DIR}/share/deeplidarflow/models)
+  # configure_file (not file(COPY)): each model becomes a dependency of the configure step, so
+  # a changed model file (a new default model pulled) re-runs CMake and refreshes the copy.
+  foreach(f IN LISTS dlf_model_files)
+    get_filename_component(name ${f} NAME)
+    configure_file(${f} ${CMAKE_BINARY_DIR}/share/deeplidarflow/models/${name} COPYONLY)
+  endforeach()
 endif()
