@@ -284,7 +284,7 @@ def main(argv=None):
     p.add_argument("--log_csv", default=None,
                    help="the last stage's log.csv (default: beside the checkpoint)")
     p.add_argument("--history_csv",
-                   default=os.path.join(REPO, "benchmarks", "results", "training-history.csv"),
+                   default="",
                    help="validation curves of earlier stages whose weights do not carry one"
                         " ('' = none; see read_history_csv)")
     p.add_argument("--curve", default="benchmarks/results/training-curve.png",
