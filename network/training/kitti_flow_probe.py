@@ -26,11 +26,9 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def read_kitti_flow(path):
-    """KITTI flow PNG (16-bit, R = u, G = v as (x - 32768) / 64, B > 0 valid; OpenCV reads it
-    as B, G, R) -> (flow float32 [H, W, 2], valid bool [H, W])."""
-    img = data.read_png(path, expect_depth=np.uint16, expect_channels=(3,))
-    flow = (img[..., [2, 1]].astype(np.float32) - 32768.0) / 64.0
-    return flow, img[..., 0] > 0
+    """KITTI flow PNG -> (flow float32 [H, W, 2], valid bool [H, W]) (data.read_kitti_flow)."""
+    u, v, valid = data.read_kitti_flow(path)
+    return np.stack([u, v], axis=2), valid
 
 
 def flow_scores(flow, gt, valid):
