@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from dlf_torch import data, metrics, preprocess, trainer  # noqa: E402
-from dlf_torch.model import DeepLiDARFlow  # noqa: E402
+from diagnose import load_model  # noqa: E402
 
 
 def tile_origins(size, tile):
@@ -63,16 +63,11 @@ def flow_scores(pred, gt, valid):
     return float(err.mean()), 100.0 * float(metrics.outlier(err, mag).mean())
 
 
-def load(path):
-    if path.endswith(".pt"):
-        return trainer.model_from_checkpoint(trainer.load_checkpoint(path)).float().eval()
-    return DeepLiDARFlow.from_safetensors(path)[0].float().eval()
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--weights", required=True, help="safetensors weights or a checkpoint (.pt)")
+    p.add_argument("--weights", required=True,
+                   help="safetensors weights, a checkpoint (.pt) or init:PRESET")
     p.add_argument("--data", default="/work/cache/dlf-synth/test", help="KITTI-layout folder")
     p.add_argument("--frames", type=int, default=20)
     p.add_argument("--tile", default="192x384", help="tile size HxW (multiples of 64)")
@@ -84,7 +79,7 @@ def main(argv=None):
     try:
         tile = trainer.parse_crop(args.tile)
         dataset = data.KittiLayoutDataset(args.data)
-        net = load(args.weights)
+        net = load_model(args.weights)
     except (ValueError, OSError, RuntimeError) as e:
         print(f"tile_probe.py: {e}", file=sys.stderr)
         return 2
