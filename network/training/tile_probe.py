@@ -9,7 +9,8 @@ is much worse on the whole frame.
   /usr/bin/python3 network/training/tile_probe.py --weights models/deeplidarflow-default.safetensors \\
       --data /work/cache/dlf-synth/test --frames 20 --tile 192x384
 
-LiDAR input: the validation draw (metrics.validation_lidar, seed 7, --points per frame).
+LiDAR input: the trainer's validation draw (metrics.validation_lidar with train.py's
+validation seed, --points per frame).
 Prints per frame and in the mean: flow EPE and Fl (error > 3 px and > 5 % of |gt|) over the
 frame's valid pixels, whole frame vs tiled. The tiled run is a diagnostic, not an inference
 mode of the project.
@@ -25,6 +26,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from dlf_torch import data, metrics, preprocess, trainer  # noqa: E402
+import kitti_flow_probe  # noqa: E402
 from diagnose import load_model  # noqa: E402
 
 
@@ -58,9 +60,9 @@ def tiled(predict_fn, arrays, tile):
 
 
 def flow_scores(pred, gt, valid):
-    err = np.linalg.norm(pred[..., :2] - gt[..., :2], axis=2)[valid]
-    mag = np.linalg.norm(gt[..., :2], axis=2)[valid]
-    return float(err.mean()), 100.0 * float(metrics.outlier(err, mag).mean())
+    """(flow EPE px, Fl %) of pred's u, v against gt's over valid (kitti_flow_probe's scores)."""
+    s = kitti_flow_probe.flow_scores(pred[..., :2], gt[..., :2], valid)
+    return s["EPE"], s["Fl"]
 
 
 def main(argv=None):
@@ -93,7 +95,7 @@ def main(argv=None):
     for i in range(min(args.frames, len(dataset))):
         try:
             s = dataset[i]
-            l0, l1 = metrics.validation_lidar(s, args.points, 7, i)
+            l0, l1 = metrics.validation_lidar(s, args.points, trainer.Config().val_seed, i)
             arrays = (s["image0"], s["image1"], l0, l1)
             whole = flow_scores(run(*arrays), s["gt"], s["valid"])
             tiles = flow_scores(tiled(run, arrays, tile), s["gt"], s["valid"])
