@@ -168,13 +168,13 @@ def table(title_rows):
     return "\n".join(lines)
 
 
-def non_default_options(cfg):
-    """train.py options of a checkpoint's config that differ from trainer.Config's defaults,
-    as a command-line fragment (the recipe the card names)."""
-    base = vars(trainer.Config())
+def non_default_options(cfg, defaults=True):
+    """train.py options of a checkpoint's config that differ from trainer.Config's defaults
+    (defaults=False: all of cfg), as a command-line fragment (the recipe the card names)."""
+    base = vars(trainer.Config()) if defaults else {}
     out = []
     for k in sorted(cfg):
-        v, d = cfg[k], base.get(k)
+        v, d = cfg[k], base.get(k, object())
         v, d = (list(x) if isinstance(x, tuple) else x for x in (v, d))
         if v == d:
             continue
@@ -185,6 +185,73 @@ def non_default_options(cfg):
         else:
             out.append(f"--{k} {v:g}" if isinstance(v, float) else f"--{k} {v}")
     return " ".join(out)
+
+
+def option_history(state, backfill_path=""):
+    """[[first step, {changed options}], ...] of a checkpoint's state (trainer
+    config_history) and the source of each part. Checkpoints written before the history was
+    kept record it from state["config_history_from"] on; backfill_path (JSON, the same list
+    form, e.g. read from the run's earlier checkpoints) supplies the steps before that.
+    Raises ValueError on a malformed file."""
+    recorded = state.get("config_history", [])
+    # The first step the checkpoint recorded options for (none recorded: past its last step).
+    if "config_history" in state:
+        since = state.get("config_history_from", 0)
+    else:
+        since = state["step"] + 1
+    where = f"before step {since}" if since <= state["step"] else "of every step"
+    notes = []
+    early = []
+    if backfill_path:
+        with open(backfill_path) as f:
+            early = json.load(f)
+        if not isinstance(early, list) or not all(
+                isinstance(e, list) and len(e) == 2 and isinstance(e[0], int)
+                and isinstance(e[1], dict) for e in early):
+            raise ValueError(f"{backfill_path}: expected a JSON list of [step, {{options}}]")
+        early = [e for e in early if e[0] < since]
+        if early:
+            notes.append(f"options {where} from {os.path.basename(backfill_path)} (the"
+                         " checkpoint predates the trainer's option history)")
+    elif since > 0:
+        notes.append(f"options {where} not recorded (the checkpoint predates the"
+                     " trainer's option history)")
+    # Each entry as the changes against the options in force before it.
+    out, in_force = [], {}
+    for step, opts in early + recorded:
+        changed = {k: v for k, v in opts.items() if k not in in_force or in_force[k] != v}
+        in_force.update(opts)
+        if changed:
+            out.append([step, changed])
+    return out, notes
+
+
+def option_history_text(history):
+    """Card text of an option_history list: the first entry's non-default options, then the
+    changes by step (the learning rate left out: the card gives its schedule)."""
+    parts = []
+    for i, (step, changed) in enumerate(history):
+        changed = {k: v for k, v in changed.items() if k != "lr"}  # the card's lr schedule
+        if i > 0 and not changed:
+            continue
+        frag = non_default_options(changed, defaults=(i == 0))
+        parts.append(f"from step {step}: `{frag or '(defaults)'}`")
+    return "; ".join(parts)
+
+
+def shapes_text(options, batch, crop):
+    """"batch B, random crops HxW from step S, then ..." of an option_history list (the
+    batch and crop given: those of a record without one)."""
+    shapes, last = [], (batch, list(crop))
+    for step, changed in options:
+        last = (changed.get("batch", last[0]), list(changed.get("crop", last[1])))
+        if not shapes or shapes[-1][1:] != last:
+            shapes.append((step, *last))
+    if len(shapes) <= 1:
+        b, c = shapes[0][1:] if shapes else (batch, list(crop))
+        return f"batch {b}, random crops {c[0]}x{c[1]}"
+    return ", then ".join(f"batch {b}, random crops {c[0]}x{c[1]} from step {step}"
+                          for step, b, c in shapes)
 
 
 def read_log(path):
@@ -287,6 +354,9 @@ def main(argv=None):
                    default="",
                    help="validation curves of earlier stages whose weights do not carry one"
                         " ('' = none; see read_history_csv)")
+    p.add_argument("--config_history", default="",
+                   help="JSON [[step, {options}], ...]: the options of steps the checkpoint"
+                        " predates recording (see option_history)")
     p.add_argument("--curve", default="benchmarks/results/training-curve.png",
                    help="PNG of validation SF-EPE over training time ('' = none)")
     args = p.parse_args(argv)
@@ -298,6 +368,11 @@ def main(argv=None):
         print(f"export.py: {e}", file=sys.stderr)
         return 2
     st, cfg = ck["state"], ck["config"]
+    try:
+        options, option_notes = option_history(st, args.config_history)
+    except (ValueError, OSError) as e:
+        print(f"export.py: {e}", file=sys.stderr)
+        return 2
     gen = read_generator_info(args.generator_info)
     init = st.get("init")
     provenance = {
@@ -311,6 +386,7 @@ def main(argv=None):
         "loss": cfg["loss"], "wall_time_s": round(st["elapsed_s"], 1),
         "profile": gen.get("profile", "unknown"), "options": non_default_options(cfg),
         "hardware": st.get("hardware", []), "seed": cfg["seed"],
+        "option_history": options,
         "exported": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
     if init:
@@ -378,13 +454,23 @@ def main(argv=None):
                          f" matching pre-training (network/training/README.md) at lr"
                          f" {cfg.get('pretrain_lr', 1e-3):g}, the rest flow training")
     history = "\n".join(
-        f"  {i + 1}. {x['iterations']} iterations, loss `{x.get('loss', '?')}`, batch"
-        f" {x.get('batch', '?')}, crops {'x'.join(str(c) for c in x.get('crop', []))},"
+        f"  {i + 1}. {x['iterations']} iterations, loss `{x.get('loss', '?')}`, "
+        + shapes_text(x["record"].get("option_history", []), x.get("batch", "?"),
+                      x.get("crop") or ["?", "?"]) + ","
         f" {x['wall_time_s']:.0f} s ({x['wall_time_s'] / 3600:.2f} h) wall;"
         f" {'; '.join(x.get('hardware', [])) or 'hardware unknown'}; data: {x['train_frames']}"
         f" train frames of dlf-synth {x['generator_commit']}"
         + (f", profile {x['profile']}" if x.get("profile") else "")
         for i, x in enumerate(stages))
+    # Crops and batch by step (they change when a resumed run overrides them).
+    shape_text = shapes_text(options, cfg["batch"], cfg["crop"])
+    option_text = ""
+    if options:
+        option_text = ("\n- Options by step (train.py flags; later entries list what a resumed"
+                       " run changed): " + option_history_text(options)
+                       + "".join(f"; {n}" for n in option_notes) + ".")
+    elif option_notes:
+        option_text = "\n- " + "; ".join(option_notes) + "."
     card = f"""# Model card: {os.path.basename(args.out)}
 
 DeepLiDARFlow (reference-network.md) trained from scratch with `network/training/train.py` on
@@ -398,11 +484,11 @@ constants, input rule resize64.
 
 ## Training state
 - Widths: `{preset}` = `{widths.to_json()}` ({model_lib.count_parameters(net)} parameters).
-- Last stage{' (from ' + init['path'] + ')' if init else ''}: iterations {st['step']} (batch {cfg['batch']}, random crops {cfg['crop'][0]}x{cfg['crop'][1]}),
+- Last stage{' (from ' + init['path'] + ')' if init else ''}: iterations {st['step']} ({shape_text}),
   loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {lr_schedule}, coupled weight decay
   {cfg['weight_decay']} on kernels, seed {cfg['seed']}.
-- Recipe of the last stage (train.py options that differ from its defaults):
-  `{provenance['options'] or '(none)'}`{pretrain_text}
+- Options of the last run (train.py flags that differ from its defaults):
+  `{provenance['options'] or '(none)'}`{pretrain_text}{option_text}
 - Wall time of the last stage: {st['elapsed_s']:.0f} s ({hours:.2f} h) over {st.get('runs', 1)} run(s).
 - Hardware: {'; '.join(st.get('hardware', [])) or 'unknown'}.
 - LiDAR during training: density log-uniform in [{cfg['density_min'] * 100:.1f} %,

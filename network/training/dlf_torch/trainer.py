@@ -483,6 +483,9 @@ def _resume(latest, cfg, device, log):
     state = dict(ck["state"])
     if "lr_history" not in state:  # checkpoints written before the history was kept
         state["lr_history"] = [[0, ck.get("config", {}).get("lr", cfg.lr)]]
+    if "config_history" not in state:  # written before the option history was kept
+        state["config_history"] = []
+        state["config_history_from"] = state["step"]
     log(f"resumed {latest}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min so far")
     return model, opt, state
 
@@ -526,10 +529,31 @@ def _start(cfg, train_set, device, init_weights, state, log):
     return model, opt
 
 
+# Options that do not change what is learnt: left out of state["config_history"].
+RUNTIME_OPTIONS = ("ckpt_minutes",)
+
+
+def options_in_force(config_history, step=None):
+    """The options in force at `step` (default: after the last entry) of a
+    state["config_history"] list of [first step, {option: value that changed}] entries."""
+    conf = {}
+    for first, changed in config_history:
+        if step is None or first <= step:
+            conf.update(changed)
+    return conf
+
+
 def _record_invocation(state, cfg, train_set, device):
-    """What the model card needs from each invocation: the learning rate in force from its
-    first step on, the training data and the hardware."""
+    """What the model card needs from each invocation: the learning rate and the options in
+    force from its first step on (train.py --override_config changes them), the training data
+    and the hardware."""
     state["runs"] += 1
+    options = state.setdefault("config_history", [])
+    in_force = options_in_force(options)
+    changed = {k: v for k, v in cfg.to_dict().items()
+               if k not in RUNTIME_OPTIONS and (k not in in_force or in_force[k] != v)}
+    if changed:
+        options.append([state["step"], changed])
     history = state.setdefault("lr_history", [])
     if state["step"] < cfg.pretrain_matching_steps:
         if not history or history[-1][1] != cfg.pretrain_lr:

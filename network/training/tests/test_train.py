@@ -2,6 +2,7 @@
 
 import copy
 import csv
+import json
 import os
 import sys
 import tempfile
@@ -521,3 +522,56 @@ class OverrideLrTest(unittest.TestCase):
             self.assertEqual(st["lr_history"], [[0, 1e-4], [1, 1e-5]])
             ck = trainer.load_checkpoint(os.path.join(run_dir, "latest.pt"))
             self.assertEqual([g["lr"] for g in ck["optimizer"]["param_groups"]], [1e-5, 1e-5])
+
+    def test_option_history_records_what_a_resumed_run_changed(self):
+        import export
+        with tempfile.TemporaryDirectory() as d:
+            root = fake_kitti.make_dataset(os.path.join(d, "data"), 2, 96, 160)
+            ds = data.KittiLayoutDataset(root)
+            base = dict(widths="tiny", epoch_steps=100, val_count=0, seed=3)
+            run_dir = os.path.join(d, "run")
+            trainer.run(trainer.Config(crop=(64, 128), batch=2, **base), ds, None, run_dir,
+                        torch.device("cpu"), max_steps=1, log=quiet)
+            trainer.run(trainer.Config(crop=(64, 128), batch=2, **base), ds, None, run_dir,
+                        torch.device("cpu"), max_steps=2, log=quiet)  # nothing changed
+            st = trainer.run(trainer.Config(crop=(64, 64), batch=1, lidar_dropout=0.25, **base),
+                             ds, None, run_dir, torch.device("cpu"), max_steps=3, log=quiet)
+            hist = st["config_history"]
+            self.assertEqual([h[0] for h in hist], [0, 2])
+            self.assertEqual(hist[0][1]["crop"], [64, 128])
+            self.assertNotIn("ckpt_minutes", hist[0][1])
+            self.assertEqual(hist[1][1], {"crop": [64, 64], "batch": 1, "lidar_dropout": 0.25})
+            self.assertEqual(trainer.options_in_force(hist, 1)["batch"], 2)
+            self.assertEqual(trainer.options_in_force(hist)["batch"], 1)
+            # The card: crops by step, and the changes as train.py flags.
+            options, notes = export.option_history(st)
+            self.assertEqual(notes, [])
+            text = export.option_history_text(options)
+            self.assertIn("from step 2: `--batch 1 --crop 64x64 --lidar_dropout 0.25`", text)
+            self.assertEqual(export.shapes_text(options, 9, [1, 1]),
+                             "batch 2, random crops 64x128 from step 0, then batch 1, random"
+                             " crops 64x64 from step 2")
+            self.assertEqual(export.shapes_text([], 9, [1, 2]), "batch 9, random crops 1x2")
+
+    def test_option_history_of_a_checkpoint_that_predates_it_takes_a_backfill_file(self):
+        import export
+        with tempfile.TemporaryDirectory() as d:
+            st = {"step": 30, "config_history_from": 20,
+                  "config_history": [[20, {"batch": 1, "crop": [96, 160], "lr": 1e-5}]]}
+            options, notes = export.option_history(st)
+            self.assertIn("before step 20 not recorded", notes[0])
+            path = os.path.join(d, "early.json")
+            with open(path, "w") as f:
+                json.dump([[0, {"batch": 2, "crop": [64, 128], "lr": 1e-5}],
+                           [10, {"lr": 1e-4}], [25, {"lr": 9.0}]], f)
+            options, notes = export.option_history(st, path)
+            # Entries at or after step 20 come from the checkpoint; each entry is reduced
+            # to what changed against the options in force before it.
+            self.assertEqual(options, [[0, {"batch": 2, "crop": [64, 128], "lr": 1e-5}],
+                                       [10, {"lr": 1e-4}],
+                                       [20, {"batch": 1, "crop": [96, 160], "lr": 1e-5}]])
+            self.assertIn("early.json", notes[0])
+            with open(path, "w") as f:
+                f.write('{"step": 0}')
+            with self.assertRaisesRegex(ValueError, "early.json: expected a JSON list"):
+                export.option_history(st, path)
