@@ -194,14 +194,10 @@ def option_history(state, backfill_path=""):
     form, e.g. read from the run's earlier checkpoints) supplies the steps before that.
     Raises ValueError on a malformed file."""
     recorded = state.get("config_history", [])
-    # The first step the checkpoint recorded options for (none recorded: past its last step).
-    if "config_history" in state:
-        since = state.get("config_history_from", 0)
-    else:
-        since = state["step"] + 1
-    where = f"before step {since}" if since <= state["step"] else "of every step"
-    notes = []
-    early = []
+    # The first step the checkpoint recorded options for (None: it recorded none).
+    since = state.get("config_history_from", 0) if "config_history" in state else None
+    where = "of every step" if since is None else f"before step {since}"
+    notes, early = [], []
     if backfill_path:
         with open(backfill_path) as f:
             early = json.load(f)
@@ -209,17 +205,17 @@ def option_history(state, backfill_path=""):
                 isinstance(e, list) and len(e) == 2 and isinstance(e[0], int)
                 and isinstance(e[1], dict) for e in early):
             raise ValueError(f"{backfill_path}: expected a JSON list of [step, {{options}}]")
-        early = [e for e in early if e[0] < since]
+        early = [e for e in early if since is None or e[0] < since]
         if early:
             notes.append(f"options {where} from {os.path.basename(backfill_path)} (the"
                          " checkpoint predates the trainer's option history)")
-    elif since > 0:
+    elif since != 0:
         notes.append(f"options {where} not recorded (the checkpoint predates the"
                      " trainer's option history)")
     # Each entry as the changes against the options in force before it.
     out, in_force = [], {}
     for step, opts in early + recorded:
-        changed = {k: v for k, v in opts.items() if k not in in_force or in_force[k] != v}
+        changed = trainer.changed_options(in_force, opts)
         in_force.update(opts)
         if changed:
             out.append([step, changed])
@@ -248,7 +244,7 @@ def shapes_text(options, batch, crop):
         if not shapes or shapes[-1][1:] != last:
             shapes.append((step, *last))
     if len(shapes) <= 1:
-        b, c = shapes[0][1:] if shapes else (batch, list(crop))
+        b, c = shapes[0][1:] if shapes else last
         return f"batch {b}, random crops {c[0]}x{c[1]}"
     return ", then ".join(f"batch {b}, random crops {c[0]}x{c[1]} from step {step}"
                           for step, b, c in shapes)

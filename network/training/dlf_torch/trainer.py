@@ -543,15 +543,19 @@ def options_in_force(config_history, step=None):
     return conf
 
 
+def changed_options(in_force, options):
+    """The entries of `options` that are absent from, or differ in, `in_force`."""
+    return {k: v for k, v in options.items() if k not in in_force or in_force[k] != v}
+
+
 def _record_invocation(state, cfg, train_set, device):
     """What the model card needs from each invocation: the learning rate and the options in
     force from its first step on (train.py --override_config changes them), the training data
     and the hardware."""
     state["runs"] += 1
     options = state.setdefault("config_history", [])
-    in_force = options_in_force(options)
-    changed = {k: v for k, v in cfg.to_dict().items()
-               if k not in RUNTIME_OPTIONS and (k not in in_force or in_force[k] != v)}
+    conf = {k: v for k, v in cfg.to_dict().items() if k not in RUNTIME_OPTIONS}
+    changed = changed_options(options_in_force(options), conf)
     if changed:
         options.append([state["step"], changed])
     history = state.setdefault("lr_history", [])
