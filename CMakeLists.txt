@@ -54,7 +54,9 @@ if(DLF_BUILD_FUZZERS)
     message(FATAL_ERROR "DLF_BUILD_FUZZERS needs clang (configure with CXX=clang++; scripts/fuzz.sh does)")
   endif()
   # Coverage instrumentation and the sanitizers for every library; the targets link libFuzzer.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
+  # -fno-sanitize-recover=all: every sanitizer report ends the run, so libFuzzer records it.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g
+                      -fno-sanitize-recover=all)
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
   add_link_options(-fsanitize=address,undefined)
 endif()

@@ -22,6 +22,7 @@
 #include "common/run_support.h"
 
 #include <dlf/core/dataset.h>
+#include <dlf/core/hash.h>
 #include <dlf/core/util.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>
@@ -105,6 +106,8 @@ static int ToolMain(int argc, char** argv) {
   auto src = dlf::OpenFrameSource(CollectSourceSpec());
   if (!src.ok()) Fail(kTool, src.message());
   const dlf::FrameSource& source = **src;
+  for (const std::string& w : source.Warnings())
+    std::fprintf(stderr, "%s: warning: %s\n", kTool, w.c_str());
   auto sel = source.Select(dlf::apps::SplitCommaList(FLAGS_frames));
   if (!sel.ok()) Fail(kTool, sel.message());
   std::vector<std::string> ids;
@@ -119,14 +122,32 @@ static int ToolMain(int argc, char** argv) {
     Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));
     std::unique_ptr<dlf::pipeline::Pipeline> pipe;  // loaded on the first frame that needs work
     int skipped = 0, computed = 0;
+    // The model's SHA-256 is part of what a finished frame was made with.
+    std::string model_sha256;
+    if (std::any_of(options.methods.begin(), options.methods.end(), dlf::pipeline::NeedsNetwork)) {
+      auto path = dlf::pipeline::ResolveModelPath(options.model_path);
+      if (!path.ok()) Fail(kTool, path.message());
+      auto sha = dlf::Sha256OfFile(*path);
+      if (!sha.ok()) Fail(kTool, sha.message());
+      model_sha256 = *sha;
+    }
     double compute_seconds = 0;
     for (size_t i = 0; i < ids.size(); ++i) {
       const std::string& id = ids[i];
-      if (!FLAGS_force && dlf::pipeline::FrameOutputsComplete(FLAGS_out, id, options.methods)) {
-        ++skipped;
-        Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed,
-                 compute_seconds, id);
-        continue;
+      if (!FLAGS_force) {
+        std::string difference;
+        const auto state =
+            dlf::pipeline::CheckFrameOutputs(FLAGS_out, id, options, model_sha256, &difference);
+        if (state == dlf::pipeline::FrameOutputState::kComplete) {
+          ++skipped;
+          Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed,
+                   compute_seconds, id);
+          continue;
+        }
+        if (state == dlf::pipeline::FrameOutputState::kOtherOptions) {
+          std::fprintf(stderr, "%s: frame %s: outputs made with other options (%s): recomputing\n",
+                       kTool, id.c_str(), difference.c_str());
+        }
       }
       if (!pipe) {
         auto p = dlf::pipeline::Pipeline::Create(options);

@@ -84,11 +84,23 @@ py::array_t<float> FlowToNumpy(const cv::Mat& u, const cv::Mat& v) {
   return ToNumpy(uv);
 }
 
+// Refuses an image-like array with a zero or oversized height or width (cv::Mat holds int
+// sizes; an empty plane would reach code that indexes it).
+template <typename Array>
+void CheckImageSize(const Array& a, const char* what) {
+  for (int k = 0; k < 2; ++k)
+    if (a.shape(k) <= 0 || a.shape(k) > (1 << 20))
+      throw py::value_error(std::string(what) + ": height and width must be in [1, 2^20], got " +
+                            "shape (" + std::to_string(a.shape(0)) + ", " +
+                            std::to_string(a.shape(1)) + ", ...)");
+}
+
 // A CV_32FC1 copy of an H x W float array; `what` names it in errors.
 cv::Mat PlaneFromNumpy(const FloatArray& a, const char* what) {
   if (a.ndim() != 2)
     Raise(std::string(what) + ": expected an H x W array, got " + std::to_string(a.ndim()) +
           " dimensions");
+  CheckImageSize(a, what);
   cv::Mat m(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_32FC1);
   std::memcpy(m.data, a.data(), sizeof(float) * m.total());
   return m;
@@ -98,6 +110,7 @@ cv::Mat PlaneFromNumpy(const FloatArray& a, const char* what) {
 void FlowFromNumpy(const FloatArray& a, const char* what, cv::Mat* u, cv::Mat* v) {
   if (a.ndim() != 3 || a.shape(2) != 2)
     Raise(std::string(what) + ": expected an H x W x 2 array (u, v)");
+  CheckImageSize(a, what);
   cv::Mat uv(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_32FC2);
   std::memcpy(uv.data, a.data(), sizeof(float) * 2 * uv.total());
   std::vector<cv::Mat> p;
@@ -111,6 +124,7 @@ cv::Mat ImageFromNumpy(const py::array_t<uint8_t, py::array::c_style | py::array
                        const std::string& order, const char* what) {
   if (a.ndim() != 3 || a.shape(2) != 3)
     Raise(std::string(what) + ": expected an H x W x 3 uint8 image");
+  CheckImageSize(a, what);
   cv::Mat m(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_8UC3);
   std::memcpy(m.data, a.data(), 3 * m.total());
   if (order == "bgr")

@@ -66,23 +66,47 @@ if [ ! -f "$BUILD/corpus/rig/seed.json" ]; then
     > "$BUILD/corpus/rig/seed.json"
 fi
 
+# Every committed regression input is also a seed (they are small: headers that claim huge
+# sizes); the PCD header whose record size times point count wraps to 0 (2^34 bytes x 2^30
+# points, about 5.5 MB of header) is generated here and replayed, not fuzzed.
+for d in fuzz/regressions/*/; do
+  t=$(basename "$d")
+  seed "$t" "$d"*
+done
+GEN="$BUILD/regressions-generated/pcd"
+if [ ! -f "$GEN/record_wrap.pcd" ]; then
+  mkdir -p "$GEN"
+  /usr/bin/python3 - "$GEN/record_wrap.pcd" <<'PY'
+import sys
+n = 1 << 19
+names = "FIELDS x y z" + " p" * (n - 3)
+with open(sys.argv[1], "w") as f:
+    f.write(names + "\nSIZE" + " 8" * n + "\nTYPE" + " F" * n + "\nCOUNT" + " 4096" * n +
+            "\nWIDTH 1073741824\nHEIGHT 1\nPOINTS 1073741824\nDATA binary\n")
+PY
+fi
+
 status=0
 for t in "${TARGETS[@]}"; do
   exe="$BUILD/bin/fuzz_$t"
   mkdir -p "$BUILD/corpus/$t" "$BUILD/crashes/$t"
-  if [ -d "fuzz/regressions/$t" ] && ls fuzz/regressions/$t/* >/dev/null 2>&1; then
-    "$exe" fuzz/regressions/$t/* >/dev/null 2>&1 || { echo "fuzz.sh: $t: a regression input crashes again"; status=1; }
-  fi
+  for r in fuzz/regressions/$t/* "$BUILD"/regressions-generated/$t/*; do
+    [ -f "$r" ] || continue
+    "$exe" "$r" >/dev/null 2>&1 || { echo "fuzz.sh: $t: regression input $r crashes again"; status=1; }
+  done
+  # -max_len covers the largest seed (at least 1 MiB), so header-driven seeds are not cut.
+  max_len=$(find "$BUILD/corpus/$t" -type f -printf '%s\n' | sort -n | tail -1)
+  if [ -z "$max_len" ] || [ "$max_len" -lt 1048576 ]; then max_len=1048576; fi
   log="$BUILD/fuzz_$t.log"
   set +e
-  "$exe" "$BUILD/corpus/$t" -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=2048 -max_len=1048576 \
+  "$exe" "$BUILD/corpus/$t" -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=2048 -max_len="$max_len" \
     -artifact_prefix="$BUILD/crashes/$t/" -print_final_stats=1 > "$log" 2>&1
   rc=$?
   set -e
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
   cov=$(grep -o 'cov: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*' || echo '?')
   crashes=$(ls "$BUILD/crashes/$t" 2>/dev/null | wc -l)
-  echo "fuzz.sh: $t: ${SECONDS_PER_TARGET} s, $execs executions, coverage $cov edges, corpus $(ls "$BUILD/corpus/$t" | wc -l) inputs, crash files $crashes (rc $rc)"
+  echo "fuzz.sh: $t: ${SECONDS_PER_TARGET} s, $execs executions, coverage $cov edges, corpus $(ls "$BUILD/corpus/$t" | wc -l) inputs, max_len $max_len, crash files $crashes (rc $rc)"
   if [ "$rc" -ne 0 ] || [ "$crashes" -gt 0 ]; then status=1; ls "$BUILD/crashes/$t"; fi
 done
 exit $status

@@ -32,7 +32,7 @@ for i in $(seq 1 "$N"); do
   wait "$pid" 2>/dev/null
 done
 "$BIN/dlf-synth" --out "$W/data" "${SYNTH24[@]}" >/dev/null || fail "resumed dlf-synth"
-left=$(find "$W/data" -name '*.tmp.*' | wc -l)
+left=$(find "$W/data" -name '*.dlf-tmp.*' | wc -l)
 [ "$left" -eq 0 ] || fail "dlf-synth left $left temporary files"
 diff -r "$W/ref_data24" "$W/data" >/dev/null || fail "dlf-synth output differs from the uninterrupted run"
 echo "kill-loop: dlf-synth: $kills kills, resumed output byte-identical, no temporary left"
@@ -51,7 +51,7 @@ for i in $(seq 1 "$N"); do
   wait "$pid" 2>/dev/null
 done
 "$BIN/dlf-batch" "${BATCH[@]}" --out "$W/out" > "$W/final.txt" 2>&1 || fail "resumed dlf-batch: $(tail -1 "$W/final.txt")"
-left=$(find "$W/out" -name '*.tmp.*' | wc -l)
+left=$(find "$W/out" -name '*.dlf-tmp.*' | wc -l)
 [ "$left" -eq 0 ] || fail "dlf-batch left $left temporary files"
 # Every estimate readable and the table as uninterrupted (times aside: they are measured).
 for m in conventional conventional_refined; do

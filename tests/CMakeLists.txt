@@ -9,6 +9,9 @@ foreach(d core calib network densify refinement synth pipeline apps)
   dlf_add_tests(${d})
 endforeach()
 
+# The static-scene ground truth is checked against generated frames.
+target_link_libraries(static_scene_test PRIVATE dlf::synth)
+
 # Network parity (owned by the network module): the PyTorch reference writes the fixtures
 # (network/FORMAT.md) into <build>/fixtures/parity, then the ParityTest.* cases compare against
 # them. Without python3-torch the setup step prints SKIPPED and the parity tests skip visibly.

@@ -155,7 +155,17 @@ Result<KittiCalibration> ReadKittiCalibration(const std::string& cam_to_cam_path
   Eigen::Matrix4d cam0_from_velo = Eigen::Matrix4d::Identity();
   cam0_from_velo.topLeftCorner<3, 3>() = r;
   cam0_from_velo.topRightCorner<3, 1>() = t;
-  return Derive(cam_to_cam_path, "P_rect_02", p2, p3, r_rect, cam0_from_velo);
+  DLF_ASSIGN_OR_RETURN(auto c, Derive(cam_to_cam_path, "P_rect_02", p2, p3, r_rect, cam0_from_velo));
+  if (Has(cam, "S_rect_02")) {
+    DLF_ASSIGN_OR_RETURN(auto size, GetNumbers(cam, "S_rect_02", 2));
+    for (double v : size)
+      if (!(v >= 1 && v <= 1e6) || v != std::floor(v))
+        return Status::Error(cam_to_cam_path +
+                             ": key 'S_rect_02' must be two positive integers (width height)");
+    c.image_width = static_cast<int>(size[0]);
+    c.image_height = static_cast<int>(size[1]);
+  }
+  return c;
 }
 
 Result<KittiCalibration> ReadKittiCalibrationSingleFile(const std::string& path) {
@@ -183,6 +193,16 @@ Result<KittiCalibration> ReadKittiCalibrationSingleFile(const std::string& path)
   return Derive(path, "P2", p2, p3, r_rect, cam0_from_velo);
 }
 
+Result<CameraIntrinsics> ReadKittiStereoCamera(const std::string& path, const std::string& left_key,
+                                               const std::string& right_key) {
+  DLF_ASSIGN_OR_RETURN(auto f, ReadKeyValueFile(path));
+  DLF_ASSIGN_OR_RETURN(auto left, GetMatrix<3, 4>(f, left_key));
+  DLF_ASSIGN_OR_RETURN(auto right, GetMatrix<3, 4>(f, right_key));
+  DLF_ASSIGN_OR_RETURN(auto c, Derive(path, left_key, left, right, Eigen::Matrix3d::Identity(),
+                                      Eigen::Matrix4d::Identity()));
+  return c.camera;
+}
+
 namespace {
 
 std::string FormatNumbers(const double* v, int n) {
@@ -207,8 +227,12 @@ std::string RowMajor(const Eigen::MatrixBase<Derived>& m) {
 
 Status WriteKittiCalibration(const std::string& cam_to_cam_path,
                              const std::string& velo_to_cam_path, const CameraIntrinsics& camera,
-                             const Eigen::Matrix4d& camera_from_velodyne) {
+                             const Eigen::Matrix4d& camera_from_velodyne, int width,
+                             int height) {
   DLF_RETURN_IF_ERROR(camera.Validate().WithContext(cam_to_cam_path));
+  if (width <= 0 || height <= 0)
+    return Status::Error(cam_to_cam_path + ": image size must be positive (got " +
+                         std::to_string(width) + "x" + std::to_string(height) + ")");
   if (!camera_from_velodyne.allFinite())
     return Status::Error(velo_to_cam_path + ": camera_from_velodyne has non-finite entries");
   if (camera_from_velodyne.row(3) != Eigen::RowVector4d(0, 0, 0, 1))
@@ -218,8 +242,7 @@ Status WriteKittiCalibration(const std::string& cam_to_cam_path,
   const Eigen::Matrix3d k = camera.K();
   const Eigen::Matrix3d eye = Eigen::Matrix3d::Identity();
   const double zero5[5] = {0, 0, 0, 0, 0};
-  // The image size is not known here; S_xx / S_rect_xx carry KITTI's usual 1242 x 375.
-  const double size[2] = {1242, 375};
+  const double size[2] = {static_cast<double>(width), static_cast<double>(height)};
 
   std::string cam = "calib_time: 01-Jan-2024 00:00:00\n";
   cam += "corner_dist: " + FormatNumbers(zero5, 1) + "\n";

@@ -71,8 +71,25 @@ Status Rig::Validate() const {
 Result<Rig> ReadRigFile(const std::string& path) {
   std::vector<unsigned char> bytes;
   DLF_RETURN_IF_ERROR(ReadFileBytes(path, &bytes));
-  json j = json::parse(bytes.begin(), bytes.end(), nullptr, /*allow_exceptions=*/false);
+  // JSON lets a key repeat (the last value wins); a rig file must not: the parser callback
+  // keeps the keys seen in each open object and reports the first repeat.
+  std::vector<std::set<std::string>> open_objects;
+  std::string duplicate;
+  const json::parser_callback_t check = [&](int, json::parse_event_t event, json& parsed) {
+    if (event == json::parse_event_t::object_start) {
+      open_objects.emplace_back();
+    } else if (event == json::parse_event_t::object_end) {
+      if (!open_objects.empty()) open_objects.pop_back();
+    } else if (event == json::parse_event_t::key && !open_objects.empty() && duplicate.empty()) {
+      const std::string key = parsed.get<std::string>();
+      if (!open_objects.back().insert(key).second) duplicate = key;
+    }
+    return true;
+  };
+  json j = json::parse(bytes.begin(), bytes.end(), check, /*allow_exceptions=*/false);
   if (j.is_discarded()) return Status::Error(path + ": not valid JSON");
+  if (!duplicate.empty())
+    return Status::Error(path + ": key '" + duplicate + "' appears twice in one object");
   if (!j.is_object()) return Status::Error(path + ": expected a JSON object at the top level");
   const std::string where = path + ": ";
   for (const auto& [key, value] : j.items()) {

@@ -40,11 +40,22 @@ std::string Normal(const std::string& dir) {
 
 // Files of `dir` whose lower-case extension is in `exts`, by stem. Two files of one stem are
 // an error.
+// Entries that are not regular files, or whose type cannot be read (a symlink loop, a broken
+// link), are skipped; those with a wanted extension get a message in `warnings`.
 Status ListByStem(const std::string& dir, const std::vector<std::string>& exts,
-                  std::map<std::string, std::string>* out) {
+                  std::map<std::string, std::string>* out, std::vector<std::string>* warnings) {
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (!e.is_regular_file()) continue;
+    std::error_code type_ec;
+    const bool regular = e.is_regular_file(type_ec);
+    if (!regular) {
+      const bool wanted =
+          std::find(exts.begin(), exts.end(), LowerExt(e.path())) != exts.end();
+      if (type_ec || (wanted && !e.is_directory(type_ec)))
+        warnings->push_back(e.path().string() + ": skipped, not a regular file" +
+                            (type_ec ? " (" + type_ec.message() + ")" : std::string()));
+      continue;
+    }
     if (std::find(exts.begin(), exts.end(), LowerExt(e.path())) == exts.end()) continue;
     const std::string stem = e.path().stem().string();
     const std::string name = e.path().filename().string();
@@ -114,8 +125,8 @@ Status ImageScanSequence::PairImagesWithScans(
     const std::function<std::string(const std::string&, const std::string&, size_t, size_t)>&
         missing) {
   std::map<std::string, std::string> images, scans;
-  DLF_RETURN_IF_ERROR(ListByStem(images_dir_, image_exts, &images));
-  DLF_RETURN_IF_ERROR(ListByStem(scans_dir_, scan_exts, &scans));
+  DLF_RETURN_IF_ERROR(ListByStem(images_dir_, image_exts, &images, &warnings_));
+  DLF_RETURN_IF_ERROR(ListByStem(scans_dir_, scan_exts, &scans, &warnings_));
   if (images.size() < 2)
     return Status::Error(images_dir_ + ": " + std::to_string(images.size()) +
                          " image(s); a frame pair needs two");

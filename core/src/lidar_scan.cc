@@ -181,8 +181,17 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
   if (!counts.empty() && counts.size() != fields.size())
     return fail("COUNT needs one value per field");
   if (width < 0 || height < 0) return fail("WIDTH and HEIGHT are required");
-  if (points < 0) points = width * height;
-  if (width * height != points) return fail("WIDTH * HEIGHT differs from POINTS");
+  // Counts are checked before any arithmetic on them: a crafted header must not overflow.
+  constexpr long long kMaxPoints = 1LL << 31;
+  if (width > kMaxPoints || height > kMaxPoints)
+    return fail("WIDTH " + std::to_string(width) + " or HEIGHT " + std::to_string(height) +
+                " is too large (at most 2^31)");
+  long long cells = 0;
+  if (__builtin_mul_overflow(width, height, &cells) || cells > kMaxPoints)
+    return fail("WIDTH * HEIGHT = " + std::to_string(width) + " * " + std::to_string(height) +
+                " is too large (at most 2^31 points)");
+  if (points < 0) points = cells;
+  if (cells != points) return fail("WIDTH * HEIGHT differs from POINTS");
   size_t record = 0;
   int column = 0;
   for (size_t i = 0; i < fields.size(); ++i) {
@@ -216,21 +225,25 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
   const PcdField* pr = find("intensity");
   if (pr == nullptr) pr = find("reflectance");
   if (px == nullptr || py == nullptr || pz == nullptr) return fail("FIELDS has no x, y and z");
-  if (points > (1LL << 31)) return fail("POINTS " + std::to_string(points) + " is too large");
+  if (points > kMaxPoints) return fail("POINTS " + std::to_string(points) + " is too large");
 
+  // Memory is reserved only for points the data can hold (header counts are not trusted).
   std::vector<VelodynePoint> out;
-  out.reserve(static_cast<size_t>(points));
   auto keep = [&](double x, double y, double z, double r) {
     if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return;
     out.push_back({static_cast<float>(x), static_cast<float>(y), static_cast<float>(z),
                    std::isfinite(r) ? static_cast<float>(r) : 0.f});
   };
   if (data_kind == "binary") {
-    const size_t need = record * static_cast<size_t>(points);
+    size_t need = 0;
+    if (__builtin_mul_overflow(record, static_cast<size_t>(points), &need))
+      return fail("binary data size " + std::to_string(points) + " points of " +
+                  std::to_string(record) + " bytes overflows");
     if (bytes.size() - pos < need)
       return fail("truncated binary data: " + std::to_string(bytes.size() - pos) + " bytes for " +
                   std::to_string(points) + " points of " + std::to_string(record) + " bytes");
     if (bytes.size() - pos > need) return fail("trailing bytes after the binary data");
+    out.reserve(static_cast<size_t>(points));
     for (long long i = 0; i < points; ++i) {
       const unsigned char* rec = bytes.data() + pos + static_cast<size_t>(i) * record;
       auto get = [&](const PcdField* f) {
@@ -240,6 +253,8 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
     }
   } else if (data_kind == "ascii") {
     std::vector<double> values(static_cast<size_t>(column));
+    // Each data line holds at least one digit and a line break.
+    out.reserve(std::min(static_cast<size_t>(points), (bytes.size() - pos) / 2 + 1));
     long long i = 0;
     while (pos < bytes.size()) {
       size_t end = pos;

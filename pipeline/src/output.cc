@@ -19,6 +19,7 @@
 #include <fstream>
 #include <functional>
 #include <limits>
+#include <map>
 
 namespace dlf::pipeline {
 namespace {
@@ -253,6 +254,55 @@ bool FrameOutputsComplete(const std::string& out, const std::string& id,
 
 namespace {
 
+// Leaves of a JSON object as "a.b.c" -> value text, without the keys that do not change the
+// estimates (threads, the memory cap).
+void Flatten(const json& j, const std::string& prefix, std::map<std::string, std::string>* out) {
+  if (j.is_object()) {
+    for (const auto& [k, v] : j.items())
+      if (k != "threads" && k != "max_memory_gb")
+        Flatten(v, prefix.empty() ? k : prefix + "." + k, out);
+  } else {
+    (*out)[prefix] = j.dump();
+  }
+}
+
+}  // namespace
+
+FrameOutputState CheckFrameOutputs(const std::string& out, const std::string& id,
+                                   const PipelineOptions& options, const std::string& model_sha256,
+                                   std::string* difference) {
+  if (difference) difference->clear();
+  if (!FrameOutputsComplete(out, id, options.methods)) return FrameOutputState::kMissing;
+  std::vector<unsigned char> bytes;
+  if (!ReadFileBytes(SummaryPath(out, id), &bytes).ok()) return FrameOutputState::kMissing;
+  const json summary = json::parse(bytes.begin(), bytes.end(), nullptr, false);
+  auto other = [&](const std::string& what) {
+    if (difference) *difference = what;
+    return FrameOutputState::kOtherOptions;
+  };
+  if (!summary.is_object() || !summary.contains("options"))
+    return other("its summary records no options");
+  std::map<std::string, std::string> was, now;
+  Flatten(summary["options"], "", &was);
+  Flatten(json::parse(OptionsJson(options)), "", &now);
+  for (const auto& [key, value] : now) {
+    auto it = was.find(key);
+    if (it == was.end()) return other(key + ": not recorded, now " + value);
+    if (it->second != value) return other(key + ": " + it->second + " -> " + value);
+  }
+  for (const auto& [key, value] : was)
+    if (!now.count(key)) return other(key + ": " + value + ", now not an option");
+  if (!model_sha256.empty()) {
+    const json& sha = summary.contains("model_sha256") ? summary["model_sha256"] : json();
+    if (!sha.is_string() || sha.get<std::string>() != model_sha256)
+      return other("model SHA-256: " + (sha.is_string() ? sha.get<std::string>() : "none") +
+                   " -> " + model_sha256);
+  }
+  return FrameOutputState::kComplete;
+}
+
+namespace {
+
 // Colour scales shared by every picture of a frame: the ground truth's range when there is
 // one, else the LiDAR's (disparity) and the first estimate's (flow); at least 1 px.
 struct PictureScales {
@@ -464,6 +514,10 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
   DLF_RETURN_IF_ERROR(ValidateNameComponent(id, "frame id"));
   // Ground truth counts only when all its planes are there.
   const GroundTruth* scored_gt = gt != nullptr && internal::HasAllPlanes(gt->occ) ? gt : nullptr;
+  // The summary of an earlier run goes first: until the new one is written last, the frame
+  // must not look finished (a kill midway would leave new PNGs under the old summary).
+  std::error_code ec;
+  fs::remove(SummaryPath(out, id), ec);
   FrameWriter w(out);
   Result<std::string> text = WriteFrameFiles(w, id, input, result, scored_gt, options, summary_extra);
   if (!text.ok()) w.RollBack();

@@ -380,6 +380,67 @@ int DropOutOfRange(const calib::CameraIntrinsics& camera, const LidarRange& rang
   return static_cast<int>(before - depth->points.size());
 }
 
+// Plausibility checks of a calibration against the images: what passes them can still be
+// wrong, what fails them cannot be right (docs/robustness.md).
+
+// A field of view outside [1, 170] degrees (e.g. a focal length of 1e-9 px) or a principal
+// point far outside the image.
+Status CheckFieldOfView(const CameraIntrinsics& cam, int w, int h, const std::string& calib) {
+  constexpr double kPi = 3.14159265358979323846;
+  const double fov_x = 2 * std::atan(w / (2 * cam.fx)) * 180 / kPi;
+  const double fov_y = 2 * std::atan(h / (2 * cam.fy)) * 180 / kPi;
+  char msg[320];
+  if (!(fov_x >= 1 && fov_x <= 170 && fov_y >= 1 && fov_y <= 170)) {
+    std::snprintf(msg, sizeof(msg),
+                  ": fx = %g, fy = %g px give a %.3g x %.3g degree field of view for %dx%d images "
+                  "(plausible: 1 to 170 degrees); is the calibration for these images?",
+                  cam.fx, cam.fy, fov_x, fov_y, w, h);
+    return Status::Error(calib + msg);
+  }
+  if (!(cam.cx >= -0.5 * w && cam.cx <= 1.5 * w && cam.cy >= -0.5 * h && cam.cy <= 1.5 * h)) {
+    std::snprintf(msg, sizeof(msg),
+                  ": principal point (%g, %g) lies far outside the %dx%d image; is the "
+                  "calibration for these images?",
+                  cam.cx, cam.cy, w, h);
+    return Status::Error(calib + msg);
+  }
+  return Status::Ok();
+}
+
+// The calibration's own image size (KITTI S_rect_02) against the images; a few pixels of
+// difference (KITTI's frames vary by up to 4 px) are accepted, a share above 5 % is not.
+Status CheckCalibratedSize(const Frame& frame, int calib_w, int calib_h) {
+  if (calib_w <= 0 || calib_h <= 0) return Status::Ok();
+  const int w = frame.image0.cols, h = frame.image0.rows;
+  if (std::abs(w - calib_w) <= 0.05 * calib_w && std::abs(h - calib_h) <= 0.05 * calib_h)
+    return Status::Ok();
+  const std::string image_name =
+      frame.image0_path.empty() ? "frame " + frame.id + "'s images" : frame.image0_path;
+  return Status::Error(image_name + ": size " + SizeText(frame.image0) + " differs from S_rect_02 " +
+                       std::to_string(calib_w) + "x" + std::to_string(calib_h) + " of " +
+                       frame.calib_cam_to_cam_path + " (the calibration is for other images)");
+}
+
+// An undistortion that maps less than half of the output image to inside the input (e.g. a
+// distortion coefficient of 1e10: an all-black image).
+Status CheckUndistortionMaps(const cv::Mat& map_x, const cv::Mat& map_y, const std::string& rig) {
+  size_t inside = 0;
+  for (int r = 0; r < map_x.rows; ++r) {
+    const float* mx = map_x.ptr<float>(r);
+    const float* my = map_y.ptr<float>(r);
+    for (int c = 0; c < map_x.cols; ++c)
+      inside += mx[c] >= 0 && mx[c] <= map_x.cols - 1 && my[c] >= 0 && my[c] <= map_x.rows - 1;
+  }
+  const double share = static_cast<double>(inside) / static_cast<double>(map_x.total());
+  if (share >= 0.5) return Status::Ok();
+  char msg[200];
+  std::snprintf(msg, sizeof(msg),
+                ": the distortion maps only %.1f %% of the undistorted image inside the image "
+                "(need 50 %%); are camera.distortion's coefficients right?",
+                100 * share);
+  return Status::Error(rig + msg);
+}
+
 }  // namespace
 
 Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
@@ -413,6 +474,7 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
       cv::Mat map_x, map_y;
       cv::initUndistortRectifyMap(k, cv::Mat(rig.distortion), cv::Mat(), k, frame.image0.size(),
                                   CV_32FC1, map_x, map_y);
+      DLF_RETURN_IF_ERROR(CheckUndistortionMaps(map_x, map_y, frame.rig_path));
       cv::remap(frame.image0, in.image0, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
       cv::remap(frame.image1, in.image1, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
     }
@@ -424,10 +486,13 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
       return Status::Error(frame.calib_cam_to_cam_path + ": calib_velo_to_cam/" + frame.id +
                            ".txt is missing");
     DLF_ASSIGN_OR_RETURN(auto c, calib::ReadKittiCalibration(frame.calib_cam_to_cam_path, frame.calib_velo_to_cam_path));
+    DLF_RETURN_IF_ERROR(CheckCalibratedSize(frame, c.image_width, c.image_height));
     in.camera = c.camera;
     camera_from_lidar = c.camera_from_velodyne;
+    calib_name = frame.calib_cam_to_cam_path;
   }
   const int w = frame.image0.cols, h = frame.image0.rows;
+  if (!calib_name.empty()) DLF_RETURN_IF_ERROR(CheckFieldOfView(in.camera, w, h, calib_name));
   for (int t = 0; t < 2; ++t) {
     const cv::Mat& raster = t == 0 ? frame.lidar0 : frame.lidar1;
     SparseDepth& out = t == 0 ? in.lidar0 : in.lidar1;

@@ -113,7 +113,8 @@ Status WriteSyntheticFrame(const std::string& root, const std::string& id,
                                        ToVelodyne(f.lidar1, f.camera_from_velodyne, f.image1)));
   DLF_RETURN_IF_ERROR(calib::WriteKittiCalibration(path("calib_cam_to_cam", ".txt"),
                                                    path("calib_velo_to_cam", ".txt"), f.camera,
-                                                   f.camera_from_velodyne));
+                                                   f.camera_from_velodyne, f.image0.cols,
+                                                   f.image0.rows));
   nlohmann::json meta;
   meta["seed"] = f.seed;
   meta["width"] = f.image0.cols;

@@ -93,6 +93,41 @@ TEST(DlfBatchTest, ShardsResumeAndTable) {
   EXPECT_NE(r.err.find("--shard"), std::string::npos) << r.err;
 }
 
+// Regression (reliability issue, item 6): resuming with other options kept the frames made with
+// the old ones. A finished frame is kept only when its summary records the same options (and
+// model); otherwise it is redone, and the tool says why.
+TEST(DlfBatchTest, ResumeRedoesFramesMadeWithOtherOptions) {
+  const std::string dir = MakeDataset("dlf_batch_options", 2);
+  const std::string base = "--root " + dir + "/data --out " + dir + "/out --model " + dir +
+                           "/demo.safetensors --iterations 2 --methods conventional_refined,network"
+                           " --pfm=false --ply=false --pictures=false --panel=false";
+  ToolRun r = RunTool("dlf-batch", base + " --levels 1 --threads 1", dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  auto levels = [&](const char* id) {
+    const auto j = nlohmann::json::parse(ReadText(dir + "/out/summary/" + id + ".json"));
+    return j["options"]["refinement"]["levels"].get<int>();
+  };
+  EXPECT_EQ(levels("000000"), 1);
+  // Threads do not change the estimates: the frames are kept.
+  r = RunTool("dlf-batch", base + " --levels 1 --threads 2", dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("2/2 frames (2 skipped)"), std::string::npos) << r.err;
+  // Other levels: both frames are recomputed, and the reason is printed.
+  r = RunTool("dlf-batch", base + " --levels 2 --threads 1", dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("2/2 frames (0 skipped)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("frame 000000: outputs made with other options (refinement.levels: 1 -> 2)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(levels("000000"), 2);
+  EXPECT_EQ(levels("000001"), 2);
+  // Another model file (same path, other bytes): the network frames are redone.
+  ASSERT_TRUE(pipeline::WriteDemoWeights(dir + "/demo.safetensors", /*seed=*/7).ok());
+  r = RunTool("dlf-batch", base + " --levels 2 --threads 1", dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("model SHA-256"), std::string::npos) << r.err;
+}
+
 TEST(DlfBatchTest, KeepGoingSkipsABadFrame) {
   const std::string dir = MakeDataset("dlf_batch_bad", 3, 500);
   const std::string data = dir + "/data", out = dir + "/out";

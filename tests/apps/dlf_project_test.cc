@@ -44,7 +44,7 @@ class DlfProjectTest : public ::testing::Test {
     Eigen::Matrix4d t = Eigen::Matrix4d::Identity();
     t.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
     t.topRightCorner<3, 1>() << 0, -0.08, -0.27;
-    ASSERT_TRUE(calib::WriteKittiCalibration(dir_ + "/cam.txt", dir_ + "/velo.txt", cam, t).ok());
+    ASSERT_TRUE(calib::WriteKittiCalibration(dir_ + "/cam.txt", dir_ + "/velo.txt", cam, t, 1242, 375).ok());
     const std::vector<VelodynePoint> scan = {
         {10.27f, -1.0f, -0.42f,
          0.f},  // camera (1, 0.34, 10): pixel (24, 16.36), d = 40 * 0.5 / 10 = 2

@@ -1,5 +1,6 @@
 // Regression tests of the hardening issue: each case aborted, escaped its output folder, left
 // debris or succeeded silently before the fix (docs/robustness.md lists them all).
+#include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/velodyne.h>
 
@@ -8,6 +9,8 @@
 #include <nlohmann/json.hpp>
 
 #include <unistd.h>
+
+#include <cstdlib>
 
 namespace dlf::tooltest {
 namespace {
@@ -97,23 +100,60 @@ TEST(RobustnessTest, FrameIdCannotLeaveTheOutputFolder) {
     EXPECT_EQ(e.path().filename().string().find("escaped"), std::string::npos) << e.path();
 }
 
-// 4. A killed write leaves <name>.tmp.<pid>.<n>; a resumed batch removes those of dead processes
-// (and keeps those of a live one, e.g. a concurrent shard).
+// 4. A killed write leaves <name>.dlf-tmp.<owner>.<pid>.<n>; a resumed batch removes those of
+// dead processes of this host and PID namespace, and keeps those of a live one (a concurrent
+// shard), another namespace's fresh ones and a user's look-alike names.
 TEST(RobustnessTest, ResumedBatchRemovesStaleTemporaries) {
   const std::string dir = MakeDataset("robust_tmp", 1, 500);
   const std::string out = dir + "/out";
   fs::create_directories(out + "/conventional/flow");
-  const std::string stale = out + "/conventional/flow/000000_10.png.tmp.999999999.3";
-  const std::string live =
-      out + "/conventional/flow/000000_10.png.tmp." + std::to_string(::getpid()) + ".1";
-  testing::WriteBytes(stale, {1, 2, 3});
-  testing::WriteBytes(live, {1, 2, 3});
+  const std::string own = TemporaryPathFor(out + "/conventional/flow/000000_10.png");
+  const std::string prefix = own.substr(0, own.rfind('.', own.rfind('.') - 1));  // up to the pid
+  const std::string stale = prefix + ".999999999.3";
+  const std::string live = prefix + "." + std::to_string(::getpid()) + ".1";
+  const std::string foreign =
+      out + "/conventional/flow/000000_10.png.dlf-tmp.othernode-4026531836.999999999.3";
+  const std::string user = out + "/thesis.tmp.2024.12";
+  for (const std::string& p : {stale, live, foreign, user}) testing::WriteBytes(p, {1, 2, 3});
   const ToolRun r =
       RunTool("dlf-batch",
               "--root " + dir + "/data --out " + out + " " + FastFlags(dir) + kConventional, dir);
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_FALSE(fs::exists(stale));
   EXPECT_TRUE(fs::exists(live));
+  EXPECT_TRUE(fs::exists(foreign));
+  EXPECT_TRUE(fs::exists(user));
+}
+
+// 4b. Shards in separate PID namespaces (as pods or Slurm tasks on several nodes) on one shared
+// --out: a pid of one namespace means nothing in the other, and before the fix a shard's
+// start-up clean-up deleted the other's in-flight temporaries ("cannot rename the temporary file
+// into place"). tests/apps/scripts/pidns_shards.sh freezes shard 0 while a temporary of its is
+// in flight and runs shard 1 in a new PID namespace meanwhile. Skips visibly where unshare is
+// not allowed.
+TEST(RobustnessTest, ShardsInSeparatePidNamespacesKeepEachOthersTemporaries) {
+  if (std::system("unshare --pid --fork --mount-proc true >/dev/null 2>&1") != 0)
+    GTEST_SKIP() << "SKIPPED: unshare --pid --fork is not permitted here";
+  const std::string dir = MakeDataset("robust_pidns", 4, 500);
+  const std::string script = testing::SourceDir() + "/tests/apps/scripts/pidns_shards.sh";
+  int caught = 0;
+  for (int round = 0; round < 6 && caught < 2; ++round) {
+    const std::string out = dir + "/out" + std::to_string(round);
+    // PFM and PLY make the writes long enough to be caught in flight.
+    const std::string cmd = "bash " + script + " " + BinDir() + " " + dir + "/data " + out + " " +
+                            FastFlags(dir) +
+                            " --methods conventional --pfm --ply --pictures=false --panel=false > " +
+                            out + ".result 2>&1";
+    const int rc = std::system(cmd.c_str());
+    const std::string result = ReadText(out + ".result");
+    EXPECT_EQ(rc, 0) << "round " << round << ": " << result << ReadText(out + ".log0")
+                     << ReadText(out + ".log1");
+    caught += result.find("caught=1") != std::string::npos;
+    int summaries = 0;
+    for (const auto& e : fs::directory_iterator(out + "/summary")) summaries += e.is_regular_file();
+    EXPECT_EQ(summaries, 4) << "round " << round;
+  }
+  EXPECT_GE(caught, 1) << "no round froze shard 0 with a temporary in flight";
 }
 
 // 5. Nothing to do is an error.

@@ -191,9 +191,11 @@ TEST_F(KittiCalibTest, WriteReadRoundTripIsExact) {
                                 .toRotationMatrix();
   t.topRightCorner<3, 1>() = Eigen::Vector3d(-0.0040697, -0.0763162, -0.2717806);
   const std::string cp = dir_ + "/calib_cam_to_cam.txt", vp = dir_ + "/calib_velo_to_cam.txt";
-  ASSERT_TRUE(WriteKittiCalibration(cp, vp, cam, t).ok());
+  ASSERT_TRUE(WriteKittiCalibration(cp, vp, cam, t, 1242, 375).ok());
   auto c = ReadKittiCalibration(cp, vp);
   ASSERT_TRUE(c.ok()) << c.message();
+  EXPECT_EQ(c->image_width, 1242);  // S_rect_02 as written
+  EXPECT_EQ(c->image_height, 375);
   EXPECT_EQ(c->camera.fx, cam.fx);
   EXPECT_EQ(c->camera.fy, cam.fy);
   EXPECT_EQ(c->camera.cx, cam.cx);
@@ -214,15 +216,20 @@ TEST_F(KittiCalibTest, WriteErrors) {
   CameraIntrinsics bad;
   bad.baseline = 0;
   EXPECT_FALSE(
-      WriteKittiCalibration(dir_ + "/a.txt", dir_ + "/b.txt", bad, Eigen::Matrix4d::Identity())
+      WriteKittiCalibration(dir_ + "/a.txt", dir_ + "/b.txt", bad, Eigen::Matrix4d::Identity(),
+                            1242, 375)
           .ok());
+  EXPECT_FALSE(WriteKittiCalibration(dir_ + "/a.txt", dir_ + "/b.txt", CameraIntrinsics{},
+                                     Eigen::Matrix4d::Identity(), 0, 375)
+                   .ok());
   Eigen::Matrix4d scaled = Eigen::Matrix4d::Identity() * 2.0;
   scaled(3, 3) = 1;
-  auto s = WriteKittiCalibration(dir_ + "/a.txt", dir_ + "/b.txt", CameraIntrinsics{}, scaled);
+  auto s = WriteKittiCalibration(dir_ + "/a.txt", dir_ + "/b.txt", CameraIntrinsics{}, scaled,
+                                 1242, 375);
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message().find("not a rotation"), std::string::npos) << s.message();
   auto m = WriteKittiCalibration(dir_ + "/no/such/dir/a.txt", dir_ + "/no/such/dir/b.txt",
-                                 CameraIntrinsics{}, Eigen::Matrix4d::Identity());
+                                 CameraIntrinsics{}, Eigen::Matrix4d::Identity(), 1242, 375);
   EXPECT_FALSE(m.ok());
   EXPECT_FALSE(std::filesystem::exists(dir_ + "/a.txt"));
 }

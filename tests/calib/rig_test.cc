@@ -116,6 +116,13 @@ TEST(RigTest, BadFilesNameTheFileAndTheField) {
       {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "baseline_m": 0, )" +
            t + "}",
        "baseline"},
+      // Regression (reliability issue, item 8): a repeated key was accepted, the last one winning.
+      {R"({"camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "fx": 2, "cx": 0, "cy": 0}, )" +
+           t + "}",
+       "key 'fx' appears twice"},
+      {R"({"baseline_m": 1, "camera": {"width": 10, "height": 10, "fx": 1, "fy": 1, "cx": 0, "cy": 0}, "baseline_m": 2, )" +
+           t + "}",
+       "key 'baseline_m' appears twice"},
   };
   for (const Case& c : cases) {
     auto r = ReadRigFile(Write(c.text, "bad_rig.json"));

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -60,6 +61,32 @@ TEST(FrameSourceTest, KittiRawPairsConsecutiveFramesWithBothScans) {
             fs::path(drive).parent_path().string() + "/calib_velo_to_cam.txt");
   EXPECT_FALSE(f->gt.has_value());
   EXPECT_FALSE(d->Load("0000000003").ok());  // the last image starts no pair
+}
+
+// Regression (reliability issue, item 9): one symlink loop in a data folder ("filesystem error")
+// aborted the whole drive. Entries that are not regular files are skipped with a warning.
+TEST(FrameSourceTest, SymlinkLoopsAndOtherEntriesAreSkippedWithAWarning) {
+  const std::string drive = MakeDrive("raw_loop", 3);
+  const std::string images = drive + "/image_02/data";
+  fs::create_symlink("loop_b", images + "/loop_a");
+  fs::create_symlink("loop_a", images + "/loop_b");
+  fs::create_symlink("self.png", images + "/self.png");        // a loop with an image name
+  fs::create_symlink("missing.bin", drive + "/velodyne_points/data/0000000009.bin");  // broken
+  fs::create_directories(images + "/sub.png");                 // a folder with an image name
+  auto d = ImageScanSequence::OpenKittiRaw(drive);
+  ASSERT_TRUE(d.ok()) << d.message();
+  EXPECT_EQ(d->frame_ids(), (std::vector<std::string>{"0000000000", "0000000001"}));
+  const std::vector<std::string> w = d->Warnings();
+  auto mentions = [&](const std::string& name) {
+    return std::any_of(w.begin(), w.end(), [&](const std::string& m) {
+      return dlf::testing::Contains(m, name) && dlf::testing::Contains(m, "skipped");
+    });
+  };
+  EXPECT_TRUE(mentions("/loop_a")) << w.size();
+  EXPECT_TRUE(mentions("/self.png"));
+  EXPECT_TRUE(mentions("/0000000009.bin"));
+  EXPECT_FALSE(mentions("/sub.png"));  // a folder is not worth a warning
+  EXPECT_TRUE(d->Load("0000000001").ok());
 }
 
 TEST(FrameSourceTest, KittiRawSelectsIdsAndRanges) {

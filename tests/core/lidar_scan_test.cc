@@ -129,6 +129,50 @@ TEST(LidarScanTest, BadPcdHeadersNameTheProblem) {
   EXPECT_FALSE(ReadPcd("/nonexistent/scan.pcd").ok());
 }
 
+// Regression (reliability issue, items 1 and 2): header counts that overflow or promise far more
+// data than the file holds are refused with the file's name, before memory is reserved.
+TEST(LidarScanTest, PcdHeaderCountsThatOverflowOrExceedTheDataAreRefused) {
+  // WIDTH * HEIGHT overflows a signed 64-bit product (3037000500^2 > 2^63).
+  std::string h = kAsciiHeader;
+  h.replace(h.find("WIDTH 3"), 7, "WIDTH 3037000500");
+  h.replace(h.find("HEIGHT 1"), 8, "HEIGHT 3037000500");
+  h.replace(h.find("POINTS 3"), 8, "POINTS 0");
+  auto r = ReadPcd(Write("wide.pcd", h));
+  ASSERT_FALSE(r.ok());
+  EXPECT_TRUE(Contains(r.message(), "wide.pcd")) << r.message();
+  EXPECT_TRUE(Contains(r.message(), "too large")) << r.message();
+
+  // A 150-byte file that claims 2^31 points: an error naming the file, not an allocation.
+  for (const char* kind : {"binary", "ascii"}) {
+    std::string t = kAsciiHeader;
+    t.replace(t.find("WIDTH 3"), 7, "WIDTH 2147483648");
+    t.replace(t.find("POINTS 3"), 8, "POINTS 2147483648");
+    t.replace(t.find("DATA ascii"), 10, std::string("DATA ") + kind);
+    auto big = ReadPcd(Write("huge.pcd", t + "1 2 3 4\n"));
+    ASSERT_FALSE(big.ok()) << kind;
+    EXPECT_TRUE(Contains(big.message(), "huge.pcd")) << big.message();
+    EXPECT_TRUE(Contains(big.message(), "truncated")) << big.message();
+  }
+
+  // record * POINTS wraps to exactly 0 in 64 bits: 2^19 fields of 8 x 4096 bytes (2^34 bytes a
+  // record) times 2^30 points. Before the fix the size check passed and the decoder read past
+  // the buffer.
+  const int fields = 1 << 19;
+  std::string names = "FIELDS x y z", sizes = "SIZE", types = "TYPE", counts = "COUNT";
+  for (int i = 0; i < fields; ++i) {
+    if (i >= 3) names += " p";
+    sizes += " 8";
+    types += " F";
+    counts += " 4096";
+  }
+  const std::string wrap = names + "\n" + sizes + "\n" + types + "\n" + counts +
+                           "\nWIDTH 1073741824\nHEIGHT 1\nPOINTS 1073741824\nDATA binary\n";
+  auto w = ReadPcd(Write("wrap.pcd", wrap));
+  ASSERT_FALSE(w.ok());
+  EXPECT_TRUE(Contains(w.message(), "wrap.pcd")) << w.message();
+  EXPECT_TRUE(Contains(w.message(), "overflows")) << w.message();
+}
+
 TEST(LidarScanTest, DispatchReadsBinAndPlyAndRefusesOtherExtensions) {
   const std::string dir = dlf::testing::MakeTempDir("lidar_scan_dispatch");
   std::vector<VelodynePoint> pts = {{1, 2, 3, 0.5f}, {-4, 5, 6, 1}};

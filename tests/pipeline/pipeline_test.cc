@@ -3,6 +3,7 @@
 #include <dlf/pipeline/pipeline.h>
 
 #include <dlf/calib/kitti_calib.h>
+#include <dlf/calib/rig.h>
 #include <dlf/core/velodyne.h>
 #include <dlf/pipeline/demo_weights.h>
 
@@ -288,7 +289,9 @@ TEST(MakeFrameInputTest, RastersScansAndErrors) {
   cam_from_velo(2, 0) = 1;   // camera z = velo x
   cam_from_velo(3, 3) = 1;
   ASSERT_TRUE(
-      calib::WriteKittiCalibration(dir + "/c2c.txt", dir + "/v2c.txt", c, cam_from_velo).ok());
+      calib::WriteKittiCalibration(dir + "/c2c.txt", dir + "/v2c.txt", c, cam_from_velo,
+                                   f.image0.cols, f.image0.rows)
+          .ok());
   ASSERT_TRUE(WriteVelodyneBin(dir + "/s0.bin", {{10, 0, 0, 1}, {-5, 0, 0, 1}}).ok());
   ASSERT_TRUE(WriteVelodyneBin(dir + "/s1.bin", {{8, 0, 0, 1}}).ok());
   Frame scans = f;
@@ -304,12 +307,64 @@ TEST(MakeFrameInputTest, RastersScansAndErrors) {
   EXPECT_NEAR(in->lidar0.points[0].d, 100 * 0.5 / 10, 1e-4);
   EXPECT_NEAR(in->lidar1.points[0].d, 100 * 0.5 / 8, 1e-4);
   EXPECT_NEAR(in->camera.fx, 100, 1e-9);
+  // Regression (reliability issue, item 7): a calibration for other images (S_rect_02 1242x375
+  // for these small frames) and an absurd focal length passed with rc 0.
+  ASSERT_TRUE(calib::WriteKittiCalibration(dir + "/c2c_big.txt", dir + "/v2c.txt", c, cam_from_velo,
+                                           1242, 375)
+                  .ok());
+  scans.calib_cam_to_cam_path = dir + "/c2c_big.txt";
+  e = MakeFrameInput(scans);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("differs from S_rect_02 1242x375"), std::string::npos) << e.message();
+  calib::CameraIntrinsics tiny = c;
+  tiny.fx = tiny.fy = 1e-9;
+  ASSERT_TRUE(calib::WriteKittiCalibration(dir + "/c2c_tiny.txt", dir + "/v2c.txt", tiny,
+                                           cam_from_velo, f.image0.cols, f.image0.rows)
+                  .ok());
+  scans.calib_cam_to_cam_path = dir + "/c2c_tiny.txt";
+  e = MakeFrameInput(scans);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.message().find("c2c_tiny.txt"), std::string::npos) << e.message();
+  EXPECT_NE(e.message().find("field of view"), std::string::npos) << e.message();
   // A broken calibration file is named.
   ASSERT_TRUE(WriteVelodyneBin(dir + "/c2c_bad.txt", {}).ok());
   scans.calib_cam_to_cam_path = dir + "/c2c_bad.txt";
   e = MakeFrameInput(scans);
   ASSERT_FALSE(e.ok());
   EXPECT_NE(e.message().find("c2c_bad.txt"), std::string::npos);
+}
+
+// Regression (reliability issue, item 7): a rig with k1 = 1e10 undistorted to an all-black image
+// and ran with rc 0. A mild distortion still runs.
+TEST(MakeFrameInputTest, AnUndistortionThatLeavesTheImageIsRefused) {
+  const int w = 64, h = 32;
+  const std::string dir = dlf::testing::MakeTempDir("frame_input_rig");
+  Frame f;
+  f.id = "000000";
+  f.image0 = cv::Mat(h, w, CV_8UC3, cv::Scalar(10, 20, 30));
+  f.image1 = f.image0.clone();
+  f.lidar0 = cv::Mat(h, w, CV_32FC1, cv::Scalar(kInvalid));
+  f.lidar0.at<float>(3, 5) = 12.5f;
+  f.lidar1 = f.lidar0.clone();
+  calib::Rig rig;
+  rig.width = w;
+  rig.height = h;
+  rig.camera.fx = rig.camera.fy = 50;
+  rig.camera.cx = 31.5;
+  rig.camera.cy = 15.5;
+  for (double k1 : {-0.05, 1e10}) {
+    rig.distortion = {k1, 0, 0, 0, 0};
+    f.rig_path = dir + "/rig" + std::to_string(k1 > 1) + ".json";
+    ASSERT_TRUE(calib::WriteRigFile(f.rig_path, rig).ok());
+    auto in = MakeFrameInput(f);
+    if (k1 < 1) {
+      EXPECT_TRUE(in.ok()) << in.message();
+    } else {
+      ASSERT_FALSE(in.ok());
+      EXPECT_NE(in.message().find(f.rig_path), std::string::npos) << in.message();
+      EXPECT_NE(in.message().find("inside the image"), std::string::npos) << in.message();
+    }
+  }
 }
 
 }  // namespace

@@ -86,6 +86,22 @@ class MetricsTest(unittest.TestCase):
 
 
 @unittest.skipIf(not BIN, "DLF_BIN_DIR (the build's bin folder) not set")
+class EmptyArrayTest(unittest.TestCase):
+    # Regression (reliability issue, item 3): an array with a zero dimension segfaulted.
+    def test_zero_sized_arrays_raise_value_error(self):
+        path = os.path.join(tempfile.mkdtemp(), "f.png")
+        for shape in [(5, 0, 2), (0, 5, 2), (0, 0, 2)]:
+            with self.assertRaisesRegex(ValueError, "height and width"):
+                dlf.write_kitti_flow(path, np.zeros(shape, np.float32))
+        with self.assertRaisesRegex(ValueError, "height and width"):
+            dlf.write_kitti_disparity(path, np.zeros((0, 4), np.float32))
+        a = np.zeros((4, 4), np.float32)
+        with self.assertRaisesRegex(ValueError, "height and width"):
+            dlf.evaluate(np.zeros((4, 4, 2), np.float32), a, a, np.zeros((4, 0, 2), np.float32),
+                         np.zeros((4, 0), np.float32), np.zeros((4, 0), np.float32))
+        self.assertFalse(os.path.exists(path))
+
+
 class EstimatorTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):

@@ -1,8 +1,8 @@
 // KITTI calibration files.
 //
 // calib_cam_to_cam.txt (raw / scene-flow style): lines "KEY: v1 v2 ...", with P_rect_02 and
-// P_rect_03 (3x4, row-major), R_rect_00 (3x3, row-major); other keys (calib_time, S_xx, K_xx,
-// D_xx, ...) are ignored. calib_velo_to_cam.txt: "R: 9 values" (row-major), "T: 3 values"
+// P_rect_03 (3x4, row-major), R_rect_00 (3x3, row-major), optional S_rect_02 (image size:
+// width height, positive integers); other keys (calib_time, S_xx, K_xx, D_xx, ...) are ignored. calib_velo_to_cam.txt: "R: 9 values" (row-major), "T: 3 values"
 // (metres), mapping velodyne points into the unrectified camera-0 frame.
 // Odometry / object style (one file): "P2: 12 values", "P3: ...", optional "R0_rect: 9"
 // (identity when absent, as in the odometry files), "Tr_velo_to_cam: 12" or "Tr: 12"
@@ -38,6 +38,8 @@ struct KittiCalibration {
   Eigen::Matrix<double, 3, 4> p_rect_02 = Eigen::Matrix<double, 3, 4>::Zero();
   Eigen::Matrix<double, 3, 4> p_rect_03 = Eigen::Matrix<double, 3, 4>::Zero();
   Eigen::Matrix3d r_rect_00 = Eigen::Matrix3d::Identity();
+  /// Size of the rectified image_2 (S_rect_02: width height) when the file has it, else 0.
+  int image_width = 0, image_height = 0;
 };
 
 /// Parses calib_cam_to_cam + calib_velo_to_cam (scene-flow layout).
@@ -46,6 +48,14 @@ Result<KittiCalibration> ReadKittiCalibration(const std::string& cam_to_cam_path
 /// Parses a single odometry/object-style file (P2, P3, R0_rect, Tr_velo_to_cam or Tr).
 Result<KittiCalibration> ReadKittiCalibrationSingleFile(const std::string& path);
 
+/// Parses the camera of a KITTI 2012 stereo/flow calibration file (one line each "P0: 12
+/// values" ... "P3: ..."): intrinsics from `left_key`'s 3x3 block, baseline B =
+/// (P_left(0,3) - P_right(0,3)) / fx (KITTI 2012 grey pair P0, P1: about 0.537 m). Errors as
+/// ReadKittiCalibrationSingleFile's (missing key, not a rectified projection, baseline <= 0).
+Result<CameraIntrinsics> ReadKittiStereoCamera(const std::string& path,
+                                               const std::string& left_key = "P0",
+                                               const std::string& right_key = "P1");
+
 /// Writes both scene-flow-layout files atomically for a rectified rig whose camera 2 has
 /// `camera` intrinsics, camera 3 is `camera.baseline` to its right, R_rect_00 = identity,
 /// and velodyne -> camera-2 transform `camera_from_velodyne` (rotation block must be a rotation).
@@ -53,8 +63,9 @@ Result<KittiCalibration> ReadKittiCalibrationSingleFile(const std::string& path)
 /// S_rect/R_rect/P_rect for cameras 00..03; R, T, delta_f, delta_c), with cameras 00 = 02 and
 /// 01 = 03. Numbers are printed with %.16e, so reading them back gives the same doubles
 /// (baseline within 1e-15 relative, since it is recovered as (fx * B) / fx).
+/// `width` x `height` is the image size written as S_xx and S_rect_xx (> 0).
 Status WriteKittiCalibration(const std::string& cam_to_cam_path,
                              const std::string& velo_to_cam_path, const CameraIntrinsics& camera,
-                             const Eigen::Matrix4d& camera_from_velodyne);
+                             const Eigen::Matrix4d& camera_from_velodyne, int width, int height);
 
 }  // namespace dlf::calib

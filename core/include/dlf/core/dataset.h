@@ -63,6 +63,9 @@ class FrameSource {
   virtual Result<Frame> Load(const std::string& id, bool load_ground_truth = true) const = 0;
   /// What was opened, for messages and summaries, e.g. "dataset root /data/kitti".
   virtual std::string Describe() const = 0;
+  /// What was noticed while opening and skipped, one message each naming the path (e.g. a
+  /// symlink loop in a data folder); tools print them as warnings. Empty by default.
+  virtual std::vector<std::string> Warnings() const { return {}; }
 };
 
 /// Read-only view of a dataset root.

@@ -37,11 +37,21 @@ Status WriteImageAtomically(const std::string& path, const cv::Mat& image,
 /// Creates a folder and its parents; ok if it exists already.
 Status MakeDirectories(const std::string& path);
 
-/// Removes the temporary files that WriteFileAtomically left under `dir` (recursively) when
-/// its process was killed mid-write: names ending in ".tmp.<pid>.<n>" whose process no longer
-/// runs. Temporaries of live processes (a concurrent shard) are kept. Returns how many were
-/// removed; a missing folder removes nothing.
-int RemoveStaleTemporaries(const std::string& dir);
+/// The temporary name WriteFileAtomically writes `path` under before renaming it into place:
+/// "<path>.dlf-tmp.<owner>.<pid>.<n>", owner = this host's name (letters, digits, '-') and the
+/// inode of this process's PID namespace ("node7-4026531836"), pid = this process, n = a
+/// per-process counter. The owner makes pids unambiguous across hosts and containers.
+std::string TemporaryPathFor(const std::string& path);
+
+/// Removes the temporaries of TemporaryPathFor's form under `dir` (recursively) that a killed
+/// writer left behind, and nothing else (other names, a user's "notes.tmp.2024.12" included,
+/// are never touched):
+///  - written by this host and PID namespace: removed when their process no longer runs;
+///  - written elsewhere (another node, container or PID namespace, e.g. a concurrent shard on
+///    a shared --out): removed only when not modified for `lease_seconds` (default one hour;
+///    a single file write never lasts that long), so an in-flight write is never deleted.
+/// Returns how many were removed; a missing folder removes nothing.
+int RemoveStaleTemporaries(const std::string& dir, double lease_seconds = 3600.0);
 
 /// Checks a name taken from input (a frame id, a file stem) before it becomes part of an output
 /// path: non-empty, at most 200 bytes, not "." or "..", no '/' or '\\', no control characters.

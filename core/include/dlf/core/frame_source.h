@@ -53,6 +53,9 @@ class ImageScanSequence : public FrameSource {
   Result<Frame> Load(const std::string& id, bool load_ground_truth = true) const override;
 
   std::string Describe() const override { return what_ + " " + dir_; }
+  /// Folder entries that were skipped because they are not regular files or cannot be
+  /// inspected (a broken link, a symlink loop), each naming the entry.
+  std::vector<std::string> Warnings() const override { return warnings_; }
   /// The drive folder (KITTI raw) or the images folder (rig folder).
   const std::string& dir() const { return dir_; }
 
@@ -72,6 +75,7 @@ class ImageScanSequence : public FrameSource {
   std::vector<std::string> image_files_;  // file name of each stem's image
   std::vector<std::string> scan_files_;   // file name of each stem's scan
   std::vector<std::string> ids_;          // stems_ without the last
+  std::vector<std::string> warnings_;     // skipped folder entries
 };
 
 /// Which source a tool was pointed at: exactly one of `root`, `kitti_raw`, or `rig` with

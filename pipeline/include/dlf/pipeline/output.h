@@ -64,7 +64,8 @@ nlohmann::json RefinementSummaryJson(const refinement::Summary& summary);
 /// the folder ("output folder cannot be written").
 Status CheckOutputFolder(const std::string& out);
 
-/// Writes every file of one frame (see the layout). `gt` may be null. `summary_extra` (a JSON
+/// Writes every file of one frame (see the layout). An existing summary of the frame is removed
+/// first (so the frame is incomplete until the new summary is written last). `gt` may be null. `summary_extra` (a JSON
 /// object text, may be empty) is merged into the summary. Returns the summary JSON text.
 /// On error, removes the files of this frame it wrote.
 Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id,
@@ -75,6 +76,22 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
 /// True when OUT/summary/ID.json and the three KITTI PNGs of every method exist.
 bool FrameOutputsComplete(const std::string& out, const std::string& id,
                           const std::vector<Method>& methods);
+
+/// Whether a run may keep the outputs it finds for a frame (resuming, dlf-batch).
+enum class FrameOutputState {
+  kMissing,       ///< not complete (FrameOutputsComplete false): compute it
+  kComplete,      ///< complete and made with the same options: keep it
+  kOtherOptions,  ///< complete but made with other options or another model: redo it
+};
+
+/// Compares the options recorded in the frame's summary with OptionsJson(options), every
+/// field but the ones that do not change the estimates (threads, max_memory_gb), and, when
+/// `model_sha256` is non-empty (a method needs the network), the model file's SHA-256. A
+/// summary that records no options counts as other options. `difference` (may be null) gets
+/// the first difference, e.g. "refinement.levels: 1 -> 2".
+FrameOutputState CheckFrameOutputs(const std::string& out, const std::string& id,
+                                   const PipelineOptions& options, const std::string& model_sha256,
+                                   std::string* difference = nullptr);
 
 /// Path of the summary JSON of a frame.
 std::string SummaryPath(const std::string& out, const std::string& id);

@@ -1,0 +1,115 @@
+// dlf-kitti2012 on the real KITTI 2012 frames in ../shared/data: a dataset root every frame tool
+// reads, the given ground truth unchanged, a camera-motion fit that explains the measured flow,
+// LiDAR of the requested size, and errors that name the problem.
+#include <dlf/core/dataset.h>
+#include <dlf/core/kitti_png.h>
+
+#include "apps/tool_fixture.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+
+namespace dlf::tooltest {
+namespace {
+
+// NaN-aware equality of two float planes.
+bool SamePlane(const cv::Mat& a, const cv::Mat& b) {
+  if (a.size() != b.size()) return false;
+  for (int r = 0; r < a.rows; ++r)
+    for (int c = 0; c < a.cols; ++c) {
+      const float x = a.at<float>(r, c), y = b.at<float>(r, c);
+      if (std::isfinite(x) != std::isfinite(y) || (std::isfinite(x) && x != y)) return false;
+    }
+  return true;
+}
+
+TEST(DlfKitti2012Test, RealFramesBecomeAScorableDatasetRoot) {
+  DLF_REQUIRE_SHARED_DATA("kitti-2012-flow");
+  const std::string src = shared_dir + "/kitti-2012-flow";
+  const std::string dir = testing::MakeTempDir("dlf_kitti2012");
+  const ToolRun r = RunTool("dlf-kitti2012",
+                            "--src " + src + " --out " + dir + "/real --points 1000 --frames "
+                            "000027,000151",
+                            dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  auto ds = Dataset::Open(dir + "/real");
+  ASSERT_TRUE(ds.ok()) << ds.message();
+  EXPECT_EQ(ds->frame_ids(), (std::vector<std::string>{"000027", "000151"}));
+  for (const std::string id : {"000027", "000151"}) {
+    auto f = ds->Load(id);
+    ASSERT_TRUE(f.ok()) << f.message();
+    ASSERT_TRUE(f->gt.has_value());
+    // The given ground truth, unchanged.
+    auto d0 = ReadKittiDisparity(src + "/disp_occ/" + id + "_10.png");
+    auto fl = ReadKittiFlow(src + "/flow_noc/" + id + "_10.png");
+    ASSERT_TRUE(d0.ok() && fl.ok());
+    EXPECT_TRUE(SamePlane(f->gt->occ.d0, *d0));
+    ASSERT_TRUE(f->gt->noc.has_value());
+    EXPECT_TRUE(SamePlane(f->gt->noc->u, fl->u));
+    // d1 exists for almost every pixel with a flow (the scene is static), and it is a
+    // disparity at t+1: within the range of d0 and positive.
+    int flow_px = 0, d1_px = 0;
+    for (int y = 0; y < f->gt->occ.u.rows; ++y)
+      for (int x = 0; x < f->gt->occ.u.cols; ++x) {
+        if (!std::isfinite(f->gt->occ.u.at<float>(y, x)) ||
+            !std::isfinite(f->gt->occ.d0.at<float>(y, x)))
+          continue;
+        ++flow_px;
+        const float d1 = f->gt->occ.d1.at<float>(y, x);
+        if (std::isfinite(d1)) {
+          ++d1_px;
+          EXPECT_GT(d1, 0.0f);
+        }
+      }
+    EXPECT_GT(flow_px, 50000);
+    EXPECT_GT(d1_px, 0.95 * flow_px) << d1_px << " of " << flow_px;
+    // LiDAR of the requested size at both times, on each frame's own grid.
+    EXPECT_EQ(cv::countNonZero(f->lidar0 > 0), 1000);
+    EXPECT_EQ(cv::countNonZero(f->lidar1 > 0), 1000);
+    EXPECT_FALSE(f->calib_cam_to_cam_path.empty());
+    // The fit: the static model explains the measured flow to well below a pixel.
+    const auto j = nlohmann::json::parse(ReadText(dir + "/real/static_scene/" + id + ".json"));
+    EXPECT_LT(j["residual_px"]["median"].get<double>(), 0.5) << j.dump();
+    EXPECT_LT(j["residual_px"]["rejected_share"].get<double>(), 0.05) << j.dump();
+    EXPECT_NEAR(j["camera"]["baseline_m"].get<double>(), 0.537, 0.01);
+    const auto& t = j["camera_t1_from_camera_t"]["translation_m"];
+    EXPECT_LT(std::hypot(t[0].get<double>(), t[1].get<double>(), t[2].get<double>()), 3.0);
+  }
+  // The same seed gives the same LiDAR; another seed another.
+  const ToolRun again = RunTool("dlf-kitti2012",
+                                "--src " + src + " --out " + dir + "/again --points 1000 --frames "
+                                "000027",
+                                dir);
+  ASSERT_EQ(again.rc, 0) << again.err;
+  EXPECT_EQ(testing::ReadBytes(dir + "/real/lidar_0/000027_10.png"),
+            testing::ReadBytes(dir + "/again/lidar_0/000027_10.png"));
+  const ToolRun other = RunTool("dlf-kitti2012",
+                                "--src " + src + " --out " + dir + "/other --points 1000 --seed 2 "
+                                "--frames 000027",
+                                dir);
+  ASSERT_EQ(other.rc, 0) << other.err;
+  EXPECT_NE(testing::ReadBytes(dir + "/real/lidar_0/000027_10.png"),
+            testing::ReadBytes(dir + "/other/lidar_0/000027_10.png"));
+}
+
+TEST(DlfKitti2012Test, BadInputNamesTheProblem) {
+  const std::string dir = testing::MakeTempDir("dlf_kitti2012_bad");
+  ToolRun r = RunTool("dlf-kitti2012", "--src " + dir + " --out " + dir + "/o", dir);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("no image_0/"), std::string::npos) << r.err;
+  fs::create_directories(dir + "/image_0");
+  testing::WriteBytes(dir + "/image_0/000001_10.png", {1, 2, 3});
+  r = RunTool("dlf-kitti2012", "--src " + dir + " --out " + dir + "/o", dir);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("calib/000001.txt"), std::string::npos) << r.err;
+  r = RunTool("dlf-kitti2012", "--src " + dir + " --out " + dir + "/o --frames 000002", dir);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("'000002' not found"), std::string::npos) << r.err;
+  r = RunTool("dlf-kitti2012", "--src " + dir + " --out " + dir + "/o --points 0", dir);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("--points"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace dlf::tooltest
