@@ -55,6 +55,9 @@ DEFINE_string(densify, "epic", "densifier of the conventional baseline (see dlf-
 DEFINE_string(anchor_densify, "dtnc", "densifier of the refinement's LiDAR anchors");
 DEFINE_string(flow, "dis_medium", "optical flow of the conventional baseline (see dlf-run --flow)");
 DEFINE_int32(first_frame, 0, "first frame of the synthetic split");
+DEFINE_string(refine, "", "refinement options by name, NAME=VALUE,... (see dlf-run --refine)");
+DEFINE_bool(network_lidar_scale, true,
+            "network + refined starts from the network's d0 and d1 scaled to the LiDAR");
 
 namespace {
 using dlf::pipeline::Method;
@@ -190,6 +193,9 @@ int main(int argc, char** argv) {
   if (!fm.ok()) Fail("--flow: " + fm.message());
   po.conventional.flow.method = *fm;
   po.refinement.finest_level = std::min(po.refinement.finest_level, FLAGS_levels - 1);
+  po.network_lidar_scale = FLAGS_network_lidar_scale;
+  if (auto st = dlf::refinement::SetRefinementOptions(FLAGS_refine, &po.refinement); !st.ok())
+    Fail(st.message());
   auto pipe = dlf::pipeline::Pipeline::Create(po);
   if (!pipe.ok()) Fail(pipe.message());
   Check(dlf::MakeDirectories(FLAGS_out));

@@ -37,6 +37,7 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
     o->refinement.finest_level = std::min(o->refinement.finest_level, f.levels - 1);
   o->refinement.use_ego_motion = f.ego_motion;
   o->refinement.scene_model = f.scene_model;
+  o->network_lidar_scale = f.network_lidar_scale;
   o->refinement.time_budget_seconds = f.time_budget;
   o->max_memory_gb = f.max_memory_gb;
   if (!f.iterations.empty()) {
@@ -52,6 +53,8 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
       }
     }
   }
+  DLF_RETURN_IF_ERROR(
+      refinement::SetRefinementOptions(f.refine, &o->refinement).WithContext("--refine"));
   DLF_RETURN_IF_ERROR(o->Validate());
   out->write_pfm = f.pfm;
   out->write_pictures = f.pictures;

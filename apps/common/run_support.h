@@ -18,9 +18,9 @@ namespace dlf::apps {
 /// Values of the pipeline flags (see DLF_DEFINE_PIPELINE_FLAGS).
 struct RunFlags {
   std::string methods = "all", model, densify = "epic", anchor_densify = "dtnc",
-              flow = "dis_medium", iterations;
+              flow = "dis_medium", iterations, refine;
   int threads = 2, levels = 3, ply_stride = 1;
-  bool ego_motion = true, scene_model = true, pfm = true, pictures = true, panel = true, ply = true,
+  bool ego_motion = true, scene_model = true, network_lidar_scale = true, pfm = true, pictures = true, panel = true, ply = true,
        flo = false;
   double time_budget = 0;
   double max_memory_gb = 16.0;
@@ -106,6 +106,11 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_bool(scene_model, true,                                                                   \
               "refinement: static background and rigid objects (RefinementOptions::scene_model)"); \
   DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");  \
+  DEFINE_bool(network_lidar_scale, true,                                                           \
+              "network + refined starts from the network's d0 and d1 scaled to the LiDAR");        \
+  DEFINE_string(refine, "",                                                                        \
+                "refinement options by name, NAME=VALUE,... (any scalar RefinementOptions field, " \
+                "e.g. border_rigid_px=0); applied after the other flags");                         \
   DEFINE_double(max_memory_gb, 16.0,                                                               \
                 "refuse frames whose estimated peak memory exceeds this (GiB)");                   \
   DEFINE_bool(pfm, heavy_outputs, "write float32 PFM maps");                                       \
@@ -128,6 +133,8 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.ego_motion = FLAGS_ego_motion;                                                               \
     f.scene_model = FLAGS_scene_model;                                                             \
     f.time_budget = FLAGS_time_budget;                                                             \
+    f.refine = FLAGS_refine;                                                                       \
+    f.network_lidar_scale = FLAGS_network_lidar_scale;                                             \
     f.max_memory_gb = FLAGS_max_memory_gb;                                                         \
     f.pfm = FLAGS_pfm;                                                                             \
     f.pictures = FLAGS_pictures;                                                                   \

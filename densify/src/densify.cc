@@ -484,4 +484,42 @@ Result<DensifyResult> Densify(const cv::Mat& rgb, const cv::Mat& sparse_raster,
   return DensifyPoints(rgb, SparseDepth::FromRaster(sparse_raster).points, options);
 }
 
+Result<cv::Mat> LidarScaleCorrection(const cv::Mat& disparity, const SparseDepth& lidar,
+                                     double sigma_px) {
+  if (disparity.empty() || disparity.type() != CV_32FC1)
+    return Status::Error("LidarScaleCorrection: the disparity must be a non-empty CV_32FC1 map");
+  if (!(sigma_px >= 0) || !std::isfinite(sigma_px))
+    return Status::Error("LidarScaleCorrection: sigma_px must be >= 0");
+  const int w = disparity.cols, h = disparity.rows;
+  cv::Mat num(h, w, CV_32FC1, cv::Scalar(0)), den(h, w, CV_32FC1, cv::Scalar(0));
+  std::vector<float> logs;
+  for (const LidarPoint& p : lidar.points) {
+    const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
+    if (c < 0 || r < 0 || c >= w || r >= h || !(p.d > 0) || !std::isfinite(p.d)) continue;
+    const float e = disparity.at<float>(r, c);
+    if (!(e > 0) || !std::isfinite(e)) continue;
+    const float lr = std::log(std::clamp(p.d / e, 0.25f, 4.0f));
+    num.at<float>(r, c) += lr;
+    den.at<float>(r, c) += 1.0f;
+    logs.push_back(lr);
+  }
+  cv::Mat scale(h, w, CV_32FC1, cv::Scalar(1.0f));
+  if (logs.size() < 3) return scale;
+  std::nth_element(logs.begin(), logs.begin() + logs.size() / 2, logs.end());
+  const float median = logs[logs.size() / 2];
+  const double sigma =
+      sigma_px > 0 ? sigma_px
+                   : std::max(2.0, std::sqrt(static_cast<double>(w) * h / logs.size()) / 3.0);
+  cv::GaussianBlur(num, num, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+  cv::GaussianBlur(den, den, cv::Size(0, 0), sigma, sigma, cv::BORDER_CONSTANT);
+  // One point's peak after the blur is 1 / (2 pi sigma^2).
+  const float floor = static_cast<float>(1e-3 / (2 * 3.14159265358979 * sigma * sigma));
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const float d = den.at<float>(r, c);
+      scale.at<float>(r, c) = std::exp(d > floor ? num.at<float>(r, c) / d : median);
+    }
+  return scale;
+}
+
 }  // namespace dlf::densify

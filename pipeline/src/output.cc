@@ -20,6 +20,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <variant>
 
 namespace dlf::pipeline {
 namespace {
@@ -157,6 +158,7 @@ nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
   }
   j["flow_kept_initial_pixels"] = s.flow_kept_initial_pixels;
   j["flow_rigid_pixels"] = s.flow_rigid_pixels;
+  j["border_rigid_pixels"] = s.border_rigid_pixels;
   j["photometric_energy_initial"] = s.photometric_energy_initial;
   j["photometric_energy_refined"] = s.photometric_energy_refined;
   j["photometric_guard_used"] = s.photometric_guard_used;
@@ -182,20 +184,16 @@ std::string OptionsJson(const PipelineOptions& o) {
   j["conventional"]["densify"] = densify::DensifyMethodName(o.conventional.densify.method);
   j["conventional"]["flow"] = densify::FlowMethodName(o.conventional.flow.method);
   j["anchor_densify"] = densify::DensifyMethodName(o.anchor_densify.method);
+  // Every refinement option, so that an ablation run can be told from its outputs.
   const refinement::RefinementOptions& r = o.refinement;
   json& jr = j["refinement"];
-  jr["levels"] = r.levels;
-  jr["finest_level"] = r.finest_level;
+  for (const refinement::RefinementField& f : refinement::RefinementFields())
+    std::visit([&](auto member) { jr[f.name] = r.*member; }, f.member);
   jr["iterations"] = r.iterations;
-  jr["threads"] = r.num_threads;
-  jr["time_budget_seconds"] = r.time_budget_seconds;
-  jr["use_ego_motion"] = r.use_ego_motion;
-  jr["scene_model"] = r.scene_model;
-  jr["rigid_objects"] = r.rigid_objects;
-  jr["solve_motions"] = r.solve_motions;
-  jr["static_explained_scale"] = r.static_explained_scale;
-  jr["static_prior_logodds"] = r.static_prior_logodds;
-  jr["flow_selection"] = r.flow_selection;
+  jr["linear_solver"] =
+      r.linear_solver == refinement::LinearSolver::kCgnrJacobi ? "cgnr_jacobi" : "sparse_normal_cholesky";
+  j["network_lidar_scale"] = o.network_lidar_scale;
+  j["network_lidar_scale_sigma_px"] = o.network_lidar_scale_sigma_px;
   j["compute_3d"] = o.compute_3d;
   j["max_memory_gb"] = o.max_memory_gb;
   return j.dump();
@@ -255,11 +253,12 @@ bool FrameOutputsComplete(const std::string& out, const std::string& id,
 namespace {
 
 // Leaves of a JSON object as "a.b.c" -> value text, without the keys that do not change the
-// estimates (threads, the memory cap).
+// estimates (threads, the memory cap, what is printed or kept of the solver's reports).
 void Flatten(const json& j, const std::string& prefix, std::map<std::string, std::string>* out) {
   if (j.is_object()) {
     for (const auto& [k, v] : j.items())
-      if (k != "threads" && k != "max_memory_gb")
+      if (k != "threads" && k != "num_threads" && k != "max_memory_gb" && k != "verbose" &&
+          k != "keep_solver_reports")
         Flatten(v, prefix.empty() ? k : prefix + "." + k, out);
   } else {
     (*out)[prefix] = j.dump();

@@ -188,6 +188,9 @@ Status PipelineOptions::Validate() const {
   DLF_RETURN_IF_ERROR(conventional.Validate().WithContext("PipelineOptions::conventional"));
   DLF_RETURN_IF_ERROR(anchor_densify.Validate().WithContext("PipelineOptions::anchor_densify"));
   DLF_RETURN_IF_ERROR(refinement.Validate().WithContext("PipelineOptions::refinement"));
+  if (!(network_lidar_scale_sigma_px >= 0) || !std::isfinite(network_lidar_scale_sigma_px))
+    return Status::Error("PipelineOptions::network_lidar_scale_sigma_px must be >= 0 (got " +
+                         std::to_string(network_lidar_scale_sigma_px) + ")");
   return Status::Ok();
 }
 
@@ -334,6 +337,14 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
       if (!wanted) continue;
       const double t1 = Now();
       in.init = done.at(base).flow;
+      if (refined == Method::kNetworkRefined && options_.network_lidar_scale) {
+        auto scale = densify::LidarScaleCorrection(in.init.d0, input.lidar0,
+                                                   options_.network_lidar_scale_sigma_px);
+        if (!scale.ok()) return scale.status().WithContext("network d0 scale to the LiDAR");
+        in.init = in.init.Clone();
+        in.init.d0 = in.init.d0.mul(*scale);
+        in.init.d1 = in.init.d1.mul(*scale);
+      }
       refinement::Summary summary;
       auto r = refinement::Refine(in, options_.refinement, &summary);
       if (!r.ok()) return r.status().WithContext(std::string("refinement of ") + MethodName(base));

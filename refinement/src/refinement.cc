@@ -348,6 +348,29 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
   return e;
 }
 
+// Refine, step 3b (RefinementOptions::border_rigid_px): where the rigid target of the initial
+// d0 is near or beyond the image border, the initial flow and d1 become the rigid ones.
+// Returns the number of pixels changed.
+int RigidInitNearBorder(const EgoPull& ego, const RefinementOptions& o, SceneFlow* init) {
+  if (!ego.motion || !(o.border_rigid_px > 0)) return 0;
+  const int w = init->width(), h = init->height();
+  const double m = o.border_rigid_px;
+  int changed = 0;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      const float ru = ego.rigid_full.u.at<float>(r, c), rv = ego.rigid_full.v.at<float>(r, c),
+                  rd1 = ego.rigid_full.d1.at<float>(r, c);
+      if (!(rd1 > 0)) continue;  // no rigid flow (patched to 0 where it did not exist)
+      const double tx = c + ru, ty = r + rv;
+      if (tx >= m && ty >= m && tx <= w - 1 - m && ty <= h - 1 - m) continue;
+      init->u.at<float>(r, c) = ru;
+      init->v.at<float>(r, c) = rv;
+      init->d1.at<float>(r, c) = rd1;
+      ++changed;
+    }
+  return changed;
+}
+
 // Refine, step 4: the pyramid, level 0 = full resolution, with the photometric cost of the
 // initial flow at level 0.
 std::vector<Level> BuildPyramid(const RefinementInput& in, const PreparedInput& p,
@@ -540,6 +563,7 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(prior_weight, "prior_weight"));
   DLF_RETURN_IF_ERROR(nonneg(occlusion_disparity_margin, "occlusion_disparity_margin"));
   DLF_RETURN_IF_ERROR(nonneg(ego_motion_weight, "ego_motion_weight"));
+  DLF_RETURN_IF_ERROR(nonneg(border_rigid_px, "border_rigid_px"));
   DLF_RETURN_IF_ERROR(pos(ego_motion_inlier_px, "ego_motion_inlier_px"));
   DLF_RETURN_IF_ERROR(nonneg(time_budget_seconds, "time_budget_seconds"));
   DLF_RETURN_IF_ERROR(
@@ -597,6 +621,7 @@ std::string Summary::BriefReport() const {
   if (ego_motion_used) s << ", ego-motion inliers " << ego_motion_inliers;
   if (flow_kept_initial_pixels) s << ", initial flow kept at " << flow_kept_initial_pixels << " px";
   if (flow_rigid_pixels) s << ", rigid ego-motion flow taken at " << flow_rigid_pixels << " px";
+  if (border_rigid_pixels) s << ", rigid initial flow near the border at " << border_rigid_pixels << " px";
   if (photometric_guard_used) s << ", photometric guard: the initial flow returned";
   s << "\n";
   if (scene_model_used) {
@@ -625,6 +650,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   Summary sum;
   sum.filled_invalid_init_pixels = prepared.filled;
   EgoPull ego = EstimateEgoPull(in, init, o, &sum);
+  sum.border_rigid_pixels = RigidInitNearBorder(ego, o, &init);
   std::optional<EgoMotion>& ego_motion = ego.motion;
   const SceneFlow& rigid_full = ego.rigid_full;
   const cv::Mat& static_full = ego.static_full;

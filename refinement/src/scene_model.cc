@@ -309,7 +309,10 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
                    cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
   m.labels = cv::Mat(h, w, CV_32SC1, cv::Scalar(-1));
   m.labels.setTo(0, m.probability > 0.5f);
-  if (!o.rigid_objects) return m;
+  if (!o.rigid_objects) {
+    if (o.free_to_static) m.labels.setTo(0);
+    return m;
+  }
   cv::Mat comp;
   const int n = DepthAwareComponents(moving, L.init.d0, &comp);
   std::vector<std::vector<cv::Point>> pixels(n);
@@ -369,6 +372,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     m.poses.push_back(PoseFromMotion(obj.motion));
     m.objects.push_back(obj);
   }
+  if (o.free_to_static) m.labels.setTo(0, m.labels < 0);
   return m;
 }
 

@@ -389,7 +389,10 @@ TEST(DensifyRealTest, Kitti000046D1) {
   for (const Case& k :
        {Case{DensifyMethod::kEpic, 5000, 3.5}, Case{DensifyMethod::kEpic, 1000, 8.0},
         Case{DensifyMethod::kGeodesicNearest, 5000, 3.0},
-        Case{DensifyMethod::kNearestJointBilateral, 5000, 2.7}}) {
+        Case{DensifyMethod::kNearestJointBilateral, 5000, 2.7},
+        // The bilateral solver with OpenCV's lambda on the paper's scale (128) gave D1 about 65 %.
+        Case{DensifyMethod::kBilateralSolver, 5000, 2.7},
+        Case{DensifyMethod::kBilateralSolver, 1000, 9.0}}) {
     DensifyOptions opt;
     opt.method = k.method;
     auto res = Densify(*img, SampleGt(*gt, k.n, 1), opt);
@@ -399,6 +402,40 @@ TEST(DensifyRealTest, Kitti000046D1) {
     // GT-sampled points are see-through free: the detector must not fire on (almost) any.
     EXPECT_LE(res->diagnostics.see_through, k.n / 500);
   }
+}
+
+// LidarScaleCorrection: an estimate with a smooth multiplicative bias (6 % to 18 % too far) is
+// brought back to the LiDAR everywhere, not only at the points.
+TEST(LidarScaleCorrectionTest, RemovesASmoothBias) {
+  const int w = 320, h = 96;
+  cv::Mat truth(h, w, CV_32FC1), est(h, w, CV_32FC1);
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c) {
+      truth.at<float>(r, c) = 10.0f + 30.0f * r / h;  // a road-like ramp
+      est.at<float>(r, c) = truth.at<float>(r, c) * (0.82f + 0.12f * c / w);
+    }
+  SparseDepth lidar;
+  lidar.width = w;
+  lidar.height = h;
+  for (int r = 3; r < h; r += 7)
+    for (int c = 5; c < w; c += 9)
+      lidar.points.push_back({float(c), float(r), truth.at<float>(r, c)});
+  auto scale = LidarScaleCorrection(est, lidar);
+  ASSERT_TRUE(scale.ok()) << scale.message();
+  const cv::Mat corrected = est.mul(*scale);
+  double worst = 0;
+  for (int r = 0; r < h; ++r)
+    for (int c = 0; c < w; ++c)
+      worst = std::max(worst, std::abs(corrected.at<float>(r, c) / truth.at<float>(r, c) - 1.0));
+  EXPECT_LT(worst, 0.02);
+  // Invalid estimate pixels and far-away areas take the median factor; too few points: all 1.
+  SparseDepth two = lidar;
+  two.points.resize(2);
+  auto ones = LidarScaleCorrection(est, two);
+  ASSERT_TRUE(ones.ok());
+  EXPECT_EQ(cv::countNonZero(*ones != 1.0f), 0);
+  EXPECT_FALSE(LidarScaleCorrection(cv::Mat(), lidar).ok());
+  EXPECT_FALSE(LidarScaleCorrection(est, lidar, -1).ok());
 }
 
 }  // namespace

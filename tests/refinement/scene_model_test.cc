@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 namespace dlf::refinement {
@@ -227,10 +228,49 @@ TEST(SceneModelTest, BackgroundWithAWrongInitialFlowIsStatic) {
   on.static_smoothing = 0;
   EXPECT_GT(static_share(on, wmask), 0.9);
   EXPECT_GT(static_share(on, leaves), 0.85);
-  // Without the discount, far less of the border whose flow cannot be checked is static.
+  // Without the discount, far less of the border whose flow cannot be checked is static (the
+  // rigid initial flow near the border is off too: it would make the border static by itself).
   RefinementOptions off = on;
   off.static_explained_scale = 0;
+  off.border_rigid_px = 0;
   EXPECT_LT(static_share(off, leaves), 0.65);
+}
+
+// RefinementOptions::border_rigid_px: where the camera moves forward, background near the left
+// and right borders leaves the image, and a matcher's flow there falls short (here: half the
+// true flow) while nothing in the image can correct it. Motion stereo from that flow puts the background too far; with the rigid initial
+// flow near the border, d0 stays with the LiDAR and the flow is the camera's.
+TEST(SceneModelTest, RigidInitialFlowNearTheBorderKeepsTheDisparity) {
+  AnalyticScene s = MakeAnalyticScene(World(), 16);  // sparse LiDAR: motion stereo matters
+  cv::Mat band(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
+  for (int r = 0; r < kH; ++r)
+    for (int c = 0; c < kW; ++c) {
+      const float tx = c + s.gt.u.at<float>(r, c);
+      if (!s.box_mask.at<uchar>(r, c) && (tx < 0 || tx > kW - 1)) {  // leaves the image
+        band.at<uchar>(r, c) = 255;
+        s.input.init.u.at<float>(r, c) = 0.5f * s.gt.u.at<float>(r, c);
+        s.input.init.v.at<float>(r, c) = 0.5f * s.gt.v.at<float>(r, c);
+      }
+    }
+  ASSERT_GT(cv::countNonZero(band), 1000);
+  auto errors = [&](double border_px, double* d0_err, double* epe) {
+    RefinementOptions o = TestOptions();
+    o.border_rigid_px = border_px;
+    Summary sum;
+    auto out = Refine(s.input, o, &sum);
+    ASSERT_TRUE(out.ok()) << out.message();
+    EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
+    *d0_err = cv::mean(cv::abs(out->d0 - s.gt.d0), band)[0];
+    *epe = MeanEpe(*out, s.gt, band);
+    if (border_px > 0) EXPECT_GT(sum.border_rigid_pixels, cv::countNonZero(band) / 2);
+    if (border_px == 0) EXPECT_EQ(sum.border_rigid_pixels, 0);
+  };
+  double d0_off, epe_off, d0_on, epe_on;
+  errors(0, &d0_off, &epe_off);
+  errors(15, &d0_on, &epe_on);
+  // Measured: d0 error 0.160 -> 0.060 px, EPE 0.149 -> 0.083 px.
+  EXPECT_LT(d0_on, 0.5 * d0_off) << d0_off;
+  EXPECT_LT(epe_on, 0.7 * epe_off) << epe_off;
 }
 
 TEST(SceneModelTest, FixedMotionsKeepTheRansacEstimates) {

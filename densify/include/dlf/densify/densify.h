@@ -98,10 +98,13 @@ struct DensifyOptions {
   float epic_fgs_sigma = 1.5f;     ///< FGS sigma when post-processing is on
 
   // --- kBilateralSolver ---
-  double fbs_sigma_spatial = 16.0;  ///< pixels (default 16)
-  double fbs_sigma_luma = 8.0;      ///< grey levels 0..255 (default 8)
-  double fbs_sigma_chroma = 8.0;    ///< chroma levels (default 8)
-  double fbs_lambda = 128.0;        ///< smoothness weight (default 128)
+  double fbs_sigma_spatial = 8.0;  ///< pixels (default 8)
+  double fbs_sigma_luma = 8.0;     ///< grey levels 0..255 (default 8)
+  double fbs_sigma_chroma = 8.0;   ///< chroma levels (default 8)
+  /// Smoothness weight of OpenCV's solver, relative to the confidences (default 0.1; the
+  /// paper's 128 is on another scale: with it the solver smears the disparity across edges,
+  /// docs/defaults.md).
+  double fbs_lambda = 0.1;
   int fbs_iterations = 25;          ///< PCG iterations (default 25)
   /// The solver starts from the geodesic-nearest fill, trusted with this factor times the
   /// geodesic confidence off the points (points: 1, or the see-through down-weight), because
@@ -180,5 +183,16 @@ std::vector<bool> DetectSeeThrough(const std::vector<LidarPoint>& points, int wi
 /// backward 8-neighbour passes, repeated `passes` times).
 cv::Mat GeodesicDistance(const cv::Mat& rgb, const cv::Mat& seeds, float edge_weight,
                          cv::Mat* nearest = nullptr, int passes = 2);
+
+/// A smooth multiplicative correction that brings a dense disparity estimate to the LiDAR (an
+/// estimate whose error is a smooth bias, e.g. a network's d0 that is a few percent too far):
+/// at each point with a valid estimate the log of D_i / disparity(p_i) (ratio clamped to
+/// [1/4, 4]) is spread by normalised Gaussian convolution with `sigma_px` (0 = automatic:
+/// a third of the mean point spacing sqrt(W H / N), at least 2 px); where the Gaussian weight of
+/// the points is below 1e-3 of one point's peak, the median log-ratio is used. Returns
+/// CV_32FC1 factors (multiply the disparity by them); all 1 with fewer than 3 usable points.
+/// `disparity`: CV_32FC1, NaN or <= 0 = invalid. Errors: empty or not CV_32FC1, sigma_px < 0.
+Result<cv::Mat> LidarScaleCorrection(const cv::Mat& disparity, const SparseDepth& lidar,
+                                     double sigma_px = 0);
 
 }  // namespace dlf::densify

@@ -90,6 +90,13 @@ struct PipelineOptions {
     return d;
   }();
   refinement::RefinementOptions refinement;  ///< energy weights, levels, iterations, threads
+  /// network + refined starts from the network's estimate with d0 and d1 scaled to the LiDAR
+  /// (densify::LidarScaleCorrection of d0 with the frame-t points; d1 takes the same factor,
+  /// so d1 / d0 is the network's); the pure network output is unchanged. Default true
+  /// (docs/defaults.md).
+  bool network_lidar_scale = true;
+  /// Sigma of that correction, pixels; 0 = automatic (a third of the mean LiDAR point spacing).
+  double network_lidar_scale_sigma_px = 0;
   /// Compute the per-pixel 3D form of every estimate (MethodEstimate::motion). Default true.
   bool compute_3d = true;
   /// Process() refuses a frame whose estimated peak memory (EstimatePeakMemoryBytes) exceeds

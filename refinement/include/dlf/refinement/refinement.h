@@ -45,6 +45,7 @@
 #include <opencv2/core.hpp>
 
 #include <string>
+#include <variant>
 #include <vector>
 
 namespace dlf::refinement {
@@ -87,6 +88,12 @@ struct RefinementOptions {
   double ego_motion_weight = 0.5;  ///< lambda_ego
   double ego_motion_inlier_px =
       1.5;  ///< a pixel is "static" when its init flow is within this of the rigid flow
+  /// Needs the ego-motion: pixels whose rigid target (the estimated camera motion applied at
+  /// their initial d0) lies within this many pixels of the image border, or outside it, start
+  /// from the rigid flow and d1 instead of the initial ones: the flow of points that leave the
+  /// image is unreliable (a classical flow underestimates it), and nothing in the image can
+  /// correct it there. 0 = off. Default 30 (docs/defaults.md).
+  double border_rigid_px = 30.0;
   // --- Scene model: static background and rigid objects (docs/defaults.md) ---------------
   /// Segment frame t into static background, rigidly moving objects and free pixels, and solve
   /// static and object pixels in the rigid parameterisation: one unknown d0 per pixel plus
@@ -121,6 +128,10 @@ struct RefinementOptions {
   /// faster than 3 m per frame, or whose motion the solve moves by more than 0.5 m at its
   /// centroid, goes back to the free model.
   bool rigid_objects = true;
+  /// Pixels that are neither static nor part of an accepted rigid object (the free pixels)
+  /// are given to the static background instead of the free (u, v, d0, d1) model. Default
+  /// false (docs/defaults.md).
+  bool free_to_static = false;
   int object_min_pixels =
       300;  ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
   /// Moving segments with at least this many frame-t LiDAR points are fitted to them; smaller
@@ -186,6 +197,23 @@ struct RefinementOptions {
   Status Validate() const;
 };
 
+/// One scalar field of RefinementOptions by name (all but `iterations` and `linear_solver`).
+struct RefinementField {
+  const char* name;
+  std::variant<double RefinementOptions::*, float RefinementOptions::*, int RefinementOptions::*,
+               bool RefinementOptions::*>
+      member;
+};
+/// Every scalar field, in declaration order.
+const std::vector<RefinementField>& RefinementFields();
+/// The field's value as text ("true"/"false", integers, numbers with 17 digits).
+std::string RefinementFieldValue(const RefinementOptions& options, const RefinementField& field);
+/// Sets field `name` from text. Errors: an unknown name, a value that does not parse.
+Status SetRefinementOption(const std::string& name, const std::string& value,
+                           RefinementOptions* options);
+/// Applies "NAME=VALUE,NAME=VALUE" (empty = nothing), then validates. Errors name the item.
+Status SetRefinementOptions(const std::string& list, RefinementOptions* options);
+
 /// Inputs. Sizes: I0, I1, init and (when given) init_confidence, D1 dense/confidence share H x W.
 struct RefinementInput {
   cv::Mat image0, image1;  ///< CV_8UC3 R, G, B, frame t and t+1
@@ -244,6 +272,9 @@ struct Summary {
   int flow_kept_initial_pixels = 0;
   /// Pixels that took the rigid ego-motion flow and d1 (RefinementOptions::flow_selection_rigid).
   int flow_rigid_pixels = 0;
+  /// Pixels whose initial flow and d1 were replaced by the rigid ones near the image border
+  /// (RefinementOptions::border_rigid_px).
+  int border_rigid_pixels = 0;
   // --- Scene model (RefinementOptions::scene_model) ---
   bool scene_model_used = false;
   std::string
