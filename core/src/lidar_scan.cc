@@ -213,6 +213,11 @@ Result<std::vector<VelodynePoint>> ReadPcd(const std::string& path) {
     f.column = column;
     record += static_cast<size_t>(f.size) * static_cast<size_t>(f.count);
     column += f.count;
+    // At most 2^20 values per point (a record of at most 8 MiB): more is no LiDAR scan, and the
+    // counters stay far from overflowing.
+    if (column > (1 << 20))
+      return fail("more than 2^20 values per point (" + std::to_string(fields.size()) +
+                  " fields)");
   }
   auto find = [&](const char* name) -> const PcdField* {
     for (const PcdField& f : fields)

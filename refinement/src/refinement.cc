@@ -351,10 +351,19 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
 // Refine, step 3b (RefinementOptions::border_rigid_px): where the rigid target of the initial
 // d0 is near or beyond the image border, the initial flow and d1 become the rigid ones.
 // Returns the number of pixels changed.
-int RigidInitNearBorder(const EgoPull& ego, const RefinementOptions& o, SceneFlow* init) {
+int RigidInitNearBorder(const EgoPull& ego, const SparseDepth& lidar0, const RefinementOptions& o,
+                        SceneFlow* init) {
   if (!ego.motion || !(o.border_rigid_px > 0)) return 0;
   const int w = init->width(), h = init->height();
   const double m = o.border_rigid_px;
+  // Distance of each pixel to the nearest frame-t LiDAR point: far from every point, d0 is an
+  // extrapolation and the initial flow (through motion stereo) is what corrects it.
+  cv::Mat seeds(h, w, CV_8UC1, cv::Scalar(255)), dist;
+  for (const LidarPoint& q : lidar0.points) {
+    const int qc = static_cast<int>(std::lround(q.x)), qr = static_cast<int>(std::lround(q.y));
+    if (qc >= 0 && qr >= 0 && qc < w && qr < h && q.d > 0) seeds.at<uchar>(qr, qc) = 0;
+  }
+  cv::distanceTransform(seeds, dist, cv::DIST_L2, cv::DIST_MASK_5);
   int changed = 0;
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
@@ -363,6 +372,10 @@ int RigidInitNearBorder(const EgoPull& ego, const RefinementOptions& o, SceneFlo
       if (!(rd1 > 0)) continue;  // no rigid flow (patched to 0 where it did not exist)
       const double tx = c + ru, ty = r + rv;
       if (tx >= m && ty >= m && tx <= w - 1 - m && ty <= h - 1 - m) continue;
+      // Only a rigid flow worth trusting: of some length (the short flows of far points near
+      // the top border are the matcher's easy case) and from a d0 that LiDAR points support.
+      if (std::hypot(ru, rv) < o.border_rigid_min_flow_px) continue;
+      if (dist.at<float>(r, c) > o.border_rigid_max_lidar_distance_px) continue;
       init->u.at<float>(r, c) = ru;
       init->v.at<float>(r, c) = rv;
       init->d1.at<float>(r, c) = rd1;
@@ -564,6 +577,9 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(occlusion_disparity_margin, "occlusion_disparity_margin"));
   DLF_RETURN_IF_ERROR(nonneg(ego_motion_weight, "ego_motion_weight"));
   DLF_RETURN_IF_ERROR(nonneg(border_rigid_px, "border_rigid_px"));
+  DLF_RETURN_IF_ERROR(nonneg(border_rigid_min_flow_px, "border_rigid_min_flow_px"));
+  DLF_RETURN_IF_ERROR(
+      nonneg(border_rigid_max_lidar_distance_px, "border_rigid_max_lidar_distance_px"));
   DLF_RETURN_IF_ERROR(pos(ego_motion_inlier_px, "ego_motion_inlier_px"));
   DLF_RETURN_IF_ERROR(nonneg(time_budget_seconds, "time_budget_seconds"));
   DLF_RETURN_IF_ERROR(
@@ -650,7 +666,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   Summary sum;
   sum.filled_invalid_init_pixels = prepared.filled;
   EgoPull ego = EstimateEgoPull(in, init, o, &sum);
-  sum.border_rigid_pixels = RigidInitNearBorder(ego, o, &init);
+  sum.border_rigid_pixels = RigidInitNearBorder(ego, in.lidar0, o, &init);
   std::optional<EgoMotion>& ego_motion = ego.motion;
   const SceneFlow& rigid_full = ego.rigid_full;
   const cv::Mat& static_full = ego.static_full;

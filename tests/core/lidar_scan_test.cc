@@ -170,7 +170,24 @@ TEST(LidarScanTest, PcdHeaderCountsThatOverflowOrExceedTheDataAreRefused) {
   auto w = ReadPcd(Write("wrap.pcd", wrap));
   ASSERT_FALSE(w.ok());
   EXPECT_TRUE(Contains(w.message(), "wrap.pcd")) << w.message();
-  EXPECT_TRUE(Contains(w.message(), "overflows")) << w.message();
+  // (The fuzz campaign found the next overflow on this file: the values per point, 2^31, in an
+  // int. It is refused first now.)
+  EXPECT_TRUE(Contains(w.message(), "more than 2^20 values per point")) << w.message();
+  // The largest record still accepted (256 fields of 8 x 4096 bytes, 2^23 bytes) times 2^31
+  // points claims 2^54 bytes: refused as truncated, nothing reserved.
+  std::string n2 = "FIELDS x y z", s2 = "SIZE", t2 = "TYPE", c2 = "COUNT";
+  for (int i = 0; i < 256; ++i) {
+    if (i >= 3) n2 += " p";
+    s2 += " 8";
+    t2 += " F";
+    c2 += " 4096";
+  }
+  const std::string wrap2 = n2 + "\n" + s2 + "\n" + t2 + "\n" + c2 +
+                            "\nWIDTH 2147483648\nHEIGHT 1\nPOINTS 2147483648\nDATA binary\n";
+  auto w2 = ReadPcd(Write("wrap2.pcd", wrap2));
+  ASSERT_FALSE(w2.ok());
+  EXPECT_TRUE(Contains(w2.message(), "wrap2.pcd")) << w2.message();
+  EXPECT_TRUE(Contains(w2.message(), "truncated binary data")) << w2.message();
 }
 
 TEST(LidarScanTest, DispatchReadsBinAndPlyAndRefusesOtherExtensions) {

@@ -268,6 +268,17 @@ TEST(SceneModelTest, RigidInitialFlowNearTheBorderKeepsTheDisparity) {
   double d0_off, epe_off, d0_on, epe_on;
   errors(0, &d0_off, &epe_off);
   errors(15, &d0_on, &epe_on);
+  // Far from every LiDAR point (here: anywhere but at the points) the initial flow stays.
+  {
+    RefinementOptions o = TestOptions();
+    o.border_rigid_px = 15;
+    Summary all, near_points;
+    ASSERT_TRUE(Refine(s.input, o, &all).ok());
+    o.border_rigid_max_lidar_distance_px = 0.5;
+    ASSERT_TRUE(Refine(s.input, o, &near_points).ok());
+    EXPECT_GT(all.border_rigid_pixels, 1000);
+    EXPECT_LE(near_points.border_rigid_pixels, static_cast<int>(s.input.lidar0.points.size()));
+  }
   // Measured: d0 error 0.160 -> 0.060 px, EPE 0.149 -> 0.083 px.
   EXPECT_LT(d0_on, 0.5 * d0_off) << d0_off;
   EXPECT_LT(epe_on, 0.7 * epe_off) << epe_off;

@@ -64,10 +64,11 @@ struct RefinementOptions {
   /// amplifies brightness differences in flat regions. Default 0.1 (docs/defaults.md).
   double photometric_zeta = 0.1;
   double photometric_loss_scale = 1.0;  ///< Cauchy scale of the normalised photometric residual
-  double anchor_d0_weight = 4.0;        ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
+  double anchor_d0_weight = 16.0;  ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
   double anchor_d0_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity), points and dense map
-  double anchor_d0_dense_weight = 1.0;  ///< lambda_d0_dense of the densified frame-t LiDAR (times
-                                        ///< its confidence); <= 0 disables
+  /// lambda_d0_dense of the densified frame-t LiDAR (times its confidence); <= 0 disables.
+  /// Default 4, with anchor_d0_weight 16 (docs/defaults.md, "Anchor weights").
+  double anchor_d0_dense_weight = 4.0;
   double anchor_d1_weight = 1.0;  ///< lambda_d1 of the densified t+1 LiDAR anchor; <= 0 disables
   double anchor_d1_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity)
   /// Whether the d1 anchor may move the flow (its derivative through D1dense(p + w) in u, v).
@@ -94,6 +95,12 @@ struct RefinementOptions {
   /// image is unreliable (a classical flow underestimates it), and nothing in the image can
   /// correct it there. 0 = off. Default 30 (docs/defaults.md).
   double border_rigid_px = 30.0;
+  /// ... and only where that rigid flow is at least this long (pixels; default 0) ...
+  double border_rigid_min_flow_px = 0.0;
+  /// ... and a frame-t LiDAR point lies within this many pixels (far from every point, as
+  /// above a ring LiDAR's top beam, d0 is extrapolated and the initial flow is what corrects it
+  /// through motion stereo). Default 30 (docs/defaults.md).
+  double border_rigid_max_lidar_distance_px = 30.0;
   // --- Scene model: static background and rigid objects (docs/defaults.md) ---------------
   /// Segment frame t into static background, rigidly moving objects and free pixels, and solve
   /// static and object pixels in the rigid parameterisation: one unknown d0 per pixel plus
