@@ -129,6 +129,20 @@ TEST(LidarScanTest, BadPcdHeadersNameTheProblem) {
   EXPECT_FALSE(ReadPcd("/nonexistent/scan.pcd").ok());
 }
 
+// A binary PCD header (no data) with `fields` fields x, y, z, p, p, ... of 8 x 4096 bytes each
+// and WIDTH = POINTS = `points`.
+std::string WideBinaryHeader(int fields, const std::string& points) {
+  std::string names = "FIELDS x y z", sizes = "SIZE", types = "TYPE", counts = "COUNT";
+  for (int i = 0; i < fields; ++i) {
+    if (i >= 3) names += " p";
+    sizes += " 8";
+    types += " F";
+    counts += " 4096";
+  }
+  return names + "\n" + sizes + "\n" + types + "\n" + counts + "\nWIDTH " + points +
+         "\nHEIGHT 1\nPOINTS " + points + "\nDATA binary\n";
+}
+
 // Regression (reliability issue, items 1 and 2): header counts that overflow or promise far more
 // data than the file holds are refused with the file's name, before memory is reserved.
 TEST(LidarScanTest, PcdHeaderCountsThatOverflowOrExceedTheDataAreRefused) {
@@ -157,17 +171,7 @@ TEST(LidarScanTest, PcdHeaderCountsThatOverflowOrExceedTheDataAreRefused) {
   // record * POINTS wraps to exactly 0 in 64 bits: 2^19 fields of 8 x 4096 bytes (2^34 bytes a
   // record) times 2^30 points. Before the fix the size check passed and the decoder read past
   // the buffer.
-  const int fields = 1 << 19;
-  std::string names = "FIELDS x y z", sizes = "SIZE", types = "TYPE", counts = "COUNT";
-  for (int i = 0; i < fields; ++i) {
-    if (i >= 3) names += " p";
-    sizes += " 8";
-    types += " F";
-    counts += " 4096";
-  }
-  const std::string wrap = names + "\n" + sizes + "\n" + types + "\n" + counts +
-                           "\nWIDTH 1073741824\nHEIGHT 1\nPOINTS 1073741824\nDATA binary\n";
-  auto w = ReadPcd(Write("wrap.pcd", wrap));
+  auto w = ReadPcd(Write("wrap.pcd", WideBinaryHeader(1 << 19, "1073741824")));
   ASSERT_FALSE(w.ok());
   EXPECT_TRUE(Contains(w.message(), "wrap.pcd")) << w.message();
   // (The fuzz campaign found the next overflow on this file: the values per point, 2^31, in an
@@ -175,16 +179,7 @@ TEST(LidarScanTest, PcdHeaderCountsThatOverflowOrExceedTheDataAreRefused) {
   EXPECT_TRUE(Contains(w.message(), "more than 2^20 values per point")) << w.message();
   // The largest record still accepted (256 fields of 8 x 4096 bytes, 2^23 bytes) times 2^31
   // points claims 2^54 bytes: refused as truncated, nothing reserved.
-  std::string n2 = "FIELDS x y z", s2 = "SIZE", t2 = "TYPE", c2 = "COUNT";
-  for (int i = 0; i < 256; ++i) {
-    if (i >= 3) n2 += " p";
-    s2 += " 8";
-    t2 += " F";
-    c2 += " 4096";
-  }
-  const std::string wrap2 = n2 + "\n" + s2 + "\n" + t2 + "\n" + c2 +
-                            "\nWIDTH 2147483648\nHEIGHT 1\nPOINTS 2147483648\nDATA binary\n";
-  auto w2 = ReadPcd(Write("wrap2.pcd", wrap2));
+  auto w2 = ReadPcd(Write("wrap2.pcd", WideBinaryHeader(256, "2147483648")));
   ASSERT_FALSE(w2.ok());
   EXPECT_TRUE(Contains(w2.message(), "wrap2.pcd")) << w2.message();
   EXPECT_TRUE(Contains(w2.message(), "truncated binary data")) << w2.message();
