@@ -14,7 +14,7 @@
 //  2. The rigid scene flow of every pixel with a disparity follows (refinement::RigidSceneFlow).
 //  3. d1 = the rigid d1 where the pixel has a ground-truth flow and the rigid flow agrees with
 //     it within `max_residual_px` (elsewhere NaN: the static model is not trusted where the
-//     measured flow contradicts it). u, v, d0 are the given ground truth, unchanged.
+//     ground-truth flow contradicts it). u, v, d0 are the given ground truth, unchanged.
 //  4. The disparity of frame t+1 on its own pixel grid (what a LiDAR at t+1 would see): each
 //     pixel of the "occ" disparity with an accepted d1 is moved to round(x + u, y + v) (its
 //     ground-truth flow) with value d1; where several land on one pixel the nearest (largest
