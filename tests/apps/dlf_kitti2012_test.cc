@@ -77,20 +77,17 @@ TEST(DlfKitti2012Test, RealFramesBecomeAScorableDatasetRoot) {
     EXPECT_LT(std::hypot(t[0].get<double>(), t[1].get<double>(), t[2].get<double>()), 3.0);
   }
   // The same seed gives the same LiDAR; another seed another.
-  const ToolRun again = RunTool("dlf-kitti2012",
-                                "--src " + src + " --out " + dir + "/again --points 1000 --frames "
-                                "000027",
-                                dir);
-  ASSERT_EQ(again.rc, 0) << again.err;
-  EXPECT_EQ(testing::ReadBytes(dir + "/real/lidar_0/000027_10.png"),
-            testing::ReadBytes(dir + "/again/lidar_0/000027_10.png"));
-  const ToolRun other = RunTool("dlf-kitti2012",
-                                "--src " + src + " --out " + dir + "/other --points 1000 --seed 2 "
-                                "--frames 000027",
-                                dir);
-  ASSERT_EQ(other.rc, 0) << other.err;
-  EXPECT_NE(testing::ReadBytes(dir + "/real/lidar_0/000027_10.png"),
-            testing::ReadBytes(dir + "/other/lidar_0/000027_10.png"));
+  auto lidar_with_seed = [&](const std::string& name, int seed) {
+    const ToolRun r = RunTool("dlf-kitti2012", "--src " + src + " --out " + dir + "/" + name +
+                                                   " --points 1000 --frames 000027 --seed " +
+                                                   std::to_string(seed),
+                              dir);
+    EXPECT_EQ(r.rc, 0) << r.err;
+    return testing::ReadBytes(dir + "/" + name + "/lidar_0/000027_10.png");
+  };
+  const auto first = testing::ReadBytes(dir + "/real/lidar_0/000027_10.png");
+  EXPECT_EQ(first, lidar_with_seed("again", 1));
+  EXPECT_NE(first, lidar_with_seed("other", 2));
 }
 
 TEST(DlfKitti2012Test, BadInputNamesTheProblem) {
