@@ -284,13 +284,22 @@ FrameOutputState CheckFrameOutputs(const std::string& out, const std::string& id
   std::map<std::string, std::string> was, now;
   Flatten(summary["options"], "", &was);
   Flatten(json::parse(OptionsJson(options)), "", &now);
+  // Every difference is named (one option can imply another, e.g. levels and finest_level).
+  std::vector<std::string> changes;
   for (const auto& [key, value] : now) {
     auto it = was.find(key);
-    if (it == was.end()) return other(key + ": not recorded, now " + value);
-    if (it->second != value) return other(key + ": " + it->second + " -> " + value);
+    if (it == was.end())
+      changes.push_back(key + ": not recorded, now " + value);
+    else if (it->second != value)
+      changes.push_back(key + ": " + it->second + " -> " + value);
   }
   for (const auto& [key, value] : was)
-    if (!now.count(key)) return other(key + ": " + value + ", now not an option");
+    if (!now.count(key)) changes.push_back(key + ": " + value + ", now not an option");
+  if (!changes.empty()) {
+    std::string text;
+    for (size_t i = 0; i < changes.size(); ++i) text += (i ? ", " : "") + changes[i];
+    return other(text);
+  }
   if (!model_sha256.empty()) {
     const json& sha = summary.contains("model_sha256") ? summary["model_sha256"] : json();
     if (!sha.is_string() || sha.get<std::string>() != model_sha256)

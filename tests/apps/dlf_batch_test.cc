@@ -116,9 +116,9 @@ TEST(DlfBatchTest, ResumeRedoesFramesMadeWithOtherOptions) {
   r = RunTool("dlf-batch", base + " --levels 2 --threads 1", dir);
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_NE(r.err.find("2/2 frames (0 skipped)"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("frame 000000: outputs made with other options (refinement.levels: 1 -> 2)"),
-            std::string::npos)
+  EXPECT_NE(r.err.find("frame 000000: outputs made with other options ("), std::string::npos)
       << r.err;
+  EXPECT_NE(r.err.find("refinement.levels: 1 -> 2"), std::string::npos) << r.err;
   EXPECT_EQ(levels("000000"), 2);
   EXPECT_EQ(levels("000001"), 2);
   // Another model file (same path, other bytes): the network frames are redone.
