@@ -5,6 +5,7 @@
 //       one line per tensor: name, dtype, shape and, for DT_FLOAT tensors of at most 8
 //       values, the values (tab-separated); a summary goes to stderr.
 //   dlf-convert-tf --checkpoint model/DeepLiDARFlow-KITTI --out kitti.safetensors [--dataset KITTI]
+//       (--dataset defaults to the dataset the checkpoint's name names; required otherwise)
 //       converts (see dlf/network/tf_convert.h); nothing is written on any error.
 #include <dlf/network/tf_bundle.h>
 #include <dlf/network/tf_convert.h>
@@ -19,7 +20,10 @@
 DEFINE_string(list, "", "Checkpoint prefix to list (reads PREFIX.index and PREFIX.data-*)");
 DEFINE_string(checkpoint, "", "Checkpoint prefix to convert, e.g. model/DeepLiDARFlow-KITTI");
 DEFINE_string(out, "", "Output safetensors path for --checkpoint");
-DEFINE_string(dataset, "KITTI", "Preprocessing constants written to the metadata: KITTI or FT3D");
+DEFINE_string(dataset, "",
+              "Preprocessing constants written to the metadata: KITTI or FT3D (what the checkpoint "
+              "was trained on). Default: the dataset the checkpoint's file name names "
+              "(DeepLiDARFlow-KITTI, DeepLiDARFlow-FT3D); required when it names none");
 DEFINE_bool(allow_unexpected, false,
             "Convert even when the checkpoint holds keys that are neither model variables nor "
             "optimiser/bookkeeping keys (they are listed and skipped)");
@@ -77,7 +81,14 @@ int List(const std::string& prefix) {
 int Convert() {
   if (FLAGS_out.empty()) dlf::apps::Fail(kTool, "--checkpoint needs --out FILE.safetensors");
   dlf::network::TfConvertOptions options;
-  options.dataset = FLAGS_dataset;
+  options.dataset = FLAGS_dataset.empty() ? dlf::network::DatasetNamedBy(FLAGS_checkpoint)
+                                          : FLAGS_dataset;
+  if (options.dataset.empty())
+    dlf::apps::Fail(kTool, FLAGS_checkpoint +
+                               ": the file name names neither KITTI nor FT3D: give --dataset "
+                               "KITTI or --dataset FT3D (the preprocessing it was trained with)");
+  std::printf("%s: preprocessing constants of %s%s\n", kTool, options.dataset.c_str(),
+              FLAGS_dataset.empty() ? " (from the checkpoint's name)" : "");
   options.allow_unexpected = FLAGS_allow_unexpected;
   options.provenance_note = FLAGS_note;
   dlf::network::TfConvertReport report;

@@ -1,6 +1,9 @@
 // TensorFlow checkpoint -> safetensors weights. See tf_convert.h.
 #include <dlf/network/tf_convert.h>
 
+#include <dlf/network/weights.h>
+
+#include <cctype>
 #include <map>
 #include <set>
 
@@ -146,13 +149,6 @@ void ReplaceFirst(std::string* s, const std::string& from, const std::string& to
 const char kWidthsJson[] =
     "{\"pyramid\":[16,32,64,96,128,196],\"fusion_depth\":16,\"fusion_out\":64,"
     "\"estimator\":[128,128,96,64,32],\"context\":[128,128,128,96,64,32]}";
-const char kKittiPreprocessing[] =
-    "{\"rgb_mean\":[0.3791041,0.39846687,0.38367166],\"disp_mean\":28.1591,"
-    "\"disp_std\":19.9899,\"input_rule\":\"resize64\"}";
-const char kFt3dPreprocessing[] =
-    "{\"rgb_mean\":[0.424101,0.40341005,0.36796424],\"disp_mean\":41.232,"
-    "\"disp_std\":35.423,\"input_rule\":\"crop64\"}";
-
 }  // namespace
 
 const std::vector<TfVariableSpec>& DeepLiDARFlowTfVariables() {
@@ -202,15 +198,35 @@ bool IsIgnoredTfVariable(const std::string& name) {
 }
 
 Status TfConvertOptions::Validate() const {
+  if (dataset.empty())
+    return Status::Error(
+        "TfConvertOptions.dataset is required: KITTI or FT3D (the preprocessing constants the "
+        "checkpoint was trained with)");
   if (dataset != "KITTI" && dataset != "FT3D") {
     return Status::Error("TfConvertOptions.dataset must be KITTI or FT3D, got '" + dataset + "'");
   }
   return Status::Ok();
 }
 
+std::string DatasetNamedBy(const std::string& prefix) {
+  std::string base = prefix.substr(prefix.find_last_of('/') == std::string::npos
+                                       ? 0
+                                       : prefix.find_last_of('/') + 1);
+  for (char& ch : base) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+  const bool kitti = base.find("KITTI") != std::string::npos,
+             ft3d = base.find("FT3D") != std::string::npos;
+  if (kitti == ft3d) return "";
+  return kitti ? "KITTI" : "FT3D";
+}
+
 Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptions& options,
                                     TfConvertReport* report) {
   DLF_RETURN_IF_ERROR(options.Validate());
+  const std::string named = DatasetNamedBy(bundle.prefix());
+  if (!named.empty() && named != options.dataset)
+    return Status::Error(bundle.prefix() + ": the checkpoint is named for " + named +
+                         " but the conversion was asked for " + options.dataset +
+                         " preprocessing constants (rename the checkpoint or pass its dataset)");
   TfConvertReport local;
   if (!report) report = &local;
   *report = TfConvertReport();
@@ -299,8 +315,7 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
   st.metadata["dlf.format"] = "deeplidarflow-weights";
   st.metadata["dlf.format_version"] = "1";
   st.metadata["dlf.widths"] = kWidthsJson;
-  st.metadata["dlf.preprocessing"] =
-      options.dataset == "FT3D" ? kFt3dPreprocessing : kKittiPreprocessing;
+  st.metadata["dlf.preprocessing"] = Preprocessing::ForDataset(options.dataset)->ToJson();
   std::string prov =
       "converted by dlf-convert-tf from the TensorFlow checkpoint '" + bundle.prefix() +
       "' (tensor bundle, " + std::to_string(bundle.num_shards()) + " shard(s), producer version " +

@@ -120,11 +120,29 @@ Result<Preprocessing> Preprocessing::FromJson(const std::string& text) {
   return p;
 }
 
+Preprocessing Preprocessing::Kitti() { return Preprocessing{}; }
+
+Preprocessing Preprocessing::Ft3d() {
+  Preprocessing p;
+  p.rgb_mean = {0.424101, 0.40341005, 0.36796424};
+  p.disp_mean = 41.232;
+  p.disp_std = 35.423;
+  p.input_rule = InputRule::kCrop64;
+  return p;
+}
+
+Result<Preprocessing> Preprocessing::ForDataset(const std::string& dataset) {
+  if (dataset == "KITTI") return Kitti();
+  if (dataset == "FT3D") return Ft3d();
+  return Status::Error("preprocessing dataset must be KITTI or FT3D, got '" + dataset + "'");
+}
+
 std::string Preprocessing::ToJson() const {
-  nlohmann::json j = {{"rgb_mean", rgb_mean},
-                      {"disp_mean", disp_mean},
-                      {"disp_std", disp_std},
-                      {"input_rule", input_rule == InputRule::kResize64 ? "resize64" : "crop64"}};
+  nlohmann::ordered_json j;  // in network/FORMAT.md's key order
+  j["rgb_mean"] = rgb_mean;
+  j["disp_mean"] = disp_mean;
+  j["disp_std"] = disp_std;
+  j["input_rule"] = input_rule == InputRule::kResize64 ? "resize64" : "crop64";
   return j.dump();
 }
 
@@ -244,11 +262,13 @@ Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
     if (!r.ok()) return fail(r.message());
     w.widths = *r;
   }
-  if (const std::string* s = meta("dlf.preprocessing")) {
-    Result<Preprocessing> r = Preprocessing::FromJson(*s);
-    if (!r.ok()) return fail(r.message());
-    w.preprocessing = *r;
-  }
+  const std::string* pre = meta("dlf.preprocessing");
+  if (pre == nullptr)
+    return fail("no dlf.preprocessing metadata (the input normalisation the weights were trained "
+                "with; dlf-convert-tf --dataset writes it)");
+  Result<Preprocessing> pr = Preprocessing::FromJson(*pre);
+  if (!pr.ok()) return fail(pr.message());
+  w.preprocessing = *pr;
   if (const std::string* s = meta("dlf.provenance")) w.provenance = *s;
 
   const std::vector<TensorSpec> expected = ExpectedTensors(w.widths);

@@ -31,6 +31,18 @@ using dlf::testing::FakeTensor;
 using dlf::testing::FloatTensor;
 using ::testing::HasSubstr;
 
+TfConvertOptions KittiOptions() {
+  TfConvertOptions o;
+  o.dataset = "KITTI";
+  return o;
+}
+
+TfConvertOptions Ft3dOptions() {
+  TfConvertOptions o;
+  o.dataset = "FT3D";
+  return o;
+}
+
 const std::string kP = "model/guidance_network/";
 
 // The bundles here are tens of MB each: every temp folder is removed when the tests end.
@@ -89,7 +101,8 @@ struct BundleSpec {
 };
 
 // Writes a bundle holding every section-10 variable (KnownValue), named per `spec`.
-std::string WriteFullBundle(const std::string& tag, const BundleSpec& spec) {
+std::string WriteFullBundle(const std::string& tag, const BundleSpec& spec,
+                            const std::string& name = "DeepLiDARFlow-KITTI") {
   const std::string dir = TempDir(tag);
   std::vector<FakeTensor> ts;
   const auto& vars = DeepLiDARFlowTfVariables();
@@ -122,8 +135,8 @@ std::string WriteFullBundle(const std::string& tag, const BundleSpec& spec) {
   opt.snappy = spec.snappy;
   opt.entries_per_block = 37;
   opt.restart_interval = 16;
-  EXPECT_TRUE(dlf::testing::WriteTestBundle(dir + "/DeepLiDARFlow-KITTI", ts, opt));
-  return dir + "/DeepLiDARFlow-KITTI";
+  EXPECT_TRUE(dlf::testing::WriteTestBundle(dir + "/" + name, ts, opt));
+  return dir + "/" + name;
 }
 
 // --- The variable list ---
@@ -181,6 +194,10 @@ TEST(TfConvertVariablesTest, IgnoredKeys) {
 
 TEST(TfConvertOptionsTest, Validate) {
   TfConvertOptions o;
+  // Regression (one-truth issue, item 2): the dataset used to default to KITTI.
+  EXPECT_FALSE(o.Validate().ok());
+  EXPECT_THAT(o.Validate().message(), HasSubstr("required"));
+  o.dataset = "KITTI";
   EXPECT_TRUE(o.Validate().ok());
   o.dataset = "FT3D";
   EXPECT_TRUE(o.Validate().ok());
@@ -201,7 +218,7 @@ TEST(TfConvertTest, EveryVariableArrivesByteExactUnderEachNaming) {
     const std::string prefix = WriteFullBundle("tfconv", spec);
     const std::string out = fs::path(prefix).parent_path().string() + "/kitti.safetensors";
     TfConvertReport report;
-    const Status st = ConvertTfCheckpoint(prefix, out, TfConvertOptions{}, &report);
+    const Status st = ConvertTfCheckpoint(prefix, out, KittiOptions(), &report);
     ASSERT_TRUE(st.ok()) << st.message();
     EXPECT_EQ(report.num_converted, 257);
     EXPECT_EQ(report.t1_bias_naming, naming) << TfT1BiasNamingName(naming);
@@ -243,7 +260,7 @@ TEST(TfConvertTest, EveryVariableArrivesByteExactUnderEachNaming) {
 }
 
 TEST(TfConvertTest, Ft3dPreprocessingAndProvenanceNote) {
-  const std::string prefix = WriteFullBundle("tfft3d", BundleSpec{});
+  const std::string prefix = WriteFullBundle("tfft3d", BundleSpec{}, "DeepLiDARFlow-FT3D");
   const std::string out = prefix + ".safetensors";
   TfConvertOptions opt;
   opt.dataset = "FT3D";
@@ -260,7 +277,7 @@ TEST(TfConvertTest, Ft3dPreprocessingAndProvenanceNote) {
 
 // --- Rejections: a clear error naming the problem, and no output file ---
 void ExpectRejected(const std::string& prefix, const std::vector<std::string>& substrings,
-                    const TfConvertOptions& opt = {}) {
+                    const TfConvertOptions& opt = KittiOptions()) {
   const std::string out = prefix + ".safetensors";
   fs::remove(out);
   const Status st = ConvertTfCheckpoint(prefix, out, opt, nullptr);
@@ -305,12 +322,26 @@ TEST(TfConvertRejectTest, WrongShapeAndDtype) {
                                                     b + " (dtype DT_DOUBLE, expected DT_FLOAT)"});
 }
 
+// Regression (one-truth issue, item 2): a checkpoint named for FT3D converted with KITTI's
+// constants (the old default) is refused; DatasetNamedBy reads the name.
+TEST(TfConvertTest, DatasetMismatchWithTheCheckpointNameIsRefused) {
+  EXPECT_EQ(DatasetNamedBy("model/DeepLiDARFlow-FT3D"), "FT3D");
+  EXPECT_EQ(DatasetNamedBy("a/kitti_run/DeepLiDARFlow-kitti"), "KITTI");
+  EXPECT_EQ(DatasetNamedBy("FT3D/model"), "");  // only the file name counts
+  EXPECT_EQ(DatasetNamedBy("ckpt-KITTI-from-FT3D"), "");  // both: ambiguous
+  const std::string prefix = WriteFullBundle("tfnamed", BundleSpec{}, "DeepLiDARFlow-FT3D");
+  ExpectRejected(prefix, {"named for FT3D", "KITTI"});
+  EXPECT_FALSE(fs::exists(prefix + ".safetensors"));
+  ASSERT_TRUE(ConvertTfCheckpoint(prefix, prefix + ".safetensors", Ft3dOptions(), nullptr).ok());
+  ExpectRejected(prefix, {"required"}, TfConvertOptions{});
+}
+
 TEST(TfConvertRejectTest, UnexpectedVariableUnlessAllowed) {
   BundleSpec spec;
   spec.extra.push_back(FloatTensor("model/occlusion_estimator/conv1/kernel", {1}, {1.f}));
   const std::string prefix = WriteFullBundle("tfunexp", spec);
   ExpectRejected(prefix, {"1 unexpected variable(s)", "model/occlusion_estimator/conv1/kernel"});
-  TfConvertOptions opt;
+  TfConvertOptions opt = KittiOptions();
   opt.allow_unexpected = true;
   TfConvertReport report;
   ASSERT_TRUE(ConvertTfCheckpoint(prefix, prefix + ".safetensors", opt, &report).ok());
@@ -343,7 +374,7 @@ TEST(TfConvertRejectTest, CorruptTensorBytesAndExistingOutputUntouched) {
   }
   const std::string out = prefix + ".safetensors";
   { std::ofstream(out) << "previous"; }
-  const Status st = ConvertTfCheckpoint(prefix, out, TfConvertOptions{}, nullptr);
+  const Status st = ConvertTfCheckpoint(prefix, out, KittiOptions(), nullptr);
   ASSERT_FALSE(st.ok());
   EXPECT_THAT(st.message(), HasSubstr("CRC mismatch"));
   EXPECT_THAT(st.message(), HasSubstr("model/context_network/conv3/kernel"));
@@ -359,12 +390,12 @@ TEST(TfConvertRejectTest, NotACheckpointAndBadOptions) {
   const std::string out = dir + "/x.safetensors";
   Status st =
       ConvertTfCheckpoint(shared_dir + "/tf-bundles/saved_model_half_plus_two_gpu/variables", out,
-                          TfConvertOptions{}, nullptr);
+                          KittiOptions(), nullptr);
   ASSERT_FALSE(st.ok());
   EXPECT_THAT(st.message(), HasSubstr("257 model variable(s) missing"));
   EXPECT_THAT(st.message(), HasSubstr("unexpected"));
   EXPECT_FALSE(fs::exists(out));
-  st = ConvertTfCheckpoint(dir + "/nothing", out, TfConvertOptions{}, nullptr);
+  st = ConvertTfCheckpoint(dir + "/nothing", out, KittiOptions(), nullptr);
   ASSERT_FALSE(st.ok());
   EXPECT_THAT(st.message(), HasSubstr("nothing.index"));
   TfConvertOptions bad;
@@ -460,7 +491,7 @@ TEST(TfConvertEndToEndTest, NativeOnConvertedCheckpointMatchesPyTorchReference) 
         ReferenceAsBundle(*ref, TfT1BiasNaming::kGuidanceNetworkSuffix, swap);
     const std::string out = prefix + ".safetensors";
     TfConvertReport report;
-    const Status st = ConvertTfCheckpoint(prefix, out, TfConvertOptions{}, &report);
+    const Status st = ConvertTfCheckpoint(prefix, out, Ft3dOptions(), &report);
     ASSERT_TRUE(st.ok()) << st.message();
     EXPECT_EQ(report.t1_bias_naming, TfT1BiasNaming::kGuidanceNetworkSuffix);
     NetworkOptions nopt;

@@ -123,6 +123,11 @@ TEST(WeightsTest, BadFilesGiveClearErrors) {
     st.metadata.erase("dlf.format");
     cases.push_back({{"noformat", "dlf.format"}, st});
   }
+  {  // Regression (one-truth issue, item 2): such a file used to load with KITTI's constants.
+    SafeTensors st = MakeWeights(Small());
+    st.metadata.erase("dlf.preprocessing");
+    cases.push_back({{"nopreprocessing", "no dlf.preprocessing"}, st});
+  }
   {
     SafeTensors st = MakeWeights(Small());
     st.metadata["dlf.widths"] = R"({"pyramid":[1,2]})";
@@ -176,6 +181,13 @@ TEST(WeightsTest, WidthsAndPreprocessingJson) {
   EXPECT_FALSE(Widths::FromJson(R"({"fusion_out":0})").ok());
   EXPECT_FALSE(Preprocessing::FromJson(R"({"disp_std":0})").ok());
   EXPECT_FALSE(Preprocessing::FromJson(R"({"input_rule":"stretch"})").ok());
+  // The named sets (reference-network.md): KITTI's are the defaults, FT3D's crop.
+  EXPECT_EQ(Preprocessing::Kitti().ToJson(), Preprocessing().ToJson());
+  EXPECT_DOUBLE_EQ(Preprocessing::Kitti().disp_mean, 28.1591);
+  EXPECT_DOUBLE_EQ(Preprocessing::Ft3d().disp_std, 35.423);
+  EXPECT_EQ(Preprocessing::Ft3d().input_rule, InputRule::kCrop64);
+  EXPECT_EQ(Preprocessing::ForDataset("FT3D")->ToJson(), Preprocessing::Ft3d().ToJson());
+  EXPECT_FALSE(Preprocessing::ForDataset("kitti").ok());
 }
 
 }  // namespace

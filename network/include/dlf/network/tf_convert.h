@@ -67,10 +67,10 @@ bool IsIgnoredTfVariable(const std::string& name);
 
 /// Options of the conversion.
 struct TfConvertOptions {
-  /// "KITTI" (default) or "FT3D": which preprocessing constants go into dlf.preprocessing
-  /// (KITTI: rgb_mean [0.3791041,0.39846687,0.38367166], disp 28.1591 +- 19.9899, resize64;
-  /// FT3D: rgb_mean [0.424101,0.40341005,0.36796424], disp 41.232 +- 35.423, crop64).
-  std::string dataset = "KITTI";
+  /// Required, "KITTI" or "FT3D": which preprocessing constants go into dlf.preprocessing
+  /// (Preprocessing::Kitti() / Ft3d()). A checkpoint whose file name names the other dataset
+  /// (DatasetNamedBy) is refused. No default: the constants cannot be read from a checkpoint.
+  std::string dataset;
   /// When false (default) a checkpoint key that is neither a model variable nor ignored makes
   /// the conversion fail; when true such keys are only listed in the report.
   bool allow_unexpected = false;
@@ -80,6 +80,10 @@ struct TfConvertOptions {
   /// Error unless dataset is "KITTI" or "FT3D".
   Status Validate() const;
 };
+
+/// "KITTI" or "FT3D" when the file name of a checkpoint prefix names exactly one of them
+/// (case-insensitive, e.g. "model/DeepLiDARFlow-FT3D"), else "".
+std::string DatasetNamedBy(const std::string& prefix);
 
 /// What the conversion found.
 struct TfConvertReport {

@@ -33,7 +33,9 @@ enum class InputRule {
   kCrop64,    ///< centre-crop to 64*floor(H/64) x 64*floor(W/64) (FT3D)
 };
 
-/// Preprocessing constants (metadata key `dlf.preprocessing`); defaults are KITTI's.
+/// Preprocessing constants (metadata key `dlf.preprocessing`, required in a weights file). The
+/// member defaults are the authors' KITTI constants; Kitti() and Ft3d() are the named sets of
+/// the two published checkpoints (reference-network.md, "Preprocessing").
 struct Preprocessing {
   std::array<double, 3> rgb_mean{0.3791041, 0.39846687, 0.38367166};  ///< subtracted from RGB/255
   double disp_mean = 28.1591;  ///< disparity normalisation (d - mean) / std, pixels
@@ -41,6 +43,14 @@ struct Preprocessing {
   InputRule input_rule = InputRule::kResize64;
 
   Status Validate() const;  ///< finite values, std > 0
+  /// KITTI fine-tuned checkpoint: rgb_mean [0.3791041, 0.39846687, 0.38367166], disparity
+  /// 28.1591 +- 19.9899, resize64.
+  static Preprocessing Kitti();
+  /// FlyingThings3D checkpoint: rgb_mean [0.424101, 0.40341005, 0.36796424], disparity
+  /// 41.232 +- 35.423, crop64.
+  static Preprocessing Ft3d();
+  /// Kitti() for "KITTI", Ft3d() for "FT3D"; else an error naming `dataset`.
+  static Result<Preprocessing> ForDataset(const std::string& dataset);
   static Result<Preprocessing> FromJson(const std::string& json);
   std::string ToJson() const;
 };
@@ -67,7 +77,8 @@ struct Weights {
 };
 
 /// Reads and checks a weights file. Metadata: `dlf.format` must be `deeplidarflow-weights`
-/// and `dlf.format_version` `1`; `dlf.widths` / `dlf.preprocessing` are optional (defaults).
+/// and `dlf.format_version` `1`; `dlf.preprocessing` is required (a file without it would run
+/// with constants nothing ties to its training); `dlf.widths` is optional (the authors' widths).
 /// Then every expected tensor must exist with the expected shape and dtype F32 or F16; the
 /// first problem is reported by tensor name. Tensors not in the list are an error unless
 /// `allow_extra_tensors`. Errors name the file.
