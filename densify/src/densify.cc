@@ -1,5 +1,7 @@
 #include <dlf/densify/densify.h>
 
+#include <dlf/core/nearest_fill.h>
+
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc.hpp>
 
@@ -47,23 +49,16 @@ cv::Mat StepCost(const cv::Mat& rgb, float edge_weight) {
 }
 
 // Fills every pixel with the value of the Euclidean nearest point.
+// (Without any point: all zeros.)
 cv::Mat EuclideanNearestFill(const std::vector<PixelPoint>& pts, int h, int w) {
-  cv::Mat not_seed(h, w, CV_8UC1, cv::Scalar(255));
+  cv::Mat seed(h, w, CV_8UC1, cv::Scalar(0));
   cv::Mat value(h, w, CV_32FC1, cv::Scalar(0));
   for (const auto& p : pts) {
-    not_seed.at<uchar>(p.y, p.x) = 0;
+    seed.at<uchar>(p.y, p.x) = 1;
     value.at<float>(p.y, p.x) = p.d;
   }
-  cv::Mat dist, labels;
-  cv::distanceTransform(not_seed, dist, labels, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
-  double max_label = 0;
-  cv::minMaxLoc(labels, nullptr, &max_label);
-  std::vector<float> label_value(static_cast<size_t>(max_label) + 1, 0.0f);
-  for (const auto& p : pts) label_value[labels.at<int>(p.y, p.x)] = p.d;
-  cv::Mat out(h, w, CV_32FC1);
-  for (int r = 0; r < h; ++r)
-    for (int c = 0; c < w; ++c) out.at<float>(r, c) = label_value[labels.at<int>(r, c)];
-  return out;
+  FillFromNearestKept(seed, &value);
+  return value;
 }
 
 cv::Mat ToBgr(const cv::Mat& rgb) {
