@@ -47,6 +47,8 @@ if(DLF_SANITIZE)
   # (e.g. ceres::GradientChecker results). ASan's malloc is 16-byte aligned on x86-64, so keep
   # Eigen's normal (glibc) behaviour and stay ABI-compatible with Ceres.
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+  # The sanitizer pass also keeps the checks that the release builds turn off (DLF_CHECKED_BUILD).
+  add_compile_definitions(DLF_CHECKED_BUILD=1)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(DLF_BUILD_FUZZERS)

@@ -159,6 +159,7 @@ nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
   j["flow_kept_initial_pixels"] = s.flow_kept_initial_pixels;
   j["flow_rigid_pixels"] = s.flow_rigid_pixels;
   j["border_rigid_pixels"] = s.border_rigid_pixels;
+  j["anchor_clamped_pixels"] = s.anchor_clamped_pixels;
   j["photometric_energy_initial"] = s.photometric_energy_initial;
   j["photometric_energy_refined"] = s.photometric_energy_refined;
   j["photometric_guard_used"] = s.photometric_guard_used;
@@ -404,7 +405,8 @@ Status WriteSceneModel(FrameWriter& w, const std::string& m, const std::string& 
                        const refinement::Summary& r, const cv::Mat& image0,
                        const OutputOptions& options) {
   const cv::Mat& labels = r.motion_labels;
-  cv::Mat mask = labels == 0, lab16;
+  const cv::Mat& mask = r.static_mask;
+  cv::Mat lab16;
   labels.convertTo(lab16, CV_16UC1, 1.0, 1.0);
   DLF_RETURN_IF_ERROR(w.Write(m + "/static_mask/" + id + "_10.png", [&](const std::string& p) {
     return WriteImageAtomically(p, mask);

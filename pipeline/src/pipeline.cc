@@ -354,7 +354,7 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
       e.seconds = Now() - t1;
       e.refinement = summary;
       if (summary.ego_motion_used) e.ego_motion = summary.ego_motion;
-      if (!summary.static_probability.empty()) e.static_mask = summary.static_probability >= 0.5f;
+      e.static_mask = summary.static_mask;
       result.stage_seconds[MethodName(refined)] = e.seconds;
     }
   }

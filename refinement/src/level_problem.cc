@@ -1,5 +1,7 @@
 #include "level_problem.h"
 
+#include "constants.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -11,7 +13,14 @@ ceres::Problem::Options ProblemOptions() {
   popts.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   popts.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   popts.enable_fast_removal = false;
+  // Why the checks are off: only LevelProblem adds blocks, all of them slices of its own x_
+  // with sizes fixed by its cost functors, so Ceres' per-AddResidualBlock checks (parameter
+  // sizes, aliasing, repeated blocks) cannot fail and would run 0.6 M times per level. Debug
+  // and sanitizer builds keep them (the CI's sanitizer pass runs every level problem of the
+  // tests with them on).
+#if defined(NDEBUG) && !defined(DLF_CHECKED_BUILD)
   popts.disable_all_safety_checks = true;
+#endif
   return popts;
 }
 
@@ -108,7 +117,7 @@ void LevelProblem::AddRigidPixelTerms(int r, int c, int lab, const cv::Vec3f* rg
   }
   if (L_.has_d0 && o_.anchor_d0_dense_weight > 0) {
     const float conf = L_.d0conf.at<float>(r, c);
-    if (conf > 0.01f) {
+    if (conf > kMinAnchorConfidence) {
       ranchor_.emplace_back(L_.d0dense.at<float>(r, c));
       problem_.AddResidualBlock(&ranchor_.back(),
                                 Weighted(&a0_loss_, o_.anchor_d0_dense_weight * conf), d0p);
@@ -119,7 +128,7 @@ void LevelProblem::AddRigidPixelTerms(int r, int c, int lab, const cv::Vec3f* rg
     if (tc >= 0 && tr >= 0 && tc <= w_ - 1 && tr <= h_ - 1) {
       const float conf =
           L_.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
-      if (conf > 0.01f) {
+      if (conf > kMinAnchorConfidence) {
         rd1_.emplace_back(new RigidD1Residual{&id1_, rl_->camera, double(c), double(r)});
         problem_.AddResidualBlock(&rd1_.back(), Weighted(&a1_loss_, o_.anchor_d1_weight * conf),
                                   d0p, pose);
@@ -160,7 +169,7 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb,
   // Densified frame-t LiDAR.
   if (L_.has_d0 && o_.anchor_d0_dense_weight > 0) {
     const float conf = L_.d0conf.at<float>(r, c);
-    if (conf > 0.01f) {
+    if (conf > kMinAnchorConfidence) {
       a0_.emplace_back(L_.d0dense.at<float>(r, c));
       problem_.AddResidualBlock(&a0_.back(), Weighted(&a0_loss_, o_.anchor_d0_dense_weight * conf),
                                 xp);
@@ -172,7 +181,7 @@ void LevelProblem::AddFreePixelTerms(int r, int c, const cv::Vec3f* rgb,
     if (tc >= 0 && tr >= 0 && tc <= w_ - 1 && tr <= h_ - 1) {
       const float conf =
           L_.d1conf.at<float>(static_cast<int>(std::lround(tr)), static_cast<int>(std::lround(tc)));
-      if (conf > 0.01f) {
+      if (conf > kMinAnchorConfidence) {
         a1_.emplace_back(&id1_, c, r, o_.anchor_d1_moves_flow);
         problem_.AddResidualBlock(&a1_.back(), Weighted(&a1_loss_, o_.anchor_d1_weight * conf), xp);
       }

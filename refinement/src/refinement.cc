@@ -1,7 +1,9 @@
 #include <dlf/refinement/refinement.h>
 
+#include <dlf/core/nearest_fill.h>
 #include <dlf/refinement/ego_motion.h>
 
+#include "constants.h"
 #include "cost_functions.h"
 #include "level.h"
 #include "level_problem.h"
@@ -43,33 +45,13 @@ std::string Num(double v) {
   return s.str();
 }
 
-// Replaces NaN/Inf pixels of `m` (CV_32FC1) by the value of the nearest finite pixel
-// (Euclidean distance transform with labels). Returns the number of filled pixels; -1 when
-// no pixel is finite.
+// Replaces NaN/Inf pixels of `m` (CV_32FC1) by the value of the nearest finite pixel.
+// Returns the number of filled pixels; -1 when no pixel is finite.
 int FillNearest(cv::Mat& m) {
   cv::Mat finite(m.size(), CV_8UC1);
-  int bad = 0;
   for (int r = 0; r < m.rows; ++r)
-    for (int c = 0; c < m.cols; ++c) {
-      const bool ok = std::isfinite(m.at<float>(r, c));
-      finite.at<uchar>(r, c) = ok ? 0 : 255;  // distance to the nearest zero = nearest finite
-      bad += !ok;
-    }
-  if (bad == 0) return 0;
-  if (bad == m.rows * m.cols) return -1;
-  cv::Mat dist, labels;
-  cv::distanceTransform(finite, dist, labels, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
-  // Map label -> value of that zero pixel.
-  double maxl;
-  cv::minMaxLoc(labels, nullptr, &maxl);
-  std::vector<float> value(static_cast<size_t>(maxl) + 1, 0.0f);
-  for (int r = 0; r < m.rows; ++r)
-    for (int c = 0; c < m.cols; ++c)
-      if (finite.at<uchar>(r, c) == 0) value[labels.at<int>(r, c)] = m.at<float>(r, c);
-  for (int r = 0; r < m.rows; ++r)
-    for (int c = 0; c < m.cols; ++c)
-      if (finite.at<uchar>(r, c)) m.at<float>(r, c) = value[labels.at<int>(r, c)];
-  return bad;
+    for (int c = 0; c < m.cols; ++c) finite.at<uchar>(r, c) = std::isfinite(m.at<float>(r, c));
+  return FillFromNearestKept(finite, &m);
 }
 
 // RefinementOptions::flow_selection: per pixel, the candidate flow with the lowest
@@ -97,9 +79,10 @@ int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& 
       for (int r = 0; r < L.h; ++r)
         for (int c = 0; c < L.w; ++c) {
           const float d = rigid->d1.at<float>(r, c);
-          if (c1s.at<float>(r, c) > 0.01f &&
+          if (c1s.at<float>(r, c) > internal::kMinAnchorConfidence &&
               !(std::abs(d1s.at<float>(r, c) - d) <=
-                std::max(o.flow_selection_rigid_disparity_px, 0.05f * d)))
+                std::max(o.flow_selection_rigid_disparity_px,
+                         static_cast<float>(internal::kRelativeDisparityTolerance) * d)))
             bad.at<uchar>(r, c) = 255;
         }
     }
@@ -198,7 +181,8 @@ double MedianParallax(const SparseDepth& lidar0, const EgoMotion& m,
 void FinishSceneModelSummary(const SceneModel& m, Summary* sum) {
   sum->static_probability = m.probability;
   sum->motion_labels = m.labels;
-  sum->static_pixels = cv::countNonZero(m.labels == 0);
+  sum->static_mask = m.labels == 0;
+  sum->static_pixels = cv::countNonZero(sum->static_mask);
   sum->free_pixels = cv::countNonZero(m.labels < 0);
   sum->object_pixels = m.labels.rows * m.labels.cols - sum->static_pixels - sum->free_pixels;
   const EgoMotion ego = MotionFromPose(m.poses[0]);
@@ -324,9 +308,10 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
   if (o.use_ego_motion) {
     auto m = EstimateEgoMotionFromSceneFlow(in.lidar0, in.init, in.camera);
     e.failure = !m.ok()           ? m.message()
-                : m->inliers < 10 ? "ego-motion: only " + std::to_string(m->inliers) + " inliers"
-                                  : "";
-    if (m.ok() && m->inliers >= 10) {
+                : m->inliers < internal::kMinEgoMotionInliers
+                    ? "ego-motion: only " + std::to_string(m->inliers) + " inliers"
+                    : "";
+    if (m.ok() && m->inliers >= internal::kMinEgoMotionInliers) {
       e.motion = *m;
       sum->ego_motion = *m;
       e.rigid_full = RigidSceneFlow(init.d0, *m, in.camera);
@@ -479,7 +464,7 @@ void FinishFinestLevel(const Level& L, const RefinementInput& in, const Refineme
   SceneFlow& solved = *out;
   if (scene) {
     ego_motion = MotionFromPose(scene->poses[0]);  // refined by the solve
-    FinalizeRigidPixels(L.init, &*scene, &solved);
+    FinalizeRigidPixels(L.init, o, &*scene, &solved);
   }
   if (o.flow_selection) {
     SceneFlow rigid_final;
@@ -658,6 +643,51 @@ std::string Summary::BriefReport() const {
   return s.str();
 }
 
+namespace {
+
+// The d0 whose fine detail a level finer than finest_level keeps: the initial d0, or with
+// unsolved_d0_from_anchors the densified LiDAR blended in by its confidence.
+cv::Mat DetailBaseD0(const Level& L, const RefinementOptions& o) {
+  if (!o.unsolved_d0_from_anchors || !L.has_d0) return L.init.d0;
+  cv::Mat base = L.init.d0.clone();
+  for (int r = 0; r < L.h; ++r) {
+    float* b = base.ptr<float>(r);
+    const float* a = L.d0dense.ptr<float>(r);
+    const float* c = L.d0conf.ptr<float>(r);
+    for (int col = 0; col < L.w; ++col) {
+      const float w = std::clamp(c[col], 0.0f, 1.0f);
+      if (w > 0 && std::isfinite(a[col]) && std::isfinite(b[col])) b[col] += w * (a[col] - b[col]);
+    }
+  }
+  return base;
+}
+
+// With anchor_d0_tolerance_px > 0: d0 at the finest level stays within tolerance / confidence
+// of the densified LiDAR (the measurement of d0), where the confidence is at least 0.05.
+// Returns the number of pixels moved.
+int ClampD0ToAnchors(const Level& L, const RefinementOptions& o, std::vector<double>* x) {
+  if (!(o.anchor_d0_tolerance_px > 0) || !L.has_d0) return 0;
+  int moved = 0;
+  for (int r = 0; r < L.h; ++r) {
+    const float* a = L.d0dense.ptr<float>(r);
+    const float* c = L.d0conf.ptr<float>(r);
+    for (int col = 0; col < L.w; ++col) {
+      const double w = std::min(1.0f, c[col]);
+      if (!(w >= 0.05) || !std::isfinite(a[col])) continue;
+      const double tol = o.anchor_d0_tolerance_px / w;
+      double& d0 = (*x)[4 * (static_cast<size_t>(r) * L.w + col) + 2];
+      const double clamped = std::clamp(d0, a[col] - tol, a[col] + tol);
+      if (clamped != d0) {
+        d0 = std::max(clamped, 1e-3);
+        ++moved;
+      }
+    }
+  }
+  return moved;
+}
+
+}  // namespace
+
 Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, Summary* summary) {
   const auto t_start = Clock::now();
   DLF_RETURN_IF_ERROR(CheckInput(in, o));
@@ -678,9 +708,11 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   // level below, upsampled.
   std::vector<double> x;
   SceneFlow correction;
+  auto unsolved = [&](int l) { return l >= 0 && l < std::min(o.finest_level, nlev - 1); };
   for (int l = nlev - 1; l >= 0; --l) {
     const Level& L = lv[l];
     SceneFlow start = L.init.Clone();
+    if (unsolved(l)) start.d0 = DetailBaseD0(L, o);
     if (!correction.empty()) {
       const SceneFlow up = ResizeFlow(correction, L.w, L.h, cv::INTER_LINEAR);
       start.u += up.u;
@@ -723,10 +755,16 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
                            ? "not solved (finer than finest_level): upsampled correction applied"
                            : "skipped (0 iterations)";
     }
+    if (l == 0) {
+      sum.anchor_clamped_pixels = ClampD0ToAnchors(L, o, &x);
+      if (sum.anchor_clamped_pixels > 0 && rl) InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
+    }
     ls.level = l;
     sum.levels.push_back(ls);
     SceneFlow solved = VectorToFlow(x, L.w, L.h);
-    correction = SceneFlow{solved.u - L.init.u, solved.v - L.init.v, solved.d0 - L.init.d0,
+    // Relative to the d0 that the next (finer) level starts from.
+    const cv::Mat base_d0 = unsolved(l - 1) ? DetailBaseD0(L, o) : L.init.d0;
+    correction = SceneFlow{solved.u - L.init.u, solved.v - L.init.v, solved.d0 - base_d0,
                            solved.d1 - L.init.d1};
     if (l == 0) {
       FinishFinestLevel(L, in, o, scene, ego_motion, &solved, &sum);

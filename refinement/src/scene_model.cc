@@ -1,5 +1,7 @@
 #include "scene_model.h"
 
+#include "constants.h"
+
 #include <ceres/rotation.h>
 
 #include <opencv2/imgproc.hpp>
@@ -58,7 +60,8 @@ void InduceRigidFlow(const cv::Mat& labels, const std::vector<Pose>& poses, cons
     }
 }
 
-void FinalizeRigidPixels(const SceneFlow& init, SceneModel* m, SceneFlow* solved) {
+void FinalizeRigidPixels(const SceneFlow& init, const RefinementOptions& o, SceneModel* m,
+                         SceneFlow* solved) {
   const int w = solved->width(), h = solved->height();
   const EgoMotion ego = MotionFromPose(m->poses[0]);
   // New label of each old label: 0 stays, kept objects are renumbered, dropped ones become -1.
@@ -70,8 +73,8 @@ void FinalizeRigidPixels(const SceneFlow& init, SceneModel* m, SceneFlow* solved
     const EgoMotion fit = MotionFromPose(m->poses[obj.label]);
     const Eigen::Vector3d at_t1 = fit.rotation * obj.centroid_m + fit.translation;
     const Eigen::Vector3d ransac_t1 = obj.motion.rotation * obj.centroid_m + obj.motion.translation;
-    if (!(OwnDisplacement(ego, fit, obj.centroid_m).norm() <= 3.0) ||
-        !((at_t1 - ransac_t1).norm() <= 0.5))
+    if (!(OwnDisplacement(ego, fit, obj.centroid_m).norm() <= o.object_max_speed_m) ||
+        !((at_t1 - ransac_t1).norm() <= o.object_max_refit_m))
       continue;
     relabel[obj.label] = static_cast<int>(kept.size()) + 1;
     poses.push_back(m->poses[obj.label]);
@@ -221,7 +224,7 @@ cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo
       if (L.has_d1) {
         const double d1r = rigid.d1.at<float>(r, c);
         const double ed =
-            std::abs(d1s.at<float>(r, c) - d1r) / std::max(o.static_disparity_px, 0.05 * d1r);
+            std::abs(d1s.at<float>(r, c) - d1r) / std::max(o.static_disparity_px, kRelativeDisparityTolerance * d1r);
         l += std::clamp(static_cast<double>(c1s.at<float>(r, c)), 0.0, 1.0) *
              std::clamp(1.5 - 0.5 * ed * ed, -3.0, 1.5);
       }
@@ -295,7 +298,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   cv::Mat lo = StaticLogOdds(L, RigidSceneFlow(m.d0, ego, cam), ms, zscore, o);
   if (o.static_smoothing > 0) {
     cv::Mat s;
-    cv::ximgproc::fastGlobalSmootherFilter(image0, lo, s, o.static_smoothing, 8.0);
+    cv::ximgproc::fastGlobalSmootherFilter(image0, lo, s, o.static_smoothing, kStaticSmootherSigma);
     lo = s;
   }
   m.probability.create(h, w, CV_32FC1);
@@ -328,7 +331,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     if (id >= 0) points[id].points.push_back(p);
   }
   EgoMotionOptions eo;
-  eo.ransac_iterations = 500;
+  eo.ransac_iterations = kObjectRansacIterations;
   eo.inlier_flow_px = o.object_inlier_px;
   for (int id = 0; id < n; ++id) {
     const std::vector<cv::Point>& px = pixels[id];
@@ -337,9 +340,9 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     obj.pixels = static_cast<int>(px.size());
     SparseDepth corr = points[id];
     obj.from_lidar = static_cast<int>(corr.points.size()) >= o.object_min_lidar_points;
-    if (!obj.from_lidar) {  // pixels of the segment with their initial d0, at most ~400
+    if (!obj.from_lidar) {  // pixels of the segment with their initial d0, a sample of them
       corr.points.clear();
-      const size_t step = std::max<size_t>(1, px.size() / 400);
+      const size_t step = std::max<size_t>(1, px.size() / kMaxObjectFitSamples);
       for (size_t k = 0; k < px.size(); k += step)
         corr.points.push_back(
             {static_cast<float>(px[k].x), static_cast<float>(px[k].y), L.init.d0.at<float>(px[k])});
@@ -358,11 +361,11 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
         ++cnt;
       }
     obj.centroid_m = cnt ? Eigen::Vector3d(sum / cnt) : Eigen::Vector3d::Zero();
-    // Not faster than 3 m per frame (about 100 km/h at 10 Hz) once the camera motion is removed;
-    // a segment that moves with the camera (within 0.1 m) is static background after all.
+    // Not faster than object_max_speed_m once the camera motion is removed; a segment that
+    // moves with the camera (within object_static_speed_m) is static background after all.
     const double speed = OwnDisplacement(ego, *fit, obj.centroid_m).norm();
-    if (!(speed <= 3.0)) continue;
-    if (speed < 0.1) {
+    if (!(speed <= o.object_max_speed_m)) continue;
+    if (speed < o.object_static_speed_m) {
       for (const cv::Point& p : px) m.labels.at<int>(p) = 0;
       continue;
     }

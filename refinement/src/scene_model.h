@@ -51,13 +51,14 @@ SceneModel BuildSceneModel(const Level& full, const cv::Mat& image0, const Spars
                            const EgoMotion& ego, const calib::CameraIntrinsics& camera,
                            const RefinementOptions& o);
 
-/// After the finest level: objects whose solved motion is implausible (own speed above 3 m per
-/// frame, or the segment centroid's t+1 position moved by more than 0.5 m from the RANSAC
-/// motion's) and single rigid pixels with an absurd induced motion (target more than an image
+/// After the finest level: objects whose solved motion is implausible (own speed above
+/// o.object_max_speed_m per frame, or the segment centroid's t+1 position moved by more than
+/// o.object_max_refit_m from the RANSAC motion's) and single rigid pixels with an absurd induced motion (target more than an image
 /// size away, d1 <= 0) take the values of the initial estimate `init` (the coarse levels'
 /// correction of these pixels came from the rejected motion) and count as free pixels;
 /// surviving objects are renumbered 1..K.
-void FinalizeRigidPixels(const SceneFlow& init, SceneModel* model, SceneFlow* solved);
+void FinalizeRigidPixels(const SceneFlow& init, const RefinementOptions& o, SceneModel* model,
+                         SceneFlow* solved);
 
 /// Labels at a level's size (nearest neighbour).
 cv::Mat LabelsAtLevel(const cv::Mat& labels, int w, int h);

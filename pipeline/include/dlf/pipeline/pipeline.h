@@ -82,11 +82,12 @@ struct PipelineOptions {
   std::string model_path;
   network::NetworkOptions network;             ///< forward-pass options (threads, backend)
   densify::MonoLidarFlowOptions conventional;  ///< the baseline (densifier, optical flow)
-  /// Densifier of the LiDAR anchors of the refinement (D0 on I0, D1 on I1). Default dtnc
-  /// (domain-transform normalised convolution; docs/defaults.md).
+  /// Densifier of the LiDAR anchors of the refinement (D0 on I0, D1 on I1). Default geonn
+  /// (geodesic nearest point: exact next to the points, edge-aware between them; chosen on
+  /// the real and the synthetic validation sets, docs/defaults.md).
   densify::DensifyOptions anchor_densify = [] {
     densify::DensifyOptions d;
-    d.method = densify::DensifyMethod::kDomainTransformNc;
+    d.method = densify::DensifyMethod::kGeodesicNearest;
     return d;
   }();
   refinement::RefinementOptions refinement;  ///< energy weights, levels, iterations, threads
@@ -155,8 +156,9 @@ struct MethodEstimate {
   /// is at R P + t at t+1; metres) a refined method estimated; nullopt for the unrefined
   /// methods and when the refinement found none.
   std::optional<refinement::EgoMotion> ego_motion;
-  /// CV_8UC1, 255 = static (moves with the camera), 0 = moving: the scene model's decision
-  /// (static probability >= 0.5) for a refined method whose refinement used it; else empty.
+  /// CV_8UC1, 255 = static background (moves with the camera), 0 = moving or free: a copy of
+  /// refinement::Summary::static_mask (motion label 0) for a refined method whose refinement
+  /// used the scene model; else empty. The static_mask PNG holds the same pixels.
   cv::Mat static_mask;
   /// CV_32FC1 in [0, 1]: confidence of d0 where the method has one (the conventional
   /// method: its densifier's confidence, 1 at a LiDAR point, falling with edge-aware

@@ -131,10 +131,19 @@ struct RefinementOptions {
   /// lambda of the smoother; 0 = none.
   double static_smoothing = 30.0;
   /// Fit a rigid motion to each moving segment (else all moving pixels use the free model).
-  /// A segment whose motion is within 0.1 m of the camera's becomes static background; one
-  /// faster than 3 m per frame, or whose motion the solve moves by more than 0.5 m at its
-  /// centroid, goes back to the free model.
+  /// A segment whose motion is within object_static_speed_m of the camera's becomes static
+  /// background; one faster than object_max_speed_m per frame, or whose motion the solve moves
+  /// by more than object_max_refit_m at its centroid, goes back to the free model.
   bool rigid_objects = true;
+  /// Own displacement (metres per frame, camera motion removed) below which a segment is
+  /// static background after all. Default 0.1.
+  double object_static_speed_m = 0.1;
+  /// Largest own displacement of a rigid object, metres per frame (3 m: about 100 km/h at
+  /// 10 Hz). Default 3.
+  double object_max_speed_m = 3.0;
+  /// Largest change the solve may make to an object's position at t+1 (metres, at its
+  /// centroid) against its RANSAC fit. Default 0.5.
+  double object_max_refit_m = 0.5;
   /// Pixels that are neither static nor part of an accepted rigid object (the free pixels)
   /// are given to the static background instead of the free (u, v, d0, d1) model. Default
   /// false (docs/defaults.md).
@@ -187,6 +196,18 @@ struct RefinementOptions {
   /// correction is computed on fewer pixels (level 1 has a quarter of the residual blocks).
   /// Clamped to the coarsest level actually built (so levels = 1 always solves full resolution).
   int finest_level = 1;
+  /// At the levels finer than finest_level, take the fine detail of d0 from the LiDAR anchors
+  /// (the densified lidar0, blended with the initial d0 by its confidence) instead of from the
+  /// initial d0 alone: d0 = blend + upsampled (solved - blend). Near the LiDAR points the
+  /// densifier's d0 is exact while the initial one (EPIC, the network) blurs depth edges that
+  /// the half-resolution solve cannot restore. Needs lidar0_dense; no effect when
+  /// finest_level = 0 (docs/defaults.md).
+  bool unsolved_d0_from_anchors = true;
+  /// Where the densified lidar0 has confidence c >= 0.05, the returned d0 stays within
+  /// anchor_d0_tolerance_px / min(c, 1) px of it (the LiDAR measures d0; near its points no other
+  /// term may override it by more). Rigid pixels' flow is induced again from the clamped d0.
+  /// 0 = off. Default 0.5 (docs/defaults.md).
+  double anchor_d0_tolerance_px = 0.5;
   /// LM iterations per level, coarse to fine (last value repeats). Default {5, 2, 2}
   /// (docs/defaults.md).
   std::vector<int> iterations = {5, 2, 2};
@@ -282,6 +303,8 @@ struct Summary {
   /// Pixels whose initial flow and d1 were replaced by the rigid ones near the image border
   /// (RefinementOptions::border_rigid_px).
   int border_rigid_pixels = 0;
+  /// Finest-level pixels whose d0 anchor_d0_tolerance_px moved back towards the densified LiDAR.
+  int anchor_clamped_pixels = 0;
   // --- Scene model (RefinementOptions::scene_model) ---
   bool scene_model_used = false;
   std::string
@@ -290,9 +313,14 @@ struct Summary {
   int object_pixels = 0;  ///< labels >= 1: rigid objects
   int free_pixels = 0;    ///< label -1: the free (u, v, d0, d1) model
   std::vector<ObjectMotion> objects;  ///< objects[k - 1] has label k
-  /// CV_32FC1 H x W in [0, 1]: probability that the pixel moves with the camera; empty when
-  /// the scene model was not used.
+  /// CV_32FC1 H x W in [0, 1]: probability that the pixel moves with the camera before the
+  /// segments were assigned (slow segments become static, rejected rigid pixels free); empty
+  /// when the scene model was not used. Not a mask: threshold nothing, use static_mask.
   cv::Mat static_probability;
+  /// CV_8UC1 H x W, 255 where the returned estimate treats the pixel as static background
+  /// (motion_labels == 0), else 0; empty when the scene model was not used. The one definition
+  /// of "static": the API, Python and the written static_mask PNG all copy it.
+  cv::Mat static_mask;
   /// CV_32SC1 H x W: 0 static background, k >= 1 rigid object objects[k - 1], -1 free model;
   /// empty when the scene model was not used.
   cv::Mat motion_labels;

@@ -1,0 +1,21 @@
+// The refinement's fixed thresholds, each named once (the tunable ones are RefinementOptions).
+#pragma once
+
+namespace dlf::refinement::internal {
+
+/// A densification confidence (DensifyResult::confidence) at or below this adds no anchor
+/// and no static evidence: the pixel is too far from any LiDAR point to say anything.
+inline constexpr float kMinAnchorConfidence = 0.01f;
+/// Fewest RANSAC inliers of an ego-motion fit that the refinement uses.
+inline constexpr int kMinEgoMotionInliers = 10;
+/// Relative disparity tolerance where one disparity is compared with another (5 % of it,
+/// KITTI's relative outlier threshold), beside an absolute one in pixels.
+inline constexpr double kRelativeDisparityTolerance = 0.05;
+/// RANSAC iterations of an object's rigid-motion fit.
+inline constexpr int kObjectRansacIterations = 500;
+/// At most about this many pixels of a segment without LiDAR points feed its motion fit.
+inline constexpr int kMaxObjectFitSamples = 400;
+/// Spatial sigma (pixels) of the fast global smoother of the static log-odds.
+inline constexpr double kStaticSmootherSigma = 8.0;
+
+}  // namespace dlf::refinement::internal
