@@ -15,6 +15,11 @@
 
 namespace dlf::apps {
 
+const RunFlags& DefaultRunFlags() {
+  static const RunFlags defaults;
+  return defaults;
+}
+
 Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::OutputOptions* out) {
   auto methods = pipeline::ParseMethods(f.methods);
   if (!methods.ok()) return methods.status().WithContext("--methods");

@@ -15,17 +15,33 @@
 
 namespace dlf::apps {
 
-/// Values of the pipeline flags (see DLF_DEFINE_PIPELINE_FLAGS).
+/// Values of the pipeline flags (see DLF_DEFINE_PIPELINE_FLAGS). Each default is the library's
+/// own (PipelineOptions, RefinementOptions, OutputOptions): one home per default, so a changed
+/// library default is the tools' default too (DefaultRunFlags() gives them to the flags).
 struct RunFlags {
-  std::string methods = "all", model, densify = "epic", anchor_densify = "dtnc",
-              flow = "dis_medium", iterations, refine;
-  int threads = 2, levels = 3, ply_stride = 1;
-  bool ego_motion = true, scene_model = true, network_lidar_scale = true, pfm = true, pictures = true, panel = true, ply = true,
-       flo = false;
-  double time_budget = 0;
-  double max_memory_gb = 16.0;
-  double max_depth = 80.0;
+  std::string methods = "all", model;
+  std::string densify =
+      densify::DensifyMethodName(pipeline::PipelineOptions{}.conventional.densify.method);
+  std::string anchor_densify =
+      densify::DensifyMethodName(pipeline::PipelineOptions{}.anchor_densify.method);
+  std::string flow = densify::FlowMethodName(pipeline::PipelineOptions{}.conventional.flow.method);
+  std::string iterations, refine;  ///< empty: the library's iterations, no override
+  int threads = refinement::RefinementOptions{}.num_threads;
+  int levels = refinement::RefinementOptions{}.levels;
+  int ply_stride = pipeline::OutputOptions{}.ply_stride;
+  bool ego_motion = refinement::RefinementOptions{}.use_ego_motion;
+  bool scene_model = refinement::RefinementOptions{}.scene_model;
+  bool network_lidar_scale = pipeline::PipelineOptions{}.network_lidar_scale;
+  bool pfm = pipeline::OutputOptions{}.write_pfm, pictures = pipeline::OutputOptions{}.write_pictures,
+       panel = pipeline::OutputOptions{}.write_panel, ply = pipeline::OutputOptions{}.write_ply,
+       flo = pipeline::OutputOptions{}.write_flo;
+  double time_budget = refinement::RefinementOptions{}.time_budget_seconds;
+  double max_memory_gb = pipeline::PipelineOptions{}.max_memory_gb;
+  double max_depth = pipeline::OutputOptions{}.max_depth_m;
 };
+
+/// The flags' defaults (a RunFlags{} kept for the process: its strings outlive flag parsing).
+const RunFlags& DefaultRunFlags();
 
 /// PipelineOptions and OutputOptions from the flag values; errors name the flag.
 Status MakeOptions(const RunFlags& flags, pipeline::PipelineOptions* options,
@@ -90,36 +106,36 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
       methods, "all",                                                                              \
       "comma list of network, network_refined, conventional, conventional_refined (or all)");      \
   DEFINE_string(model, "", "network weights (.safetensors); default: the embedded default model"); \
-  DEFINE_int32(threads, 2, "threads of the network, the optical flow and Ceres");                  \
-  DEFINE_int32(levels, 3, "refinement pyramid levels");                                            \
+  DEFINE_int32(threads, dlf::apps::DefaultRunFlags().threads, "threads of the network, the optical flow and Ceres");                  \
+  DEFINE_int32(levels, dlf::apps::DefaultRunFlags().levels, "refinement pyramid levels");                                            \
   DEFINE_string(iterations, "",                                                                    \
                 "refinement LM iterations per level, coarse to fine, e.g. 10,5,3");                \
-  DEFINE_string(densify, "epic",                                                                   \
+  DEFINE_string(densify, dlf::apps::DefaultRunFlags().densify.c_str(),                                                                 \
                 "densifier of the conventional baseline: epic, fbs, dtnc, nnjbf, geonn");          \
-  DEFINE_string(anchor_densify, "dtnc",                                                            \
+  DEFINE_string(anchor_densify, dlf::apps::DefaultRunFlags().anchor_densify.c_str(),                                                            \
                 "densifier of the refinement's LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");     \
   DEFINE_string(                                                                                   \
-      flow, "dis_medium",                                                                          \
+      flow, dlf::apps::DefaultRunFlags().flow.c_str(),                                                                          \
       "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow");   \
-  DEFINE_bool(ego_motion, true,                                                                    \
+  DEFINE_bool(ego_motion, dlf::apps::DefaultRunFlags().ego_motion,                                                                    \
               "refinement: estimate the camera motion and pull static pixels to it");              \
-  DEFINE_bool(scene_model, true,                                                                   \
+  DEFINE_bool(scene_model, dlf::apps::DefaultRunFlags().scene_model,                                                                   \
               "refinement: static background and rigid objects (RefinementOptions::scene_model)"); \
-  DEFINE_double(time_budget, 0, "refinement wall-clock budget per estimate, seconds (0 = none)");  \
-  DEFINE_bool(network_lidar_scale, true,                                                           \
+  DEFINE_double(time_budget, dlf::apps::DefaultRunFlags().time_budget, "refinement wall-clock budget per estimate, seconds (0 = none)");  \
+  DEFINE_bool(network_lidar_scale, dlf::apps::DefaultRunFlags().network_lidar_scale,                                                           \
               "network + refined starts from the network's d0 and d1 scaled to the LiDAR");        \
   DEFINE_string(refine, "",                                                                        \
                 "refinement options by name, NAME=VALUE,... (any scalar RefinementOptions field, " \
                 "e.g. border_rigid_px=0); applied after the other flags");                         \
-  DEFINE_double(max_memory_gb, 16.0,                                                               \
+  DEFINE_double(max_memory_gb, dlf::apps::DefaultRunFlags().max_memory_gb,                                                               \
                 "refuse frames whose estimated peak memory exceeds this (GiB)");                   \
   DEFINE_bool(pfm, heavy_outputs, "write float32 PFM maps");                                       \
-  DEFINE_bool(pictures, true, "write colour visualisations");                                      \
-  DEFINE_bool(panel, true, "write the side-by-side panel");                                        \
+  DEFINE_bool(pictures, dlf::apps::DefaultRunFlags().pictures, "write colour visualisations");                                      \
+  DEFINE_bool(panel, dlf::apps::DefaultRunFlags().panel, "write the side-by-side panel");                                        \
   DEFINE_bool(ply, heavy_outputs, "write the 3D scene flow as PLY");                               \
-  DEFINE_bool(flo, false, "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");             \
-  DEFINE_int32(ply_stride, 1, "keep every n-th pixel in x and y for the PLY");                     \
-  DEFINE_double(max_depth, 80.0, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");      \
+  DEFINE_bool(flo, dlf::apps::DefaultRunFlags().flo, "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");             \
+  DEFINE_int32(ply_stride, dlf::apps::DefaultRunFlags().ply_stride, "keep every n-th pixel in x and y for the PLY");                     \
+  DEFINE_double(max_depth, dlf::apps::DefaultRunFlags().max_depth, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");      \
   static dlf::apps::RunFlags CollectRunFlags() {                                                   \
     dlf::apps::RunFlags f;                                                                         \
     f.methods = FLAGS_methods;                                                                     \

@@ -1,6 +1,10 @@
 // --help and --version of every dlf-* tool (apps/common/app_util.cc, ParseFlags).
 #include "apps/tool_fixture.h"
 
+#include <dlf/densify/densify.h>
+#include <dlf/pipeline/output.h>
+#include <dlf/pipeline/pipeline.h>
+
 #include <gtest/gtest.h>
 
 #include <string>
@@ -30,6 +34,41 @@ TEST(ToolFlagsTest, HelpListsTheToolsOwnFlagsAndVersionPrintsTheVersion) {
     EXPECT_EQ(version.rc, 0) << t.tool;
     EXPECT_NE(version.out.find(std::string(t.tool) + " version "), std::string::npos)
         << t.tool << ": " << version.out;
+  }
+}
+
+// The help text of one flag ("-name (...) type: T default: V"), up to the next flag.
+std::string FlagHelp(const std::string& help, const std::string& name) {
+  const size_t at = help.find("-" + name + " (");
+  if (at == std::string::npos) return "";
+  const size_t end = help.find("\n    -", at);
+  return help.substr(at, end == std::string::npos ? std::string::npos : end - at);
+}
+
+// Regression (one-truth issue, item 3): the pipeline flags' defaults were literal copies of the
+// library's; a changed library default (the anchor densifier) left the tools on the old one.
+TEST(ToolFlagsTest, PipelineFlagDefaultsAreTheLibrarys) {
+  const std::string dir = dlf::testing::MakeTempDir("tool_flags_defaults");
+  const pipeline::PipelineOptions po;
+  const pipeline::OutputOptions oo;
+  const std::string anchor = densify::DensifyMethodName(po.anchor_densify.method);
+  const std::string conv = densify::DensifyMethodName(po.conventional.densify.method);
+  for (const char* tool : {"dlf-run", "dlf-batch"}) {
+    const ToolRun help = RunTool(tool, "--help", dir);
+    ASSERT_EQ(help.rc, 0) << help.err;
+    auto has = [&](const std::string& flag, const std::string& value) {
+      const std::string h = FlagHelp(help.out, flag);
+      EXPECT_NE(h.find("default: " + value), std::string::npos) << tool << " --" << flag << ": " << h;
+    };
+    has("anchor_densify", "\"" + anchor + "\"");
+    has("densify", "\"" + conv + "\"");
+    has("levels", std::to_string(po.refinement.levels));
+    has("threads", std::to_string(po.refinement.num_threads));
+    has("scene_model", po.refinement.scene_model ? "true" : "false");
+    has("ego_motion", po.refinement.use_ego_motion ? "true" : "false");
+    has("network_lidar_scale", po.network_lidar_scale ? "true" : "false");
+    has("panel", oo.write_panel ? "true" : "false");
+    has("ply_stride", std::to_string(oo.ply_stride));
   }
 }
 
