@@ -2,9 +2,10 @@
 // dlf/pipeline/mapping.h, the KITTI readers and writers and the KITTI metrics, on numpy arrays.
 //
 //   import deeplidarflow as dlf
-//   rig = dlf.Rig(fx, fy, cx, cy, baseline, camera_from_lidar)      # 4x4 numpy, metres
+//   rig = dlf.Rig(fx, fy, cx, cy, baseline, camera_from_lidar)      # 4x4 or 3x4 numpy, metres
+//   rig = dlf.Rig.from_kitti("calib_cam_to_cam.txt", "calib_velo_to_cam.txt")  # or from_file
 //   est = dlf.SceneFlowEstimator(rig, methods=["conventional", "conventional_refined"])
-//   r = est.estimate(img0, img1, scan0, scan1, channel_order="rgb")  # HxWx3 uint8, Nx3 float
+//   r = est.estimate(img0, img1, scan0, scan1, channel_order="bgr")  # cv2.imread's order
 //   r["conventional_refined"]["flow"]                                # HxWx2 float32, pixels
 //
 // Sequences (a KITTI raw drive, a rig folder or a dataset root), the model loaded once:
@@ -12,11 +13,15 @@
 //   pipe = dlf.Pipeline(methods=["conventional_refined"])
 //   for id in src.ids: r = pipe.process(src, id)    # the same dict per method as estimate()
 //
-// Array conventions: images H x W x 3 uint8 in the order `channel_order` names ("rgb", or
-// "bgr" as OpenCV reads them); disparities H x W float32 in pixels, NaN = invalid; flow
+// Array conventions: images H x W x 3 uint8 in the order `channel_order` names (required for
+// colour images: "bgr" as OpenCV reads them, "rgb" as PIL / imageio do), or H x W uint8 grey;
+// other dtypes are refused (no silent cast); disparities H x W float32 in pixels, NaN = invalid; flow
 // H x W x 2 float32 (u, v) in pixels; 3D points and motions H x W x 3 float32 in the camera
 // frame of t (x right, y down, z forward, metres); LiDAR scans N x 3 (float32 or float64) in
-// the LiDAR frame, metres. Errors of the library raise RuntimeError with its message.
+// the LiDAR frame, metres. Paths are str or os.PathLike. Errors: FileNotFoundError for a
+// missing file, OSError when one cannot be read or written, ValueError for bad input (arrays,
+// options, file contents), each with the library's message.
+#include <dlf/calib/kitti_calib.h>
 #include <dlf/calib/rig.h>
 #include <dlf/core/frame_source.h>
 #include <dlf/core/kitti_png.h>
@@ -27,12 +32,16 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
 
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,7 +52,10 @@ namespace {
 using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
 using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
-[[noreturn]] void Raise(const std::string& message) { throw std::runtime_error(message); }
+namespace fs = std::filesystem;
+
+// Bad input (arrays, options, file contents): ValueError.
+[[noreturn]] void Raise(const std::string& message) { throw py::value_error(message); }
 
 template <typename T>
 T Unwrap(dlf::Result<T> r) {
@@ -53,6 +65,34 @@ T Unwrap(dlf::Result<T> r) {
 
 void Check(const dlf::Status& s) {
   if (!s.ok()) Raise(s.message());
+}
+
+// A failed read of `path`: FileNotFoundError when it does not exist, OSError when it cannot be
+// opened, else (the bytes are there but wrong) ValueError.
+[[noreturn]] void RaiseRead(const fs::path& path, const std::string& message) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) {
+    PyErr_SetString(PyExc_FileNotFoundError, message.c_str());
+    throw py::error_already_set();
+  }
+  if (!std::ifstream(path, std::ios::binary).good()) {
+    PyErr_SetString(PyExc_OSError, message.c_str());
+    throw py::error_already_set();
+  }
+  Raise(message);
+}
+
+template <typename T>
+T UnwrapRead(dlf::Result<T> r, const fs::path& path) {
+  if (!r.ok()) RaiseRead(path, r.message());
+  return std::move(*r);
+}
+
+// A failed write: OSError.
+void CheckWrite(const dlf::Status& s) {
+  if (s.ok()) return;
+  PyErr_SetString(PyExc_OSError, s.message().c_str());
+  throw py::error_already_set();
 }
 
 // H x W x C (C = 1 squeezed to H x W) float32 numpy copy of a CV_32FC1 / CV_32FC3 / two planes.
@@ -119,19 +159,43 @@ void FlowFromNumpy(const FloatArray& a, const char* what, cv::Mat* u, cv::Mat* v
   *v = p[1];
 }
 
-// An RGB CV_8UC3 copy of an H x W x 3 uint8 array in `order`.
-cv::Mat ImageFromNumpy(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& a,
-                       const std::string& order, const char* what) {
-  if (a.ndim() != 3 || a.shape(2) != 3)
-    Raise(std::string(what) + ": expected an H x W x 3 uint8 image");
+using ImageArray = py::array_t<uint8_t, py::array::c_style>;
+
+// A CV_8UC3 copy of an image array: H x W x 3 uint8 (kept in its channel order), or H x W /
+// H x W x 1 uint8 grey (replicated to three channels). Any other dtype is refused: casting a
+// float image in [0, 1] to uint8 would silently give a black image. `*grey` tells which.
+cv::Mat ImageFromNumpy(const py::array& any, const char* what, bool* grey) {
+  if (!py::isinstance<py::array_t<uint8_t>>(any))
+    Raise(std::string(what) + ": dtype " + py::str(any.dtype()).cast<std::string>() +
+          ", expected uint8 (0..255); a float image in [0, 1] becomes "
+          "(img * 255).round().astype(numpy.uint8)");
+  const ImageArray a = ImageArray::ensure(any);
+  const bool g = a.ndim() == 2 || (a.ndim() == 3 && a.shape(2) == 1);
+  if (!g && !(a.ndim() == 3 && a.shape(2) == 3))
+    Raise(std::string(what) + ": expected an H x W x 3 colour or H x W grey uint8 image");
   CheckImageSize(a, what);
-  cv::Mat m(static_cast<int>(a.shape(0)), static_cast<int>(a.shape(1)), CV_8UC3);
-  std::memcpy(m.data, a.data(), 3 * m.total());
-  if (order == "bgr")
-    cv::cvtColor(m, m, cv::COLOR_BGR2RGB);
-  else if (order != "rgb")
-    Raise("channel_order must be 'rgb' or 'bgr', got '" + order + "'");
+  const int h = static_cast<int>(a.shape(0)), w = static_cast<int>(a.shape(1));
+  cv::Mat m;
+  if (g) {
+    const cv::Mat grey_plane(h, w, CV_8UC1, const_cast<uint8_t*>(a.data()));
+    cv::cvtColor(grey_plane, m, cv::COLOR_GRAY2RGB);
+  } else {
+    m.create(h, w, CV_8UC3);
+    std::memcpy(m.data, a.data(), 3 * m.total());
+  }
+  if (grey) *grey = g;
   return m;
+}
+
+// The channel order of colour images: required ("bgr" or "rgb"), ignored for grey ones.
+dlf::pipeline::ChannelOrder ChannelOrderOf(const std::optional<std::string>& order, bool grey) {
+  if (order && *order != "rgb" && *order != "bgr")
+    Raise("channel_order must be 'rgb' or 'bgr', got '" + *order + "'");
+  if (!order && !grey)
+    Raise("channel_order is required for colour images: 'bgr' for cv2.imread images, 'rgb' "
+          "for PIL, imageio or matplotlib images");
+  return order && *order == "bgr" ? dlf::pipeline::ChannelOrder::kBgr
+                                  : dlf::pipeline::ChannelOrder::kRgb;
 }
 
 std::vector<Eigen::Vector3d> ScanFromNumpy(const DoubleArray& a, const char* what) {
@@ -198,28 +262,26 @@ py::dict SceneFlowDict(const dlf::SceneFlow& flow, const dlf::calib::SceneFlow3D
 class Estimator {
  public:
   Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods,
-            const std::string& model, int threads) {
+            const fs::path& model, int threads) {
     dlf::pipeline::SceneFlowEstimator::Config config;
     std::string list;
     for (const std::string& m : methods) list += (list.empty() ? "" : ",") + m;
     config.options.methods = Unwrap(dlf::pipeline::ParseMethods(list));
-    config.options.model_path = model;
+    config.options.model_path = model.string();
     config.options.network.num_threads = threads;
     config.options.refinement.num_threads = threads;
-    impl_ = Unwrap(dlf::pipeline::SceneFlowEstimator::Create(config, rig));
+    auto est = dlf::pipeline::SceneFlowEstimator::Create(config, rig);
+    if (!est.ok() && !model.empty()) RaiseRead(model, est.message());
+    impl_ = Unwrap(std::move(est));
   }
 
-  py::dict Estimate(const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image0,
-                    const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& image1,
-                    const DoubleArray& scan0, const DoubleArray& scan1,
-                    const std::string& channel_order) {
-    if (channel_order != "rgb" && channel_order != "bgr")
-      Raise("channel_order must be 'rgb' or 'bgr', got '" + channel_order + "'");
-    const dlf::pipeline::ChannelOrder order = channel_order == "bgr"
-                                                  ? dlf::pipeline::ChannelOrder::kBgr
-                                                  : dlf::pipeline::ChannelOrder::kRgb;
-    const cv::Mat i0 = ImageFromNumpy(image0, "rgb", "image0"),
-                  i1 = ImageFromNumpy(image1, "rgb", "image1");
+  py::dict Estimate(const py::array& image0, const py::array& image1, const DoubleArray& scan0,
+                    const DoubleArray& scan1, const std::optional<std::string>& channel_order) {
+    bool grey0 = false, grey1 = false;
+    const cv::Mat i0 = ImageFromNumpy(image0, "image0", &grey0),
+                  i1 = ImageFromNumpy(image1, "image1", &grey1);
+    if (grey0 != grey1) Raise("image0 and image1: one is grey, the other colour");
+    const dlf::pipeline::ChannelOrder order = ChannelOrderOf(channel_order, grey0);
     const auto s0 = ScanFromNumpy(scan0, "scan0"), s1 = ScanFromNumpy(scan1, "scan1");
     dlf::pipeline::MappingResult r;
     {
@@ -274,15 +336,21 @@ py::dict EstimateDict(const dlf::pipeline::MethodEstimate& e) {
 // A frame source (core/frame_source.h) for Python.
 class PyFrameSource {
  public:
-  PyFrameSource(const std::string& root, const std::string& kitti_raw, const std::string& rig,
-                const std::string& images, const std::string& scans) {
+  PyFrameSource(const fs::path& root, const fs::path& kitti_raw, const fs::path& rig,
+                const fs::path& images, const fs::path& scans) {
     dlf::FrameSourceSpec spec;
-    spec.root = root;
-    spec.kitti_raw = kitti_raw;
-    spec.rig = rig;
-    spec.images = images;
-    spec.scans = scans;
-    impl_ = Unwrap(dlf::OpenFrameSource(spec));
+    spec.root = root.string();
+    spec.kitti_raw = kitti_raw.string();
+    spec.rig = rig.string();
+    spec.images = images.string();
+    spec.scans = scans.string();
+    auto src = dlf::OpenFrameSource(spec);
+    if (!src.ok()) {
+      for (const std::string& p : {spec.root, spec.kitti_raw, spec.rig, spec.images, spec.scans})
+        if (!p.empty() && src.message().find(p) != std::string::npos) RaiseRead(p, src.message());
+      Raise(src.message());
+    }
+    impl_ = std::move(*src);
   }
   std::vector<std::string> ids() const { return impl_->frame_ids(); }
   std::string describe() const { return impl_->Describe(); }
@@ -321,15 +389,17 @@ class PyFrameSource {
 // The pipeline with its model loaded once, over frames of a FrameSource.
 class PyPipeline {
  public:
-  PyPipeline(const std::vector<std::string>& methods, const std::string& model, int threads) {
+  PyPipeline(const std::vector<std::string>& methods, const fs::path& model, int threads) {
     dlf::pipeline::PipelineOptions o;
     std::string list;
     for (const std::string& m : methods) list += (list.empty() ? "" : ",") + m;
     o.methods = Unwrap(dlf::pipeline::ParseMethods(list));
-    o.model_path = model;
+    o.model_path = model.string();
     o.network.num_threads = threads;
     o.refinement.num_threads = threads;
-    impl_ = Unwrap(dlf::pipeline::Pipeline::Create(o));
+    auto pipe = dlf::pipeline::Pipeline::Create(o);
+    if (!pipe.ok() && !o.model_path.empty()) RaiseRead(model, pipe.message());
+    impl_ = Unwrap(std::move(pipe));
   }
   py::dict Process(const PyFrameSource& source, const std::string& id) {
     const dlf::Frame f = Unwrap(source.impl().Load(id, /*load_ground_truth=*/false));
@@ -391,17 +461,51 @@ PYBIND11_MODULE(deeplidarflow, m) {
              rig.camera.cx = cx;
              rig.camera.cy = cy;
              rig.camera.baseline = baseline;
-             if (camera_from_lidar.ndim() != 2 || camera_from_lidar.shape(0) != 4 ||
+             if (camera_from_lidar.ndim() != 2 ||
+                 (camera_from_lidar.shape(0) != 4 && camera_from_lidar.shape(0) != 3) ||
                  camera_from_lidar.shape(1) != 4)
-               Raise("camera_from_lidar: expected a 4 x 4 array");
+               Raise("camera_from_lidar: expected a 4 x 4 or 3 x 4 array [R | t]");
              const auto t = camera_from_lidar.unchecked<2>();
-             for (int r = 0; r < 4; ++r)
+             for (int r = 0; r < camera_from_lidar.shape(0); ++r)
                for (int c = 0; c < 4; ++c) rig.camera_from_lidar(r, c) = t(r, c);
              Check(rig.Validate());
              return rig;
            }),
            py::arg("fx"), py::arg("fy"), py::arg("cx"), py::arg("cy"), py::arg("baseline"),
            py::arg("camera_from_lidar"))
+      .def_static(
+          "from_file",
+          [](const fs::path& path) {
+            const dlf::calib::Rig r = UnwrapRead(dlf::calib::ReadRigFile(path.string()), path);
+            if (r.HasDistortion())
+              Raise(path.string() +
+                    ": the rig has lens distortion; SceneFlowEstimator takes undistorted images "
+                    "(use FrameSource(rig=..., images=..., scans=...), which undistorts)");
+            return dlf::pipeline::RigCalibration{r.camera, r.camera_from_lidar};
+          },
+          py::arg("path"), "A rig file (the JSON of README 'Your own rig') without distortion")
+      .def_static(
+          "from_kitti",
+          [](const fs::path& cam_to_cam, const fs::path& velo_to_cam) {
+            auto k = dlf::calib::ReadKittiCalibration(cam_to_cam.string(), velo_to_cam.string());
+            if (!k.ok()) {
+              std::error_code ec;
+              RaiseRead(fs::exists(cam_to_cam, ec) ? velo_to_cam : cam_to_cam, k.message());
+            }
+            return dlf::pipeline::RigCalibration{k->camera, k->camera_from_velodyne};
+          },
+          py::arg("cam_to_cam"), py::arg("velo_to_cam"),
+          "KITTI's calib_cam_to_cam.txt and calib_velo_to_cam.txt -> the rig of the rectified "
+          "left colour camera (image_2): P_rect_02's intrinsics, the 02-03 baseline, and "
+          "camera_from_lidar = [P_rect_02's offset] R_rect_00 velo_to_cam")
+      .def_property_readonly("camera_from_lidar",
+                             [](const dlf::pipeline::RigCalibration& r) {
+                               py::array_t<double> t(std::vector<py::ssize_t>{4, 4});
+                               auto u = t.mutable_unchecked<2>();
+                               for (int i = 0; i < 4; ++i)
+                                 for (int j = 0; j < 4; ++j) u(i, j) = r.camera_from_lidar(i, j);
+                               return t;
+                             })
       .def_property_readonly("fx",
                              [](const dlf::pipeline::RigCalibration& r) { return r.camera.fx; })
       .def_property_readonly("fy",
@@ -417,12 +521,12 @@ PYBIND11_MODULE(deeplidarflow, m) {
       m, "SceneFlowEstimator",
       "Loads the model once; estimate() runs every selected method on one frame pair")
       .def(py::init<const dlf::pipeline::RigCalibration&, const std::vector<std::string>&,
-                    const std::string&, int>(),
+                    const fs::path&, int>(),
            py::arg("rig"), py::arg("methods") = std::vector<std::string>{"all"},
            py::arg("model") = "", py::arg("threads") = 2)
       .def(
           "estimate", &Estimator::Estimate, py::arg("image0"), py::arg("image1"), py::arg("scan0"),
-          py::arg("scan1"), py::arg("channel_order") = "rgb",
+          py::arg("scan1"), py::arg("channel_order") = py::none(),
           "Returns {method: {flow HxWx2, d0 HxW, d1 HxW, points HxWx3, motion HxWx3, point_motion "
           "Nx3 "
           "(camera frame of t, m; NaN where not valid), point_valid N, point_pixel Nx2 (x, y; -1 "
@@ -434,10 +538,11 @@ PYBIND11_MODULE(deeplidarflow, m) {
   py::class_<PyFrameSource>(
       m, "FrameSource",
       "Frame pairs of a dataset root, a KITTI raw drive or a rig folder (give exactly one)")
-      .def(py::init<const std::string&, const std::string&, const std::string&, const std::string&,
-                    const std::string&>(),
-           py::arg("root") = "", py::arg("kitti_raw") = "", py::arg("rig") = "",
-           py::arg("images") = "", py::arg("scans") = "")
+      .def(py::init<const fs::path&, const fs::path&, const fs::path&, const fs::path&,
+                    const fs::path&>(),
+           py::arg("root") = "", py::arg("kitti_raw") = "",
+           py::arg("rig") = "", py::arg("images") = "",
+           py::arg("scans") = "")
       .def_property_readonly("ids", &PyFrameSource::ids, "ids of the frame pairs, sorted")
       .def("describe", &PyFrameSource::describe)
       .def("load", &PyFrameSource::Load, py::arg("id"),
@@ -447,7 +552,7 @@ PYBIND11_MODULE(deeplidarflow, m) {
            "gt_flow, "
            "gt_d0, gt_d1 when the source has ground truth}");
   py::class_<PyPipeline>(m, "Pipeline", "The pipeline with its model loaded once (sequence mode)")
-      .def(py::init<const std::vector<std::string>&, const std::string&, int>(),
+      .def(py::init<const std::vector<std::string>&, const fs::path&, int>(),
            py::arg("methods") = std::vector<std::string>{"all"}, py::arg("model") = "",
            py::arg("threads") = 2)
       .def_property_readonly("model", &PyPipeline::model,
@@ -458,27 +563,29 @@ PYBIND11_MODULE(deeplidarflow, m) {
 
   m.def(
       "read_kitti_disparity",
-      [](const std::string& p) { return ToNumpy(Unwrap(dlf::ReadKittiDisparity(p))); },
+      [](const fs::path& p) {
+        return ToNumpy(UnwrapRead(dlf::ReadKittiDisparity(p.string()), p));
+      },
       py::arg("path"), "KITTI 16-bit disparity PNG -> H x W float32 pixels, NaN = invalid");
   m.def(
       "read_kitti_flow",
-      [](const std::string& p) {
-        const auto f = Unwrap(dlf::ReadKittiFlow(p));
+      [](const fs::path& p) {
+        const auto f = UnwrapRead(dlf::ReadKittiFlow(p.string()), p);
         return FlowToNumpy(f.u, f.v);
       },
       py::arg("path"), "KITTI flow PNG -> H x W x 2 float32 (u, v) pixels, NaN = invalid");
   m.def(
       "write_kitti_disparity",
-      [](const std::string& p, const FloatArray& d) {
-        Check(dlf::WriteKittiDisparity(p, PlaneFromNumpy(d, "disparity")));
+      [](const fs::path& p, const FloatArray& d) {
+        CheckWrite(dlf::WriteKittiDisparity(p.string(), PlaneFromNumpy(d, "disparity")));
       },
       py::arg("path"), py::arg("disparity"));
   m.def(
       "write_kitti_flow",
-      [](const std::string& p, const FloatArray& f) {
+      [](const fs::path& p, const FloatArray& f) {
         cv::Mat u, v;
         FlowFromNumpy(f, "flow", &u, &v);
-        Check(dlf::WriteKittiFlow(p, u, v));
+        CheckWrite(dlf::WriteKittiFlow(p.string(), u, v));
       },
       py::arg("path"), py::arg("flow"));
   m.def("evaluate", &Evaluate, py::arg("flow"), py::arg("d0"), py::arg("d1"), py::arg("gt_flow"),

@@ -203,7 +203,8 @@ Result<std::unique_ptr<FrameSource>> OpenFrameSource(const FrameSourceSpec& spec
   const int given = int(!spec.root.empty()) + int(!spec.kitti_raw.empty()) + int(rig_part);
   if (given != 1)
     return Status::Error(
-        "give exactly one of --root, --kitti_raw or --rig with --images and --scans");
+        "give exactly one frame source: root (a dataset root), kitti_raw (a KITTI raw drive), or "
+        "rig (a rig file) with images and scans (folders)");
   if (!spec.root.empty()) {
     DLF_ASSIGN_OR_RETURN(auto d, Dataset::Open(spec.root));
     return std::unique_ptr<FrameSource>(new Dataset(std::move(d)));
@@ -213,7 +214,8 @@ Result<std::unique_ptr<FrameSource>> OpenFrameSource(const FrameSourceSpec& spec
     return std::unique_ptr<FrameSource>(new ImageScanSequence(std::move(s)));
   }
   if (spec.rig.empty() || spec.images.empty() || spec.scans.empty())
-    return Status::Error("a rig folder needs --rig FILE, --images DIR and --scans DIR together");
+    return Status::Error(
+        "a rig folder needs rig (a rig file), images and scans (folders) together");
   DLF_ASSIGN_OR_RETURN(auto s, ImageScanSequence::OpenRigFolder(spec.rig, spec.images, spec.scans));
   return std::unique_ptr<FrameSource>(new ImageScanSequence(std::move(s)));
 }

@@ -204,7 +204,7 @@ TEST(FrameSourceTest, OpenFrameSourceTakesExactlyOneSource) {
   partial.rig = rig.rig;
   auto p = OpenFrameSource(partial);
   ASSERT_FALSE(p.ok());
-  EXPECT_TRUE(dlf::testing::Contains(p.message(), "--images")) << p.message();
+  EXPECT_TRUE(dlf::testing::Contains(p.message(), "images and scans")) << p.message();
   FrameSourceSpec raw;
   raw.kitti_raw = two.kitti_raw;
   auto r = OpenFrameSource(raw);

@@ -58,8 +58,22 @@ class KittiFilesTest(unittest.TestCase):
         self.assertTrue(np.isnan(f[~ok]).all())
 
     def test_missing_file_raises(self):
-        with self.assertRaisesRegex(RuntimeError, "nope.png"):
+        with self.assertRaisesRegex(FileNotFoundError, "nope.png"):
             dlf.read_kitti_disparity("/nonexistent/nope.png")
+
+    def test_paths_and_exceptions_are_pythons(self):
+        # Regression (own-data issue, item 1): pathlib.Path raised TypeError, and every error was
+        # a RuntimeError.
+        import pathlib
+        p = pathlib.Path(SHARED) / "kitti-2015-disparity" / "disp_occ_0_000046_10.png"
+        self.assertEqual(dlf.read_kitti_disparity(p).shape, dlf.read_kitti_disparity(str(p)).shape)
+        with tempfile.TemporaryDirectory() as tmp:
+            bad = pathlib.Path(tmp) / "not_a_png.png"
+            bad.write_bytes(b"this is not a PNG")
+            with self.assertRaisesRegex(ValueError, "not_a_png.png"):
+                dlf.read_kitti_flow(bad)
+            with self.assertRaises(OSError):  # a folder that does not exist
+                dlf.write_kitti_disparity(pathlib.Path(tmp) / "no" / "d.png", np.ones((4, 4), np.float32))
 
 
 class MetricsTest(unittest.TestCase):
@@ -80,7 +94,7 @@ class MetricsTest(unittest.TestCase):
 
     def test_size_mismatch_raises(self):
         a = np.zeros((4, 4), np.float32)
-        with self.assertRaises(RuntimeError):
+        with self.assertRaises(ValueError):
             dlf.evaluate(np.zeros((4, 4, 2), np.float32), a, a, np.zeros((4, 5, 2), np.float32),
                          np.zeros((4, 5), np.float32), np.zeros((4, 5), np.float32))
 
@@ -181,19 +195,74 @@ class EstimatorTest(unittest.TestCase):
         r2 = est.estimate(img[0][..., ::-1], img[1][..., ::-1], scans[0], scans[1], channel_order="rgb")
         np.testing.assert_array_equal(r2["conventional"]["flow"], r["conventional"]["flow"])
 
+    def test_static_mask_is_the_written_one(self):
+        # One definition of "static" (the final motion label 0): the mask Python returns is the
+        # static_mask PNG dlf-run writes for the same frame, pixel for pixel (it used to be the
+        # pre-assignment probability >= 0.5, which differs on reassigned segments).
+        out = os.path.join(self.tmp.name, "run_static")
+        subprocess.run([os.path.join(BIN, "dlf-run"), "--root", self.root, "--out", out, "--methods",
+                        "conventional_refined", "--threads", "1", "--quiet", "--pfm=false", "--ply=false"],
+                       check=True, stdout=subprocess.DEVNULL)
+        pipe = dlf.Pipeline(methods=["conventional_refined"], threads=1)
+        mask = pipe.process(dlf.FrameSource(root=self.root), "000000")["conventional_refined"]["static_mask"]
+        png = read_png(os.path.join(out, "conventional_refined", "static_mask", "000000_10.png"))
+        labels = read_png(os.path.join(out, "conventional_refined", "motion_labels", "000000_10.png"))
+        np.testing.assert_array_equal(mask, png)
+        np.testing.assert_array_equal(mask == 255, labels == 1)  # PNG labels: 1 = static
+        self.assertGreater((labels != 1).sum(), 0)  # the frame has moving or free pixels
+
     def test_bad_input_raises(self):
         rig, img, scans = self.frame()
         est = dlf.SceneFlowEstimator(rig, methods=["conventional"])
-        with self.assertRaisesRegex(RuntimeError, "channel_order"):
+        with self.assertRaisesRegex(ValueError, "channel_order"):
             est.estimate(img[0], img[1], scans[0], scans[1], channel_order="gbr")
-        with self.assertRaisesRegex(RuntimeError, "N x 3"):
-            est.estimate(img[0], img[1], scans[0][:, :2], scans[1])
-        with self.assertRaises(RuntimeError):
-            est.estimate(img[0], img[1][:100], scans[0], scans[1])
-        with self.assertRaises(RuntimeError):  # no point in front of the camera
-            est.estimate(img[0], img[1], np.zeros((0, 3)), scans[1])
-        with self.assertRaisesRegex(RuntimeError, "4 x 4"):
+        with self.assertRaisesRegex(ValueError, "N x 3"):
+            est.estimate(img[0], img[1], scans[0][:, :2], scans[1], channel_order="bgr")
+        with self.assertRaises(ValueError):
+            est.estimate(img[0], img[1][:100], scans[0], scans[1], channel_order="bgr")
+        with self.assertRaises(ValueError):  # no point in front of the camera
+            est.estimate(img[0], img[1], np.zeros((0, 3)), scans[1], channel_order="bgr")
+        with self.assertRaisesRegex(ValueError, "4 x 4 or 3 x 4"):
             dlf.Rig(700, 700, 300, 100, 0.5, np.eye(3))
+        with self.assertRaises(FileNotFoundError):
+            dlf.SceneFlowEstimator(rig, methods=["network"], model="/nonexistent/w.safetensors")
+
+    def test_images_are_refused_rather_than_cast(self):
+        # Regression (own-data issue, item 1): a float image in [0, 1] was cast to uint8 (all 0
+        # or 1) and ran, Fl 77 %; the channel order defaulted to RGB while cv2 reads BGR.
+        rig, img, scans = self.frame()
+        est = dlf.SceneFlowEstimator(rig, methods=["conventional"], threads=1)
+        with self.assertRaisesRegex(ValueError, "dtype float32, expected uint8"):
+            est.estimate(img[0].astype(np.float32) / 255, img[1].astype(np.float32) / 255,
+                         scans[0], scans[1], channel_order="bgr")
+        with self.assertRaisesRegex(ValueError, "channel_order is required"):
+            est.estimate(img[0], img[1], scans[0], scans[1])
+        # Grey images run (as in the CLI) and need no channel order: the same estimate as the
+        # grey image replicated to three channels.
+        g = [im.mean(axis=2).round().astype(np.uint8) for im in img]
+        r = est.estimate(g[0], g[1], scans[0], scans[1])
+        r3 = est.estimate(np.dstack([g[0]] * 3), np.dstack([g[1]] * 3), scans[0], scans[1],
+                          channel_order="rgb")
+        np.testing.assert_array_equal(r["conventional"]["flow"], r3["conventional"]["flow"])
+        with self.assertRaisesRegex(ValueError, "grey"):
+            est.estimate(g[0], img[1], scans[0], scans[1], channel_order="bgr")
+
+    def test_rig_from_kitti_files_and_3x4(self):
+        # Rig.from_kitti is the rig this test builds by hand from the same files (frame()), and
+        # a 3 x 4 [R | t] is the 4 x 4 without its last row.
+        rig, _, _ = self.frame()
+        import pathlib
+        r = pathlib.Path(self.root)
+        k = dlf.Rig.from_kitti(r / "calib_cam_to_cam" / "000000.txt", r / "calib_velo_to_cam" / "000000.txt")
+        for a in ("fx", "fy", "cx", "cy", "baseline"):
+            self.assertAlmostEqual(getattr(k, a), getattr(rig, a), places=9)
+        np.testing.assert_allclose(k.camera_from_lidar, rig.camera_from_lidar, atol=1e-9)
+        r34 = dlf.Rig(rig.fx, rig.fy, rig.cx, rig.cy, rig.baseline, rig.camera_from_lidar[:3])
+        np.testing.assert_array_equal(r34.camera_from_lidar, rig.camera_from_lidar)
+        with self.assertRaises(FileNotFoundError):
+            dlf.Rig.from_kitti(r / "nope.txt", r / "calib_velo_to_cam" / "000000.txt")
+        with self.assertRaises(FileNotFoundError):
+            dlf.Rig.from_file(r / "rig.json")
 
 
 @unittest.skipIf(not BIN, "DLF_BIN_DIR (the build's bin folder) not set")
@@ -251,12 +320,13 @@ class SequenceTest(unittest.TestCase):
         self.assertEqual(frame["gt_d0"].shape, (96, 320))
 
     def test_bad_sources_raise(self):
-        with self.assertRaisesRegex(RuntimeError, "exactly one"):
+        with self.assertRaisesRegex(ValueError, "exactly one"):
             dlf.FrameSource()
-        with self.assertRaisesRegex(RuntimeError, "nothing_here"):
+        with self.assertRaisesRegex(FileNotFoundError, "nothing_here"):
             dlf.FrameSource(kitti_raw=os.path.join(self.tmp.name, "nothing_here"))
-        with self.assertRaisesRegex(RuntimeError, "--images"):
+        with self.assertRaisesRegex(ValueError, "images and scans") as e:  # no CLI flag names
             dlf.FrameSource(rig=os.path.join(self.tmp.name, "rig.json"))
+        self.assertNotIn("--", str(e.exception))
 
 
 if __name__ == "__main__":
