@@ -356,6 +356,7 @@ Result<json> SummaryHead(const std::string& id, const FrameInput& input, const F
   summary["height"] = input.image0.rows;
   summary["lidar_points"] = {input.lidar0.points.size(), input.lidar1.points.size()};
   summary["lidar_out_of_range"] = {input.lidar_out_of_range[0], input.lidar_out_of_range[1]};
+  summary["lidar_sources"] = {input.lidar_source[0], input.lidar_source[1]};
   for (const auto& [k, v] : result.stage_seconds) summary["stage_seconds"][k] = v;
   return summary;
 }

@@ -36,7 +36,8 @@ std::string* DlfRunTest::dir_ = nullptr;
 TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
   const std::string out = dir() + "/out_all";
   const ToolRun r = RunTool(
-      "dlf-run", "--root " + data() + " --out " + out + " " + FastFlags(dir()) + " --ply_stride 2",
+      "dlf-run",
+      "--root " + data() + " --out " + out + " " + FastFlags(dir()) + " --pfm --ply --ply_stride 2",
       dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   for (const char* m : {"network", "network_refined", "conventional", "conventional_refined"}) {
@@ -91,6 +92,32 @@ TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
   const auto mj = nlohmann::json::parse(ReadText(out + "/metrics.json"));
   EXPECT_DOUBLE_EQ(mj["conventional"]["dense"]["D1"].get<double>(),
                    j["methods"]["conventional"]["metrics"]["D1"].get<double>());
+}
+
+// Regression (own-data issue, item 5): dlf-run wrote PFM and PLY by default (about 99 MB per
+// KITTI frame for four methods); now, as dlf-batch, on request. Without arguments it prints its
+// usage instead of "--out is required"; --help names no source path.
+TEST_F(DlfRunTest, LightOutputsByDefaultAndUsageWithoutArguments) {
+  const std::string out = dir() + "/out_light";
+  ToolRun r = RunTool("dlf-run",
+                      "--root " + data() + " --out " + out + " " + FastFlags(dir()) +
+                          " --methods conventional",
+                      dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_TRUE(fs::is_regular_file(out + "/conventional/flow/000000_10.png"));
+  EXPECT_TRUE(fs::is_regular_file(out + "/conventional/vis/000000_flow.png"));
+  EXPECT_FALSE(fs::exists(out + "/conventional/pfm"));
+  EXPECT_FALSE(fs::exists(out + "/conventional/ply"));
+  r = RunTool("dlf-run", "", dir());
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("dlf-run --root DIR"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("-out ("), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("is required"), std::string::npos) << r.err;
+  r = RunTool("dlf-run", "--help", dir());
+  EXPECT_EQ(r.rc, 0);
+  EXPECT_EQ(r.out.find("Flags from"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("/apps/"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("about 12 MB per method and frame"), std::string::npos) << r.out;
 }
 
 TEST_F(DlfRunTest, FloOnRequestHoldsTheKittiFlow) {
@@ -155,6 +182,26 @@ TEST_F(DlfRunTest, VelodyneScansWithCalibration) {
   // The scans hold the same 1500 points; projected back, (nearly) all land in the image.
   EXPECT_GT(j["lidar_points"][0].get<int>(), 1400);
   EXPECT_LE(j["lidar_points"][0].get<int>(), 1500);
+  EXPECT_EQ(j["lidar_sources"][0].get<std::string>(), root + "/velodyne/000000_10.bin");
+  EXPECT_EQ(r.err.find("raster and a velodyne scan"), std::string::npos) << r.err;
+}
+
+// Regression (own-data issue, item 3): with rasters and scans under --root the rasters won
+// silently and the summary did not say which LiDAR was used.
+TEST_F(DlfRunTest, RastersAndScansTogetherAreNamedAndWarnedAbout) {
+  const std::string out = dir() + "/out_both";
+  ASSERT_TRUE(fs::exists(data() + "/velodyne/000000_10.bin"));
+  const ToolRun r = RunTool("dlf-run",
+                            "--root " + data() + " --out " + out + " " + FastFlags(dir()) +
+                                " --methods conventional --ply=false --pfm=false",
+                            dir());
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("time t has a LiDAR raster and a velodyne scan; using the raster"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("time t+1 has a LiDAR raster"), std::string::npos) << r.err;
+  const auto j = nlohmann::json::parse(ReadText(out + "/summary/000000.json"));
+  EXPECT_EQ(j["lidar_sources"][1].get<std::string>(), data() + "/lidar_1/000000_10.png");
 }
 
 TEST_F(DlfRunTest, KittiRawDriveGivesTheVelodyneDatasetResult) {

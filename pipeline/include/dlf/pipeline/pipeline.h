@@ -135,6 +135,11 @@ struct FrameInput {
   calib::CameraIntrinsics camera;  ///< rectified left camera and (virtual) baseline
   /// Points MakeFrameInput dropped as out of range (see LidarRange), per time t, t+1.
   int lidar_out_of_range[2] = {0, 0};
+  /// Where MakeFrameInput took the LiDAR of t and t+1 from (the raster PNG or the scan file;
+  /// empty when the caller filled lidar0 / lidar1), and whether the frame also had the other
+  /// kind for that time (a raster and a scan: the raster is used, and the tools warn).
+  std::string lidar_source[2];
+  bool lidar_other_ignored[2] = {false, false};
   /// The channel order of image0 and image1. Default kRgb (what MakeFrameInput gives);
   /// Process() converts kBgr images itself.
   ChannelOrder channel_order = ChannelOrder::kRgb;
@@ -198,6 +203,16 @@ class Pipeline {
 
  private:
   Pipeline() = default;
+  // The steps of Process; each adds its estimate to `done` and its time to `result`.
+  Status RunNetwork(const FrameInput& input, std::map<Method, MethodEstimate>* done,
+                    FrameResult* result) const;
+  Status RunConventional(const FrameInput& input, std::map<Method, MethodEstimate>* done,
+                         FrameResult* result) const;
+  Result<refinement::RefinementInput> DensifyAnchors(const FrameInput& input,
+                                                     FrameResult* result) const;
+  Status RunRefined(Method refined, Method base, const FrameInput& input,
+                    refinement::RefinementInput* in, std::map<Method, MethodEstimate>* done,
+                    FrameResult* result) const;
   PipelineOptions options_;
   std::string model_path_, model_sha256_;
   std::unique_ptr<network::DeepLiDARFlow> net_;
