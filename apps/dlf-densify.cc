@@ -123,7 +123,7 @@ static int ToolMain(int argc, char** argv) {
     // The one frame loader (LiDAR rasters or velodyne scans, calibration, range checks).
     auto input = dlf::pipeline::MakeFrameInput(*frame);
     if (!input.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + input.message());
-    dlf::apps::WarnOutOfRange(*input, "frame " + id);
+    dlf::apps::WarnAboutLidar(*input, "frame " + id);
     const auto p0 = ToPoints(input->lidar0, FLAGS_num_points, FLAGS_seed + 2 * k);
     const std::string name = id + "_10.png";
     if (FLAGS_conventional) {

@@ -74,7 +74,7 @@ static int ToolMain(int argc, char** argv) {
       // checks.
       auto input = dlf::pipeline::MakeFrameInput(*frame);
       if (!input.ok()) Fail(kTool, "frame " + id + ": " + input.message());
-      dlf::apps::WarnOutOfRange(*input, "frame " + id);
+      dlf::apps::WarnAboutLidar(*input, "frame " + id);
       frame->lidar0 = input->lidar0.ToRaster();
       frame->lidar1 = input->lidar1.ToRaster();
     } else {

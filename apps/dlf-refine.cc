@@ -136,7 +136,7 @@ static int ToolMain(int argc, char** argv) {
     if (!init.ok()) dlf::apps::Fail(kTool, init.message());
     auto input = dlf::pipeline::MakeFrameInput(*frame);
     if (!input.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + input.message());
-    dlf::apps::WarnOutOfRange(*input, "frame " + id);
+    dlf::apps::WarnAboutLidar(*input, "frame " + id);
     const dlf::SparseDepth* l0 = &input->lidar0;
     const dlf::SparseDepth* l1 = &input->lidar1;
     const dlf::calib::CameraIntrinsics* cam = &input->camera;

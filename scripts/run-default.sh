@@ -16,4 +16,4 @@ DATA="$OUT/data"
 mkdir -p "$OUT"
 "$BIN/dlf-synth" --out "$DATA" --split test --count "${FRAMES:-2}" --lidar_points 5000
 "$BIN/dlf-run" --root "$DATA" --out "$OUT/results"
-echo "run-default: outputs in $OUT/results (KITTI PNGs, PFM, pictures, panels, PLY, summary JSON)"
+echo "run-default: outputs in $OUT/results (KITTI PNGs, pictures, panels, summary JSON; PFM and PLY with dlf-run --pfm --ply)"

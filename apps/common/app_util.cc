@@ -23,18 +23,44 @@ std::vector<std::string> SplitCommaList(const std::string& s) {
   return out;
 }
 
-void ParseFlags(const char* tool, const char* usage, int* argc, char*** argv) {
+namespace {
+
+// The usage line and the tool's own flags (those defined in a file named <tool>.cc: its own,
+// where DLF_DEFINE_PIPELINE_FLAGS puts the shared pipeline flags too), sorted by name, in
+// gflags' "-name (help) type: T default: V" form, without the build machine's source path.
+void PrintHelp(const char* tool, const char* usage, std::FILE* to) {
+  std::fprintf(to, "%s: %s\n\n  Flags:\n", tool, usage);
+  std::vector<gflags::CommandLineFlagInfo> flags;
+  gflags::GetAllFlags(&flags);
+  const std::string own = std::string("/") + tool + ".cc";
+  for (const gflags::CommandLineFlagInfo& f : flags) {
+    const std::string& file = f.filename;
+    if (file.size() < own.size() || file.compare(file.size() - own.size(), own.size(), own) != 0)
+      continue;
+    const std::string quote = f.type == "string" ? "\"" : "";
+    std::fprintf(to, "    -%s (%s) type: %s default: %s%s%s\n", f.name.c_str(),
+                 f.description.c_str(), f.type.c_str(), quote.c_str(), f.default_value.c_str(),
+                 quote.c_str());
+  }
+}
+
+}  // namespace
+
+void ParseFlags(const char* tool, const char* usage, int* argc, char*** argv,
+                bool usage_without_arguments) {
   gflags::SetVersionString(DLF_VERSION);
   gflags::SetUsageMessage(usage);
   for (int i = 1; i < *argc; ++i) {
     const char* a = (*argv)[i];
     if (std::strcmp(a, "--help") == 0 || std::strcmp(a, "-help") == 0 ||
         std::strcmp(a, "--helpfull") == 0) {
-      // Flags defined in files whose path contains the tool's name: its own .cc (the shared
-      // pipeline flags are defined there too, by DLF_DEFINE_PIPELINE_FLAGS).
-      gflags::ShowUsageWithFlagsRestrict((*argv)[0], (std::string(tool) + ".cc").c_str());
+      PrintHelp(tool, usage, stdout);
       std::exit(0);
     }
+  }
+  if (*argc == 1 && usage_without_arguments) {  // nothing asked: say how to ask
+    PrintHelp(tool, usage, stderr);
+    std::exit(1);
   }
   gflags::ParseCommandLineFlags(argc, argv, true);
 }

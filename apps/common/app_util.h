@@ -25,8 +25,11 @@ Status CatchAsStatus(const std::string& context, const std::function<Status()>& 
 int GuardedMain(const char* tool, int argc, char** argv, int (*body)(int, char**));
 
 /// gflags parsing for a dlf-* tool: `--version` prints "<tool> version <project version>",
-/// `--help` lists the tool's own flags only (not glog's and gflags' internals), and the usage
-/// line is `usage`. Removes the parsed flags from argc / argv.
-void ParseFlags(const char* tool, const char* usage, int* argc, char*** argv);
+/// `--help` lists the tool's own flags only (not glog's and gflags' internals, and no source
+/// path), and the usage line is `usage`. Without any argument the same help goes to stderr
+/// with exit status 1, unless `usage_without_arguments` is false (tools that run on their
+/// defaults). Removes the parsed flags from argc / argv.
+void ParseFlags(const char* tool, const char* usage, int* argc, char*** argv,
+                bool usage_without_arguments = true);
 
 }  // namespace dlf::apps

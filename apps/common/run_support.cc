@@ -71,7 +71,13 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   return out->Validate().WithContext("--ply_stride / --max_depth");
 }
 
-void WarnOutOfRange(const pipeline::FrameInput& input, const std::string& context) {
+void WarnAboutLidar(const pipeline::FrameInput& input, const std::string& context) {
+  for (int t = 0; t < 2; ++t)
+    if (input.lidar_other_ignored[t])
+      std::fprintf(stderr,
+                   "warning: %s: time t%s has a LiDAR raster and a velodyne scan; using the raster "
+                   "%s (remove it to use the scan)\n",
+                   context.c_str(), t == 0 ? "" : "+1", input.lidar_source[t].c_str());
   for (int t = 0; t < 2; ++t)
     if (input.lidar_out_of_range[t] > 0)
       std::fprintf(
@@ -86,7 +92,7 @@ Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string&
   const std::string ctx = "frame " + frame.id;
   auto input = pipeline::MakeFrameInput(frame);
   if (!input.ok()) return input.status().WithContext(ctx);
-  WarnOutOfRange(*input, ctx);
+  WarnAboutLidar(*input, ctx);
   auto result = pipe.Process(*input);
   if (!result.ok()) return result.status().WithContext(ctx);
   const GroundTruth* gt = frame.gt ? &*frame.gt : nullptr;

@@ -54,10 +54,11 @@ Status RunSourceFrame(pipeline::Pipeline& pipe, const FrameSource& source, const
                       const std::string& out, const pipeline::OutputOptions& output,
                       pipeline::MethodEvaluator* evaluator, bool* has_gt);
 
-/// Runs a loaded Frame (explicit files or a dataset frame): same as above.
-/// Prints a warning line to stderr for each time whose LiDAR had out-of-range points dropped.
-void WarnOutOfRange(const pipeline::FrameInput& input, const std::string& context);
+/// Prints a warning line to stderr for each time whose LiDAR had out-of-range points dropped,
+/// or had both a raster and a scan (the raster was used).
+void WarnAboutLidar(const pipeline::FrameInput& input, const std::string& context);
 
+/// Runs a loaded Frame (explicit files or a dataset frame): same as RunSourceFrame.
 Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string& out,
                 const pipeline::OutputOptions& output, pipeline::MethodEvaluator* evaluator,
                 bool* has_gt);
@@ -99,8 +100,8 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   }
 
 /// Defines the pipeline flags in a tool's translation unit and CollectRunFlags(). The bulky
-/// float and 3D outputs default to `heavy_outputs` (true for dlf-run, false for dlf-batch,
-/// whose runs cover whole drives: KITTI PNGs, pictures, panels and summaries by default).
+/// float and 3D outputs default to `heavy_outputs` (false for dlf-run and dlf-batch: KITTI
+/// PNGs, pictures, panels and summaries by default; PFM and PLY on request).
 #define DLF_DEFINE_PIPELINE_FLAGS(heavy_outputs)                                                   \
   DEFINE_string(                                                                                   \
       methods, "all",                                                                              \
@@ -129,10 +130,14 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
                 "e.g. border_rigid_px=0); applied after the other flags");                         \
   DEFINE_double(max_memory_gb, dlf::apps::DefaultRunFlags().max_memory_gb,                                                               \
                 "refuse frames whose estimated peak memory exceeds this (GiB)");                   \
-  DEFINE_bool(pfm, heavy_outputs, "write float32 PFM maps");                                       \
-  DEFINE_bool(pictures, dlf::apps::DefaultRunFlags().pictures, "write colour visualisations");                                      \
+  DEFINE_bool(pfm, heavy_outputs,                                                                  \
+              "write float32 PFM maps (about 9 MB per method and frame at 1242x375)");                                       \
+  DEFINE_bool(pictures, dlf::apps::DefaultRunFlags().pictures,                                     \
+              "write colour visualisations (about 1 MB per method and frame at 1242x375)");                                      \
   DEFINE_bool(panel, dlf::apps::DefaultRunFlags().panel, "write the side-by-side panel");                                        \
-  DEFINE_bool(ply, heavy_outputs, "write the 3D scene flow as PLY");                               \
+  DEFINE_bool(ply, heavy_outputs,                                                                  \
+              "write the 3D scene flow as PLY (about 12 MB per method and frame at 1242x375; "     \
+              "--ply_stride 2 a quarter)");                               \
   DEFINE_bool(flo, dlf::apps::DefaultRunFlags().flo, "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");             \
   DEFINE_int32(ply_stride, dlf::apps::DefaultRunFlags().ply_stride, "keep every n-th pixel in x and y for the PLY");                     \
   DEFINE_double(max_depth, dlf::apps::DefaultRunFlags().max_depth, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");      \
