@@ -10,6 +10,7 @@
 #include <dlf/core/file_util.h>
 #include <dlf/densify/densify.h>
 #include <dlf/densify/mono_lidar_flow.h>
+#include <dlf/pipeline/pipeline.h>
 #include <dlf/refinement/refinement.h>
 
 #include <gflags/gflags.h>
@@ -69,8 +70,7 @@ int main(int argc, char** argv) {
     auto conv = dlf::densify::EstimateMonoLidarFlow(f->image0, f->image1, l0, l1);
     if (!conv.ok()) Fail(conv.message());
     // Anchors densified as the pipeline does by default (PipelineOptions::anchor_densify).
-    dlf::densify::DensifyOptions anchors;
-    anchors.method = dlf::densify::DensifyMethod::kDomainTransformNc;
+    const dlf::densify::DensifyOptions anchors = dlf::pipeline::PipelineOptions{}.anchor_densify;
     auto d0 = dlf::densify::Densify(f->image0, l0, anchors);
     auto d1 = dlf::densify::Densify(f->image1, l1, anchors);
     if (!d0.ok() || !d1.ok()) Fail("densification failed");
