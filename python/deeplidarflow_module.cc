@@ -28,6 +28,7 @@
 #include <dlf/core/metrics.h>
 #include <dlf/pipeline/mapping.h>
 #include <dlf/pipeline/pipeline.h>
+#include <dlf/pipeline/output.h>
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -249,20 +250,43 @@ void AddEstimateExtras(const std::optional<dlf::refinement::EgoMotion>& ego,
 }
 
 // flow (H x W x 2), d0, d1 (H x W), points, motion (H x W x 3) of one estimate.
-py::dict SceneFlowDict(const dlf::SceneFlow& flow, const dlf::calib::SceneFlow3D& motion) {
+// The depth range of points and motions: > 0 (the PLY's and the 3D metrics' default, 80 m).
+double CheckedMaxDepth(double m) {
+  if (!(m > 0) || !std::isfinite(m)) Raise("max_depth must be a positive number of metres");
+  return m;
+}
+
+// flow, d0, d1, points, motion and own_motion (None without a camera motion). Points (and
+// their motions) beyond max_depth_m at t or at t+1 are NaN, as in the PLY.
+py::dict SceneFlowDict(const dlf::SceneFlow& flow, const dlf::calib::SceneFlow3D& motion,
+                       const cv::Mat& own_motion, double max_depth_m) {
   py::dict d;
   d["flow"] = FlowToNumpy(flow.u, flow.v);
   d["d0"] = ToNumpy(flow.d0);
   d["d1"] = ToNumpy(flow.d1);
-  d["points"] = ToNumpy(motion.points_t);
-  d["motion"] = ToNumpy(motion.motion);
+  cv::Mat points = motion.points_t.clone(), mot = motion.motion.clone(), own = own_motion.clone();
+  const float nan = std::nanf("");
+  for (int r = 0; r < points.rows; ++r)
+    for (int c = 0; c < points.cols; ++c) {
+      const cv::Vec3f p = points.at<cv::Vec3f>(r, c), m = mot.at<cv::Vec3f>(r, c);
+      const bool near = p[2] <= max_depth_m;  // false for NaN
+      if (!near) points.at<cv::Vec3f>(r, c) = cv::Vec3f(nan, nan, nan);
+      if (!near || !(p[2] + m[2] <= max_depth_m)) {
+        mot.at<cv::Vec3f>(r, c) = cv::Vec3f(nan, nan, nan);
+        if (!own.empty()) own.at<cv::Vec3f>(r, c) = cv::Vec3f(nan, nan, nan);
+      }
+    }
+  d["points"] = ToNumpy(points);
+  d["motion"] = ToNumpy(mot);
+  d["own_motion"] = own.empty() ? py::object(py::none()) : py::object(ToNumpy(own));
   return d;
 }
 
 class Estimator {
  public:
   Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods,
-            const fs::path& model, int threads) {
+            const fs::path& model, int threads, double max_depth)
+      : max_depth_m_(CheckedMaxDepth(max_depth)) {
     dlf::pipeline::SceneFlowEstimator::Config config;
     std::string list;
     for (const std::string& m : methods) list += (list.empty() ? "" : ",") + m;
@@ -295,9 +319,10 @@ class Estimator {
     }
     py::dict out;
     for (const auto& e : r.estimates) {
-      py::dict d = SceneFlowDict(e.flow, e.pixels);
+      py::dict d = SceneFlowDict(e.flow, e.pixels, e.own_motion, max_depth_m_);
       const py::ssize_t n = static_cast<py::ssize_t>(e.point_motion.size());
-      py::array_t<float> pm(std::vector<py::ssize_t>{n, 3});
+      py::array_t<float> pm(std::vector<py::ssize_t>{n, 3}), pom(std::vector<py::ssize_t>{n, 3});
+      auto pomu = pom.mutable_unchecked<2>();
       py::array_t<bool> valid(std::vector<py::ssize_t>{n});
       py::array_t<int32_t> pixel(std::vector<py::ssize_t>{n, 2});
       auto pmu = pm.mutable_unchecked<2>();
@@ -309,9 +334,11 @@ class Estimator {
         pxu(i, 0) = p.pixel_x;
         pxu(i, 1) = p.pixel_y;
         for (int k = 0; k < 3; ++k) pmu(i, k) = p.valid ? p.motion_camera[k] : std::nanf("");
+        for (int k = 0; k < 3; ++k) pomu(i, k) = p.valid ? p.own_motion_camera[k] : std::nanf("");
       }
       AddEstimateExtras(e.ego_motion, e.static_mask, e.confidence, &d);
       d["point_motion"] = pm;
+      d["point_own_motion"] = pom;
       d["point_valid"] = valid;
       d["point_pixel"] = pixel;
       for (const auto& m : r.frame.estimates)
@@ -322,12 +349,13 @@ class Estimator {
   }
 
  private:
+  double max_depth_m_;
   std::unique_ptr<dlf::pipeline::SceneFlowEstimator> impl_;
 };
 
 // The per-method dict of estimate() / process() for one pipeline estimate.
-py::dict EstimateDict(const dlf::pipeline::MethodEstimate& e) {
-  py::dict d = SceneFlowDict(e.flow, e.motion);
+py::dict EstimateDict(const dlf::pipeline::MethodEstimate& e, double max_depth_m) {
+  py::dict d = SceneFlowDict(e.flow, e.motion, e.own_motion, max_depth_m);
   d["seconds"] = e.seconds;
   AddEstimateExtras(e.ego_motion, e.static_mask, e.confidence, &d);
   return d;
@@ -389,7 +417,9 @@ class PyFrameSource {
 // The pipeline with its model loaded once, over frames of a FrameSource.
 class PyPipeline {
  public:
-  PyPipeline(const std::vector<std::string>& methods, const fs::path& model, int threads) {
+  PyPipeline(const std::vector<std::string>& methods, const fs::path& model, int threads,
+             double max_depth)
+      : max_depth_m_(CheckedMaxDepth(max_depth)) {
     dlf::pipeline::PipelineOptions o;
     std::string list;
     for (const std::string& m : methods) list += (list.empty() ? "" : ",") + m;
@@ -415,12 +445,14 @@ class PyPipeline {
       r = std::move(*res);
     }
     py::dict out;
-    for (const auto& e : r.estimates) out[dlf::pipeline::MethodName(e.method)] = EstimateDict(e);
+    for (const auto& e : r.estimates)
+      out[dlf::pipeline::MethodName(e.method)] = EstimateDict(e, max_depth_m_);
     return out;
   }
   std::string model() const { return impl_->model_path(); }
 
  private:
+  double max_depth_m_;
   std::unique_ptr<dlf::pipeline::Pipeline> impl_;
 };
 
@@ -521,17 +553,18 @@ PYBIND11_MODULE(deeplidarflow, m) {
       m, "SceneFlowEstimator",
       "Loads the model once; estimate() runs every selected method on one frame pair")
       .def(py::init<const dlf::pipeline::RigCalibration&, const std::vector<std::string>&,
-                    const fs::path&, int>(),
+                    const fs::path&, int, double>(),
            py::arg("rig"), py::arg("methods") = std::vector<std::string>{"all"},
-           py::arg("model") = "", py::arg("threads") = 2)
+           py::arg("model") = "", py::arg("threads") = 2,
+           py::arg("max_depth") = dlf::pipeline::OutputOptions{}.max_depth_m)
       .def(
           "estimate", &Estimator::Estimate, py::arg("image0"), py::arg("image1"), py::arg("scan0"),
           py::arg("scan1"), py::arg("channel_order") = py::none(),
-          "Returns {method: {flow HxWx2, d0 HxW, d1 HxW, points HxWx3, motion HxWx3, point_motion "
-          "Nx3 "
-          "(camera frame of t, m; NaN where not valid), point_valid N, point_pixel Nx2 (x, y; -1 "
-          "outside), "
-          "seconds, ego_motion (4x4 camera_t1_from_camera_t of the refined methods, else None), "
+          "Returns {method: {flow HxWx2, d0 HxW, d1 HxW, points HxWx3, motion HxWx3 (camera "
+          "frame of t, m, with the camera's motion; NaN beyond max_depth), own_motion HxWx3 (the "
+          "camera's motion removed: about 0 for static points; None without ego_motion), "
+          "point_motion and point_own_motion Nx3 (per point of scan0, camera frame of t, m; NaN "
+          "where not valid), point_valid N, point_pixel Nx2 (x, y; -1 outside), seconds, ego_motion (4x4 camera_t1_from_camera_t of the refined methods, else None), "
           "static_mask (HxW uint8, 255 = static, with the scene model, else None), confidence (HxW "
           "float32 d0 confidence of the conventional method, else None)}}");
 
@@ -552,9 +585,10 @@ PYBIND11_MODULE(deeplidarflow, m) {
            "gt_flow, "
            "gt_d0, gt_d1 when the source has ground truth}");
   py::class_<PyPipeline>(m, "Pipeline", "The pipeline with its model loaded once (sequence mode)")
-      .def(py::init<const std::vector<std::string>&, const fs::path&, int>(),
+      .def(py::init<const std::vector<std::string>&, const fs::path&, int, double>(),
            py::arg("methods") = std::vector<std::string>{"all"}, py::arg("model") = "",
-           py::arg("threads") = 2)
+           py::arg("threads") = 2,
+           py::arg("max_depth") = dlf::pipeline::OutputOptions{}.max_depth_m)
       .def_property_readonly("model", &PyPipeline::model,
                              "the weights file in use (empty without a network method)")
       .def("process", &PyPipeline::Process, py::arg("source"), py::arg("id"),

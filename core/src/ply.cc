@@ -92,11 +92,14 @@ double LoadBinary(const unsigned char* p, ScalarType t, bool little) {
   return 0;
 }
 
-// Which PlyPoint field a property fills (-1 = skipped): 0..2 position, 3..5 motion, 6..8 colour.
+// Which PlyPoint field a property fills (-1 = skipped): 0..2 position, 3..5 motion, 6..8 colour,
+// 9..11 own motion.
+constexpr int kNumFields = 12;
 int FieldIndex(const std::string& name) {
-  static const char* kNames[] = {"x",        "y",   "z",     "motion_x", "motion_y",
-                                 "motion_z", "red", "green", "blue"};
-  for (int i = 0; i < 9; ++i)
+  static const char* kNames[kNumFields] = {
+      "x",        "y",   "z",     "motion_x", "motion_y",     "motion_z",
+      "red",      "green", "blue", "own_motion_x", "own_motion_y", "own_motion_z"};
+  for (int i = 0; i < kNumFields; ++i)
     if (name == kNames[i]) return i;
   return -1;
 }
@@ -128,6 +131,15 @@ bool Assign(int field, double value, PlyPoint* p) {
       return true;
     case 5:
       p->mz = static_cast<float>(value);
+      return true;
+    case 9:
+      p->ox = static_cast<float>(value);
+      return true;
+    case 10:
+      p->oy = static_cast<float>(value);
+      return true;
+    case 11:
+      p->oz = static_cast<float>(value);
       return true;
     default:
       break;
@@ -163,6 +175,8 @@ Status WritePly(const std::string& path, const std::vector<PlyPoint>& points,
     bool finite = std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
     if (options.write_motion)
       finite = finite && std::isfinite(p.mx) && std::isfinite(p.my) && std::isfinite(p.mz);
+    if (options.write_own_motion)
+      finite = finite && std::isfinite(p.ox) && std::isfinite(p.oy) && std::isfinite(p.oz);
     if (finite)
       kept.push_back(&p);
     else if (!options.drop_non_finite)
@@ -178,6 +192,9 @@ Status WritePly(const std::string& path, const std::vector<PlyPoint>& points,
   header += "property float x\nproperty float y\nproperty float z\n";
   if (options.write_motion)
     header += "property float motion_x\nproperty float motion_y\nproperty float motion_z\n";
+  if (options.write_own_motion)
+    header +=
+        "property float own_motion_x\nproperty float own_motion_y\nproperty float own_motion_z\n";
   if (options.write_colour)
     header += "property uchar red\nproperty uchar green\nproperty uchar blue\n";
   header += "end_header\n";
@@ -187,9 +204,10 @@ Status WritePly(const std::string& path, const std::vector<PlyPoint>& points,
     std::string body;
     body.reserve(kept.size() * 64);
     for (const PlyPoint* p : kept) {
-      const float f[6] = {p->x, p->y, p->z, p->mx, p->my, p->mz};
-      const int nf = options.write_motion ? 6 : 3;
-      for (int i = 0; i < nf; ++i) {
+      const float f[9] = {p->x, p->y, p->z, p->mx, p->my, p->mz, p->ox, p->oy, p->oz};
+      for (int i = 0; i < 9; ++i) {
+        if ((i >= 3 && i < 6 && !options.write_motion) || (i >= 6 && !options.write_own_motion))
+          continue;
         if (i) body += ' ';
         AppendFloatText(f[i], &body);
       }
@@ -212,6 +230,11 @@ Status WritePly(const std::string& path, const std::vector<PlyPoint>& points,
         AppendFloatLE(p->mx, &out);
         AppendFloatLE(p->my, &out);
         AppendFloatLE(p->mz, &out);
+      }
+      if (options.write_own_motion) {
+        AppendFloatLE(p->ox, &out);
+        AppendFloatLE(p->oy, &out);
+        AppendFloatLE(p->oz, &out);
       }
       if (options.write_colour) {
         out.push_back(p->r);
@@ -299,7 +322,7 @@ Result<PlyCloud> ReadPly(const std::string& path) {
   }
   if (!have_format) return Status::Error(path + ": malformed PLY header (no format line)");
   if (!have_vertex) return Status::Error(path + ": malformed PLY header (no 'element vertex')");
-  bool present[9] = {};
+  bool present[kNumFields] = {};
   for (const Property& p : props)
     if (p.field >= 0) present[p.field] = true;
   if (!present[0] || !present[1] || !present[2])
@@ -307,6 +330,7 @@ Result<PlyCloud> ReadPly(const std::string& path) {
   PlyCloud cloud;
   cloud.has_motion = present[3] && present[4] && present[5];
   cloud.has_colour = present[6] && present[7] && present[8];
+  cloud.has_own_motion = present[9] && present[10] && present[11];
 
   const size_t remaining = b.size() - data_start;
   if (ascii) {

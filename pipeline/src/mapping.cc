@@ -75,6 +75,7 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
     me.static_mask = e.static_mask;
     me.confidence = e.confidence;
     me.pixels = e.motion;
+    me.own_motion = e.own_motion;
     if (me.pixels.motion.empty()) {
       DLF_ASSIGN_OR_RETURN(auto m3, calib::SceneFlowTo3D(e.flow, rig_.camera));
       me.pixels = std::move(m3);
@@ -96,6 +97,11 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
       pm.valid = true;
       pm.motion_camera = Eigen::Vector3f(m[0], m[1], m[2]);
       pm.motion_lidar = lidar_from_camera_rot * pm.motion_camera;
+      if (!me.own_motion.empty()) {
+        const cv::Vec3f o = me.own_motion.at<cv::Vec3f>(pm.pixel_y, pm.pixel_x);
+        pm.own_motion_camera = Eigen::Vector3f(o[0], o[1], o[2]);
+        pm.own_motion_lidar = lidar_from_camera_rot * pm.own_motion_camera;
+      }
     }
     out.estimates.push_back(std::move(me));
   }

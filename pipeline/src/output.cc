@@ -86,7 +86,10 @@ std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int
         continue;
       if (!(p[2] <= max_depth_m && p[2] + m[2] <= max_depth_m)) continue;
       const cv::Vec3b col = rgb.at<cv::Vec3b>(r, c);
-      pts.push_back({p[0], p[1], p[2], m[0], m[1], m[2], col[0], col[1], col[2]});
+      const cv::Vec3f o =
+          e.own_motion.empty() ? cv::Vec3f(0, 0, 0) : e.own_motion.at<cv::Vec3f>(r, c);
+      pts.push_back(
+          {p[0], p[1], p[2], m[0], m[1], m[2], o[0], o[1], o[2], col[0], col[1], col[2]});
     }
   return pts;
 }
@@ -433,8 +436,10 @@ Status WriteMethodFiles(FrameWriter& w, const std::string& id, const MethodEstim
         PlyPoints(e, input.image0, options.ply_stride, options.max_depth_m);
     PlyWriteOptions po;
     po.drop_non_finite = true;
+    po.write_own_motion = !e.own_motion.empty();
     po.comment = "DeepLiDARFlow-native " + m + " frame " + id +
-                 ": camera frame at t (m), motion t->t+1 (m)";
+                 ": camera frame at t (m), motion t->t+1 (m)" +
+                 (po.write_own_motion ? ", own motion without the camera's (m)" : "");
     DLF_RETURN_IF_ERROR(
         w.Write(m + "/ply/" + id + ".ply", [&](const std::string& p) { return WritePly(p, pts, po); }));
   }

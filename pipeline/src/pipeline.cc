@@ -103,6 +103,21 @@ Status CheckMemory(const FrameInput& input, const PipelineOptions& options) {
   return Status::Error(msg);
 }
 
+// R^T (P1 - t) - P0 per pixel: the motion of the point itself, the camera's removed.
+cv::Mat OwnMotion(const calib::SceneFlow3D& m, const refinement::EgoMotion& ego) {
+  const Eigen::Matrix3f rt = ego.rotation.transpose().cast<float>();
+  const Eigen::Vector3f t = ego.translation.cast<float>();
+  cv::Mat out(m.motion.size(), CV_32FC3);
+  for (int r = 0; r < out.rows; ++r)
+    for (int c = 0; c < out.cols; ++c) {
+      const cv::Vec3f p0 = m.points_t.at<cv::Vec3f>(r, c), d = m.motion.at<cv::Vec3f>(r, c);
+      const Eigen::Vector3f a(p0[0], p0[1], p0[2]), b = a + Eigen::Vector3f(d[0], d[1], d[2]);
+      const Eigen::Vector3f own = rt * (b - t) - a;
+      out.at<cv::Vec3f>(r, c) = cv::Vec3f(own.x(), own.y(), own.z());
+    }
+  return out;
+}
+
 bool Wants(const PipelineOptions& options, Method method) {
   for (Method m : options.methods)
     if (m == method) return true;
@@ -222,6 +237,7 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
       if (!m3.ok())
         return m3.status().WithContext(std::string("3D scene flow of ") + MethodName(m));
       e.motion = std::move(*m3);
+      if (e.ego_motion) e.own_motion = OwnMotion(e.motion, *e.ego_motion);
     }
     result.estimates.push_back(std::move(e));
   }

@@ -78,6 +78,46 @@ TEST(PlyTest, AsciiTextIsHandChecked) {
             "end_header\n1 -2.5 0.1\n");
 }
 
+// The own motion (the scene-flow outputs' motion without the camera's) as a second optional
+// vector, hand-checked in ascii and read back from both encodings.
+TEST(PlyTest, OwnMotionIsASecondOptionalVector) {
+  const std::string dir = testing::MakeTempDir("ply_own");
+  PlyPoint a;
+  a.x = 1.0f, a.y = 2.0f, a.z = 3.0f, a.mx = 0.5f, a.my = 0.0f, a.mz = -1.25f;
+  a.ox = 0.0f, a.oy = -0.5f, a.oz = 0.125f, a.r = 9, a.g = 8, a.b = 7;
+  PlyWriteOptions o;
+  o.format = PlyFormat::kAscii;
+  o.write_own_motion = true;
+  ASSERT_TRUE(WritePly(dir + "/a.ply", {a}, o).ok());
+  EXPECT_EQ(ReadText(dir + "/a.ply"),
+            "ply\nformat ascii 1.0\nelement vertex 1\n"
+            "property float x\nproperty float y\nproperty float z\n"
+            "property float motion_x\nproperty float motion_y\nproperty float motion_z\n"
+            "property float own_motion_x\nproperty float own_motion_y\nproperty float own_motion_z\n"
+            "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+            "1 2 3 0.5 0 -1.25 0 -0.5 0.125 9 8 7\n");
+  for (PlyFormat f : {PlyFormat::kAscii, PlyFormat::kBinaryLittleEndian}) {
+    o.format = f;
+    o.write_motion = f == PlyFormat::kAscii;  // own motion also without the motion
+    ASSERT_TRUE(WritePly(dir + "/b.ply", {a}, o).ok());
+    auto c = ReadPly(dir + "/b.ply");
+    ASSERT_TRUE(c.ok()) << c.message();
+    EXPECT_TRUE(c->has_own_motion);
+    EXPECT_EQ(c->has_motion, o.write_motion);
+    EXPECT_EQ(c->points[0].oy, -0.5f);
+    EXPECT_EQ(c->points[0].oz, 0.125f);
+    EXPECT_EQ(c->points[0].b, 7);
+  }
+  // Off by default; a non-finite own motion is dropped like a non-finite position.
+  ASSERT_TRUE(WritePly(dir + "/c.ply", {a}).ok());
+  EXPECT_FALSE(ReadPly(dir + "/c.ply")->has_own_motion);
+  PlyPoint bad = a;
+  bad.ox = std::numeric_limits<float>::quiet_NaN();
+  o.drop_non_finite = true;
+  ASSERT_TRUE(WritePly(dir + "/d.ply", {a, bad}, o).ok());
+  EXPECT_EQ(ReadPly(dir + "/d.ply")->points.size(), 1u);
+}
+
 TEST(PlyTest, RoundTripsBitForBitInBothFormats) {
   const std::string dir = testing::MakeTempDir("ply");
   std::mt19937 rng(5);

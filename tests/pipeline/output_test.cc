@@ -137,6 +137,16 @@ TEST(OutputTest, PlyKeepsTheDepthRange) {
   ply = ReadPly(out + "/conventional/ply/000001.ply");
   ASSERT_TRUE(ply.ok()) << ply.message();
   EXPECT_EQ(ply->points.size(), size_t(h * w));
+  EXPECT_FALSE(ply->has_own_motion);  // no camera motion: no own motion
+  // With an own motion it is written beside the motion, pixel for pixel.
+  r.estimates[0].own_motion = cv::Mat(h, w, CV_32FC3, cv::Scalar(0.25f, -0.5f, 1.0f));
+  ASSERT_TRUE(WriteFrameOutputs(out, "000003", in, r, nullptr, o).ok());
+  ply = ReadPly(out + "/conventional/ply/000003.ply");
+  ASSERT_TRUE(ply.ok()) << ply.message();
+  EXPECT_TRUE(ply->has_own_motion);
+  ASSERT_EQ(ply->points.size(), size_t(h * w));
+  EXPECT_EQ(ply->points[5].ox, 0.25f);
+  EXPECT_EQ(ply->points[5].oz, 1.0f);
   o.max_depth_m = 0;
   EXPECT_FALSE(WriteFrameOutputs(out, "000002", in, r, nullptr, o).ok());
 }

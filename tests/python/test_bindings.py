@@ -195,6 +195,36 @@ class EstimatorTest(unittest.TestCase):
         r2 = est.estimate(img[0][..., ::-1], img[1][..., ::-1], scans[0], scans[1], channel_order="rgb")
         np.testing.assert_array_equal(r2["conventional"]["flow"], r["conventional"]["flow"])
 
+    def test_own_motion_is_zero_on_the_static_background(self):
+        # Regression (own-data issue, item 4): `motion` includes the camera's motion; mapping
+        # needs each point's own motion. On the generator's ground-truth background (obj_map 0)
+        # the refined method's own motion is about 0 while its motion is the camera's.
+        rig, img, scans = self.frame()
+        est = dlf.SceneFlowEstimator(rig, methods=["conventional", "conventional_refined"], threads=1)
+        r = est.estimate(img[0], img[1], scans[0], scans[1], channel_order="bgr")
+        self.assertIsNone(r["conventional"]["own_motion"])  # no camera motion estimated
+        e = r["conventional_refined"]
+        own, mot = e["own_motion"], e["motion"]
+        self.assertEqual(own.shape, mot.shape)
+        bg = (read_png(os.path.join(self.root, "obj_map", "000000_10.png")) == 0)
+        ok = bg & np.isfinite(own).all(axis=2)
+        self.assertGreater(ok.sum(), 0.3 * bg.sum())
+        own_m = np.linalg.norm(own[ok], axis=1)
+        cam_m = np.linalg.norm(mot[ok], axis=1)
+        self.assertGreater(np.median(cam_m), 0.1)   # the camera moves (0.25 m on this frame)
+        self.assertLess(np.median(own_m), 0.01)     # the background does not
+        np.testing.assert_array_equal(np.isnan(own), np.isnan(mot))
+        # Per LiDAR point: the own motion of its pixel; points and motions stop at max_depth.
+        v = e["point_valid"]
+        px = e["point_pixel"][v]
+        np.testing.assert_allclose(e["point_own_motion"][v], own[px[:, 1], px[:, 0]], atol=1e-6)
+        z = e["points"][..., 2]
+        self.assertTrue((z[np.isfinite(z)] <= 80.0).all())
+        near = dlf.SceneFlowEstimator(rig, methods=["conventional"], threads=1, max_depth=20.0)
+        z20 = near.estimate(img[0], img[1], scans[0], scans[1], channel_order="bgr")["conventional"]["points"][..., 2]
+        self.assertTrue((z20[np.isfinite(z20)] <= 20.0).all())
+        self.assertLess(np.isfinite(z20).sum(), np.isfinite(z).sum())
+
     def test_static_mask_is_the_written_one(self):
         # One definition of "static" (the final motion label 0): the mask Python returns is the
         # static_mask PNG dlf-run writes for the same frame, pixel for pixel (it used to be the

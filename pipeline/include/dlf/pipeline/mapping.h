@@ -21,6 +21,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -42,6 +43,11 @@ struct PointMotion {
   int pixel_x = -1, pixel_y = -1;  ///< the pixel (round of the projection); -1 when outside
   Eigen::Vector3f motion_camera = Eigen::Vector3f::Zero();  ///< camera frame of t, metres
   Eigen::Vector3f motion_lidar = Eigen::Vector3f::Zero();   ///< LiDAR frame of t, metres
+  /// The point's own motion, the camera's removed (MethodEstimate::own_motion at its pixel),
+  /// camera and LiDAR frames of t, metres; about 0 for a static point. NaN when the estimate
+  /// has no own motion (no ego_motion) or the point is not valid.
+  Eigen::Vector3f own_motion_camera = Eigen::Vector3f::Constant(std::nanf(""));
+  Eigen::Vector3f own_motion_lidar = Eigen::Vector3f::Constant(std::nanf(""));
 };
 
 struct MappingEstimate {
@@ -52,6 +58,7 @@ struct MappingEstimate {
   std::optional<refinement::EgoMotion> ego_motion;
   cv::Mat static_mask, confidence;
   calib::SceneFlow3D pixels;              ///< per-pixel 3D points and motion (camera frame of t)
+  cv::Mat own_motion;                     ///< as MethodEstimate::own_motion
   std::vector<PointMotion> point_motion;  ///< one per input point of the time-t scan, same order
 };
 

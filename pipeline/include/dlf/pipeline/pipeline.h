@@ -154,7 +154,14 @@ struct FrameInput {
 struct MethodEstimate {
   Method method = Method::kNetwork;
   SceneFlow flow;             ///< u, v, d0, d1 on frame t's grid (CV_32FC1, pixels, NaN = invalid)
-  calib::SceneFlow3D motion;  ///< per pixel, camera frame of time t (empty when !compute_3d)
+  /// Per pixel, camera frame of time t (empty when !compute_3d). motion.motion = P1 - P0 is
+  /// the scene flow as the camera sees it: it includes the camera's own motion.
+  calib::SceneFlow3D motion;
+  /// CV_32FC3, per pixel, camera frame of time t, metres: the point's own motion, with the
+  /// camera's removed: R^T (P1 - t) - P0 for ego_motion (R, t); about 0 for static points.
+  /// NaN where motion is. Empty without compute_3d or without ego_motion (the unrefined
+  /// methods, or a refinement that found no camera motion).
+  cv::Mat own_motion;
   double seconds = 0;         ///< wall time of this method's own stage (excluding its init)
   std::optional<refinement::Summary> refinement;  ///< for the refined methods
   /// The camera motion t -> t+1 (camera_t1_from_camera_t: a static point P of frame t's camera
