@@ -17,23 +17,27 @@
 // At the end the frames of this run that have ground truth are evaluated from the written PNGs:
 // OUT/metrics.md and OUT/metrics.json (OUT/metrics_shard<I>of<N>.* for a shard).
 // A bad frame stops the run with "dlf-batch: error: frame ID: ..." (exit 1), unless --keep_going,
-// which skips it, lists the failed frames at the end and still exits 1.
+// which skips it, counts it in the progress line, lists the failed frames at the end and in
+// OUT/failed_frames.json (with their errors), and still exits 1.
 #include "common/app_util.h"
 #include "common/run_support.h"
 
 #include <dlf/core/dataset.h>
+#include <dlf/core/file_util.h>
 #include <dlf/core/hash.h>
 #include <dlf/core/util.h>
 #include <dlf/pipeline/output.h>
 #include <dlf/pipeline/pipeline.h>
 
 #include <gflags/gflags.h>
+#include <nlohmann/json.hpp>
 
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 
 DLF_DEFINE_SOURCE_FLAGS()
 DEFINE_string(frames, "",
@@ -66,22 +70,47 @@ std::string Duration(double s) {
 }
 
 // One progress line: [#####-----] done/total (skipped), s/frame, ETA.
-void Progress(int done, int total, int skipped, int computed, double compute_seconds,
-              const std::string& id) {
+void Progress(int done, int total, int skipped, int failed, int computed,
+              double compute_seconds, const std::string& id) {
   if (!FLAGS_progress) return;
   const int width = 30;
   const int filled = total > 0 ? done * width / total : width;
   const double per = computed > 0 ? compute_seconds / computed : -1;
   const int left = total - done;
   const bool tty = isatty(fileno(stderr));
-  std::fprintf(stderr, "%s[%s%s] %d/%d frames (%d skipped)  %s s/frame  ETA %s  %s%s",
+  const std::string failures = failed > 0 ? ", " + std::to_string(failed) + " failed" : "";
+  std::fprintf(stderr, "%s[%s%s] %d/%d frames (%d skipped%s)  %s s/frame  ETA %s  %s%s",
                tty ? "\r" : "", std::string(filled, '#').c_str(),
-               std::string(width - filled, '-').c_str(), done, total, skipped,
+               std::string(width - filled, '-').c_str(), done, total, skipped, failures.c_str(),
                per >= 0 ? std::to_string(per).substr(0, 5).c_str() : "?",
                per >= 0 ? Duration(per * left).c_str() : "?", id.c_str(), tty ? "   " : "\n");
   if (tty && done == total) std::fprintf(stderr, "\n");
   std::fflush(stderr);
 }
+// OUT/failed_frames[_shardIofN].json: the frames this run could not make, with their errors
+// ({"failed": [{"frame": ID, "error": MESSAGE}, ...]}); removed when none failed, so that it
+// always describes the latest run.
+dlf::Status WriteFailedFrames(const std::vector<std::string>& ids,
+                              const std::vector<std::string>& messages) {
+  const std::string path =
+      FLAGS_out + "/failed_frames" +
+      (FLAGS_num_shards > 1 ? "_shard" + std::to_string(FLAGS_shard) + "of" +
+                                  std::to_string(FLAGS_num_shards)
+                            : std::string()) +
+      ".json";
+  std::error_code ec;
+  if (ids.empty()) {
+    std::filesystem::remove(path, ec);
+    return dlf::Status::Ok();
+  }
+  nlohmann::json j;
+  j["failed"] = nlohmann::json::array();
+  for (size_t i = 0; i < ids.size(); ++i)
+    j["failed"].push_back({{"frame", ids[i]}, {"error", messages[i]}});
+  const std::string text = j.dump(2) + "\n";
+  return dlf::WriteFileAtomically(path, text);
+}
+
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
@@ -106,9 +135,9 @@ static int ToolMain(int argc, char** argv) {
   auto src = dlf::OpenFrameSource(CollectSourceSpec());
   if (!src.ok()) Fail(kTool, src.message());
   const dlf::FrameSource& source = **src;
+  auto sel = source.Select(dlf::apps::SplitCommaList(FLAGS_frames));
   for (const std::string& w : source.Warnings())
     std::fprintf(stderr, "%s: warning: %s\n", kTool, w.c_str());
-  auto sel = source.Select(dlf::apps::SplitCommaList(FLAGS_frames));
   if (!sel.ok()) Fail(kTool, sel.message());
   std::vector<std::string> ids;
   for (size_t i = 0; i < sel->size(); ++i)
@@ -117,7 +146,7 @@ static int ToolMain(int argc, char** argv) {
   dlf::EvaluationOptions eval_options;
   eval_options.max_depth_m = output.max_depth_m;
   dlf::pipeline::MethodEvaluator evaluator(options.methods, eval_options);
-  std::vector<std::string> failed;
+  std::vector<std::string> failed, failure_messages;
   if (!FLAGS_evaluate_only) {
     Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));
     std::unique_ptr<dlf::pipeline::Pipeline> pipe;  // loaded on the first frame that needs work
@@ -140,8 +169,8 @@ static int ToolMain(int argc, char** argv) {
             dlf::pipeline::CheckFrameOutputs(FLAGS_out, id, options, model_sha256, &difference);
         if (state == dlf::pipeline::FrameOutputState::kComplete) {
           ++skipped;
-          Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed,
-                   compute_seconds, id);
+          Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped,
+                   static_cast<int>(failed.size()), computed, compute_seconds, id);
           continue;
         }
         if (state == dlf::pipeline::FrameOutputState::kOtherOptions) {
@@ -163,11 +192,12 @@ static int ToolMain(int argc, char** argv) {
         if (!FLAGS_keep_going) Fail(kTool, s.message());
         std::fprintf(stderr, "%s: warning: %s (skipped)\n", kTool, s.message().c_str());
         failed.push_back(id);
+        failure_messages.push_back(s.message());
       }
       ++computed;
       compute_seconds += Now() - t0;
-      Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped, computed,
-               compute_seconds, id);
+      Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped,
+               static_cast<int>(failed.size()), computed, compute_seconds, id);
     }
   }
   int gt_frames = 0;
@@ -190,10 +220,16 @@ static int ToolMain(int argc, char** argv) {
   } else {
     std::printf("%s: %zu frames, none with ground truth: no evaluation table\n", kTool, ids.size());
   }
+  if (!FLAGS_evaluate_only) Check(WriteFailedFrames(failed, failure_messages));
   if (!failed.empty()) {
     std::string list;
     for (const std::string& id : failed) list += (list.empty() ? "" : ",") + id;
-    Fail(kTool, std::to_string(failed.size()) + " frame(s) failed: " + list);
+    Fail(kTool, std::to_string(failed.size()) + " frame(s) failed: " + list + " (errors in " +
+                    FLAGS_out + "/failed_frames" +
+                    (FLAGS_num_shards > 1 ? "_shard" + std::to_string(FLAGS_shard) + "of" +
+                                                std::to_string(FLAGS_num_shards)
+                                          : std::string()) +
+                    ".json)");
   }
   return 0;
 }

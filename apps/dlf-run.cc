@@ -154,9 +154,9 @@ static int ToolMain(int argc, char** argv) {
     auto s = dlf::OpenFrameSource(spec);
     if (!s.ok()) Fail(kTool, s.message());
     source = std::move(*s);
+    auto sel = source->Select(dlf::apps::SplitCommaList(FLAGS_frames));
     for (const std::string& w : source->Warnings())
       std::fprintf(stderr, "%s: warning: %s\n", kTool, w.c_str());
-    auto sel = source->Select(dlf::apps::SplitCommaList(FLAGS_frames));
     if (!sel.ok()) Fail(kTool, sel.message());
     ids = *sel;
     load = [&](const std::string& id) { return source->Load(id, /*load_ground_truth=*/true); };

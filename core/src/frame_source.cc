@@ -170,6 +170,11 @@ Result<std::vector<std::string>> ImageScanSequence::Select(
     }
     if (out.size() == before)
       return Status::Error(dir_ + ": frame range '" + r + "' holds no frame pair");
+    if (static_cast<long long>(out.size() - before) < b - a + 1)
+      warnings_.push_back(dir_ + ": frame range '" + r + "' asks for " +
+                          std::to_string(b - a + 1) + " frame pairs, the source has " +
+                          std::to_string(out.size() - before) + " of them (" + out[before] +
+                          (out.size() - before > 1 ? " to " + out.back() : "") + ")");
   }
   return out;
 }

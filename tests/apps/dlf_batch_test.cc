@@ -153,6 +153,19 @@ TEST(DlfBatchTest, KeepGoingSkipsABadFrame) {
   EXPECT_TRUE(fs::is_regular_file(out + "/summary/000002.json"));
   EXPECT_FALSE(fs::exists(out + "/conventional/flow/000001_10.png"));
   EXPECT_NE(r.out.find("over 2 frames"), std::string::npos) << r.out;
+  // Regression (own-data issue, item 8): the failed frames were only on stderr. They are
+  // counted in the progress line and written, with their errors, to the output folder.
+  EXPECT_NE(r.err.find("(1 skipped, 1 failed)"), std::string::npos) << r.err;
+  const auto j = nlohmann::json::parse(ReadText(out + "/failed_frames.json"));
+  ASSERT_EQ(j["failed"].size(), 1u);
+  EXPECT_EQ(j["failed"][0]["frame"], "000001");
+  EXPECT_NE(j["failed"][0]["error"].get<std::string>().find("empty LiDAR"), std::string::npos);
+  // Once the frame is repaired, the next run removes the stale list.
+  fs::copy_file(data + "/lidar_0/000000_10.png", data + "/lidar_0/000001_10.png",
+                fs::copy_options::overwrite_existing);
+  r = RunTool("dlf-batch", flags + " --keep_going", dir);
+  EXPECT_EQ(r.rc, 0) << r.err;
+  EXPECT_FALSE(fs::exists(out + "/failed_frames.json"));
 }
 
 }  // namespace

@@ -102,6 +102,15 @@ TEST(FrameSourceTest, KittiRawSelectsIdsAndRanges) {
   EXPECT_FALSE(d->Select({"1-2", "0000000002"}).ok());  // twice
   EXPECT_FALSE(d->Select({"0000000005"}).ok());         // the last image
   EXPECT_FALSE(d->Select({"a-b"}).ok());
+  // Regression (own-data issue, item 8): a range reaching past the drive ran fewer frames
+  // without a word; now Warnings() says so (and the in-range ones still run).
+  EXPECT_TRUE(d->Warnings().empty());
+  EXPECT_EQ(d->Select({"3-9"})->size(), 2u);
+  ASSERT_EQ(d->Warnings().size(), 1u);
+  EXPECT_NE(d->Warnings()[0].find("frame range '3-9' asks for 7 frame pairs, the source has 2 of "
+                                  "them (0000000003 to 0000000004)"),
+            std::string::npos)
+      << d->Warnings()[0];
 }
 
 TEST(FrameSourceTest, KittiRawBadLayoutsNameTheProblem) {

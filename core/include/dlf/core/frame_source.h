@@ -54,7 +54,8 @@ class ImageScanSequence : public FrameSource {
 
   std::string Describe() const override { return what_ + " " + dir_; }
   /// Folder entries that were skipped because they are not regular files or cannot be
-  /// inspected (a broken link, a symlink loop), each naming the entry.
+  /// inspected (a broken link, a symlink loop), each naming the entry; and, after Select,
+  /// each frame range that asked for more pairs than the source holds.
   std::vector<std::string> Warnings() const override { return warnings_; }
   /// The drive folder (KITTI raw) or the images folder (rig folder).
   const std::string& dir() const { return dir_; }
@@ -75,7 +76,7 @@ class ImageScanSequence : public FrameSource {
   std::vector<std::string> image_files_;  // file name of each stem's image
   std::vector<std::string> scan_files_;   // file name of each stem's scan
   std::vector<std::string> ids_;          // stems_ without the last
-  std::vector<std::string> warnings_;     // skipped folder entries
+  mutable std::vector<std::string> warnings_;  // skipped folder entries, short ranges (Select)
 };
 
 /// Which source a tool was pointed at: exactly one of `root`, `kitti_raw`, or `rig` with
