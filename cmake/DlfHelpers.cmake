@@ -6,7 +6,10 @@ function(dlf_add_module name)
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
   add_library(dlf_${name} ${srcs})  # shared or static: BUILD_SHARED_LIBS
   add_library(dlf::${name} ALIAS dlf_${name})
-  set_target_properties(dlf_${name} PROPERTIES EXPORT_NAME ${name})
+  # Shared libraries carry the project version (libdlf_core.so.0.1.0) and the SOVERSION
+  # major.minor (libdlf_core.so.0.1): a 0.x library makes no ABI promise between minor releases.
+  set_target_properties(dlf_${name} PROPERTIES EXPORT_NAME ${name} VERSION ${PROJECT_VERSION}
+                                               SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
   target_include_directories(dlf_${name}
     PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
     PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
