@@ -24,7 +24,8 @@ TEST(ToolFlagsTest, HelpListsTheToolsOwnFlagsAndVersionPrintsTheVersion) {
         ToolFlag{"dlf-synth", "-lidar_pattern"}, ToolFlag{"dlf-eval", "-interpolate_background"},
         ToolFlag{"dlf-infer", "-weights"}, ToolFlag{"dlf-refine", "-init"},
         ToolFlag{"dlf-densify", "-conventional"}, ToolFlag{"dlf-project", "-velodyne"},
-        ToolFlag{"dlf-stats", "-json"}, ToolFlag{"dlf-convert-tf", "-checkpoint"}}) {
+        ToolFlag{"dlf-stats", "-json"}, ToolFlag{"dlf-convert-tf", "-checkpoint"},
+        ToolFlag{"dlf-kitti2015-scans", "-mapping"}}) {
     ToolRun help = RunTool(t.tool, "--help", dir);
     EXPECT_EQ(help.rc, 0) << t.tool << help.err;
     EXPECT_NE(help.out.find(t.own_flag), std::string::npos) << t.tool << ":\n" << help.out;
