@@ -123,17 +123,17 @@ int main(int argc, char** argv) {
       input.data()[i] = (i % 4 == 3) ? (p(rng) < 0.05f ? u(rng) * 2 : 0.0f) : u(rng);
   }
   const std::string script = FLAGS_torch_script;
-  fast::SetUseWinograd(FLAGS_winograd);
   nlohmann::json results = {{"height", FLAGS_height},
                             {"width", FLAGS_width},
-                            {"onednn", fast::UsingOneDnn()},
-                            {"winograd", fast::UsingWinograd()},
+                            {"onednn", fast::HaveOneDnn()},
+                            {"winograd", fast::HaveOneDnn() && FLAGS_winograd},
                             {"runs", FLAGS_runs},
                             {"per_threads", nlohmann::json::array()}};
   for (int threads : thread_counts) {
     NetworkOptions opt;
     opt.num_threads = threads;
     opt.profile_ops = true;
+    opt.use_winograd = FLAGS_winograd;
     auto net = DeepLiDARFlow::Create(weights, opt);
     if (!net.ok()) {
       std::fprintf(stderr, "dlf-bench-network: %s\n", net.message().c_str());

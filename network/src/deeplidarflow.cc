@@ -85,7 +85,10 @@ struct DeepLiDARFlow::Impl {
       L->op.InitDeconv(L->k);
     else
       L->op.InitConv(L->k, stride, dilation);
+    L->op.SetKernels(Kernels());
   }
+
+  fast::ConvKernels Kernels() const { return {options.use_onednn, options.use_winograd}; }
 
   void InitNConv(NConvLayer* L, const std::string& kernel_path, const std::string& bias_path0,
                  const std::string& bias_path1) {
@@ -95,7 +98,10 @@ struct DeepLiDARFlow::Impl {
     L->cin = static_cast<int>(raw.size() / (9 * static_cast<size_t>(L->cout)));
     L->softplus.resize(raw.size());
     for (size_t i = 0; i < raw.size(); ++i) L->softplus[i] = Softplus(raw[i]);
-    for (int f = 0; f < 2; ++f) L->op[f].InitNConv(L->Kernel(f));
+    for (int f = 0; f < 2; ++f) {
+      L->op[f].InitNConv(L->Kernel(f));
+      L->op[f].SetKernels(Kernels());
+    }
   }
 
   void Init() {

@@ -6,7 +6,6 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <mutex>
@@ -52,21 +51,12 @@ dnnl::memory ScratchpadFor(const dnnl::memory::desc& md) {
 
 }  // namespace
 
-namespace {
-std::atomic<bool> g_use_onednn{true};
-std::atomic<bool> g_use_winograd{true};
-}  // namespace
-
-void SetUseWinograd(bool enable) { g_use_winograd = enable; }
-bool UsingWinograd() { return UsingOneDnn() && g_use_winograd; }
-
 bool HaveOneDnn() { return DLF_HAVE_DNNL + 0 != 0; }
-void SetUseOneDnn(bool enable) { g_use_onednn = enable; }
-bool UsingOneDnn() { return HaveOneDnn() && g_use_onednn; }
 
 struct ConvOp::Impl {
   int kh = 3, kw = 3, cin = 0, cout = 0, stride = 1, dilation = 1;
   bool deconv = false;
+  ConvKernels kernels;
   std::vector<float> w;                       // [kh][kw][cin][cout] for both kinds
   std::vector<float> bias;                    // [cout], zeros when absent
   std::vector<float> nconv_bias, nconv_sums;  // nconv only: b and sum of S per output channel
@@ -187,7 +177,7 @@ struct ConvOp::Impl {
   // included, for 3x3 stride-1 convolutions with >= 64 outputs and >= 32 inputs on maps of
   // >= 400 pixels; slower for narrower layers and tiny maps.
   bool UseWinograd(int oh, int ow) const {
-    return g_use_winograd && !deconv && kh == 3 && kw == 3 && stride == 1 && dilation == 1 &&
+    return kernels.winograd && !deconv && kh == 3 && kw == 3 && stride == 1 && dilation == 1 &&
            cin >= 32 && cout >= 64 && oh * ow >= 400;
   }
 #endif
@@ -222,6 +212,15 @@ ConvOp::ConvOp(ConvOp&&) noexcept = default;
 ConvOp& ConvOp::operator=(ConvOp&&) noexcept = default;
 int ConvOp::cin() const { return impl_->cin; }
 int ConvOp::cout() const { return impl_->cout; }
+
+void ConvOp::SetKernels(const ConvKernels& kernels) {
+  impl_->kernels = kernels;
+#if DLF_HAVE_DNNL
+  impl_->plans.clear();  // a cached plan may have been made for the other kernel
+#endif
+}
+bool ConvOp::UsesOneDnn() const { return HaveOneDnn() && impl_->kernels.onednn; }
+bool ConvOp::UsesWinograd() const { return UsesOneDnn() && impl_->kernels.winograd; }
 
 void ConvOp::InitConv(const ConvKernel& k, int stride, int dilation) {
   Impl& m = *impl_;
@@ -357,7 +356,7 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
   Impl& m = *impl_;
   DLF_CHECK(in.c() == m.cin && in.data() != out->data());
 #if DLF_HAVE_DNNL
-  if (!g_use_onednn) {
+  if (!m.kernels.onednn) {
     m.RunDirect(in, slope, out, num_threads);
     return;
   }

@@ -112,6 +112,31 @@ TEST(DeepLiDARFlowTest, OptimisedMatchesReferenceBackend) {
   EXPECT_EQ(of.confidences[1][4].c(), Small().pyramid[1]);  // K2 of frame t+1
 }
 
+// The convolution kernels are per network (NetworkOptions), not a process-wide switch: two
+// networks with the direct kernel and with oneDNN (Winograd on / off) run side by side in one
+// process and each agrees with the reference backend.
+TEST(DeepLiDARFlowTest, KernelChoiceIsPerNetwork) {
+  auto ref_net = MakeNet(NetworkOptions::Backend::kReference);
+  Frames f = MakeFrames(70, 130, 1);
+  auto ref = ref_net->Estimate(f.i0, f.i1, f.d0, f.d1);
+  ASSERT_TRUE(ref.ok()) << ref.message();
+  const double scale = cv::norm(ref->u, cv::NORM_INF) + 1e-6;
+  std::vector<std::unique_ptr<DeepLiDARFlow>> nets;
+  for (auto [onednn, winograd] : {std::pair{false, false}, {true, false}, {true, true}}) {
+    NetworkOptions o;
+    o.use_onednn = onednn;
+    o.use_winograd = winograd;
+    auto r = DeepLiDARFlow::Create(RandomWeights(7), o);
+    ASSERT_TRUE(r.ok()) << r.message();
+    nets.push_back(std::move(r).value());
+  }
+  for (const auto& net : nets) {  // interleaved: no state leaks from one network to another
+    auto a = net->Estimate(f.i0, f.i1, f.d0, f.d1);
+    ASSERT_TRUE(a.ok()) << a.message();
+    EXPECT_LT(MaxAbsDiff(*a, *ref) / scale, 1e-4);
+  }
+}
+
 TEST(DeepLiDARFlowTest, BadInputsGiveClearErrors) {
   auto net = MakeNet();
   Frames f = MakeFrames(64, 64, 2);

@@ -41,9 +41,9 @@ class OpsFastConvTest : public ::testing::TestWithParam<bool> {
  protected:
   void SetUp() override {
     if (GetParam() && !fast::HaveOneDnn()) GTEST_SKIP() << "SKIPPED: built without oneDNN";
-    fast::SetUseOneDnn(GetParam());
   }
-  void TearDown() override { fast::SetUseOneDnn(true); }
+  // The kernels of this run of the test (per op: no process-wide switch).
+  fast::ConvKernels Kernels() const { return {GetParam(), true}; }
 };
 
 struct ConvCase {
@@ -67,6 +67,8 @@ TEST_P(OpsFastConvTest, ConvMatchesReference) {
       ref::Conv2D(in, ck, c.stride, c.dilation, 0.1f, &ref_out);
       fast::ConvOp op;
       op.InitConv(ck, c.stride, c.dilation);
+      op.SetKernels(Kernels());
+      EXPECT_EQ(op.UsesOneDnn(), GetParam());
       op.Run(in, 0.1f, &fast_out, threads);
       EXPECT_LT(RelErr(fast_out, ref_out), 1e-5)
           << c.h << "x" << c.w << " cin " << c.cin << " s" << c.stride;
@@ -96,10 +98,11 @@ TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
       Tensor ref_out;
       ref::Conv2D(in, ck, 1, 1, slope, &ref_out);
       for (bool winograd : {true, false}) {
-        fast::SetUseWinograd(winograd);
         for (int threads : {1, 2}) {
           fast::ConvOp op;
           op.InitConv(ck, 1, 1);
+          op.SetKernels({true, winograd});
+          EXPECT_EQ(op.UsesWinograd(), winograd);
           Tensor out;
           op.Run(in, slope, &out, threads);
           // Winograd rounds differently: ~3e-6 of the output's magnitude here.
@@ -108,10 +111,8 @@ TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
               << slope << " winograd " << winograd << " threads " << threads;
         }
       }
-      fast::SetUseWinograd(true);
     }
   }
-  EXPECT_TRUE(fast::UsingWinograd());
 }
 
 TEST_P(OpsFastConvTest, DeconvMatchesReference) {
@@ -125,6 +126,7 @@ TEST_P(OpsFastConvTest, DeconvMatchesReference) {
     ConvKernel ck{k.data(), b.data(), 4, 4, cin, cout};
     fast::ConvOp op;
     op.InitDeconv(ck);
+    op.SetKernels(Kernels());
     for (float slope : {0.1f, kLinear})
       for (int threads : {1, 2}) {
         Tensor ref_out, fast_out;
@@ -151,6 +153,7 @@ TEST_P(OpsFastConvTest, NConvMatchesReference) {
     ref::NConv(data, conf, nk, &rd, &rc);
     fast::ConvOp op;
     op.InitNConv(nk);
+    op.SetKernels(Kernels());
     op.RunNConv(data, conf, &fd, &fc, &s1, &s2, 2);
     EXPECT_LT(RelErr(fd, rd), 1e-5);
     EXPECT_LT(RelErr(fc, rc), 1e-5);

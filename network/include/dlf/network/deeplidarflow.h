@@ -28,6 +28,12 @@ struct NetworkOptions {
   bool allow_extra_tensors = false;
   /// Record per-operator wall time of each forward pass (see LastOpTimes()).
   bool profile_ops = false;
+  /// kOptimized: oneDNN's convolutions when built with it (fast::HaveOneDnn()); false: the
+  /// built-in direct kernel. Per network (fast::ConvKernels). Default true.
+  bool use_onednn = true;
+  /// kOptimized with oneDNN: its Winograd F(4x4, 3x3) on the wide 3x3 stride-1 layers (about
+  /// 3e-6 relative rounding difference per convolution). Default true.
+  bool use_winograd = true;
 
   Status Validate() const;  ///< num_threads in [1, 256]
 };

@@ -100,9 +100,20 @@ void ResizeNearestLegacy(const Tensor& in, int out_h, int out_w, Tensor* out);
 
 namespace fast {
 
+/// Which kernels a ConvOp may use (per op: a network sets them from NetworkOptions).
+struct ConvKernels {
+  /// oneDNN's convolutions when the library was built with oneDNN (HaveOneDnn()); false: the
+  /// built-in direct kernel. Default true.
+  bool onednn = true;
+  /// With oneDNN, its Winograd F(4x4, 3x3) for the 3x3 stride-1 convolutions where it is
+  /// faster (>= 32 inputs, >= 64 outputs, >= 400 output pixels). Winograd changes the rounding:
+  /// about 3e-6 of the output's magnitude per convolution against the direct form. Default true.
+  bool winograd = true;
+};
+
 /// A prepared (transposed) convolution: weights re-laid out once, execution plans cached per
 /// input shape. With oneDNN, a plan is its direct NHWC convolution, or for the wide 3x3
-/// stride-1 layers its Winograd F(4x4, 3x3) kernel (see SetUseWinograd); scratch buffers are
+/// stride-1 layers its Winograd F(4x4, 3x3) kernel (see ConvKernels); scratch buffers are
 /// per calling thread. Run() is not thread-safe on one object (it updates the cache).
 class ConvOp {
  public:
@@ -128,6 +139,13 @@ class ConvOp {
   int cin() const;
   int cout() const;
 
+  /// Selects the kernels (drops the cached plans); default ConvKernels{}.
+  void SetKernels(const ConvKernels& kernels);
+  /// True when Run() goes through oneDNN (built with it and kernels.onednn).
+  bool UsesOneDnn() const;
+  /// True when eligible shapes run through oneDNN's Winograd kernel.
+  bool UsesWinograd() const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
@@ -145,19 +163,6 @@ void ResizeNearestLegacy(const Tensor& in, int out_h, int out_w, Tensor* out, in
 
 /// True when the library was built with oneDNN.
 bool HaveOneDnn();
-/// Selects oneDNN (default, when built with it) or the built-in direct kernel for the
-/// convolutions of every ConvOp, process-wide. Only for tests and benchmarks; do not switch
-/// while a forward pass runs.
-void SetUseOneDnn(bool enable);
-/// True when convolutions currently run through oneDNN.
-bool UsingOneDnn();
-/// Allows (default) or forbids oneDNN's Winograd F(4x4, 3x3) for the 3x3 stride-1
-/// convolutions where it is faster (>= 32 inputs, >= 64 outputs, >= 400 output pixels),
-/// process-wide. Winograd changes the rounding: about 3e-6 of the output's magnitude per
-/// convolution against the direct form. Only for tests and benchmarks, as SetUseOneDnn.
-void SetUseWinograd(bool enable);
-/// True when eligible convolutions currently run through oneDNN's Winograd kernel.
-bool UsingWinograd();
 
 }  // namespace fast
 }  // namespace dlf::network
