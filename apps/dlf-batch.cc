@@ -111,6 +111,66 @@ dlf::Status WriteFailedFrames(const std::vector<std::string>& ids,
   return dlf::WriteFileAtomically(path, text);
 }
 
+// Makes every frame of `ids` whose outputs are missing or were made with other options (or
+// another model); with --keep_going a failing frame is recorded in `failed` / `messages`.
+void ComputeFrames(const dlf::FrameSource& source, const std::vector<std::string>& ids,
+                   const dlf::pipeline::PipelineOptions& options,
+                   const dlf::pipeline::OutputOptions& output, std::vector<std::string>* failed,
+                   std::vector<std::string>* failure_messages) {
+  using dlf::apps::Fail;
+  Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));
+  std::unique_ptr<dlf::pipeline::Pipeline> pipe;  // loaded on the first frame that needs work
+  int skipped = 0, computed = 0;
+  // The model's SHA-256 is part of what a finished frame was made with.
+  std::string model_sha256;
+  if (std::any_of(options.methods.begin(), options.methods.end(), dlf::pipeline::NeedsNetwork)) {
+    auto path = dlf::pipeline::ResolveModelPath(options.model_path);
+    if (!path.ok()) Fail(kTool, path.message());
+    auto sha = dlf::Sha256OfFile(*path);
+    if (!sha.ok()) Fail(kTool, sha.message());
+    model_sha256 = *sha;
+  }
+  double compute_seconds = 0;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const std::string& id = ids[i];
+    if (!FLAGS_force) {
+      std::string difference;
+      const auto state =
+          dlf::pipeline::CheckFrameOutputs(FLAGS_out, id, options, model_sha256, &difference);
+      if (state == dlf::pipeline::FrameOutputState::kComplete) {
+        ++skipped;
+        Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped,
+                 static_cast<int>(failed->size()), computed, compute_seconds, id);
+        continue;
+      }
+      if (state == dlf::pipeline::FrameOutputState::kOtherOptions) {
+        std::fprintf(stderr, "%s: frame %s: outputs made with other options (%s): recomputing\n",
+                     kTool, id.c_str(), difference.c_str());
+      }
+    }
+    if (!pipe) {
+      auto p = dlf::pipeline::Pipeline::Create(options);
+      if (!p.ok()) Fail(kTool, p.message());
+      pipe = std::move(*p);
+    }
+    const double t0 = Now();
+    bool has_gt = false;
+    dlf::Status s = dlf::apps::CatchAsStatus("frame " + id, [&] {
+      return dlf::apps::RunSourceFrame(*pipe, source, id, FLAGS_out, output, nullptr, &has_gt);
+    });
+    if (!s.ok()) {
+      if (!FLAGS_keep_going) Fail(kTool, s.message());
+      std::fprintf(stderr, "%s: warning: %s (skipped)\n", kTool, s.message().c_str());
+      failed->push_back(id);
+      failure_messages->push_back(s.message());
+    }
+    ++computed;
+    compute_seconds += Now() - t0;
+    Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped,
+             static_cast<int>(failed->size()), computed, compute_seconds, id);
+  }
+}
+
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
@@ -147,59 +207,7 @@ static int ToolMain(int argc, char** argv) {
   eval_options.max_depth_m = output.max_depth_m;
   dlf::pipeline::MethodEvaluator evaluator(options.methods, eval_options);
   std::vector<std::string> failed, failure_messages;
-  if (!FLAGS_evaluate_only) {
-    Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));
-    std::unique_ptr<dlf::pipeline::Pipeline> pipe;  // loaded on the first frame that needs work
-    int skipped = 0, computed = 0;
-    // The model's SHA-256 is part of what a finished frame was made with.
-    std::string model_sha256;
-    if (std::any_of(options.methods.begin(), options.methods.end(), dlf::pipeline::NeedsNetwork)) {
-      auto path = dlf::pipeline::ResolveModelPath(options.model_path);
-      if (!path.ok()) Fail(kTool, path.message());
-      auto sha = dlf::Sha256OfFile(*path);
-      if (!sha.ok()) Fail(kTool, sha.message());
-      model_sha256 = *sha;
-    }
-    double compute_seconds = 0;
-    for (size_t i = 0; i < ids.size(); ++i) {
-      const std::string& id = ids[i];
-      if (!FLAGS_force) {
-        std::string difference;
-        const auto state =
-            dlf::pipeline::CheckFrameOutputs(FLAGS_out, id, options, model_sha256, &difference);
-        if (state == dlf::pipeline::FrameOutputState::kComplete) {
-          ++skipped;
-          Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped,
-                   static_cast<int>(failed.size()), computed, compute_seconds, id);
-          continue;
-        }
-        if (state == dlf::pipeline::FrameOutputState::kOtherOptions) {
-          std::fprintf(stderr, "%s: frame %s: outputs made with other options (%s): recomputing\n",
-                       kTool, id.c_str(), difference.c_str());
-        }
-      }
-      if (!pipe) {
-        auto p = dlf::pipeline::Pipeline::Create(options);
-        if (!p.ok()) Fail(kTool, p.message());
-        pipe = std::move(*p);
-      }
-      const double t0 = Now();
-      bool has_gt = false;
-      dlf::Status s = dlf::apps::CatchAsStatus("frame " + id, [&] {
-        return dlf::apps::RunSourceFrame(*pipe, source, id, FLAGS_out, output, nullptr, &has_gt);
-      });
-      if (!s.ok()) {
-        if (!FLAGS_keep_going) Fail(kTool, s.message());
-        std::fprintf(stderr, "%s: warning: %s (skipped)\n", kTool, s.message().c_str());
-        failed.push_back(id);
-        failure_messages.push_back(s.message());
-      }
-      ++computed;
-      compute_seconds += Now() - t0;
-      Progress(static_cast<int>(i) + 1, static_cast<int>(ids.size()), skipped,
-               static_cast<int>(failed.size()), computed, compute_seconds, id);
-    }
-  }
+  if (!FLAGS_evaluate_only) ComputeFrames(source, ids, options, output, &failed, &failure_messages);
   int gt_frames = 0;
   for (const std::string& id : ids) {
     if (std::find(failed.begin(), failed.end(), id) != failed.end()) continue;

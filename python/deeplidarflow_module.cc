@@ -479,10 +479,9 @@ py::dict Evaluate(const FloatArray& flow, const FloatArray& d0, const FloatArray
 
 }  // namespace
 
-PYBIND11_MODULE(deeplidarflow, m) {
-  m.doc() = "DeepLiDARFlow-native: dense scene flow from a monocular camera and sparse LiDAR";
-  m.attr("__version__") = DLF_VERSION;
+namespace {
 
+void BindRig(py::module_& m) {
   py::class_<dlf::pipeline::RigCalibration>(
       m, "Rig", "Camera intrinsics (pixels), virtual baseline (m) and LiDAR mount")
       .def(py::init([](double fx, double fy, double cx, double cy, double baseline,
@@ -548,7 +547,9 @@ PYBIND11_MODULE(deeplidarflow, m) {
                              [](const dlf::pipeline::RigCalibration& r) { return r.camera.cy; })
       .def_property_readonly(
           "baseline", [](const dlf::pipeline::RigCalibration& r) { return r.camera.baseline; });
+}
 
+void BindEstimator(py::module_& m) {
   py::class_<Estimator>(
       m, "SceneFlowEstimator",
       "Loads the model once; estimate() runs every selected method on one frame pair")
@@ -567,7 +568,9 @@ PYBIND11_MODULE(deeplidarflow, m) {
           "where not valid), point_valid N, point_pixel Nx2 (x, y; -1 outside), seconds, ego_motion (4x4 camera_t1_from_camera_t of the refined methods, else None), "
           "static_mask (HxW uint8, 255 = static, with the scene model, else None), confidence (HxW "
           "float32 d0 confidence of the conventional method, else None)}}");
+}
 
+void BindSequences(py::module_& m) {
   py::class_<PyFrameSource>(
       m, "FrameSource",
       "Frame pairs of a dataset root, a KITTI raw drive or a rig folder (give exactly one)")
@@ -594,7 +597,9 @@ PYBIND11_MODULE(deeplidarflow, m) {
       .def("process", &PyPipeline::Process, py::arg("source"), py::arg("id"),
            "Runs frame `id` of `source`: {method: {flow HxWx2, d0, d1 HxW, points, motion HxWx3, "
            "seconds}}");
+}
 
+void BindFilesAndMetrics(py::module_& m) {
   m.def(
       "read_kitti_disparity",
       [](const fs::path& p) {
@@ -626,4 +631,15 @@ PYBIND11_MODULE(deeplidarflow, m) {
         py::arg("gt_d0"), py::arg("gt_d1"), py::arg("interpolate_background") = true,
         "KITTI 2015 metrics of one frame: D1, D2, Fl, SF outlier % (3 px and 5 %) and their EPEs "
         "(px)");
+}
+
+}  // namespace
+
+PYBIND11_MODULE(deeplidarflow, m) {
+  m.doc() = "DeepLiDARFlow-native: dense scene flow from a monocular camera and sparse LiDAR";
+  m.attr("__version__") = DLF_VERSION;
+  BindRig(m);
+  BindEstimator(m);
+  BindSequences(m);
+  BindFilesAndMetrics(m);
 }
