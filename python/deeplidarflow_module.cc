@@ -25,6 +25,7 @@
 #include <dlf/calib/rig.h>
 #include <dlf/core/frame_source.h>
 #include <dlf/core/kitti_png.h>
+#include <dlf/core/lidar_scan.h>
 #include <dlf/core/metrics.h>
 #include <dlf/pipeline/mapping.h>
 #include <dlf/pipeline/pipeline.h>
@@ -402,6 +403,26 @@ class PyFrameSource {
     d["cx"] = in.camera.cx;
     d["cy"] = in.camera.cy;
     d["baseline"] = in.camera.baseline;
+    // The scans themselves (N x 4: x, y, z in the LiDAR frame, metres, and reflectance) when
+    // the frame has scan files, else None.
+    for (int t = 0; t < 2; ++t) {
+      const std::string& path = t == 0 ? f.velodyne0_path : f.velodyne1_path;
+      const char* key = t == 0 ? "scan0" : "scan1";
+      if (path.empty()) {
+        d[key] = py::none();
+        continue;
+      }
+      const auto pts = UnwrapRead(dlf::ReadLidarScan(path), path);
+      py::array_t<float> a(std::vector<py::ssize_t>{static_cast<py::ssize_t>(pts.size()), 4});
+      auto u = a.mutable_unchecked<2>();
+      for (size_t i = 0; i < pts.size(); ++i) {
+        u(i, 0) = pts[i].x;
+        u(i, 1) = pts[i].y;
+        u(i, 2) = pts[i].z;
+        u(i, 3) = pts[i].reflectance;
+      }
+      d[key] = a;
+    }
     if (f.gt) {
       d["gt_flow"] = FlowToNumpy(f.gt->occ.u, f.gt->occ.v);
       d["gt_d0"] = ToNumpy(f.gt->occ.d0);
@@ -586,7 +607,8 @@ void BindSequences(py::module_& m) {
            "lidar0, "
            "lidar1 (HxW float32 sparse disparity, NaN = no point), fx, fy, cx, cy, baseline, and "
            "gt_flow, "
-           "gt_d0, gt_d1 when the source has ground truth}");
+           "gt_d0, gt_d1 when the source has ground truth, scan0 / scan1 (N x 4 float32: x, y, z in "
+           "the LiDAR frame, m, and reflectance) when it has scan files, else None}");
   py::class_<PyPipeline>(m, "Pipeline", "The pipeline with its model loaded once (sequence mode)")
       .def(py::init<const std::vector<std::string>&, const fs::path&, int, double>(),
            py::arg("methods") = std::vector<std::string>{"all"}, py::arg("model") = "",

@@ -335,6 +335,10 @@ class SequenceTest(unittest.TestCase):
         self.assertIn("KITTI raw drive", src.describe())
         frame = src.load("0000000000")
         self.assertEqual(frame["image0"].shape, (96, 320, 3))
+        # The 3D scans too (own-data issue, item 1): the drive's files, unchanged.
+        raw = np.fromfile(os.path.join(self.drive, "velodyne_points", "data", "0000000000.bin"), np.float32)
+        np.testing.assert_array_equal(frame["scan0"], raw.reshape(-1, 4))
+        self.assertEqual(frame["scan1"].shape[1], 4)
         self.assertGreater(np.isfinite(frame["lidar0"]).sum(), 1000)
         self.assertNotIn("gt_flow", frame)
         pipe = dlf.Pipeline(methods=["conventional"], threads=1)
