@@ -283,6 +283,33 @@ py::dict SceneFlowDict(const dlf::SceneFlow& flow, const dlf::calib::SceneFlow3D
   return d;
 }
 
+// point_motion, point_own_motion (N x 3 float32, camera frame of t, NaN where not valid),
+// point_valid (N bool) and point_pixel (N x 2 int32, x, y; -1 outside) of one estimate.
+void AddPointMotions(const std::vector<dlf::pipeline::PointMotion>& points, py::dict* d) {
+  const py::ssize_t n = static_cast<py::ssize_t>(points.size());
+  py::array_t<float> pm(std::vector<py::ssize_t>{n, 3}), pom(std::vector<py::ssize_t>{n, 3});
+  py::array_t<bool> valid(std::vector<py::ssize_t>{n});
+  py::array_t<int32_t> pixel(std::vector<py::ssize_t>{n, 2});
+  auto pmu = pm.mutable_unchecked<2>();
+  auto pomu = pom.mutable_unchecked<2>();
+  auto vu = valid.mutable_unchecked<1>();
+  auto pxu = pixel.mutable_unchecked<2>();
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const auto& p = points[i];
+    vu(i) = p.valid;
+    pxu(i, 0) = p.pixel_x;
+    pxu(i, 1) = p.pixel_y;
+    for (int k = 0; k < 3; ++k) {
+      pmu(i, k) = p.valid ? p.motion_camera[k] : std::nanf("");
+      pomu(i, k) = p.valid ? p.own_motion_camera[k] : std::nanf("");
+    }
+  }
+  (*d)["point_motion"] = pm;
+  (*d)["point_own_motion"] = pom;
+  (*d)["point_valid"] = valid;
+  (*d)["point_pixel"] = pixel;
+}
+
 class Estimator {
  public:
   Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods,
@@ -321,27 +348,8 @@ class Estimator {
     py::dict out;
     for (const auto& e : r.estimates) {
       py::dict d = SceneFlowDict(e.flow, e.pixels, e.own_motion, max_depth_m_);
-      const py::ssize_t n = static_cast<py::ssize_t>(e.point_motion.size());
-      py::array_t<float> pm(std::vector<py::ssize_t>{n, 3}), pom(std::vector<py::ssize_t>{n, 3});
-      auto pomu = pom.mutable_unchecked<2>();
-      py::array_t<bool> valid(std::vector<py::ssize_t>{n});
-      py::array_t<int32_t> pixel(std::vector<py::ssize_t>{n, 2});
-      auto pmu = pm.mutable_unchecked<2>();
-      auto vu = valid.mutable_unchecked<1>();
-      auto pxu = pixel.mutable_unchecked<2>();
-      for (py::ssize_t i = 0; i < n; ++i) {
-        const auto& p = e.point_motion[i];
-        vu(i) = p.valid;
-        pxu(i, 0) = p.pixel_x;
-        pxu(i, 1) = p.pixel_y;
-        for (int k = 0; k < 3; ++k) pmu(i, k) = p.valid ? p.motion_camera[k] : std::nanf("");
-        for (int k = 0; k < 3; ++k) pomu(i, k) = p.valid ? p.own_motion_camera[k] : std::nanf("");
-      }
       AddEstimateExtras(e.ego_motion, e.static_mask, e.confidence, &d);
-      d["point_motion"] = pm;
-      d["point_own_motion"] = pom;
-      d["point_valid"] = valid;
-      d["point_pixel"] = pixel;
+      AddPointMotions(e.point_motion, &d);
       for (const auto& m : r.frame.estimates)
         if (m.method == e.method) d["seconds"] = m.seconds;
       out[dlf::pipeline::MethodName(e.method)] = d;
@@ -465,9 +473,27 @@ class PyPipeline {
       }
       r = std::move(*res);
     }
+    // The motion of each point of the frame-t scan, when the frame has one and a calibration.
+    std::vector<Eigen::Vector3d> scan0;
+    Eigen::Matrix3d lidar_from_camera = Eigen::Matrix3d::Identity();
+    if (in.camera_from_lidar && !f.velodyne0_path.empty()) {
+      const auto pts = UnwrapRead(dlf::ReadLidarScan(f.velodyne0_path), f.velodyne0_path);
+      const Eigen::Matrix3d rot = in.camera_from_lidar->topLeftCorner<3, 3>();
+      const Eigen::Vector3d trans = in.camera_from_lidar->topRightCorner<3, 1>();
+      lidar_from_camera = rot.transpose();
+      for (const auto& p : pts) scan0.push_back(rot * Eigen::Vector3d(p.x, p.y, p.z) + trans);
+    }
     py::dict out;
-    for (const auto& e : r.estimates)
-      out[dlf::pipeline::MethodName(e.method)] = EstimateDict(e, max_depth_m_);
+    for (const auto& e : r.estimates) {
+      py::dict d = EstimateDict(e, max_depth_m_);
+      if (!scan0.empty() && !e.motion.motion.empty())
+        AddPointMotions(dlf::pipeline::PointMotionsAt(
+                            scan0, in.camera, in.image0.cols, in.image0.rows, e.motion.motion,
+                            e.own_motion, lidar_from_camera,
+                            dlf::calib::ProjectionOptions{}.min_depth, max_depth_m_),
+                        &d);
+      out[dlf::pipeline::MethodName(e.method)] = d;
+    }
     return out;
   }
   std::string model() const { return impl_->model_path(); }

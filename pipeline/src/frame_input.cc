@@ -178,6 +178,7 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
   }
   const int w = frame.image0.cols, h = frame.image0.rows;
   if (!calib_name.empty()) DLF_RETURN_IF_ERROR(CheckFieldOfView(in.camera, w, h, calib_name));
+  in.camera_from_lidar = camera_from_lidar;
   for (int t = 0; t < 2; ++t) {
     const cv::Mat& raster = t == 0 ? frame.lidar0 : frame.lidar1;
     SparseDepth& out = t == 0 ? in.lidar0 : in.lidar1;

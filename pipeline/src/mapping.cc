@@ -18,6 +18,38 @@ Status RigCalibration::Validate() const {
   return Status::Ok();
 }
 
+std::vector<PointMotion> PointMotionsAt(const std::vector<Eigen::Vector3d>& points_camera,
+                                        const calib::CameraIntrinsics& camera, int width,
+                                        int height, const cv::Mat& motion,
+                                        const cv::Mat& own_motion,
+                                        const Eigen::Matrix3d& lidar_from_camera,
+                                        double min_depth, double max_depth) {
+  const Eigen::Matrix3f to_lidar = lidar_from_camera.cast<float>();
+  std::vector<PointMotion> out(points_camera.size());
+  if (motion.empty()) return out;
+  for (size_t i = 0; i < points_camera.size(); ++i) {
+    const Eigen::Vector3d& p = points_camera[i];
+    PointMotion& pm = out[i];
+    if (!p.allFinite() || p.z() <= min_depth || p.z() > max_depth) continue;
+    const Eigen::Vector2d q = camera.Project(p);
+    const long c = std::lround(q.x()), r = std::lround(q.y());
+    if (c < 0 || r < 0 || c >= width || r >= height) continue;
+    pm.pixel_x = static_cast<int>(c);
+    pm.pixel_y = static_cast<int>(r);
+    const cv::Vec3f m = motion.at<cv::Vec3f>(pm.pixel_y, pm.pixel_x);
+    if (!std::isfinite(m[0]) || !std::isfinite(m[1]) || !std::isfinite(m[2])) continue;
+    pm.valid = true;
+    pm.motion_camera = Eigen::Vector3f(m[0], m[1], m[2]);
+    pm.motion_lidar = to_lidar * pm.motion_camera;
+    if (!own_motion.empty()) {
+      const cv::Vec3f o = own_motion.at<cv::Vec3f>(pm.pixel_y, pm.pixel_x);
+      pm.own_motion_camera = Eigen::Vector3f(o[0], o[1], o[2]);
+      pm.own_motion_lidar = to_lidar * pm.own_motion_camera;
+    }
+  }
+  return out;
+}
+
 Result<std::unique_ptr<SceneFlowEstimator>> SceneFlowEstimator::Create(const Config& config,
                                                                        const RigCalibration& rig) {
   DLF_RETURN_IF_ERROR(rig.Validate());
@@ -66,7 +98,6 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
     return Status::Error("scan at t+1: no point projects into the image");
   DLF_ASSIGN_OR_RETURN(auto fr, pipeline_->Process(in));
   out.frame = std::move(fr);
-  const Eigen::Matrix3f lidar_from_camera_rot = rot.transpose().cast<float>();
   for (const MethodEstimate& e : out.frame.estimates) {
     MappingEstimate me;
     me.method = e.method;
@@ -80,29 +111,9 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
       DLF_ASSIGN_OR_RETURN(auto m3, calib::SceneFlowTo3D(e.flow, rig_.camera));
       me.pixels = std::move(m3);
     }
-    me.point_motion.resize(cam0.size());
-    for (size_t i = 0; i < cam0.size(); ++i) {
-      const Eigen::Vector3d& p = cam0[i];
-      PointMotion& pm = me.point_motion[i];
-      if (!p.allFinite() || p.z() <= config_.projection.min_depth ||
-          p.z() > config_.projection.max_depth)
-        continue;
-      const Eigen::Vector2d q = rig_.camera.Project(p);
-      const long c = std::lround(q.x()), r = std::lround(q.y());
-      if (c < 0 || r < 0 || c >= w || r >= h) continue;
-      pm.pixel_x = static_cast<int>(c);
-      pm.pixel_y = static_cast<int>(r);
-      const cv::Vec3f m = me.pixels.motion.at<cv::Vec3f>(pm.pixel_y, pm.pixel_x);
-      if (!std::isfinite(m[0]) || !std::isfinite(m[1]) || !std::isfinite(m[2])) continue;
-      pm.valid = true;
-      pm.motion_camera = Eigen::Vector3f(m[0], m[1], m[2]);
-      pm.motion_lidar = lidar_from_camera_rot * pm.motion_camera;
-      if (!me.own_motion.empty()) {
-        const cv::Vec3f o = me.own_motion.at<cv::Vec3f>(pm.pixel_y, pm.pixel_x);
-        pm.own_motion_camera = Eigen::Vector3f(o[0], o[1], o[2]);
-        pm.own_motion_lidar = lidar_from_camera_rot * pm.own_motion_camera;
-      }
-    }
+    me.point_motion = PointMotionsAt(cam0, rig_.camera, w, h, me.pixels.motion, me.own_motion,
+                                     rot.transpose(), config_.projection.min_depth,
+                                     config_.projection.max_depth);
     out.estimates.push_back(std::move(me));
   }
   return out;

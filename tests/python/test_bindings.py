@@ -343,6 +343,15 @@ class SequenceTest(unittest.TestCase):
         self.assertNotIn("gt_flow", frame)
         pipe = dlf.Pipeline(methods=["conventional"], threads=1)
         r = pipe.process(src, "0000000000")["conventional"]
+        # Per point of the frame-t scan, as estimate() gives it (own-data issue, item 1).
+        self.assertEqual(r["point_motion"].shape, (len(frame["scan0"]), 3))
+        ok = r["point_valid"]
+        self.assertGreater(ok.sum(), 1000)
+        px = r["point_pixel"][ok]
+        at = r["motion"][px[:, 1], px[:, 0]]  # NaN where the pixel's point leaves max_depth
+        near = np.isfinite(at).all(axis=1)
+        self.assertGreater(near.mean(), 0.8)
+        np.testing.assert_array_equal(r["point_motion"][ok][near], at[near])
         cli_d0 = dlf.read_kitti_disparity(os.path.join(self.out, "conventional", "disp_0", "0000000000_10.png"))
         cli_flow = dlf.read_kitti_flow(os.path.join(self.out, "conventional", "flow", "0000000000_10.png"))
         np.testing.assert_array_equal(np.isnan(cli_d0), ~(r["d0"] > 0))

@@ -50,6 +50,17 @@ struct PointMotion {
   Eigen::Vector3f own_motion_lidar = Eigen::Vector3f::Constant(std::nanf(""));
 };
 
+/// The motion of each point of a scan given in the camera frame of t (`points_camera`): its
+/// pixel (round of the projection by `camera`, inside width x height, depth in (min_depth,
+/// max_depth]) and the per-pixel `motion` and `own_motion` (CV_32FC3, camera frame of t; own
+/// motion may be empty) there; the LiDAR-frame vectors through `lidar_from_camera` (a rotation).
+std::vector<PointMotion> PointMotionsAt(const std::vector<Eigen::Vector3d>& points_camera,
+                                        const calib::CameraIntrinsics& camera, int width,
+                                        int height, const cv::Mat& motion,
+                                        const cv::Mat& own_motion,
+                                        const Eigen::Matrix3d& lidar_from_camera,
+                                        double min_depth, double max_depth);
+
 struct MappingEstimate {
   Method method = Method::kNetwork;
   SceneFlow flow;  ///< u, v, d0, d1 on frame t's grid, pixels

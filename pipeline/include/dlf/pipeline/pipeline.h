@@ -140,6 +140,9 @@ struct FrameInput {
   /// kind for that time (a raster and a scan: the raster is used, and the tools warn).
   std::string lidar_source[2];
   bool lidar_other_ignored[2] = {false, false};
+  /// The LiDAR -> camera transform of the frame's calibration (rig or KITTI files), metres;
+  /// nullopt when the frame came without one (rasters only, or filled by the caller).
+  std::optional<Eigen::Matrix4d> camera_from_lidar;
   /// The channel order of image0 and image1. Default kRgb (what MakeFrameInput gives);
   /// Process() converts kBgr images itself.
   ChannelOrder channel_order = ChannelOrder::kRgb;
