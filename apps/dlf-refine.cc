@@ -34,7 +34,11 @@ DEFINE_string(init, "", "folder with the initial estimates (flow/, disp_0/, disp
 DEFINE_string(out, "", "output folder");
 DEFINE_int32(threads, 2, "threads for Ceres");
 DEFINE_int32(levels, 3, "coarse-to-fine pyramid levels");
-DEFINE_string(densify, "dtnc", "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");
+DEFINE_string(densify,
+              dlf::densify::DensifyMethodName(dlf::pipeline::PipelineOptions{}.anchor_densify.method)
+                  .c_str(),
+              "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn (default: the "
+              "pipeline's)");
 DEFINE_bool(ego_motion, true, "estimate the camera motion and pull static pixels to it");
 DEFINE_bool(scene_model, true,
             "static background and rigid objects (RefinementOptions::scene_model)");
@@ -168,6 +172,12 @@ static int ToolMain(int argc, char** argv) {
 
     nlohmann::json j;
     j["frame"] = id;
+    // Every option that shaped the estimate (as dlf-run's summaries: one writer, OptionsJson).
+    dlf::pipeline::PipelineOptions used;
+    used.refinement = ro;
+    used.anchor_densify = dopt;
+    const nlohmann::json all = nlohmann::json::parse(dlf::pipeline::OptionsJson(used));
+    j["options"] = {{"anchor_densify", all["anchor_densify"]}, {"refinement", all["refinement"]}};
     j["densify_s"] = densify_s;
     j["refine_s"] = summary.total_seconds;
     // The refinement's summary as dlf-run's summaries hold it (one writer, pipeline/output.h).
