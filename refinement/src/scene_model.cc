@@ -282,6 +282,16 @@ double MedianFlowDisagreement(const std::vector<cv::Point>& pixels, const SceneF
   return e[e.size() / 2];
 }
 
+// RefinementOptions::free_to_static: the free pixels (label < 0) that go to the static
+// background: all of them, or with free_to_static_min_confidence those whose anchor
+// confidence reaches it (near enough to a LiDAR point for the anchors to pin their d0).
+cv::Mat FreeToStaticMask(const Level& L, const cv::Mat& labels, const RefinementOptions& o) {
+  cv::Mat mask = labels < 0;
+  if (o.free_to_static_min_confidence > 0 && L.has_d0)
+    mask &= L.d0conf >= static_cast<float>(o.free_to_static_min_confidence);
+  return mask;
+}
+
 }  // namespace
 
 SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDepth& lidar0,
@@ -375,7 +385,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     m.poses.push_back(PoseFromMotion(obj.motion));
     m.objects.push_back(obj);
   }
-  if (o.free_to_static) m.labels.setTo(0, m.labels < 0);
+  if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, o));
   return m;
 }
 

@@ -148,6 +148,10 @@ struct RefinementOptions {
   /// are given to the static background instead of the free (u, v, d0, d1) model. Default
   /// false (docs/defaults.md).
   bool free_to_static = false;
+  /// With free_to_static: only the free pixels whose anchor confidence (the densified lidar0's,
+  /// exp(-geodesic distance / 8) for geonn) is at least this go static; 0 = all free pixels.
+  /// Default 0 (docs/defaults.md).
+  double free_to_static_min_confidence = 0.0;
   int object_min_pixels =
       300;  ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
   /// Moving segments with at least this many frame-t LiDAR points are fitted to them; smaller
