@@ -90,14 +90,18 @@ void Progress(int done, int total, int skipped, int failed, int computed,
 // OUT/failed_frames[_shardIofN].json: the frames this run could not make, with their errors
 // ({"failed": [{"frame": ID, "error": MESSAGE}, ...]}); removed when none failed, so that it
 // always describes the latest run.
+// "_shard<I>of<N>" in the names of a shard's own files (metrics, failed frames); "" unsharded.
+std::string ShardSuffix() {
+  return FLAGS_num_shards > 1
+             ? "_shard" + std::to_string(FLAGS_shard) + "of" + std::to_string(FLAGS_num_shards)
+             : std::string();
+}
+
+std::string FailedFramesPath() { return FLAGS_out + "/failed_frames" + ShardSuffix() + ".json"; }
+
 dlf::Status WriteFailedFrames(const std::vector<std::string>& ids,
                               const std::vector<std::string>& messages) {
-  const std::string path =
-      FLAGS_out + "/failed_frames" +
-      (FLAGS_num_shards > 1 ? "_shard" + std::to_string(FLAGS_shard) + "of" +
-                                  std::to_string(FLAGS_num_shards)
-                            : std::string()) +
-      ".json";
+  const std::string path = FailedFramesPath();
   std::error_code ec;
   if (ids.empty()) {
     std::filesystem::remove(path, ec);
@@ -219,10 +223,7 @@ static int ToolMain(int argc, char** argv) {
     gt_frames += has_gt ? 1 : 0;
   }
   if (gt_frames > 0) {
-    const std::string base = FLAGS_num_shards > 1 ? "metrics_shard" + std::to_string(FLAGS_shard) +
-                                                        "of" + std::to_string(FLAGS_num_shards)
-                                                  : "metrics";
-    auto md = dlf::apps::WriteMetrics(FLAGS_out, evaluator, gt_frames, base);
+    auto md = dlf::apps::WriteMetrics(FLAGS_out, evaluator, gt_frames, "metrics" + ShardSuffix());
     if (!md.ok()) Fail(kTool, md.message());
     std::printf("%s", md->c_str());
   } else {
@@ -233,11 +234,7 @@ static int ToolMain(int argc, char** argv) {
     std::string list;
     for (const std::string& id : failed) list += (list.empty() ? "" : ",") + id;
     Fail(kTool, std::to_string(failed.size()) + " frame(s) failed: " + list + " (errors in " +
-                    FLAGS_out + "/failed_frames" +
-                    (FLAGS_num_shards > 1 ? "_shard" + std::to_string(FLAGS_shard) + "of" +
-                                                std::to_string(FLAGS_num_shards)
-                                          : std::string()) +
-                    ".json)");
+                    FailedFramesPath() + ")");
   }
   return 0;
 }

@@ -6,6 +6,9 @@ namespace dlf::refinement::internal {
 /// A densification confidence (DensifyResult::confidence) at or below this adds no anchor
 /// and no static evidence: the pixel is too far from any LiDAR point to say anything.
 inline constexpr float kMinAnchorConfidence = 0.01f;
+/// Below this anchor confidence RefinementOptions::anchor_d0_tolerance_px does not bind (its
+/// tolerance, tolerance / confidence, would be over 20 times the tolerance).
+inline constexpr float kMinClampConfidence = 0.05f;
 /// Fewest RANSAC inliers of an ego-motion fit that the refinement uses.
 inline constexpr int kMinEgoMotionInliers = 10;
 /// Relative disparity tolerance where one disparity is compared with another (5 % of it,

@@ -663,7 +663,8 @@ cv::Mat DetailBaseD0(const Level& L, const RefinementOptions& o) {
 }
 
 // With anchor_d0_tolerance_px > 0: d0 at the finest level stays within tolerance / confidence
-// of the densified LiDAR (the measurement of d0), where the confidence is at least 0.05.
+// of the densified LiDAR (the measurement of d0), where the confidence is at least
+// kMinClampConfidence.
 // Returns the number of pixels moved.
 int ClampD0ToAnchors(const Level& L, const RefinementOptions& o, std::vector<double>* x) {
   if (!(o.anchor_d0_tolerance_px > 0) || !L.has_d0) return 0;
@@ -672,8 +673,8 @@ int ClampD0ToAnchors(const Level& L, const RefinementOptions& o, std::vector<dou
     const float* a = L.d0dense.ptr<float>(r);
     const float* c = L.d0conf.ptr<float>(r);
     for (int col = 0; col < L.w; ++col) {
-      const double w = std::min(1.0f, c[col]);
-      if (!(w >= 0.05) || !std::isfinite(a[col])) continue;
+      const float w = std::min(1.0f, c[col]);
+      if (!(w >= internal::kMinClampConfidence) || !std::isfinite(a[col])) continue;
       const double tol = o.anchor_d0_tolerance_px / w;
       double& d0 = (*x)[4 * (static_cast<size_t>(r) * L.w + col) + 2];
       const double clamped = std::clamp(d0, a[col] - tol, a[col] + tol);

@@ -224,7 +224,8 @@ cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo
       if (L.has_d1) {
         const double d1r = rigid.d1.at<float>(r, c);
         const double ed =
-            std::abs(d1s.at<float>(r, c) - d1r) / std::max(o.static_disparity_px, kRelativeDisparityTolerance * d1r);
+            std::abs(d1s.at<float>(r, c) - d1r) /
+            std::max(o.static_disparity_px, kRelativeDisparityTolerance * d1r);
         l += std::clamp(static_cast<double>(c1s.at<float>(r, c)), 0.0, 1.0) *
              std::clamp(1.5 - 0.5 * ed * ed, -3.0, 1.5);
       }
@@ -323,7 +324,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   m.labels = cv::Mat(h, w, CV_32SC1, cv::Scalar(-1));
   m.labels.setTo(0, m.probability > 0.5f);
   if (!o.rigid_objects) {
-    if (o.free_to_static) m.labels.setTo(0);
+    if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, o));
     return m;
   }
   cv::Mat comp;
