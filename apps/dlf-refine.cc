@@ -32,43 +32,39 @@ DEFINE_string(root, "", "dataset root in the KITTI 2015 layout");
 DEFINE_string(frames, "", "comma-separated frame ids (default: every frame found)");
 DEFINE_string(init, "", "folder with the initial estimates (flow/, disp_0/, disp_1/)");
 DEFINE_string(out, "", "output folder");
-DEFINE_int32(threads, 2, "threads for Ceres");
-DEFINE_int32(levels, 3, "coarse-to-fine pyramid levels");
+namespace {
+// Every flag's default is the library's (one truth: RefinementOptions{}).
+const dlf::refinement::RefinementOptions kDefaults;
+}  // namespace
+
+DEFINE_int32(threads, kDefaults.num_threads, "threads for Ceres");
+DEFINE_int32(levels, kDefaults.levels, "coarse-to-fine pyramid levels");
 DEFINE_string(densify,
               dlf::densify::DensifyMethodName(dlf::pipeline::PipelineOptions{}.anchor_densify.method)
                   .c_str(),
               "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn (default: the "
               "pipeline's)");
-DEFINE_bool(ego_motion, true, "estimate the camera motion and pull static pixels to it");
-DEFINE_bool(scene_model, true,
+DEFINE_bool(ego_motion, kDefaults.use_ego_motion,
+            "estimate the camera motion and pull static pixels to it");
+DEFINE_bool(scene_model, kDefaults.scene_model,
             "static background and rigid objects (RefinementOptions::scene_model)");
-DEFINE_double(time_budget, 0, "wall-clock budget per frame in seconds (0 = none)");
-DEFINE_bool(verbose, false, "print Ceres progress");
+DEFINE_double(time_budget, kDefaults.time_budget_seconds,
+              "wall-clock budget per frame in seconds (0 = none)");
+DEFINE_bool(verbose, kDefaults.verbose, "print Ceres progress");
 DEFINE_int32(
-    finest_level, dlf::refinement::RefinementOptions{}.finest_level,
+    finest_level, kDefaults.finest_level,
     "finest solved level (0 = full resolution); finer levels get the upsampled correction");
-DEFINE_bool(flow_selection, dlf::refinement::RefinementOptions{}.flow_selection,
+DEFINE_bool(flow_selection, kDefaults.flow_selection,
             "keep the initial flow where its photometric cost is lower than the refined flow's");
-DEFINE_bool(flow_selection_rigid, dlf::refinement::RefinementOptions{}.flow_selection_rigid,
+DEFINE_bool(flow_selection_rigid, kDefaults.flow_selection_rigid,
             "offer the ego-motion flow as a flow-selection candidate");
 DEFINE_string(iterations, "",
-              "LM iterations per solved level, coarse to fine, e.g. 10,5 (default: library)");
-DEFINE_int32(max_linear_iterations, -1, "CG iterations per LM step (default: library)");
-// Energy weights (RefinementOptions); negative = keep the library default.
-DEFINE_double(photometric_weight, -1, "photometric term weight (0 disables)");
-DEFINE_double(smooth_weight, -1, "edge-aware disparity smoothness weight (0 disables)");
-DEFINE_double(smooth_flow_weight, -1, "edge-aware flow smoothness weight (0 disables)");
-DEFINE_double(prior_weight, -1, "weak prior towards the initial estimate (0 disables)");
-DEFINE_double(anchor_d0_weight, -1, "weight of the frame-t LiDAR points (0 disables)");
-DEFINE_double(anchor_d0_dense_weight, -1, "weight of the densified frame-t LiDAR (0 disables)");
-DEFINE_double(anchor_d1_weight, -1,
-              "weight of the densified t+1 LiDAR reached through the flow (0 disables)");
-DEFINE_double(gradient_weight, -1, "gradient-constancy weight relative to brightness");
-DEFINE_double(photometric_zeta, -1,
-              "zeta of the photometric normalisation (grey units [0,1] per px)");
-DEFINE_double(photometric_loss_scale, -1, "Cauchy scale of the normalised photometric residual");
-DEFINE_double(ego_motion_weight, -1, "weight of the ego-motion pull of static pixels");
-DEFINE_double(smooth_alpha, -1, "alpha of the edge weight exp(-alpha |dI|^beta)");
+              "LM iterations per solved level, coarse to fine, e.g. 10,5 (default: the "
+              "library's)");
+DEFINE_string(refine, "",
+              "other RefinementOptions fields, NAME=VALUE,... (e.g. "
+              "photometric_weight=0,smooth_alpha=8; the names are RefinementOptions' fields, as "
+              "in dlf-run --refine)");
 
 namespace {
 constexpr const char* kTool = "dlf-refine";
@@ -110,22 +106,8 @@ static int ToolMain(int argc, char** argv) {
       ro.iterations.push_back(static_cast<int>(v));
     }
   }
-  if (FLAGS_max_linear_iterations > 0) ro.max_linear_iterations = FLAGS_max_linear_iterations;
-  auto set = [](double flag, double* field) {
-    if (flag >= 0) *field = flag;
-  };
-  set(FLAGS_photometric_weight, &ro.photometric_weight);
-  set(FLAGS_smooth_weight, &ro.smooth_weight);
-  set(FLAGS_smooth_flow_weight, &ro.smooth_flow_weight);
-  set(FLAGS_prior_weight, &ro.prior_weight);
-  set(FLAGS_anchor_d0_weight, &ro.anchor_d0_weight);
-  set(FLAGS_anchor_d0_dense_weight, &ro.anchor_d0_dense_weight);
-  set(FLAGS_anchor_d1_weight, &ro.anchor_d1_weight);
-  set(FLAGS_gradient_weight, &ro.gradient_weight);
-  set(FLAGS_photometric_zeta, &ro.photometric_zeta);
-  set(FLAGS_photometric_loss_scale, &ro.photometric_loss_scale);
-  set(FLAGS_ego_motion_weight, &ro.ego_motion_weight);
-  set(FLAGS_smooth_alpha, &ro.smooth_alpha);
+  if (auto st = dlf::refinement::SetRefinementOptions(FLAGS_refine, &ro); !st.ok())
+    dlf::apps::Fail(kTool, "--refine: " + st.message());
   Check(ro.Validate());
   dlf::densify::DensifyOptions dopt;
   dopt.method = *method;
