@@ -26,6 +26,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -150,21 +151,24 @@ std::string BaselineRow(const dlf::EvaluationReport& r) {
 }
 
 using dlf::Now;
-}  // namespace
-
-int main(int argc, char** argv) {
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
-  if (FLAGS_out.empty()) Fail("--out is required");
+std::vector<int> ParseDensities() {
   std::vector<int> densities;
-  {
-    std::stringstream ss(FLAGS_densities);
-    std::string s;
-    while (std::getline(ss, s, ',')) densities.push_back(std::stoi(s));
+  std::stringstream list(FLAGS_densities);
+  for (std::string s; std::getline(list, s, ',');) {
+    int v = 0;
+    const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
+    if (r.ec != std::errc() || r.ptr != s.data() + s.size() || v < 1)
+      Fail("--densities: '" + s + "' is not a positive integer");
+    densities.push_back(v);
   }
   std::sort(densities.begin(), densities.end());
   if (densities.empty() ||
       std::find(densities.begin(), densities.end(), FLAGS_main_density) == densities.end())
     Fail("--main_density must be one of --densities");
+  return densities;
+}
+
+dlf::pipeline::PipelineOptions OptionsFromFlags() {
   dlf::pipeline::PipelineOptions po;
   auto methods = dlf::pipeline::ParseMethods(FLAGS_methods);
   if (!methods.ok()) Fail(methods.message());
@@ -177,12 +181,6 @@ int main(int argc, char** argv) {
   po.refinement.rigid_objects = FLAGS_rigid_objects;
   po.refinement.solve_motions = FLAGS_solve_motions;
   po.refinement.static_explained_scale = FLAGS_static_explained_scale;
-  auto pattern = dlf::synth::ParseLidarPattern(FLAGS_lidar_pattern);
-  if (!pattern.ok()) Fail(pattern.message());
-  auto split = dlf::synth::ParseSplit(FLAGS_split);
-  if (!split.ok()) Fail("--split: " + split.message());
-  auto profile = dlf::synth::ParseSceneProfile(FLAGS_profile);
-  if (!profile.ok()) Fail("--profile: " + profile.message());
   auto dm = dlf::densify::ParseDensifyMethod(FLAGS_densify);
   if (!dm.ok()) Fail("--densify: " + dm.message());
   po.conventional.densify.method = *dm;
@@ -196,13 +194,29 @@ int main(int argc, char** argv) {
   po.network_lidar_scale = FLAGS_network_lidar_scale;
   if (auto st = dlf::refinement::SetRefinementOptions(FLAGS_refine, &po.refinement); !st.ok())
     Fail(st.message());
-  auto pipe = dlf::pipeline::Pipeline::Create(po);
-  if (!pipe.ok()) Fail(pipe.message());
-  Check(dlf::MakeDirectories(FLAGS_out));
+  return po;
+}
 
-  std::vector<MethodEvaluator> evals;
-  std::vector<dlf::SceneFlowEvaluator> baseline(densities.size());
-  for (size_t k = 0; k < densities.size(); ++k) evals.emplace_back(po.methods);
+// The metrics of every method and of the zero-flow baseline at each density.
+struct Evaluation {
+  std::string split_name;
+  std::vector<MethodEvaluator> methods;
+  std::vector<dlf::SceneFlowEvaluator> baseline;
+};
+
+Evaluation EvaluateFrames(dlf::pipeline::Pipeline& pipe,
+                          const std::vector<dlf::pipeline::Method>& methods,
+                          const std::vector<int>& densities) {
+  auto pattern = dlf::synth::ParseLidarPattern(FLAGS_lidar_pattern);
+  if (!pattern.ok()) Fail(pattern.message());
+  auto split = dlf::synth::ParseSplit(FLAGS_split);
+  if (!split.ok()) Fail("--split: " + split.message());
+  auto profile = dlf::synth::ParseSceneProfile(FLAGS_profile);
+  if (!profile.ok()) Fail("--profile: " + profile.message());
+  Evaluation ev;
+  ev.split_name = dlf::synth::SplitName(*split);
+  ev.baseline.resize(densities.size());
+  for (size_t k = 0; k < densities.size(); ++k) ev.methods.emplace_back(methods);
   for (size_t k = 0; k < densities.size(); ++k) {
     for (int i = 0; i < FLAGS_frames; ++i) {
       dlf::synth::GeneratorOptions go;
@@ -214,9 +228,14 @@ int main(int argc, char** argv) {
       go.num_threads = FLAGS_threads;
       auto f = dlf::synth::GenerateFrame(dlf::synth::SplitSeed(*split, FLAGS_first_frame + i), go);
       if (!f.ok()) Fail(f.message());
-      dlf::pipeline::FrameInput in{f->image0, f->image1, f->lidar0, f->lidar1, f->camera};
+      dlf::pipeline::FrameInput in;
+      in.image0 = f->image0;
+      in.image1 = f->image1;
+      in.lidar0 = f->lidar0;
+      in.lidar1 = f->lidar1;
+      in.camera = f->camera;
       const double t0 = Now();
-      auto r = (*pipe)->Process(in);
+      auto r = pipe.Process(in);
       if (!r.ok()) Fail(r.message());
       dlf::GroundTruth gt;
       gt.occ = f->gt;
@@ -224,87 +243,117 @@ int main(int argc, char** argv) {
       gt.obj_map = f->obj_map;
       char id[16];
       std::snprintf(id, sizeof id, "%06d", FLAGS_first_frame + i);
-      Check(baseline[k].AddFrame(id, ZeroFlowNearestLidar(in.lidar0), gt));
+      Check(ev.baseline[k].AddFrame(id, ZeroFlowNearestLidar(in.lidar0), gt));
       for (const auto& e : r->estimates) {
-        Check(evals[k].Add(e.method, id, e.flow, gt, in.lidar0, in.camera));
-        evals[k].AddTime(e.method, r->MethodTotalSeconds(e.method));
+        Check(ev.methods[k].Add(e.method, id, e.flow, gt, in.lidar0, in.camera));
+        ev.methods[k].AddTime(e.method, r->MethodTotalSeconds(e.method));
       }
       std::fprintf(stderr, "density %d frame %d: %.1f s\n", densities[k], i, Now() - t0);
     }
   }
+  return ev;
+}
+
+// tables.md: the main density's table, the SF % and SF-EPE sweeps over densities, the sparse
+// table. `sf` and `epe` receive the sweeps per method (for the plot).
+std::string TablesMarkdown(const Evaluation& ev, const std::vector<dlf::pipeline::Method>& methods,
+                           const std::vector<int>& densities, const std::string& model_path,
+                           std::vector<std::vector<double>>* sf,
+                           std::vector<std::vector<double>>* epe) {
   const size_t main_k =
       std::find(densities.begin(), densities.end(), FLAGS_main_density) - densities.begin();
   std::string md;
   char head[256];
   std::snprintf(head, sizeof head,
                 "Synthetic %s split (profile %s), frames %d-%d at %dx%d, model %s.\n\n",
-                dlf::synth::SplitName(*split), FLAGS_profile.c_str(), FLAGS_first_frame,
+                ev.split_name.c_str(), FLAGS_profile.c_str(), FLAGS_first_frame,
                 FLAGS_first_frame + FLAGS_frames - 1, FLAGS_width, FLAGS_height,
-                (*pipe)->model_path().empty() ? "(none)" : (*pipe)->model_path().c_str());
+                model_path.empty() ? "(none)" : model_path.c_str());
   md += head;
   md += "### Methods at " + std::to_string(FLAGS_main_density) +
         " LiDAR points (outliers % over all pixels, occ; SF-EPE px; time s per frame)\n\n" +
-        evals[main_k].DenseTable() + BaselineRow(baseline[main_k].Report());
-  std::vector<std::vector<double>> sf(po.methods.size()), epe(po.methods.size());
-  for (const char* what : {"SF %", "SF-EPE px"}) {
-    md += std::string("\n### LiDAR density sweep: ") + what + "\n\n| method |";
-    for (int d : densities) {
-      md += ' ';
-      md += std::to_string(d);
-      md += " |";
-    }
+        ev.methods[main_k].DenseTable() + BaselineRow(ev.baseline[main_k].Report());
+  sf->assign(methods.size(), {});
+  epe->assign(methods.size(), {});
+  for (const bool is_sf : {true, false}) {
+    md += std::string("\n### LiDAR density sweep: ") + (is_sf ? "SF %" : "SF-EPE px") +
+          "\n\n| method |";
+    for (int d : densities) md += " " + std::to_string(d) + " |";
     md += "\n|---|";
     for (size_t k = 0; k < densities.size(); ++k) md += "---:|";
     md += "\n";
-    for (size_t m = 0; m < po.methods.size(); ++m) {
-      md += std::string("| ") + dlf::pipeline::MethodLabel(po.methods[m]) + " |";
-      for (size_t k = 0; k < densities.size(); ++k) {
-        const auto& c = evals[k].Report(po.methods[m]).occ[dlf::Metric::kSF][dlf::Region::kAll];
-        const bool is_sf = what[3] == '%';
-        const double v = is_sf ? c.OutlierPercent() : c.Epe();
-        (is_sf ? sf : epe)[m].push_back(v);
-        md += ' ';
-        md += dlf::pipeline::FormatNumber(v, is_sf ? 2 : 3);
-        md += " |";
-      }
+    auto cell = [&](const dlf::EvaluationReport& rep, std::vector<double>* sweep) {
+      const auto& c = rep.occ[dlf::Metric::kSF][dlf::Region::kAll];
+      const double v = is_sf ? c.OutlierPercent() : c.Epe();
+      if (sweep != nullptr) sweep->push_back(v);
+      return " " + dlf::pipeline::FormatNumber(v, is_sf ? 2 : 3) + " |";
+    };
+    for (size_t m = 0; m < methods.size(); ++m) {
+      md += std::string("| ") + dlf::pipeline::MethodLabel(methods[m]) + " |";
+      for (size_t k = 0; k < densities.size(); ++k)
+        md += cell(ev.methods[k].Report(methods[m]), &(is_sf ? *sf : *epe)[m]);
       md += "\n";
     }
     md += "| zero flow + NN-filled LiDAR (baseline) |";
-    for (size_t k = 0; k < densities.size(); ++k) {
-      const auto& c = baseline[k].Report().occ[dlf::Metric::kSF][dlf::Region::kAll];
-      md += ' ';
-      md += what[3] == '%' ? dlf::pipeline::FormatNumber(c.OutlierPercent(), 2)
-                           : dlf::pipeline::FormatNumber(c.Epe(), 3);
-      md += " |";
-    }
+    for (size_t k = 0; k < densities.size(); ++k) md += cell(ev.baseline[k].Report(), nullptr);
     md += "\n";
   }
   md += "\n### Sparse evaluation at the LiDAR points of frame t (" +
         std::to_string(FLAGS_main_density) +
         " points; Fl-EPE px, Fl %, SF-EPE-3D m, SF-3D %: > 0.3 m and > 10 %)\n\n" +
-        evals[main_k].SparseTable();
+        ev.methods[main_k].SparseTable();
+  return md;
+}
+
+cv::Mat SweepPlot(const std::vector<dlf::pipeline::Method>& methods,
+                  const std::vector<int>& densities, const std::vector<std::vector<double>>& sf,
+                  const std::vector<std::vector<double>>& epe) {
+  cv::Mat plot(440, 1100, CV_8UC3, cv::Scalar(255, 255, 255));
+  DrawChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", "SF %", densities, sf,
+            methods);
+  DrawChart(plot, {550, 0, 550, 380}, "SF-EPE vs LiDAR density", "SF-EPE px", densities, epe,
+            methods);
+  for (size_t m = 0; m < methods.size(); ++m) {  // legend
+    const int x = 80 + static_cast<int>(m) * 250;
+    const cv::Scalar c = kColours[static_cast<int>(methods[m]) % 4];
+    cv::line(plot, {x, 412}, {x + 30, 412}, c, 2, cv::LINE_AA);
+    cv::putText(plot, dlf::pipeline::MethodLabel(methods[m]), {x + 38, 417},
+                cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  }
+  return plot;
+}
+
+int Run() {
+  if (FLAGS_out.empty()) Fail("--out is required");
+  const std::vector<int> densities = ParseDensities();
+  const dlf::pipeline::PipelineOptions po = OptionsFromFlags();
+  auto pipe = dlf::pipeline::Pipeline::Create(po);
+  if (!pipe.ok()) Fail(pipe.message());
+  Check(dlf::MakeDirectories(FLAGS_out));
+  const Evaluation ev = EvaluateFrames(**pipe, po.methods, densities);
+  std::vector<std::vector<double>> sf, epe;
+  const std::string md =
+      TablesMarkdown(ev, po.methods, densities, (*pipe)->model_path(), &sf, &epe);
   Check(dlf::WriteFileAtomically(FLAGS_out + "/tables.md", md));
   nlohmann::json j;
   for (size_t k = 0; k < densities.size(); ++k) {
-    j[std::to_string(densities[k])] = nlohmann::json::parse(evals[k].ToJsonText());
+    j[std::to_string(densities[k])] = nlohmann::json::parse(ev.methods[k].ToJsonText());
     j[std::to_string(densities[k])]["zero_flow_nn_lidar"]["dense"] =
-        nlohmann::json::parse(dlf::ToJson(baseline[k].Report()));
+        nlohmann::json::parse(dlf::ToJson(ev.baseline[k].Report()));
   }
   Check(dlf::WriteFileAtomically(FLAGS_out + "/results.json", j.dump(1) + "\n"));
-
-  cv::Mat plot(440, 1100, CV_8UC3, cv::Scalar(255, 255, 255));
-  DrawChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", "SF %", densities, sf,
-            po.methods);
-  DrawChart(plot, {550, 0, 550, 380}, "SF-EPE vs LiDAR density", "SF-EPE px", densities, epe,
-            po.methods);
-  for (size_t m = 0; m < po.methods.size(); ++m) {  // legend
-    const int x = 80 + static_cast<int>(m) * 250;
-    const cv::Scalar c = kColours[static_cast<int>(po.methods[m]) % 4];
-    cv::line(plot, {x, 412}, {x + 30, 412}, c, 2, cv::LINE_AA);
-    cv::putText(plot, dlf::pipeline::MethodLabel(po.methods[m]), {x + 38, 417},
-                cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-  }
-  Check(dlf::WriteImageAtomically(FLAGS_out + "/sweep.png", plot));
+  Check(dlf::WriteImageAtomically(FLAGS_out + "/sweep.png", SweepPlot(po.methods, densities, sf, epe)));
   std::printf("%s", md.c_str());
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  try {
+    return Run();
+  } catch (const std::exception& e) {
+    Fail(std::string("unexpected failure: ") + e.what());
+  }
 }

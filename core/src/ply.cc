@@ -246,23 +246,26 @@ Status WritePly(const std::string& path, const std::vector<PlyPoint>& points,
   return WriteFileAtomically(path, out);
 }
 
-Result<PlyCloud> ReadPly(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) return Status::Error(path + ": file not found");
-  std::vector<unsigned char> b;
-  DLF_RETURN_IF_ERROR(ReadFileBytes(path, &b));
-  if (b.size() < 4 || std::memcmp(b.data(), "ply", 3) != 0 || (b[3] != '\n' && b[3] != '\r'))
-    return Status::Error(path + ": not a PLY file (missing the \"ply\" magic line)");
+namespace {
 
-  // Header: text lines up to and including "end_header".
-  size_t pos = 0, data_start = 0;
-  bool have_format = false, little = true, ascii = false, have_vertex = false;
+// A PLY header: the one vertex element's count and properties, and where its data starts.
+struct PlyHeader {
+  bool ascii = false, little = true;
   int64_t count = 0;
   std::vector<Property> props;
+  size_t data_start = 0;
+};
+
+// Parses the text lines after the "ply" magic up to and including "end_header". Messages do
+// not name the file (ReadPly prefixes it).
+Result<PlyHeader> ParsePlyHeader(const std::vector<unsigned char>& b) {
+  PlyHeader h;
+  size_t pos = 0;
+  bool have_format = false, have_vertex = false;
   int line_no = 0;
   while (true) {
     const auto nl = std::find(b.begin() + static_cast<std::ptrdiff_t>(pos), b.end(), '\n');
-    if (nl == b.end()) return Status::Error(path + ": malformed PLY header (no end_header line)");
+    if (nl == b.end()) return Status::Error("malformed PLY header (no end_header line)");
     std::string line(b.begin() + static_cast<std::ptrdiff_t>(pos), nl);
     pos = static_cast<size_t>(nl - b.begin()) + 1;
     if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -271,10 +274,9 @@ Result<PlyCloud> ReadPly(const std::string& path) {
     std::istringstream ss(line);
     std::string key;
     ss >> key;
-    const std::string where =
-        path + ": PLY header line " + std::to_string(line_no) + " ('" + line + "')";
+    const std::string where = "PLY header line " + std::to_string(line_no) + " ('" + line + "')";
     if (key == "end_header") {
-      data_start = pos;
+      h.data_start = pos;
       break;
     } else if (key == "comment" || key == "obj_info" || key.empty()) {
       continue;
@@ -282,11 +284,11 @@ Result<PlyCloud> ReadPly(const std::string& path) {
       std::string fmt, version;
       ss >> fmt >> version;
       if (fmt == "ascii")
-        ascii = true;
+        h.ascii = true;
       else if (fmt == "binary_little_endian")
-        little = true;
+        h.little = true;
       else if (fmt == "binary_big_endian")
-        little = false;
+        h.little = false;
       else
         return Status::Error(where + ": unknown format '" + fmt + "'");
       if (version != "1.0") return Status::Error(where + ": unsupported version '" + version + "'");
@@ -300,7 +302,7 @@ Result<PlyCloud> ReadPly(const std::string& path) {
       if (count_text.empty() || count_text.size() > 10 ||
           count_text.find_first_not_of("0123456789") != std::string::npos)
         return Status::Error(where + ": bad vertex count '" + count_text + "'");
-      count = std::stoll(count_text);
+      h.count = std::stoll(count_text);
       have_vertex = true;
     } else if (key == "property") {
       if (!have_vertex) return Status::Error(where + ": property before any element");
@@ -313,78 +315,99 @@ Result<PlyCloud> ReadPly(const std::string& path) {
       if (name.empty()) return Status::Error(where + ": property without a name");
       p.name = name;
       p.field = FieldIndex(name);
-      for (const Property& q : props)
+      for (const Property& q : h.props)
         if (q.name == name) return Status::Error(where + ": duplicate property '" + name + "'");
-      props.push_back(p);
+      h.props.push_back(p);
     } else {
       return Status::Error(where + ": unknown header keyword '" + key + "'");
     }
   }
-  if (!have_format) return Status::Error(path + ": malformed PLY header (no format line)");
-  if (!have_vertex) return Status::Error(path + ": malformed PLY header (no 'element vertex')");
+  if (!have_format) return Status::Error("malformed PLY header (no format line)");
+  if (!have_vertex) return Status::Error("malformed PLY header (no 'element vertex')");
+  return h;
+}
+
+Status DecodePlyAscii(const std::vector<unsigned char>& b, const PlyHeader& h, PlyCloud* cloud) {
+  const size_t remaining = b.size() - h.data_start;
+  // Every value needs at least two bytes (a digit and a separator), bounding the count.
+  if (h.count > 0 && static_cast<uint64_t>(h.count) * h.props.size() > remaining)
+    return Status::Error("truncated PLY data: " + std::to_string(h.count) + " vertices announced");
+  cloud->points.resize(static_cast<size_t>(h.count));
+  const char* p = reinterpret_cast<const char*>(b.data() + h.data_start);
+  const char* end = reinterpret_cast<const char*>(b.data() + b.size());
+  for (int64_t i = 0; i < h.count; ++i) {
+    for (const Property& prop : h.props) {
+      while (p < end && IsSpace(static_cast<unsigned char>(*p))) ++p;
+      if (p == end)
+        return Status::Error("truncated PLY data: vertex " + std::to_string(i) + " of " +
+                             std::to_string(h.count) + " is incomplete");
+      double value = 0;
+      const auto res = std::from_chars(p, end, value);
+      if (res.ec != std::errc() ||
+          (res.ptr != end && !IsSpace(static_cast<unsigned char>(*res.ptr))))
+        return Status::Error("malformed PLY data: vertex " + std::to_string(i) + ", property '" +
+                             prop.name + "' is not a number");
+      p = res.ptr;
+      if (prop.field >= 0 && !Assign(prop.field, value, &cloud->points[static_cast<size_t>(i)]))
+        return Status::Error("vertex " + std::to_string(i) + ": colour value out of 0..255");
+    }
+  }
+  while (p < end && IsSpace(static_cast<unsigned char>(*p))) ++p;
+  if (p != end) return Status::Error("unexpected data after the last PLY vertex");
+  return Status::Ok();
+}
+
+Status DecodePlyBinary(const std::vector<unsigned char>& b, const PlyHeader& h, PlyCloud* cloud) {
+  const size_t remaining = b.size() - h.data_start;
+  size_t record = 0;
+  for (const Property& prop : h.props) record += prop.size;
+  const uint64_t needed = static_cast<uint64_t>(h.count) * record;
+  if (remaining < needed)
+    return Status::Error("truncated PLY data: " + std::to_string(h.count) + " vertices of " +
+                         std::to_string(record) + " bytes need " + std::to_string(needed) +
+                         " bytes, the file has " + std::to_string(remaining));
+  if (remaining > needed)
+    return Status::Error(std::to_string(remaining - needed) +
+                         " unexpected bytes after the last PLY vertex");
+  cloud->points.resize(static_cast<size_t>(h.count));
+  const unsigned char* p = b.data() + h.data_start;
+  for (int64_t i = 0; i < h.count; ++i) {
+    for (const Property& prop : h.props) {
+      if (prop.field >= 0 && !Assign(prop.field, LoadBinary(p, prop.type, h.little),
+                                     &cloud->points[static_cast<size_t>(i)]))
+        return Status::Error("vertex " + std::to_string(i) + ": colour value out of 0..255");
+      p += prop.size;
+    }
+  }
+  return Status::Ok();
+}
+
+Result<PlyCloud> DecodePly(const std::vector<unsigned char>& b) {
+  DLF_ASSIGN_OR_RETURN(const PlyHeader h, ParsePlyHeader(b));
   bool present[kNumFields] = {};
-  for (const Property& p : props)
+  for (const Property& p : h.props)
     if (p.field >= 0) present[p.field] = true;
   if (!present[0] || !present[1] || !present[2])
-    return Status::Error(path + ": PLY vertex element lacks one of the properties x, y, z");
+    return Status::Error("PLY vertex element lacks one of the properties x, y, z");
   PlyCloud cloud;
   cloud.has_motion = present[3] && present[4] && present[5];
   cloud.has_colour = present[6] && present[7] && present[8];
   cloud.has_own_motion = present[9] && present[10] && present[11];
+  DLF_RETURN_IF_ERROR(h.ascii ? DecodePlyAscii(b, h, &cloud) : DecodePlyBinary(b, h, &cloud));
+  return cloud;
+}
 
-  const size_t remaining = b.size() - data_start;
-  if (ascii) {
-    // Every value needs at least two bytes (a digit and a separator), bounding the count.
-    if (count > 0 && static_cast<uint64_t>(count) * props.size() > remaining)
-      return Status::Error(path + ": truncated PLY data: " + std::to_string(count) +
-                           " vertices announced");
-    cloud.points.resize(static_cast<size_t>(count));
-    const char* p = reinterpret_cast<const char*>(b.data() + data_start);
-    const char* end = reinterpret_cast<const char*>(b.data() + b.size());
-    for (int64_t i = 0; i < count; ++i) {
-      for (const Property& prop : props) {
-        while (p < end && IsSpace(static_cast<unsigned char>(*p))) ++p;
-        if (p == end)
-          return Status::Error(path + ": truncated PLY data: vertex " + std::to_string(i) + " of " +
-                               std::to_string(count) + " is incomplete");
-        double value = 0;
-        const auto res = std::from_chars(p, end, value);
-        if (res.ec != std::errc() ||
-            (res.ptr != end && !IsSpace(static_cast<unsigned char>(*res.ptr))))
-          return Status::Error(path + ": malformed PLY data: vertex " + std::to_string(i) +
-                               ", property '" + prop.name + "' is not a number");
-        p = res.ptr;
-        if (prop.field >= 0 && !Assign(prop.field, value, &cloud.points[static_cast<size_t>(i)]))
-          return Status::Error(path + ": vertex " + std::to_string(i) +
-                               ": colour value out of 0..255");
-      }
-    }
-    while (p < end && IsSpace(static_cast<unsigned char>(*p))) ++p;
-    if (p != end) return Status::Error(path + ": unexpected data after the last PLY vertex");
-  } else {
-    size_t record = 0;
-    for (const Property& prop : props) record += prop.size;
-    const uint64_t needed = static_cast<uint64_t>(count) * record;
-    if (remaining < needed)
-      return Status::Error(path + ": truncated PLY data: " + std::to_string(count) +
-                           " vertices of " + std::to_string(record) + " bytes need " +
-                           std::to_string(needed) + " bytes, the file has " +
-                           std::to_string(remaining));
-    if (remaining > needed)
-      return Status::Error(path + ": " + std::to_string(remaining - needed) +
-                           " unexpected bytes after the last PLY vertex");
-    cloud.points.resize(static_cast<size_t>(count));
-    const unsigned char* p = b.data() + data_start;
-    for (int64_t i = 0; i < count; ++i) {
-      for (const Property& prop : props) {
-        if (prop.field >= 0 && !Assign(prop.field, LoadBinary(p, prop.type, little),
-                                       &cloud.points[static_cast<size_t>(i)]))
-          return Status::Error(path + ": vertex " + std::to_string(i) +
-                               ": colour value out of 0..255");
-        p += prop.size;
-      }
-    }
-  }
+}  // namespace
+
+Result<PlyCloud> ReadPly(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return Status::Error(path + ": file not found");
+  std::vector<unsigned char> b;
+  DLF_RETURN_IF_ERROR(ReadFileBytes(path, &b));
+  if (b.size() < 4 || std::memcmp(b.data(), "ply", 3) != 0 || (b[3] != '\n' && b[3] != '\r'))
+    return Status::Error(path + ": not a PLY file (missing the \"ply\" magic line)");
+  auto cloud = DecodePly(b);
+  if (!cloud.ok()) return Status::Error(path + ": " + cloud.message());
   return cloud;
 }
 
