@@ -50,7 +50,7 @@ DEFINE_bool(force, false, "recompute frames whose outputs are already complete")
 DEFINE_bool(keep_going, false, "skip frames that fail (listed at the end; exit status 1)");
 DEFINE_bool(evaluate_only, false, "only evaluate the written outputs of every selected frame");
 DEFINE_bool(progress, true, "progress bar on stderr");
-DLF_DEFINE_PIPELINE_FLAGS(false)
+DLF_DEFINE_PIPELINE_FLAGS(false, true)
 
 namespace {
 constexpr const char* kTool = "dlf-batch";

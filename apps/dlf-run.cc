@@ -55,7 +55,7 @@ DEFINE_bool(quiet, false, "no per-frame lines");
 DEFINE_string(write_demo_weights, "",
               "write random demo weights (small widths; meaningless estimates, for tests and CI) "
               "to this file and exit");
-DLF_DEFINE_PIPELINE_FLAGS(false)
+DLF_DEFINE_PIPELINE_FLAGS(false, false)
 
 namespace {
 constexpr const char* kTool = "dlf-run";

@@ -68,7 +68,9 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   out->write_flo = f.flo;
   out->ply_stride = f.ply_stride;
   out->max_depth_m = f.max_depth;
-  return out->Validate().WithContext("--ply_stride / --max_depth");
+  out->picture_max_disparity_px = f.picture_max_disparity;
+  out->picture_max_flow_px = f.picture_max_flow;
+  return out->Validate().WithContext("--ply_stride / --max_depth / --picture_max_*");
 }
 
 void WarnAboutLidar(const pipeline::FrameInput& input, const std::string& context) {

@@ -38,6 +38,8 @@ struct RunFlags {
   double time_budget = refinement::RefinementOptions{}.time_budget_seconds;
   double max_memory_gb = pipeline::PipelineOptions{}.max_memory_gb;
   double max_depth = pipeline::OutputOptions{}.max_depth_m;
+  double picture_max_disparity = pipeline::OutputOptions{}.picture_max_disparity_px;
+  double picture_max_flow = pipeline::OutputOptions{}.picture_max_flow_px;
 };
 
 /// The flags' defaults (a RunFlags{} kept for the process: its strings outlive flag parsing).
@@ -101,8 +103,11 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
 
 /// Defines the pipeline flags in a tool's translation unit and CollectRunFlags(). The bulky
 /// float and 3D outputs default to `heavy_outputs` (false for dlf-run and dlf-batch: KITTI
-/// PNGs, pictures, panels and summaries by default; PFM and PLY on request).
-#define DLF_DEFINE_PIPELINE_FLAGS(heavy_outputs)                                                   \
+/// PNGs, pictures, panels and summaries by default; PFM and PLY on request). With
+/// `fixed_picture_scales` (dlf-batch) the pictures' colour scales default to
+/// kFixedPictureMaxDisparityPx / kFixedPictureMaxFlowPx, so a drive's pictures compare; else
+/// to the library's (per frame).
+#define DLF_DEFINE_PIPELINE_FLAGS(heavy_outputs, fixed_picture_scales)                             \
   DEFINE_string(                                                                                   \
       methods, "all",                                                                              \
       "comma list of network, network_refined, conventional, conventional_refined (or all)");      \
@@ -141,6 +146,14 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_bool(flo, dlf::apps::DefaultRunFlags().flo, "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");             \
   DEFINE_int32(ply_stride, dlf::apps::DefaultRunFlags().ply_stride, "keep every n-th pixel in x and y for the PLY");                     \
   DEFINE_double(max_depth, dlf::apps::DefaultRunFlags().max_depth, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");      \
+  DEFINE_double(picture_max_disparity,                                                             \
+                (fixed_picture_scales) ? dlf::pipeline::kFixedPictureMaxDisparityPx                \
+                                       : dlf::apps::DefaultRunFlags().picture_max_disparity,       \
+                "colour scale of the disparity pictures and LiDAR points, px (0 = per frame)");    \
+  DEFINE_double(picture_max_flow,                                                                  \
+                (fixed_picture_scales) ? dlf::pipeline::kFixedPictureMaxFlowPx                     \
+                                       : dlf::apps::DefaultRunFlags().picture_max_flow,            \
+                "colour scale of the flow pictures, px: saturation at this / 8 (0 = per frame)");  \
   static dlf::apps::RunFlags CollectRunFlags() {                                                   \
     dlf::apps::RunFlags f;                                                                         \
     f.methods = FLAGS_methods;                                                                     \
@@ -164,5 +177,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.flo = FLAGS_flo;                                                                             \
     f.ply_stride = FLAGS_ply_stride;                                                               \
     f.max_depth = FLAGS_max_depth;                                                                 \
+    f.picture_max_disparity = FLAGS_picture_max_disparity;                                         \
+    f.picture_max_flow = FLAGS_picture_max_flow;                                                   \
     return f;                                                                                      \
   }

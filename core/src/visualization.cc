@@ -419,4 +419,40 @@ cv::Mat PanelLegend(int width, int height, float max_flow, float max_disparity) 
   return img;
 }
 
+cv::Mat ErrorColourKey(int width, int height) {
+  if (height < 16 || width < 200) return cv::Mat::zeros(std::max(height, 1), std::max(width, 1), CV_8UC3);
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(40, 40, 40));
+  const int n = static_cast<int>(kLogBins.size());
+  // A caption where there is room for it.
+  int left = 4;
+  if (width >= 600) {
+    cv::putText(img, "error / outlier threshold:", cv::Point(4, height / 2 + 4),
+                cv::FONT_HERSHEY_SIMPLEX, 0.35, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+    left = 160;
+  }
+  const int box_w = (width - left - 4) / n;
+  for (int k = 0; k < n; ++k) {
+    const LogBin& b = kLogBins[k];
+    const cv::Rect box(left + k * box_w, 2, box_w - 2, height - 4);
+    cv::rectangle(img, box, cv::Scalar(b.r, b.g, b.b), cv::FILLED);
+    char text[16];
+    std::snprintf(text, sizeof text, "%g", b.lo);
+    // Dark text on the light boxes, white on the dark ones.
+    const double luma = 0.299 * b.r + 0.587 * b.g + 0.114 * b.b;
+    const cv::Scalar ink = luma > 140 ? cv::Scalar(0, 0, 0) : cv::Scalar(255, 255, 255);
+    cv::putText(img, text, cv::Point(box.x + 3, box.y + box.height - 4), cv::FONT_HERSHEY_SIMPLEX,
+                0.35, ink, 1, cv::LINE_AA);
+  }
+  return img;
+}
+
+cv::Mat WithKeyBelow(const cv::Mat& picture, const cv::Mat& key) {
+  DLF_CHECK(picture.type() == CV_8UC3 && key.type() == CV_8UC3);
+  cv::Mat k = key;
+  if (key.cols != picture.cols) cv::resize(key, k, cv::Size(picture.cols, key.rows), 0, 0, cv::INTER_AREA);
+  cv::Mat out;
+  cv::vconcat(picture, k, out);
+  return out;
+}
+
 }  // namespace dlf

@@ -12,6 +12,7 @@
 #include <dlf/core/visualization.h>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 #include <cstdio>
@@ -118,6 +119,33 @@ cv::Mat SceneModelPicture(const cv::Mat& rgb, const cv::Mat& probability, const 
   return out;
 }
 
+// The key to SceneModelPicture, width x height: its three kinds of pixel as swatches.
+cv::Mat SceneModelKey(int width, int height) {
+  cv::Mat key(height, width, CV_8UC3, cv::Scalar(40, 40, 40));
+  const cv::Mat grey(1, 1, CV_8UC3, cv::Scalar(200, 200, 200));
+  struct Swatch {
+    const char* text;
+    cv::Mat probability;
+    int label;
+  };
+  const Swatch swatches[] = {{"static (brighter: more probable)", cv::Mat(1, 1, CV_32FC1, 1.0f), 0},
+                             {"rigid object (colour per object)", cv::Mat(1, 1, CV_32FC1, 0.0f), 1},
+                             {"free model", cv::Mat(1, 1, CV_32FC1, 0.0f), -1}};
+  const int slot = width / 3;
+  for (int k = 0; k < 3; ++k) {
+    const cv::Mat labels(1, 1, CV_32SC1, swatches[k].label);
+    const cv::Vec3b c = SceneModelPicture(grey, swatches[k].probability, labels).at<cv::Vec3b>(0, 0);
+    const cv::Rect box(k * slot + 4, 3, std::max(1, height - 6), height - 6);
+    cv::rectangle(key, box, cv::Scalar(c[0], c[1], c[2]), cv::FILLED);
+    cv::putText(key, swatches[k].text, cv::Point(box.x + box.width + 4, height / 2 + 4),
+                cv::FONT_HERSHEY_SIMPLEX, 0.35, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  }
+  return key;
+}
+
+// Height of the key strip below the standalone error and scene-model pictures (px).
+constexpr int kKeyStripHeight = 24;
+
 }  // namespace
 
 nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
@@ -210,6 +238,11 @@ Status OutputOptions::Validate() const {
   if (!(max_depth_m > 0))
     return Status::Error("OutputOptions::max_depth_m must be > 0 (got " +
                          std::to_string(max_depth_m) + ")");
+  for (const auto& [v, n] : {std::pair{picture_max_disparity_px, "picture_max_disparity_px"},
+                             std::pair{picture_max_flow_px, "picture_max_flow_px"}})
+    if (!(v >= 0) || !std::isfinite(v))
+      return Status::Error(std::string("OutputOptions::") + n + " must be finite and >= 0 (got " +
+                           std::to_string(v) + ")");
   return Status::Ok();
 }
 
@@ -321,13 +354,19 @@ struct PictureScales {
   float max_disp = 1, max_flow = 1;
 };
 
-PictureScales ScalesOf(const FrameInput& input, const FrameResult& result, const GroundTruth* gt) {
+PictureScales ScalesOf(const FrameInput& input, const FrameResult& result, const GroundTruth* gt,
+                       const OutputOptions& options) {
   PictureScales s;
   s.max_disp = std::max(1.0f, gt ? MaxFinite(gt->occ.d0) : MaxFinite(input.lidar0.ToRaster()));
   float max_flow = gt ? MaxFinite(gt->occ.u, gt->occ.v) : 0.0f;
   if (max_flow <= 1 && !result.estimates.empty())
     max_flow = MaxFinite(result.estimates[0].flow.u, result.estimates[0].flow.v);
   s.max_flow = std::max(max_flow, 1.0f);
+  // Fixed scales: above 1 px, since the colour functions take <= 1 as "per image".
+  if (options.picture_max_disparity_px > 0)
+    s.max_disp = std::max(1.001f, static_cast<float>(options.picture_max_disparity_px));
+  if (options.picture_max_flow_px > 0)
+    s.max_flow = std::max(1.001f, static_cast<float>(options.picture_max_flow_px));
   return s;
 }
 
@@ -399,7 +438,9 @@ Status WritePictures(FrameWriter& w, const std::string& m, const std::string& id
   DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_disp_0.png", pics.d0));
   DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_disp_1.png", pics.d1));
   if (!pics.sf_error.empty())
-    DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_sf_error.png", pics.sf_error));
+    DLF_RETURN_IF_ERROR(WriteRgb(
+        w, m + "/vis/" + id + "_sf_error.png",
+        WithKeyBelow(pics.sf_error, ErrorColourKey(pics.sf_error.cols, kKeyStripHeight))));
   return Status::Ok();
 }
 
@@ -419,8 +460,10 @@ Status WriteSceneModel(FrameWriter& w, const std::string& m, const std::string& 
     return WriteImageAtomically(p, lab16);
   }));
   if (options.write_pictures)
-    DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_static.png",
-                                 SceneModelPicture(image0, r.static_probability, labels)));
+    DLF_RETURN_IF_ERROR(
+        WriteRgb(w, m + "/vis/" + id + "_static.png",
+                 WithKeyBelow(SceneModelPicture(image0, r.static_probability, labels),
+                              SceneModelKey(image0.cols, kKeyStripHeight))));
   return Status::Ok();
 }
 
@@ -471,14 +514,16 @@ Result<json> MethodSummary(const std::string& id, const MethodEstimate& e,
 
 // The side-by-side panel, with the colour key when the tiles are large enough for it.
 Status WritePanelFile(FrameWriter& w, const std::string& id, const cv::Size& image_size,
-                      std::vector<PanelTile> tiles, const PictureScales& scales) {
+                      std::vector<PanelTile> tiles, const PictureScales& scales, int columns) {
   PanelOptions po;
-  po.columns = 3;
+  po.columns = columns;
   po.tile_width = std::min(image_size.width, 640);
   po.tile_height = std::max(1, po.tile_width * image_size.height / image_size.width);
   if (po.tile_height >= 40 && po.tile_width >= 2 * po.tile_height)
     tiles.push_back({"colour key", PanelLegend(po.tile_width, po.tile_height, scales.max_flow,
                                                scales.max_disp)});
+  if (columns == 4)  // ground truth: the error pictures' key too
+    tiles.push_back({"scene-flow error key", ErrorColourKey(po.tile_width, po.tile_height)});
   DLF_ASSIGN_OR_RETURN(const cv::Mat panel, MakePanel(tiles, po));
   return w.Write("panel/" + id + ".png", [&](const std::string& p) { return WritePanel(p, panel); });
 }
@@ -488,15 +533,19 @@ Result<std::string> WriteFrameFiles(FrameWriter& w, const std::string& id, const
                                     const OutputOptions& options,
                                     const std::string& summary_extra) {
   DLF_ASSIGN_OR_RETURN(json summary, SummaryHead(id, input, result, summary_extra));
-  const PictureScales scales = ScalesOf(input, result, gt);
+  const PictureScales scales = ScalesOf(input, result, gt, options);
   std::vector<PanelTile> tiles;
   tiles.push_back({"I0", input.image0});
   tiles.push_back({"LiDAR at t (" + std::to_string(input.lidar0.points.size()) + " points)",
                    DrawLidarPoints(input.image0, input.lidar0, scales.max_disp)});
-  if (gt)
+  // With ground truth four columns: I0, LiDAR, the ground-truth flow and d0, then per method
+  // flow, d0, d1 and the scene-flow error; without, three (I1 in the first row, no error).
+  if (gt) {
     tiles.push_back({"ground-truth flow", FlowToColorKitti(gt->occ.u, gt->occ.v, scales.max_flow)});
-  else
+    tiles.push_back({"ground-truth d0", DisparityToColorKitti(gt->occ.d0, scales.max_disp)});
+  } else {
     tiles.push_back({"I1", input.image1});
+  }
 
   for (const MethodEstimate& e : result.estimates) {
     const MethodPictures pics = PicturesOf(e.flow, gt, scales);
@@ -504,15 +553,14 @@ Result<std::string> WriteFrameFiles(FrameWriter& w, const std::string& id, const
     const std::string label = MethodLabel(e.method);
     tiles.push_back({label + ": flow", pics.flow});
     tiles.push_back({label + ": d0", pics.d0});
-    if (gt)
-      tiles.push_back({label + ": scene-flow error", pics.sf_error});
-    else
-      tiles.push_back({label + ": d1", pics.d1});
+    tiles.push_back({label + ": d1", pics.d1});
+    if (gt) tiles.push_back({label + ": scene-flow error", pics.sf_error});
     DLF_ASSIGN_OR_RETURN(summary["methods"][MethodName(e.method)],
                          MethodSummary(id, e, result, input, gt, options));
   }
   if (options.write_panel)
-    DLF_RETURN_IF_ERROR(WritePanelFile(w, id, input.image0.size(), std::move(tiles), scales));
+    DLF_RETURN_IF_ERROR(
+        WritePanelFile(w, id, input.image0.size(), std::move(tiles), scales, gt ? 4 : 3));
   const std::string text = summary.dump(2) + "\n";
   DLF_RETURN_IF_ERROR(w.Write("summary/" + id + ".json", [&](const std::string& p) {
     return WriteFileAtomically(p, text);

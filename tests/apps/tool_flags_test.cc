@@ -71,6 +71,13 @@ TEST(ToolFlagsTest, PipelineFlagDefaultsAreTheLibrarys) {
     has("panel", oo.write_panel ? "true" : "false");
     has("ply_stride", std::to_string(oo.ply_stride));
   }
+  // The pictures' colour scales: per frame for dlf-run (the library's), fixed for dlf-batch so
+  // that a drive's pictures compare (user-frictions issue, item 6).
+  const ToolRun run = RunTool("dlf-run", "--help", dir), batch = RunTool("dlf-batch", "--help", dir);
+  EXPECT_NE(FlagHelp(run.out, "picture_max_disparity").find("default: 0"), std::string::npos);
+  EXPECT_NE(FlagHelp(batch.out, "picture_max_disparity").find("default: 96"), std::string::npos)
+      << FlagHelp(batch.out, "picture_max_disparity");
+  EXPECT_NE(FlagHelp(batch.out, "picture_max_flow").find("default: 256"), std::string::npos);
 }
 
 }  // namespace

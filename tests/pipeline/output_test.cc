@@ -4,6 +4,7 @@
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/pfm.h>
 #include <dlf/core/ply.h>
+#include <dlf/core/visualization.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -173,6 +174,76 @@ TEST(OutputTest, OutputFolderChecks) {
   EXPECT_FALSE(CheckOutputFolder("").ok());
   EXPECT_TRUE(CheckOutputFolder(dir + "/a/b").ok());
   EXPECT_TRUE(fs::is_empty(dir + "/a/b"));  // the probe file is removed
+}
+
+// Contains a pixel of colour `rgb` in rows [row0, rows) of `image` (R, G, B).
+bool HasColour(const cv::Mat& image, int row0, cv::Vec3b rgb) {
+  for (int r = row0; r < image.rows; ++r)
+    for (int c = 0; c < image.cols; ++c)
+      if (image.at<cv::Vec3b>(r, c) == rgb) return true;
+  return false;
+}
+
+// User-frictions issue, item 6: the error picture had no colour key, and the panel showed no
+// ground-truth disparity.
+TEST(OutputTest, PicturesCarryTheirKeysAndThePanelTheGroundTruthDisparity) {
+  const int h = 64, w = 256;
+  const FrameInput in = testing::MakeScene(h, w, 300);
+  const FrameResult r = MakeResult(in);
+  GroundTruth gt = TruthGt(h, w);
+  // A ground-truth d0 of 40 px in the bottom half, which no estimate has: its colour (the top
+  // of the per-frame scale) can only come from the panel's ground-truth d0 tile.
+  gt.occ.d0(cv::Rect(0, h / 2, w, h / 2)).setTo(40.0f);
+  const std::string out = dlf::testing::MakeTempDir("output_keys") + "/out";
+  OutputOptions o;
+  o.write_pfm = o.write_ply = false;
+  ASSERT_TRUE(WriteFrameOutputs(out, "000001", in, r, &gt, o).ok());
+  ASSERT_TRUE(WriteFrameOutputs(out, "000002", in, r, nullptr, o).ok());
+  auto err = ReadRgbImage(out + "/network/vis/000001_sf_error.png");
+  ASSERT_TRUE(err.ok()) << err.message();
+  ASSERT_EQ(err->cols, w);
+  ASSERT_GT(err->rows, h);  // the key strip below the picture
+  // The strip below the picture shows the first (inlier) and the last (largest outlier)
+  // error colours.
+  EXPECT_TRUE(HasColour(*err, h, KittiErrorColor(0.0f)));
+  EXPECT_TRUE(HasColour(*err, h, KittiErrorColor(20.0f)));
+  // With ground truth the panel has four columns (I0, LiDAR, ground-truth flow, ground-truth
+  // d0; per method flow, d0, d1, error), without it three.
+  auto with_gt = ReadRgbImage(out + "/panel/000001.png");
+  auto without = ReadRgbImage(out + "/panel/000002.png");
+  ASSERT_TRUE(with_gt.ok() && without.ok());
+  EXPECT_NEAR(static_cast<double>(with_gt->cols) / without->cols, 4.0 / 3.0, 0.02);
+  EXPECT_TRUE(HasColour(*with_gt, 0, KittiDisparityColor(1.0f)));
+}
+
+// User-frictions issue, item 6: the disparity colour scale was fitted to each frame, so panels
+// of two frames could not be compared. A fixed scale gives one colour per disparity.
+TEST(OutputTest, FixedPictureScalesGiveOneColourPerDisparity) {
+  const int h = 24, w = 40;
+  const FrameInput in = testing::MakeScene(h, w, 60);
+  const FrameResult r = MakeResult(in);
+  GroundTruth near = TruthGt(h, w), far = TruthGt(h, w);
+  near.occ.d0.setTo(60.0f);  // another frame whose ground truth reaches 60 px
+  const std::string out = dlf::testing::MakeTempDir("output_scales") + "/out";
+  auto d0_colour = [&](const std::string& id) {
+    auto pic = ReadRgbImage(out + "/conventional/vis/" + id + "_disp_0.png");
+    EXPECT_TRUE(pic.ok()) << pic.message();
+    return pic.ok() ? pic->at<cv::Vec3b>(5, 5) : cv::Vec3b();
+  };
+  OutputOptions o;
+  o.write_pfm = o.write_ply = o.write_panel = false;
+  ASSERT_TRUE(WriteFrameOutputs(out, "000001", in, r, &far, o).ok());
+  ASSERT_TRUE(WriteFrameOutputs(out, "000002", in, r, &near, o).ok());
+  EXPECT_NE(d0_colour("000001"), d0_colour("000002"));  // per frame: d0 = 20 px differs
+  o.picture_max_disparity_px = kFixedPictureMaxDisparityPx;
+  ASSERT_TRUE(WriteFrameOutputs(out, "000001", in, r, &far, o).ok());
+  ASSERT_TRUE(WriteFrameOutputs(out, "000002", in, r, &near, o).ok());
+  EXPECT_EQ(d0_colour("000001"), d0_colour("000002"));
+  EXPECT_EQ(d0_colour("000001"),
+            KittiDisparityColor(testing::kD0 / static_cast<float>(kFixedPictureMaxDisparityPx)));
+  o.picture_max_flow_px = -1;
+  EXPECT_NE(WriteFrameOutputs(out, "000003", in, r, &far, o).message().find("picture_max_flow_px"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -88,6 +88,17 @@ cv::Mat DrawLidarPoints(const cv::Mat& image, const SparseDepth& points,
 /// Both maxima must be > 0; width >= 2 * height, height >= 40 (else a black image).
 cv::Mat PanelLegend(int width, int height, float max_flow, float max_disparity);
 
+/// The key to KittiErrorColor (the error pictures), width x height (R, G, B, dark grey
+/// background): its ten colours as boxes, left to right, each labelled with the lower bound of
+/// its normalised error min(err / 3 px, err / (5 % of |gt|)); 1 is the KITTI outlier threshold,
+/// so the blue boxes are inliers and the yellow to red ones outliers; from 600 px wide a caption
+/// on the left says so. height >= 16 and width >= 200, else a black image of that size.
+cv::Mat ErrorColourKey(int width, int height);
+
+/// `picture` (CV_8UC3) with `key` (CV_8UC3, resized to the picture's width keeping its height)
+/// below it: the standalone pictures carry their colour key.
+cv::Mat WithKeyBelow(const cv::Mat& picture, const cv::Mat& key);
+
 /// One tile of a panel.
 struct PanelTile {
   std::string label;  ///< drawn in a band above the image (may be empty)

@@ -47,8 +47,21 @@ struct OutputOptions {
   /// Depth range of the 3D outputs (m): PLY points deeper than this at t or t+1 are left out,
   /// and the summary's 3D metrics use it (CountSparseErrors). Default 80 (KITTI's range).
   double max_depth_m = kDefaultMaxDepthM;
+  /// Colour scales of the pictures and the panel (px): disparity maps and LiDAR points span
+  /// [0, picture_max_disparity_px], the flow colouring saturates at picture_max_flow_px / 8.
+  /// 0 = per frame (the largest ground-truth d0 and flow, else the LiDAR's and the first
+  /// estimate's), so colours differ between frames; a fixed scale (dlf-batch's default,
+  /// kFixedPictureMaxDisparityPx / kFixedPictureMaxFlowPx) makes pictures comparable across
+  /// frames. Default 0 (per frame). Must be finite and >= 0.
+  double picture_max_disparity_px = 0;
+  double picture_max_flow_px = 0;
   Status Validate() const;
 };
+
+/// dlf-batch's fixed picture scales (OutputOptions): disparity 0-96 px (KITTI: about 4 m and
+/// beyond), flow saturating at 256 / 8 = 32 px.
+inline constexpr double kFixedPictureMaxDisparityPx = 96;
+inline constexpr double kFixedPictureMaxFlowPx = 256;
 
 /// The options that shape the estimates (methods, densifiers, optical flow, the refinement's
 /// levels, iterations, threads and scene-model switches), as a JSON object text, for the
