@@ -76,6 +76,32 @@ TEST(FloTest, AgreesWithOpenCvReaderAndWriter) {
   EXPECT_EQ(ReadBytes(dir + "/ours.flo"), ReadBytes(dir + "/cv.flo"));
 }
 
+// Why .flo reading stays hand-written (docs/architecture.md, "Hand-written readers"): OpenCV's
+// readOpticalFlow allocates what the header claims before reading the data, so a 20-byte file
+// claiming 100000 x 100000 pixels makes it ask for 80 GB (OpenCV 4.6, checked with its Python
+// binding: "Failed to allocate 80000000000 bytes"), and it accepts trailing bytes.
+// ReadFlo checks the size against the file first and refuses both.
+TEST(FloTest, OpenCvTrustsTheHeaderAndIgnoresTrailingBytes) {
+  const std::string dir = testing::MakeTempDir("flo");
+  cv::Mat flow(3, 4, CV_32FC2, cv::Scalar(1.0f, -2.0f));
+  ASSERT_TRUE(cv::writeOpticalFlow(dir + "/ok.flo", flow));
+  Bytes b = ReadBytes(dir + "/ok.flo");
+  b.push_back('x');
+  WriteBytes(dir + "/trailing.flo", b);
+  EXPECT_FALSE(ReadFlo(dir + "/trailing.flo").ok());
+  EXPECT_FALSE(cv::readOpticalFlow(dir + "/trailing.flo").empty());  // OpenCV: accepted
+  Bytes huge(b.begin(), b.begin() + 4);
+  for (int k = 0; k < 2; ++k)
+    for (const unsigned char c : {0xA0, 0x86, 0x01, 0x00}) huge.push_back(c);  // 100000 LE
+  huge.resize(20, 0);
+  WriteBytes(dir + "/huge.flo", huge);
+  auto ours = ReadFlo(dir + "/huge.flo");
+  ASSERT_FALSE(ours.ok());
+  EXPECT_NE(ours.message().find("huge.flo"), std::string::npos) << ours.message();
+  // (OpenCV is not called on huge.flo here: on a machine with enough memory, or under ASan,
+  // its 80 GB request would be granted or abort the test.)
+}
+
 TEST(FloTest, RoundTripWithInvalidPixels) {
   const std::string dir = testing::MakeTempDir("flo");
   cv::Mat u(4, 5, CV_32FC1), v(4, 5, CV_32FC1);

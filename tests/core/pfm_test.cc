@@ -2,8 +2,11 @@
 
 #include "common/test_util.h"
 
+#include <opencv2/imgcodecs.hpp>
+
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -129,6 +132,29 @@ TEST(PfmTest, RealFlyingThings3DDisparity) {
   ASSERT_GE(a.size(), n);
   ASSERT_GE(b.size(), n);
   EXPECT_TRUE(std::equal(a.end() - n, a.end(), b.end() - n));
+}
+
+// Why PFM stays hand-written (docs/architecture.md, "Hand-written readers"): OpenCV 4.6's PFM
+// codec refuses this real FlyingThings3D file (its header lines end in a space before the line
+// break: "Pf \n960 540 \n"), which ReadPfm reads. Should a later OpenCV read it, its pixels
+// must equal ours (then this reader could go through OpenCV).
+TEST(PfmTest, OpenCvDiffersOnTheRealFlyingThings3DFile) {
+  DLF_REQUIRE_SHARED_DATA("ft3d-disparity");
+  const std::string path = shared_dir + "/ft3d-disparity/disparity_left_A-0032-0006.pfm";
+  auto ours = ReadPfm(path);
+  ASSERT_TRUE(ours.ok()) << ours.message();
+  cv::Mat theirs;
+  try {
+    theirs = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+  }
+  if (theirs.empty()) {
+    std::printf("OpenCV %s cannot read %s; ReadPfm can\n", CV_VERSION, path.c_str());
+    SUCCEED();
+  } else {
+    ASSERT_EQ(theirs.type(), CV_32FC1);
+    EXPECT_EQ(cv::norm(theirs, *ours, cv::NORM_INF), 0.0);
+  }
 }
 
 TEST(PfmBadInputTest, TruncatedBody) {
