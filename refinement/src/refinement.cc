@@ -583,6 +583,10 @@ Status RefinementOptions::Validate() const {
   if (!(object_min_inlier_fraction >= 0 && object_min_inlier_fraction <= 1))
     return Status::Error("RefinementOptions.object_min_inlier_fraction must be in [0, 1], got " +
                          Num(object_min_inlier_fraction));
+  if (!(free_to_static_min_confidence >= 0 && free_to_static_min_confidence <= 1))
+    return Status::Error(
+        "RefinementOptions.free_to_static_min_confidence must be in [0, 1], got " +
+        Num(free_to_static_min_confidence));
   if (!(min_ego_inlier_fraction >= 0 && min_ego_inlier_fraction <= 1))
     return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " +
                          Num(min_ego_inlier_fraction));

@@ -354,6 +354,11 @@ TEST(SceneModelTest, OptionsAreValidated) {
   o = RefinementOptions();
   o.static_explained_scale = -1;
   EXPECT_NE(o.Validate().message().find("static_explained_scale"), std::string::npos);
+  o = RefinementOptions();
+  o.free_to_static_min_confidence = 1.2;
+  EXPECT_NE(o.Validate().message().find("free_to_static_min_confidence"), std::string::npos);
+  o.free_to_static_min_confidence = std::nan("");
+  EXPECT_NE(o.Validate().message().find("free_to_static_min_confidence"), std::string::npos);
 }
 
 }  // namespace

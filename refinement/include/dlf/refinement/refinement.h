@@ -145,12 +145,12 @@ struct RefinementOptions {
   /// centroid) against its RANSAC fit. Default 0.5.
   double object_max_refit_m = 0.5;
   /// Pixels that are neither static nor part of an accepted rigid object (the free pixels)
-  /// are given to the static background instead of the free (u, v, d0, d1) model. Default
-  /// false (docs/defaults.md).
+  /// are given to the static background instead of the free (u, v, d0, d1) model, subject to
+  /// free_to_static_min_confidence. Default false (docs/defaults.md).
   bool free_to_static = false;
   /// With free_to_static: only the free pixels whose anchor confidence (the densified lidar0's,
   /// exp(-geodesic distance / 8) for geonn) is at least this go static; 0 = all free pixels.
-  /// Default 0 (docs/defaults.md).
+  /// Must lie in [0, 1]. Default 0 (docs/defaults.md).
   double free_to_static_min_confidence = 0.0;
   int object_min_pixels =
       300;  ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
