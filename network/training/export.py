@@ -3,8 +3,10 @@
 write the model card with the metrics measured on the exported (fp16-rounded) weights.
 
   /usr/bin/python3 network/training/export.py \\
-      --checkpoint /work/cache/dlf-train/default/latest.pt \\
+      --checkpoint ${DLF_CACHE:-/work/cache}/dlf-train/default/latest.pt \\
       --out models/deeplidarflow-default.safetensors --card models/MODEL_CARD.md
+
+($DLF_CACHE defaults to /work/cache: dlf_torch/paths.py.)
 
 Metrics: per-frame averages (reference-network.md section 7) on the first --eval_count frames
 of the synthetic validation split and (when --test_root holds frames) the test split, at 1000 and 5000
@@ -29,14 +31,11 @@ import torch  # noqa: E402
 
 from dlf_torch import data, metrics, model as model_lib, safetensors_io, trainer  # noqa: E402
 from dlf_torch.model import DeepLiDARFlow, Widths  # noqa: E402
+from dlf_torch.paths import cache_path  # noqa: E402
 
-CACHE = os.environ.get("DLF_CACHE", "/work/cache")
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-
+# The columns of a stored validation curve (provenance "validation_curve": one list per row).
 CURVE_KEYS = ("step", "wall_time_s", "val_SF-EPE_1000", "val_SF-EPE_5000", "val_SF_5000",
               "val_D1_5000", "val_Fl_5000", "val_flow-ratio_5000")
-# Curves stored by older exports hold only the first six keys; zip() leaves the rest missing.
 
 
 def training_stages(provenance):
@@ -62,26 +61,6 @@ def compact_curve(rows):
     return [[r.get(k) for k in CURVE_KEYS] for r in rows]
 
 
-def read_history_csv(path):
-    """Validation curves of earlier stages whose weights do not carry one (exported before the
-    curve was stored): CSV with a `stage` column (1 = the first stage) and the CURVE_KEYS
-    columns, empty where a value was not recorded. Returns {stage: compact curve}."""
-    out = {}
-    with open(path, newline="") as f:
-        for i, row in enumerate(csv.DictReader(f)):
-            try:
-                stage = int(row["stage"])
-                vals = [float(row[k]) if row.get(k) not in ("", None) else None
-                        for k in CURVE_KEYS]
-            except (KeyError, ValueError) as e:
-                raise ValueError(f"{path}: row {i + 2}: {e!r} (needs stage and "
-                                 f"{', '.join(CURVE_KEYS)})") from None
-            if vals[0] is None or vals[3] is None:
-                raise ValueError(f"{path}: row {i + 2}: step and val_SF-EPE_5000 are required")
-            out.setdefault(stage, []).append(vals)
-    return out
-
-
 def stage_starts_s(stages):
     """Training wall time (s) at which each stage starts, counted from the first one's start."""
     starts, t = [], 0.0
@@ -91,26 +70,16 @@ def stage_starts_s(stages):
     return starts
 
 
-def combined_curve(stages, history=None):
+def combined_curve(stages):
     """One validation curve over all stages: points with the stage, the step within it, the
-    iteration count and the training wall time in hours counted from the first stage's start.
-    A stage without a stored curve takes `history[stage]` (and stores it in its provenance
-    record, so that the exported weights carry it). Where a row has no wall time it is
-    estimated from the step at the stage's mean time per iteration (`time_estimated`)."""
+    iteration count and the training wall time in hours counted from the first stage's start
+    (a stage without a stored curve adds no points)."""
     points, it0 = [], 0
     for k, (s, t0) in enumerate(zip(stages, stage_starts_s(stages)), start=1):
-        curve = s["curve"]
-        if curve is None and history and k in history:
-            curve = history[k]
-            s["record"]["validation_curve"] = curve
-        for vals in curve or []:
+        for vals in s["curve"] or []:
             r = dict(zip(CURVE_KEYS, vals))
-            r.update({k: None for k in CURVE_KEYS if k not in r})
-            estimated = r["wall_time_s"] is None
-            wall = (r["step"] / s["iterations"] * s["wall_time_s"] if estimated and s["iterations"]
-                    else (r["wall_time_s"] or 0.0))
             points.append({**r, "stage": k, "iteration": it0 + int(r["step"]),
-                           "t_h": (t0 + wall) / 3600.0, "time_estimated": estimated})
+                           "t_h": (t0 + (r["wall_time_s"] or 0.0)) / 3600.0})
         it0 += s["iterations"]
     return points
 
@@ -169,9 +138,10 @@ def table(title_rows):
 
 
 def non_default_options(cfg, defaults=True):
-    """train.py options of a checkpoint's config that differ from trainer.Config's defaults
-    (defaults=False: all of cfg), as a command-line fragment (the recipe the card names)."""
-    base = vars(trainer.Config()) if defaults else {}
+    """train.py options of a checkpoint's config (Config.to_dict form) that differ from
+    trainer.Config's defaults (defaults=False: all of cfg), as a command-line fragment (the
+    recipe the card names)."""
+    base = trainer.Config().to_dict() if defaults else {}
     out = []
     for k in sorted(cfg):
         v, d = cfg[k], base.get(k, object())
@@ -187,39 +157,17 @@ def non_default_options(cfg, defaults=True):
     return " ".join(out)
 
 
-def option_history(state, backfill_path=""):
+def option_history(state):
     """[[first step, {changed options}], ...] of a checkpoint's state (trainer
-    config_history) and the source of each part. Checkpoints written before the history was
-    kept record it from state["config_history_from"] on; backfill_path (JSON, the same list
-    form, e.g. read from the run's earlier checkpoints) supplies the steps before that.
-    Raises ValueError on a malformed file."""
-    recorded = state.get("config_history", [])
-    # The first step the checkpoint recorded options for (None: it recorded none).
-    since = state.get("config_history_from", 0) if "config_history" in state else None
-    where = "of every step" if since is None else f"before step {since}"
-    notes, early = [], []
-    if backfill_path:
-        with open(backfill_path) as f:
-            early = json.load(f)
-        if not isinstance(early, list) or not all(
-                isinstance(e, list) and len(e) == 2 and isinstance(e[0], int)
-                and isinstance(e[1], dict) for e in early):
-            raise ValueError(f"{backfill_path}: expected a JSON list of [step, {{options}}]")
-        early = [e for e in early if since is None or e[0] < since]
-        if early:
-            notes.append(f"options {where} from {os.path.basename(backfill_path)} (the"
-                         " checkpoint predates the trainer's option history)")
-    elif since != 0:
-        notes.append(f"options {where} not recorded (the checkpoint predates the"
-                     " trainer's option history)")
-    # Each entry as the changes against the options in force before it.
+    config_history), each entry reduced to what changed against the options in force before
+    it."""
     out, in_force = [], {}
-    for step, opts in early + recorded:
+    for step, opts in state.get("config_history", []):
         changed = trainer.changed_options(in_force, opts)
         in_force.update(opts)
         if changed:
             out.append([step, changed])
-    return out, notes
+    return out
 
 
 def option_history_text(history):
@@ -269,11 +217,10 @@ def curve_table(points):
              " flow-ratio @5000 |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in points:
-        t = _fmt(r["t_h"]) + (" (est.)" if r["time_estimated"] else "")
-        lines.append(f"| {r['stage']} | {int(r['step'])} | {r['iteration']} | {t} |"
+        lines.append(f"| {r['stage']} | {int(r['step'])} | {r['iteration']} | {_fmt(r['t_h'])} |"
                      f" {_fmt(r['val_SF-EPE_1000'])} | {_fmt(r['val_SF-EPE_5000'])} |"
                      f" {_fmt(r['val_SF_5000'])} | {_fmt(r['val_D1_5000'])} |"
-                     f" {_fmt(r.get('val_Fl_5000'))} | {_fmt(r.get('val_flow-ratio_5000'), 3)} |")
+                     f" {_fmt(r['val_Fl_5000'])} | {_fmt(r['val_flow-ratio_5000'], 3)} |")
     return "\n".join(lines)
 
 
@@ -330,46 +277,37 @@ def read_generator_info(path):
     return info
 
 
-def main(argv=None):
+def build_parser():
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--checkpoint", default=os.path.join(CACHE, "dlf-train", "default",
-                                                        "latest.pt"))
+    p.add_argument("--checkpoint", default=cache_path("dlf-train", "default", "latest.pt"))
     p.add_argument("--out", default="models/deeplidarflow-default.safetensors")
     p.add_argument("--card", default="models/MODEL_CARD.md")
-    p.add_argument("--val_root", default=os.path.join(CACHE, "dlf-synth", "validation"))
-    p.add_argument("--test_root", default=os.path.join(CACHE, "dlf-synth", "test"))
-    p.add_argument("--generator_info", default=os.path.join(CACHE, "dlf-synth",
-                                                            "GENERATOR.txt"))
+    p.add_argument("--val_root", default=cache_path("dlf-synth", "validation"))
+    p.add_argument("--test_root", default=cache_path("dlf-synth", "test"))
+    p.add_argument("--generator_info", default=cache_path("dlf-synth", "GENERATOR.txt"))
     p.add_argument("--eval_count", type=int, default=20)
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--notes", default="", help="extra text for the model card")
     p.add_argument("--log_csv", default=None,
                    help="the last stage's log.csv (default: beside the checkpoint)")
-    p.add_argument("--history_csv",
-                   default="",
-                   help="validation curves of earlier stages whose weights do not carry one"
-                        " ('' = none; see read_history_csv)")
-    p.add_argument("--config_history", default="",
-                   help="JSON [[step, {options}], ...]: the options of steps the checkpoint"
-                        " predates recording (see option_history)")
     p.add_argument("--curve", default="benchmarks/results/training-curve.png",
                    help="PNG of validation SF-EPE over training time ('' = none)")
-    args = p.parse_args(argv)
-    if args.threads:
-        torch.set_num_threads(args.threads)
-    try:
-        ck = trainer.load_checkpoint(args.checkpoint)
-    except (ValueError, OSError) as e:
-        print(f"export.py: {e}", file=sys.stderr)
-        return 2
-    st, cfg = ck["state"], ck["config"]
-    try:
-        options, option_notes = option_history(st, args.config_history)
-    except (ValueError, OSError) as e:
-        print(f"export.py: {e}", file=sys.stderr)
-        return 2
-    gen = read_generator_info(args.generator_info)
+    return p
+
+
+def load_run(path):
+    """(checkpoint, its training options as a Config.to_dict dict). Raises ValueError for a
+    checkpoint whose options this trainer does not have (Config.from_dict)."""
+    ck = trainer.load_checkpoint(path)
+    return ck, trainer.Config.from_dict(ck["config"], source=path).to_dict()
+
+
+def make_provenance(ck, cfg, gen, log_csv):
+    """The dlf.provenance record of the exported weights: this stage's training (options,
+    option history, data, hardware, validation curve up to the exported step), the record of
+    the weights it started from (earlier_training) and the totals over all stages."""
+    st = ck["state"]
     init = st.get("init")
     provenance = {
         "trainer": "network/training/train.py (PyTorch, "
@@ -382,74 +320,44 @@ def main(argv=None):
         "loss": cfg["loss"], "wall_time_s": round(st["elapsed_s"], 1),
         "profile": gen.get("profile", "unknown"), "options": non_default_options(cfg),
         "hardware": st.get("hardware", []), "seed": cfg["seed"],
-        "option_history": options,
+        "option_history": option_history(st),
         "exported": datetime.datetime.utcnow().strftime("%Y-%m-%dT%H:%M:%SZ"),
     }
     if init:
         provenance["earlier_training"] = init["provenance"]
     # This stage's validation curve up to the exported step (later rows are not part of it).
-    log_rows = [r for r in read_log(args.log_csv or os.path.join(
-        os.path.dirname(os.path.abspath(args.checkpoint)), "log.csv")) if r["step"] <= st["step"]]
-    provenance["validation_curve"] = compact_curve(log_rows)
-    try:
-        history = read_history_csv(args.history_csv) if args.history_csv else {}
-    except (ValueError, OSError) as e:
-        print(f"export.py: {e}", file=sys.stderr)
-        return 2
+    provenance["validation_curve"] = compact_curve(
+        [r for r in read_log(log_csv) if r["step"] <= st["step"]])
     stages = training_stages(provenance)
-    points = combined_curve(stages, history)  # also stores the filled-in curves in provenance
-    total_iterations = sum(x["iterations"] for x in stages)
-    total_wall_s = sum(x["wall_time_s"] for x in stages)
-    provenance["total_iterations"] = total_iterations
-    provenance["total_wall_time_s"] = round(total_wall_s, 1)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    export_fp16(ck, args.out, provenance)
-    net, _ = DeepLiDARFlow.from_safetensors(args.out)  # evaluate what ships (fp16-rounded)
-    net.eval()
-    print(f"export.py: wrote {args.out} ({os.path.getsize(args.out) / 1e6:.2f} MB,"
-          f" {model_lib.count_parameters(net)} parameters)", flush=True)
+    provenance["total_iterations"] = sum(x["iterations"] for x in stages)
+    provenance["total_wall_time_s"] = round(sum(x["wall_time_s"] for x in stages), 1)
+    return provenance, stages
 
-    t0 = time.time()
-    rows, base_rows, counts = [], [], {}
-    pts = (1000, 5000)
-    # A split folder without frames (prepare_data.sh --test 0 creates an empty one) is skipped.
+
+def evaluate_splits(net, args, cfg):
+    """Metric rows (label, LiDAR points, metrics) of the network on the validation and test
+    splits, and of baseline (a) on the test split. A split folder without frames
+    (prepare_data.sh --test 0 creates an empty one) is skipped."""
+    rows, base_rows, pts = [], [], (1000, 5000)
+
     def has_frames(root):
         return os.path.isdir(os.path.join(root, "image_2"))
 
     if has_frames(args.val_root):
         n, res, _ = evaluate(net, data.KittiLayoutDataset(args.val_root), args.eval_count, pts,
-                             cfg.get("val_seed", 7))
-        counts["validation"] = n
+                             cfg["val_seed"])
         rows += [(f"validation ({n} frames)", k, res[k]) for k in pts]
     if has_frames(args.test_root):
         n, res, bres = evaluate(net, data.KittiLayoutDataset(args.test_root), args.eval_count,
                                 pts, 11, baseline=True)
-        counts["test"] = n
         rows += [(f"test ({n} frames)", k, res[k]) for k in pts]
         base_rows += [(f"test ({n} frames), baseline (a)", k, bres[k]) for k in pts]
-    print(f"export.py: evaluation took {time.time() - t0:.0f} s", flush=True)
-    print(table(rows + base_rows), flush=True)
+    return rows + base_rows
 
-    curve_md = curve_table(points) if points else "(no validation curve recorded)"
-    curve_note = ""
-    if points and args.curve:
-        write_curve(points, args.curve, [t / 3600.0 for t in stage_starts_s(stages)[1:]],
-                    cfg.get("val_count", 20))
-        curve_note = f" (plot: `{args.curve}`, grey lines = stage starts)"
-    missing = [str(k) for k, s in enumerate(stages, start=1) if not s["record"].get("validation_curve")]
-    if missing:
-        curve_note += f"; no curve recorded for stage(s) {', '.join(missing)}"
-    lr_schedule = ", then ".join(f"{lr:g} from step {step}" for step, lr in st.get("lr_history", [])) \
-        or f"{cfg['lr']:g}"
-    widths = Widths.from_json(ck["widths"])
-    preset = next((k for k, v in trainer.WIDTH_PRESETS.items() if v == widths), "custom")
-    hours = st["elapsed_s"] / 3600.0
-    pretrain_text = ""
-    if cfg.get("pretrain_matching_steps"):
-        pretrain_text = (f"; the first {cfg['pretrain_matching_steps']} iterations are the"
-                         f" matching pre-training (network/training/README.md) at lr"
-                         f" {cfg.get('pretrain_lr', 1e-3):g}, the rest flow training")
-    history = "\n".join(
+
+def stage_lines(stages):
+    """The card's numbered list of training stages."""
+    return "\n".join(
         f"  {i + 1}. {x['iterations']} iterations, loss `{x.get('loss', '?')}`, "
         + shapes_text(x["record"].get("option_history", []), x.get("batch", "?"),
                       x.get("crop") or ["?", "?"]) + ","
@@ -458,39 +366,58 @@ def main(argv=None):
         f" train frames of dlf-synth {x['generator_commit']}"
         + (f", profile {x['profile']}" if x.get("profile") else "")
         for i, x in enumerate(stages))
-    # Crops and batch by step (they change when a resumed run overrides them).
-    shape_text = shapes_text(options, cfg["batch"], cfg["crop"])
+
+
+def training_state_text(ck, cfg, provenance, net):
+    """The card's "Training state" list."""
+    st = ck["state"]
+    init = st.get("init")
+    options = provenance["option_history"]
+    lr_schedule = ", then ".join(f"{lr:g} from step {step}"
+                                 for step, lr in st.get("lr_history", [])) or f"{cfg['lr']:g}"
+    widths = Widths.from_json(ck["widths"])
+    preset = next((k for k, v in trainer.WIDTH_PRESETS.items() if v == widths), "custom")
+    pretrain_text = ""
+    if cfg["pretrain_matching_steps"]:
+        pretrain_text = (f"; the first {cfg['pretrain_matching_steps']} iterations are the"
+                         f" matching pre-training (network/training/README.md) at lr"
+                         f" {cfg['pretrain_lr']:g}, the rest flow training")
     option_text = ""
     if options:
         option_text = ("\n- Options by step (train.py flags; later entries list what a resumed"
-                       " run changed): " + option_history_text(options)
-                       + "".join(f"; {n}" for n in option_notes) + ".")
-    elif option_notes:
-        option_text = "\n- " + "; ".join(option_notes) + "."
-    card = f"""# Model card: {os.path.basename(args.out)}
+                       " run changed): " + option_history_text(options) + ".")
+    return f"""- Widths: `{preset}` = `{widths.to_json()}` ({model_lib.count_parameters(net)} parameters).
+- Last stage{' (from ' + init['path'] + ')' if init else ''}: iterations {st['step']} ({shapes_text(options, cfg['batch'], cfg['crop'])}),
+  loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {lr_schedule}, coupled weight decay
+  {cfg['weight_decay']} on kernels, seed {cfg['seed']}.
+- Options of the last run (train.py flags that differ from its defaults):
+  `{provenance['options'] or '(none)'}`{pretrain_text}{option_text}
+- Wall time of the last stage: {st['elapsed_s']:.0f} s ({st['elapsed_s'] / 3600.0:.2f} h) over {st.get('runs', 1)} run(s).
+- Hardware: {'; '.join(st.get('hardware', [])) or 'unknown'}.
+- LiDAR during training: density log-uniform in [{cfg['density_min'] * 100:.1f} %,
+  {cfg['density_max'] * 100:.0f} %] of the pixels, uniform or scan-line pattern (p =
+  {cfg['scan_probability']}), relative depth noise up to {cfg['noise_sigma_max']}, outliers up to
+  {cfg['outlier_max']}; photometric augmentation mode `{cfg['aug']}`."""
+
+
+def card_text(args, ck, cfg, provenance, stages, net, metric_rows, points, curve_note, gen):
+    """The model card (markdown)."""
+    st = ck["state"]
+    total_wall_s = provenance["total_wall_time_s"]
+    curve_md = curve_table(points) if points else "(no validation curve recorded)"
+    return f"""# Model card: {os.path.basename(args.out)}
 
 DeepLiDARFlow (reference-network.md) trained from scratch with `network/training/train.py` on
-synthetic data only, in {len(stages)} stage(s) ({total_iterations} iterations,
+synthetic data only, in {len(stages)} stage(s) ({provenance['total_iterations']} iterations,
 {total_wall_s:.0f} s = {total_wall_s / 3600:.2f} h of training wall time in all):
-{history}
+{stage_lines(stages)}
 
 Exported by `network/training/export.py` on {provenance['exported']} as
 float16 safetensors (network/FORMAT.md; readers convert to float32), KITTI preprocessing
 constants, input rule resize64.
 
 ## Training state
-- Widths: `{preset}` = `{widths.to_json()}` ({model_lib.count_parameters(net)} parameters).
-- Last stage{' (from ' + init['path'] + ')' if init else ''}: iterations {st['step']} ({shape_text}),
-  loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {lr_schedule}, coupled weight decay
-  {cfg['weight_decay']} on kernels, seed {cfg['seed']}.
-- Options of the last run (train.py flags that differ from its defaults):
-  `{provenance['options'] or '(none)'}`{pretrain_text}{option_text}
-- Wall time of the last stage: {st['elapsed_s']:.0f} s ({hours:.2f} h) over {st.get('runs', 1)} run(s).
-- Hardware: {'; '.join(st.get('hardware', [])) or 'unknown'}.
-- LiDAR during training: density log-uniform in [{cfg['density_min'] * 100:.1f} %,
-  {cfg['density_max'] * 100:.0f} %] of the pixels, uniform or scan-line pattern (p =
-  {cfg['scan_probability']}), relative depth noise up to {cfg['noise_sigma_max']}, outliers up to
-  {cfg['outlier_max']}; photometric augmentation mode `{cfg['aug']}`.
+{training_state_text(ck, cfg, provenance, net)}
 
 ## Data
 - Generator: `dlf-synth` (synth/), profile {gen.get('profile', 'unknown')}, commit
@@ -506,19 +433,56 @@ exactly N uniform points per frame (fixed seeds, no noise). Baseline (a): u = v 
 the nearest-neighbour-filled LiDAR at t. The conventional baseline (b) runs in the C++
 pipeline (`dlf-eval-tables`), not in this script.
 
-{table(rows + base_rows)}
+{table(metric_rows)}
 
 ## Validation curve (all stages)
-Validation during training (trainer: first {cfg.get('val_count', 20)} validation frames of the last stage, exactly N uniform points,
-seed {cfg.get('val_seed', 7)}), up to each stage's exported step; wall time counted from the
-first stage's start{curve_note}. "(est.)": the row's wall time was not recorded and is the step
-times the stage's mean time per iteration.
+Validation during training (trainer: first {cfg['val_count']} validation frames of the last stage, exactly N uniform points,
+seed {cfg['val_seed']}), up to each stage's exported step; wall time counted from the
+first stage's start{curve_note}.
 
 {curve_md}
 
 {args.notes}
 """
-    trainer.write_atomic_text(args.card, card)
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    try:
+        ck, cfg = load_run(args.checkpoint)
+    except (ValueError, OSError) as e:
+        print(f"export.py: {e}", file=sys.stderr)
+        return 2
+    gen = read_generator_info(args.generator_info)
+    log_csv = args.log_csv or os.path.join(os.path.dirname(os.path.abspath(args.checkpoint)),
+                                           "log.csv")
+    provenance, stages = make_provenance(ck, cfg, gen, log_csv)
+    points = combined_curve(stages)
+
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    export_fp16(ck, args.out, provenance)
+    net, _ = DeepLiDARFlow.from_safetensors(args.out)  # evaluate what ships (fp16-rounded)
+    net.eval()
+    print(f"export.py: wrote {args.out} ({os.path.getsize(args.out) / 1e6:.2f} MB,"
+          f" {model_lib.count_parameters(net)} parameters)", flush=True)
+
+    t0 = time.time()
+    metric_rows = evaluate_splits(net, args, cfg)
+    print(f"export.py: evaluation took {time.time() - t0:.0f} s", flush=True)
+    print(table(metric_rows), flush=True)
+
+    curve_note = ""
+    if points and args.curve:
+        write_curve(points, args.curve, [t / 3600.0 for t in stage_starts_s(stages)[1:]],
+                    cfg["val_count"])
+        curve_note = f" (plot: `{args.curve}`, grey lines = stage starts)"
+    missing = [str(k) for k, s in enumerate(stages, start=1) if not s["record"].get("validation_curve")]
+    if missing:
+        curve_note += f"; no curve recorded for stage(s) {', '.join(missing)}"
+    trainer.write_atomic_text(args.card, card_text(args, ck, cfg, provenance, stages, net,
+                                                   metric_rows, points, curve_note, gen))
     print(f"export.py: wrote {args.card}")
     return 0
 

@@ -5,10 +5,10 @@ frames; the Gaussian noise is per element. Steps: noise (sigma ~ U[0, 0.04]), co
 (f ~ U[0.2, 1.4] about the per-image, per-channel mean), per-channel gain (U[0.5, 2]), clip to
 [0, 1], gamma (U[0.7, 1.5]), brightness (truncated normal, sigma 0.2, |delta| <= 0.4), clip.
 
-mode "image" (the trainer's default): applied to the RGB values in [0, 1] *before* the mean
-subtraction, so the clip keeps the image's range. mode "faithful": applied to the
-mean-subtracted values like the authors' pipeline, whose first clip zeroes every below-mean
-value (section 9, item 2); inference never sees such images, so the default avoids it.
+The trainer (--aug image, its default) applies it to the RGB values in [0, 1] *before* the
+mean subtraction, so the clip keeps the image's range. The authors apply it to the
+mean-subtracted values, whose first clip zeroes every below-mean value (section 9, item 2);
+inference never sees such images, so the trainer does not follow them there.
 """
 
 import numpy as np

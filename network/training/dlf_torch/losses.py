@@ -87,12 +87,13 @@ def centred_unit(f, eps=1e-6):
 
 
 def matching_loss(matching, gt, valid=None, temperature=1.0, cosine=False):
-    """Auxiliary loss on the cost volume's own inputs (not in the paper; trainer option
-    --match_weight): per decoder level, the cross-entropy between softmax over the 81 search
-    offsets of temperature * mean_c(F1 * F2w[y+dy, x+dx]) (the cost volume before its /81 and
-    lrelu) and the true residual displacement, spread bilinearly over its 4 neighbouring
-    offsets. The residual is the GT flow at that level's grid (legacy bilinear resize, / 2^l)
-    minus the warp the network applied (treated as a constant). Pixels whose residual is not
+    """Auxiliary loss on the cost volume's own inputs (not in the paper; the trainer's matching
+    pre-training and --match_unwarped_weight use it without warps): per decoder level, the
+    cross-entropy between softmax over the 81 search offsets of temperature *
+    mean_c(F1 * F2w[y+dy, x+dx]) (the cost volume before its /81 and lrelu) and the true
+    residual displacement, spread bilinearly over its 4 neighbouring offsets. The residual is
+    the GT flow at that level's grid (legacy bilinear resize, / 2^l) minus the warp the network
+    applied (treated as a constant; none where disp is None). Pixels whose residual is not
     strictly inside the +-4 window, or not valid, are left out. Returns the mean over levels
     of the mean over the counted pixels (0 for a level without any).
 
@@ -100,7 +101,8 @@ def matching_loss(matching, gt, valid=None, temperature=1.0, cosine=False):
     (shrinking the features, or growing a component shared by all pixels, no longer flattens
     the softmax; trainer option --match_cosine).
 
-    matching: NetworkOutputs.matching; gt NHWC [B, H, W, 4] in pixels of the network grid."""
+    matching: per level (F1, F2w, disp), e.g. NetworkOutputs.matching or the unwarped pairs of
+    model.features() with disp None; gt NHWC [B, H, W, 4] in pixels of the network grid."""
     r = ops.COST_VOLUME_RANGE
     side = 2 * r + 1
     flow = _nchw(gt[..., :2])
@@ -129,20 +131,6 @@ def matching_loss(matching, gt, valid=None, temperature=1.0, cosine=False):
                 ce = ce - wy * wx * logp.gather(1, k[:, None])[:, 0]
         total = total + (ce * ok).sum() / n
     return total / len(matching)
-
-
-def feature_norm_loss(matching):
-    """Mean over the decoder levels and over pixels of (|F|^2 / C - 1)^2 for the cost volume's
-    two inputs F1 and F2w (C channels): holds the mean square feature at 1, where the raw
-    correlation mean_c(F1 * F2w) of the cost volume equals the cosine of the features (trainer
-    option --match_norm_weight; with --match_cosine the two agree)."""
-    total = None
-    for f1, f2w, _ in matching:
-        for f in (f1, f2w):
-            msq = (f * f).mean(dim=1)
-            term = ((msq - 1.0) ** 2).mean()
-            total = term if total is None else total + term
-    return total / (2 * len(matching))
 
 
 LOSSES = {"multiscale": multiscale_loss, "robust": robust_loss}

@@ -168,28 +168,41 @@ class DeepLiDARFlow(nn.Module):
     def __init__(self, widths=None):
         super().__init__()
         self.widths = widths if widths is not None else Widths()
-        p = self.widths.pyramid
-        fd, fo = self.widths.fusion_depth, self.widths.fusion_out
-        est, ctx = self.widths.estimator, self.widths.context
         self._tf = collections.OrderedDict()  # tf name -> (kind, module, attr)
+        # The graph's parts in the order of spec section 10 (the checkpoint's name order).
+        self._build_rgb_encoder()
+        nconv_biases = self._build_depth_branch()
+        self._build_rgb_decoder()
+        self._build_fusion()
+        self._build_estimators()
+        self._build_context()
+        # Frame-specific nconv biases: frame t, then frame t+1 ("_1" name scopes).
+        for suffix, attr in (("", "bias0"), ("_1", "bias1")):
+            for scope, name, layer in nconv_biases:
+                self._tf[f"{scope}{suffix}/{name}"] = (NCONV_BIAS, layer, attr)
 
-        def reg_layer(path, layer, deconv=False):
-            self._tf[path + "/kernel"] = (DECONV_KERNEL if deconv else CONV_KERNEL, layer,
-                                          "weight")
-            self._tf[path + "/bias"] = (BIAS, layer, "bias")
-            return layer
+    def _reg_layer(self, path, layer, deconv=False):
+        """Name a conv / deconv layer's kernel and bias after checkpoint scope `path`."""
+        self._tf[path + "/kernel"] = (DECONV_KERNEL if deconv else CONV_KERNEL, layer, "weight")
+        self._tf[path + "/bias"] = (BIAS, layer, "bias")
+        return layer
 
-        # 3.1 RGB encoder.
+    def _build_rgb_encoder(self):
+        """3.1 RGB encoder."""
+        p = self.widths.pyramid
         self.rgb_encoder = nn.ModuleDict()
         cin = 3
         for lv in range(6):
             for sub, stride in (("a", 2), ("b", 1)):
                 name = f"conv{lv + 1}{sub}"
-                self.rgb_encoder[name] = reg_layer(ENC + name,
-                                                   Conv(cin, p[lv], 3, stride=stride))
+                self.rgb_encoder[name] = self._reg_layer(ENC + name,
+                                                         Conv(cin, p[lv], 3, stride=stride))
                 cin = p[lv]
 
-        # 3.2 Depth encoder and 3.3 depth decoder (nconv); kernels first as in section 10.
+    def _build_depth_branch(self):
+        """3.2 depth encoder and 3.3 depth decoder (nconv), kernels first as in section 10.
+        Returns the (scope, name, layer) of every nconv bias, named after both frames later."""
+        p = self.widths.pyramid
         self.depth_encoder = nn.ModuleList()
         nconv_biases = []
         cin = 1
@@ -217,35 +230,44 @@ class DeepLiDARFlow(nn.Module):
             self._tf[f"{FSF}/{ref_scope}/kernels_refinement"] = (NCONV_KERNEL, ref, "weight")
             nconv_biases.append((FSF, f"{up_scope}/biases{c}to{d}", up))
             nconv_biases.append((FSF, f"{ref_scope}/biasesrefinement", ref))
+        return nconv_biases
 
-        # 3.4 RGB decoder.
+    def _build_rgb_decoder(self):
+        """3.4 RGB decoder."""
+        p = self.widths.pyramid
         fsf = FSF + "/"
-        self.rgb_top = reg_layer(fsf + "conv_pyr_top", Conv(2 * p[5], p[5], 1))
+        self.rgb_top = self._reg_layer(fsf + "conv_pyr_top", Conv(2 * p[5], p[5], 1))
         self.rgb_up = nn.ModuleList()
         self.rgb_refine = nn.ModuleList()
         for j in range(4):
             hi, lo = p[5 - j], p[4 - j]
             a, b = 5 - j, 4 - j
-            self.rgb_up.append(reg_layer(fsf + f"deconv_upsample{a}to{b}", Deconv(hi, lo),
-                                         deconv=True))
-            self.rgb_refine.append(reg_layer(fsf + f"conv_refine{b}", Conv(2 * lo, lo)))
+            self.rgb_up.append(self._reg_layer(fsf + f"deconv_upsample{a}to{b}", Deconv(hi, lo),
+                                               deconv=True))
+            self.rgb_refine.append(self._reg_layer(fsf + f"conv_refine{b}", Conv(2 * lo, lo)))
 
-        # 3.5 Fusion modules.
+    def _build_fusion(self):
+        """3.5 fusion modules."""
+        p = self.widths.pyramid
+        fd, fo = self.widths.fusion_depth, self.widths.fusion_out
+        fsf = FSF + "/"
         self.fusion_depth = nn.ModuleList()
         self.fusion_concat = nn.ModuleList()
         for i in range(5):
             t_ch = p[5 - i]
             dm, cm = nn.ModuleList(), nn.ModuleList()
             for s, sub in enumerate("abcd"):
-                dm.append(reg_layer(fsf + f"convdepth_refine_{sub}{i}",
-                                    Conv(t_ch if s == 0 else fd, fd)))
+                dm.append(self._reg_layer(fsf + f"convdepth_refine_{sub}{i}",
+                                          Conv(t_ch if s == 0 else fd, fd)))
             for s, sub in enumerate("abcd"):
-                cm.append(reg_layer(fsf + f"convconcat_refine_{sub}{i}",
-                                    Conv(t_ch + fd if s == 0 else fo, fo)))
+                cm.append(self._reg_layer(fsf + f"convconcat_refine_{sub}{i}",
+                                          Conv(t_ch + fd if s == 0 else fo, fo)))
             self.fusion_depth.append(dm)
             self.fusion_concat.append(cm)
 
-        # 3.6 Scene-flow estimators.
+    def _build_estimators(self):
+        """3.6 scene-flow estimators."""
+        est, fo = self.widths.estimator, self.widths.fusion_out
         n_cv = (2 * ops.COST_VOLUME_RANGE + 1) ** 2
         self.estimators = nn.ModuleList()
         for lv in DECODER_LEVELS:
@@ -253,29 +275,27 @@ class DeepLiDARFlow(nn.Module):
             m = nn.ModuleDict()
             cin = n_cv + 2 * fo + (0 if lv == 6 else 8)
             for name, cout in zip(("conv1", "conv2", "conv3", "conv4", "conv_f"), est):
-                m[name] = reg_layer(scope + name, Conv(cin, cout))
+                m[name] = self._reg_layer(scope + name, Conv(cin, cout))
                 cin = cout
-            m["conv_w"] = reg_layer(scope + "conv_w", Conv(cin, 4, act=False))
+            m["conv_w"] = self._reg_layer(scope + "conv_w", Conv(cin, 4, act=False))
             if lv != 2:
-                m["deconv_up_flow"] = reg_layer(scope + "deconv_up_flow",
-                                                Deconv(4, 4, act=False), deconv=True)
-                m["deconv_up_feature"] = reg_layer(scope + "deconv_up_feature",
-                                                   Deconv(est[4], 4, act=False), deconv=True)
+                m["deconv_up_flow"] = self._reg_layer(scope + "deconv_up_flow",
+                                                      Deconv(4, 4, act=False), deconv=True)
+                m["deconv_up_feature"] = self._reg_layer(scope + "deconv_up_feature",
+                                                         Deconv(est[4], 4, act=False),
+                                                         deconv=True)
             self.estimators.append(m)
 
-        # 3.7 Context network.
+    def _build_context(self):
+        """3.7 context network."""
         self.context = nn.ModuleList()
-        cin = est[4] + 4
-        for n, (cout, dil) in enumerate(zip(ctx, CONTEXT_DILATIONS)):
-            self.context.append(reg_layer(f"model/context_network/conv{n + 1}",
-                                          Conv(cin, cout, dilation=dil)))
+        cin = self.widths.estimator[4] + 4
+        for n, (cout, dil) in enumerate(zip(self.widths.context, CONTEXT_DILATIONS)):
+            self.context.append(self._reg_layer(f"model/context_network/conv{n + 1}",
+                                                Conv(cin, cout, dilation=dil)))
             cin = cout
-        self.context.append(reg_layer("model/context_network/conv7", Conv(cin, 4, act=False)))
-
-        # Frame-specific nconv biases: frame t, then frame t+1 ("_1" name scopes).
-        for suffix, attr in (("", "bias0"), ("_1", "bias1")):
-            for scope, name, layer in nconv_biases:
-                self._tf[f"{scope}{suffix}/{name}"] = (NCONV_BIAS, layer, attr)
+        self.context.append(self._reg_layer("model/context_network/conv7",
+                                            Conv(cin, 4, act=False)))
 
     # -----------------------------------------------------------------------------------------
     # Parameter naming, weights files
@@ -408,6 +428,19 @@ class DeepLiDARFlow(nn.Module):
                         up.weight[c, c] = k1[:, None] * k1[None, :]
             self.context[-1].weight.zero_()
             self.context[-1].bias.zero_()
+        return self
+
+    def cost_volume_kernels(self):
+        """The cost-volume input slices of every estimator's conv1 kernel: a list of (weight
+        parameter [Cout, Cin, 3, 3], slice of its first 81 input channels, section 3.6)."""
+        n_cv = (2 * ops.COST_VOLUME_RANGE + 1) ** 2
+        return [(est["conv1"].weight, slice(0, n_cv)) for est in self.estimators]
+
+    def scale_cost_volume_kernels_(self, scale):
+        """Multiply the cost-volume slices of every estimator's conv1 kernel by `scale`."""
+        with torch.no_grad():
+            for w, sl in self.cost_volume_kernels():
+                w[:, sl] *= scale
         return self
 
     def activated_layers(self):

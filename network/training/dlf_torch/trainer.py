@@ -1,4 +1,4 @@
-"""Training loop pieces: batches, optimiser, checkpoints, validation, CSV log.
+"""Training loop pieces: options, batches, optimiser, checkpoints, validation, CSV log.
 
 Reproducibility and resuming: every random draw of training step s (frame choice, LiDAR draw,
 crop, augmentation) comes from numpy generators seeded by (seed, s) and (seed, data epoch), so
@@ -7,6 +7,7 @@ epoch loss) continues exactly as an uninterrupted run would.
 """
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -16,11 +17,12 @@ import signal
 import sys
 import tempfile
 import time
+from typing import Tuple
 
 import numpy as np
 import torch
 
-from . import augment, losses, metrics, ops, pairs, preprocess, sampling
+from . import augment, losses, metrics, preprocess, sampling
 from .model import KITTI_PREPROCESSING, DeepLiDARFlow, Widths
 
 WIDTH_PRESETS = {
@@ -34,8 +36,11 @@ WIDTH_PRESETS = {
                    estimator=(4, 4, 4, 4, 4), context=(4, 4, 4, 4, 4, 4)),
 }
 
+# LiDAR points per frame of the validation after every epoch (the CSV columns, best.pt at 5000).
+VAL_POINTS = (1000, 5000)
+
 CSV_FIELDS = ["step", "epoch", "wall_time_s", "train_loss"] + [
-    f"val_{k}_{n}" for n in (1000, 5000) for k in metrics.NAMES]
+    f"val_{k}_{n}" for n in VAL_POINTS for k in metrics.NAMES]
 
 
 # Initialisations of a run from scratch: "spec" (the authors', reference-network.md section
@@ -44,6 +49,8 @@ INIT_SCHEMES = ("spec", "lsuv")
 # Flow outputs and flow upsampling of a run from scratch: the spec's random kernels, or
 # "identity" (DeepLiDARFlow.init_flow_heads_identity_: zero flow, bilinear up_flow).
 FLOW_HEAD_INITS = ("spec", "identity")
+# Photometric augmentation (augment.py) of the [0, 1] RGB before the mean subtraction, or none.
+AUG_MODES = ("image", "none")
 
 
 def parse_widths(text):
@@ -56,14 +63,18 @@ def parse_widths(text):
                          f" JSON object: {e}") from e
 
 
+def check_crop(h, w):
+    if h <= 0 or w <= 0 or h % 64 or w % 64:
+        raise ValueError(f"--crop sides must be positive multiples of 64, got {h}x{w}")
+    return int(h), int(w)
+
+
 def parse_crop(text):
     try:
         h, w = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ValueError(f"--crop must be HxW, got {text!r}") from None
-    if h <= 0 or w <= 0 or h % 64 or w % 64:
-        raise ValueError(f"--crop sides must be positive multiples of 64, got {h}x{w}")
-    return h, w
+    return check_crop(h, w)
 
 
 def pick_device(name):
@@ -72,98 +83,160 @@ def pick_device(name):
     return torch.device(name)
 
 
-class Config:
-    """Training options (the CLI flags of train.py; see there for meaning and defaults)."""
+# ---------------------------------------------------------------------------------------------
+# Options
+# ---------------------------------------------------------------------------------------------
 
-    def __init__(self, **kw):
-        self.widths = "light"
-        self.crop = (256, 512)
-        self.batch = 2
-        self.loss = "multiscale"
-        self.lr = 1e-4
-        self.weight_decay = 1e-4
-        self.seed = 0
-        self.aug = "image"
-        self.scan_probability = 0.5
-        self.noise_sigma_max = 0.005
-        self.outlier_max = 0.005
-        self.density_min = sampling.DENSITY_MIN
-        self.density_max = sampling.DENSITY_MAX
-        self.epoch_steps = 200
-        self.val_count = 20
-        self.val_points = (1000, 5000)
-        self.val_seed = 7
-        self.ckpt_minutes = 10.0
-        self.cv_step_gain = 1.0
-        self.cv_init_scale = 1.0
-        self.match_weight = 0.0
-        self.match_temperature = 1.0
-        self.match_cosine = False
-        self.match_norm_weight = 0.0
-        self.lidar_dropout = 0.0
-        self.lidar_dropout_steps = 0
-        self.val_no_lidar = False
-        self.init_scheme = "spec"
-        self.flow_head_init = "spec"
-        self.freeze_up_flow = False
-        self.affine_pairs = 0.0
-        self.affine_shift_px = 12.0
-        self.pretrain_matching_steps = 0
-        self.match_unwarped_weight = 0.0
-        self.pretrain_lr = 1e-3
-        for k, v in kw.items():
-            if not hasattr(self, k):
-                raise ValueError(f"unknown training option {k!r}")
-            setattr(self, k, v)
+# The argument groups of train.py --help, in this order.
+OPTION_GROUPS = ("model and initialisation", "batches and LiDAR input", "optimisation",
+                 "matching pre-training", "validation and checkpoints")
+
+
+def _option(default, help, group, choices=None, parse=None):
+    """A Config field: its default, and what train.build_parser makes of it: the flag's help
+    text, argument group, allowed values and the parser of its command-line text (default: the
+    field's type; a bool field is an on/off flag)."""
+    assert group in OPTION_GROUPS, group
+    return dataclasses.field(default=default, metadata={
+        "help": help, "group": group, "choices": choices, "parse": parse})
+
+
+@dataclasses.dataclass
+class Config:
+    """Training options: the single source of train.py's flags (one per field, same name,
+    default and help), stored in every checkpoint (to_dict) and rebuilt from it on resume
+    (from_dict). Checked when created (validate)."""
+
+    widths: str = _option(
+        "light", "width preset (authors, light, tiny) or a dlf.widths JSON object",
+        "model and initialisation")
+    init_scheme: str = _option(
+        "spec", "from scratch: the authors' initialisation (spec), or it followed by a"
+        " layer-sequential unit-variance rescaling on the first batch (lsuv)",
+        "model and initialisation", choices=INIT_SCHEMES)
+    flow_head_init: str = _option(
+        "spec", "from scratch: the spec's random flow outputs, or zero flow at every level with"
+        " bilinear flow upsampling (identity: every warp starts at the identity)",
+        "model and initialisation", choices=FLOW_HEAD_INITS)
+    cv_init_scale: float = _option(
+        1.0, "multiply the estimators' cost-volume kernel slices by this once, when a run"
+        " starts (not on resume)", "model and initialisation")
+    seed: int = _option(0, "seed of the initialisation and of every training draw",
+                        "model and initialisation")
+    crop: Tuple[int, int] = _option((256, 512), "training crop HxW, multiples of 64",
+                                    "batches and LiDAR input", parse=parse_crop)
+    batch: int = _option(2, "samples per step", "batches and LiDAR input")
+    aug: str = _option(
+        "image", "photometric augmentation of the [0, 1] RGB before the mean subtraction"
+        " (image), or none", "batches and LiDAR input", choices=AUG_MODES)
+    scan_probability: float = _option(
+        0.5, "probability of the scan-line LiDAR pattern (else uniform)",
+        "batches and LiDAR input")
+    noise_sigma_max: float = _option(
+        0.005, "relative depth noise sigma drawn in [0, this]", "batches and LiDAR input")
+    outlier_max: float = _option(0.005, "largest share of outlier LiDAR points",
+                                 "batches and LiDAR input")
+    density_min: float = _option(sampling.DENSITY_MIN,
+                                 "lowest LiDAR density (share of the pixels, log-uniform draw)",
+                                 "batches and LiDAR input")
+    density_max: float = _option(sampling.DENSITY_MAX, "highest LiDAR density",
+                                 "batches and LiDAR input")
+    lidar_dropout: float = _option(
+        0.0, "probability that a training sample's LiDAR input (both frames) is zeroed, so"
+        " that the matched features must come from the images", "batches and LiDAR input")
+    loss: str = _option(
+        "multiscale", "multiscale (section 5.1) or robust (5.2); with --data kitti2015 the"
+        " default is robust", "optimisation", choices=tuple(sorted(losses.LOSSES)))
+    lr: float = _option(1e-4, "Adam learning rate (after the matching pre-training)",
+                        "optimisation")
+    weight_decay: float = _option(1e-4, "coupled L2 weight decay, kernels only", "optimisation")
+    cv_step_gain: float = _option(
+        1.0, "multiply the Adam step of the estimators' cost-volume kernel slices by this"
+        " (81 = train as if the cost volume had PWC-Net's scale; see GainedAdam)",
+        "optimisation")
+    pretrain_matching_steps: int = _option(
+        0, "first N steps: train only the guidance features, with the matching loss of the"
+        " unwarped cost volumes", "matching pre-training")
+    pretrain_lr: float = _option(1e-3, "learning rate of the pre-training steps",
+                                 "matching pre-training")
+    match_cosine: bool = _option(
+        False, "matching loss on the cosine of centred, unit-length features"
+        " (losses.centred_unit) instead of mean_c(F1 * F2)", "matching pre-training")
+    match_temperature: float = _option(
+        1.0, "softmax temperature of the matching loss", "matching pre-training")
+    match_unwarped_weight: float = _option(
+        0.0, "weight of the pre-training's matching loss kept beside the flow loss after the"
+        " pre-training (0 = off)", "matching pre-training")
+    epoch_steps: int = _option(200, "steps per epoch (validation, CSV row, checkpoint)",
+                               "validation and checkpoints")
+    val_count: int = _option(20, "validation frames (the first N of the validation set)",
+                             "validation and checkpoints")
+    val_seed: int = _option(7, "seed of the validation LiDAR draw", "validation and checkpoints")
+    ckpt_minutes: float = _option(10.0, "minutes between checkpoints within an epoch",
+                                  "validation and checkpoints")
+
+    def __post_init__(self):
         self.validate()
 
     def validate(self):
-        parse_widths(self.widths) if isinstance(self.widths, str) else None
+        """Raise ValueError naming the first option that is out of range."""
+        parse_widths(self.widths)
+        if len(self.crop) != 2:
+            raise ValueError(f"crop must be (height, width), got {self.crop!r}")
+        self.crop = check_crop(*self.crop)
         if self.batch < 1:
             raise ValueError("batch must be >= 1")
-        if self.loss not in losses.LOSSES:
-            raise ValueError(f"loss must be one of {sorted(losses.LOSSES)}")
-        if self.aug not in ("image", "faithful", "none"):
-            raise ValueError("aug must be image, faithful or none")
+        for name, allowed in (("loss", losses.LOSSES), ("aug", AUG_MODES),
+                              ("init_scheme", INIT_SCHEMES), ("flow_head_init", FLOW_HEAD_INITS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {', '.join(sorted(allowed))},"
+                                 f" got {getattr(self, name)!r}")
         if not 0 < self.density_min <= self.density_max <= 1:
             raise ValueError("need 0 < density_min <= density_max <= 1")
         if self.epoch_steps < 1 or self.val_count < 0 or self.ckpt_minutes <= 0:
             raise ValueError("epoch_steps >= 1, val_count >= 0, ckpt_minutes > 0 required")
-        for k in ("cv_step_gain", "cv_init_scale", "match_temperature"):
+        for k in ("cv_step_gain", "cv_init_scale", "match_temperature", "pretrain_lr"):
             v = getattr(self, k)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{k} must be finite and > 0, got {v}")
-        if not (math.isfinite(self.match_weight) and self.match_weight >= 0):
-            raise ValueError(f"match_weight must be finite and >= 0, got {self.match_weight}")
-        if not (math.isfinite(self.match_norm_weight) and self.match_norm_weight >= 0):
-            raise ValueError(f"match_norm_weight must be finite and >= 0, got {self.match_norm_weight}")
+        if not (math.isfinite(self.match_unwarped_weight) and self.match_unwarped_weight >= 0):
+            raise ValueError("match_unwarped_weight must be finite and >= 0, got"
+                             f" {self.match_unwarped_weight}")
         if not 0.0 <= self.lidar_dropout <= 1.0:
             raise ValueError(f"lidar_dropout must be in [0, 1], got {self.lidar_dropout}")
-        if self.init_scheme not in INIT_SCHEMES:
-            raise ValueError(f"init_scheme must be one of {', '.join(INIT_SCHEMES)},"
-                             f" got {self.init_scheme!r}")
-        if not 0.0 <= self.affine_pairs <= 1.0:
-            raise ValueError(f"affine_pairs must be in [0, 1], got {self.affine_pairs}")
-        if not (math.isfinite(self.affine_shift_px) and self.affine_shift_px >= 0):
-            raise ValueError(f"affine_shift_px must be finite and >= 0, got {self.affine_shift_px}")
-        if self.lidar_dropout_steps < 0:
-            raise ValueError(f"lidar_dropout_steps must be >= 0, got {self.lidar_dropout_steps}")
-        if not (math.isfinite(self.match_unwarped_weight) and self.match_unwarped_weight >= 0):
-            raise ValueError(f"match_unwarped_weight must be finite and >= 0, got {self.match_unwarped_weight}")
-        if self.flow_head_init not in FLOW_HEAD_INITS:
-            raise ValueError(f"flow_head_init must be one of {', '.join(FLOW_HEAD_INITS)},"
-                             f" got {self.flow_head_init!r}")
         if self.pretrain_matching_steps < 0:
-            raise ValueError(f"pretrain_matching_steps must be >= 0, got {self.pretrain_matching_steps}")
-        if not (math.isfinite(self.pretrain_lr) and self.pretrain_lr > 0):
-            raise ValueError(f"pretrain_lr must be finite and > 0, got {self.pretrain_lr}")
+            raise ValueError("pretrain_matching_steps must be >= 0, got"
+                             f" {self.pretrain_matching_steps}")
 
     def to_dict(self):
-        d = dict(vars(self))
+        """The stored form (checkpoint "config", state["config_history"]):
+        dataclasses.asdict with the crop as a list."""
+        d = dataclasses.asdict(self)
         d["crop"] = list(self.crop)
-        d["val_points"] = list(self.val_points)
         return d
 
+    @classmethod
+    def from_dict(cls, stored, source="stored training options"):
+        """The Config of a stored dict (to_dict's form). Options missing from it take their
+        defaults; an option this trainer does not have is an error naming it (a checkpoint of
+        an older trainer whose options were since removed cannot be continued or described
+        faithfully by this one)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(k for k in stored if k not in names)
+        if unknown:
+            raise ValueError(
+                f"{source}: unknown training option(s) {', '.join(repr(k) for k in unknown)}:"
+                " written by a trainer that had them; this trainer does not (see"
+                " docs/history.md, 'Training history'), so it cannot resume or export that run")
+        kw = dict(stored)
+        if "crop" in kw:
+            kw["crop"] = tuple(kw["crop"])
+        return cls(**kw)
+
+
+# ---------------------------------------------------------------------------------------------
+# Batches
+# ---------------------------------------------------------------------------------------------
 
 class LidarDraw(sampling.LidarSampler):
     def __init__(self, cfg):
@@ -188,6 +261,14 @@ def frame_index(cfg, n_frames, step, k):
     return int(perm[g % n_frames])
 
 
+def lidar_dropped(cfg, step, k):
+    """Whether batch element k of training step `step` gets no LiDAR input (probability
+    cfg.lidar_dropout). Its own random stream, so crops and augmentation are those of the same
+    step without dropout."""
+    return (cfg.lidar_dropout > 0 and
+            np.random.default_rng([cfg.seed, int(step), k, 0x11D]).random() < cfg.lidar_dropout)
+
+
 def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
     """Network input x [B, 2, h, w, 4], gt [B, h, w, 4] (pixels), valid [B, h, w] (torch, CPU)
     and a list of per-sample info dicts, for training step `step`."""
@@ -198,25 +279,16 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
     for k in range(cfg.batch):
         idx = frame_index(cfg, len(dataset), step, k)
         s = dataset[idx]
-        # Affine pair (pairs.py): frame t+1 replaced by a random warp of frame t, drawn from
-        # its own stream so the rest of the step's draws stay those of a run without it.
-        prng = np.random.default_rng([cfg.seed, int(step), k, 0xAFF])
-        affine = cfg.affine_pairs > 0 and prng.random() < cfg.affine_pairs
-        if affine:
-            s = pairs.affine_pair(s, prng, shift_px=cfg.affine_shift_px)
         h, w = s["gt"].shape[:2]
         if h < ch or w < cw:
             raise ValueError(f"{s['name']}: frame {h}x{w} is smaller than the crop {ch}x{cw}")
         l0, l1, info = sampler.sample_pair(s["lidar_src0"], s["lidar_src1"], rng)
-        # LiDAR dropout (warm-up): both frames' LiDAR input zeroed, so the features the cost
-        # volume correlates come from the images alone for that sample. Its own random stream,
-        # so crops and augmentation are those of the same step without dropout.
-        drop = (step < cfg.lidar_dropout_steps and
-                np.random.default_rng([cfg.seed, int(step), k, 0x11D]).random() < cfg.lidar_dropout)
+        # LiDAR dropout: both frames' LiDAR input zeroed, so the features the cost volume
+        # correlates come from the images alone for that sample.
+        drop = lidar_dropped(cfg, step, k)
         if drop:
             l0, l1 = np.zeros_like(l0), np.zeros_like(l1)
         info["lidar_dropped"] = bool(drop)
-        info["affine_pair"] = bool(affine)
         y0 = int(rng.integers(0, h - ch + 1))
         x0 = int(rng.integers(0, w - cw + 1))
         win = (slice(y0, y0 + ch), slice(x0, x0 + cw))
@@ -227,122 +299,111 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
         info.update(index=idx, crop=(y0, x0), points=(int((l0 > 0).sum()), int((l1 > 0).sum())))
         infos.append(info)
     rgb = np.stack(rgbs)  # [B, 2, h, w, 3] in [0, 1]
-    mean = np.asarray(prep["rgb_mean"], np.float32)
     if cfg.aug == "image":
         rgb, _ = augment.photometric(rgb, rng)
-        rgb = rgb - mean
-    elif cfg.aug == "faithful":
-        rgb, _ = augment.photometric(rgb - mean, rng)
-    else:
-        rgb = rgb - mean
+    rgb = rgb - np.asarray(prep["rgb_mean"], np.float32)
     x = np.concatenate([rgb, np.stack(disps)[..., None]], axis=4).astype(np.float32)
     return (torch.from_numpy(x), torch.from_numpy(np.stack(gts).astype(np.float32)),
             torch.from_numpy(np.stack(valids)), infos)
 
 
+# ---------------------------------------------------------------------------------------------
+# Optimiser and steps
+# ---------------------------------------------------------------------------------------------
+
+class GainedAdam(torch.optim.Adam):
+    """torch.optim.Adam in which the step of some kernel slices is multiplied by a gain:
+    step_gains lists (kernel parameter [Cout, Cin, kh, kw], slice of its input channels, gain).
+
+    Why (train.py --cv_step_gain): the authors' cost volume is divided by 81 on top of the
+    channel mean (reference-network.md section 2.7, oddity 3), so its values are ~100x smaller
+    than the feature channels beside it in each estimator's conv1, and at a normal learning
+    rate the estimators learn to regress flow from the features while the matching signal
+    stays negligible. Adam's step does not depend on the gradient's scale, so multiplying the
+    step of conv1's cost-volume slices by g is the same as training the kernel as g * V with V
+    the parameter, i.e. training a network whose cost volume is g times larger (g = 81: the
+    usual PWC-Net normalisation), while the graph and the stored kernel keep the authors' form
+    (except for the weight decay, whose step is multiplied by g too). Inference is unchanged.
+    The state dict is plain Adam's."""
+
+    def __init__(self, params, step_gains=(), **kwargs):
+        super().__init__(params, **kwargs)
+        self.step_gains = [(w, sl, float(g)) for w, sl, g in step_gains if g != 1.0]
+
+    @torch.no_grad()
+    def step(self, closure=None):
+        before = [(w, sl, g, w[:, sl].clone()) for w, sl, g in self.step_gains
+                  if w.grad is not None]
+        loss = super().step(closure)
+        for w, sl, g, old in before:
+            w[:, sl] = old + g * (w[:, sl] - old)
+        return loss
+
+
 def make_optimizer(model, cfg):
-    """Adam (0.9, 0.999, 1e-8), lr cfg.lr, coupled L2 weight decay on the kernels only."""
-    return torch.optim.Adam([
+    """Adam (0.9, 0.999, 1e-8), lr cfg.lr, coupled L2 weight decay on the kernels only, the
+    cost-volume slices' step times cfg.cv_step_gain (GainedAdam)."""
+    return GainedAdam([
         {"params": model.kernel_parameters(), "weight_decay": cfg.weight_decay},
         {"params": model.bias_parameters(), "weight_decay": 0.0}],
+        step_gains=[(w, sl, cfg.cv_step_gain) for w, sl in model.cost_volume_kernels()],
         lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
 
 
-def up_flow_parameters(model):
-    """Kernel and bias of every level's deconv_up_flow (the 2x upsampling of the flow that
-    drives the next level's warp)."""
-    return [p for est in model.estimators if "deconv_up_flow" in est
-            for p in est["deconv_up_flow"].parameters()]
+def unwarped_matching_loss(features, gt, valid, cfg):
+    """losses.matching_loss of the cost volumes between frame t's guidance features and frame
+    t+1's unwarped ones (features: model.features()' pair of lists), at cfg's temperature and
+    cosine mode: each level's target is the true displacement itself."""
+    f1s, f2s = features
+    return losses.matching_loss([(a, b, None) for a, b in zip(f1s, f2s)], gt, valid,
+                                cfg.match_temperature, cosine=cfg.match_cosine)
 
 
-def cost_volume_kernels(model):
-    """The cost-volume input slices of every estimator's conv1 kernel: a list of (weight
-    parameter [Cout, Cin, 3, 3], slice of its first 81 input channels, section 3.6)."""
-    n_cv = (2 * ops.COST_VOLUME_RANGE + 1) ** 2
-    return [(est["conv1"].weight, slice(0, n_cv)) for est in model.estimators]
+def _adam_step(opt, loss):
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    return float(loss.detach())
 
 
 def pretrain_matching_step(model, opt, batch, cfg, device):
     """One Adam step of the guidance pre-training (--pretrain_matching_steps): only the two
     frames' guidance features are computed (model.features), and the loss is
-    losses.matching_loss of them without any warp, i.e. the cost volume of each decoder level
-    between F1 and the unwarped F2 against the ground-truth flow at that level (pixels whose
-    displacement is outside the +-4 window left out). The estimators get no gradient. Why: the
-    warped matching loss of the full network needs a flow estimate to warp by, which an
-    untrained network does not have, so its residuals fall outside the window and its features
-    never learn to match (network/training/README.md, "Matching pre-training"); without the
-    warp every level's target is the true displacement, and the features learn to match in a
-    few hundred steps."""
+    unwarped_matching_loss of them (pixels whose displacement is outside the +-4 window left
+    out). The estimators get no gradient. Why: a matching loss on the full network's warped
+    cost volumes needs a flow estimate to warp by, which an untrained network does not have,
+    so its residuals fall outside the window and its features never learn to match; without
+    the warp every level's target is the true displacement, and the features learn to match in
+    a few hundred steps (docs/history.md, "Training history")."""
     x, gt, valid, _ = batch
     x, gt, valid = x.to(device), gt.to(device), valid.to(device)
-    f1s, f2s = model.features(x)
-    loss = losses.matching_loss([(a, b, None) for a, b in zip(f1s, f2s)], gt, valid,
-                                cfg.match_temperature, cosine=cfg.match_cosine)
-    opt.zero_grad(set_to_none=True)
-    loss.backward()
-    opt.step()
-    return float(loss.detach())
+    return _adam_step(opt, unwarped_matching_loss(model.features(x), gt, valid, cfg))
 
 
 def train_step(model, opt, batch, cfg, device):
-    """One Adam step. With cfg.cv_step_gain = g != 1 the step taken by the cost-volume slices
-    of the estimators' conv1 kernels is multiplied by g after Adam's update.
-
-    Why: the authors' cost volume is divided by 81 on top of the channel mean (section 2.7,
-    oddity 3), so its values are ~100x smaller than the 64 feature channels beside it and, at
-    a normal learning rate, the estimators learn to regress flow from the features while the
-    matching signal stays negligible. Adam's step does not depend on the gradient's scale, so
-    scaling the slice's step by g is the same as training the kernel as g * V with V the
-    parameter, i.e. training a network whose cost volume is g times larger (g = 81: the usual
-    PWC-Net normalisation), while the graph and the stored kernel keep the authors' form
-    (weight decay aside, which this leaves at its step size). Inference is unchanged."""
+    """One Adam step on the loss cfg.loss names, plus cfg.match_unwarped_weight times the
+    pre-training's matching loss (kept on so that the flow steps do not undo the matching the
+    pre-training gave). Returns the loss."""
     x, gt, valid, _ = batch
     x, gt, valid = x.to(device), gt.to(device), valid.to(device)
-    out = model(x, keep_matching=(cfg.match_weight > 0 or cfg.match_norm_weight > 0
-                                  or cfg.match_unwarped_weight > 0))
+    keep = cfg.match_unwarped_weight > 0
+    out = model(x, keep_matching=keep)
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
-    if cfg.match_unwarped_weight > 0:
-        # The pre-training's loss (pretrain_matching_step) kept on beside the flow loss, so
-        # that the flow steps do not undo the matching (without it the features are back at
-        # chance within ~1000 flow steps; network/training/README.md).
-        f1s, f2s = out.features
-        loss = loss + cfg.match_unwarped_weight * losses.matching_loss(
-            [(a, b, None) for a, b in zip(f1s, f2s)], gt, valid, cfg.match_temperature,
-            cosine=cfg.match_cosine)
-    if cfg.match_weight > 0:
-        loss = loss + cfg.match_weight * losses.matching_loss(out.matching, gt, valid,
-                                                              cfg.match_temperature,
-                                                              cosine=cfg.match_cosine)
-    if cfg.match_norm_weight > 0:
-        loss = loss + cfg.match_norm_weight * losses.feature_norm_loss(out.matching)
-    opt.zero_grad(set_to_none=True)
-    loss.backward()
-    if cfg.freeze_up_flow:
-        # No gradient, so Adam (weight decay included) leaves them as they are.
-        for p in up_flow_parameters(model):
-            p.grad = None
-    gain = cfg.cv_step_gain
-    before = []
-    if gain != 1.0:
-        before = [(w, sl, w.detach()[:, sl].clone()) for w, sl in cost_volume_kernels(model)]
-    opt.step()
-    with torch.no_grad():
-        for w, sl, old in before:
-            w[:, sl] = old + gain * (w[:, sl] - old)
-    return float(loss.detach())
+    if keep:
+        loss = loss + cfg.match_unwarped_weight * unwarped_matching_loss(out.features, gt,
+                                                                         valid, cfg)
+    return _adam_step(opt, loss)
 
 
 def validate(model, dataset, cfg, count=None):
-    """Mean metrics over the first `count` frames for each LiDAR count of cfg.val_points, at
+    """Mean metrics over the first `count` frames for each LiDAR count of VAL_POINTS, at
     full resolution through the resize64 rule. Returns {n: {metric: value}}."""
     count = min(len(dataset), cfg.val_count if count is None else count)
-    rows = {n: [] for n in cfg.val_points}
+    rows = {n: [] for n in VAL_POINTS}
     for i in range(count):
         s = dataset[i]
-        for n in cfg.val_points:
+        for n in VAL_POINTS:
             l0, l1 = metrics.validation_lidar(s, n, cfg.val_seed, i)
-            if cfg.val_no_lidar:  # what the images alone give (a LiDAR-dropout pilot)
-                l0, l1 = np.zeros_like(l0), np.zeros_like(l1)
             pred = preprocess.predict(model, s["image0"], s["image1"], l0, l1)
             rows[n].append(metrics.frame_metrics(pred, s["gt"], s["valid"]))
     return {n: metrics.mean_metrics(r) for n, r in rows.items()}
@@ -472,6 +533,7 @@ class Progress:
 def _resume(latest, cfg, device, log):
     """Model, optimiser and loop state of the run in latest.pt (torch RNG restored)."""
     ck = load_checkpoint(latest, device)
+    Config.from_dict(ck["config"], source=latest)  # refuses options this trainer lacks
     model = model_from_checkpoint(ck, device)
     opt = make_optimizer(model, cfg)
     opt.load_state_dict(ck["optimizer"])
@@ -481,11 +543,6 @@ def _resume(latest, cfg, device, log):
         group["lr"], group["weight_decay"] = cfg.lr, decay
     torch.set_rng_state(ck["torch_rng"])
     state = dict(ck["state"])
-    if "lr_history" not in state:  # checkpoints written before the history was kept
-        state["lr_history"] = [[0, ck.get("config", {}).get("lr", cfg.lr)]]
-    if "config_history" not in state:  # written before the option history was kept
-        state["config_history"] = []
-        state["config_history_from"] = state["step"]
     log(f"resumed {latest}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min so far")
     return model, opt, state
 
@@ -494,8 +551,7 @@ def _start(cfg, train_set, device, init_weights, state, log):
     """Model and optimiser of a new run: init_weights (recorded in state["init"]) or the
     initialisation cfg names (init_scheme, flow_head_init, cv_init_scale)."""
     gen = torch.Generator().manual_seed(cfg.seed)
-    widths = parse_widths(cfg.widths) if isinstance(cfg.widths, str) else cfg.widths
-    model = DeepLiDARFlow(widths)
+    model = DeepLiDARFlow(parse_widths(cfg.widths))
     if init_weights:
         model, meta = DeepLiDARFlow.from_safetensors(init_weights)
         # The earlier training of those weights, for the model card's history.
@@ -518,10 +574,8 @@ def _start(cfg, train_set, device, init_weights, state, log):
             log("flow heads: zero flow at every level, bilinear up_flow")
     if cfg.cv_init_scale != 1.0:
         # Once, at the start of a run: amplify what the estimators take from the cost
-        # volume (see train_step); resumed runs keep the kernels they have.
-        with torch.no_grad():
-            for w, sl in cost_volume_kernels(model):
-                w[:, sl] *= cfg.cv_init_scale
+        # volume (see GainedAdam); resumed runs keep the kernels they have.
+        model.scale_cost_volume_kernels_(cfg.cv_init_scale)
         log(f"cost-volume kernel slices scaled by {cfg.cv_init_scale}")
     model = model.to(device)
     opt = make_optimizer(model, cfg)

@@ -1,4 +1,4 @@
-"""diagnose.py: cost-volume share, matching accuracy and flow-by-magnitude on analytic cases."""
+"""experiments/diagnose.py: cost-volume share, matching accuracy and flow-by-magnitude on analytic cases."""
 
 import math
 import os
@@ -8,7 +8,8 @@ import unittest
 import numpy as np
 import torch
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.join(HERE, ".."), os.path.join(HERE, "..", "experiments")]
 
 import diagnose  # noqa: E402
 from dlf_torch import ops, trainer  # noqa: E402
@@ -32,7 +33,7 @@ class DiagnoseTest(unittest.TestCase):
         self.assertEqual(sorted(share), sorted(DECODER_LEVELS))
         self.assertTrue(all(v > 0 for v in share.values()), share)
         with torch.no_grad():
-            for w, sl in trainer.cost_volume_kernels(net):
+            for w, sl in net.cost_volume_kernels():
                 w[:, sl] = 0
         self.assertTrue(all(v == 0 for v in diagnose.cost_volume_share(net, x).values()))
 
@@ -40,7 +41,7 @@ class DiagnoseTest(unittest.TestCase):
         net, x = tiny_net(), noise_input()
         a = diagnose.cost_volume_share(net, x)
         with torch.no_grad():
-            for w, sl in trainer.cost_volume_kernels(net):
+            for w, sl in net.cost_volume_kernels():
                 w[:, sl] *= 4
         b = diagnose.cost_volume_share(net, x)
         for lv in DECODER_LEVELS:

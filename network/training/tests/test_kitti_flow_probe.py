@@ -1,4 +1,4 @@
-"""kitti_flow_probe.py against the real KITTI flow ground truth in ../shared/data/kitti-flow
+"""experiments/kitti_flow_probe.py against the real KITTI flow ground truth in ../shared/data/kitti-flow
 (its README gives the ranges: 1242x375, about 16 % valid, u about -184.25 ... 74.61,
 v about -7.17 ... 53.27)."""
 
@@ -10,7 +10,7 @@ import unittest
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, ".."))
+sys.path[:0] = [os.path.join(HERE, ".."), os.path.join(HERE, "..", "experiments")]
 import kitti_flow_probe  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))

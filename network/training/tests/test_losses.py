@@ -172,19 +172,6 @@ class MatchingLossTest(unittest.TestCase):
         u = losses.centred_unit(g1.detach())
         torch.testing.assert_close(u.norm(dim=1), torch.ones(1, h, w), atol=1e-3, rtol=0)
 
-    def test_feature_norm_loss(self):
-        # Unit mean square everywhere: 0. Features of mean square 4 (all 2): (4 - 1)^2 = 9;
-        # one map at 1 and the other at 4 averages to 4.5. Gradients reach the features.
-        c = 16
-        one = torch.ones(1, c, 3, 5)
-        self.assertAlmostEqual(float(losses.feature_norm_loss([(one, one, None)])), 0.0)
-        two = (2 * torch.ones(1, c, 3, 5)).requires_grad_(True)
-        self.assertAlmostEqual(float(losses.feature_norm_loss([(two, two, None)])), 9.0, places=5)
-        mixed = losses.feature_norm_loss([(one, two, None)])
-        self.assertAlmostEqual(float(mixed), 4.5, places=5)
-        mixed.backward()
-        self.assertGreater(float(two.grad.abs().sum()), 0)
-
     def test_pixels_outside_the_window_or_invalid_are_left_out(self):
         f1, f2 = planted(4, 8, (0, 0))
         gt = torch.zeros(1, 256, 512, 4)

@@ -1,4 +1,4 @@
-"""tile_probe.py: the tiles cover the frame, and averaging overlapping tiles reproduces any
+"""experiments/tile_probe.py: the tiles cover the frame, and averaging overlapping tiles reproduces any
 output that depends only on the pixel (independent truth: the input itself)."""
 
 import os
@@ -8,7 +8,7 @@ import unittest
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, ".."))
+sys.path[:0] = [os.path.join(HERE, ".."), os.path.join(HERE, "..", "experiments")]
 import tile_probe  # noqa: E402
 
 

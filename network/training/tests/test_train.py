@@ -1,8 +1,6 @@
 """Trainer: checkpoint-resume equivalence, CSV log, batches, checkpoint errors."""
 
-import copy
 import csv
-import json
 import os
 import sys
 import tempfile
@@ -119,14 +117,14 @@ class TrainerTest(unittest.TestCase):
         for info in infos:
             self.assertTrue(0.002 <= info["density"] <= 0.2)
 
-    def test_lidar_dropout_zeroes_both_frames_during_the_warm_up_only(self):
-        # Dropout 1 for the first 5 steps: no LiDAR value at steps 0..4, LiDAR again at 5.
-        cfg = self.cfg(lidar_dropout=1.0, lidar_dropout_steps=5)
-        for step in (0, 4):
+    def test_lidar_dropout_zeroes_both_frames_of_the_chosen_samples(self):
+        # Dropout 1: no LiDAR value at any step; dropout 0: LiDAR in both frames.
+        cfg = self.cfg(lidar_dropout=1.0)
+        for step in (0, 4, 100000):
             x, _, _, infos = trainer.make_batch(self.ds, cfg, step)
             self.assertEqual(int((x[..., 3] != 0).sum()), 0)
             self.assertTrue(all(i["lidar_dropped"] for i in infos))
-        x, _, _, infos = trainer.make_batch(self.ds, cfg, 5)
+        x, _, _, infos = trainer.make_batch(self.ds, self.cfg(), 5)
         self.assertGreater(int((x[:, 0, ..., 3] != 0).sum()), 0)
         self.assertGreater(int((x[:, 1, ..., 3] != 0).sum()), 0)
         self.assertFalse(any(i["lidar_dropped"] for i in infos))
@@ -135,13 +133,11 @@ class TrainerTest(unittest.TestCase):
         x_drop, _, _, _ = trainer.make_batch(self.ds, cfg, 2)
         self.assertTrue(torch.equal(x_plain[..., :3], x_drop[..., :3]))
         # About half of the samples with probability 0.5.
-        half = self.cfg(lidar_dropout=0.5, lidar_dropout_steps=1000, batch=1)
+        half = self.cfg(lidar_dropout=0.5, batch=1)
         dropped = sum(trainer.make_batch(self.ds, half, s)[3][0]["lidar_dropped"] for s in range(200))
         self.assertTrue(60 < dropped < 140, dropped)
         with self.assertRaises(ValueError):
             self.cfg(lidar_dropout=1.5)
-        with self.assertRaises(ValueError):
-            self.cfg(lidar_dropout_steps=-1)
 
     def test_each_pass_visits_every_frame(self):
         cfg = self.cfg(batch=1)
@@ -176,7 +172,7 @@ class TrainerTest(unittest.TestCase):
         model.zero_grad(set_to_none=True)
         opt = trainer.make_optimizer(model, cfg)
         trainer.train_step(model, opt, batch, cfg, torch.device("cpu"))
-        cv = {id(w) for w, _ in trainer.cost_volume_kernels(model)}
+        cv = {id(w) for w, _ in model.cost_volume_kernels()}
         self.assertEqual(len(cv), 5)
         checked_cv = 0
         for n, p in model.named_parameters():
@@ -193,60 +189,6 @@ class TrainerTest(unittest.TestCase):
             self.cfg(cv_step_gain=0.0)
         with self.assertRaises(ValueError):
             self.cfg(cv_step_gain=float("nan"))
-
-    def test_freeze_up_flow_keeps_the_flow_upsampling_and_trains_the_rest(self):
-        cfg = self.cfg(freeze_up_flow=True, flow_head_init="identity")
-        model = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
-            torch.Generator().manual_seed(5)).init_flow_heads_identity_()
-        frozen = {id(p) for p in trainer.up_flow_parameters(model)}
-        self.assertEqual(len(frozen), 2 * 4)  # kernel and bias of levels 6, 5, 4, 3
-        before = {n: p.detach().clone() for n, p in model.named_parameters()}
-        opt = trainer.make_optimizer(model, cfg)
-        batch = trainer.make_batch(self.ds, cfg, 0)
-        for _ in range(2):  # the second step has Adam moments and weight decay in play
-            trainer.train_step(model, opt, batch, cfg, torch.device("cpu"))
-        moved = 0
-        for n, p in model.named_parameters():
-            if id(p) in frozen:
-                torch.testing.assert_close(p.detach(), before[n], rtol=0, atol=0)
-            else:
-                moved += int(not torch.equal(p.detach(), before[n]))
-        self.assertGreater(moved, 10)
-        # Without the option the same steps move the upsampling too.
-        model2 = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
-            torch.Generator().manual_seed(5)).init_flow_heads_identity_()
-        cfg2 = self.cfg(flow_head_init="identity")
-        opt2 = trainer.make_optimizer(model2, cfg2)
-        for _ in range(2):
-            trainer.train_step(model2, opt2, batch, cfg2, torch.device("cpu"))
-        self.assertTrue(any(not torch.equal(p.detach(), q) for p, q in zip(
-            trainer.up_flow_parameters(model2), [before[n] for n, p in model2.named_parameters()
-                                                  if "deconv_up_flow" in n])))
-
-    def test_matching_weight_adds_the_matching_loss_to_the_step(self):
-        # train_step returns the loss it stepped on: with match_weight w it must be the paper's
-        # loss + w * matching_loss of the same forward pass, computed here independently.
-        batch = trainer.make_batch(self.ds, self.cfg(), 0)
-        x, gt, valid, _ = batch
-        model = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
-            torch.Generator().manual_seed(12))
-        with torch.no_grad():
-            out = model(x, keep_matching=True)
-            paper = float(losses.multiscale_loss(out.multiscale, gt, valid))
-            match = float(losses.matching_loss(out.matching, gt, valid, 2.0))
-        self.assertIsNone(model(x).matching)
-        self.assertEqual(len(out.matching), 5)
-        self.assertGreater(match, 0)
-        for w in (0.0, 3.0):
-            cfg = self.cfg(match_weight=w, match_temperature=2.0)
-            m = copy.deepcopy(model)
-            got = trainer.train_step(m, trainer.make_optimizer(m, cfg), batch, cfg,
-                                     torch.device("cpu"))
-            self.assertAlmostEqual(got, paper + w * match, delta=1e-4 * (paper + w * match))
-        for bad in (dict(match_weight=-1.0), dict(match_weight=float("inf")),
-                    dict(match_temperature=0.0)):
-            with self.assertRaises(ValueError):
-                self.cfg(**bad)
 
     def test_unwarped_matching_weight_adds_the_pretraining_loss_to_the_step(self):
         batch = trainer.make_batch(self.ds, self.cfg(), 0)
@@ -363,7 +305,24 @@ class TrainerTest(unittest.TestCase):
         with self.assertRaises(ValueError):
             trainer.Config(loss="l2")
         with self.assertRaises(ValueError):
+            trainer.Config(crop=(100, 128))
+        with self.assertRaises(ValueError):
+            trainer.Config(cv_step_gain=0.0)
+        with self.assertRaises(TypeError):
             trainer.Config(bogus=1)
+
+    def test_resume_refuses_a_checkpoint_with_an_unknown_option(self):
+        # A run dir whose latest.pt stores an option this trainer lacks (here one of the
+        # removed pilot options): trainer.run refuses it and names the option.
+        rd = self.run_dir("old_options")
+        trainer.run(self.cfg(), self.ds, None, rd, torch.device("cpu"), max_steps=0, log=quiet)
+        path = os.path.join(rd, "latest.pt")
+        ck = torch.load(path)
+        ck["config"]["affine_pairs"] = 0.0
+        torch.save(ck, path)
+        with self.assertRaisesRegex(ValueError, "latest.pt: unknown training option.*'affine_pairs'"):
+            trainer.run(self.cfg(), self.ds, None, rd, torch.device("cpu"), max_steps=1,
+                        log=quiet)
 
 
 if __name__ == "__main__":
@@ -443,68 +402,54 @@ class InitHistoryTest(unittest.TestCase):
         self.assertIn("| SF-EPE px |", head)
         self.assertIn("| 5.000 |", row)  # SF-EPE to 1/1000 px, percentages to 1/100
         self.assertIn("| 1.00 |", row)
-        cfg = vars(trainer.Config(crop=(192, 384), lr=2e-4, match_cosine=True,
-                                  flow_head_init="identity"))
+        cfg = trainer.Config(crop=(192, 384), lr=2e-4, match_cosine=True,
+                             flow_head_init="identity").to_dict()
         self.assertEqual(export.non_default_options(cfg),
                          "--crop 192x384 --flow_head_init identity --lr 0.0002 --match_cosine")
-        self.assertEqual(export.non_default_options(vars(trainer.Config())), "")
+        self.assertEqual(export.non_default_options(trainer.Config().to_dict()), "")
 
     def test_curve_over_all_stages_png_and_table(self):
         sys.path.insert(0, os.path.join(HERE, ".."))
         import cv2
         import export
-        # Stage 1 (1000 iterations, 3600 s) carries no curve: it comes from the history CSV,
-        # one row without a wall time (estimated from the step: 500 / 1000 * 3600 s).
-        # Stage 2 (400 iterations, 1200 s) carries its own curve.
+        # Stage 1 (1000 iterations, 3600 s) and stage 2 (400 iterations, 1200 s) carry their
+        # curves; stage 2's wall times count from stage 2's start (3600 s in).
+        stage1_curve = export.compact_curve([
+            {"step": 500.0, "wall_time_s": 1800.0, "val_SF-EPE_5000": 101.5},
+            {"step": 1000.0, "wall_time_s": 3600.0, "val_SF-EPE_5000": 95.0}])
         stage2_curve = export.compact_curve([
             {"step": 200.0, "wall_time_s": 600.0, "val_SF-EPE_1000": 92.0,
              "val_SF-EPE_5000": 89.0, "val_SF_5000": 98.2, "val_D1_5000": 54.0},
             {"step": 400.0, "wall_time_s": 1200.0, "val_SF-EPE_1000": 90.0,
              "val_SF-EPE_5000": 87.5, "val_SF_5000": 97.9, "val_D1_5000": 40.0}])
         prov = {"iterations": 400, "wall_time_s": 1200.0, "validation_curve": stage2_curve,
-                "earlier_training": {"iterations": 1000, "wall_time_s": 3600.0}}
+                "earlier_training": {"iterations": 1000, "wall_time_s": 3600.0,
+                                     "validation_curve": stage1_curve}}
+        stages = export.training_stages(prov)
+        points = export.combined_curve(stages)
+        self.assertEqual([(p["stage"], p["iteration"]) for p in points],
+                         [(1, 500), (1, 1000), (2, 1200), (2, 1400)])
+        self.assertEqual([round(p["t_h"], 4) for p in points],
+                         [0.5, 1.0, round(4200 / 3600, 4), round(4800 / 3600, 4)])
+        md = export.curve_table(points)
+        self.assertIn("| 1 | 500 | 500 | 0.50 | - | 101.50 | - | - | - | - |", md)
+        self.assertIn("| 2 | 400 | 1400 | 1.33 | 90.00 | 87.50 | 97.90 | 40.00 | - | - |", md)
+        # A stage without a stored curve adds no points.
+        del prov["earlier_training"]["validation_curve"]
+        self.assertEqual([p["stage"] for p in export.combined_curve(
+            export.training_stages(prov))], [2, 2])
+        new_row = export.compact_curve([{"step": 10.0, "wall_time_s": 10.0,
+                                         "val_SF-EPE_5000": 4.0, "val_Fl_5000": 70.0,
+                                         "val_flow-ratio_5000": 0.4321}])
+        (pt,) = export.combined_curve(export.training_stages(
+            {"iterations": 10, "wall_time_s": 10.0, "validation_curve": new_row}))
+        self.assertIn("| 70.00 | 0.432 |", export.curve_table([pt]))
         with tempfile.TemporaryDirectory() as d:
-            hist = os.path.join(d, "h.csv")
-            with open(hist, "w") as f:
-                f.write("stage,step,wall_time_s,val_SF-EPE_1000,val_SF-EPE_5000,val_SF_5000,"
-                        "val_D1_5000,source\n1,500,,,101.5,,,quoted\n1,1000,3600,,95.0,98.5,60,x\n")
-            stages = export.training_stages(prov)
-            points = export.combined_curve(stages, export.read_history_csv(hist))
-            self.assertEqual([(p["stage"], p["iteration"]) for p in points],
-                             [(1, 500), (1, 1000), (2, 1200), (2, 1400)])
-            self.assertEqual([round(p["t_h"], 4) for p in points],
-                             [0.5, 1.0, round(4200 / 3600, 4), round(4800 / 3600, 4)])
-            self.assertEqual([p["time_estimated"] for p in points], [True, False, False, False])
-            # The filled-in stage-1 curve is stored in the provenance chain.
-            self.assertEqual(len(prov["earlier_training"]["validation_curve"]), 2)
-            md = export.curve_table(points)
-            self.assertIn("| 1 | 500 | 500 | 0.50 (est.) | - | 101.50 | - | - |", md)
-            self.assertIn("| 2 | 400 | 1400 | 1.33 | 90.00 | 87.50 | 97.90 | 40.00 | - | - |", md)
-            # A curve stored by an older export (six values per row) still reads.
-            old = {"iterations": 10, "wall_time_s": 10.0,
-                   "validation_curve": [[10.0, 10.0, 5.0, 4.0, 90.0, 30.0]]}
-            (pt,) = export.combined_curve(export.training_stages(old))
-            self.assertIsNone(pt["val_flow-ratio_5000"])
-            new_row = export.compact_curve([{"step": 10.0, "wall_time_s": 10.0,
-                                             "val_SF-EPE_5000": 4.0, "val_Fl_5000": 70.0,
-                                             "val_flow-ratio_5000": 0.4321}])
-            (pt,) = export.combined_curve(export.training_stages(
-                {"iterations": 10, "wall_time_s": 10.0, "validation_curve": new_row}))
-            self.assertIn("| 70.00 | 0.432 |", export.curve_table([pt]))
             path = os.path.join(d, "c.png")
             export.write_curve(points, path, [1.0])
             img = cv2.imread(path)
             self.assertEqual(img.shape, (360, 640, 3))
             self.assertLess(img.mean(), 255)  # something was drawn
-            with open(hist, "w") as f:
-                f.write("stage,step,wall_time_s,val_SF-EPE_1000,val_SF-EPE_5000\n1,abc,,,3\n")
-            with self.assertRaisesRegex(ValueError, "h.csv: row 2"):
-                export.read_history_csv(hist)
-            with open(hist, "w") as f:
-                f.write("stage,step,wall_time_s,val_SF-EPE_1000,val_SF-EPE_5000,val_SF_5000,"
-                        "val_D1_5000\n1,100,,,,,\n")
-            with self.assertRaisesRegex(ValueError, "step and val_SF-EPE_5000 are required"):
-                export.read_history_csv(hist)
 
 
 class OverrideLrTest(unittest.TestCase):
@@ -544,34 +489,10 @@ class OverrideLrTest(unittest.TestCase):
             self.assertEqual(trainer.options_in_force(hist, 1)["batch"], 2)
             self.assertEqual(trainer.options_in_force(hist)["batch"], 1)
             # The card: crops by step, and the changes as train.py flags.
-            options, notes = export.option_history(st)
-            self.assertEqual(notes, [])
+            options = export.option_history(st)
             text = export.option_history_text(options)
             self.assertIn("from step 2: `--batch 1 --crop 64x64 --lidar_dropout 0.25`", text)
             self.assertEqual(export.shapes_text(options, 9, [1, 1]),
                              "batch 2, random crops 64x128 from step 0, then batch 1, random"
                              " crops 64x64 from step 2")
             self.assertEqual(export.shapes_text([], 9, [1, 2]), "batch 9, random crops 1x2")
-
-    def test_option_history_of_a_checkpoint_that_predates_it_takes_a_backfill_file(self):
-        import export
-        with tempfile.TemporaryDirectory() as d:
-            st = {"step": 30, "config_history_from": 20,
-                  "config_history": [[20, {"batch": 1, "crop": [96, 160], "lr": 1e-5}]]}
-            options, notes = export.option_history(st)
-            self.assertIn("before step 20 not recorded", notes[0])
-            path = os.path.join(d, "early.json")
-            with open(path, "w") as f:
-                json.dump([[0, {"batch": 2, "crop": [64, 128], "lr": 1e-5}],
-                           [10, {"lr": 1e-4}], [25, {"lr": 9.0}]], f)
-            options, notes = export.option_history(st, path)
-            # Entries at or after step 20 come from the checkpoint; each entry is reduced
-            # to what changed against the options in force before it.
-            self.assertEqual(options, [[0, {"batch": 2, "crop": [64, 128], "lr": 1e-5}],
-                                       [10, {"lr": 1e-4}],
-                                       [20, {"batch": 1, "crop": [96, 160], "lr": 1e-5}]])
-            self.assertIn("early.json", notes[0])
-            with open(path, "w") as f:
-                f.write('{"step": 0}')
-            with self.assertRaisesRegex(ValueError, "early.json: expected a JSON list"):
-                export.option_history(st, path)

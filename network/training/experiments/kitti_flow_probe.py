@@ -2,7 +2,8 @@
 """Optical flow of a weights file on the real KITTI flow pair in ../shared/data/kitti-flow
 (frame1.png, frame2.png, flow_gt.png; no LiDAR or disparity comes with it), against zero flow.
 
-  /usr/bin/python3 network/training/kitti_flow_probe.py --weights models/deeplidarflow-default.safetensors
+  /usr/bin/python3 network/training/experiments/kitti_flow_probe.py \\
+      --weights models/deeplidarflow-default.safetensors
 
 The network runs with empty LiDAR inputs (both disparity channels 0, as in the trainer's
 LiDAR dropout), so this measures the image branch's flow on real pixels only: a check that
@@ -14,7 +15,8 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.dirname(HERE), HERE]  # dlf_torch, and the other experiments
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
@@ -22,7 +24,7 @@ import torch  # noqa: E402
 from dlf_torch import data, metrics, preprocess  # noqa: E402
 from dlf_torch.model import DeepLiDARFlow  # noqa: E402
 
-REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))
 
 
 def read_kitti_flow(path):

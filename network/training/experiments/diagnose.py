@@ -18,14 +18,15 @@ For the first N frames of a KITTI-layout folder, at a fixed LiDAR count (the val
                      vector, so the correlation measures feature energy, not similarity.
   offset spread      per decoder level, the standard deviation over the 81 search offsets of
                      mean_c(F1 * F2w) (the cost volume before its /81 and lrelu; the logits of
-                     train.py's matching loss at --match_temperature 1), averaged over all
-                     pixels. Far below 1: at temperature 1 the matching loss's softmax is
-                     nearly flat and its gradient small.
+                     losses.matching_loss at temperature 1), averaged over all pixels. Far
+                     below 1: at temperature 1 that loss's softmax is nearly flat and its
+                     gradient small.
   flow by magnitude  end-point error of the network and of zero flow, and the Fl outlier rate,
                      in bins of the true flow magnitude.
 
-  /usr/bin/python3 network/training/diagnose.py --weights models/deeplidarflow-default.safetensors \\
-      --data /work/cache/dlf-synth/validation --frames 3
+  /usr/bin/python3 network/training/experiments/diagnose.py \\
+      --weights models/deeplidarflow-default.safetensors \\
+      --data ${DLF_CACHE:-/work/cache}/dlf-synth/validation --frames 3
 --weights also takes a training checkpoint (.pt), or init:PRESET (e.g. init:light) for the
 spec initialisation (seed 0) of a width preset, the starting point of a run from scratch.
 """
@@ -34,7 +35,8 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.dirname(HERE), HERE]  # dlf_torch, and the other experiments
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402

@@ -6,8 +6,9 @@ outputs averaged where they overlap. A model that generalises across image sizes
 the same error both ways; a model whose coarse levels only learnt the context of small crops
 is much worse on the whole frame.
 
-  /usr/bin/python3 network/training/tile_probe.py --weights models/deeplidarflow-default.safetensors \\
-      --data /work/cache/dlf-synth/test --frames 20 --tile 192x384
+  /usr/bin/python3 network/training/experiments/tile_probe.py \\
+      --weights models/deeplidarflow-default.safetensors \\
+      --data ${DLF_CACHE:-/work/cache}/dlf-synth/test --frames 20 --tile 192x384
 
 LiDAR input: the trainer's validation draw (metrics.validation_lidar with train.py's
 validation seed, --points per frame).
@@ -20,12 +21,14 @@ import argparse
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.dirname(HERE), HERE]  # dlf_torch, and the other experiments
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from dlf_torch import data, metrics, preprocess, trainer  # noqa: E402
+from dlf_torch.paths import cache_path  # noqa: E402
 import kitti_flow_probe  # noqa: E402
 from diagnose import load_model  # noqa: E402
 
@@ -70,7 +73,8 @@ def main(argv=None):
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--weights", required=True,
                    help="safetensors weights, a checkpoint (.pt) or init:PRESET")
-    p.add_argument("--data", default="/work/cache/dlf-synth/test", help="KITTI-layout folder")
+    p.add_argument("--data", default=cache_path("dlf-synth", "test"),
+                   help="KITTI-layout folder")
     p.add_argument("--frames", type=int, default=20)
     p.add_argument("--tile", default="192x384", help="tile size HxW (multiples of 64)")
     p.add_argument("--points", type=int, default=5000, help="LiDAR points per frame")
