@@ -4,9 +4,10 @@
   network_torch_peer.py --threads N --runs R --height H --width W [--weights FILE]
                         [--plain] [--check]
 
-Prints one line "RUN <seconds>" per timed forward pass (after warm-up passes); dlf-bench-network
-parses these lines. Without --weights the parameters are uniform in [-0.05, 0.05] (seed 1), as in
-the native benchmark, so flows, warps and activations are non-trivial.
+Prints one line "RUN <seconds>" per timed forward pass (after warm-up passes), then
+"RSS_MB <peak resident MB of this process>"; dlf-bench-network parses these lines. Without
+--weights the parameters are uniform in [-0.05, 0.05] (seed 1), as in the native benchmark, so
+flows, warps and activations are non-trivial.
 
 To give PyTorch its best on this graph (shared/design/BENCHMARKING.md), the peer, and only the
 peer, swaps the primitive operators of dlf_torch.ops for equivalent ones that keep every tensor
@@ -38,6 +39,7 @@ time 2 threads on a quiet machine (or with PASSIVE, and say so).
 """
 import argparse
 import os
+import resource
 import sys
 import time
 import warnings
@@ -255,6 +257,7 @@ def main():
         t0 = time.perf_counter()
         run(x)
         print(f"RUN {time.perf_counter() - t0:.6f}", flush=True)
+    print(f"RSS_MB {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.1f}", flush=True)
 
 
 if __name__ == "__main__":
