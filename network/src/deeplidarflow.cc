@@ -11,7 +11,6 @@
 #include <cmath>
 #include <cstring>
 #include <string>
-#include <unordered_map>
 
 namespace dlf::network {
 namespace {
@@ -33,7 +32,27 @@ struct NConvLayer {
   NConvKernel Kernel(int f) const { return {softplus.data(), bias[f], cin, cout}; }
 };
 
-std::string S(int i) { return std::to_string(i); }
+// The work tensors of one frame's guidance network (section 3), reused across forward passes.
+// Index k is the scale (encoder level k + 1 for the encoders; decoder scale k = 1..5).
+struct GuidanceBuffers {
+  Tensor img, disp, conf;                         // the frame split into image, disparity, mask
+  std::array<Tensor, 6> enc_a, enc;               // RGB encoder: conv_a, conv_b outputs
+  std::array<Tensor, 6> pool_d, pool_c;           // depth encoder: max-pooled disparity, confidence
+  std::array<Tensor, 6> enc_d, enc_c;             // depth encoder: after the nconv
+  std::array<Tensor, 6> dec_d, dec_c;             // depth decoder T_k, K_k (k = 1..5)
+  std::array<Tensor, 6> guided;                   // RGB decoder G_k (k = 1..5)
+  std::array<Tensor, 5> fused;                    // fusion outputs F_0..F_4, coarse to fine
+  Tensor up_d, up_c, up_d2, up_c2, sum_d, sum_c;  // depth decoder scratch
+  Tensor deconv, skip_sum, cat;                   // RGB decoder scratch
+  Tensor r0, r1, q0, q1;                          // fusion scratch
+};
+
+// The work tensors of the scene-flow decoder and the context network.
+struct DecoderBuffers {
+  Tensor warped, cost, est_in, e0, e1, feat, up_flow, up_feat;
+  std::array<Tensor, 7> flow;  // flow[level], levels 2..6
+  Tensor ctx_in, c0, c1;
+};
 
 }  // namespace
 
@@ -51,13 +70,14 @@ struct DeepLiDARFlow::Impl {
   std::array<std::array<ConvLayer, 6>, 5> est;  // [p][conv1..4, conv_f, conv_w]
   std::array<ConvLayer, 5> up_flow, up_feat;    // p = 0..3
   std::array<ConvLayer, 7> ctx;
-  // Work buffers, reused across forward passes (keyed by name).
-  std::unordered_map<std::string, Tensor> ws;
+  // Work buffers, reused across forward passes.
+  std::array<GuidanceBuffers, 2> guidance_ws;  // frames t, t+1
+  DecoderBuffers decoder_ws;
+  Tensor nconv_in, nconv_out;  // the optimised nconv's scratch
   std::map<std::string, double> times;
 
-  Tensor& B(const std::string& name) { return ws[name]; }
   bool Ref() const { return options.backend == NetworkOptions::Backend::kReference; }
-  int T() const { return options.num_threads; }
+  int threads() const { return options.num_threads; }
 
   template <typename F>
   void Timed(const char* kind, F&& f) {
@@ -110,33 +130,37 @@ struct DeepLiDARFlow::Impl {
     const std::string Cn = G + "rgb_guidance_connections";
     const std::string F = G + "final_scene_flow_tensors";
     for (int k = 0; k < 6; ++k) {
-      InitConv(&enc_a[k], E + "conv" + S(k + 1) + "a", 2);
-      InitConv(&enc_b[k], E + "conv" + S(k + 1) + "b");
-      InitNConv(&denc[k], Cn + "/kernels_" + S(k) + "b", Cn + "/biases" + S(k) + "b",
-                Cn + "_1/biases" + S(k) + "b");
+      InitConv(&enc_a[k], E + "conv" + std::to_string(k + 1) + "a", 2);
+      InitConv(&enc_b[k], E + "conv" + std::to_string(k + 1) + "b");
+      InitNConv(&denc[k], Cn + "/kernels_" + std::to_string(k) + "b",
+                Cn + "/biases" + std::to_string(k) + "b",
+                Cn + "_1/biases" + std::to_string(k) + "b");
     }
     InitNConv(&dtop, F + "/kernels__pyr_top", F + "/biases_pyr_top", F + "_1/biases_pyr_top");
     for (int k = 4; k >= 1; --k) {
-      const std::string up = "/upsampling" + S(k + 1) + "to" + S(k);
-      InitNConv(&dup[k], F + up + "/kernels_" + S(k + 2) + "to" + S(k + 1),
-                F + up + "/biases" + S(k + 2) + "to" + S(k + 1),
-                F + "_1" + up + "/biases" + S(k + 2) + "to" + S(k + 1));
-      const std::string rf = "/refine" + S(k);
+      const std::string up = "/upsampling" + std::to_string(k + 1) + "to" + std::to_string(k);
+      InitNConv(&dup[k],
+                F + up + "/kernels_" + std::to_string(k + 2) + "to" + std::to_string(k + 1),
+                F + up + "/biases" + std::to_string(k + 2) + "to" + std::to_string(k + 1),
+                F + "_1" + up + "/biases" + std::to_string(k + 2) + "to" + std::to_string(k + 1));
+      const std::string rf = "/refine" + std::to_string(k);
       InitNConv(&dref[k], F + rf + "/kernels_refinement", F + rf + "/biasesrefinement",
                 F + "_1" + rf + "/biasesrefinement");
-      InitConv(&rgb_deconv[k], F + "/deconv_upsample" + S(k + 1) + "to" + S(k), 2, 1, true);
-      InitConv(&rgb_refine[k], F + "/conv_refine" + S(k));
+      InitConv(&rgb_deconv[k],
+               F + "/deconv_upsample" + std::to_string(k + 1) + "to" + std::to_string(k), 2, 1,
+               true);
+      InitConv(&rgb_refine[k], F + "/conv_refine" + std::to_string(k));
     }
     InitConv(&conv_pyr_top, F + "/conv_pyr_top");
     const char* abcd[4] = {"a", "b", "c", "d"};
     for (int i = 0; i < 5; ++i)
       for (int j = 0; j < 4; ++j) {
-        InitConv(&fuse_depth[i][j], F + "/convdepth_refine_" + abcd[j] + S(i));
-        InitConv(&fuse_concat[i][j], F + "/convconcat_refine_" + abcd[j] + S(i));
+        InitConv(&fuse_depth[i][j], F + "/convdepth_refine_" + abcd[j] + std::to_string(i));
+        InitConv(&fuse_concat[i][j], F + "/convconcat_refine_" + abcd[j] + std::to_string(i));
       }
     const char* names[6] = {"conv1", "conv2", "conv3", "conv4", "conv_f", "conv_w"};
     for (int p = 0; p < 5; ++p) {
-      const std::string P = "model/scene_flow_estimator_" + S(6 - p) + "/";
+      const std::string P = "model/scene_flow_estimator_" + std::to_string(6 - p) + "/";
       for (int j = 0; j < 6; ++j) InitConv(&est[p][j], P + names[j]);
       if (p < 4) {
         InitConv(&up_flow[p], P + "deconv_up_flow", 2, 1, true);
@@ -145,7 +169,7 @@ struct DeepLiDARFlow::Impl {
     }
     const int dil[7] = {1, 2, 4, 8, 16, 1, 1};
     for (int j = 0; j < 7; ++j)
-      InitConv(&ctx[j], "model/context_network/conv" + S(j + 1), 1, dil[j]);
+      InitConv(&ctx[j], "model/context_network/conv" + std::to_string(j + 1), 1, dil[j]);
   }
 
   // ---- operator dispatch ----
@@ -157,7 +181,7 @@ struct DeepLiDARFlow::Impl {
         else
           ref::Conv2D(in, L.k, L.stride, L.dilation, slope, out);
       } else {
-        L.op.Run(in, slope, out, T());
+        L.op.Run(in, slope, out, threads());
       }
     });
   }
@@ -166,109 +190,108 @@ struct DeepLiDARFlow::Impl {
       if (Ref())
         ref::NConv(d, c, L.Kernel(f), od, oc);
       else
-        L.op[f].RunNConv(d, c, od, oc, &B("nconv_in"), &B("nconv_out"), T());
+        L.op[f].RunNConv(d, c, od, oc, &nconv_in, &nconv_out, threads());
     });
   }
   void Pool(const Tensor& d, const Tensor& c, Tensor* od, Tensor* oc) {
-    Timed("pool",
-          [&] { Ref() ? ref::ConfMaxPool(d, c, od, oc) : fast::ConfMaxPool(d, c, od, oc, T()); });
+    Timed("pool", [&] {
+      Ref() ? ref::ConfMaxPool(d, c, od, oc) : fast::ConfMaxPool(d, c, od, oc, threads());
+    });
   }
   void Up(const Tensor& in, Tensor* out) {
-    Timed("other",
-          [&] { Ref() ? ref::UpsampleNearest2x(in, out) : fast::UpsampleNearest2x(in, out, T()); });
+    Timed("other", [&] {
+      Ref() ? ref::UpsampleNearest2x(in, out) : fast::UpsampleNearest2x(in, out, threads());
+    });
   }
   void Add(const Tensor& a, const Tensor& b, Tensor* out) {
-    Timed("other", [&] { Ref() ? ref::Add(a, b, out) : fast::Add(a, b, out, T()); });
+    Timed("other", [&] { Ref() ? ref::Add(a, b, out) : fast::Add(a, b, out, threads()); });
   }
   void Cat(const std::vector<const Tensor*>& parts, Tensor* out) {
-    Timed("other", [&] { Ref() ? ref::Concat(parts, out) : fast::Concat(parts, out, T()); });
+    Timed("other", [&] { Ref() ? ref::Concat(parts, out) : fast::Concat(parts, out, threads()); });
   }
   void WarpOp(const Tensor& f2, const Tensor& flow, float scale, Tensor* out) {
-    Timed("warp",
-          [&] { Ref() ? ref::Warp(f2, flow, scale, out) : fast::Warp(f2, flow, scale, out, T()); });
+    Timed("warp", [&] {
+      Ref() ? ref::Warp(f2, flow, scale, out) : fast::Warp(f2, flow, scale, out, threads());
+    });
   }
   void Cost(const Tensor& a, const Tensor& b, Tensor* out) {
     Timed("cost_volume", [&] {
-      Ref() ? ref::CostVolume(a, b, kAct, out) : fast::CostVolume(a, b, kAct, out, T());
+      Ref() ? ref::CostVolume(a, b, kAct, out) : fast::CostVolume(a, b, kAct, out, threads());
     });
   }
   void Bilinear(const Tensor& in, int h, int w, Tensor* out) {
     Timed("resize", [&] {
       Ref() ? ref::ResizeBilinearLegacy(in, h, w, out)
-            : fast::ResizeBilinearLegacy(in, h, w, out, T());
+            : fast::ResizeBilinearLegacy(in, h, w, out, threads());
     });
   }
 
   // ---- graph ----
   // Guidance network of frame f (section 3.1 to 3.5): input [1,H,W,4] -> F{f}_{0..4}.
   void Guidance(int f, const Tensor& frame, NetworkOutputs* outs) {
-    const std::string p = "f" + S(f) + "_";
-    Tensor& img = B(p + "img");
-    Tensor& disp = B(p + "disp");
-    Tensor& conf = B(p + "conf");
+    GuidanceBuffers& g = guidance_ws[f];
     const int H = frame.h(), W = frame.w();
-    img.Reshape(1, H, W, 3);
-    disp.Reshape(1, H, W, 1);
-    conf.Reshape(1, H, W, 1);
+    g.img.Reshape(1, H, W, 3);
+    g.disp.Reshape(1, H, W, 1);
+    g.conf.Reshape(1, H, W, 1);
     for (size_t i = 0; i < static_cast<size_t>(H) * W; ++i) {
       const float* s = frame.data() + 4 * i;
-      img.data()[3 * i] = s[0];
-      img.data()[3 * i + 1] = s[1];
-      img.data()[3 * i + 2] = s[2];
-      disp.data()[i] = s[3];
-      conf.data()[i] = s[3] != 0.0f ? 1.0f : 0.0f;  // confidence rebuilt from disparity != 0
+      g.img.data()[3 * i] = s[0];
+      g.img.data()[3 * i + 1] = s[1];
+      g.img.data()[3 * i + 2] = s[2];
+      g.disp.data()[i] = s[3];
+      g.conf.data()[i] = s[3] != 0.0f ? 1.0f : 0.0f;  // confidence rebuilt from disparity != 0
     }
     // RGB encoder.
-    const Tensor* x = &img;
+    const Tensor* x = &g.img;
     for (int k = 0; k < 6; ++k) {
-      Conv(enc_a[k], *x, kAct, &B(p + "Ea" + S(k)));
-      Conv(enc_b[k], B(p + "Ea" + S(k)), kAct, &B(p + "E" + S(k)));
-      x = &B(p + "E" + S(k));
+      Conv(enc_a[k], *x, kAct, &g.enc_a[k]);
+      Conv(enc_b[k], g.enc_a[k], kAct, &g.enc[k]);
+      x = &g.enc[k];
     }
     // Depth encoder.
-    const Tensor* d = &disp;
-    const Tensor* c = &conf;
+    const Tensor* d = &g.disp;
+    const Tensor* c = &g.conf;
     for (int k = 0; k < 6; ++k) {
-      Pool(*d, *c, &B(p + "Pd" + S(k)), &B(p + "Pc" + S(k)));
-      NConv(denc[k], f, B(p + "Pd" + S(k)), B(p + "Pc" + S(k)), &B(p + "Dd" + S(k)),
-            &B(p + "Dc" + S(k)));
-      d = &B(p + "Dd" + S(k));
-      c = &B(p + "Dc" + S(k));
+      Pool(*d, *c, &g.pool_d[k], &g.pool_c[k]);
+      NConv(denc[k], f, g.pool_d[k], g.pool_c[k], &g.enc_d[k], &g.enc_c[k]);
+      d = &g.enc_d[k];
+      c = &g.enc_c[k];
     }
     // Depth decoder.
-    NConv(dtop, f, B(p + "Dd5"), B(p + "Dc5"), &B(p + "T5"), &B(p + "K5"));
+    NConv(dtop, f, g.enc_d[5], g.enc_c[5], &g.dec_d[5], &g.dec_c[5]);
     for (int k = 4; k >= 1; --k) {
-      NConv(dup[k], f, B(p + "T" + S(k + 1)), B(p + "K" + S(k + 1)), &B(p + "ud"), &B(p + "uc"));
-      Up(B(p + "ud"), &B(p + "ud2"));
-      Up(B(p + "uc"), &B(p + "uc2"));
-      Add(B(p + "ud2"), B(p + "Dd" + S(k)), &B(p + "sd"));
-      Add(B(p + "uc2"), B(p + "Dc" + S(k)), &B(p + "sc"));
-      NConv(dref[k], f, B(p + "sd"), B(p + "sc"), &B(p + "T" + S(k)), &B(p + "K" + S(k)));
+      NConv(dup[k], f, g.dec_d[k + 1], g.dec_c[k + 1], &g.up_d, &g.up_c);
+      Up(g.up_d, &g.up_d2);
+      Up(g.up_c, &g.up_c2);
+      Add(g.up_d2, g.enc_d[k], &g.sum_d);
+      Add(g.up_c2, g.enc_c[k], &g.sum_c);
+      NConv(dref[k], f, g.sum_d, g.sum_c, &g.dec_d[k], &g.dec_c[k]);
     }
     // RGB decoder guided by the depth confidences.
-    Cat({&B(p + "E5"), &B(p + "K5")}, &B(p + "cat"));
-    Conv(conv_pyr_top, B(p + "cat"), kAct, &B(p + "G5"));
+    Cat({&g.enc[5], &g.dec_c[5]}, &g.cat);
+    Conv(conv_pyr_top, g.cat, kAct, &g.guided[5]);
     for (int k = 4; k >= 1; --k) {
-      Conv(rgb_deconv[k], B(p + "G" + S(k + 1)), kAct, &B(p + "gd"));
-      Add(B(p + "gd"), B(p + "E" + S(k)), &B(p + "gs"));
-      Cat({&B(p + "gs"), &B(p + "K" + S(k))}, &B(p + "cat"));
-      Conv(rgb_refine[k], B(p + "cat"), kAct, &B(p + "G" + S(k)));
+      Conv(rgb_deconv[k], g.guided[k + 1], kAct, &g.deconv);
+      Add(g.deconv, g.enc[k], &g.skip_sum);
+      Cat({&g.skip_sum, &g.dec_c[k]}, &g.cat);
+      Conv(rgb_refine[k], g.cat, kAct, &g.guided[k]);
     }
     // Fusion modules.
     for (int i = 0; i < 5; ++i) {
       const int k = 5 - i;
-      Conv(fuse_depth[i][0], B(p + "T" + S(k)), kAct, &B(p + "r0"));
-      Conv(fuse_depth[i][1], B(p + "r0"), kAct, &B(p + "r1"));
-      Conv(fuse_depth[i][2], B(p + "r1"), kAct, &B(p + "r0"));
-      Conv(fuse_depth[i][3], B(p + "r0"), kAct, &B(p + "r1"));
-      Cat({&B(p + "G" + S(k)), &B(p + "r1")}, &B(p + "cat"));
-      Conv(fuse_concat[i][0], B(p + "cat"), kAct, &B(p + "q0"));
-      Conv(fuse_concat[i][1], B(p + "q0"), kAct, &B(p + "q1"));
-      Conv(fuse_concat[i][2], B(p + "q1"), kAct, &B(p + "q0"));
-      Conv(fuse_concat[i][3], B(p + "q0"), kAct, &B(p + "F" + S(i)));
+      Conv(fuse_depth[i][0], g.dec_d[k], kAct, &g.r0);
+      Conv(fuse_depth[i][1], g.r0, kAct, &g.r1);
+      Conv(fuse_depth[i][2], g.r1, kAct, &g.r0);
+      Conv(fuse_depth[i][3], g.r0, kAct, &g.r1);
+      Cat({&g.guided[k], &g.r1}, &g.cat);
+      Conv(fuse_concat[i][0], g.cat, kAct, &g.q0);
+      Conv(fuse_concat[i][1], g.q0, kAct, &g.q1);
+      Conv(fuse_concat[i][2], g.q1, kAct, &g.q0);
+      Conv(fuse_concat[i][3], g.q0, kAct, &g.fused[i]);
     }
     if (outs) {
-      for (int i = 0; i < 5; ++i) outs->confidences[f][i] = B(p + "K" + S(5 - i)).Clone();
+      for (int i = 0; i < 5; ++i) outs->confidences[f][i] = g.dec_c[5 - i].Clone();
     }
   }
 
@@ -282,41 +305,42 @@ struct DeepLiDARFlow::Impl {
       Guidance(f, frame, outs);
     }
     // Scene-flow decoder, p = 0..4 (level 6 - p).
+    DecoderBuffers& w = decoder_ws;
     for (int p = 0; p < 5; ++p) {
       const int level = 6 - p;
-      const Tensor& F1 = B("f0_F" + S(p));
-      const Tensor& F2 = B("f1_F" + S(p));
+      const Tensor& F1 = guidance_ws[0].fused[p];
+      const Tensor& F2 = guidance_ws[1].fused[p];
       const Tensor* F2w = &F2;
       if (p > 0) {
-        WarpOp(F2, B("up_flow"), 20.0f / static_cast<float>(1 << level), &B("F2w"));
-        F2w = &B("F2w");
+        WarpOp(F2, w.up_flow, 20.0f / static_cast<float>(1 << level), &w.warped);
+        F2w = &w.warped;
       }
-      Cost(F1, *F2w, &B("cv"));
+      Cost(F1, *F2w, &w.cost);
       if (p == 0)
-        Cat({&B("cv"), &F1, F2w}, &B("est_in"));
+        Cat({&w.cost, &F1, F2w}, &w.est_in);
       else
-        Cat({&B("cv"), &F1, F2w, &B("up_flow"), &B("up_feat")}, &B("est_in"));
-      Conv(est[p][0], B("est_in"), kAct, &B("e0"));
-      Conv(est[p][1], B("e0"), kAct, &B("e1"));
-      Conv(est[p][2], B("e1"), kAct, &B("e0"));
-      Conv(est[p][3], B("e0"), kAct, &B("e1"));
-      Conv(est[p][4], B("e1"), kAct, &B("feat"));
-      Conv(est[p][5], B("feat"), kLinear, &B("w" + S(level)));
+        Cat({&w.cost, &F1, F2w, &w.up_flow, &w.up_feat}, &w.est_in);
+      Conv(est[p][0], w.est_in, kAct, &w.e0);
+      Conv(est[p][1], w.e0, kAct, &w.e1);
+      Conv(est[p][2], w.e1, kAct, &w.e0);
+      Conv(est[p][3], w.e0, kAct, &w.e1);
+      Conv(est[p][4], w.e1, kAct, &w.feat);
+      Conv(est[p][5], w.feat, kLinear, &w.flow[level]);
       if (p < 4) {
-        Conv(up_flow[p], B("w" + S(level)), kLinear, &B("up_flow"));
-        Conv(up_feat[p], B("feat"), kLinear, &B("up_feat"));
+        Conv(up_flow[p], w.flow[level], kLinear, &w.up_flow);
+        Conv(up_feat[p], w.feat, kLinear, &w.up_feat);
       }
     }
     // Context network.
-    Cat({&B("feat"), &B("w2")}, &B("ctx_in"));
-    const Tensor* x = &B("ctx_in");
+    Cat({&w.feat, &w.flow[2]}, &w.ctx_in);
+    const Tensor* x = &w.ctx_in;
     for (int j = 0; j < 7; ++j) {
-      Tensor* out = &B(j % 2 ? "c1" : "c0");
+      Tensor* out = j % 2 ? &w.c1 : &w.c0;
       Conv(ctx[j], *x, j < 6 ? kAct : kLinear, out);
       x = out;
     }
-    Add(B("w2"), *x, &outs->refined2);
-    for (int p = 0; p < 5; ++p) outs->flows[p] = B("w" + S(6 - p)).Clone();
+    Add(w.flow[2], *x, &outs->refined2);
+    for (int p = 0; p < 5; ++p) outs->flows[p] = w.flow[6 - p].Clone();
     Bilinear(outs->refined2, H, W, &outs->output);
     for (size_t i = 0; i < outs->output.size(); ++i) outs->output.data()[i] *= 20.0f;
   }
@@ -403,9 +427,10 @@ Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& i
   const cv::Mat* disps[2] = {&disp0, &disp1};
   for (int f = 0; f < 2; ++f) {
     if (imgs[f]->empty() || imgs[f]->type() != CV_8UC3)
-      return Status::Error("image" + S(f) + ": expected a non-empty 8-bit 3-channel RGB image");
+      return Status::Error("image" + std::to_string(f) +
+                           ": expected a non-empty 8-bit 3-channel RGB image");
     if (disps[f]->type() != CV_32FC1)
-      return Status::Error("disp" + S(f) + ": expected a CV_32FC1 disparity map");
+      return Status::Error("disp" + std::to_string(f) + ": expected a CV_32FC1 disparity map");
   }
   if (image0.size() != image1.size())
     return Status::Error("images of different sizes: image0 " + std::to_string(image0.cols) + "x" +
@@ -413,8 +438,8 @@ Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& i
                          "x" + std::to_string(image1.rows));
   for (int f = 0; f < 2; ++f)
     if (disps[f]->size() != image0.size())
-      return Status::Error("disp" + S(f) + " is " + std::to_string(disps[f]->cols) + "x" +
-                           std::to_string(disps[f]->rows) + " but the images are " +
+      return Status::Error("disp" + std::to_string(f) + " is " + std::to_string(disps[f]->cols) +
+                           "x" + std::to_string(disps[f]->rows) + " but the images are " +
                            std::to_string(image0.cols) + "x" + std::to_string(image0.rows));
   const Preprocessing& pp = impl_->weights.preprocessing;
   const int H = image0.rows, W = image0.cols;
@@ -434,7 +459,7 @@ Result<Tensor> DeepLiDARFlow::Preprocess(const cv::Mat& image0, const cv::Mat& i
           o[c] = static_cast<float>(ip[3 * x + c] / 255.0 - pp.rgb_mean[c]);
         const float d = dp[x];
         if (std::isinf(d))
-          return Status::Error("disp" + S(f) + ": infinite disparity at (" +
+          return Status::Error("disp" + std::to_string(f) + ": infinite disparity at (" +
                                std::to_string(window.x + x) + ", " + std::to_string(window.y + y) +
                                ")");
         o[3] = (d > 0) ? static_cast<float>((static_cast<double>(d) - pp.disp_mean) / pp.disp_std)
