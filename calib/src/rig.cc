@@ -50,15 +50,8 @@ bool Rig::HasDistortion() const {
   return false;
 }
 
-Status Rig::Validate() const {
-  if (width <= 0 || height <= 0) return Status::Error("camera.width / camera.height: must be > 0");
+Status CameraLidarRig::Validate() const {
   DLF_RETURN_IF_ERROR(camera.Validate().WithContext("camera"));
-  const size_t n = distortion.size();
-  if (n != 0 && n != 4 && n != 5 && n != 8)
-    return Status::Error("camera.distortion: expected 4, 5 or 8 coefficients, got " +
-                         std::to_string(n));
-  for (double d : distortion)
-    if (!std::isfinite(d)) return Status::Error("camera.distortion: not a finite number");
   for (int i = 0; i < 4; ++i)
     for (int j = 0; j < 4; ++j)
       if (!std::isfinite(camera_from_lidar(i, j)))
@@ -66,6 +59,17 @@ Status Rig::Validate() const {
   if ((camera_from_lidar.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-12)
     return Status::Error("camera_from_lidar: the last row must be 0 0 0 1");
   return CheckRotation(camera_from_lidar.topLeftCorner<3, 3>());
+}
+
+Status Rig::Validate() const {
+  if (width <= 0 || height <= 0) return Status::Error("camera.width / camera.height: must be > 0");
+  const size_t n = distortion.size();
+  if (n != 0 && n != 4 && n != 5 && n != 8)
+    return Status::Error("camera.distortion: expected 4, 5 or 8 coefficients, got " +
+                         std::to_string(n));
+  for (double d : distortion)
+    if (!std::isfinite(d)) return Status::Error("camera.distortion: not a finite number");
+  return CameraLidarRig::Validate();
 }
 
 Result<Rig> ReadRigFile(const std::string& path) {
@@ -181,8 +185,9 @@ Status WriteRigFile(const std::string& path, const Rig& rig) {
 
 Result<Rig> RigFromKitti(const KittiCalibration& kitti, int camera, int width, int height) {
   if (camera != 2 && camera != 3)
-    return Status::Error("camera " + std::to_string(camera) +
-                         ": only the rectified colour cameras 2 (left) and 3 (right) are supported");
+    return Status::Error(
+        "camera " + std::to_string(camera) +
+        ": only the rectified colour cameras 2 (left) and 3 (right) are supported");
   Rig rig;
   rig.width = width > 0 ? width : kitti.image_width;
   rig.height = height > 0 ? height : kitti.image_height;
@@ -193,9 +198,10 @@ Result<Rig> RigFromKitti(const KittiCalibration& kitti, int camera, int width, i
   rig.camera_from_lidar = kitti.camera_from_velodyne;
   if (camera == 3) {
     const Eigen::Matrix3d k3 = kitti.p_rect_03.leftCols<3>();
-    if (!(k3(0, 0) > 0) || !(k3(1, 1) > 0) || k3(0, 1) != 0 || k3(1, 0) != 0 || k3(2, 0) != 0 || k3(2, 1) != 0 ||
-        k3(2, 2) != 1)
-      return Status::Error("P_rect_03: not a rectified projection (K must be [fx 0 cx; 0 fy cy; 0 0 1])");
+    if (!(k3(0, 0) > 0) || !(k3(1, 1) > 0) || k3(0, 1) != 0 || k3(1, 0) != 0 || k3(2, 0) != 0 ||
+        k3(2, 1) != 0 || k3(2, 2) != 1)
+      return Status::Error(
+          "P_rect_03: not a rectified projection (K must be [fx 0 cx; 0 fy cy; 0 0 1])");
     rig.camera.fx = k3(0, 0);
     rig.camera.fy = k3(1, 1);
     rig.camera.cx = k3(0, 2);

@@ -6,24 +6,12 @@
 
 namespace dlf::pipeline {
 
-Status RigCalibration::Validate() const {
-  DLF_RETURN_IF_ERROR(camera.Validate().WithContext("rig calibration"));
-  if (!camera_from_lidar.allFinite())
-    return Status::Error("rig calibration: camera_from_lidar has non-finite values");
-  if (camera_from_lidar.row(3) != Eigen::RowVector4d(0, 0, 0, 1))
-    return Status::Error("rig calibration: camera_from_lidar's last row must be (0 0 0 1)");
-  const Eigen::Matrix3d r = camera_from_lidar.topLeftCorner<3, 3>();
-  if ((r * r.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-6 || r.determinant() < 0)
-    return Status::Error("rig calibration: camera_from_lidar's rotation block is not a rotation");
-  return Status::Ok();
-}
-
 std::vector<PointMotion> PointMotionsAt(const std::vector<Eigen::Vector3d>& points_camera,
                                         const calib::CameraIntrinsics& camera, int width,
                                         int height, const cv::Mat& motion,
                                         const cv::Mat& own_motion,
-                                        const Eigen::Matrix3d& lidar_from_camera,
-                                        double min_depth, double max_depth) {
+                                        const Eigen::Matrix3d& lidar_from_camera, double min_depth,
+                                        double max_depth) {
   const Eigen::Matrix3f to_lidar = lidar_from_camera.cast<float>();
   std::vector<PointMotion> out(points_camera.size());
   if (motion.empty()) return out;
@@ -111,9 +99,9 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
       DLF_ASSIGN_OR_RETURN(auto m3, calib::SceneFlowTo3D(e.flow, rig_.camera));
       me.pixels = std::move(m3);
     }
-    me.point_motion = PointMotionsAt(cam0, rig_.camera, w, h, me.pixels.motion, me.own_motion,
-                                     rot.transpose(), config_.projection.min_depth,
-                                     config_.projection.max_depth);
+    me.point_motion =
+        PointMotionsAt(cam0, rig_.camera, w, h, me.pixels.motion, me.own_motion, rot.transpose(),
+                       config_.projection.min_depth, config_.projection.max_depth);
     out.estimates.push_back(std::move(me));
   }
   return out;

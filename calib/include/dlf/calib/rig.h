@@ -42,12 +42,22 @@ namespace dlf::calib {
 /// fx * B of KITTI's rectified colour camera (px m): the default model's training geometry.
 inline constexpr double kKittiFocalBaseline = 721.5377 * 0.5327;
 
-struct Rig {
+/// A pinhole camera (no distortion, any image size) and the LiDAR's pose in it: what the
+/// projection of scans and the mapping API need (pipeline::RigCalibration is this type).
+struct CameraLidarRig {
+  CameraIntrinsics camera;  ///< fx, fy, cx, cy (pixels) and the virtual baseline (m)
+  Eigen::Matrix4d camera_from_lidar = Eigen::Matrix4d::Identity();  ///< LiDAR -> camera, metres
+
+  /// Errors (naming the field): invalid intrinsics, a non-finite transform, a last row other
+  /// than 0 0 0 1, a 3x3 block that is not a rotation (R^T R = I and det R = +1 within 1e-4).
+  Status Validate() const;
+};
+
+/// A rig file's contents: the pinhole rig, the image size it is for and the lens distortion.
+struct Rig : CameraLidarRig {
   int width = 0, height = 0;  ///< image size the calibration is for, pixels
-  CameraIntrinsics camera;    ///< fx, fy, cx, cy (pixels) and the virtual baseline (m)
   /// OpenCV distortion coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]]); empty = none.
   std::vector<double> distortion;
-  Eigen::Matrix4d camera_from_lidar = Eigen::Matrix4d::Identity();  ///< LiDAR -> camera, metres
 
   /// True when some distortion coefficient is non-zero.
   bool HasDistortion() const;

@@ -15,6 +15,7 @@
 
 #include <dlf/calib/camera.h>
 #include <dlf/calib/projection.h>
+#include <dlf/calib/rig.h>
 #include <dlf/core/status.h>
 #include <dlf/pipeline/pipeline.h>
 
@@ -27,13 +28,9 @@
 
 namespace dlf::pipeline {
 
-/// Camera intrinsics and the LiDAR mount of a rig.
-struct RigCalibration {
-  calib::CameraIntrinsics camera;
-  Eigen::Matrix4d camera_from_lidar = Eigen::Matrix4d::Identity();  ///< rigid, metres
-  /// Errors: invalid intrinsics, a last row other than (0 0 0 1), a non-rotation block.
-  Status Validate() const;
-};
+/// Camera intrinsics and the LiDAR mount of a rig (calib::CameraLidarRig: one type, one
+/// Validate, shared with the rig file's calib::Rig).
+using RigCalibration = calib::CameraLidarRig;
 
 /// Motion of one LiDAR point of time t.
 struct PointMotion {
