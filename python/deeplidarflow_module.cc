@@ -257,8 +257,10 @@ double CheckedMaxDepth(double m) {
   return m;
 }
 
-// flow, d0, d1, points, motion and own_motion (None without a camera motion). Points (and
-// their motions) beyond max_depth_m at t or at t+1 are NaN, as in the PLY.
+// flow, d0, d1, points, motion and own_motion (None without a camera motion). As in the PLY:
+// points are NaN where d0 is missing or beyond max_depth_m; motions also where d1 is missing
+// or the point at t+1 lies beyond max_depth_m (so a valid point can have a NaN motion: on the
+// real KITTI 2012 frames 1-2 % of the conventional method's points, none of the network's).
 py::dict SceneFlowDict(const dlf::SceneFlow& flow, const dlf::calib::SceneFlow3D& motion,
                        const cv::Mat& own_motion, double max_depth_m) {
   py::dict d;

@@ -225,6 +225,23 @@ class EstimatorTest(unittest.TestCase):
         self.assertTrue((z20[np.isfinite(z20)] <= 20.0).all())
         self.assertLess(np.isfinite(z20).sum(), np.isfinite(z).sum())
 
+    def test_motion_is_nan_exactly_where_an_end_is_missing_or_too_far(self):
+        # User-frictions issue, item 4: "motion is NaN at some valid points". By design: a
+        # motion needs both ends, so it is NaN where d1 is missing or the point at t+1 lies
+        # beyond max_depth, while the point at t is valid.
+        rig, img, scans = self.frame()
+        est = dlf.SceneFlowEstimator(rig, methods=["conventional"], threads=1, max_depth=30.0)
+        e = est.estimate(img[0], img[1], scans[0], scans[1], channel_order="bgr")["conventional"]
+        points_ok = np.isfinite(e["points"]).all(axis=2)
+        motion_ok = np.isfinite(e["motion"]).all(axis=2)
+        self.assertFalse((motion_ok & ~points_ok).any())
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z1 = rig.fx * rig.baseline / e["d1"]
+        expected = points_ok & (e["d1"] > 0) & (z1 <= 30.0)
+        differ = expected != motion_ok
+        self.assertLessEqual(differ.sum(), 0.0005 * differ.size)  # rounding at z1 = 30 m only
+        self.assertGreater((points_ok & ~motion_ok).sum(), 0)  # such points exist on this frame
+
     def test_static_mask_is_the_written_one(self):
         # One definition of "static" (the final motion label 0): the mask Python returns is the
         # static_mask PNG dlf-run writes for the same frame, pixel for pixel (it used to be the
