@@ -39,11 +39,11 @@ const dlf::refinement::RefinementOptions kDefaults;
 
 DEFINE_int32(threads, kDefaults.num_threads, "threads for Ceres");
 DEFINE_int32(levels, kDefaults.levels, "coarse-to-fine pyramid levels");
-DEFINE_string(densify,
-              dlf::densify::DensifyMethodName(dlf::pipeline::PipelineOptions{}.anchor_densify.method)
-                  .c_str(),
-              "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn (default: the "
-              "pipeline's)");
+DEFINE_string(
+    densify,
+    dlf::densify::DensifyMethodName(dlf::pipeline::PipelineOptions{}.anchor_densify.method).c_str(),
+    "densifier for the LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn (default: the "
+    "pipeline's)");
 DEFINE_bool(ego_motion, kDefaults.use_ego_motion,
             "estimate the camera motion and pull static pixels to it");
 DEFINE_bool(scene_model, kDefaults.scene_model,

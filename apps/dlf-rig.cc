@@ -77,8 +77,7 @@ static int ToolMain(int argc, char** argv) {
         "%s: wrote %s: camera %d, %dx%d, fx %.4f fy %.4f cx %.4f cy %.4f px, baseline %.4f m, "
         "LiDAR origin in the camera frame (%.4f, %.4f, %.4f) m\n",
         kTool, FLAGS_out.c_str(), FLAGS_camera, rig->width, rig->height, rig->camera.fx,
-        rig->camera.fy, rig->camera.cx, rig->camera.cy, rig->camera.baseline, t.x(), t.y(),
-        t.z());
+        rig->camera.fy, rig->camera.cx, rig->camera.cy, rig->camera.baseline, t.x(), t.y(), t.z());
   }
   return 0;
 }

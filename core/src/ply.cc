@@ -97,8 +97,8 @@ double LoadBinary(const unsigned char* p, ScalarType t, bool little) {
 constexpr int kNumFields = 12;
 int FieldIndex(const std::string& name) {
   static const char* kNames[kNumFields] = {
-      "x",        "y",   "z",     "motion_x", "motion_y",     "motion_z",
-      "red",      "green", "blue", "own_motion_x", "own_motion_y", "own_motion_z"};
+      "x",   "y",     "z",    "motion_x",     "motion_y",     "motion_z",
+      "red", "green", "blue", "own_motion_x", "own_motion_y", "own_motion_z"};
   for (int i = 0; i < kNumFields; ++i)
     if (name == kNames[i]) return i;
   return -1;

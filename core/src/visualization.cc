@@ -420,7 +420,8 @@ cv::Mat PanelLegend(int width, int height, float max_flow, float max_disparity) 
 }
 
 cv::Mat ErrorColourKey(int width, int height) {
-  if (height < 16 || width < 200) return cv::Mat::zeros(std::max(height, 1), std::max(width, 1), CV_8UC3);
+  if (height < 16 || width < 200)
+    return cv::Mat::zeros(std::max(height, 1), std::max(width, 1), CV_8UC3);
   cv::Mat img(height, width, CV_8UC3, cv::Scalar(40, 40, 40));
   const int n = static_cast<int>(kLogBins.size());
   // A caption where there is room for it.
@@ -449,7 +450,8 @@ cv::Mat ErrorColourKey(int width, int height) {
 cv::Mat WithKeyBelow(const cv::Mat& picture, const cv::Mat& key) {
   DLF_CHECK(picture.type() == CV_8UC3 && key.type() == CV_8UC3);
   cv::Mat k = key;
-  if (key.cols != picture.cols) cv::resize(key, k, cv::Size(picture.cols, key.rows), 0, 0, cv::INTER_AREA);
+  if (key.cols != picture.cols)
+    cv::resize(key, k, cv::Size(picture.cols, key.rows), 0, 0, cv::INTER_AREA);
   cv::Mat out;
   cv::vconcat(picture, k, out);
   return out;

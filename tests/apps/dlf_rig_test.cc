@@ -49,13 +49,12 @@ Eigen::Matrix<double, R, C> Parse(const char* s) {
 class DlfRigTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!fs::exists(testing::BinDir() + "/dlf-rig"))
-      GTEST_SKIP() << "SKIPPED: dlf-rig not built";
+    if (!fs::exists(testing::BinDir() + "/dlf-rig")) GTEST_SKIP() << "SKIPPED: dlf-rig not built";
     dir_ = testing::MakeTempDir("dlf_rig");
     WriteCamToCam(dir_ + "/cam.txt", true);
     WriteCamToCam(dir_ + "/cam_nosize.txt", false);
-    std::ofstream(dir_ + "/velo.txt") << "calib_time: 15-Mar-2012 11:37:16\nR: " << kR
-                                      << "\nT: " << kT << "\n";
+    std::ofstream(dir_ + "/velo.txt")
+        << "calib_time: 15-Mar-2012 11:37:16\nR: " << kR << "\nT: " << kT << "\n";
   }
   void WriteCamToCam(const std::string& path, bool with_size) {
     std::ofstream f(path);
@@ -79,7 +78,7 @@ class DlfRigTest : public ::testing::Test {
     velo.topRightCorner<3, 1>() = Parse<3, 1>(kT);
     double worst = 0;
     for (const Eigen::Vector3d& p : {Eigen::Vector3d(10, 2, -1.5), Eigen::Vector3d(5, -3, 0.5),
-                                    Eigen::Vector3d(40, 10, -1.7), Eigen::Vector3d(7, 0, 1)}) {
+                                     Eigen::Vector3d(40, 10, -1.7), Eigen::Vector3d(7, 0, 1)}) {
       const Eigen::Vector3d k = P * rect * velo * p.homogeneous();
       const Eigen::Vector3d c = (rig.camera_from_lidar * p.homogeneous()).head<3>();
       const Eigen::Vector2d want = k.hnormalized();
