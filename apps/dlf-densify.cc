@@ -76,6 +76,70 @@ dlf::Status WriteConfidence(const std::string& path, const cv::Mat& conf) {
 
 }  // namespace
 
+// The whole MonoLiDAR-Flow baseline on one frame: its scene flow, confidence and pictures.
+// Returns the frame's seconds.
+static double RunConventional(const dlf::Frame& frame, const std::string& id,
+                              const dlf::SparseDepth& p0, const dlf::SparseDepth& p1,
+                              const dlf::densify::MonoLidarFlowOptions& opt,
+                              const std::string& out) {
+  const std::string name = id + "_10.png";
+  auto res = dlf::densify::EstimateMonoLidarFlow(frame.image0, frame.image1, p0, p1, opt);
+  if (!res.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + res.message());
+  const auto& sf = res->scene_flow;
+  Check(dlf::WriteKittiSceneFlow(out, id, sf));
+  Check(WriteConfidence(out + "/confidence_0/" + name, res->confidence0));
+  if (FLAGS_vis) {
+    Check(
+        dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png", dlf::DisparityToColorKitti(sf.d0)));
+    Check(
+        dlf::WriteRgbImage(out + "/vis/" + id + "_disp_1.png", dlf::DisparityToColorKitti(sf.d1)));
+    Check(dlf::WriteRgbImage(out + "/vis/" + id + "_flow.png", dlf::FlowToColorKitti(sf.u, sf.v)));
+  }
+  const auto& t = res->timing;
+  if (!FLAGS_quiet)
+    std::printf(
+        "%s: %d + %d points (%d + %d see-through dropped), %d px d1 filled; %.2f s "
+        "(densify %.2f + %.2f, flow %.2f, compose %.2f)\n",
+        id.c_str(), res->densify0.used_points, res->densify1.used_points, res->densify0.see_through,
+        res->densify1.see_through, cv::countNonZero(res->d1_status), t.total_ms / 1000,
+        t.densify0_ms / 1000, t.densify1_ms / 1000, t.flow_ms / 1000, t.compose_ms / 1000);
+  return t.total_ms / 1000;
+}
+
+// The densified LiDAR of both times of one frame, with the confidence at t and pictures.
+// Returns the frame's seconds.
+static double RunDensify(const dlf::Frame& frame, const std::string& id, const dlf::SparseDepth& p0,
+                         const dlf::SparseDepth& p1, const dlf::densify::DensifyOptions& opt,
+                         const std::string& out) {
+  const std::string name = id + "_10.png";
+  auto r0 = dlf::densify::Densify(frame.image0, p0, opt);
+  if (!r0.ok()) dlf::apps::Fail(kTool, "frame " + id + ", LiDAR at t: " + r0.message());
+  Check(dlf::WriteKittiDisparity(out + "/" + dlf::KittiPlaneFile(dlf::KittiPlane::kDisp0, id),
+                                 r0->disparity));
+  Check(WriteConfidence(out + "/confidence_0/" + name, r0->confidence));
+  if (FLAGS_vis)
+    Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png",
+                             dlf::DisparityToColorKitti(r0->disparity)));
+  double ms = r0->diagnostics.time_ms;
+  {
+    auto r1 = dlf::densify::Densify(frame.image1, p1, opt);
+    if (!r1.ok()) dlf::apps::Fail(kTool, "frame " + id + ", LiDAR at t+1: " + r1.message());
+    Check(dlf::WriteKittiDisparity(out + "/dense_lidar_1/" + name, r1->disparity));
+    if (FLAGS_vis)
+      Check(dlf::WriteRgbImage(out + "/vis/" + id + "_dense_lidar_1.png",
+                               dlf::DisparityToColorKitti(r1->disparity)));
+    ms += r1->diagnostics.time_ms;
+  }
+  if (!FLAGS_quiet)
+    std::printf(
+        "%s: %d points used (%d see-through dropped, %d outside, %d invalid)%s; %.2f s\n",
+        id.c_str(), r0->diagnostics.used_points, r0->diagnostics.see_through,
+        r0->diagnostics.rejected_outside, r0->diagnostics.rejected_invalid,
+        r0->diagnostics.fallback.empty() ? "" : (" [" + r0->diagnostics.fallback + "]").c_str(),
+        ms / 1000);
+  return ms / 1000;
+}
+
 static int ToolMain(int argc, char** argv) {
   dlf::apps::ParseFlags("dlf-densify",
                         "densify sparse LiDAR or run the MonoLiDAR-Flow baseline on a dataset root",
@@ -125,61 +189,9 @@ static int ToolMain(int argc, char** argv) {
     if (!input.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + input.message());
     dlf::apps::WarnAboutLidar(*input, "frame " + id);
     const auto p0 = ToPoints(input->lidar0, FLAGS_num_points, FLAGS_seed + 2 * k);
-    const std::string name = id + "_10.png";
-    if (FLAGS_conventional) {
-      const auto p1 = ToPoints(input->lidar1, FLAGS_num_points, FLAGS_seed + 2 * k + 1);
-      auto res = dlf::densify::EstimateMonoLidarFlow(frame->image0, frame->image1, p0, p1, opt);
-      if (!res.ok()) dlf::apps::Fail(kTool, "frame " + id + ": " + res.message());
-      const auto& sf = res->scene_flow;
-      Check(dlf::WriteKittiSceneFlow(out, id, sf));
-      Check(WriteConfidence(out + "/confidence_0/" + name, res->confidence0));
-      if (FLAGS_vis) {
-        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png",
-                                 dlf::DisparityToColorKitti(sf.d0)));
-        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_1.png",
-                                 dlf::DisparityToColorKitti(sf.d1)));
-        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_flow.png",
-                                 dlf::FlowToColorKitti(sf.u, sf.v)));
-      }
-      const auto& t = res->timing;
-      total_s += t.total_ms / 1000;
-      if (!FLAGS_quiet)
-        std::printf(
-            "%s: %d + %d points (%d + %d see-through dropped), %d px d1 filled; %.2f s "
-            "(densify %.2f + %.2f, flow %.2f, compose %.2f)\n",
-            id.c_str(), res->densify0.used_points, res->densify1.used_points,
-            res->densify0.see_through, res->densify1.see_through, cv::countNonZero(res->d1_status),
-            t.total_ms / 1000, t.densify0_ms / 1000, t.densify1_ms / 1000, t.flow_ms / 1000,
-            t.compose_ms / 1000);
-    } else {
-      auto r0 = dlf::densify::Densify(frame->image0, p0, opt.densify);
-      if (!r0.ok()) dlf::apps::Fail(kTool, "frame " + id + ", LiDAR at t: " + r0.message());
-      Check(dlf::WriteKittiDisparity(out + "/" + dlf::KittiPlaneFile(dlf::KittiPlane::kDisp0, id),
-                                     r0->disparity));
-      Check(WriteConfidence(out + "/confidence_0/" + name, r0->confidence));
-      if (FLAGS_vis)
-        Check(dlf::WriteRgbImage(out + "/vis/" + id + "_disp_0.png",
-                                 dlf::DisparityToColorKitti(r0->disparity)));
-      double ms = r0->diagnostics.time_ms;
-      {
-        const auto p1 = ToPoints(input->lidar1, FLAGS_num_points, FLAGS_seed + 2 * k + 1);
-        auto r1 = dlf::densify::Densify(frame->image1, p1, opt.densify);
-        if (!r1.ok()) dlf::apps::Fail(kTool, "frame " + id + ", LiDAR at t+1: " + r1.message());
-        Check(dlf::WriteKittiDisparity(out + "/dense_lidar_1/" + name, r1->disparity));
-        if (FLAGS_vis)
-          Check(dlf::WriteRgbImage(out + "/vis/" + id + "_dense_lidar_1.png",
-                                   dlf::DisparityToColorKitti(r1->disparity)));
-        ms += r1->diagnostics.time_ms;
-      }
-      total_s += ms / 1000;
-      if (!FLAGS_quiet)
-        std::printf(
-            "%s: %d points used (%d see-through dropped, %d outside, %d invalid)%s; %.2f s\n",
-            id.c_str(), r0->diagnostics.used_points, r0->diagnostics.see_through,
-            r0->diagnostics.rejected_outside, r0->diagnostics.rejected_invalid,
-            r0->diagnostics.fallback.empty() ? "" : (" [" + r0->diagnostics.fallback + "]").c_str(),
-            ms / 1000);
-    }
+    const auto p1 = ToPoints(input->lidar1, FLAGS_num_points, FLAGS_seed + 2 * k + 1);
+    total_s += FLAGS_conventional ? RunConventional(*frame, id, p0, p1, opt, out)
+                                  : RunDensify(*frame, id, p0, p1, opt.densify, out);
   }
   std::printf("%s: %zu frame(s), %.2f s per frame, output in %s\n", kTool, ids->size(),
               total_s / ids->size(), out.c_str());

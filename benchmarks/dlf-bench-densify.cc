@@ -228,7 +228,9 @@ dlf::SparseDepth SubsampleRaster(const cv::Mat& raster, int n, uint64_t seed) {
   return Sample(raster, n, seed);
 }
 
-void Synth(const std::string& root) {
+// The frames of `root` named by --synth_frames, with both LiDAR rasters and ground truth
+// (exits naming the problem otherwise).
+std::vector<dlf::Frame> LoadSynthFrames(const std::string& root) {
   auto ds = dlf::Dataset::Open(root);
   if (!ds.ok()) {
     std::fprintf(stderr, "%s\n", ds.message().c_str());
@@ -252,41 +254,78 @@ void Synth(const std::string& root) {
     }
     frames.push_back(std::move(*f));
   }
-  // See-through detection against the ground truth: a point is see-through when it lies
-  // behind the camera-visible surface, d < d0_gt - max(1 px, 5 % of d0_gt) (only generator
-  // modes that ray-cast from the sensor, dlf-synth --lidar_pattern raycast, produce them).
-  {
-    long points = 0, truth = 0, flagged = 0, hits = 0;
-    for (const auto& f : frames) {
-      const dlf::SparseDepth s0 = SubsampleRaster(f.lidar0, 1 << 30, 0);
-      dlf::densify::DensifyOptions o = DensifyOptionsFor("geonn");
-      o.see_through.enabled = true;
-      auto res = dlf::densify::Densify(f.image0, s0, o);
-      if (!res.ok()) {
-        std::fprintf(stderr, "frame %s: %s\n", f.id.c_str(), res.message().c_str());
-        std::exit(1);
-      }
-      for (const auto& p : s0.points) {
-        const int x = static_cast<int>(std::lround(p.x)), y = static_cast<int>(std::lround(p.y));
-        const float g = f.gt->occ.d0.at<float>(y, x);
-        if (!std::isfinite(g)) continue;
-        const bool behind = p.d < g - std::max(1.0f, 0.05f * g);
-        const bool flag = res->see_through_mask.at<uchar>(y, x) != 0;
-        ++points;
-        truth += behind;
-        flagged += flag;
-        hits += behind && flag;
-      }
+  return frames;
+}
+
+// See-through detection against the ground truth: a point is see-through when it lies behind
+// the camera-visible surface, d < d0_gt - max(1 px, 5 % of d0_gt) (only generator modes that
+// ray-cast from the sensor, dlf-synth --lidar_pattern raycast, produce them).
+void PrintSeeThroughTable(const std::string& root, const std::vector<dlf::Frame>& frames) {
+  long points = 0, truth = 0, flagged = 0, hits = 0;
+  for (const auto& f : frames) {
+    const dlf::SparseDepth s0 = SubsampleRaster(f.lidar0, 1 << 30, 0);
+    dlf::densify::DensifyOptions o = DensifyOptionsFor("geonn");
+    o.see_through.enabled = true;
+    auto res = dlf::densify::Densify(f.image0, s0, o);
+    if (!res.ok()) {
+      std::fprintf(stderr, "frame %s: %s\n", f.id.c_str(), res.message().c_str());
+      std::exit(1);
     }
-    std::printf("## See-through detection on %s (%zu frames, all points of lidar_0)\n\n",
-                root.c_str(), frames.size());
-    std::printf(
-        "| points | see-through (GT) | flagged | flagged and see-through | precision %% | recall "
-        "%% |\n"
-        "|---|---|---|---|---|---|\n");
-    std::printf("| %ld | %ld | %ld | %ld | %.1f | %.1f |\n\n", points, truth, flagged, hits,
-                flagged ? 100.0 * hits / flagged : 0.0, truth ? 100.0 * hits / truth : 0.0);
+    for (const auto& p : s0.points) {
+      const int x = static_cast<int>(std::lround(p.x)), y = static_cast<int>(std::lround(p.y));
+      const float g = f.gt->occ.d0.at<float>(y, x);
+      if (!std::isfinite(g)) continue;
+      const bool behind = p.d < g - std::max(1.0f, 0.05f * g);
+      const bool flag = res->see_through_mask.at<uchar>(y, x) != 0;
+      ++points;
+      truth += behind;
+      flagged += flag;
+      hits += behind && flag;
+    }
   }
+  std::printf("## See-through detection on %s (%zu frames, all points of lidar_0)\n\n",
+              root.c_str(), frames.size());
+  std::printf(
+      "| points | see-through (GT) | flagged | flagged and see-through | precision %% | recall "
+      "%% |\n"
+      "|---|---|---|---|---|---|\n");
+  std::printf("| %ld | %ld | %ld | %ld | %.1f | %.1f |\n\n", points, truth, flagged, hits,
+              flagged ? 100.0 * hits / flagged : 0.0, truth ? 100.0 * hits / truth : 0.0);
+}
+
+// Adds frame `f`'s KITTI outliers (D1, D2, Fl, SF) and scene-flow EPE of estimate `e` over
+// its pixels with full ground truth to the running sums.
+struct SynthSums {
+  double d1 = 0, d2 = 0, fl = 0, sf = 0, epe = 0, npx = 0;
+};
+void AddFrameErrors(const dlf::Frame& f, const dlf::SceneFlow& e, SynthSums* sum) {
+  double &d1 = sum->d1, &d2 = sum->d2, &fl = sum->fl, &sf = sum->sf, &epe = sum->epe,
+         &npx = sum->npx;
+  const auto& g = f.gt->occ;
+  for (int r = 0; r < g.height(); ++r)
+    for (int c = 0; c < g.width(); ++c) {
+      const float gd0 = g.d0.at<float>(r, c), gd1 = g.d1.empty() ? NAN : g.d1.at<float>(r, c);
+      const float gu = g.u.empty() ? NAN : g.u.at<float>(r, c),
+                  gv = g.v.empty() ? NAN : g.v.at<float>(r, c);
+      if (!(std::isfinite(gd0) && std::isfinite(gd1) && std::isfinite(gu) && std::isfinite(gv)))
+        continue;
+      const float e0 = std::abs(e.d0.at<float>(r, c) - gd0),
+                  e1 = std::abs(e.d1.at<float>(r, c) - gd1);
+      const float du = e.u.at<float>(r, c) - gu, dv = e.v.at<float>(r, c) - gv;
+      const float ef = std::hypot(du, dv);
+      const bool o0 = Outlier(e0, gd0), o1 = Outlier(e1, gd1), of = Outlier(ef, std::hypot(gu, gv));
+      d1 += o0;
+      d2 += o1;
+      fl += of;
+      sf += (o0 || o1 || of);
+      epe += std::sqrt(du * du + dv * dv + e0 * e0 + e1 * e1);
+      npx += 1;
+    }
+}
+
+void Synth(const std::string& root) {
+  const std::vector<dlf::Frame> frames = LoadSynthFrames(root);
+  PrintSeeThroughTable(root, frames);
   std::printf("## MonoLiDAR-Flow on %s (%zu frames)\n\n", root.c_str(), frames.size());
   std::printf(
       "| N | densifier | flow | D1 %% | D2 %% | Fl %% | SF %% | SF-EPE px | time s/frame |\n"
@@ -298,7 +337,8 @@ void Synth(const std::string& root) {
         dlf::densify::MonoLidarFlowOptions opt;
         opt.densify = DensifyOptionsFor(dm);
         opt.flow = FlowOptionsFor(fm);
-        double d1 = 0, d2 = 0, fl = 0, sf = 0, epe = 0, npx = 0, time_s = 0;
+        SynthSums sum;
+        double time_s = 0;
         for (size_t k = 0; k < frames.size(); ++k) {
           const auto& f = frames[k];
           const auto s0 = SubsampleRaster(f.lidar0, n, FLAGS_seed + k);
@@ -310,34 +350,12 @@ void Synth(const std::string& root) {
             std::fprintf(stderr, "frame %s: %s\n", f.id.c_str(), res.message().c_str());
             std::exit(1);
           }
-          const auto& g = f.gt->occ;
-          const auto& e = res->scene_flow;
-          for (int r = 0; r < g.height(); ++r)
-            for (int c = 0; c < g.width(); ++c) {
-              const float gd0 = g.d0.at<float>(r, c),
-                          gd1 = g.d1.empty() ? NAN : g.d1.at<float>(r, c);
-              const float gu = g.u.empty() ? NAN : g.u.at<float>(r, c),
-                          gv = g.v.empty() ? NAN : g.v.at<float>(r, c);
-              if (!(std::isfinite(gd0) && std::isfinite(gd1) && std::isfinite(gu) &&
-                    std::isfinite(gv)))
-                continue;
-              const float e0 = std::abs(e.d0.at<float>(r, c) - gd0),
-                          e1 = std::abs(e.d1.at<float>(r, c) - gd1);
-              const float du = e.u.at<float>(r, c) - gu, dv = e.v.at<float>(r, c) - gv;
-              const float ef = std::hypot(du, dv);
-              const bool o0 = Outlier(e0, gd0), o1 = Outlier(e1, gd1),
-                         of = Outlier(ef, std::hypot(gu, gv));
-              d1 += o0;
-              d2 += o1;
-              fl += of;
-              sf += (o0 || o1 || of);
-              epe += std::sqrt(du * du + dv * dv + e0 * e0 + e1 * e1);
-              npx += 1;
-            }
+          AddFrameErrors(f, res->scene_flow, &sum);
         }
         std::printf("| %d | %s | %s | %.2f | %.2f | %.2f | %.2f | %.3f | %.2f |\n", n, dm.c_str(),
-                    fm.c_str(), 100 * d1 / npx, 100 * d2 / npx, 100 * fl / npx, 100 * sf / npx,
-                    epe / npx, time_s / frames.size());
+                    fm.c_str(), 100 * sum.d1 / sum.npx, 100 * sum.d2 / sum.npx,
+                    100 * sum.fl / sum.npx, 100 * sum.sf / sum.npx, sum.epe / sum.npx,
+                    time_s / frames.size());
         std::fflush(stdout);
       }
   }

@@ -130,7 +130,8 @@ PeerOutput RunPeer(const std::string& cmd) {
 
 void PrintLines(const PeerOutput& o, size_t last) {
   const size_t n = o.lines.size();
-  for (size_t i = n > last ? n - last : 0; i < n; ++i) std::printf("    | %s\n", o.lines[i].c_str());
+  for (size_t i = n > last ? n - last : 0; i < n; ++i)
+    std::printf("    | %s\n", o.lines[i].c_str());
 }
 
 // Runs one timed PyTorch forward batch in a subprocess.
@@ -193,10 +194,10 @@ std::string SetUpOnnx(int threads, std::string* dir, nlohmann::json* info) {
     (*info)["message"] = "ONNX export failed";
     return "";
   }
-  const PeerOutput chk = RunPeer(
-      OrtCommand("--model " + Quote(model) + " --threads " + std::to_string(threads) +
-                 " --warmup 0 --runs 0 --check") +
-      " 2>&1");
+  const PeerOutput chk =
+      RunPeer(OrtCommand("--model " + Quote(model) + " --threads " + std::to_string(threads) +
+                         " --warmup 0 --runs 0 --check") +
+              " 2>&1");
   const std::string line = chk.Line("CHECK");
   (*info)["check"] = line;
   if (chk.exit_code != 0) {
@@ -211,10 +212,94 @@ std::string SetUpOnnx(int threads, std::string* dir, nlohmann::json* info) {
   return model;
 }
 
-}  // namespace
+// The benchmark's input: both frames' RGB in [-0.4, 0.6] and 5 % of the pixels with a LiDAR
+// disparity (fixed seed).
+dlf::network::Tensor MakeInput() {
+  dlf::network::Tensor input(2, FLAGS_height, FLAGS_width, 4);
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(-0.4f, 0.6f), p(0, 1);
+  for (size_t i = 0; i < input.size(); ++i)
+    input.data()[i] = (i % 4 == 3) ? (p(rng) < 0.05f ? u(rng) * 2 : 0.0f) : u(rng);
+  return input;
+}
 
-int main(int argc, char** argv) {
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+// One peer's timed runs, each with its ratio to the native run just before it, and its RSS.
+struct PeerTimes {
+  std::vector<double> runs, ratios;
+  double rss_mb = 0;
+  void Add(const PeerOutput& o, double native_s) {
+    if (!o.runs.empty()) {
+      runs.push_back(o.runs[0]);
+      ratios.push_back(o.runs[0] / native_s);
+    }
+    rss_mb = std::max(rss_mb, o.rss_mb);
+  }
+};
+
+// Times the native forward pass at `threads`, with the peers interleaved; prints and returns
+// the results of this thread count (or an error message).
+dlf::Result<nlohmann::json> TimeThreads(const dlf::network::Weights& weights,
+                                        const dlf::network::Tensor& input, int threads,
+                                        const std::string& onnx_model) {
+  using namespace dlf::network;
+  NetworkOptions opt;
+  opt.num_threads = threads;
+  opt.profile_ops = true;
+  opt.use_winograd = FLAGS_winograd;
+  DLF_ASSIGN_OR_RETURN(auto net, DeepLiDARFlow::Create(weights, opt));
+  NetworkOutputs out;
+  const double w0 = Now();
+  (void)net->Forward(input, &out);  // warm-up: plans, buffers
+  const double warm = Now() - w0;
+  std::vector<double> native;
+  PeerTimes torch, ort;
+  std::map<std::string, std::vector<double>> ops;
+  for (int r = 0; r < FLAGS_runs; ++r) {
+    const double t0 = Now();
+    (void)net->Forward(input, &out);
+    native.push_back(Now() - t0);
+    for (const auto& [k, v] : net->LastOpTimes()) ops[k].push_back(v);
+    if (FLAGS_torch) torch.Add(TorchRuns(FLAGS_torch_script, threads, 1), native.back());
+    if (!onnx_model.empty()) {
+      const PeerOutput o = RunPeer(OrtRunCommand(onnx_model, threads, 1));
+      if (o.runs.empty()) std::printf("    onnxruntime run failed (exit %d)\n", o.exit_code);
+      ort.Add(o, native.back());
+    }
+  }
+  nlohmann::json jr = {{"threads", threads},
+                       {"warmup_s", warm},
+                       {"native_median_s", Median(native)},
+                       {"native_runs_s", native},
+                       {"peak_rss_mb", PeakRssMb()}};
+  std::printf("threads %d: native median %.3f s (warm-up %.2f s), peak RSS %.0f MB\n", threads,
+              Median(native), warm, PeakRssMb());
+  nlohmann::json jo = nlohmann::json::object();
+  for (const auto& [k, v] : ops) {
+    jo[k] = Median(v);
+    std::printf("    %-12s %.4f s\n", k.c_str(), Median(v));
+  }
+  jr["ops_median_s"] = jo;
+  if (FLAGS_torch) {
+    jr["torch_median_s"] = Median(torch.runs);
+    jr["torch_runs_s"] = torch.runs;
+    jr["ratio_median"] = Median(torch.ratios);
+    jr["torch_peak_rss_mb"] = torch.rss_mb;
+    std::printf("    torch median %.3f s, median ratio torch/native %.2f, peak RSS %.0f MB\n",
+                Median(torch.runs), Median(torch.ratios), torch.rss_mb);
+  }
+  if (!onnx_model.empty()) {
+    jr["onnxruntime_median_s"] = Median(ort.runs);
+    jr["onnxruntime_runs_s"] = ort.runs;
+    jr["onnxruntime_ratio_median"] = Median(ort.ratios);
+    jr["onnxruntime_peak_rss_mb"] = ort.rss_mb;
+    std::printf(
+        "    onnxruntime median %.3f s, median ratio onnxruntime/native %.2f, peak RSS %.0f MB\n",
+        Median(ort.runs), Median(ort.ratios), ort.rss_mb);
+  }
+  return jr;
+}
+
+int Run() {
   using namespace dlf::network;
   std::vector<int> thread_counts;
   {
@@ -233,96 +318,22 @@ int main(int argc, char** argv) {
   } else {
     weights = RandomWeights();
   }
-  Tensor input(2, FLAGS_height, FLAGS_width, 4);
-  {
-    std::mt19937 rng(2);
-    std::uniform_real_distribution<float> u(-0.4f, 0.6f), p(0, 1);
-    for (size_t i = 0; i < input.size(); ++i)
-      input.data()[i] = (i % 4 == 3) ? (p(rng) < 0.05f ? u(rng) * 2 : 0.0f) : u(rng);
-  }
-  const std::string script = FLAGS_torch_script;
+  const Tensor input = MakeInput();
   std::string onnx_dir, onnx_model;
   nlohmann::json onnx_info = nullptr;
   if (FLAGS_onnxruntime && !thread_counts.empty())
     onnx_model = SetUpOnnx(thread_counts.front(), &onnx_dir, &onnx_info);
-  nlohmann::json results = {{"height", FLAGS_height},
-                            {"width", FLAGS_width},
-                            {"onednn", fast::HaveOneDnn()},
-                            {"winograd", fast::HaveOneDnn() && FLAGS_winograd},
-                            {"runs", FLAGS_runs},
-                            {"per_threads", nlohmann::json::array()}};
+  nlohmann::json results = {
+      {"height", FLAGS_height},       {"width", FLAGS_width},
+      {"onednn", fast::HaveOneDnn()}, {"winograd", fast::HaveOneDnn() && FLAGS_winograd},
+      {"runs", FLAGS_runs},           {"per_threads", nlohmann::json::array()}};
   for (int threads : thread_counts) {
-    NetworkOptions opt;
-    opt.num_threads = threads;
-    opt.profile_ops = true;
-    opt.use_winograd = FLAGS_winograd;
-    auto net = DeepLiDARFlow::Create(weights, opt);
-    if (!net.ok()) {
-      std::fprintf(stderr, "dlf-bench-network: %s\n", net.message().c_str());
+    auto jr = TimeThreads(weights, input, threads, onnx_model);
+    if (!jr.ok()) {
+      std::fprintf(stderr, "dlf-bench-network: %s\n", jr.message().c_str());
       return 1;
     }
-    NetworkOutputs out;
-    const double w0 = Now();
-    (void)(*net)->Forward(input, &out);  // warm-up: plans, buffers
-    const double warm = Now() - w0;
-    std::vector<double> native, torch, ratios, ort, ort_ratios;
-    double torch_rss = 0, ort_rss = 0;
-    std::map<std::string, std::vector<double>> ops;
-    for (int r = 0; r < FLAGS_runs; ++r) {
-      const double t0 = Now();
-      (void)(*net)->Forward(input, &out);
-      native.push_back(Now() - t0);
-      for (const auto& [k, v] : (*net)->LastOpTimes()) ops[k].push_back(v);
-      if (FLAGS_torch) {
-        const PeerOutput t = TorchRuns(script, threads, 1);
-        if (!t.runs.empty()) {
-          torch.push_back(t.runs[0]);
-          ratios.push_back(t.runs[0] / native.back());
-        }
-        torch_rss = std::max(torch_rss, t.rss_mb);
-      }
-      if (!onnx_model.empty()) {
-        const PeerOutput o = RunPeer(OrtRunCommand(onnx_model, threads, 1));
-        if (!o.runs.empty()) {
-          ort.push_back(o.runs[0]);
-          ort_ratios.push_back(o.runs[0] / native.back());
-        } else {
-          std::printf("    onnxruntime run failed (exit %d)\n", o.exit_code);
-        }
-        ort_rss = std::max(ort_rss, o.rss_mb);
-      }
-    }
-    nlohmann::json jr = {{"threads", threads},
-                         {"warmup_s", warm},
-                         {"native_median_s", Median(native)},
-                         {"native_runs_s", native},
-                         {"peak_rss_mb", PeakRssMb()}};
-    std::printf("threads %d: native median %.3f s (warm-up %.2f s), peak RSS %.0f MB\n", threads,
-                Median(native), warm, PeakRssMb());
-    nlohmann::json jo = nlohmann::json::object();
-    for (const auto& [k, v] : ops) {
-      jo[k] = Median(v);
-      std::printf("    %-12s %.4f s\n", k.c_str(), Median(v));
-    }
-    jr["ops_median_s"] = jo;
-    if (FLAGS_torch) {
-      jr["torch_median_s"] = Median(torch);
-      jr["torch_runs_s"] = torch;
-      jr["ratio_median"] = Median(ratios);
-      jr["torch_peak_rss_mb"] = torch_rss;
-      std::printf("    torch median %.3f s, median ratio torch/native %.2f, peak RSS %.0f MB\n",
-                  Median(torch), Median(ratios), torch_rss);
-    }
-    if (!onnx_model.empty()) {
-      jr["onnxruntime_median_s"] = Median(ort);
-      jr["onnxruntime_runs_s"] = ort;
-      jr["onnxruntime_ratio_median"] = Median(ort_ratios);
-      jr["onnxruntime_peak_rss_mb"] = ort_rss;
-      std::printf(
-          "    onnxruntime median %.3f s, median ratio onnxruntime/native %.2f, peak RSS %.0f MB\n",
-          Median(ort), Median(ort_ratios), ort_rss);
-    }
-    results["per_threads"].push_back(jr);
+    results["per_threads"].push_back(*jr);
   }
   if (FLAGS_onnxruntime) results["onnxruntime"] = onnx_info;
   if (!onnx_dir.empty()) {
@@ -334,4 +345,16 @@ int main(int argc, char** argv) {
     if (!s.ok()) std::fprintf(stderr, "dlf-bench-network: %s\n", s.message().c_str());
   }
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  try {
+    return Run();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dlf-bench-network: unexpected failure: %s\n", e.what());
+    return 1;
+  }
 }

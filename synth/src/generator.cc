@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace dlf::synth {
@@ -255,55 +256,41 @@ SceneFlow SyntheticFrame::Noc() const {
   return n;
 }
 
-Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& options) {
-  DLF_RETURN_IF_ERROR(options.Validate());
-  const SceneOptions& so = options.scene;
-  SyntheticFrame out;
-  out.seed = seed;
-  const Scene s = BuildScene(seed, so, &out.objects);
-  out.camera = s.cam;
-  out.camera_t1_from_camera_t = s.c1_from_c0.ToEigen();
-  out.camera_from_velodyne = DefaultCameraFromVelodyne();
+namespace {
 
-  // Photometric parameters (their own stream, so scene content does not depend on them).
+// The photometric parameters of both frames, from their own random stream (so that scene
+// content does not depend on them): sensor noise in both, and with change_probability a gain,
+// bias and gamma change in frame t+1.
+std::pair<Photometric, Photometric> DrawPhotometric(uint64_t seed, const PhotometricOptions& po) {
   Photometric ph0, ph1;
-  {
-    Pcg32 rng(internal::Mix64(seed ^ 0x70686f746fULL), 0x3c6ef372ULL);
-    const PhotometricOptions& po = options.photometric;
-    ph0.noise = ph1.noise = static_cast<float>(po.noise_sigma);
-    ph0.noise_seed = ph1.noise_seed = rng.Next();
-    if (rng.Bernoulli(po.change_probability)) {
-      ph1.gain = static_cast<float>(rng.Uniform(1 - po.gain_max, 1 + po.gain_max));
-      ph1.bias = static_cast<float>(rng.Uniform(-po.bias_max, po.bias_max) / 255.0);
-      const double gamma = rng.Uniform(1 - po.gamma_max, 1 + po.gamma_max);
-      ph1.use_gamma = gamma != 1.0;
-      for (int i = 0; i <= 1024; ++i)
-        ph1.gamma_lut[i] =
-            i == 0 ? 0.0f : static_cast<float>(Exp2Portable(gamma * Log2Portable(i / 1024.0)));
-    }
+  Pcg32 rng(internal::Mix64(seed ^ 0x70686f746fULL), 0x3c6ef372ULL);
+  ph0.noise = ph1.noise = static_cast<float>(po.noise_sigma);
+  ph0.noise_seed = ph1.noise_seed = rng.Next();
+  if (rng.Bernoulli(po.change_probability)) {
+    ph1.gain = static_cast<float>(rng.Uniform(1 - po.gain_max, 1 + po.gain_max));
+    ph1.bias = static_cast<float>(rng.Uniform(-po.bias_max, po.bias_max) / 255.0);
+    const double gamma = rng.Uniform(1 - po.gamma_max, 1 + po.gamma_max);
+    ph1.use_gamma = gamma != 1.0;
+    for (int i = 0; i <= 1024; ++i)
+      ph1.gamma_lut[i] =
+          i == 0 ? 0.0f : static_cast<float>(Exp2Portable(gamma * Log2Portable(i / 1024.0)));
   }
+  return {ph0, ph1};
+}
 
-  const int w = so.width, h = so.height;
-  out.image0 = cv::Mat(h, w, CV_8UC3);
-  out.image1 = cv::Mat(h, w, CV_8UC3);
-  out.gt = SceneFlow::Create(h, w);
-  out.occluded = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
-  out.obj_map = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
-  out.disparity1 = cv::Mat(h, w, CV_32FC1, cv::Scalar(kInvalid));
+// Frame t: image, ground truth (flow, d0, d1, object map) and occlusion of every pixel.
+void RenderFrameT(const Scene& s, const Photometric& ph0, int threads, SyntheticFrame* out) {
+  const int w = out->image0.cols, h = out->image0.rows;
   const double fb = s.cam.fx * s.cam.baseline;
-  const int threads = options.num_threads == 0 ? std::max(1u, std::thread::hardware_concurrency())
-                                               : options.num_threads;
-
-  // Frame t: image, ground truth, occlusion.
   ParallelRows(h, threads, [&](int r0, int r1) {
     for (int r = r0; r < r1; ++r) {
-      uint8_t* img = out.image0.ptr<uint8_t>(r);
-      float* pu = out.gt.u.ptr<float>(r);
-      float* pv = out.gt.v.ptr<float>(r);
-      float* pd0 = out.gt.d0.ptr<float>(r);
-      float* pd1 = out.gt.d1.ptr<float>(r);
-      uint8_t* occ = out.occluded.ptr<uint8_t>(r);
-      uint8_t* obj = out.obj_map.ptr<uint8_t>(r);
+      uint8_t* img = out->image0.ptr<uint8_t>(r);
+      float* pu = out->gt.u.ptr<float>(r);
+      float* pv = out->gt.v.ptr<float>(r);
+      float* pd0 = out->gt.d0.ptr<float>(r);
+      float* pd1 = out->gt.d1.ptr<float>(r);
+      uint8_t* occ = out->occluded.ptr<uint8_t>(r);
+      uint8_t* obj = out->obj_map.ptr<uint8_t>(r);
       for (int c = 0; c < w; ++c) {
         const V3 dir = RayDir(s.cam, c, r);
         const Hit hit = CastRay(s, 0, c, r);
@@ -338,12 +325,16 @@ Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& opti
       }
     }
   });
+}
 
-  // Frame t+1: image and dense disparity in its own view.
+// Frame t+1: image and dense disparity in its own view.
+void RenderFrameT1(const Scene& s, const Photometric& ph1, int threads, SyntheticFrame* out) {
+  const int w = out->image1.cols, h = out->image1.rows;
+  const double fb = s.cam.fx * s.cam.baseline;
   ParallelRows(h, threads, [&](int r0, int r1) {
     for (int r = r0; r < r1; ++r) {
-      uint8_t* img = out.image1.ptr<uint8_t>(r);
-      float* pd = out.disparity1.ptr<float>(r);
+      uint8_t* img = out->image1.ptr<uint8_t>(r);
+      float* pd = out->disparity1.ptr<float>(r);
       for (int c = 0; c < w; ++c) {
         const V3 dir = RayDir(s.cam, c, r);
         const Hit hit = CastRay(s, 1, c, r);
@@ -354,16 +345,42 @@ Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& opti
       }
     }
   });
+}
+
+}  // namespace
+
+Result<SyntheticFrame> GenerateFrame(uint64_t seed, const GeneratorOptions& options) {
+  DLF_RETURN_IF_ERROR(options.Validate());
+  const SceneOptions& so = options.scene;
+  SyntheticFrame out;
+  out.seed = seed;
+  const Scene s = BuildScene(seed, so, &out.objects);
+  out.camera = s.cam;
+  out.camera_t1_from_camera_t = s.c1_from_c0.ToEigen();
+  out.camera_from_velodyne = DefaultCameraFromVelodyne();
+  const auto [ph0, ph1] = DrawPhotometric(seed, options.photometric);
+
+  const int w = so.width, h = so.height;
+  out.image0 = cv::Mat(h, w, CV_8UC3);
+  out.image1 = cv::Mat(h, w, CV_8UC3);
+  out.gt = SceneFlow::Create(h, w);
+  out.occluded = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
+  out.obj_map = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
+  out.disparity1 = cv::Mat(h, w, CV_32FC1, cv::Scalar(kInvalid));
+  const int threads = options.num_threads == 0 ? std::max(1u, std::thread::hardware_concurrency())
+                                               : options.num_threads;
+  RenderFrameT(s, ph0, threads, &out);
+  RenderFrameT1(s, ph1, threads, &out);
 
   const bool raycast = options.lidar.pattern == LidarOptions::Pattern::kRaycast;
   DLF_ASSIGN_OR_RETURN(
       out.lidar0,
       raycast ? RaycastLidar(s, 0, options.lidar, internal::Mix64(seed) ^ 0x11ULL)
               : SimulateLidar(out.gt.d0, s.cam, options.lidar, internal::Mix64(seed) ^ 0x11ULL));
-  DLF_ASSIGN_OR_RETURN(
-      out.lidar1, raycast ? RaycastLidar(s, 1, options.lidar, internal::Mix64(seed) ^ 0x22ULL)
-                          : SimulateLidar(out.disparity1, s.cam, options.lidar,
-                                          internal::Mix64(seed) ^ 0x22ULL));
+  DLF_ASSIGN_OR_RETURN(out.lidar1,
+                       raycast ? RaycastLidar(s, 1, options.lidar, internal::Mix64(seed) ^ 0x22ULL)
+                               : SimulateLidar(out.disparity1, s.cam, options.lidar,
+                                               internal::Mix64(seed) ^ 0x22ULL));
   return out;
 }
 
