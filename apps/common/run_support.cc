@@ -74,18 +74,8 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
 }
 
 void WarnAboutLidar(const pipeline::FrameInput& input, const std::string& context) {
-  for (int t = 0; t < 2; ++t)
-    if (input.lidar_other_ignored[t])
-      std::fprintf(stderr,
-                   "warning: %s: time t%s has a LiDAR raster and a velodyne scan; using the raster "
-                   "%s (remove it to use the scan)\n",
-                   context.c_str(), t == 0 ? "" : "+1", input.lidar_source[t].c_str());
-  for (int t = 0; t < 2; ++t)
-    if (input.lidar_out_of_range[t] > 0)
-      std::fprintf(
-          stderr,
-          "warning: %s: %d LiDAR point(s) of time t%s outside the plausible depth range dropped\n",
-          context.c_str(), input.lidar_out_of_range[t], t == 0 ? "" : "+1");
+  for (const std::string& w : pipeline::FrameInputWarnings(input))
+    std::fprintf(stderr, "warning: %s: %s\n", context.c_str(), w.c_str());
 }
 
 Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string& out,

@@ -202,10 +202,13 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
         return Status::Error(scan_path + ": a velodyne scan needs calib_cam_to_cam/" + frame.id +
                              ".txt and calib_velo_to_cam/" + frame.id + ".txt");
       DLF_ASSIGN_OR_RETURN(auto scan, ReadLidarScan(scan_path));
-      auto s = calib::ProjectScan(scan, in.camera, *camera_from_lidar, w, h);
+      calib::ProjectionSummary projected;
+      auto s = calib::ProjectScan(scan, in.camera, *camera_from_lidar, w, h, {}, &projected);
       if (!s.ok()) return s.status().WithContext(scan_path);
       out = std::move(*s);
       source = scan_path;
+      in.lidar_scan_points[t] = static_cast<long long>(projected.input);
+      in.lidar_scan_in_image[t] = static_cast<long long>(projected.kept + projected.occluded);
     }
     in.lidar_source[t] = source;
     if (out.points.empty())
@@ -225,6 +228,29 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
     }
   }
   return in;
+}
+
+std::vector<std::string> FrameInputWarnings(const FrameInput& input) {
+  std::vector<std::string> w;
+  for (int t = 0; t < 2; ++t) {
+    const std::string time = t == 0 ? "t" : "t+1";
+    if (input.lidar_other_ignored[t])
+      w.push_back("time " + time + " has a LiDAR raster and a velodyne scan; using the raster " +
+                  input.lidar_source[t] + " (remove it to use the scan)");
+    if (input.lidar_out_of_range[t] > 0)
+      w.push_back(std::to_string(input.lidar_out_of_range[t]) + " LiDAR point(s) of time " + time +
+                  " outside the plausible depth range dropped");
+    const long long n = input.lidar_scan_points[t], in_image = input.lidar_scan_in_image[t];
+    if (n > 0 && static_cast<double>(in_image) < kMinScanShareInImage * static_cast<double>(n)) {
+      char share[32];
+      std::snprintf(share, sizeof share, "%.2f %%", 100.0 * static_cast<double>(in_image) / n);
+      w.push_back(input.lidar_source[t] + ": only " + std::to_string(in_image) + " of " +
+                  std::to_string(n) + " scan points (" + share +
+                  ") project into the image; is camera_from_lidar right (LiDAR frame -> camera "
+                  "frame: x right, y down, z forward)?");
+    }
+  }
+  return w;
 }
 
 }  // namespace dlf::pipeline

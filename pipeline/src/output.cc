@@ -89,8 +89,7 @@ std::vector<PlyPoint> PlyPoints(const MethodEstimate& e, const cv::Mat& rgb, int
       const cv::Vec3b col = rgb.at<cv::Vec3b>(r, c);
       const cv::Vec3f o =
           e.own_motion.empty() ? cv::Vec3f(0, 0, 0) : e.own_motion.at<cv::Vec3f>(r, c);
-      pts.push_back(
-          {p[0], p[1], p[2], m[0], m[1], m[2], o[0], o[1], o[2], col[0], col[1], col[2]});
+      pts.push_back({p[0], p[1], p[2], m[0], m[1], m[2], o[0], o[1], o[2], col[0], col[1], col[2]});
     }
   return pts;
 }
@@ -134,7 +133,8 @@ cv::Mat SceneModelKey(int width, int height) {
   const int slot = width / 3;
   for (int k = 0; k < 3; ++k) {
     const cv::Mat labels(1, 1, CV_32SC1, swatches[k].label);
-    const cv::Vec3b c = SceneModelPicture(grey, swatches[k].probability, labels).at<cv::Vec3b>(0, 0);
+    const cv::Vec3b c =
+        SceneModelPicture(grey, swatches[k].probability, labels).at<cv::Vec3b>(0, 0);
     const cv::Rect box(k * slot + 4, 3, std::max(1, height - 6), height - 6);
     cv::rectangle(key, box, cv::Scalar(c[0], c[1], c[2]), cv::FILLED);
     cv::putText(key, swatches[k].text, cv::Point(box.x + box.width + 4, height / 2 + 4),
@@ -399,6 +399,8 @@ Result<json> SummaryHead(const std::string& id, const FrameInput& input, const F
   summary["lidar_points"] = {input.lidar0.points.size(), input.lidar1.points.size()};
   summary["lidar_out_of_range"] = {input.lidar_out_of_range[0], input.lidar_out_of_range[1]};
   summary["lidar_sources"] = {input.lidar_source[0], input.lidar_source[1]};
+  summary["lidar_scan_points"] = {input.lidar_scan_points[0], input.lidar_scan_points[1]};
+  summary["lidar_scan_in_image"] = {input.lidar_scan_in_image[0], input.lidar_scan_in_image[1]};
   for (const auto& [k, v] : result.stage_seconds) summary["stage_seconds"][k] = v;
   return summary;
 }
@@ -438,9 +440,9 @@ Status WritePictures(FrameWriter& w, const std::string& m, const std::string& id
   DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_disp_0.png", pics.d0));
   DLF_RETURN_IF_ERROR(WriteRgb(w, m + "/vis/" + id + "_disp_1.png", pics.d1));
   if (!pics.sf_error.empty())
-    DLF_RETURN_IF_ERROR(WriteRgb(
-        w, m + "/vis/" + id + "_sf_error.png",
-        WithKeyBelow(pics.sf_error, ErrorColourKey(pics.sf_error.cols, kKeyStripHeight))));
+    DLF_RETURN_IF_ERROR(
+        WriteRgb(w, m + "/vis/" + id + "_sf_error.png",
+                 WithKeyBelow(pics.sf_error, ErrorColourKey(pics.sf_error.cols, kKeyStripHeight))));
   return Status::Ok();
 }
 
@@ -453,9 +455,8 @@ Status WriteSceneModel(FrameWriter& w, const std::string& m, const std::string& 
   const cv::Mat& mask = r.static_mask;
   cv::Mat lab16;
   labels.convertTo(lab16, CV_16UC1, 1.0, 1.0);
-  DLF_RETURN_IF_ERROR(w.Write(m + "/static_mask/" + id + "_10.png", [&](const std::string& p) {
-    return WriteImageAtomically(p, mask);
-  }));
+  DLF_RETURN_IF_ERROR(w.Write(m + "/static_mask/" + id + "_10.png",
+                              [&](const std::string& p) { return WriteImageAtomically(p, mask); }));
   DLF_RETURN_IF_ERROR(w.Write(m + "/motion_labels/" + id + "_10.png", [&](const std::string& p) {
     return WriteImageAtomically(p, lab16);
   }));
@@ -483,8 +484,8 @@ Status WriteMethodFiles(FrameWriter& w, const std::string& id, const MethodEstim
     po.comment = "DeepLiDARFlow-native " + m + " frame " + id +
                  ": camera frame at t (m), motion t->t+1 (m)" +
                  (po.write_own_motion ? ", own motion without the camera's (m)" : "");
-    DLF_RETURN_IF_ERROR(
-        w.Write(m + "/ply/" + id + ".ply", [&](const std::string& p) { return WritePly(p, pts, po); }));
+    DLF_RETURN_IF_ERROR(w.Write(m + "/ply/" + id + ".ply",
+                                [&](const std::string& p) { return WritePly(p, pts, po); }));
   }
   if (e.refinement && e.refinement->scene_model_used)
     DLF_RETURN_IF_ERROR(WriteSceneModel(w, m, id, *e.refinement, input.image0, options));
@@ -520,12 +521,13 @@ Status WritePanelFile(FrameWriter& w, const std::string& id, const cv::Size& ima
   po.tile_width = std::min(image_size.width, 640);
   po.tile_height = std::max(1, po.tile_width * image_size.height / image_size.width);
   if (po.tile_height >= 40 && po.tile_width >= 2 * po.tile_height)
-    tiles.push_back({"colour key", PanelLegend(po.tile_width, po.tile_height, scales.max_flow,
-                                               scales.max_disp)});
+    tiles.push_back({"colour key",
+                     PanelLegend(po.tile_width, po.tile_height, scales.max_flow, scales.max_disp)});
   if (columns == 4)  // ground truth: the error pictures' key too
     tiles.push_back({"scene-flow error key", ErrorColourKey(po.tile_width, po.tile_height)});
   DLF_ASSIGN_OR_RETURN(const cv::Mat panel, MakePanel(tiles, po));
-  return w.Write("panel/" + id + ".png", [&](const std::string& p) { return WritePanel(p, panel); });
+  return w.Write("panel/" + id + ".png",
+                 [&](const std::string& p) { return WritePanel(p, panel); });
 }
 
 Result<std::string> WriteFrameFiles(FrameWriter& w, const std::string& id, const FrameInput& input,
@@ -562,9 +564,8 @@ Result<std::string> WriteFrameFiles(FrameWriter& w, const std::string& id, const
     DLF_RETURN_IF_ERROR(
         WritePanelFile(w, id, input.image0.size(), std::move(tiles), scales, gt ? 4 : 3));
   const std::string text = summary.dump(2) + "\n";
-  DLF_RETURN_IF_ERROR(w.Write("summary/" + id + ".json", [&](const std::string& p) {
-    return WriteFileAtomically(p, text);
-  }));
+  DLF_RETURN_IF_ERROR(w.Write("summary/" + id + ".json",
+                              [&](const std::string& p) { return WriteFileAtomically(p, text); }));
   return text;
 }
 
@@ -583,7 +584,8 @@ Result<std::string> WriteFrameOutputs(const std::string& out, const std::string&
   std::error_code ec;
   fs::remove(SummaryPath(out, id), ec);
   FrameWriter w(out);
-  Result<std::string> text = WriteFrameFiles(w, id, input, result, scored_gt, options, summary_extra);
+  Result<std::string> text =
+      WriteFrameFiles(w, id, input, result, scored_gt, options, summary_extra);
   if (!text.ok()) w.RollBack();
   return text;
 }

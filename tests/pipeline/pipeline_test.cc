@@ -367,5 +367,59 @@ TEST(MakeFrameInputTest, AnUndistortionThatLeavesTheImageIsRefused) {
   }
 }
 
+// Reliability issue, item 7 / user-frictions issue, item 2: a camera_from_lidar with the wrong
+// axes ran without a word. The share of scan points in the image is recorded and warned about.
+TEST(MakeFrameInputTest, AScanMostlyOutsideTheImageIsWarnedAbout) {
+  const int w = 64, h = 32;
+  const std::string dir = dlf::testing::MakeTempDir("frame_input_share");
+  // A wall of points 8-12 m ahead of the LiDAR (x forward, y left, z up), within the camera's
+  // view once the axes are right.
+  std::vector<VelodynePoint> scan;
+  for (int i = 0; i < 400; ++i)
+    scan.push_back({8.0f + (i % 5), -2.0f + 0.2f * static_cast<float>((i / 5) % 20),
+                    -0.6f + 0.3f * static_cast<float>(i / 100), 0.0f});
+  // Two points 2 m above the sensor, beside it: behind the camera with the right axes, inside
+  // the image with the wrong ones (so that the wrong rig still loads).
+  scan.push_back({0.1f, 0.0f, 2.0f, 0.0f});
+  scan.push_back({-0.1f, 0.0f, 2.0f, 0.0f});
+  ASSERT_TRUE(WriteVelodyneBin(dir + "/s0.bin", scan).ok());
+  ASSERT_TRUE(WriteVelodyneBin(dir + "/s1.bin", scan).ok());
+  Frame f;
+  f.id = "000000";
+  f.image0 = cv::Mat(h, w, CV_8UC3, cv::Scalar(10, 20, 30));
+  f.image1 = f.image0.clone();
+  f.velodyne0_path = dir + "/s0.bin";
+  f.velodyne1_path = dir + "/s1.bin";
+  calib::Rig rig;
+  rig.width = w;
+  rig.height = h;
+  rig.camera.fx = rig.camera.fy = 30;
+  rig.camera.cx = 31.5;
+  rig.camera.cy = 15.5;
+  auto load = [&](const Eigen::Matrix4d& camera_from_lidar) {
+    rig.camera_from_lidar = camera_from_lidar;
+    f.rig_path = dir + "/rig.json";
+    EXPECT_TRUE(calib::WriteRigFile(f.rig_path, rig).ok());
+    return MakeFrameInput(f);
+  };
+  Eigen::Matrix4d right = Eigen::Matrix4d::Identity();
+  right.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  auto good = load(right);
+  ASSERT_TRUE(good.ok()) << good.message();
+  EXPECT_EQ(good->lidar_scan_points[0], 402);
+  EXPECT_GT(good->lidar_scan_in_image[0], 300);
+  EXPECT_TRUE(FrameInputWarnings(*good).empty());
+  // The LiDAR frame taken as the camera frame: only the points above the sensor are in front
+  // of the camera, and all but the two project far outside the image.
+  auto bad = load(Eigen::Matrix4d::Identity());
+  ASSERT_TRUE(bad.ok()) << bad.message();
+  EXPECT_EQ(bad->lidar_scan_in_image[0], 2);
+  const std::vector<std::string> warnings = FrameInputWarnings(*bad);
+  ASSERT_EQ(warnings.size(), 2u);
+  EXPECT_NE(warnings[0].find("only 2 of 402 scan points (0.50 %)"), std::string::npos)
+      << warnings[0];
+  EXPECT_NE(warnings[0].find("camera_from_lidar"), std::string::npos) << warnings[0];
+}
+
 }  // namespace
 }  // namespace dlf::pipeline

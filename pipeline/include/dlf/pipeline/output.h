@@ -78,9 +78,9 @@ nlohmann::json RefinementSummaryJson(const refinement::Summary& summary);
 Status CheckOutputFolder(const std::string& out);
 
 /// Writes every file of one frame (see the layout). An existing summary of the frame is removed
-/// first (so the frame is incomplete until the new summary is written last). `gt` may be null. `summary_extra` (a JSON
-/// object text, may be empty) is merged into the summary. Returns the summary JSON text.
-/// On error, removes the files of this frame it wrote.
+/// first (so the frame is incomplete until the new summary is written last). `gt` may be null.
+/// `summary_extra` (a JSON object text, may be empty) is merged into the summary. Returns the
+/// summary JSON text. On error, removes the files of this frame it wrote.
 Result<std::string> WriteFrameOutputs(const std::string& out, const std::string& id,
                                       const FrameInput& input, const FrameResult& result,
                                       const GroundTruth* gt, const OutputOptions& options,

@@ -140,6 +140,11 @@ struct FrameInput {
   /// kind for that time (a raster and a scan: the raster is used, and the tools warn).
   std::string lidar_source[2];
   bool lidar_other_ignored[2] = {false, false};
+  /// For a time whose LiDAR came from a scan file: the scan's points, and how many of them
+  /// project into the image (in front of the camera, inside the frame; occluded ones
+  /// included). Both 0 for rasters. A small share flags a wrong camera_from_lidar
+  /// (FrameInputWarnings).
+  long long lidar_scan_points[2] = {0, 0}, lidar_scan_in_image[2] = {0, 0};
   /// The LiDAR -> camera transform of the frame's calibration (rig or KITTI files), metres;
   /// nullopt when the frame came without one (rasters only, or filled by the caller).
   std::optional<Eigen::Matrix4d> camera_from_lidar;
@@ -252,5 +257,16 @@ struct LidarRange {
 /// another size than the rig file says, empty LiDAR, more than range.max_dropped_share of a
 /// time's points out of range.
 Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range = {});
+
+/// A scan whose share of points in the image is below this (1 %) gets a warning: a
+/// 360-degree scan puts 15-30 % of its points into a forward camera's image, a scan cropped to
+/// the camera's view nearly all, and a camera_from_lidar with the wrong axes (e.g. the LiDAR's
+/// x-forward, z-up frame taken as the camera's) only the few points above the sensor.
+inline constexpr double kMinScanShareInImage = 0.01;
+
+/// What a tool should warn about in a loaded frame, one line each (no trailing newline):
+/// a raster that hides a scan, LiDAR points dropped as out of range, a scan with fewer than
+/// kMinScanShareInImage of its points in the image (with the numbers).
+std::vector<std::string> FrameInputWarnings(const FrameInput& input);
 
 }  // namespace dlf::pipeline
