@@ -57,6 +57,8 @@ DEFINE_string(anchor_densify, "dtnc", "densifier of the refinement's LiDAR ancho
 DEFINE_string(flow, "dis_medium", "optical flow of the conventional baseline (see dlf-run --flow)");
 DEFINE_int32(first_frame, 0, "first frame of the synthetic split");
 DEFINE_string(refine, "", "refinement options by name, NAME=VALUE,... (see dlf-run --refine)");
+DEFINE_bool(network_free_to_static, dlf::pipeline::PipelineOptions{}.network_free_to_static,
+            "network + refined also sends its free pixels to the static background");
 DEFINE_bool(network_lidar_scale, true,
             "network + refined starts from the network's d0 and d1 scaled to the LiDAR");
 
@@ -192,6 +194,7 @@ dlf::pipeline::PipelineOptions OptionsFromFlags() {
   po.conventional.flow.method = *fm;
   po.refinement.finest_level = std::min(po.refinement.finest_level, FLAGS_levels - 1);
   po.network_lidar_scale = FLAGS_network_lidar_scale;
+  po.network_free_to_static = FLAGS_network_free_to_static;
   if (auto st = dlf::refinement::SetRefinementOptions(FLAGS_refine, &po.refinement); !st.ok())
     Fail(st.message());
   return po;
@@ -309,8 +312,7 @@ cv::Mat SweepPlot(const std::vector<dlf::pipeline::Method>& methods,
                   const std::vector<int>& densities, const std::vector<std::vector<double>>& sf,
                   const std::vector<std::vector<double>>& epe) {
   cv::Mat plot(440, 1100, CV_8UC3, cv::Scalar(255, 255, 255));
-  DrawChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", "SF %", densities, sf,
-            methods);
+  DrawChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", "SF %", densities, sf, methods);
   DrawChart(plot, {550, 0, 550, 380}, "SF-EPE vs LiDAR density", "SF-EPE px", densities, epe,
             methods);
   for (size_t m = 0; m < methods.size(); ++m) {  // legend
@@ -342,7 +344,8 @@ int Run() {
         nlohmann::json::parse(dlf::ToJson(ev.baseline[k].Report()));
   }
   Check(dlf::WriteFileAtomically(FLAGS_out + "/results.json", j.dump(1) + "\n"));
-  Check(dlf::WriteImageAtomically(FLAGS_out + "/sweep.png", SweepPlot(po.methods, densities, sf, epe)));
+  Check(dlf::WriteImageAtomically(FLAGS_out + "/sweep.png",
+                                  SweepPlot(po.methods, densities, sf, epe)));
   std::printf("%s", md.c_str());
   return 0;
 }

@@ -32,6 +32,7 @@ struct RunFlags {
   bool ego_motion = refinement::RefinementOptions{}.use_ego_motion;
   bool scene_model = refinement::RefinementOptions{}.scene_model;
   bool network_lidar_scale = pipeline::PipelineOptions{}.network_lidar_scale;
+  bool network_free_to_static = pipeline::PipelineOptions{}.network_free_to_static;
   bool pfm = pipeline::OutputOptions{}.write_pfm, pictures = pipeline::OutputOptions{}.write_pictures,
        panel = pipeline::OutputOptions{}.write_panel, ply = pipeline::OutputOptions{}.write_ply,
        flo = pipeline::OutputOptions{}.write_flo;
@@ -130,6 +131,9 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_double(time_budget, dlf::apps::DefaultRunFlags().time_budget, "refinement wall-clock budget per estimate, seconds (0 = none)");  \
   DEFINE_bool(network_lidar_scale, dlf::apps::DefaultRunFlags().network_lidar_scale,                                                           \
               "network + refined starts from the network's d0 and d1 scaled to the LiDAR");        \
+  DEFINE_bool(network_free_to_static, dlf::apps::DefaultRunFlags().network_free_to_static,         \
+              "network + refined also sends its free pixels to the static background "            \
+              "(refinement free_to_static; on for conventional + refined)");                       \
   DEFINE_string(refine, "",                                                                        \
                 "refinement options by name, NAME=VALUE,... (any scalar RefinementOptions field, " \
                 "e.g. border_rigid_px=0); applied after the other flags");                         \
@@ -169,6 +173,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.time_budget = FLAGS_time_budget;                                                             \
     f.refine = FLAGS_refine;                                                                       \
     f.network_lidar_scale = FLAGS_network_lidar_scale;                                             \
+    f.network_free_to_static = FLAGS_network_free_to_static;                                       \
     f.max_memory_gb = FLAGS_max_memory_gb;                                                         \
     f.pfm = FLAGS_pfm;                                                                             \
     f.pictures = FLAGS_pictures;                                                                   \

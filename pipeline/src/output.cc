@@ -222,9 +222,11 @@ std::string OptionsJson(const PipelineOptions& o) {
   for (const refinement::RefinementField& f : refinement::RefinementFields())
     std::visit([&](auto member) { jr[f.name] = r.*member; }, f.member);
   jr["iterations"] = r.iterations;
-  jr["linear_solver"] =
-      r.linear_solver == refinement::LinearSolver::kCgnrJacobi ? "cgnr_jacobi" : "sparse_normal_cholesky";
+  jr["linear_solver"] = r.linear_solver == refinement::LinearSolver::kCgnrJacobi
+                            ? "cgnr_jacobi"
+                            : "sparse_normal_cholesky";
   j["network_lidar_scale"] = o.network_lidar_scale;
+  j["network_free_to_static"] = o.network_free_to_static;
   j["network_lidar_scale_sigma_px"] = o.network_lidar_scale_sigma_px;
   j["compute_3d"] = o.compute_3d;
   j["max_memory_gb"] = o.max_memory_gb;

@@ -191,8 +191,11 @@ Status Pipeline::RunRefined(Method refined, Method base, const FrameInput& input
     in->init.d0 = in->init.d0.mul(*scale);
     in->init.d1 = in->init.d1.mul(*scale);
   }
+  refinement::RefinementOptions ro = options_.refinement;
+  if (refined == Method::kNetworkRefined && !options_.network_free_to_static)
+    ro.free_to_static = false;
   refinement::Summary summary;
-  auto r = refinement::Refine(*in, options_.refinement, &summary);
+  auto r = refinement::Refine(*in, ro, &summary);
   if (!r.ok()) return r.status().WithContext(std::string("refinement of ") + MethodName(base));
   MethodEstimate& e = (*done)[refined];
   e.method = refined;

@@ -492,45 +492,6 @@ void FinishFinestLevel(const Level& L, const RefinementInput& in, const Refineme
 
 }  // namespace
 
-std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const SceneFlow& refined,
-                                                const Summary& summary,
-                                                const calib::CameraIntrinsics& cam) {
-  std::vector<LidarPointMotion> out;
-  const bool labelled =
-      !summary.motion_labels.empty() && summary.motion_labels.size() == refined.u.size();
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  for (const LidarPoint& p : lidar0.points) {
-    const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
-    if (c < 0 || r < 0 || c >= refined.width() || r >= refined.height() || !(p.d > 0) ||
-        !std::isfinite(p.d))
-      continue;
-    LidarPointMotion m;
-    m.x = p.x;
-    m.y = p.y;
-    m.label = labelled ? summary.motion_labels.at<int>(r, c) : -1;
-    m.position_t = cam.BackProject(p.x, p.y, p.d);
-    if (m.label == 0) {
-      m.position_t1 = summary.ego_motion.rotation * m.position_t + summary.ego_motion.translation;
-    } else if (m.label >= 1 && m.label <= static_cast<int>(summary.objects.size())) {
-      const EgoMotion& k = summary.objects[m.label - 1].motion;
-      m.position_t1 = k.rotation * m.position_t + k.translation;
-    } else {
-      const float d1 = refined.d1.at<float>(r, c);
-      m.position_t1 = d1 > 0 ? cam.BackProject(p.x + refined.u.at<float>(r, c),
-                                               p.y + refined.v.at<float>(r, c), d1)
-                             : Eigen::Vector3d(nan, nan, nan);
-    }
-    if (m.label == 0)
-      m.motion_m.setZero();
-    else if (summary.ego_motion_used)
-      m.motion_m = OwnDisplacementOfImage(summary.ego_motion, m.position_t, m.position_t1);
-    else
-      m.motion_m = Eigen::Vector3d(nan, nan, nan);
-    out.push_back(m);
-  }
-  return out;
-}
-
 Status RefinementOptions::Validate() const {
   auto nonneg = [](double v, const char* n) -> Status {
     if (!(v >= 0) || !std::isfinite(v))
@@ -587,6 +548,10 @@ Status RefinementOptions::Validate() const {
     return Status::Error(
         "RefinementOptions.free_to_static_min_confidence must be in [0, 1], got " +
         Num(free_to_static_min_confidence));
+  if (!(free_to_static_min_probability >= 0 && free_to_static_min_probability <= 0.5))
+    return Status::Error(
+        "RefinementOptions.free_to_static_min_probability must be in [0, 0.5], got " +
+        Num(free_to_static_min_probability));
   if (!(min_ego_inlier_fraction >= 0 && min_ego_inlier_fraction <= 1))
     return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " +
                          Num(min_ego_inlier_fraction));

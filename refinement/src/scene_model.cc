@@ -223,9 +223,8 @@ cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo
       l += flow_ev + photo;
       if (L.has_d1) {
         const double d1r = rigid.d1.at<float>(r, c);
-        const double ed =
-            std::abs(d1s.at<float>(r, c) - d1r) /
-            std::max(o.static_disparity_px, kRelativeDisparityTolerance * d1r);
+        const double ed = std::abs(d1s.at<float>(r, c) - d1r) /
+                          std::max(o.static_disparity_px, kRelativeDisparityTolerance * d1r);
         l += std::clamp(static_cast<double>(c1s.at<float>(r, c)), 0.0, 1.0) *
              std::clamp(1.5 - 0.5 * ed * ed, -3.0, 1.5);
       }
@@ -285,11 +284,15 @@ double MedianFlowDisagreement(const std::vector<cv::Point>& pixels, const SceneF
 
 // RefinementOptions::free_to_static: the free pixels (label < 0) that go to the static
 // background: all of them, or with free_to_static_min_confidence those whose anchor
-// confidence reaches it (near enough to a LiDAR point for the anchors to pin their d0).
-cv::Mat FreeToStaticMask(const Level& L, const cv::Mat& labels, const RefinementOptions& o) {
+// confidence reaches it (near enough to a LiDAR point for the anchors to pin their d0), and
+// with free_to_static_min_probability those not clearly moving.
+cv::Mat FreeToStaticMask(const Level& L, const cv::Mat& labels, const cv::Mat& probability,
+                         const RefinementOptions& o) {
   cv::Mat mask = labels < 0;
   if (o.free_to_static_min_confidence > 0 && L.has_d0)
     mask &= L.d0conf >= static_cast<float>(o.free_to_static_min_confidence);
+  if (o.free_to_static_min_probability > 0)
+    mask &= probability >= static_cast<float>(o.free_to_static_min_probability);
   return mask;
 }
 
@@ -324,7 +327,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   m.labels = cv::Mat(h, w, CV_32SC1, cv::Scalar(-1));
   m.labels.setTo(0, m.probability > 0.5f);
   if (!o.rigid_objects) {
-    if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, o));
+    if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, m.probability, o));
     return m;
   }
   cv::Mat comp;
@@ -386,7 +389,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     m.poses.push_back(PoseFromMotion(obj.motion));
     m.objects.push_back(obj);
   }
-  if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, o));
+  if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, m.probability, o));
   return m;
 }
 

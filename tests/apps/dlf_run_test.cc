@@ -120,6 +120,36 @@ TEST_F(DlfRunTest, LightOutputsByDefaultAndUsageWithoutArguments) {
   EXPECT_NE(r.out.find("about 12 MB per method and frame"), std::string::npos) << r.out;
 }
 
+// The free pixels' fall-back to the static background (RefinementOptions::free_to_static)
+// applies to conventional + refined; network + refined keeps its free pixels unless
+// --network_free_to_static (docs/defaults.md). Read off the summaries' scene-model counts.
+TEST_F(DlfRunTest, FreePixelsGoStaticForTheConventionalStartOnly) {
+  auto free_pixels = [&](const std::string& flags, const char* method) {
+    const std::string out = dir() + "/out_free" + std::to_string(std::hash<std::string>{}(flags));
+    // The default model: the demo weights' flow gives no camera motion, so no scene model.
+    const ToolRun r = RunTool("dlf-run",
+                              "--root " + data() + " --out " + out +
+                                  " --levels 1 --iterations 2 --threads 1 --pictures=false "
+                                  "--panel=false --methods conventional_refined,network_refined " +
+                                  flags,
+                              dir());
+    EXPECT_EQ(r.rc, 0) << r.err;
+    const nlohmann::json j =
+        nlohmann::json::parse(ReadText(out + "/summary/000000.json"), nullptr, false);
+    const nlohmann::json& rs = j["methods"][method]["refinement"];
+    EXPECT_TRUE(rs.value("scene_model_used", false)) << rs.dump();
+    EXPECT_EQ(j["options"]["network_free_to_static"], flags.find("network_free") != std::string::npos);
+    return rs.value("free_pixels", -1);
+  };
+  const int conv_default = free_pixels("", "conventional_refined");
+  const int conv_off = free_pixels("--refine free_to_static=false", "conventional_refined");
+  const int net_default = free_pixels("", "network_refined");
+  const int net_on = free_pixels("--network_free_to_static", "network_refined");
+  EXPECT_LT(conv_default, conv_off);  // free pixels near the LiDAR went static
+  EXPECT_LT(net_on, net_default);
+  EXPECT_GT(net_default, 0);
+}
+
 TEST_F(DlfRunTest, FloOnRequestHoldsTheKittiFlow) {
   const std::string out = dir() + "/out_flo";
   const ToolRun r =

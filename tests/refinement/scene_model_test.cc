@@ -178,18 +178,25 @@ TEST(SceneModelTest, SegmentsTheMovingBoxAndRecoversBothMotions) {
   EXPECT_LT(cv::mean(cv::abs(out->d0 - s.gt.d0), fmask)[0], 0.3);
   EXPECT_LT(MeanEpe(*out, s.gt), 0.5 * MeanEpe(s.input.init, s.gt));
 
-  // Per-point motions: static points do not move, the box's points move with it.
-  const auto points = LidarPointMotions(s.input.lidar0, *out, sum, s.input.camera);
-  ASSERT_EQ(points.size(), s.input.lidar0.points.size());
+  // Per-point motions (what pipeline::PointMotion reports per scan point): the estimate's 3D
+  // point at each LiDAR pixel, P0 from d0 and P1 from the flow and d1, with the camera motion
+  // removed, R^T (P1 - t) - P0: static points do not move, the box's points move with it.
+  const Eigen::Matrix3d& R = sum.ego_motion.rotation;
+  const Eigen::Vector3d& t = sum.ego_motion.translation;
   int static_ok = 0, static_n = 0, box_ok = 0, box_n = 0;
-  for (const auto& p : points) {
-    const int c = static_cast<int>(p.x), r = static_cast<int>(p.y);
+  for (const LidarPoint& p : s.input.lidar0.points) {
+    const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
+    if (c < 0 || r < 0 || c >= kW || r >= kH) continue;
+    const Eigen::Vector3d p0 = s.input.camera.BackProject(c, r, out->d0.at<float>(r, c));
+    const Eigen::Vector3d p1 = s.input.camera.BackProject(
+        c + out->u.at<float>(r, c), r + out->v.at<float>(r, c), out->d1.at<float>(r, c));
+    const Eigen::Vector3d own = R.transpose() * (p1 - t) - p0;
     if (bg.at<uchar>(r, c)) {
       ++static_n;
-      static_ok += p.motion_m.norm() < 0.1;
+      static_ok += own.norm() < 0.1;
     } else if (box.at<uchar>(r, c)) {
       ++box_n;
-      box_ok += (p.motion_m - world.box_motion).norm() < 0.15;
+      box_ok += (own - world.box_motion).norm() < 0.15;
     }
   }
   EXPECT_GT(static_ok, 0.9 * static_n);
@@ -229,11 +236,18 @@ TEST(SceneModelTest, BackgroundWithAWrongInitialFlowIsStatic) {
   EXPECT_GT(static_share(on, wmask), 0.9);
   EXPECT_GT(static_share(on, leaves), 0.85);
   // Without the discount, far less of the border whose flow cannot be checked is static (the
-  // rigid initial flow near the border is off too: it would make the border static by itself).
+  // rigid initial flow near the border and the free pixels' fall-back to the background are
+  // off too: either would make the border static by itself).
   RefinementOptions off = on;
   off.static_explained_scale = 0;
   off.border_rigid_px = 0;
-  EXPECT_LT(static_share(off, leaves), 0.65);
+  off.free_to_static = false;
+  const double without = static_share(off, leaves);
+  EXPECT_LT(without, 0.65);
+  // The fall-back alone (free pixels near a LiDAR point go static) recovers most of it.
+  RefinementOptions fall_back = off;
+  fall_back.free_to_static = true;
+  EXPECT_GT(static_share(fall_back, leaves), without + 0.1);
 }
 
 // RefinementOptions::border_rigid_px: where the camera moves forward, background near the left
@@ -262,8 +276,11 @@ TEST(SceneModelTest, RigidInitialFlowNearTheBorderKeepsTheDisparity) {
     EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
     *d0_err = cv::mean(cv::abs(out->d0 - s.gt.d0), band)[0];
     *epe = MeanEpe(*out, s.gt, band);
-    if (border_px > 0) EXPECT_GT(sum.border_rigid_pixels, cv::countNonZero(band) / 2);
-    if (border_px == 0) EXPECT_EQ(sum.border_rigid_pixels, 0);
+    if (border_px > 0) {
+      EXPECT_GT(sum.border_rigid_pixels, cv::countNonZero(band) / 2);
+    } else {
+      EXPECT_EQ(sum.border_rigid_pixels, 0);
+    }
   };
   double d0_off, epe_off, d0_on, epe_on;
   errors(0, &d0_off, &epe_off);

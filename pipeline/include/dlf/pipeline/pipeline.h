@@ -96,6 +96,12 @@ struct PipelineOptions {
   /// so d1 / d0 is the network's); the pure network output is unchanged. Default true
   /// (docs/defaults.md).
   bool network_lidar_scale = true;
+  /// Whether network + refined sends its free pixels to the static background too
+  /// (RefinementOptions::free_to_static, on by default, applies to conventional + refined).
+  /// From the network's initialisation it turned moving-object pixels static (ring LiDAR at
+  /// 1000 points: SF +1.0 point on the driving test split), so it is off there. Default false
+  /// (docs/defaults.md).
+  bool network_free_to_static = false;
   /// Sigma of that correction, pixels; 0 = automatic (a third of the mean LiDAR point spacing).
   double network_lidar_scale_sigma_px = 0;
   /// Compute the per-pixel 3D form of every estimate (MethodEstimate::motion). Default true.

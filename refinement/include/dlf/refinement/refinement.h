@@ -146,12 +146,17 @@ struct RefinementOptions {
   double object_max_refit_m = 0.5;
   /// Pixels that are neither static nor part of an accepted rigid object (the free pixels)
   /// are given to the static background instead of the free (u, v, d0, d1) model, subject to
-  /// free_to_static_min_confidence. Default false (docs/defaults.md).
-  bool free_to_static = false;
+  /// free_to_static_min_confidence. Default true (docs/defaults.md; the pipeline turns it off
+  /// for network + refined: PipelineOptions::network_free_to_static).
+  bool free_to_static = true;
   /// With free_to_static: only the free pixels whose anchor confidence (the densified lidar0's,
   /// exp(-geodesic distance / 8) for geonn) is at least this go static; 0 = all free pixels.
-  /// Must lie in [0, 1]. Default 0 (docs/defaults.md).
-  double free_to_static_min_confidence = 0.0;
+  /// Must lie in [0, 1]. Default 0.2 (docs/defaults.md).
+  double free_to_static_min_confidence = 0.2;
+  /// With free_to_static: only the free pixels whose static probability is at least this go
+  /// static (the clearly moving ones stay free); 0 = no such condition. Must lie in [0, 0.5].
+  /// Default 0 (docs/defaults.md).
+  double free_to_static_min_probability = 0.0;
   int object_min_pixels =
       300;  ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
   /// Moving segments with at least this many frame-t LiDAR points are fitted to them; smaller
@@ -336,26 +341,6 @@ struct Summary {
   bool photometric_guard_used = false;
   std::string BriefReport() const;
 };
-
-/// The motion of one frame-t LiDAR point, from a refined estimate and its Summary.
-struct LidarPointMotion {
-  float x = 0, y = 0;  ///< pixel of frame t
-  int label = -1;      ///< Summary::motion_labels at the pixel (-1 also when there are no labels)
-  Eigen::Vector3d position_t =
-      Eigen::Vector3d::Zero();  ///< camera-t coordinates (metres), from the LiDAR disparity
-  /// The point at t+1 in camera-t+1 coordinates: its label's rigid motion for labels >= 0,
-  /// else back-projected from the estimate's flow and d1 (NaN when d1 <= 0).
-  Eigen::Vector3d position_t1 = Eigen::Vector3d::Zero();
-  /// Its own motion t -> t+1 with the camera motion removed, camera-t coordinates (metres);
-  /// exactly 0 for label 0, NaN when no ego-motion was estimated.
-  Eigen::Vector3d motion_m = Eigen::Vector3d::Zero();
-};
-
-/// Per-point motions of `lidar0` (points outside the image or with d <= 0 are skipped).
-/// `refined` and `summary` come from the same Refine call.
-std::vector<LidarPointMotion> LidarPointMotions(const SparseDepth& lidar0, const SceneFlow& refined,
-                                                const Summary& summary,
-                                                const calib::CameraIntrinsics& camera);
 
 /// Refines `input.init`. Returns the refined estimate (same size; NaN nowhere) and fills
 /// `summary` when given. Errors: invalid options, empty or differently sized images/maps,
