@@ -169,34 +169,26 @@ cv::Mat DensifyNearestJbf(const cv::Mat& rgb, const std::vector<PixelPoint>& pts
   return out;
 }
 
-Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarPoint>& points,
-                                    const DensifyOptions& options) {
-  const auto t0 = Clock::now();
-  DLF_RETURN_IF_ERROR(options.Validate());
-  DLF_RETURN_IF_ERROR(CheckImage(rgb));
-  const int h = rgb.rows, w = rgb.cols;
-  DensifyResult res;
-  auto& diag = res.diagnostics;
-  diag.input_points = static_cast<int>(points.size());
-  if (points.empty()) return Status::Error("densify: no LiDAR points given");
-
-  // Round to pixels, z-buffer (closest wins).
+// Rounds the points to pixels with a z-buffer (the nearest, largest disparity wins per pixel),
+// counting the rejected ones in `diag`. Errors: no usable point.
+Result<std::vector<LidarPoint>> RoundToPixels(const std::vector<LidarPoint>& points, int w, int h,
+                                              DensifyDiagnostics* diag) {
   cv::Mat index(h, w, CV_32SC1, cv::Scalar(-1));
   std::vector<LidarPoint> kept;
   kept.reserve(points.size());
   for (const auto& p : points) {
     if (!std::isfinite(p.d) || p.d <= 0 || !std::isfinite(p.x) || !std::isfinite(p.y)) {
-      ++diag.rejected_invalid;
+      ++diag->rejected_invalid;
       continue;
     }
     const long c = std::lround(p.x), r = std::lround(p.y);
     if (c < 0 || c >= w || r < 0 || r >= h) {
-      ++diag.rejected_outside;
+      ++diag->rejected_outside;
       continue;
     }
     int& slot = index.at<int>(int(r), int(c));
     if (slot >= 0) {
-      ++diag.merged_duplicates;
+      ++diag->merged_duplicates;
       if (kept[slot].d < p.d) kept[slot].d = p.d;
       continue;
     }
@@ -207,15 +199,22 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
     kept.push_back(q);
   }
   if (kept.empty())
-    return Status::Error("densify: no usable LiDAR point: " + std::to_string(diag.input_points) +
-                         " given, " + std::to_string(diag.rejected_outside) + " outside the " +
+    return Status::Error("densify: no usable LiDAR point: " + std::to_string(diag->input_points) +
+                         " given, " + std::to_string(diag->rejected_outside) + " outside the " +
                          std::to_string(w) + "x" + std::to_string(h) + " image, " +
-                         std::to_string(diag.rejected_invalid) +
+                         std::to_string(diag->rejected_invalid) +
                          " with non-finite or non-positive disparity");
+  return kept;
+}
 
+// The points the densifier uses: see-through points (options.see_through) dropped or, for the
+// weighted methods with kDownWeight, down-weighted; marked in res->see_through_mask.
+std::vector<PixelPoint> UsablePoints(const std::vector<LidarPoint>& kept, int w, int h,
+                                     const DensifyOptions& options, DensifyResult* res) {
+  auto& diag = res->diagnostics;
   std::vector<bool> flags(kept.size(), false);
   if (options.see_through.enabled) flags = DetectSeeThrough(kept, w, h, options.see_through);
-  res.see_through_mask = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
+  res->see_through_mask = cv::Mat(h, w, CV_8UC1, cv::Scalar(0));
   const bool weighted = options.method == DensifyMethod::kBilateralSolver ||
                         options.method == DensifyMethod::kDomainTransformNc;
   const bool down_weight = options.see_through.action == SeeThroughAction::kDownWeight && weighted;
@@ -225,7 +224,7 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
     const int x = int(kept[i].x), y = int(kept[i].y);
     if (flags[i]) {
       ++diag.see_through;
-      res.see_through_mask.at<uchar>(y, x) = 255;
+      res->see_through_mask.at<uchar>(y, x) = 255;
       if (!down_weight) continue;
     }
     used.push_back({x, y, kept[i].d, flags[i] ? options.see_through.down_weight : 1.0f});
@@ -237,9 +236,15 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
     diag.fallback = "every point was flagged as see-through; used them all";
   }
   diag.used_points = static_cast<int>(used.size());
+  return used;
+}
 
-  // Geodesic distance and nearest seed (confidence, kGeodesicNearest, hole filling). Seeds are
-  // the fully weighted points.
+// Geodesic distance to the nearest seed (the fully weighted points) and the nearest seed's
+// disparity everywhere (kGeodesicNearest, hole filling); the confidence exp(-distance / scale)
+// goes to `confidence`.
+cv::Mat GeodesicFill(const cv::Mat& rgb, const std::vector<PixelPoint>& used,
+                     const DensifyOptions& options, cv::Mat* confidence) {
+  const int h = rgb.rows, w = rgb.cols;
   cv::Mat seeds(h, w, CV_8UC1, cv::Scalar(0));
   for (const auto& p : used)
     if (p.weight >= 1.0f || used.size() == 1) seeds.at<uchar>(p.y, p.x) = 255;
@@ -255,12 +260,27 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
       const int n = nearest.at<int>(r, c);
       geo_fill.at<float>(r, c) = seed_value.at<float>(n / w, n % w);
     }
-
-  res.confidence = cv::Mat(h, w, CV_32FC1);
+  *confidence = cv::Mat(h, w, CV_32FC1);
   const float inv_scale = 1.0f / options.confidence_scale;
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c)
-      res.confidence.at<float>(r, c) = std::exp(-geo.at<float>(r, c) * inv_scale);
+      confidence->at<float>(r, c) = std::exp(-geo.at<float>(r, c) * inv_scale);
+  return geo_fill;
+}
+
+Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarPoint>& points,
+                                    const DensifyOptions& options) {
+  const auto t0 = Clock::now();
+  DLF_RETURN_IF_ERROR(options.Validate());
+  DLF_RETURN_IF_ERROR(CheckImage(rgb));
+  const int h = rgb.rows, w = rgb.cols;
+  DensifyResult res;
+  auto& diag = res.diagnostics;
+  diag.input_points = static_cast<int>(points.size());
+  if (points.empty()) return Status::Error("densify: no LiDAR points given");
+  DLF_ASSIGN_OR_RETURN(const std::vector<LidarPoint> kept, RoundToPixels(points, w, h, &diag));
+  const std::vector<PixelPoint> used = UsablePoints(kept, w, h, options, &res);
+  const cv::Mat geo_fill = GeodesicFill(rgb, used, options, &res.confidence);
 
   DensifyMethod method = options.method;
   if (used.size() < 3 && method != DensifyMethod::kNearestJointBilateral &&
@@ -283,7 +303,7 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
       res.disparity = DensifyNearestJbf(rgb, used, options);
       break;
     case DensifyMethod::kGeodesicNearest:
-      res.disparity = geo_fill;
+      res.disparity = geo_fill.clone();
       break;
   }
   // Guarantee a finite output: any non-finite value from a filter gets the geodesic fill.

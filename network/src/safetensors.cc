@@ -123,21 +123,11 @@ uint16_t FloatToHalf(float f) {
   return static_cast<uint16_t>(sign | (v >> 13));
 }
 
-Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes,
-                                     const std::string& name) {
-  auto fail = [&](const std::string& what) { return Status::Error(name + ": " + what); };
-  if (bytes.size() < 8) {
-    return fail("not a safetensors file: " + std::to_string(bytes.size()) +
-                " bytes, shorter than the 8-byte header length");
-  }
-  const uint64_t header_len = LoadLE<uint64_t>(bytes.data());
-  if (header_len > bytes.size() - 8) {
-    return fail("truncated or corrupt: header length " + std::to_string(header_len) +
-                " exceeds the file size " + std::to_string(bytes.size()));
-  }
-  const char* hbegin = reinterpret_cast<const char*>(bytes.data() + 8);
-  // The format forbids duplicate keys (nlohmann would keep the last one silently): the parser
-  // callback sees every key of every object.
+namespace {
+
+// The header JSON (duplicate keys refused: nlohmann would keep the last one silently; the
+// parser callback sees every key of every object). Messages do not name the file.
+Result<nlohmann::json> ParseHeaderJson(const char* begin, uint64_t length) {
   std::vector<std::set<std::string>> open_objects;
   std::string duplicate;
   const nlohmann::json::parser_callback_t on_event = [&](int, nlohmann::json::parse_event_t event,
@@ -151,16 +141,102 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes,
     return true;
   };
   nlohmann::json header =
-      nlohmann::json::parse(hbegin, hbegin + header_len, on_event, /*allow_exceptions=*/false);
-  if (header.is_discarded()) return fail("header is not valid JSON");
-  if (!duplicate.empty()) return fail("header JSON has the key '" + duplicate + "' twice");
-  if (!header.is_object()) return fail("header JSON is not an object");
+      nlohmann::json::parse(begin, begin + length, on_event, /*allow_exceptions=*/false);
+  if (header.is_discarded()) return Status::Error("header is not valid JSON");
+  if (!duplicate.empty()) return Status::Error("header JSON has the key '" + duplicate + "' twice");
+  if (!header.is_object()) return Status::Error("header JSON is not an object");
+  return header;
+}
 
+// One tensor entry of the header, checked against the data block, with its values as float.
+Result<TensorData> ParseTensorEntry(const std::string& key, const nlohmann::json& v,
+                                    const unsigned char* data, uint64_t data_size, Span* span) {
+  auto fail = [&](const std::string& what) {
+    return Status::Error("tensor '" + key + "': " + what);
+  };
+  if (!v.is_object()) return fail("entry is not an object");
+  if (!v.contains("dtype") || !v["dtype"].is_string()) return fail("missing or non-string dtype");
+  if (!v.contains("shape") || !v["shape"].is_array()) return fail("missing or non-array shape");
+  if (!v.contains("data_offsets") || !v["data_offsets"].is_array() || v["data_offsets"].size() != 2)
+    return fail("data_offsets must be an array of two integers");
+  TensorData t;
+  t.dtype = v["dtype"].get<std::string>();
+  const int esize = ElementSize(t.dtype);
+  if (esize == 0) return fail("unknown dtype '" + t.dtype + "'");
+  uint64_t count = 1;
+  for (const auto& d : v["shape"]) {
+    if (!d.is_number_unsigned()) return fail("shape entries must be non-negative integers");
+    const uint64_t dim = d.get<uint64_t>();
+    if (dim != 0 && count > std::numeric_limits<uint64_t>::max() / 16 / dim)
+      return fail("shape is too large");
+    count *= dim;
+    t.shape.push_back(static_cast<int64_t>(dim));
+  }
+  const auto& off = v["data_offsets"];
+  if (!off[0].is_number_unsigned() || !off[1].is_number_unsigned())
+    return fail("data_offsets must be non-negative integers");
+  const uint64_t b = off[0].get<uint64_t>(), e = off[1].get<uint64_t>();
+  if (b > e || e > data_size) {
+    return fail("data_offsets [" + std::to_string(b) + ", " + std::to_string(e) +
+                "] out of range of the data block (" + std::to_string(data_size) +
+                " bytes; file truncated?)");
+  }
+  if (e - b != count * static_cast<uint64_t>(esize)) {
+    return fail("byte size " + std::to_string(e - b) + " does not match shape x " + t.dtype +
+                " size (" + std::to_string(count * esize) + ")");
+  }
+  ConvertToFloat(t.dtype, data + b, static_cast<size_t>(count), &t.values);
+  *span = {b, e, key};
+  return t;
+}
+
+// The tensors must not overlap and must index the whole data block (the format allows no holes
+// and no bytes after the last tensor).
+Status CheckCoverage(std::vector<Span> spans, uint64_t data_size) {
+  std::sort(spans.begin(), spans.end(),
+            [](const Span& a, const Span& b) { return a.begin < b.begin; });
+  for (size_t i = 1; i < spans.size(); ++i) {
+    if (spans[i].begin < spans[i - 1].end && spans[i].end > spans[i].begin) {
+      return Status::Error("tensors '" + spans[i - 1].name + "' and '" + spans[i].name +
+                           "' overlap in the data block");
+    }
+  }
+  uint64_t covered = 0;
+  for (const Span& sp : spans) {
+    if (sp.begin > covered)
+      return Status::Error("the data block has " + std::to_string(sp.begin - covered) +
+                           " unindexed bytes before tensor '" + sp.name + "'");
+    covered = std::max(covered, sp.end);
+  }
+  if (covered != data_size)
+    return Status::Error(std::to_string(data_size - covered) +
+                         " trailing bytes after the last tensor (the data block is " +
+                         std::to_string(data_size) + " bytes, the tensors end at " +
+                         std::to_string(covered) + ")");
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes,
+                                     const std::string& name) {
+  auto fail = [&](const std::string& what) { return Status::Error(name + ": " + what); };
+  if (bytes.size() < 8) {
+    return fail("not a safetensors file: " + std::to_string(bytes.size()) +
+                " bytes, shorter than the 8-byte header length");
+  }
+  const uint64_t header_len = LoadLE<uint64_t>(bytes.data());
+  if (header_len > bytes.size() - 8) {
+    return fail("truncated or corrupt: header length " + std::to_string(header_len) +
+                " exceeds the file size " + std::to_string(bytes.size()));
+  }
+  auto header = ParseHeaderJson(reinterpret_cast<const char*>(bytes.data() + 8), header_len);
+  if (!header.ok()) return fail(header.message());
   const unsigned char* data = bytes.data() + 8 + header_len;
   const uint64_t data_size = bytes.size() - 8 - header_len;
   SafeTensors st;
   std::vector<Span> spans;
-  for (auto it = header.begin(); it != header.end(); ++it) {
+  for (auto it = header->begin(); it != header->end(); ++it) {
     const std::string& key = it.key();
     const nlohmann::json& v = it.value();
     if (key == "__metadata__") {
@@ -172,68 +248,13 @@ Result<SafeTensors> ParseSafeTensors(const std::vector<unsigned char>& bytes,
       }
       continue;
     }
-    const std::string where = "tensor '" + key + "': ";
-    if (!v.is_object()) return fail(where + "entry is not an object");
-    if (!v.contains("dtype") || !v["dtype"].is_string())
-      return fail(where + "missing or non-string dtype");
-    if (!v.contains("shape") || !v["shape"].is_array())
-      return fail(where + "missing or non-array shape");
-    if (!v.contains("data_offsets") || !v["data_offsets"].is_array() ||
-        v["data_offsets"].size() != 2)
-      return fail(where + "data_offsets must be an array of two integers");
-    TensorData t;
-    t.dtype = v["dtype"].get<std::string>();
-    const int esize = ElementSize(t.dtype);
-    if (esize == 0) return fail(where + "unknown dtype '" + t.dtype + "'");
-    uint64_t count = 1;
-    for (const auto& d : v["shape"]) {
-      if (!d.is_number_unsigned())
-        return fail(where + "shape entries must be non-negative integers");
-      const uint64_t dim = d.get<uint64_t>();
-      if (dim != 0 && count > std::numeric_limits<uint64_t>::max() / 16 / dim)
-        return fail(where + "shape is too large");
-      count *= dim;
-      t.shape.push_back(static_cast<int64_t>(dim));
-    }
-    const auto& off = v["data_offsets"];
-    if (!off[0].is_number_unsigned() || !off[1].is_number_unsigned())
-      return fail(where + "data_offsets must be non-negative integers");
-    const uint64_t b = off[0].get<uint64_t>(), e = off[1].get<uint64_t>();
-    if (b > e || e > data_size) {
-      return fail(where + "data_offsets [" + std::to_string(b) + ", " + std::to_string(e) +
-                  "] out of range of the data block (" + std::to_string(data_size) +
-                  " bytes; file truncated?)");
-    }
-    if (e - b != count * static_cast<uint64_t>(esize)) {
-      return fail(where + "byte size " + std::to_string(e - b) + " does not match shape x " +
-                  t.dtype + " size (" + std::to_string(count * esize) + ")");
-    }
-    ConvertToFloat(t.dtype, data + b, static_cast<size_t>(count), &t.values);
-    spans.push_back({b, e, key});
-    st.tensors.emplace(key, std::move(t));
+    Span span;
+    auto t = ParseTensorEntry(key, v, data, data_size, &span);
+    if (!t.ok()) return fail(t.message());
+    spans.push_back(span);
+    st.tensors.emplace(key, std::move(*t));
   }
-  std::sort(spans.begin(), spans.end(),
-            [](const Span& a, const Span& b) { return a.begin < b.begin; });
-  for (size_t i = 1; i < spans.size(); ++i) {
-    if (spans[i].begin < spans[i - 1].end && spans[i].end > spans[i].begin) {
-      return fail("tensors '" + spans[i - 1].name + "' and '" + spans[i].name +
-                  "' overlap in the data block");
-    }
-  }
-  // The tensors must index the whole data block (the format allows no holes and no bytes after
-  // the last tensor).
-  uint64_t covered = 0;
-  for (const Span& sp : spans) {
-    if (sp.begin > covered)
-      return fail("the data block has " + std::to_string(sp.begin - covered) +
-                  " unindexed bytes before tensor '" + sp.name + "'");
-    covered = std::max(covered, sp.end);
-  }
-  if (covered != data_size)
-    return fail(std::to_string(data_size - covered) +
-                " trailing bytes after the last tensor (the data block is " +
-                std::to_string(data_size) + " bytes, the tensors end at " +
-                std::to_string(covered) + ")");
+  if (Status s = CheckCoverage(std::move(spans), data_size); !s.ok()) return fail(s.message());
   return st;
 }
 

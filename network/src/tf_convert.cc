@@ -209,9 +209,8 @@ Status TfConvertOptions::Validate() const {
 }
 
 std::string DatasetNamedBy(const std::string& prefix) {
-  std::string base = prefix.substr(prefix.find_last_of('/') == std::string::npos
-                                       ? 0
-                                       : prefix.find_last_of('/') + 1);
+  std::string base = prefix.substr(
+      prefix.find_last_of('/') == std::string::npos ? 0 : prefix.find_last_of('/') + 1);
   for (char& ch : base) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
   const bool kitti = base.find("KITTI") != std::string::npos,
              ft3d = base.find("FT3D") != std::string::npos;
@@ -219,52 +218,39 @@ std::string DatasetNamedBy(const std::string& prefix) {
   return kitti ? "KITTI" : "FT3D";
 }
 
-Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptions& options,
-                                    TfConvertReport* report) {
-  DLF_RETURN_IF_ERROR(options.Validate());
-  const std::string named = DatasetNamedBy(bundle.prefix());
-  if (!named.empty() && named != options.dataset)
-    return Status::Error(bundle.prefix() + ": the checkpoint is named for " + named +
-                         " but the conversion was asked for " + options.dataset +
-                         " preprocessing constants (rename the checkpoint or pass its dataset)");
-  TfConvertReport local;
-  if (!report) report = &local;
-  *report = TfConvertReport();
-  const std::string where = bundle.prefix() + ".index";
-  const auto& vars = DeepLiDARFlowTfVariables();
+namespace {
 
-  // Which naming do the frame-(t+1) biases use? Exactly one must be complete.
-  std::vector<TfT1BiasNaming> complete;
+// Which naming the frame-(t+1) biases use: exactly one must be complete (all 15 present);
+// without a complete one, the naming with the most (`*best_count`), for the message.
+Result<TfT1BiasNaming> PickT1BiasNaming(const TfBundle& bundle, const std::string& where,
+                                        bool* complete, int* best_count) {
+  const auto& vars = DeepLiDARFlowTfVariables();
+  std::vector<TfT1BiasNaming> full;
   TfT1BiasNaming best = TfT1BiasNaming::kScopeSuffix;
-  int best_count = -1;
+  *best_count = -1;
   for (TfT1BiasNaming naming : kAllTfT1BiasNamings) {
     int count = 0;
     for (const auto& v : vars)
       if (v.frame_t1_bias && bundle.Find(TfT1BiasCheckpointName(v.name, naming))) ++count;
-    if (count == 15) complete.push_back(naming);
-    if (count > best_count) best_count = count, best = naming;
+    if (count == 15) full.push_back(naming);
+    if (count > *best_count) *best_count = count, best = naming;
   }
-  if (complete.size() > 1) {
+  if (full.size() > 1) {
     return Status::Error(
         where + ": the frame-(t+1) confidence-convolution biases are present under two namings (" +
-        TfT1BiasNamingName(complete[0]) + " and " + TfT1BiasNamingName(complete[1]) +
+        TfT1BiasNamingName(full[0]) + " and " + TfT1BiasNamingName(full[1]) +
         "); cannot tell which set is the trained one");
   }
-  const TfT1BiasNaming naming = complete.empty() ? best : complete[0];
-  report->t1_bias_naming = naming;
+  *complete = !full.empty();
+  return full.empty() ? best : full[0];
+}
 
-  // Map every checkpoint key to a model variable (or ignore it, or call it unexpected).
-  std::map<std::string, const TfVariableSpec*> key_to_var;
-  for (const auto& v : vars)
-    key_to_var[v.frame_t1_bias ? TfT1BiasCheckpointName(v.name, naming) : v.name] = &v;
-  for (const auto& t : bundle.tensors()) {
-    if (key_to_var.count(t.name)) continue;
-    if (IsIgnoredTfVariable(t.name))
-      report->ignored.push_back(t.name);
-    else
-      report->unexpected.push_back(t.name);
-  }
-
+// What keeps the bundle from being a DeepLiDARFlow checkpoint (missing model variables, wrong
+// dtypes or shapes, unexpected keys unless allowed); empty when nothing does.
+std::string CheckpointProblems(const TfBundle& bundle,
+                               const std::map<std::string, const TfVariableSpec*>& key_to_var,
+                               const TfConvertReport& report, const TfConvertOptions& options,
+                               bool complete, int best_count) {
   std::vector<std::string> missing, wrong;
   for (const auto& [key, v] : key_to_var) {
     const TfTensorInfo* t = bundle.Find(key);
@@ -282,22 +268,80 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
   std::string problems;
   if (!missing.empty()) {
     problems += std::to_string(missing.size()) + " model variable(s) missing: " + NameList(missing);
-    if (complete.empty() && best_count > 0) {
-      problems += " (frame-(t+1) biases: best naming " + TfT1BiasNamingName(naming) + " has " +
-                  std::to_string(best_count) + " of 15)";
+    if (!complete && best_count > 0) {
+      problems += " (frame-(t+1) biases: best naming " + TfT1BiasNamingName(report.t1_bias_naming) +
+                  " has " + std::to_string(best_count) + " of 15)";
     }
   }
   if (!wrong.empty()) {
     problems += std::string(problems.empty() ? "" : "; ") + std::to_string(wrong.size()) +
                 " variable(s) with the wrong dtype or shape: " + NameList(wrong);
   }
-  if (!report->unexpected.empty() && !options.allow_unexpected) {
+  if (!report.unexpected.empty() && !options.allow_unexpected) {
     problems +=
-        std::string(problems.empty() ? "" : "; ") + std::to_string(report->unexpected.size()) +
+        std::string(problems.empty() ? "" : "; ") + std::to_string(report.unexpected.size()) +
         " unexpected variable(s) (neither model variables of reference-network.md section 10 "
         "nor optimiser/bookkeeping keys): " +
-        NameList(report->unexpected);
+        NameList(report.unexpected);
   }
+  return problems;
+}
+
+// The weights file's metadata: format, widths, the dataset's preprocessing, provenance.
+void SetMetadata(const TfBundle& bundle, const TfConvertOptions& options,
+                 const TfConvertReport& report, SafeTensors* st) {
+  st->metadata["dlf.format"] = "deeplidarflow-weights";
+  st->metadata["dlf.format_version"] = "1";
+  st->metadata["dlf.widths"] = kWidthsJson;
+  st->metadata["dlf.preprocessing"] = Preprocessing::ForDataset(options.dataset)->ToJson();
+  std::string prov =
+      "converted by dlf-convert-tf from the TensorFlow checkpoint '" + bundle.prefix() +
+      "' (tensor bundle, " + std::to_string(bundle.num_shards()) + " shard(s), producer version " +
+      std::to_string(bundle.producer_version()) + "): " + std::to_string(report.num_converted) +
+      " model tensors copied unchanged (float32, TF layouts, data CRC32C verified), " +
+      std::to_string(report.ignored.size()) + " optimiser/bookkeeping keys ignored";
+  if (!report.unexpected.empty()) {
+    prov += ", " + std::to_string(report.unexpected.size()) + " unexpected keys ignored";
+  }
+  prov += "; frame-(t+1) nconv bias naming: " + TfT1BiasNamingName(report.t1_bias_naming) +
+          "; preprocessing: " + options.dataset;
+  if (!options.provenance_note.empty()) prov += "; " + options.provenance_note;
+  st->metadata["dlf.provenance"] = prov;
+}
+
+}  // namespace
+
+Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptions& options,
+                                    TfConvertReport* report) {
+  DLF_RETURN_IF_ERROR(options.Validate());
+  const std::string named = DatasetNamedBy(bundle.prefix());
+  if (!named.empty() && named != options.dataset)
+    return Status::Error(bundle.prefix() + ": the checkpoint is named for " + named +
+                         " but the conversion was asked for " + options.dataset +
+                         " preprocessing constants (rename the checkpoint or pass its dataset)");
+  TfConvertReport local;
+  if (!report) report = &local;
+  *report = TfConvertReport();
+  const std::string where = bundle.prefix() + ".index";
+  bool complete = false;
+  int best_count = 0;
+  DLF_ASSIGN_OR_RETURN(const TfT1BiasNaming naming,
+                       PickT1BiasNaming(bundle, where, &complete, &best_count));
+  report->t1_bias_naming = naming;
+
+  // Map every checkpoint key to a model variable (or ignore it, or call it unexpected).
+  std::map<std::string, const TfVariableSpec*> key_to_var;
+  for (const auto& v : DeepLiDARFlowTfVariables())
+    key_to_var[v.frame_t1_bias ? TfT1BiasCheckpointName(v.name, naming) : v.name] = &v;
+  for (const auto& t : bundle.tensors()) {
+    if (key_to_var.count(t.name)) continue;
+    if (IsIgnoredTfVariable(t.name))
+      report->ignored.push_back(t.name);
+    else
+      report->unexpected.push_back(t.name);
+  }
+  const std::string problems =
+      CheckpointProblems(bundle, key_to_var, *report, options, complete, best_count);
   if (!problems.empty())
     return Status::Error(where + ": not a DeepLiDARFlow checkpoint: " + problems);
 
@@ -311,24 +355,7 @@ Result<SafeTensors> ConvertTfBundle(const TfBundle& bundle, const TfConvertOptio
     st.tensors[v->name] = std::move(td);
   }
   report->num_converted = static_cast<int>(st.tensors.size());
-
-  st.metadata["dlf.format"] = "deeplidarflow-weights";
-  st.metadata["dlf.format_version"] = "1";
-  st.metadata["dlf.widths"] = kWidthsJson;
-  st.metadata["dlf.preprocessing"] = Preprocessing::ForDataset(options.dataset)->ToJson();
-  std::string prov =
-      "converted by dlf-convert-tf from the TensorFlow checkpoint '" + bundle.prefix() +
-      "' (tensor bundle, " + std::to_string(bundle.num_shards()) + " shard(s), producer version " +
-      std::to_string(bundle.producer_version()) + "): " + std::to_string(report->num_converted) +
-      " model tensors copied unchanged (float32, TF layouts, data CRC32C verified), " +
-      std::to_string(report->ignored.size()) + " optimiser/bookkeeping keys ignored";
-  if (!report->unexpected.empty()) {
-    prov += ", " + std::to_string(report->unexpected.size()) + " unexpected keys ignored";
-  }
-  prov += "; frame-(t+1) nconv bias naming: " + TfT1BiasNamingName(naming) +
-          "; preprocessing: " + options.dataset;
-  if (!options.provenance_note.empty()) prov += "; " + options.provenance_note;
-  st.metadata["dlf.provenance"] = prov;
+  SetMetadata(bundle, options, *report, &st);
   return st;
 }
 

@@ -164,111 +164,148 @@ V3 CarSize(Pcg32& rng, bool* van) {
   return {rng.Uniform(0.82, 0.95), rng.Uniform(0.7, 0.8), rng.Uniform(1.95, 2.35)};
 }
 
-}  // namespace
+// The road and what the traffic placement needs to know about it.
+struct Road {
+  RoadMarkings marks;
+  int ego = 0;  // the camera's lane
+  bool park_left = false, park_right = false;
+  double pave_left = 0, pave_right = 0;  // pavement widths, m
+  double z_traffic = 0;                  // farthest object position, m
+  int next_id = 1;                       // next object id
+  std::vector<Slot> used;                // occupied stretches of road
+};
 
-void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s,
-                         std::vector<ObjectInfo>* infos) {
+// Lanes 0..n-1 from the left, the first `oncoming` of them towards the camera; the camera
+// drives near the centre of lane `ego`; optional parking strips; the road's material.
+Road LayOutRoad(Pcg32& rng, const SceneOptions& o, Scene& s) {
   const DrivingOptions& d = o.driving;
-  const double h = o.camera_height, lw = d.lane_width;
-  const double z_far = s.wall[0].c - 2.0;  // scenery stops before the background wall
-  const double z_traffic = std::min(60.0, s.wall[0].c - 5.0);
-
-  // Road: lanes 0..n-1 from the left, the first `oncoming` of them towards the camera; the
-  // camera drives near the centre of lane `ego`.
-  RoadMarkings road;
-  road.lanes = rng.UniformInt(d.lanes_min, d.lanes_max);
-  road.oncoming_lanes = road.lanes / 2;
-  road.lane_width = lw;
-  const int ego = rng.UniformInt(road.oncoming_lanes, road.lanes - 1);
+  const double lw = d.lane_width;
+  Road road;
+  RoadMarkings& m = road.marks;
+  m.lanes = rng.UniformInt(d.lanes_min, d.lanes_max);
+  m.oncoming_lanes = m.lanes / 2;
+  m.lane_width = lw;
+  road.ego = rng.UniformInt(m.oncoming_lanes, m.lanes - 1);
   const double offset = rng.Uniform(-0.3, 0.3);
-  road.road_left = -(ego + 0.5) * lw + offset;
-  road.road_right = road.road_left + road.lanes * lw;
-  const bool park_left = rng.Bernoulli(0.5), park_right = rng.Bernoulli(0.5);
-  road.asphalt_left = road.road_left - (park_left ? kParkingStripWidth : 0.0);
-  road.asphalt_right = road.road_right + (park_right ? kParkingStripWidth : 0.0);
-  s.ground_mat = RoadMaterial(rng, road);
-  const double pave_left = rng.Uniform(1.5, 4.0), pave_right = rng.Uniform(1.5, 4.0);
+  m.road_left = -(road.ego + 0.5) * lw + offset;
+  m.road_right = m.road_left + m.lanes * lw;
+  road.park_left = rng.Bernoulli(0.5);
+  road.park_right = rng.Bernoulli(0.5);
+  m.asphalt_left = m.road_left - (road.park_left ? kParkingStripWidth : 0.0);
+  m.asphalt_right = m.road_right + (road.park_right ? kParkingStripWidth : 0.0);
+  s.ground_mat = RoadMaterial(rng, m);
+  road.pave_left = rng.Uniform(1.5, 4.0);
+  road.pave_right = rng.Uniform(1.5, 4.0);
+  road.z_traffic = std::min(60.0, s.wall[0].c - 5.0);
+  return road;
+}
 
-  AddSideScenery(rng, o, s, -1, -road.asphalt_left + pave_left, z_far);
-  AddSideScenery(rng, o, s, +1, road.asphalt_right + pave_right, z_far);
-  AddPavementScenery(rng, o, s, -1, -road.asphalt_left, -road.asphalt_left + pave_left, z_far);
-  AddPavementScenery(rng, o, s, +1, road.asphalt_right, road.asphalt_right + pave_right, z_far);
-
-  int next_id = 1;
-  std::vector<Slot> used;
+// Moving cars and vans in the lanes, oncoming or ahead.
+void AddMovingCars(Pcg32& rng, const SceneOptions& o, Scene& s, Road& road,
+                   std::vector<ObjectInfo>* infos) {
+  const DrivingOptions& d = o.driving;
+  const RoadMarkings& m = road.marks;
   const double ego_forward = s.c0_from_c1.t.z;
-  // Moving cars and vans.
   const int moving = rng.UniformInt(d.moving_cars_min, d.moving_cars_max);
   for (int k = 0; k < moving; ++k) {
     bool van = false;
     const V3 he = CarSize(rng, &van);
-    const bool oncoming = road.oncoming_lanes > 0 && rng.Bernoulli(d.oncoming_probability);
-    const int lane = oncoming ? rng.UniformInt(0, road.oncoming_lanes - 1)
-                              : rng.UniformInt(road.oncoming_lanes, road.lanes - 1);
-    const double x = road.road_left + (lane + 0.5) * lw + rng.Uniform(-0.3, 0.3);
+    const bool oncoming = m.oncoming_lanes > 0 && rng.Bernoulli(d.oncoming_probability);
+    const int lane = oncoming ? rng.UniformInt(0, m.oncoming_lanes - 1)
+                              : rng.UniformInt(m.oncoming_lanes, m.lanes - 1);
+    const double x = m.road_left + (lane + 0.5) * d.lane_width + rng.Uniform(-0.3, 0.3);
     const double speed = rng.Uniform(d.car_speed_min, d.car_speed_max) * d.motion_scale;
     // Cars ahead in the camera's lane keep a distance that the relative motion cannot close.
     // Oncoming cars start 15 m away (closer, their flow exceeds 100 px at the image edge).
-    const double z_min = lane == ego ? 6.0 + he.z + std::max(0.0, ego_forward - speed)
-                                     : (oncoming ? 15.0 : 4.0) + he.z;
+    const double z_min = lane == road.ego ? 6.0 + he.z + std::max(0.0, ego_forward - speed)
+                                          : (oncoming ? 15.0 : 4.0) + he.z;
     double z = 0;
-    if (!FindFreeZ(rng, used, x, he.z, z_min, z_traffic, &z)) continue;
-    used.push_back({x, z - he.z, z + he.z});
+    if (!FindFreeZ(rng, road.used, x, he.z, z_min, road.z_traffic, &z)) continue;
+    road.used.push_back({x, z - he.z, z + he.z});
     const double heading = rng.Uniform(-2.0, 2.0) * kDegToRad;  // off the road's direction
     const double yaw_rate =
         rng.Uniform(-1.0, 1.0) * d.car_yaw_rate_max_deg * kDegToRad * d.motion_scale;
-    const V3 centre{x, h - he.y, z};
+    const V3 centre{x, o.camera_height - he.y, z};
     Rigid motion;
     motion.R = YawRotation(yaw_rate);
     const double dir = oncoming ? -1.0 : 1.0;
     motion.t = centre - motion.R * centre + V3{dir * speed * heading, 0.0, dir * speed};
     AddObject(s, ShapeKind::kBox, he, At(centre, Heading(heading, oncoming)), motion,
-              RandomMaterial(rng, o, 2.0), next_id++, van ? "van" : "car", infos);
+              RandomMaterial(rng, o, 2.0), road.next_id++, van ? "van" : "car", infos);
   }
-  // Parked cars in the parking strips or at the road edges.
+}
+
+// Parked cars in the parking strips or at the road edges.
+void AddParkedCars(Pcg32& rng, const SceneOptions& o, Scene& s, Road& road,
+                   std::vector<ObjectInfo>* infos) {
+  const DrivingOptions& d = o.driving;
+  const RoadMarkings& m = road.marks;
   const int parked = rng.UniformInt(d.parked_cars_min, d.parked_cars_max);
   for (int k = 0; k < parked; ++k) {
     bool van = false;
     const V3 he = CarSize(rng, &van);
     const bool left = rng.Bernoulli(0.5);
-    const bool strip = left ? park_left : park_right;
+    const bool strip = left ? road.park_left : road.park_right;
     // In the strip, or without one mostly on the pavement (0.5 m on the road).
     const double inset = strip ? 0.5 * kParkingStripWidth : he.x - 0.5;
-    const double x = left ? road.road_left - inset : road.road_right + inset;
+    const double x = left ? m.road_left - inset : m.road_right + inset;
     double z = 0;
-    if (!FindFreeZ(rng, used, x, he.z, 5.0 + he.z, z_traffic, &z)) continue;
-    used.push_back({x, z - he.z, z + he.z});
+    if (!FindFreeZ(rng, road.used, x, he.z, 5.0 + he.z, road.z_traffic, &z)) continue;
+    road.used.push_back({x, z - he.z, z + he.z});
     const double heading = rng.Uniform(-3.0, 3.0) * kDegToRad;
-    AddObject(s, ShapeKind::kBox, he, At({x, h - he.y, z}, Heading(heading, rng.Bernoulli(0.3))),
-              Rigid{}, RandomMaterial(rng, o, 2.0), next_id++, "parked_car", infos);
+    AddObject(s, ShapeKind::kBox, he,
+              At({x, o.camera_height - he.y, z}, Heading(heading, rng.Bernoulli(0.3))), Rigid{},
+              RandomMaterial(rng, o, 2.0), road.next_id++, "parked_car", infos);
   }
-  // Pedestrians on the pavements.
+}
+
+// Pedestrians on the pavements and cyclists at the right road edge.
+void AddPedestriansAndCyclists(Pcg32& rng, const SceneOptions& o, Scene& s, Road& road,
+                               std::vector<ObjectInfo>* infos) {
+  const DrivingOptions& d = o.driving;
+  const RoadMarkings& m = road.marks;
+  const double h = o.camera_height;
   const int pedestrians = rng.UniformInt(d.pedestrians_min, d.pedestrians_max);
   for (int k = 0; k < pedestrians; ++k) {
     const bool left = rng.Bernoulli(0.5);
-    const double x = left ? road.asphalt_left - rng.Uniform(0.4, pave_left - 0.3)
-                          : road.asphalt_right + rng.Uniform(0.4, pave_right - 0.3);
+    const double x = left ? m.asphalt_left - rng.Uniform(0.4, road.pave_left - 0.3)
+                          : m.asphalt_right + rng.Uniform(0.4, road.pave_right - 0.3);
     const double r = rng.Uniform(0.22, 0.3), hh = rng.Uniform(0.8, 0.95);
     const double z = rng.Uniform(6.0, 40.0);
     const double walk = rng.Uniform(0.03, 0.2) * d.motion_scale * (rng.Bernoulli(0.5) ? 1.0 : -1.0);
     Rigid motion;
     motion.t = {rng.Uniform(-0.05, 0.05) * d.motion_scale, 0.0, walk};
     AddObject(s, ShapeKind::kCylinder, {r, hh, r}, At({x, h - hh, z}), motion,
-              RandomMaterial(rng, o, 1.0), next_id++, "pedestrian", infos);
+              RandomMaterial(rng, o, 1.0), road.next_id++, "pedestrian", infos);
   }
-  // Cyclists at the right road edge, riding along.
   const int cyclists = rng.UniformInt(d.cyclists_min, d.cyclists_max);
   for (int k = 0; k < cyclists; ++k) {
     const V3 he{0.3, 0.85, 0.9};
-    const double x = road.road_right - 0.7;
+    const double x = m.road_right - 0.7;
     double z = 0;
-    if (!FindFreeZ(rng, used, x, he.z, 5.0, 40.0, &z)) continue;
-    used.push_back({x, z - he.z, z + he.z});
+    if (!FindFreeZ(rng, road.used, x, he.z, 5.0, 40.0, &z)) continue;
+    road.used.push_back({x, z - he.z, z + he.z});
     Rigid motion;
     motion.t = {0.0, 0.0, rng.Uniform(0.3, 0.8) * d.motion_scale};
     AddObject(s, ShapeKind::kBox, he, At({x, h - he.y, z}), motion, RandomMaterial(rng, o, 1.0),
-              next_id++, "cyclist", infos);
+              road.next_id++, "cyclist", infos);
   }
+}
+
+}  // namespace
+
+void BuildDrivingContent(Pcg32& rng, const SceneOptions& o, Scene& s,
+                         std::vector<ObjectInfo>* infos) {
+  const double z_far = s.wall[0].c - 2.0;  // scenery stops before the background wall
+  Road road = LayOutRoad(rng, o, s);
+  const RoadMarkings& m = road.marks;
+  AddSideScenery(rng, o, s, -1, -m.asphalt_left + road.pave_left, z_far);
+  AddSideScenery(rng, o, s, +1, m.asphalt_right + road.pave_right, z_far);
+  AddPavementScenery(rng, o, s, -1, -m.asphalt_left, -m.asphalt_left + road.pave_left, z_far);
+  AddPavementScenery(rng, o, s, +1, m.asphalt_right, m.asphalt_right + road.pave_right, z_far);
+  AddMovingCars(rng, o, s, road, infos);
+  AddParkedCars(rng, o, s, road, infos);
+  AddPedestriansAndCyclists(rng, o, s, road, infos);
 }
 
 }  // namespace dlf::synth::internal
