@@ -57,3 +57,15 @@ if(TARGET deeplidarflow_py)
   set_tests_properties(python_bindings PROPERTIES TIMEOUT 600
     ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DLF_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DLF_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endif()
+
+# The documentation's tool commands name built tools and existing flags only
+# (tests/apps/scripts/readme_commands.py; its self test makes sure a made-up flag is reported).
+if(DLF_BUILD_APPS)
+  set(_doc_files README.md densify/README.md network/training/README.md models/MODEL_CARD.md
+      docs/architecture.md docs/benchmarking-onnxruntime.md docs/defaults.md docs/results.md
+      docs/robustness.md docs/tf-checkpoints.md)
+  add_test(NAME docs_tool_commands
+    COMMAND sh -c "/usr/bin/python3 tests/apps/scripts/readme_commands.py --self_test '${CMAKE_BINARY_DIR}/bin' && exec /usr/bin/python3 tests/apps/scripts/readme_commands.py '${CMAKE_BINARY_DIR}/bin' ${_doc_files}"
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(docs_tool_commands PROPERTIES TIMEOUT 300)
+endif()
