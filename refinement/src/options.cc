@@ -51,6 +51,7 @@ const std::vector<RefinementField>& RefinementFields() {
       {"free_to_static", &RefinementOptions::free_to_static},
       {"free_to_static_min_confidence", &RefinementOptions::free_to_static_min_confidence},
       {"free_to_static_min_probability", &RefinementOptions::free_to_static_min_probability},
+      {"ground_is_static_m", &RefinementOptions::ground_is_static_m},
       {"object_min_pixels", &RefinementOptions::object_min_pixels},
       {"object_min_lidar_points", &RefinementOptions::object_min_lidar_points},
       {"object_inlier_px", &RefinementOptions::object_inlier_px},

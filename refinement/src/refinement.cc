@@ -523,6 +523,7 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(occlusion_disparity_margin, "occlusion_disparity_margin"));
   DLF_RETURN_IF_ERROR(nonneg(ego_motion_weight, "ego_motion_weight"));
   DLF_RETURN_IF_ERROR(nonneg(border_rigid_px, "border_rigid_px"));
+  DLF_RETURN_IF_ERROR(nonneg(ground_is_static_m, "ground_is_static_m"));
   DLF_RETURN_IF_ERROR(nonneg(border_rigid_min_flow_px, "border_rigid_min_flow_px"));
   DLF_RETURN_IF_ERROR(
       nonneg(border_rigid_max_lidar_distance_px, "border_rigid_max_lidar_distance_px"));

@@ -3,6 +3,7 @@
 #include "constants.h"
 
 #include <ceres/rotation.h>
+#include <Eigen/Eigenvalues>
 
 #include <opencv2/imgproc.hpp>
 #include <opencv2/ximgproc.hpp>
@@ -10,6 +11,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <random>
 
 namespace dlf::refinement::internal {
 
@@ -296,6 +299,72 @@ cv::Mat FreeToStaticMask(const Level& L, const cv::Mat& labels, const cv::Mat& p
   return mask;
 }
 
+// The ground plane n . P + d = 0 (camera frame, metres, |n| = 1, n pointing up: n.y < 0) of
+// the static LiDAR points below the camera: RANSAC on 3-point planes within 30 degrees of
+// horizontal, 5 cm inliers, then a least-squares refit. nullopt with fewer than 50 points or
+// inliers.
+std::optional<Eigen::Vector4d> GroundPlane(const SparseDepth& lidar0, const cv::Mat& labels,
+                                           const calib::CameraIntrinsics& cam) {
+  std::vector<Eigen::Vector3d> pts;
+  for (const LidarPoint& p : lidar0.points) {
+    const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
+    if (c < 0 || r < 0 || c >= labels.cols || r >= labels.rows || !(p.d > 0) ||
+        !std::isfinite(p.d) || labels.at<int>(r, c) != 0)
+      continue;
+    const Eigen::Vector3d q = cam.BackProject(p.x, p.y, p.d);
+    if (q.y() > 0.5) pts.push_back(q);  // half a metre or more below the camera
+  }
+  if (pts.size() < 50) return std::nullopt;
+  constexpr double kInlierM = 0.05;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
+  Eigen::Vector4d best(0, -1, 0, 0);
+  size_t best_n = 0;
+  for (int it = 0; it < kObjectRansacIterations; ++it) {
+    const Eigen::Vector3d a = pts[pick(rng)], b = pts[pick(rng)], c = pts[pick(rng)];
+    Eigen::Vector3d n = (b - a).cross(c - a);
+    if (!(n.norm() > 1e-9)) continue;
+    n.normalize();
+    if (n.y() > 0) n = -n;
+    if (-n.y() < std::cos(30.0 * M_PI / 180.0)) continue;
+    const double d = -n.dot(a);
+    size_t inliers = 0;
+    for (const auto& q : pts) inliers += std::abs(n.dot(q) + d) < kInlierM;
+    if (inliers > best_n) best_n = inliers, best = Eigen::Vector4d(n.x(), n.y(), n.z(), d);
+  }
+  if (best_n < 50) return std::nullopt;
+  // Least squares on the inliers: the normal is the smallest principal direction.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> in;
+  for (const auto& q : pts)
+    if (std::abs(best.head<3>().dot(q) + best.w()) < kInlierM) in.push_back(q), mean += q;
+  mean /= static_cast<double>(in.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& q : in) cov += (q - mean) * (q - mean).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+  Eigen::Vector3d n = es.eigenvectors().col(0);
+  if (n.y() > 0) n = -n;
+  return Eigen::Vector4d(n.x(), n.y(), n.z(), -n.dot(mean));
+}
+
+// RefinementOptions::ground_is_static_m: pixels of rigid objects and free pixels whose point
+// (from the fused d0) lies within that height of the ground plane go static: the road does
+// not move, whatever segment it leaked into.
+void GroundToStatic(const Level& L, const SparseDepth& lidar0, const calib::CameraIntrinsics& cam,
+                    const RefinementOptions& o, SceneModel* m) {
+  if (!(o.ground_is_static_m > 0)) return;
+  const auto plane = GroundPlane(lidar0, m->labels, cam);
+  if (!plane) return;
+  for (int r = 0; r < L.h; ++r)
+    for (int c = 0; c < L.w; ++c) {
+      int& lab = m->labels.at<int>(r, c);
+      const float d = m->d0.at<float>(r, c);
+      if (lab == 0 || !(d > 0) || !std::isfinite(d)) continue;
+      const Eigen::Vector3d q = cam.BackProject(c, r, d);
+      if (std::abs(plane->head<3>().dot(q) + plane->w()) < o.ground_is_static_m) lab = 0;
+    }
+}
+
 }  // namespace
 
 SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDepth& lidar0,
@@ -327,6 +396,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   m.labels = cv::Mat(h, w, CV_32SC1, cv::Scalar(-1));
   m.labels.setTo(0, m.probability > 0.5f);
   if (!o.rigid_objects) {
+    GroundToStatic(L, lidar0, cam, o, &m);
     if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, m.probability, o));
     return m;
   }
@@ -389,6 +459,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     m.poses.push_back(PoseFromMotion(obj.motion));
     m.objects.push_back(obj);
   }
+  GroundToStatic(L, lidar0, cam, o, &m);
   if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, m.probability, o));
   return m;
 }

@@ -36,6 +36,7 @@ calib::CameraIntrinsics Camera() {
 }
 
 struct World {
+  bool ground = false;  // a ground plane at Y = kBoxY1 (the box stands on it, with a shadow)
   Eigen::Vector3d ego_t{0.02, 0.0,
                         -0.8};  // camera_t1_from_camera_t translation (camera moves 0.8 m forward)
   Eigen::Vector3d box_motion{0.45, 0.0,
@@ -45,8 +46,21 @@ struct World {
 // Grey value seen through pixel (c, r) by a camera at `cam_pos` (camera-t coordinates, no
 // rotation), with the box shifted by `box_shift`; *depth_t is the hit's Z in that camera.
 double Trace(const calib::CameraIntrinsics& k, double c, double r, const Eigen::Vector3d& cam_pos,
-             const Eigen::Vector3d& box_shift, double* z_hit, bool* on_box) {
+             const Eigen::Vector3d& box_shift, double* z_hit, bool* on_box, bool ground = false) {
   const Eigen::Vector3d dir((c - k.cx) / k.fx, (r - k.cy) / k.fy, 1.0);
+  if (ground && dir.y() > 0) {  // the ground plane Y = kBoxY1, in front of the box and the wall
+    const double t = (kBoxY1 - cam_pos.y()) / dir.y();
+    const Eigen::Vector3d pg = cam_pos + t * dir;
+    if (pg.z() < kBoxZ + box_shift.z()) {
+      *z_hit = t;
+      *on_box = false;
+      // The box's shadow: the metre of ground in front of it looks as if it moved with it.
+      const Eigen::Vector3d local = pg - box_shift;
+      const bool shadow = local.x() >= kBoxX0 && local.x() <= kBoxX1 && local.z() >= kBoxZ - 1.0;
+      return shadow ? Texture(0.35 * local.x(), 0.35 * local.z(), 0.9)
+                    : Texture(0.35 * pg.x(), 0.35 * pg.z(), 0.3);
+    }
+  }
   const double zb = kBoxZ + box_shift.z() - cam_pos.z();
   const Eigen::Vector3d pb =
       cam_pos + zb * dir;  // camera-t coordinates of the hit on the box plane
@@ -84,9 +98,9 @@ AnalyticScene MakeAnalyticScene(const World& world, int lidar_stride) {
     for (int c = 0; c < kW; ++c) {
       double z0, z1;
       bool box0, box1;
-      const double g0 =
-          Trace(k, c, r, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), &z0, &box0);
-      const double g1 = Trace(k, c, r, pos1, world.box_motion, &z1, &box1);
+      const double g0 = Trace(k, c, r, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), &z0, &box0,
+                              world.ground);
+      const double g1 = Trace(k, c, r, pos1, world.box_motion, &z1, &box1, world.ground);
       const auto v0 = cv::saturate_cast<uchar>(255 * g0), v1 = cv::saturate_cast<uchar>(255 * g1);
       s.input.image0.at<cv::Vec3b>(r, c) = {v0, v0, v0};
       s.input.image1.at<cv::Vec3b>(r, c) = {v1, v1, v1};
@@ -204,6 +218,50 @@ TEST(SceneModelTest, SegmentsTheMovingBoxAndRecoversBothMotions) {
   EXPECT_GT(box_ok, 0.6 * box_n) << sum.BriefReport();
 }
 
+// Real-frames issue, fix 4: a rigid object's segment leaks onto the road below it (its shadow
+// moves with it, and the matcher drags the road's flow along). With ground_is_static_m the
+// pixels on the ground plane (fitted to the static LiDAR points) go static.
+TEST(SceneModelTest, TheGroundUnderAMovingObjectStaysStatic) {
+  World world;
+  world.ground = true;
+  AnalyticScene s = MakeAnalyticScene(world, 6);
+  // The ground pixels in a band below the box's bottom edge get the box's flow in the initial
+  // estimate (as if dragged with it), their d0 stays right.
+  cv::Mat band(kH, kW, CV_8UC1, cv::Scalar(0));
+  int below = 0;
+  for (int c = 0; c < kW; ++c) {
+    int bottom = -1;
+    for (int r = 0; r < kH; ++r)
+      if (s.box_mask.at<uchar>(r, c)) bottom = r;
+    if (bottom < 0) continue;
+    const float bu = s.gt.u.at<float>(bottom, c), bv = s.gt.v.at<float>(bottom, c);
+    for (int r = bottom + 1; r < std::min(kH, bottom + 13); ++r) {
+      band.at<uchar>(r, c) = 255;
+      s.input.init.u.at<float>(r, c) = bu;
+      s.input.init.v.at<float>(r, c) = bv;
+      ++below;
+    }
+  }
+  ASSERT_GT(below, 200);
+  auto run = [&](double ground_m, double* static_share, double* epe) {
+    RefinementOptions o = TestOptions();
+    o.ground_is_static_m = ground_m;
+    Summary sum;
+    auto out = Refine(s.input, o, &sum);
+    ASSERT_TRUE(out.ok()) << out.message();
+    ASSERT_TRUE(sum.scene_model_used) << sum.scene_model_note;
+    *static_share = cv::countNonZero((sum.motion_labels == 0) & band) / double(below);
+    *epe = MeanEpe(*out, s.gt, band);
+  };
+  double share_off = 0, epe_off = 0, share_on = 0, epe_on = 0;
+  run(0.0, &share_off, &epe_off);
+  run(0.1, &share_on, &epe_on);
+  EXPECT_GT(share_on, 0.9);
+  EXPECT_GT(share_on, share_off + 0.2);
+  EXPECT_LT(epe_on, 0.5 * epe_off);
+  EXPECT_LT(epe_on, 0.5);
+}
+
 TEST(SceneModelTest, BackgroundWithAWrongInitialFlowIsStatic) {
   // Without smoothing of the log-odds, so that each pixel's own evidence decides.
   AnalyticScene s = MakeAnalyticScene(World(), 6);
@@ -252,8 +310,9 @@ TEST(SceneModelTest, BackgroundWithAWrongInitialFlowIsStatic) {
 
 // RefinementOptions::border_rigid_px: where the camera moves forward, background near the left
 // and right borders leaves the image, and a matcher's flow there falls short (here: half the
-// true flow) while nothing in the image can correct it. Motion stereo from that flow puts the background too far; with the rigid initial
-// flow near the border, d0 stays with the LiDAR and the flow is the camera's.
+// true flow) while nothing in the image can correct it. Motion stereo from that flow puts the
+// background too far; with the rigid initial flow near the border, d0 stays with the LiDAR and the
+// flow is the camera's.
 TEST(SceneModelTest, RigidInitialFlowNearTheBorderKeepsTheDisparity) {
   AnalyticScene s = MakeAnalyticScene(World(), 16);  // sparse LiDAR: motion stereo matters
   cv::Mat band(s.input.image0.size(), CV_8UC1, cv::Scalar(0));

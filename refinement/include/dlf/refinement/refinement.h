@@ -157,6 +157,11 @@ struct RefinementOptions {
   /// static (the clearly moving ones stay free); 0 = no such condition. Must lie in [0, 0.5].
   /// Default 0 (docs/defaults.md).
   double free_to_static_min_probability = 0.0;
+  /// Pixels of rigid objects and free pixels whose point lies within this height (metres) of
+  /// the ground plane (fitted to the static LiDAR points below the camera) go static: the road
+  /// under a car does not move with it, nor its shadow. 0 = off. Must be >= 0. Default 0.1
+  /// (docs/defaults.md).
+  double ground_is_static_m = 0.1;
   int object_min_pixels =
       300;  ///< smallest moving segment fitted as a rigid body (full-resolution pixels)
   /// Moving segments with at least this many frame-t LiDAR points are fitted to them; smaller
