@@ -8,6 +8,7 @@ point at the user's data.
   readme_commands.py BIN_DIR FILE.md...
   readme_commands.py --self_test BIN_DIR     (a made-up flag must be reported)
 """
+import os
 import re
 import subprocess
 import sys
@@ -51,7 +52,7 @@ def main():
     if sys.argv[1] == "--self_test":
         return self_test(sys.argv[2])
     bindir, files = sys.argv[1], sys.argv[2:]
-    helps, failures, checked = {}, [], 0
+    helps, failures, checked, skipped = {}, [], 0, set()
     found = [(f, n, c) for f in files for n, c in commands(f)]
     # Chained commands ("a && build/bin/b ...") are checked one by one.
     found = [(f, n, part.strip()[len("build/bin/"):] if part.strip().startswith("build/bin/")
@@ -68,7 +69,12 @@ def main():
             except FileNotFoundError:
                 helps[tool] = None
         if helps[tool] is None:
-            failures.append(f"{path}:{line_no}: {tool} is not built")
+            # A dlf-* tool of apps/ must be built; a benchmark program may be switched off
+            # (DLF_BUILD_BENCHMARKS=OFF, the sanitizer build): its commands are skipped.
+            if os.path.exists(os.path.join("apps", tool + ".cc")):
+                failures.append(f"{path}:{line_no}: {tool} is not built")
+            else:
+                skipped.add(tool)
             continue
         # Flags: --name, --name=value, --noname (gflags' negation of a bool); [optional] ones too.
         for flag in re.findall(r"(?<![\w-])--([a-z][a-z0-9_]*)", cmd):
@@ -82,6 +88,8 @@ def main():
                 failures.append(f"{path}:{line_no}: {tool} has no flag --{flag}")
     for f in failures:
         print(f)
+    if skipped:
+        print("readme_commands: SKIPPED (not built here):", ", ".join(sorted(skipped)))
     print(f"readme_commands: {checked} flags in {len(helps)} tools checked, {len(failures)} problems")
     return 1 if failures else 0
 
