@@ -104,10 +104,32 @@ Status CheckRotation(const Eigen::Matrix3d& r, const std::string& path, const st
   return Status::Ok();
 }
 
+// The camera of a rectified projection P = [K | K t]: its intrinsics (baseline unset) and its
+// offset t from the rectified camera-0 frame. Errors: K not [fx 0 cx; 0 fy cy; 0 0 1], fx or
+// fy <= 0.
+Status RectifiedCamera(const std::string& path, const std::string& key,
+                       const Eigen::Matrix<double, 3, 4>& p, CameraIntrinsics* camera,
+                       Eigen::Matrix4d* camera_from_rectified) {
+  const Eigen::Matrix3d k = p.leftCols<3>();
+  if (std::abs(k(0, 1)) > 1e-9 || std::abs(k(1, 0)) > 1e-9 || std::abs(k(2, 0)) > 1e-9 ||
+      std::abs(k(2, 1)) > 1e-9 || std::abs(k(2, 2) - 1.0) > 1e-9)
+    return Status::Error(path + ": key '" + key +
+                         "' is not a rectified projection [fx 0 cx tx; 0 fy cy ty; 0 0 1 tz]");
+  camera->fx = k(0, 0);
+  camera->fy = k(1, 1);
+  camera->cx = k(0, 2);
+  camera->cy = k(1, 2);
+  if (!(camera->fx > 0) || !(camera->fy > 0))
+    return Status::Error(path + ": key '" + key + "' has a non-positive focal length");
+  camera_from_rectified->setIdentity();
+  camera_from_rectified->topRightCorner<3, 1>() = k.inverse() * p.col(3);
+  return Status::Ok();
+}
+
 // Builds the calibration from the two projection matrices, the rectifying rotation and the
 // velodyne -> (unrectified) camera-0 transform.
 Result<KittiCalibration> Derive(const std::string& path, const std::string& p2_key,
-                                const Eigen::Matrix<double, 3, 4>& p2,
+                                const std::string& p3_key, const Eigen::Matrix<double, 3, 4>& p2,
                                 const Eigen::Matrix<double, 3, 4>& p3,
                                 const Eigen::Matrix3d& r_rect,
                                 const Eigen::Matrix4d& cam0_from_velodyne) {
@@ -115,27 +137,19 @@ Result<KittiCalibration> Derive(const std::string& path, const std::string& p2_k
   c.p_rect_02 = p2;
   c.p_rect_03 = p3;
   c.r_rect_00 = r_rect;
-  const Eigen::Matrix3d k = p2.leftCols<3>();
-  if (std::abs(k(0, 1)) > 1e-9 || std::abs(k(1, 0)) > 1e-9 || std::abs(k(2, 0)) > 1e-9 ||
-      std::abs(k(2, 1)) > 1e-9 || std::abs(k(2, 2) - 1.0) > 1e-9)
-    return Status::Error(path + ": key '" + p2_key +
-                         "' is not a rectified projection [fx 0 cx tx; 0 fy cy ty; 0 0 1 tz]");
-  c.camera.fx = k(0, 0);
-  c.camera.fy = k(1, 1);
-  c.camera.cx = k(0, 2);
-  c.camera.cy = k(1, 2);
+  Eigen::Matrix4d shift2, shift3;
+  DLF_RETURN_IF_ERROR(RectifiedCamera(path, p2_key, p2, &c.camera, &shift2));
+  DLF_RETURN_IF_ERROR(RectifiedCamera(path, p3_key, p3, &c.camera3, &shift3));
   c.camera.baseline = (p2(0, 3) - p3(0, 3)) / c.camera.fx;
-  if (!(c.camera.fx > 0) || !(c.camera.fy > 0))
-    return Status::Error(path + ": key '" + p2_key + "' has a non-positive focal length");
   if (!(c.camera.baseline > 0))
     return Status::Error(path + ": baseline (P2(0,3) - P3(0,3)) / fx = " +
                          std::to_string(c.camera.baseline) + " m is not positive");
+  c.camera3.baseline = c.camera.baseline;
   Eigen::Matrix4d rect = Eigen::Matrix4d::Identity();
   rect.topLeftCorner<3, 3>() = r_rect;
   c.rectified_from_velodyne = rect * cam0_from_velodyne;
-  Eigen::Matrix4d shift = Eigen::Matrix4d::Identity();
-  shift.topRightCorner<3, 1>() = k.inverse() * p2.col(3);
-  c.camera_from_velodyne = shift * c.rectified_from_velodyne;
+  c.camera_from_velodyne = shift2 * c.rectified_from_velodyne;
+  c.camera3_from_velodyne = shift3 * c.rectified_from_velodyne;
   return c;
 }
 
@@ -155,7 +169,8 @@ Result<KittiCalibration> ReadKittiCalibration(const std::string& cam_to_cam_path
   Eigen::Matrix4d cam0_from_velo = Eigen::Matrix4d::Identity();
   cam0_from_velo.topLeftCorner<3, 3>() = r;
   cam0_from_velo.topRightCorner<3, 1>() = t;
-  DLF_ASSIGN_OR_RETURN(auto c, Derive(cam_to_cam_path, "P_rect_02", p2, p3, r_rect, cam0_from_velo));
+  DLF_ASSIGN_OR_RETURN(
+      auto c, Derive(cam_to_cam_path, "P_rect_02", "P_rect_03", p2, p3, r_rect, cam0_from_velo));
   if (Has(cam, "S_rect_02")) {
     DLF_ASSIGN_OR_RETURN(auto size, GetNumbers(cam, "S_rect_02", 2));
     for (double v : size)
@@ -190,7 +205,7 @@ Result<KittiCalibration> ReadKittiCalibrationSingleFile(const std::string& path)
   DLF_RETURN_IF_ERROR(CheckRotation(tr.leftCols<3>(), path, tr_key));
   Eigen::Matrix4d cam0_from_velo = Eigen::Matrix4d::Identity();
   cam0_from_velo.topRows<3>() = tr;
-  return Derive(path, "P2", p2, p3, r_rect, cam0_from_velo);
+  return Derive(path, "P2", "P3", p2, p3, r_rect, cam0_from_velo);
 }
 
 Result<CameraIntrinsics> ReadKittiStereoCamera(const std::string& path, const std::string& left_key,
@@ -198,8 +213,8 @@ Result<CameraIntrinsics> ReadKittiStereoCamera(const std::string& path, const st
   DLF_ASSIGN_OR_RETURN(auto f, ReadKeyValueFile(path));
   DLF_ASSIGN_OR_RETURN(auto left, GetMatrix<3, 4>(f, left_key));
   DLF_ASSIGN_OR_RETURN(auto right, GetMatrix<3, 4>(f, right_key));
-  DLF_ASSIGN_OR_RETURN(auto c, Derive(path, left_key, left, right, Eigen::Matrix3d::Identity(),
-                                      Eigen::Matrix4d::Identity()));
+  DLF_ASSIGN_OR_RETURN(auto c, Derive(path, left_key, right_key, left, right,
+                                      Eigen::Matrix3d::Identity(), Eigen::Matrix4d::Identity()));
   return c.camera;
 }
 
@@ -227,8 +242,7 @@ std::string RowMajor(const Eigen::MatrixBase<Derived>& m) {
 
 Status WriteKittiCalibration(const std::string& cam_to_cam_path,
                              const std::string& velo_to_cam_path, const CameraIntrinsics& camera,
-                             const Eigen::Matrix4d& camera_from_velodyne, int width,
-                             int height) {
+                             const Eigen::Matrix4d& camera_from_velodyne, int width, int height) {
   DLF_RETURN_IF_ERROR(camera.Validate().WithContext(cam_to_cam_path));
   if (width <= 0 || height <= 0)
     return Status::Error(cam_to_cam_path + ": image size must be positive (got " +

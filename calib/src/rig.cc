@@ -194,22 +194,8 @@ Result<Rig> RigFromKitti(const KittiCalibration& kitti, int camera, int width, i
   if (rig.width <= 0 || rig.height <= 0)
     return Status::Error(
         "the calibration has no image size (S_rect_02): give the image width and height");
-  rig.camera = kitti.camera;
-  rig.camera_from_lidar = kitti.camera_from_velodyne;
-  if (camera == 3) {
-    const Eigen::Matrix3d k3 = kitti.p_rect_03.leftCols<3>();
-    if (!(k3(0, 0) > 0) || !(k3(1, 1) > 0) || k3(0, 1) != 0 || k3(1, 0) != 0 || k3(2, 0) != 0 ||
-        k3(2, 1) != 0 || k3(2, 2) != 1)
-      return Status::Error(
-          "P_rect_03: not a rectified projection (K must be [fx 0 cx; 0 fy cy; 0 0 1])");
-    rig.camera.fx = k3(0, 0);
-    rig.camera.fy = k3(1, 1);
-    rig.camera.cx = k3(0, 2);
-    rig.camera.cy = k3(1, 2);
-    Eigen::Matrix4d offset = Eigen::Matrix4d::Identity();
-    offset.topRightCorner<3, 1>() = k3.inverse() * kitti.p_rect_03.col(3);
-    rig.camera_from_lidar = offset * kitti.rectified_from_velodyne;
-  }
+  rig.camera = camera == 2 ? kitti.camera : kitti.camera3;
+  rig.camera_from_lidar = camera == 2 ? kitti.camera_from_velodyne : kitti.camera3_from_velodyne;
   DLF_RETURN_IF_ERROR(rig.Validate());
   return rig;
 }

@@ -34,6 +34,10 @@ struct KittiCalibration {
   CameraIntrinsics camera;  ///< of the left colour camera (image_2), rectified
   Eigen::Matrix4d rectified_from_velodyne = Eigen::Matrix4d::Identity();  ///< rectified cam-0 frame
   Eigen::Matrix4d camera_from_velodyne = Eigen::Matrix4d::Identity();     ///< image_2 camera frame
+  /// The right colour camera (image_3): P_rect_03's intrinsics (the same baseline) and
+  /// [I | K3^-1 P_rect_03(:,3)] * rectified_from_velodyne, derived as camera 2's.
+  CameraIntrinsics camera3;
+  Eigen::Matrix4d camera3_from_velodyne = Eigen::Matrix4d::Identity();
   /// The raw matrices as read (P_rect_02 / P2, P_rect_03 / P3, R_rect_00 / R0_rect).
   Eigen::Matrix<double, 3, 4> p_rect_02 = Eigen::Matrix<double, 3, 4>::Zero();
   Eigen::Matrix<double, 3, 4> p_rect_03 = Eigen::Matrix<double, 3, 4>::Zero();

@@ -75,12 +75,12 @@ Status WriteRigFile(const std::string& path, const Rig& rig);
 /// The rig of one rectified colour camera of a KITTI calibration, for a rig file:
 ///  - camera 2 (left, image_2): P_rect_02's intrinsics and camera_from_velodyne, exactly
 ///    KittiCalibration's (K * (camera_from_lidar * p) = P_rect_02 * R_rect_00 * [R|T] * p);
-///  - camera 3 (right, image_3): P_rect_03's intrinsics and [I | K3^-1 P_rect_03(:,3)] *
-///    rectified_from_velodyne, the same identity for P_rect_03.
+///  - camera 3 (right, image_3): KittiCalibration's camera3 and camera3_from_velodyne (the
+///    same identity for P_rect_03).
 /// The virtual baseline is the 02-03 baseline (KITTI: 0.532 m, fx * B = 384 px m as the
 /// default model was trained for). No distortion (the rectified images have none). `width` x
 /// `height` is the image size; 0 takes S_rect_02 (an error when the file has none).
-/// Errors: another camera, no image size, P_rect_03 that is not a rectified projection.
+/// Errors: another camera, no image size.
 Result<Rig> RigFromKitti(const KittiCalibration& kitti, int camera = 2, int width = 0,
                          int height = 0);
 
