@@ -20,5 +20,14 @@ inline constexpr int kObjectRansacIterations = 500;
 inline constexpr int kMaxObjectFitSamples = 400;
 /// Spatial sigma (pixels) of the fast global smoother of the static log-odds.
 inline constexpr double kStaticSmootherSigma = 8.0;
+/// The ground plane of RefinementOptions::ground_is_static_m: fitted to the static LiDAR
+/// points more than kGroundMinDropM below the camera, by kGroundRansacIterations RANSAC draws of
+/// planes within kGroundMaxTiltDeg of horizontal, kGroundInlierM inliers; none with fewer than
+/// kGroundMinPoints points or inliers.
+inline constexpr double kGroundMinDropM = 0.5;
+inline constexpr int kGroundRansacIterations = 500;
+inline constexpr double kGroundMaxTiltDeg = 30.0;
+inline constexpr double kGroundInlierM = 0.05;
+inline constexpr size_t kGroundMinPoints = 50;
 
 }  // namespace dlf::refinement::internal

@@ -312,32 +312,31 @@ std::optional<Eigen::Vector4d> GroundPlane(const SparseDepth& lidar0, const cv::
         !std::isfinite(p.d) || labels.at<int>(r, c) != 0)
       continue;
     const Eigen::Vector3d q = cam.BackProject(p.x, p.y, p.d);
-    if (q.y() > 0.5) pts.push_back(q);  // half a metre or more below the camera
+    if (q.y() > kGroundMinDropM) pts.push_back(q);
   }
-  if (pts.size() < 50) return std::nullopt;
-  constexpr double kInlierM = 0.05;
+  if (pts.size() < kGroundMinPoints) return std::nullopt;
   std::mt19937 rng(7);
   std::uniform_int_distribution<size_t> pick(0, pts.size() - 1);
   Eigen::Vector4d best(0, -1, 0, 0);
   size_t best_n = 0;
-  for (int it = 0; it < kObjectRansacIterations; ++it) {
+  for (int it = 0; it < kGroundRansacIterations; ++it) {
     const Eigen::Vector3d a = pts[pick(rng)], b = pts[pick(rng)], c = pts[pick(rng)];
     Eigen::Vector3d n = (b - a).cross(c - a);
     if (!(n.norm() > 1e-9)) continue;
     n.normalize();
     if (n.y() > 0) n = -n;
-    if (-n.y() < std::cos(30.0 * M_PI / 180.0)) continue;
+    if (-n.y() < std::cos(kGroundMaxTiltDeg * M_PI / 180.0)) continue;
     const double d = -n.dot(a);
     size_t inliers = 0;
-    for (const auto& q : pts) inliers += std::abs(n.dot(q) + d) < kInlierM;
+    for (const auto& q : pts) inliers += std::abs(n.dot(q) + d) < kGroundInlierM;
     if (inliers > best_n) best_n = inliers, best = Eigen::Vector4d(n.x(), n.y(), n.z(), d);
   }
-  if (best_n < 50) return std::nullopt;
+  if (best_n < kGroundMinPoints) return std::nullopt;
   // Least squares on the inliers: the normal is the smallest principal direction.
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector3d> in;
   for (const auto& q : pts)
-    if (std::abs(best.head<3>().dot(q) + best.w()) < kInlierM) in.push_back(q), mean += q;
+    if (std::abs(best.head<3>().dot(q) + best.w()) < kGroundInlierM) in.push_back(q), mean += q;
   mean /= static_cast<double>(in.size());
   Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
   for (const auto& q : in) cov += (q - mean) * (q - mean).transpose();
