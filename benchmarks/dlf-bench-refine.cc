@@ -1,11 +1,13 @@
 // dlf-bench-refine: time and memory of the Ceres refinement at full resolution.
 //
-//   dlf-bench-refine --root DIR [--frames ID,...] [--runs 3] [--threads 2]
+//   dlf-bench-refine --root DIR [--frames ID,...] [--runs 3] [--threads 2] [--json F]
+//                    [--refine NAME=VALUE,...] [--report]
 //
 // For each frame of a KITTI-layout root with lidar_0/lidar_1 (e.g. written by dlf-synth), the
 // MonoLiDAR-Flow baseline gives the initial estimate, the LiDAR of both times is densified, and
 // Refine() runs `runs` times with the default options. Prints the median time per level, the
-// problem size and the process peak RSS, and writes the numbers as JSON (--json).
+// problem size and the process peak RSS, and writes the numbers as JSON (--json). --report
+// prints Ceres' full report (its time per stage) of each level's last solve.
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/densify/densify.h>
@@ -27,6 +29,8 @@ DEFINE_string(frames, "", "comma-separated frame ids (default: all)");
 DEFINE_int32(runs, 3, "refinement runs per frame (median reported)");
 DEFINE_int32(threads, 2, "Ceres threads");
 DEFINE_string(json, "", "write the results here (JSON)");
+DEFINE_string(refine, "", "other RefinementOptions fields, NAME=VALUE,... (as dlf-run --refine)");
+DEFINE_bool(report, false, "print Ceres' full report of each level's last solve");
 
 namespace {
 double Median(std::vector<double> v) {
@@ -45,6 +49,10 @@ double PeakRssMb() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  gflags::SetUsageMessage(
+      "time and memory of the Ceres refinement at full resolution\n"
+      "  dlf-bench-refine --root DIR [--frames ID,...] [--runs 3] [--threads 2] [--json F] "
+      "[--refine NAME=VALUE,...] [--report]");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   if (FLAGS_root.empty()) Fail("--root is required");
   auto ds = dlf::Dataset::Open(FLAGS_root);
@@ -58,6 +66,9 @@ int main(int argc, char** argv) {
 
   dlf::refinement::RefinementOptions ro;
   ro.num_threads = FLAGS_threads;
+  ro.keep_solver_reports = FLAGS_report;
+  if (auto st = dlf::refinement::SetRefinementOptions(FLAGS_refine, &ro); !st.ok())
+    Fail("--refine: " + st.message());
   nlohmann::json out;
   out["threads"] = FLAGS_threads;
   std::vector<double> totals;
@@ -83,13 +94,16 @@ int main(int argc, char** argv) {
     in.lidar1_dense = d1->disparity;
     in.lidar1_confidence = d1->confidence;
     in.init = conv->scene_flow;
-    std::vector<double> t;
+    std::vector<double> t, outside;
     std::vector<std::vector<double>> per_level;
     dlf::refinement::Summary sum;
     for (int r = 0; r < FLAGS_runs; ++r) {
       auto res = dlf::refinement::Refine(in, ro, &sum);
       if (!res.ok()) Fail(res.message());
       t.push_back(sum.total_seconds);
+      double in_levels = 0;
+      for (const auto& L : sum.levels) in_levels += L.seconds;
+      outside.push_back(sum.total_seconds - in_levels);
       per_level.resize(sum.levels.size());
       for (size_t l = 0; l < sum.levels.size(); ++l) per_level[l].push_back(sum.levels[l].seconds);
     }
@@ -98,12 +112,17 @@ int main(int argc, char** argv) {
     fj["width"] = f->image0.cols;
     fj["height"] = f->image0.rows;
     fj["median_s"] = Median(t);
+    fj["outside_levels_median_s"] = Median(outside);
     std::printf("%s %dx%d: refine median %.2f s over %d runs\n", id.c_str(), f->image0.cols,
                 f->image0.rows, Median(t), FLAGS_runs);
+    std::printf("  outside the level solves (input checks, ego-motion, scene model, pyramid, "
+                "finish): median %.2f s\n",
+                Median(outside));
     for (size_t l = 0; l < sum.levels.size(); ++l) {
       const auto& L = sum.levels[l];
       std::printf("  level %d %dx%d: %d residual blocks, %d iterations, median %.2f s\n", L.level,
                   L.width, L.height, L.residual_blocks, L.iterations, Median(per_level[l]));
+      if (FLAGS_report) std::printf("%s\n", L.solver_report.c_str());
       fj["levels"].push_back({{"level", L.level},
                               {"width", L.width},
                               {"height", L.height},

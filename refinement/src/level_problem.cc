@@ -8,8 +8,9 @@
 namespace dlf::refinement::internal {
 namespace {
 
-ceres::Problem::Options ProblemOptions() {
+ceres::Problem::Options ProblemOptions(ceres::Context* context) {
   ceres::Problem::Options popts;
+  popts.context = context;
   popts.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   popts.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   popts.enable_fast_removal = false;
@@ -35,7 +36,8 @@ double EdgeWeight(const cv::Vec3f& p, const cv::Vec3f& q, const RefinementOption
 }  // namespace
 
 LevelProblem::LevelProblem(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
-                           const cv::Mat* static_mask, const RigidLevel* rl, std::vector<double>& x)
+                           const cv::Mat* static_mask, const RigidLevel* rl, std::vector<double>& x,
+                           ceres::Context* context)
     : L_(L),
       o_(o),
       rigid_(rigid),
@@ -54,7 +56,7 @@ LevelProblem::LevelProblem(const Level& L, const RefinementOptions& o, const Sce
       i1y_(g1y_),
       gd1_(L.has_d1 ? reinterpret_cast<const float*>(L.d1dense.data) : nullptr, 0, L.h, 0, L.w),
       id1_(gd1_),
-      problem_(ProblemOptions()),
+      problem_(ProblemOptions(context)),
       photo_loss_(o.photometric_loss_scale),
       a0_loss_(o.anchor_d0_loss_scale * L.sx),
       a1_loss_(o.anchor_d1_loss_scale * L.sx),
@@ -267,6 +269,12 @@ ceres::Solver::Options LevelSolverOptions(const RefinementOptions& o, int iterat
     so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
   }
   so.max_num_iterations = iterations;
+  // The d0 bounds of rigid pixels make the problem constrained, and Ceres then follows every
+  // step with a projected Armijo line search that evaluates the full Jacobian once more per
+  // iteration. Plus() projects each step onto the bounds without it; the line search cost
+  // about 0.3 s per real frame, and it almost always accepted the full step (docs/defaults.md,
+  // "Refinement time").
+  so.max_num_line_search_step_size_iterations = 0;
   so.num_threads = o.num_threads;
   so.function_tolerance = o.function_tolerance;
   so.gradient_tolerance = 1e-10;

@@ -10,6 +10,7 @@
 #include <dlf/refinement/refinement.h>
 
 #include <ceres/autodiff_cost_function.h>
+#include <ceres/context.h>
 #include <ceres/loss_function.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
@@ -36,8 +37,10 @@ class LevelProblem {
   /// `x`: the level's unknowns (u, v, d0, d1 per pixel, row-major), solved in place. `rigid`
   /// and `static_mask`: the free model's ego-motion pull (without a scene model); `rl`: the
   /// rigid parameterisation of static and object pixels (nullptr: every pixel is free).
+  /// `context`: Ceres' thread pool, shared by the levels of one Refine call (may be nullptr).
   LevelProblem(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
-               const cv::Mat* static_mask, const RigidLevel* rl, std::vector<double>& x);
+               const cv::Mat* static_mask, const RigidLevel* rl, std::vector<double>& x,
+               ceres::Context* context = nullptr);
   LevelProblem(const LevelProblem&) = delete;
   LevelProblem& operator=(const LevelProblem&) = delete;
 

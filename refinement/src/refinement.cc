@@ -10,6 +10,7 @@
 #include "scene_model.h"
 
 #include <ceres/autodiff_cost_function.h>
+#include <ceres/context.h>
 #include <ceres/loss_function.h>
 #include <ceres/problem.h>
 #include <ceres/solver.h>
@@ -23,6 +24,7 @@
 #include <cstdlib>
 #include <deque>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <sstream>
 
@@ -115,12 +117,12 @@ int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& 
 // Builds and solves one level's problem (level_problem.h) in place in x.
 LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneFlow* rigid,
                         const cv::Mat* static_mask, const RigidLevel* rl, int iterations,
-                        double time_limit, std::vector<double>& x) {
+                        double time_limit, ceres::Context* context, std::vector<double>& x) {
   LevelSummary ls;
   ls.width = L.w;
   ls.height = L.h;
   const auto t0 = Clock::now();
-  LevelProblem level(L, o, rigid, static_mask, rl, x);
+  LevelProblem level(L, o, rigid, static_mask, rl, x, context);
   level.Build();
   ceres::Solver::Summary sum;
   ceres::Solve(LevelSolverOptions(o, iterations, time_limit), &level.problem(), &sum);
@@ -679,6 +681,8 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   // level below, upsampled.
   std::vector<double> x;
   SceneFlow correction;
+  // One thread pool for all levels (Ceres otherwise starts and stops one per solve).
+  const std::unique_ptr<ceres::Context> context(ceres::Context::Create());
   auto unsolved = [&](int l) { return l >= 0 && l < std::min(o.finest_level, nlev - 1); };
   for (int l = nlev - 1; l >= 0; --l) {
     const Level& L = lv[l];
@@ -717,7 +721,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     if (iters > 0) {
       const bool pull = sum.ego_motion_used && !scene;
       ls = SolveLevel(L, o, pull ? &rigid_l : nullptr, pull ? &static_l : nullptr,
-                      rl ? &*rl : nullptr, iters, limit, x);
+                      rl ? &*rl : nullptr, iters, limit, context.get(), x);
       if (rl) InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
     } else {
       ls.width = L.w;
