@@ -229,6 +229,7 @@ std::string OptionsJson(const PipelineOptions& o) {
   j["network_free_to_static"] = o.network_free_to_static;
   j["network_lidar_scale_sigma_px"] = o.network_lidar_scale_sigma_px;
   j["compute_3d"] = o.compute_3d;
+  j["parallel_refinements"] = o.parallel_refinements;
   j["max_memory_gb"] = o.max_memory_gb;
   return j.dump();
 }

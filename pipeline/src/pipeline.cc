@@ -9,9 +9,12 @@
 
 #include <cmath>
 #include <cstdio>
+#include <future>
 #include <limits>
 #include <map>
 #include <set>
+#include <utility>
+#include <vector>
 
 namespace dlf::pipeline {
 
@@ -178,34 +181,37 @@ Result<refinement::RefinementInput> Pipeline::DensifyAnchors(const FrameInput& i
   return in;
 }
 
-Status Pipeline::RunRefined(Method refined, Method base, const FrameInput& input,
-                            refinement::RefinementInput* in,
-                            std::map<Method, MethodEstimate>* done, FrameResult* result) const {
+Result<MethodEstimate> Pipeline::RunRefined(Method refined, const SceneFlow& init,
+                                            const FrameInput& input,
+                                            refinement::RefinementInput in) const {
   const double t1 = Now();
-  in->init = done->at(base).flow;
+  in.init = init;
   if (refined == Method::kNetworkRefined && options_.network_lidar_scale) {
-    auto scale = densify::LidarScaleCorrection(in->init.d0, input.lidar0,
+    auto scale = densify::LidarScaleCorrection(in.init.d0, input.lidar0,
                                                options_.network_lidar_scale_sigma_px);
     if (!scale.ok()) return scale.status().WithContext("network d0 scale to the LiDAR");
-    in->init = in->init.Clone();
-    in->init.d0 = in->init.d0.mul(*scale);
-    in->init.d1 = in->init.d1.mul(*scale);
+    in.init = in.init.Clone();
+    in.init.d0 = in.init.d0.mul(*scale);
+    in.init.d1 = in.init.d1.mul(*scale);
   }
   refinement::RefinementOptions ro = options_.refinement;
   if (refined == Method::kNetworkRefined && !options_.network_free_to_static)
     ro.free_to_static = false;
   refinement::Summary summary;
-  auto r = refinement::Refine(*in, ro, &summary);
-  if (!r.ok()) return r.status().WithContext(std::string("refinement of ") + MethodName(base));
-  MethodEstimate& e = (*done)[refined];
+  auto r = refinement::Refine(in, ro, &summary);
+  if (!r.ok())
+    return r.status().WithContext(std::string("refinement of ") +
+                                  MethodName(refined == Method::kNetworkRefined
+                                                 ? Method::kNetwork
+                                                 : Method::kConventional));
+  MethodEstimate e;
   e.method = refined;
   e.flow = std::move(*r);
   e.seconds = Now() - t1;
-  e.refinement = summary;
   if (summary.ego_motion_used) e.ego_motion = summary.ego_motion;
   e.static_mask = summary.static_mask;
-  result->stage_seconds[MethodName(refined)] = e.seconds;
-  return Status::Ok();
+  e.refinement = std::move(summary);
+  return e;
 }
 
 Result<FrameResult> Pipeline::Process(const FrameInput& given) {
@@ -226,10 +232,27 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
   if (need_conv) DLF_RETURN_IF_ERROR(RunConventional(input, &done, &result));
   if (need_refine) {
     DLF_ASSIGN_OR_RETURN(refinement::RefinementInput in, DensifyAnchors(input, &result));
-    for (auto [refined, base] : {std::pair{Method::kNetworkRefined, Method::kNetwork},
-                                 std::pair{Method::kConventionalRefined, Method::kConventional}})
-      if (Wants(options_, refined))
-        DLF_RETURN_IF_ERROR(RunRefined(refined, base, input, &in, &done, &result));
+    std::vector<std::pair<Method, Method>> jobs;  // (refined, base)
+    for (auto job : {std::pair{Method::kNetworkRefined, Method::kNetwork},
+                     std::pair{Method::kConventionalRefined, Method::kConventional}})
+      if (Wants(options_, job.first)) jobs.push_back(job);
+    std::vector<Result<MethodEstimate>> refined(jobs.size(), Status::Error("not run"));
+    auto run = [&](size_t k) {
+      refined[k] = RunRefined(jobs[k].first, done.at(jobs[k].second).flow, input, in);
+    };
+    if (jobs.size() == 2 && options_.parallel_refinements) {
+      // The first refinement beside this thread, the second in it.
+      std::future<void> first = std::async(std::launch::async, run, 0);
+      run(1);
+      first.get();
+    } else {
+      for (size_t k = 0; k < jobs.size(); ++k) run(k);
+    }
+    for (size_t k = 0; k < jobs.size(); ++k) {
+      if (!refined[k].ok()) return refined[k].status();
+      result.stage_seconds[MethodName(jobs[k].first)] = refined[k]->seconds;
+      done[jobs[k].first] = std::move(*refined[k]);
+    }
   }
   const double t3 = Now();
   for (Method m : options_.methods) {

@@ -223,6 +223,49 @@ TEST(PipelineTest, AllMethodsOnKnownSceneFlow) {
   EXPECT_NEAR(m[2], (p1 - p0).z(), 0.15);  // dZ = fxB (1/21 - 1/20) = -0.238 m
 }
 
+// The two refinements run at the same time by default; each reads only its own inputs, so
+// the estimates must equal those of one after the other, bit for bit.
+TEST(PipelineTest, ParallelRefinementsGiveTheSameEstimates) {
+  const FrameInput in = testing::MakeScene(64, 96, 400);
+  const std::string dir = dlf::testing::MakeTempDir("pipeline_parallel");
+  PipelineOptions o = FastOptions();
+  o.methods = {Method::kNetworkRefined, Method::kConventionalRefined};
+  o.model_path = dir + "/demo.safetensors";
+  ASSERT_TRUE(WriteDemoWeights(o.model_path).ok());
+  EXPECT_TRUE(PipelineOptions{}.parallel_refinements);
+  auto run = [&](bool parallel) {
+    PipelineOptions p = o;
+    p.parallel_refinements = parallel;
+    auto pipe = Pipeline::Create(p);
+    EXPECT_TRUE(pipe.ok()) << pipe.message();
+    auto r = (*pipe)->Process(in);
+    EXPECT_TRUE(r.ok()) << r.message();
+    return std::move(*r);
+  };
+  const FrameResult seq = run(false), par = run(true);
+  ASSERT_EQ(seq.estimates.size(), 2u);
+  ASSERT_EQ(par.estimates.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(par.estimates[k].method, seq.estimates[k].method);
+    const SceneFlow &fs = seq.estimates[k].flow, &fp = par.estimates[k].flow;
+    const cv::Mat ms[4] = {fs.u, fs.v, fs.d0, fs.d1}, mp[4] = {fp.u, fp.v, fp.d0, fp.d1};
+    for (int c = 0; c < 4; ++c) {
+      const cv::Mat &a = ms[c], &b = mp[c];
+      // The same pixels invalid (NaN), the valid ones equal.
+      int differ = 0;
+      for (int i = 0; i < a.rows * a.cols; ++i) {
+        const float x = a.ptr<float>()[i], y = b.ptr<float>()[i];
+        differ += !(x == y) && !(std::isnan(x) && std::isnan(y));
+      }
+      EXPECT_EQ(differ, 0) << MethodName(seq.estimates[k].method) << " channel " << c;
+    }
+    ASSERT_TRUE(par.estimates[k].refinement.has_value());
+    EXPECT_EQ(par.estimates[k].refinement->levels.back().final_cost,
+              seq.estimates[k].refinement->levels.back().final_cost);
+    EXPECT_TRUE(par.stage_seconds.count(MethodName(par.estimates[k].method)));
+  }
+}
+
 TEST(PipelineTest, SubsetAndRefinedWithoutItsBase) {
   const FrameInput in = testing::MakeScene(48, 64, 200);
   PipelineOptions o = FastOptions();

@@ -106,6 +106,12 @@ struct PipelineOptions {
   double network_lidar_scale_sigma_px = 0;
   /// Compute the per-pixel 3D form of every estimate (MethodEstimate::motion). Default true.
   bool compute_3d = true;
+  /// With both refined methods selected, run the two refinements at the same time (each with
+  /// refinement.num_threads threads): the estimates are the same as one after the other, the
+  /// frame takes less time (much of a refinement is serial), and the peak memory holds both
+  /// refinements. Their stage_seconds then overlap (each includes sharing the CPU with the
+  /// other). Default true.
+  bool parallel_refinements = true;
   /// Process() refuses a frame whose estimated peak memory (EstimatePeakMemoryBytes) exceeds
   /// this many GiB, before allocating anything large. Default 16; (0, 1024].
   double max_memory_gb = 16.0;
@@ -231,9 +237,10 @@ class Pipeline {
                          FrameResult* result) const;
   Result<refinement::RefinementInput> DensifyAnchors(const FrameInput& input,
                                                      FrameResult* result) const;
-  Status RunRefined(Method refined, Method base, const FrameInput& input,
-                    refinement::RefinementInput* in, std::map<Method, MethodEstimate>* done,
-                    FrameResult* result) const;
+  /// The refined estimate from `init` (base's estimate); reads only its arguments, so two
+  /// calls may run at the same time.
+  Result<MethodEstimate> RunRefined(Method refined, const SceneFlow& init, const FrameInput& input,
+                                    refinement::RefinementInput in) const;
   PipelineOptions options_;
   std::string model_path_, model_sha256_;
   std::unique_ptr<network::DeepLiDARFlow> net_;
