@@ -12,6 +12,8 @@
 //                    (Fl-EPE, Fl, SF-EPE-3D, SF-3D) at --main_density
 //   DIR/sweep.png    SF % and SF-EPE against the number of points (log axis), one line per method
 //   DIR/results.json every number (dense and sparse per method and density)
+#include "chart.h"
+
 #include <dlf/core/file_util.h>
 #include <dlf/core/metrics_report.h>
 #include <dlf/core/util.h>
@@ -76,55 +78,6 @@ void Check(const dlf::Status& s) {
 
 // BGR colours of the methods in the plot.
 const cv::Scalar kColours[] = {{200, 80, 0}, {0, 140, 255}, {40, 160, 40}, {60, 40, 200}};
-
-// One line chart: x = log10(points), y linear from 0; series[m][k] at densities[k].
-void DrawChart(cv::Mat& img, cv::Rect area, const std::string& title, const std::string& ylabel,
-               const std::vector<int>& densities, const std::vector<std::vector<double>>& series,
-               const std::vector<Method>& methods) {
-  const int left = area.x + 70, right = area.x + area.width - 20, top = area.y + 40,
-            bottom = area.y + area.height - 60;
-  double ymax = 0;
-  for (const auto& s : series)
-    for (double v : s)
-      if (std::isfinite(v)) ymax = std::max(ymax, v);
-  ymax = ymax > 0 ? ymax * 1.1 : 1;
-  const double lx0 = std::log10(densities.front()), lx1 = std::log10(densities.back());
-  auto px = [&](double d) {
-    return left +
-           static_cast<int>((std::log10(d) - lx0) / std::max(1e-9, lx1 - lx0) * (right - left));
-  };
-  auto py = [&](double v) { return bottom - static_cast<int>(v / ymax * (bottom - top)); };
-  const cv::Scalar black(0, 0, 0), grey(210, 210, 210);
-  const int font = cv::FONT_HERSHEY_SIMPLEX;
-  for (int k = 0; k <= 5; ++k) {  // y ticks and grid
-    const double v = ymax * k / 5;
-    cv::line(img, {left, py(v)}, {right, py(v)}, grey, 1);
-    char b[32];
-    std::snprintf(b, sizeof b, v < 10 ? "%.2f" : "%.1f", v);
-    cv::putText(img, b, {left - 60, py(v) + 5}, font, 0.4, black, 1, cv::LINE_AA);
-  }
-  for (int d : densities) {  // x ticks
-    cv::line(img, {px(d), bottom}, {px(d), bottom + 5}, black, 1);
-    const std::string t = std::to_string(d);
-    cv::putText(img, t, {px(d) - 4 * static_cast<int>(t.size()), bottom + 20}, font, 0.4, black, 1,
-                cv::LINE_AA);
-  }
-  cv::line(img, {left, bottom}, {right, bottom}, black, 1);
-  cv::line(img, {left, top}, {left, bottom}, black, 1);
-  cv::putText(img, title, {(left + right) / 2 - 110, area.y + 22}, font, 0.6, black, 1,
-              cv::LINE_AA);
-  cv::putText(img, "LiDAR points per frame (log scale)", {(left + right) / 2 - 130, bottom + 45},
-              font, 0.45, black, 1, cv::LINE_AA);
-  cv::putText(img, ylabel, {area.x + 8, top - 12}, font, 0.45, black, 1, cv::LINE_AA);
-  for (size_t m = 0; m < series.size(); ++m) {
-    std::vector<cv::Point> pts;
-    for (size_t k = 0; k < densities.size(); ++k)
-      if (std::isfinite(series[m][k])) pts.push_back({px(densities[k]), py(series[m][k])});
-    const cv::Scalar c = kColours[static_cast<int>(methods[m]) % 4];
-    cv::polylines(img, pts, false, c, 2, cv::LINE_AA);
-    for (const cv::Point& p : pts) cv::circle(img, p, 4, c, cv::FILLED, cv::LINE_AA);
-  }
-}
 
 // Baseline (a) of issue #8: zero flow, d0 = d1 = the LiDAR at t filled by its Euclidean
 // nearest point (densify::NearestFill).
@@ -312,16 +265,24 @@ cv::Mat SweepPlot(const std::vector<dlf::pipeline::Method>& methods,
                   const std::vector<int>& densities, const std::vector<std::vector<double>>& sf,
                   const std::vector<std::vector<double>>& epe) {
   cv::Mat plot(440, 1100, CV_8UC3, cv::Scalar(255, 255, 255));
-  DrawChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", "SF %", densities, sf, methods);
-  DrawChart(plot, {550, 0, 550, 380}, "SF-EPE vs LiDAR density", "SF-EPE px", densities, epe,
-            methods);
-  for (size_t m = 0; m < methods.size(); ++m) {  // legend
-    const int x = 80 + static_cast<int>(m) * 250;
-    const cv::Scalar c = kColours[static_cast<int>(methods[m]) % 4];
-    cv::line(plot, {x, 412}, {x + 30, 412}, c, 2, cv::LINE_AA);
-    cv::putText(plot, dlf::pipeline::MethodLabel(methods[m]), {x + 38, 417},
-                cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  const std::vector<double> xs(densities.begin(), densities.end());
+  std::vector<cv::Scalar> colours;
+  std::vector<std::string> labels;
+  for (Method m : methods) {
+    colours.push_back(kColours[static_cast<int>(m) % 4]);
+    labels.push_back(dlf::pipeline::MethodLabel(m));
   }
+  auto series = [&](const std::vector<std::vector<double>>& v) {
+    std::vector<dlf::bench::ChartSeries> s;
+    for (size_t m = 0; m < v.size(); ++m) s.push_back({v[m], colours[m]});
+    return s;
+  };
+  const std::string xlabel = "LiDAR points per frame (log scale)";
+  dlf::bench::DrawLogXChart(plot, {0, 0, 550, 380}, "SF outliers vs LiDAR density", xlabel, "SF %",
+                            xs, series(sf));
+  dlf::bench::DrawLogXChart(plot, {550, 0, 550, 380}, "SF-EPE vs LiDAR density", xlabel,
+                            "SF-EPE px", xs, series(epe));
+  dlf::bench::DrawLegend(plot, {80, 412}, labels, colours, 250);
   return plot;
 }
 
