@@ -58,6 +58,16 @@ if(TARGET deeplidarflow_py)
     ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DLF_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DLF_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endif()
 
+# Every command of the README's "Your own data" section runs as written on generated data
+# (tests/apps/scripts/readme_own_data.py), the Python example with the module of this build.
+if(DLF_BUILD_APPS AND TARGET deeplidarflow_py)
+  add_test(NAME readme_own_data
+    COMMAND ${Python_EXECUTABLE} tests/apps/scripts/readme_own_data.py ${CMAKE_BINARY_DIR}/bin
+            ${CMAKE_BINARY_DIR}/python README.md
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(readme_own_data PROPERTIES TIMEOUT 600)
+endif()
+
 # The documentation's tool commands name built tools and existing flags only
 # (tests/apps/scripts/readme_commands.py; its self test makes sure a made-up flag is reported).
 if(DLF_BUILD_APPS)
