@@ -5,6 +5,8 @@
 #include <dlf/core/util.h>
 #include <dlf/pipeline/pipeline.h>
 
+#include "worker.h"
+
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
@@ -53,6 +55,8 @@ const MethodEstimate* FrameResult::Find(Method method) const {
     if (e.method == method) return &e;
   return nullptr;
 }
+
+Pipeline::~Pipeline() = default;
 
 Result<std::unique_ptr<Pipeline>> Pipeline::Create(const PipelineOptions& options) {
   DLF_RETURN_IF_ERROR(options.Validate());
@@ -241,9 +245,15 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
       refined[k] = RunRefined(jobs[k].first, done.at(jobs[k].second).flow, input, in);
     };
     if (jobs.size() == 2 && options_.parallel_refinements) {
-      // The first refinement beside this thread, the second in it.
-      std::future<void> first = std::async(std::launch::async, run, 0);
-      run(1);
+      // The first refinement on the pipeline's worker thread, the second in this one.
+      if (!worker_) worker_ = std::make_unique<internal::Worker>();
+      std::future<void> first = worker_->Submit([&] { run(0); });
+      try {
+        run(1);
+      } catch (...) {
+        first.wait();  // the job uses this frame's locals
+        throw;
+      }
       first.get();
     } else {
       for (size_t k = 0; k < jobs.size(); ++k) run(k);

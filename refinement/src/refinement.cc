@@ -681,8 +681,11 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   // level below, upsampled.
   std::vector<double> x;
   SceneFlow correction;
-  // One thread pool for all levels (Ceres otherwise starts and stops one per solve).
-  const std::unique_ptr<ceres::Context> context(ceres::Context::Create());
+  // One Ceres thread pool per calling thread, kept across levels and calls (Ceres otherwise
+  // starts and stops one per solve; new threads per frame also spread the heap over new malloc
+  // arenas). Each calling thread has its own, so concurrent calls share nothing.
+  thread_local const std::unique_ptr<ceres::Context> thread_context(ceres::Context::Create());
+  ceres::Context* const context = thread_context.get();
   auto unsolved = [&](int l) { return l >= 0 && l < std::min(o.finest_level, nlev - 1); };
   for (int l = nlev - 1; l >= 0; --l) {
     const Level& L = lv[l];
@@ -721,7 +724,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     if (iters > 0) {
       const bool pull = sum.ego_motion_used && !scene;
       ls = SolveLevel(L, o, pull ? &rigid_l : nullptr, pull ? &static_l : nullptr,
-                      rl ? &*rl : nullptr, iters, limit, context.get(), x);
+                      rl ? &*rl : nullptr, iters, limit, context, x);
       if (rl) InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
     } else {
       ls.width = L.w;

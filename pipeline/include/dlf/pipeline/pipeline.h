@@ -212,8 +212,13 @@ struct FrameResult {
   double MethodTotalSeconds(Method method) const;
 };
 
+namespace internal {
+class Worker;
+}
+
 class Pipeline {
  public:
+  ~Pipeline();
   /// Validates the options and loads the network when a network method is selected.
   /// Errors: invalid options, no model found, a weights file that does not load.
   static Result<std::unique_ptr<Pipeline>> Create(const PipelineOptions& options);
@@ -244,6 +249,7 @@ class Pipeline {
   PipelineOptions options_;
   std::string model_path_, model_sha256_;
   std::unique_ptr<network::DeepLiDARFlow> net_;
+  std::unique_ptr<internal::Worker> worker_;  ///< the parallel refinement's thread, made on first use
 };
 
 /// The plausible range of a LiDAR point, by its depth Z in the camera frame (metres). Points

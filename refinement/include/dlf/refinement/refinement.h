@@ -349,7 +349,8 @@ struct Summary {
 
 /// Refines `input.init`. Returns the refined estimate (same size; NaN nowhere) and fills
 /// `summary` when given. Errors: invalid options, empty or differently sized images/maps,
-/// an init that is entirely NaN.
+/// an init that is entirely NaN. Several threads may call it at once; each calling thread
+/// keeps its own Ceres thread pool (options.num_threads workers) for its later calls.
 Result<SceneFlow> Refine(const RefinementInput& input, const RefinementOptions& options,
                          Summary* summary = nullptr);
 
