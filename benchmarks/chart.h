@@ -51,8 +51,11 @@ inline void DrawLogXChart(cv::Mat& img, cv::Rect area, const std::string& title,
     char b[32];
     std::snprintf(b, sizeof b, "%g", xs[k]);
     const std::string t = k < xtick_labels.size() ? xtick_labels[k] : std::string(b);
-    cv::putText(img, t, {px(xs[k]) - 4 * static_cast<int>(t.size()), bottom + 20}, font, 0.4,
-                black, 1, cv::LINE_AA);
+    int base = 0;
+    const int tw = cv::getTextSize(t, font, 0.4, 1, &base).width;
+    // Centred under the tick, kept inside the chart's area.
+    const int tx = std::clamp(px(xs[k]) - tw / 2, area.x + 2, area.x + area.width - tw - 2);
+    cv::putText(img, t, {tx, bottom + 20}, font, 0.4, black, 1, cv::LINE_AA);
   }
   cv::line(img, {left, bottom}, {right, bottom}, black, 1);
   cv::line(img, {left, top}, {left, bottom}, black, 1);

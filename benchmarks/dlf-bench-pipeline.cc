@@ -6,6 +6,7 @@
 //                      [--points 500,1000,5000,20000] [--points_size 1242x375]
 //                      [--pattern uniform] [--runs 5] [--threads 2] [--methods all]
 //                      [--model F] [--noparallel_refinements] [--json F] [--plot F.png]
+//   dlf-bench-pipeline --replot F.json --plot F.png     (draws an earlier run's numbers)
 //
 // Two sweeps: every size of --sizes at --size_points LiDAR points, and every density of
 // --points at --points_size. Each configuration runs in its own child process (fork) on one
@@ -52,6 +53,7 @@ DEFINE_bool(parallel_refinements, dlf::pipeline::PipelineOptions{}.parallel_refi
             "run the two refinements at the same time (PipelineOptions::parallel_refinements)");
 DEFINE_string(json, "", "write every number here (JSON)");
 DEFINE_string(plot, "", "write time and memory against size and density here (PNG)");
+DEFINE_string(replot, "", "measure nothing: draw --plot from this earlier --json output");
 
 namespace {
 
@@ -250,7 +252,41 @@ cv::Mat Plot(const std::vector<Config>& sizes, const std::vector<Measured>& ms,
   return img;
 }
 
+// --replot: the measurements of an earlier --json, split into the two sweeps.
+void ReadMeasurements(const std::string& path, std::vector<Config>* sizes,
+                      std::vector<Measured>* ms, std::vector<Config>* dens,
+                      std::vector<Measured>* md) {
+  std::ifstream f(path);
+  const auto j = nlohmann::json::parse(f, nullptr, false);
+  if (!f || j.is_discarded() || !j.contains("configurations"))
+    Fail(path + ": not a dlf-bench-pipeline JSON file");
+  for (const auto& c : j["configurations"]) {
+    const Config cf{c.value("width", 0), c.value("height", 0), c.value("points", 0),
+                    c.value("sweep", "")};
+    Measured m;
+    m.ok = c.contains("median_s");
+    m.median_s = c.value("median_s", NAN);
+    m.peak_mb = c.value("peak_rss_mb", NAN);
+    (cf.sweep == "size" ? sizes : dens)->push_back(cf);
+    (cf.sweep == "size" ? ms : md)->push_back(m);
+  }
+  FLAGS_methods = j.value("methods", FLAGS_methods);
+  FLAGS_threads = j.value("threads", FLAGS_threads);
+}
+
 int Run() {
+  if (!FLAGS_replot.empty()) {
+    if (FLAGS_plot.empty()) Fail("--replot needs --plot");
+    std::vector<Config> sizes, dens;
+    std::vector<Measured> ms, md;
+    ReadMeasurements(FLAGS_replot, &sizes, &ms, &dens, &md);
+    if (!dens.empty()) FLAGS_points_size = std::to_string(dens[0].width) + "x" +
+                                           std::to_string(dens[0].height);
+    if (!sizes.empty()) FLAGS_size_points = sizes[0].points;
+    const dlf::Status s = dlf::WriteImageAtomically(FLAGS_plot, Plot(sizes, ms, dens, md));
+    if (!s.ok()) Fail(s.message());
+    return 0;
+  }
   auto methods = dlf::pipeline::ParseMethods(FLAGS_methods);
   if (!methods.ok()) Fail("--methods: " + methods.message());
   if (FLAGS_runs < 1) Fail("--runs must be >= 1");
