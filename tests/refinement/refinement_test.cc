@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <random>
+#include <thread>
+#include <utility>
 
 namespace dlf::refinement {
 namespace {
@@ -211,6 +213,44 @@ TEST(RefinementTest, FlowSelectionKeepsTheInitialFlowWhereItExplainsTheImagesBet
   // Only the flow is selected: d0 and d1 are the refined values in both runs.
   EXPECT_LT(MeanAbsDiff(selected->d0, smeared->d0), 1e-6);
   EXPECT_LT(MeanAbsDiff(selected->d1, smeared->d1), 1e-6);
+}
+
+// Refine may run in several threads at once (the pipeline's two refinements do): each call
+// reads only its arguments, and each calling thread has its own Ceres thread pool. Two
+// different problems solved at the same time give what they give one after the other.
+TEST(RefinementTest, ConcurrentCallsGiveTheSameResults) {
+  Scene a = MakeScene(48, 96, 2.3, -1.2), b = MakeScene(48, 96, -1.0, 0.7);
+  for (Scene* s : {&a, &b}) {
+    s->input.init = s->gt.Clone();
+    s->input.init.u += 0.8f;
+    s->input.init.d0 += 1.0f;
+  }
+  RefinementOptions o;
+  o.use_ego_motion = false;  // image-plane translations, not rigid camera motions
+  o.levels = 2;
+  o.finest_level = 0;
+  o.num_threads = 2;
+  auto solve = [&](const Scene& s) {
+    auto r = Refine(s.input, o);
+    EXPECT_TRUE(r.ok()) << r.message();
+    return r.ok() ? *r : SceneFlow{};
+  };
+  const SceneFlow seq_a = solve(a), seq_b = solve(b);
+  for (int round = 0; round < 3; ++round) {  // the second thread's pool is kept across calls
+    SceneFlow par_b;
+    std::thread t([&] { par_b = solve(b); });
+    const SceneFlow par_a = solve(a);
+    t.join();
+    using Pair = std::pair<const SceneFlow*, const SceneFlow*>;
+    for (auto [x, y] : {Pair{&seq_a, &par_a}, Pair{&seq_b, &par_b}}) {
+      ASSERT_FALSE(y->u.empty());
+      EXPECT_EQ(cv::norm(x->u, y->u, cv::NORM_INF), 0.0);
+      EXPECT_EQ(cv::norm(x->v, y->v, cv::NORM_INF), 0.0);
+      EXPECT_EQ(cv::norm(x->d0, y->d0, cv::NORM_INF), 0.0);
+      EXPECT_EQ(cv::norm(x->d1, y->d1, cv::NORM_INF), 0.0);
+    }
+  }
+  EXPECT_GT(cv::norm(seq_a.u, seq_b.u, cv::NORM_INF), 1.0);  // two different problems
 }
 
 TEST(RefinementTest, RejectsBadInput) {
