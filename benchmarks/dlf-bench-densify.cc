@@ -364,6 +364,7 @@ void Synth(const std::string& root) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  gflags::SetUsageMessage("speed and accuracy of the densifiers and the conventional flow methods\n  dlf-bench-densify [--shared_data DIR] [--counts N,...] [--methods M,...]");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   std::string dir = FLAGS_shared_data;
   if (dir.empty())

@@ -350,6 +350,7 @@ int Run() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  gflags::SetUsageMessage("speed and memory of the native forward pass against PyTorch and ONNX Runtime\n  dlf-bench-network [--weights F] [--threads 1,2] [--runs N] [--torch] [--onnxruntime] [--json F]");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   try {
     return Run();

@@ -29,6 +29,7 @@ DEFINE_int32(lidar_points, 5000, "LiDAR points per frame");
 DEFINE_string(json, "", "Optional JSON output file");
 
 int main(int argc, char** argv) {
+  gflags::SetUsageMessage("median time to generate one synthetic frame pair\n  dlf-bench-synth [--frames 15] [--width 1242] [--height 375] [--threads 1] [--json F]");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   dlf::synth::GeneratorOptions o;
   o.scene.width = FLAGS_width;

@@ -314,6 +314,7 @@ int Run() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  gflags::SetUsageMessage("the paper-style evaluation tables on a synthetic split\n  dlf-eval-tables --out DIR [--frames N] [--densities N,...] [--methods all] [--lidar_pattern P]");
   gflags::ParseCommandLineFlags(&argc, &argv, true);
   try {
     return Run();
