@@ -114,11 +114,11 @@ bool ResetPeakRss() {
   return static_cast<bool>(f.flush());
 }
 
-// Runs in the child: generates the frame, builds the pipeline, times it.
-nlohmann::json MeasureInChild(const Config& c, const dlf::pipeline::PipelineOptions& po) {
-  nlohmann::json out;
+// The frame of configuration `c`: synthetic driving test frame 0 with its LiDAR of both times
+// (the generator's other planes are freed on return).
+dlf::Result<dlf::pipeline::FrameInput> MakeInput(const Config& c) {
   auto pattern = dlf::synth::ParseLidarPattern(FLAGS_pattern);
-  if (!pattern.ok()) return {{"error", pattern.message()}};
+  if (!pattern.ok()) return pattern.status();
   dlf::synth::GeneratorOptions go;
   go.scene.width = c.width;
   go.scene.height = c.height;
@@ -126,15 +126,23 @@ nlohmann::json MeasureInChild(const Config& c, const dlf::pipeline::PipelineOpti
   go.lidar.pattern = *pattern;
   go.num_threads = FLAGS_threads;
   auto f = dlf::synth::GenerateFrame(dlf::synth::SplitSeed(dlf::synth::Split::kTest, 0), go);
-  if (!f.ok()) return {{"error", "generator: " + f.message()}};
+  if (!f.ok()) return f.status().WithContext("generator");
   dlf::pipeline::FrameInput in;
   in.image0 = f->image0;
   in.image1 = f->image1;
   in.lidar0 = f->lidar0;
   in.lidar1 = f->lidar1;
   in.camera = f->camera;
-  const int lidar_points = static_cast<int>(f->lidar0.points.size());
-  f = dlf::Status::Error("released");  // frees the generator's planes before the measurement
+  return in;
+}
+
+// Runs in the child: generates the frame, builds the pipeline, times it.
+nlohmann::json MeasureInChild(const Config& c, const dlf::pipeline::PipelineOptions& po) {
+  nlohmann::json out;
+  auto made = MakeInput(c);
+  if (!made.ok()) return {{"error", made.message()}};
+  const dlf::pipeline::FrameInput& in = *made;
+  const int lidar_points = static_cast<int>(in.lidar0.points.size());
   auto pipe = dlf::pipeline::Pipeline::Create(po);
   if (!pipe.ok()) return {{"error", pipe.message()}};
   const bool reset = ResetPeakRss();
@@ -290,6 +298,7 @@ int Run() {
   auto methods = dlf::pipeline::ParseMethods(FLAGS_methods);
   if (!methods.ok()) Fail("--methods: " + methods.message());
   if (FLAGS_runs < 1) Fail("--runs must be >= 1");
+  if (auto p = dlf::synth::ParseLidarPattern(FLAGS_pattern); !p.ok()) Fail("--pattern: " + p.message());
   dlf::pipeline::PipelineOptions po;
   po.methods = *methods;
   po.model_path = FLAGS_model;
@@ -356,6 +365,11 @@ int Run() {
   if (!FLAGS_plot.empty()) {
     const dlf::Status s = dlf::WriteImageAtomically(FLAGS_plot, Plot(sizes, ms, dens, md));
     if (!s.ok()) Fail(s.message());
+  }
+  const auto failed = [](const Measured& m) { return !m.ok; };
+  if (std::any_of(ms.begin(), ms.end(), failed) || std::any_of(md.begin(), md.end(), failed)) {
+    std::fprintf(stderr, "dlf-bench-pipeline: error: a configuration failed (above)\n");
+    return 1;
   }
   return 0;
 }
