@@ -10,6 +10,8 @@
 // With --synth_root (a KITTI-layout root with lidar_0, lidar_1 and GT): the whole
 // MonoLiDAR-Flow pipeline per densifier x flow method at each N in --synth_counts: D1, D2, Fl,
 // SF, SF-EPE (4D end-point error) over pixels with valid GT, and time per frame.
+#include "bench_util.h"
+
 #include <dlf/core/dataset.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/densify/densify.h>
@@ -98,10 +100,7 @@ void AccumulateDisp(const cv::Mat& est, const cv::Mat& gt, DispStats* s) {
     }
 }
 
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[v.size() / 2];
-}
+using dlf::bench::Median;
 
 dlf::densify::DensifyOptions DensifyOptionsFor(const std::string& name) {
   dlf::densify::DensifyOptions o;

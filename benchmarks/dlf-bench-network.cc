@@ -14,6 +14,8 @@
 // node and onnxruntime-node: --onnx_peer_script) timed interleaved in the same way; where
 // onnxruntime-node is missing its SKIPPED line is printed and the benchmark goes on without it
 // (docs/benchmarking-onnxruntime.md). Peer peak RSS: what each peer reports (its RSS_MB line).
+#include "bench_util.h"
+
 #include <dlf/core/file_util.h>
 #include <dlf/core/util.h>
 #include <dlf/network/deeplidarflow.h>
@@ -63,12 +65,7 @@ namespace {
 
 using dlf::Now;
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+using dlf::bench::Median;
 
 double PeakRssMb() {
   struct rusage ru;

@@ -17,6 +17,7 @@
 // from just before the first Process call (the peak is reset there through
 // /proc/self/clear_refs): it counts the loaded network, the frame, and everything Process
 // allocates, not the generator.
+#include "bench_util.h"
 #include "chart.h"
 
 #include <dlf/core/file_util.h>
@@ -92,12 +93,7 @@ std::vector<std::string> SplitList(const std::string& s) {
   return out;
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+using dlf::bench::Median;
 
 // A "VmHWM" (peak) or "VmRSS" (current) line of /proc/self/status in MB (-1 when unreadable).
 double StatusMb(const std::string& key) {

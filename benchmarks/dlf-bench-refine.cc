@@ -8,6 +8,8 @@
 // Refine() runs `runs` times with the default options. Prints the median time per level, the
 // problem size and the process peak RSS, and writes the numbers as JSON (--json). --report
 // prints Ceres' full report (its time per stage) of each level's last solve.
+#include "bench_util.h"
+
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/densify/densify.h>
@@ -33,10 +35,7 @@ DEFINE_string(refine, "", "other RefinementOptions fields, NAME=VALUE,... (as dl
 DEFINE_bool(report, false, "print Ceres' full report of each level's last solve");
 
 namespace {
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[v.size() / 2];
-}
+using dlf::bench::Median;
 double PeakRssMb() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);

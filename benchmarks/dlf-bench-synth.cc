@@ -7,6 +7,8 @@
 // covers the spread of scene content (5 to 30 objects). Prints one line per frame and a summary;
 // Wall time and process CPU time are both reported (CPU time is the robust number on a loaded
 // machine with --threads 1). --json writes {"median_s", "median_cpu_s", "min_s", "max_s", ...}.
+#include "bench_util.h"
+
 #include <dlf/synth/dataset_writer.h>
 #include <dlf/synth/generator.h>
 
@@ -45,11 +47,6 @@ int main(int argc, char** argv) {
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
   };
-  auto median_of = [](std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    const size_t n = v.size();
-    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-  };
   std::vector<double> times, cpu_times;
   for (int i = 0; i < std::max(1, FLAGS_frames); ++i) {
     const uint64_t seed = dlf::synth::SplitSeed(dlf::synth::Split::kTest, i);
@@ -70,7 +67,7 @@ int main(int argc, char** argv) {
   std::vector<double> sorted = times;
   std::sort(sorted.begin(), sorted.end());
   const size_t n = sorted.size();
-  const double median = median_of(times), cpu_median = median_of(cpu_times);
+  const double median = dlf::bench::Median(times), cpu_median = dlf::bench::Median(cpu_times);
   std::printf(
       "frame pair %dx%d, %d thread(s), %zu frames: median wall %.4f s (min %.4f, max %.4f), "
       "median cpu %.4f s\n",

@@ -303,7 +303,7 @@ Result<DensifyResult> DensifyPoints(const cv::Mat& rgb, const std::vector<LidarP
       res.disparity = DensifyNearestJbf(rgb, used, options);
       break;
     case DensifyMethod::kGeodesicNearest:
-      res.disparity = geo_fill.clone();
+      res.disparity = geo_fill;
       break;
   }
   // Guarantee a finite output: any non-finite value from a filter gets the geodesic fill.

@@ -300,9 +300,9 @@ cv::Mat FreeToStaticMask(const Level& L, const cv::Mat& labels, const cv::Mat& p
 }
 
 // The ground plane n . P + d = 0 (camera frame, metres, |n| = 1, n pointing up: n.y < 0) of
-// the static LiDAR points below the camera: RANSAC on 3-point planes within 30 degrees of
-// horizontal, 5 cm inliers, then a least-squares refit. nullopt with fewer than 50 points or
-// inliers.
+// the static LiDAR points below the camera: RANSAC on 3-point planes near horizontal, then a
+// least-squares refit on the inliers (thresholds: kGround* in constants.h). nullopt with too
+// few points or inliers.
 std::optional<Eigen::Vector4d> GroundPlane(const SparseDepth& lidar0, const cv::Mat& labels,
                                            const calib::CameraIntrinsics& cam) {
   std::vector<Eigen::Vector3d> pts;
