@@ -61,6 +61,26 @@ def robust_loss(outputs, gt, valid=None, weights=ROBUST_WEIGHTS):
     return total
 
 
+def disparity_loss(refined2, gt, valid=None):
+    """Mean over the valid pixels of |d0 - gt d0| + |d1 - gt d1| in pixels, with d0, d1 the
+    network's final disparities at full resolution: refined2 (NHWC [B, h, w, 4], pixels / 20)
+    bilinearly upsampled to the GT size as inference does (trainer option --disp_loss_weight).
+    Why: in the section 5.1 loss the disparities share one Euclidean norm with the flow, whose
+    errors are several times larger, and it is taken on the quarter-resolution grid, so a
+    disparity 1-2 px off the LiDAR the network was given costs almost nothing. valid defaults
+    to gt d0 > 0; returns 0 when no pixel is valid."""
+    if valid is None:
+        valid = gt[..., 2] > 0
+    m = valid.to(gt.dtype)
+    n = m.sum()
+    if n == 0:
+        return gt.new_zeros(())
+    up = FLOW_SCALE * ops.legacy_bilinear_resize(_nchw(refined2[..., 2:4]),
+                                                 (gt.shape[1], gt.shape[2]))
+    err = (up - _nchw(gt[..., 2:4])).abs().sum(dim=1)
+    return (err * m).sum() / n
+
+
 def level_residual(flow, mask, lv, size, disp=None):
     """The displacement the cost volume of decoder level lv should find, and where it is known.
 

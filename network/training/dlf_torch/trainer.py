@@ -50,7 +50,7 @@ INIT_SCHEMES = ("spec", "lsuv")
 # "identity" (DeepLiDARFlow.init_flow_heads_identity_: zero flow, bilinear up_flow).
 FLOW_HEAD_INITS = ("spec", "identity")
 # Photometric augmentation (augment.py) of the [0, 1] RGB before the mean subtraction, or none.
-AUG_MODES = ("image", "none")
+AUG_MODES = ("camera", "image", "none")
 
 
 def parse_widths(text):
@@ -128,7 +128,12 @@ class Config:
     batch: int = _option(2, "samples per step", "batches and LiDAR input")
     aug: str = _option(
         "image", "photometric augmentation of the [0, 1] RGB before the mean subtraction"
-        " (image), or none", "batches and LiDAR input", choices=AUG_MODES)
+        " (image); camera: image followed by per-frame exposure and white balance, blur,"
+        " vignetting, JPEG and grey (augment.camera); or none", "batches and LiDAR input",
+        choices=AUG_MODES)
+    grey_probability: float = _option(
+        0.0, "with --aug camera: probability that a sample's two frames become grey (luma in"
+        " all three channels)", "batches and LiDAR input")
     scan_probability: float = _option(
         0.5, "probability of the scan-line LiDAR pattern (else uniform)",
         "batches and LiDAR input")
@@ -149,6 +154,10 @@ class Config:
         " default is robust", "optimisation", choices=tuple(sorted(losses.LOSSES)))
     lr: float = _option(1e-4, "Adam learning rate (after the matching pre-training)",
                         "optimisation")
+    disp_loss_weight: float = _option(
+        0.0, "add this times the mean absolute error (pixels) of d0 and d1 of the"
+        " full-resolution output (refined2 bilinearly upsampled, as at inference) over the"
+        " valid pixels (0 = off; losses.disparity_loss)", "optimisation")
     weight_decay: float = _option(1e-4, "coupled L2 weight decay, kernels only", "optimisation")
     cv_step_gain: float = _option(
         1.0, "multiply the Adam step of the estimators' cost-volume kernel slices by this"
@@ -202,6 +211,11 @@ class Config:
         if not (math.isfinite(self.match_unwarped_weight) and self.match_unwarped_weight >= 0):
             raise ValueError("match_unwarped_weight must be finite and >= 0, got"
                              f" {self.match_unwarped_weight}")
+        if not 0.0 <= self.grey_probability <= 1.0:
+            raise ValueError(f"grey_probability must be in [0, 1], got {self.grey_probability}")
+        if not (math.isfinite(self.disp_loss_weight) and self.disp_loss_weight >= 0):
+            raise ValueError(f"disp_loss_weight must be finite and >= 0, got"
+                             f" {self.disp_loss_weight}")
         if not 0.0 <= self.lidar_dropout <= 1.0:
             raise ValueError(f"lidar_dropout must be in [0, 1], got {self.lidar_dropout}")
         if self.pretrain_matching_steps < 0:
@@ -299,8 +313,12 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
         info.update(index=idx, crop=(y0, x0), points=(int((l0 > 0).sum()), int((l1 > 0).sum())))
         infos.append(info)
     rgb = np.stack(rgbs)  # [B, 2, h, w, 3] in [0, 1]
-    if cfg.aug == "image":
+    if cfg.aug in ("image", "camera"):
         rgb, _ = augment.photometric(rgb, rng)
+    if cfg.aug == "camera":
+        # Its own stream, so the crops, LiDAR and photometric draws are those of --aug image.
+        rgb, _ = augment.camera(rgb, np.random.default_rng([cfg.seed, int(step), 0xCA3]),
+                                cfg.grey_probability)
     rgb = rgb - np.asarray(prep["rgb_mean"], np.float32)
     x = np.concatenate([rgb, np.stack(disps)[..., None]], axis=4).astype(np.float32)
     return (torch.from_numpy(x), torch.from_numpy(np.stack(gts).astype(np.float32)),
@@ -389,6 +407,8 @@ def train_step(model, opt, batch, cfg, device):
     keep = cfg.match_unwarped_weight > 0
     out = model(x, keep_matching=keep)
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
+    if cfg.disp_loss_weight > 0:
+        loss = loss + cfg.disp_loss_weight * losses.disparity_loss(out.multiscale[-1], gt, valid)
     if keep:
         loss = loss + cfg.match_unwarped_weight * unwarped_matching_loss(out.features, gt,
                                                                          valid, cfg)

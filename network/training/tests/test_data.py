@@ -254,5 +254,54 @@ class AugmentTest(unittest.TestCase):
             self.assertTrue(np.all((0.5 <= p["gain"]) & (p["gain"] <= 2.0)))
 
 
+class CameraAugmentTest(unittest.TestCase):
+    @staticmethod
+    def neutral(b=1, grey=False):
+        f = {"exposure": 1.0, "white_balance": np.ones(3, np.float32), "vignetting": 0.0,
+             "vignetting_centre": np.zeros(2), "blur_sigma": 0.0, "jpeg_quality": 0}
+        return [{"grey": grey, "frames": [dict(f), dict(f)]} for _ in range(b)]
+
+    def test_neutral_parameters_are_the_identity(self):
+        x = np.random.default_rng(0).random((2, 2, 8, 10, 3)).astype(np.float32)
+        y, _ = augment.camera(x, None, params=self.neutral(2))
+        np.testing.assert_array_equal(y, x)
+
+    def test_exposure_differs_between_frames_and_grey_is_luma(self):
+        x = np.full((1, 2, 4, 4, 3), 0.5, np.float32)
+        x[..., 0] = 0.2
+        p = self.neutral(1, grey=True)
+        p[0]["frames"][1]["exposure"] = 1.5
+        y, _ = augment.camera(x, None, params=p)
+        luma = 0.299 * 0.2 + 0.587 * 0.5 + 0.114 * 0.5
+        np.testing.assert_allclose(y[0, 0], luma, atol=1e-6)
+        np.testing.assert_allclose(y[0, 1], 1.5 * luma, atol=1e-6)
+
+    def test_vignetting_darkens_corners_not_the_centre_and_jpeg_stays_close(self):
+        x = np.full((1, 2, 9, 9, 3), 0.8, np.float32)
+        p = self.neutral()
+        p[0]["frames"][0]["vignetting"] = p[0]["frames"][1]["vignetting"] = 0.3
+        p[0]["frames"][1]["jpeg_quality"] = 90
+        y, _ = augment.camera(x, None, params=p)
+        self.assertAlmostEqual(float(y[0, 0, 4, 4, 0]), 0.8, places=5)
+        self.assertAlmostEqual(float(y[0, 0, 0, 0, 0]), 0.8 * 0.7, places=5)
+        self.assertLess(float(np.abs(y[0, 1] - y[0, 0]).max()), 0.03)
+
+    def test_random_draws_in_range_and_grey_share(self):
+        rng = np.random.default_rng(5)
+        ps = augment.draw_camera_params(rng, 2000, 0.25)
+        grey = np.mean([p["grey"] for p in ps])
+        self.assertTrue(0.2 < grey < 0.3, grey)
+        for p in ps:
+            a, b = p["frames"]
+            self.assertEqual(a["vignetting"], b["vignetting"])
+            for f in (a, b):
+                self.assertTrue(0.5 < f["exposure"] < 2.0 and 0 <= f["vignetting"] <= 0.35)
+                self.assertTrue(f["blur_sigma"] == 0 or 0.3 <= f["blur_sigma"] <= 1.2)
+                self.assertTrue(f["jpeg_quality"] == 0 or 50 <= f["jpeg_quality"] <= 95)
+        x = rng.random((2, 2, 6, 6, 3)).astype(np.float32)
+        y, _ = augment.camera(x, rng, 0.5)
+        self.assertTrue(np.isfinite(y).all() and y.min() >= 0 and y.max() <= 1)
+
+
 if __name__ == "__main__":
     unittest.main()

@@ -112,6 +112,33 @@ class RobustLossTest(unittest.TestCase):
         self.assertEqual(loss.item(), 0.0)
 
 
+class DisparityLossTest(unittest.TestCase):
+    def test_upsampled_disparities_against_hand_values(self):
+        # refined2 1x2 (d0 = 0 | 1 in /20 units, d1 = 0.5 everywhere) upsampled to 1x4 by the
+        # legacy rule (x_in = x / 2): d0 = 0, 10, 20, 20 px; d1 = 10 px; the flow is ignored.
+        o = torch.zeros(1, 1, 2, 4)
+        o[0, 0, 1, 2] = 1.0
+        o[..., 3] = 0.5
+        o[..., 0] = 7.0  # a flow error must not count
+        gt = torch.zeros(1, 1, 4, 4)
+        gt[..., 2] = torch.tensor([1.0, 10.0, 20.0, 30.0])
+        gt[..., 3] = 12.0
+        loss = losses.disparity_loss(o, gt)
+        expected = ((1 + 0 + 0 + 10) + 4 * 2) / 4
+        self.assertAlmostEqual(loss.item(), expected, places=5)
+        valid = torch.tensor([[[True, False, False, True]]])
+        self.assertAlmostEqual(losses.disparity_loss(o, gt, valid).item(),
+                               ((1 + 2) + (10 + 2)) / 2, places=5)
+
+    def test_gradient_reaches_only_the_disparities_and_no_pixel_gives_zero(self):
+        o = torch.zeros(1, 2, 2, 4, requires_grad=True)
+        gt = torch.ones(1, 8, 8, 4)
+        losses.disparity_loss(o, gt).backward()
+        self.assertEqual(o.grad[..., :2].abs().sum().item(), 0.0)
+        self.assertGreater(o.grad[..., 2:].abs().sum().item(), 0.0)
+        self.assertEqual(losses.disparity_loss(o, torch.zeros(1, 8, 8, 4)).item(), 0.0)
+
+
 def planted(h, w, shift, seed=0, channels=64):
     """Random features f1 [1, C, h, w] and f2w with f2w[y + sy, x + sx] = f1[y, x] (zero where
     nothing lands)."""

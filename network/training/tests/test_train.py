@@ -308,6 +308,10 @@ class TrainerTest(unittest.TestCase):
             trainer.Config(crop=(100, 128))
         with self.assertRaises(ValueError):
             trainer.Config(cv_step_gain=0.0)
+        with self.assertRaises(ValueError):
+            trainer.Config(grey_probability=1.5)
+        with self.assertRaises(ValueError):
+            trainer.Config(disp_loss_weight=float("nan"))
         with self.assertRaises(TypeError):
             trainer.Config(bogus=1)
 
