@@ -209,6 +209,11 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
       source = scan_path;
       in.lidar_scan_points[t] = static_cast<long long>(projected.input);
       in.lidar_scan_in_image[t] = static_cast<long long>(projected.kept + projected.occluded);
+      if (t == 0) {
+        auto check = calib::CheckLidarAlignment(in.image0, in.camera, out.points);
+        if (!check.ok()) return check.status().WithContext(scan_path);
+        in.lidar_alignment = *check;
+      }
     }
     in.lidar_source[t] = source;
     if (out.points.empty())
@@ -249,6 +254,17 @@ std::vector<std::string> FrameInputWarnings(const FrameInput& input) {
                   ") project into the image; is camera_from_lidar right (LiDAR frame -> camera "
                   "frame: x right, y down, z forward)?");
     }
+  }
+  if (input.lidar_alignment && input.lidar_alignment->looks_wrong) {
+    const calib::AlignmentCheck& a = *input.lidar_alignment;
+    char msg[160];
+    std::snprintf(msg, sizeof msg, "the scan's depth edges match the image's edges %.0f %% better",
+                  100.0 * (a.gain - 1.0));
+    w.push_back(input.lidar_source[0] + ": " + msg + " after " + a.BestPerturbationText() +
+                " (" + std::to_string(a.edge_points) +
+                " depth-edge points); the LiDAR -> camera calibration looks off by half a degree "
+                "or more (from KITTI's files it needs R_rect_00 and P_rect_02's offset: dlf-rig "
+                "writes it)");
   }
   return w;
 }

@@ -9,6 +9,9 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -462,6 +465,88 @@ TEST(MakeFrameInputTest, AScanMostlyOutsideTheImageIsWarnedAbout) {
   EXPECT_NE(warnings[0].find("only 2 of 402 scan points (0.50 %)"), std::string::npos)
       << warnings[0];
   EXPECT_NE(warnings[0].find("camera_from_lidar"), std::string::npos) << warnings[0];
+}
+
+// Own-data issue, item 2: a rig off by a degree ran without a word. A box scene scanned in the
+// LiDAR frame (x forward, y left, z up) through a right rig and one rotated by 1 degree: the
+// first loads quietly, the second is warned about with the rotation that would fix it.
+TEST(MakeFrameInputTest, AMisalignedScanIsWarnedAbout) {
+  const int w = 640, h = 320;
+  const std::string dir = dlf::testing::MakeTempDir("frame_input_alignment");
+  calib::Rig rig;
+  rig.width = w;
+  rig.height = h;
+  rig.camera.fx = rig.camera.fy = 500;
+  rig.camera.cx = 319.5;
+  rig.camera.cy = 159.5;
+  Eigen::Matrix4d right = Eigen::Matrix4d::Identity();
+  right.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  // A wall at 20 m, three brighter boxes at 6-9 m; one point per pixel of every second row.
+  cv::Mat image(h, w, CV_8UC3, cv::Scalar(60, 60, 60));
+  cv::Mat depth(h, w, CV_64F, cv::Scalar(20.0));
+  const cv::Rect boxes[3] = {{80, 60, 120, 150}, {300, 120, 90, 160}, {470, 40, 110, 110}};
+  for (int i = 0; i < 3; ++i) {
+    image(boxes[i]).setTo(cv::Scalar::all(160 + 30 * i));
+    depth(boxes[i]).setTo(6.0 + 1.5 * i);
+  }
+  cv::GaussianBlur(image, image, cv::Size(), 0.8);
+  const Eigen::Matrix4d lidar_from_camera = right.inverse();
+  std::vector<VelodynePoint> scan;
+  for (int r = 0; r < h; r += 2)
+    for (int c = 0; c < w; ++c) {
+      const double z = depth.at<double>(r, c);
+      const Eigen::Vector4d pc((c - rig.camera.cx) * z / rig.camera.fx,
+                               (r - rig.camera.cy) * z / rig.camera.fy, z, 1.0);
+      const Eigen::Vector4d pl = lidar_from_camera * pc;
+      scan.push_back({static_cast<float>(pl.x()), static_cast<float>(pl.y()),
+                      static_cast<float>(pl.z()), 0.0f});
+    }
+  ASSERT_TRUE(WriteVelodyneBin(dir + "/s0.bin", scan).ok());
+  ASSERT_TRUE(WriteVelodyneBin(dir + "/s1.bin", scan).ok());
+  Frame f;
+  f.id = "000000";
+  f.image0 = image;
+  f.image1 = image.clone();
+  f.velodyne0_path = dir + "/s0.bin";
+  f.velodyne1_path = dir + "/s1.bin";
+  f.rig_path = dir + "/rig.json";
+  auto load = [&](const Eigen::Matrix4d& camera_from_lidar) {
+    rig.camera_from_lidar = camera_from_lidar;
+    EXPECT_TRUE(calib::WriteRigFile(f.rig_path, rig).ok());
+    return MakeFrameInput(f);
+  };
+  auto good = load(right);
+  ASSERT_TRUE(good.ok()) << good.message();
+  ASSERT_TRUE(good->lidar_alignment.has_value());
+  EXPECT_TRUE(good->lidar_alignment->checked);
+  EXPECT_FALSE(good->lidar_alignment->looks_wrong) << good->lidar_alignment->gain;
+  EXPECT_TRUE(FrameInputWarnings(*good).empty());
+  // 1 degree about the camera's y axis, applied after the right transform.
+  Eigen::Matrix4d tilt = Eigen::Matrix4d::Identity();
+  tilt.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisd(3.14159265358979323846 / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  auto bad = load(tilt * right);
+  ASSERT_TRUE(bad.ok()) << bad.message();
+  ASSERT_TRUE(bad->lidar_alignment.has_value());
+  EXPECT_TRUE(bad->lidar_alignment->looks_wrong);
+  const std::vector<std::string> warnings = FrameInputWarnings(*bad);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find(dir + "/s0.bin: the scan's depth edges match the image's edges"),
+            std::string::npos)
+      << warnings[0];
+  EXPECT_NE(warnings[0].find("-1.00 degrees about the camera's y axis"), std::string::npos)
+      << warnings[0];
+  // A raster frame has no scan to check.
+  Frame raster;
+  raster.id = "000000";
+  raster.image0 = image;
+  raster.image1 = image.clone();
+  raster.lidar0 = cv::Mat(h, w, CV_32FC1, cv::Scalar(0));
+  raster.lidar0.at<float>(10, 10) = 20.0f;
+  raster.lidar1 = raster.lidar0.clone();
+  auto in = MakeFrameInput(raster);
+  ASSERT_TRUE(in.ok()) << in.message();
+  EXPECT_FALSE(in->lidar_alignment.has_value());
 }
 
 }  // namespace

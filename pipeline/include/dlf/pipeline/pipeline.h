@@ -23,6 +23,7 @@
 // frames (calls on one object are serialised by the network's own mutex).
 #pragma once
 
+#include <dlf/calib/alignment.h>
 #include <dlf/calib/camera.h>
 #include <dlf/calib/scene_flow_3d.h>
 #include <dlf/core/dataset.h>
@@ -157,6 +158,10 @@ struct FrameInput {
   /// included). Both 0 for rasters. A small share flags a wrong camera_from_lidar
   /// (FrameInputWarnings).
   long long lidar_scan_points[2] = {0, 0}, lidar_scan_in_image[2] = {0, 0};
+  /// When the LiDAR of time t came from a scan file: how well its depth edges line up with
+  /// frame t's image edges (calib::CheckLidarAlignment with default options), which flags a
+  /// calibration off by half a degree or more (FrameInputWarnings). nullopt for rasters.
+  std::optional<calib::AlignmentCheck> lidar_alignment;
   /// The LiDAR -> camera transform of the frame's calibration (rig or KITTI files), metres;
   /// nullopt when the frame came without one (rasters only, or filled by the caller).
   std::optional<Eigen::Matrix4d> camera_from_lidar;
@@ -285,7 +290,8 @@ inline constexpr double kMinScanShareInImage = 0.01;
 
 /// What a tool should warn about in a loaded frame, one line each (no trailing newline):
 /// a raster that hides a scan, LiDAR points dropped as out of range, a scan with fewer than
-/// kMinScanShareInImage of its points in the image (with the numbers).
+/// kMinScanShareInImage of its points in the image (with the numbers), a scan whose depth edges
+/// line up clearly better with the image after a small rotation or shift (lidar_alignment).
 std::vector<std::string> FrameInputWarnings(const FrameInput& input);
 
 }  // namespace dlf::pipeline
