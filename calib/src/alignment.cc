@@ -83,6 +83,7 @@ Status AlignmentOptions::Validate() const {
   if (!positive(rotation_steps_deg) || !positive(translation_steps_m))
     return Status::Error(
         "AlignmentOptions: rotation_steps_deg and translation_steps_m need values, all > 0");
+  if (search_rounds < 1) return Status::Error("AlignmentOptions: search_rounds must be >= 1");
   if (min_edge_points < 1) return Status::Error("AlignmentOptions: min_edge_points must be >= 1");
   if (!(std::isfinite(warn_gain) && warn_gain > 1))
     return Status::Error("AlignmentOptions: warn_gain must be finite and > 1");
@@ -91,20 +92,41 @@ Status AlignmentOptions::Validate() const {
 
 std::string AlignmentCheck::BestPerturbationText() const {
   static const char* kAxis[3] = {"x", "y", "z"};
-  char buf[160];
-  for (int a = 0; a < 3; ++a) {
-    if (best_rotation_deg[a] != 0) {
-      std::snprintf(buf, sizeof buf, "rotating the scan by %+.2f degrees about the camera's %s axis",
-                    best_rotation_deg[a], kAxis[a]);
-      return buf;
-    }
-    if (best_translation_m[a] != 0) {
-      std::snprintf(buf, sizeof buf, "moving the scan by %+.2f m along the camera's %s axis",
-                    best_translation_m[a], kAxis[a]);
-      return buf;
-    }
+  auto single = [](const Eigen::Vector3d& v, int* axis) {
+    int n = 0;
+    for (int a = 0; a < 3; ++a)
+      if (std::abs(v[a]) > 1e-9) {
+        ++n;
+        *axis = a;
+      }
+    return n;
+  };
+  int ra = -1, ta = -1;
+  const int nr = single(best_rotation_deg, &ra), nt = single(best_translation_m, &ta);
+  char buf[240];
+  if (nr == 1 && nt == 0) {
+    std::snprintf(buf, sizeof buf, "rotating the scan by %+.2f degrees about the camera's %s axis",
+                  best_rotation_deg[ra], kAxis[ra]);
+    return buf;
   }
-  return "";
+  if (nr == 0 && nt == 1) {
+    std::snprintf(buf, sizeof buf, "moving the scan by %+.2f m along the camera's %s axis",
+                  best_translation_m[ta], kAxis[ta]);
+    return buf;
+  }
+  std::string text;
+  if (nr > 0) {
+    std::snprintf(buf, sizeof buf,
+                  "rotating the scan by (%+.2f, %+.2f, %+.2f) degrees (rotation vector, camera axes)",
+                  best_rotation_deg.x(), best_rotation_deg.y(), best_rotation_deg.z());
+    text = buf;
+  }
+  if (nt > 0) {
+    std::snprintf(buf, sizeof buf, "%s by (%+.2f, %+.2f, %+.2f) m", nr > 0 ? " and moving it" : "moving the scan",
+                  best_translation_m.x(), best_translation_m.y(), best_translation_m.z());
+    text += buf;
+  }
+  return text;
 }
 
 Result<AlignmentCheck> CheckLidarAlignment(const cv::Mat& image, const CameraIntrinsics& camera,
@@ -147,30 +169,44 @@ Result<AlignmentCheck> CheckLidarAlignment(const cv::Mat& image, const CameraInt
   check.score = Score(edges, camera, edge_points, Eigen::Matrix3d::Identity(),
                       Eigen::Vector3d::Zero());
   check.lift = image_mean > 0 ? check.score / image_mean : 0.0;
+  // Greedy search: each round tries every single-axis step on top of the perturbation found so
+  // far and keeps the best, while it improves the score.
   double best = check.score;
-  for (int axis = 0; axis < 3; ++axis)
-    for (double step : options.rotation_steps_deg)
-      for (double sign : {-1.0, 1.0}) {
-        const Eigen::Matrix3d r =
-            Eigen::AngleAxisd(sign * step * kPi / 180, Eigen::Vector3d::Unit(axis)).toRotationMatrix();
-        const double s = Score(edges, camera, edge_points, r, Eigen::Vector3d::Zero());
-        if (s > best) {
-          best = s;
-          check.best_rotation_deg = sign * step * Eigen::Vector3d::Unit(axis);
-          check.best_translation_m.setZero();
-        }
+  Eigen::Matrix3d r_acc = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t_acc = Eigen::Vector3d::Zero();
+  for (int round = 0; round < options.search_rounds; ++round) {
+    double round_best = best;
+    Eigen::Matrix3d r_best = r_acc;
+    Eigen::Vector3d t_best = t_acc;
+    auto consider = [&](const Eigen::Matrix3d& r, const Eigen::Vector3d& t) {
+      const Eigen::Matrix3d rr = r * r_acc;
+      const Eigen::Vector3d tt = r * t_acc + t;
+      const double s = Score(edges, camera, edge_points, rr, tt);
+      if (s > round_best) {
+        round_best = s;
+        r_best = rr;
+        t_best = tt;
       }
-  for (int axis = 0; axis < 2; ++axis)
-    for (double step : options.translation_steps_m)
-      for (double sign : {-1.0, 1.0}) {
-        const Eigen::Vector3d t = sign * step * Eigen::Vector3d::Unit(axis);
-        const double s = Score(edges, camera, edge_points, Eigen::Matrix3d::Identity(), t);
-        if (s > best) {
-          best = s;
-          check.best_translation_m = t;
-          check.best_rotation_deg.setZero();
-        }
-      }
+    };
+    for (int axis = 0; axis < 3; ++axis)
+      for (double step : options.rotation_steps_deg)
+        for (double sign : {-1.0, 1.0})
+          consider(Eigen::AngleAxisd(sign * step * kPi / 180, Eigen::Vector3d::Unit(axis))
+                       .toRotationMatrix(),
+                   Eigen::Vector3d::Zero());
+    for (int axis = 0; axis < 2; ++axis)
+      for (double step : options.translation_steps_m)
+        for (double sign : {-1.0, 1.0})
+          consider(Eigen::Matrix3d::Identity(), sign * step * Eigen::Vector3d::Unit(axis));
+    if (!(round_best > best)) break;
+    best = round_best;
+    r_acc = r_best;
+    t_acc = t_best;
+  }
+  const Eigen::AngleAxisd aa(r_acc);
+  check.best_rotation_deg = aa.angle() * 180 / kPi * aa.axis();
+  if (aa.angle() == 0) check.best_rotation_deg.setZero();
+  check.best_translation_m = t_acc;
   check.gain = check.score > 0 ? best / check.score : 1.0;
   check.looks_wrong = check.gain >= options.warn_gain;
   return check;

@@ -41,6 +41,9 @@ struct AlignmentOptions {
   /// (about x, y, z), translations in metres (along x, y). Each non-empty, values > 0.
   std::vector<double> rotation_steps_deg = {0.25, 0.5, 1.0};
   std::vector<double> translation_steps_m = {0.03, 0.06, 0.12};
+  /// Rounds of the greedy search: each round adds the best single-axis step to the
+  /// perturbation found so far, while the score improves. Default 3; >= 1.
+  int search_rounds = 3;
   /// Fewer depth-edge points than this: not checked (AlignmentCheck::checked false). > 0.
   int min_edge_points = 300;
   /// A calibration looks wrong when the best perturbation scores at least this many times
