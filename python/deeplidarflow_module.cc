@@ -59,6 +59,12 @@ namespace fs = std::filesystem;
 // Bad input (arrays, options, file contents): ValueError.
 [[noreturn]] void Raise(const std::string& message) { throw py::value_error(message); }
 
+// A UserWarning (Python's warnings module: shown once per place by default, filterable, an
+// error under -W error).
+void Warn(const std::string& message) {
+  if (PyErr_WarnEx(PyExc_UserWarning, message.c_str(), 1) != 0) throw py::error_already_set();
+}
+
 template <typename T>
 T Unwrap(dlf::Result<T> r) {
   if (!r.ok()) Raise(r.message());
@@ -347,6 +353,7 @@ class Estimator {
       }
       r = std::move(*res);
     }
+    if (!r.alignment_warning.empty()) Warn(r.alignment_warning);
     py::dict out;
     for (const auto& e : r.estimates) {
       py::dict d = SceneFlowDict(e.flow, e.pixels, e.own_motion, max_depth_m_);
@@ -399,6 +406,7 @@ class PyFrameSource {
   py::dict Load(const std::string& id) const {
     const dlf::Frame f = Unwrap(impl_->Load(id, /*load_ground_truth=*/true));
     const dlf::pipeline::FrameInput in = Unwrap(dlf::pipeline::MakeFrameInput(f));
+    for (const std::string& line : dlf::pipeline::FrameInputWarnings(in)) Warn(line);
     py::dict d;
     d["id"] = id;
     d["image0"] = ImageToNumpy(in.image0);
@@ -465,6 +473,7 @@ class PyPipeline {
   py::dict Process(const PyFrameSource& source, const std::string& id) {
     const dlf::Frame f = Unwrap(source.impl().Load(id, /*load_ground_truth=*/false));
     const dlf::pipeline::FrameInput in = Unwrap(dlf::pipeline::MakeFrameInput(f));
+    for (const std::string& line : dlf::pipeline::FrameInputWarnings(in)) Warn(line);
     dlf::pipeline::FrameResult r;
     {
       py::gil_scoped_release release;

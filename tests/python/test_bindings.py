@@ -258,6 +258,38 @@ class EstimatorTest(unittest.TestCase):
         np.testing.assert_array_equal(mask == 255, labels == 1)  # PNG labels: 1 = static
         self.assertGreater((labels != 1).sum(), 0)  # the frame has moving or free pixels
 
+    def test_a_misaligned_rig_gives_a_warning(self):
+        # A wall at 20 m and three brighter boxes at 6-9 m, scanned in a LiDAR frame (x forward,
+        # y left, z up) one point per pixel of every second row; the right rig, then one
+        # rotated by 1 degree about the camera's y axis.
+        import warnings
+        h, w, f, cx, cy = 320, 640, 500.0, 319.5, 159.5
+        img = np.full((h, w, 3), 60, np.uint8)
+        depth = np.full((h, w), 20.0)
+        for i, (x, y, bw, bh) in enumerate([(80, 60, 120, 150), (300, 120, 90, 160), (470, 40, 110, 110)]):
+            img[y:y + bh, x:x + bw] = 160 + 30 * i
+            depth[y:y + bh, x:x + bw] = 6.0 + 1.5 * i
+        rows, cols = np.mgrid[0:h:2, 0:w]
+        z = depth[rows, cols].ravel()
+        cam_pts = np.stack([(cols.ravel() - cx) * z / f, (rows.ravel() - cy) * z / f, z], axis=1)
+        right = np.eye(4)
+        right[:3, :3] = [[0, -1, 0], [0, 0, -1], [1, 0, 0]]
+        scan = cam_pts @ right[:3, :3]  # camera -> LiDAR frame (rows of R^T p)
+        a = np.radians(1.0)
+        tilt = np.eye(4)
+        tilt[:3, :3] = [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]]
+        for rig_t, expect in ((right, False), (tilt @ right, True)):
+            est = dlf.SceneFlowEstimator(dlf.Rig(f, f, cx, cy, 0.5, rig_t), methods=["conventional"],
+                                         threads=1)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                est.estimate(img, img, scan, scan, channel_order="rgb")
+            msgs = [str(c.message) for c in caught if issubclass(c.category, UserWarning)]
+            hits = [m for m in msgs if "depth edges" in m]
+            self.assertEqual(bool(hits), expect, msgs)
+            if expect:
+                self.assertIn("about the camera's y axis", hits[0])
+
     def test_bad_input_raises(self):
         rig, img, scans = self.frame()
         est = dlf.SceneFlowEstimator(rig, methods=["conventional"])

@@ -24,6 +24,8 @@
 
 #include <cmath>
 #include <memory>
+#include <optional>
+#include <string>
 #include <vector>
 
 namespace dlf::pipeline {
@@ -74,6 +76,11 @@ struct MappingResult {
   std::vector<MappingEstimate> estimates;             ///< in Config::options.methods order
   FrameResult frame;                                  ///< the pipeline's timings and summaries
   calib::ProjectionSummary projection0, projection1;  ///< what happened to the scans' points
+  /// The scan at t against image0 (calib::CheckLidarAlignment; Config::check_alignment):
+  /// looks_wrong flags a rig that is off by half a degree or more. nullopt when not run.
+  std::optional<calib::AlignmentCheck> alignment0;
+  /// The warning text for alignment0 when it looks wrong (empty otherwise).
+  std::string alignment_warning;
 };
 
 class SceneFlowEstimator {
@@ -81,6 +88,8 @@ class SceneFlowEstimator {
   struct Config {
     PipelineOptions options;              ///< methods, model path (empty = default model), options
     calib::ProjectionOptions projection;  ///< depth limits of the LiDAR projection
+    /// Check the scan at t against image0 on every frame (about 10-60 ms). Default true.
+    bool check_alignment = true;
   };
 
   /// Validates the calibration and options and loads the network.
