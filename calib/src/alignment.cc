@@ -72,10 +72,11 @@ bool Usable(const LidarPoint& p) {
 
 Status AlignmentOptions::Validate() const {
   auto positive = [](const std::vector<double>& v) {
-    return !v.empty() && std::all_of(v.begin(), v.end(),
-                                     [](double s) { return std::isfinite(s) && s > 0; });
+    return !v.empty() &&
+           std::all_of(v.begin(), v.end(), [](double s) { return std::isfinite(s) && s > 0; });
   };
-  if (neighbour_radius_px < 1) return Status::Error("AlignmentOptions: neighbour_radius_px must be >= 1");
+  if (neighbour_radius_px < 1)
+    return Status::Error("AlignmentOptions: neighbour_radius_px must be >= 1");
   if (!(std::isfinite(depth_jump) && depth_jump > 1))
     return Status::Error("AlignmentOptions: depth_jump must be finite and > 1");
   if (!(std::isfinite(edge_blur_sigma_px) && edge_blur_sigma_px > 0))
@@ -116,14 +117,16 @@ std::string AlignmentCheck::BestPerturbationText() const {
   }
   std::string text;
   if (nr > 0) {
-    std::snprintf(buf, sizeof buf,
-                  "rotating the scan by (%+.2f, %+.2f, %+.2f) degrees (rotation vector, camera axes)",
-                  best_rotation_deg.x(), best_rotation_deg.y(), best_rotation_deg.z());
+    std::snprintf(
+        buf, sizeof buf,
+        "rotating the scan by (%+.2f, %+.2f, %+.2f) degrees (rotation vector, camera axes)",
+        best_rotation_deg.x(), best_rotation_deg.y(), best_rotation_deg.z());
     text = buf;
   }
   if (nt > 0) {
-    std::snprintf(buf, sizeof buf, "%s by (%+.2f, %+.2f, %+.2f) m", nr > 0 ? " and moving it" : "moving the scan",
-                  best_translation_m.x(), best_translation_m.y(), best_translation_m.z());
+    std::snprintf(buf, sizeof buf, "%s by (%+.2f, %+.2f, %+.2f) m",
+                  nr > 0 ? " and moving it" : "moving the scan", best_translation_m.x(),
+                  best_translation_m.y(), best_translation_m.z());
     text += buf;
   }
   return text;
@@ -166,8 +169,8 @@ Result<AlignmentCheck> CheckLidarAlignment(const cv::Mat& image, const CameraInt
   const cv::Mat edges = EdgeStrength(image, options.edge_blur_sigma_px);
   const double image_mean = cv::mean(edges)[0];
   check.checked = true;
-  check.score = Score(edges, camera, edge_points, Eigen::Matrix3d::Identity(),
-                      Eigen::Vector3d::Zero());
+  check.score =
+      Score(edges, camera, edge_points, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
   check.lift = image_mean > 0 ? check.score / image_mean : 0.0;
   // Greedy search: each round tries every single-axis step on top of the perturbation found so
   // far and keeps the best, while it improves the score.

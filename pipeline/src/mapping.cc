@@ -85,7 +85,8 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
   if (in.lidar1.points.empty())
     return Status::Error("scan at t+1: no point projects into the image");
   if (config_.check_alignment) {
-    DLF_ASSIGN_OR_RETURN(auto check, calib::CheckLidarAlignment(in.image0, in.camera, in.lidar0.points));
+    DLF_ASSIGN_OR_RETURN(auto check,
+                         calib::CheckLidarAlignment(in.image0, in.camera, in.lidar0.points));
     out.alignment0 = check;
     in.lidar_alignment = check;
     in.lidar_source[0] = "scan at t";

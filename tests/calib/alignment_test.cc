@@ -206,29 +206,28 @@ TEST(AlignmentTest, RealFramesRightAndWrongCalibrations) {
   DLF_REQUIRE_SHARED_DATA("kitti-2012-flow");
   const std::string dir = shared_dir + "/kitti-2012-flow";
   Eigen::Matrix3d r_rect;
-  r_rect << 9.999239e-01, 9.837760e-03, -7.445048e-03, -9.869795e-03, 9.999421e-01,
-      -4.278459e-03, 7.402527e-03, 4.351614e-03, 9.999631e-01;
-  const Eigen::Vector3d t2(4.485728e+01 / 7.215377e+02, 2.163791e-01 / 7.215377e+02,
-                           2.745884e-03);
+  r_rect << 9.999239e-01, 9.837760e-03, -7.445048e-03, -9.869795e-03, 9.999421e-01, -4.278459e-03,
+      7.402527e-03, 4.351614e-03, 9.999631e-01;
+  const Eigen::Vector3d t2(4.485728e+01 / 7.215377e+02, 2.163791e-01 / 7.215377e+02, 2.745884e-03);
   const Eigen::Matrix3d velo_only = r_rect.transpose();
   int velo_only_found = 0;
   for (const char* id : {"000027", "000074", "000138", "000151", "000174"}) {
     RealFrame f;
     ASSERT_TRUE(LoadKitti2012(dir, id, &f)) << id;
     auto right = CheckLidarAlignment(f.image, f.cam, f.points);
-    auto wrong = CheckLidarAlignment(
-        f.image, f.cam, Transformed(f.cam, f.points, velo_only, -(velo_only * t2)));
+    auto wrong = CheckLidarAlignment(f.image, f.cam,
+                                     Transformed(f.cam, f.points, velo_only, -(velo_only * t2)));
     auto rot_y = CheckLidarAlignment(
         f.image, f.cam, Transformed(f.cam, f.points, Rotation(1, 0.5), Eigen::Vector3d::Zero()));
     ASSERT_TRUE(right.ok() && wrong.ok() && rot_y.ok()) << id;
     ASSERT_TRUE(right->checked && wrong->checked && rot_y->checked) << id;
-    std::printf("frame %s: edge points %d, lift %.2f, gain right %.3f, velo_to_cam-only %.3f (%s),"
-                " 0.5 deg about y %.3f (%s)\n",
-                id, right->edge_points, right->lift, right->gain, wrong->gain,
-                wrong->BestPerturbationText().c_str(), rot_y->gain,
-                rot_y->BestPerturbationText().c_str());
-    EXPECT_FALSE(right->looks_wrong) << id << ": " << right->gain << " "
-                                     << right->BestPerturbationText();
+    std::printf(
+        "frame %s: edge points %d, lift %.2f, gain right %.3f, velo_to_cam-only %.3f (%s),"
+        " 0.5 deg about y %.3f (%s)\n",
+        id, right->edge_points, right->lift, right->gain, wrong->gain,
+        wrong->BestPerturbationText().c_str(), rot_y->gain, rot_y->BestPerturbationText().c_str());
+    EXPECT_FALSE(right->looks_wrong)
+        << id << ": " << right->gain << " " << right->BestPerturbationText();
     EXPECT_TRUE(rot_y->looks_wrong) << id << ": " << rot_y->gain;
     velo_only_found += wrong->looks_wrong;
   }
