@@ -235,6 +235,17 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
   return in;
 }
 
+std::string LidarAlignmentWarning(const std::string& source, const calib::AlignmentCheck& a) {
+  if (!a.looks_wrong) return "";
+  char msg[160];
+  std::snprintf(msg, sizeof msg, "the scan's depth edges match the image's edges %.0f %% better",
+                100.0 * (a.gain - 1.0));
+  return source + ": " + msg + " after " + a.BestPerturbationText() + " (" +
+         std::to_string(a.edge_points) +
+         " depth-edge points); the LiDAR -> camera calibration looks off by half a degree or more "
+         "(from KITTI's files it needs R_rect_00 and P_rect_02's offset: dlf-rig writes it)";
+}
+
 std::vector<std::string> FrameInputWarnings(const FrameInput& input) {
   std::vector<std::string> w;
   for (int t = 0; t < 2; ++t) {
@@ -255,17 +266,8 @@ std::vector<std::string> FrameInputWarnings(const FrameInput& input) {
                   "frame: x right, y down, z forward)?");
     }
   }
-  if (input.lidar_alignment && input.lidar_alignment->looks_wrong) {
-    const calib::AlignmentCheck& a = *input.lidar_alignment;
-    char msg[160];
-    std::snprintf(msg, sizeof msg, "the scan's depth edges match the image's edges %.0f %% better",
-                  100.0 * (a.gain - 1.0));
-    w.push_back(input.lidar_source[0] + ": " + msg + " after " + a.BestPerturbationText() +
-                " (" + std::to_string(a.edge_points) +
-                " depth-edge points); the LiDAR -> camera calibration looks off by half a degree "
-                "or more (from KITTI's files it needs R_rect_00 and P_rect_02's offset: dlf-rig "
-                "writes it)");
-  }
+  if (input.lidar_alignment && input.lidar_alignment->looks_wrong)
+    w.push_back(LidarAlignmentWarning(input.lidar_source[0], *input.lidar_alignment));
   return w;
 }
 

@@ -88,10 +88,7 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
     DLF_ASSIGN_OR_RETURN(auto check,
                          calib::CheckLidarAlignment(in.image0, in.camera, in.lidar0.points));
     out.alignment0 = check;
-    in.lidar_alignment = check;
-    in.lidar_source[0] = "scan at t";
-    for (const std::string& line : FrameInputWarnings(in))
-      if (line.find("depth edges") != std::string::npos) out.alignment_warning = line;
+    out.alignment_warning = LidarAlignmentWarning("scan at t", check);
   }
   DLF_ASSIGN_OR_RETURN(auto fr, pipeline_->Process(in));
   out.frame = std::move(fr);

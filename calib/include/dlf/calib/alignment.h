@@ -4,11 +4,11 @@
 // Idea (edge alignment): where the LiDAR's depth jumps (a point with a much farther neighbour:
 // the near side of an occluding contour), the image has an edge, if the calibration is right.
 // The check scores the mean image-edge strength at the depth-edge points' projections, then
-// scores the same points moved by small rigid perturbations about the camera (rotations about
-// the camera's x, y and z axes, translations along x and y, one axis at a time). A right
-// calibration scores about as well as its best perturbation; a rotation error of half a degree
-// or more lets some perturbation score clearly better (docs/robustness.md has what was
-// measured on real frames, and what the check misses: a few centimetres of translation alone).
+// searches small rigid motions of the points about the camera (greedily, single-axis steps of
+// rotation about x, y, z and translation along x, y) for one that scores better. A right
+// calibration scores about as well as its best perturbation; a wrong one lets some
+// perturbation score clearly better. What it finds and misses on real frames:
+// docs/robustness.md, "Calibration check"; the defaults' measurements: docs/defaults.md.
 //
 // Conventions (camera.h): camera frame x right, y down, z forward, metres; pixel (x, y) =
 // (column, row), integer values at pixel centres.
@@ -28,9 +28,7 @@ namespace dlf::calib {
 
 struct AlignmentOptions {
   /// A point is on a depth edge when a point within this Chebyshev radius (pixels) is more
-  /// than `depth_jump` times farther. Default 3 px (neighbours of a scan line at KITTI's
-  /// resolution lie 1-2 px apart; real frames separated right and wrong calibrations best at
-  /// 3, docs/robustness.md); >= 1.
+  /// than `depth_jump` times farther. Default 3 px; >= 1.
   int neighbour_radius_px = 3;
   /// Default 1.15; > 1.
   double depth_jump = 1.15;
@@ -47,8 +45,7 @@ struct AlignmentOptions {
   /// Fewer depth-edge points than this: not checked (AlignmentCheck::checked false). > 0.
   int min_edge_points = 300;
   /// A calibration looks wrong when the best perturbation scores at least this many times
-  /// the given one. Default 1.07 (docs/robustness.md: on five real KITTI frames right
-  /// calibrations gave 1.00-1.05, rotations of 0.5 degrees 1.08 and up); > 1.
+  /// the given one. Default 1.07; > 1.
   double warn_gain = 1.07;
 
   /// Error naming the first field out of range.
@@ -65,15 +62,17 @@ struct AlignmentCheck {
   /// The score divided by the image's mean edge strength (> 1: the depth edges land on image
   /// edges more than random pixels do).
   double lift = 0;
-  /// Best perturbed score / score (>= 1) and that perturbation: a rotation (degrees, about the
-  /// camera's x, y, z axes) or a translation (metres) applied to the points in the camera frame.
+  /// Best perturbed score / score (>= 1) and that perturbation, applied to the points in the
+  /// camera frame as p' = R p + t: R as a rotation vector (axis times angle, degrees, camera
+  /// axes), t in metres. Both zero when nothing scored better.
   double gain = 1;
   Eigen::Vector3d best_rotation_deg = Eigen::Vector3d::Zero();
   Eigen::Vector3d best_translation_m = Eigen::Vector3d::Zero();
   /// checked && gain >= warn_gain.
   bool looks_wrong = false;
 
-  /// "rotating the scan by -0.5 degrees about the camera's y axis" (empty when gain == 1).
+  /// E.g. "rotating the scan by -0.50 degrees about the camera's y axis"; a composite motion
+  /// names the rotation vector and the translation. Empty when nothing scored better.
   std::string BestPerturbationText() const;
 };
 

@@ -294,4 +294,8 @@ inline constexpr double kMinScanShareInImage = 0.01;
 /// line up clearly better with the image after a small rotation or shift (lidar_alignment).
 std::vector<std::string> FrameInputWarnings(const FrameInput& input);
 
+/// The warning line for a scan (named `source`) whose alignment check looks wrong: the gain,
+/// the perturbation that aligns better and what to check; empty when !check.looks_wrong.
+std::string LidarAlignmentWarning(const std::string& source, const calib::AlignmentCheck& check);
+
 }  // namespace dlf::pipeline
