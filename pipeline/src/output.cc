@@ -154,13 +154,22 @@ nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
   j["filled_invalid_init_pixels"] = s.filled_invalid_init_pixels;
   j["ego_motion_used"] = s.ego_motion_used;
   j["ego_motion_inliers"] = s.ego_motion_inliers;
+  j["ego_motion_points"] = s.ego_motion_points;
+  j["ego_motion_photometric"] = s.ego_motion_photometric;
+  if (s.ego_motion_photometric)
+    j["ego_motion_photometric_residual"] = s.ego_motion_photometric_residual;
   if (s.ego_motion_used) {
-    const auto& R = s.ego_motion.rotation;
-    const auto& t = s.ego_motion.translation;
-    j["ego_motion"] = {
-        {"rotation",
-         {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}}},
-        {"translation_m", {t.x(), t.y(), t.z()}}};
+    auto motion = [](const refinement::EgoMotion& m) {
+      const auto& R = m.rotation;
+      const auto& t = m.translation;
+      return json{{"rotation",
+                   {{R(0, 0), R(0, 1), R(0, 2)},
+                    {R(1, 0), R(1, 1), R(1, 2)},
+                    {R(2, 0), R(2, 1), R(2, 2)}}},
+                  {"translation_m", {t.x(), t.y(), t.z()}}};
+    };
+    j["ego_motion"] = motion(s.ego_motion);
+    j["ego_motion_initial"] = motion(s.ego_motion_initial);
   }
   j["scene_model_used"] = s.scene_model_used;
   if (!s.scene_model_note.empty()) j["scene_model_note"] = s.scene_model_note;

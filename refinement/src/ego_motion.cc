@@ -1,6 +1,7 @@
 #include <dlf/refinement/ego_motion.h>
 
 #include <ceres/autodiff_cost_function.h>
+#include <ceres/cubic_interpolation.h>
 #include <ceres/loss_function.h>
 #include <ceres/problem.h>
 #include <ceres/rotation.h>
@@ -9,8 +10,13 @@
 #include <Eigen/Geometry>
 
 #include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <string>
 
 namespace dlf::refinement {
@@ -29,7 +35,259 @@ struct AlignmentResidual {
   Eigen::Vector3d a_, b_;
 };
 
+// --- RefinePhotometricEgoMotion --------------------------------------------------------------
+
+// One pyramid level: grey images in [0, 1] as doubles (row-major), their interpolators and
+// the level's camera.
+struct PhotoLevel {
+  int w = 0, h = 0;
+  double sx = 1, sy = 1;  // level pixels per full-resolution pixel
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  std::vector<double> g0, g1;
+  std::unique_ptr<ceres::Grid2D<double, 1>> grid0, grid1;
+  std::unique_ptr<ceres::BiCubicInterpolator<ceres::Grid2D<double, 1>>> i0, i1;
+};
+
+constexpr int kPatch = 9;  // 3x3 patch, offsets -1, 0, 1 in level pixels
+
+// A point's 3x3 patch: the 3D point of each patch pixel at the centre's depth (level camera
+// frame t), and I0 there.
+struct PhotoPatch {
+  std::array<double, 3 * kPatch> p;
+  std::array<double, kPatch> i0;
+};
+
+PhotoPatch MakePatch(const PhotoLevel& L, double x, double y, double z) {
+  PhotoPatch q;
+  const double xl = (x + 0.5) * L.sx - 0.5, yl = (y + 0.5) * L.sy - 0.5;
+  for (int k = 0; k < kPatch; ++k) {
+    const double xs = xl + (k % 3 - 1), ys = yl + (k / 3 - 1);
+    q.p[3 * k] = (xs - L.cx) / L.fx * z;
+    q.p[3 * k + 1] = (ys - L.cy) / L.fy * z;
+    q.p[3 * k + 2] = z;
+    L.i0->Evaluate(ys, xs, &q.i0[k]);
+  }
+  return q;
+}
+
+// Residuals I1(pi(R p_k + t)) - (gain I0_k + bias) of one patch; pose = angle-axis, translation;
+// photo = gain, bias.
+struct PatchResidual {
+  PatchResidual(const PhotoLevel* L, const PhotoPatch* q) : L_(L), q_(q) {}
+  template <typename T>
+  bool operator()(const T* pose, const T* photo, T* r) const {
+    for (int k = 0; k < kPatch; ++k) {
+      const T p[3] = {T(q_->p[3 * k]), T(q_->p[3 * k + 1]), T(q_->p[3 * k + 2])};
+      T a[3];
+      ceres::AngleAxisRotatePoint(pose, p, a);
+      const T z = a[2] + pose[5];
+      if (!(z > T(1e-3))) {
+        r[k] = T(0);
+        continue;
+      }
+      const T col = T(L_->fx) * (a[0] + pose[3]) / z + T(L_->cx);
+      const T row = T(L_->fy) * (a[1] + pose[4]) / z + T(L_->cy);
+      T v;
+      L_->i1->Evaluate(row, col, &v);
+      r[k] = v - (photo[0] * T(q_->i0[k]) + photo[1]);
+    }
+    return true;
+  }
+  const PhotoLevel* L_;
+  const PhotoPatch* q_;
+};
+
+// Whether a patch's centre lands at least `margin` level pixels inside the image under `pose`.
+bool PatchInside(const PhotoLevel& L, const PhotoPatch& q, const double* pose, double margin) {
+  const double* c = &q.p[3 * 4];
+  double a[3];
+  ceres::AngleAxisRotatePoint(pose, c, a);
+  const double z = a[2] + pose[5];
+  if (!(z > 0.1)) return false;
+  const double col = L.fx * (a[0] + pose[3]) / z + L.cx, row = L.fy * (a[1] + pose[4]) / z + L.cy;
+  return col >= margin && row >= margin && col <= L.w - 1 - margin && row <= L.h - 1 - margin;
+}
+
+cv::Mat GreyUnit(const cv::Mat& im) {
+  cv::Mat g;
+  if (im.channels() == 3)
+    cv::cvtColor(im, g, cv::COLOR_RGB2GRAY);
+  else
+    g = im;
+  cv::Mat f;
+  g.convertTo(f, CV_64FC1, 1.0 / 255.0);
+  return f;
+}
+
+void FillLevel(const cv::Mat& g0, const cv::Mat& g1, const calib::CameraIntrinsics& cam, int W,
+               int H, PhotoLevel* L) {
+  L->w = g0.cols;
+  L->h = g0.rows;
+  L->sx = static_cast<double>(L->w) / W;
+  L->sy = static_cast<double>(L->h) / H;
+  L->fx = cam.fx * L->sx;
+  L->fy = cam.fy * L->sy;
+  L->cx = (cam.cx + 0.5) * L->sx - 0.5;
+  L->cy = (cam.cy + 0.5) * L->sy - 0.5;
+  L->g0.assign(g0.begin<double>(), g0.end<double>());
+  L->g1.assign(g1.begin<double>(), g1.end<double>());
+  L->grid0 = std::make_unique<ceres::Grid2D<double, 1>>(L->g0.data(), 0, L->h, 0, L->w);
+  L->grid1 = std::make_unique<ceres::Grid2D<double, 1>>(L->g1.data(), 0, L->h, 0, L->w);
+  L->i0 = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<double, 1>>>(*L->grid0);
+  L->i1 = std::make_unique<ceres::BiCubicInterpolator<ceres::Grid2D<double, 1>>>(*L->grid1);
+}
+
+// Per point, its patch's mean |residual| at level L under pose and (gain, bias), or NaN where
+// the patch centre leaves the image.
+std::vector<double> PatchResiduals(const PhotoLevel& L, const std::vector<PhotoPatch>& patches,
+                                   const double* pose, const double* photo) {
+  std::vector<double> e(patches.size(), std::numeric_limits<double>::quiet_NaN());
+  PatchResidual f(&L, nullptr);
+  double r[kPatch];
+  for (size_t i = 0; i < patches.size(); ++i) {
+    if (!PatchInside(L, patches[i], pose, 1.0)) continue;
+    f.q_ = &patches[i];
+    f(pose, photo, r);
+    double s = 0;
+    for (double v : r) s += std::abs(v);
+    e[i] = s / kPatch;
+  }
+  return e;
+}
+
 }  // namespace
+
+Status PhotometricEgoMotionOptions::Validate() const {
+  auto bad = [](const std::string& what) {
+    return Status::Error("PhotometricEgoMotionOptions." + what);
+  };
+  if (levels < 1 || levels > 8)
+    return bad("levels must be in [1, 8], got " + std::to_string(levels));
+  if (max_points < 20) return bad("max_points must be >= 20, got " + std::to_string(max_points));
+  if (max_iterations < 1)
+    return bad("max_iterations must be >= 1, got " + std::to_string(max_iterations));
+  if (!(loss_scale > 0)) return bad("loss_scale must be > 0, got " + std::to_string(loss_scale));
+  if (!(inlier_grey > 0)) return bad("inlier_grey must be > 0, got " + std::to_string(inlier_grey));
+  if (!(max_depth_m > 0)) return bad("max_depth_m must be > 0, got " + std::to_string(max_depth_m));
+  if (threads < 1) return bad("threads must be >= 1, got " + std::to_string(threads));
+  return Status::Ok();
+}
+
+Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
+                                                        const cv::Mat& image1,
+                                                        const SparseDepth& lidar0,
+                                                        const calib::CameraIntrinsics& cam,
+                                                        const std::vector<EgoMotion>& starts,
+                                                        const PhotometricEgoMotionOptions& o) {
+  DLF_RETURN_IF_ERROR(o.Validate());
+  DLF_RETURN_IF_ERROR(cam.Validate());
+  const std::string fn = "RefinePhotometricEgoMotion: ";
+  if (starts.empty()) return Status::Error(fn + "no start motion");
+  if (image0.empty() || image0.size() != image1.size() || image0.type() != image1.type() ||
+      (image0.type() != CV_8UC1 && image0.type() != CV_8UC3))
+    return Status::Error(fn + "needs two CV_8UC1 or CV_8UC3 images of one size and type");
+  const int W = image0.cols, H = image0.rows;
+  // Usable points, evenly subsampled.
+  std::vector<LidarPoint> pts;
+  for (const LidarPoint& p : lidar0.points)
+    if (p.x >= 1 && p.y >= 1 && p.x <= W - 2 && p.y <= H - 2 && p.d > 0 && std::isfinite(p.d) &&
+        cam.DepthFromDisparity(p.d) < o.max_depth_m)
+      pts.push_back(p);
+  if (pts.size() < 20)
+    return Status::Error(fn + "needs at least 20 LiDAR points inside the image, got " +
+                         std::to_string(pts.size()));
+  if (static_cast<int>(pts.size()) > o.max_points) {
+    std::vector<LidarPoint> sub;
+    const double step = static_cast<double>(pts.size()) / o.max_points;
+    for (int k = 0; k < o.max_points; ++k) sub.push_back(pts[static_cast<size_t>(k * step)]);
+    pts.swap(sub);
+  }
+  // Pyramid, finest first.
+  std::vector<cv::Mat> p0, p1;
+  cv::buildPyramid(GreyUnit(image0), p0, o.levels - 1);
+  cv::buildPyramid(GreyUnit(image1), p1, o.levels - 1);
+  std::vector<PhotoLevel> lv(o.levels);
+  for (int l = 0; l < o.levels; ++l) FillLevel(p0[l], p1[l], cam, W, H, &lv[l]);
+
+  struct Candidate {
+    std::array<double, 6> pose;
+    std::array<double, 2> photo{1.0, 0.0};
+  };
+  std::vector<Candidate> cand(starts.size());
+  for (size_t s = 0; s < starts.size(); ++s) {
+    ceres::RotationMatrixToAngleAxis(starts[s].rotation.data(), cand[s].pose.data());
+    for (int k = 0; k < 3; ++k) cand[s].pose[3 + k] = starts[s].translation(k);
+  }
+  ceres::Solver::Options so;
+  so.max_num_iterations = o.max_iterations;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.logging_type = ceres::SILENT;
+  so.num_threads = o.threads;
+  for (Candidate& c : cand) {
+    for (int l = o.levels - 1; l >= 0; --l) {
+      const PhotoLevel& L = lv[l];
+      std::vector<PhotoPatch> patches;
+      patches.reserve(pts.size());
+      for (const LidarPoint& p : pts) {
+        const PhotoPatch q = MakePatch(L, p.x, p.y, cam.DepthFromDisparity(p.d));
+        if (PatchInside(L, q, c.pose.data(), 2.0)) patches.push_back(q);
+      }
+      if (patches.size() < 20) break;  // the start sends the points out of the image
+      ceres::CauchyLoss loss(o.loss_scale);
+      ceres::Problem::Options popts;
+      popts.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+      ceres::Problem problem(popts);
+      for (const PhotoPatch& q : patches)
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<PatchResidual, kPatch, 6, 2>(new PatchResidual(&L, &q)),
+            &loss, c.pose.data(), c.photo.data());
+      ceres::Solver::Summary sum;
+      ceres::Solve(so, &problem, &sum);
+    }
+  }
+  // Choose on the full-resolution residuals of the points that stay inside for every start.
+  std::vector<PhotoPatch> full;
+  for (const LidarPoint& p : pts)
+    full.push_back(MakePatch(lv[0], p.x, p.y, cam.DepthFromDisparity(p.d)));
+  std::vector<std::vector<double>> res;
+  for (const Candidate& c : cand)
+    res.push_back(PatchResiduals(lv[0], full, c.pose.data(), c.photo.data()));
+  const double cap = 2 * o.inlier_grey;
+  int best = -1;
+  double best_mean = std::numeric_limits<double>::infinity();
+  for (size_t s = 0; s < cand.size(); ++s) {
+    double sum = 0;
+    int n = 0;
+    for (size_t i = 0; i < full.size(); ++i) {
+      bool all = true;
+      for (const auto& r : res) all = all && std::isfinite(r[i]);
+      if (!all) continue;
+      sum += std::min(res[s][i], cap);
+      ++n;
+    }
+    const double mean = n ? sum / n : std::numeric_limits<double>::infinity();
+    if (mean < best_mean) best_mean = mean, best = static_cast<int>(s);
+  }
+  if (best < 0) return Status::Error(fn + "every start sends the LiDAR points out of the image");
+  PhotometricEgoMotion out;
+  out.start = best;
+  out.points = static_cast<int>(full.size());
+  out.gain = cand[best].photo[0];
+  out.bias = cand[best].photo[1];
+  ceres::AngleAxisToRotationMatrix(cand[best].pose.data(), out.motion.rotation.data());
+  out.motion.translation =
+      Eigen::Vector3d(cand[best].pose[3], cand[best].pose[4], cand[best].pose[5]);
+  double sum = 0;
+  int n = 0;
+  for (double e : res[best]) {
+    if (!std::isfinite(e)) continue;
+    sum += std::min(e, cap);
+    ++n;
+    out.motion.inliers += e < o.inlier_grey;
+  }
+  out.residual = n ? sum / n : 0.0;
+  return out;
+}
 
 Status EgoMotionOptions::Validate() const {
   if (!(loss_scale_m > 0))

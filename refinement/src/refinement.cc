@@ -298,6 +298,7 @@ struct EgoPull {
   std::optional<EgoMotion> motion;
   SceneFlow rigid_full;
   cv::Mat static_full;
+  int points = 0;  // the LiDAR points motion.inliers is counted among
   std::string failure = "use_ego_motion is off";
 };
 
@@ -309,13 +310,33 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
   EgoPull e;
   if (o.use_ego_motion) {
     auto m = EstimateEgoMotionFromSceneFlow(in.lidar0, in.init, in.camera);
+    int points = 0;  // the LiDAR points the inliers are counted among
+    for (const auto& p : in.lidar0.points)
+      points += p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 &&
+                std::isfinite(p.d);
+    if (o.ego_motion_photometric) {
+      std::vector<EgoMotion> starts{EgoMotion{}};
+      if (m.ok()) starts.push_back(*m);
+      PhotometricEgoMotionOptions po;
+      po.threads = o.num_threads;
+      auto pm = RefinePhotometricEgoMotion(in.image0, in.image1, in.lidar0, in.camera, starts, po);
+      if (pm.ok()) {
+        m = pm->motion;
+        points = pm->points;
+        sum->ego_motion_photometric = true;
+        sum->ego_motion_photometric_residual = pm->residual;
+      }
+    }
     e.failure = !m.ok()           ? m.message()
                 : m->inliers < internal::kMinEgoMotionInliers
                     ? "ego-motion: only " + std::to_string(m->inliers) + " inliers"
                     : "";
     if (m.ok() && m->inliers >= internal::kMinEgoMotionInliers) {
       e.motion = *m;
+      e.points = points;
       sum->ego_motion = *m;
+      sum->ego_motion_initial = *m;
+      sum->ego_motion_points = points;
       e.rigid_full = RigidSceneFlow(init.d0, *m, in.camera);
       e.static_full = cv::Mat(size, CV_8UC1, cv::Scalar(0));
       for (int r = 0; r < H; ++r)
@@ -425,19 +446,13 @@ std::optional<SceneModel> MaybeBuildSceneModel(const RefinementInput& in,
                                                const RefinementOptions& o, const EgoPull& ego,
                                                SceneFlow* init, std::vector<Level>* lv,
                                                Summary* sum) {
-  const int W = in.image0.cols, H = in.image0.rows;
   std::optional<SceneModel> scene;
   if (o.scene_model) {
     std::string why = ego.failure;
     if (why.empty()) {
-      int usable = 0;
-      for (const auto& p : in.lidar0.points)
-        if (p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 &&
-            std::isfinite(p.d))
-          ++usable;
-      if (ego.motion->inliers < o.min_ego_inlier_fraction * usable)
+      if (ego.motion->inliers < o.min_ego_inlier_fraction * ego.points)
         why = "the ego-motion agrees with only " + std::to_string(ego.motion->inliers) + " of " +
-              std::to_string(usable) + " LiDAR points (a mostly dynamic scene?)";
+              std::to_string(ego.points) + " LiDAR points (a mostly dynamic scene?)";
       else if (const double px = MedianParallax(in.lidar0, *ego.motion, in.camera);
                px < o.min_parallax_px)
         why = "static camera (translation " + Num(ego.motion->translation.norm()) +
@@ -558,6 +573,10 @@ Status RefinementOptions::Validate() const {
   if (!(min_ego_inlier_fraction >= 0 && min_ego_inlier_fraction <= 1))
     return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " +
                          Num(min_ego_inlier_fraction));
+  if (!std::isfinite(object_min_photometric_gain) || !(object_min_photometric_gain < 1))
+    return Status::Error(
+        "RefinementOptions.object_min_photometric_gain must be finite and < 1, got " +
+        Num(object_min_photometric_gain));
   if (object_min_pixels < 1)
     return Status::Error("RefinementOptions.object_min_pixels must be >= 1, got " +
                          std::to_string(object_min_pixels));

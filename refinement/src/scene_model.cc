@@ -168,7 +168,7 @@ void FuseDisparity(const Level& L, const MotionStereo& ms, const RefinementOptio
     for (int c = 0; c < L.w; ++c) {
       const double dt = ms.disparity.at<float>(r, c), st = ms.sigma.at<float>(r, c);
       if (!std::isfinite(dt) || !std::isfinite(st) ||
-          !(ms.residual_px.at<float>(r, c) < 3 * o.static_flow_px))
+          !(ms.residual_px.at<float>(r, c) < kMotionStereoMaxFlowError * o.static_flow_px))
         continue;
       const double dl = L.init.d0.at<float>(r, c);
       const double conf =
@@ -179,6 +179,31 @@ void FuseDisparity(const Level& L, const MotionStereo& ms, const RefinementOptio
       zscore->at<float>(r, c) =
           static_cast<float>(std::abs(dt - dl) / std::sqrt(sl * sl + st * st));
     }
+}
+
+// The flow noise motion stereo assumes (pixels): 0.5 static_flow_px, or with
+// RefinementOptions::motion_stereo_adaptive the initial flow's own error where it can be
+// measured, if larger: the median distance, over the frame-t LiDAR points, between the
+// initial flow and the rigid flow of the camera motion at the point's LiDAR disparity, over
+// 1.18 (the median of a 2D Gaussian error's length is 1.18 sigma).
+double MotionStereoFlowSigma(const Level& L, const SparseDepth& lidar0, const EgoMotion& ego,
+                             const calib::CameraIntrinsics& cam, const RefinementOptions& o) {
+  const double base = 0.5 * o.static_flow_px;
+  if (!o.motion_stereo_adaptive) return base;
+  std::vector<double> e;
+  for (const LidarPoint& p : lidar0.points) {
+    const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
+    if (c < 0 || r < 0 || c >= L.w || r >= L.h || !(p.d > 0) || !std::isfinite(p.d)) continue;
+    const double u = L.init.u.at<float>(r, c), v = L.init.v.at<float>(r, c);
+    if (!std::isfinite(u) || !std::isfinite(v)) continue;
+    const Eigen::Vector3d q = ego.rotation * cam.BackProject(p.x, p.y, p.d) + ego.translation;
+    if (!(q.z() > 1e-3)) continue;
+    const Eigen::Vector2d t = cam.Project(q);
+    e.push_back(std::hypot(t.x() - p.x - u, t.y() - p.y - v));
+  }
+  if (e.size() < 20) return base;
+  std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+  return std::max(base, e[e.size() / 2] / 1.18);
 }
 
 // Log-odds that each pixel is static under the camera motion, before smoothing; -10 where the
@@ -364,6 +389,61 @@ void GroundToStatic(const Level& L, const SparseDepth& lidar0, const calib::Came
     }
 }
 
+// RefinementOptions::object_min_photometric_gain: an object stays only where its motion explains
+// the images better than the camera motion does. Over its segment, the photometric cost of the
+// rigid flow its motion induces (from the initial d0) must be below (1 - gain) times that of
+// the camera motion's rigid flow; a segment the camera motion explains as well is static
+// background whose initial flow was wrong. Surviving objects are renumbered 1..K.
+void DropObjectsTheCameraMotionExplains(const Level& L, const EgoMotion& ego,
+                                        const calib::CameraIntrinsics& cam,
+                                        const RefinementOptions& o, SceneModel* m) {
+  if (!(o.object_min_photometric_gain >= 0) || m->objects.empty()) return;
+  cv::Mat eu, ev;
+  FiniteRigidFlow(RigidSceneFlow(L.init.d0, ego, cam), &eu, &ev);
+  cv::Mat ou = eu.clone(), ov = ev.clone();
+  std::vector<EgoMotion> motion(m->poses.size());
+  for (size_t k = 0; k < m->poses.size(); ++k) motion[k] = MotionFromPose(m->poses[k]);
+  for (int r = 0; r < L.h; ++r)
+    for (int c = 0; c < L.w; ++c) {
+      const int lab = m->labels.at<int>(r, c);
+      const float d = L.init.d0.at<float>(r, c);
+      if (lab < 1 || !(d > 0) || !std::isfinite(d)) continue;
+      const Eigen::Vector3d q =
+          motion[lab].rotation * cam.BackProject(c, r, d) + motion[lab].translation;
+      if (!(q.z() > 1e-3)) continue;
+      const Eigen::Vector2d t = cam.Project(q);
+      ou.at<float>(r, c) = static_cast<float>(t.x() - c);
+      ov.at<float>(r, c) = static_cast<float>(t.y() - r);
+    }
+  const cv::Mat ce = PhotometricCostMap(L, eu, ev, o), co = PhotometricCostMap(L, ou, ov, o);
+  std::vector<double> se(m->poses.size(), 0.0), so(m->poses.size(), 0.0);
+  for (int r = 0; r < L.h; ++r)
+    for (int c = 0; c < L.w; ++c) {
+      const int lab = m->labels.at<int>(r, c);
+      if (lab < 1) continue;
+      se[lab] += ce.at<float>(r, c);
+      so[lab] += co.at<float>(r, c);
+    }
+  std::vector<int> relabel(m->poses.size(), 0);
+  std::vector<ObjectMotion> kept;
+  std::vector<Pose> poses{m->poses[0]};
+  for (ObjectMotion obj : m->objects) {
+    if (!(so[obj.label] < (1.0 - o.object_min_photometric_gain) * se[obj.label])) continue;
+    relabel[obj.label] = static_cast<int>(kept.size()) + 1;
+    poses.push_back(m->poses[obj.label]);
+    obj.label = relabel[obj.label];
+    kept.push_back(obj);
+  }
+  if (kept.size() == m->objects.size()) return;
+  for (int r = 0; r < L.h; ++r)
+    for (int c = 0; c < L.w; ++c) {
+      int& lab = m->labels.at<int>(r, c);
+      if (lab >= 1) lab = relabel[lab];
+    }
+  m->objects = kept;
+  m->poses = poses;
+}
+
 }  // namespace
 
 SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDepth& lidar0,
@@ -374,7 +454,8 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   m.poses.push_back(PoseFromMotion(ego));
 
   // Static probability: evidence log-odds, smoothed edge-aware along I0, through a logistic.
-  const MotionStereo ms = TriangulateFromFlow(L.init, ego, cam, 0.5 * o.static_flow_px);
+  const MotionStereo ms =
+      TriangulateFromFlow(L.init, ego, cam, MotionStereoFlowSigma(L, lidar0, ego, cam, o));
   cv::Mat zscore;
   FuseDisparity(L, ms, o, &m.d0, &zscore);
   cv::Mat lo = StaticLogOdds(L, RigidSceneFlow(m.d0, ego, cam), ms, zscore, o);
@@ -458,6 +539,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     m.poses.push_back(PoseFromMotion(obj.motion));
     m.objects.push_back(obj);
   }
+  DropObjectsTheCameraMotionExplains(L, ego, cam, o, &m);
   GroundToStatic(L, lidar0, cam, o, &m);
   if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, m.probability, o));
   return m;

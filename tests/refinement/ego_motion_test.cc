@@ -1,10 +1,19 @@
 #include <dlf/refinement/ego_motion.h>
 
+#include "common/test_util.h"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <random>
+#include <sstream>
 
 namespace dlf::refinement {
 namespace {
@@ -88,6 +97,189 @@ TEST(EgoMotionTest, FromSceneFlowRecoversTheMotionWithMostFlowWrong) {
   auto bad = EstimateEgoMotionFromSceneFlow(few, est, cam);
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.message().find("at least 6"), std::string::npos) << bad.message();
+}
+
+// A ray-cast scene in frame t's camera coordinates: a textured road 1.6 m below the camera
+// and a textured wall 40 m ahead. Each image is rendered by casting its pixels' rays (camera
+// t+1: the ray transformed back by the motion), so I1 is exact for the motion, independent
+// of the estimator.
+struct RayScene {
+  calib::CameraIntrinsics cam;
+  int w = 400, h = 160;
+  // Depth along the ray of pixel (c, r) of frame t, the textured grey value there.
+  static double Texture(const Eigen::Vector3d& p) {
+    return 0.5 + 0.2 * std::sin(1.7 * p.x() + 0.3 * p.z()) * std::cos(0.9 * p.z() + 0.8 * p.y()) +
+           0.15 * std::sin(4.1 * p.x() - 2.3 * p.z() + 5.0 * p.y());
+  }
+  // The nearer hit of the ray o + s dir (s > 0) with the road (y = 1.6) or the wall (z = 40).
+  static Eigen::Vector3d Hit(const Eigen::Vector3d& o, const Eigen::Vector3d& dir) {
+    double s = std::numeric_limits<double>::infinity();
+    if (dir.y() > 1e-9) s = (1.6 - o.y()) / dir.y();
+    if (dir.z() > 1e-9) s = std::min(s, (40.0 - o.z()) / dir.z());
+    return o + s * dir;
+  }
+  // Frame t (R = I, t = 0) or t+1 (camera_t1_from_camera_t = R, t).
+  cv::Mat Render(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) const {
+    cv::Mat im(h, w, CV_8UC1);
+    const Eigen::Vector3d o = -R.transpose() * t;  // camera t+1's centre in frame t
+    for (int r = 0; r < h; ++r)
+      for (int c = 0; c < w; ++c) {
+        const Eigen::Vector3d ray((c - cam.cx) / cam.fx, (r - cam.cy) / cam.fy, 1.0);
+        const double g = Texture(Hit(o, R.transpose() * ray));
+        im.at<uchar>(r, c) = cv::saturate_cast<uchar>(255.0 * g);
+      }
+    return im;
+  }
+  RayScene() {
+    cam.cx = w / 2.0;
+    cam.cy = h / 2.0 - 20;
+    cam.fx = cam.fy = 300;
+  }
+};
+
+TEST(EgoMotionTest, PhotometricRefinementRecoversTheMotionOfARayCastScene) {
+  RayScene s;
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(0.01, Eigen::Vector3d(0.1, 1, 0.05).normalized()).toRotationMatrix();
+  const Eigen::Vector3d t(0.04, -0.01, -1.0);
+  const cv::Mat i0 = s.Render(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  const cv::Mat i1 = s.Render(R, t);
+  SparseDepth lidar;
+  lidar.width = s.w;
+  lidar.height = s.h;
+  for (int r = 3; r < s.h; r += 6)
+    for (int c = 4; c < s.w; c += 7) {
+      const Eigen::Vector3d ray((c - s.cam.cx) / s.cam.fx, (r - s.cam.cy) / s.cam.fy, 1.0);
+      const Eigen::Vector3d p = RayScene::Hit(Eigen::Vector3d::Zero(), ray);
+      lidar.points.push_back({float(c), float(r), float(s.cam.DisparityFromDepth(p.z()))});
+    }
+  // Starts: a flow's motion 20 % short and 8 cm to the side (what a flow that underestimates
+  // the motion gives), and no motion at all.
+  EgoMotion off, still;
+  off.rotation = R;
+  off.translation = Eigen::Vector3d(0.12, -0.01, -0.8);
+  auto m = RefinePhotometricEgoMotion(i0, i1, lidar, s.cam, {still, off});
+  ASSERT_TRUE(m.ok()) << m.message();
+  EXPECT_LT((m->motion.translation - t).norm(), 0.02) << m->motion.translation.transpose();
+  EXPECT_LT(Eigen::AngleAxisd(m->motion.rotation * R.transpose()).angle(), 0.001);
+  EXPECT_GT(m->motion.inliers, 0.8 * m->points);
+  EXPECT_LT(m->residual, 0.02);
+  // A brightness change between the frames (gain 1.2, bias -0.05) is fitted, not mistaken for
+  // motion.
+  cv::Mat brighter;
+  i1.convertTo(brighter, CV_8UC1, 1.2, -0.05 * 255);
+  auto b = RefinePhotometricEgoMotion(i0, brighter, lidar, s.cam, {off});
+  ASSERT_TRUE(b.ok()) << b.message();
+  EXPECT_LT((b->motion.translation - t).norm(), 0.02) << b->motion.translation.transpose();
+  EXPECT_NEAR(b->gain, 1.2, 0.05);
+  // Colour input gives the same motion as grey.
+  cv::Mat c0, c1;
+  cv::Mat ch0[3] = {i0, i0, i0}, ch1[3] = {i1, i1, i1};
+  cv::merge(ch0, 3, c0);
+  cv::merge(ch1, 3, c1);
+  auto c = RefinePhotometricEgoMotion(c0, c1, lidar, s.cam, {off});
+  ASSERT_TRUE(c.ok()) << c.message();
+  EXPECT_LT((c->motion.translation - t).norm(), 0.02);
+}
+
+TEST(EgoMotionTest, PhotometricRefinementRejectsBadInput) {
+  RayScene s;
+  const cv::Mat i0 = s.Render(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  SparseDepth lidar;
+  for (int k = 0; k < 100; ++k) lidar.points.push_back({float(10 + 3 * k), 100.0f, 20.0f});
+  auto none = RefinePhotometricEgoMotion(i0, i0, lidar, s.cam, {});
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.message().find("no start"), std::string::npos) << none.message();
+  cv::Mat small;
+  cv::resize(i0, small, cv::Size(), 0.5, 0.5);
+  auto sizes = RefinePhotometricEgoMotion(i0, small, lidar, s.cam, {EgoMotion{}});
+  ASSERT_FALSE(sizes.ok());
+  EXPECT_NE(sizes.message().find("one size"), std::string::npos) << sizes.message();
+  cv::Mat f;
+  i0.convertTo(f, CV_32FC1);
+  EXPECT_FALSE(RefinePhotometricEgoMotion(f, f, lidar, s.cam, {EgoMotion{}}).ok());
+  SparseDepth few = lidar;
+  few.points.resize(10);
+  auto fp = RefinePhotometricEgoMotion(i0, i0, few, s.cam, {EgoMotion{}});
+  ASSERT_FALSE(fp.ok());
+  EXPECT_NE(fp.message().find("at least 20"), std::string::npos) << fp.message();
+  SparseDepth nan = lidar;
+  for (auto& p : nan.points) p.d = std::nanf("");
+  EXPECT_FALSE(RefinePhotometricEgoMotion(i0, i0, nan, s.cam, {EgoMotion{}}).ok());
+  PhotometricEgoMotionOptions o;
+  o.levels = 0;
+  EXPECT_FALSE(RefinePhotometricEgoMotion(i0, i0, lidar, s.cam, {EgoMotion{}}, o).ok());
+  o = {};
+  o.inlier_grey = std::nan("");
+  EXPECT_FALSE(o.Validate().ok());
+}
+
+// Real frames: the five static KITTI 2012 scenes. The truth is the PnP fit of the ground-truth
+// flow at every ground-truth disparity pixel. The photometric refinement sees only the images
+// and 5000 points sampled from the ground-truth disparity (as the paper samples its LiDAR),
+// and starts from a motion 15 % short and 5 cm to the side (the error of a flow that
+// underestimates the motion) and from no motion.
+TEST(EgoMotionTest, PhotometricRefinementOnRealFrames) {
+  DLF_REQUIRE_SHARED_DATA("kitti-2012-flow");
+  const std::string dir = shared_dir + "/kitti-2012-flow";
+  for (const char* id : {"000027", "000074", "000138", "000151", "000174"}) {
+    std::ifstream calib(dir + "/calib/" + id + ".txt");
+    std::string line;
+    double p0[12] = {0}, p1[12] = {0};
+    while (std::getline(calib, line)) {
+      std::istringstream in(line.substr(line.find(':') + 1));
+      double* dst = line.rfind("P0:", 0) == 0 ? p0 : line.rfind("P1:", 0) == 0 ? p1 : nullptr;
+      for (int k = 0; dst && k < 12; ++k) in >> dst[k];
+    }
+    calib::CameraIntrinsics cam;
+    cam.fx = cam.fy = p0[0];
+    cam.cx = p0[2];
+    cam.cy = p0[6];
+    cam.baseline = -p1[3] / p1[0];
+    const cv::Mat i0 =
+        cv::imread(dir + "/image_0/" + std::string(id) + "_10.png", cv::IMREAD_GRAYSCALE);
+    const cv::Mat i1 =
+        cv::imread(dir + "/image_0/" + std::string(id) + "_11.png", cv::IMREAD_GRAYSCALE);
+    const cv::Mat disp =
+        cv::imread(dir + "/disp_occ/" + std::string(id) + "_10.png", cv::IMREAD_UNCHANGED);
+    const cv::Mat flow =
+        cv::imread(dir + "/flow_occ/" + std::string(id) + "_10.png", cv::IMREAD_UNCHANGED);
+    ASSERT_FALSE(i0.empty() || i1.empty() || disp.empty() || flow.empty()) << id;
+    SceneFlow gt = SceneFlow::Create(i0.rows, i0.cols);
+    SparseDepth all;
+    for (int r = 0; r < disp.rows; ++r)
+      for (int c = 0; c < disp.cols; ++c) {
+        const double d = disp.at<uint16_t>(r, c) / 256.0;
+        const cv::Vec3w f = flow.at<cv::Vec3w>(r, c);  // B, G, R = valid, v, u
+        if (!(d > 0) || f[0] == 0) continue;
+        gt.u.at<float>(r, c) = (f[2] - 32768.0f) / 64.0f;
+        gt.v.at<float>(r, c) = (f[1] - 32768.0f) / 64.0f;
+        all.points.push_back({float(c), float(r), float(d)});
+      }
+    EgoMotionOptions eo;
+    eo.inlier_flow_px = 1.0;
+    auto truth = EstimateEgoMotionFromSceneFlow(all, gt, cam, eo);
+    ASSERT_TRUE(truth.ok()) << id << ": " << truth.message();
+    std::mt19937 rng(11);
+    std::shuffle(all.points.begin(), all.points.end(), rng);
+    SparseDepth lidar = all;
+    lidar.points.resize(5000);
+    EgoMotion off = *truth;
+    off.translation = 0.85 * truth->translation + Eigen::Vector3d(0.05, 0, 0);
+    auto m = RefinePhotometricEgoMotion(i0, i1, lidar, cam, {EgoMotion{}, off});
+    ASSERT_TRUE(m.ok()) << id << ": " << m.message();
+    const double dt = (m->motion.translation - truth->translation).norm();
+    const double dr = Eigen::AngleAxisd(m->motion.rotation * truth->rotation.transpose()).angle();
+    std::printf(
+        "frame %s: |t| %.3f m, translation error %.3f m, rotation error %.4f deg, start %d, "
+        "inliers %d of %d, residual %.4f, gain %.3f\n",
+        id, truth->translation.norm(), dt, dr * 180 / M_PI, m->start, m->motion.inliers, m->points,
+        m->residual, m->gain);
+    // Measured: 0.007-0.032 m (000074, the longest motion, the largest), 0.013-0.047 degrees.
+    EXPECT_LT(dt, 0.05) << id;
+    EXPECT_LT(dr * 180 / M_PI, 0.1) << id;
+    EXPECT_GT(m->motion.inliers, 0.5 * m->points) << id;
+  }
 }
 
 TEST(EgoMotionTest, TooFewPointsIsAnError) {

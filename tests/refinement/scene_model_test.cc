@@ -398,8 +398,9 @@ TEST(SceneModelTest, StaticCameraFallsBackToTheFreeModel) {
 }
 
 TEST(SceneModelTest, IncoherentMotionEverywhereFallsBackToTheFreeModel) {
-  // A fully dynamic scene: every pixel's initial flow is an independent random motion, so no
-  // camera motion agrees with enough of the LiDAR points.
+  // A fully dynamic scene as the flow sees it: every pixel's initial flow is an independent
+  // random motion, so no camera motion agrees with enough of the LiDAR points. Judged by the
+  // flow alone (ego_motion_photometric off), the refinement falls back to the free model.
   AnalyticScene s = MakeAnalyticScene(World(), 6);
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> jump(-12.0f, 12.0f);
@@ -409,12 +410,63 @@ TEST(SceneModelTest, IncoherentMotionEverywhereFallsBackToTheFreeModel) {
       s.input.init.u(blk).setTo(jump(rng));
       s.input.init.v(blk).setTo(jump(rng));
     }
+  RefinementOptions o = TestOptions();
+  o.ego_motion_photometric = false;
   Summary sum;
-  auto out = Refine(s.input, TestOptions(), &sum);
+  auto out = Refine(s.input, o, &sum);
   ASSERT_TRUE(out.ok()) << out.message();
   EXPECT_FALSE(sum.scene_model_used) << sum.BriefReport();
   EXPECT_FALSE(sum.scene_model_note.empty());
   EXPECT_LE(sum.photometric_energy_refined, sum.photometric_energy_initial);
+  // The images, though, show a static world (all but the box) under the camera motion: the
+  // photometric ego-motion (the default) finds that motion despite the flow, and the scene
+  // model runs.
+  Summary ps;
+  auto pout = Refine(s.input, TestOptions(), &ps);
+  ASSERT_TRUE(pout.ok()) << pout.message();
+  EXPECT_TRUE(ps.ego_motion_photometric);
+  EXPECT_TRUE(ps.scene_model_used) << ps.BriefReport();
+  EXPECT_LT((ps.ego_motion_initial.translation - World().ego_t).norm(), 0.02)
+      << ps.ego_motion_initial.translation.transpose();
+  EXPECT_LT(Eigen::AngleAxisd(ps.ego_motion_initial.rotation).angle(), 0.002);
+}
+
+TEST(SceneModelTest, AnObjectTheCameraMotionExplainsIsStaticBackground) {
+  // A static world whose initial flow is wrong on one region in a coherent, rigid way (as a
+  // network's flow can be): the flow fits a rigid "object" there, but the camera motion
+  // explains the images of that region better, so it stays static background.
+  World world;
+  world.box_motion = Eigen::Vector3d::Zero();  // the box stands still
+  AnalyticScene s = MakeAnalyticScene(world, 6);
+  const cv::Rect wrong(kW / 2 - 40, kH / 2 - 20, 80, 40);
+  cv::Mat region = s.input.init.u(wrong);
+  region += 6.0f;  // a rigid-looking shift of 6 px on that region
+  // Without the photometric evidence in the static probability (its scale made huge, and no
+  // discount of the flow evidence the images contradict), the flow alone calls the region
+  // moving; the object check alone must undo it.
+  RefinementOptions o = TestOptions();
+  o.static_explained_scale = 0;
+  o.static_photometric_scale = 1e6;
+  o.object_min_photometric_gain = -1;  // off: the region is fitted as an object
+  Summary off;
+  auto out_off = Refine(s.input, o, &off);
+  ASSERT_TRUE(out_off.ok()) << out_off.message();
+  o.object_min_photometric_gain = RefinementOptions().object_min_photometric_gain;
+  Summary on;
+  auto out = Refine(s.input, o, &on);
+  ASSERT_TRUE(out.ok()) << out.message();
+  ASSERT_TRUE(off.scene_model_used && on.scene_model_used) << off.BriefReport();
+  // Off, the region ends outside the background (its fitted motion was later rejected, so
+  // its pixels went free; the flow selection then repairs most of their flow here, not on
+  // real frames); on, it is static background and its flow is the static world's.
+  EXPECT_GT(off.object_pixels + off.free_pixels, wrong.area() / 2) << off.BriefReport();
+  EXPECT_EQ(on.object_pixels + on.free_pixels, 0) << on.BriefReport();
+  auto region_epe = [&](const SceneFlow& f) {
+    cv::Mat du = f.u(wrong) - s.gt.u(wrong), dv = f.v(wrong) - s.gt.v(wrong), e;
+    cv::magnitude(du, dv, e);
+    return cv::mean(e)[0];
+  };
+  EXPECT_LT(region_epe(*out), 0.5);
 }
 
 TEST(SceneModelTest, OptionsAreValidated) {

@@ -60,6 +60,45 @@ Result<EgoMotion> EstimateEgoMotionFromSceneFlow(const SparseDepth& lidar0,
                                                  const calib::CameraIntrinsics& camera,
                                                  const EgoMotionOptions& options = {});
 
+/// Direct image alignment of a camera motion (RefinePhotometricEgoMotion).
+struct PhotometricEgoMotionOptions {
+  int levels = 4;            ///< image pyramid levels (factor 2), solved coarse to fine
+  int max_points = 1500;     ///< at most this many frame-t LiDAR points (an even subsample)
+  int max_iterations = 10;   ///< Levenberg-Marquardt iterations per level
+  double loss_scale = 0.05;  ///< Cauchy scale of a point's 3x3 patch residual norm (grey in [0, 1])
+  double inlier_grey = 0.05;  ///< a point agrees when its patch's mean |residual| is below this
+  double max_depth_m = 80.0;  ///< farther points are not used (their LiDAR depth is too coarse)
+  int threads = 1;            ///< Ceres threads
+  Status Validate() const;
+};
+
+/// The result of RefinePhotometricEgoMotion. motion.inliers counts the used points that agree
+/// (their full-resolution patch residual is below inlier_grey); motion.inlier_rms_m is 0.
+struct PhotometricEgoMotion {
+  EgoMotion motion;
+  int start = -1;             ///< index of the start the motion was refined from
+  int points = 0;             ///< LiDAR points used (inside the image, nearer than max_depth_m)
+  double residual = 0;        ///< mean over the points that stay in the image of their patch's mean
+                              ///< |residual| (capped at 2 inlier_grey), grey levels in [0, 1]
+  double gain = 1, bias = 0;  ///< brightness change fitted with it: I1 = gain I0 + bias
+};
+
+/// Camera motion camera_t1_from_camera_t by direct image alignment: each frame-t LiDAR point
+/// (3D from its disparity) carries its 3x3 patch of I0, taken as fronto-parallel at its
+/// depth; the motion and a global brightness change (gain, bias) minimise the Cauchy-robust
+/// grey differences to I1 at the patches' projected positions, coarse to fine over an image
+/// pyramid (cv::buildPyramid; pixel centres map as (x + 0.5) s - 0.5), each level solved with
+/// Ceres (bicubic interpolation of I1). Unlike EstimateEgoMotionFromSceneFlow it does not
+/// trust any flow: a flow's motion is one of the `starts`, refined against the images. Every
+/// start is refined and the one whose final residual (over the points that stay inside the
+/// image for all starts) is lowest is returned. Images: CV_8UC1 or CV_8UC3 (any channel
+/// order), frame t and t+1, of the same size as the LiDAR grid. Errors: no start, images of
+/// different sizes or types, fewer than 20 usable points, bad options.
+Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(
+    const cv::Mat& image0, const cv::Mat& image1, const SparseDepth& lidar0,
+    const calib::CameraIntrinsics& camera, const std::vector<EgoMotion>& starts,
+    const PhotometricEgoMotionOptions& options = {});
+
 /// The scene flow a static world would have under `motion`, given d0 per pixel:
 /// fills u, v, d1 (d0 copied). Pixels with d0 <= 0 or NaN, or behind the camera at t+1, are NaN.
 SceneFlow RigidSceneFlow(const cv::Mat& d0, const EgoMotion& motion,

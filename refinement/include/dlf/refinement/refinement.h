@@ -89,6 +89,12 @@ struct RefinementOptions {
   double ego_motion_weight = 0.5;  ///< lambda_ego
   double ego_motion_inlier_px =
       1.5;  ///< a pixel is "static" when its init flow is within this of the rigid flow
+  /// Refine the camera motion against the images (RefinePhotometricEgoMotion, from the initial
+  /// flow's PnP motion and from no motion) instead of trusting the initial flow: a flow that is
+  /// wrong at many LiDAR points gives a wrong motion, and every static pixel inherits it. The
+  /// scene model's check of the motion (min_ego_inlier_fraction) then counts the LiDAR points
+  /// whose image patch agrees under it. Default true (docs/defaults.md).
+  bool ego_motion_photometric = true;
   /// Needs the ego-motion: pixels whose rigid target (the estimated camera motion applied at
   /// their initial d0) lies within this many pixels of the image border, or outside it, start
   /// from the rigid flow and d1 instead of the initial ones: the flow of points that leave the
@@ -127,6 +133,12 @@ struct RefinementOptions {
   /// photometric log-odds in (0, 3]; dropped where the rigid target leaves the image (the
   /// photometric evidence is then 0). 0 = no discount. Default 1 (docs/defaults.md).
   double static_explained_scale = 1.0;
+  /// Motion stereo (the depth the initial flow and the camera motion give, fused with the
+  /// LiDAR's d0 by inverse variance) assumes a flow noise of 0.5 static_flow_px; with this,
+  /// the initial flow's measured error if larger: the median distance between it and the
+  /// camera motion's rigid flow at the frame-t LiDAR points (over 1.18). A flow that is off by
+  /// pixels then moves d0 less. Default false (docs/defaults.md).
+  bool motion_stereo_adaptive = false;
   /// Edge-aware smoothing of the log-odds (cv::ximgproc fast global smoother guided by I0):
   /// lambda of the smoother; 0 = none.
   double static_smoothing = 30.0;
@@ -144,6 +156,12 @@ struct RefinementOptions {
   /// Largest change the solve may make to an object's position at t+1 (metres, at its
   /// centroid) against its RANSAC fit. Default 0.5.
   double object_max_refit_m = 0.5;
+  /// A fitted object stays only where its motion explains the images better than the camera
+  /// motion: over its segment, the photometric cost of the rigid flow it induces must be below
+  /// (1 - this) times that of the camera motion's rigid flow (both from the initial d0); else
+  /// the segment is static background whose initial flow was wrong. Negative = off. Default
+  /// 0.1 (docs/defaults.md).
+  double object_min_photometric_gain = 0.1;
   /// Pixels that are neither static nor part of an accepted rigid object (the free pixels)
   /// are given to the static background instead of the free (u, v, d0, d1) model, subject to
   /// free_to_static_min_confidence. Default true (docs/defaults.md; the pipeline turns it off
@@ -171,7 +189,9 @@ struct RefinementOptions {
   /// An object's motion is accepted when this share of its correspondences are inliers and the
   /// median disagreement with the initial flow over its pixels is below 2 object_inlier_px.
   double object_min_inlier_fraction = 0.5;
-  /// Scene-model fallback: the ego-motion must agree with this share of the usable LiDAR points.
+  /// Scene-model fallback: the ego-motion must agree with this share of the usable LiDAR points
+  /// (their initial flow within ego_motion_inlier_px of the rigid flow or, with
+  /// ego_motion_photometric, their image patch within its inlier_grey).
   double min_ego_inlier_fraction = 0.3;
   /// Scene-model fallback: when the camera translation moves the frame-t LiDAR points by less
   /// than this in the image (median, pixels), the camera counts as static (motion stereo is
@@ -308,7 +328,14 @@ struct Summary {
   int filled_invalid_init_pixels = 0;  ///< NaN pixels of the initial estimate that were filled
   bool ego_motion_used = false;
   int ego_motion_inliers = 0;
+  int ego_motion_points = 0;  ///< the LiDAR points ego_motion_inliers is counted among
+  /// The motion came from RefinePhotometricEgoMotion (RefinementOptions::ego_motion_photometric);
+  /// its mean patch residual (grey levels in [0, 1]).
+  bool ego_motion_photometric = false;
+  double ego_motion_photometric_residual = 0;
   EgoMotion ego_motion;  ///< the estimate (camera_t1_from_camera_t) when ego_motion_used
+  /// The estimate before the scene model's solve refined it (equal to ego_motion without one).
+  EgoMotion ego_motion_initial;
   /// Pixels whose refined flow was replaced by the initial flow
   /// (RefinementOptions::flow_selection).
   int flow_kept_initial_pixels = 0;
