@@ -160,15 +160,16 @@ MotionStereo TriangulateFromFlow(const SceneFlow& flow, const EgoMotion& ego,
 // The initial d0 fused with the motion stereo of the initial flow (inverse-variance weights;
 // the initial d0 is as certain as its LiDAR confidence says) and, per pixel, the disagreement
 // of the two in standard deviations (0 where motion stereo has no solution).
-void FuseDisparity(const Level& L, const MotionStereo& ms, const RefinementOptions& o,
-                   cv::Mat* fused, cv::Mat* zscore) {
+void FuseDisparity(const Level& L, const MotionStereo& ms, const cv::Mat& gate,
+                   const RefinementOptions& o, cv::Mat* fused, cv::Mat* zscore) {
   *fused = L.init.d0.clone();
   *zscore = cv::Mat(L.h, L.w, CV_32FC1, cv::Scalar(0.0f));
   for (int r = 0; r < L.h; ++r)
     for (int c = 0; c < L.w; ++c) {
       const double dt = ms.disparity.at<float>(r, c), st = ms.sigma.at<float>(r, c);
       if (!std::isfinite(dt) || !std::isfinite(st) ||
-          !(ms.residual_px.at<float>(r, c) < kMotionStereoMaxFlowError * o.static_flow_px))
+          !(ms.residual_px.at<float>(r, c) < kMotionStereoMaxFlowError * o.static_flow_px) ||
+          (!gate.empty() && !gate.at<uchar>(r, c)))
         continue;
       const double dl = L.init.d0.at<float>(r, c);
       const double conf =
@@ -457,7 +458,13 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   const MotionStereo ms =
       TriangulateFromFlow(L.init, ego, cam, MotionStereoFlowSigma(L, lidar0, ego, cam, o));
   cv::Mat zscore;
-  FuseDisparity(L, ms, o, &m.d0, &zscore);
+  cv::Mat gate;  // RefinementOptions::motion_stereo_photometric_gate
+  if (o.motion_stereo_photometric_gate) {
+    cv::Mat ru, rv;
+    FiniteRigidFlow(RigidSceneFlow(L.init.d0, ego, cam), &ru, &rv);
+    gate = WindowMean(L.init_cost, 2) < WindowMean(PhotometricCostMap(L, ru, rv, o), 2);
+  }
+  FuseDisparity(L, ms, gate, o, &m.d0, &zscore);
   cv::Mat lo = StaticLogOdds(L, RigidSceneFlow(m.d0, ego, cam), ms, zscore, o);
   if (o.static_smoothing > 0) {
     cv::Mat s;

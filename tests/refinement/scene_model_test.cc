@@ -360,6 +360,37 @@ TEST(SceneModelTest, RigidInitialFlowNearTheBorderKeepsTheDisparity) {
   EXPECT_LT(epe_on, 0.7 * epe_off) << epe_off;
 }
 
+TEST(SceneModelTest, MotionStereoFromAFlowTheImagesContradictLeavesTheDisparity) {
+  // Sparse LiDAR (motion stereo matters) and a band of static background whose initial flow
+  // is 20 % short: the error lies along the epipolar line, so motion stereo would turn it
+  // into a depth error. The images contradict that flow; with the photometric gate (the
+  // default) motion stereo leaves d0 there to the LiDAR.
+  AnalyticScene s = MakeAnalyticScene(World(), 16);
+  cv::Mat band(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
+  for (int r = kH / 2; r < kH; ++r)
+    for (int c = 0; c < kW; ++c) {
+      if (s.box_mask.at<uchar>(r, c)) continue;
+      band.at<uchar>(r, c) = 255;
+      s.input.init.u.at<float>(r, c) = 0.8f * s.gt.u.at<float>(r, c);
+      s.input.init.v.at<float>(r, c) = 0.8f * s.gt.v.at<float>(r, c);
+    }
+  auto d0_error = [&](bool gate) {
+    RefinementOptions o = TestOptions();
+    o.border_rigid_px = 0;
+    o.motion_stereo_photometric_gate = gate;
+    Summary sum;
+    auto out = Refine(s.input, o, &sum);
+    EXPECT_TRUE(out.ok()) << out.message();
+    EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
+    const double e = out.ok() ? cv::mean(cv::abs(out->d0 - s.gt.d0), band)[0] : 1e9;
+    std::printf("gate %d: d0 error in the band %.3f px\n", gate ? 1 : 0, e);
+    return e;
+  };
+  const double off = d0_error(false), on = d0_error(true);
+  // Measured: 0.154 px off, 0.018 px on.
+  EXPECT_LT(on, 0.7 * off) << "d0 error in the band: gate off " << off << " px, on " << on;
+}
+
 TEST(SceneModelTest, FixedMotionsKeepTheRansacEstimates) {
   // solve_motions = false holds every pose constant, including poses no residual uses
   // (a regression: holding an unused pose constant aborted inside Ceres).

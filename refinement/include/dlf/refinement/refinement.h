@@ -139,6 +139,11 @@ struct RefinementOptions {
   /// camera motion's rigid flow at the frame-t LiDAR points (over 1.18). A flow that is off by
   /// pixels then moves d0 less. Default false (docs/defaults.md).
   bool motion_stereo_adaptive = false;
+  /// Motion stereo moves a pixel's d0 only where the initial flow explains the images better
+  /// than the rigid flow of the LiDAR's d0 under the camera motion (5x5-window mean of the
+  /// energy's photometric cost): a flow that is wrong along the epipolar line gives a wrong
+  /// depth that the images contradict. Default true (docs/defaults.md).
+  bool motion_stereo_photometric_gate = true;
   /// Edge-aware smoothing of the log-odds (cv::ximgproc fast global smoother guided by I0):
   /// lambda of the smoother; 0 = none.
   double static_smoothing = 30.0;
