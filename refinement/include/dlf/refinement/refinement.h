@@ -32,7 +32,8 @@
 // full-detail initial estimate), the problem is solved with Levenberg-Marquardt and the linear
 // solver of `linear_solver`, and the occlusion weights are re-estimated between levels.
 // The ego-motion is estimated from the initial flow at the frame-t LiDAR points
-// (EstimateEgoMotionFromSceneFlow, PnP RANSAC). After the finest level, flow selection
+// (EstimateEgoMotionFromSceneFlow, PnP RANSAC), then refined against the images
+// (RefinePhotometricEgoMotion, RefinementOptions::ego_motion_photometric). After the finest level, flow selection
 // (RefinementOptions::flow_selection) lets each pixel keep the refined, the initial or the
 // ego-motion flow, whichever has the lowest window-averaged photometric cost.
 #pragma once
