@@ -363,8 +363,8 @@ TEST(SceneModelTest, RigidInitialFlowNearTheBorderKeepsTheDisparity) {
 TEST(SceneModelTest, MotionStereoFromAFlowTheImagesContradictLeavesTheDisparity) {
   // Sparse LiDAR (motion stereo matters) and a band of static background whose initial flow
   // is 20 % short: the error lies along the epipolar line, so motion stereo would turn it
-  // into a depth error. The images contradict that flow; with the photometric gate (the
-  // default) motion stereo leaves d0 there to the LiDAR.
+  // into a depth error. The images contradict that flow; with the photometric gate motion
+  // stereo leaves d0 there to the LiDAR.
   AnalyticScene s = MakeAnalyticScene(World(), 16);
   cv::Mat band(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
   for (int r = kH / 2; r < kH; ++r)
@@ -377,6 +377,7 @@ TEST(SceneModelTest, MotionStereoFromAFlowTheImagesContradictLeavesTheDisparity)
   auto d0_error = [&](bool gate) {
     RefinementOptions o = TestOptions();
     o.border_rigid_px = 0;
+    o.ego_motion_photometric = true;  // the camera motion from the images, not the short flow
     o.motion_stereo_photometric_gate = gate;
     Summary sum;
     auto out = Refine(s.input, o, &sum);
@@ -450,10 +451,12 @@ TEST(SceneModelTest, IncoherentMotionEverywhereFallsBackToTheFreeModel) {
   EXPECT_FALSE(sum.scene_model_note.empty());
   EXPECT_LE(sum.photometric_energy_refined, sum.photometric_energy_initial);
   // The images, though, show a static world (all but the box) under the camera motion: the
-  // photometric ego-motion (the default) finds that motion despite the flow, and the scene
+  // photometric ego-motion finds that motion despite the flow, and the scene
   // model runs.
+  RefinementOptions po = TestOptions();
+  po.ego_motion_photometric = true;
   Summary ps;
-  auto pout = Refine(s.input, TestOptions(), &ps);
+  auto pout = Refine(s.input, po, &ps);
   ASSERT_TRUE(pout.ok()) << pout.message();
   EXPECT_TRUE(ps.ego_motion_photometric);
   EXPECT_TRUE(ps.scene_model_used) << ps.BriefReport();
@@ -482,7 +485,7 @@ TEST(SceneModelTest, AnObjectTheCameraMotionExplainsIsStaticBackground) {
   Summary off;
   auto out_off = Refine(s.input, o, &off);
   ASSERT_TRUE(out_off.ok()) << out_off.message();
-  o.object_min_photometric_gain = RefinementOptions().object_min_photometric_gain;
+  o.object_min_photometric_gain = 0.1;
   Summary on;
   auto out = Refine(s.input, o, &on);
   ASSERT_TRUE(out.ok()) << out.message();
