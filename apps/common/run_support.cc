@@ -44,6 +44,7 @@ Status MakeOptions(const RunFlags& f, pipeline::PipelineOptions* o, pipeline::Ou
   o->refinement.scene_model = f.scene_model;
   o->network_lidar_scale = f.network_lidar_scale;
   o->network_free_to_static = f.network_free_to_static;
+  o->conventional_motion_stereo_gate = f.conventional_motion_stereo_gate;
   o->parallel_refinements = f.parallel_refinements;
   o->refinement.time_budget_seconds = f.time_budget;
   o->max_memory_gb = f.max_memory_gb;

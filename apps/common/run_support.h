@@ -33,6 +33,8 @@ struct RunFlags {
   bool scene_model = refinement::RefinementOptions{}.scene_model;
   bool network_lidar_scale = pipeline::PipelineOptions{}.network_lidar_scale;
   bool network_free_to_static = pipeline::PipelineOptions{}.network_free_to_static;
+  bool conventional_motion_stereo_gate =
+      pipeline::PipelineOptions{}.conventional_motion_stereo_gate;
   bool parallel_refinements = pipeline::PipelineOptions{}.parallel_refinements;
   bool pfm = pipeline::OutputOptions{}.write_pfm, pictures = pipeline::OutputOptions{}.write_pictures,
        panel = pipeline::OutputOptions{}.write_panel, ply = pipeline::OutputOptions{}.write_ply,
@@ -135,6 +137,11 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_bool(network_free_to_static, dlf::apps::DefaultRunFlags().network_free_to_static,         \
               "network + refined also sends its free pixels to the static background "            \
               "(refinement free_to_static; on for conventional + refined)");                       \
+  DEFINE_bool(conventional_motion_stereo_gate,                                                     \
+              dlf::apps::DefaultRunFlags().conventional_motion_stereo_gate,                        \
+              "conventional + refined also lets motion stereo move d0 only where the flow "         \
+              "explains the images better (refinement motion_stereo_photometric_gate; on for "     \
+              "network + refined)");                                                               \
   DEFINE_bool(parallel_refinements, dlf::apps::DefaultRunFlags().parallel_refinements,             \
               "run the two refinements at the same time (same results, less time, more memory: "   \
               "about 1.4 GB instead of 1.0 at 1242x375 with all four methods)");                   \
@@ -178,6 +185,7 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
     f.refine = FLAGS_refine;                                                                       \
     f.network_lidar_scale = FLAGS_network_lidar_scale;                                             \
     f.network_free_to_static = FLAGS_network_free_to_static;                                       \
+    f.conventional_motion_stereo_gate = FLAGS_conventional_motion_stereo_gate;                     \
     f.parallel_refinements = FLAGS_parallel_refinements;                                           \
     f.max_memory_gb = FLAGS_max_memory_gb;                                                         \
     f.pfm = FLAGS_pfm;                                                                             \

@@ -162,11 +162,10 @@ nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
     auto motion = [](const refinement::EgoMotion& m) {
       const auto& R = m.rotation;
       const auto& t = m.translation;
-      return json{{"rotation",
-                   {{R(0, 0), R(0, 1), R(0, 2)},
-                    {R(1, 0), R(1, 1), R(1, 2)},
-                    {R(2, 0), R(2, 1), R(2, 2)}}},
-                  {"translation_m", {t.x(), t.y(), t.z()}}};
+      return json{
+          {"rotation",
+           {{R(0, 0), R(0, 1), R(0, 2)}, {R(1, 0), R(1, 1), R(1, 2)}, {R(2, 0), R(2, 1), R(2, 2)}}},
+          {"translation_m", {t.x(), t.y(), t.z()}}};
     };
     j["ego_motion"] = motion(s.ego_motion);
     j["ego_motion_initial"] = motion(s.ego_motion_initial);
@@ -236,6 +235,7 @@ std::string OptionsJson(const PipelineOptions& o) {
                             : "sparse_normal_cholesky";
   j["network_lidar_scale"] = o.network_lidar_scale;
   j["network_free_to_static"] = o.network_free_to_static;
+  j["conventional_motion_stereo_gate"] = o.conventional_motion_stereo_gate;
   j["network_lidar_scale_sigma_px"] = o.network_lidar_scale_sigma_px;
   j["compute_3d"] = o.compute_3d;
   j["parallel_refinements"] = o.parallel_refinements;

@@ -201,13 +201,14 @@ Result<MethodEstimate> Pipeline::RunRefined(Method refined, const SceneFlow& ini
   refinement::RefinementOptions ro = options_.refinement;
   if (refined == Method::kNetworkRefined && !options_.network_free_to_static)
     ro.free_to_static = false;
+  if (refined == Method::kConventionalRefined && !options_.conventional_motion_stereo_gate)
+    ro.motion_stereo_photometric_gate = false;
   refinement::Summary summary;
   auto r = refinement::Refine(in, ro, &summary);
   if (!r.ok())
-    return r.status().WithContext(std::string("refinement of ") +
-                                  MethodName(refined == Method::kNetworkRefined
-                                                 ? Method::kNetwork
-                                                 : Method::kConventional));
+    return r.status().WithContext(
+        std::string("refinement of ") +
+        MethodName(refined == Method::kNetworkRefined ? Method::kNetwork : Method::kConventional));
   MethodEstimate e;
   e.method = refined;
   e.flow = std::move(*r);

@@ -34,6 +34,7 @@ const std::vector<RefinementField>& RefinementFields() {
       {"ego_motion_weight", &RefinementOptions::ego_motion_weight},
       {"ego_motion_inlier_px", &RefinementOptions::ego_motion_inlier_px},
       {"ego_motion_photometric", &RefinementOptions::ego_motion_photometric},
+      {"ego_motion_photometric_below", &RefinementOptions::ego_motion_photometric_below},
       {"border_rigid_px", &RefinementOptions::border_rigid_px},
       {"border_rigid_min_flow_px", &RefinementOptions::border_rigid_min_flow_px},
       {"border_rigid_max_lidar_distance_px",

@@ -314,7 +314,8 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
     for (const auto& p : in.lidar0.points)
       points += p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 &&
                 std::isfinite(p.d);
-    if (o.ego_motion_photometric) {
+    if (o.ego_motion_photometric &&
+        (!m.ok() || m->inliers < o.ego_motion_photometric_below * points)) {
       std::vector<EgoMotion> starts{EgoMotion{}};
       if (m.ok()) starts.push_back(*m);
       PhotometricEgoMotionOptions po;
@@ -327,7 +328,7 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
         sum->ego_motion_photometric_residual = pm->residual;
       }
     }
-    e.failure = !m.ok()           ? m.message()
+    e.failure = !m.ok() ? m.message()
                 : m->inliers < internal::kMinEgoMotionInliers
                     ? "ego-motion: only " + std::to_string(m->inliers) + " inliers"
                     : "";
@@ -563,9 +564,8 @@ Status RefinementOptions::Validate() const {
     return Status::Error("RefinementOptions.object_min_inlier_fraction must be in [0, 1], got " +
                          Num(object_min_inlier_fraction));
   if (!(free_to_static_min_confidence >= 0 && free_to_static_min_confidence <= 1))
-    return Status::Error(
-        "RefinementOptions.free_to_static_min_confidence must be in [0, 1], got " +
-        Num(free_to_static_min_confidence));
+    return Status::Error("RefinementOptions.free_to_static_min_confidence must be in [0, 1], got " +
+                         Num(free_to_static_min_confidence));
   if (!(free_to_static_min_probability >= 0 && free_to_static_min_probability <= 0.5))
     return Status::Error(
         "RefinementOptions.free_to_static_min_probability must be in [0, 0.5], got " +
@@ -573,6 +573,9 @@ Status RefinementOptions::Validate() const {
   if (!(min_ego_inlier_fraction >= 0 && min_ego_inlier_fraction <= 1))
     return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " +
                          Num(min_ego_inlier_fraction));
+  if (!(ego_motion_photometric_below >= 0 && ego_motion_photometric_below <= 1))
+    return Status::Error("RefinementOptions.ego_motion_photometric_below must be in [0, 1], got " +
+                         Num(ego_motion_photometric_below));
   if (!std::isfinite(object_min_photometric_gain) || !(object_min_photometric_gain < 1))
     return Status::Error(
         "RefinementOptions.object_min_photometric_gain must be finite and < 1, got " +
@@ -613,7 +616,8 @@ std::string Summary::BriefReport() const {
   if (ego_motion_used) s << ", ego-motion inliers " << ego_motion_inliers;
   if (flow_kept_initial_pixels) s << ", initial flow kept at " << flow_kept_initial_pixels << " px";
   if (flow_rigid_pixels) s << ", rigid ego-motion flow taken at " << flow_rigid_pixels << " px";
-  if (border_rigid_pixels) s << ", rigid initial flow near the border at " << border_rigid_pixels << " px";
+  if (border_rigid_pixels)
+    s << ", rigid initial flow near the border at " << border_rigid_pixels << " px";
   if (photometric_guard_used) s << ", photometric guard: the initial flow returned";
   s << "\n";
   if (scene_model_used) {
@@ -754,7 +758,8 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
     }
     if (l == 0) {
       sum.anchor_clamped_pixels = ClampD0ToAnchors(L, o, &x);
-      if (sum.anchor_clamped_pixels > 0 && rl) InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
+      if (sum.anchor_clamped_pixels > 0 && rl)
+        InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
     }
     ls.level = l;
     sum.levels.push_back(ls);

@@ -99,10 +99,10 @@ TEST_F(DlfRunTest, AllMethodsWriteEveryOutput) {
 // usage instead of "--out is required"; --help names no source path.
 TEST_F(DlfRunTest, LightOutputsByDefaultAndUsageWithoutArguments) {
   const std::string out = dir() + "/out_light";
-  ToolRun r = RunTool("dlf-run",
-                      "--root " + data() + " --out " + out + " " + FastFlags(dir()) +
-                          " --methods conventional",
-                      dir());
+  ToolRun r = RunTool(
+      "dlf-run",
+      "--root " + data() + " --out " + out + " " + FastFlags(dir()) + " --methods conventional",
+      dir());
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_TRUE(fs::is_regular_file(out + "/conventional/flow/000000_10.png"));
   EXPECT_TRUE(fs::is_regular_file(out + "/conventional/vis/000000_flow.png"));
@@ -138,7 +138,10 @@ TEST_F(DlfRunTest, FreePixelsGoStaticForTheConventionalStartOnly) {
         nlohmann::json::parse(ReadText(out + "/summary/000000.json"), nullptr, false);
     const nlohmann::json& rs = j["methods"][method]["refinement"];
     EXPECT_TRUE(rs.value("scene_model_used", false)) << rs.dump();
-    EXPECT_EQ(j["options"]["network_free_to_static"], flags.find("network_free") != std::string::npos);
+    EXPECT_EQ(j["options"]["network_free_to_static"],
+              flags.find("network_free") != std::string::npos);
+    // The motion-stereo gate is the network start's only, by default (docs/defaults.md).
+    EXPECT_EQ(j["options"]["conventional_motion_stereo_gate"], false);
     return rs.value("free_pixels", -1);
   };
   const int conv_default = free_pixels("", "conventional_refined");

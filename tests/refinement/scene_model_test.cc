@@ -329,6 +329,9 @@ TEST(SceneModelTest, RigidInitialFlowNearTheBorderKeepsTheDisparity) {
   auto errors = [&](double border_px, double* d0_err, double* epe) {
     RefinementOptions o = TestOptions();
     o.border_rigid_px = border_px;
+    // The border rule measured alone: with the motion-stereo gate on as well, the border
+    // rule's gain is smaller (band d0 error 0.147 -> 0.088 px instead of 0.160 -> 0.060).
+    o.motion_stereo_photometric_gate = false;
     Summary sum;
     auto out = Refine(s.input, o, &sum);
     ASSERT_TRUE(out.ok()) << out.message();
@@ -378,6 +381,7 @@ TEST(SceneModelTest, MotionStereoFromAFlowTheImagesContradictLeavesTheDisparity)
     RefinementOptions o = TestOptions();
     o.border_rigid_px = 0;
     o.ego_motion_photometric = true;  // the camera motion from the images, not the short flow
+    o.ego_motion_photometric_below = 1;
     o.motion_stereo_photometric_gate = gate;
     Summary sum;
     auto out = Refine(s.input, o, &sum);

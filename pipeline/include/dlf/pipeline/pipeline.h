@@ -103,6 +103,12 @@ struct PipelineOptions {
   /// 1000 points: SF +1.0 point on the driving test split), so it is off there. Default false
   /// (docs/defaults.md).
   bool network_free_to_static = false;
+  /// Whether conventional + refined gates motion stereo by the images too
+  /// (RefinementOptions::motion_stereo_photometric_gate, on by default, applies to network +
+  /// refined). From DIS's flow it cost SF on the ring-LiDAR validation split, where motion
+  /// stereo corrects the extrapolated d0 above the top beam, so it is off there. Default false
+  /// (docs/defaults.md).
+  bool conventional_motion_stereo_gate = false;
   /// Sigma of that correction, pixels; 0 = automatic (a third of the mean LiDAR point spacing).
   double network_lidar_scale_sigma_px = 0;
   /// Compute the per-pixel 3D form of every estimate (MethodEstimate::motion). Default true.

@@ -33,7 +33,8 @@
 // solver of `linear_solver`, and the occlusion weights are re-estimated between levels.
 // The ego-motion is estimated from the initial flow at the frame-t LiDAR points
 // (EstimateEgoMotionFromSceneFlow, PnP RANSAC), then refined against the images
-// (RefinePhotometricEgoMotion) with RefinementOptions::ego_motion_photometric. After the finest level, flow selection
+// (RefinePhotometricEgoMotion) where little of the flow agrees with that motion
+// (RefinementOptions::ego_motion_photometric). After the finest level, flow selection
 // (RefinementOptions::flow_selection) lets each pixel keep the refined, the initial or the
 // ego-motion flow, whichever has the lowest window-averaged photometric cost.
 #pragma once
@@ -94,9 +95,14 @@ struct RefinementOptions {
   /// flow's PnP motion and from no motion) instead of trusting the initial flow: a flow that is
   /// wrong at many LiDAR points gives a wrong motion, and every static pixel inherits it. The
   /// scene model's check of the motion (min_ego_inlier_fraction) then counts the LiDAR points
-  /// whose image patch agrees under it. Default false: it helps the real set and the synthetic
-  /// validation split but not the synthetic test split (docs/defaults.md).
-  bool ego_motion_photometric = false;
+  /// whose image patch agrees under it. Default true (docs/defaults.md).
+  bool ego_motion_photometric = true;
+  /// ... only when fewer than this share of the usable frame-t LiDAR points agree with the
+  /// flow's motion (within 1.5 px, EgoMotionOptions::inlier_flow_px): where most of the flow
+  /// agrees, its motion is kept (the photometric fit can be pulled by a large moving object;
+  /// docs/defaults.md).
+  /// 1 = always refine. Default 0.5.
+  double ego_motion_photometric_below = 0.5;
   /// Needs the ego-motion: pixels whose rigid target (the estimated camera motion applied at
   /// their initial d0) lies within this many pixels of the image border, or outside it, start
   /// from the rigid flow and d1 instead of the initial ones: the flow of points that leave the
@@ -144,8 +150,10 @@ struct RefinementOptions {
   /// Motion stereo moves a pixel's d0 only where the initial flow explains the images better
   /// than the rigid flow of the LiDAR's d0 under the camera motion (5x5-window mean of the
   /// energy's photometric cost): a flow that is wrong along the epipolar line gives a wrong
-  /// depth that the images contradict. Default false (docs/defaults.md).
-  bool motion_stereo_photometric_gate = false;
+  /// depth that the images contradict. Default true (the pipeline turns it off for
+  /// conventional + refined: PipelineOptions::conventional_motion_stereo_gate;
+  /// docs/defaults.md).
+  bool motion_stereo_photometric_gate = true;
   /// Edge-aware smoothing of the log-odds (cv::ximgproc fast global smoother guided by I0):
   /// lambda of the smoother; 0 = none.
   double static_smoothing = 30.0;
@@ -166,9 +174,9 @@ struct RefinementOptions {
   /// A fitted object stays only where its motion explains the images better than the camera
   /// motion: over its segment, the photometric cost of the rigid flow it induces must be below
   /// (1 - this) times that of the camera motion's rigid flow (both from the initial d0); else
-  /// the segment is static background whose initial flow was wrong. Negative = off (0.1 was
-  /// measured). Default off (docs/defaults.md).
-  double object_min_photometric_gain = -1.0;
+  /// the segment is static background whose initial flow was wrong. Negative = off. Default
+  /// 0.1 (docs/defaults.md).
+  double object_min_photometric_gain = 0.1;
   /// Pixels that are neither static nor part of an accepted rigid object (the free pixels)
   /// are given to the static background instead of the free (u, v, d0, d1) model, subject to
   /// free_to_static_min_confidence. Default true (docs/defaults.md; the pipeline turns it off
