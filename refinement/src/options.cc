@@ -52,6 +52,7 @@ const std::vector<RefinementField>& RefinementFields() {
       {"object_max_refit_m", &RefinementOptions::object_max_refit_m},
       {"motion_stereo_adaptive", &RefinementOptions::motion_stereo_adaptive},
       {"motion_stereo_photometric_gate", &RefinementOptions::motion_stereo_photometric_gate},
+      {"motion_stereo_gate_min_confidence", &RefinementOptions::motion_stereo_gate_min_confidence},
       {"object_min_photometric_gain", &RefinementOptions::object_min_photometric_gain},
       {"free_to_static", &RefinementOptions::free_to_static},
       {"free_to_static_min_confidence", &RefinementOptions::free_to_static_min_confidence},

@@ -573,6 +573,10 @@ Status RefinementOptions::Validate() const {
   if (!(min_ego_inlier_fraction >= 0 && min_ego_inlier_fraction <= 1))
     return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " +
                          Num(min_ego_inlier_fraction));
+  if (!(motion_stereo_gate_min_confidence >= 0 && motion_stereo_gate_min_confidence <= 1))
+    return Status::Error(
+        "RefinementOptions.motion_stereo_gate_min_confidence must be in [0, 1], got " +
+        Num(motion_stereo_gate_min_confidence));
   if (!(ego_motion_photometric_below >= 0 && ego_motion_photometric_below <= 1))
     return Status::Error("RefinementOptions.ego_motion_photometric_below must be in [0, 1], got " +
                          Num(ego_motion_photometric_below));

@@ -463,6 +463,8 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     cv::Mat ru, rv;
     FiniteRigidFlow(RigidSceneFlow(L.init.d0, ego, cam), &ru, &rv);
     gate = WindowMean(L.init_cost, 2) < WindowMean(PhotometricCostMap(L, ru, rv, o), 2);
+    if (o.motion_stereo_gate_min_confidence > 0 && L.has_d0)
+      gate |= L.d0conf < static_cast<float>(o.motion_stereo_gate_min_confidence);
   }
   FuseDisparity(L, ms, gate, o, &m.d0, &zscore);
   cv::Mat lo = StaticLogOdds(L, RigidSceneFlow(m.d0, ego, cam), ms, zscore, o);

@@ -521,6 +521,15 @@ TEST(SceneModelTest, OptionsAreValidated) {
   o.static_explained_scale = -1;
   EXPECT_NE(o.Validate().message().find("static_explained_scale"), std::string::npos);
   o = RefinementOptions();
+  o.motion_stereo_gate_min_confidence = -0.1;
+  EXPECT_NE(o.Validate().message().find("motion_stereo_gate_min_confidence"), std::string::npos);
+  o = RefinementOptions();
+  o.ego_motion_photometric_below = 2;
+  EXPECT_NE(o.Validate().message().find("ego_motion_photometric_below"), std::string::npos);
+  o = RefinementOptions();
+  o.object_min_photometric_gain = 1;
+  EXPECT_NE(o.Validate().message().find("object_min_photometric_gain"), std::string::npos);
+  o = RefinementOptions();
   o.free_to_static_min_confidence = 1.2;
   EXPECT_NE(o.Validate().message().find("free_to_static_min_confidence"), std::string::npos);
   o.free_to_static_min_confidence = std::nan("");

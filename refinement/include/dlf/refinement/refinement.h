@@ -154,6 +154,9 @@ struct RefinementOptions {
   /// conventional + refined: PipelineOptions::conventional_motion_stereo_gate;
   /// docs/defaults.md).
   bool motion_stereo_photometric_gate = true;
+  /// ... only where the LiDAR pins d0 (anchor confidence at least this; 0 = everywhere, the
+  /// default; docs/defaults.md has 0.05-0.5 measured).
+  double motion_stereo_gate_min_confidence = 0.0;
   /// Edge-aware smoothing of the log-odds (cv::ximgproc fast global smoother guided by I0):
   /// lambda of the smoother; 0 = none.
   double static_smoothing = 30.0;
