@@ -29,8 +29,7 @@ inline constexpr int kGroundRansacIterations = 500;
 inline constexpr double kGroundMaxTiltDeg = 30.0;
 inline constexpr double kGroundInlierM = 0.05;
 inline constexpr size_t kGroundMinPoints = 50;
-/// Motion stereo uses a pixel's flow only within this many static_flow_px of the epipolar line;
-/// RefinementOptions::motion_stereo_adaptive measures the flow's noise on the same points.
+/// Motion stereo uses a pixel's flow only within this many static_flow_px of the epipolar line.
 inline constexpr double kMotionStereoMaxFlowError = 3.0;
 
 }  // namespace dlf::refinement::internal

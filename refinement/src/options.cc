@@ -50,7 +50,6 @@ const std::vector<RefinementField>& RefinementFields() {
       {"object_static_speed_m", &RefinementOptions::object_static_speed_m},
       {"object_max_speed_m", &RefinementOptions::object_max_speed_m},
       {"object_max_refit_m", &RefinementOptions::object_max_refit_m},
-      {"motion_stereo_adaptive", &RefinementOptions::motion_stereo_adaptive},
       {"motion_stereo_photometric_gate", &RefinementOptions::motion_stereo_photometric_gate},
       {"motion_stereo_gate_min_confidence", &RefinementOptions::motion_stereo_gate_min_confidence},
       {"object_min_photometric_gain", &RefinementOptions::object_min_photometric_gain},
@@ -99,9 +98,12 @@ std::string RefinementFieldValue(const RefinementOptions& o, const RefinementFie
   return std::visit(
       [&](auto member) -> std::string {
         const auto v = o.*member;
-        if constexpr (std::is_same_v<decltype(v), const bool>) return v ? "true" : "false";
-        else if constexpr (std::is_same_v<decltype(v), const int>) return std::to_string(v);
-        else return Text(static_cast<double>(v));
+        if constexpr (std::is_same_v<decltype(v), const bool>)
+          return v ? "true" : "false";
+        else if constexpr (std::is_same_v<decltype(v), const int>)
+          return std::to_string(v);
+        else
+          return Text(static_cast<double>(v));
       },
       f.member);
 }
@@ -117,9 +119,12 @@ Status SetRefinementOption(const std::string& name, const std::string& value,
         [&](auto member) -> Status {
           using T = std::remove_reference_t<decltype(o->*member)>;
           if constexpr (std::is_same_v<T, bool>) {
-            if (value == "true" || value == "1") o->*member = true;
-            else if (value == "false" || value == "0") o->*member = false;
-            else return bad("true or false");
+            if (value == "true" || value == "1")
+              o->*member = true;
+            else if (value == "false" || value == "0")
+              o->*member = false;
+            else
+              return bad("true or false");
           } else {
             errno = 0;
             char* end = nullptr;

@@ -560,26 +560,21 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(static_smoothing, "static_smoothing"));
   DLF_RETURN_IF_ERROR(pos(object_inlier_px, "object_inlier_px"));
   DLF_RETURN_IF_ERROR(nonneg(min_parallax_px, "min_parallax_px"));
-  if (!(object_min_inlier_fraction >= 0 && object_min_inlier_fraction <= 1))
-    return Status::Error("RefinementOptions.object_min_inlier_fraction must be in [0, 1], got " +
-                         Num(object_min_inlier_fraction));
-  if (!(free_to_static_min_confidence >= 0 && free_to_static_min_confidence <= 1))
-    return Status::Error("RefinementOptions.free_to_static_min_confidence must be in [0, 1], got " +
-                         Num(free_to_static_min_confidence));
-  if (!(free_to_static_min_probability >= 0 && free_to_static_min_probability <= 0.5))
-    return Status::Error(
-        "RefinementOptions.free_to_static_min_probability must be in [0, 0.5], got " +
-        Num(free_to_static_min_probability));
-  if (!(min_ego_inlier_fraction >= 0 && min_ego_inlier_fraction <= 1))
-    return Status::Error("RefinementOptions.min_ego_inlier_fraction must be in [0, 1], got " +
-                         Num(min_ego_inlier_fraction));
-  if (!(motion_stereo_gate_min_confidence >= 0 && motion_stereo_gate_min_confidence <= 1))
-    return Status::Error(
-        "RefinementOptions.motion_stereo_gate_min_confidence must be in [0, 1], got " +
-        Num(motion_stereo_gate_min_confidence));
-  if (!(ego_motion_photometric_below >= 0 && ego_motion_photometric_below <= 1))
-    return Status::Error("RefinementOptions.ego_motion_photometric_below must be in [0, 1], got " +
-                         Num(ego_motion_photometric_below));
+  auto in_range = [](double v, double lo, double hi, const char* n) -> Status {
+    if (!(v >= lo && v <= hi))
+      return Status::Error(std::string("RefinementOptions.") + n + " must be in [" + Num(lo) +
+                           ", " + Num(hi) + "], got " + Num(v));
+    return Status::Ok();
+  };
+  DLF_RETURN_IF_ERROR(in_range(object_min_inlier_fraction, 0, 1, "object_min_inlier_fraction"));
+  DLF_RETURN_IF_ERROR(
+      in_range(free_to_static_min_confidence, 0, 1, "free_to_static_min_confidence"));
+  DLF_RETURN_IF_ERROR(
+      in_range(free_to_static_min_probability, 0, 0.5, "free_to_static_min_probability"));
+  DLF_RETURN_IF_ERROR(in_range(min_ego_inlier_fraction, 0, 1, "min_ego_inlier_fraction"));
+  DLF_RETURN_IF_ERROR(
+      in_range(motion_stereo_gate_min_confidence, 0, 1, "motion_stereo_gate_min_confidence"));
+  DLF_RETURN_IF_ERROR(in_range(ego_motion_photometric_below, 0, 1, "ego_motion_photometric_below"));
   if (!std::isfinite(object_min_photometric_gain) || !(object_min_photometric_gain < 1))
     return Status::Error(
         "RefinementOptions.object_min_photometric_gain must be finite and < 1, got " +

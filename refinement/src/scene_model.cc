@@ -182,31 +182,6 @@ void FuseDisparity(const Level& L, const MotionStereo& ms, const cv::Mat& gate,
     }
 }
 
-// The flow noise motion stereo assumes (pixels): 0.5 static_flow_px, or with
-// RefinementOptions::motion_stereo_adaptive the initial flow's own error where it can be
-// measured, if larger: the median distance, over the frame-t LiDAR points, between the
-// initial flow and the rigid flow of the camera motion at the point's LiDAR disparity, over
-// 1.18 (the median of a 2D Gaussian error's length is 1.18 sigma).
-double MotionStereoFlowSigma(const Level& L, const SparseDepth& lidar0, const EgoMotion& ego,
-                             const calib::CameraIntrinsics& cam, const RefinementOptions& o) {
-  const double base = 0.5 * o.static_flow_px;
-  if (!o.motion_stereo_adaptive) return base;
-  std::vector<double> e;
-  for (const LidarPoint& p : lidar0.points) {
-    const int c = static_cast<int>(std::lround(p.x)), r = static_cast<int>(std::lround(p.y));
-    if (c < 0 || r < 0 || c >= L.w || r >= L.h || !(p.d > 0) || !std::isfinite(p.d)) continue;
-    const double u = L.init.u.at<float>(r, c), v = L.init.v.at<float>(r, c);
-    if (!std::isfinite(u) || !std::isfinite(v)) continue;
-    const Eigen::Vector3d q = ego.rotation * cam.BackProject(p.x, p.y, p.d) + ego.translation;
-    if (!(q.z() > 1e-3)) continue;
-    const Eigen::Vector2d t = cam.Project(q);
-    e.push_back(std::hypot(t.x() - p.x - u, t.y() - p.y - v));
-  }
-  if (e.size() < 20) return base;
-  std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
-  return std::max(base, e[e.size() / 2] / 1.18);
-}
-
 // Log-odds that each pixel is static under the camera motion, before smoothing; -10 where the
 // rigid flow (of the fused d0) does not exist (invalid d0, behind the camera at t+1).
 cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo& ms,
@@ -390,18 +365,32 @@ void GroundToStatic(const Level& L, const SparseDepth& lidar0, const calib::Came
     }
 }
 
+// The static hypothesis of the initial d0: its rigid flow under the camera motion (invalid
+// pixels 0, FiniteRigidFlow) and that flow's per-pixel photometric cost. Shared by the
+// motion-stereo gate and the objects' photometric test.
+struct StaticHypothesis {
+  cv::Mat u, v, cost;
+};
+
+StaticHypothesis StaticHypothesisOfInitialD0(const Level& L, const EgoMotion& ego,
+                                             const calib::CameraIntrinsics& cam,
+                                             const RefinementOptions& o) {
+  StaticHypothesis h;
+  FiniteRigidFlow(RigidSceneFlow(L.init.d0, ego, cam), &h.u, &h.v);
+  h.cost = PhotometricCostMap(L, h.u, h.v, o);
+  return h;
+}
+
 // RefinementOptions::object_min_photometric_gain: an object stays only where its motion explains
 // the images better than the camera motion does. Over its segment, the photometric cost of the
 // rigid flow its motion induces (from the initial d0) must be below (1 - gain) times that of
 // the camera motion's rigid flow; a segment the camera motion explains as well is static
 // background whose initial flow was wrong. Surviving objects are renumbered 1..K.
-void DropObjectsTheCameraMotionExplains(const Level& L, const EgoMotion& ego,
+void DropObjectsTheCameraMotionExplains(const Level& L, const StaticHypothesis& still,
                                         const calib::CameraIntrinsics& cam,
                                         const RefinementOptions& o, SceneModel* m) {
   if (!(o.object_min_photometric_gain >= 0) || m->objects.empty()) return;
-  cv::Mat eu, ev;
-  FiniteRigidFlow(RigidSceneFlow(L.init.d0, ego, cam), &eu, &ev);
-  cv::Mat ou = eu.clone(), ov = ev.clone();
+  cv::Mat ou = still.u.clone(), ov = still.v.clone();
   std::vector<EgoMotion> motion(m->poses.size());
   for (size_t k = 0; k < m->poses.size(); ++k) motion[k] = MotionFromPose(m->poses[k]);
   for (int r = 0; r < L.h; ++r)
@@ -416,7 +405,8 @@ void DropObjectsTheCameraMotionExplains(const Level& L, const EgoMotion& ego,
       ou.at<float>(r, c) = static_cast<float>(t.x() - c);
       ov.at<float>(r, c) = static_cast<float>(t.y() - r);
     }
-  const cv::Mat ce = PhotometricCostMap(L, eu, ev, o), co = PhotometricCostMap(L, ou, ov, o);
+  const cv::Mat& ce = still.cost;
+  const cv::Mat co = PhotometricCostMap(L, ou, ov, o);
   std::vector<double> se(m->poses.size(), 0.0), so(m->poses.size(), 0.0);
   for (int r = 0; r < L.h; ++r)
     for (int c = 0; c < L.w; ++c) {
@@ -455,14 +445,13 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
   m.poses.push_back(PoseFromMotion(ego));
 
   // Static probability: evidence log-odds, smoothed edge-aware along I0, through a logistic.
-  const MotionStereo ms =
-      TriangulateFromFlow(L.init, ego, cam, MotionStereoFlowSigma(L, lidar0, ego, cam, o));
+  const MotionStereo ms = TriangulateFromFlow(L.init, ego, cam, 0.5 * o.static_flow_px);
   cv::Mat zscore;
+  std::optional<StaticHypothesis> still;  // computed once, when a test needs it
+  if (o.motion_stereo_photometric_gate) still = StaticHypothesisOfInitialD0(L, ego, cam, o);
   cv::Mat gate;  // RefinementOptions::motion_stereo_photometric_gate
   if (o.motion_stereo_photometric_gate) {
-    cv::Mat ru, rv;
-    FiniteRigidFlow(RigidSceneFlow(L.init.d0, ego, cam), &ru, &rv);
-    gate = WindowMean(L.init_cost, 2) < WindowMean(PhotometricCostMap(L, ru, rv, o), 2);
+    gate = WindowMean(L.init_cost, 2) < WindowMean(still->cost, 2);
     if (o.motion_stereo_gate_min_confidence > 0 && L.has_d0)
       gate |= L.d0conf < static_cast<float>(o.motion_stereo_gate_min_confidence);
   }
@@ -548,7 +537,10 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     m.poses.push_back(PoseFromMotion(obj.motion));
     m.objects.push_back(obj);
   }
-  DropObjectsTheCameraMotionExplains(L, ego, cam, o, &m);
+  if (o.object_min_photometric_gain >= 0 && !m.objects.empty()) {
+    if (!still) still = StaticHypothesisOfInitialD0(L, ego, cam, o);
+    DropObjectsTheCameraMotionExplains(L, *still, cam, o, &m);
+  }
   GroundToStatic(L, lidar0, cam, o, &m);
   if (o.free_to_static) m.labels.setTo(0, FreeToStaticMask(L, m.labels, m.probability, o));
   return m;

@@ -1,6 +1,7 @@
 // LiDAR-image edge alignment: an analytic scene, real KITTI frames with a right and a wrong
 // calibration, and bad input.
 #include <dlf/calib/alignment.h>
+#include <dlf/calib/kitti_calib.h>
 
 #include <gtest/gtest.h>
 
@@ -9,8 +10,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -179,18 +178,9 @@ struct RealFrame {
 };
 
 bool LoadKitti2012(const std::string& dir, const std::string& id, RealFrame* f) {
-  std::ifstream calib(dir + "/calib/" + id + ".txt");
-  std::string line;
-  double p0[12] = {0}, p1[12] = {0};
-  while (std::getline(calib, line)) {
-    std::istringstream in(line.substr(line.find(':') + 1));
-    double* dst = line.rfind("P0:", 0) == 0 ? p0 : line.rfind("P1:", 0) == 0 ? p1 : nullptr;
-    for (int k = 0; dst && k < 12; ++k) in >> dst[k];
-  }
-  f->cam.fx = f->cam.fy = p0[0];
-  f->cam.cx = p0[2];
-  f->cam.cy = p0[6];
-  f->cam.baseline = -p1[3] / p1[0];
+  auto cam = ReadKittiStereoCamera(dir + "/calib/" + id + ".txt");
+  if (!cam.ok()) return false;
+  f->cam = *cam;
   f->image = cv::imread(dir + "/image_0/" + id + "_10.png", cv::IMREAD_GRAYSCALE);
   const cv::Mat disp = cv::imread(dir + "/disp_occ/" + id + "_10.png", cv::IMREAD_UNCHANGED);
   if (f->image.empty() || disp.empty() || !(f->cam.fx > 0 && f->cam.baseline > 0)) return false;

@@ -1,3 +1,4 @@
+#include <dlf/calib/kitti_calib.h>
 #include <dlf/refinement/ego_motion.h>
 
 #include "common/test_util.h"
@@ -11,9 +12,7 @@
 
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <random>
-#include <sstream>
 
 namespace dlf::refinement {
 namespace {
@@ -223,19 +222,9 @@ TEST(EgoMotionTest, PhotometricRefinementOnRealFrames) {
   DLF_REQUIRE_SHARED_DATA("kitti-2012-flow");
   const std::string dir = shared_dir + "/kitti-2012-flow";
   for (const char* id : {"000027", "000074", "000138", "000151", "000174"}) {
-    std::ifstream calib(dir + "/calib/" + id + ".txt");
-    std::string line;
-    double p0[12] = {0}, p1[12] = {0};
-    while (std::getline(calib, line)) {
-      std::istringstream in(line.substr(line.find(':') + 1));
-      double* dst = line.rfind("P0:", 0) == 0 ? p0 : line.rfind("P1:", 0) == 0 ? p1 : nullptr;
-      for (int k = 0; dst && k < 12; ++k) in >> dst[k];
-    }
-    calib::CameraIntrinsics cam;
-    cam.fx = cam.fy = p0[0];
-    cam.cx = p0[2];
-    cam.cy = p0[6];
-    cam.baseline = -p1[3] / p1[0];
+    auto cam_or = calib::ReadKittiStereoCamera(dir + "/calib/" + id + ".txt");
+    ASSERT_TRUE(cam_or.ok()) << id << ": " << cam_or.message();
+    const calib::CameraIntrinsics cam = *cam_or;
     const cv::Mat i0 =
         cv::imread(dir + "/image_0/" + std::string(id) + "_10.png", cv::IMREAD_GRAYSCALE);
     const cv::Mat i1 =

@@ -508,32 +508,27 @@ TEST(SceneModelTest, AnObjectTheCameraMotionExplainsIsStaticBackground) {
 }
 
 TEST(SceneModelTest, OptionsAreValidated) {
-  RefinementOptions o;
-  o.static_flow_px = 0;
-  EXPECT_NE(o.Validate().message().find("static_flow_px"), std::string::npos);
-  o = RefinementOptions();
-  o.object_min_inlier_fraction = 1.5;
-  EXPECT_NE(o.Validate().message().find("object_min_inlier_fraction"), std::string::npos);
-  o = RefinementOptions();
-  o.object_min_lidar_points = 3;
-  EXPECT_NE(o.Validate().message().find("object_min_lidar_points"), std::string::npos);
-  o = RefinementOptions();
-  o.static_explained_scale = -1;
-  EXPECT_NE(o.Validate().message().find("static_explained_scale"), std::string::npos);
-  o = RefinementOptions();
-  o.motion_stereo_gate_min_confidence = -0.1;
-  EXPECT_NE(o.Validate().message().find("motion_stereo_gate_min_confidence"), std::string::npos);
-  o = RefinementOptions();
-  o.ego_motion_photometric_below = 2;
-  EXPECT_NE(o.Validate().message().find("ego_motion_photometric_below"), std::string::npos);
-  o = RefinementOptions();
-  o.object_min_photometric_gain = 1;
-  EXPECT_NE(o.Validate().message().find("object_min_photometric_gain"), std::string::npos);
-  o = RefinementOptions();
-  o.free_to_static_min_confidence = 1.2;
-  EXPECT_NE(o.Validate().message().find("free_to_static_min_confidence"), std::string::npos);
-  o.free_to_static_min_confidence = std::nan("");
-  EXPECT_NE(o.Validate().message().find("free_to_static_min_confidence"), std::string::npos);
+  // Each bad value is refused with a message that names its field.
+  auto refused = [](void (*set)(RefinementOptions*), const char* field) {
+    RefinementOptions o;
+    set(&o);
+    EXPECT_NE(o.Validate().message().find(field), std::string::npos) << field;
+  };
+  refused([](RefinementOptions* o) { o->static_flow_px = 0; }, "static_flow_px");
+  refused([](RefinementOptions* o) { o->object_min_inlier_fraction = 1.5; },
+          "object_min_inlier_fraction");
+  refused([](RefinementOptions* o) { o->object_min_lidar_points = 3; }, "object_min_lidar_points");
+  refused([](RefinementOptions* o) { o->static_explained_scale = -1; }, "static_explained_scale");
+  refused([](RefinementOptions* o) { o->motion_stereo_gate_min_confidence = -0.1; },
+          "motion_stereo_gate_min_confidence");
+  refused([](RefinementOptions* o) { o->ego_motion_photometric_below = 2; },
+          "ego_motion_photometric_below");
+  refused([](RefinementOptions* o) { o->object_min_photometric_gain = 1; },
+          "object_min_photometric_gain");
+  refused([](RefinementOptions* o) { o->free_to_static_min_confidence = 1.2; },
+          "free_to_static_min_confidence");
+  refused([](RefinementOptions* o) { o->free_to_static_min_confidence = std::nan(""); },
+          "free_to_static_min_confidence");
 }
 
 }  // namespace

@@ -99,15 +99,13 @@ struct PipelineOptions {
   bool network_lidar_scale = true;
   /// Whether network + refined sends its free pixels to the static background too
   /// (RefinementOptions::free_to_static, on by default, applies to conventional + refined).
-  /// From the network's initialisation it turned moving-object pixels static (ring LiDAR at
-  /// 1000 points: SF +1.0 point on the driving test split), so it is off there. Default false
-  /// (docs/defaults.md).
+  /// From the network's initialisation it turns moving-object pixels that the sparse LiDAR does
+  /// not fit as rigid objects static, so it is off there. Default false (docs/defaults.md).
   bool network_free_to_static = false;
   /// Whether conventional + refined gates motion stereo by the images too
   /// (RefinementOptions::motion_stereo_photometric_gate, on by default, applies to network +
-  /// refined). From DIS's flow it cost SF on the ring-LiDAR validation split, where motion
-  /// stereo corrects the extrapolated d0 above the top beam, so it is off there. Default false
-  /// (docs/defaults.md).
+  /// refined). From DIS's flow, motion stereo is what corrects the extrapolated d0 above a ring
+  /// LiDAR's top beam, and the gate blocks some of it. Default false (docs/defaults.md).
   bool conventional_motion_stereo_gate = false;
   /// Sigma of that correction, pixels; 0 = automatic (a third of the mean LiDAR point spacing).
   double network_lidar_scale_sigma_px = 0;
@@ -184,7 +182,7 @@ struct FrameInput {
 /// One estimate with its 3D form and what it cost.
 struct MethodEstimate {
   Method method = Method::kNetwork;
-  SceneFlow flow;             ///< u, v, d0, d1 on frame t's grid (CV_32FC1, pixels, NaN = invalid)
+  SceneFlow flow;  ///< u, v, d0, d1 on frame t's grid (CV_32FC1, pixels, NaN = invalid)
   /// Per pixel, camera frame of time t (empty when !compute_3d). motion.motion = P1 - P0 is
   /// the scene flow as the camera sees it: it includes the camera's own motion.
   calib::SceneFlow3D motion;
@@ -193,7 +191,7 @@ struct MethodEstimate {
   /// NaN where motion is. Empty without compute_3d or without ego_motion (the unrefined
   /// methods, or a refinement that found no camera motion).
   cv::Mat own_motion;
-  double seconds = 0;         ///< wall time of this method's own stage (excluding its init)
+  double seconds = 0;  ///< wall time of this method's own stage (excluding its init)
   std::optional<refinement::Summary> refinement;  ///< for the refined methods
   /// The camera motion t -> t+1 (camera_t1_from_camera_t: a static point P of frame t's camera
   /// is at R P + t at t+1; metres) a refined method estimated; nullopt for the unrefined
@@ -260,7 +258,8 @@ class Pipeline {
   PipelineOptions options_;
   std::string model_path_, model_sha256_;
   std::unique_ptr<network::DeepLiDARFlow> net_;
-  std::unique_ptr<internal::Worker> worker_;  ///< the parallel refinement's thread, made on first use
+  std::unique_ptr<internal::Worker>
+      worker_;  ///< the parallel refinement's thread, made on first use
 };
 
 /// The plausible range of a LiDAR point, by its depth Z in the camera frame (metres). Points

@@ -66,7 +66,7 @@ struct RefinementOptions {
   /// amplifies brightness differences in flat regions. Default 0.1 (docs/defaults.md).
   double photometric_zeta = 0.1;
   double photometric_loss_scale = 1.0;  ///< Cauchy scale of the normalised photometric residual
-  double anchor_d0_weight = 16.0;  ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
+  double anchor_d0_weight = 16.0;       ///< lambda_d0 at each frame-t LiDAR point; <= 0 disables
   double anchor_d0_loss_scale = 1.0;  ///< Cauchy scale (pixels of disparity), points and dense map
   /// lambda_d0_dense of the densified frame-t LiDAR (times its confidence); <= 0 disables.
   /// Default 4, with anchor_d0_weight 16 (docs/defaults.md, "Anchor weights").
@@ -98,10 +98,8 @@ struct RefinementOptions {
   /// whose image patch agrees under it. Default true (docs/defaults.md).
   bool ego_motion_photometric = true;
   /// ... only when fewer than this share of the usable frame-t LiDAR points agree with the
-  /// flow's motion (within 1.5 px, EgoMotionOptions::inlier_flow_px): where most of the flow
-  /// agrees, its motion is kept (the photometric fit can be pulled by a large moving object;
-  /// docs/defaults.md).
-  /// 1 = always refine. Default 0.5.
+  /// flow's motion (within 1.5 px, EgoMotionOptions::inlier_flow_px); where more agree, the
+  /// flow's motion is kept. 1 = always refine. Default 0.5 (docs/defaults.md).
   double ego_motion_photometric_below = 0.5;
   /// Needs the ego-motion: pixels whose rigid target (the estimated camera motion applied at
   /// their initial d0) lies within this many pixels of the image border, or outside it, start
@@ -142,20 +140,15 @@ struct RefinementOptions {
   /// photometric evidence is then 0). 0 = no discount. Default 1 (docs/defaults.md).
   double static_explained_scale = 1.0;
   /// Motion stereo (the depth the initial flow and the camera motion give, fused with the
-  /// LiDAR's d0 by inverse variance) assumes a flow noise of 0.5 static_flow_px; with this,
-  /// the initial flow's measured error if larger: the median distance between it and the
-  /// camera motion's rigid flow at the frame-t LiDAR points (over 1.18). A flow that is off by
-  /// pixels then moves d0 less. Default false (docs/defaults.md).
-  bool motion_stereo_adaptive = false;
-  /// Motion stereo moves a pixel's d0 only where the initial flow explains the images better
-  /// than the rigid flow of the LiDAR's d0 under the camera motion (5x5-window mean of the
-  /// energy's photometric cost): a flow that is wrong along the epipolar line gives a wrong
-  /// depth that the images contradict. Default true (the pipeline turns it off for
-  /// conventional + refined: PipelineOptions::conventional_motion_stereo_gate;
+  /// LiDAR's d0 by inverse variance, flow noise 0.5 static_flow_px) moves a pixel's d0 only where
+  /// the initial flow explains the images better than the rigid flow of the LiDAR's d0 under the
+  /// camera motion (5x5-window mean of the energy's photometric cost): a flow that is wrong along
+  /// the epipolar line gives a wrong depth that the images contradict. Default true (the pipeline
+  /// turns it off for conventional + refined: PipelineOptions::conventional_motion_stereo_gate;
   /// docs/defaults.md).
   bool motion_stereo_photometric_gate = true;
-  /// ... only where the LiDAR pins d0 (anchor confidence at least this; 0 = everywhere, the
-  /// default; docs/defaults.md has 0.05-0.5 measured).
+  /// ... only where the LiDAR pins d0 (anchor confidence at least this; elsewhere motion stereo
+  /// is not gated). 0 = everywhere. Default 0 (docs/defaults.md).
   double motion_stereo_gate_min_confidence = 0.0;
   /// Edge-aware smoothing of the log-odds (cv::ximgproc fast global smoother guided by I0):
   /// lambda of the smoother; 0 = none.
