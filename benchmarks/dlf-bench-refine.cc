@@ -94,7 +94,8 @@ int main(int argc, char** argv) {
     in.lidar1_confidence = d1->confidence;
     in.init = conv->scene_flow;
     std::vector<double> t, outside;
-    std::vector<std::vector<double>> per_level;
+    std::vector<dlf::refinement::StageSeconds> stages;
+    std::vector<std::vector<double>> per_level, per_level_build, per_level_solve;
     dlf::refinement::Summary sum;
     for (int r = 0; r < FLAGS_runs; ++r) {
       auto res = dlf::refinement::Refine(in, ro, &sum);
@@ -103,8 +104,15 @@ int main(int argc, char** argv) {
       double in_levels = 0;
       for (const auto& L : sum.levels) in_levels += L.seconds;
       outside.push_back(sum.total_seconds - in_levels);
+      stages.push_back(sum.stage_seconds);
       per_level.resize(sum.levels.size());
-      for (size_t l = 0; l < sum.levels.size(); ++l) per_level[l].push_back(sum.levels[l].seconds);
+      per_level_build.resize(sum.levels.size());
+      per_level_solve.resize(sum.levels.size());
+      for (size_t l = 0; l < sum.levels.size(); ++l) {
+        per_level[l].push_back(sum.levels[l].seconds);
+        per_level_build[l].push_back(sum.levels[l].build_seconds);
+        per_level_solve[l].push_back(sum.levels[l].solve_seconds);
+      }
     }
     nlohmann::json fj;
     fj["frame"] = id;
@@ -114,20 +122,43 @@ int main(int argc, char** argv) {
     fj["outside_levels_median_s"] = Median(outside);
     std::printf("%s %dx%d: refine median %.2f s over %d runs\n", id.c_str(), f->image0.cols,
                 f->image0.rows, Median(t), FLAGS_runs);
-    std::printf("  outside the level solves (input checks, ego-motion, scene model, pyramid, "
-                "finish): median %.2f s\n",
-                Median(outside));
+    std::printf(
+        "  outside the level solves (input checks, ego-motion, scene model, pyramid, "
+        "finish): median %.2f s\n",
+        Median(outside));
+    auto stage_median = [&](double dlf::refinement::StageSeconds::*field) {
+      std::vector<double> v;
+      for (const auto& s : stages) v.push_back(s.*field);
+      return Median(v);
+    };
+    const std::pair<const char*, double dlf::refinement::StageSeconds::*> fields[] = {
+        {"prepare", &dlf::refinement::StageSeconds::prepare},
+        {"ego_motion", &dlf::refinement::StageSeconds::ego_motion},
+        {"pyramid", &dlf::refinement::StageSeconds::pyramid},
+        {"scene_model", &dlf::refinement::StageSeconds::scene_model},
+        {"finish", &dlf::refinement::StageSeconds::finish}};
+    std::printf("   ");
+    for (const auto& [name, field] : fields) {
+      fj["stage_median_s"][name] = stage_median(field);
+      std::printf(" %s %.3f s", name, stage_median(field));
+    }
+    std::printf("\n");
     for (size_t l = 0; l < sum.levels.size(); ++l) {
       const auto& L = sum.levels[l];
-      std::printf("  level %d %dx%d: %d residual blocks, %d iterations, median %.2f s\n", L.level,
-                  L.width, L.height, L.residual_blocks, L.iterations, Median(per_level[l]));
+      std::printf(
+          "  level %d %dx%d: %d residual blocks, %d iterations, median %.2f s (build %.2f s, "
+          "ceres::Solve %.2f s)\n",
+          L.level, L.width, L.height, L.residual_blocks, L.iterations, Median(per_level[l]),
+          Median(per_level_build[l]), Median(per_level_solve[l]));
       if (FLAGS_report) std::printf("%s\n", L.solver_report.c_str());
       fj["levels"].push_back({{"level", L.level},
                               {"width", L.width},
                               {"height", L.height},
                               {"residual_blocks", L.residual_blocks},
                               {"iterations", L.iterations},
-                              {"median_s", Median(per_level[l])}});
+                              {"median_s", Median(per_level[l])},
+                              {"build_median_s", Median(per_level_build[l])},
+                              {"solve_median_s", Median(per_level_solve[l])}});
     }
     out["frames"].push_back(fj);
     totals.push_back(Median(t));

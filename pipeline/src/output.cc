@@ -151,6 +151,12 @@ constexpr int kKeyStripHeight = 24;
 nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
   json j;
   j["total_seconds"] = s.total_seconds;
+  const refinement::StageSeconds& st = s.stage_seconds;
+  j["stage_seconds"] = {{"prepare", st.prepare},
+                        {"ego_motion", st.ego_motion},
+                        {"pyramid", st.pyramid},
+                        {"scene_model", st.scene_model},
+                        {"finish", st.finish}};
   j["filled_invalid_init_pixels"] = s.filled_invalid_init_pixels;
   j["ego_motion_used"] = s.ego_motion_used;
   j["ego_motion_inliers"] = s.ego_motion_inliers;

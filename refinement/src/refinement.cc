@@ -122,13 +122,17 @@ LevelSummary SolveLevel(const Level& L, const RefinementOptions& o, const SceneF
   ls.width = L.w;
   ls.height = L.h;
   const auto t0 = Clock::now();
-  LevelProblem level(L, o, rigid, static_mask, rl, x, context);
-  level.Build();
   ceres::Solver::Summary sum;
-  ceres::Solve(LevelSolverOptions(o, iterations, time_limit), &level.problem(), &sum);
+  {  // the problem's destruction counts in the level's time
+    LevelProblem level(L, o, rigid, static_mask, rl, x, context);
+    level.Build();
+    ls.build_seconds = Seconds(t0);
+    ceres::Solve(LevelSolverOptions(o, iterations, time_limit), &level.problem(), &sum);
+    ls.parameter_blocks = level.problem().NumParameterBlocks();
+    ls.residual_blocks = level.problem().NumResidualBlocks();
+  }
   if (o.keep_solver_reports) ls.solver_report = sum.FullReport();
-  ls.parameter_blocks = level.problem().NumParameterBlocks();
-  ls.residual_blocks = level.problem().NumResidualBlocks();
+  ls.solve_seconds = sum.total_time_in_seconds;
   ls.iterations = static_cast<int>(sum.iterations.size()) - 1;
   ls.initial_cost = sum.initial_cost;
   ls.final_cost = sum.final_cost;
@@ -689,15 +693,23 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   DLF_ASSIGN_OR_RETURN(auto prepared, PrepareInput(in));
   SceneFlow& init = prepared.init;
   Summary sum;
+  StageSeconds& stage = sum.stage_seconds;
+  stage.prepare = Seconds(t_start);
+  auto t_stage = Clock::now();
   sum.filled_invalid_init_pixels = prepared.filled;
   EgoPull ego = EstimateEgoPull(in, init, o, &sum);
   sum.border_rigid_pixels = RigidInitNearBorder(ego, in.lidar0, o, &init);
   std::optional<EgoMotion>& ego_motion = ego.motion;
   const SceneFlow& rigid_full = ego.rigid_full;
   const cv::Mat& static_full = ego.static_full;
+  stage.ego_motion = Seconds(t_stage);
+  t_stage = Clock::now();
   std::vector<Level> lv = BuildPyramid(in, prepared, o);
   const int nlev = static_cast<int>(lv.size());
+  stage.pyramid = Seconds(t_stage);
+  t_stage = Clock::now();
   std::optional<SceneModel> scene = MaybeBuildSceneModel(in, o, ego, &init, &lv, &sum);
+  stage.scene_model = Seconds(t_stage);
 
   // Coarse to fine: each level starts from its initial estimate plus the correction of the
   // level below, upsampled.
@@ -756,6 +768,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
                            : "skipped (0 iterations)";
     }
     if (l == 0) {
+      t_stage = Clock::now();
       sum.anchor_clamped_pixels = ClampD0ToAnchors(L, o, &x);
       if (sum.anchor_clamped_pixels > 0 && rl)
         InduceRigidFlow(rl->labels, scene->poses, rl->camera, &x);
@@ -769,6 +782,7 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
                            solved.d1 - L.init.d1};
     if (l == 0) {
       FinishFinestLevel(L, in, o, scene, ego_motion, &solved, &sum);
+      stage.finish = Seconds(t_stage);
       sum.total_seconds = Seconds(t_start);
       if (summary) *summary = sum;
       return solved;

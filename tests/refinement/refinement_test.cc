@@ -91,6 +91,19 @@ TEST(RefinementTest, PerturbedGroundTruthConvergesBack) {
   EXPECT_LT(ed1, 0.25);
   ASSERT_EQ(sum.levels.size(), 2u);
   for (const auto& l : sum.levels) EXPECT_LE(l.final_cost, l.initial_cost);
+  // The time accounts: every step is timed once, and the parts fit in the total.
+  double parts = sum.stage_seconds.prepare + sum.stage_seconds.ego_motion +
+                 sum.stage_seconds.pyramid + sum.stage_seconds.scene_model +
+                 sum.stage_seconds.finish;
+  for (const auto& l : sum.levels) {
+    EXPECT_GT(l.seconds, 0);
+    EXPECT_GE(l.build_seconds, 0);
+    EXPECT_GT(l.solve_seconds, 0);
+    EXPECT_LE(l.build_seconds + l.solve_seconds, l.seconds);
+    parts += l.seconds;
+  }
+  EXPECT_GT(sum.stage_seconds.pyramid, 0);
+  EXPECT_LE(parts, sum.total_seconds);
 }
 
 TEST(RefinementTest, DenseLidarAnchorsRemoveTheBias) {

@@ -310,7 +310,9 @@ struct LevelSummary {
   int residual_blocks = 0;
   int iterations = 0;
   double initial_cost = 0, final_cost = 0;
-  double seconds = 0;
+  double seconds = 0;         ///< the level's wall time: problem built, solved and freed
+  double build_seconds = 0;   ///< of which building the Ceres problem
+  double solve_seconds = 0;   ///< of which ceres::Solve (Solver::Summary::total_time_in_seconds)
   std::string termination;    ///< Ceres termination type and message
   std::string solver_report;  ///< ceres::Solver::Summary::FullReport() when
                               ///< RefinementOptions::keep_solver_reports
@@ -333,9 +335,20 @@ struct ObjectMotion {
   Eigen::Vector3d displacement_m = Eigen::Vector3d::Zero();
 };
 
+/// Wall-clock seconds of the refinement's steps outside the level solves (LevelSummary::seconds
+/// has those); with total_seconds they show where a frame's time goes.
+struct StageSeconds {
+  double prepare = 0;      ///< input checks and the filled initial estimate
+  double ego_motion = 0;   ///< camera motion (PnP, photometric fit) and the border band
+  double pyramid = 0;      ///< the image and estimate pyramid
+  double scene_model = 0;  ///< static probability, segments, objects (0 without scene_model)
+  double finish = 0;       ///< finest-level clamp, finish and the summary's maps
+};
+
 struct Summary {
   std::vector<LevelSummary> levels;  ///< coarse to fine
   double total_seconds = 0;
+  StageSeconds stage_seconds;
   int filled_invalid_init_pixels = 0;  ///< NaN pixels of the initial estimate that were filled
   bool ego_motion_used = false;
   int ego_motion_inliers = 0;
