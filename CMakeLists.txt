@@ -10,6 +10,7 @@ option(DLF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer"
 option(DLF_NATIVE_ARCH "Compile for the host CPU (-march=native)" ON)
 option(DLF_BUILD_PYTHON "Build the Python module deeplidarflow (needs pybind11-dev, python3-dev)" ON)
 option(DLF_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (needs clang; instruments every library)" OFF)
+option(DLF_TCMALLOC "Link the dlf-* tools and the benchmarks with tcmalloc (libgoogle-perftools-dev) when it is found" ON)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -61,6 +62,21 @@ if(DLF_BUILD_FUZZERS)
                       -fno-sanitize-recover=all)
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
   add_link_options(-fsanitize=address,undefined)
+endif()
+# The tools' allocator. A refinement level builds and frees about 0.6 M small Ceres objects; with
+# glibc's malloc that is a quarter of a refinement's time, with tcmalloc a few percent
+# (docs/defaults.md, "Refinement time"). Only executables link it (an allocator is the
+# program's choice: the libraries and the Python module use whatever their host process has);
+# not with the sanitizers, which bring their own.
+set(DLF_TOOL_ALLOCATOR "")
+if(DLF_TCMALLOC AND NOT DLF_SANITIZE AND NOT DLF_BUILD_FUZZERS)
+  find_library(DLF_TCMALLOC_LIBRARY NAMES tcmalloc_minimal)
+  if(DLF_TCMALLOC_LIBRARY)
+    set(DLF_TOOL_ALLOCATOR "-Wl,--push-state,--no-as-needed" ${DLF_TCMALLOC_LIBRARY} "-Wl,--pop-state")
+    message(STATUS "tools and benchmarks link tcmalloc: ${DLF_TCMALLOC_LIBRARY}")
+  else()
+    message(STATUS "tcmalloc not found (libgoogle-perftools-dev): the tools use the C library's malloc")
+  endif()
 endif()
 # -march=native is applied to the network module only (network/CMakeLists.txt). Elsewhere the
 # default ISA is kept on purpose: Debian's Ceres is built for generic x86-64, and Eigen types in

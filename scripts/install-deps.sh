@@ -10,7 +10,7 @@ PKGS=(
   libopencv-dev libopencv-contrib-dev
   libgflags-dev libgoogle-glog-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  nlohmann-json3-dev libssl-dev libsnappy-dev libdnnl-dev ocl-icd-opencl-dev
+  nlohmann-json3-dev libssl-dev libsnappy-dev libdnnl-dev ocl-icd-opencl-dev libgoogle-perftools-dev
   python3-torch python3-numpy python3-opencv python3-tqdm python3-dev pybind11-dev
 )
 missing=()
