@@ -1,5 +1,7 @@
 #include <dlf/refinement/ego_motion.h>
 
+#include "level.h"
+
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/cubic_interpolation.h>
 #include <ceres/loss_function.h>
@@ -476,7 +478,7 @@ void CorrespondencesFromSceneFlow(const SparseDepth& lidar0, const SceneFlow& es
 SceneFlow RigidSceneFlow(const cv::Mat& d0, const EgoMotion& m,
                          const calib::CameraIntrinsics& cam) {
   SceneFlow s = SceneFlow::Create(d0.rows, d0.cols);
-  for (int r = 0; r < d0.rows; ++r)
+  internal::ParallelRows(d0.rows, [&](int r) {
     for (int c = 0; c < d0.cols; ++c) {
       const float d = d0.at<float>(r, c);
       if (!(d > 0) || !std::isfinite(d)) continue;
@@ -488,6 +490,7 @@ SceneFlow RigidSceneFlow(const cv::Mat& d0, const EgoMotion& m,
       s.d0.at<float>(r, c) = d;
       s.d1.at<float>(r, c) = static_cast<float>(cam.DisparityFromDepth(P1.z()));
     }
+  });
   return s;
 }
 

@@ -60,9 +60,10 @@ cv::Mat OcclusionWeights(const std::vector<double>& x, int w, int h, double marg
 
 cv::Mat NonFiniteMask(const cv::Mat& m) {
   cv::Mat bad(m.size(), CV_8UC1);
-  for (int r = 0; r < m.rows; ++r)
+  ParallelRows(m.rows, [&](int r) {
     for (int c = 0; c < m.cols; ++c)
       bad.at<uchar>(r, c) = std::isfinite(m.at<float>(r, c)) ? 0 : 255;
+  });
   return bad;
 }
 
@@ -95,11 +96,12 @@ void SampleD1AtTargets(const Level& L, const cv::Mat& u, const cv::Mat& v, cv::M
 void TargetMaps(const cv::Mat& u, const cv::Mat& v, cv::Mat* mx, cv::Mat* my) {
   mx->create(u.size(), CV_32FC1);
   my->create(u.size(), CV_32FC1);
-  for (int r = 0; r < u.rows; ++r)
+  ParallelRows(u.rows, [&](int r) {
     for (int c = 0; c < u.cols; ++c) {
       mx->at<float>(r, c) = c + u.at<float>(r, c);
       my->at<float>(r, c) = r + v.at<float>(r, c);
     }
+  });
 }
 
 // Per-pixel photometric cost of the flow (u, v) on level L, the data term of the energy
@@ -120,7 +122,7 @@ cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v,
   const double outside = 3 * rho(o.photometric_loss_scale);
   const double zeta2 = o.photometric_zeta * o.photometric_zeta;
   cv::Mat cost(h, w, CV_32FC1);
-  for (int r = 0; r < h; ++r)
+  ParallelRows(h, [&](int r) {
     for (int c = 0; c < w; ++c) {
       const float tc = mx.at<float>(r, c), tr = my.at<float>(r, c);
       if (!(tc >= 0 && tr >= 0 && tc <= w - 1 && tr <= h - 1)) {
@@ -134,6 +136,7 @@ cv::Mat PhotometricCostMap(const Level& L, const cv::Mat& u, const cv::Mat& v,
       const double e2 = o.gradient_weight * (gy1.at<float>(r, c) - gy);
       cost.at<float>(r, c) = static_cast<float>(rho(e0) + rho(e1) + rho(e2));
     }
+  });
   return cost;
 }
 

@@ -5,11 +5,22 @@
 #include <dlf/core/types.h>
 #include <dlf/refinement/refinement.h>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <vector>
 
 namespace dlf::refinement::internal {
+
+// Runs f(r) for every row r in [0, h), the rows spread over OpenCV's worker threads. Only for
+// per-pixel loops whose rows are independent (row r writes only row r of its outputs), so that
+// the result does not depend on how the rows are split.
+template <class F>
+void ParallelRows(int h, const F& f) {
+  cv::parallel_for_(cv::Range(0, h), [&](const cv::Range& rows) {
+    for (int r = rows.start; r < rows.end; ++r) f(r);
+  });
+}
 
 // Data of one pyramid level.
 struct Level {

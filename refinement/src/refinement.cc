@@ -78,7 +78,7 @@ int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& 
       // the disparity it predicts; a moving object's pixel meets other depths there.
       cv::Mat d1s, c1s;
       SampleD1AtTargets(L, ru, rv, &d1s, &c1s);
-      for (int r = 0; r < L.h; ++r)
+      ParallelRows(L.h, [&](int r) {
         for (int c = 0; c < L.w; ++c) {
           const float d = rigid->d1.at<float>(r, c);
           if (c1s.at<float>(r, c) > internal::kMinAnchorConfidence &&
@@ -87,6 +87,7 @@ int SelectFlow(const Level& L, const SceneFlow* rigid, const RefinementOptions& 
                          static_cast<float>(internal::kRelativeDisparityTolerance) * d)))
             bad.at<uchar>(r, c) = 255;
         }
+      });
     }
     cv::Mat c = PhotometricCostMap(L, ru, rv, o);
     c.setTo(std::numeric_limits<float>::infinity(), bad);

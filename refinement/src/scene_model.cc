@@ -50,7 +50,7 @@ cv::Mat LabelsAtLevel(const cv::Mat& labels, int w, int h) {
 
 void InduceRigidFlow(const cv::Mat& labels, const std::vector<Pose>& poses, const RigidCamera& cam,
                      std::vector<double>* x) {
-  for (int r = 0; r < labels.rows; ++r)
+  ParallelRows(labels.rows, [&](int r) {
     for (int c = 0; c < labels.cols; ++c) {
       const int l = labels.at<int>(r, c);
       if (l < 0 || l >= static_cast<int>(poses.size())) continue;
@@ -61,6 +61,7 @@ void InduceRigidFlow(const cv::Mat& labels, const std::vector<Pose>& poses, cons
       p[1] = row - r;
       p[3] = cam.fb / z1;
     }
+  });
 }
 
 void FinalizeRigidPixels(const SceneFlow& init, const RefinementOptions& o, SceneModel* m,
@@ -86,7 +87,7 @@ void FinalizeRigidPixels(const SceneFlow& init, const RefinementOptions& o, Scen
   }
   m->objects = kept;
   m->poses = poses;
-  for (int r = 0; r < h; ++r)
+  ParallelRows(h, [&](int r) {
     for (int c = 0; c < w; ++c) {
       int& lab = m->labels.at<int>(r, c);
       if (lab < 0) continue;
@@ -100,6 +101,7 @@ void FinalizeRigidPixels(const SceneFlow& init, const RefinementOptions& o, Scen
       solved->d0.at<float>(r, c) = init.d0.at<float>(r, c);
       solved->d1.at<float>(r, c) = init.d1.at<float>(r, c);
     }
+  });
 }
 
 namespace {
@@ -130,7 +132,7 @@ MotionStereo TriangulateFromFlow(const SceneFlow& flow, const EgoMotion& ego,
     *q = cam.Project(p);
     return true;
   };
-  for (int r = 0; r < h; ++r)
+  ParallelRows(h, [&](int r) {
     for (int c = 0; c < w; ++c) {
       const double u = flow.u.at<float>(r, c), v = flow.v.at<float>(r, c);
       if (!std::isfinite(u) || !std::isfinite(v)) continue;
@@ -154,6 +156,7 @@ MotionStereo TriangulateFromFlow(const SceneFlow& flow, const EgoMotion& ego,
       ms.residual_px.at<float>(r, c) = static_cast<float>(std::hypot(q.x() - c - u, q.y() - r - v));
       ms.sigma.at<float>(r, c) = static_cast<float>(flow_sigma_px / std::max(rate, 1e-6));
     }
+  });
   return ms;
 }
 
@@ -164,7 +167,7 @@ void FuseDisparity(const Level& L, const MotionStereo& ms, const cv::Mat& gate,
                    const RefinementOptions& o, cv::Mat* fused, cv::Mat* zscore) {
   *fused = L.init.d0.clone();
   *zscore = cv::Mat(L.h, L.w, CV_32FC1, cv::Scalar(0.0f));
-  for (int r = 0; r < L.h; ++r)
+  ParallelRows(L.h, [&](int r) {
     for (int c = 0; c < L.w; ++c) {
       const double dt = ms.disparity.at<float>(r, c), st = ms.sigma.at<float>(r, c);
       if (!std::isfinite(dt) || !std::isfinite(st) ||
@@ -180,6 +183,7 @@ void FuseDisparity(const Level& L, const MotionStereo& ms, const cv::Mat& gate,
       zscore->at<float>(r, c) =
           static_cast<float>(std::abs(dt - dl) / std::sqrt(sl * sl + st * st));
     }
+  });
 }
 
 // Log-odds that each pixel is static under the camera motion, before smoothing; -10 where the
@@ -194,7 +198,7 @@ cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo
   cv::Mat d1s, c1s;
   if (L.has_d1) SampleD1AtTargets(L, ru, rv, &d1s, &c1s);
   cv::Mat lo(h, w, CV_32FC1);
-  for (int r = 0; r < h; ++r)
+  ParallelRows(h, [&](int r) {
     for (int c = 0; c < w; ++c) {
       if (bad.at<uchar>(r, c)) {
         lo.at<float>(r, c) = -10.0f;
@@ -234,6 +238,7 @@ cv::Mat StaticLogOdds(const Level& L, const SceneFlow& rigid, const MotionStereo
       }
       lo.at<float>(r, c) = static_cast<float>(l);
     }
+  });
   return lo;
 }
 
@@ -393,7 +398,7 @@ void DropObjectsTheCameraMotionExplains(const Level& L, const StaticHypothesis& 
   cv::Mat ou = still.u.clone(), ov = still.v.clone();
   std::vector<EgoMotion> motion(m->poses.size());
   for (size_t k = 0; k < m->poses.size(); ++k) motion[k] = MotionFromPose(m->poses[k]);
-  for (int r = 0; r < L.h; ++r)
+  ParallelRows(L.h, [&](int r) {
     for (int c = 0; c < L.w; ++c) {
       const int lab = m->labels.at<int>(r, c);
       const float d = L.init.d0.at<float>(r, c);
@@ -405,6 +410,7 @@ void DropObjectsTheCameraMotionExplains(const Level& L, const StaticHypothesis& 
       ou.at<float>(r, c) = static_cast<float>(t.x() - c);
       ov.at<float>(r, c) = static_cast<float>(t.y() - r);
     }
+  });
   const cv::Mat& ce = still.cost;
   const cv::Mat co = PhotometricCostMap(L, ou, ov, o);
   std::vector<double> se(m->poses.size(), 0.0), so(m->poses.size(), 0.0);
