@@ -76,6 +76,14 @@ struct DeepLiDARFlow::Impl {
   Tensor nconv_in, nconv_out;  // the optimised nconv's scratch
   std::map<std::string, double> times;
 
+  // NetworkOptions::release_work_buffers: the next pass allocates them again.
+  void ReleaseWorkBuffers() {
+    guidance_ws = {};
+    decoder_ws = {};
+    nconv_in = Tensor();
+    nconv_out = Tensor();
+  }
+
   bool Ref() const { return options.backend == NetworkOptions::Backend::kReference; }
   int threads() const { return options.num_threads; }
 
@@ -417,6 +425,7 @@ Status DeepLiDARFlow::Forward(const Tensor& input, NetworkOutputs* outputs) {
                            std::to_string(i));
   std::lock_guard<std::mutex> lock(mutex_);
   impl_->Forward(input, outputs);
+  if (impl_->options.release_work_buffers) impl_->ReleaseWorkBuffers();
   return Status::Ok();
 }
 

@@ -218,6 +218,25 @@ TEST(DeepLiDARFlowTest, ConcurrentCallsAndThreadCountsAgree) {
   EXPECT_LT(MaxAbsDiff(*tb, *rb) / scale, 1e-5);
 }
 
+// NetworkOptions::release_work_buffers frees the work tensors after each pass: the next
+// passes, of another size and of the first again, give the same bits as a network that keeps
+// them.
+TEST(DeepLiDARFlowTest, ReleasedWorkBuffersGiveTheSameEstimates) {
+  NetworkOptions keep, release;
+  keep.release_work_buffers = false;
+  release.release_work_buffers = true;
+  auto nk = DeepLiDARFlow::Create(RandomWeights(7), keep);
+  auto nr = DeepLiDARFlow::Create(RandomWeights(7), release);
+  ASSERT_TRUE(nk.ok() && nr.ok());
+  const Frames a = MakeFrames(64, 128, 5), b = MakeFrames(128, 192, 6);
+  for (const Frames* f : {&a, &b, &a}) {
+    auto rk = (*nk)->Estimate(f->i0, f->i1, f->d0, f->d1);
+    auto rr = (*nr)->Estimate(f->i0, f->i1, f->d0, f->d1);
+    ASSERT_TRUE(rk.ok() && rr.ok());
+    EXPECT_EQ(MaxAbsDiff(*rk, *rr), 0.0);
+  }
+}
+
 TEST(DeepLiDARFlowTest, LoadReportsWeightsProblems) {
   auto r = DeepLiDARFlow::Load("/nonexistent/weights.safetensors");
   ASSERT_FALSE(r.ok());

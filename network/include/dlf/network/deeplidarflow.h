@@ -4,6 +4,7 @@
 
 #include <dlf/core/status.h>
 #include <dlf/core/types.h>
+#include <dlf/core/util.h>
 #include <dlf/network/tensor.h>
 #include <dlf/network/weights.h>
 
@@ -34,6 +35,12 @@ struct NetworkOptions {
   /// kOptimized with oneDNN: its Winograd F(4x4, 3x3) on the wide 3x3 stride-1 layers (about
   /// 3e-6 relative rounding difference per convolution). Default true.
   bool use_winograd = true;
+  /// Free the work tensors of a forward pass when it ends instead of keeping them for the next
+  /// one: about 0.35 GB less held between frames at 1242x375 (memory the refinements of the
+  /// frame then reuse), at no cost in time under tcmalloc; under glibc's malloc the next pass
+  /// pays for the memory again (about 0.4 s at that size). Default: whether tcmalloc is the
+  /// process's allocator (TcmallocIsTheAllocator(); true in the dlf-* tools).
+  bool release_work_buffers = TcmallocIsTheAllocator();
 
   Status Validate() const;  ///< num_threads in [1, 256]
 };
