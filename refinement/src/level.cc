@@ -67,6 +67,16 @@ cv::Mat NonFiniteMask(const cv::Mat& m) {
   return bad;
 }
 
+cv::Mat LidarDistanceMap(const SparseDepth& lidar, int w, int h) {
+  cv::Mat seeds(h, w, CV_8UC1, cv::Scalar(255)), dist;
+  for (const LidarPoint& q : lidar.points) {
+    const int qc = static_cast<int>(std::lround(q.x)), qr = static_cast<int>(std::lround(q.y));
+    if (qc >= 0 && qr >= 0 && qc < w && qr < h && q.d > 0) seeds.at<uchar>(qr, qc) = 0;
+  }
+  cv::distanceTransform(seeds, dist, cv::DIST_L2, cv::DIST_MASK_5);
+  return dist;
+}
+
 cv::Mat WindowMean(const cv::Mat& m, int radius) {
   if (radius <= 0) return m.clone();
   cv::Mat out;

@@ -53,6 +53,10 @@ cv::Mat OcclusionWeights(const std::vector<double>& x, int w, int h, double marg
 /// CV_8UC1 mask, 255 where the CV_32FC1 `m` is NaN or infinite. (cv::compare does not flag
 /// NaN: `m != m` is all zero.)
 cv::Mat NonFiniteMask(const cv::Mat& m);
+
+// Distance in pixels (CV_32FC1, w x h) from each pixel to the nearest point of `lidar` (d > 0,
+// rounded to its pixel); about max(w, h) everywhere when there is none.
+cv::Mat LidarDistanceMap(const SparseDepth& lidar, int w, int h);
 /// The (2r+1)^2 box mean of `m` (replicated borders) in a new matrix; r = 0 gives a copy.
 cv::Mat WindowMean(const cv::Mat& m, int radius);
 /// u, v of a rigid-flow candidate with its invalid pixels (NaN in u, v or d1) set to 0, and the

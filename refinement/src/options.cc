@@ -52,6 +52,8 @@ const std::vector<RefinementField>& RefinementFields() {
       {"object_max_refit_m", &RefinementOptions::object_max_refit_m},
       {"motion_stereo_photometric_gate", &RefinementOptions::motion_stereo_photometric_gate},
       {"motion_stereo_gate_min_confidence", &RefinementOptions::motion_stereo_gate_min_confidence},
+      {"motion_stereo_gate_max_lidar_distance_px",
+       &RefinementOptions::motion_stereo_gate_max_lidar_distance_px},
       {"object_min_photometric_gain", &RefinementOptions::object_min_photometric_gain},
       {"free_to_static", &RefinementOptions::free_to_static},
       {"free_to_static_min_confidence", &RefinementOptions::free_to_static_min_confidence},

@@ -370,14 +370,9 @@ int RigidInitNearBorder(const EgoPull& ego, const SparseDepth& lidar0, const Ref
   if (!ego.motion || !(o.border_rigid_px > 0)) return 0;
   const int w = init->width(), h = init->height();
   const double m = o.border_rigid_px;
-  // Distance of each pixel to the nearest frame-t LiDAR point: far from every point, d0 is an
-  // extrapolation and the initial flow (through motion stereo) is what corrects it.
-  cv::Mat seeds(h, w, CV_8UC1, cv::Scalar(255)), dist;
-  for (const LidarPoint& q : lidar0.points) {
-    const int qc = static_cast<int>(std::lround(q.x)), qr = static_cast<int>(std::lround(q.y));
-    if (qc >= 0 && qr >= 0 && qc < w && qr < h && q.d > 0) seeds.at<uchar>(qr, qc) = 0;
-  }
-  cv::distanceTransform(seeds, dist, cv::DIST_L2, cv::DIST_MASK_5);
+  // Far from every frame-t LiDAR point, d0 is an extrapolation and the initial flow (through
+  // motion stereo) is what corrects it.
+  const cv::Mat dist = LidarDistanceMap(lidar0, w, h);
   int changed = 0;
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
@@ -550,6 +545,8 @@ Status RefinementOptions::Validate() const {
   DLF_RETURN_IF_ERROR(nonneg(border_rigid_min_flow_px, "border_rigid_min_flow_px"));
   DLF_RETURN_IF_ERROR(
       nonneg(border_rigid_max_lidar_distance_px, "border_rigid_max_lidar_distance_px"));
+  DLF_RETURN_IF_ERROR(
+      nonneg(motion_stereo_gate_max_lidar_distance_px, "motion_stereo_gate_max_lidar_distance_px"));
   DLF_RETURN_IF_ERROR(pos(ego_motion_inlier_px, "ego_motion_inlier_px"));
   DLF_RETURN_IF_ERROR(nonneg(time_budget_seconds, "time_budget_seconds"));
   DLF_RETURN_IF_ERROR(

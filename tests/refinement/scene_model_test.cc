@@ -396,6 +396,43 @@ TEST(SceneModelTest, MotionStereoFromAFlowTheImagesContradictLeavesTheDisparity)
   EXPECT_LT(on, 0.7 * off) << "d0 error in the band: gate off " << off << " px, on " << on;
 }
 
+TEST(SceneModelTest, MotionStereoGateAppliesOnlyNearTheLidar) {
+  // motion_stereo_gate_max_lidar_distance_px: beyond that distance from every LiDAR point the
+  // gate does not apply. The band of the test above, LiDAR on a 16 px grid (no pixel is more
+  // than 11.3 px from a point): a limit of 30 px changes nothing, a limit of 4 px ungates
+  // most of the band, and motion stereo moves d0 with the short flow again.
+  AnalyticScene s = MakeAnalyticScene(World(), 16);
+  cv::Mat band(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
+  for (int r = kH / 2; r < kH; ++r)
+    for (int c = 0; c < kW; ++c) {
+      if (s.box_mask.at<uchar>(r, c)) continue;
+      band.at<uchar>(r, c) = 255;
+      s.input.init.u.at<float>(r, c) = 0.8f * s.gt.u.at<float>(r, c);
+      s.input.init.v.at<float>(r, c) = 0.8f * s.gt.v.at<float>(r, c);
+    }
+  auto band_d0 = [&](double max_distance, cv::Mat* d0) {
+    RefinementOptions o = TestOptions();
+    o.border_rigid_px = 0;
+    o.ego_motion_photometric = true;
+    o.ego_motion_photometric_below = 1;
+    o.motion_stereo_gate_max_lidar_distance_px = max_distance;
+    Summary sum;
+    auto out = Refine(s.input, o, &sum);
+    EXPECT_TRUE(out.ok()) << out.message();
+    EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
+    if (!out.ok()) return 1e9;
+    *d0 = out->d0;
+    return cv::mean(cv::abs(out->d0 - s.gt.d0), band)[0];
+  };
+  cv::Mat everywhere, far_limit, near_limit;
+  const double e_all = band_d0(0, &everywhere), e_far = band_d0(30, &far_limit),
+               e_near = band_d0(4, &near_limit);
+  EXPECT_EQ(cv::norm(everywhere, far_limit, cv::NORM_INF), 0.0);
+  EXPECT_EQ(e_all, e_far);
+  EXPECT_GT(e_near, 2 * e_all) << "d0 error in the band: gated " << e_all << " px, 4 px limit "
+                               << e_near << " px";
+}
+
 TEST(SceneModelTest, FixedMotionsKeepTheRansacEstimates) {
   // solve_motions = false holds every pose constant, including poses no residual uses
   // (a regression: holding an unused pose constant aborted inside Ceres).
@@ -521,6 +558,8 @@ TEST(SceneModelTest, OptionsAreValidated) {
   refused([](RefinementOptions* o) { o->static_explained_scale = -1; }, "static_explained_scale");
   refused([](RefinementOptions* o) { o->motion_stereo_gate_min_confidence = -0.1; },
           "motion_stereo_gate_min_confidence");
+  refused([](RefinementOptions* o) { o->motion_stereo_gate_max_lidar_distance_px = -1; },
+          "motion_stereo_gate_max_lidar_distance_px");
   refused([](RefinementOptions* o) { o->ego_motion_photometric_below = 2; },
           "ego_motion_photometric_below");
   refused([](RefinementOptions* o) { o->object_min_photometric_gain = 1; },

@@ -150,6 +150,10 @@ struct RefinementOptions {
   /// ... only where the LiDAR pins d0 (anchor confidence at least this; elsewhere motion stereo
   /// is not gated). 0 = everywhere. Default 0 (docs/defaults.md).
   double motion_stereo_gate_min_confidence = 0.0;
+  /// ... only within this many pixels (input resolution) of a frame-t LiDAR point; farther
+  /// (above a ring LiDAR's top beam, in a scan's wide gaps) d0 is an extrapolation and motion
+  /// stereo is not gated. 0 = everywhere. Default 30 (docs/defaults.md).
+  double motion_stereo_gate_max_lidar_distance_px = 30.0;
   /// Edge-aware smoothing of the log-odds (cv::ximgproc fast global smoother guided by I0):
   /// lambda of the smoother; 0 = none.
   double static_smoothing = 30.0;
