@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <random>
 
 namespace dlf::refinement {
@@ -363,70 +364,65 @@ TEST(SceneModelTest, RigidInitialFlowNearTheBorderKeepsTheDisparity) {
   EXPECT_LT(epe_on, 0.7 * epe_off) << epe_off;
 }
 
-TEST(SceneModelTest, MotionStereoFromAFlowTheImagesContradictLeavesTheDisparity) {
-  // Sparse LiDAR (motion stereo matters) and a band of static background whose initial flow
-  // is 20 % short: the error lies along the epipolar line, so motion stereo would turn it
-  // into a depth error. The images contradict that flow; with the photometric gate motion
-  // stereo leaves d0 there to the LiDAR.
+// Sparse LiDAR on a 16 px grid (motion stereo matters; no pixel is more than 11.3 px from a
+// point) and a band of static background, the lower half without the box, whose initial flow
+// is 20 % short: the error lies along the epipolar line, so motion stereo would turn it into
+// a depth error.
+struct ShortFlowBand {
   AnalyticScene s = MakeAnalyticScene(World(), 16);
-  cv::Mat band(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
-  for (int r = kH / 2; r < kH; ++r)
-    for (int c = 0; c < kW; ++c) {
-      if (s.box_mask.at<uchar>(r, c)) continue;
-      band.at<uchar>(r, c) = 255;
-      s.input.init.u.at<float>(r, c) = 0.8f * s.gt.u.at<float>(r, c);
-      s.input.init.v.at<float>(r, c) = 0.8f * s.gt.v.at<float>(r, c);
-    }
-  auto d0_error = [&](bool gate) {
+  cv::Mat band = cv::Mat(kH, kW, CV_8UC1, cv::Scalar(0));
+
+  ShortFlowBand() {
+    for (int r = kH / 2; r < kH; ++r)
+      for (int c = 0; c < kW; ++c) {
+        if (s.box_mask.at<uchar>(r, c)) continue;
+        band.at<uchar>(r, c) = 255;
+        s.input.init.u.at<float>(r, c) = 0.8f * s.gt.u.at<float>(r, c);
+        s.input.init.v.at<float>(r, c) = 0.8f * s.gt.v.at<float>(r, c);
+      }
+  }
+  // Refines with the test options and the camera motion from the images (not the short flow),
+  // as `edit` changes them; returns d0 and its mean error in the band.
+  double BandD0Error(const std::function<void(RefinementOptions*)>& edit, cv::Mat* d0) const {
     RefinementOptions o = TestOptions();
     o.border_rigid_px = 0;
-    o.ego_motion_photometric = true;  // the camera motion from the images, not the short flow
+    o.ego_motion_photometric = true;
     o.ego_motion_photometric_below = 1;
-    o.motion_stereo_photometric_gate = gate;
+    edit(&o);
     Summary sum;
     auto out = Refine(s.input, o, &sum);
     EXPECT_TRUE(out.ok()) << out.message();
     EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
-    const double e = out.ok() ? cv::mean(cv::abs(out->d0 - s.gt.d0), band)[0] : 1e9;
-    std::printf("gate %d: d0 error in the band %.3f px\n", gate ? 1 : 0, e);
-    return e;
+    if (!out.ok()) return 1e9;
+    if (d0) *d0 = out->d0;
+    return cv::mean(cv::abs(out->d0 - s.gt.d0), band)[0];
+  }
+};
+
+TEST(SceneModelTest, MotionStereoFromAFlowTheImagesContradictLeavesTheDisparity) {
+  // The images contradict the band's flow; with the photometric gate motion stereo leaves d0
+  // there to the LiDAR.
+  const ShortFlowBand b;
+  auto gate = [](bool on) {
+    return [on](RefinementOptions* o) { o->motion_stereo_photometric_gate = on; };
   };
-  const double off = d0_error(false), on = d0_error(true);
+  const double off = b.BandD0Error(gate(false), nullptr), on = b.BandD0Error(gate(true), nullptr);
   // Measured: 0.154 px off, 0.018 px on.
   EXPECT_LT(on, 0.7 * off) << "d0 error in the band: gate off " << off << " px, on " << on;
 }
 
 TEST(SceneModelTest, MotionStereoGateAppliesOnlyNearTheLidar) {
   // motion_stereo_gate_max_lidar_distance_px: beyond that distance from every LiDAR point the
-  // gate does not apply. The band of the test above, LiDAR on a 16 px grid (no pixel is more
-  // than 11.3 px from a point): a limit of 30 px changes nothing, a limit of 4 px ungates
-  // most of the band, and motion stereo moves d0 with the short flow again.
-  AnalyticScene s = MakeAnalyticScene(World(), 16);
-  cv::Mat band(s.input.image0.size(), CV_8UC1, cv::Scalar(0));
-  for (int r = kH / 2; r < kH; ++r)
-    for (int c = 0; c < kW; ++c) {
-      if (s.box_mask.at<uchar>(r, c)) continue;
-      band.at<uchar>(r, c) = 255;
-      s.input.init.u.at<float>(r, c) = 0.8f * s.gt.u.at<float>(r, c);
-      s.input.init.v.at<float>(r, c) = 0.8f * s.gt.v.at<float>(r, c);
-    }
-  auto band_d0 = [&](double max_distance, cv::Mat* d0) {
-    RefinementOptions o = TestOptions();
-    o.border_rigid_px = 0;
-    o.ego_motion_photometric = true;
-    o.ego_motion_photometric_below = 1;
-    o.motion_stereo_gate_max_lidar_distance_px = max_distance;
-    Summary sum;
-    auto out = Refine(s.input, o, &sum);
-    EXPECT_TRUE(out.ok()) << out.message();
-    EXPECT_TRUE(sum.scene_model_used) << sum.scene_model_note;
-    if (!out.ok()) return 1e9;
-    *d0 = out->d0;
-    return cv::mean(cv::abs(out->d0 - s.gt.d0), band)[0];
+  // gate does not apply. A limit of 30 px changes nothing on the 16 px grid, a limit of 4 px
+  // ungates most of the band, and motion stereo moves d0 with the short flow again.
+  const ShortFlowBand b;
+  auto limit = [](double px) {
+    return [px](RefinementOptions* o) { o->motion_stereo_gate_max_lidar_distance_px = px; };
   };
-  cv::Mat everywhere, far_limit, near_limit;
-  const double e_all = band_d0(0, &everywhere), e_far = band_d0(30, &far_limit),
-               e_near = band_d0(4, &near_limit);
+  cv::Mat everywhere, far_limit;
+  const double e_all = b.BandD0Error(limit(0), &everywhere),
+               e_far = b.BandD0Error(limit(30), &far_limit),
+               e_near = b.BandD0Error(limit(4), nullptr);
   EXPECT_EQ(cv::norm(everywhere, far_limit, cv::NORM_INF), 0.0);
   EXPECT_EQ(e_all, e_far);
   EXPECT_GT(e_near, 2 * e_all) << "d0 error in the band: gated " << e_all << " px, 4 px limit "
