@@ -36,6 +36,7 @@ struct Level {
   bool has_d0 = false;
   std::vector<LidarPoint> lidar0;  // at level coordinates
   cv::Mat init_cost;               // PhotometricCostMap of init's flow; full-resolution level only
+  cv::Mat lidar_distance;  // LidarDistanceMap of the frame-t LiDAR; full-resolution level only
 };
 
 /// Grey image in [0, 1] (CV_32FC1) of an R, G, B CV_8UC3 image.

@@ -365,14 +365,13 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
 // Refine, step 3b (RefinementOptions::border_rigid_px): where the rigid target of the initial
 // d0 is near or beyond the image border, the initial flow and d1 become the rigid ones.
 // Returns the number of pixels changed.
-int RigidInitNearBorder(const EgoPull& ego, const SparseDepth& lidar0, const RefinementOptions& o,
+// `dist`: LidarDistanceMap of the frame-t LiDAR (far from every point, d0 is an extrapolation
+// and the initial flow, through motion stereo, is what corrects it).
+int RigidInitNearBorder(const EgoPull& ego, const cv::Mat& dist, const RefinementOptions& o,
                         SceneFlow* init) {
   if (!ego.motion || !(o.border_rigid_px > 0)) return 0;
   const int w = init->width(), h = init->height();
   const double m = o.border_rigid_px;
-  // Far from every frame-t LiDAR point, d0 is an extrapolation and the initial flow (through
-  // motion stereo) is what corrects it.
-  const cv::Mat dist = LidarDistanceMap(lidar0, w, h);
   int changed = 0;
   for (int r = 0; r < h; ++r)
     for (int c = 0; c < w; ++c) {
@@ -696,13 +695,16 @@ Result<SceneFlow> Refine(const RefinementInput& in, const RefinementOptions& o, 
   auto t_stage = Clock::now();
   sum.filled_invalid_init_pixels = prepared.filled;
   EgoPull ego = EstimateEgoPull(in, init, o, &sum);
-  sum.border_rigid_pixels = RigidInitNearBorder(ego, in.lidar0, o, &init);
+  // Distance to the nearest frame-t LiDAR point, for the border band and the motion-stereo gate.
+  const cv::Mat lidar_distance = LidarDistanceMap(in.lidar0, in.image0.cols, in.image0.rows);
+  sum.border_rigid_pixels = RigidInitNearBorder(ego, lidar_distance, o, &init);
   std::optional<EgoMotion>& ego_motion = ego.motion;
   const SceneFlow& rigid_full = ego.rigid_full;
   const cv::Mat& static_full = ego.static_full;
   stage.ego_motion = Seconds(t_stage);
   t_stage = Clock::now();
   std::vector<Level> lv = BuildPyramid(in, prepared, o);
+  lv[0].lidar_distance = lidar_distance;
   const int nlev = static_cast<int>(lv.size());
   stage.pyramid = Seconds(t_stage);
   t_stage = Clock::now();

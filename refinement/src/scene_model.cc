@@ -461,8 +461,7 @@ SceneModel BuildSceneModel(const Level& L, const cv::Mat& image0, const SparseDe
     if (o.motion_stereo_gate_min_confidence > 0 && L.has_d0)
       gate |= L.d0conf < static_cast<float>(o.motion_stereo_gate_min_confidence);
     if (o.motion_stereo_gate_max_lidar_distance_px > 0)
-      gate |= LidarDistanceMap(lidar0, w, h) >
-              static_cast<float>(o.motion_stereo_gate_max_lidar_distance_px);
+      gate |= L.lidar_distance > static_cast<float>(o.motion_stereo_gate_max_lidar_distance_px);
   }
   FuseDisparity(L, ms, gate, o, &m.d0, &zscore);
   cv::Mat lo = StaticLogOdds(L, RigidSceneFlow(m.d0, ego, cam), ms, zscore, o);
