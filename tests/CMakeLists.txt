@@ -68,6 +68,16 @@ if(DLF_BUILD_APPS AND TARGET deeplidarflow_py)
   set_tests_properties(readme_own_data PROPERTIES TIMEOUT 600)
 endif()
 
+# dlf-adapt (network/training/adapt.py through build/bin/dlf-adapt) on generated frames, and
+# the C++ pipeline on the weights it writes (tests/apps/scripts/dlf_adapt_end_to_end.py).
+if(DLF_BUILD_APPS AND TARGET deeplidarflow_py)
+  add_test(NAME dlf_adapt_end_to_end
+    COMMAND /usr/bin/python3 tests/apps/scripts/dlf_adapt_end_to_end.py ${CMAKE_BINARY_DIR}/bin
+            ${PROJECT_SOURCE_DIR}/models/deeplidarflow-default.safetensors
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(dlf_adapt_end_to_end PROPERTIES TIMEOUT 600)
+endif()
+
 # The documentation's tool commands name built tools and existing flags only
 # (tests/apps/scripts/readme_commands.py; its self test makes sure a made-up flag is reported).
 if(DLF_BUILD_APPS)
