@@ -32,6 +32,15 @@ def commands(path):
     return out
 
 
+def has_flag(help_text, name):
+    """gflags lists "-name (help)"; argparse tools (dlf-adapt; help starting with "usage:")
+    list "--name"."""
+    if f"-{name} (" in help_text:
+        return True
+    return help_text.startswith("usage:") and re.search(
+        rf"(?<![\w-])--{name}(?![\w-])", help_text) is not None
+
+
 def self_test(bindir):
     import os
     import tempfile
@@ -82,9 +91,9 @@ def main():
                 continue
             checked += 1
             name = flag
-            if f"-{name} (" not in helps[tool] and name.startswith("no"):
+            if not has_flag(helps[tool], name) and name.startswith("no"):
                 name = name[2:]
-            if f"-{name} (" not in helps[tool]:
+            if not has_flag(helps[tool], name):
                 failures.append(f"{path}:{line_no}: {tool} has no flag --{flag}")
     for f in failures:
         print(f)
