@@ -54,8 +54,29 @@ from dlf_torch.model import DeepLiDARFlow  # noqa: E402
 CL = torch.channels_last
 
 
+# DLF_PEER_SPACE_TO_BATCH=1: the dilated convolutions in the native engine's space-to-batch
+# form. Off: it made this peer slower at every dilation (docs/results.md, "Network speed").
+SPACE_TO_BATCH = os.environ.get("DLF_PEER_SPACE_TO_BATCH", "0") == "1"
+
+
+def _conv2d_dilated_space_to_batch(x, weight, bias, d):
+    """A dilated 3x3 SAME convolution as an undilated one over the d * d phase images (the
+    native engine's form; TF's atrous convolution): when d divides H and W, output pixel
+    (d i + py, d j + px) reads only input pixels of phase (py, px)."""
+    b, c, h, w = x.shape
+    ph = x.reshape(b, c, h // d, d, w // d, d).permute(0, 3, 5, 1, 2, 4)
+    ph = ph.reshape(b * d * d, c, h // d, w // d).contiguous(memory_format=CL)
+    y = F.conv2d(ph, weight, bias, padding=1)
+    co = y.shape[1]
+    y = y.reshape(b, d, d, co, h // d, w // d).permute(0, 3, 4, 1, 5, 2)
+    return y.reshape(b, co, h, w).contiguous(memory_format=CL)
+
+
 def _conv2d_same(x, weight, bias=None, stride=1, dilation=1):
     kh, kw = weight.shape[2], weight.shape[3]
+    if (SPACE_TO_BATCH and dilation > 1 and stride == 1 and kh == 3 and kw == 3
+            and x.shape[2] % dilation == 0 and x.shape[3] % dilation == 0):
+        return _conv2d_dilated_space_to_batch(x, weight, bias, dilation)
     top, bottom = ops.same_padding(x.shape[2], kh, stride, dilation)
     left, right = ops.same_padding(x.shape[3], kw, stride, dilation)
     if top == bottom and left == right:

@@ -193,6 +193,25 @@ struct DeepLiDARFlow::Impl {
       }
     });
   }
+  // Convolutions one after the other with the same activation (ConvOp::RunChain: consecutive
+  // Winograd layers keep their intermediates in the blocked layout). temp: an intermediate.
+  void ConvChain(const std::vector<ConvLayer*>& layers, const Tensor& in, float slope, Tensor* temp,
+                 Tensor* out) {
+    Timed("conv", [&] {
+      if (Ref()) {
+        const Tensor* cur = &in;
+        for (size_t i = 0; i < layers.size(); ++i) {
+          Tensor* dst = (layers.size() - 1 - i) % 2 == 0 ? out : temp;
+          ref::Conv2D(*cur, layers[i]->k, layers[i]->stride, layers[i]->dilation, slope, dst);
+          cur = dst;
+        }
+        return;
+      }
+      std::vector<fast::ConvOp*> ops;
+      for (ConvLayer* L : layers) ops.push_back(&L->op);
+      fast::ConvOp::RunChain(ops, in, slope, temp, out, threads());
+    });
+  }
   void NConv(NConvLayer& L, int f, const Tensor& d, const Tensor& c, Tensor* od, Tensor* oc) {
     Timed("nconv", [&] {
       if (Ref())
@@ -293,10 +312,8 @@ struct DeepLiDARFlow::Impl {
       Conv(fuse_depth[i][2], g.r1, kAct, &g.r0);
       Conv(fuse_depth[i][3], g.r0, kAct, &g.r1);
       Cat({&g.guided[k], &g.r1}, &g.cat);
-      Conv(fuse_concat[i][0], g.cat, kAct, &g.q0);
-      Conv(fuse_concat[i][1], g.q0, kAct, &g.q1);
-      Conv(fuse_concat[i][2], g.q1, kAct, &g.q0);
-      Conv(fuse_concat[i][3], g.q0, kAct, &g.fused[i]);
+      ConvChain({&fuse_concat[i][0], &fuse_concat[i][1], &fuse_concat[i][2], &fuse_concat[i][3]},
+                g.cat, kAct, &g.q0, &g.fused[i]);
     }
     if (outs) {
       for (int i = 0; i < 5; ++i) outs->confidences[f][i] = g.dec_c[5 - i].Clone();
@@ -328,10 +345,7 @@ struct DeepLiDARFlow::Impl {
         Cat({&w.cost, &F1, F2w}, &w.est_in);
       else
         Cat({&w.cost, &F1, F2w, &w.up_flow, &w.up_feat}, &w.est_in);
-      Conv(est[p][0], w.est_in, kAct, &w.e0);
-      Conv(est[p][1], w.e0, kAct, &w.e1);
-      Conv(est[p][2], w.e1, kAct, &w.e0);
-      Conv(est[p][3], w.e0, kAct, &w.e1);
+      ConvChain({&est[p][0], &est[p][1], &est[p][2], &est[p][3]}, w.est_in, kAct, &w.e0, &w.e1);
       Conv(est[p][4], w.e1, kAct, &w.feat);
       Conv(est[p][5], w.feat, kLinear, &w.flow[level]);
       if (p < 4) {

@@ -74,6 +74,7 @@ struct ConvOp::Impl {
   struct Plan {
     int n, h, w;
     float slope;
+    int dilation;  // the dilation the plan runs (1 for the space-to-batch form)
     dnnl::primitive prim;
     dnnl::memory weights, bias;
     dnnl::memory::desc src_md, dst_md;
@@ -88,9 +89,9 @@ struct ConvOp::Impl {
   };
   std::vector<Plan> plans;
 
-  Plan& GetPlan(int n, int h, int wd, int oh, int ow, float slope) {
+  Plan& GetPlan(int n, int h, int wd, int oh, int ow, float slope, int dil) {
     for (Plan& p : plans)
-      if (p.n == n && p.h == h && p.w == wd && p.slope == slope) return p;
+      if (p.n == n && p.h == h && p.w == wd && p.slope == slope && p.dilation == dil) return p;
     using tag = dnnl::memory::format_tag;
     using dt = dnnl::memory::data_type;
     // A deconvolution runs as its phase convolution (see phase_w): 3x3, 4 * cout outputs.
@@ -113,9 +114,9 @@ struct ConvOp::Impl {
       po.append_eltwise(1.0f, dnnl::algorithm::eltwise_relu, slope, 0.0f);
       attr.set_post_ops(po);
     }
-    Plan plan{n, h, wd, slope, {}, {}, {}, src_md, dst_md, {}, false, {}, {}, {}};
+    Plan plan{n, h, wd, slope, dil, {}, {}, {}, src_md, dst_md, {}, false, {}, {}, {}};
     dnnl::memory::desc weights_md;
-    if (UseWinograd(oh, ow)) {
+    if (UseWinograd(oh, ow, dil)) {
       // oneDNN's Winograd F(4x4, 3x3) (jit_wino_4x3) needs its blocked layouts and takes no
       // leaky-ReLU post-op; the activation is applied in BlockedToNhwc().
       dnnl::memory::desc any_src({n, cin, h, wd}, dt::f32, tag::any);
@@ -141,11 +142,11 @@ struct ConvOp::Impl {
       }
     }
     if (!plan.winograd && !deconv) {
-      const SamePadding py = ComputeSamePadding(h, kh, stride, dilation);
-      const SamePadding px = ComputeSamePadding(wd, kw, stride, dilation);
+      const SamePadding py = ComputeSamePadding(h, kh, stride, dil);
+      const SamePadding px = ComputeSamePadding(wd, kw, stride, dil);
       dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference,
                                         dnnl::algorithm::convolution_direct, src_md, w_any, b_md,
-                                        dst_md, {stride, stride}, {dilation - 1, dilation - 1},
+                                        dst_md, {stride, stride}, {dil - 1, dil - 1},
                                         {py.before, px.before}, {py.after, px.after});
       dnnl::convolution_forward::primitive_desc pd(d, attr, Engine());
       weights_md = pd.weights_desc();
@@ -176,26 +177,46 @@ struct ConvOp::Impl {
   // README.md, "Network speed"): 1.3-1.9x faster than the direct NHWC convolution, reorders
   // included, for 3x3 stride-1 convolutions with >= 64 outputs and >= 32 inputs on maps of
   // >= 400 pixels; slower for narrower layers and tiny maps.
-  bool UseWinograd(int oh, int ow) const {
-    return kernels.winograd && !deconv && kh == 3 && kw == 3 && stride == 1 && dilation == 1 &&
+  bool UseWinograd(int oh, int ow, int dil) const {
+    return kernels.winograd && !deconv && kh == 3 && kw == 3 && stride == 1 && dil == 1 &&
            cin >= 32 && cout >= 64 && oh * ow >= 400;
   }
+
+  // The space-to-batch form of a dilated 3x3 stride-1 convolution (TF's atrous convolution):
+  // when d divides H and W, output pixel (d i + py, d j + px) reads only input pixels of the
+  // same phase (py, px), so the convolution equals an undilated one (SAME padding 1) over the
+  // d * d phase images [n d^2, H / d, W / d, C]. Used where those images are large enough for
+  // the Winograd kernel (on the context network at 384x1216 the dilated direct kernels took a
+  // third of the convolution time).
+  bool UseSpaceToBatch(int h, int wd) const {
+    const int d = dilation;
+    return d > 1 && h % d == 0 && wd % d == 0 && UseWinograd(h / d, wd / d, 1);
+  }
+
+  void RunSpaceToBatch(const Tensor& in, float slope, Tensor* out, int num_threads);
+  // A Winograd plan on in (phases 1) or on the d * d phase images of in (phases d).
+  void RunWinograd(Plan& plan, const Tensor& in, int phases, float slope, Tensor* out,
+                   int num_threads) const;
 #endif
 
-  // out (NHWC, already shaped [n, oh, ow, cout]) = act(blk), blk in nChw16c layout.
-  void BlockedToNhwc(const float* blk, float slope, Tensor* out, int num_threads) const {
-    const int N = out->n(), H = out->h(), W = out->w(), C = cout, CB = (C + 15) / 16;
-    const int rows = N * H;
+  // out (NHWC, already shaped [n, oh, ow, cout]) = act(blk), blk in nChw16c layout. With
+  // phases d > 1, blk holds the d * d phase images of out (space-to-batch order, see
+  // UseSpaceToBatch), each written back to its pixels.
+  void BlockedToNhwc(const float* blk, float slope, Tensor* out, int phases,
+                     int num_threads) const {
+    const int d = phases, H = out->h() / d, W = out->w() / d, C = cout, CB = (C + 15) / 16;
+    const int rows = out->n() * d * d * H;
 #pragma omp parallel for num_threads(num_threads) schedule(static)
     for (int r = 0; r < rows; ++r) {
-      const int n = r / H, y = r % H;
+      const int b = r / H, y = r % H;
+      const int n = b / (d * d), py = (b / d) % d, px = b % d;
       for (int cb = 0; cb < CB; ++cb) {
         const int nc = std::min(16, C - 16 * cb);
-        const float* src = blk + ((static_cast<size_t>(n) * CB + cb) * H + y) * W * 16;
-        float* dst = out->pixel(n, y, 0) + 16 * cb;
+        const float* src = blk + ((static_cast<size_t>(b) * CB + cb) * H + y) * W * 16;
+        float* dst = out->pixel(n, py + d * y, px) + 16 * cb;
         for (int x = 0; x < W; ++x) {
           const float* sp = src + 16 * x;
-          float* dp = dst + static_cast<size_t>(x) * C;
+          float* dp = dst + static_cast<size_t>(d) * x * C;
 #pragma omp simd
           for (int c = 0; c < nc; ++c) dp[c] = Act(sp[c], slope);
         }
@@ -352,6 +373,107 @@ void ConvOp::Impl::RunDirect(const Tensor& in, float slope, Tensor* out, int num
   }
 }
 
+#if DLF_HAVE_DNNL
+// The phase images of in, b = (n d + py) d + px: phase(b, i, j) = in(n, d i + py, d j + px),
+// channels [c0, c0 + nc) of each pixel, to dst + b * b_stride + i * row_stride + j * px_stride.
+void GatherPhases(const Tensor& in, int d, int c0, int nc, float* dst, size_t b_stride,
+                  size_t row_stride, size_t px_stride, int num_threads) {
+  const int h = in.h() / d, w = in.w() / d, C = in.c();
+  const int rows = in.n() * d * d * h;
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const int b = r / h, i = r % h;
+    const int nn = b / (d * d), py = (b / d) % d, px = b % d;
+    const float* src = in.pixel(nn, d * i + py, px) + c0;
+    float* row = dst + b * b_stride + i * row_stride;
+    for (int j = 0; j < w; ++j)
+      std::memcpy(row + j * px_stride, src + static_cast<size_t>(d) * j * C, sizeof(float) * nc);
+  }
+}
+
+void ConvOp::Impl::RunWinograd(Plan& plan, const Tensor& in, int phases, float slope, Tensor* out,
+                               int num_threads) const {
+  // Per-thread scratch for the blocked copies, grown to the largest plan run on the thread.
+  thread_local Tensor scratch_src, scratch_dst;
+  scratch_src.Reshape(1, 1, 1, static_cast<int>(plan.blocked_src_md.get_size() / sizeof(float)));
+  scratch_dst.Reshape(1, 1, 1, static_cast<int>(plan.blocked_dst_md.get_size() / sizeof(float)));
+  dnnl::memory bsrc(plan.blocked_src_md, Engine(), scratch_src.data());
+  dnnl::memory bdst(plan.blocked_dst_md, Engine(), scratch_dst.data());
+  omp_set_num_threads(num_threads);
+  dnnl::stream s(Engine());
+  const int d = phases, h = in.h() / d, w = in.w() / d;
+  const dnnl::memory::desc nchw16c({plan.n, cin, h, w}, dnnl::memory::data_type::f32,
+                                   dnnl::memory::format_tag::nChw16c);
+  if (d > 1 && cin % 16 == 0 && plan.blocked_src_md == nchw16c) {
+    // The phase images gathered straight into the kernel's blocked layout, 16 channels at a
+    // time: blocked(b, cb, i, j, 0..15) = phase(b, i, j, 16 cb ..).
+    const int cb_count = cin / 16;
+    const size_t plane = static_cast<size_t>(h) * w * 16;
+    for (int cb = 0; cb < cb_count; ++cb)
+      GatherPhases(in, d, 16 * cb, 16, scratch_src.data() + cb * plane, cb_count * plane,
+                   static_cast<size_t>(w) * 16, 16, num_threads);
+  } else if (d > 1) {
+    // Another layout: the phase images in NHWC, then oneDNN's reorder.
+    thread_local Tensor phase_nhwc;
+    phase_nhwc.Reshape(plan.n, h, w, cin);
+    GatherPhases(in, d, 0, cin, phase_nhwc.data(), static_cast<size_t>(h) * w * cin,
+                 static_cast<size_t>(w) * cin, cin, num_threads);
+    dnnl::memory src(plan.src_md, Engine(), phase_nhwc.data());
+    plan.to_blocked.execute(s, src, bsrc);
+  } else {
+    dnnl::memory src(plan.src_md, Engine(), const_cast<float*>(in.data()));
+    plan.to_blocked.execute(s, src, bsrc);
+  }
+  plan.prim.execute(s, {{DNNL_ARG_SRC, bsrc},
+                        {DNNL_ARG_WEIGHTS, plan.weights},
+                        {DNNL_ARG_BIAS, plan.bias},
+                        {DNNL_ARG_DST, bdst},
+                        {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+  s.wait();
+  BlockedToNhwc(scratch_dst.data(), slope, out, phases, num_threads);
+}
+
+void ConvOp::Impl::RunSpaceToBatch(const Tensor& in, float slope, Tensor* out, int num_threads) {
+  const int d = dilation, n = in.n(), H = in.h(), W = in.w(), h = H / d, w = W / d;
+  out->Reshape(n, H, W, cout);
+  Plan& plan = GetPlan(n * d * d, h, w, h, w, slope, 1);
+  if (plan.winograd) {
+    RunWinograd(plan, in, d, slope, out, num_threads);
+    return;
+  }
+  // No Winograd kernel on this CPU: the undilated direct plan on the phase images, then the
+  // phases written back. (thread_local buffers: the OpenMP workers get them through pointers.)
+  thread_local Tensor phase_in_buffer, phase_out_buffer;
+  Tensor* phase_in = &phase_in_buffer;
+  Tensor* phase_out = &phase_out_buffer;
+  phase_in->Reshape(n * d * d, h, w, cin);
+  phase_out->Reshape(n * d * d, h, w, cout);
+  GatherPhases(in, d, 0, cin, phase_in->data(), static_cast<size_t>(h) * w * cin,
+               static_cast<size_t>(w) * cin, cin, num_threads);
+  dnnl::memory src(plan.src_md, Engine(), phase_in->data());
+  dnnl::memory dst(plan.dst_md, Engine(), phase_out->data());
+  omp_set_num_threads(num_threads);
+  dnnl::stream s(Engine());
+  plan.prim.execute(s, {{DNNL_ARG_SRC, src},
+                        {DNNL_ARG_WEIGHTS, plan.weights},
+                        {DNNL_ARG_BIAS, plan.bias},
+                        {DNNL_ARG_DST, dst},
+                        {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+  s.wait();
+  const int rows = n * d * d * h;
+#pragma omp parallel for num_threads(num_threads) schedule(static)
+  for (int r = 0; r < rows; ++r) {
+    const int b = r / h, i = r % h;
+    const int nn = b / (d * d), py = (b / d) % d, px = b % d;
+    const float* src_row = phase_out->pixel(b, i, 0);
+    float* dst_row = out->pixel(nn, d * i + py, px);
+    for (int j = 0; j < w; ++j)
+      std::memcpy(dst_row + static_cast<size_t>(d) * j * cout,
+                  src_row + static_cast<size_t>(j) * cout, sizeof(float) * cout);
+  }
+}
+#endif
+
 void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
   Impl& m = *impl_;
   DLF_CHECK(in.c() == m.cin && in.data() != out->data());
@@ -368,26 +490,15 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
     oh = ComputeSamePadding(in.h(), m.kh, m.stride, m.dilation).out;
     ow = ComputeSamePadding(in.w(), m.kw, m.stride, m.dilation).out;
   }
+  if (!m.deconv && m.UseSpaceToBatch(in.h(), in.w())) {
+    m.RunSpaceToBatch(in, slope, out, num_threads);
+    return;
+  }
   out->Reshape(in.n(), oh, ow, m.cout);
-  Impl::Plan& plan = m.GetPlan(in.n(), in.h(), in.w(), oh, ow, slope);
+  Impl::Plan& plan = m.GetPlan(in.n(), in.h(), in.w(), oh, ow, slope, m.dilation);
   dnnl::memory src(plan.src_md, Engine(), const_cast<float*>(in.data()));
   if (plan.winograd) {
-    // Per-thread scratch for the blocked copies, grown to the largest plan run on the thread.
-    thread_local Tensor scratch_src, scratch_dst;
-    scratch_src.Reshape(1, 1, 1, static_cast<int>(plan.blocked_src_md.get_size() / sizeof(float)));
-    scratch_dst.Reshape(1, 1, 1, static_cast<int>(plan.blocked_dst_md.get_size() / sizeof(float)));
-    dnnl::memory bsrc(plan.blocked_src_md, Engine(), scratch_src.data());
-    dnnl::memory bdst(plan.blocked_dst_md, Engine(), scratch_dst.data());
-    omp_set_num_threads(num_threads);
-    dnnl::stream s(Engine());
-    plan.to_blocked.execute(s, src, bsrc);
-    plan.prim.execute(s, {{DNNL_ARG_SRC, bsrc},
-                          {DNNL_ARG_WEIGHTS, plan.weights},
-                          {DNNL_ARG_BIAS, plan.bias},
-                          {DNNL_ARG_DST, bdst},
-                          {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
-    s.wait();
-    m.BlockedToNhwc(scratch_dst.data(), slope, out, num_threads);
+    m.RunWinograd(plan, in, 1, slope, out, num_threads);
     return;
   }
   if (m.deconv) m.phase_out.Reshape(in.n(), in.h(), in.w(), 4 * m.cout);
@@ -418,6 +529,86 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
   }
 #else
   m.RunDirect(in, slope, out, num_threads);
+#endif
+}
+
+void ConvOp::RunChain(const std::vector<ConvOp*>& ops, const Tensor& in, float slope, Tensor* temp,
+                      Tensor* out, int num_threads) {
+  DLF_CHECK(!ops.empty() && temp != out && &in != out && &in != temp);
+  // NHWC ping-pong: step i writes to out when the number of steps left is odd, so that the
+  // last one lands in out.
+  const Tensor* cur = &in;
+  size_t i = 0;
+  auto nhwc_dst = [&](size_t last) { return (ops.size() - 1 - last) % 2 == 0 ? out : temp; };
+#if DLF_HAVE_DNNL
+  while (i < ops.size()) {
+    // The longest run of Winograd plans from op i whose layouts match end to end.
+    std::vector<Impl::Plan*> run;
+    for (size_t j = i; j < ops.size(); ++j) {
+      Impl& m = *ops[j]->impl_;
+      if (!m.kernels.onednn || m.deconv || m.dilation != 1 || m.stride != 1 || m.kh != 3 ||
+          m.kw != 3 || m.cin != (j == i ? cur->c() : ops[j - 1]->impl_->cout) ||
+          !m.UseWinograd(cur->h(), cur->w(), 1))
+        break;
+      Impl::Plan& plan = m.GetPlan(cur->n(), cur->h(), cur->w(), cur->h(), cur->w(), slope, 1);
+      if (!plan.winograd || (!run.empty() && !(run.back()->blocked_dst_md == plan.blocked_src_md)))
+        break;
+      run.push_back(&plan);
+    }
+    if (run.size() < 2) {
+      Tensor* dst = nhwc_dst(i);
+      ops[i]->Run(*cur, slope, dst, num_threads);
+      cur = dst;
+      ++i;
+      continue;
+    }
+    // Blocked ping-pong buffers of the run (per thread, grown to the largest run).
+    thread_local Tensor blocked_a, blocked_b;
+    Tensor* a = &blocked_a;
+    Tensor* b = &blocked_b;
+    omp_set_num_threads(num_threads);
+    dnnl::stream s(Engine());
+    for (size_t k = 0; k < run.size(); ++k) {
+      Impl::Plan& plan = *run[k];
+      const Impl& m = *ops[i + k]->impl_;
+      b->Reshape(1, 1, 1, static_cast<int>(plan.blocked_dst_md.get_size() / sizeof(float)));
+      if (k == 0) {
+        a->Reshape(1, 1, 1, static_cast<int>(plan.blocked_src_md.get_size() / sizeof(float)));
+        dnnl::memory src(plan.src_md, Engine(), const_cast<float*>(cur->data()));
+        dnnl::memory bsrc(plan.blocked_src_md, Engine(), a->data());
+        plan.to_blocked.execute(s, src, bsrc);
+      }
+      dnnl::memory bsrc(plan.blocked_src_md, Engine(), a->data());
+      dnnl::memory bdst(plan.blocked_dst_md, Engine(), b->data());
+      plan.prim.execute(s, {{DNNL_ARG_SRC, bsrc},
+                            {DNNL_ARG_WEIGHTS, plan.weights},
+                            {DNNL_ARG_BIAS, plan.bias},
+                            {DNNL_ARG_DST, bdst},
+                            {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+      s.wait();
+      if (k + 1 < run.size()) {
+        // The activation in place on the blocked output, which the next step reads as is.
+        // (Padding channels of the blocked layout hold 0, which the activation keeps.)
+        float* v = b->data();
+        const size_t count = b->size();
+#pragma omp parallel for simd num_threads(num_threads) schedule(static)
+        for (size_t q = 0; q < count; ++q) v[q] = Act(v[q], slope);
+        std::swap(a, b);
+      } else {
+        Tensor* dst = nhwc_dst(i + k);
+        dst->Reshape(cur->n(), cur->h(), cur->w(), m.cout);
+        m.BlockedToNhwc(b->data(), slope, dst, 1, num_threads);
+        cur = dst;
+      }
+    }
+    i += run.size();
+  }
+#else
+  for (; i < ops.size(); ++i) {
+    Tensor* dst = nhwc_dst(i);
+    ops[i]->Run(*cur, slope, dst, num_threads);
+    cur = dst;
+  }
 #endif
 }
 

@@ -115,6 +115,92 @@ TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
   }
 }
 
+// Dilated 3x3 convolutions whose d * d phase images are large enough for Winograd run in the
+// space-to-batch form (an undilated convolution over the phases): input channels a multiple of
+// 16 take the direct gather into the blocked layout, others the NHWC copy and oneDNN's reorder;
+// a size that d does not divide keeps the dilated direct kernel. Each against the reference.
+TEST(OpsFastWinogradTest, DilatedConvMatchesReferenceInTheSpaceToBatchForm) {
+  if (!fast::HaveOneDnn()) GTEST_SKIP() << "SKIPPED: built without oneDNN";
+  std::mt19937 rng(9);
+  struct Case {
+    int n, h, w, cin, cout, d;
+  };
+  for (const Case& c : std::vector<Case>{{1, 48, 56, 32, 64, 2},
+                                         {2, 80, 84, 48, 70, 4},
+                                         {1, 48, 56, 40, 64, 2},
+                                         {1, 47, 56, 32, 64, 2},
+                                         {1, 96, 160, 32, 64, 8}}) {
+    Tensor in = Random(c.n, c.h, c.w, c.cin, &rng);
+    std::vector<float> k = RandomVec(size_t(9) * c.cin * c.cout, &rng, 0.3f);
+    std::vector<float> b = RandomVec(c.cout, &rng);
+    const ConvKernel ck{k.data(), b.data(), 3, 3, c.cin, c.cout};
+    for (float slope : {0.1f, kLinear}) {
+      Tensor ref_out;
+      ref::Conv2D(in, ck, 1, c.d, slope, &ref_out);
+      for (bool winograd : {true, false}) {
+        for (int threads : {1, 2}) {
+          fast::ConvOp op;
+          op.InitConv(ck, 1, c.d);
+          op.SetKernels({true, winograd});
+          Tensor out;
+          op.Run(in, slope, &out, threads);
+          ASSERT_TRUE(out.SameShape(ref_out));
+          EXPECT_LT(RelErr(out, ref_out), winograd ? 2e-5 : 1e-5)
+              << c.n << "x" << c.h << "x" << c.w << " " << c.cin << "->" << c.cout << " d " << c.d
+              << " slope " << slope << " winograd " << winograd << " threads " << threads;
+        }
+      }
+    }
+  }
+}
+
+// A chain of convolutions equals the reference convolutions one after the other: Winograd
+// layers in a row (217 -> 128 -> 128 -> 96, kept in the blocked layout between them), a narrow
+// direct layer breaking the run (96 -> 32), Winograd again (32 -> 64 -> 64), with and without
+// Winograd, one or two threads, and a chain of one.
+TEST(OpsFastWinogradTest, ConvChainMatchesTheReferenceLayerByLayer) {
+  if (!fast::HaveOneDnn()) GTEST_SKIP() << "SKIPPED: built without oneDNN";
+  std::mt19937 rng(11);
+  const std::vector<int> widths = {217, 128, 128, 96, 32, 64, 64};
+  std::vector<std::vector<float>> kernels, biases;
+  std::vector<ConvKernel> cks;
+  for (size_t i = 0; i + 1 < widths.size(); ++i) {
+    kernels.push_back(RandomVec(size_t(9) * widths[i] * widths[i + 1], &rng, 0.1f));
+    biases.push_back(RandomVec(widths[i + 1], &rng));
+  }
+  for (size_t i = 0; i + 1 < widths.size(); ++i)
+    cks.push_back({kernels[i].data(), biases[i].data(), 3, 3, widths[i], widths[i + 1]});
+  for (int n : {1, 2}) {
+    Tensor in = Random(n, 24, 36, widths[0], &rng);
+    for (size_t len : {cks.size(), size_t(1)}) {
+      Tensor ref_a, ref_b;
+      const Tensor* cur = &in;
+      for (size_t i = 0; i < len; ++i) {
+        Tensor* dst = i % 2 ? &ref_b : &ref_a;
+        ref::Conv2D(*cur, cks[i], 1, 1, 0.1f, dst);
+        cur = dst;
+      }
+      for (bool winograd : {true, false}) {
+        for (int threads : {1, 2}) {
+          std::vector<fast::ConvOp> ops(len);
+          std::vector<fast::ConvOp*> ptrs;
+          for (size_t i = 0; i < len; ++i) {
+            ops[i].InitConv(cks[i], 1, 1);
+            ops[i].SetKernels({true, winograd});
+            ptrs.push_back(&ops[i]);
+          }
+          Tensor temp, out;
+          fast::ConvOp::RunChain(ptrs, in, 0.1f, &temp, &out, threads);
+          ASSERT_TRUE(out.SameShape(*cur));
+          EXPECT_LT(RelErr(out, *cur), winograd ? 5e-5 : 1e-5)
+              << "n " << n << " length " << len << " winograd " << winograd << " threads "
+              << threads;
+        }
+      }
+    }
+  }
+}
+
 TEST_P(OpsFastConvTest, DeconvMatchesReference) {
   std::mt19937 rng(2);
   // Batch 2 and both activations too: the oneDNN path runs a phase convolution + pixel shuffle.

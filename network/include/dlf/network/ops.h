@@ -132,6 +132,14 @@ class ConvOp {
   /// out = act(op(in) + bias), the same function as ref::Conv2D / ref::ConvTranspose4x4s2.
   void Run(const Tensor& in, float slope, Tensor* out, int num_threads);
 
+  /// A chain of convolutions, out = ops[n-1](... ops[0](in)), each with activation `slope`,
+  /// as Run() one after the other would give it. Where two consecutive convolutions both run
+  /// Winograd on the same blocked layout, the intermediate stays in that layout (its activation
+  /// applied in place): no conversion to NHWC and back between them. `temp` holds the NHWC
+  /// intermediates of the other steps; in, temp and out must be distinct.
+  static void RunChain(const std::vector<ConvOp*>& ops, const Tensor& in, float slope, Tensor* temp,
+                       Tensor* out, int num_threads);
+
   /// Nconv (after InitNConv): the same function as ref::NConv. `scratch` is reused.
   void RunNConv(const Tensor& data, const Tensor& conf, Tensor* out_data, Tensor* out_conf,
                 Tensor* scratch_in, Tensor* scratch_out, int num_threads);
