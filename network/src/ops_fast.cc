@@ -47,6 +47,18 @@ dnnl::memory ScratchpadFor(const dnnl::memory::desc& md) {
                      static_cast<int>((md.get_size() + sizeof(float) - 1) / sizeof(float)));
   return dnnl::memory(md, Engine(), scratchpad.data());
 }
+
+// Executes a convolution primitive on src -> dst with its weights, bias and the calling
+// thread's scratchpad (the caller waits on the stream).
+void ExecuteConv(const dnnl::primitive& prim, const dnnl::memory& weights, const dnnl::memory& bias,
+                 const dnnl::memory::desc& scratchpad_md, const dnnl::memory& src,
+                 const dnnl::memory& dst, dnnl::stream& s) {
+  prim.execute(s, {{DNNL_ARG_SRC, src},
+                   {DNNL_ARG_WEIGHTS, weights},
+                   {DNNL_ARG_BIAS, bias},
+                   {DNNL_ARG_DST, dst},
+                   {DNNL_ARG_SCRATCHPAD, ScratchpadFor(scratchpad_md)}});
+}
 #endif
 
 }  // namespace
@@ -424,11 +436,7 @@ void ConvOp::Impl::RunWinograd(Plan& plan, const Tensor& in, int phases, float s
     dnnl::memory src(plan.src_md, Engine(), const_cast<float*>(in.data()));
     plan.to_blocked.execute(s, src, bsrc);
   }
-  plan.prim.execute(s, {{DNNL_ARG_SRC, bsrc},
-                        {DNNL_ARG_WEIGHTS, plan.weights},
-                        {DNNL_ARG_BIAS, plan.bias},
-                        {DNNL_ARG_DST, bdst},
-                        {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+  ExecuteConv(plan.prim, plan.weights, plan.bias, plan.scratchpad_md, bsrc, bdst, s);
   s.wait();
   BlockedToNhwc(scratch_dst.data(), slope, out, phases, num_threads);
 }
@@ -454,11 +462,7 @@ void ConvOp::Impl::RunSpaceToBatch(const Tensor& in, float slope, Tensor* out, i
   dnnl::memory dst(plan.dst_md, Engine(), phase_out->data());
   omp_set_num_threads(num_threads);
   dnnl::stream s(Engine());
-  plan.prim.execute(s, {{DNNL_ARG_SRC, src},
-                        {DNNL_ARG_WEIGHTS, plan.weights},
-                        {DNNL_ARG_BIAS, plan.bias},
-                        {DNNL_ARG_DST, dst},
-                        {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+  ExecuteConv(plan.prim, plan.weights, plan.bias, plan.scratchpad_md, src, dst, s);
   s.wait();
   const int rows = n * d * d * h;
 #pragma omp parallel for num_threads(num_threads) schedule(static)
@@ -505,11 +509,7 @@ void ConvOp::Run(const Tensor& in, float slope, Tensor* out, int num_threads) {
   dnnl::memory dst(plan.dst_md, Engine(), m.deconv ? m.phase_out.data() : out->data());
   omp_set_num_threads(num_threads);
   dnnl::stream s(Engine());
-  plan.prim.execute(s, {{DNNL_ARG_SRC, src},
-                        {DNNL_ARG_WEIGHTS, plan.weights},
-                        {DNNL_ARG_BIAS, plan.bias},
-                        {DNNL_ARG_DST, dst},
-                        {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+  ExecuteConv(plan.prim, plan.weights, plan.bias, plan.scratchpad_md, src, dst, s);
   s.wait();
   if (m.deconv) {
     // Pixel shuffle: out(2a + py, 2b + px, co) = phase_out(a, b, (2 py + px) * cout + co).
@@ -580,11 +580,7 @@ void ConvOp::RunChain(const std::vector<ConvOp*>& ops, const Tensor& in, float s
       }
       dnnl::memory bsrc(plan.blocked_src_md, Engine(), a->data());
       dnnl::memory bdst(plan.blocked_dst_md, Engine(), b->data());
-      plan.prim.execute(s, {{DNNL_ARG_SRC, bsrc},
-                            {DNNL_ARG_WEIGHTS, plan.weights},
-                            {DNNL_ARG_BIAS, plan.bias},
-                            {DNNL_ARG_DST, bdst},
-                            {DNNL_ARG_SCRATCHPAD, ScratchpadFor(plan.scratchpad_md)}});
+      ExecuteConv(plan.prim, plan.weights, plan.bias, plan.scratchpad_md, bsrc, bdst, s);
       s.wait();
       if (k + 1 < run.size()) {
         // The activation in place on the blocked output, which the next step reads as is.

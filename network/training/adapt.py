@@ -55,11 +55,12 @@ class Options:
     steps_per_frame: int = 4
     lr: float = 2e-6
     seed: int = 0
-    lidar: float = 1.0
-    photo: float = 1.0
-    smooth: float = 0.1
-    fb: float = 0.02
-    disp: float = 0.1
+    # The loss weights: defaults from dlf_torch.adapt.AdaptLossWeights.
+    lidar: float = adapt.AdaptLossWeights.lidar
+    photo: float = adapt.AdaptLossWeights.photo
+    smooth: float = adapt.AdaptLossWeights.smooth
+    fb: float = adapt.AdaptLossWeights.fb
+    disp: float = adapt.AdaptLossWeights.disp
 
 
 def parse_args(argv):
@@ -395,8 +396,8 @@ class Adaptation:
         self.order = frame_order(self.ids, self.steps, opts.seed)
         self.ckpt = os.path.join(a.work_dir or a.out + ".adapt", "checkpoint.pt")
         self.opt = torch.optim.Adam(self.model.parameters(), lr=opts.lr)
-        self.weights = adapt.AdaptLossWeights(lidar=opts.lidar, photo=opts.photo,
-                                              smooth=opts.smooth, fb=opts.fb, disp=opts.disp)
+        self.weights = adapt.AdaptLossWeights(
+            **{k: getattr(opts, k) for k in ("lidar", "photo", "smooth", "fb", "disp")})
         self.state = {"step": 0, "elapsed_s": 0.0, "skipped": 0, "history": []}
         self.bad_in_row = 0
         if os.path.isfile(self.ckpt) and not a.fresh:

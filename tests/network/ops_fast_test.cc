@@ -79,40 +79,46 @@ TEST_P(OpsFastConvTest, ConvMatchesReference) {
   }
 }
 
+// A random 3x3 stride-1 convolution of the given shape and dilation run by oneDNN with and
+// without Winograd, 1 and 2 threads, both activations, against the reference convolution.
+// Winograd rounds differently: ~3e-6 of the output's magnitude here.
+struct WinogradCase {
+  int n, h, w, cin, cout, d;
+};
+void ExpectMatchesReferenceWithAndWithoutWinograd(const WinogradCase& c, std::mt19937* rng) {
+  Tensor in = Random(c.n, c.h, c.w, c.cin, rng);
+  std::vector<float> k = RandomVec(size_t(9) * c.cin * c.cout, rng, 0.3f);
+  std::vector<float> b = RandomVec(c.cout, rng);
+  const ConvKernel ck{k.data(), b.data(), 3, 3, c.cin, c.cout};
+  for (float slope : {0.1f, kLinear}) {
+    Tensor ref_out;
+    ref::Conv2D(in, ck, 1, c.d, slope, &ref_out);
+    for (bool winograd : {true, false}) {
+      for (int threads : {1, 2}) {
+        fast::ConvOp op;
+        op.InitConv(ck, 1, c.d);
+        op.SetKernels({true, winograd});
+        EXPECT_EQ(op.UsesWinograd(), winograd);
+        Tensor out;
+        op.Run(in, slope, &out, threads);
+        ASSERT_TRUE(out.SameShape(ref_out));
+        EXPECT_LT(RelErr(out, ref_out), winograd ? 2e-5 : 1e-5)
+            << c.n << "x" << c.h << "x" << c.w << " " << c.cin << "->" << c.cout << " d " << c.d
+            << " slope " << slope << " winograd " << winograd << " threads " << threads;
+      }
+    }
+  }
+}
+
 // Shapes where oneDNN's Winograd F(4x4, 3x3) is used (>= 32 inputs, >= 64 outputs, >= 400
 // output pixels): output channels that are not a multiple of 16 exercise the blocked layout's
 // padding, batch 2 the batch stride. With Winograd forbidden the same op runs the direct form.
 TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
   if (!fast::HaveOneDnn()) GTEST_SKIP() << "SKIPPED: built without oneDNN";
   std::mt19937 rng(5);
-  struct Case {
-    int n, h, w, cin, cout;
-  };
-  for (const Case& c :
-       std::vector<Case>{{1, 23, 37, 40, 70}, {2, 20, 24, 32, 64}, {1, 33, 45, 81, 96}}) {
-    Tensor in = Random(c.n, c.h, c.w, c.cin, &rng);
-    std::vector<float> k = RandomVec(size_t(9) * c.cin * c.cout, &rng, 0.3f);
-    std::vector<float> b = RandomVec(c.cout, &rng);
-    const ConvKernel ck{k.data(), b.data(), 3, 3, c.cin, c.cout};
-    for (float slope : {0.1f, kLinear}) {
-      Tensor ref_out;
-      ref::Conv2D(in, ck, 1, 1, slope, &ref_out);
-      for (bool winograd : {true, false}) {
-        for (int threads : {1, 2}) {
-          fast::ConvOp op;
-          op.InitConv(ck, 1, 1);
-          op.SetKernels({true, winograd});
-          EXPECT_EQ(op.UsesWinograd(), winograd);
-          Tensor out;
-          op.Run(in, slope, &out, threads);
-          // Winograd rounds differently: ~3e-6 of the output's magnitude here.
-          EXPECT_LT(RelErr(out, ref_out), winograd ? 2e-5 : 1e-5)
-              << c.n << "x" << c.h << "x" << c.w << " " << c.cin << "->" << c.cout << " slope "
-              << slope << " winograd " << winograd << " threads " << threads;
-        }
-      }
-    }
-  }
+  for (const WinogradCase& c : std::vector<WinogradCase>{
+           {1, 23, 37, 40, 70, 1}, {2, 20, 24, 32, 64, 1}, {1, 33, 45, 81, 96, 1}})
+    ExpectMatchesReferenceWithAndWithoutWinograd(c, &rng);
 }
 
 // Dilated 3x3 convolutions whose d * d phase images are large enough for Winograd run in the
@@ -122,36 +128,12 @@ TEST(OpsFastWinogradTest, EligibleConvMatchesReferenceWithAndWithoutWinograd) {
 TEST(OpsFastWinogradTest, DilatedConvMatchesReferenceInTheSpaceToBatchForm) {
   if (!fast::HaveOneDnn()) GTEST_SKIP() << "SKIPPED: built without oneDNN";
   std::mt19937 rng(9);
-  struct Case {
-    int n, h, w, cin, cout, d;
-  };
-  for (const Case& c : std::vector<Case>{{1, 48, 56, 32, 64, 2},
-                                         {2, 80, 84, 48, 70, 4},
-                                         {1, 48, 56, 40, 64, 2},
-                                         {1, 47, 56, 32, 64, 2},
-                                         {1, 96, 160, 32, 64, 8}}) {
-    Tensor in = Random(c.n, c.h, c.w, c.cin, &rng);
-    std::vector<float> k = RandomVec(size_t(9) * c.cin * c.cout, &rng, 0.3f);
-    std::vector<float> b = RandomVec(c.cout, &rng);
-    const ConvKernel ck{k.data(), b.data(), 3, 3, c.cin, c.cout};
-    for (float slope : {0.1f, kLinear}) {
-      Tensor ref_out;
-      ref::Conv2D(in, ck, 1, c.d, slope, &ref_out);
-      for (bool winograd : {true, false}) {
-        for (int threads : {1, 2}) {
-          fast::ConvOp op;
-          op.InitConv(ck, 1, c.d);
-          op.SetKernels({true, winograd});
-          Tensor out;
-          op.Run(in, slope, &out, threads);
-          ASSERT_TRUE(out.SameShape(ref_out));
-          EXPECT_LT(RelErr(out, ref_out), winograd ? 2e-5 : 1e-5)
-              << c.n << "x" << c.h << "x" << c.w << " " << c.cin << "->" << c.cout << " d " << c.d
-              << " slope " << slope << " winograd " << winograd << " threads " << threads;
-        }
-      }
-    }
-  }
+  for (const WinogradCase& c : std::vector<WinogradCase>{{1, 48, 56, 32, 64, 2},
+                                                         {2, 80, 84, 48, 70, 4},
+                                                         {1, 48, 56, 40, 64, 2},
+                                                         {1, 47, 56, 32, 64, 2},
+                                                         {1, 96, 160, 32, 64, 8}})
+    ExpectMatchesReferenceWithAndWithoutWinograd(c, &rng);
 }
 
 // A chain of convolutions equals the reference convolutions one after the other: Winograd

@@ -113,8 +113,10 @@ struct ConvKernels {
 
 /// A prepared (transposed) convolution: weights re-laid out once, execution plans cached per
 /// input shape. With oneDNN, a plan is its direct NHWC convolution, or for the wide 3x3
-/// stride-1 layers its Winograd F(4x4, 3x3) kernel (see ConvKernels); scratch buffers are
-/// per calling thread. Run() is not thread-safe on one object (it updates the cache).
+/// stride-1 layers its Winograd F(4x4, 3x3) kernel (see ConvKernels); a dilated 3x3 layer
+/// whose dilation d divides H and W runs as the undilated convolution over its d x d phase
+/// images (space-to-batch) when those are large enough for Winograd. Scratch buffers are per
+/// calling thread. Run() is not thread-safe on one object (it updates the cache).
 class ConvOp {
  public:
   ConvOp();
