@@ -48,6 +48,13 @@ dnnl::memory ScratchpadFor(const dnnl::memory::desc& md) {
   return dnnl::memory(md, Engine(), scratchpad.data());
 }
 
+// The calling thread's two blocked buffers of the Winograd plans (input and output copies),
+// shared by every op and by the chains of ConvOp::RunChain, grown to the largest use.
+Tensor& BlockedScratch(int which) {
+  thread_local Tensor buffers[2];
+  return buffers[which];
+}
+
 // Executes a convolution primitive on src -> dst with its weights, bias and the calling
 // thread's scratchpad (the caller waits on the stream).
 void ExecuteConv(const dnnl::primitive& prim, const dnnl::memory& weights, const dnnl::memory& bias,
@@ -94,7 +101,7 @@ struct ConvOp::Impl {
     // Winograd plans run on oneDNN's blocked layout: `to_blocked` reorders the NHWC input
     // into a blocked copy; the primitive writes a blocked output (nChw16c, no activation),
     // which BlockedToNhwc() converts back with the activation applied. The two blocked
-    // buffers are per-thread scratch shared by all ops (thread_local in Run()), not per plan.
+    // buffers are per-thread scratch shared by all ops (BlockedScratch()), not per plan.
     bool winograd = false;
     dnnl::reorder to_blocked;
     dnnl::memory::desc blocked_src_md, blocked_dst_md;
@@ -406,7 +413,8 @@ void GatherPhases(const Tensor& in, int d, int c0, int nc, float* dst, size_t b_
 void ConvOp::Impl::RunWinograd(Plan& plan, const Tensor& in, int phases, float slope, Tensor* out,
                                int num_threads) const {
   // Per-thread scratch for the blocked copies, grown to the largest plan run on the thread.
-  thread_local Tensor scratch_src, scratch_dst;
+  Tensor& scratch_src = BlockedScratch(0);
+  Tensor& scratch_dst = BlockedScratch(1);
   scratch_src.Reshape(1, 1, 1, static_cast<int>(plan.blocked_src_md.get_size() / sizeof(float)));
   scratch_dst.Reshape(1, 1, 1, static_cast<int>(plan.blocked_dst_md.get_size() / sizeof(float)));
   dnnl::memory bsrc(plan.blocked_src_md, Engine(), scratch_src.data());
@@ -562,10 +570,9 @@ void ConvOp::RunChain(const std::vector<ConvOp*>& ops, const Tensor& in, float s
       ++i;
       continue;
     }
-    // Blocked ping-pong buffers of the run (per thread, grown to the largest run).
-    thread_local Tensor blocked_a, blocked_b;
-    Tensor* a = &blocked_a;
-    Tensor* b = &blocked_b;
+    // Blocked ping-pong buffers of the run: the thread's two Winograd scratch buffers.
+    Tensor* a = &BlockedScratch(0);
+    Tensor* b = &BlockedScratch(1);
     omp_set_num_threads(num_threads);
     dnnl::stream s(Engine());
     for (size_t k = 0; k < run.size(); ++k) {
