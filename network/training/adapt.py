@@ -32,11 +32,16 @@ import warnings
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
+try:
+    import numpy as np
+    import torch
 
-from dlf_torch import adapt, safetensors_io  # noqa: E402
-from dlf_torch.model import DeepLiDARFlow  # noqa: E402
+    from dlf_torch import adapt, safetensors_io
+    from dlf_torch.model import DeepLiDARFlow
+except ImportError as _e:  # a clear message instead of a traceback
+    sys.stderr.write(f"dlf-adapt: error: {_e}: dlf-adapt needs Debian's python3-torch,"
+                     " python3-numpy and python3-opencv (scripts/install-deps.sh)\n")
+    sys.exit(1)
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DEFAULT_MODEL = os.environ.get("DLF_MODEL") or os.path.join(REPO, "models",

@@ -7,6 +7,7 @@ import hashlib
 import io
 import os
 import signal
+import subprocess
 import sys
 import tempfile
 import unittest
@@ -225,6 +226,16 @@ class AdaptToolTest(unittest.TestCase):
             self.assertEqual(tool.select_ids(ids, "2-9"), ["c", "d"])
         with self.assertRaisesRegex(tool.AdaptError, "neither a frame id"):
             tool.select_ids(ids, "zz")
+
+    def test_without_torch_the_tool_says_what_to_install(self):
+        script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "adapt.py")
+        r = subprocess.run([sys.executable, "-c",
+                            "import runpy, sys; sys.modules['torch'] = None;"
+                            f" sys.argv = ['adapt.py', '--help']; runpy.run_path({script!r},"
+                            " run_name='__main__')"], capture_output=True, text=True)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("needs Debian's python3-torch", r.stderr)
+        self.assertNotIn("Traceback", r.stderr)
 
     def test_option_checks(self):
         for flags, msg in ((["--lr", "0"], "--lr"), (["--steps_per_frame", "0"], "steps"),
