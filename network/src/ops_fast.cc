@@ -559,7 +559,11 @@ void ConvOp::RunChain(const std::vector<ConvOp*>& ops, const Tensor& in, float s
           !m.UseWinograd(cur->h(), cur->w(), 1))
         break;
       Impl::Plan& plan = m.GetPlan(cur->n(), cur->h(), cur->w(), cur->h(), cur->w(), slope, 1);
-      if (!plan.winograd || (!run.empty() && !(run.back()->blocked_dst_md == plan.blocked_src_md)))
+      // A blocked intermediate must have no padding channels (cout a multiple of 16): the
+      // next layer reads every channel of the blocked layout.
+      if (!plan.winograd ||
+          (!run.empty() && (ops[j - 1]->impl_->cout % 16 != 0 ||
+                            !(run.back()->blocked_dst_md == plan.blocked_src_md))))
         break;
       run.push_back(&plan);
     }
@@ -591,7 +595,6 @@ void ConvOp::RunChain(const std::vector<ConvOp*>& ops, const Tensor& in, float s
       s.wait();
       if (k + 1 < run.size()) {
         // The activation in place on the blocked output, which the next step reads as is.
-        // (Padding channels of the blocked layout hold 0, which the activation keeps.)
         float* v = b->data();
         const size_t count = b->size();
 #pragma omp parallel for simd num_threads(num_threads) schedule(static)

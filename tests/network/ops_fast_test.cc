@@ -138,12 +138,13 @@ TEST(OpsFastWinogradTest, DilatedConvMatchesReferenceInTheSpaceToBatchForm) {
 
 // A chain of convolutions equals the reference convolutions one after the other: Winograd
 // layers in a row (217 -> 128 -> 128 -> 96, kept in the blocked layout between them), a narrow
-// direct layer breaking the run (96 -> 32), Winograd again (32 -> 64 -> 64), with and without
-// Winograd, one or two threads, and a chain of one.
+// direct layer breaking the run (96 -> 32), Winograd again (32 -> 64 -> 64 -> 70 -> 64, the run
+// broken after the 70-channel output, which has padding channels in the blocked layout), with
+// and without Winograd, one or two threads, and a chain of one.
 TEST(OpsFastWinogradTest, ConvChainMatchesTheReferenceLayerByLayer) {
   if (!fast::HaveOneDnn()) GTEST_SKIP() << "SKIPPED: built without oneDNN";
   std::mt19937 rng(11);
-  const std::vector<int> widths = {217, 128, 128, 96, 32, 64, 64};
+  const std::vector<int> widths = {217, 128, 128, 96, 32, 64, 64, 70, 64};
   std::vector<std::vector<float>> kernels, biases;
   std::vector<ConvKernel> cks;
   for (size_t i = 0; i + 1 < widths.size(); ++i) {
