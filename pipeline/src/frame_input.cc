@@ -101,9 +101,10 @@ Status CheckCalibratedSize(const Frame& frame, int calib_w, int calib_h) {
     return Status::Ok();
   const std::string image_name =
       frame.image0_path.empty() ? "frame " + frame.id + "'s images" : frame.image0_path;
-  return Status::Error(image_name + ": size " + SizeText(frame.image0) + " differs from S_rect_02 " +
-                       std::to_string(calib_w) + "x" + std::to_string(calib_h) + " of " +
-                       frame.calib_cam_to_cam_path + " (the calibration is for other images)");
+  return Status::Error(image_name + ": size " + SizeText(frame.image0) +
+                       " differs from S_rect_02 " + std::to_string(calib_w) + "x" +
+                       std::to_string(calib_h) + " of " + frame.calib_cam_to_cam_path +
+                       " (the calibration is for other images)");
 }
 
 // An undistortion that maps less than half of the output image to inside the input (e.g. a
@@ -170,7 +171,8 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
     if (frame.calib_velo_to_cam_path.empty())
       return Status::Error(frame.calib_cam_to_cam_path + ": calib_velo_to_cam/" + frame.id +
                            ".txt is missing");
-    DLF_ASSIGN_OR_RETURN(auto c, calib::ReadKittiCalibration(frame.calib_cam_to_cam_path, frame.calib_velo_to_cam_path));
+    DLF_ASSIGN_OR_RETURN(auto c, calib::ReadKittiCalibration(frame.calib_cam_to_cam_path,
+                                                             frame.calib_velo_to_cam_path));
     DLF_RETURN_IF_ERROR(CheckCalibratedSize(frame, c.image_width, c.image_height));
     in.camera = c.camera;
     camera_from_lidar = c.camera_from_velodyne;
@@ -240,9 +242,12 @@ std::string LidarAlignmentWarning(const std::string& source, const calib::Alignm
   char msg[160];
   std::snprintf(msg, sizeof msg, "the scan's depth edges match the image's edges %.0f %% better",
                 100.0 * (a.gain - 1.0));
+  char gain[96];
+  std::snprintf(gain, sizeof gain, " depth-edge points; below %.1f %% would be noise)",
+                100.0 * (a.warn_threshold - 1.0));
   return source + ": " + msg + " after " + a.BestPerturbationText() + " (" +
-         std::to_string(a.edge_points) +
-         " depth-edge points); the LiDAR -> camera calibration looks off by half a degree or more "
+         std::to_string(a.edge_points) + gain +
+         ": the LiDAR -> camera calibration looks wrong "
          "(from KITTI's files it needs R_rect_00 and P_rect_02's offset: dlf-rig writes it)";
 }
 

@@ -425,6 +425,7 @@ Result<json> SummaryHead(const std::string& id, const FrameInput& input, const F
                                   {"edge_points", a.edge_points},
                                   {"lift", a.lift},
                                   {"gain", a.gain},
+                                  {"warn_threshold", a.warn_threshold},
                                   {"looks_wrong", a.looks_wrong},
                                   {"best_perturbation", a.BestPerturbationText()}};
   }

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -108,8 +109,15 @@ TEST(AlignmentTest, RightCalibrationIsItsOwnBestAndARotatedOneIsFoundOut) {
       Transformed(s.cam, s.points, Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0.12, 0)));
   ASSERT_TRUE(moved.ok()) << moved.message();
   EXPECT_TRUE(moved->looks_wrong) << moved->gain;
-  EXPECT_LT(moved->best_translation_m.y() + moved->best_rotation_deg.x(), 0.0)
-      << moved->BestPerturbationText();
+  // What the perturbation found does to a point at the boxes' depth (a rotation about x also
+  // moves it up or down): it moves the point back up by about 12 cm.
+  const Eigen::Vector3d rv = moved->best_rotation_deg * kPi / 180;
+  const Eigen::Matrix3d r = rv.norm() > 0
+                                ? Eigen::AngleAxisd(rv.norm(), rv.normalized()).toRotationMatrix()
+                                : Eigen::Matrix3d::Identity();
+  const Eigen::Vector3d at_boxes(0, 0, 7.5);
+  const double dy = (r * at_boxes + moved->best_translation_m - at_boxes).y();
+  EXPECT_NEAR(dy, -0.12, 0.05) << moved->BestPerturbationText();
 }
 
 TEST(AlignmentTest, ColourImagesUseTheChannelMean) {
@@ -160,17 +168,20 @@ TEST(AlignmentTest, BadInputIsRefused) {
   o = {};
   o.warn_gain = std::nan("");
   EXPECT_FALSE(o.Validate().ok());
+  o = {};
+  o.noise_gain = -1;
+  EXPECT_TRUE(Contains(o.Validate().message(), "noise_gain")) << o.Validate().message();
   CameraIntrinsics cam = s.cam;
   cam.fx = 0;
   EXPECT_FALSE(CheckLidarAlignment(s.image, cam, s.points).ok());
 }
 
 // Real frames: KITTI 2012's ground-truth disparity is accumulated Velodyne scans projected
-// with the right calibration, so back-projecting it gives a dense scan that lines up with the
-// image. Each frame is checked as it is, with the error of a rig written from velo_to_cam
-// alone (the points left in camera 0's unrectified frame: p = R_rect_00^T (p_2 - T_2), with
-// R_rect_00 of the KITTI raw drives of 2011_09_26, about 0.7 degrees in all, and T_2 camera
-// 2's offset P_rect_02[:, 3] / fx = (6.22, 0.03, 0.0003) cm), and rotated 0.5 degrees about y.
+// with the right calibration, so back-projecting it gives a dense set of points that lines up
+// with the image. The error of a rig written from velo_to_cam alone leaves the points in
+// camera 0's unrectified frame: p = R_rect_00^T (p_2 - T_2), with R_rect_00 of the KITTI raw
+// drives of 2011_09_26 (about 0.7 degrees in all) and T_2 camera 2's offset
+// P_rect_02[:, 3] / fx = (6.22, 0.03, 0.0003) cm.
 struct RealFrame {
   CameraIntrinsics cam;
   cv::Mat image;
@@ -192,37 +203,209 @@ bool LoadKitti2012(const std::string& dir, const std::string& id, RealFrame* f) 
   return true;
 }
 
-TEST(AlignmentTest, RealFramesRightAndWrongCalibrations) {
-  DLF_REQUIRE_SHARED_DATA("kitti-2012-flow");
-  const std::string dir = shared_dir + "/kitti-2012-flow";
+// A single scan of a scanning LiDAR emulated from the ground truth's points: each laser ring
+// (elevation, degrees, about the sensor 8 cm above and 27 cm behind the camera, as KITTI's
+// Velodyne sits) keeps the point nearest to each of its firing azimuths, within 0.06 degrees
+// of the ring. The ground truth covers elevations below about +2 degrees only (it was recorded
+// with an HDL-64E), so the emulated 32- and 16-ring scans lack their upper rings.
+struct Sensor {
+  const char* name;
+  std::vector<double> rings_deg;
+  double azimuth_step_deg;
+};
+
+std::vector<Sensor> Sensors() {
+  std::vector<Sensor> s;
+  Sensor h64{"HDL-64E", {}, 0.09};
+  for (int i = 0; i < 32; ++i) h64.rings_deg.push_back(2.0 - i * (10.33 / 31));
+  for (int i = 0; i < 32; ++i) h64.rings_deg.push_back(-8.83 - i * 0.5);
+  s.push_back(h64);
+  Sensor h32{"HDL-32E", {}, 0.16};
+  for (int i = 0; i < 32; ++i) h32.rings_deg.push_back(10.67 - i * (41.34 / 31));
+  s.push_back(h32);
+  Sensor v16{"VLP-16", {}, 0.2};
+  for (int i = 0; i < 16; ++i) v16.rings_deg.push_back(15.0 - i * 2.0);
+  s.push_back(v16);
+  return s;
+}
+
+std::vector<LidarPoint> RingScan(const std::vector<LidarPoint>& pts, const Sensor& sensor) {
+  const Eigen::Vector3d origin(0.0, -0.08, -0.27);
+  const double tol = 0.06;
+  std::map<std::pair<int, int>, std::pair<double, LidarPoint>> best;
+  for (const auto& p : pts) {
+    const Eigen::Vector3d v = Eigen::Vector3d(p.X, p.Y, p.Z) - origin;
+    const double el = std::atan2(-v.y(), std::hypot(v.x(), v.z())) * 180 / kPi;
+    const double az = std::atan2(v.x(), v.z()) * 180 / kPi;
+    int ring = -1;
+    double de = tol;
+    for (size_t i = 0; i < sensor.rings_deg.size(); ++i)
+      if (std::abs(el - sensor.rings_deg[i]) < de) {
+        de = std::abs(el - sensor.rings_deg[i]);
+        ring = static_cast<int>(i);
+      }
+    if (ring < 0) continue;
+    const int bin = static_cast<int>(std::floor(az / sensor.azimuth_step_deg));
+    const double da = std::abs(az - (bin + 0.5) * sensor.azimuth_step_deg);
+    const double dist = std::hypot(de, da);
+    auto it = best.find({ring, bin});
+    if (it == best.end() || dist < it->second.first) best[{ring, bin}] = {dist, p};
+  }
+  std::vector<LidarPoint> out;
+  for (const auto& [k, v] : best) out.push_back(v.second);
+  return out;
+}
+
+struct KittiErrors {
+  Eigen::Matrix3d velo_only;
+  Eigen::Vector3d velo_only_t;
+};
+
+// The rig written from velo_to_cam alone (see above): p' = R_rect_00^T (p - T_2).
+KittiErrors VeloToCamOnly() {
   Eigen::Matrix3d r_rect;
   r_rect << 9.999239e-01, 9.837760e-03, -7.445048e-03, -9.869795e-03, 9.999421e-01, -4.278459e-03,
       7.402527e-03, 4.351614e-03, 9.999631e-01;
   const Eigen::Vector3d t2(4.485728e+01 / 7.215377e+02, 2.163791e-01 / 7.215377e+02, 2.745884e-03);
-  const Eigen::Matrix3d velo_only = r_rect.transpose();
-  int velo_only_found = 0;
-  for (const char* id : {"000027", "000074", "000138", "000151", "000174"}) {
-    RealFrame f;
-    ASSERT_TRUE(LoadKitti2012(dir, id, &f)) << id;
-    auto right = CheckLidarAlignment(f.image, f.cam, f.points);
-    auto wrong = CheckLidarAlignment(f.image, f.cam,
-                                     Transformed(f.cam, f.points, velo_only, -(velo_only * t2)));
-    auto rot_y = CheckLidarAlignment(
-        f.image, f.cam, Transformed(f.cam, f.points, Rotation(1, 0.5), Eigen::Vector3d::Zero()));
-    ASSERT_TRUE(right.ok() && wrong.ok() && rot_y.ok()) << id;
-    ASSERT_TRUE(right->checked && wrong->checked && rot_y->checked) << id;
-    std::printf(
-        "frame %s: edge points %d, lift %.2f, gain right %.3f, velo_to_cam-only %.3f (%s),"
-        " 0.5 deg about y %.3f (%s)\n",
-        id, right->edge_points, right->lift, right->gain, wrong->gain,
-        wrong->BestPerturbationText().c_str(), rot_y->gain, rot_y->BestPerturbationText().c_str());
-    EXPECT_FALSE(right->looks_wrong)
-        << id << ": " << right->gain << " " << right->BestPerturbationText();
-    EXPECT_TRUE(rot_y->looks_wrong) << id << ": " << rot_y->gain;
-    velo_only_found += wrong->looks_wrong;
+  return {r_rect.transpose(), -(r_rect.transpose() * t2)};
+}
+
+const char* const kRealIds[5] = {"000027", "000074", "000138", "000151", "000174"};
+
+// One HDL-64E scan per frame, as KITTI's own drives have: every frame checked alone, and the
+// five pooled as one drive (the same error applied to each).
+TEST(AlignmentTest, RealScansRightAndWrongCalibrations) {
+  DLF_REQUIRE_SHARED_DATA("kitti-2012-flow");
+  const std::string dir = shared_dir + "/kitti-2012-flow";
+  const KittiErrors k = VeloToCamOnly();
+  const Sensor hdl64 = Sensors()[0];
+  struct Case {
+    const char* name;
+    Eigen::Matrix3d r;
+    Eigen::Vector3d t;
+  };
+  const Case cases[5] = {
+      {"right", Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()},
+      {"velo_to_cam only", k.velo_only, k.velo_only_t},
+      {"0.5 deg about y", Rotation(1, 0.5), Eigen::Vector3d::Zero()},
+      {"0.25 deg about y", Rotation(1, 0.25), Eigen::Vector3d::Zero()},
+      {"6 cm along x", Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.06, 0, 0)}};
+  std::vector<RealFrame> frames(5);
+  std::vector<std::vector<LidarPoint>> scans(5);
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_TRUE(LoadKitti2012(dir, kRealIds[i], &frames[i])) << kRealIds[i];
+    scans[i] = RingScan(frames[i].points, hdl64);
   }
-  // Measured: found on 4 of the 5 frames (gains 1.06-1.21; docs/robustness.md).
-  EXPECT_GE(velo_only_found, 4);
+  int found[5] = {0, 0, 0, 0, 0};
+  bool pooled_found[5] = {};
+  for (int c = 0; c < 5; ++c) {
+    std::vector<AlignmentFrame> drive;
+    for (int i = 0; i < 5; ++i) {
+      drive.push_back({frames[i].image, frames[i].cam,
+                       Transformed(frames[i].cam, scans[i], cases[c].r, cases[c].t)});
+      auto one = CheckLidarAlignment(drive.back().image, drive.back().camera, drive.back().points);
+      ASSERT_TRUE(one.ok()) << one.message();
+      ASSERT_TRUE(one->checked) << kRealIds[i] << " " << one->edge_points;
+      std::printf("%-16s frame %s: %zu points, %d edge points, gain %.3f (warns at %.3f)%s\n",
+                  cases[c].name, kRealIds[i], drive.back().points.size(), one->edge_points,
+                  one->gain, one->warn_threshold, one->looks_wrong ? ": warned" : "");
+      found[c] += one->looks_wrong;
+    }
+    auto pooled = CheckLidarAlignment(drive);
+    ASSERT_TRUE(pooled.ok()) << pooled.message();
+    EXPECT_EQ(pooled->frames, 5);
+    std::printf("%-16s pooled: %d edge points, gain %.3f (warns at %.3f)%s\n", cases[c].name,
+                pooled->edge_points, pooled->gain, pooled->warn_threshold,
+                pooled->looks_wrong ? ": warned" : "");
+    pooled_found[c] = pooled->looks_wrong;
+  }
+  // Measured (docs/robustness.md): no false warning; velo_to_cam only and 0.5 degrees found
+  // on 5 of 5 single scans, 0.25 degrees and 6 cm on 2 of 5; all four errors found pooled.
+  EXPECT_EQ(found[0], 0);
+  EXPECT_FALSE(pooled_found[0]);
+  EXPECT_GE(found[1], 4);
+  EXPECT_GE(found[2], 4);
+  for (int c = 1; c < 5; ++c) EXPECT_TRUE(pooled_found[c]) << cases[c].name;
+}
+
+TEST(AlignmentTest, PooledCheckNamesTheBadFrameAndCountsFrames) {
+  const Scene s = BoxScene();
+  auto none = CheckLidarAlignment(std::vector<AlignmentFrame>{});
+  ASSERT_TRUE(none.ok());
+  EXPECT_FALSE(none->checked);
+  EXPECT_EQ(none->frames, 0);
+  // A frame without depth edges adds nothing; the pooled check equals the one-frame one.
+  std::vector<LidarPoint> wall;
+  for (int r = 0; r < 320; r += 2)
+    for (int c = 0; c < 640; c += 2)
+      wall.push_back(Point(s.cam, s.cam.BackProject(c, r, s.cam.DisparityFromDepth(20.0))));
+  auto one = CheckLidarAlignment(s.image, s.cam, s.points);
+  auto two = CheckLidarAlignment({{s.image, s.cam, s.points}, {s.image, s.cam, wall}});
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_EQ(two->frames, 1);
+  EXPECT_EQ(two->edge_points, one->edge_points);
+  EXPECT_DOUBLE_EQ(two->score, one->score);
+  auto bad = CheckLidarAlignment({{s.image, s.cam, s.points}, {cv::Mat(), s.cam, s.points}});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_TRUE(Contains(bad.message(), "frame 1")) << bad.message();
+}
+
+// The table of docs/robustness.md ("Calibration check"): accumulated ground truth and
+// emulated HDL-64E, HDL-32E and VLP-16 scans, eight calibration errors, one frame at a time and
+// pooled (all five, and each four). About 30 s; run with --gtest_also_run_disabled_tests.
+TEST(AlignmentTest, DISABLED_SensorTable) {
+  DLF_REQUIRE_SHARED_DATA("kitti-2012-flow");
+  const std::string dir = shared_dir + "/kitti-2012-flow";
+  const KittiErrors k = VeloToCamOnly();
+  AlignmentOptions opt;
+  auto sensors = Sensors();
+  sensors.insert(sensors.begin(), Sensor{"dense", {}, 0});
+  struct Case {
+    const char* name;
+    Eigen::Matrix3d r;
+    Eigen::Vector3d t;
+  };
+  std::vector<Case> cases = {{"right", Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()},
+                             {"velo", k.velo_only, k.velo_only_t},
+                             {"ry.5", Rotation(1, 0.5), Eigen::Vector3d::Zero()},
+                             {"rx1", Rotation(0, 1.0), Eigen::Vector3d::Zero()},
+                             {"rz.5", Rotation(2, 0.5), Eigen::Vector3d::Zero()},
+                             {"tx6", Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.06, 0, 0)},
+                             {"ty6", Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0.06, 0)},
+                             {"ry.25", Rotation(1, 0.25), Eigen::Vector3d::Zero()}};
+  for (const auto& sensor : sensors) {
+    std::vector<RealFrame> fr(5);
+    std::vector<std::vector<LidarPoint>> scans(5);
+    for (int i = 0; i < 5; ++i) {
+      ASSERT_TRUE(LoadKitti2012(dir, kRealIds[i], &fr[i]));
+      scans[i] = sensor.rings_deg.empty() ? fr[i].points : RingScan(fr[i].points, sensor);
+    }
+    for (const auto& cs : cases) {
+      std::printf("%-8s %-6s single:", sensor.name, cs.name);
+      std::vector<AlignmentFrame> all;
+      for (int i = 0; i < 5; ++i) {
+        AlignmentFrame af{fr[i].image, fr[i].cam, Transformed(fr[i].cam, scans[i], cs.r, cs.t)};
+        auto c = CheckLidarAlignment(af.image, af.camera, af.points, opt);
+        std::printf(" %.3f%s(%d)", c->gain,
+                    !c->checked      ? "-"
+                    : c->looks_wrong ? "W"
+                                     : " ",
+                    c->edge_points);
+        all.push_back(af);
+      }
+      auto pooled = CheckLidarAlignment(all, opt);
+      std::printf(" | pooled %.3f%s thr %.3f |", pooled->gain, pooled->looks_wrong ? "W" : " ",
+                  pooled->warn_threshold);
+      for (int leave = 0; leave < 5; ++leave) {
+        std::vector<AlignmentFrame> four;
+        for (int i = 0; i < 5; ++i)
+          if (i != leave) four.push_back(all[i]);
+        auto c = CheckLidarAlignment(four, opt);
+        std::printf(" %.3f%s", c->gain, !c->checked ? "-" : c->looks_wrong ? "W" : " ");
+      }
+      std::printf("\n");
+    }
+  }
 }
 
 }  // namespace

@@ -1,14 +1,15 @@
-// Does a LiDAR scan line up with its image? A one-frame check of the LiDAR -> camera
-// calibration, for warning users about a wrong rig (it does not calibrate).
+// Does a LiDAR scan line up with its image? A check of the LiDAR -> camera calibration, for
+// warning users about a wrong rig (it does not calibrate).
 //
-// Idea (edge alignment): where the LiDAR's depth jumps (a point with a much farther neighbour:
-// the near side of an occluding contour), the image has an edge, if the calibration is right.
-// The check scores the mean image-edge strength at the depth-edge points' projections, then
-// searches small rigid motions of the points about the camera (greedily, single-axis steps of
-// rotation about x, y, z and translation along x, y) for one that scores better. A right
-// calibration scores about as well as its best perturbation; a wrong one lets some
-// perturbation score clearly better. What it finds and misses on real frames:
-// docs/robustness.md, "Calibration check"; the defaults' measurements: docs/defaults.md.
+// Idea (edge alignment): where the LiDAR's depth jumps (a point whose nearest neighbour in some
+// direction is much farther: the near side of an occluding contour), the image has an edge, if
+// the calibration is right. The check scores the image-edge strength at the depth-edge points'
+// projections, then searches small rigid motions of the points about the camera (greedily,
+// single-axis steps of rotation about x, y, z and translation along x, y) for one that scores
+// better. A right calibration scores about as well as its best perturbation; a wrong one lets
+// some perturbation score better than the search finds in noise. One frame or several frames
+// of a drive pooled. What it finds and misses on real frames: docs/robustness.md, "Calibration
+// check"; the defaults' measurements: docs/defaults.md.
 //
 // Conventions (camera.h): camera frame x right, y down, z forward, metres; pixel (x, y) =
 // (column, row), integer values at pixel centres.
@@ -27,12 +28,14 @@
 namespace dlf::calib {
 
 struct AlignmentOptions {
-  /// A point is on a depth edge when a point within this Chebyshev radius (pixels) is more
-  /// than `depth_jump` times farther. Default 3 px; >= 1.
-  int neighbour_radius_px = 3;
+  /// A point is on a depth edge when its nearest neighbour in one of the four directions
+  /// (left, right, up, down; the first of this many pixel steps that has a point, in a band of
+  /// +-1 px across) is more than `depth_jump` times farther. Long enough to bridge the rows of
+  /// a scanning LiDAR. Default 8 px; >= 1.
+  int neighbour_radius_px = 8;
   /// Default 1.15; > 1.
   double depth_jump = 1.15;
-  /// Sigma (pixels) of the Gaussian blur of the image's gradient magnitude, so that the score
+  /// Sigma (pixels) of the Gaussian blur of the image's gradient planes, so that the score
   /// changes smoothly with a misalignment of a few pixels. Default 2; > 0.
   double edge_blur_sigma_px = 2.0;
   /// Perturbations tried, each with both signs about / along each axis. Rotations in degrees
@@ -42,21 +45,28 @@ struct AlignmentOptions {
   /// Rounds of the greedy search: each round adds the best single-axis step to the
   /// perturbation found so far, while the score improves. Default 3; >= 1.
   int search_rounds = 3;
-  /// Fewer depth-edge points than this: not checked (AlignmentCheck::checked false). > 0.
-  int min_edge_points = 300;
-  /// A calibration looks wrong when the best perturbation scores at least this many times
-  /// the given one. Default 1.07; > 1.
-  double warn_gain = 1.07;
+  /// Fewer depth-edge points than this (all frames together): not checked
+  /// (AlignmentCheck::checked false). Default 100; > 0.
+  int min_edge_points = 100;
+  /// A calibration looks wrong when the best perturbation scores at least
+  /// max(warn_gain, 1 + noise_gain / sqrt(edge points)) times the given one: the search finds
+  /// some gain in noise alone, more with fewer points. Defaults 1.03 and 2 (measured:
+  /// docs/defaults.md); warn_gain > 1, noise_gain >= 0.
+  double warn_gain = 1.03;
+  double noise_gain = 2.0;
 
   /// Error naming the first field out of range.
   Status Validate() const;
 };
 
 struct AlignmentCheck {
-  /// False when the scan had fewer than min_edge_points depth-edge points (too sparse or
-  /// too flat to judge); the other fields but edge_points are then left at their defaults.
+  /// False when the scan (all frames' scans, pooled) had fewer than min_edge_points
+  /// depth-edge points (too sparse or too flat to judge); the other fields but edge_points and
+  /// frames are then left at their defaults.
   bool checked = false;
   int edge_points = 0;
+  /// Frames that had depth-edge points (1 or 0 for a one-frame check).
+  int frames = 0;
   /// Mean edge strength (in [0, 1]) at the depth-edge points, given calibration.
   double score = 0;
   /// The score divided by the image's mean edge strength (> 1: the depth edges land on image
@@ -68,12 +78,21 @@ struct AlignmentCheck {
   double gain = 1;
   Eigen::Vector3d best_rotation_deg = Eigen::Vector3d::Zero();
   Eigen::Vector3d best_translation_m = Eigen::Vector3d::Zero();
-  /// checked && gain >= warn_gain.
+  /// The gain that counts as wrong for this many edge points (AlignmentOptions::warn_gain).
+  double warn_threshold = 0;
+  /// checked && gain >= warn_threshold.
   bool looks_wrong = false;
 
   /// E.g. "rotating the scan by -0.50 degrees about the camera's y axis"; a composite motion
   /// names the rotation vector and the translation. Empty when nothing scored better.
   std::string BestPerturbationText() const;
+};
+
+/// One frame of a pooled check: as the arguments of the one-frame CheckLidarAlignment.
+struct AlignmentFrame {
+  cv::Mat image;
+  CameraIntrinsics camera;
+  std::vector<LidarPoint> points;
 };
 
 /// Scores the alignment of `points` (their X, Y, Z in the camera frame; points without finite
@@ -82,6 +101,13 @@ struct AlignmentCheck {
 /// image's pixels. Errors: an empty image or one of another type, invalid options.
 Result<AlignmentCheck> CheckLidarAlignment(const cv::Mat& image, const CameraIntrinsics& camera,
                                            const std::vector<LidarPoint>& points,
+                                           const AlignmentOptions& options = {});
+
+/// The same check pooled over frames that share one calibration (a drive): the depth-edge
+/// points of every frame are scored together on their own frame's image, and one perturbation
+/// is searched for all. Many frames tell smaller errors than one (docs/robustness.md). Errors:
+/// as the one-frame check, naming the frame's index.
+Result<AlignmentCheck> CheckLidarAlignment(const std::vector<AlignmentFrame>& frames,
                                            const AlignmentOptions& options = {});
 
 }  // namespace dlf::calib
