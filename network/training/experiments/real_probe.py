@@ -33,6 +33,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from dlf_torch import data, metrics, preprocess  # noqa: E402
 from dlf_torch.model import DeepLiDARFlow  # noqa: E402
 from dlf_torch.trainer import model_from_checkpoint  # noqa: E402
+import real_card  # noqa: E402
 
 
 def load_model(path):
@@ -55,10 +56,7 @@ def grey(rgb):
 
 
 def lidar_d1(pred, lidar0):
-    m = lidar0 > 0
-    if not m.any():
-        return float("nan")
-    return 100.0 * float(metrics.outlier(np.abs(pred[..., 2][m] - lidar0[m]), lidar0[m]).mean())
+    return real_card.d1_at_lidar(pred[..., 2], lidar0)[0]
 
 
 def real_frames(root):
