@@ -24,7 +24,6 @@
 #include "common/app_util.h"
 #include "common/run_support.h"
 
-#include <dlf/calib/alignment.h>
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/hash.h>
@@ -181,54 +180,6 @@ void ComputeFrames(const dlf::FrameSource& source, const std::vector<std::string
   }
 }
 
-// The drive-level calibration check: up to --calibration_check_frames frames, evenly spread
-// over `ids`, whose scans went through a calibration (a rig, KITTI's files) are pooled into one
-// check (calib::CheckLidarAlignment over frames; it tells smaller errors than one frame does).
-// Written to OUT/lidar_alignment[_shardIofN].json; a warning on stderr when it looks wrong.
-// Frames that fail to load are left to the main loop to report.
-void CheckDriveCalibration(const dlf::FrameSource& source, const std::vector<std::string>& ids) {
-  const int want = std::min<int>(FLAGS_calibration_check_frames, static_cast<int>(ids.size()));
-  if (want <= 0) return;
-  std::vector<dlf::calib::AlignmentFrame> frames;
-  std::vector<std::string> used;
-  for (int k = 0; k < want; ++k) {
-    const size_t i = want == 1 ? 0 : static_cast<size_t>(k) * (ids.size() - 1) / (want - 1);
-    auto frame = source.Load(ids[i], /*load_ground_truth=*/false);
-    if (!frame.ok()) continue;
-    auto input = dlf::pipeline::MakeFrameInput(*frame);
-    if (!input.ok() || !input->lidar_alignment) continue;
-    frames.push_back({input->image0, input->camera, std::move(input->lidar0.points)});
-    used.push_back(ids[i]);
-  }
-  if (frames.empty()) return;
-  auto check = dlf::calib::CheckLidarAlignment(frames);
-  if (!check.ok()) {
-    std::fprintf(stderr, "%s: warning: calibration check: %s\n", kTool, check.message().c_str());
-    return;
-  }
-  const dlf::calib::AlignmentCheck& a = *check;
-  nlohmann::json j = {{"frames", used},
-                      {"checked", a.checked},
-                      {"edge_points", a.edge_points},
-                      {"lift", a.lift},
-                      {"gain", a.gain},
-                      {"warn_threshold", a.warn_threshold},
-                      {"looks_wrong", a.looks_wrong},
-                      {"best_perturbation", a.BestPerturbationText()}};
-  Check(dlf::WriteFileAtomically(FLAGS_out + "/lidar_alignment" + ShardSuffix() + ".json",
-                                 j.dump(2) + "\n"));
-  char what[96];
-  std::snprintf(what, sizeof what, "calibration check (%zu frame(s) pooled)", used.size());
-  if (a.looks_wrong)
-    std::fprintf(stderr, "%s: warning: %s\n", kTool,
-                 dlf::pipeline::LidarAlignmentWarning(what, a).c_str());
-  else if (!a.checked)
-    std::fprintf(stderr,
-                 "%s: %s: %d depth-edge points, too few to judge the LiDAR -> camera "
-                 "calibration\n",
-                 kTool, what, a.edge_points);
-}
-
 }  // namespace
 
 static int ToolMain(int argc, char** argv) {
@@ -265,12 +216,12 @@ static int ToolMain(int argc, char** argv) {
   eval_options.max_depth_m = output.max_depth_m;
   dlf::pipeline::MethodEvaluator evaluator(options.methods, eval_options);
   std::vector<std::string> failed, failure_messages;
-  if (FLAGS_calibration_check_frames < 0)
-    Fail(kTool, "--calibration_check_frames must be >= 0 (got " +
-                    std::to_string(FLAGS_calibration_check_frames) + ")");
   if (!FLAGS_evaluate_only) {
     Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));
-    CheckDriveCalibration(source, ids);
+    Check(dlf::apps::CheckDriveCalibration(
+        kTool, ids, FLAGS_calibration_check_frames,
+        [&](const std::string& id) { return source.Load(id, /*load_ground_truth=*/false); },
+        FLAGS_out + "/lidar_alignment" + ShardSuffix() + ".json"));
   }
   if (!FLAGS_evaluate_only) ComputeFrames(source, ids, options, output, &failed, &failure_messages);
   int gt_frames = 0;

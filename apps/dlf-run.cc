@@ -52,6 +52,10 @@ DEFINE_string(calib_cam_to_cam, "", "explicit input: KITTI calib_cam_to_cam file
 DEFINE_string(calib_velo_to_cam, "", "explicit input: KITTI calib_velo_to_cam file");
 DEFINE_string(id, "000000", "explicit input: frame id used for the output names");
 DEFINE_bool(quiet, false, "no per-frame lines");
+DEFINE_int32(calibration_check_frames, 10,
+             "with several frames: frames (spread over them) whose scans are pooled in one "
+             "LiDAR -> camera calibration check (OUT/lidar_alignment.json; scans loaded through "
+             "a calibration only; 0: off)");
 DEFINE_string(write_demo_weights, "",
               "write random demo weights (small widths; meaningless estimates, for tests and CI) "
               "to this file and exit");
@@ -142,6 +146,9 @@ static int ToolMain(int argc, char** argv) {
   dlf::pipeline::PipelineOptions options;
   dlf::pipeline::OutputOptions output;
   Check(dlf::apps::MakeOptions(CollectRunFlags(), &options, &output));
+  if (FLAGS_calibration_check_frames < 0)
+    Fail(kTool, "--calibration_check_frames must be >= 0 (got " +
+                    std::to_string(FLAGS_calibration_check_frames) + ")");
 
   // One loader for every input mode; every frame is loaded and checked before anything is written.
   std::unique_ptr<dlf::FrameSource> source;
@@ -171,6 +178,9 @@ static int ToolMain(int argc, char** argv) {
   auto pipe = dlf::pipeline::Pipeline::Create(options);
   if (!pipe.ok()) Fail(kTool, pipe.message());
   Check(dlf::pipeline::CheckOutputFolder(FLAGS_out));
+  if (ids.size() > 1)
+    Check(dlf::apps::CheckDriveCalibration(kTool, ids, FLAGS_calibration_check_frames, load,
+                                           FLAGS_out + "/lidar_alignment.json"));
 
   dlf::EvaluationOptions eval_options;
   eval_options.max_depth_m = output.max_depth_m;

@@ -2,6 +2,7 @@
 
 #include "common/app_util.h"
 
+#include <dlf/calib/alignment.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_scene_flow.h>
 
@@ -150,6 +151,50 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DLF_RETURN_IF_ERROR(WriteFileAtomically(out + "/" + basename + ".md", md));
   DLF_RETURN_IF_ERROR(WriteFileAtomically(out + "/" + basename + ".json", evaluator.ToJsonText()));
   return md;
+}
+
+Status CheckDriveCalibration(const char* tool, const std::vector<std::string>& ids, int max_frames,
+                             const std::function<Result<Frame>(const std::string&)>& load,
+                             const std::string& json_path) {
+  if (max_frames < 0)
+    return Status::Error("--calibration_check_frames must be >= 0 (got " +
+                         std::to_string(max_frames) + ")");
+  const int want = std::min<int>(max_frames, static_cast<int>(ids.size()));
+  std::vector<calib::AlignmentFrame> frames;
+  nlohmann::json used = nlohmann::json::array();
+  for (int k = 0; k < want; ++k) {
+    const size_t i = want == 1 ? 0 : static_cast<size_t>(k) * (ids.size() - 1) / (want - 1);
+    auto frame = load(ids[i]);
+    if (!frame.ok()) continue;
+    auto input = pipeline::MakeFrameInput(*frame);
+    if (!input.ok() || !input->lidar_alignment) continue;
+    frames.push_back({input->image0, input->camera, std::move(input->lidar0.points)});
+    used.push_back(ids[i]);
+  }
+  if (frames.empty()) return Status::Ok();
+  auto check = calib::CheckLidarAlignment(frames);
+  if (!check.ok()) return check.status().WithContext("calibration check");
+  const calib::AlignmentCheck& a = *check;
+  const nlohmann::json j = {{"frames", used},
+                            {"checked", a.checked},
+                            {"edge_points", a.edge_points},
+                            {"lift", a.lift},
+                            {"gain", a.gain},
+                            {"warn_threshold", a.warn_threshold},
+                            {"looks_wrong", a.looks_wrong},
+                            {"best_perturbation", a.BestPerturbationText()}};
+  DLF_RETURN_IF_ERROR(WriteFileAtomically(json_path, j.dump(2) + "\n"));
+  char what[96];
+  std::snprintf(what, sizeof what, "calibration check (%zu frame(s) pooled)", frames.size());
+  if (a.looks_wrong)
+    std::fprintf(stderr, "%s: warning: %s\n", tool,
+                 pipeline::LidarAlignmentWarning(what, a).c_str());
+  else if (!a.checked)
+    std::fprintf(stderr,
+                 "%s: %s: %d depth-edge points, too few to judge the LiDAR -> camera "
+                 "calibration\n",
+                 tool, what, a.edge_points);
+  return Status::Ok();
 }
 
 }  // namespace dlf::apps

@@ -10,6 +10,8 @@
 
 #include <gflags/gflags.h>
 
+#include <functional>
+
 #include <string>
 #include <vector>
 
@@ -36,7 +38,8 @@ struct RunFlags {
   bool conventional_motion_stereo_gate =
       pipeline::PipelineOptions{}.conventional_motion_stereo_gate;
   bool parallel_refinements = pipeline::PipelineOptions{}.parallel_refinements;
-  bool pfm = pipeline::OutputOptions{}.write_pfm, pictures = pipeline::OutputOptions{}.write_pictures,
+  bool pfm = pipeline::OutputOptions{}.write_pfm,
+       pictures = pipeline::OutputOptions{}.write_pictures,
        panel = pipeline::OutputOptions{}.write_panel, ply = pipeline::OutputOptions{}.write_ply,
        flo = pipeline::OutputOptions{}.write_flo;
   double time_budget = refinement::RefinementOptions{}.time_budget_seconds;
@@ -75,6 +78,17 @@ Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
                             const std::string& out, pipeline::MethodEvaluator* evaluator,
                             bool* has_gt);
 
+/// The drive-level LiDAR -> camera calibration check: up to `max_frames` frames evenly spread
+/// over `ids` whose scans went through a calibration (a rig, KITTI's files) are pooled into one
+/// calib::CheckLidarAlignment over frames (it tells smaller errors than one frame does),
+/// written to `json_path` ({frames, checked, edge_points, lift, gain, warn_threshold,
+/// looks_wrong, best_perturbation}), with a warning on stderr (prefixed `tool`) when it looks
+/// wrong. Nothing when no frame has such a scan or max_frames is 0. Frames that fail to load
+/// are left out (the tool reports them when it runs them). Errors: max_frames < 0, the JSON
+/// cannot be written.
+Status CheckDriveCalibration(const char* tool, const std::vector<std::string>& ids, int max_frames,
+                             const std::function<Result<Frame>(const std::string&)>& load,
+                             const std::string& json_path);
 /// Writes <out>/<basename>.md (dense and sparse tables) and <out>/metrics.json; returns the
 /// Markdown. `basename` "metrics" gives metrics.md / metrics.json.
 Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodEvaluator& evaluator,
@@ -116,30 +130,32 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
       methods, "all",                                                                              \
       "comma list of network, network_refined, conventional, conventional_refined (or all)");      \
   DEFINE_string(model, "", "network weights (.safetensors); default: the embedded default model"); \
-  DEFINE_int32(threads, dlf::apps::DefaultRunFlags().threads, "threads of the network, the optical flow and Ceres");                  \
-  DEFINE_int32(levels, dlf::apps::DefaultRunFlags().levels, "refinement pyramid levels");                                            \
+  DEFINE_int32(threads, dlf::apps::DefaultRunFlags().threads,                                      \
+               "threads of the network, the optical flow and Ceres");                              \
+  DEFINE_int32(levels, dlf::apps::DefaultRunFlags().levels, "refinement pyramid levels");          \
   DEFINE_string(iterations, "",                                                                    \
                 "refinement LM iterations per level, coarse to fine, e.g. 10,5,3");                \
-  DEFINE_string(densify, dlf::apps::DefaultRunFlags().densify.c_str(),                                                                 \
+  DEFINE_string(densify, dlf::apps::DefaultRunFlags().densify.c_str(),                             \
                 "densifier of the conventional baseline: epic, fbs, dtnc, nnjbf, geonn");          \
-  DEFINE_string(anchor_densify, dlf::apps::DefaultRunFlags().anchor_densify.c_str(),                                                            \
+  DEFINE_string(anchor_densify, dlf::apps::DefaultRunFlags().anchor_densify.c_str(),               \
                 "densifier of the refinement's LiDAR anchors: epic, fbs, dtnc, nnjbf, geonn");     \
   DEFINE_string(                                                                                   \
-      flow, dlf::apps::DefaultRunFlags().flow.c_str(),                                                                          \
+      flow, dlf::apps::DefaultRunFlags().flow.c_str(),                                             \
       "optical flow of the baseline: dis_fast, dis_medium, deepflow, rlof, farneback, pcaflow");   \
-  DEFINE_bool(ego_motion, dlf::apps::DefaultRunFlags().ego_motion,                                                                    \
+  DEFINE_bool(ego_motion, dlf::apps::DefaultRunFlags().ego_motion,                                 \
               "refinement: estimate the camera motion and pull static pixels to it");              \
-  DEFINE_bool(scene_model, dlf::apps::DefaultRunFlags().scene_model,                                                                   \
+  DEFINE_bool(scene_model, dlf::apps::DefaultRunFlags().scene_model,                               \
               "refinement: static background and rigid objects (RefinementOptions::scene_model)"); \
-  DEFINE_double(time_budget, dlf::apps::DefaultRunFlags().time_budget, "refinement wall-clock budget per estimate, seconds (0 = none)");  \
-  DEFINE_bool(network_lidar_scale, dlf::apps::DefaultRunFlags().network_lidar_scale,                                                           \
+  DEFINE_double(time_budget, dlf::apps::DefaultRunFlags().time_budget,                             \
+                "refinement wall-clock budget per estimate, seconds (0 = none)");                  \
+  DEFINE_bool(network_lidar_scale, dlf::apps::DefaultRunFlags().network_lidar_scale,               \
               "network + refined starts from the network's d0 and d1 scaled to the LiDAR");        \
   DEFINE_bool(network_free_to_static, dlf::apps::DefaultRunFlags().network_free_to_static,         \
-              "network + refined also sends its free pixels to the static background "            \
+              "network + refined also sends its free pixels to the static background "             \
               "(refinement free_to_static; on for conventional + refined)");                       \
   DEFINE_bool(conventional_motion_stereo_gate,                                                     \
               dlf::apps::DefaultRunFlags().conventional_motion_stereo_gate,                        \
-              "conventional + refined also lets motion stereo move d0 only where the flow "         \
+              "conventional + refined also lets motion stereo move d0 only where the flow "        \
               "explains the images better (refinement motion_stereo_photometric_gate; on for "     \
               "network + refined)");                                                               \
   DEFINE_bool(parallel_refinements, dlf::apps::DefaultRunFlags().parallel_refinements,             \
@@ -148,19 +164,22 @@ Result<std::string> WriteMetrics(const std::string& out, const pipeline::MethodE
   DEFINE_string(refine, "",                                                                        \
                 "refinement options by name, NAME=VALUE,... (any scalar RefinementOptions field, " \
                 "e.g. border_rigid_px=0); applied after the other flags");                         \
-  DEFINE_double(max_memory_gb, dlf::apps::DefaultRunFlags().max_memory_gb,                                                               \
+  DEFINE_double(max_memory_gb, dlf::apps::DefaultRunFlags().max_memory_gb,                         \
                 "refuse frames whose estimated peak memory exceeds this (GiB)");                   \
   DEFINE_bool(pfm, heavy_outputs,                                                                  \
-              "write float32 PFM maps (about 9 MB per method and frame at 1242x375)");                                       \
+              "write float32 PFM maps (about 9 MB per method and frame at 1242x375)");             \
   DEFINE_bool(pictures, dlf::apps::DefaultRunFlags().pictures,                                     \
-              "write colour visualisations (about 1 MB per method and frame at 1242x375)");                                      \
-  DEFINE_bool(panel, dlf::apps::DefaultRunFlags().panel, "write the side-by-side panel");                                        \
+              "write colour visualisations (about 1 MB per method and frame at 1242x375)");        \
+  DEFINE_bool(panel, dlf::apps::DefaultRunFlags().panel, "write the side-by-side panel");          \
   DEFINE_bool(ply, heavy_outputs,                                                                  \
               "write the 3D scene flow as PLY (about 12 MB per method and frame at 1242x375; "     \
-              "--ply_stride 2 a quarter)");                               \
-  DEFINE_bool(flo, dlf::apps::DefaultRunFlags().flo, "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");             \
-  DEFINE_int32(ply_stride, dlf::apps::DefaultRunFlags().ply_stride, "keep every n-th pixel in x and y for the PLY");                     \
-  DEFINE_double(max_depth, dlf::apps::DefaultRunFlags().max_depth, "depth range of the PLY and the 3D metrics (m; KITTI: 80)");      \
+              "--ply_stride 2 a quarter)");                                                        \
+  DEFINE_bool(flo, dlf::apps::DefaultRunFlags().flo,                                               \
+              "also write the flow as Middlebury .flo (M/flo/ID_10.flo)");                         \
+  DEFINE_int32(ply_stride, dlf::apps::DefaultRunFlags().ply_stride,                                \
+               "keep every n-th pixel in x and y for the PLY");                                    \
+  DEFINE_double(max_depth, dlf::apps::DefaultRunFlags().max_depth,                                 \
+                "depth range of the PLY and the 3D metrics (m; KITTI: 80)");                       \
   DEFINE_double(picture_max_disparity,                                                             \
                 (fixed_picture_scales) ? dlf::pipeline::kFixedPictureMaxDisparityPx                \
                                        : dlf::apps::DefaultRunFlags().picture_max_disparity,       \

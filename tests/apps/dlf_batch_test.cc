@@ -1,17 +1,12 @@
 // dlf-batch: shards split the frames, finished frames are skipped, an interrupted frame is redone,
 // the final table equals an independent evaluation of the written PNGs.
-#include <dlf/calib/rig.h>
 #include <dlf/core/dataset.h>
 #include <dlf/core/kitti_png.h>
 #include <dlf/core/metrics.h>
-#include <dlf/core/velodyne.h>
 
 #include "apps/tool_fixture.h"
 
-#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 namespace dlf::tooltest {
 namespace {
@@ -174,58 +169,20 @@ TEST(DlfBatchTest, KeepGoingSkipsABadFrame) {
 }
 
 // Own-data issue, item 2: the calibration check pooled over a drive. A rig folder of three
-// box scenes (a wall at 20 m, three brighter boxes at 6-9 m, placed differently in each frame),
-// scanned in the LiDAR frame (x forward, y left, z up); dlf-batch with the right rig and with
-// one rotated by 1 degree about the camera's y axis.
+// box scenes, dlf-batch with the right rig and with one rotated by 1 degree.
 TEST(DlfBatchTest, PoolsTheCalibrationCheckOverTheDriveAndWarns) {
   const std::string dir = MakeDataset("dlf_batch_calib", 1, 500);
-  const int w = 640, h = 320;
-  calib::Rig rig;
-  rig.width = w;
-  rig.height = h;
-  rig.camera.fx = rig.camera.fy = 500;
-  rig.camera.cx = 319.5;
-  rig.camera.cy = 159.5;
-  Eigen::Matrix4d right = Eigen::Matrix4d::Identity();
-  right.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
-  const std::string root = dir + "/rig";
-  fs::create_directories(root + "/images");
-  fs::create_directories(root + "/scans");
-  for (int k = 0; k < 3; ++k) {
-    cv::Mat image(h, w, CV_8UC3, cv::Scalar::all(60));
-    cv::Mat depth(h, w, CV_64F, cv::Scalar(20.0));
-    for (int i = 0; i < 3; ++i) {
-      const cv::Rect box(60 + 190 * i + 20 * k, 40 + 30 * ((i + k) % 3), 100, 120 + 10 * i);
-      image(box).setTo(cv::Scalar::all(150 + 30 * i));
-      depth(box).setTo(6.0 + 1.5 * i);
-    }
-    cv::GaussianBlur(image, image, cv::Size(), 0.8);
-    std::vector<VelodynePoint> scan;
-    for (int r = 0; r < h; r += 2)
-      for (int c = 0; c < w; ++c) {
-        const double z = depth.at<double>(r, c);
-        const Eigen::Vector4d pc((c - rig.camera.cx) * z / rig.camera.fx,
-                                 (r - rig.camera.cy) * z / rig.camera.fy, z, 1.0);
-        const Eigen::Vector4d pl = right.inverse() * pc;
-        scan.push_back({static_cast<float>(pl.x()), static_cast<float>(pl.y()),
-                        static_cast<float>(pl.z()), 0.0f});
-      }
-    char name[16];
-    std::snprintf(name, sizeof name, "%04d", k);
-    ASSERT_TRUE(cv::imwrite(root + "/images/" + name + ".png", image));
-    ASSERT_TRUE(WriteVelodyneBin(root + "/scans/" + name + ".bin", scan).ok());
-  }
-  auto run = [&](const Eigen::Matrix4d& camera_from_lidar, const std::string& out,
-                 const std::string& extra) {
-    rig.camera_from_lidar = camera_from_lidar;
-    EXPECT_TRUE(calib::WriteRigFile(root + "/rig.json", rig).ok());
+  auto run = [&](double tilt_deg, const std::string& out, const std::string& extra) {
+    fs::remove_all(dir + "/rig");
+    const std::string root = MakeBoxRigFolder(dir, 3, tilt_deg);
     return RunTool("dlf-batch",
-                   "--rig " + root + "/rig.json --images " + root + "/images --scans " + root +
-                       "/scans --out " + out + " --progress=false --methods conventional " +
-                       "--pfm=false --ply=false --pictures=false --panel=false " + extra,
+                   RigFolderArgs(root) + " --out " + out +
+                       " --progress=false --methods conventional --pfm=false --ply=false "
+                       "--pictures=false --panel=false " +
+                       extra,
                    dir);
   };
-  ToolRun r = run(right, dir + "/out_right", "");
+  ToolRun r = run(0.0, dir + "/out_right", "");
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_EQ(r.err.find("calibration"), std::string::npos) << r.err;
   auto j = nlohmann::json::parse(ReadText(dir + "/out_right/lidar_alignment.json"));
@@ -233,10 +190,7 @@ TEST(DlfBatchTest, PoolsTheCalibrationCheckOverTheDriveAndWarns) {
   EXPECT_TRUE(j["checked"].get<bool>());
   EXPECT_FALSE(j["looks_wrong"].get<bool>()) << j.dump();
 
-  Eigen::Matrix4d tilt = Eigen::Matrix4d::Identity();
-  tilt.topLeftCorner<3, 3>() =
-      Eigen::AngleAxisd(3.14159265358979323846 / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
-  r = run(tilt * right, dir + "/out_tilted", "");
+  r = run(1.0, dir + "/out_tilted", "");
   ASSERT_EQ(r.rc, 0) << r.err;  // a warning, not a refusal
   EXPECT_NE(r.err.find("dlf-batch: warning: calibration check (2 frame(s) pooled): the scan's "
                        "depth edges match the image's edges"),
@@ -247,10 +201,10 @@ TEST(DlfBatchTest, PoolsTheCalibrationCheckOverTheDriveAndWarns) {
   EXPECT_TRUE(j["looks_wrong"].get<bool>()) << j.dump();
   EXPECT_GT(j["gain"].get<double>(), j["warn_threshold"].get<double>());
 
-  r = run(tilt * right, dir + "/out_off", "--calibration_check_frames=0");
+  r = run(1.0, dir + "/out_off", "--calibration_check_frames=0");
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_FALSE(fs::exists(dir + "/out_off/lidar_alignment.json"));
-  r = run(right, dir + "/out_bad", "--calibration_check_frames=-1");
+  r = run(0.0, dir + "/out_bad", "--calibration_check_frames=-1");
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("--calibration_check_frames must be >= 0"), std::string::npos) << r.err;
 }

@@ -278,6 +278,31 @@ TEST_F(DlfRunTest, KittiRawDriveGivesTheVelodyneDatasetResult) {
   EXPECT_FALSE(fs::exists(dir() + "/out_raw_bad"));
 }
 
+// Own-data issue, item 2: with several frames dlf-run pools their scans into one calibration
+// check, as dlf-batch does (a rig folder of box scenes, the rig 1 degree off); one frame is
+// checked alone only.
+TEST_F(DlfRunTest, SeveralFramesPoolTheCalibrationCheck) {
+  const std::string tmp = dlf::testing::MakeTempDir("dlf_run_calib");
+  const std::string root = MakeBoxRigFolder(tmp, 3, 1.0);
+  const std::string flags = RigFolderArgs(root) + " " + FastFlags(dir()) +
+                            " --methods conventional --pictures=false --panel=false";
+  ToolRun r = RunTool("dlf-run", flags + " --out " + tmp + "/out", tmp);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("dlf-run: warning: calibration check (2 frame(s) pooled)"),
+            std::string::npos)
+      << r.err;
+  const auto j = nlohmann::json::parse(ReadText(tmp + "/out/lidar_alignment.json"));
+  EXPECT_TRUE(j["looks_wrong"].get<bool>()) << j.dump();
+  r = RunTool("dlf-run", flags + " --frames 0000 --out " + tmp + "/out_one", tmp);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_EQ(r.err.find("calibration check ("), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp + "/out_one/lidar_alignment.json"));
+  r = RunTool("dlf-run", flags + " --calibration_check_frames=-2 --out " + tmp + "/out_bad", tmp);
+  EXPECT_EQ(r.rc, 1);
+  EXPECT_NE(r.err.find("--calibration_check_frames must be >= 0 (got -2)"), std::string::npos)
+      << r.err;
+}
+
 TEST_F(DlfRunTest, BadInputIsOneLineAndWritesNothing) {
   const std::string conv = FastFlags(dir()) + " --methods conventional";
   ExpectError("--root " + dir() + "/nope " + conv, dir() + "/nope", dir() + "/e_root");

@@ -1,6 +1,8 @@
 // Shared by the dlf-run / dlf-batch tool tests: runs a built tool, and a tiny generated dataset.
 #pragma once
 
+#include <dlf/calib/rig.h>
+#include <dlf/core/velodyne.h>
 #include <dlf/pipeline/demo_weights.h>
 #include <dlf/synth/dataset_writer.h>
 
@@ -8,6 +10,11 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -53,6 +60,61 @@ inline std::string MakeDataset(const std::string& tag, int count, int points = 1
 /// Flags that keep the refinement short in tests.
 inline std::string FastFlags(const std::string& dir) {
   return "--model " + dir + "/demo.safetensors --levels 1 --iterations 2 --threads 1";
+}
+
+/// A rig folder of `frames` box scenes (a wall at 20 m, three brighter boxes at 6-9 m, placed
+/// differently in each frame), scanned in the LiDAR frame (x forward, y left, z up), under
+/// <dir>/rig: images/NNNN.png, scans/NNNN.bin and rig.json, whose camera_from_lidar is the
+/// right one rotated by `tilt_deg` about the camera's y axis. Returns the folder.
+inline std::string MakeBoxRigFolder(const std::string& dir, int frames, double tilt_deg) {
+  const int w = 640, h = 320;
+  calib::Rig rig;
+  rig.width = w;
+  rig.height = h;
+  rig.camera.fx = rig.camera.fy = 500;
+  rig.camera.cx = 319.5;
+  rig.camera.cy = 159.5;
+  Eigen::Matrix4d right = Eigen::Matrix4d::Identity();
+  right.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  const std::string root = dir + "/rig";
+  fs::create_directories(root + "/images");
+  fs::create_directories(root + "/scans");
+  for (int k = 0; k < frames; ++k) {
+    cv::Mat image(h, w, CV_8UC3, cv::Scalar::all(60));
+    cv::Mat depth(h, w, CV_64F, cv::Scalar(20.0));
+    for (int i = 0; i < 3; ++i) {
+      const cv::Rect box(60 + 190 * i + 20 * k, 40 + 30 * ((i + k) % 3), 100, 120 + 10 * i);
+      image(box).setTo(cv::Scalar::all(150 + 30 * i));
+      depth(box).setTo(6.0 + 1.5 * i);
+    }
+    cv::GaussianBlur(image, image, cv::Size(), 0.8);
+    std::vector<VelodynePoint> scan;
+    for (int r = 0; r < h; r += 2)
+      for (int c = 0; c < w; ++c) {
+        const double z = depth.at<double>(r, c);
+        const Eigen::Vector4d pc((c - rig.camera.cx) * z / rig.camera.fx,
+                                 (r - rig.camera.cy) * z / rig.camera.fy, z, 1.0);
+        const Eigen::Vector4d pl = right.inverse() * pc;
+        scan.push_back({static_cast<float>(pl.x()), static_cast<float>(pl.y()),
+                        static_cast<float>(pl.z()), 0.0f});
+      }
+    char name[16];
+    std::snprintf(name, sizeof name, "%04d", k);
+    EXPECT_TRUE(cv::imwrite(root + "/images/" + name + ".png", image));
+    EXPECT_TRUE(WriteVelodyneBin(root + "/scans/" + name + ".bin", scan).ok());
+  }
+  Eigen::Matrix4d tilt = Eigen::Matrix4d::Identity();
+  tilt.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisd(tilt_deg * 3.14159265358979323846 / 180, Eigen::Vector3d::UnitY())
+          .toRotationMatrix();
+  rig.camera_from_lidar = tilt * right;
+  EXPECT_TRUE(calib::WriteRigFile(root + "/rig.json", rig).ok());
+  return root;
+}
+
+/// The --rig / --images / --scans flags of a folder MakeBoxRigFolder wrote.
+inline std::string RigFolderArgs(const std::string& root) {
+  return "--rig " + root + "/rig.json --images " + root + "/images --scans " + root + "/scans";
 }
 
 }  // namespace dlf::tooltest

@@ -350,6 +350,56 @@ TEST(AlignmentTest, PooledCheckNamesTheBadFrameAndCountsFrames) {
   EXPECT_TRUE(Contains(bad.message(), "frame 1")) << bad.message();
 }
 
+// A frame not used to choose the defaults: KITTI 2015 training frame 000046 (colour), its
+// ground truth back-projected (and an HDL-64E scan emulated from it) with the intrinsics of the
+// 2011_09_26 drives. Its own calibration is not in ../shared/data; back-projection and
+// projection use the same intrinsics, so the right calibration is exact either way. Measured
+// (docs/robustness.md): no false warning; velo_to_cam only, 0.5 degrees about y, 1 degree
+// about x, 0.25 degrees about y and 6 cm along x all found, on both point sets.
+TEST(AlignmentTest, HeldOutKitti2015ColourFrame) {
+  DLF_REQUIRE_SHARED_DATA("kitti-2015-disparity");
+  const std::string dir = shared_dir + "/kitti-2015-disparity";
+  RealFrame f;
+  f.cam.fx = f.cam.fy = 721.5377;
+  f.cam.cx = 609.5593;
+  f.cam.cy = 172.854;
+  f.cam.baseline = 0.5327;
+  f.image = cv::imread(dir + "/image_2_000046_10.png", cv::IMREAD_COLOR);
+  const cv::Mat disp = cv::imread(dir + "/disp_occ_0_000046_10.png", cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(f.image.empty() || disp.empty());
+  for (int r = 0; r < disp.rows; ++r)
+    for (int c = 0; c < disp.cols; ++c) {
+      const double d = disp.at<uint16_t>(r, c) / 256.0;
+      if (d > 0) f.points.push_back(Point(f.cam, f.cam.BackProject(c, r, d)));
+    }
+  const KittiErrors k = VeloToCamOnly();
+  struct Case {
+    const char* name;
+    Eigen::Matrix3d r;
+    Eigen::Vector3d t;
+    bool wrong;
+  };
+  const Case cases[6] = {
+      {"right", Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), false},
+      {"velo_to_cam only", k.velo_only, k.velo_only_t, true},
+      {"0.5 deg about y", Rotation(1, 0.5), Eigen::Vector3d::Zero(), true},
+      {"1 deg about x", Rotation(0, 1.0), Eigen::Vector3d::Zero(), true},
+      {"0.25 deg about y", Rotation(1, 0.25), Eigen::Vector3d::Zero(), true},
+      {"6 cm along x", Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.06, 0, 0), true}};
+  for (const bool ring : {false, true}) {
+    const std::vector<LidarPoint> scan = ring ? RingScan(f.points, Sensors()[0]) : f.points;
+    for (const Case& c : cases) {
+      auto check = CheckLidarAlignment(f.image, f.cam, Transformed(f.cam, scan, c.r, c.t));
+      ASSERT_TRUE(check.ok()) << check.message();
+      ASSERT_TRUE(check->checked);
+      std::printf("%s, %s: %zu points, %d edge points, gain %.3f (warns at %.3f)\n",
+                  ring ? "HDL-64E scan" : "all points", c.name, scan.size(), check->edge_points,
+                  check->gain, check->warn_threshold);
+      EXPECT_EQ(check->looks_wrong, c.wrong) << c.name << (ring ? ", scan" : ", all points");
+    }
+  }
+}
+
 // The table of docs/robustness.md ("Calibration check"): accumulated ground truth and
 // emulated HDL-64E, HDL-32E and VLP-16 scans, eight calibration errors, one frame at a time and
 // pooled (all five, and each four). About 30 s; run with --gtest_also_run_disabled_tests.
