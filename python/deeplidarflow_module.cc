@@ -321,9 +321,10 @@ void AddPointMotions(const std::vector<dlf::pipeline::PointMotion>& points, py::
 class Estimator {
  public:
   Estimator(const dlf::pipeline::RigCalibration& rig, const std::vector<std::string>& methods,
-            const fs::path& model, int threads, double max_depth)
+            const fs::path& model, int threads, double max_depth, int pooled_alignment_frames)
       : max_depth_m_(CheckedMaxDepth(max_depth)) {
     dlf::pipeline::SceneFlowEstimator::Config config;
+    config.pooled_alignment_frames = pooled_alignment_frames;
     std::string list;
     for (const std::string& m : methods) list += (list.empty() ? "" : ",") + m;
     config.options.methods = Unwrap(dlf::pipeline::ParseMethods(list));
@@ -354,6 +355,7 @@ class Estimator {
       r = std::move(*res);
     }
     if (!r.alignment_warning.empty()) Warn(r.alignment_warning);
+    if (!r.pooled_alignment_warning.empty()) Warn(r.pooled_alignment_warning);
     py::dict out;
     for (const auto& e : r.estimates) {
       py::dict d = SceneFlowDict(e.flow, e.pixels, e.own_motion, max_depth_m_);
@@ -612,10 +614,14 @@ void BindEstimator(py::module_& m) {
       m, "SceneFlowEstimator",
       "Loads the model once; estimate() runs every selected method on one frame pair")
       .def(py::init<const dlf::pipeline::RigCalibration&, const std::vector<std::string>&,
-                    const fs::path&, int, double>(),
+                    const fs::path&, int, double, int>(),
            py::arg("rig"), py::arg("methods") = std::vector<std::string>{"all"},
            py::arg("model") = "", py::arg("threads") = 2,
-           py::arg("max_depth") = dlf::pipeline::OutputOptions{}.max_depth_m)
+           py::arg("max_depth") = dlf::pipeline::OutputOptions{}.max_depth_m,
+           py::arg("pooled_alignment_frames") =
+               dlf::pipeline::SceneFlowEstimator::Config{}.pooled_alignment_frames,
+           "pooled_alignment_frames: the first this many frames' scans are also pooled into one "
+           "calibration check, warned about once (UserWarning) when it looks wrong; 0: off")
       .def(
           "estimate", &Estimator::Estimate, py::arg("image0"), py::arg("image1"), py::arg("scan0"),
           py::arg("scan1"), py::arg("channel_order") = py::none(),

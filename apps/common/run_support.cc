@@ -175,14 +175,8 @@ Status CheckDriveCalibration(const char* tool, const std::vector<std::string>& i
   auto check = calib::CheckLidarAlignment(frames);
   if (!check.ok()) return check.status().WithContext("calibration check");
   const calib::AlignmentCheck& a = *check;
-  const nlohmann::json j = {{"frames", used},
-                            {"checked", a.checked},
-                            {"edge_points", a.edge_points},
-                            {"lift", a.lift},
-                            {"gain", a.gain},
-                            {"warn_threshold", a.warn_threshold},
-                            {"looks_wrong", a.looks_wrong},
-                            {"best_perturbation", a.BestPerturbationText()}};
+  nlohmann::json j = pipeline::AlignmentCheckJson(a);
+  j["frame_ids"] = used;
   DLF_RETURN_IF_ERROR(WriteFileAtomically(json_path, j.dump(2) + "\n"));
   char what[96];
   std::snprintf(what, sizeof what, "calibration check (%zu frame(s) pooled)", frames.size());

@@ -81,11 +81,10 @@ Status EvaluateWrittenFrame(const FrameSource& source, const std::string& id,
 /// The drive-level LiDAR -> camera calibration check: up to `max_frames` frames evenly spread
 /// over `ids` whose scans went through a calibration (a rig, KITTI's files) are pooled into one
 /// calib::CheckLidarAlignment over frames (it tells smaller errors than one frame does),
-/// written to `json_path` ({frames, checked, edge_points, lift, gain, warn_threshold,
-/// looks_wrong, best_perturbation}), with a warning on stderr (prefixed `tool`) when it looks
-/// wrong. Nothing when no frame has such a scan or max_frames is 0. Frames that fail to load
-/// are left out (the tool reports them when it runs them). Errors: max_frames < 0, the JSON
-/// cannot be written.
+/// written to `json_path` (pipeline::AlignmentCheckJson plus frame_ids), with a warning on stderr
+/// (prefixed `tool`) when it looks wrong. Nothing when no frame has such a scan or max_frames is 0.
+/// Frames that fail to load are left out (the tool reports them when it runs them). Errors:
+/// max_frames < 0, the JSON cannot be written.
 Status CheckDriveCalibration(const char* tool, const std::vector<std::string>& ids, int max_frames,
                              const std::function<Result<Frame>(const std::string&)>& load,
                              const std::string& json_path);

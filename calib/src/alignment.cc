@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 
 namespace dlf::calib {
 namespace {
@@ -252,13 +253,13 @@ Prepared Prepare(const cv::Mat& image, const CameraIntrinsics& camera,
   return out;
 }
 
-AlignmentCheck Check(const std::vector<Prepared>& prepared, int edge_points,
-                     const AlignmentOptions& options) {
+AlignmentCheck PooledCheck(const std::vector<const Prepared*>& prepared, int edge_points,
+                           const AlignmentOptions& options) {
   AlignmentCheck check;
   check.edge_points = edge_points;
   std::vector<const Prepared*> frames;
-  for (const auto& f : prepared)
-    if (!f.pts.empty()) frames.push_back(&f);
+  for (const Prepared* f : prepared)
+    if (!f->pts.empty()) frames.push_back(f);
   check.frames = static_cast<int>(frames.size());
   int scored = 0;
   for (const Prepared* f : frames) scored += static_cast<int>(f->pts.size());
@@ -287,28 +288,55 @@ AlignmentCheck Check(const std::vector<Prepared>& prepared, int edge_points,
 
 }  // namespace
 
+struct AlignmentPool::Frame {
+  Prepared prepared;
+};
+
+AlignmentPool::AlignmentPool(const AlignmentOptions& options) : options_(options) {}
+AlignmentPool::~AlignmentPool() = default;
+AlignmentPool::AlignmentPool(const AlignmentPool&) = default;
+AlignmentPool& AlignmentPool::operator=(const AlignmentPool&) = default;
+
+Status AlignmentPool::Add(const cv::Mat& image, const CameraIntrinsics& camera,
+                          const std::vector<LidarPoint>& points) {
+  DLF_RETURN_IF_ERROR(options_.Validate());
+  DLF_RETURN_IF_ERROR(ValidateFrame(image, camera));
+  auto f = std::make_shared<Frame>();
+  f->prepared = Prepare(image, camera, points, options_);
+  edge_points_ += static_cast<int>(f->prepared.pts.size());
+  frames_.push_back(std::move(f));
+  return Status::Ok();
+}
+
+void AlignmentPool::Merge(const AlignmentPool& other) {
+  frames_.insert(frames_.end(), other.frames_.begin(), other.frames_.end());
+  edge_points_ += other.edge_points_;
+}
+
+Result<AlignmentCheck> AlignmentPool::Check() const {
+  DLF_RETURN_IF_ERROR(options_.Validate());
+  std::vector<const Prepared*> prepared;
+  for (const auto& f : frames_) prepared.push_back(&f->prepared);
+  return PooledCheck(prepared, edge_points_, options_);
+}
+
 Result<AlignmentCheck> CheckLidarAlignment(const cv::Mat& image, const CameraIntrinsics& camera,
                                            const std::vector<LidarPoint>& points,
                                            const AlignmentOptions& options) {
-  DLF_RETURN_IF_ERROR(options.Validate());
-  DLF_RETURN_IF_ERROR(ValidateFrame(image, camera));
-  std::vector<Prepared> one{Prepare(image, camera, points, options)};
-  const int edge_points = static_cast<int>(one[0].pts.size());
-  return Check(one, edge_points, options);
+  AlignmentPool pool(options);
+  DLF_RETURN_IF_ERROR(pool.Add(image, camera, points));
+  return pool.Check();
 }
 
 Result<AlignmentCheck> CheckLidarAlignment(const std::vector<AlignmentFrame>& frames,
                                            const AlignmentOptions& options) {
   DLF_RETURN_IF_ERROR(options.Validate());
-  std::vector<Prepared> prepared;
-  int edge_points = 0;
+  AlignmentPool pool(options);
   for (size_t i = 0; i < frames.size(); ++i) {
-    const Status st = ValidateFrame(frames[i].image, frames[i].camera);
+    const Status st = pool.Add(frames[i].image, frames[i].camera, frames[i].points);
     if (!st.ok()) return Status::Error("frame " + std::to_string(i) + ": " + st.message());
-    prepared.push_back(Prepare(frames[i].image, frames[i].camera, frames[i].points, options));
-    edge_points += static_cast<int>(prepared.back().pts.size());
   }
-  return Check(prepared, edge_points, options);
+  return pool.Check();
 }
 
 }  // namespace dlf::calib

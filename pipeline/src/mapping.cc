@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 
 #include <cmath>
+#include <cstdio>
 
 namespace dlf::pipeline {
 
@@ -43,6 +44,9 @@ Result<std::unique_ptr<SceneFlowEstimator>> SceneFlowEstimator::Create(const Con
   DLF_RETURN_IF_ERROR(rig.Validate());
   DLF_RETURN_IF_ERROR(
       config.projection.Validate().WithContext("SceneFlowEstimator::Config::projection"));
+  if (config.pooled_alignment_frames < 0)
+    return Status::Error("SceneFlowEstimator::Config::pooled_alignment_frames must be >= 0 (got " +
+                         std::to_string(config.pooled_alignment_frames) + ")");
   DLF_ASSIGN_OR_RETURN(auto p, Pipeline::Create(config.options));
   std::unique_ptr<SceneFlowEstimator> e(new SceneFlowEstimator());
   e->config_ = config;
@@ -85,10 +89,24 @@ Result<MappingResult> SceneFlowEstimator::Estimate(const cv::Mat& image0, const 
   if (in.lidar1.points.empty())
     return Status::Error("scan at t+1: no point projects into the image");
   if (config_.check_alignment) {
-    DLF_ASSIGN_OR_RETURN(auto check,
-                         calib::CheckLidarAlignment(in.image0, in.camera, in.lidar0.points));
+    calib::AlignmentPool one;
+    DLF_RETURN_IF_ERROR(one.Add(in.image0, in.camera, in.lidar0.points));
+    DLF_ASSIGN_OR_RETURN(auto check, one.Check());
     out.alignment0 = check;
     out.alignment_warning = LidarAlignmentWarning("scan at t", check);
+    if (!pooled_done_ && config_.pooled_alignment_frames > 1) {
+      pool_.Merge(one);
+      if (pool_.frames() >= config_.pooled_alignment_frames) {
+        DLF_ASSIGN_OR_RETURN(auto pooled, pool_.Check());
+        out.pooled_alignment = pooled;
+        char what[64];
+        std::snprintf(what, sizeof what, "calibration check (first %d frames pooled)",
+                      pool_.frames());
+        out.pooled_alignment_warning = LidarAlignmentWarning(what, pooled);
+        pool_ = calib::AlignmentPool();  // its frames are not needed any more
+        pooled_done_ = true;
+      }
+    }
   }
   DLF_ASSIGN_OR_RETURN(auto fr, pipeline_->Process(in));
   out.frame = std::move(fr);

@@ -148,6 +148,17 @@ constexpr int kKeyStripHeight = 24;
 
 }  // namespace
 
+nlohmann::json AlignmentCheckJson(const calib::AlignmentCheck& a) {
+  return {{"checked", a.checked},
+          {"frames", a.frames},
+          {"edge_points", a.edge_points},
+          {"lift", a.lift},
+          {"gain", a.gain},
+          {"warn_threshold", a.warn_threshold},
+          {"looks_wrong", a.looks_wrong},
+          {"best_perturbation", a.BestPerturbationText()}};
+}
+
 nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
   json j;
   j["total_seconds"] = s.total_seconds;
@@ -419,16 +430,8 @@ Result<json> SummaryHead(const std::string& id, const FrameInput& input, const F
   summary["lidar_sources"] = {input.lidar_source[0], input.lidar_source[1]};
   summary["lidar_scan_points"] = {input.lidar_scan_points[0], input.lidar_scan_points[1]};
   summary["lidar_scan_in_image"] = {input.lidar_scan_in_image[0], input.lidar_scan_in_image[1]};
-  if (input.lidar_alignment) {
-    const calib::AlignmentCheck& a = *input.lidar_alignment;
-    summary["lidar_alignment"] = {{"checked", a.checked},
-                                  {"edge_points", a.edge_points},
-                                  {"lift", a.lift},
-                                  {"gain", a.gain},
-                                  {"warn_threshold", a.warn_threshold},
-                                  {"looks_wrong", a.looks_wrong},
-                                  {"best_perturbation", a.BestPerturbationText()}};
-  }
+  if (input.lidar_alignment)
+    summary["lidar_alignment"] = AlignmentCheckJson(*input.lidar_alignment);
   for (const auto& [k, v] : result.stage_seconds) summary["stage_seconds"][k] = v;
   return summary;
 }

@@ -186,7 +186,8 @@ TEST(DlfBatchTest, PoolsTheCalibrationCheckOverTheDriveAndWarns) {
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_EQ(r.err.find("calibration"), std::string::npos) << r.err;
   auto j = nlohmann::json::parse(ReadText(dir + "/out_right/lidar_alignment.json"));
-  EXPECT_EQ(j["frames"].size(), 2u);  // two pairs: 0000-0001 and 0001-0002
+  EXPECT_EQ(j["frames"], 2);  // two pairs: 0000-0001 and 0001-0002
+  EXPECT_EQ(j["frame_ids"], nlohmann::json::array({"0000", "0001"}));
   EXPECT_TRUE(j["checked"].get<bool>());
   EXPECT_FALSE(j["looks_wrong"].get<bool>()) << j.dump();
 

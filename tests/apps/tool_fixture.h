@@ -6,13 +6,13 @@
 #include <dlf/pipeline/demo_weights.h>
 #include <dlf/synth/dataset_writer.h>
 
+#include "common/box_scene.h"
 #include "common/test_util.h"
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 #include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include <cstdio>
 #include <cstdlib>
@@ -67,40 +67,28 @@ inline std::string FastFlags(const std::string& dir) {
 /// <dir>/rig: images/NNNN.png, scans/NNNN.bin and rig.json, whose camera_from_lidar is the
 /// right one rotated by `tilt_deg` about the camera's y axis. Returns the folder.
 inline std::string MakeBoxRigFolder(const std::string& dir, int frames, double tilt_deg) {
-  const int w = 640, h = 320;
   calib::Rig rig;
-  rig.width = w;
-  rig.height = h;
-  rig.camera.fx = rig.camera.fy = 500;
-  rig.camera.cx = 319.5;
-  rig.camera.cy = 159.5;
+  rig.width = testing::BoxScene::kWidth;
+  rig.height = testing::BoxScene::kHeight;
+  rig.camera.fx = rig.camera.fy = testing::BoxScene::kF;
+  rig.camera.cx = testing::BoxScene::kCx;
+  rig.camera.cy = testing::BoxScene::kCy;
   Eigen::Matrix4d right = Eigen::Matrix4d::Identity();
   right.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
   const std::string root = dir + "/rig";
   fs::create_directories(root + "/images");
   fs::create_directories(root + "/scans");
   for (int k = 0; k < frames; ++k) {
-    cv::Mat image(h, w, CV_8UC3, cv::Scalar::all(60));
-    cv::Mat depth(h, w, CV_64F, cv::Scalar(20.0));
-    for (int i = 0; i < 3; ++i) {
-      const cv::Rect box(60 + 190 * i + 20 * k, 40 + 30 * ((i + k) % 3), 100, 120 + 10 * i);
-      image(box).setTo(cv::Scalar::all(150 + 30 * i));
-      depth(box).setTo(6.0 + 1.5 * i);
-    }
-    cv::GaussianBlur(image, image, cv::Size(), 0.8);
+    const testing::BoxScene scene = testing::MakeBoxScene(k);
     std::vector<VelodynePoint> scan;
-    for (int r = 0; r < h; r += 2)
-      for (int c = 0; c < w; ++c) {
-        const double z = depth.at<double>(r, c);
-        const Eigen::Vector4d pc((c - rig.camera.cx) * z / rig.camera.fx,
-                                 (r - rig.camera.cy) * z / rig.camera.fy, z, 1.0);
-        const Eigen::Vector4d pl = right.inverse() * pc;
-        scan.push_back({static_cast<float>(pl.x()), static_cast<float>(pl.y()),
-                        static_cast<float>(pl.z()), 0.0f});
-      }
+    for (const Eigen::Vector3d& pc : scene.points) {
+      const Eigen::Vector4d pl = right.inverse() * pc.homogeneous();
+      scan.push_back({static_cast<float>(pl.x()), static_cast<float>(pl.y()),
+                      static_cast<float>(pl.z()), 0.0f});
+    }
     char name[16];
     std::snprintf(name, sizeof name, "%04d", k);
-    EXPECT_TRUE(cv::imwrite(root + "/images/" + name + ".png", image));
+    EXPECT_TRUE(cv::imwrite(root + "/images/" + name + ".png", scene.image));
     EXPECT_TRUE(WriteVelodyneBin(root + "/scans/" + name + ".bin", scan).ok());
   }
   Eigen::Matrix4d tilt = Eigen::Matrix4d::Identity();

@@ -3,10 +3,12 @@
 
 #include <gtest/gtest.h>
 #include <Eigen/Dense>
+#include <Eigen/Geometry>
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
 
+#include "common/box_scene.h"
 #include "pipeline/scene_fixture.h"
 
 namespace dlf::pipeline {
@@ -118,6 +120,71 @@ TEST(SceneFlowEstimatorTest, PointMotionOfScans) {
   EXPECT_LE(hi, 1.0);
   EXPECT_FLOAT_EQ(e.confidence.at<float>(2, 2), 1.0f);
   EXPECT_FALSE(e.ego_motion.has_value());  // not a refined method
+}
+
+// Own-data issue, item 2, for the library route: the first frames' scans are pooled into one
+// calibration check, reported once on the call that completes the pool. Box scenes through a
+// rig rotated by 1 degree about the camera's y axis (and through the right rig).
+TEST(SceneFlowEstimatorTest, PoolsTheFirstFramesIntoOneCalibrationCheck) {
+  RigCalibration rig;
+  rig.camera.fx = rig.camera.fy = dlf::testing::BoxScene::kF;
+  rig.camera.cx = dlf::testing::BoxScene::kCx;
+  rig.camera.cy = dlf::testing::BoxScene::kCy;
+  rig.camera.baseline = 0.5;
+  Eigen::Matrix4d right = Eigen::Matrix4d::Identity();
+  right.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  std::vector<dlf::testing::BoxScene> scenes;
+  std::vector<std::vector<Eigen::Vector3d>> scans;
+  for (int k = 0; k < 4; ++k) {
+    scenes.push_back(dlf::testing::MakeBoxScene(k));
+    std::vector<Eigen::Vector3d> scan;
+    for (const Eigen::Vector3d& pc : scenes.back().points)
+      scan.push_back((right.inverse() * pc.homogeneous()).head<3>());
+    scans.push_back(std::move(scan));
+  }
+  Eigen::Matrix4d tilt = Eigen::Matrix4d::Identity();
+  tilt.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisd(3.14159265358979323846 / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  SceneFlowEstimator::Config config;
+  config.options.methods = {Method::kConventional};
+  config.pooled_alignment_frames = 2;
+  for (const bool wrong : {false, true}) {
+    rig.camera_from_lidar = wrong ? Eigen::Matrix4d(tilt * right) : right;
+    auto est = SceneFlowEstimator::Create(config, rig);
+    ASSERT_TRUE(est.ok()) << est.message();
+    for (int k = 0; k < 3; ++k) {
+      auto r = (*est)->Estimate(scenes[k].image, scenes[k + 1].image, scans[k], scans[k + 1],
+                                ChannelOrder::kRgb);
+      ASSERT_TRUE(r.ok()) << r.message();
+      ASSERT_TRUE(r->alignment0.has_value());
+      EXPECT_EQ(r->alignment0->looks_wrong, wrong) << k;
+      EXPECT_EQ(r->pooled_alignment.has_value(), k == 1) << k;  // on the 2nd call only
+      if (k != 1) continue;
+      EXPECT_EQ(r->pooled_alignment->frames, 2);
+      EXPECT_EQ(r->pooled_alignment->looks_wrong, wrong);
+      EXPECT_GT(r->pooled_alignment->edge_points, r->alignment0->edge_points);
+      EXPECT_EQ(r->pooled_alignment_warning.empty(), !wrong);
+      if (wrong) {
+        EXPECT_NE(r->pooled_alignment_warning.find("calibration check (first 2 frames pooled)"),
+                  std::string::npos)
+            << r->pooled_alignment_warning;
+      }
+    }
+  }
+  config.pooled_alignment_frames = 0;  // off
+  rig.camera_from_lidar = right;
+  auto off = SceneFlowEstimator::Create(config, rig);
+  ASSERT_TRUE(off.ok());
+  for (int k = 0; k < 2; ++k) {
+    auto r = (*off)->Estimate(scenes[k].image, scenes[k + 1].image, scans[k], scans[k + 1],
+                              ChannelOrder::kRgb);
+    ASSERT_TRUE(r.ok());
+    EXPECT_FALSE(r->pooled_alignment.has_value());
+  }
+  config.pooled_alignment_frames = -1;
+  auto bad = SceneFlowEstimator::Create(config, rig);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("pooled_alignment_frames must be >= 0"), std::string::npos);
 }
 
 }  // namespace

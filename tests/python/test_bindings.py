@@ -116,6 +116,30 @@ class EmptyArrayTest(unittest.TestCase):
         self.assertFalse(os.path.exists(path))
 
 
+def box_scene_and_rigs():
+    """A wall at 20 m and three brighter boxes at 6-9 m (640x320, f = 500 px), scanned in a
+    LiDAR frame (x forward, y left, z up) one point per pixel of every second row: the image,
+    the scan, the right camera_from_lidar, one rotated by 1 degree about the camera's y axis,
+    and (f, cx, cy)."""
+    h, w, f, cx, cy = 320, 640, 500.0, 319.5, 159.5
+    img = np.full((h, w, 3), 60, np.uint8)
+    depth = np.full((h, w), 20.0)
+    for i, (x, y, bw, bh) in enumerate([(80, 60, 120, 150), (300, 120, 90, 160),
+                                        (470, 40, 110, 110)]):
+        img[y:y + bh, x:x + bw] = 160 + 30 * i
+        depth[y:y + bh, x:x + bw] = 6.0 + 1.5 * i
+    rows, cols = np.mgrid[0:h:2, 0:w]
+    z = depth[rows, cols].ravel()
+    cam_pts = np.stack([(cols.ravel() - cx) * z / f, (rows.ravel() - cy) * z / f, z], axis=1)
+    right = np.eye(4)
+    right[:3, :3] = [[0, -1, 0], [0, 0, -1], [1, 0, 0]]
+    scan = cam_pts @ right[:3, :3]  # camera -> LiDAR frame (rows of R^T p)
+    a = np.radians(1.0)
+    tilt = np.eye(4)
+    tilt[:3, :3] = [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]]
+    return img, scan, right, tilt, (f, cx, cy)
+
+
 class EstimatorTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
@@ -259,28 +283,12 @@ class EstimatorTest(unittest.TestCase):
         self.assertGreater((labels != 1).sum(), 0)  # the frame has moving or free pixels
 
     def test_a_misaligned_rig_gives_a_warning(self):
-        # A wall at 20 m and three brighter boxes at 6-9 m, scanned in a LiDAR frame (x forward,
-        # y left, z up) one point per pixel of every second row; the right rig, then one
-        # rotated by 1 degree about the camera's y axis.
+        # The box scene through the right rig, then one rotated by 1 degree (one frame alone).
         import warnings
-        h, w, f, cx, cy = 320, 640, 500.0, 319.5, 159.5
-        img = np.full((h, w, 3), 60, np.uint8)
-        depth = np.full((h, w), 20.0)
-        for i, (x, y, bw, bh) in enumerate([(80, 60, 120, 150), (300, 120, 90, 160), (470, 40, 110, 110)]):
-            img[y:y + bh, x:x + bw] = 160 + 30 * i
-            depth[y:y + bh, x:x + bw] = 6.0 + 1.5 * i
-        rows, cols = np.mgrid[0:h:2, 0:w]
-        z = depth[rows, cols].ravel()
-        cam_pts = np.stack([(cols.ravel() - cx) * z / f, (rows.ravel() - cy) * z / f, z], axis=1)
-        right = np.eye(4)
-        right[:3, :3] = [[0, -1, 0], [0, 0, -1], [1, 0, 0]]
-        scan = cam_pts @ right[:3, :3]  # camera -> LiDAR frame (rows of R^T p)
-        a = np.radians(1.0)
-        tilt = np.eye(4)
-        tilt[:3, :3] = [[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]]
+        img, scan, right, tilt, (f, cx, cy) = box_scene_and_rigs()
         for rig_t, expect in ((right, False), (tilt @ right, True)):
             est = dlf.SceneFlowEstimator(dlf.Rig(f, f, cx, cy, 0.5, rig_t), methods=["conventional"],
-                                         threads=1)
+                                         threads=1, pooled_alignment_frames=0)
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 est.estimate(img, img, scan, scan, channel_order="rgb")
@@ -290,6 +298,25 @@ class EstimatorTest(unittest.TestCase):
             if expect:
                 self.assertIn("about the camera's y axis", hits[0])
 
+    def test_the_first_frames_are_pooled_into_one_calibration_check(self):
+        # The same box scene through a rig 1 degree off: with pooled_alignment_frames=2 the
+        # second call also warns about the pooled check, once; the third does not.
+        import warnings
+        img, scan, right, tilt, (f, cx, cy) = box_scene_and_rigs()
+        est = dlf.SceneFlowEstimator(dlf.Rig(f, f, cx, cy, 0.5, tilt @ right),
+                                     methods=["conventional"], threads=1,
+                                     pooled_alignment_frames=2)
+        pooled = []
+        for _ in range(3):
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                est.estimate(img, img, scan, scan, channel_order="rgb")
+            pooled.append([str(c.message) for c in caught
+                           if "calibration check (first 2 frames pooled)" in str(c.message)])
+        self.assertEqual([len(p) for p in pooled], [0, 1, 0], pooled)
+        with self.assertRaises(ValueError):
+            dlf.SceneFlowEstimator(dlf.Rig(f, f, cx, cy, 0.5, right), methods=["conventional"],
+                                   pooled_alignment_frames=-1)
     def test_bad_input_raises(self):
         rig, img, scans = self.frame()
         est = dlf.SceneFlowEstimator(rig, methods=["conventional"])

@@ -22,6 +22,7 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -86,6 +87,35 @@ struct AlignmentCheck {
   /// E.g. "rotating the scan by -0.50 degrees about the camera's y axis"; a composite motion
   /// names the rotation vector and the translation. Empty when nothing scored better.
   std::string BestPerturbationText() const;
+};
+
+/// Frames of one calibration collected one at a time for a pooled check (what a mapping
+/// pipeline has: one frame per call). Keeps each frame's depth-edge points and its image's
+/// three gradient planes (12 bytes per pixel: 5.6 MB at 1242x375), not the scan. Copies share
+/// the frames added before the copy.
+class AlignmentPool {
+ public:
+  explicit AlignmentPool(const AlignmentOptions& options = {});
+  ~AlignmentPool();
+  AlignmentPool(const AlignmentPool&);
+  AlignmentPool& operator=(const AlignmentPool&);
+
+  /// Adds one frame (as the one-frame CheckLidarAlignment's arguments). Errors: as that
+  /// check's (the image, the camera, invalid options); nothing is added then.
+  Status Add(const cv::Mat& image, const CameraIntrinsics& camera,
+             const std::vector<LidarPoint>& points);
+  /// Adds the frames of `other` (shared, not copied), as they were prepared with its options.
+  void Merge(const AlignmentPool& other);
+  /// Frames added (with or without depth-edge points).
+  int frames() const { return static_cast<int>(frames_.size()); }
+  /// The check of every frame added so far, pooled. Errors: invalid options.
+  Result<AlignmentCheck> Check() const;
+
+ private:
+  struct Frame;
+  AlignmentOptions options_;
+  std::vector<std::shared_ptr<const Frame>> frames_;
+  int edge_points_ = 0;
 };
 
 /// One frame of a pooled check: as the arguments of the one-frame CheckLidarAlignment.

@@ -13,6 +13,7 @@
 // camera frame of time t (and, rotated, in the LiDAR frame of time t), metres per frame pair.
 #pragma once
 
+#include <dlf/calib/alignment.h>
 #include <dlf/calib/camera.h>
 #include <dlf/calib/projection.h>
 #include <dlf/calib/rig.h>
@@ -57,8 +58,8 @@ std::vector<PointMotion> PointMotionsAt(const std::vector<Eigen::Vector3d>& poin
                                         const calib::CameraIntrinsics& camera, int width,
                                         int height, const cv::Mat& motion,
                                         const cv::Mat& own_motion,
-                                        const Eigen::Matrix3d& lidar_from_camera,
-                                        double min_depth, double max_depth);
+                                        const Eigen::Matrix3d& lidar_from_camera, double min_depth,
+                                        double max_depth);
 
 struct MappingEstimate {
   Method method = Method::kNetwork;
@@ -77,10 +78,16 @@ struct MappingResult {
   FrameResult frame;                                  ///< the pipeline's timings and summaries
   calib::ProjectionSummary projection0, projection1;  ///< what happened to the scans' points
   /// The scan at t against image0 (calib::CheckLidarAlignment; Config::check_alignment):
-  /// looks_wrong flags a rig that is off by half a degree or more. nullopt when not run.
+  /// looks_wrong flags a rig that is clearly off for this frame. nullopt when not run.
   std::optional<calib::AlignmentCheck> alignment0;
   /// The warning text for alignment0 when it looks wrong (empty otherwise).
   std::string alignment_warning;
+  /// The first Config::pooled_alignment_frames frames' scans at t pooled into one check
+  /// (calib::AlignmentPool: it finds smaller errors than one frame): set on the call that
+  /// completes the pool, once per estimator; nullopt on every other call.
+  std::optional<calib::AlignmentCheck> pooled_alignment;
+  /// The warning text for pooled_alignment when it looks wrong (empty otherwise).
+  std::string pooled_alignment_warning;
 };
 
 class SceneFlowEstimator {
@@ -90,6 +97,10 @@ class SceneFlowEstimator {
     calib::ProjectionOptions projection;  ///< depth limits of the LiDAR projection
     /// Check the scan at t against image0 on every frame (about 10-60 ms). Default true.
     bool check_alignment = true;
+    /// With check_alignment: the first this many frames are also pooled into one check
+    /// (MappingResult::pooled_alignment), holding about 5.6 MB per 1242x375 frame until then.
+    /// 0 or 1: no pooled check. Default 10; >= 0.
+    int pooled_alignment_frames = 10;
   };
 
   /// Validates the calibration and options and loads the network.
@@ -113,6 +124,8 @@ class SceneFlowEstimator {
   Config config_;
   RigCalibration rig_;
   std::unique_ptr<Pipeline> pipeline_;
+  calib::AlignmentPool pool_;  ///< the frames pooled so far (until the pooled check ran)
+  bool pooled_done_ = false;
 };
 
 }  // namespace dlf::pipeline

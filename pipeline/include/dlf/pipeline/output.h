@@ -23,6 +23,7 @@
 // written so far are removed, so a failed frame leaves nothing that looks finished.
 #pragma once
 
+#include <dlf/calib/alignment.h>
 #include <dlf/core/dataset.h>
 #include <dlf/core/metrics.h>
 #include <dlf/core/status.h>
@@ -72,6 +73,10 @@ std::string OptionsJson(const PipelineOptions& options);
 /// scene model (pixel counts, objects and their motions), flow selection, photometric guard
 /// and per level size, blocks, iterations, costs, seconds and termination.
 nlohmann::json RefinementSummaryJson(const refinement::Summary& summary);
+
+/// A calibration check as JSON: checked, frames, edge_points, lift, gain, warn_threshold,
+/// looks_wrong, best_perturbation (the summaries' `lidar_alignment`, OUT/lidar_alignment.json).
+nlohmann::json AlignmentCheckJson(const calib::AlignmentCheck& check);
 
 /// Creates `out` (and parents) and checks that a file can be written in it; the error names
 /// the folder ("output folder cannot be written").
