@@ -174,6 +174,13 @@ static int ToolMain(int argc, char** argv) {
     auto in = dlf::pipeline::MakeFrameInput(*frame);
     if (!in.ok()) Fail(kTool, "frame " + id + ": " + in.message());
     Check(in->Validate().WithContext("frame " + id));
+    // One pair with a scan too sparse in depth edges to judge alone: say so, and how to check.
+    if (ids.size() == 1 && in->lidar_alignment && !in->lidar_alignment->checked)
+      std::fprintf(stderr,
+                   "%s: note: frame %s: the LiDAR -> camera calibration is not checked: the scan "
+                   "at t has %d depth-edge points, too few to judge alone; several frames of "
+                   "the drive (--frames A-B) are pooled into one check\n",
+                   kTool, id.c_str(), in->lidar_alignment->edge_points);
   }
   auto pipe = dlf::pipeline::Pipeline::Create(options);
   if (!pipe.ok()) Fail(kTool, pipe.message());

@@ -137,6 +137,8 @@ Status AlignmentOptions::Validate() const {
   };
   if (neighbour_radius_px < 1)
     return Status::Error("AlignmentOptions: neighbour_radius_px must be >= 1");
+  if (vertical_radius_px < 1)
+    return Status::Error("AlignmentOptions: vertical_radius_px must be >= 1");
   if (!(std::isfinite(depth_jump) && depth_jump > 1))
     return Status::Error("AlignmentOptions: depth_jump must be finite and > 1");
   if (!(std::isfinite(edge_blur_sigma_px) && edge_blur_sigma_px > 0))
@@ -229,7 +231,8 @@ Prepared Prepare(const cv::Mat& image, const CameraIntrinsics& camera,
   // The largest Z of the first step in direction (dc, dr) from (c, r) that has a point; 0 if
   // none within the radius.
   auto neighbour = [&](int c, int r, int dc, int dr) {
-    for (int k = 1; k <= radius; ++k) {
+    const int steps = dr != 0 ? std::min(radius, options.vertical_radius_px) : radius;
+    for (int k = 1; k <= steps; ++k) {
       float zmax = 0;
       for (int b = -1; b <= 1; ++b) {
         const int cc = c + k * dc + b * dr, rr = r + k * dr + b * dc;

@@ -297,6 +297,31 @@ TEST_F(DlfRunTest, SeveralFramesPoolTheCalibrationCheck) {
   ASSERT_EQ(r.rc, 0) << r.err;
   EXPECT_EQ(r.err.find("calibration check ("), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(tmp + "/out_one/lidar_alignment.json"));
+  EXPECT_EQ(r.err.find("is not checked"), std::string::npos) << r.err;  // the dense scan is
+  // A single pair whose scan is too sparse in depth edges to judge alone gets a note saying
+  // so (here every 41st point of the box scene's scan: no neighbours within 8 px).
+  const std::string sparse = tmp + "/sparse";
+  fs::create_directories(sparse + "/scans");
+  fs::copy(root + "/images", sparse + "/images");
+  fs::copy_file(root + "/rig.json", sparse + "/rig.json");
+  for (const char* name : {"0000", "0001"}) {
+    auto scan = ReadVelodyneBin(root + "/scans/" + name + ".bin");
+    ASSERT_TRUE(scan.ok());
+    std::vector<VelodynePoint> thin;
+    for (size_t i = 0; i < scan->size(); i += 41) thin.push_back((*scan)[i]);
+    ASSERT_TRUE(WriteVelodyneBin(sparse + "/scans/" + name + ".bin", thin).ok());
+  }
+  fs::remove(sparse + "/images/0002.png");
+  r = RunTool("dlf-run",
+              RigFolderArgs(sparse) + " " + FastFlags(dir()) +
+                  " --methods conventional --pictures=false --panel=false --out " + tmp +
+                  "/out_sparse",
+              tmp);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  EXPECT_NE(r.err.find("dlf-run: note: frame 0000: the LiDAR -> camera calibration is not "
+                       "checked"),
+            std::string::npos)
+      << r.err;
   r = RunTool("dlf-run", flags + " --calibration_check_frames=-2 --out " + tmp + "/out_bad", tmp);
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.err.find("--calibration_check_frames must be >= 0 (got -2)"), std::string::npos)

@@ -31,9 +31,13 @@ namespace dlf::calib {
 struct AlignmentOptions {
   /// A point is on a depth edge when its nearest neighbour in one of the four directions
   /// (left, right, up, down; the first of this many pixel steps that has a point, in a band of
-  /// +-1 px across) is more than `depth_jump` times farther. Long enough to bridge the rows of
-  /// a scanning LiDAR. Default 8 px; >= 1.
+  /// +-1 px across) is more than `depth_jump` times farther. Default 8 px; >= 1.
   int neighbour_radius_px = 8;
+  /// Up and down, only this many steps (at most neighbour_radius_px): a scanner's rows, 4-6 px
+  /// apart in KITTI's images, place a horizontal contour only to within that gap, and the
+  /// search then fitted that slack (false warnings on right calibrations; docs/defaults.md).
+  /// So a ring scan's depth edges are those along its rings. Default 2 px; >= 1.
+  int vertical_radius_px = 2;
   /// Default 1.15; > 1.
   double depth_jump = 1.15;
   /// Sigma (pixels) of the Gaussian blur of the image's gradient planes, so that the score
@@ -47,14 +51,14 @@ struct AlignmentOptions {
   /// perturbation found so far, while the score improves. Default 3; >= 1.
   int search_rounds = 3;
   /// Fewer depth-edge points than this (all frames together): not checked
-  /// (AlignmentCheck::checked false). Default 100; > 0.
-  int min_edge_points = 100;
+  /// (AlignmentCheck::checked false). Default 200; > 0.
+  int min_edge_points = 200;
   /// A calibration looks wrong when the best perturbation scores at least
   /// max(warn_gain, 1 + noise_gain / sqrt(edge points)) times the given one: the search finds
-  /// some gain in noise alone, more with fewer points. Defaults 1.03 and 2 (measured:
+  /// some gain in noise alone, more with fewer points. Defaults 1.03 and 2.5 (measured:
   /// docs/defaults.md); warn_gain > 1, noise_gain >= 0.
   double warn_gain = 1.03;
-  double noise_gain = 2.0;
+  double noise_gain = 2.5;
 
   /// Error naming the first field out of range.
   Status Validate() const;
