@@ -2,7 +2,7 @@
 // benchmark (static scenes, the camera moves), as a dataset root in the KITTI 2015 layout that
 // every frame tool reads, with LiDAR sampled from the ground truth as in the paper.
 //
-//   dlf-kitti2012 --src DIR --out DIR [--points 5000] [--seed 1] [--frames ID,ID]
+//   dlf-kitti2012 --src DIR --out DIR [--points 5000 | --lidar scan] [--seed 1] [--frames ID,ID]
 //
 // --src: a KITTI 2012 training folder (or a part of one, e.g. ../shared/data/kitti-2012-flow):
 //   image_0/<id>_10.png, _11.png (left grey images at t and t+1), disp_occ/, disp_noc/,
@@ -14,7 +14,8 @@
 //   obj_map/                          all 0 (every pixel is static background)
 //   lidar_0/  `--points` pixels of disp_occ_0 chosen uniformly (synth::SampleUniform, seed
 //             S = seed * 1000003 + 2 * frame number); lidar_1/ the same count of frame t+1's
-//             own-grid disparity (seed S + 1)
+//             own-grid disparity (seed S + 1); with --lidar scan instead an HDL-64E-like scan
+//             of each (synth::SampleScanLines with its defaults, about 20 k points)
 //   calib_cam_to_cam/<id>.txt, calib_velo_to_cam/<id>.txt   the camera of P0 / P1 (fx, fy, cx,
 //             cy, B = -P1(0,3) / fx), an identity LiDAR mount
 //   static_scene/<id>.json           the fitted camera motion and its residuals against the
@@ -38,9 +39,14 @@
 
 #include "common/app_util.h"
 
-DEFINE_string(src, "", "KITTI 2012 stereo/flow folder (image_0/, disp_occ/, flow_occ/, calib/ ...)");
+DEFINE_string(src, "",
+              "KITTI 2012 stereo/flow folder (image_0/, disp_occ/, flow_occ/, calib/ ...)");
 DEFINE_string(out, "", "Output dataset root in the KITTI 2015 layout (created if missing)");
 DEFINE_int32(points, 5000, "LiDAR points sampled per frame and time, 1 ... 1000000");
+DEFINE_string(lidar, "uniform",
+              "uniform: --points pixels of the ground truth; scan: an HDL-64E-like scan of it "
+              "(synth::SampleScanLines defaults: 64 rings +2 ... -24.8 degrees, 0.08 degrees "
+              "azimuth; about 20 k points; --points and --seed unused)");
 DEFINE_uint64(seed, 1, "Base seed of the LiDAR sampling");
 DEFINE_string(frames, "", "Comma-separated frame ids (default: every id with image_0/<id>_10.png)");
 
@@ -66,7 +72,8 @@ dlf::Result<dlf::pipeline::FrameGroundTruth> ReadGroundTruth(const std::string& 
                                                              const std::string& kind,
                                                              const std::string& id) {
   dlf::pipeline::FrameGroundTruth g;
-  DLF_ASSIGN_OR_RETURN(g.disparity, dlf::ReadKittiDisparity(src + "/disp_" + kind + "/" + id + "_10.png"));
+  DLF_ASSIGN_OR_RETURN(g.disparity,
+                       dlf::ReadKittiDisparity(src + "/disp_" + kind + "/" + id + "_10.png"));
   DLF_ASSIGN_OR_RETURN(g.flow, dlf::ReadKittiFlow(src + "/flow_" + kind + "/" + id + "_10.png"));
   if (g.flow.u.size() != g.disparity.size())
     return dlf::Status::Error(src + "/flow_" + kind + "/" + id +
@@ -100,18 +107,23 @@ dlf::Result<nlohmann::json> ConvertFrame(const std::string& id, uint64_t number)
   if (!scene.ok()) return scene.status().WithContext(src + ", frame " + id);
 
   const uint64_t seed0 = FLAGS_seed * 1000003ULL + 2 * number;
+  const bool scan = FLAGS_lidar == "scan";
   DLF_ASSIGN_OR_RETURN(const auto lidar0,
-                       dlf::synth::SampleUniform(occ.disparity, FLAGS_points, seed0));
+                       scan ? dlf::synth::SampleScanLines(occ.disparity, camera)
+                            : dlf::synth::SampleUniform(occ.disparity, FLAGS_points, seed0));
   DLF_ASSIGN_OR_RETURN(const auto lidar1,
-                       dlf::synth::SampleUniform(scene->disparity1, FLAGS_points, seed0 + 1));
+                       scan
+                           ? dlf::synth::SampleScanLines(scene->disparity1, camera)
+                           : dlf::synth::SampleUniform(scene->disparity1, FLAGS_points, seed0 + 1));
 
-  for (const char* d : {"image_2", "disp_occ_0", "disp_occ_1", "disp_noc_0", "disp_noc_1",
-                        "flow_occ", "flow_noc", "obj_map", "lidar_0", "lidar_1",
-                        "calib_cam_to_cam", "calib_velo_to_cam", "static_scene"})
+  for (const char* d :
+       {"image_2", "disp_occ_0", "disp_occ_1", "disp_noc_0", "disp_noc_1", "flow_occ", "flow_noc",
+        "obj_map", "lidar_0", "lidar_1", "calib_cam_to_cam", "calib_velo_to_cam", "static_scene"})
     fs::create_directories(out + "/" + d);
   const std::string name = id + "_10.png";
   DLF_RETURN_IF_ERROR(CopyGrey(src + "/image_0/" + name, out + "/image_2/" + name));
-  DLF_RETURN_IF_ERROR(CopyGrey(src + "/image_0/" + id + "_11.png", out + "/image_2/" + id + "_11.png"));
+  DLF_RETURN_IF_ERROR(
+      CopyGrey(src + "/image_0/" + id + "_11.png", out + "/image_2/" + id + "_11.png"));
   const dlf::SceneFlow& o = scene->gt.occ;
   const dlf::SceneFlow& n = *scene->gt.noc;
   DLF_RETURN_IF_ERROR(dlf::WriteKittiDisparity(out + "/disp_occ_0/" + name, o.d0));
@@ -130,12 +142,16 @@ dlf::Result<nlohmann::json> ConvertFrame(const std::string& id, uint64_t number)
   const auto& m = scene->motion;
   nlohmann::json j;
   j["id"] = id;
-  j["camera"] = {{"fx", camera.fx}, {"fy", camera.fy}, {"cx", camera.cx}, {"cy", camera.cy},
+  j["camera"] = {{"fx", camera.fx},
+                 {"fy", camera.fy},
+                 {"cx", camera.cx},
+                 {"cy", camera.cy},
                  {"baseline_m", camera.baseline}};
   j["camera_t1_from_camera_t"] = {
-      {"rotation", {{m.rotation(0, 0), m.rotation(0, 1), m.rotation(0, 2)},
-                    {m.rotation(1, 0), m.rotation(1, 1), m.rotation(1, 2)},
-                    {m.rotation(2, 0), m.rotation(2, 1), m.rotation(2, 2)}}},
+      {"rotation",
+       {{m.rotation(0, 0), m.rotation(0, 1), m.rotation(0, 2)},
+        {m.rotation(1, 0), m.rotation(1, 1), m.rotation(1, 2)},
+        {m.rotation(2, 0), m.rotation(2, 1), m.rotation(2, 2)}}},
       {"translation_m", {m.translation(0), m.translation(1), m.translation(2)}}};
   j["fit"] = {{"points", scene->fit_points}, {"inliers", m.inliers}};
   j["residual_px"] = {{"median", scene->residual_median_px},
@@ -143,22 +159,27 @@ dlf::Result<nlohmann::json> ConvertFrame(const std::string& id, uint64_t number)
                       {"rms", scene->residual_rms_px},
                       {"rejected_share", scene->rejected_share}};
   j["d1_pixels"] = {{"occ", scene->d1_occ_pixels}, {"noc", scene->d1_noc_pixels}};
-  j["lidar"] = {{"points_t", lidar0.points.size()}, {"points_t1", lidar1.points.size()},
-                {"seed_t", seed0}, {"seed_t1", seed0 + 1}, {"pattern", "uniform"}};
+  j["lidar"] = {{"points_t", lidar0.points.size()},
+                {"points_t1", lidar1.points.size()},
+                {"seed_t", seed0},
+                {"seed_t1", seed0 + 1},
+                {"pattern", FLAGS_lidar}};
   DLF_RETURN_IF_ERROR(
       dlf::WriteFileAtomically(out + "/static_scene/" + id + ".json", j.dump(2) + "\n"));
-  std::printf("%s: frame %s: motion fit over %d points (%d inliers), residual median %.3f px, "
-              "p90 %.3f, rms %.3f, %.2f %% rejected; t = (%.3f, %.3f, %.3f) m; LiDAR %zu / %zu\n",
-              kTool, id.c_str(), scene->fit_points, m.inliers, scene->residual_median_px,
-              scene->residual_p90_px, scene->residual_rms_px, 100 * scene->rejected_share,
-              m.translation(0), m.translation(1), m.translation(2), lidar0.points.size(),
-              lidar1.points.size());
+  std::printf(
+      "%s: frame %s: motion fit over %d points (%d inliers), residual median %.3f px, "
+      "p90 %.3f, rms %.3f, %.2f %% rejected; t = (%.3f, %.3f, %.3f) m; LiDAR %zu / %zu\n",
+      kTool, id.c_str(), scene->fit_points, m.inliers, scene->residual_median_px,
+      scene->residual_p90_px, scene->residual_rms_px, 100 * scene->rejected_share, m.translation(0),
+      m.translation(1), m.translation(2), lidar0.points.size(), lidar1.points.size());
   return j;
 }
 
 int Run() {
   if (FLAGS_src.empty()) Fail(kTool, "--src DIR is required (a KITTI 2012 stereo/flow folder)");
   if (FLAGS_out.empty()) Fail(kTool, "--out DIR is required");
+  if (FLAGS_lidar != "uniform" && FLAGS_lidar != "scan")
+    Fail(kTool, "--lidar must be uniform or scan, got '" + FLAGS_lidar + "'");
   if (FLAGS_points < 1 || FLAGS_points > 1000000)
     Fail(kTool, "--points must be in [1, 1000000], got " + std::to_string(FLAGS_points));
   std::error_code ec;
@@ -172,7 +193,8 @@ int Run() {
     if (!std::binary_search(all.begin(), all.end(), id))
       Fail(kTool, "frame '" + id + "' not found in " + FLAGS_src + "/image_0");
   for (const std::string& id : ids) {
-    const size_t pos = static_cast<size_t>(std::lower_bound(all.begin(), all.end(), id) - all.begin());
+    const size_t pos =
+        static_cast<size_t>(std::lower_bound(all.begin(), all.end(), id) - all.begin());
     auto r = ConvertFrame(id, FrameNumber(id, pos));
     if (!r.ok()) Fail(kTool, r.message());
   }
@@ -184,8 +206,8 @@ int Run() {
 
 int ToolMain(int argc, char** argv) {
   dlf::apps::ParseFlags(kTool,
-                        "dlf-kitti2012 --src KITTI2012_DIR --out DIR [--points 5000] [--seed 1] "
-                        "[--frames ID,ID]",
+                        "dlf-kitti2012 --src KITTI2012_DIR --out DIR [--points 5000 | --lidar "
+                        "scan] [--seed 1] [--frames ID,ID]",
                         &argc, &argv);
   if (argc > 1) Fail(kTool, std::string("unexpected argument '") + argv[1] + "'");
   return Run();

@@ -29,8 +29,9 @@ TEST(DlfKitti2012Test, RealFramesBecomeAScorableDatasetRoot) {
   const std::string src = shared_dir + "/kitti-2012-flow";
   const std::string dir = testing::MakeTempDir("dlf_kitti2012");
   const ToolRun r = RunTool("dlf-kitti2012",
-                            "--src " + src + " --out " + dir + "/real --points 1000 --frames "
-                            "000027,000151",
+                            "--src " + src + " --out " + dir +
+                                "/real --points 1000 --frames "
+                                "000027,000151",
                             dir);
   ASSERT_EQ(r.rc, 0) << r.err;
   auto ds = Dataset::Open(dir + "/real");
@@ -78,9 +79,9 @@ TEST(DlfKitti2012Test, RealFramesBecomeAScorableDatasetRoot) {
   }
   // The same seed gives the same LiDAR; another seed another.
   auto lidar_with_seed = [&](const std::string& name, int seed) {
-    const ToolRun r = RunTool("dlf-kitti2012", "--src " + src + " --out " + dir + "/" + name +
-                                                   " --points 1000 --frames 000027 --seed " +
-                                                   std::to_string(seed),
+    const ToolRun r = RunTool("dlf-kitti2012",
+                              "--src " + src + " --out " + dir + "/" + name +
+                                  " --points 1000 --frames 000027 --seed " + std::to_string(seed),
                               dir);
     EXPECT_EQ(r.rc, 0) << r.err;
     return testing::ReadBytes(dir + "/" + name + "/lidar_0/000027_10.png");
@@ -88,6 +89,43 @@ TEST(DlfKitti2012Test, RealFramesBecomeAScorableDatasetRoot) {
   const auto first = testing::ReadBytes(dir + "/real/lidar_0/000027_10.png");
   EXPECT_EQ(first, lidar_with_seed("again", 1));
   EXPECT_NE(first, lidar_with_seed("other", 2));
+}
+
+// --lidar scan: an HDL-64E-like scan of the ground truth instead of uniform points. Its points
+// are ground-truth pixels, about 20 k, on rings 4-6 px apart: in a column, a point rarely has
+// one in the row just below (a uniform sample of that size would, for about one point in six).
+TEST(DlfKitti2012Test, ScanLidarIsRingsOfTheGroundTruth) {
+  DLF_REQUIRE_SHARED_DATA("kitti-2012-flow");
+  const std::string src = shared_dir + "/kitti-2012-flow";
+  const std::string dir = testing::MakeTempDir("dlf_kitti2012_scan");
+  const ToolRun r =
+      RunTool("dlf-kitti2012",
+              "--src " + src + " --out " + dir + "/real --lidar scan --frames 000027", dir);
+  ASSERT_EQ(r.rc, 0) << r.err;
+  auto lidar = ReadKittiDisparity(dir + "/real/lidar_0/000027_10.png");
+  auto gt = ReadKittiDisparity(src + "/disp_occ/000027_10.png");
+  ASSERT_TRUE(lidar.ok() && gt.ok());
+  int points = 0, below = 0;
+  for (int y = 0; y < lidar->rows; ++y)
+    for (int x = 0; x < lidar->cols; ++x) {
+      const float d = lidar->at<float>(y, x);
+      if (!(d > 0)) continue;
+      ++points;
+      EXPECT_EQ(d, gt->at<float>(y, x)) << x << ", " << y;
+      if (y + 1 < lidar->rows && lidar->at<float>(y + 1, x) > 0) ++below;
+    }
+  EXPECT_GT(points, 10000);
+  EXPECT_LT(points, 30000);
+  EXPECT_LT(below, points / 20) << below << " of " << points;
+  const auto j = nlohmann::json::parse(ReadText(dir + "/real/static_scene/000027.json"));
+  EXPECT_EQ(j["lidar"]["pattern"], "scan");
+  EXPECT_EQ(j["lidar"]["points_t"].get<int>(), points);
+  const ToolRun bad =
+      RunTool("dlf-kitti2012",
+              "--src " + src + " --out " + dir + "/bad --lidar rings --frames 000027", dir);
+  EXPECT_EQ(bad.rc, 1);
+  EXPECT_NE(bad.err.find("--lidar must be uniform or scan, got 'rings'"), std::string::npos)
+      << bad.err;
 }
 
 TEST(DlfKitti2012Test, BadInputNamesTheProblem) {
