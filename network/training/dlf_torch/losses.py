@@ -81,6 +81,23 @@ def disparity_loss(refined2, gt, valid=None):
     return (err * m).sum() / n
 
 
+def lidar_pixel_loss(refined2, gt, lidar_mask):
+    """Mean over the pixels of frame t's LiDAR input (lidar_mask [B, H, W] bool, with ground
+    truth) of |d0 - gt d0| in pixels, d0 the network's final disparity at full resolution
+    (refined2 bilinearly upsampled as inference does; trainer option --lidar_loss_weight). Why:
+    the network's d0 is no better at the pixels where it was given the LiDAR than elsewhere
+    (docs/results.md), so nothing in the loss asks it to pass its input through. Returns 0 when
+    no pixel counts."""
+    m = (lidar_mask & (gt[..., 2] > 0)).to(gt.dtype)
+    n = m.sum()
+    if n == 0:
+        return gt.new_zeros(())
+    up = FLOW_SCALE * ops.legacy_bilinear_resize(_nchw(refined2[..., 2:3]),
+                                                 (gt.shape[1], gt.shape[2]))
+    err = (up[:, 0] - gt[..., 2]).abs()
+    return (err * m).sum() / n
+
+
 def level_residual(flow, mask, lv, size, disp=None):
     """The displacement the cost volume of decoder level lv should find, and where it is known.
 

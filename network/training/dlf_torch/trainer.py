@@ -158,6 +158,9 @@ class Config:
         0.0, "add this times the mean absolute error (pixels) of d0 and d1 of the"
         " full-resolution output (refined2 bilinearly upsampled, as at inference) over the"
         " valid pixels (0 = off; losses.disparity_loss)", "optimisation")
+    lidar_loss_weight: float = _option(
+        0.0, "add this times the mean absolute error (pixels) of the full-resolution d0 at the"
+        " pixels of frame t's LiDAR input (0 = off; losses.lidar_pixel_loss)", "optimisation")
     weight_decay: float = _option(1e-4, "coupled L2 weight decay, kernels only", "optimisation")
     cv_step_gain: float = _option(
         1.0, "multiply the Adam step of the estimators' cost-volume kernel slices by this"
@@ -213,6 +216,9 @@ class Config:
                              f" {self.match_unwarped_weight}")
         if not 0.0 <= self.grey_probability <= 1.0:
             raise ValueError(f"grey_probability must be in [0, 1], got {self.grey_probability}")
+        if not (math.isfinite(self.lidar_loss_weight) and self.lidar_loss_weight >= 0):
+            raise ValueError(f"lidar_loss_weight must be finite and >= 0, got"
+                             f" {self.lidar_loss_weight}")
         if not (math.isfinite(self.disp_loss_weight) and self.disp_loss_weight >= 0):
             raise ValueError(f"disp_loss_weight must be finite and >= 0, got"
                              f" {self.disp_loss_weight}")
@@ -409,6 +415,10 @@ def train_step(model, opt, batch, cfg, device):
     loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
     if cfg.disp_loss_weight > 0:
         loss = loss + cfg.disp_loss_weight * losses.disparity_loss(out.multiscale[-1], gt, valid)
+    if cfg.lidar_loss_weight > 0:
+        lidar_t = x[:, 0, :, :, 3] != 0  # the normalised LiDAR channel of frame t (0 = none)
+        loss = loss + cfg.lidar_loss_weight * losses.lidar_pixel_loss(out.multiscale[-1], gt,
+                                                                      lidar_t)
     if keep:
         loss = loss + cfg.match_unwarped_weight * unwarped_matching_loss(out.features, gt,
                                                                          valid, cfg)

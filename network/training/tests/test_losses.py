@@ -112,6 +112,27 @@ class RobustLossTest(unittest.TestCase):
         self.assertEqual(loss.item(), 0.0)
 
 
+class LidarPixelLossTest(unittest.TestCase):
+    def test_only_d0_at_the_lidar_pixels_counts(self):
+        # The same upsampling as above: d0 = 0, 10, 20, 20 px at the four pixels. LiDAR at
+        # pixels 1 and 3 (gt 10 and 30): errors 0 and 10; d1 and the flow do not count.
+        o = torch.zeros(1, 1, 2, 4, requires_grad=True)
+        with torch.no_grad():
+            o[0, 0, 1, 2] = 1.0
+            o[..., 3] = 5.0
+            o[..., 0] = 7.0
+        gt = torch.zeros(1, 1, 4, 4)
+        gt[..., 2] = torch.tensor([1.0, 10.0, 20.0, 30.0])
+        gt[..., 3] = 12.0
+        mask = torch.tensor([[[False, True, False, True]]])
+        loss = losses.lidar_pixel_loss(o, gt, mask)
+        self.assertAlmostEqual(loss.item(), 5.0, places=5)
+        loss.backward()
+        self.assertEqual(o.grad[..., [0, 1, 3]].abs().sum().item(), 0.0)
+        self.assertGreater(o.grad[..., 2].abs().sum().item(), 0.0)
+        self.assertEqual(losses.lidar_pixel_loss(o, gt, torch.zeros_like(mask)).item(), 0.0)
+
+
 class DisparityLossTest(unittest.TestCase):
     def test_upsampled_disparities_against_hand_values(self):
         # refined2 1x2 (d0 = 0 | 1 in /20 units, d1 = 0.5 everywhere) upsampled to 1x4 by the

@@ -312,6 +312,8 @@ class TrainerTest(unittest.TestCase):
             trainer.Config(grey_probability=1.5)
         with self.assertRaises(ValueError):
             trainer.Config(disp_loss_weight=float("nan"))
+        with self.assertRaises(ValueError):
+            trainer.Config(lidar_loss_weight=-1.0)
         with self.assertRaises(TypeError):
             trainer.Config(bogus=1)
 
