@@ -163,8 +163,9 @@ struct FrameInput {
   /// (FrameInputWarnings).
   long long lidar_scan_points[2] = {0, 0}, lidar_scan_in_image[2] = {0, 0};
   /// When the LiDAR of time t came from a scan file: how well its depth edges line up with
-  /// frame t's image edges (calib::CheckLidarAlignment with default options), which flags a
-  /// calibration off by half a degree or more (FrameInputWarnings). nullopt for rasters.
+  /// frame t's image edges (calib::CheckLidarAlignment with default options; a ring scan alone
+  /// is usually too sparse in depth edges: checked false), which flags a calibration that is
+  /// clearly off (FrameInputWarnings). nullopt for rasters.
   std::optional<calib::AlignmentCheck> lidar_alignment;
   /// The LiDAR -> camera transform of the frame's calibration (rig or KITTI files), metres;
   /// nullopt when the frame came without one (rasters only, or filled by the caller).
