@@ -160,7 +160,7 @@ Status CheckDriveCalibration(const char* tool, const std::vector<std::string>& i
     return Status::Error("--calibration_check_frames must be >= 0 (got " +
                          std::to_string(max_frames) + ")");
   const int want = std::min<int>(max_frames, static_cast<int>(ids.size()));
-  std::vector<calib::AlignmentFrame> frames;
+  calib::AlignmentPool pool;
   nlohmann::json used = nlohmann::json::array();
   for (int k = 0; k < want; ++k) {
     const size_t i = want == 1 ? 0 : static_cast<size_t>(k) * (ids.size() - 1) / (want - 1);
@@ -168,18 +168,19 @@ Status CheckDriveCalibration(const char* tool, const std::vector<std::string>& i
     if (!frame.ok()) continue;
     auto input = pipeline::MakeFrameInput(*frame);
     if (!input.ok() || !input->lidar_alignment) continue;
-    frames.push_back({input->image0, input->camera, std::move(input->lidar0.points)});
+    DLF_RETURN_IF_ERROR(pool.Add(input->image0, input->camera, input->lidar0.points)
+                            .WithContext("calibration check, frame " + ids[i]));
     used.push_back(ids[i]);
   }
-  if (frames.empty()) return Status::Ok();
-  auto check = calib::CheckLidarAlignment(frames);
+  if (pool.frames() == 0) return Status::Ok();
+  auto check = pool.Check();
   if (!check.ok()) return check.status().WithContext("calibration check");
   const calib::AlignmentCheck& a = *check;
   nlohmann::json j = pipeline::AlignmentCheckJson(a);
   j["frame_ids"] = used;
   DLF_RETURN_IF_ERROR(WriteFileAtomically(json_path, j.dump(2) + "\n"));
   char what[96];
-  std::snprintf(what, sizeof what, "calibration check (%zu frame(s) pooled)", frames.size());
+  std::snprintf(what, sizeof what, "calibration check (%d frame(s) pooled)", pool.frames());
   if (a.looks_wrong)
     std::fprintf(stderr, "%s: warning: %s\n", tool,
                  pipeline::LidarAlignmentWarning(what, a).c_str());

@@ -256,16 +256,16 @@ Prepared Prepare(const cv::Mat& image, const CameraIntrinsics& camera,
   return out;
 }
 
-AlignmentCheck PooledCheck(const std::vector<const Prepared*>& prepared, int edge_points,
+AlignmentCheck PooledCheck(const std::vector<const Prepared*>& prepared,
                            const AlignmentOptions& options) {
   AlignmentCheck check;
-  check.edge_points = edge_points;
   std::vector<const Prepared*> frames;
   for (const Prepared* f : prepared)
     if (!f->pts.empty()) frames.push_back(f);
   check.frames = static_cast<int>(frames.size());
   int scored = 0;
   for (const Prepared* f : frames) scored += static_cast<int>(f->pts.size());
+  check.edge_points = scored;
   if (scored < options.min_edge_points) return check;
   check.checked = true;
   const Search s = GreedySearch(frames, options);
@@ -306,21 +306,19 @@ Status AlignmentPool::Add(const cv::Mat& image, const CameraIntrinsics& camera,
   DLF_RETURN_IF_ERROR(ValidateFrame(image, camera));
   auto f = std::make_shared<Frame>();
   f->prepared = Prepare(image, camera, points, options_);
-  edge_points_ += static_cast<int>(f->prepared.pts.size());
   frames_.push_back(std::move(f));
   return Status::Ok();
 }
 
 void AlignmentPool::Merge(const AlignmentPool& other) {
   frames_.insert(frames_.end(), other.frames_.begin(), other.frames_.end());
-  edge_points_ += other.edge_points_;
 }
 
 Result<AlignmentCheck> AlignmentPool::Check() const {
   DLF_RETURN_IF_ERROR(options_.Validate());
   std::vector<const Prepared*> prepared;
   for (const auto& f : frames_) prepared.push_back(&f->prepared);
-  return PooledCheck(prepared, edge_points_, options_);
+  return PooledCheck(prepared, options_);
 }
 
 Result<AlignmentCheck> CheckLidarAlignment(const cv::Mat& image, const CameraIntrinsics& camera,

@@ -33,10 +33,9 @@ struct AlignmentOptions {
   /// (left, right, up, down; the first of this many pixel steps that has a point, in a band of
   /// +-1 px across) is more than `depth_jump` times farther. Default 8 px; >= 1.
   int neighbour_radius_px = 8;
-  /// Up and down, only this many steps (at most neighbour_radius_px): a scanner's rows, 4-6 px
-  /// apart in KITTI's images, place a horizontal contour only to within that gap, and the
-  /// search then fitted that slack (false warnings on right calibrations; docs/defaults.md).
-  /// So a ring scan's depth edges are those along its rings. Default 2 px; >= 1.
+  /// Up and down, only this many steps (at most neighbour_radius_px), so that the depth edges
+  /// of a ring scan are those along its rings, not jumps across the gap between two rings
+  /// (why: docs/defaults.md, "Calibration check"). Default 2 px; >= 1.
   int vertical_radius_px = 2;
   /// Default 1.15; > 1.
   double depth_jump = 1.15;
@@ -119,7 +118,6 @@ class AlignmentPool {
   struct Frame;
   AlignmentOptions options_;
   std::vector<std::shared_ptr<const Frame>> frames_;
-  int edge_points_ = 0;
 };
 
 /// One frame of a pooled check: as the arguments of the one-frame CheckLidarAlignment.
