@@ -386,13 +386,18 @@ def training_state_text(ck, cfg, provenance, net):
     if options:
         option_text = ("\n- Options by step (train.py flags; later entries list what a resumed"
                        " run changed): " + option_history_text(options) + ".")
+    average_text = ""
+    if ck.get("ema") is not None:
+        average_text = (f"- Weights: the exponential moving average of the training weights"
+                        f" (`--ema_decay {cfg['ema_decay']:g}`, {ck.get('ema_updates', '?')}"
+                        f" updates), not those of the last step.\n")
     return f"""- Widths: `{preset}` = `{widths.to_json()}` ({model_lib.count_parameters(net)} parameters).
 - Last stage{' (from ' + init['path'] + ')' if init else ''}: iterations {st['step']} ({shapes_text(options, cfg['batch'], cfg['crop'])}),
   loss `{cfg['loss']}` (section {'5.1' if cfg['loss'] == 'multiscale' else '5.2'}), Adam lr {lr_schedule}, coupled weight decay
   {cfg['weight_decay']} on kernels, seed {cfg['seed']}.
 - Options of the last run (train.py flags that differ from its defaults):
   `{provenance['options'] or '(none)'}`{pretrain_text}{option_text}
-- Wall time of the last stage: {st['elapsed_s']:.0f} s ({st['elapsed_s'] / 3600.0:.2f} h) over {st.get('runs', 1)} run(s).
+{average_text}- Wall time of the last stage: {st['elapsed_s']:.0f} s ({st['elapsed_s'] / 3600.0:.2f} h) over {st.get('runs', 1)} run(s).
 - Hardware: {'; '.join(st.get('hardware', [])) or 'unknown'}.
 - LiDAR during training: density log-uniform in [{cfg['density_min'] * 100:.1f} %,
   {cfg['density_max'] * 100:.0f} %] of the pixels, uniform or scan-line pattern (p =

@@ -21,6 +21,7 @@ from typing import Tuple
 
 import numpy as np
 import torch
+from torch.optim.swa_utils import AveragedModel
 
 from . import augment, losses, metrics, preprocess, sampling
 from .model import KITTI_PREPROCESSING, DeepLiDARFlow, Widths
@@ -186,6 +187,14 @@ class Config:
     val_seed: int = _option(7, "seed of the validation LiDAR draw", "validation and checkpoints")
     ckpt_minutes: float = _option(10.0, "minutes between checkpoints within an epoch",
                                   "validation and checkpoints")
+    ema_decay: float = _option(
+        0.0, "keep an exponential moving average of the weights, w_ema <- d w_ema + (1 - d) w"
+        " after every step (0 = off; 0.999 averages about the last 1000 steps); validation,"
+        " best.pt and export.py use the average", "optimisation")
+    snapshot_epochs: int = _option(
+        0, "also keep the checkpoint of every Nth epoch end as step-NNNNNNN.pt (0 = only"
+        " latest.pt and best.pt), to choose among them on other data later",
+        "validation and checkpoints")
 
     def __post_init__(self):
         self.validate()
@@ -205,6 +214,10 @@ class Config:
                                  f" got {getattr(self, name)!r}")
         if not 0 < self.density_min <= self.density_max <= 1:
             raise ValueError("need 0 < density_min <= density_max <= 1")
+        if not (math.isfinite(self.ema_decay) and 0.0 <= self.ema_decay < 1.0):
+            raise ValueError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
+        if self.snapshot_epochs < 0:
+            raise ValueError(f"snapshot_epochs must be >= 0, got {self.snapshot_epochs}")
         if self.epoch_steps < 1 or self.val_count < 0 or self.ckpt_minutes <= 0:
             raise ValueError("epoch_steps >= 1, val_count >= 0, ckpt_minutes > 0 required")
         for k in ("cv_step_gain", "cv_init_scale", "match_temperature", "pretrain_lr"):
@@ -443,18 +456,37 @@ def validate(model, dataset, cfg, count=None):
 # Checkpoints and logs
 # ---------------------------------------------------------------------------------------------
 
-def model_from_checkpoint(ck, device="cpu"):
-    """The DeepLiDARFlow of a loaded checkpoint (its widths and weights) on `device`."""
+def model_from_checkpoint(ck, device="cpu", average=True):
+    """The DeepLiDARFlow of a loaded checkpoint (its widths and weights) on `device`: the
+    moving average of the weights when the run kept one (--ema_decay) and `average`, else the
+    weights of its last step."""
     model = DeepLiDARFlow(Widths.from_json(ck["widths"]))
-    model.load_state_dict(ck["model"])
+    model.load_state_dict(ck["ema"] if average and ck.get("ema") is not None else ck["model"])
     return model.to(device)
 
 
-def save_checkpoint(path, model, opt, cfg, state):
-    """Atomically write model, optimiser, torch RNG and the loop state (step, elapsed, ...)."""
+def make_weight_average(model, decay):
+    """The exponential moving average of `model`'s parameters (torch's AveragedModel, whose
+    first update copies the weights, then w_ema <- decay w_ema + (1 - decay) w), or None when
+    decay is 0."""
+    if decay <= 0:
+        return None
+
+    def ema(avg, cur, _n):
+        return decay * avg + (1.0 - decay) * cur
+
+    return AveragedModel(model, avg_fn=ema)
+
+
+def save_checkpoint(path, model, opt, cfg, state, average=None):
+    """Atomically write model, optimiser, torch RNG and the loop state (step, elapsed, ...),
+    and the weight average (make_weight_average) when there is one."""
     payload = {"model": model.state_dict(), "optimizer": opt.state_dict(),
                "torch_rng": torch.get_rng_state(), "config": cfg.to_dict(),
                "widths": model.widths.to_json(), "state": dict(state)}
+    if average is not None:
+        payload["ema"] = average.module.state_dict()
+        payload["ema_updates"] = int(average.n_averaged)
     d = os.path.dirname(os.path.abspath(path))
     os.makedirs(d, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".ckpt-", dir=d)
@@ -564,7 +596,7 @@ def _resume(latest, cfg, device, log):
     """Model, optimiser and loop state of the run in latest.pt (torch RNG restored)."""
     ck = load_checkpoint(latest, device)
     Config.from_dict(ck["config"], source=latest)  # refuses options this trainer lacks
-    model = model_from_checkpoint(ck, device)
+    model = model_from_checkpoint(ck, device, average=False)  # the weights being trained
     opt = make_optimizer(model, cfg)
     opt.load_state_dict(ck["optimizer"])
     # The run's configuration wins over the learning rate and decay stored with the
@@ -573,8 +605,15 @@ def _resume(latest, cfg, device, log):
         group["lr"], group["weight_decay"] = cfg.lr, decay
     torch.set_rng_state(ck["torch_rng"])
     state = dict(ck["state"])
+    average = make_weight_average(model, cfg.ema_decay)
+    if average is not None and ck.get("ema") is not None:
+        average.module.load_state_dict(ck["ema"])
+        average.n_averaged.fill_(int(ck.get("ema_updates", 1)))
+    elif average is not None:
+        log(f"{latest} has no weight average: it starts from the weights of step"
+            f" {state['step']}")
     log(f"resumed {latest}: step {state['step']}, {state['elapsed_s'] / 60:.1f} min so far")
-    return model, opt, state
+    return model, opt, state, average
 
 
 def _start(cfg, train_set, device, init_weights, state, log):
@@ -614,7 +653,7 @@ def _start(cfg, train_set, device, init_weights, state, log):
 
 
 # Options that do not change what is learnt: left out of state["config_history"].
-RUNTIME_OPTIONS = ("ckpt_minutes",)
+RUNTIME_OPTIONS = ("ckpt_minutes", "snapshot_epochs")
 
 
 def options_in_force(config_history, step=None):
@@ -669,14 +708,16 @@ def _end_pretraining(model, opt, cfg, state, batch, run_dir, device, log):
         f" .. {max(rms.values()):.3g}); weights in pretrained.pt")
 
 
-def _epoch_row(model, opt, cfg, state, val_set, run_dir, elapsed, log):
+def _epoch_row(model, opt, cfg, state, val_set, run_dir, elapsed, log, average=None):
     """The CSV row of the epoch that ends at state["step"]: mean train loss and, with a
-    validation set, its metrics (best.pt saved when SF at 5000 points improved)."""
+    validation set, its metrics (of the weight average when there is one; best.pt saved when
+    SF at 5000 points improved)."""
     row = {"step": state["step"], "epoch": state["step"] // cfg.epoch_steps,
            "train_loss": state["epoch_loss_sum"] / max(1, state["epoch_loss_n"])}
     if val_set is not None and cfg.val_count > 0:
-        model.eval()
-        res = validate(model, val_set, cfg)
+        judged = model if average is None else average.module
+        judged.eval()
+        res = validate(judged, val_set, cfg)
         for n, m in res.items():
             for k, v in m.items():
                 row[f"val_{k}_{n}"] = f"{v:.4f}"
@@ -689,7 +730,7 @@ def _epoch_row(model, opt, cfg, state, val_set, run_dir, elapsed, log):
         if sf is not None and (state["best_sf5000"] is None or sf < state["best_sf5000"]):
             state["best_sf5000"] = sf
             state["elapsed_s"] = elapsed()
-            save_checkpoint(os.path.join(run_dir, "best.pt"), model, opt, cfg, state)
+            save_checkpoint(os.path.join(run_dir, "best.pt"), model, opt, cfg, state, average)
     row["wall_time_s"] = f"{elapsed():.1f}"
     row["train_loss"] = f"{row['train_loss']:.6g}"
     state["epoch_loss_sum"], state["epoch_loss_n"] = 0.0, 0
@@ -708,10 +749,11 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
     state = {"step": 0, "elapsed_s": 0.0, "epoch_loss_sum": 0.0, "epoch_loss_n": 0,
              "best_sf5000": None, "runs": 0, "hardware": []}
     if os.path.exists(latest):
-        model, opt, resumed = _resume(latest, cfg, device, log)
+        model, opt, resumed, average = _resume(latest, cfg, device, log)
         state.update(resumed)
     else:
         model, opt = _start(cfg, train_set, device, init_weights, state, log)
+        average = make_weight_average(model, cfg.ema_decay)
     _record_invocation(state, cfg, train_set, device)
 
     stop = {"flag": False}
@@ -729,9 +771,9 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
     def elapsed():
         return t_base + (time.time() - t_start)
 
-    def checkpoint():
+    def checkpoint(path=latest):
         state["elapsed_s"] = elapsed()
-        save_checkpoint(latest, model, opt, cfg, state)
+        save_checkpoint(path, model, opt, cfg, state, average)
 
     try:
         while not stop["flag"]:
@@ -744,6 +786,8 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
             batch = make_batch(train_set, cfg, state["step"])
             if cfg.pretrain_matching_steps > 0 and state["step"] == cfg.pretrain_matching_steps:
                 _end_pretraining(model, opt, cfg, state, batch, run_dir, device, log)
+                if average is not None:  # rescaled weights: the average restarts from them
+                    average.n_averaged.zero_()
             pretraining = state["step"] < cfg.pretrain_matching_steps
             for group in opt.param_groups:
                 group["lr"] = cfg.pretrain_lr if pretraining else cfg.lr
@@ -751,13 +795,18 @@ def run(cfg, train_set, val_set, run_dir, device, max_minutes=None, max_steps=No
             loss = step(model, opt, batch, cfg, device)
             if not math.isfinite(loss):
                 raise FloatingPointError(f"step {state['step']}: loss is {loss}")
+            if average is not None:
+                average.update_parameters(model)
             state["step"] += 1
             state["epoch_loss_sum"] += loss
             state["epoch_loss_n"] += 1
             bar.update(state["step"], loss)
             if state["step"] % cfg.epoch_steps == 0:
-                row = _epoch_row(model, opt, cfg, state, val_set, run_dir, elapsed, log)
+                row = _epoch_row(model, opt, cfg, state, val_set, run_dir, elapsed, log, average)
                 checkpoint()
+                epoch = state["step"] // cfg.epoch_steps
+                if cfg.snapshot_epochs and epoch % cfg.snapshot_epochs == 0:
+                    checkpoint(os.path.join(run_dir, f"step-{state['step']:07d}.pt"))
                 last_ckpt = time.time()
                 append_csv_row(csv_path, row, max_step=state["step"])
             elif time.time() - last_ckpt >= 60.0 * cfg.ckpt_minutes:

@@ -37,8 +37,12 @@ import real_card  # noqa: E402
 
 
 def load_model(path):
-    if path.endswith(".pt"):
-        return model_from_checkpoint(torch.load(path, map_location="cpu")).eval()
+    """An exported .safetensors, or a trainer checkpoint .pt (its weight average when it kept
+    one; PATH.pt:raw for the weights of its last step)."""
+    raw = path.endswith(".pt:raw")
+    if raw or path.endswith(".pt"):
+        ck = torch.load(path[:-4] if raw else path, map_location="cpu")
+        return model_from_checkpoint(ck, average=not raw).eval()
     model, _ = DeepLiDARFlow.from_safetensors(path)
     return model.eval()
 
@@ -97,7 +101,9 @@ def synth_frames(root, n, count, colour):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--model", action="append", required=True)
+    ap.add_argument("--model", action="append", required=True,
+                    help=".safetensors, or a trainer .pt (PATH.pt:raw: its last step's weights,"
+                    " not their average)")
     ap.add_argument("--real", action="append", default=[])
     ap.add_argument("--synth", default=None, help="synthetic validation folder")
     ap.add_argument("--synth_count", type=int, default=6)

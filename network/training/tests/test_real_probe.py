@@ -62,6 +62,29 @@ class RealProbeTest(unittest.TestCase):
             self.assertFalse(valid[0, 0])  # the fake flow is invalid there
             self.assertEqual(int(valid.sum()), 8 * 16 - 1)
 
+    def test_a_checkpoint_loads_its_average_unless_raw_is_asked(self):
+        import torch
+        from dlf_torch import trainer
+        from dlf_torch.model import DeepLiDARFlow
+        net = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(2))
+        cfg = trainer.Config(widths="tiny", ema_decay=0.9)
+        avg = trainer.make_weight_average(net, cfg.ema_decay)
+        avg.update_parameters(net)
+        with torch.no_grad():
+            for p in net.parameters():
+                p.add_(1.0)
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "latest.pt")
+            trainer.save_checkpoint(path, net, trainer.make_optimizer(net, cfg), cfg,
+                                    {"step": 1}, avg)
+            got_avg = real_probe.load_model(path).state_dict()
+            got_raw = real_probe.load_model(path + ":raw").state_dict()
+        for k, v in net.state_dict().items():
+            self.assertTrue(torch.equal(got_raw[k], v), k)
+            self.assertTrue(torch.equal(got_avg[k], avg.module.state_dict()[k]), k)
+        self.assertTrue(any(not torch.equal(got_avg[k], got_raw[k]) for k in got_raw))
+
 
 if __name__ == "__main__":
     unittest.main()

@@ -314,8 +314,59 @@ class TrainerTest(unittest.TestCase):
             trainer.Config(disp_loss_weight=float("nan"))
         with self.assertRaises(ValueError):
             trainer.Config(lidar_loss_weight=-1.0)
+        for bad in (1.0, -0.1, float("nan")):
+            with self.assertRaises(ValueError):
+                trainer.Config(ema_decay=bad)
+        with self.assertRaises(ValueError):
+            trainer.Config(snapshot_epochs=-1)
         with self.assertRaises(TypeError):
             trainer.Config(bogus=1)
+
+    def test_weight_average_follows_the_exponential_recurrence(self):
+        # Independent truth: the first update copies w1, each later one gives
+        # d * avg + (1 - d) * w, computed here by hand for three weight vectors.
+        lin = torch.nn.Linear(2, 1, bias=False)
+        avg = trainer.make_weight_average(lin, 0.9)
+        ws = [torch.tensor([[1.0, -2.0]]), torch.tensor([[3.0, 0.0]]), torch.tensor([[0.0, 4.0]])]
+        for w in ws:
+            with torch.no_grad():
+                lin.weight.copy_(w)
+            avg.update_parameters(lin)
+        want = 0.9 * (0.9 * ws[0] + 0.1 * ws[1]) + 0.1 * ws[2]
+        self.assertTrue(torch.allclose(avg.module.weight, want, atol=1e-6))
+        self.assertIsNone(trainer.make_weight_average(lin, 0.0))
+
+    def test_weight_average_is_checkpointed_resumed_and_used_by_default(self):
+        cfg = self.cfg(ema_decay=0.5, epoch_steps=1, snapshot_epochs=2)
+        straight, split = self.run_dir("ema_straight"), self.run_dir("ema_split")
+        trainer.run(cfg, self.ds, None, straight, torch.device("cpu"), max_steps=4, log=quiet)
+        trainer.run(cfg, self.ds, None, split, torch.device("cpu"), max_steps=2, log=quiet)
+        trainer.run(cfg, self.ds, None, split, torch.device("cpu"), max_steps=4, log=quiet)
+        ca = trainer.load_checkpoint(os.path.join(straight, "latest.pt"))
+        cb = trainer.load_checkpoint(os.path.join(split, "latest.pt"))
+        self.assertEqual(ca["ema_updates"], 4)
+        self.assertEqual(cb["ema_updates"], 4)
+        for k in ca["ema"]:  # a resumed run trains its weights, not their average
+            self.assertTrue(torch.equal(ca["ema"][k], cb["ema"][k]), k)
+            self.assertTrue(torch.equal(ca["model"][k], cb["model"][k]), k)
+        # The average is not the last step's weights, and loading picks it unless told not to.
+        self.assertTrue(any(not torch.equal(ca["ema"][k], ca["model"][k]) for k in ca["ema"]))
+        avg = trainer.model_from_checkpoint(ca).state_dict()
+        raw = trainer.model_from_checkpoint(ca, average=False).state_dict()
+        for k in avg:
+            self.assertTrue(torch.equal(avg[k], ca["ema"][k]), k)
+            self.assertTrue(torch.equal(raw[k], ca["model"][k]), k)
+        # Snapshots of every second epoch (1 step each), with the average of their step.
+        self.assertEqual(sorted(f for f in os.listdir(straight) if f.startswith("step-")),
+                         ["step-0000002.pt", "step-0000004.pt"])
+        s2 = trainer.load_checkpoint(os.path.join(straight, "step-0000002.pt"))
+        self.assertEqual(s2["state"]["step"], 2)
+        self.assertEqual(s2["ema_updates"], 2)
+        # A run without the option keeps no average, and loading gives its weights.
+        plain = self.run_dir("ema_off")
+        trainer.run(self.cfg(), self.ds, None, plain, torch.device("cpu"), max_steps=1, log=quiet)
+        cp = trainer.load_checkpoint(os.path.join(plain, "latest.pt"))
+        self.assertNotIn("ema", cp)
 
     def test_resume_refuses_a_checkpoint_with_an_unknown_option(self):
         # A run dir whose latest.pt stores an option this trainer lacks (here one of the
