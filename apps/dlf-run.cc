@@ -178,9 +178,10 @@ static int ToolMain(int argc, char** argv) {
     if (ids.size() == 1 && in->lidar_alignment && !in->lidar_alignment->checked)
       std::fprintf(stderr,
                    "%s: note: frame %s: the LiDAR -> camera calibration is not checked: the scan "
-                   "at t has %d depth-edge points, too few to judge alone; several frames of "
-                   "the drive (--frames A-B) are pooled into one check\n",
-                   kTool, id.c_str(), in->lidar_alignment->edge_points);
+                   "at t has %d depth-edge points and %d gap contours, too few to judge alone; "
+                   "several frames of the drive (--frames A-B) are pooled into one check\n",
+                   kTool, id.c_str(), in->lidar_alignment->edge_points,
+                   in->lidar_alignment->gaps.contours);
   }
   auto pipe = dlf::pipeline::Pipeline::Create(options);
   if (!pipe.ok()) Fail(kTool, pipe.message());

@@ -186,9 +186,9 @@ Status CheckDriveCalibration(const char* tool, const std::vector<std::string>& i
                  pipeline::LidarAlignmentWarning(what, a).c_str());
   else if (!a.checked)
     std::fprintf(stderr,
-                 "%s: %s: %d depth-edge points, too few to judge the LiDAR -> camera "
-                 "calibration\n",
-                 tool, what, a.edge_points);
+                 "%s: %s: %d depth-edge points and %d gap contours, too few to judge the "
+                 "LiDAR -> camera calibration\n",
+                 tool, what, a.edge_points, a.gaps.contours);
   return Status::Ok();
 }
 

@@ -239,14 +239,18 @@ Result<FrameInput> MakeFrameInput(const Frame& frame, const LidarRange& range) {
 
 std::string LidarAlignmentWarning(const std::string& source, const calib::AlignmentCheck& a) {
   if (!a.looks_wrong) return "";
+  const bool gaps = a.GapsDecide();
   char msg[160];
-  std::snprintf(msg, sizeof msg, "the scan's depth edges match the image's edges %.0f %% better",
-                100.0 * (a.gain - 1.0));
+  std::snprintf(msg, sizeof msg, "%s %.0f %% better",
+                gaps ? "the scan's contours between its rings match the image's horizontal edges"
+                     : "the scan's depth edges match the image's edges",
+                100.0 * ((gaps ? a.gaps.gain : a.gain) - 1.0));
   char gain[96];
-  std::snprintf(gain, sizeof gain, " depth-edge points; below %.1f %% would be noise)",
-                100.0 * (a.warn_threshold - 1.0));
+  std::snprintf(gain, sizeof gain, " %s; below %.1f %% would be noise)",
+                gaps ? "gap contours" : "depth-edge points",
+                100.0 * ((gaps ? a.gaps.warn_threshold : a.warn_threshold) - 1.0));
   return source + ": " + msg + " after " + a.BestPerturbationText() + " (" +
-         std::to_string(a.edge_points) + gain +
+         std::to_string(gaps ? a.gaps.contours : a.edge_points) + gain +
          ": the LiDAR -> camera calibration looks wrong "
          "(from KITTI's files it needs R_rect_00 and P_rect_02's offset: dlf-rig writes it)";
 }

@@ -149,12 +149,20 @@ constexpr int kKeyStripHeight = 24;
 }  // namespace
 
 nlohmann::json AlignmentCheckJson(const calib::AlignmentCheck& a) {
+  const calib::GapCheck& g = a.gaps;
   return {{"checked", a.checked},
           {"frames", a.frames},
+          {"edges_checked", a.edges_checked},
           {"edge_points", a.edge_points},
           {"lift", a.lift},
           {"gain", a.gain},
           {"warn_threshold", a.warn_threshold},
+          {"gaps",
+           {{"checked", g.checked},
+            {"contours", g.contours},
+            {"gain", g.gain},
+            {"warn_threshold", g.warn_threshold},
+            {"looks_wrong", g.looks_wrong}}},
           {"looks_wrong", a.looks_wrong},
           {"best_perturbation", a.BestPerturbationText()}};
 }

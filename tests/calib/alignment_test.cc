@@ -51,14 +51,15 @@ Eigen::Matrix3d Rotation(int axis, double deg) {
 }
 
 // A textureless wall at 20 m with three boxes at 6-9 m in front of it, drawn brighter than the
-// wall; a dense "scan" of every pixel (a point per pixel, like a scan line's neighbours).
+// wall; a "scan" of a point per pixel of every row_step-th row (2: dense; 6: a ring scan, whose
+// rings are farther apart than the check's vertical neighbours).
 struct Scene {
   CameraIntrinsics cam;
   cv::Mat image;
   std::vector<LidarPoint> points;
 };
 
-Scene BoxScene() {
+Scene BoxScene(int row_step = 2) {
   Scene s;
   s.cam.fx = s.cam.fy = 500;
   s.cam.cx = 319.5;
@@ -73,7 +74,7 @@ Scene BoxScene() {
     depth(boxes[i]).setTo(z[i]);
   }
   cv::GaussianBlur(s.image, s.image, cv::Size(), 0.8);
-  for (int r = 0; r < h; r += 2)
+  for (int r = 0; r < h; r += row_step)
     for (int c = 0; c < w; ++c) {
       const double zz = depth.at<double>(r, c);
       s.points.push_back(Point(s.cam, s.cam.BackProject(c, r, s.cam.DisparityFromDepth(zz))));
@@ -120,6 +121,39 @@ TEST(AlignmentTest, RightCalibrationIsItsOwnBestAndARotatedOneIsFoundOut) {
   const double dy = (r * at_boxes + moved->best_translation_m - at_boxes).y();
   EXPECT_LT(dy, -0.03) << moved->BestPerturbationText();
   EXPECT_GT(dy, -0.20) << moved->BestPerturbationText();
+}
+
+// Rings 6 px apart: the boxes' tops and bottoms lie between two rings (gap contours), their
+// sides give too few depth-edge points along the rings for the first test. A rotation about x
+// moves every contour off its horizontal image edge; the gap test finds it back.
+TEST(AlignmentTest, GapContoursOfARingScanSeeAVerticalError) {
+  const Scene s = BoxScene(6);
+  auto right = CheckLidarAlignment(s.image, s.cam, s.points);
+  ASSERT_TRUE(right.ok()) << right.message();
+  EXPECT_FALSE(right->edges_checked) << right->edge_points;
+  ASSERT_TRUE(right->gaps.checked) << right->gaps.contours;
+  EXPECT_TRUE(right->checked);
+  // Every column of each box's top and bottom (the bottom of the box that reaches row 279 lies
+  // below the last ring inside it, 276, and above the wall's ring at 282).
+  EXPECT_EQ(right->gaps.contours, 2 * (120 + 90 + 110));
+  EXPECT_LT(right->gaps.gain, 1.01);  // the right calibration is its own best, but for blur
+  EXPECT_FALSE(right->looks_wrong);
+
+  // 1 degree about x: about 9 px up or down at every depth, more than the rings' gap.
+  auto tilted = CheckLidarAlignment(
+      s.image, s.cam, Transformed(s.cam, s.points, Rotation(0, 1.0), Eigen::Vector3d::Zero()));
+  ASSERT_TRUE(tilted.ok()) << tilted.message();
+  EXPECT_TRUE(tilted->gaps.looks_wrong) << tilted->gaps.gain;
+  EXPECT_TRUE(tilted->looks_wrong);
+  EXPECT_TRUE(tilted->GapsDecide());
+  EXPECT_LT(tilted->gaps.best_rotation_deg.x(), -0.4) << tilted->BestPerturbationText();
+  EXPECT_TRUE(Contains(tilted->BestPerturbationText(), "x axis") ||
+              Contains(tilted->BestPerturbationText(), "rotation vector"))
+      << tilted->BestPerturbationText();
+  // The same scan every second row has no gaps between rings: no gap contour at all.
+  auto dense = CheckLidarAlignment(s.image, s.cam, BoxScene(2).points);
+  ASSERT_TRUE(dense.ok());
+  EXPECT_EQ(dense->gaps.contours, 0);
 }
 
 TEST(AlignmentTest, ColourImagesUseTheChannelMean) {
@@ -276,47 +310,59 @@ TEST(AlignmentTest, RealScansRightAndWrongCalibrations) {
     Eigen::Matrix3d r;
     Eigen::Vector3d t;
   };
-  const Case cases[5] = {
+  constexpr int kCases = 7;
+  const Case cases[kCases] = {
       {"right", Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero()},
       {"velo_to_cam only", k.velo_only, k.velo_only_t},
       {"0.5 deg about y", Rotation(1, 0.5), Eigen::Vector3d::Zero()},
       {"0.25 deg about y", Rotation(1, 0.25), Eigen::Vector3d::Zero()},
-      {"6 cm along x", Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.06, 0, 0)}};
+      {"6 cm along x", Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.06, 0, 0)},
+      {"1 deg about x", Rotation(0, 1.0), Eigen::Vector3d::Zero()},
+      {"0.5 deg about z", Rotation(2, 0.5), Eigen::Vector3d::Zero()}};
   std::vector<RealFrame> frames(5);
   std::vector<std::vector<LidarPoint>> scans(5);
   for (int i = 0; i < 5; ++i) {
     ASSERT_TRUE(LoadKitti2012(dir, kRealIds[i], &frames[i])) << kRealIds[i];
     scans[i] = RingScan(frames[i], hdl64);
   }
-  int found[5] = {0, 0, 0, 0, 0};
-  bool pooled_found[5] = {};
-  for (int c = 0; c < 5; ++c) {
+  int found[kCases] = {};
+  bool pooled_found[kCases] = {};
+  bool gaps_decide[kCases] = {};
+  for (int c = 0; c < kCases; ++c) {
     std::vector<AlignmentFrame> drive;
     for (int i = 0; i < 5; ++i) {
       drive.push_back({frames[i].image, frames[i].cam,
                        Transformed(frames[i].cam, scans[i], cases[c].r, cases[c].t)});
       auto one = CheckLidarAlignment(drive.back().image, drive.back().camera, drive.back().points);
       ASSERT_TRUE(one.ok()) << one.message();
-      EXPECT_FALSE(one->checked) << kRealIds[i] << " " << one->edge_points;
-      std::printf("%-16s frame %s: %zu points, %d edge points, gain %.3f (warns at %.3f)%s\n",
-                  cases[c].name, kRealIds[i], drive.back().points.size(), one->edge_points,
-                  one->gain, one->warn_threshold,
-                  one->looks_wrong ? one->BestPerturbationText().c_str() : "");
+      EXPECT_FALSE(one->edges_checked) << kRealIds[i] << " " << one->edge_points;
+      std::printf(
+          "%-16s frame %s: %zu points, %d edge points, gain %.3f (warns at %.3f), %d gap "
+          "contours%s\n",
+          cases[c].name, kRealIds[i], drive.back().points.size(), one->edge_points, one->gain,
+          one->warn_threshold, one->gaps.contours,
+          one->looks_wrong ? one->BestPerturbationText().c_str() : "");
       found[c] += one->looks_wrong;
     }
     auto pooled = CheckLidarAlignment(drive);
     ASSERT_TRUE(pooled.ok()) << pooled.message();
     EXPECT_EQ(pooled->frames, 5);
-    std::printf("%-16s pooled: %d edge points, gain %.3f (warns at %.3f)%s %s\n", cases[c].name,
-                pooled->edge_points, pooled->gain, pooled->warn_threshold,
-                pooled->looks_wrong ? ": warned" : "", pooled->BestPerturbationText().c_str());
+    std::printf(
+        "%-16s pooled: %d edge points, gain %.3f (warns at %.3f); %d gap contours, gain %.3f "
+        "(warns at %.3f)%s %s\n",
+        cases[c].name, pooled->edge_points, pooled->gain, pooled->warn_threshold,
+        pooled->gaps.contours, pooled->gaps.gain, pooled->gaps.warn_threshold,
+        pooled->looks_wrong ? ": warned" : "", pooled->BestPerturbationText().c_str());
     pooled_found[c] = pooled->looks_wrong;
+    gaps_decide[c] = pooled->GapsDecide();
   }
   // Measured (docs/robustness.md): pooled, no false warning, and every one of these errors
-  // found.
+  // found; the vertical ones (about x and z) by the gap contours only.
   EXPECT_EQ(found[0], 0);
   EXPECT_FALSE(pooled_found[0]);
-  for (int c = 1; c < 5; ++c) EXPECT_TRUE(pooled_found[c]) << cases[c].name;
+  for (int c = 1; c < kCases; ++c) EXPECT_TRUE(pooled_found[c]) << cases[c].name;
+  EXPECT_TRUE(gaps_decide[5]);
+  EXPECT_TRUE(gaps_decide[6]);
 }
 
 TEST(AlignmentTest, PooledCheckNamesTheBadFrameAndCountsFrames) {
@@ -426,22 +472,35 @@ TEST(AlignmentTest, DISABLED_SensorTable) {
       for (int i = 0; i < 5; ++i) {
         AlignmentFrame af{fr[i].image, fr[i].cam, Transformed(fr[i].cam, scans[i], cs.r, cs.t)};
         auto c = CheckLidarAlignment(af.image, af.camera, af.points, opt);
-        std::printf(" %.3f%s(%d)", c->gain,
-                    !c->checked      ? "-"
-                    : c->looks_wrong ? "W"
-                                     : " ",
-                    c->edge_points);
+        std::printf(" %.3f%s(%d)/%.3f%s(%d)", c->gain,
+                    !c->edges_checked              ? "-"
+                    : c->gain >= c->warn_threshold ? "W"
+                                                   : " ",
+                    c->edge_points, c->gaps.gain,
+                    !c->gaps.checked      ? "-"
+                    : c->gaps.looks_wrong ? "W"
+                                          : " ",
+                    c->gaps.contours);
         all.push_back(af);
       }
       auto pooled = CheckLidarAlignment(all, opt);
-      std::printf(" | pooled %.3f%s thr %.3f |", pooled->gain, pooled->looks_wrong ? "W" : " ",
-                  pooled->warn_threshold);
+      std::printf(" | pooled %.3f%s thr %.3f gaps %.3f%s thr %.3f |", pooled->gain,
+                  pooled->edges_checked && pooled->gain >= pooled->warn_threshold ? "W" : " ",
+                  pooled->warn_threshold, pooled->gaps.gain, pooled->gaps.looks_wrong ? "W" : " ",
+                  pooled->gaps.warn_threshold);
       for (int leave = 0; leave < 5; ++leave) {
         std::vector<AlignmentFrame> four;
         for (int i = 0; i < 5; ++i)
           if (i != leave) four.push_back(all[i]);
         auto c = CheckLidarAlignment(four, opt);
-        std::printf(" %.3f%s", c->gain, !c->checked ? "-" : c->looks_wrong ? "W" : " ");
+        std::printf(" %.3f%s/%.3f%s", c->gain,
+                    !c->edges_checked              ? "-"
+                    : c->gain >= c->warn_threshold ? "W"
+                                                   : " ",
+                    c->gaps.gain,
+                    !c->gaps.checked      ? "-"
+                    : c->gaps.looks_wrong ? "W"
+                                          : " ");
       }
       std::printf("\n");
     }

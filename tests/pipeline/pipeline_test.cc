@@ -334,10 +334,9 @@ TEST(MakeFrameInputTest, RastersScansAndErrors) {
   cam_from_velo(1, 2) = -1;  // camera y = -velo z
   cam_from_velo(2, 0) = 1;   // camera z = velo x
   cam_from_velo(3, 3) = 1;
-  ASSERT_TRUE(
-      calib::WriteKittiCalibration(dir + "/c2c.txt", dir + "/v2c.txt", c, cam_from_velo,
-                                   f.image0.cols, f.image0.rows)
-          .ok());
+  ASSERT_TRUE(calib::WriteKittiCalibration(dir + "/c2c.txt", dir + "/v2c.txt", c, cam_from_velo,
+                                           f.image0.cols, f.image0.rows)
+                  .ok());
   ASSERT_TRUE(WriteVelodyneBin(dir + "/s0.bin", {{10, 0, 0, 1}, {-5, 0, 0, 1}}).ok());
   ASSERT_TRUE(WriteVelodyneBin(dir + "/s1.bin", {{8, 0, 0, 1}}).ok());
   Frame scans = f;
@@ -536,6 +535,36 @@ TEST(MakeFrameInputTest, AMisalignedScanIsWarnedAbout) {
       << warnings[0];
   EXPECT_NE(warnings[0].find("-1.00 degrees about the camera's y axis"), std::string::npos)
       << warnings[0];
+  // A ring scan (every 6th row) tilted 1 degree about the camera's x axis: its depth edges
+  // along the rings are too few to judge, the contours between its rings tell.
+  std::vector<VelodynePoint> rings;
+  for (int r = 0; r < h; r += 6)
+    for (int c = 0; c < w; ++c) {
+      const double z = depth.at<double>(r, c);
+      const Eigen::Vector4d pl =
+          lidar_from_camera * Eigen::Vector4d((c - rig.camera.cx) * z / rig.camera.fx,
+                                              (r - rig.camera.cy) * z / rig.camera.fy, z, 1.0);
+      rings.push_back({static_cast<float>(pl.x()), static_cast<float>(pl.y()),
+                       static_cast<float>(pl.z()), 0.0f});
+    }
+  ASSERT_TRUE(WriteVelodyneBin(dir + "/s0.bin", rings).ok());
+  Eigen::Matrix4d pitch = Eigen::Matrix4d::Identity();
+  pitch.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisd(3.14159265358979323846 / 180, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  auto ring_good = load(right);
+  ASSERT_TRUE(ring_good.ok()) << ring_good.message();
+  EXPECT_FALSE(ring_good->lidar_alignment->edges_checked);
+  EXPECT_TRUE(ring_good->lidar_alignment->gaps.checked);
+  EXPECT_TRUE(FrameInputWarnings(*ring_good).empty());
+  auto ring_bad = load(pitch * right);
+  ASSERT_TRUE(ring_bad.ok()) << ring_bad.message();
+  const std::vector<std::string> ring_warnings = FrameInputWarnings(*ring_bad);
+  ASSERT_EQ(ring_warnings.size(), 1u);
+  EXPECT_NE(ring_warnings[0].find(dir + "/s0.bin: the scan's contours between its rings match "
+                                        "the image's horizontal edges"),
+            std::string::npos)
+      << ring_warnings[0];
+  EXPECT_NE(ring_warnings[0].find("gap contours; below"), std::string::npos) << ring_warnings[0];
   // A raster frame has no scan to check.
   Frame raster;
   raster.id = "000000";

@@ -7,9 +7,11 @@
 // projections, then searches small rigid motions of the points about the camera (greedily,
 // single-axis steps of rotation about x, y, z and translation along x, y) for one that scores
 // better. A right calibration scores about as well as its best perturbation; a wrong one lets
-// some perturbation score better than the search finds in noise. One frame or several frames
-// of a drive pooled. What it finds and misses on real frames: docs/robustness.md, "Calibration
-// check"; the defaults' measurements: docs/defaults.md.
+// some perturbation score better than the search finds in noise. A ring scan's depth edges
+// lie along its rings and tell horizontal errors; a second test scores its contours between
+// rings (GapCheck) for vertical ones. One frame or several frames of a drive pooled. What it
+// finds and misses on real frames: docs/robustness.md, "Calibration check"; the defaults'
+// measurements: docs/defaults.md.
 //
 // Conventions (camera.h): camera frame x right, y down, z forward, metres; pixel (x, y) =
 // (column, row), integer values at pixel centres.
@@ -37,6 +39,15 @@ struct AlignmentOptions {
   /// of a ring scan are those along its rings, not jumps across the gap between two rings
   /// (why: docs/defaults.md, "Calibration check"). Default 2 px; >= 1.
   int vertical_radius_px = 2;
+  /// Gap contours: a point with no point within vertical_radius_px above (below) whose next
+  /// point above (below), within this many pixel steps, is more than depth_jump times
+  /// farther. The contour lies between the two, so it is scored by the strongest horizontal
+  /// image edge on the segment between their projections: a vertical misalignment larger
+  /// than the gap between two rings moves it off that edge (why: docs/defaults.md,
+  /// "Calibration check"). Only from a ring scan: more than half of the points have a
+  /// neighbour left or right within vertical_radius_px and none above or below. Default 8 px;
+  /// 0 or at most vertical_radius_px: none.
+  int gap_radius_px = 8;
   /// Default 1.15; > 1.
   double depth_jump = 1.15;
   /// Sigma (pixels) of the Gaussian blur of the image's gradient planes, so that the score
@@ -58,18 +69,42 @@ struct AlignmentOptions {
   /// docs/defaults.md); warn_gain > 1, noise_gain >= 0.
   double warn_gain = 1.03;
   double noise_gain = 2.5;
+  /// The same rule for the gap contours' own test (GapCheck): their search finds more in
+  /// noise (a contour is scored by the best edge on a segment). Defaults 1.15 and 4.0
+  /// (measured: docs/defaults.md); gap_warn_gain > 1, gap_noise_gain >= 0.
+  double gap_warn_gain = 1.15;
+  double gap_noise_gain = 4.0;
 
   /// Error naming the first field out of range.
   Status Validate() const;
 };
 
-struct AlignmentCheck {
-  /// False when the scan (all frames' scans, pooled) had fewer than min_edge_points
-  /// depth-edge points (too sparse or too flat to judge); the other fields but edge_points and
-  /// frames are then left at their defaults.
+/// The check's second test, of the gap contours of a ring scan (AlignmentOptions::
+/// gap_radius_px), with its own search over the motions a vertical misalignment makes
+/// (rotations about x and z, moves along y) and its own threshold (gap_warn_gain,
+/// gap_noise_gain): it sees vertical misalignments that the depth-edge points along the rings
+/// do not. Fields as AlignmentCheck's of the same name.
+struct GapCheck {
+  /// False when there were fewer than min_edge_points gap contours (always for a scan that is
+  /// not a ring scan); the fields but contours are then left at their defaults.
   bool checked = false;
+  int contours = 0;
+  double gain = 1;
+  Eigen::Vector3d best_rotation_deg = Eigen::Vector3d::Zero();
+  Eigen::Vector3d best_translation_m = Eigen::Vector3d::Zero();
+  double warn_threshold = 0;
+  bool looks_wrong = false;
+};
+
+struct AlignmentCheck {
+  /// True when either test ran (edges_checked or gaps.checked); false when the scan (all
+  /// frames' scans, pooled) had too few depth-edge points and gap contours to judge.
+  bool checked = false;
+  /// The depth-edge test ran: at least min_edge_points depth-edge points. The fields from
+  /// score to warn_threshold are its results, left at their defaults when it did not run.
+  bool edges_checked = false;
   int edge_points = 0;
-  /// Frames that had depth-edge points (1 or 0 for a one-frame check).
+  /// Frames that had depth-edge points or gap contours (1 or 0 for a one-frame check).
   int frames = 0;
   /// Mean edge strength (in [0, 1]) at the depth-edge points, given calibration.
   double score = 0;
@@ -84,11 +119,17 @@ struct AlignmentCheck {
   Eigen::Vector3d best_translation_m = Eigen::Vector3d::Zero();
   /// The gain that counts as wrong for this many edge points (AlignmentOptions::warn_gain).
   double warn_threshold = 0;
-  /// checked && gain >= warn_threshold.
+  /// Either test says wrong: edges_checked && gain >= warn_threshold, or gaps.looks_wrong.
   bool looks_wrong = false;
+  /// The gap-contour test.
+  GapCheck gaps;
+  /// The gap test decided: it warned and the depth-edge test did not, or both did and its
+  /// gain is the larger multiple of its threshold.
+  bool GapsDecide() const;
 
-  /// E.g. "rotating the scan by -0.50 degrees about the camera's y axis"; a composite motion
-  /// names the rotation vector and the translation. Empty when nothing scored better.
+  /// The better-scoring perturbation of the test that decides (GapsDecide), e.g. "rotating the
+  /// scan by -0.50 degrees about the camera's y axis"; a composite motion names the rotation
+  /// vector and the translation. Empty when nothing scored better.
   std::string BestPerturbationText() const;
 };
 

@@ -74,8 +74,9 @@ std::string OptionsJson(const PipelineOptions& options);
 /// and per level size, blocks, iterations, costs, seconds and termination.
 nlohmann::json RefinementSummaryJson(const refinement::Summary& summary);
 
-/// A calibration check as JSON: checked, frames, edge_points, lift, gain, warn_threshold,
-/// looks_wrong, best_perturbation (the summaries' `lidar_alignment`, OUT/lidar_alignment.json).
+/// A calibration check as JSON: checked, frames, edges_checked, edge_points, lift, gain,
+/// warn_threshold, gaps {checked, contours, gain, warn_threshold, looks_wrong}, looks_wrong,
+/// best_perturbation (the summaries' `lidar_alignment`, OUT/lidar_alignment.json).
 nlohmann::json AlignmentCheckJson(const calib::AlignmentCheck& check);
 
 /// Creates `out` (and parents) and checks that a file can be written in it; the error names
