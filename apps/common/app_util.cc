@@ -3,10 +3,12 @@
 #include <gflags/gflags.h>
 #include <opencv2/core.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <exception>
+#include <iterator>
 #include <new>
 #include <sstream>
 
@@ -52,8 +54,11 @@ void ParseFlags(const char* tool, const char* usage, int* argc, char*** argv,
   gflags::SetUsageMessage(usage);
   for (int i = 1; i < *argc; ++i) {
     const char* a = (*argv)[i];
-    if (std::strcmp(a, "--help") == 0 || std::strcmp(a, "-help") == 0 ||
-        std::strcmp(a, "--helpfull") == 0) {
+    // gflags' own help forms would print every flag with the build machine's source path.
+    static const char* const kHelp[] = {"--help",    "-help",       "--helpfull",
+                                        "-helpfull", "--helpshort", "-helpshort"};
+    if (std::any_of(std::begin(kHelp), std::end(kHelp),
+                    [a](const char* h) { return std::strcmp(a, h) == 0; })) {
       PrintHelp(tool, usage, stdout);
       std::exit(0);
     }

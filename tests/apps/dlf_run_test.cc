@@ -118,6 +118,12 @@ TEST_F(DlfRunTest, LightOutputsByDefaultAndUsageWithoutArguments) {
   EXPECT_EQ(r.out.find("Flags from"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find("/apps/"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("about 12 MB per method and frame"), std::string::npos) << r.out;
+  for (const char* form : {"--helpshort", "-helpfull", "-help"}) {
+    r = RunTool("dlf-run", form, dir());
+    EXPECT_EQ(r.rc, 0) << form;
+    EXPECT_EQ(r.out.find("Flags from"), std::string::npos) << form << ": " << r.out;
+    EXPECT_NE(r.out.find("-out ("), std::string::npos) << form << ": " << r.out;
+  }
 }
 
 // The free pixels' fall-back to the static background (RefinementOptions::free_to_static)
