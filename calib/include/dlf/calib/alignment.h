@@ -60,18 +60,19 @@ struct AlignmentOptions {
   /// Rounds of the greedy search: each round adds the best single-axis step to the
   /// perturbation found so far, while the score improves. Default 3; >= 1.
   int search_rounds = 3;
-  /// Fewer depth-edge points than this (all frames together): not checked
-  /// (AlignmentCheck::checked false). Default 200; > 0.
+  /// Fewer depth-edge points than this (all frames together): the depth-edge test does not
+  /// run (AlignmentCheck::edges_checked false); the same minimum for the gap contours'
+  /// test (GapCheck::checked). Default 200; > 0.
   int min_edge_points = 200;
   /// A calibration looks wrong when the best perturbation scores at least
   /// max(warn_gain, 1 + noise_gain / sqrt(edge points)) times the given one: the search finds
-  /// some gain in noise alone, more with fewer points. Defaults 1.03 and 2.5 (measured:
+  /// some gain in noise alone, more with fewer points. Defaults 1.03 and 2.5 (why:
   /// docs/defaults.md); warn_gain > 1, noise_gain >= 0.
   double warn_gain = 1.03;
   double noise_gain = 2.5;
-  /// The same rule for the gap contours' own test (GapCheck): their search finds more in
-  /// noise (a contour is scored by the best edge on a segment). Defaults 1.15 and 4.0
-  /// (measured: docs/defaults.md); gap_warn_gain > 1, gap_noise_gain >= 0.
+  /// The same rule for the gap contours' own test (GapCheck), with its own constants (a
+  /// contour is scored by the best edge on a segment, so its search finds more in noise).
+  /// Defaults 1.15 and 4.0 (why: docs/defaults.md); gap_warn_gain > 1, gap_noise_gain >= 0.
   double gap_warn_gain = 1.15;
   double gap_noise_gain = 4.0;
 
@@ -134,8 +135,8 @@ struct AlignmentCheck {
 };
 
 /// Frames of one calibration collected one at a time for a pooled check (what a mapping
-/// pipeline has: one frame per call). Keeps each frame's depth-edge points and its image's
-/// three gradient planes (12 bytes per pixel: 5.6 MB at 1242x375), not the scan. Copies share
+/// pipeline has: one frame per call). Keeps each frame's depth-edge points, gap contours and
+/// its image's three gradient planes (3 floats per pixel), not the scan. Copies share
 /// the frames added before the copy.
 class AlignmentPool {
  public:
