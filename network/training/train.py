@@ -43,7 +43,9 @@ def _add_run_options(p):
     """Options of this invocation only (not stored in the checkpoint)."""
     g = p.add_argument_group("data and run (not stored in the checkpoint)")
     g.add_argument("--data", default="kitti-layout", choices=["kitti-layout", "kitti2015", "ft3d"])
-    g.add_argument("--train_root", default=cache_path("dlf-synth", "train"))
+    g.add_argument("--train_root", action="append", default=None,
+                   help="training set folder; give it more than once to train on the frames of"
+                        " all of them (default: $DLF_CACHE/dlf-synth/train)")
     g.add_argument("--val_root", default=cache_path("dlf-synth", "validation"))
     g.add_argument("--run_dir", default=cache_path("dlf-train", "default"))
     g.add_argument("--init", default=None, help="start a new run from a weights .safetensors")
@@ -110,16 +112,24 @@ def run_config(args):
     return config_from_args(args)
 
 
+def _one_root(roots):
+    if len(roots) != 1:
+        raise ValueError("--train_root more than once is only for --data kitti-layout")
+    return roots[0]
+
+
 def open_data(args, cfg):
     """(training set, validation set or None) of --data."""
+    roots = args.train_root or [cache_path("dlf-synth", "train")]
     if args.data == "kitti-layout":
-        train_set = data.KittiLayoutDataset(args.train_root)
+        parts = [data.KittiLayoutDataset(r) for r in roots]
+        train_set = parts[0] if len(parts) == 1 else data.ConcatFrames(parts)
         val_set = data.KittiLayoutDataset(args.val_root) if cfg.val_count else None
     elif args.data == "kitti2015":
-        train_set = data.open_dataset("kitti2015", args.train_root, "train")
+        train_set = data.open_dataset("kitti2015", _one_root(roots), "train")
         val_set = data.open_dataset("kitti2015", args.val_root, "test")
     else:
-        train_set = data.open_dataset("ft3d", args.train_root, "train")
+        train_set = data.open_dataset("ft3d", _one_root(roots), "train")
         val_set = data.open_dataset("ft3d", args.val_root, "val")
     return train_set, val_set
 
@@ -135,7 +145,7 @@ def main(argv=None):
     except (ValueError, OSError) as e:
         print(f"train.py: {e}", file=sys.stderr)
         return 2
-    print(f"train.py: {len(train_set)} training frames ({args.train_root}),"
+    print(f"train.py: {len(train_set)} training frames ({getattr(train_set, 'root', '?')}),"
           f" {0 if val_set is None else min(len(val_set), cfg.val_count)} validation frames,"
           f" device {device}, {torch.get_num_threads()} thread(s), widths {cfg.widths},"
           f" crop {cfg.crop[0]}x{cfg.crop[1]}, batch {cfg.batch}, loss {cfg.loss},"

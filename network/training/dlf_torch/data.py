@@ -121,6 +121,29 @@ def _check_same_size(name, arrays):
             raise DataError(f"{name}: {k} is {s[0]}x{s[1]}, expected {ref[0]}x{ref[1]}")
 
 
+class ConcatFrames:
+    """The frames of several datasets one after the other (train.py with --train_root given more
+    than once): index i of the whole is index i - offset of the part that holds it."""
+
+    def __init__(self, parts):
+        self.parts = list(parts)
+        if not self.parts:
+            raise DataError("no datasets to concatenate")
+        self.root = " + ".join(str(getattr(d, "root", "?")) for d in self.parts)
+        self.offsets = [0]
+        for d in self.parts:
+            self.offsets.append(self.offsets[-1] + len(d))
+
+    def __len__(self):
+        return self.offsets[-1]
+
+    def __getitem__(self, i):
+        if not 0 <= i < len(self):
+            raise IndexError(f"frame {i} of {len(self)}")
+        j = max(k for k in range(len(self.parts)) if self.offsets[k] <= i)
+        return self.parts[j][i - self.offsets[j]]
+
+
 class KittiLayoutDataset:
     """Frames of a KITTI-2015-layout folder (synthetic generator output or KITTI itself).
 

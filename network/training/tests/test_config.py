@@ -114,6 +114,21 @@ class StoredConfigTest(unittest.TestCase):
                 self.assertIn("'match_weight'", err.getvalue())
                 self.assertFalse(os.path.exists(os.path.join(d, "m.safetensors")))
 
+    def test_train_root_given_twice_trains_on_both(self):
+        with tempfile.TemporaryDirectory() as d:
+            a = fake_kitti.make_dataset(os.path.join(d, "a"), 2, 96, 160)
+            b = fake_kitti.make_dataset(os.path.join(d, "b"), 3, 96, 160)
+            args = train.parse_args(["--train_root", a, "--train_root", b, "--val_count", "0"])
+            train_set, _ = train.open_data(args, train.config_from_args(args))
+            self.assertEqual(len(train_set), 5)
+            self.assertEqual(train_set[4]["name"], data.KittiLayoutDataset(b)[2]["name"])
+            one, _ = train.open_data(train.parse_args(["--train_root", a, "--val_count", "0"]),
+                                     train.config_from_args(args))
+            self.assertEqual(len(one), 2)
+            args = train.parse_args(["--data", "ft3d", "--train_root", a, "--train_root", b])
+            with self.assertRaisesRegex(ValueError, "more than once"):
+                train.open_data(args, train.config_from_args(args))
+
 
 if __name__ == "__main__":
     unittest.main()

@@ -94,6 +94,20 @@ class ReaderTest(unittest.TestCase):
         open(os.path.join(root, "synth_meta", "000000.json"), "w").close()
         self.assertEqual(data.KittiLayoutDataset(root).ids, ["000000"])
 
+    def test_concat_frames(self):
+        a = data.KittiLayoutDataset(fake_kitti.make_dataset(self.p("a"), 2, 32, 48))
+        b = data.KittiLayoutDataset(fake_kitti.make_dataset(self.p("b"), 3, 32, 48))
+        ab = data.ConcatFrames([a, b])
+        self.assertEqual(len(ab), 5)
+        self.assertEqual([ab[i]["name"] for i in range(5)],
+                         [a[0]["name"], a[1]["name"], b[0]["name"], b[1]["name"], b[2]["name"]])
+        self.assertIn(a.root, ab.root)
+        self.assertIn(b.root, ab.root)
+        with self.assertRaises(IndexError):
+            ab[5]
+        with self.assertRaises(data.DataError):
+            data.ConcatFrames([])
+
     def test_kitti_layout_errors(self):
         with self.assertRaisesRegex(data.DataError, "no image_2"):
             data.KittiLayoutDataset(self.p("nothing"))
