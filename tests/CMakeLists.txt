@@ -1,11 +1,12 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 file(GLOB common_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/common/*.cc)
+list(FILTER common_srcs EXCLUDE REGEX "_test\\.cc$")
 add_library(dlf_test_common STATIC ${common_srcs})
 target_include_directories(dlf_test_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dlf_test_common PUBLIC dlf::core GTest::gtest)
 target_compile_definitions(dlf_test_common PRIVATE DLF_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-foreach(d core calib network densify refinement synth pipeline apps)
+foreach(d common core calib network densify refinement synth pipeline apps)
   dlf_add_tests(${d})
 endforeach()
 

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <mutex>
 
 #include <sys/wait.h>
 #include <sstream>
@@ -45,12 +46,47 @@ std::string SharedDataDir() {
   return "";
 }
 
+namespace {
+
+// The folders MakeTempDir made in this process. ctest runs each test in its own process, so they
+// are removed when that test passed and kept for a look when it failed (or always with
+// DLF_KEEP_TEST_DIRS=1). gtest's UnitTest is a function-local static made before the first
+// MakeTempDir call, so it is still alive when this one is destroyed.
+class TempDirRegistry {
+ public:
+  void Add(const std::filesystem::path& p) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    dirs_.push_back(p);
+  }
+  ~TempDirRegistry() {
+    const char* keep = std::getenv("DLF_KEEP_TEST_DIRS");
+    if (keep != nullptr && *keep != '\0' && std::string(keep) != "0") return;
+    if (::testing::UnitTest::GetInstance()->Failed()) return;
+    for (const auto& d : dirs_) {
+      std::error_code ec;
+      std::filesystem::remove_all(d, ec);
+    }
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::filesystem::path> dirs_;
+};
+
+TempDirRegistry& TempDirs() {
+  static TempDirRegistry registry;
+  return registry;
+}
+
+}  // namespace
+
 std::string MakeTempDir(const std::string& tag) {
   static std::atomic<int> n{0};
   const auto p = std::filesystem::temp_directory_path() /
                  ("dlf_test_" + tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(n++));
   std::filesystem::remove_all(p);
   std::filesystem::create_directories(p);
+  TempDirs().Add(p);
   return p.string();
 }
 

@@ -14,7 +14,8 @@ namespace dlf::testing {
 /// value of DLF_SHARED_DATA when set. Empty when it cannot be found.
 std::string SharedDataDir();
 
-/// A fresh, empty temporary folder for one test (removed at process exit is not guaranteed).
+/// A fresh, empty temporary folder for one test. It is removed when the process exits normally
+/// and no test failed; kept when a test failed, or when DLF_KEEP_TEST_DIRS=1 is set.
 std::string MakeTempDir(const std::string& tag);
 
 /// The project's source folder (for fixtures committed under tests/).
