@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from dlf_torch import data, metrics, preprocess  # noqa: E402
-from dlf_torch.model import DeepLiDARFlow  # noqa: E402
+from real_probe import load_model  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(HERE)))
 
@@ -43,7 +43,8 @@ def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--weights", action="append", required=True,
-                   help="safetensors weights (repeat to compare several)")
+                   help="safetensors weights, or a trainer checkpoint .pt (its weight average;"
+                        " PATH.pt:raw for its last step's weights); repeat to compare several")
     p.add_argument("--pair", default=os.environ.get(
         "DLF_SHARED_DATA", os.path.join(REPO, "..", "shared", "data")) + "/kitti-flow")
     p.add_argument("--threads", type=int, default=None)
@@ -66,11 +67,10 @@ def main(argv=None):
     print(f"| estimate | Fl % | EPE px |\n|---|---:|---:|\n| zero flow | {zero['Fl']:.2f} | {zero['EPE']:.3f} |")
     for w in args.weights:
         try:
-            net, _ = DeepLiDARFlow.from_safetensors(w)
-        except (ValueError, OSError) as e:
+            net = load_model(w)
+        except (ValueError, OSError, RuntimeError) as e:
             print(f"kitti_flow_probe.py: {e}", file=sys.stderr)
             return 2
-        net.eval()
         pred = preprocess.predict(net, im0, im1, no_lidar, no_lidar)
         s = flow_scores(pred[..., :2], gt, valid)
         print(f"| network, no LiDAR, {os.path.basename(w)} | {s['Fl']:.2f} | {s['EPE']:.3f} |")
