@@ -20,6 +20,8 @@
 
 #include <gflags/gflags.h>
 
+#include "common/app_util.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -363,8 +365,11 @@ void Synth(const std::string& root) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage("speed and accuracy of the densifiers and the conventional flow methods\n  dlf-bench-densify [--shared_data DIR] [--counts N,...] [--methods M,...]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-bench-densify",
+                        "speed and accuracy of the densifiers and the conventional flow methods\n  "
+                        "dlf-bench-densify [--shared_data DIR] [--counts N,...] [--methods M,...]",
+                        &argc, &argv,
+                        /*usage_without_arguments=*/false);
   std::string dir = FLAGS_shared_data;
   if (dir.empty())
     dir = std::getenv("DLF_SHARED_DATA") ? std::getenv("DLF_SHARED_DATA") : "../shared/data";

@@ -23,7 +23,9 @@
 #include <dlf/network/safetensors.h>
 
 #include <gflags/gflags.h>
+
 #include <nlohmann/json.hpp>
+#include "common/app_util.h"
 
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -347,8 +349,12 @@ int Run() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage("speed and memory of the native forward pass against PyTorch and ONNX Runtime\n  dlf-bench-network [--weights F] [--threads 1,2] [--runs N] [--torch] [--onnxruntime] [--json F]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-bench-network",
+                        "speed and memory of the native forward pass against PyTorch and ONNX "
+                        "Runtime\n  dlf-bench-network [--weights F] [--threads 1,2] [--runs N] "
+                        "[--torch] [--onnxruntime] [--json F]",
+                        &argc, &argv,
+                        /*usage_without_arguments=*/false);
   try {
     return Run();
   } catch (const std::exception& e) {

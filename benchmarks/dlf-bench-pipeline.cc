@@ -26,7 +26,9 @@
 #include <dlf/synth/generator.h>
 
 #include <gflags/gflags.h>
+
 #include <nlohmann/json.hpp>
+#include "common/app_util.h"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -147,8 +149,7 @@ nlohmann::json MeasureInChild(const Config& c, const dlf::pipeline::PipelineOpti
   for (int r = 0; r <= FLAGS_runs; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     auto res = (*pipe)->Process(in);
-    const double s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!res.ok()) return {{"error", res.message()}};
     if (r == 0) continue;  // warm-up
     total.push_back(s);
@@ -234,8 +235,8 @@ cv::Mat Plot(const std::vector<Config>& sizes, const std::vector<Measured>& ms,
   }
   using dlf::bench::DrawLogXChart;
   if (!xs.empty()) {
-    const std::string xlab = "image size (pixels, log scale), " +
-                             std::to_string(FLAGS_size_points) + " LiDAR points";
+    const std::string xlab =
+        "image size (pixels, log scale), " + std::to_string(FLAGS_size_points) + " LiDAR points";
     DrawLogXChart(img, {0, 0, 550, 400}, "time per frame vs image size", xlab, "s", xs,
                   {{ts, blue}}, xl);
     DrawLogXChart(img, {550, 0, 550, 400}, "peak memory vs image size", xlab, "GiB", xs,
@@ -284,8 +285,8 @@ int Run() {
     std::vector<Config> sizes, dens;
     std::vector<Measured> ms, md;
     ReadMeasurements(FLAGS_replot, &sizes, &ms, &dens, &md);
-    if (!dens.empty()) FLAGS_points_size = std::to_string(dens[0].width) + "x" +
-                                           std::to_string(dens[0].height);
+    if (!dens.empty())
+      FLAGS_points_size = std::to_string(dens[0].width) + "x" + std::to_string(dens[0].height);
     if (!sizes.empty()) FLAGS_size_points = sizes[0].points;
     const dlf::Status s = dlf::WriteImageAtomically(FLAGS_plot, Plot(sizes, ms, dens, md));
     if (!s.ok()) Fail(s.message());
@@ -294,7 +295,8 @@ int Run() {
   auto methods = dlf::pipeline::ParseMethods(FLAGS_methods);
   if (!methods.ok()) Fail("--methods: " + methods.message());
   if (FLAGS_runs < 1) Fail("--runs must be >= 1");
-  if (auto p = dlf::synth::ParseLidarPattern(FLAGS_pattern); !p.ok()) Fail("--pattern: " + p.message());
+  if (auto p = dlf::synth::ParseLidarPattern(FLAGS_pattern); !p.ok())
+    Fail("--pattern: " + p.message());
   dlf::pipeline::PipelineOptions po;
   po.methods = *methods;
   po.model_path = FLAGS_model;
@@ -330,14 +332,11 @@ int Run() {
   out["parallel_refinements"] = FLAGS_parallel_refinements;
   auto run = [&](const std::vector<Config>& cs, std::vector<Measured>* ms) {
     for (const Config& c : cs) {
-      std::printf("%s sweep: %dx%d, %d points ... ", c.sweep.c_str(), c.width, c.height,
-                  c.points);
+      std::printf("%s sweep: %dx%d, %d points ... ", c.sweep.c_str(), c.width, c.height, c.points);
       std::fflush(stdout);
       const Measured m = Measure(c, po);
-      nlohmann::json j{{"sweep", c.sweep},
-                       {"width", c.width},
-                       {"height", c.height},
-                       {"points", c.points}};
+      nlohmann::json j{
+          {"sweep", c.sweep}, {"width", c.width}, {"height", c.height}, {"points", c.points}};
       if (m.ok) {
         std::printf("median %.2f s, peak %.0f MB\n", m.median_s, m.peak_mb);
         j["median_s"] = m.median_s;
@@ -373,11 +372,13 @@ int Run() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage(
+  dlf::apps::ParseFlags(
+      "dlf-bench-pipeline",
       "time and peak memory of a whole frame against image size and LiDAR density\n"
       "  dlf-bench-pipeline [--sizes WxH,...] [--points N,...] [--runs 5] [--json F] "
-      "[--plot F.png]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+      "[--plot F.png]",
+      &argc, &argv,
+      /*usage_without_arguments=*/false);
   try {
     return Run();
   } catch (const std::exception& e) {

@@ -18,7 +18,9 @@
 #include <dlf/refinement/refinement.h>
 
 #include <gflags/gflags.h>
+
 #include <nlohmann/json.hpp>
+#include "common/app_util.h"
 
 #include <sys/resource.h>
 
@@ -48,11 +50,13 @@ double PeakRssMb() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage(
+  dlf::apps::ParseFlags(
+      "dlf-bench-refine",
       "time and memory of the Ceres refinement at full resolution\n"
       "  dlf-bench-refine --root DIR [--frames ID,...] [--runs 3] [--threads 2] [--json F] "
-      "[--refine NAME=VALUE,...] [--report]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+      "[--refine NAME=VALUE,...] [--report]",
+      &argc, &argv,
+      /*usage_without_arguments=*/true);
   if (FLAGS_root.empty()) Fail("--root is required");
   auto ds = dlf::Dataset::Open(FLAGS_root);
   if (!ds.ok()) Fail(ds.message());

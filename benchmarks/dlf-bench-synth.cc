@@ -13,7 +13,9 @@
 #include <dlf/synth/generator.h>
 
 #include <gflags/gflags.h>
+
 #include <nlohmann/json.hpp>
+#include "common/app_util.h"
 
 #include <time.h>
 
@@ -31,8 +33,11 @@ DEFINE_int32(lidar_points, 5000, "LiDAR points per frame");
 DEFINE_string(json, "", "Optional JSON output file");
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage("median time to generate one synthetic frame pair\n  dlf-bench-synth [--frames 15] [--width 1242] [--height 375] [--threads 1] [--json F]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags("dlf-bench-synth",
+                        "median time to generate one synthetic frame pair\n  dlf-bench-synth "
+                        "[--frames 15] [--width 1242] [--height 375] [--threads 1] [--json F]",
+                        &argc, &argv,
+                        /*usage_without_arguments=*/false);
   dlf::synth::GeneratorOptions o;
   o.scene.width = FLAGS_width;
   o.scene.height = FLAGS_height;

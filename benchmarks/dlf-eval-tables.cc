@@ -24,8 +24,10 @@
 #include <dlf/synth/generator.h>
 
 #include <gflags/gflags.h>
+
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
+#include "common/app_util.h"
 
 #include <algorithm>
 #include <charconv>
@@ -314,8 +316,12 @@ int Run() {
 }  // namespace
 
 int main(int argc, char** argv) {
-  gflags::SetUsageMessage("the paper-style evaluation tables on a synthetic split\n  dlf-eval-tables --out DIR [--frames N] [--densities N,...] [--methods all] [--lidar_pattern P]");
-  gflags::ParseCommandLineFlags(&argc, &argv, true);
+  dlf::apps::ParseFlags(
+      "dlf-eval-tables",
+      "the paper-style evaluation tables on a synthetic split\n  dlf-eval-tables --out DIR "
+      "[--frames N] [--densities N,...] [--methods all] [--lidar_pattern P]",
+      &argc, &argv,
+      /*usage_without_arguments=*/true);
   try {
     return Run();
   } catch (const std::exception& e) {

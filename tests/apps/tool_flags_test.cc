@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <string>
 
 namespace dlf::tooltest {
@@ -38,6 +39,26 @@ TEST(ToolFlagsTest, HelpListsTheToolsOwnFlagsAndVersionPrintsTheVersion) {
   }
 }
 
+// The benchmark programs (benchmarks/, built with DLF_BUILD_BENCHMARKS) parse their flags the
+// same way: gflags' own help listed glog's flags with a source path ("Flags from ...").
+TEST(ToolFlagsTest, BenchmarkProgramsHelpListsTheirOwnFlags) {
+  const std::string dir = dlf::testing::MakeTempDir("tool_flags_bench");
+  int found = 0;
+  for (const ToolFlag& t :
+       {ToolFlag{"dlf-bench-densify", "-counts"}, ToolFlag{"dlf-bench-network", "-runs"},
+        ToolFlag{"dlf-bench-pipeline", "-sizes"}, ToolFlag{"dlf-bench-refine", "-report"},
+        ToolFlag{"dlf-bench-synth", "-frames"}, ToolFlag{"dlf-eval-tables", "-densities"}}) {
+    if (!std::filesystem::exists(dlf::testing::BinDir() + "/" + t.tool)) continue;
+    ++found;
+    ToolRun help = RunTool(t.tool, "--help", dir);
+    EXPECT_EQ(help.rc, 0) << t.tool << help.err;
+    EXPECT_NE(help.out.find(t.own_flag), std::string::npos) << t.tool << ":\n" << help.out;
+    EXPECT_EQ(help.out.find("Flags from"), std::string::npos) << t.tool << ":\n" << help.out;
+    EXPECT_EQ(help.out.find("logtostderr"), std::string::npos) << t.tool << " lists glog's flags";
+  }
+  if (found == 0) GTEST_SKIP() << "no benchmark programs built (DLF_BUILD_BENCHMARKS=OFF)";
+}
+
 // The help text of one flag ("-name (...) type: T default: V"), up to the next flag.
 std::string FlagHelp(const std::string& help, const std::string& name) {
   const size_t at = help.find("-" + name + " (");
@@ -59,7 +80,8 @@ TEST(ToolFlagsTest, PipelineFlagDefaultsAreTheLibrarys) {
     ASSERT_EQ(help.rc, 0) << help.err;
     auto has = [&](const std::string& flag, const std::string& value) {
       const std::string h = FlagHelp(help.out, flag);
-      EXPECT_NE(h.find("default: " + value), std::string::npos) << tool << " --" << flag << ": " << h;
+      EXPECT_NE(h.find("default: " + value), std::string::npos)
+          << tool << " --" << flag << ": " << h;
     };
     has("anchor_densify", "\"" + anchor + "\"");
     has("densify", "\"" + conv + "\"");
@@ -73,7 +95,8 @@ TEST(ToolFlagsTest, PipelineFlagDefaultsAreTheLibrarys) {
   }
   // The pictures' colour scales: per frame for dlf-run (the library's), fixed for dlf-batch so
   // that a drive's pictures compare (user-frictions issue, item 6).
-  const ToolRun run = RunTool("dlf-run", "--help", dir), batch = RunTool("dlf-batch", "--help", dir);
+  const ToolRun run = RunTool("dlf-run", "--help", dir),
+                batch = RunTool("dlf-batch", "--help", dir);
   EXPECT_NE(FlagHelp(run.out, "picture_max_disparity").find("default: 0"), std::string::npos);
   EXPECT_NE(FlagHelp(batch.out, "picture_max_disparity").find("default: 96"), std::string::npos)
       << FlagHelp(batch.out, "picture_max_disparity");
