@@ -81,7 +81,11 @@ done
     echo "generator_commit=$(git -C "$REPO" log -1 --format=%H -- synth apps/dlf-synth.cc 2>/dev/null || echo unknown)"
     echo "generator_commit_source=checkout at $(git -C "$REPO" rev-parse --short HEAD 2>/dev/null || echo '?'); $SYNTH was not built by this script (unverified)"
   fi
-  echo "profile=driving (the dlf-synth default)"
+  if [ -d "$OUT/train-fast/synth_meta" ]; then
+    echo "profile=driving (the dlf-synth default); train-fast: --ego_forward_max $FAST_EGO"
+  else
+    echo "profile=driving (the dlf-synth default)"
+  fi
   echo "options=defaults (1242x375), --threads $THREADS"
   for split in train validation test; do
     n=$(ls "$OUT/$split/synth_meta" 2>/dev/null | wc -l)
