@@ -27,6 +27,7 @@ Layouts:
 - FlyingThings3D, original layout under ROOT (section 6 scene lists; see Ft3dDataset).
 """
 
+import bisect
 import os
 import re
 
@@ -140,7 +141,7 @@ class ConcatFrames:
     def __getitem__(self, i):
         if not 0 <= i < len(self):
             raise IndexError(f"frame {i} of {len(self)}")
-        j = max(k for k in range(len(self.parts)) if self.offsets[k] <= i)
+        j = bisect.bisect_right(self.offsets, i) - 1
         return self.parts[j][i - self.offsets[j]]
 
 
