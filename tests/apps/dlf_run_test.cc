@@ -152,8 +152,11 @@ TEST_F(DlfRunTest, FreePixelsGoStaticForTheConventionalStartOnly) {
   };
   const int conv_default = free_pixels("", "conventional_refined");
   const int conv_off = free_pixels("--refine free_to_static=false", "conventional_refined");
-  const int net_default = free_pixels("", "network_refined");
-  const int net_on = free_pixels("--network_free_to_static", "network_refined");
+  // The default model's flow fits the camera motion on every pixel of this frame (no free
+  // pixel to count), so a sceptical static prior makes some pixels move for both runs.
+  const std::string sceptical = "--refine static_prior_logodds=-3";
+  const int net_default = free_pixels(sceptical, "network_refined");
+  const int net_on = free_pixels(sceptical + " --network_free_to_static", "network_refined");
   EXPECT_LT(conv_default, conv_off);  // free pixels near the LiDAR went static
   EXPECT_LT(net_on, net_default);
   EXPECT_GT(net_default, 0);
