@@ -13,6 +13,7 @@ endforeach()
 # The static-scene ground truth is checked against generated frames.
 target_link_libraries(static_scene_test PRIVATE dlf::synth)
 target_link_libraries(alignment_test PRIVATE dlf::synth)
+target_link_libraries(ego_motion_test PRIVATE dlf::synth)
 
 # Network parity (owned by the network module): the PyTorch reference writes the fixtures
 # (network/FORMAT.md) into <build>/fixtures/parity, then the ParityTest.* cases compare against

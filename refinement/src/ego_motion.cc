@@ -211,14 +211,28 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
   std::vector<PhotoLevel> lv(o.levels);
   for (int l = 0; l < o.levels; ++l) FillLevel(p0[l], p1[l], cam, W, H, &lv[l]);
 
+  // Each start is refined twice: coarse to fine, and at the finest level alone. The coarse
+  // levels widen the basin, but where a large moving surface or blur dominates them their
+  // minimum moves, and the finest level's few iterations do not bring a right start back
+  // (docs/defaults.md, "Photometric ego-motion: the finest level alone as well").
   struct Candidate {
     std::array<double, 6> pose;
     std::array<double, 2> photo{1.0, 0.0};
+    int start = 0;
+    int coarsest = 0;  // the coarsest level solved
   };
-  std::vector<Candidate> cand(starts.size());
+  std::vector<Candidate> cand;
   for (size_t s = 0; s < starts.size(); ++s) {
-    ceres::RotationMatrixToAngleAxis(starts[s].rotation.data(), cand[s].pose.data());
-    for (int k = 0; k < 3; ++k) cand[s].pose[3 + k] = starts[s].translation(k);
+    Candidate c;
+    c.start = static_cast<int>(s);
+    ceres::RotationMatrixToAngleAxis(starts[s].rotation.data(), c.pose.data());
+    for (int k = 0; k < 3; ++k) c.pose[3 + k] = starts[s].translation(k);
+    c.coarsest = o.levels - 1;
+    cand.push_back(c);
+    if (o.levels > 1) {
+      c.coarsest = 0;
+      cand.push_back(c);
+    }
   }
   ceres::Solver::Options so;
   so.max_num_iterations = o.max_iterations;
@@ -226,7 +240,7 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
   so.logging_type = ceres::SILENT;
   so.num_threads = o.threads;
   for (Candidate& c : cand) {
-    for (int l = o.levels - 1; l >= 0; --l) {
+    for (int l = c.coarsest; l >= 0; --l) {
       const PhotoLevel& L = lv[l];
       std::vector<PhotoPatch> patches;
       patches.reserve(pts.size());
@@ -272,7 +286,7 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
   }
   if (best < 0) return Status::Error(fn + "every start sends the LiDAR points out of the image");
   PhotometricEgoMotion out;
-  out.start = best;
+  out.start = cand[best].start;
   out.points = static_cast<int>(full.size());
   out.gain = cand[best].photo[0];
   out.bias = cand[best].photo[1];

@@ -1,5 +1,7 @@
 #include <dlf/calib/kitti_calib.h>
 #include <dlf/refinement/ego_motion.h>
+#include <dlf/synth/dataset_writer.h>
+#include <dlf/synth/generator.h>
 
 #include "common/test_util.h"
 
@@ -179,6 +181,28 @@ TEST(EgoMotionTest, PhotometricRefinementRecoversTheMotionOfARayCastScene) {
   auto c = RefinePhotometricEgoMotion(c0, c1, lidar, s.cam, {off});
   ASSERT_TRUE(c.ok()) << c.message();
   EXPECT_LT((c->motion.translation - t).norm(), 0.02);
+}
+
+// A generated driving frame (test split 000004: the camera 0.51 m forward, a van 9 m ahead
+// that moves forward almost as fast) on which the coarse-to-fine solve pulls a start 5 %
+// short of the true motion to about 0.25-0.30 m; the finest level alone keeps it. Found when
+// a model's flow put 49.6 % of the LiDAR points on the flow's motion, under the 50 % that
+// sends the pipeline to this refinement, and network + refined SF went from 7 to 51 %.
+TEST(EgoMotionTest, PhotometricRefinementKeepsARightStartTheCoarseLevelsPullAway) {
+  auto f = synth::GenerateFrame(synth::SplitSeed(synth::Split::kTest, 4));
+  ASSERT_TRUE(f.ok()) << f.message();
+  const Eigen::Matrix3d R = f->camera_t1_from_camera_t.topLeftCorner<3, 3>();
+  const Eigen::Vector3d t = f->camera_t1_from_camera_t.topRightCorner<3, 1>();
+  ASSERT_GT(t.norm(), 0.45);
+  EgoMotion short_start, still;
+  short_start.rotation = R;
+  short_start.translation = 0.95 * t;
+  auto m =
+      RefinePhotometricEgoMotion(f->image0, f->image1, f->lidar0, f->camera, {still, short_start});
+  ASSERT_TRUE(m.ok()) << m.message();
+  EXPECT_LT((m->motion.translation - t).norm(), 0.05)
+      << m->motion.translation.transpose() << " (true " << t.transpose() << ")";
+  EXPECT_EQ(m->start, 1);
 }
 
 TEST(EgoMotionTest, PhotometricRefinementRejectsBadInput) {

@@ -90,8 +90,9 @@ struct PhotometricEgoMotion {
 /// pyramid (cv::buildPyramid; pixel centres map as (x + 0.5) s - 0.5), each level solved with
 /// Ceres (bicubic interpolation of I1). Unlike EstimateEgoMotionFromSceneFlow it does not
 /// trust any flow: a flow's motion is one of the `starts`, refined against the images. Every
-/// start is refined and the one whose final residual (over the points that stay inside the
-/// image for all starts) is lowest is returned. Images: CV_8UC1 or CV_8UC3 (any channel
+/// start is refined twice, coarse to fine and at the finest level alone, and the refinement
+/// whose final residual (over the points that stay inside the image for all of them) is lowest
+/// is returned. Images: CV_8UC1 or CV_8UC3 (any channel
 /// order), frame t and t+1, of the same size as the LiDAR grid. Errors: no start, images of
 /// different sizes or types, fewer than 20 usable points, bad options.
 Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(
