@@ -282,7 +282,7 @@ def build_parser():
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--checkpoint", default=cache_path("dlf-train", "default", "latest.pt"))
     p.add_argument("--out", default="models/deeplidarflow-default.safetensors")
-    p.add_argument("--card", default="models/MODEL_CARD.md")
+    p.add_argument("--card", default=SHIPPED_CARD)
     p.add_argument("--val_root", default=cache_path("dlf-synth", "validation"))
     p.add_argument("--test_root", default=cache_path("dlf-synth", "test"))
     p.add_argument("--generator_info", default=cache_path("dlf-synth", "GENERATOR.txt"))
@@ -291,9 +291,25 @@ def build_parser():
     p.add_argument("--notes", default="", help="extra text for the model card")
     p.add_argument("--log_csv", default=None,
                    help="the last stage's log.csv (default: beside the checkpoint)")
-    p.add_argument("--curve", default="benchmarks/results/training-curve.png",
-                   help="PNG of validation SF-EPE over training time ('' = none)")
+    p.add_argument("--curve", default=None,
+                   help="PNG of validation SF-EPE over training time ('' = none; default: "
+                        f"{SHIPPED_CURVE} for the shipped card {SHIPPED_CARD}, else"
+                        " training-curve.png beside --card)")
     return p
+
+
+SHIPPED_CARD = "models/MODEL_CARD.md"
+SHIPPED_CURVE = "benchmarks/results/training-curve.png"
+
+
+def curve_path(args):
+    """Where the curve goes: --curve when given, the repository's plot for the shipped card,
+    else beside the card (exporting a candidate elsewhere leaves the repository alone)."""
+    if args.curve is not None:
+        return args.curve
+    if os.path.normpath(args.card) == os.path.normpath(SHIPPED_CARD):
+        return SHIPPED_CURVE
+    return os.path.join(os.path.dirname(args.card), "training-curve.png")
 
 
 def load_run(path):
@@ -479,10 +495,11 @@ def main(argv=None):
     print(table(metric_rows), flush=True)
 
     curve_note = ""
-    if points and args.curve:
-        write_curve(points, args.curve, [t / 3600.0 for t in stage_starts_s(stages)[1:]],
+    curve = curve_path(args)
+    if points and curve:
+        write_curve(points, curve, [t / 3600.0 for t in stage_starts_s(stages)[1:]],
                     cfg["val_count"])
-        curve_note = f" (plot: `{args.curve}`, grey lines = stage starts)"
+        curve_note = f" (plot: `{curve}`, grey lines = stage starts)"
     missing = [str(k) for k, s in enumerate(stages, start=1) if not s["record"].get("validation_curve")]
     if missing:
         curve_note += f"; no curve recorded for stage(s) {', '.join(missing)}"
