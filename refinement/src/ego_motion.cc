@@ -239,32 +239,36 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.logging_type = ceres::SILENT;
   so.num_threads = o.threads;
+  // Every point's patch at every level, made once for all candidates (the patch does not
+  // depend on the pose; only which patches stay inside does).
+  std::vector<std::vector<PhotoPatch>> level_patches(o.levels);
+  for (int l = 0; l < o.levels; ++l) {
+    level_patches[l].reserve(pts.size());
+    for (const LidarPoint& p : pts)
+      level_patches[l].push_back(MakePatch(lv[l], p.x, p.y, cam.DepthFromDisparity(p.d)));
+  }
   for (Candidate& c : cand) {
     for (int l = c.coarsest; l >= 0; --l) {
       const PhotoLevel& L = lv[l];
-      std::vector<PhotoPatch> patches;
+      std::vector<const PhotoPatch*> patches;
       patches.reserve(pts.size());
-      for (const LidarPoint& p : pts) {
-        const PhotoPatch q = MakePatch(L, p.x, p.y, cam.DepthFromDisparity(p.d));
-        if (PatchInside(L, q, c.pose.data(), 2.0)) patches.push_back(q);
-      }
+      for (const PhotoPatch& q : level_patches[l])
+        if (PatchInside(L, q, c.pose.data(), 2.0)) patches.push_back(&q);
       if (patches.size() < 20) break;  // the start sends the points out of the image
       ceres::CauchyLoss loss(o.loss_scale);
       ceres::Problem::Options popts;
       popts.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
       ceres::Problem problem(popts);
-      for (const PhotoPatch& q : patches)
+      for (const PhotoPatch* q : patches)
         problem.AddResidualBlock(
-            new ceres::AutoDiffCostFunction<PatchResidual, kPatch, 6, 2>(new PatchResidual(&L, &q)),
+            new ceres::AutoDiffCostFunction<PatchResidual, kPatch, 6, 2>(new PatchResidual(&L, q)),
             &loss, c.pose.data(), c.photo.data());
       ceres::Solver::Summary sum;
       ceres::Solve(so, &problem, &sum);
     }
   }
   // Choose on the full-resolution residuals of the points that stay inside for every start.
-  std::vector<PhotoPatch> full;
-  for (const LidarPoint& p : pts)
-    full.push_back(MakePatch(lv[0], p.x, p.y, cam.DepthFromDisparity(p.d)));
+  const std::vector<PhotoPatch>& full = level_patches[0];
   std::vector<std::vector<double>> res;
   for (const Candidate& c : cand)
     res.push_back(PatchResiduals(lv[0], full, c.pose.data(), c.photo.data()));

@@ -92,9 +92,9 @@ struct PhotometricEgoMotion {
 /// trust any flow: a flow's motion is one of the `starts`, refined against the images. Every
 /// start is refined twice, coarse to fine and at the finest level alone, and the refinement
 /// whose final residual (over the points that stay inside the image for all of them) is lowest
-/// is returned. Images: CV_8UC1 or CV_8UC3 (any channel
-/// order), frame t and t+1, of the same size as the LiDAR grid. Errors: no start, images of
-/// different sizes or types, fewer than 20 usable points, bad options.
+/// is returned. Images: CV_8UC1 or CV_8UC3 (any channel order), frame t and t+1, of the same
+/// size as the LiDAR grid. Errors: no start, images of different sizes or types, fewer than
+/// 20 usable points, bad options.
 Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(
     const cv::Mat& image0, const cv::Mat& image1, const SparseDepth& lidar0,
     const calib::CameraIntrinsics& camera, const std::vector<EgoMotion>& starts,
