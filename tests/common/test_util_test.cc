@@ -38,30 +38,27 @@ std::string RunChild(const std::string& env, int* exit_code) {
   return ReadText(path_file);
 }
 
-TEST(MakeTempDirTest, RemovedWhenTheTestsPassed) {
+// Runs the child with `env`; expects it to pass or fail and its folder to be kept or not.
+void ExpectChild(const std::string& env, bool passes, bool kept) {
   int code = -1;
-  const std::string dir = RunChild("DLF_KEEP_TEST_DIRS=", &code);
-  EXPECT_EQ(code, 0);
-  ASSERT_FALSE(dir.empty());
-  EXPECT_FALSE(fs::exists(dir)) << dir;
+  const std::string dir = RunChild(env, &code);
+  EXPECT_EQ(code == 0, passes) << env << ": exit code " << code;
+  ASSERT_FALSE(dir.empty()) << env;
+  EXPECT_EQ(fs::exists(fs::path(dir) / "a.txt"), kept) << env << ": " << dir;
+  EXPECT_EQ(fs::exists(dir), kept) << env << ": " << dir;
+  fs::remove_all(dir);
+}
+
+TEST(MakeTempDirTest, RemovedWhenTheTestsPassed) {
+  ExpectChild("DLF_KEEP_TEST_DIRS=", /*passes=*/true, /*kept=*/false);
 }
 
 TEST(MakeTempDirTest, KeptWhenATestFailed) {
-  int code = -1;
-  const std::string dir = RunChild("DLF_KEEP_TEST_DIRS= DLF_TEST_UTIL_FAIL=1", &code);
-  EXPECT_NE(code, 0);
-  ASSERT_FALSE(dir.empty());
-  EXPECT_TRUE(fs::exists(fs::path(dir) / "a.txt")) << dir;
-  fs::remove_all(dir);
+  ExpectChild("DLF_KEEP_TEST_DIRS= DLF_TEST_UTIL_FAIL=1", /*passes=*/false, /*kept=*/true);
 }
 
 TEST(MakeTempDirTest, KeptOnRequest) {
-  int code = -1;
-  const std::string dir = RunChild("DLF_KEEP_TEST_DIRS=1", &code);
-  EXPECT_EQ(code, 0);
-  ASSERT_FALSE(dir.empty());
-  EXPECT_TRUE(fs::exists(fs::path(dir) / "a.txt")) << dir;
-  fs::remove_all(dir);
+  ExpectChild("DLF_KEEP_TEST_DIRS=1", /*passes=*/true, /*kept=*/true);
 }
 
 }  // namespace
