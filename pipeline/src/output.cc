@@ -181,6 +181,7 @@ nlohmann::json RefinementSummaryJson(const refinement::Summary& s) {
   j["ego_motion_inliers"] = s.ego_motion_inliers;
   j["ego_motion_points"] = s.ego_motion_points;
   j["ego_motion_photometric"] = s.ego_motion_photometric;
+  j["ego_motion_polished"] = s.ego_motion_polished;
   if (s.ego_motion_photometric)
     j["ego_motion_photometric_residual"] = s.ego_motion_photometric_residual;
   if (s.ego_motion_used) {

@@ -170,6 +170,8 @@ Status PhotometricEgoMotionOptions::Validate() const {
     return bad("max_iterations must be >= 1, got " + std::to_string(max_iterations));
   if (!(loss_scale > 0)) return bad("loss_scale must be > 0, got " + std::to_string(loss_scale));
   if (!(inlier_grey > 0)) return bad("inlier_grey must be > 0, got " + std::to_string(inlier_grey));
+  if (!(tight_loss_scale >= 0) || !std::isfinite(tight_loss_scale))
+    return bad("tight_loss_scale must be >= 0 (0 = off), got " + std::to_string(tight_loss_scale));
   if (!(max_depth_m > 0)) return bad("max_depth_m must be > 0, got " + std::to_string(max_depth_m));
   if (threads < 1) return bad("threads must be >= 1, got " + std::to_string(threads));
   return Status::Ok();
@@ -220,6 +222,7 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
     std::array<double, 2> photo{1.0, 0.0};
     int start = 0;
     int coarsest = 0;  // the coarsest level solved
+    double loss = 0;
   };
   std::vector<Candidate> cand;
   for (size_t s = 0; s < starts.size(); ++s) {
@@ -228,9 +231,15 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
     ceres::RotationMatrixToAngleAxis(starts[s].rotation.data(), c.pose.data());
     for (int k = 0; k < 3; ++k) c.pose[3 + k] = starts[s].translation(k);
     c.coarsest = o.levels - 1;
+    c.loss = o.loss_scale;
     cand.push_back(c);
     if (o.levels > 1) {
       c.coarsest = 0;
+      cand.push_back(c);
+    }
+    if (o.tight_loss_scale > 0) {
+      c.loss = o.tight_loss_scale;
+      c.coarsest = o.levels - 1;
       cand.push_back(c);
     }
   }
@@ -255,7 +264,7 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
       for (const PhotoPatch& q : level_patches[l])
         if (PatchInside(L, q, c.pose.data(), 2.0)) patches.push_back(&q);
       if (patches.size() < 20) break;  // the start sends the points out of the image
-      ceres::CauchyLoss loss(o.loss_scale);
+      ceres::CauchyLoss loss(c.loss);
       ceres::Problem::Options popts;
       popts.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
       ceres::Problem problem(popts);
@@ -282,7 +291,12 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
       bool all = true;
       for (const auto& r : res) all = all && std::isfinite(r[i]);
       if (!all) continue;
-      sum += std::min(res[s][i], cap);
+      if (o.tight_loss_scale > 0) {
+        const double q = res[s][i] / o.tight_loss_scale;
+        sum += std::log1p(q * q);
+      } else {
+        sum += std::min(res[s][i], cap);
+      }
       ++n;
     }
     const double mean = n ? sum / n : std::numeric_limits<double>::infinity();

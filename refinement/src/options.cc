@@ -35,6 +35,7 @@ const std::vector<RefinementField>& RefinementFields() {
       {"ego_motion_inlier_px", &RefinementOptions::ego_motion_inlier_px},
       {"ego_motion_photometric", &RefinementOptions::ego_motion_photometric},
       {"ego_motion_photometric_below", &RefinementOptions::ego_motion_photometric_below},
+      {"ego_motion_photometric_polish", &RefinementOptions::ego_motion_photometric_polish},
       {"border_rigid_px", &RefinementOptions::border_rigid_px},
       {"border_rigid_min_flow_px", &RefinementOptions::border_rigid_min_flow_px},
       {"border_rigid_max_lidar_distance_px",

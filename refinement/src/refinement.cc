@@ -319,17 +319,27 @@ EgoPull EstimateEgoPull(const RefinementInput& in, const SceneFlow& init,
     for (const auto& p : in.lidar0.points)
       points += p.x > -0.5f && p.y > -0.5f && p.x < W - 0.5f && p.y < H - 0.5f && p.d > 0 &&
                 std::isfinite(p.d);
-    if (o.ego_motion_photometric &&
-        (!m.ok() || m->inliers < o.ego_motion_photometric_below * points)) {
-      std::vector<EgoMotion> starts{EgoMotion{}};
-      if (m.ok()) starts.push_back(*m);
+    // The flow's motion is trusted where enough of the points agree with it; it is then only
+    // polished against the images at full resolution, from it alone (it stays in its basin,
+    // which a search from other starts can leave for a large moving object's motion).
+    const bool trusted = m.ok() && m->inliers >= o.ego_motion_photometric_below * points;
+    if (o.ego_motion_photometric && (!trusted || o.ego_motion_photometric_polish)) {
       PhotometricEgoMotionOptions po;
       po.threads = o.num_threads;
+      std::vector<EgoMotion> starts;
+      if (trusted) {
+        po.levels = 1;
+        starts.push_back(*m);
+      } else {
+        starts.push_back(EgoMotion{});
+        if (m.ok()) starts.push_back(*m);
+      }
       auto pm = RefinePhotometricEgoMotion(in.image0, in.image1, in.lidar0, in.camera, starts, po);
       if (pm.ok()) {
         m = pm->motion;
         points = pm->points;
         sum->ego_motion_photometric = true;
+        sum->ego_motion_polished = trusted;
         sum->ego_motion_photometric_residual = pm->residual;
       }
     }
@@ -613,7 +623,12 @@ std::string Summary::BriefReport() const {
   s << "refinement: " << levels.size() << " level(s), " << total_seconds << " s";
   if (filled_invalid_init_pixels)
     s << ", " << filled_invalid_init_pixels << " invalid initial pixels filled";
-  if (ego_motion_used) s << ", ego-motion inliers " << ego_motion_inliers;
+  if (ego_motion_used)
+    s << ", ego-motion inliers " << ego_motion_inliers << " of " << ego_motion_points << " ("
+      << (!ego_motion_photometric ? "flow"
+          : ego_motion_polished   ? "flow, polished on the images"
+                                  : "searched on the images")
+      << ")";
   if (flow_kept_initial_pixels) s << ", initial flow kept at " << flow_kept_initial_pixels << " px";
   if (flow_rigid_pixels) s << ", rigid ego-motion flow taken at " << flow_rigid_pixels << " px";
   if (border_rigid_pixels)

@@ -205,6 +205,31 @@ TEST(EgoMotionTest, PhotometricRefinementKeepsARightStartTheCoarseLevelsPullAway
   EXPECT_EQ(m->start, 1);
 }
 
+// A generated driving frame (test split 000015) with a 1000-point ring LiDAR: 18 % of the
+// points lie on moving cars. Under the default Cauchy scale, nearly quadratic at these
+// residuals, they pull the fit from no motion to a wrong minimum about 7 cm off; refined and
+// compared under the tight scale they are outliers, and the fit finds the camera's motion.
+TEST(EgoMotionTest, PhotometricRefinementUnderTheTightScaleIgnoresMovingCars) {
+  synth::GeneratorOptions g;
+  g.lidar.pattern = synth::LidarOptions::Pattern::kRaycast;
+  g.lidar.num_points = 1000;
+  auto f = synth::GenerateFrame(synth::SplitSeed(synth::Split::kTest, 15), g);
+  ASSERT_TRUE(f.ok()) << f.message();
+  const Eigen::Vector3d t = f->camera_t1_from_camera_t.topRightCorner<3, 1>();
+  PhotometricEgoMotionOptions o;
+  o.tight_loss_scale = 0;
+  auto wide =
+      RefinePhotometricEgoMotion(f->image0, f->image1, f->lidar0, f->camera, {EgoMotion{}}, o);
+  o.tight_loss_scale = 0.005;
+  auto tight =
+      RefinePhotometricEgoMotion(f->image0, f->image1, f->lidar0, f->camera, {EgoMotion{}}, o);
+  ASSERT_TRUE(wide.ok()) << wide.message();
+  ASSERT_TRUE(tight.ok()) << tight.message();
+  EXPECT_GT((wide->motion.translation - t).norm(), 0.04) << wide->motion.translation.transpose();
+  EXPECT_LT((tight->motion.translation - t).norm(), 0.01)
+      << tight->motion.translation.transpose() << " (true " << t.transpose() << ")";
+}
+
 TEST(EgoMotionTest, PhotometricRefinementRejectsBadInput) {
   RayScene s;
   const cv::Mat i0 = s.Render(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
@@ -235,6 +260,11 @@ TEST(EgoMotionTest, PhotometricRefinementRejectsBadInput) {
   o = {};
   o.inlier_grey = std::nan("");
   EXPECT_FALSE(o.Validate().ok());
+  o = {};
+  o.tight_loss_scale = -0.01;
+  const Status tight = o.Validate();
+  ASSERT_FALSE(tight.ok());
+  EXPECT_NE(tight.message().find("tight_loss_scale"), std::string::npos) << tight.message();
 }
 
 // Real frames: the five static KITTI 2012 scenes. The truth is the PnP fit of the ground-truth

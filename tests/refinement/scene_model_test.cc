@@ -502,6 +502,34 @@ TEST(SceneModelTest, IncoherentMotionEverywhereFallsBackToTheFreeModel) {
   EXPECT_LT(Eigen::AngleAxisd(ps.ego_motion_initial.rotation).angle(), 0.002);
 }
 
+// A flow 4 % short everywhere: most LiDAR points still agree with its PnP motion (within
+// 1.5 px), so that motion is kept, but it is short too. Polished against the images at full
+// resolution (ego_motion_photometric_polish), it becomes the true motion.
+TEST(SceneModelTest, AKeptFlowMotionIsPolishedAgainstTheImages) {
+  const World world;
+  AnalyticScene s = MakeAnalyticScene(world, 6);
+  s.input.init.u = 0.96 * s.gt.u;
+  s.input.init.v = 0.96 * s.gt.v;
+  auto run = [&](bool polish, Summary* sum) {
+    RefinementOptions o = TestOptions();
+    o.ego_motion_photometric_polish = polish;
+    auto out = Refine(s.input, o, sum);
+    ASSERT_TRUE(out.ok()) << out.message();
+    ASSERT_TRUE(sum->ego_motion_used) << sum->BriefReport();
+  };
+  Summary kept, polished;
+  run(false, &kept);
+  run(true, &polished);
+  EXPECT_FALSE(kept.ego_motion_photometric);
+  EXPECT_GE(kept.ego_motion_inliers, 0.5 * kept.ego_motion_points);  // the flow's motion is kept
+  EXPECT_TRUE(polished.ego_motion_photometric);
+  EXPECT_TRUE(polished.ego_motion_polished);
+  const double e_kept = (kept.ego_motion_initial.translation - world.ego_t).norm();
+  const double e_polished = (polished.ego_motion_initial.translation - world.ego_t).norm();
+  EXPECT_GT(e_kept, 0.015) << kept.ego_motion_initial.translation.transpose();
+  EXPECT_LT(e_polished, 0.005) << polished.ego_motion_initial.translation.transpose();
+}
+
 TEST(SceneModelTest, AnObjectTheCameraMotionExplainsIsStaticBackground) {
   // A static world whose initial flow is wrong on one region in a coherent, rigid way (as a
   // network's flow can be): the flow fits a rigid "object" there, but the camera motion

@@ -66,6 +66,13 @@ struct PhotometricEgoMotionOptions {
   int max_points = 1500;     ///< at most this many frame-t LiDAR points (an even subsample)
   int max_iterations = 10;   ///< Levenberg-Marquardt iterations per level
   double loss_scale = 0.05;  ///< Cauchy scale of a point's 3x3 patch residual norm (grey in [0, 1])
+  /// Each start is also refined coarse to fine under this smaller Cauchy scale, and the
+  /// refinements are compared under it (mean of log(1 + (e / s)^2) over the points' patch
+  /// residuals e): under loss_scale, nearly quadratic at the residuals of a right motion, the
+  /// points of a large moving object pull the motion towards theirs. 0 = off (compared by the
+  /// mean residual capped at 2 inlier_grey). Default 0: 0.005 finds better motions on ring
+  /// LiDAR but did not make the refined scene flow better (docs/defaults.md).
+  double tight_loss_scale = 0;
   double inlier_grey = 0.05;  ///< a point agrees when its patch's mean |residual| is below this
   double max_depth_m = 80.0;  ///< farther points are not used (their LiDAR depth is too coarse)
   int threads = 1;            ///< Ceres threads
@@ -90,11 +97,12 @@ struct PhotometricEgoMotion {
 /// pyramid (cv::buildPyramid; pixel centres map as (x + 0.5) s - 0.5), each level solved with
 /// Ceres (bicubic interpolation of I1). Unlike EstimateEgoMotionFromSceneFlow it does not
 /// trust any flow: a flow's motion is one of the `starts`, refined against the images. Every
-/// start is refined twice, coarse to fine and at the finest level alone, and the refinement
-/// whose final residual (over the points that stay inside the image for all of them) is lowest
-/// is returned. Images: CV_8UC1 or CV_8UC3 (any channel order), frame t and t+1, of the same
-/// size as the LiDAR grid. Errors: no start, images of different sizes or types, fewer than
-/// 20 usable points, bad options.
+/// start is refined twice, coarse to fine and at the finest level alone (once with levels =
+/// 1), plus once coarse to fine under tight_loss_scale when that is set, and the refinement
+/// whose final residual (over the points that stay inside the image for all of them; capped
+/// mean, or the Cauchy cost under tight_loss_scale) is lowest is returned. Images: CV_8UC1 or
+/// CV_8UC3 (any channel order), frame t and t+1, of the same size as the LiDAR grid. Errors: no
+/// start, images of different sizes or types, fewer than 20 usable points, bad options.
 Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(
     const cv::Mat& image0, const cv::Mat& image1, const SparseDepth& lidar0,
     const calib::CameraIntrinsics& camera, const std::vector<EgoMotion>& starts,

@@ -33,8 +33,9 @@
 // solver of `linear_solver`, and the occlusion weights are re-estimated between levels.
 // The ego-motion is estimated from the initial flow at the frame-t LiDAR points
 // (EstimateEgoMotionFromSceneFlow, PnP RANSAC), then refined against the images
-// (RefinePhotometricEgoMotion) where little of the flow agrees with that motion
-// (RefinementOptions::ego_motion_photometric). After the finest level, flow selection
+// (RefinePhotometricEgoMotion, RefinementOptions::ego_motion_photometric): polished from it
+// where most of the flow agrees with it, searched from it and from no motion where little
+// does. After the finest level, flow selection
 // (RefinementOptions::flow_selection) lets each pixel keep the refined, the initial or the
 // ego-motion flow, whichever has the lowest window-averaged photometric cost.
 #pragma once
@@ -97,10 +98,17 @@ struct RefinementOptions {
   /// scene model's check of the motion (min_ego_inlier_fraction) then counts the LiDAR points
   /// whose image patch agrees under it. Default true (docs/defaults.md).
   bool ego_motion_photometric = true;
-  /// ... only when fewer than this share of the usable frame-t LiDAR points agree with the
-  /// flow's motion (within 1.5 px, EgoMotionOptions::inlier_flow_px); where more agree, the
-  /// flow's motion is kept. 1 = always refine. Default 0.5 (docs/defaults.md).
+  /// ... searched from no motion and from the flow's motion (coarse to fine) when fewer than
+  /// this share of the usable frame-t LiDAR points agree with the flow's motion (within 1.5 px,
+  /// EgoMotionOptions::inlier_flow_px); where more agree, the flow's motion is kept, or only
+  /// polished (ego_motion_photometric_polish). 1 = always search. Default 0.5
+  /// (docs/defaults.md).
   double ego_motion_photometric_below = 0.5;
+  /// Polish a kept flow's motion against the images: RefinePhotometricEgoMotion from it alone
+  /// at full resolution (levels = 1), which stays in its basin where a search from other starts
+  /// can reach a large moving object's motion. Needs ego_motion_photometric. Default true
+  /// (docs/defaults.md, "Photometric ego-motion: polish the flow's motion").
+  bool ego_motion_photometric_polish = true;
   /// Needs the ego-motion: pixels whose rigid target (the estimated camera motion applied at
   /// their initial d0) lies within this many pixels of the image border, or outside it, start
   /// from the rigid flow and d1 instead of the initial ones: the flow of points that leave the
@@ -360,6 +368,9 @@ struct Summary {
   /// The motion came from RefinePhotometricEgoMotion (RefinementOptions::ego_motion_photometric);
   /// its mean patch residual (grey levels in [0, 1]).
   bool ego_motion_photometric = false;
+  /// ... as the polish of the flow's motion (RefinementOptions::ego_motion_photometric_polish),
+  /// not a search.
+  bool ego_motion_polished = false;
   double ego_motion_photometric_residual = 0;
   EgoMotion ego_motion;  ///< the estimate (camera_t1_from_camera_t) when ego_motion_used
   /// The estimate before the scene model's solve refined it (equal to ego_motion without one).
