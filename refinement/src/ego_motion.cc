@@ -213,10 +213,11 @@ Result<PhotometricEgoMotion> RefinePhotometricEgoMotion(const cv::Mat& image0,
   std::vector<PhotoLevel> lv(o.levels);
   for (int l = 0; l < o.levels; ++l) FillLevel(p0[l], p1[l], cam, W, H, &lv[l]);
 
-  // Each start is refined twice: coarse to fine, and at the finest level alone. The coarse
-  // levels widen the basin, but where a large moving surface or blur dominates them their
-  // minimum moves, and the finest level's few iterations do not bring a right start back
-  // (docs/defaults.md, "Photometric ego-motion: the finest level alone as well").
+  // Each start is refined coarse to fine and at the finest level alone. The coarse levels
+  // widen the basin, but where a large moving surface or blur dominates them their minimum
+  // moves, and the finest level's few iterations do not bring a right start back
+  // (docs/defaults.md, "Photometric ego-motion: the finest level alone as well"). With
+  // tight_loss_scale, once more coarse to fine under that scale.
   struct Candidate {
     std::array<double, 6> pose;
     std::array<double, 2> photo{1.0, 0.0};

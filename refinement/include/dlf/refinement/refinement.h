@@ -92,8 +92,9 @@ struct RefinementOptions {
   double ego_motion_weight = 0.5;  ///< lambda_ego
   double ego_motion_inlier_px =
       1.5;  ///< a pixel is "static" when its init flow is within this of the rigid flow
-  /// Refine the camera motion against the images (RefinePhotometricEgoMotion, from the initial
-  /// flow's PnP motion and from no motion) instead of trusting the initial flow: a flow that is
+  /// Refine the camera motion against the images (RefinePhotometricEgoMotion: searched from the
+  /// initial flow's PnP motion and from no motion, or only polished from the PnP motion; the
+  /// two options below) instead of trusting the initial flow: a flow that is
   /// wrong at many LiDAR points gives a wrong motion, and every static pixel inherits it. The
   /// scene model's check of the motion (min_ego_inlier_fraction) then counts the LiDAR points
   /// whose image patch agrees under it. Default true (docs/defaults.md).
