@@ -508,7 +508,13 @@ Result<SceneFlow> DeepLiDARFlow::Estimate(const cv::Mat& image0, const cv::Mat& 
   Tensor resized;
   if (window.height != input.h() || window.width != input.w()) {
     ref::ResizeBilinearLegacy(outs->refined2, window.height, window.width, &resized);
-    for (size_t i = 0; i < resized.size(); ++i) resized.data()[i] *= 20.0f;
+    // Flow in network-grid pixels becomes input pixels (FlowUnits); d0, d1 are left as they
+    // are: the LiDAR input gives them in input pixels.
+    const bool rescale = impl_->weights.preprocessing.flow_units == FlowUnits::kNetworkPixels;
+    const float gain[4] = {20.0f * (rescale ? static_cast<float>(window.width) / input.w() : 1.0f),
+                           20.0f * (rescale ? static_cast<float>(window.height) / input.h() : 1.0f),
+                           20.0f, 20.0f};
+    for (size_t i = 0; i < resized.size(); ++i) resized.data()[i] *= gain[i % 4];
     net = &resized;
   }
   SceneFlow sf = SceneFlow::Create(image0.rows, image0.cols);

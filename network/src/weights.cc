@@ -116,6 +116,15 @@ Result<Preprocessing> Preprocessing::FromJson(const std::string& text) {
     else
       return Status::Error("dlf.preprocessing: input_rule must be \"resize64\" or \"crop64\"");
   }
+  if (j.contains("flow_units")) {
+    const std::string u = j["flow_units"].is_string() ? j["flow_units"].get<std::string>() : "";
+    if (u == "input")
+      p.flow_units = FlowUnits::kInputPixels;
+    else if (u == "network")
+      p.flow_units = FlowUnits::kNetworkPixels;
+    else
+      return Status::Error("dlf.preprocessing: flow_units must be \"input\" or \"network\"");
+  }
   DLF_RETURN_IF_ERROR(p.Validate().WithContext("dlf.preprocessing"));
   return p;
 }
@@ -143,6 +152,8 @@ std::string Preprocessing::ToJson() const {
   j["disp_mean"] = disp_mean;
   j["disp_std"] = disp_std;
   j["input_rule"] = input_rule == InputRule::kResize64 ? "resize64" : "crop64";
+  // Written only when not the default, so the authors' constants keep FORMAT.md's string.
+  if (flow_units == FlowUnits::kNetworkPixels) j["flow_units"] = "network";
   return j.dump();
 }
 
@@ -264,8 +275,9 @@ Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
   }
   const std::string* pre = meta("dlf.preprocessing");
   if (pre == nullptr)
-    return fail("no dlf.preprocessing metadata (the input normalisation the weights were trained "
-                "with; dlf-convert-tf --dataset writes it)");
+    return fail(
+        "no dlf.preprocessing metadata (the input normalisation the weights were trained "
+        "with; dlf-convert-tf --dataset writes it)");
   Result<Preprocessing> pr = Preprocessing::FromJson(*pre);
   if (!pr.ok()) return fail(pr.message());
   w.preprocessing = *pr;

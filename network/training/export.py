@@ -97,7 +97,7 @@ def export_fp16(ck, out_path, provenance):
         "dlf.format": model_lib.FORMAT_NAME,
         "dlf.format_version": model_lib.FORMAT_VERSION,
         "dlf.widths": net.widths.to_json(),
-        "dlf.preprocessing": json.dumps(model_lib.KITTI_PREPROCESSING, separators=(",", ":")),
+        "dlf.preprocessing": json.dumps(net.preprocessing, separators=(",", ":")),
         "dlf.provenance": json.dumps(provenance, separators=(",", ":")),
     }
     safetensors_io.save(out_path, state, metadata)

@@ -102,7 +102,7 @@ def main(argv=None):
 
     for h, w in GRAPH_CASES:
         im0, im1, d0, d1 = synthetic_pair(rng, h, w)
-        x = preprocess.prepare_input(im0, im1, d0, d1, KITTI_PREPROCESSING)
+        x = preprocess.prepare_input(im0, im1, d0, d1, model.preprocessing)
         with torch.no_grad():
             out = model(torch.from_numpy(x), output_size=(h, w))
         tensors = {"input": x}
@@ -118,7 +118,8 @@ def main(argv=None):
 
     h, w = RAW_CASE
     im0, im1, d0, d1 = synthetic_pair(rng, h, w)
-    sf = preprocess.predict(model, im0, im1, d0, d1, KITTI_PREPROCESSING)
+    # The file's own preprocessing (its flow_units included), as the C++ reader applies it.
+    sf = preprocess.predict(model, im0, im1, d0, d1, model.preprocessing)
     name = f"case_raw_{h}x{w}"
     stats[name] = {"output": (check_not_degenerate(name + "/output", sf),
                               float(np.abs(sf).max()))}

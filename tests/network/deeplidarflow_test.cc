@@ -200,6 +200,35 @@ TEST(DeepLiDARFlowTest, Crop64LeavesBorderNaN) {
   EXPECT_TRUE(std::isnan(r->d1.at<float>(67, 0)));
 }
 
+TEST(DeepLiDARFlowTest, NetworkPixelFlowIsRescaledToInputPixels) {
+  // The same weights, declared in input pixels and in network pixels. A 70x150 frame goes to a
+  // 64x128 network input (resize64), so u must scale by 150 / 128 and v by 70 / 64 exactly;
+  // d0, d1 must not change. A 64x128 frame is not resized: nothing may change.
+  Weights wi = RandomWeights(7);
+  Weights wn = RandomWeights(7);
+  wn.preprocessing.flow_units = FlowUnits::kNetworkPixels;
+  auto in_px = DeepLiDARFlow::Create(std::move(wi));
+  auto net_px = DeepLiDARFlow::Create(std::move(wn));
+  ASSERT_TRUE(in_px.ok() && net_px.ok());
+  Frames f = MakeFrames(70, 150, 5);
+  auto a = (*in_px)->Estimate(f.i0, f.i1, f.d0, f.d1);
+  auto b = (*net_px)->Estimate(f.i0, f.i1, f.d0, f.d1);
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_GT(cv::norm(a->u, cv::NORM_INF), 1e-3);
+  ASSERT_GT(cv::norm(a->v, cv::NORM_INF), 1e-3);
+  cv::Mat u_expected = a->u * (150.0 / 128.0), v_expected = a->v * (70.0 / 64.0);
+  EXPECT_LE(cv::norm(b->u, u_expected, cv::NORM_INF), 1e-5 * cv::norm(a->u, cv::NORM_INF));
+  EXPECT_LE(cv::norm(b->v, v_expected, cv::NORM_INF), 1e-5 * cv::norm(a->v, cv::NORM_INF));
+  EXPECT_EQ(cv::norm(b->d0, a->d0, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(b->d1, a->d1, cv::NORM_INF), 0.0);
+
+  Frames g = MakeFrames(64, 128, 6);
+  auto c = (*in_px)->Estimate(g.i0, g.i1, g.d0, g.d1);
+  auto d = (*net_px)->Estimate(g.i0, g.i1, g.d0, g.d1);
+  ASSERT_TRUE(c.ok() && d.ok());
+  EXPECT_EQ(MaxAbsDiff(*c, *d), 0.0);
+}
+
 TEST(DeepLiDARFlowTest, ConcurrentCallsAndThreadCountsAgree) {
   auto net2 = MakeNet(NetworkOptions::Backend::kOptimized, 2);
   auto net1 = MakeNet(NetworkOptions::Backend::kOptimized, 1);

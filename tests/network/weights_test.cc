@@ -181,6 +181,15 @@ TEST(WeightsTest, WidthsAndPreprocessingJson) {
   EXPECT_FALSE(Widths::FromJson(R"({"fusion_out":0})").ok());
   EXPECT_FALSE(Preprocessing::FromJson(R"({"disp_std":0})").ok());
   EXPECT_FALSE(Preprocessing::FromJson(R"({"input_rule":"stretch"})").ok());
+  EXPECT_FALSE(Preprocessing::FromJson(R"({"flow_units":"metres"})").ok());
+  EXPECT_FALSE(Preprocessing::FromJson(R"({"flow_units":1})").ok());
+  EXPECT_EQ(Preprocessing::FromJson("{}")->flow_units, FlowUnits::kInputPixels);
+  auto units = Preprocessing::FromJson(R"({"flow_units":"network"})");
+  ASSERT_TRUE(units.ok()) << units.message();
+  EXPECT_EQ(units->flow_units, FlowUnits::kNetworkPixels);
+  EXPECT_EQ(Preprocessing::FromJson(units->ToJson())->flow_units, FlowUnits::kNetworkPixels);
+  // The authors' constants keep FORMAT.md's string: the default units are not written.
+  EXPECT_EQ(Preprocessing::Kitti().ToJson().find("flow_units"), std::string::npos);
   // The named sets (reference-network.md): KITTI's are the defaults, FT3D's crop.
   EXPECT_EQ(Preprocessing::Kitti().ToJson(), Preprocessing().ToJson());
   EXPECT_DOUBLE_EQ(Preprocessing::Kitti().disp_mean, 28.1591);

@@ -167,8 +167,12 @@ def network_pair(model, image0, image1, lidar0, lidar1):
     dev = next(model.parameters()).device
     x_fw = torch.from_numpy(preprocess.prepare_input(image0, image1, lidar0, lidar1)).to(dev)
     x_bw = torch.from_numpy(preprocess.prepare_input(image1, image0, lidar1, lidar0)).to(dev)
-    out_fw = model(x_fw, output_size=(h, w)).output.permute(0, 3, 1, 2)
-    out_bw = model(x_bw, output_size=(h, w)).output.permute(0, 3, 1, 2)
+    # In input pixels whatever the model's flow_units (preprocess.flow_gain), so the losses
+    # below keep the model in the units its file declares.
+    prep = model.preprocessing
+    out_fw = preprocess.to_input_pixels(model(x_fw, output_size=(h, w)).output, prep)
+    out_bw = preprocess.to_input_pixels(model(x_bw, output_size=(h, w)).output, prep)
+    out_fw, out_bw = out_fw.permute(0, 3, 1, 2), out_bw.permute(0, 3, 1, 2)
     # The network's channel order is (u, v, d0, d1).
     return out_fw, out_bw
 

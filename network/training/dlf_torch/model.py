@@ -26,6 +26,9 @@ FORMAT_VERSION = "1"
 
 KITTI_PREPROCESSING = {"rgb_mean": [0.3791041, 0.39846687, 0.38367166], "disp_mean": 28.1591,
                        "disp_std": 19.9899, "input_rule": "resize64"}
+# A model trained by this project's trainer on unresized crops measures flow in pixels of its
+# input grid (network/FORMAT.md, flow_units): readers rescale u, v after a resize.
+TRAINED_PREPROCESSING = dict(KITTI_PREPROCESSING, flow_units="network")
 FT3D_PREPROCESSING = {"rgb_mean": [0.424101, 0.40341005, 0.36796424], "disp_mean": 41.232,
                       "disp_std": 35.423, "input_rule": "crop64"}
 
@@ -168,6 +171,9 @@ class DeepLiDARFlow(nn.Module):
     def __init__(self, widths=None):
         super().__init__()
         self.widths = widths if widths is not None else Widths()
+        # dlf.preprocessing of the file the weights came from (from_safetensors), or of the
+        # trainer (model_from_checkpoint); preprocess.predict uses it.
+        self.preprocessing = dict(KITTI_PREPROCESSING)
         self._tf = collections.OrderedDict()  # tf name -> (kind, module, attr)
         # The graph's parts in the order of spec section 10 (the checkpoint's name order).
         self._build_rgb_encoder()
@@ -355,7 +361,7 @@ class DeepLiDARFlow(nn.Module):
             "dlf.format": FORMAT_NAME,
             "dlf.format_version": FORMAT_VERSION,
             "dlf.widths": self.widths.to_json(),
-            "dlf.preprocessing": json.dumps(preprocessing or KITTI_PREPROCESSING,
+            "dlf.preprocessing": json.dumps(preprocessing or self.preprocessing,
                                             separators=(",", ":")),
             "dlf.provenance": provenance,
         }
@@ -379,6 +385,17 @@ class DeepLiDARFlow(nn.Module):
             raise ValueError(f"{path}: invalid dlf.widths: {e}") from e
         model = cls(widths)
         model.load_tf_state(tensors, source=str(path))
+        if "dlf.preprocessing" in metadata:
+            try:
+                prep = json.loads(metadata["dlf.preprocessing"])
+            except ValueError as e:
+                raise ValueError(f"{path}: invalid dlf.preprocessing: {e}") from e
+            if not isinstance(prep, dict):
+                raise ValueError(f"{path}: dlf.preprocessing is not a JSON object")
+            if prep.get("flow_units", "input") not in ("input", "network"):
+                raise ValueError(f"{path}: dlf.preprocessing flow_units must be \"input\" or"
+                                 f" \"network\", got {prep['flow_units']!r}")
+            model.preprocessing = dict(KITTI_PREPROCESSING, **prep)
         return model, metadata
 
     def init_weights_(self, generator=None, bias_range=0.0):

@@ -79,20 +79,48 @@ def prepare_input(image0, image1, disp0, disp1, prep=None):
     return np.stack([f0, f1])[None]
 
 
+def flow_gain(h, w, prep=None):
+    """(gain_u, gain_v) that turn the network's u, v at input resolution into input pixels
+    (FORMAT.md, flow_units): (W / W', H / H') for a "network" model that resize64 resized,
+    else (1, 1)."""
+    prep = prep or KITTI_PREPROCESSING
+    if prep.get("flow_units", "input") != "network" or prep["input_rule"] != "resize64":
+        return 1.0, 1.0
+    hh, ww = network_size(h, w, "resize64")[0]
+    return float(np.float32(w) / np.float32(ww)), float(np.float32(h) / np.float32(hh))
+
+
+def to_input_pixels(out, prep=None, channels_first=False):
+    """Scale the u, v channels of a network output at input resolution by flow_gain: out is
+    [..., H, W, 4] (numpy or torch), or [N, 4, H, W] with channels_first."""
+    h, w = out.shape[-2:] if channels_first else out.shape[-3:-1]
+    gu, gv = flow_gain(h, w, prep)
+    if (gu, gv) == (1.0, 1.0):
+        return out
+    shape = (1, 4, 1, 1) if channels_first else (4,)
+    if torch.is_tensor(out):
+        return out * torch.tensor([gu, gv, 1.0, 1.0], dtype=out.dtype,
+                                  device=out.device).view(shape)
+    return out * np.asarray([gu, gv, 1.0, 1.0], dtype=out.dtype).reshape(shape)
+
+
 def predict(model, image0, image1, disp0, disp1, prep=None):
     """Full pipeline: scene flow float32 [H, W, 4] (u, v, d0, d1 in pixels) at input resolution.
 
-    resize64: 20 * legacy bilinear resize of refined2 to (H, W).
+    resize64: 20 * legacy bilinear resize of refined2 to (H, W), u, v then scaled by flow_gain.
     crop64: 20 * resize to (H', W') pasted at the crop offsets; pixels outside are NaN.
+    prep: the preprocessing constants; by default the model's own (model.preprocessing: its
+    file's dlf.preprocessing, or the trainer's), else the authors' KITTI constants.
     """
-    prep = prep or KITTI_PREPROCESSING
+    prep = prep or getattr(model, "preprocessing", None) or KITTI_PREPROCESSING
     h, w = np.asarray(image0).shape[:2]
     (hh, ww), (oy, ox) = network_size(h, w, prep["input_rule"])
     x = torch.from_numpy(prepare_input(image0, image1, disp0, disp1, prep))
     dev = next(model.parameters()).device
     with torch.no_grad():
         if prep["input_rule"] == "resize64":
-            return model(x.to(dev), output_size=(h, w)).output[0].cpu().numpy()
+            out = model(x.to(dev), output_size=(h, w)).output[0].cpu().numpy()
+            return to_input_pixels(out, prep)
         out = model(x.to(dev), output_size=(hh, ww)).output[0].cpu().numpy()
     full = np.full((h, w, 4), np.nan, dtype=np.float32)
     full[oy:oy + hh, ox:ox + ww] = out

@@ -24,7 +24,7 @@ import torch
 from torch.optim.swa_utils import AveragedModel
 
 from . import augment, losses, metrics, preprocess, sampling
-from .model import KITTI_PREPROCESSING, DeepLiDARFlow, Widths
+from .model import KITTI_PREPROCESSING, TRAINED_PREPROCESSING, DeepLiDARFlow, Widths
 
 WIDTH_PRESETS = {
     # The authors' widths (reference-network.md section 3).
@@ -440,14 +440,15 @@ def train_step(model, opt, batch, cfg, device):
 
 def validate(model, dataset, cfg, count=None):
     """Mean metrics over the first `count` frames for each LiDAR count of VAL_POINTS, at
-    full resolution through the resize64 rule. Returns {n: {metric: value}}."""
+    full resolution through the resize64 rule (flow in network pixels, rescaled). Returns {n: {metric: value}}."""
     count = min(len(dataset), cfg.val_count if count is None else count)
     rows = {n: [] for n in VAL_POINTS}
     for i in range(count):
         s = dataset[i]
         for n in VAL_POINTS:
             l0, l1 = metrics.validation_lidar(s, n, cfg.val_seed, i)
-            pred = preprocess.predict(model, s["image0"], s["image1"], l0, l1)
+            pred = preprocess.predict(model, s["image0"], s["image1"], l0, l1,
+                                      TRAINED_PREPROCESSING)
             rows[n].append(metrics.frame_metrics(pred, s["gt"], s["valid"]))
     return {n: metrics.mean_metrics(r) for n, r in rows.items()}
 
@@ -462,6 +463,7 @@ def model_from_checkpoint(ck, device="cpu", average=True):
     weights of its last step."""
     model = DeepLiDARFlow(Widths.from_json(ck["widths"]))
     model.load_state_dict(ck["ema"] if average and ck.get("ema") is not None else ck["model"])
+    model.preprocessing = dict(TRAINED_PREPROCESSING)
     return model.to(device)
 
 
@@ -646,6 +648,8 @@ def _start(cfg, train_set, device, init_weights, state, log):
         # volume (see GainedAdam); resumed runs keep the kernels they have.
         model.scale_cost_volume_kernels_(cfg.cv_init_scale)
         log(f"cost-volume kernel slices scaled by {cfg.cv_init_scale}")
+    # Trained on unresized crops, its flow is in network pixels whatever it started from.
+    model.preprocessing = dict(TRAINED_PREPROCESSING)
     model = model.to(device)
     opt = make_optimizer(model, cfg)
     torch.manual_seed(cfg.seed)

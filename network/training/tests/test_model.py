@@ -162,6 +162,20 @@ class WeightsFileTest(unittest.TestCase):
         safetensors_io.save(self.path, state, {"dlf.format": "something-else"})
         with self.assertRaisesRegex(ValueError, "w.safetensors.*dlf.format"):
             DeepLiDARFlow.from_safetensors(self.path)
+        safetensors_io.save(self.path, state, {"dlf.widths": TINY.to_json(),
+                                               "dlf.preprocessing": "{\"flow_units\": \"mm\"}"})
+        with self.assertRaisesRegex(ValueError, "w.safetensors.*flow_units"):
+            DeepLiDARFlow.from_safetensors(self.path)
+
+    def test_flow_units_round_trip(self):
+        m = tiny_model(4)
+        m.save_safetensors(self.path)
+        self.assertNotIn("flow_units", DeepLiDARFlow.from_safetensors(self.path)[0].preprocessing)
+        m.preprocessing = dict(m.preprocessing, flow_units="network")
+        m.save_safetensors(self.path)
+        m2, meta = DeepLiDARFlow.from_safetensors(self.path)
+        self.assertEqual(json.loads(meta["dlf.preprocessing"])["flow_units"], "network")
+        self.assertEqual(m2.preprocessing["flow_units"], "network")
 
 
 class ForwardTest(unittest.TestCase):

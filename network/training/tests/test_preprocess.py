@@ -11,6 +11,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from dlf_torch import preprocess as pp  # noqa: E402
 from dlf_torch.model import FT3D_PREPROCESSING, KITTI_PREPROCESSING, DeepLiDARFlow  # noqa: E402
+from dlf_torch.model import TRAINED_PREPROCESSING  # noqa: E402
 from dlf_torch.model import Widths  # noqa: E402
 
 
@@ -110,6 +111,35 @@ class PredictTest(unittest.TestCase):
         inside[3:67, 6:134] = True
         self.assertTrue(np.all(np.isfinite(sf[inside])))
         self.assertTrue(np.all(np.isnan(sf[~inside])))
+
+    def test_network_pixel_flow_is_rescaled(self):
+        # 70x140 -> 64x128: u scales by 140 / 128, v by 70 / 64; d0, d1 stay.
+        a = pp.predict(self.model, self.images[0], self.images[1], *self.disps,
+                       prep=KITTI_PREPROCESSING)
+        b = pp.predict(self.model, self.images[0], self.images[1], *self.disps,
+                       prep=TRAINED_PREPROCESSING)
+        self.assertGreater(np.abs(a[..., :2]).max(), 1e-4)
+        np.testing.assert_allclose(b[..., 0], a[..., 0] * (140 / 128), rtol=1e-6, atol=0)
+        np.testing.assert_allclose(b[..., 1], a[..., 1] * (70 / 64), rtol=1e-6, atol=0)
+        np.testing.assert_array_equal(b[..., 2:], a[..., 2:])
+        self.assertEqual(pp.flow_gain(64, 128, TRAINED_PREPROCESSING), (1.0, 1.0))
+        self.assertEqual(pp.flow_gain(70, 140, KITTI_PREPROCESSING), (1.0, 1.0))
+        self.assertEqual(pp.flow_gain(70, 140, dict(FT3D_PREPROCESSING, flow_units="network")),
+                         (1.0, 1.0))
+        # Channels-first tensors (dlf-adapt's losses) get the same gains.
+        t = torch.from_numpy(np.ascontiguousarray(a.transpose(2, 0, 1)[None]))
+        np.testing.assert_allclose(
+            pp.to_input_pixels(t, TRAINED_PREPROCESSING, channels_first=True)[0].numpy(),
+            b.transpose(2, 0, 1), rtol=1e-6, atol=0)
+
+    def test_model_preprocessing_is_the_default(self):
+        m = DeepLiDARFlow(self.model.widths)
+        m.load_state_dict(self.model.state_dict())
+        m.preprocessing = dict(TRAINED_PREPROCESSING)
+        np.testing.assert_array_equal(
+            pp.predict(m, self.images[0], self.images[1], *self.disps),
+            pp.predict(m, self.images[0], self.images[1], *self.disps,
+                       prep=TRAINED_PREPROCESSING))
 
     def test_mismatched_images(self):
         with self.assertRaisesRegex(ValueError, "differ in shape"):

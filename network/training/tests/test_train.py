@@ -1,6 +1,7 @@
 """Trainer: checkpoint-resume equivalence, CSV log, batches, checkpoint errors."""
 
 import csv
+import json
 import os
 import sys
 import tempfile
@@ -404,6 +405,8 @@ class ExportTest(unittest.TestCase):
             self.assertEqual(meta["dlf.format"], "deeplidarflow-weights")
             self.assertEqual(meta["dlf.widths"], net.widths.to_json())
             self.assertIn('"iterations":5', meta["dlf.provenance"])
+            # Trained on unresized crops: its flow is declared in network pixels.
+            self.assertEqual(json.loads(meta["dlf.preprocessing"])["flow_units"], "network")
             self.assertEqual(len(tensors), len(net.tf_parameters()))
             with open(out, "rb") as f:
                 n = int.from_bytes(f.read(8), "little")

@@ -76,7 +76,9 @@ class DeepLiDARFlow {
   ///    all-missing map is valid); +-inf is an error.
   /// Preprocessing per the weights' input rule (FORMAT.md): resize64 nearest-resizes to
   /// 64*round(H/64) x 64*round(W/64) (halves round up, at least 64) and resizes the output back;
-  /// crop64 centre-crops to multiples of 64 and leaves pixels outside the crop NaN.
+  /// crop64 centre-crops to multiples of 64 and leaves pixels outside the crop NaN. Where the
+  /// frame was resized and the weights' flow_units are network pixels, u and v are rescaled to
+  /// input pixels (u * W / W', v * H / H').
   /// Returns (u, v, d0, d1) in pixels on frame t's grid. `extras` (optional) receives the
   /// network-grid intermediates.
   Result<SceneFlow> Estimate(const cv::Mat& image0, const cv::Mat& image1, const cv::Mat& disp0,

@@ -33,6 +33,18 @@ enum class InputRule {
   kCrop64,    ///< centre-crop to 64*floor(H/64) x 64*floor(W/64) (FT3D)
 };
 
+/// What a pixel of the network's u, v outputs measures (FORMAT.md "Input-size rules"). It
+/// matters only where the input rule resizes the frame (W' != W or H' != H).
+enum class FlowUnits {
+  /// Pixels of the input frame: the output is used as it is. The authors' KITTI fine-tuning
+  /// resized its frames and scored the resized-back output against the frames' own flow, so
+  /// their weights output input pixels (reference-network.md section 9, item 8).
+  kInputPixels,
+  /// Pixels of the network's input grid: after the resize back, u is multiplied by W / W' and
+  /// v by H / H'. A model trained on unresized crops (this project's trainer) measures here.
+  kNetworkPixels,
+};
+
 /// Preprocessing constants (metadata key `dlf.preprocessing`, required in a weights file). The
 /// member defaults are the authors' KITTI constants; Kitti() and Ft3d() are the named sets of
 /// the two published checkpoints (reference-network.md, "Preprocessing").
@@ -41,6 +53,8 @@ struct Preprocessing {
   double disp_mean = 28.1591;  ///< disparity normalisation (d - mean) / std, pixels
   double disp_std = 19.9899;
   InputRule input_rule = InputRule::kResize64;
+  /// JSON key `flow_units`, "input" (the default when absent) or "network".
+  FlowUnits flow_units = FlowUnits::kInputPixels;
 
   Status Validate() const;  ///< finite values, std > 0
   /// KITTI fine-tuned checkpoint: rgb_mean [0.3791041, 0.39846687, 0.38367166], disparity
