@@ -186,16 +186,19 @@ def option_history_text(history):
 def shapes_text(options, batch, crop):
     """"batch B, random crops HxW from step S, then ..." of an option_history list (the
     batch and crop given: those of a record without one)."""
-    shapes, last = [], (batch, list(crop))
+    shapes, last = [], (batch, list(crop), "crop")
     for step, changed in options:
-        last = (changed.get("batch", last[0]), list(changed.get("crop", last[1])))
+        last = (changed.get("batch", last[0]), list(changed.get("crop", last[1])),
+                changed.get("frame_input", last[2]))
         if not shapes or shapes[-1][1:] != last:
             shapes.append((step, *last))
+
+    def text(b, c, mode):
+        what = "whole frames resized to" if mode == "resize" else "random crops"
+        return f"batch {b}, {what} {c[0]}x{c[1]}"
     if len(shapes) <= 1:
-        b, c = shapes[0][1:] if shapes else last
-        return f"batch {b}, random crops {c[0]}x{c[1]}"
-    return ", then ".join(f"batch {b}, random crops {c[0]}x{c[1]} from step {step}"
-                          for step, b, c in shapes)
+        return text(*(shapes[0][1:] if shapes else last))
+    return ", then ".join(f"{text(b, c, m)} from step {step}" for step, b, c, m in shapes)
 
 
 def read_log(path):

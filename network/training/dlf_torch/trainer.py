@@ -102,6 +102,9 @@ def _option(default, help, group, choices=None, parse=None):
         "help": help, "group": group, "choices": choices, "parse": parse})
 
 
+FRAME_INPUTS = ("crop", "resize")
+
+
 @dataclasses.dataclass
 class Config:
     """Training options: the single source of train.py's flags (one per field, same name,
@@ -127,6 +130,11 @@ class Config:
     crop: Tuple[int, int] = _option((256, 512), "training crop HxW, multiples of 64",
                                     "batches and LiDAR input", parse=parse_crop)
     batch: int = _option(2, "samples per step", "batches and LiDAR input")
+    frame_input: str = _option(
+        "crop", "crop: a random --crop window of each frame, unresized; resize: the whole"
+        " frame nearest-resized to --crop (the legacy rule of the resize64 inference input,"
+        " e.g. 375x1242 -> 384x1216), its flow ground truth scaled to the resized grid",
+        "batches and LiDAR input", choices=FRAME_INPUTS)
     aug: str = _option(
         "image", "photometric augmentation of the [0, 1] RGB before the mean subtraction"
         " (image); camera: image followed by per-frame exposure and white balance, blur,"
@@ -313,7 +321,7 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
         idx = frame_index(cfg, len(dataset), step, k)
         s = dataset[idx]
         h, w = s["gt"].shape[:2]
-        if h < ch or w < cw:
+        if cfg.frame_input == "crop" and (h < ch or w < cw):
             raise ValueError(f"{s['name']}: frame {h}x{w} is smaller than the crop {ch}x{cw}")
         l0, l1, info = sampler.sample_pair(s["lidar_src0"], s["lidar_src1"], rng)
         # LiDAR dropout: both frames' LiDAR input zeroed, so the features the cost volume
@@ -322,13 +330,27 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
         if drop:
             l0, l1 = np.zeros_like(l0), np.zeros_like(l1)
         info["lidar_dropped"] = bool(drop)
-        y0 = int(rng.integers(0, h - ch + 1))
-        x0 = int(rng.integers(0, w - cw + 1))
-        win = (slice(y0, y0 + ch), slice(x0, x0 + cw))
-        rgbs.append(np.stack([s["image0"][win], s["image1"][win]]).astype(np.float32) / 255.0)
-        disps.append(np.stack([_norm_disp(l0[win], prep), _norm_disp(l1[win], prep)]))
-        gts.append(s["gt"][win])
-        valids.append(s["valid"][win])
+        if cfg.frame_input == "resize":
+            # The inference input: every array nearest-resized to (ch, cw) by the legacy
+            # rule; the flow in pixels of that grid (flow_units "network").
+            def win_of(a):
+                return preprocess.legacy_nearest_resize_np(a, (ch, cw))
+            gt = win_of(s["gt"]).astype(np.float32)
+            gt[..., 0] *= np.float32(cw / w)
+            gt[..., 1] *= np.float32(ch / h)
+            y0 = x0 = None
+        else:
+            y0 = int(rng.integers(0, h - ch + 1))
+            x0 = int(rng.integers(0, w - cw + 1))
+
+            def win_of(a, win=(slice(y0, y0 + ch), slice(x0, x0 + cw))):
+                return a[win]
+            gt = win_of(s["gt"])
+        rgbs.append(np.stack([win_of(s["image0"]), win_of(s["image1"])]).astype(np.float32)
+                    / 255.0)
+        disps.append(np.stack([_norm_disp(win_of(l0), prep), _norm_disp(win_of(l1), prep)]))
+        gts.append(gt)
+        valids.append(win_of(s["valid"]))
         info.update(index=idx, crop=(y0, x0), points=(int((l0 > 0).sum()), int((l1 > 0).sum())))
         infos.append(info)
     rgb = np.stack(rgbs)  # [B, 2, h, w, 3] in [0, 1]

@@ -15,7 +15,7 @@ sys.path.insert(0, os.path.join(HERE, ".."))
 sys.path.insert(0, HERE)
 
 import fake_kitti  # noqa: E402
-from dlf_torch import data, losses, trainer  # noqa: E402
+from dlf_torch import data, losses, ops, trainer  # noqa: E402
 from dlf_torch.model import DeepLiDARFlow  # noqa: E402
 
 
@@ -148,6 +148,26 @@ class TrainerTest(unittest.TestCase):
     def test_crop_larger_than_frame_is_an_error(self):
         with self.assertRaisesRegex(ValueError, "smaller than the crop"):
             trainer.make_batch(self.ds, self.cfg(crop=(128, 128)), 0)
+
+    def test_resized_frames_are_the_inference_input_with_flow_on_its_grid(self):
+        # 96x160 frames resized to 128x128 (larger than the frame: allowed in this mode).
+        cfg = self.cfg(batch=1, frame_input="resize", crop=(128, 128), aug="none",
+                       lidar_dropout=0.0)
+        x, gt, valid, infos = trainer.make_batch(self.ds, cfg, 4)
+        s = self.ds[infos[0]["index"]]
+        self.assertEqual(tuple(x.shape), (1, 2, 128, 128, 4))
+        self.assertEqual(infos[0]["crop"], (None, None))
+        rows = ops.legacy_nearest_indices(96, 128)
+        cols = ops.legacy_nearest_indices(160, 128)
+        want = s["gt"][rows][:, cols].astype(np.float32)
+        np.testing.assert_allclose(gt[0, ..., 0].numpy(), want[..., 0] * (128 / 160), rtol=1e-6)
+        np.testing.assert_allclose(gt[0, ..., 1].numpy(), want[..., 1] * (128 / 96), rtol=1e-6)
+        np.testing.assert_array_equal(gt[0, ..., 2:].numpy(), want[..., 2:])
+        np.testing.assert_array_equal(valid[0].numpy(), s["valid"][rows][:, cols])
+        # The images are those of preprocess' resize64 input of the same frame.
+        img = s["image0"][rows][:, cols].astype(np.float32) / 255.0 - np.asarray(
+            trainer.KITTI_PREPROCESSING["rgb_mean"], np.float32)
+        np.testing.assert_allclose(x[0, 0, ..., :3].numpy(), img, rtol=0, atol=1e-6)
 
     def test_corrupt_checkpoint_names_the_file(self):
         path = os.path.join(self.tmp.name, "bad.pt")
@@ -556,3 +576,7 @@ class OverrideLrTest(unittest.TestCase):
                              "batch 2, random crops 64x128 from step 0, then batch 1, random"
                              " crops 64x64 from step 2")
             self.assertEqual(export.shapes_text([], 9, [1, 2]), "batch 9, random crops 1x2")
+            resized = [[0, {"batch": 1, "crop": [64, 128]}], [5, {"frame_input": "resize"}]]
+            self.assertEqual(export.shapes_text(resized, 9, [1, 1]),
+                             "batch 1, random crops 64x128 from step 0, then batch 1, whole"
+                             " frames resized to 64x128 from step 5")
