@@ -275,9 +275,8 @@ Result<Weights> LoadWeights(const std::string& path, bool allow_extra_tensors) {
   }
   const std::string* pre = meta("dlf.preprocessing");
   if (pre == nullptr)
-    return fail(
-        "no dlf.preprocessing metadata (the input normalisation the weights were trained "
-        "with; dlf-convert-tf --dataset writes it)");
+    return fail("no dlf.preprocessing metadata (the input normalisation the weights were trained "
+                "with; dlf-convert-tf --dataset writes it)");
   Result<Preprocessing> pr = Preprocessing::FromJson(*pre);
   if (!pr.ok()) return fail(pr.message());
   w.preprocessing = *pr;

@@ -90,18 +90,15 @@ def flow_gain(h, w, prep=None):
     return float(np.float32(w) / np.float32(ww)), float(np.float32(h) / np.float32(hh))
 
 
-def to_input_pixels(out, prep=None, channels_first=False):
-    """Scale the u, v channels of a network output at input resolution by flow_gain: out is
-    [..., H, W, 4] (numpy or torch), or [N, 4, H, W] with channels_first."""
-    h, w = out.shape[-2:] if channels_first else out.shape[-3:-1]
-    gu, gv = flow_gain(h, w, prep)
+def to_input_pixels(out, prep=None):
+    """Scale the u, v channels of a network output [..., H, W, 4] at input resolution (numpy
+    or torch) by flow_gain."""
+    gu, gv = flow_gain(out.shape[-3], out.shape[-2], prep)
     if (gu, gv) == (1.0, 1.0):
         return out
-    shape = (1, 4, 1, 1) if channels_first else (4,)
     if torch.is_tensor(out):
-        return out * torch.tensor([gu, gv, 1.0, 1.0], dtype=out.dtype,
-                                  device=out.device).view(shape)
-    return out * np.asarray([gu, gv, 1.0, 1.0], dtype=out.dtype).reshape(shape)
+        return out * torch.tensor([gu, gv, 1.0, 1.0], dtype=out.dtype, device=out.device)
+    return out * np.asarray([gu, gv, 1.0, 1.0], dtype=out.dtype)
 
 
 def predict(model, image0, image1, disp0, disp1, prep=None):

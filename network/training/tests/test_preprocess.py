@@ -126,11 +126,10 @@ class PredictTest(unittest.TestCase):
         self.assertEqual(pp.flow_gain(70, 140, KITTI_PREPROCESSING), (1.0, 1.0))
         self.assertEqual(pp.flow_gain(70, 140, dict(FT3D_PREPROCESSING, flow_units="network")),
                          (1.0, 1.0))
-        # Channels-first tensors (dlf-adapt's losses) get the same gains.
-        t = torch.from_numpy(np.ascontiguousarray(a.transpose(2, 0, 1)[None]))
-        np.testing.assert_allclose(
-            pp.to_input_pixels(t, TRAINED_PREPROCESSING, channels_first=True)[0].numpy(),
-            b.transpose(2, 0, 1), rtol=1e-6, atol=0)
+        # Batched torch tensors (dlf-adapt's losses) get the same gains.
+        t = torch.from_numpy(np.ascontiguousarray(a[None]))
+        np.testing.assert_allclose(pp.to_input_pixels(t, TRAINED_PREPROCESSING)[0].numpy(), b,
+                                   rtol=1e-6, atol=0)
 
     def test_model_preprocessing_is_the_default(self):
         m = DeepLiDARFlow(self.model.widths)
