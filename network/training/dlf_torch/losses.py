@@ -2,7 +2,8 @@
 
 Both take the network's multiscale outputs [w6, w5, w4, w3, refined2] (NHWC [B, h, w, 4], in
 units of pixels / 20) and the ground truth gt NHWC [B, H, W, 4] in pixels, with an optional
-validity mask [B, H, W] (bool).
+validity mask [B, H, W] (bool) and optional per-sample channel weights channels [B, 4]
+(u, v, d0, d1; 0 leaves a channel out of that sample's error, trainer --image_dropout).
 """
 
 import torch
@@ -19,7 +20,12 @@ def _nchw(t):
     return t.permute(0, 3, 1, 2)
 
 
-def multiscale_loss(outputs, gt, valid=None, weights=MULTISCALE_WEIGHTS):
+def _weighted(diff, channels):
+    """diff [B, C, h, w] times channels [B, C] (None: unchanged)."""
+    return diff if channels is None else diff * channels[:, :, None, None]
+
+
+def multiscale_loss(outputs, gt, valid=None, weights=MULTISCALE_WEIGHTS, channels=None):
     """Section 5.1: sum_l weight_l * mean_b sum_pixels ||o_l - resize(gt / 20)||_2.
 
     The GT is brought to each output size with the legacy bilinear resize (point subsampling at
@@ -33,14 +39,14 @@ def multiscale_loss(outputs, gt, valid=None, weights=MULTISCALE_WEIGHTS):
     for w, o in zip(weights, outputs):
         size = (o.shape[1], o.shape[2])
         g = ops.legacy_bilinear_resize(gt_rel, size)
-        e = torch.linalg.vector_norm(_nchw(o) - g, dim=1)  # [B, h, w]
+        e = torch.linalg.vector_norm(_weighted(_nchw(o) - g, channels), dim=1)  # [B, h, w]
         if mask is not None:
             e = e * ops.legacy_nearest_resize(mask, size)[:, 0]
         total = total + w * e.sum(dim=(1, 2)).mean()
     return total
 
 
-def robust_loss(outputs, gt, valid=None, weights=ROBUST_WEIGHTS):
+def robust_loss(outputs, gt, valid=None, weights=ROBUST_WEIGHTS, channels=None):
     """Section 5.2: sum_l weight_l * mean over the valid pixels of the whole batch of
     (sum_c |up(o_l) - gt / 20| + 0.01)^0.4, up = legacy bilinear resize to the GT size.
     valid defaults to gt d0 > 0. Returns 0 when no pixel is valid."""
@@ -55,13 +61,13 @@ def robust_loss(outputs, gt, valid=None, weights=ROBUST_WEIGHTS):
         return total
     for w, o in zip(weights, outputs):
         up = ops.legacy_bilinear_resize(_nchw(o), size)
-        l1 = (up - gt_rel).abs().sum(dim=1)
+        l1 = _weighted((up - gt_rel).abs(), channels).sum(dim=1)
         rho = torch.pow(l1 + 0.01, 0.4)
         total = total + w * (rho * m).sum() / n
     return total
 
 
-def disparity_loss(refined2, gt, valid=None):
+def disparity_loss(refined2, gt, valid=None, channels=None):
     """Mean over the valid pixels of |d0 - gt d0| + |d1 - gt d1| in pixels, with d0, d1 the
     network's final disparities at full resolution: refined2 (NHWC [B, h, w, 4], pixels / 20)
     bilinearly upsampled to the GT size as inference does (trainer option --disp_loss_weight).
@@ -77,7 +83,8 @@ def disparity_loss(refined2, gt, valid=None):
         return gt.new_zeros(())
     up = FLOW_SCALE * ops.legacy_bilinear_resize(_nchw(refined2[..., 2:4]),
                                                  (gt.shape[1], gt.shape[2]))
-    err = (up - _nchw(gt[..., 2:4])).abs().sum(dim=1)
+    err = _weighted((up - _nchw(gt[..., 2:4])).abs(),
+                    None if channels is None else channels[:, 2:4]).sum(dim=1)
     return (err * m).sum() / n
 
 

@@ -158,6 +158,11 @@ class Config:
     lidar_dropout: float = _option(
         0.0, "probability that a training sample's LiDAR input (both frames) is zeroed, so"
         " that the matched features must come from the images", "batches and LiDAR input")
+    image_dropout: float = _option(
+        0.0, "probability that a training sample's two images are replaced by the mean colour"
+        " (zero network input), so that its d0 must come from the LiDAR path alone; such a"
+        " sample's loss keeps only d0 (its flow and d1 cannot be known without images)",
+        "batches and LiDAR input")
     loss: str = _option(
         "multiscale", "multiscale (section 5.1) or robust (5.2); with --data kitti2015 the"
         " default is robust", "optimisation", choices=tuple(sorted(losses.LOSSES)))
@@ -245,6 +250,8 @@ class Config:
                              f" {self.disp_loss_weight}")
         if not 0.0 <= self.lidar_dropout <= 1.0:
             raise ValueError(f"lidar_dropout must be in [0, 1], got {self.lidar_dropout}")
+        if not 0.0 <= self.image_dropout <= 1.0:
+            raise ValueError(f"image_dropout must be in [0, 1], got {self.image_dropout}")
         if self.pretrain_matching_steps < 0:
             raise ValueError("pretrain_matching_steps must be >= 0, got"
                              f" {self.pretrain_matching_steps}")
@@ -310,6 +317,20 @@ def lidar_dropped(cfg, step, k):
             np.random.default_rng([cfg.seed, int(step), k, 0x11D]).random() < cfg.lidar_dropout)
 
 
+def image_dropped(cfg, step, k):
+    """Whether batch element k of training step `step` gets no images (probability
+    cfg.image_dropout); its own random stream, like lidar_dropped."""
+    return (cfg.image_dropout > 0 and
+            np.random.default_rng([cfg.seed, int(step), k, 0x1A6]).random() < cfg.image_dropout)
+
+
+def loss_channels(infos, dtype=torch.float32):
+    """Per-sample weights [B, 4] of the loss channels (u, v, d0, d1): 1 everywhere, but only d0
+    for a sample whose images were dropped (info "image_dropped")."""
+    keep = [(0.0, 0.0, 1.0, 0.0) if i.get("image_dropped") else (1.0,) * 4 for i in infos]
+    return torch.tensor(keep, dtype=dtype)
+
+
 def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
     """Network input x [B, 2, h, w, 4], gt [B, h, w, 4] (pixels), valid [B, h, w] (torch, CPU)
     and a list of per-sample info dicts, for training step `step`."""
@@ -361,6 +382,12 @@ def make_batch(dataset, cfg, step, prep=KITTI_PREPROCESSING):
         rgb, _ = augment.camera(rgb, np.random.default_rng([cfg.seed, int(step), 0xCA3]),
                                 cfg.grey_probability)
     rgb = rgb - np.asarray(prep["rgb_mean"], np.float32)
+    for k, info in enumerate(infos):
+        # Image dropout (after the augmentation, so the other draws are unchanged): the mean
+        # colour, i.e. zero network input, in both frames.
+        info["image_dropped"] = image_dropped(cfg, step, k)
+        if info["image_dropped"]:
+            rgb[k] = 0.0
     x = np.concatenate([rgb, np.stack(disps)[..., None]], axis=4).astype(np.float32)
     return (torch.from_numpy(x), torch.from_numpy(np.stack(gts).astype(np.float32)),
             torch.from_numpy(np.stack(valids)), infos)
@@ -443,20 +470,26 @@ def train_step(model, opt, batch, cfg, device):
     """One Adam step on the loss cfg.loss names, plus cfg.match_unwarped_weight times the
     pre-training's matching loss (kept on so that the flow steps do not undo the matching the
     pre-training gave). Returns the loss."""
-    x, gt, valid, _ = batch
+    x, gt, valid, infos = batch
     x, gt, valid = x.to(device), gt.to(device), valid.to(device)
     keep = cfg.match_unwarped_weight > 0
     out = model(x, keep_matching=keep)
-    loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid)
+    channels = None
+    if any(i.get("image_dropped") for i in infos):
+        channels = loss_channels(infos, gt.dtype).to(device)
+    loss = losses.LOSSES[cfg.loss](out.multiscale, gt, valid, channels=channels)
     if cfg.disp_loss_weight > 0:
-        loss = loss + cfg.disp_loss_weight * losses.disparity_loss(out.multiscale[-1], gt, valid)
+        loss = loss + cfg.disp_loss_weight * losses.disparity_loss(out.multiscale[-1], gt, valid,
+                                                                   channels=channels)
     if cfg.lidar_loss_weight > 0:
         lidar_t = x[:, 0, :, :, 3] != 0  # the normalised LiDAR channel of frame t (0 = none)
         loss = loss + cfg.lidar_loss_weight * losses.lidar_pixel_loss(out.multiscale[-1], gt,
                                                                       lidar_t)
     if keep:
+        # Blank images have no features to match: those samples are left out.
+        match_valid = valid if channels is None else valid & (channels[:, 0] > 0)[:, None, None]
         loss = loss + cfg.match_unwarped_weight * unwarped_matching_loss(out.features, gt,
-                                                                         valid, cfg)
+                                                                         match_valid, cfg)
     return _adam_step(opt, loss)
 
 

@@ -12,6 +12,12 @@ prints D1, D2, Fl, SF (section 7, pixels with d0, d1 and flow ground truth) and 
 pixels of frame t's LiDAR input (does the network honour its LiDAR: error > 3 px and > 5 %
 of the LiDAR disparity there).
 
+Two references beside the network (options):
+  --nn_fill       the trivial baseline: every pixel takes the disparity of its nearest LiDAR
+                  point of frame t (D1 only: it has no flow); what the network's d0 should beat;
+  --blank_images  the network again with both images replaced by one constant grey, so its d0
+                  comes from the LiDAR path alone: does the image help or mislead the depth?
+
   /usr/bin/python3 network/training/experiments/real_probe.py \
       --model models/deeplidarflow-default.safetensors [--model RUN/latest.pt ...] \
       --real /tmp/real5000 --real /tmp/real1000 [--synth $DLF_CACHE/dlf-synth/validation]
@@ -25,6 +31,7 @@ import argparse
 import os
 import sys
 
+import cv2
 import numpy as np
 import torch
 
@@ -59,6 +66,27 @@ def grey(rgb):
     return np.repeat(np.clip(g, 0, 255).astype(np.uint8)[..., None], 3, axis=2)
 
 
+BLANK_GREY = 100  # the constant of --blank_images (any mid grey; the images' mean is ~97)
+
+
+def nn_fill(lidar):
+    """Disparity [H, W] float32 of the nearest (Euclidean, exact) LiDAR pixel (> 0) of `lidar`
+    at every pixel; all zeros without a point."""
+    have = lidar > 0
+    if not have.any():
+        return np.zeros(lidar.shape, np.float32)
+    _, labels = cv2.distanceTransformWithLabels((~have).astype(np.uint8), cv2.DIST_L2,
+                                                cv2.DIST_MASK_PRECISE,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    value = np.zeros(int(labels.max()) + 1, np.float32)
+    value[labels[have]] = lidar[have]
+    return value[labels]
+
+
+def blank(image):
+    return np.full_like(image, BLANK_GREY)
+
+
 def lidar_d1(pred, lidar0):
     return real_card.d1_at_lidar(pred[..., 2], lidar0)[0]
 
@@ -76,10 +104,12 @@ def real_frames(root):
                gt, (d0 > 0) & (d1 > 0) & fv)
 
 
-def evaluate(model, frames):
+def evaluate(model, frames, blank_images=False):
     rows, lid = [], []
     with torch.no_grad():
         for im0, im1, l0, l1, gt, valid in frames:
+            if blank_images:
+                im0, im1 = blank(im0), blank(im1)
             pred = preprocess.predict(model, im0, im1, l0, l1)
             rows.append(metrics.frame_metrics(pred, gt, valid))
             lid.append(lidar_d1(pred, l0))
@@ -109,26 +139,37 @@ def main():
     ap.add_argument("--synth_count", type=int, default=6)
     ap.add_argument("--synth_points", default="5000")
     ap.add_argument("--no_grey", action="store_true", help="skip the grey synthetic rows")
+    ap.add_argument("--nn_fill", action="store_true",
+                    help="also print D1 of the nearest-LiDAR-point fill of each set")
+    ap.add_argument("--blank_images", action="store_true",
+                    help="also run every model with both images a constant grey")
     ap.add_argument("--threads", type=int, default=2)
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
     cols = ("D1", "D2", "Fl", "SF", "D1@LiDAR")
     print("| model | set | " + " | ".join(c + " %" for c in cols) + " |")
     print("|---|---|" + "---:|" * len(cols))
+    sets = [(r, lambda r=r: real_frames(r)) for r in a.real]
+    if a.synth:
+        for n in (int(x) for x in a.synth_points.split(",")):
+            sets.append((f"synthetic validation {n} pts colour",
+                         lambda n=n: synth_frames(a.synth, n, a.synth_count, True)))
+            if not a.no_grey:
+                sets.append((f"synthetic validation {n} pts grey",
+                             lambda n=n: synth_frames(a.synth, n, a.synth_count, False)))
+    if a.nn_fill:
+        for name, frames in sets:
+            d1 = np.mean([real_card.d1_at_lidar(nn_fill(l0), np.where(valid, gt[..., 2], 0))[0]
+                          for _, _, l0, _, gt, valid in frames()])
+            print(f"| nearest LiDAR point | {name} | {d1:.2f} | | | | |", flush=True)
     for path in a.model:
         model = load_model(path)
-        sets = [(r, lambda r=r: real_frames(r)) for r in a.real]
-        if a.synth:
-            for n in (int(x) for x in a.synth_points.split(",")):
-                sets.append((f"synthetic validation {n} pts colour",
-                             lambda n=n: synth_frames(a.synth, n, a.synth_count, True)))
-                if not a.no_grey:
-                    sets.append((f"synthetic validation {n} pts grey",
-                                 lambda n=n: synth_frames(a.synth, n, a.synth_count, False)))
-        for name, frames in sets:
-            m = evaluate(model, frames())
-            print(f"| {os.path.basename(path)} | {name} | "
-                  + " | ".join(f"{m[c]:.2f}" for c in cols) + " |", flush=True)
+        for blank_images in (False, True) if a.blank_images else (False,):
+            label = os.path.basename(path) + (", blank images" if blank_images else "")
+            for name, frames in sets:
+                m = evaluate(model, frames(), blank_images)
+                print(f"| {label} | {name} | "
+                      + " | ".join(f"{m[c]:.2f}" for c in cols) + " |", flush=True)
 
 
 if __name__ == "__main__":

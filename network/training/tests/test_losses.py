@@ -71,7 +71,27 @@ class MultiscaleLossTest(unittest.TestCase):
         self.assertAlmostEqual(loss.item(), expected, places=4)
 
 
+    def test_channel_weights_keep_only_the_named_channels_per_sample(self):
+        # Sample 0 all channels (3-4-5 in u, v plus d0 12: norm 13); sample 1 only d0 (12).
+        gt = torch.zeros(2, 64, 64, 4)
+        outs = outputs_const([[0.3, 0.4, 1.2, 0]] * 5, batch=2)
+        ch = torch.tensor([[1.0, 1, 1, 1], [0, 0, 1, 0]])
+        n = 0.32 * 1 + 0.08 * 4 + 0.02 * 16 + 0.01 * 64 + 0.005 * 256
+        loss = losses.multiscale_loss(outs, gt, channels=ch)
+        self.assertAlmostEqual(loss.item(), n * (1.3 + 1.2) / 2, places=4)
+
+
 class RobustLossTest(unittest.TestCase):
+    def test_channel_weights_drop_channels_from_the_l1(self):
+        gt = torch.zeros(2, 8, 8, 4)
+        gt[..., 2] = 1.0  # all valid; d0 = 0.05 in /20 units
+        outs = [torch.tensor([0.5, 0.5, 0.05, 0.99]).view(1, 1, 1, 4).expand(2, 1, 1, 4)
+                for _ in range(5)]
+        ch = torch.tensor([[1.0, 1, 1, 1], [0, 0, 1, 0]])
+        loss = losses.robust_loss(outs, gt, channels=ch)
+        # Sample 0: L1 = 1.99 -> 2^0.4; sample 1: only d0, exact -> 0.01^0.4. Weights sum 9.
+        self.assertAlmostEqual(loss.item(), 9 * (2.0 ** 0.4 + 0.01 ** 0.4) / 2, places=4)
+
     def test_pooled_mean_and_weights(self):
         gt = torch.zeros(2, 8, 8, 4)
         gt[0, ..., 2] = 19.8                  # L1 = 0.99 -> (1.0)^0.4 = 1, all 64 valid
@@ -150,6 +170,14 @@ class DisparityLossTest(unittest.TestCase):
         valid = torch.tensor([[[True, False, False, True]]])
         self.assertAlmostEqual(losses.disparity_loss(o, gt, valid).item(),
                                ((1 + 2) + (10 + 2)) / 2, places=5)
+
+    def test_channel_weights_leave_d1_out(self):
+        o = torch.zeros(1, 2, 2, 4)
+        gt = torch.zeros(1, 4, 4, 4)
+        gt[..., 2], gt[..., 3] = 3.0, 5.0
+        ch = torch.tensor([[0.0, 0, 1, 0]])
+        self.assertAlmostEqual(losses.disparity_loss(o, gt, channels=ch).item(), 3.0, places=5)
+        self.assertAlmostEqual(losses.disparity_loss(o, gt).item(), 8.0, places=5)
 
     def test_gradient_reaches_only_the_disparities_and_no_pixel_gives_zero(self):
         o = torch.zeros(1, 2, 2, 4, requires_grad=True)

@@ -140,6 +140,26 @@ class TrainerTest(unittest.TestCase):
         with self.assertRaises(ValueError):
             self.cfg(lidar_dropout=1.5)
 
+    def test_image_dropout_blanks_both_images_and_keeps_only_d0_in_the_loss(self):
+        cfg = self.cfg(image_dropout=1.0)
+        x, _, _, infos = trainer.make_batch(self.ds, cfg, 3)
+        self.assertTrue(all(i["image_dropped"] for i in infos))
+        self.assertEqual(float(x[..., :3].abs().max()), 0.0)  # the mean colour: zero input
+        # The LiDAR input is that of the same step without dropout.
+        x_plain, _, _, infos_plain = trainer.make_batch(self.ds, self.cfg(), 3)
+        self.assertTrue(torch.equal(x_plain[..., 3], x[..., 3]))
+        self.assertGreater(float(x_plain[..., :3].abs().max()), 0.0)
+        self.assertFalse(any(i["image_dropped"] for i in infos_plain))
+        np.testing.assert_array_equal(
+            trainer.loss_channels([infos[0], infos_plain[0]]).numpy(),
+            [[0, 0, 1, 0], [1, 1, 1, 1]])
+        half = self.cfg(image_dropout=0.5, batch=1)
+        dropped = sum(trainer.make_batch(self.ds, half, s)[3][0]["image_dropped"]
+                      for s in range(200))
+        self.assertTrue(60 < dropped < 140, dropped)
+        with self.assertRaises(ValueError):
+            self.cfg(image_dropout=-0.1)
+
     def test_each_pass_visits_every_frame(self):
         cfg = self.cfg(batch=1)
         seen = [trainer.frame_index(cfg, 3, s, 0) for s in range(3)]
@@ -230,6 +250,26 @@ class TrainerTest(unittest.TestCase):
         self.assertAlmostEqual(got, paper + 2.0 * unwarped, delta=1e-4 * (paper + 2 * unwarped))
         with self.assertRaises(ValueError):
             self.cfg(match_unwarped_weight=-1.0)
+
+    def test_image_dropped_step_is_the_d0_loss_of_those_samples_and_no_matching(self):
+        # Batch of 2 with both samples' images dropped: the step's loss is the multiscale loss
+        # on d0 alone; the matching term (weight 2) adds nothing.
+        cfg = self.cfg(image_dropout=1.0, match_unwarped_weight=2.0, match_cosine=True)
+        batch = trainer.make_batch(self.ds, cfg, 1)
+        x, gt, valid, infos = batch
+        model = DeepLiDARFlow(trainer.WIDTH_PRESETS["tiny"]).init_weights_(
+            torch.Generator().manual_seed(13))
+        with torch.no_grad():
+            out = model(x)
+            only_d0 = [o.clone() for o in out.multiscale]
+            for o in only_d0:
+                o[..., [0, 1, 3]] = 0.0
+            gt_d0 = gt.clone()
+            gt_d0[..., [0, 1, 3]] = 0.0
+            want = float(losses.multiscale_loss(only_d0, gt_d0, valid))
+        got = trainer.train_step(model, trainer.make_optimizer(model, cfg), batch, cfg,
+                                 torch.device("cpu"))
+        self.assertAlmostEqual(got, want, delta=1e-5 * want)
 
     def test_matching_pretraining_trains_the_guidance_then_the_whole_network(self):
         cfg = self.cfg(pretrain_matching_steps=2, pretrain_lr=1e-3, lr=1e-4, match_cosine=True,
