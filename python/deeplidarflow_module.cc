@@ -227,6 +227,13 @@ dlf::SceneFlow SceneFlowFromArrays(const FloatArray& flow, const FloatArray& d0,
   return s;
 }
 
+// lidar_points and lidar_disagreeing_percent (NaN without points) of an estimate: how much of
+// its own frame-t LiDAR input its d0 disagrees with (dlf::CountLidarAgreement).
+void AddLidarAgreement(const dlf::LidarAgreement& a, py::dict* d) {
+  (*d)["lidar_points"] = a.points;
+  (*d)["lidar_disagreeing_percent"] = a.Percent();
+}
+
 // ego_motion (4 x 4 float64 camera_t1_from_camera_t, or None), static_mask (H x W uint8, 255 =
 // static, or None), confidence (H x W float32 in [0, 1], or None).
 void AddEstimateExtras(const std::optional<dlf::refinement::EgoMotion>& ego,
@@ -362,9 +369,13 @@ class Estimator {
       AddEstimateExtras(e.ego_motion, e.static_mask, e.confidence, &d);
       AddPointMotions(e.point_motion, &d);
       for (const auto& m : r.frame.estimates)
-        if (m.method == e.method) d["seconds"] = m.seconds;
+        if (m.method == e.method) {
+          d["seconds"] = m.seconds;
+          AddLidarAgreement(m.lidar_agreement, &d);
+        }
       out[dlf::pipeline::MethodName(e.method)] = d;
     }
+    for (const std::string& line : dlf::pipeline::EstimateWarnings(r.frame)) Warn(line);
     return out;
   }
 
@@ -378,6 +389,7 @@ py::dict EstimateDict(const dlf::pipeline::MethodEstimate& e, double max_depth_m
   py::dict d = SceneFlowDict(e.flow, e.motion, e.own_motion, max_depth_m);
   d["seconds"] = e.seconds;
   AddEstimateExtras(e.ego_motion, e.static_mask, e.confidence, &d);
+  AddLidarAgreement(e.lidar_agreement, &d);
   return d;
 }
 
@@ -507,6 +519,7 @@ class PyPipeline {
                         &d);
       out[dlf::pipeline::MethodName(e.method)] = d;
     }
+    for (const std::string& line : dlf::pipeline::EstimateWarnings(r)) Warn(line);
     return out;
   }
   std::string model() const { return impl_->model_path(); }
@@ -631,7 +644,9 @@ void BindEstimator(py::module_& m) {
           "point_motion and point_own_motion Nx3 (per point of scan0, camera frame of t, m; NaN "
           "where not valid), point_valid N, point_pixel Nx2 (x, y; -1 outside), seconds, ego_motion (4x4 camera_t1_from_camera_t of the refined methods, else None), "
           "static_mask (HxW uint8, 255 = static, with the scene model, else None), confidence (HxW "
-          "float32 d0 confidence of the conventional method, else None)}}");
+          "float32 d0 confidence of the conventional method, else None), lidar_points, "
+          "lidar_disagreeing_percent (share of scan0's points in the image that d0 misses by > 3 "
+          "px and > 5 %: does the estimate honour its LiDAR; a warning above 5 %)}}");
 }
 
 void BindSequences(py::module_& m) {
@@ -661,7 +676,7 @@ void BindSequences(py::module_& m) {
                              "the weights file in use (empty without a network method)")
       .def("process", &PyPipeline::Process, py::arg("source"), py::arg("id"),
            "Runs frame `id` of `source`: {method: {flow HxWx2, d0, d1 HxW, points, motion HxWx3, "
-           "seconds}}");
+           "seconds, lidar_points, lidar_disagreeing_percent}}");
 }
 
 void BindFilesAndMetrics(py::module_& m) {

@@ -91,6 +91,8 @@ Status RunFrame(pipeline::Pipeline& pipe, const Frame& frame, const std::string&
   WarnAboutLidar(*input, ctx);
   auto result = pipe.Process(*input);
   if (!result.ok()) return result.status().WithContext(ctx);
+  for (const std::string& w : pipeline::EstimateWarnings(*result))
+    std::fprintf(stderr, "warning: %s: %s\n", ctx.c_str(), w.c_str());
   const GroundTruth* gt = frame.gt ? &*frame.gt : nullptr;
   nlohmann::json extra;
   extra["version"] = DLF_VERSION;

@@ -458,4 +458,29 @@ Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlo
   return sc;
 }
 
+double LidarAgreement::Percent() const {
+  return points > 0 ? 100.0 * static_cast<double>(disagreeing) / static_cast<double>(points) : kNaN;
+}
+
+Result<LidarAgreement> CountLidarAgreement(const cv::Mat& disparity, const SparseDepth& points,
+                                           const OutlierRule& rule) {
+  DLF_RETURN_IF_ERROR(rule.Validate());
+  if (disparity.type() != CV_32FC1)
+    return Status::Error("LiDAR agreement: the disparity must be CV_32FC1");
+  if (points.width != disparity.cols || points.height != disparity.rows)
+    return Status::Error("LiDAR agreement: the points belong to a " + std::to_string(points.width) +
+                         "x" + std::to_string(points.height) + " image but the disparity is " +
+                         std::to_string(disparity.cols) + "x" + std::to_string(disparity.rows));
+  LidarAgreement a;
+  for (const LidarPoint& p : points.points) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !(p.d > 0) || !std::isfinite(p.d)) continue;
+    const long c = std::lround(p.x), r = std::lround(p.y);
+    if (c < 0 || r < 0 || c >= disparity.cols || r >= disparity.rows) continue;
+    ++a.points;
+    const float e = disparity.at<float>(static_cast<int>(r), static_cast<int>(c));
+    if (rule.IsOutlier(std::abs(static_cast<double>(e) - p.d), p.d)) ++a.disagreeing;
+  }
+  return a;
+}
+
 }  // namespace dlf

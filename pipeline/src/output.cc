@@ -540,6 +540,9 @@ Result<json> MethodSummary(const std::string& id, const MethodEstimate& e,
   json jm;
   jm["seconds"] = Num(e.seconds);
   jm["total_seconds"] = Num(result.MethodTotalSeconds(e.method));
+  jm["lidar_agreement"] = {{"points", e.lidar_agreement.points},
+                           {"disagreeing", e.lidar_agreement.disagreeing},
+                           {"disagreeing_percent", Num(e.lidar_agreement.Percent())}};
   if (e.refinement) jm["refinement"] = RefinementSummaryJson(*e.refinement);
   if (gt) {
     EvaluationOptions eo;

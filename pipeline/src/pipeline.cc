@@ -269,6 +269,10 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
   for (Method m : options_.methods) {
     MethodEstimate e = done.at(m);
     MarkInvalidDisparities(&e.flow);
+    auto agreement = CountLidarAgreement(e.flow.d0, input.lidar0);
+    if (!agreement.ok())
+      return agreement.status().WithContext(std::string("LiDAR agreement of ") + MethodName(m));
+    e.lidar_agreement = *agreement;
     if (options_.compute_3d) {
       auto m3 = calib::SceneFlowTo3D(e.flow, input.camera);
       if (!m3.ok())
@@ -281,6 +285,27 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
   if (options_.compute_3d) result.stage_seconds["motion_3d"] = Now() - t3;
   result.stage_seconds["total"] = Now() - t_start;
   return result;
+}
+
+std::vector<std::string> EstimateWarnings(const FrameResult& result) {
+  std::vector<std::string> w;
+  for (const MethodEstimate& e : result.estimates) {
+    const LidarAgreement& a = e.lidar_agreement;
+    if (!(a.Percent() > kMaxLidarDisagreementPercent)) continue;
+    char text[320];
+    std::snprintf(text, sizeof text,
+                  "%s: d0 is off its own LiDAR input at %.1f %% of the %lld points of time t "
+                  "(error > 3 px and > 5 %%; a model that honours its LiDAR stays below %.0f %%)",
+                  MethodName(e.method), a.Percent(), static_cast<long long>(a.points),
+                  kMaxLidarDisagreementPercent);
+    std::string line = text;
+    if (e.method == Method::kNetwork)
+      line +=
+          ": its depth is not as accurate as the LiDAR; network_refined anchors it to the "
+          "points";
+    w.push_back(line);
+  }
+  return w;
 }
 
 double FrameResult::MethodTotalSeconds(Method method) const {

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -419,6 +420,46 @@ TEST(CountSparseErrorsTest, BadInputsAreErrors) {
   SceneFlow no_d1 = gt.Clone();
   no_d1.d1 = cv::Mat();
   EXPECT_FALSE(CountSparseErrors(no_d1, no_d1, gt, pts, {100, 100, 0, 0, 1}).ok());
+}
+
+TEST(CountLidarAgreementTest, KittiRuleAgainstEachPointsOwnDisparity) {
+  // A 2x4 estimate of 20 px; points chosen on both sides of the 3 px and 5 % thresholds.
+  cv::Mat d(2, 4, CV_32FC1, cv::Scalar(20.0f));
+  d.at<float>(1, 3) = N;  // no estimate at this point's pixel: disagrees
+  SparseDepth pts;
+  pts.width = 4;
+  pts.height = 2;
+  pts.points = {{0.2f, 0.0f, 23.5f},   // 3.5 px, 15 %: disagrees
+                {1.0f, 0.4f, 22.5f},   // 2.5 px: agrees
+                {2.0f, 0.0f, 100.0f},  // 80 px: disagrees
+                {3.0f, 0.0f, 80.0f},   // pixel (3, 0): 60 px, disagrees
+                {2.6f, 1.0f, 10.0f},   // rounds to (3, 1), the NaN: disagrees
+                {0.0f, 1.0f, 17.0f},   // 3 px exactly: agrees
+                {-0.6f, 0.0f, 20.0f},  // outside (rounds to -1): not counted
+                {1.0f, 1.0f, 0.0f},    // no disparity: not counted
+                {1.0f, 1.0f, std::numeric_limits<float>::quiet_NaN()}};
+  auto a = CountLidarAgreement(d, pts);
+  ASSERT_TRUE(a.ok()) << a.message();
+  EXPECT_EQ(a->points, 6);
+  EXPECT_EQ(a->disagreeing, 4);
+  EXPECT_DOUBLE_EQ(a->Percent(), 100.0 * 4 / 6);
+  // With a relative threshold of 100 % only the missing estimate disagrees.
+  auto loose = CountLidarAgreement(d, pts, OutlierRule{3.0, 1.0});
+  ASSERT_TRUE(loose.ok());
+  EXPECT_EQ(loose->disagreeing, 1);
+  EXPECT_TRUE(std::isnan(LidarAgreement{}.Percent()));
+}
+
+TEST(CountLidarAgreementTest, BadInputsAreErrors) {
+  SparseDepth pts;
+  pts.width = 3;
+  pts.height = 2;
+  const auto size = CountLidarAgreement(cv::Mat(2, 2, CV_32FC1, cv::Scalar(1.0f)), pts);
+  ASSERT_FALSE(size.ok());
+  EXPECT_NE(size.message().find("3x2"), std::string::npos) << size.message();
+  EXPECT_FALSE(CountLidarAgreement(cv::Mat(2, 3, CV_8UC1, cv::Scalar(1)), pts).ok());
+  EXPECT_FALSE(
+      CountLidarAgreement(cv::Mat(2, 3, CV_32FC1, cv::Scalar(1.0f)), pts, {-1.0, 0.05}).ok());
 }
 
 }  // namespace

@@ -34,7 +34,8 @@ std::string Read(const std::string& p) {
 TEST(OutputTest, WritesTheLayoutAndTheSummary) {
   const int h = 24, w = 40;
   const FrameInput in = testing::MakeScene(h, w, 60);
-  const FrameResult r = MakeResult(in);
+  FrameResult r = MakeResult(in);
+  r.estimates[1].lidar_agreement = {60, 15};  // the network's: a quarter of its points missed
   const GroundTruth gt = TruthGt(h, w);
   const std::string out = dlf::testing::MakeTempDir("output_layout") + "/out";
   ASSERT_TRUE(CheckOutputFolder(out).ok());
@@ -90,6 +91,11 @@ TEST(OutputTest, WritesTheLayoutAndTheSummary) {
   EXPECT_DOUBLE_EQ(j["methods"]["network"]["metrics"]["SF"].get<double>(), 50.0);
   EXPECT_DOUBLE_EQ(j["methods"]["network"]["metrics"]["Fl"].get<double>(), 0.0);
   EXPECT_EQ(j["methods"]["network"]["metrics"]["sparse"]["points"].get<int>(), 60);
+  const auto& agreement = j["methods"]["network"]["lidar_agreement"];
+  EXPECT_EQ(agreement["points"].get<int>(), 60);
+  EXPECT_EQ(agreement["disagreeing"].get<int>(), 15);
+  EXPECT_DOUBLE_EQ(agreement["disagreeing_percent"].get<double>(), 25.0);
+  EXPECT_TRUE(j["methods"]["conventional"]["lidar_agreement"]["disagreeing_percent"].is_null());
 }
 
 TEST(OutputTest, OptionsTurnFilesOff) {

@@ -215,6 +215,17 @@ TEST(PipelineTest, AllMethodsOnKnownSceneFlow) {
   ASSERT_NE(net, nullptr);
   EXPECT_EQ(net->flow.u.size(), cv::Size(w, h));
   EXPECT_FALSE(net->refinement.has_value());
+  // Every estimate is scored against its own frame-t LiDAR: the conventional one keeps the
+  // exact points; the network with random weights cannot, and is warned about.
+  for (const MethodEstimate& e : r->estimates)
+    EXPECT_EQ(e.lidar_agreement.points, static_cast<int64_t>(in.lidar0.points.size()))
+        << MethodName(e.method);
+  EXPECT_EQ(conv->lidar_agreement.disagreeing, 0);
+  EXPECT_EQ(cref->lidar_agreement.disagreeing, 0);
+  EXPECT_GT(net->lidar_agreement.Percent(), kMaxLidarDisagreementPercent);
+  const std::vector<std::string> warnings = EstimateWarnings(*r);
+  ASSERT_FALSE(warnings.empty());
+  EXPECT_EQ(warnings[0].rfind("network: d0 is off its own LiDAR input at ", 0), 0u) << warnings[0];
   // 3D motion of the conventional estimate at the centre pixel against the analytic value:
   // P0 = BackProject(x, y, 20), P1 = BackProject(x + 3, y, 21).
   const int x = w / 2, y = h / 2;
@@ -224,6 +235,24 @@ TEST(PipelineTest, AllMethodsOnKnownSceneFlow) {
   EXPECT_NEAR(m[0], (p1 - p0).x(), 0.05);
   EXPECT_NEAR(m[1], (p1 - p0).y(), 0.05);
   EXPECT_NEAR(m[2], (p1 - p0).z(), 0.15);  // dZ = fxB (1/21 - 1/20) = -0.238 m
+}
+
+TEST(EstimateWarningsTest, OnlyAboveTheThresholdWithTheNumbers) {
+  FrameResult r;
+  r.estimates.resize(3);
+  r.estimates[0].method = Method::kConventional;
+  r.estimates[0].lidar_agreement = {1000, 50};  // 5.0 %: not above
+  r.estimates[1].method = Method::kNetwork;
+  r.estimates[1].lidar_agreement = {8, 1};          // 12.5 %
+  r.estimates[2].method = Method::kNetworkRefined;  // no points: nothing to judge
+  const std::vector<std::string> w = EstimateWarnings(r);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_NE(w[0].find("network: d0 is off its own LiDAR input at 12.5 % of the 8 points"),
+            std::string::npos)
+      << w[0];
+  EXPECT_NE(w[0].find("network_refined anchors it"), std::string::npos) << w[0];
+  r.estimates[0].lidar_agreement = {1000, 51};
+  EXPECT_EQ(EstimateWarnings(r).size(), 2u);
 }
 
 // The two refinements run at the same time by default; each reads only its own inputs, so

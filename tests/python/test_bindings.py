@@ -194,6 +194,9 @@ class EstimatorTest(unittest.TestCase):
             m = dlf.evaluate(e["flow"], e["d0"], e["d1"], gt_flow, gt_d0, gt_d1)
             sf[name] = m["SF"]
             self.assertLess(m["D1"], 40.0, name)  # LiDAR-anchored depth on a driving frame
+            # Both keep their own LiDAR input: the share of its points their d0 misses.
+            self.assertGreater(e["lidar_points"], 0)
+            self.assertLess(e["lidar_disagreeing_percent"], 5.0, name)
             # Each valid LiDAR point's motion is the motion of its pixel.
             ok = e["point_valid"]
             self.assertGreater(ok.sum(), 0.3 * len(ok))

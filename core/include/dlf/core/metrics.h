@@ -248,4 +248,24 @@ Result<SparseCounts> CountSparseErrors(const SceneFlow& original, const SceneFlo
                                        const OutlierRule& rule_3d = kSceneFlow3dOutlierRule,
                                        double max_depth_m = kDefaultMaxDepthM);
 
+// ---------------------------------------------------------------------------------------------
+// Agreement of an estimate with its own LiDAR input (no ground truth needed)
+
+/// How many of the LiDAR points an estimated disparity map disagrees with.
+struct LidarAgreement {
+  int64_t points = 0;       ///< points inside the image with a finite disparity > 0
+  int64_t disagreeing = 0;  ///< of those, where the estimate is an outlier against the point
+  /// 100 * disagreeing / points; NaN without points.
+  double Percent() const;
+};
+
+/// Scores `disparity` (CV_32FC1, pixels, NaN = no estimate) at each point's pixel (round(x),
+/// round(y)) against the point's own disparity: an outlier by `rule` (KITTI: > 3 px and > 5 %
+/// of the point's disparity), or a NaN estimate, disagrees. Points outside the image or without
+/// a finite disparity > 0 are not counted. Tells whether an estimate honours the LiDAR it was
+/// given: the points are its input, not ground truth, so their own noise counts too.
+/// Errors: a disparity that is not CV_32FC1 or whose size is not the points' image size.
+Result<LidarAgreement> CountLidarAgreement(const cv::Mat& disparity, const SparseDepth& points,
+                                           const OutlierRule& rule = kKittiOutlierRule);
+
 }  // namespace dlf

@@ -206,6 +206,11 @@ struct MethodEstimate {
   /// method: its densifier's confidence, 1 at a LiDAR point, falling with edge-aware
   /// distance); empty for the others.
   cv::Mat confidence;
+  /// How many of frame t's LiDAR points (the method's own input) its d0 disagrees with
+  /// (CountLidarAgreement: error > 3 px and > 5 % of the point's disparity). Needs no ground
+  /// truth. The conventional and refined methods keep or anchor the points; the network has to
+  /// learn to (EstimateWarnings).
+  LidarAgreement lidar_agreement;
 };
 
 struct FrameResult {
@@ -299,6 +304,15 @@ inline constexpr double kMinScanShareInImage = 0.01;
 /// kMinScanShareInImage of its points in the image (with the numbers), a scan whose depth edges
 /// line up clearly better with the image after a small rotation or shift (lidar_alignment).
 std::vector<std::string> FrameInputWarnings(const FrameInput& input);
+
+/// Tools warn when an estimate's d0 disagrees with more than this share (%) of its frame-t LiDAR
+/// points (MethodEstimate::lidar_agreement): a network that honours its LiDAR stays below it.
+inline constexpr double kMaxLidarDisagreementPercent = 5.0;
+
+/// What a tool should warn about in a frame's estimates, one line each (no trailing newline):
+/// an estimate whose d0 disagrees with more than kMaxLidarDisagreementPercent of the LiDAR
+/// points it was given, with the numbers.
+std::vector<std::string> EstimateWarnings(const FrameResult& result);
 
 /// The warning line for a scan (named `source`) whose alignment check looks wrong: the gain,
 /// the perturbation that aligns better and what to check; empty when !check.looks_wrong.
