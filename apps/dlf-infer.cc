@@ -11,6 +11,7 @@
 #include <dlf/core/dataset.h>
 #include <dlf/core/file_util.h>
 #include <dlf/core/kitti_png.h>
+#include <dlf/core/metrics.h>
 #include <dlf/core/util.h>
 #include <dlf/network/deeplidarflow.h>
 #include <dlf/pipeline/pipeline.h>
@@ -89,13 +90,24 @@ static int ToolMain(int argc, char** argv) {
     auto sf = (*net)->Estimate(frame->image0, frame->image1, frame->lidar0, frame->lidar1);
     if (!sf.ok()) Fail(kTool, "frame " + id + ": " + sf.message());
     const double t2 = Now();
+    auto agreement = dlf::CountLidarAgreement(sf->d0, dlf::SparseDepth::FromRaster(frame->lidar0));
+    if (!agreement.ok()) Fail(kTool, "frame " + id + ": " + agreement.message());
+    const std::string disagree = dlf::pipeline::LidarDisagreementWarning("network", *agreement);
+    if (!disagree.empty())
+      std::fprintf(stderr,
+                   "%s: warning: frame %s: %s: its depth is not as accurate as the LiDAR; "
+                   "dlf-run --methods network_refined anchors it to the points\n",
+                   kTool, id.c_str(), disagree.c_str());
     const std::string name = "/" + id + "_10.png";
     dlf::Status s = dlf::WriteKittiFlow(FLAGS_out + "/flow" + name, sf->u, sf->v);
     if (s.ok()) s = dlf::WriteKittiDisparity(FLAGS_out + "/disp_0" + name, sf->d0);
     if (s.ok()) s = dlf::WriteKittiDisparity(FLAGS_out + "/disp_1" + name, sf->d1);
     if (!s.ok()) Fail(kTool, s.message());
     const double t3 = Now();
-    timing[id] = {{"total_s", t3 - t0}, {"forward_s", t2 - t1}};
+    timing[id] = {{"total_s", t3 - t0},
+                  {"forward_s", t2 - t1},
+                  {"lidar_points", agreement->points},
+                  {"lidar_disagreeing_percent", agreement->Percent()}};  // NaN -> null
     total += t3 - t0;
     std::printf("%s: %dx%d  forward %.3f s  total %.3f s\n", id.c_str(), frame->image0.cols,
                 frame->image0.rows, t2 - t1, t3 - t0);

@@ -287,18 +287,22 @@ Result<FrameResult> Pipeline::Process(const FrameInput& given) {
   return result;
 }
 
+std::string LidarDisagreementWarning(const std::string& what, const LidarAgreement& a) {
+  if (!(a.Percent() > kMaxLidarDisagreementPercent)) return "";
+  char text[320];
+  std::snprintf(text, sizeof text,
+                "%s: d0 is off its own LiDAR input at %.1f %% of the %lld points of time t "
+                "(error > 3 px and > 5 %%; a model that honours its LiDAR stays below %.0f %%)",
+                what.c_str(), a.Percent(), static_cast<long long>(a.points),
+                kMaxLidarDisagreementPercent);
+  return text;
+}
+
 std::vector<std::string> EstimateWarnings(const FrameResult& result) {
   std::vector<std::string> w;
   for (const MethodEstimate& e : result.estimates) {
-    const LidarAgreement& a = e.lidar_agreement;
-    if (!(a.Percent() > kMaxLidarDisagreementPercent)) continue;
-    char text[320];
-    std::snprintf(text, sizeof text,
-                  "%s: d0 is off its own LiDAR input at %.1f %% of the %lld points of time t "
-                  "(error > 3 px and > 5 %%; a model that honours its LiDAR stays below %.0f %%)",
-                  MethodName(e.method), a.Percent(), static_cast<long long>(a.points),
-                  kMaxLidarDisagreementPercent);
-    std::string line = text;
+    std::string line = LidarDisagreementWarning(MethodName(e.method), e.lidar_agreement);
+    if (line.empty()) continue;
     if (e.method == Method::kNetwork)
       line +=
           ": its depth is not as accurate as the LiDAR; network_refined anchors it to the "

@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdio>
 #include <cstdlib>
 
 namespace dlf::tooltest {
@@ -19,6 +20,15 @@ TEST(DlfInferTest, UsesTheDefaultModelWithoutWeights) {
   EXPECT_EQ(nlohmann::json::parse(ReadText(dir + "/a/timing.json"))["weights"].get<std::string>(),
             demo);
   EXPECT_TRUE(fs::exists(dir + "/a/flow/000000_10.png"));
+  // Its d0 is scored against its own LiDAR (the demo weights do not honour it: a warning with
+  // the share, the same share in timing.json).
+  const auto frame = nlohmann::json::parse(ReadText(dir + "/a/timing.json"))["frames"]["000000"];
+  EXPECT_EQ(frame["lidar_points"].get<int>(), 500);
+  const double share = frame["lidar_disagreeing_percent"].get<double>();
+  char expect[64];
+  std::snprintf(expect, sizeof expect, "at %.1f %% of the 500 points", share);
+  EXPECT_GT(share, 5.0);
+  EXPECT_NE(r.err.find(expect), std::string::npos) << r.err;
   // An explicit --weights wins; a missing file is an error naming it.
   r = RunTool("dlf-infer",
               "--root " + dir + "/data --out " + dir + "/b --weights " + dir + "/none.safetensors",

@@ -309,6 +309,11 @@ std::vector<std::string> FrameInputWarnings(const FrameInput& input);
 /// points (MethodEstimate::lidar_agreement): a network that honours its LiDAR stays below it.
 inline constexpr double kMaxLidarDisagreementPercent = 5.0;
 
+/// The warning line for an estimate named `what` whose d0 disagrees with more than
+/// kMaxLidarDisagreementPercent of its LiDAR points (with the share and the count); empty when
+/// it does not, or when it had no point.
+std::string LidarDisagreementWarning(const std::string& what, const LidarAgreement& agreement);
+
 /// What a tool should warn about in a frame's estimates, one line each (no trailing newline):
 /// an estimate whose d0 disagrees with more than kMaxLidarDisagreementPercent of the LiDAR
 /// points it was given, with the numbers.
