@@ -27,7 +27,7 @@ import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from dlf_torch import data, metrics, preprocess  # noqa: E402
+from dlf_torch import data, preprocess  # noqa: E402
 import real_probe  # noqa: E402
 
 
@@ -54,20 +54,12 @@ def pseudo_label_loss(model, frame, label, mask):
 
 
 def score(model, frames, names):
-    """Mean D1, SF and D1 at the LiDAR pixels (%) of the network over frames[n] for n in names
-    (NaN for an empty list)."""
+    """real_probe.evaluate (D1, SF, D1 at the LiDAR pixels, %) of the network over frames[n] for
+    n in names (NaN for an empty list)."""
     if not names:
         return {k: float("nan") for k in ("D1", "SF", "D1@LiDAR")}
-    rows, lid = [], []
     model.eval()
-    with torch.no_grad():
-        for n in names:
-            im0, im1, l0, l1, gt, valid = frames[n]
-            pred = preprocess.predict(model, im0, im1, l0, l1)
-            rows.append(metrics.frame_metrics(pred, gt, valid))
-            lid.append(real_probe.lidar_d1(pred, l0))
-    m = metrics.mean_metrics(rows)
-    return {"D1": m["D1"], "SF": m["SF"], "D1@LiDAR": float(np.nanmean(lid))}
+    return real_probe.evaluate(model, (frames[n] for n in names))
 
 
 def run(model, frames, labels, adapt, held_out, steps, lr, score_every, log=print):

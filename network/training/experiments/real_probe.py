@@ -14,7 +14,8 @@ of the LiDAR disparity there).
 
 Two references beside the network (options):
   --nn_fill       the trivial baseline: every pixel takes the disparity of its nearest LiDAR
-                  point of frame t (D1 only: it has no flow); what the network's d0 should beat;
+                  point of frame t (metrics.nearest_fill; D1 only: it has no flow); what the
+                  network's d0 should beat;
   --blank_images  the network again with both images replaced by one constant grey, so its d0
                   comes from the LiDAR path alone: does the image help or mislead the depth?
 
@@ -31,7 +32,6 @@ import argparse
 import os
 import sys
 
-import cv2
 import numpy as np
 import torch
 
@@ -67,20 +67,6 @@ def grey(rgb):
 
 
 BLANK_GREY = 100  # the constant of --blank_images (any mid grey; the images' mean is ~97)
-
-
-def nn_fill(lidar):
-    """Disparity [H, W] float32 of the nearest (Euclidean, exact) LiDAR pixel (> 0) of `lidar`
-    at every pixel; all zeros without a point."""
-    have = lidar > 0
-    if not have.any():
-        return np.zeros(lidar.shape, np.float32)
-    _, labels = cv2.distanceTransformWithLabels((~have).astype(np.uint8), cv2.DIST_L2,
-                                                cv2.DIST_MASK_PRECISE,
-                                                labelType=cv2.DIST_LABEL_PIXEL)
-    value = np.zeros(int(labels.max()) + 1, np.float32)
-    value[labels[have]] = lidar[have]
-    return value[labels]
 
 
 def blank(image):
@@ -159,7 +145,7 @@ def main():
                              lambda n=n: synth_frames(a.synth, n, a.synth_count, False)))
     if a.nn_fill:
         for name, frames in sets:
-            d1 = np.mean([real_card.d1_at_lidar(nn_fill(l0), np.where(valid, gt[..., 2], 0))[0]
+            d1 = np.mean([real_card.d1_at_lidar(metrics.nearest_fill(l0), np.where(valid, gt[..., 2], 0))[0]
                           for _, _, l0, _, gt, valid in frames()])
             print(f"| nearest LiDAR point | {name} | {d1:.2f} | | | | |", flush=True)
     for path in a.model:

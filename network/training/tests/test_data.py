@@ -241,6 +241,15 @@ class MetricsTest(unittest.TestCase):
         np.testing.assert_array_equal(b[..., :2], 0)
         np.testing.assert_array_equal(b[..., 3], b[..., 2])
 
+    def test_nearest_fill_in_two_dimensions(self):
+        lidar = np.zeros((5, 9), np.float32)
+        lidar[1, 1], lidar[3, 8] = 10.0, 40.0  # no pixel equally far from both
+        got = metrics.nearest_fill(lidar)
+        ys, xs = np.mgrid[0:5, 0:9]
+        nearer_first = (ys - 1) ** 2 + (xs - 1) ** 2 < (ys - 3) ** 2 + (xs - 8) ** 2
+        np.testing.assert_array_equal(got, np.where(nearer_first, 10.0, 40.0))
+        self.assertTrue((metrics.nearest_fill(np.zeros((3, 4), np.float32)) == 0).all())
+
 
 class AugmentTest(unittest.TestCase):
     def test_identity_parameters(self):

@@ -27,15 +27,6 @@ class RealProbeTest(unittest.TestCase):
         self.assertAlmostEqual(real_probe.lidar_d1(pred, lidar), 100.0 / 3)
         self.assertTrue(np.isnan(real_probe.lidar_d1(pred, np.zeros((2, 3), np.float32))))
 
-    def test_nn_fill_takes_the_nearest_lidar_point_everywhere(self):
-        lidar = np.zeros((5, 9), np.float32)
-        lidar[1, 1], lidar[3, 8] = 10.0, 40.0  # no pixel equally far from both
-        got = real_probe.nn_fill(lidar)
-        ys, xs = np.mgrid[0:5, 0:9]
-        nearer_first = (ys - 1) ** 2 + (xs - 1) ** 2 < (ys - 3) ** 2 + (xs - 8) ** 2
-        np.testing.assert_array_equal(got, np.where(nearer_first, 10.0, 40.0))
-        self.assertTrue((real_probe.nn_fill(np.zeros((3, 4), np.float32)) == 0).all())
-
     def test_blank_images_are_one_constant_grey_of_the_same_shape(self):
         img = np.arange(2 * 3 * 3, dtype=np.uint8).reshape(2, 3, 3)
         b = real_probe.blank(img)
